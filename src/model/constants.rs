@@ -1,0 +1,94 @@
+//! Every physical and numerical constant of the model, named as in SPEC.md, in one place.
+
+use crate::math::Vec3f;
+use std::f64::consts::PI;
+
+/// Total robot mass `M`, kg (SPEC 2).
+pub const TOTAL_MASS: f64 = 12.0;
+/// Body-to-leg density ratio `rho_b / rho_l` (SPEC 2).
+pub const DENSITY_RATIO: f64 = 4.5;
+
+/// Slope angle `alpha` in degrees (SPEC 1).
+pub const SLOPE_ANGLE_DEG: f64 = 25.0;
+/// Slope angle `alpha` in radians.
+pub const SLOPE_ANGLE: f64 = SLOPE_ANGLE_DEG * (PI / 180.0);
+
+/// Control steps `T` of the full horizon (SPEC 4).
+pub const STEPS: usize = 2000;
+/// Control step `dt`, s.
+pub const DT: f64 = 1.0 / 480.0;
+/// Substeps per control step.
+pub const SUBSTEPS_PER_STEP: usize = 4;
+/// Substep `h = dt / 4`, s.
+pub const H: f64 = DT / SUBSTEPS_PER_STEP as f64;
+
+/// CPG angular frequency `omega = 2·pi·1.5` rad/s (SPEC 5).
+pub const OMEGA: f64 = 2.0 * PI * 1.5;
+/// Number of substeps in one CPG period (`2·pi / (omega·h)` = 1280 exactly).
+pub const CPG_PERIOD_SUBSTEPS: usize = 1280;
+/// Actuator stiffness `Kp`, N/m.
+pub const KP: f64 = 1500.0;
+/// Actuator damping `Kd`, N·s/m.
+pub const KD: f64 = 120.0;
+/// Reference body height `h_ref`, m.
+pub const H_REF: f64 = 0.34;
+
+/// Contact natural frequency `omega_c = 2·pi·30` rad/s (SPEC 6).
+pub const CONTACT_OMEGA: f64 = 2.0 * PI * 30.0;
+/// Contact stiffness per unit mass `K_c = omega_c²`, 1/s².
+pub const CONTACT_STIFFNESS: f64 = CONTACT_OMEGA * CONTACT_OMEGA;
+/// Hunt–Crossley contact damping per unit mass and depth `D_c = 2·omega_c / 0.002 m`.
+pub const CONTACT_DAMPING: f64 = 2.0 * CONTACT_OMEGA / 0.002;
+/// Friction coefficient `mu`.
+pub const FRICTION_COEFFICIENT: f64 = 0.9;
+/// Friction regularisation time `tau_f`, s.
+pub const FRICTION_TIME: f64 = 0.002;
+
+/// Leg signs `sx` for FL, FR, BL, BR (front = uphill).
+pub const LEG_SIGN_X: [f64; 4] = [1.0, 1.0, -1.0, -1.0];
+/// Leg signs `sy` for FL, FR, BL, BR (left = +y).
+pub const LEG_SIGN_Y: [f64; 4] = [1.0, -1.0, 1.0, -1.0];
+/// Leg names in SPEC order.
+pub const LEG_NAMES: [&str; 4] = ["FL", "FR", "BL", "BR"];
+/// Number of legs.
+pub const N_LEGS: usize = 4;
+/// Number of spheres: the body (index 0) and the four legs (indices 1–4).
+pub const N_SPHERES: usize = 5;
+/// Sphere index of the body.
+pub const BODY: usize = 0;
+
+/// Loss weight `lambda_h` of the mean CoM height (SPEC 8).
+pub const WEIGHT_HEIGHT: f64 = 0.3;
+/// Loss weight `lambda_u` of the body-height error.
+pub const WEIGHT_POSTURE: f64 = 0.4;
+/// Loss weight `lambda_v` of the vertical body speed.
+pub const WEIGHT_BOUNCE: f64 = 0.10;
+/// Loss weight `lambda_E` of the actuator power proxy.
+pub const WEIGHT_ENERGY: f64 = 0.005;
+
+/// A leg with a radius below this is vestigial, m (SPEC 10).
+pub const VESTIGIAL_RADIUS: f64 = 0.07;
+
+/// Gravity vector `g_vec = (-g·sin(alpha), 0, -g·cos(alpha))` in the slope frame (SPEC 1).
+pub fn gravity_vector(g: f64) -> Vec3f {
+    Vec3f::new(-g * SLOPE_ANGLE.sin(), 0.0, -g * SLOPE_ANGLE.cos())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn substep_and_cpg_period_are_consistent() {
+        assert_eq!(H, 1.0 / 1920.0);
+        let period = 2.0 * PI / (OMEGA * H);
+        assert!((period - CPG_PERIOD_SUBSTEPS as f64).abs() < 1e-9);
+    }
+
+    #[test]
+    fn gravity_points_down_and_downhill() {
+        let g = gravity_vector(9.81);
+        assert!(g.x < 0.0 && g.z < 0.0 && g.y == 0.0);
+        assert!(((g.x * g.x + g.z * g.z).sqrt() - 9.81).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,10 @@
+//! The robot and its world, as numbers: SPEC 1–5 constants, the design vector and its
+//! reparameterisation, the mass model, and the gravity environments of the study.
+
+pub mod constants;
+pub mod design;
+pub mod environment;
+pub mod mass;
+
+pub use design::{Design, DesignError, N_PARAMS, PARAM_NAMES};
+pub use environment::{Environment, ENVIRONMENTS, FORCE_CAPS};

@@ -1,0 +1,286 @@
+//! The reverse pass: the exact gradient `dL/du` of the loss through all `S` substeps.
+//!
+//! The forward pass stores the states `q_0..q_S` (240 bytes each: 1.9 MB at the full horizon).
+//! The reverse pass walks back from `q_S`, recomputes each substep's intermediates from its
+//! start state with the same [`substep`] code the forward pass ran, and applies the
+//! vector–Jacobian product of that substep by hand. The adjoint of the state,
+//! `(p̄_j, v̄_j) = (dL/dp_j, dL/dv_j)`, flows backwards; the adjoints of the robot's
+//! parameters (radii, masses, stance, amplitude, phases) accumulate along the way, and at the
+//! end go through the mass model and the reparameterisation to `dL/dtheta` and `dL/du`.
+//!
+//! Semi-implicit Euler `v' = v + h·a`, `p' = p + h·v'` reverses as
+//!
+//! ```text
+//! v̄' = v̄'_direct + h·p̄'        p̄ = p̄'        v̄ = v̄'        ā = h·v̄'
+//! ```
+//!
+//! and every force's adjoint follows from `a_j = (F_actuator_j + F_contact_j)/m_j + g_vec`.
+//! Branches (contact, friction regime, force cap) are those the forward pass took: the
+//! gradient is that of the branch the trajectory is on, as forward-mode dual numbers over the
+//! same code give it (tests check both agree to rounding).
+
+use crate::math::Vec3f;
+use crate::model::constants::*;
+use crate::model::design::{
+    dtheta_du, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH,
+    STRIDE_AMPLITUDE,
+};
+use crate::model::mass::mass_jacobian;
+use crate::model::Design;
+use crate::sim::robot::Robot;
+use crate::sim::rollout::{rollout, Evaluation};
+use crate::sim::substep::{substep, Contact, ContactBranch, State, SubstepRecord, World};
+use crate::sim::Scenario;
+use serde::{Deserialize, Serialize};
+
+/// The gradient of the loss.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Gradient {
+    /// `dL/du`, over the raw vector the optimiser moves.
+    pub raw: [f64; N_PARAMS],
+    /// `dL/dtheta`, over the physical design (`raw_j = theta_j · dtheta_j/du_j`).
+    pub theta: [f64; N_PARAMS],
+}
+
+/// Adjoints of the robot's parameters, accumulated over the trajectory.
+#[derive(Debug, Clone, Copy, Default)]
+struct RobotAdjoint {
+    radius: [f64; N_SPHERES],
+    mass: [f64; N_SPHERES],
+    stance_half_length: f64,
+    stance_half_width: f64,
+    stride_amplitude: f64,
+    phase: [f64; N_LEGS],
+}
+
+/// Adjoint of the state: `dL/dp_j`, `dL/dv_j`.
+#[derive(Debug, Clone, Copy)]
+struct StateAdjoint {
+    pos: [Vec3f; N_SPHERES],
+    vel: [Vec3f; N_SPHERES],
+}
+
+/// Evaluate a design and the exact gradient of its loss.
+pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluation, Gradient) {
+    let robot = Robot::<f64>::from_raw(&design.raw);
+    let world = World::new(scenario.gravity, scenario.force_cap);
+    let substeps = scenario.substeps();
+    let mut states: Vec<State<f64>> = Vec::with_capacity(substeps + 1);
+    states.push(State::initial(&robot));
+    let (terms, metrics) = rollout(&robot, scenario, |_, _, _, next| states.push(*next));
+    let evaluation = Evaluation { loss: terms.loss(), terms, metrics, masses: robot.mass };
+
+    let n = substeps as f64;
+    let mut bar = RobotAdjoint::default();
+    let zero = Vec3f::new(0.0, 0.0, 0.0);
+    let mut q_bar = StateAdjoint { pos: [zero; N_SPHERES], vel: [zero; N_SPHERES] };
+
+    // d_x = x_CoM(q_S) - x_CoM(q_0), entering L with weight -1.
+    centre_of_mass_x_adjoint(&robot, &states[substeps], -1.0, &mut q_bar, &mut bar);
+    for s in (0..substeps).rev() {
+        let next = &states[s + 1];
+        // Terms at q_(s+1): -0.3·z_CoM, 0.4·(z_b - h_ref)², 0.1·vz_b², each a mean over S.
+        let w_height = -WEIGHT_HEIGHT / n / TOTAL_MASS;
+        for j in 0..N_SPHERES {
+            q_bar.pos[j].z += w_height * robot.mass[j];
+            bar.mass[j] += w_height * next.pos[j].z;
+        }
+        q_bar.pos[BODY].z += WEIGHT_POSTURE / n * 2.0 * (next.pos[BODY].z - H_REF);
+        q_bar.vel[BODY].z += WEIGHT_BOUNCE / n * 2.0 * next.vel[BODY].z;
+
+        let q = &states[s];
+        let (_, record) = substep(&robot, &world, s, q);
+        substep_adjoint(&robot, &world, q, &record, WEIGHT_ENERGY / n, &mut q_bar, &mut bar);
+    }
+    // The -x_CoM(q_0) half of d_x, then the initial state's dependence on the design.
+    centre_of_mass_x_adjoint(&robot, &states[0], 1.0, &mut q_bar, &mut bar);
+    for i in 0..N_LEGS {
+        bar.stance_half_length += LEG_SIGN_X[i] * q_bar.pos[1 + i].x;
+        bar.stance_half_width += LEG_SIGN_Y[i] * q_bar.pos[1 + i].y;
+        bar.radius[1 + i] += q_bar.pos[1 + i].z;
+    }
+
+    (evaluation, gradient_of(&design.raw, &robot, &bar))
+}
+
+/// Accumulate the adjoint of `weight · x_CoM(q)` with `x_CoM = sum_j m_j·x_j / M`.
+fn centre_of_mass_x_adjoint(
+    robot: &Robot<f64>,
+    q: &State<f64>,
+    weight: f64,
+    q_bar: &mut StateAdjoint,
+    bar: &mut RobotAdjoint,
+) {
+    for j in 0..N_SPHERES {
+        q_bar.pos[j].x += weight * robot.mass[j] / TOTAL_MASS;
+        bar.mass[j] += weight * q.pos[j].x / TOTAL_MASS;
+    }
+}
+
+/// From the parameter adjoints to `dL/dtheta` (through the mass model) and `dL/du`.
+fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint) -> Gradient {
+    let jac = mass_jacobian(&robot.radius);
+    let mut radius_bar = bar.radius;
+    for (k, r) in radius_bar.iter_mut().enumerate() {
+        for j in 0..N_SPHERES {
+            *r += jac[j][k] * bar.mass[j];
+        }
+    }
+    let mut theta = [0.0; N_PARAMS];
+    for i in 0..N_LEGS {
+        theta[LEG_RADIUS + i] = radius_bar[1 + i];
+    }
+    theta[BODY_RADIUS] = radius_bar[BODY];
+    theta[STANCE_HALF_LENGTH] = bar.stance_half_length;
+    theta[STANCE_HALF_WIDTH] = bar.stance_half_width;
+    theta[STRIDE_AMPLITUDE] = bar.stride_amplitude;
+    for i in 1..N_LEGS {
+        theta[PHASE + i - 1] = bar.phase[i];
+    }
+    let scale = dtheta_du(raw);
+    Gradient { raw: std::array::from_fn(|j| theta[j] * scale[j]), theta }
+}
+
+/// The vector–Jacobian product of one substep: on entry `q_bar` is the adjoint of `q_(s+1)`,
+/// on exit that of `q_s`; parameter adjoints accumulate into `bar`. `energy_weight` is
+/// `0.005/S`, the weight of this substep's power `sum_i |F_i|·|v_i|` in the loss.
+fn substep_adjoint(
+    robot: &Robot<f64>,
+    world: &World,
+    q: &State<f64>,
+    record: &SubstepRecord<f64>,
+    energy_weight: f64,
+    q_bar: &mut StateAdjoint,
+    bar: &mut RobotAdjoint,
+) {
+    let zero = Vec3f::new(0.0, 0.0, 0.0);
+    // p' = p + h·v',  v' = v + h·a
+    let mut accel_bar = [zero; N_SPHERES];
+    for j in 0..N_SPHERES {
+        q_bar.vel[j] += q_bar.pos[j].scale(H);
+        accel_bar[j] = q_bar.vel[j].scale(H);
+    }
+    let g = world.gravity;
+    let mut contact_bar = [zero; N_SPHERES];
+    let mut force_bar = [zero; N_LEGS];
+
+    // Body: a_b = (-sum_i F_i + F_contact_b)/m_b + g_vec
+    let m_b = robot.mass[BODY];
+    let per_mass = accel_bar[BODY].scale(1.0 / m_b);
+    contact_bar[BODY] += per_mass;
+    for f in force_bar.iter_mut() {
+        *f -= per_mass;
+    }
+    bar.mass[BODY] -= per_mass.dot(record.accel[BODY] - g);
+
+    let (sin_a, cos_a) = (SLOPE_ANGLE.sin(), SLOPE_ANGLE.cos());
+    for i in 0..N_LEGS {
+        let j = 1 + i;
+        let m = robot.mass[j];
+        let act = &record.actuator[i];
+        // a_i = (F_i + F_contact_i)/m_i + g_vec
+        let per_mass = accel_bar[j].scale(1.0 / m);
+        force_bar[i] += per_mass;
+        contact_bar[j] += per_mass;
+        bar.mass[j] -= per_mass.dot(record.accel[j] - g);
+
+        // Power |F_i|·|v_i| (|F_i| = a_max·m_i when capped).
+        if act.capped {
+            bar.mass[j] += energy_weight * act.speed * world.force_cap;
+        } else if act.force_norm > 0.0 {
+            force_bar[i] += act.force.scale(energy_weight * act.speed / act.force_norm);
+        }
+        if act.speed > 0.0 {
+            q_bar.vel[j] += q.vel[j].scale(energy_weight * act.force_norm / act.speed);
+        }
+
+        // Cap: F = Fu·(a_max·m/|Fu|).
+        let uncapped_bar = if act.capped {
+            let n = act.uncapped_norm;
+            let unit = act.uncapped.scale(1.0 / n);
+            let along = force_bar[i].dot(unit);
+            bar.mass[j] += world.force_cap * along;
+            (force_bar[i] - unit.scale(along)).scale(world.force_cap * m / n)
+        } else {
+            force_bar[i]
+        };
+
+        // Fu = N/(1 + beta),  N = Kp·(p_b + o - p_i) + Kd·(v_b + do - v_i) - beta·G
+        let beta = act.beta;
+        let numerator_bar = uncapped_bar.scale(1.0 / (1.0 + beta));
+        let mut beta_bar = -uncapped_bar.dot(act.uncapped) / (1.0 + beta);
+        let offset_bar = numerator_bar.scale(KP);
+        let rate_bar = numerator_bar.scale(KD);
+        q_bar.pos[BODY] += offset_bar;
+        q_bar.pos[j] -= offset_bar;
+        q_bar.vel[BODY] += rate_bar;
+        q_bar.vel[j] -= rate_bar;
+        beta_bar -= numerator_bar.dot(act.other_forces);
+        let other_bar = numerator_bar.scale(-beta);
+        // beta = h·Kd/m
+        bar.mass[j] -= beta_bar * beta / m;
+        // G = F_contact + m·g_vec
+        contact_bar[j] += other_bar;
+        bar.mass[j] += other_bar.dot(g);
+
+        // o_i and do_i/dt
+        bar.stance_half_length += LEG_SIGN_X[i] * offset_bar.x;
+        bar.stance_half_width += LEG_SIGN_Y[i] * offset_bar.y;
+        bar.radius[j] += offset_bar.z;
+        let (sp, cp) = (act.sin_psi, act.cos_psi);
+        bar.stride_amplitude += offset_bar.x * sin_a * sp + offset_bar.z * cos_a * cp
+            + rate_bar.x * OMEGA * sin_a * cp
+            - rate_bar.z * OMEGA * cos_a * sp;
+        let a = robot.stride_amplitude;
+        bar.phase[i] += a
+            * (offset_bar.x * sin_a * cp - offset_bar.z * cos_a * sp
+                - rate_bar.x * OMEGA * sin_a * sp
+                - rate_bar.z * OMEGA * cos_a * cp);
+    }
+
+    for j in 0..N_SPHERES {
+        contact_adjoint(robot, j, q, &record.contact[j], contact_bar[j], q_bar, bar);
+    }
+}
+
+/// The vector–Jacobian product of [`crate::sim::substep::ground_contact`] for sphere `j`.
+fn contact_adjoint(
+    robot: &Robot<f64>,
+    j: usize,
+    q: &State<f64>,
+    contact: &Contact<f64>,
+    force_bar: Vec3f,
+    q_bar: &mut StateAdjoint,
+    bar: &mut RobotAdjoint,
+) {
+    let (m, p, v) = (robot.mass[j], q.pos[j], q.vel[j]);
+    let normal = contact.force.z;
+    let mut normal_bar = force_bar.z;
+    match contact.branch {
+        ContactBranch::Free | ContactBranch::Unloaded => return,
+        ContactBranch::Viscous => {
+            // ft = -vt·m/tau_f
+            q_bar.vel[j].x -= force_bar.x * m / FRICTION_TIME;
+            q_bar.vel[j].y -= force_bar.y * m / FRICTION_TIME;
+            bar.mass[j] -= (force_bar.x * v.x + force_bar.y * v.y) / FRICTION_TIME;
+        }
+        ContactBranch::Sliding => {
+            // ft = -mu·fn·vt/|vt|
+            let speed = (v.x * v.x + v.y * v.y).sqrt();
+            let (tx, ty) = (v.x / speed, v.y / speed);
+            let along = force_bar.x * tx + force_bar.y * ty;
+            normal_bar -= FRICTION_COEFFICIENT * along;
+            let k = FRICTION_COEFFICIENT * normal / speed;
+            q_bar.vel[j].x -= k * (force_bar.x - tx * along);
+            q_bar.vel[j].y -= k * (force_bar.y - ty * along);
+        }
+    }
+    // fn = m·pen·(K_c - D_c·vz),  pen = r - z
+    let penetration = robot.radius[j] - p.z;
+    let stiffness = CONTACT_STIFFNESS - CONTACT_DAMPING * v.z;
+    bar.mass[j] += normal_bar * penetration * stiffness;
+    let penetration_bar = normal_bar * m * stiffness;
+    q_bar.vel[j].z -= normal_bar * m * penetration * CONTACT_DAMPING;
+    bar.radius[j] += penetration_bar;
+    q_bar.pos[j].z -= penetration_bar;
+}

@@ -1,0 +1,60 @@
+//! The physical robot of a design: what the simulator reads from `theta` (SPEC 2–3, 5).
+
+use crate::math::Scalar;
+use crate::model::constants::{N_LEGS, N_SPHERES};
+use crate::model::design::{
+    theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH,
+    STRIDE_AMPLITUDE,
+};
+use crate::model::mass::masses;
+
+/// The robot a design describes, in sphere order (body, FL, FR, BL, BR) where indexed by sphere.
+#[derive(Debug, Clone, Copy)]
+pub struct Robot<T> {
+    /// Radii `r_b, r_FL, r_FR, r_BL, r_BR`, m.
+    pub radius: [T; N_SPHERES],
+    /// Masses `m_b, m_FL, m_FR, m_BL, m_BR`, kg (summing to 12).
+    pub mass: [T; N_SPHERES],
+    /// Stance half-length `s_x`, m.
+    pub stance_half_length: T,
+    /// Stance half-width `s_y`, m.
+    pub stance_half_width: T,
+    /// Stride amplitude `A`, m.
+    pub stride_amplitude: T,
+    /// Phase offsets `phi_FL = 0, phi_FR, phi_BL, phi_BR`, rad.
+    pub phase: [T; N_LEGS],
+    /// `sin(phi_i)`, precomputed.
+    pub sin_phase: [T; N_LEGS],
+    /// `cos(phi_i)`, precomputed.
+    pub cos_phase: [T; N_LEGS],
+}
+
+impl<T: Scalar> Robot<T> {
+    /// The robot of a raw design vector `u`.
+    pub fn from_raw(raw: &[T; N_PARAMS]) -> Self {
+        Self::from_theta(&theta_of(raw))
+    }
+
+    /// The robot of a physical design `theta`.
+    pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
+        let radius: [T; N_SPHERES] = std::array::from_fn(|j| {
+            if j == 0 {
+                theta[BODY_RADIUS]
+            } else {
+                theta[LEG_RADIUS + j - 1]
+            }
+        });
+        let phase: [T; N_LEGS] =
+            std::array::from_fn(|i| if i == 0 { T::constant(0.0) } else { theta[PHASE + i - 1] });
+        Self {
+            radius,
+            mass: masses(&radius),
+            stance_half_length: theta[STANCE_HALF_LENGTH],
+            stance_half_width: theta[STANCE_HALF_WIDTH],
+            stride_amplitude: theta[STRIDE_AMPLITUDE],
+            phase,
+            sin_phase: std::array::from_fn(|i| phase[i].sin()),
+            cos_phase: std::array::from_fn(|i| phase[i].cos()),
+        }
+    }
+}

@@ -71,7 +71,7 @@ mod tests {
 
     #[test]
     fn golden_centre_masses() {
-        let m = masses(&[0.2, 0.125, 0.125, 0.125, 0.125]);
+        let m = masses(&[0.2f64, 0.125, 0.125, 0.125, 0.125]);
         assert!((m[0] - 9.860199714693294).abs() < 1e-13);
         assert!((m[1] - 0.5349500713266762).abs() < 1e-13);
     }

@@ -3,6 +3,7 @@
 
 pub mod constants;
 pub mod design;
+pub mod design_file;
 pub mod environment;
 pub mod mass;
 

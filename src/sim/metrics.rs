@@ -101,3 +101,95 @@ impl MetricsAccumulator {
         }
     }
 }
+
+/// The survivor thresholds of SPEC 10 (all configurable; the report states the ones used).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurvivorCriteria {
+    /// A survivor climbs more than this, m (SPEC: 0.5).
+    pub min_d_x: f64,
+    /// Body in ground contact in at most this fraction of substeps (SPEC: 0.10).
+    pub max_body_contact_frac: f64,
+    /// Body penetration never above this, m (SPEC: 0.01).
+    pub max_body_penetration: f64,
+    /// No two legs ever overlap by more than this, m (SPEC: 0.01).
+    pub max_leg_overlap: f64,
+}
+
+impl Default for SurvivorCriteria {
+    fn default() -> Self {
+        Self { min_d_x: 0.5, max_body_contact_frac: 0.10, max_body_penetration: 0.01, max_leg_overlap: 0.01 }
+    }
+}
+
+/// Whether a trajectory survives, and if not, every reason why not.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Verdict {
+    /// All criteria hold.
+    pub survivor: bool,
+    /// One line per criterion that failed (empty for a survivor).
+    pub reasons: Vec<String>,
+}
+
+impl SurvivorCriteria {
+    /// Judge a trajectory from its net displacement `d_x` and its metrics.
+    pub fn judge(&self, d_x: f64, m: &Metrics) -> Verdict {
+        let mut reasons = Vec::new();
+        if !(d_x > self.min_d_x) {
+            reasons.push(format!("climbed d_x = {d_x:.3} m, not more than {} m", self.min_d_x));
+        }
+        if !(m.body_contact_frac <= self.max_body_contact_frac) {
+            reasons.push(format!(
+                "body dragged: on the ground in {:.1}% of substeps (limit {:.1}%)",
+                100.0 * m.body_contact_frac,
+                100.0 * self.max_body_contact_frac
+            ));
+        }
+        if !(m.body_pen_max <= self.max_body_penetration) {
+            reasons.push(format!(
+                "body sank {:.4} m into the ground (limit {} m)",
+                m.body_pen_max, self.max_body_penetration
+            ));
+        }
+        if !(m.leg_overlap_max <= self.max_leg_overlap) {
+            reasons.push(format!(
+                "legs collided: overlap {:.4} m (limit {} m)",
+                m.leg_overlap_max, self.max_leg_overlap
+            ));
+        }
+        Verdict { survivor: reasons.is_empty(), reasons }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn clean() -> Metrics {
+        Metrics {
+            body_contact_frac: 0.0,
+            body_pen_max: 0.0,
+            leg_overlap_max: -0.1,
+            flight_frac: 0.2,
+            leg_contact_frac: [0.5; 4],
+            leg_normal_force_mean: [10.0; 4],
+        }
+    }
+
+    #[test]
+    fn survivor_needs_every_criterion() {
+        let c = SurvivorCriteria::default();
+        assert!(c.judge(0.6, &clean()).survivor);
+        assert!(!c.judge(0.5, &clean()).survivor, "d_x must exceed 0.5 strictly");
+        let mut m = clean();
+        m.body_contact_frac = 0.11;
+        m.leg_overlap_max = 0.02;
+        let v = c.judge(0.6, &m);
+        assert!(!v.survivor);
+        assert_eq!(v.reasons.len(), 2, "{:?}", v.reasons);
+        m = clean();
+        m.body_pen_max = 0.0101;
+        assert!(!c.judge(1.0, &m).survivor);
+        assert!(!c.judge(f64::NAN, &clean()).survivor, "NaN never survives");
+    }
+}

@@ -17,7 +17,7 @@ pub mod trajectory;
 
 pub use adjoint::{evaluate_with_gradient, Gradient};
 pub use loss::LossTerms;
-pub use metrics::Metrics;
+pub use metrics::{Metrics, SurvivorCriteria, Verdict};
 pub use robot::Robot;
 pub use rollout::{evaluate, Evaluation};
 

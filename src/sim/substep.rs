@@ -305,7 +305,7 @@ mod tests {
     #[test]
     fn friction_never_exceeds_the_coulomb_cone() {
         for vx in [1e-6, 1e-3, 0.01, 0.1, 1.0, 10.0] {
-            let c = ground_contact(2.0, 0.1, Vec3::new(0.0, 0.0, 0.09), Vec3::new(vx, -0.3 * vx, 0.0));
+            let c = ground_contact(2.0f64, 0.1, Vec3::new(0.0, 0.0, 0.09), Vec3::new(vx, -0.3 * vx, 0.0));
             let ft = (c.force.x * c.force.x + c.force.y * c.force.y).sqrt();
             assert!(ft <= FRICTION_COEFFICIENT * c.force.z * (1.0 + 1e-14), "{vx}: {ft}");
             assert!(c.force.x < 0.0 && c.force.y > 0.0, "friction opposes sliding");

@@ -1,0 +1,184 @@
+//! `spheropod simulate` and `spheropod grad`: evaluate designs from a file, in parallel.
+
+use super::{parse_force_cap, parse_gravity, parse_positive, CliResult, Failure};
+use clap::Args;
+use rayon::prelude::*;
+use serde_json::json;
+use spheropod::model::design_file::load_designs;
+use spheropod::model::{Design, PARAM_NAMES};
+use spheropod::sim::trajectory::record;
+use spheropod::sim::{evaluate, evaluate_with_gradient, Evaluation, Gradient, Scenario};
+use std::path::{Path, PathBuf};
+
+/// Where and how to simulate.
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Design file: {"raw": [11 numbers]}, {"theta": [11 numbers]}, or a JSON array of them.
+    #[arg(long, value_name = "FILE")]
+    pub design: PathBuf,
+    /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
+    #[arg(long, value_name = "G", value_parser = parse_gravity, allow_hyphen_values = true)]
+    pub gravity: f64,
+    /// Force cap a_max, N/kg.
+    #[arg(long, value_name = "A", value_parser = parse_force_cap, allow_hyphen_values = true)]
+    pub force_cap: f64,
+    /// Control steps T (4 substeps each).
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_positive, allow_hyphen_values = true)]
+    pub steps: usize,
+    /// One JSON object per design, one per line, instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `spheropod simulate`.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Write the trajectory (positions, velocities, forces) as CSV; with several designs,
+    /// design k goes to OUT with "-k" before the extension.
+    #[arg(long, value_name = "OUT")]
+    pub trajectory: Option<PathBuf>,
+    /// Record every N-th substep in the trajectory (4 = once per control step).
+    #[arg(long, value_name = "N", default_value = "4", value_parser = parse_positive)]
+    pub stride: usize,
+}
+
+/// Arguments of `spheropod grad`.
+#[derive(Args, Debug)]
+pub struct GradArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+}
+
+fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
+    let designs = load_designs(&args.design)?;
+    let scenario = Scenario { gravity: args.gravity, force_cap: args.force_cap, steps: args.steps };
+    scenario.validate()?;
+    Ok((designs, scenario))
+}
+
+fn trajectory_path(out: &Path, k: usize, n: usize) -> PathBuf {
+    if n == 1 {
+        return out.to_path_buf();
+    }
+    let stem = out.file_stem().and_then(|s| s.to_str()).unwrap_or("trajectory");
+    let name = match out.extension().and_then(|e| e.to_str()) {
+        Some(ext) => format!("{stem}-{k}.{ext}"),
+        None => format!("{stem}-{k}"),
+    };
+    out.with_file_name(name)
+}
+
+/// The JSON object of one evaluated design.
+pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evaluation, g: Option<&Gradient>) -> serde_json::Value {
+    let mut v = json!({
+        "design": k,
+        "gravity": scenario.gravity,
+        "force_cap": scenario.force_cap,
+        "steps": scenario.steps,
+        "raw": design.raw,
+        "theta": design.theta(),
+        "masses": e.masses,
+        "loss": e.loss,
+        "dx": e.terms.d_x,
+        "terms": e.terms,
+        "metrics": e.metrics,
+    });
+    if let Some(g) = g {
+        v["grad_raw"] = json!(g.raw);
+        v["grad_theta"] = json!(g.theta);
+    }
+    v
+}
+
+fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
+    println!(
+        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps)",
+        scenario.gravity,
+        scenario.force_cap,
+        scenario.steps,
+        scenario.substeps()
+    );
+    println!(
+        "{:>6} {:>12} {:>9} {:>8} {:>10} {:>9} {:>9} {:>8} {:>8} {:>9}",
+        "design", "loss", "d_x m", "z_bar m", "e_b2 m²", "vz2", "E W", "m_b kg", "flight", "survivor"
+    );
+    let criteria = spheropod::sim::SurvivorCriteria::default();
+    for (k, (_, e, _)) in rows.iter().enumerate() {
+        let t = &e.terms;
+        println!(
+            "{:>6} {:>12.6} {:>9.4} {:>8.4} {:>10.3e} {:>9.4} {:>9.3} {:>8.3} {:>7.1}% {:>9}",
+            k,
+            e.loss,
+            t.d_x,
+            t.z_bar,
+            t.e_b2,
+            t.vz2,
+            t.energy,
+            e.masses[0],
+            100.0 * e.metrics.flight_frac,
+            if criteria.judge(t.d_x, &e.metrics).survivor { "yes" } else { "no" }
+        );
+    }
+    for (k, (_, _, g)) in rows.iter().enumerate() {
+        if let Some(g) = g {
+            println!("\ndesign {k} gradient");
+            println!("{:>8} {:>14} {:>14}", "param", "dL/du", "dL/dtheta");
+            for j in 0..PARAM_NAMES.len() {
+                println!("{:>8} {:>14.6e} {:>14.6e}", PARAM_NAMES[j], g.raw[j], g.theta[j]);
+            }
+        }
+    }
+}
+
+fn emit(args: &ScenarioArgs, scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
+    if args.json {
+        for (k, (d, e, g)) in rows.iter().enumerate() {
+            println!("{}", evaluation_json(k, d, scenario, e, g.as_ref()));
+        }
+    } else {
+        print_table(scenario, rows);
+    }
+}
+
+/// `spheropod simulate`.
+pub fn simulate(args: SimulateArgs) -> CliResult {
+    let (designs, scenario) = load(&args.scenario)?;
+    let n = designs.len();
+    let rows: Vec<(Design, Evaluation, Option<Gradient>)> = match &args.trajectory {
+        None => designs.par_iter().map(|d| (*d, evaluate(d, &scenario), None)).collect(),
+        Some(out) => {
+            let results: Vec<_> = designs
+                .par_iter()
+                .enumerate()
+                .map(|(k, d)| {
+                    let (e, traj) = record(d, &scenario, args.stride);
+                    let path = trajectory_path(out, k, n);
+                    let file = std::fs::File::create(&path)
+                        .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                    traj.write_csv(std::io::BufWriter::new(file))
+                        .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                    Ok::<_, String>((*d, e, None))
+                })
+                .collect();
+            results.into_iter().collect::<Result<_, _>>()?
+        }
+    };
+    emit(&args.scenario, &scenario, &rows);
+    Ok(())
+}
+
+/// `spheropod grad`.
+pub fn grad(args: GradArgs) -> CliResult {
+    let (designs, scenario) = load(&args.scenario)?;
+    let rows: Vec<_> = designs
+        .par_iter()
+        .map(|d| {
+            let (e, g) = evaluate_with_gradient(d, &scenario);
+            (*d, e, Some(g))
+        })
+        .collect();
+    emit(&args.scenario, &scenario, &rows);
+    Ok(())
+}

@@ -1,0 +1,76 @@
+//! One finished trial as plain data: what the store keeps and the analyses read.
+//!
+//! The analyses (`crate::analysis`) work on `&[TrialRecord]`, never on the database, so they
+//! test on synthetic records.
+
+use crate::model::constants::N_SPHERES;
+use crate::model::design::N_PARAMS;
+use crate::sim::{LossTerms, Metrics};
+use serde::{Deserialize, Serialize};
+
+/// How a trial ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum TrialStatus {
+    /// The trial ran to the end and its final design was evaluated.
+    Done,
+    /// The trial ended with a non-finite loss or a panic; the reason says which.
+    Failed(String),
+}
+
+/// One finished trial of the study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialRecord {
+    /// Environment name as in SPEC 10 (`Titan`, ..., `Earth`), or a custom name.
+    pub environment: String,
+    /// Gravity `g`, m/s².
+    pub gravity: f64,
+    /// Force cap `a_max`, N/kg.
+    pub force_cap: f64,
+    /// Seed index within (environment, force cap), from 0.
+    pub seed: u64,
+    /// `adam` or `sgd`.
+    pub optimizer: String,
+    /// Iterations `K`.
+    pub iters: usize,
+    /// Horizon `T` (control steps).
+    pub steps: usize,
+    /// How the trial ended.
+    pub status: TrialStatus,
+    /// The starting raw design `u`.
+    pub initial_raw: [f64; N_PARAMS],
+    /// The final raw design `u`.
+    pub design_raw: [f64; N_PARAMS],
+    /// The final physical design `theta`.
+    pub design_theta: [f64; N_PARAMS],
+    /// Masses of the final design (body, FL, FR, BL, BR), kg.
+    pub masses: [f64; N_SPHERES],
+    /// The final design's loss.
+    pub final_loss: f64,
+    /// The final design's loss terms.
+    pub terms: LossTerms<f64>,
+    /// The final design's trajectory metrics.
+    pub metrics: Metrics,
+    /// Whether the final design survives (SPEC 10, with the study's thresholds).
+    pub survivor: bool,
+    /// The loss at each iteration `k = 0..K-1` (before that iteration's update).
+    pub loss_curve: Vec<f64>,
+    /// `dL/du` at the first iteration.
+    pub first_grad_raw: [f64; N_PARAMS],
+    /// `dL/dtheta` at the first iteration (the gradient map of SPEC 10).
+    pub first_grad_theta: [f64; N_PARAMS],
+    /// Updates skipped for a non-finite gradient.
+    pub skipped_updates: usize,
+    /// Wall time of the trial, s.
+    pub seconds: f64,
+}
+
+impl TrialRecord {
+    /// The final design's displacement `d_x`, m.
+    pub fn d_x(&self) -> f64 {
+        self.terms.d_x
+    }
+    /// Body mass fraction `m_b / M`.
+    pub fn body_mass_fraction(&self) -> f64 {
+        self.masses[0] / crate::model::constants::TOTAL_MASS
+    }
+}

@@ -1,0 +1,140 @@
+//! The `simulate` and `grad` commands from the real binary: output formats, and every bad
+//! input ending in one line naming the file or the field, with exit code 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn spheropod(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spheropod")).args(args).output().expect("run spheropod")
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const CENTRE: &str = r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#;
+
+/// The command fails with exit code 2 and a single stderr line containing every `needle`.
+fn assert_fails(out: &Output, needles: &[&str]) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
+    assert!(stderr.starts_with("error: "), "{stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "'{n}' missing from: {stderr}");
+    }
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn grad_json_has_every_field_and_one_line_per_design_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(
+        dir.path(),
+        "two.json",
+        r#"[{"raw": [0,0,0,0,0,0,0,0,3.14,3.14,0]}, {"theta": [0.05,0.2,0.1,0.15,0.25,0.3,0.2,0.1,1,2,3]}]"#,
+    );
+    let out = spheropod(&["grad", "--design", f.to_str().unwrap(), "--gravity", "Mars", "--force-cap", "60", "--steps", "50", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 2);
+    for (k, v) in lines.iter().enumerate() {
+        assert_eq!(v["design"], k);
+        assert_eq!(v["gravity"], 3.71);
+        for key in ["loss", "dx", "terms", "metrics", "grad_raw", "grad_theta", "masses", "raw", "theta"] {
+            assert!(!v[key].is_null(), "missing {key}");
+        }
+        for t in ["d_x", "z_bar", "e_b2", "vz2", "E"] {
+            assert!(v["terms"][t].is_f64(), "missing term {t}");
+        }
+        for m in ["body_contact_frac", "body_pen_max", "leg_overlap_max", "flight_frac", "leg_contact_frac", "leg_normal_force_mean"] {
+            assert!(!v["metrics"][m].is_null(), "missing metric {m}");
+        }
+        assert_eq!(v["grad_raw"].as_array().unwrap().len(), 11);
+        assert_eq!(v["grad_theta"].as_array().unwrap().len(), 11);
+    }
+    assert!((lines[1]["theta"][0].as_f64().unwrap() - 0.05).abs() < 1e-12, "input order is kept");
+}
+
+#[test]
+fn simulate_prints_a_table_and_writes_a_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "c.json", CENTRE);
+    let traj = dir.path().join("traj.csv");
+    let out = spheropod(&[
+        "simulate", "--design", f.to_str().unwrap(), "--gravity", "earth", "--force-cap", "30",
+        "--steps", "100", "--trajectory", traj.to_str().unwrap(), "--stride", "8",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(table.contains("loss") && table.contains("survivor"), "{table}");
+    let csv = std::fs::read_to_string(traj).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows.len(), 1 + 400 / 8);
+    assert!(rows[0].starts_with("substep,time,pos_body_x"));
+    assert_eq!(rows[0].split(',').count(), rows[1].split(',').count());
+}
+
+#[test]
+fn the_json_loss_matches_the_golden_case() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "c.json", CENTRE);
+    let out = spheropod(&["simulate", "--design", f.to_str().unwrap(), "--gravity", "3.71", "--force-cap", "60", "--steps", "200", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let loss = v["loss"].as_f64().unwrap();
+    assert!((loss - -0.012397297726089482).abs() < 1e-9 * 0.0124, "{loss}");
+}
+
+#[test]
+fn bad_design_files_name_the_file_and_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("short.json", r#"{"raw": [0,0,0]}"#, &["short.json", "field raw", "found 3"]),
+        ("text.json", r#"{"raw": [0,0,"zero",0,0,0,0,0,1,2,3]}"#, &["text.json", "raw[2]"]),
+        ("nan.json", r#"{"raw": [NaN,0,0,0,0,0,0,0,1,2,3]}"#, &["nan.json", "not valid JSON"]),
+        ("inf.json", r#"{"raw": [0,1e999,0,0,0,0,0,0,1,2,3]}"#, &["inf.json"]),
+        ("bounds.json", r#"{"theta": [0.1,0.1,0.1,0.1,0.2,0.5,0.2,0.1,1,2,3]}"#, &["bounds.json", "theta[5]", "s_x"]),
+        ("second.json", r#"[{"raw": [0,0,0,0,0,0,0,0,1,2,3]}, {"theta": [0.1,0.1,0.1,0.1,0.2,0.2,0.2,0.01,1,2,3]}]"#, &["second.json", "design 1", "theta[7]"]),
+        ("neither.json", r#"{"design": [0]}"#, &["neither.json", "design"]),
+        ("empty.json", "", &["empty.json", "not valid JSON"]),
+    ];
+    for (name, text, needles) in cases {
+        let f = write(dir.path(), name, text);
+        for cmd in ["simulate", "grad"] {
+            let out = spheropod(&[cmd, "--design", f.to_str().unwrap(), "--gravity", "1.62", "--force-cap", "60", "--steps", "10"]);
+            assert_fails(&out, needles);
+        }
+    }
+    let missing = dir.path().join("missing.json");
+    let out = spheropod(&["simulate", "--design", missing.to_str().unwrap(), "--gravity", "1.62", "--force-cap", "60"]);
+    assert_fails(&out, &["missing.json", "cannot read"]);
+}
+
+#[test]
+fn bad_conditions_name_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "c.json", CENTRE);
+    let f = f.to_str().unwrap();
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["--gravity", "0", "--force-cap", "60"], &["--gravity"]),
+        (&["--gravity", "-9.81", "--force-cap", "60"], &["--gravity"]),
+        (&["--gravity", "pluto", "--force-cap", "60"], &["--gravity", "pluto"]),
+        (&["--gravity", "nan", "--force-cap", "60"], &["--gravity"]),
+        (&["--gravity", "earth", "--force-cap", "0"], &["--force-cap"]),
+        (&["--gravity", "earth", "--force-cap", "-30"], &["--force-cap"]),
+        (&["--gravity", "earth", "--force-cap", "inf"], &["--force-cap"]),
+        (&["--gravity", "earth", "--force-cap", "60", "--steps", "0"], &["--steps"]),
+        (&["--gravity", "earth", "--force-cap", "60", "--steps", "-5"], &["--steps"]),
+        (&["--gravity", "earth", "--force-cap", "60", "--steps", "ten"], &["--steps"]),
+    ];
+    for (args, needles) in cases {
+        for cmd in ["simulate", "grad"] {
+            let mut all = vec![cmd, "--design", f];
+            all.extend_from_slice(args);
+            assert_fails(&spheropod(&all), needles);
+        }
+    }
+}

@@ -141,7 +141,7 @@ fn loss_terms_match_a_hand_computation_on_a_short_trajectory() {
         let mut power = Vec::new();
         let mut normal = [0.0; N_LEGS];
         let mut contacts = [0usize; N_LEGS];
-        let (terms, metrics) = rollout(&robot, &scenario, |_, q, rec, next| {
+        let (terms, metrics) = spheropod::sim::rollout::rollout_with_metrics(&robot, &scenario, |_, q, rec, next| {
             let mut p = 0.0;
             for i in 0..N_LEGS {
                 let f = rec.actuator[i].force;

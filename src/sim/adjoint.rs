@@ -28,7 +28,8 @@ use crate::model::design::{
 use crate::model::mass::mass_jacobian;
 use crate::model::Design;
 use crate::sim::robot::Robot;
-use crate::sim::rollout::{rollout, Evaluation};
+use crate::sim::loss::LossTerms;
+use crate::sim::rollout::{rollout, rollout_with_metrics, Evaluation};
 use crate::sim::substep::{substep, Contact, ContactBranch, State, SubstepRecord, World};
 use crate::sim::Scenario;
 use serde::{Deserialize, Serialize};
@@ -60,15 +61,34 @@ struct StateAdjoint {
     vel: [Vec3f; N_SPHERES],
 }
 
-/// Evaluate a design and the exact gradient of its loss.
+/// Evaluate a design (loss, terms, metrics) and the exact gradient of its loss.
 pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluation, Gradient) {
     let robot = Robot::<f64>::from_raw(&design.raw);
+    let mut states: Vec<State<f64>> = Vec::with_capacity(scenario.substeps() + 1);
+    states.push(State::initial(&robot));
+    let (terms, metrics) = rollout_with_metrics(&robot, scenario, |_, _, _, next| states.push(*next));
+    let evaluation = Evaluation { loss: terms.loss(), terms, metrics, masses: robot.mass };
+    let gradient = reverse_pass(design, scenario, &robot, &states);
+    (evaluation, gradient)
+}
+
+/// The loss terms and the exact gradient, without the trajectory metrics: what one
+/// optimiser iteration needs, and the fastest way to get it.
+pub fn loss_and_gradient(design: &Design, scenario: &Scenario) -> (LossTerms<f64>, Gradient) {
+    let robot = Robot::<f64>::from_raw(&design.raw);
+    let mut states: Vec<State<f64>> = Vec::with_capacity(scenario.substeps() + 1);
+    states.push(State::initial(&robot));
+    let terms = rollout(&robot, scenario, |_, _, _, next| states.push(*next));
+    let gradient = reverse_pass(design, scenario, &robot, &states);
+    (terms, gradient)
+}
+
+/// The reverse pass over the stored states `q_0..q_S` of a forward pass.
+fn reverse_pass(design: &Design, scenario: &Scenario, robot: &Robot<f64>, states: &[State<f64>]) -> Gradient {
+    let robot = *robot;
     let world = World::new(scenario.gravity, scenario.force_cap);
     let substeps = scenario.substeps();
-    let mut states: Vec<State<f64>> = Vec::with_capacity(substeps + 1);
-    states.push(State::initial(&robot));
-    let (terms, metrics) = rollout(&robot, scenario, |_, _, _, next| states.push(*next));
-    let evaluation = Evaluation { loss: terms.loss(), terms, metrics, masses: robot.mass };
+    debug_assert_eq!(states.len(), substeps + 1);
 
     let n = substeps as f64;
     let mut bar = RobotAdjoint::default();
@@ -100,7 +120,7 @@ pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluati
         bar.radius[1 + i] += q_bar.pos[1 + i].z;
     }
 
-    (evaluation, gradient_of(&design.raw, &robot, &bar))
+    gradient_of(&design.raw, &robot, &bar)
 }
 
 /// Accumulate the adjoint of `weight · x_CoM(q)` with `x_CoM = sum_j m_j·x_j / M`.

@@ -15,7 +15,7 @@ pub mod rollout;
 pub mod substep;
 pub mod trajectory;
 
-pub use adjoint::{evaluate_with_gradient, Gradient};
+pub use adjoint::{evaluate_with_gradient, loss_and_gradient, Gradient};
 pub use loss::LossTerms;
 pub use metrics::{Metrics, SurvivorCriteria, Verdict};
 pub use robot::Robot;

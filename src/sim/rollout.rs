@@ -26,8 +26,8 @@ pub struct Evaluation {
 }
 
 /// Run the forward pass of a robot, calling `observe(s, q_s, record_s, q_(s+1))` after every
-/// substep, and return the loss terms and the metrics.
-pub fn rollout<T, F>(robot: &Robot<T>, scenario: &Scenario, mut observe: F) -> (LossTerms<T>, Metrics)
+/// substep, and return the loss terms.
+pub fn rollout<T, F>(robot: &Robot<T>, scenario: &Scenario, mut observe: F) -> LossTerms<T>
 where
     T: Scalar,
     F: FnMut(usize, &State<T>, &SubstepRecord<T>, &State<T>),
@@ -35,7 +35,6 @@ where
     let world = World::new(scenario.gravity, scenario.force_cap);
     let substeps = scenario.substeps();
     let q0 = State::initial(robot);
-    let mut metrics = MetricsAccumulator::new(robot, &q0);
     let zero = T::constant(0.0);
     let (mut z_sum, mut e_sum, mut vz_sum, mut power_sum) = (zero, zero, zero, zero);
     let mut q = q0;
@@ -46,29 +45,42 @@ where
         let e = next.pos[BODY].z - H_REF;
         e_sum += e * e;
         vz_sum += next.vel[BODY].z * next.vel[BODY].z;
-        metrics.observe(robot, &record, &next);
         observe(s, &q, &record, &next);
         q = next;
     }
     let n = substeps as f64;
-    let terms = LossTerms {
+    LossTerms {
         d_x: q.centre_of_mass(robot).x - q0.centre_of_mass(robot).x,
         z_bar: z_sum / n,
         e_b2: e_sum / n,
         vz2: vz_sum / n,
         energy: power_sum / n,
-    };
+    }
+}
+
+/// Run the forward pass and also accumulate the SPEC 10 metrics, calling `observe` as
+/// [`rollout`] does.
+pub fn rollout_with_metrics<T, F>(robot: &Robot<T>, scenario: &Scenario, mut observe: F) -> (LossTerms<T>, Metrics)
+where
+    T: Scalar,
+    F: FnMut(usize, &State<T>, &SubstepRecord<T>, &State<T>),
+{
+    let mut metrics = MetricsAccumulator::new(robot, &State::initial(robot));
+    let terms = rollout(robot, scenario, |s, q, record, next| {
+        metrics.observe(robot, record, next);
+        observe(s, q, record, next);
+    });
     (terms, metrics.finish())
 }
 
 /// The loss terms of a raw design vector over any scalar (the dual-number oracle's entry point).
 pub fn loss_terms<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> LossTerms<T> {
-    rollout(&Robot::from_raw(raw), scenario, |_, _, _, _| {}).0
+    rollout(&Robot::from_raw(raw), scenario, |_, _, _, _| {})
 }
 
 /// Evaluate a design: loss, terms and metrics, no gradient.
 pub fn evaluate(design: &Design, scenario: &Scenario) -> Evaluation {
     let robot = Robot::<f64>::from_raw(&design.raw);
-    let (terms, metrics) = rollout(&robot, scenario, |_, _, _, _| {});
+    let (terms, metrics) = rollout_with_metrics(&robot, scenario, |_, _, _, _| {});
     Evaluation { loss: terms.loss(), terms, metrics, masses: robot.mass }
 }

@@ -5,7 +5,7 @@ use crate::math::Vec3f;
 use crate::model::constants::{H, N_LEGS, N_SPHERES};
 use crate::model::Design;
 use crate::sim::robot::Robot;
-use crate::sim::rollout::{rollout, Evaluation};
+use crate::sim::rollout::{rollout_with_metrics, Evaluation};
 use crate::sim::Scenario;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -43,7 +43,7 @@ pub fn record(design: &Design, scenario: &Scenario, stride: usize) -> (Evaluatio
     let stride = stride.max(1);
     let robot = Robot::<f64>::from_raw(&design.raw);
     let mut frames = Vec::new();
-    let (terms, metrics) = rollout(&robot, scenario, |s, q, rec, _| {
+    let (terms, metrics) = rollout_with_metrics(&robot, scenario, |s, q, rec, _| {
         if s % stride == 0 {
             frames.push(Frame {
                 substep: s,

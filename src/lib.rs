@@ -15,6 +15,7 @@
 //! - [`report`]: figures, tables, the HTML page and animations (SPEC 11–12).
 #![warn(missing_docs)]
 
+pub mod analysis;
 pub mod math;
 pub mod model;
 pub mod sim;

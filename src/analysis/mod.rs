@@ -1,0 +1,171 @@
+//! The post-hoc analyses of SPEC 10, as pure functions on `&[TrialRecord]`.
+//!
+//! - [`survivors`]: who survives under the study's thresholds, and why the others do not.
+//! - [`morphology`]: body mass fraction `m_b / M` and body radius `r_b` among survivors.
+//! - [`vestigial`]: legs with a radius below 0.07 m: how often, and how many.
+//! - [`contact`]: per-leg ground loads; does a vestigial leg carry negligible load?
+//! - [`gait`]: gait classes from the final phases, and the airborne fraction beside them.
+//! - [`gradient`]: the first-iteration gradient map (paper Fig. 5).
+//! - [`coverage`]: what a (partial) store holds compared with the study's configuration.
+//! - [`findings`]: the paper's findings (SPEC 12) beside ours, judged from the numbers.
+//!
+//! Every table is keyed by a [`Cell`] (environment and force cap), sorted by force cap and
+//! then gravity. [`Analysis::compute`] runs them all.
+
+pub mod contact;
+pub mod coverage;
+pub mod findings;
+pub mod gait;
+pub mod gradient;
+pub mod morphology;
+pub mod stats;
+pub mod survivors;
+pub mod vestigial;
+
+use crate::sim::SurvivorCriteria;
+use crate::study::TrialRecord;
+use serde::Serialize;
+
+/// One environment at one force cap: the unit every table reports on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Cell {
+    /// Environment name (`Titan`, ..., `Earth`, or a custom name).
+    pub environment: String,
+    /// Gravity `g`, m/s².
+    pub gravity: f64,
+    /// Force cap `a_max`, N/kg.
+    pub force_cap: f64,
+}
+
+/// The records grouped by (force cap, gravity, environment), in that order.
+pub fn cells(records: &[TrialRecord]) -> Vec<(Cell, Vec<&TrialRecord>)> {
+    let mut out: Vec<(Cell, Vec<&TrialRecord>)> = Vec::new();
+    for r in records {
+        match out.iter_mut().find(|(c, _)| c.force_cap == r.force_cap && c.gravity == r.gravity && c.environment == r.environment) {
+            Some((_, group)) => group.push(r),
+            None => out.push((Cell { environment: r.environment.clone(), gravity: r.gravity, force_cap: r.force_cap }, vec![r])),
+        }
+    }
+    out.sort_by(|(a, _), (b, _)| {
+        a.force_cap.total_cmp(&b.force_cap).then(a.gravity.total_cmp(&b.gravity)).then(a.environment.cmp(&b.environment))
+    });
+    for (_, group) in &mut out {
+        group.sort_by_key(|r| r.seed);
+    }
+    out
+}
+
+/// The distinct force caps of the records, ascending.
+pub fn force_caps(records: &[TrialRecord]) -> Vec<f64> {
+    let mut caps: Vec<f64> = records.iter().map(|r| r.force_cap).collect();
+    caps.sort_by(f64::total_cmp);
+    caps.dedup();
+    caps
+}
+
+/// The distinct environments `(name, gravity)` of the records, by increasing gravity.
+pub fn environments(records: &[TrialRecord]) -> Vec<(String, f64)> {
+    let mut envs: Vec<(String, f64)> = Vec::new();
+    for r in records {
+        if !envs.iter().any(|(n, g)| *n == r.environment && *g == r.gravity) {
+            envs.push((r.environment.clone(), r.gravity));
+        }
+    }
+    envs.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    envs
+}
+
+/// Every analysis of SPEC 10 over one set of records.
+#[derive(Debug, Clone, Serialize)]
+pub struct Analysis {
+    /// The survivor thresholds used.
+    pub criteria: SurvivorCriteria,
+    /// Survival per environment and force cap.
+    pub survival: Vec<survivors::SurvivalRow>,
+    /// Body mass fraction and body radius among survivors.
+    pub morphology: Vec<morphology::MorphologyRow>,
+    /// Vestigial legs per environment and force cap.
+    pub vestigial: Vec<vestigial::VestigialRow>,
+    /// Per-leg contact loads among survivors.
+    pub contact: Vec<contact::ContactRow>,
+    /// Vestigial against functional legs, over all cells.
+    pub contact_summary: Vec<contact::LoadSummary>,
+    /// Gait classes among survivors.
+    pub gaits: Vec<gait::GaitRow>,
+    /// Airborne fraction per gait class, per force cap and overall.
+    pub airborne: Vec<gait::AirborneAgreement>,
+    /// The gradient maps, one per force cap.
+    pub gradient_maps: Vec<gradient::GradientMap>,
+}
+
+impl Analysis {
+    /// Run every analysis with the survivor thresholds `criteria`.
+    pub fn compute(records: &[TrialRecord], criteria: &SurvivorCriteria) -> Analysis {
+        let survivor = |r: &TrialRecord| survivors::is_survivor(r, criteria);
+        Analysis {
+            criteria: *criteria,
+            survival: survivors::survival_table(records, criteria),
+            morphology: morphology::morphology_table(records, &survivor),
+            vestigial: vestigial::vestigial_table(records, &survivor),
+            contact: contact::contact_table(records, &survivor),
+            contact_summary: contact::load_summary(records, &survivor),
+            gaits: gait::gait_table(records, &survivor),
+            airborne: gait::airborne_agreement(records, &survivor),
+            gradient_maps: gradient::gradient_maps(records),
+        }
+    }
+}
+
+/// Synthetic records for the unit tests of the analyses and the report.
+#[doc(hidden)]
+pub mod synthetic {
+    use crate::model::design::{Design, N_PARAMS};
+    use crate::model::mass::masses;
+    use crate::sim::{LossTerms, Metrics};
+    use crate::study::{TrialRecord, TrialStatus};
+
+    /// A finished, surviving record at (environment, g, cap, seed) with physical design `theta`.
+    pub fn record(environment: &str, gravity: f64, force_cap: f64, seed: u64, theta: [f64; N_PARAMS]) -> TrialRecord {
+        let design = Design::from_theta(theta).expect("synthetic design inside the bounds");
+        let radii = [theta[4], theta[0], theta[1], theta[2], theta[3]];
+        let m = masses(&radii);
+        let leg_force: [f64; 4] = std::array::from_fn(|i| m[1 + i] * gravity * 3.0);
+        TrialRecord {
+            environment: environment.to_string(),
+            gravity,
+            force_cap,
+            seed,
+            optimizer: "adam".into(),
+            iters: 3,
+            steps: 200,
+            status: TrialStatus::Done,
+            initial_raw: [0.0; N_PARAMS],
+            design_raw: design.raw,
+            design_theta: design.theta(),
+            masses: m,
+            final_loss: -1.0,
+            terms: LossTerms { d_x: 1.0, z_bar: 0.3, e_b2: 0.001, vz2: 0.01, energy: 10.0 },
+            metrics: Metrics {
+                body_contact_frac: 0.0,
+                body_pen_max: 0.0,
+                leg_overlap_max: -0.05,
+                flight_frac: 0.0,
+                leg_contact_frac: [0.5; 4],
+                leg_normal_force_mean: leg_force,
+            },
+            survivor: true,
+            loss_curve: vec![-0.5, -0.8, -1.0],
+            first_grad_raw: [0.0; N_PARAMS],
+            first_grad_theta: [0.0; N_PARAMS],
+            skipped_updates: 0,
+            seconds: 0.1,
+        }
+    }
+
+    /// A physical design: leg radii, body radius, and phases (FR, BL, BR) in degrees; stance and
+    /// amplitude mid-range.
+    pub fn theta(legs: [f64; 4], r_b: f64, phases_deg: [f64; 3]) -> [f64; N_PARAMS] {
+        [legs[0], legs[1], legs[2], legs[3], r_b, 0.275, 0.225, 0.135,
+         phases_deg[0].to_radians(), phases_deg[1].to_radians(), phases_deg[2].to_radians()]
+    }
+}

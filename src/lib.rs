@@ -18,5 +18,6 @@
 pub mod analysis;
 pub mod math;
 pub mod model;
+pub mod optimize;
 pub mod sim;
 pub mod study;

@@ -1,0 +1,510 @@
+//! The configuration of a study (SPEC 9–10): which environments, force caps and seeds, which
+//! optimiser and how long, the exploration noise and the survivor thresholds.
+//!
+//! The default is built in ([`StudyConfig::default`], SPEC's full study of 900 trials).
+//! `spheropod study --print-config` prints it as TOML; a file passed back with `--config` may
+//! give any subset of the keys (unknown keys are refused), and command-line flags override the
+//! file. When the optimiser is changed and `iters` is not given, `K` is that optimiser's
+//! default (300 for Adam, 1000 for SGD).
+
+use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
+use crate::optimize::{NoiseSchedule, OptimizerKind, TrialSettings, TrialSpec};
+use crate::sim::SurvivorCriteria;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::fmt;
+use std::str::FromStr;
+
+/// One environment of a study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentConfig {
+    /// Name (`Titan`, ..., `Earth`, or a custom name).
+    pub name: String,
+    /// Gravity `g`, m/s².
+    pub gravity: f64,
+    /// Seeds per force cap.
+    pub seeds: usize,
+}
+
+/// Everything that determines a study's numbers. Two runs into one store must agree on all of
+/// it; `--jobs` and `--shard` are not part of it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyConfig {
+    /// Seeds every trial's generator together with the trial's identity (default 0).
+    pub study_seed: u64,
+    /// `adam` (default) or `sgd`.
+    pub optimizer: OptimizerKind,
+    /// Iterations `K` per trial.
+    pub iters: usize,
+    /// Horizon `T` in control steps (SPEC: 2000).
+    pub steps: usize,
+    /// Exploration noise `sigma_0` (SPEC: 0.1).
+    pub noise_sigma_0: f64,
+    /// Fraction of `K` over which the noise decays to zero (SPEC: 0.3).
+    pub noise_decay_fraction: f64,
+    /// Gradient-norm clipping; absent (the default): off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grad_clip: Option<f64>,
+    /// Force caps `a_max`, N/kg.
+    pub force_caps: Vec<f64>,
+    /// Survivor thresholds (SPEC 10).
+    pub survivor: SurvivorCriteria,
+    /// The environments, each with its seed count per force cap.
+    pub environments: Vec<EnvironmentConfig>,
+}
+
+impl Default for StudyConfig {
+    /// SPEC 10's full study: 9 environments × 3 force caps, 20 or 50 seeds, 900 trials, Adam,
+    /// `K = 300`, `T = 2000`.
+    fn default() -> Self {
+        Self {
+            study_seed: 0,
+            optimizer: OptimizerKind::Adam,
+            iters: OptimizerKind::Adam.default_iters(),
+            steps: crate::model::constants::STEPS,
+            noise_sigma_0: NoiseSchedule::SIGMA_0,
+            noise_decay_fraction: NoiseSchedule::DECAY_FRACTION,
+            grad_clip: None,
+            force_caps: FORCE_CAPS.to_vec(),
+            survivor: SurvivorCriteria::default(),
+            environments: ENVIRONMENTS
+                .iter()
+                .map(|e| EnvironmentConfig { name: e.name.to_string(), gravity: e.gravity, seeds: e.seeds })
+                .collect(),
+        }
+    }
+}
+
+/// Survivor thresholds as a configuration file may give them (any subset).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SurvivorFile {
+    min_d_x: Option<f64>,
+    max_body_contact_frac: Option<f64>,
+    max_body_penetration: Option<f64>,
+    max_leg_overlap: Option<f64>,
+}
+
+/// A configuration file: any subset of [`StudyConfig`]'s keys.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigFile {
+    study_seed: Option<u64>,
+    optimizer: Option<OptimizerKind>,
+    iters: Option<usize>,
+    steps: Option<usize>,
+    noise_sigma_0: Option<f64>,
+    noise_decay_fraction: Option<f64>,
+    grad_clip: Option<f64>,
+    force_caps: Option<Vec<f64>>,
+    survivor: Option<SurvivorFile>,
+    environments: Option<Vec<EnvironmentConfig>>,
+}
+
+/// Command-line overrides of a configuration (each `None` leaves the value as it is).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// `--envs`: environment names or gravities.
+    pub envs: Option<Vec<String>>,
+    /// `--caps`: force caps.
+    pub caps: Option<Vec<f64>>,
+    /// `--seeds`: the seed count of every environment.
+    pub seeds: Option<usize>,
+    /// `--optimizer`.
+    pub optimizer: Option<OptimizerKind>,
+    /// `--iters`.
+    pub iters: Option<usize>,
+    /// `--steps`.
+    pub steps: Option<usize>,
+    /// `--grad-clip`.
+    pub grad_clip: Option<f64>,
+    /// `--study-seed`.
+    pub study_seed: Option<u64>,
+}
+
+/// The canonical name of an environment given by gravity: SPEC's name if `g` is one of SPEC 10's,
+/// else `g` followed by the number (`g4.2`).
+pub fn environment_name_for(gravity: f64) -> String {
+    match environment_with_gravity(gravity) {
+        Some(e) => e.name.to_string(),
+        None => format!("g{gravity}"),
+    }
+}
+
+impl StudyConfig {
+    /// Build a configuration: the built-in default, then the TOML file `toml_text` if given,
+    /// then the command-line overrides; then validate it.
+    pub fn resolve(toml_text: Option<&str>, overrides: &Overrides) -> Result<StudyConfig, String> {
+        let mut c = StudyConfig::default();
+        let mut iters: Option<usize> = None;
+        if let Some(text) = toml_text {
+            let f: ConfigFile = toml::from_str(text).map_err(|e| one_line(&e.to_string()))?;
+            if let Some(v) = f.study_seed {
+                c.study_seed = v;
+            }
+            if let Some(v) = f.optimizer {
+                c.optimizer = v;
+            }
+            iters = f.iters.or(iters);
+            if let Some(v) = f.steps {
+                c.steps = v;
+            }
+            if let Some(v) = f.noise_sigma_0 {
+                c.noise_sigma_0 = v;
+            }
+            if let Some(v) = f.noise_decay_fraction {
+                c.noise_decay_fraction = v;
+            }
+            if f.grad_clip.is_some() {
+                c.grad_clip = f.grad_clip;
+            }
+            if let Some(v) = f.force_caps {
+                c.force_caps = v;
+            }
+            if let Some(s) = f.survivor {
+                let d = &mut c.survivor;
+                d.min_d_x = s.min_d_x.unwrap_or(d.min_d_x);
+                d.max_body_contact_frac = s.max_body_contact_frac.unwrap_or(d.max_body_contact_frac);
+                d.max_body_penetration = s.max_body_penetration.unwrap_or(d.max_body_penetration);
+                d.max_leg_overlap = s.max_leg_overlap.unwrap_or(d.max_leg_overlap);
+            }
+            if let Some(v) = f.environments {
+                c.environments = v;
+            }
+        }
+        if let Some(v) = overrides.study_seed {
+            c.study_seed = v;
+        }
+        if let Some(v) = overrides.optimizer {
+            c.optimizer = v;
+        }
+        iters = overrides.iters.or(iters);
+        c.iters = iters.unwrap_or(c.optimizer.default_iters());
+        if let Some(v) = overrides.steps {
+            c.steps = v;
+        }
+        if overrides.grad_clip.is_some() {
+            c.grad_clip = overrides.grad_clip;
+        }
+        if let Some(v) = &overrides.caps {
+            c.force_caps = v.clone();
+        }
+        if let Some(names) = &overrides.envs {
+            let mut chosen = Vec::new();
+            for name in names {
+                chosen.push(c.environment_for(name)?);
+            }
+            c.environments = chosen;
+        }
+        if let Some(n) = overrides.seeds {
+            for e in c.environments.iter_mut() {
+                e.seeds = n;
+            }
+        }
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// An environment named by a user: a name or a gravity, looked up first in this
+    /// configuration, then among SPEC 10's; any other positive gravity is a custom environment
+    /// with 20 seeds.
+    fn environment_for(&self, text: &str) -> Result<EnvironmentConfig, String> {
+        let t = text.trim();
+        if let Some(e) = self.environments.iter().find(|e| e.name.eq_ignore_ascii_case(t)) {
+            return Ok(e.clone());
+        }
+        if let Some(e) = environment_named(t) {
+            return Ok(EnvironmentConfig { name: e.name.to_string(), gravity: e.gravity, seeds: e.seeds });
+        }
+        let g = crate::model::environment::parse_gravity(t)?;
+        if let Some(e) = self.environments.iter().find(|e| e.gravity == g) {
+            return Ok(e.clone());
+        }
+        Ok(EnvironmentConfig { name: environment_name_for(g), gravity: g, seeds: 20 })
+    }
+
+    /// Check every value; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        if self.study_seed > i64::MAX as u64 {
+            return Err(format!("study_seed must be at most {}, got {}", i64::MAX, self.study_seed));
+        }
+        if self.iters == 0 {
+            return Err("iters must be at least 1".into());
+        }
+        if self.steps == 0 {
+            return Err("steps must be at least 1".into());
+        }
+        if !(self.noise_sigma_0.is_finite() && self.noise_sigma_0 >= 0.0) {
+            return Err(format!("noise_sigma_0 must be a finite number >= 0, got {}", self.noise_sigma_0));
+        }
+        if !positive(self.noise_decay_fraction) {
+            return Err(format!("noise_decay_fraction must be positive, got {}", self.noise_decay_fraction));
+        }
+        if let Some(c) = self.grad_clip {
+            if !positive(c) {
+                return Err(format!("grad_clip must be positive, got {c}"));
+            }
+        }
+        if self.force_caps.is_empty() {
+            return Err("force_caps must not be empty".into());
+        }
+        for (i, &a) in self.force_caps.iter().enumerate() {
+            if !positive(a) {
+                return Err(format!("force_caps[{i}] must be a positive number of N/kg, got {a}"));
+            }
+            if self.force_caps[..i].contains(&a) {
+                return Err(format!("force cap {a} is listed twice"));
+            }
+        }
+        if self.environments.is_empty() {
+            return Err("environments must not be empty".into());
+        }
+        for (i, e) in self.environments.iter().enumerate() {
+            if e.name.trim().is_empty() {
+                return Err(format!("environments[{i}] has an empty name"));
+            }
+            if !positive(e.gravity) {
+                return Err(format!("environment {} must have a positive gravity, got {}", e.name, e.gravity));
+            }
+            if e.seeds == 0 {
+                return Err(format!("environment {} must have at least 1 seed", e.name));
+            }
+            if self.environments[..i].iter().any(|o| o.name.eq_ignore_ascii_case(&e.name)) {
+                return Err(format!("environment {} is listed twice", e.name));
+            }
+        }
+        let s = &self.survivor;
+        for (name, v) in [
+            ("survivor.min_d_x", s.min_d_x),
+            ("survivor.max_body_contact_frac", s.max_body_contact_frac),
+            ("survivor.max_body_penetration", s.max_body_penetration),
+            ("survivor.max_leg_overlap", s.max_leg_overlap),
+        ] {
+            if !v.is_finite() {
+                return Err(format!("{name} must be finite, got {v}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The configuration as TOML, with a header saying how to use it.
+    pub fn to_toml(&self) -> String {
+        let body = toml::to_string(self).expect("a study configuration serialises to TOML");
+        let mut out = String::from(
+            "# spheropod study configuration (SPEC 9-10). Edit and pass back with --config FILE;\n\
+             # any key may be left out (the built-in default is used) and flags override the file.\n\
+             # optimizer: \"adam\" (K = 300 by default) or \"sgd\" (K = 1000 by default).\n\
+             # grad_clip = 1.0 would clip the gradient norm before each update (off by default).\n\n",
+        );
+        out.push_str(&body);
+        out
+    }
+
+    /// Number of trials: the sum of the seed counts times the number of force caps.
+    pub fn trial_count(&self) -> usize {
+        self.environments.iter().map(|e| e.seeds).sum::<usize>() * self.force_caps.len()
+    }
+
+    /// Every trial in canonical order: environment (as listed), then force cap, then seed.
+    pub fn trials(&self) -> Vec<TrialSpec> {
+        let mut out = Vec::with_capacity(self.trial_count());
+        for e in &self.environments {
+            for &cap in &self.force_caps {
+                for seed in 0..e.seeds as u64 {
+                    out.push(TrialSpec { environment: e.name.clone(), gravity: e.gravity, force_cap: cap, seed });
+                }
+            }
+        }
+        out
+    }
+
+    /// The settings every trial of this study runs with.
+    pub fn trial_settings(&self) -> TrialSettings {
+        TrialSettings {
+            optimizer: self.optimizer,
+            iters: self.iters,
+            steps: self.steps,
+            noise_sigma_0: self.noise_sigma_0,
+            noise_decay_fraction: self.noise_decay_fraction,
+            grad_clip: self.grad_clip,
+            study_seed: self.study_seed,
+            survivor: self.survivor,
+        }
+    }
+
+    /// The first field in which `other` differs from `self`, as `(field, self's value,
+    /// other's value)`, or `None` if they are equal.
+    pub fn first_difference(&self, other: &StudyConfig) -> Option<(String, String, String)> {
+        let a = serde_json::to_value(self).expect("serialisable");
+        let b = serde_json::to_value(other).expect("serialisable");
+        diff(&a, &b, String::new())
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+fn show(v: &Value) -> String {
+    match v {
+        Value::Null => "absent".to_string(),
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+fn diff(a: &Value, b: &Value, path: String) -> Option<(String, String, String)> {
+    let join = |key: &str| if path.is_empty() { key.to_string() } else { format!("{path}.{key}") };
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let keys = x.keys().chain(y.keys().filter(|k| !x.contains_key(*k)));
+            for k in keys {
+                let null = Value::Null;
+                let (va, vb) = (x.get(k).unwrap_or(&null), y.get(k).unwrap_or(&null));
+                if let Some(d) = diff(va, vb, join(k)) {
+                    return Some(d);
+                }
+            }
+            None
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            let named = |v: &Value| v.get("name").and_then(|n| n.as_str()).map(str::to_string);
+            if x.len() != y.len() {
+                let list = |v: &Vec<Value>| v.iter().map(|e| named(e).unwrap_or_else(|| show(e))).collect::<Vec<_>>().join(",");
+                return Some((path, format!("[{}]", list(x)), format!("[{}]", list(y))));
+            }
+            for (i, (va, vb)) in x.iter().zip(y).enumerate() {
+                let label = match (named(va), named(vb)) {
+                    (Some(n), Some(m)) if n == m => format!("{path}.{n}"),
+                    _ => format!("{path}[{i}]"),
+                };
+                if let Some(d) = diff(va, vb, label) {
+                    return Some(d);
+                }
+            }
+            None
+        }
+        _ if a == b => None,
+        _ => Some((path, show(a), show(b))),
+    }
+}
+
+/// One of `N` deterministic parts of a study (`--shard K/N`, `K` from 1): trial number `i` of
+/// the canonical order belongs to shard `i mod N + 1`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Shard {
+    /// `K`, from 1 to `count`.
+    pub index: usize,
+    /// `N`.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Whether trial number `i` (canonical order) belongs to this shard.
+    pub fn contains(&self, i: usize) -> bool {
+        i % self.count + 1 == self.index
+    }
+    /// This shard's trials, in canonical order.
+    pub fn select(&self, trials: Vec<TrialSpec>) -> Vec<TrialSpec> {
+        trials.into_iter().enumerate().filter(|(i, _)| self.contains(*i)).map(|(_, t)| t).collect()
+    }
+}
+
+impl fmt::Display for Shard {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("shard must be K/N with 1 <= K <= N, got '{s}'");
+        let (k, n) = s.trim().split_once('/').ok_or_else(bad)?;
+        let k: usize = k.trim().parse().map_err(|_| bad())?;
+        let n: usize = n.trim().parse().map_err(|_| bad())?;
+        if n == 0 || k == 0 || k > n {
+            return Err(bad());
+        }
+        Ok(Shard { index: k, count: n })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_specs_full_study() {
+        let c = StudyConfig::default();
+        assert_eq!(c.trial_count(), 900);
+        assert_eq!(c.trials().len(), 900);
+        assert_eq!(c.iters, 300);
+        assert_eq!(c.optimizer, OptimizerKind::Adam);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn printed_config_reads_back_equal() {
+        let c = StudyConfig::default();
+        let back = StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap();
+        assert_eq!(back, c);
+        let clipped = StudyConfig { grad_clip: Some(2.0), ..c };
+        assert_eq!(StudyConfig::resolve(Some(&clipped.to_toml()), &Overrides::default()).unwrap(), clipped);
+    }
+
+    #[test]
+    fn unknown_keys_are_refused() {
+        let e = StudyConfig::resolve(Some("iterations = 5\n"), &Overrides::default()).unwrap_err();
+        assert!(e.contains("iterations"), "{e}");
+        let e = StudyConfig::resolve(Some("[survivor]\nmin_dx = 1.0\n"), &Overrides::default()).unwrap_err();
+        assert!(e.contains("min_dx"), "{e}");
+    }
+
+    #[test]
+    fn overrides_select_and_resize() {
+        let o = Overrides {
+            envs: Some(vec!["moon".into(), "9.81".into(), "4.2".into()]),
+            caps: Some(vec![60.0]),
+            seeds: Some(2),
+            optimizer: Some(OptimizerKind::Sgd),
+            ..Overrides::default()
+        };
+        let c = StudyConfig::resolve(None, &o).unwrap();
+        let names: Vec<&str> = c.environments.iter().map(|e| e.name.as_str()).collect();
+        assert_eq!(names, ["Moon", "Earth", "g4.2"]);
+        assert_eq!(c.trial_count(), 6);
+        assert_eq!(c.iters, 1000, "SGD's own default K");
+        let file = StudyConfig::resolve(Some("optimizer = \"sgd\"\niters = 7\n"), &Overrides::default()).unwrap();
+        assert_eq!(file.iters, 7);
+    }
+
+    #[test]
+    fn differences_name_the_field() {
+        let a = StudyConfig::default();
+        let mut b = a.clone();
+        b.environments[3].seeds = 2;
+        let (field, x, y) = a.first_difference(&b).unwrap();
+        assert_eq!((field.as_str(), x.as_str(), y.as_str()), ("environments.Mars.seeds", "20", "2"));
+        b = StudyConfig { iters: 5, ..a.clone() };
+        assert_eq!(a.first_difference(&b).unwrap().0, "iters");
+        assert!(a.first_difference(&a.clone()).is_none());
+    }
+
+    #[test]
+    fn shards_partition_the_trials() {
+        let c = StudyConfig::default();
+        let n = 7;
+        let mut total = 0;
+        for k in 1..=n {
+            total += Shard { index: k, count: n }.select(c.trials()).len();
+        }
+        assert_eq!(total, 900);
+        assert!("0/3".parse::<Shard>().is_err());
+        assert!("4/3".parse::<Shard>().is_err());
+        assert_eq!("2/3".parse::<Shard>().unwrap(), Shard { index: 2, count: 3 });
+    }
+}

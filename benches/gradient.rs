@@ -54,5 +54,12 @@ fn evaluate_with_gradient_one_design(b: divan::Bencher) {
 #[divan::bench(sample_count = 20)]
 fn loss_and_gradient_64_designs_parallel(b: divan::Bencher) {
     let ds = designs(64);
-    b.bench(|| ds.par_iter().map(|d| loss_and_gradient(d, &scenario()).0).sum::<f64>());
+    b.bench(|| ds.par_iter().map(|d| loss_and_gradient(d, &scenario()).1.raw[0]).sum::<f64>());
+}
+
+/// Forward pass only, loss terms only (the baseline the gradient's cost is measured against).
+#[divan::bench]
+fn forward_loss_only(b: divan::Bencher) {
+    let d = designs(1)[0];
+    b.bench(|| spheropod::sim::rollout::loss_terms(divan::black_box(&d.raw), &scenario()).d_x);
 }

@@ -1,8 +1,8 @@
 //! The reverse pass: the exact gradient `dL/du` of the loss through all `S` substeps.
 //!
-//! The forward pass stores the states `q_0..q_S` (240 bytes each: 1.9 MB at the full horizon).
-//! The reverse pass walks back from `q_S`, recomputes each substep's intermediates from its
-//! start state with the same [`substep`] code the forward pass ran, and applies the
+//! The forward pass stores the states `q_0..q_S` and each substep's PD forces (2.7 MB at the
+//! full horizon). The reverse pass walks back from `q_S`, recomputes each substep's other
+//! intermediates from its start state with the same [`forces`] code the forward pass ran, and applies the
 //! vector–Jacobian product of that substep by hand. The adjoint of the state,
 //! `(p̄_j, v̄_j) = (dL/dp_j, dL/dv_j)`, flows backwards; the adjoints of the robot's
 //! parameters (radii, masses, stance, amplitude, phases) accumulate along the way, and at the
@@ -30,7 +30,7 @@ use crate::model::Design;
 use crate::sim::robot::Robot;
 use crate::sim::loss::LossTerms;
 use crate::sim::rollout::{rollout, rollout_with_metrics, Evaluation};
-use crate::sim::substep::{substep, Contact, ContactBranch, State, SubstepRecord, World};
+use crate::sim::substep::{forces, Contact, ContactBranch, State, SubstepRecord, World};
 use crate::sim::Scenario;
 use serde::{Deserialize, Serialize};
 
@@ -61,14 +61,35 @@ struct StateAdjoint {
     vel: [Vec3f; N_SPHERES],
 }
 
+/// What the forward pass keeps for the reverse pass: every state `q_0..q_S` and, per
+/// substep, the legs' PD forces before the cap (336 bytes a substep: 2.7 MB at the full
+/// horizon). The reverse pass recomputes the rest of each substep (contacts, cap,
+/// accelerations) from these, with the same [`forces`] code the forward pass ran.
+struct Tape {
+    states: Vec<State<f64>>,
+    uncapped: Vec<[Vec3f; N_LEGS]>,
+}
+
+impl Tape {
+    fn new(robot: &Robot<f64>, substeps: usize) -> Self {
+        let mut states = Vec::with_capacity(substeps + 1);
+        states.push(State::initial(robot));
+        Self { states, uncapped: Vec::with_capacity(substeps) }
+    }
+    #[inline(always)]
+    fn push(&mut self, record: &SubstepRecord<f64>, next: &State<f64>) {
+        self.states.push(*next);
+        self.uncapped.push([0, 1, 2, 3].map(|i| record.actuator[i].uncapped));
+    }
+}
+
 /// Evaluate a design (loss, terms, metrics) and the exact gradient of its loss.
 pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluation, Gradient) {
     let robot = Robot::<f64>::from_raw(&design.raw);
-    let mut states: Vec<State<f64>> = Vec::with_capacity(scenario.substeps() + 1);
-    states.push(State::initial(&robot));
-    let (terms, metrics) = rollout_with_metrics(&robot, scenario, |_, _, _, next| states.push(*next));
+    let mut tape = Tape::new(&robot, scenario.substeps());
+    let (terms, metrics) = rollout_with_metrics(&robot, scenario, |_, _, record, next| tape.push(record, next));
     let evaluation = Evaluation { loss: terms.loss(), terms, metrics, masses: robot.mass };
-    let gradient = reverse_pass(design, scenario, &robot, &states);
+    let gradient = reverse_pass(design, scenario, &robot, &tape);
     (evaluation, gradient)
 }
 
@@ -76,16 +97,16 @@ pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluati
 /// optimiser iteration needs, and the fastest way to get it.
 pub fn loss_and_gradient(design: &Design, scenario: &Scenario) -> (LossTerms<f64>, Gradient) {
     let robot = Robot::<f64>::from_raw(&design.raw);
-    let mut states: Vec<State<f64>> = Vec::with_capacity(scenario.substeps() + 1);
-    states.push(State::initial(&robot));
-    let terms = rollout(&robot, scenario, |_, _, _, next| states.push(*next));
-    let gradient = reverse_pass(design, scenario, &robot, &states);
+    let mut tape = Tape::new(&robot, scenario.substeps());
+    let terms = rollout(&robot, scenario, |_, _, record, next| tape.push(record, next));
+    let gradient = reverse_pass(design, scenario, &robot, &tape);
     (terms, gradient)
 }
 
-/// The reverse pass over the stored states `q_0..q_S` of a forward pass.
-fn reverse_pass(design: &Design, scenario: &Scenario, robot: &Robot<f64>, states: &[State<f64>]) -> Gradient {
+/// The reverse pass over the tape of a forward pass.
+fn reverse_pass(design: &Design, scenario: &Scenario, robot: &Robot<f64>, tape: &Tape) -> Gradient {
     let robot = *robot;
+    let states = &tape.states;
     let world = World::new(scenario.gravity, scenario.force_cap);
     let substeps = scenario.substeps();
     debug_assert_eq!(states.len(), substeps + 1);
@@ -109,7 +130,8 @@ fn reverse_pass(design: &Design, scenario: &Scenario, robot: &Robot<f64>, states
         q_bar.vel[BODY].z += WEIGHT_BOUNCE / n * 2.0 * next.vel[BODY].z;
 
         let q = &states[s];
-        let (_, record) = substep(&robot, &world, s, q);
+        let stored = &tape.uncapped[s];
+        let record = forces(&robot, &world, s, q, |leg, _, _| stored[leg]);
         substep_adjoint(&robot, &world, q, &record, WEIGHT_ENERGY / n, &mut q_bar, &mut bar);
     }
     // The -x_CoM(q_0) half of d_x, then the initial state's dependence on the design.
@@ -164,6 +186,7 @@ fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint) ->
 /// The vector–Jacobian product of one substep: on entry `q_bar` is the adjoint of `q_(s+1)`,
 /// on exit that of `q_s`; parameter adjoints accumulate into `bar`. `energy_weight` is
 /// `0.005/S`, the weight of this substep's power `sum_i |F_i|·|v_i|` in the loss.
+#[inline(always)]
 fn substep_adjoint(
     robot: &Robot<f64>,
     world: &World,
@@ -185,21 +208,20 @@ fn substep_adjoint(
     let mut force_bar = [zero; N_LEGS];
 
     // Body: a_b = (-sum_i F_i + F_contact_b)/m_b + g_vec
-    let m_b = robot.mass[BODY];
-    let per_mass = accel_bar[BODY].scale(1.0 / m_b);
+    let per_mass = accel_bar[BODY].scale(robot.inv_mass[BODY]);
     contact_bar[BODY] += per_mass;
     for f in force_bar.iter_mut() {
         *f -= per_mass;
     }
     bar.mass[BODY] -= per_mass.dot(record.accel[BODY] - g);
 
-    let (sin_a, cos_a) = (SLOPE_ANGLE.sin(), SLOPE_ANGLE.cos());
+    let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
     for i in 0..N_LEGS {
         let j = 1 + i;
         let m = robot.mass[j];
         let act = &record.actuator[i];
         // a_i = (F_i + F_contact_i)/m_i + g_vec
-        let per_mass = accel_bar[j].scale(1.0 / m);
+        let per_mass = accel_bar[j].scale(robot.inv_mass[j]);
         force_bar[i] += per_mass;
         contact_bar[j] += per_mass;
         bar.mass[j] -= per_mass.dot(record.accel[j] - g);
@@ -227,8 +249,9 @@ fn substep_adjoint(
 
         // Fu = N/(1 + beta),  N = Kp·(p_b + o - p_i) + Kd·(v_b + do - v_i) - beta·G
         let beta = act.beta;
-        let numerator_bar = uncapped_bar.scale(1.0 / (1.0 + beta));
-        let mut beta_bar = -uncapped_bar.dot(act.uncapped) / (1.0 + beta);
+        let inv_d = robot.inv_one_plus_beta[i];
+        let numerator_bar = uncapped_bar.scale(inv_d);
+        let mut beta_bar = -uncapped_bar.dot(act.uncapped) * inv_d;
         let offset_bar = numerator_bar.scale(KP);
         let rate_bar = numerator_bar.scale(KD);
         q_bar.pos[BODY] += offset_bar;
@@ -238,7 +261,7 @@ fn substep_adjoint(
         beta_bar -= numerator_bar.dot(act.other_forces);
         let other_bar = numerator_bar.scale(-beta);
         // beta = h·Kd/m
-        bar.mass[j] -= beta_bar * beta / m;
+        bar.mass[j] -= beta_bar * beta * robot.inv_mass[j];
         // G = F_contact + m·g_vec
         contact_bar[j] += other_bar;
         bar.mass[j] += other_bar.dot(g);
@@ -264,6 +287,7 @@ fn substep_adjoint(
 }
 
 /// The vector–Jacobian product of [`crate::sim::substep::ground_contact`] for sphere `j`.
+#[inline(always)]
 fn contact_adjoint(
     robot: &Robot<f64>,
     j: usize,

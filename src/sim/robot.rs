@@ -1,7 +1,7 @@
 //! The physical robot of a design: what the simulator reads from `theta` (SPEC 2–3, 5).
 
 use crate::math::Scalar;
-use crate::model::constants::{N_LEGS, N_SPHERES};
+use crate::model::constants::{H, KD, N_LEGS, N_SPHERES};
 use crate::model::design::{
     theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH,
     STRIDE_AMPLITUDE,
@@ -21,6 +21,12 @@ pub struct Robot<T> {
     pub stance_half_width: T,
     /// Stride amplitude `A`, m.
     pub stride_amplitude: T,
+    /// `1/m_j`, precomputed (the simulator multiplies by it instead of dividing by `m_j`).
+    pub inv_mass: [T; N_SPHERES],
+    /// Per leg, `beta_i = h·Kd/m_i` of the linearly implicit damping (SPEC 5).
+    pub beta: [T; N_LEGS],
+    /// Per leg, `1/(1 + beta_i)`.
+    pub inv_one_plus_beta: [T; N_LEGS],
     /// Phase offsets `phi_FL = 0, phi_FR, phi_BL, phi_BR`, rad.
     pub phase: [T; N_LEGS],
     /// `sin(phi_i)`, precomputed.
@@ -46,9 +52,15 @@ impl<T: Scalar> Robot<T> {
         });
         let phase: [T; N_LEGS] =
             std::array::from_fn(|i| if i == 0 { T::constant(0.0) } else { theta[PHASE + i - 1] });
+        let mass = masses(&radius);
+        let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| mass[j].recip());
+        let beta: [T; N_LEGS] = std::array::from_fn(|i| inv_mass[1 + i] * (H * KD));
         Self {
             radius,
-            mass: masses(&radius),
+            mass,
+            inv_mass,
+            beta,
+            inv_one_plus_beta: std::array::from_fn(|i| (beta[i] + 1.0).recip()),
             stance_half_length: theta[STANCE_HALF_LENGTH],
             stance_half_width: theta[STANCE_HALF_WIDTH],
             stride_amplitude: theta[STRIDE_AMPLITUDE],

@@ -41,7 +41,7 @@ where
     for s in 0..substeps {
         let (next, record) = substep(robot, &world, s, &q);
         power_sum += record.power();
-        z_sum += next.centre_of_mass(robot).z;
+        z_sum += next.centre_of_mass_height(robot);
         let e = next.pos[BODY].z - H_REF;
         e_sum += e * e;
         vz_sum += next.vel[BODY].z * next.vel[BODY].z;

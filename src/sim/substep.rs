@@ -43,6 +43,16 @@ impl<T: Scalar> State<T> {
         Self { pos, vel: [Vec3::zero(); N_SPHERES] }
     }
 
+    /// The height of the centre of mass, `sum_j m_j·z_j / M`.
+    #[inline]
+    pub fn centre_of_mass_height(&self, robot: &Robot<T>) -> T {
+        let mut z = T::constant(0.0);
+        for j in 0..N_SPHERES {
+            z += self.pos[j].z * robot.mass[j];
+        }
+        z * (1.0 / TOTAL_MASS)
+    }
+
     /// The centre of mass, `sum_j m_j·p_j / M`.
     pub fn centre_of_mass(&self, robot: &Robot<T>) -> Vec3<T> {
         let mut c = Vec3::zero();
@@ -101,7 +111,7 @@ impl<T> Contact<T> {
 ///         F  = ft + (0, 0, fn)
 /// otherwise F = 0
 /// ```
-#[inline]
+#[inline(always)]
 pub fn ground_contact<T: Scalar>(mass: T, radius: T, pos: Vec3<T>, vel: Vec3<T>) -> Contact<T> {
     let penetration = radius - pos.z;
     if penetration.value() <= 0.0 {
@@ -191,40 +201,52 @@ pub struct World {
     pub gravity: Vec3f,
     /// Force cap `a_max`, N/kg.
     pub force_cap: f64,
+    /// `sin(alpha)`.
+    pub sin_slope: f64,
+    /// `cos(alpha)`.
+    pub cos_slope: f64,
 }
 
 impl World {
     /// The world of a gravity magnitude and force cap.
     pub fn new(gravity: f64, force_cap: f64) -> Self {
-        Self { gravity: gravity_vector(gravity), force_cap }
+        Self::with_gravity_vector(gravity_vector(gravity), force_cap)
+    }
+    /// A world with any gravity vector (tests use zero gravity).
+    pub fn with_gravity_vector(gravity: Vec3f, force_cap: f64) -> Self {
+        Self { gravity, force_cap, sin_slope: SLOPE_ANGLE.sin(), cos_slope: SLOPE_ANGLE.cos() }
     }
 }
 
-/// The PD actuator of leg `i` (SPEC 5), its damping linearly implicit in the leg's new velocity:
+/// `(sin(psi_i), cos(psi_i))` of leg `i`'s CPG angle `psi_i = omega·t_s + phi_i`, by the
+/// angle-addition formulas from the clock `(sin(omega·t_s), cos(omega·t_s))`.
+#[inline(always)]
+pub fn cpg_angle<T: Scalar>(robot: &Robot<T>, clock: (f64, f64), leg: usize) -> (T, T) {
+    let (sin_wt, cos_wt) = clock;
+    let (sp, cp) = (robot.sin_phase[leg], robot.cos_phase[leg]);
+    (sp * cos_wt + cp * sin_wt, cp * cos_wt - sp * sin_wt)
+}
+
+/// The PD force of leg `i` before the cap (SPEC 5), its damping linearly implicit in the
+/// leg's new velocity, with `G_i` the leg's other forces:
 ///
 /// ```text
-/// psi_i = omega·t_s + phi_i
 /// o_i   = ( sx_i·s_x + A·sin(alpha)·sin(psi_i),  sy_i·s_y,  r_i - h_ref + A·cos(alpha)·cos(psi_i) )
 /// do_i  = ( A·omega·sin(alpha)·cos(psi_i),       0,         -A·omega·cos(alpha)·sin(psi_i) )
 /// F_i   = ( Kp·(p_b + o_i - p_i) + Kd·(v_b + do_i - v_i) - beta_i·G_i ) / (1 + beta_i)
-/// if |F_i| > a_max·m_i:  F_i <- F_i·(a_max·m_i/|F_i|)
 /// ```
-#[inline]
-pub fn actuator<T: Scalar>(
+#[inline(always)]
+pub fn pd_force<T: Scalar>(
     robot: &Robot<T>,
     world: &World,
-    clock: (f64, f64),
     leg: usize,
+    (sin_psi, cos_psi): (T, T),
     q: &State<T>,
-    leg_contact: &Contact<T>,
-) -> Actuator<T> {
+    other_forces: Vec3<T>,
+) -> Vec3<T> {
     let j = 1 + leg;
-    let (sin_wt, cos_wt) = clock;
-    let (sp, cp) = (robot.sin_phase[leg], robot.cos_phase[leg]);
-    let sin_psi = sp * cos_wt + cp * sin_wt;
-    let cos_psi = cp * cos_wt - sp * sin_wt;
     let a = robot.stride_amplitude;
-    let (sin_a, cos_a) = (SLOPE_ANGLE.sin(), SLOPE_ANGLE.cos());
+    let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
     let offset = Vec3::new(
         robot.stance_half_length * LEG_SIGN_X[leg] + a * sin_a * sin_psi,
         robot.stance_half_width * LEG_SIGN_Y[leg],
@@ -235,54 +257,83 @@ pub fn actuator<T: Scalar>(
         T::constant(0.0),
         -(a * (OMEGA * cos_a) * sin_psi),
     );
-    let m = robot.mass[j];
-    let other_forces = leg_contact.force + Vec3::constant(world.gravity) * m;
-    let beta = T::constant(H * KD) / m;
     let pd = (q.pos[BODY] + offset - q.pos[j]).scale(KP) + (q.vel[BODY] + offset_rate - q.vel[j]).scale(KD);
-    let uncapped = (pd - other_forces * beta) / (beta + 1.0);
-    let uncapped_norm = uncapped.norm();
-    let cap = m * world.force_cap;
-    let capped = uncapped_norm.value() > cap.value();
-    let (force, force_norm) =
-        if capped { (uncapped * (cap / uncapped_norm), cap) } else { (uncapped, uncapped_norm) };
-    Actuator {
-        sin_psi,
-        cos_psi,
-        other_forces,
-        beta,
-        uncapped,
-        uncapped_norm,
-        capped,
-        force,
-        force_norm,
-        speed: q.vel[j].norm(),
-    }
+    (pd - other_forces * robot.beta[leg]) * robot.inv_one_plus_beta[leg]
 }
 
-/// One substep `q_s -> q_(s+1)` at substep index `s`.
-#[inline]
-pub fn substep<T: Scalar>(robot: &Robot<T>, world: &World, s: usize, q: &State<T>) -> (State<T>, SubstepRecord<T>) {
+/// All forces of one substep, from the state `q_s`: ground contact of every sphere, then each
+/// leg's actuator, with its PD force from `uncapped(leg, (sin psi, cos psi), G_i)` (the
+/// forward pass passes [`pd_force`]; the reverse pass the PD forces it stored), under the cap
+///
+/// ```text
+/// if |F_i| > a_max·m_i:  F_i <- F_i·(a_max·m_i/|F_i|)
+/// ```
+///
+/// and the accelerations `a_j = (F_actuator_j + F_contact_j)/m_j + g_vec` (`-F_i` on the body).
+#[inline(always)]
+pub fn forces<T: Scalar, U>(robot: &Robot<T>, world: &World, s: usize, q: &State<T>, uncapped: U) -> SubstepRecord<T>
+where
+    U: Fn(usize, (T, T), Vec3<T>) -> Vec3<T>,
+{
     let clock = cpg_clock(s);
-    let contact: [Contact<T>; N_SPHERES] =
-        std::array::from_fn(|j| ground_contact(robot.mass[j], robot.radius[j], q.pos[j], q.vel[j]));
-    let actuator: [Actuator<T>; N_LEGS] =
-        std::array::from_fn(|i| actuator(robot, world, clock, i, q, &contact[1 + i]));
+    // Spelled out rather than `array::from_fn`, which does not inline here.
+    let c = |j: usize| ground_contact(robot.mass[j], robot.radius[j], q.pos[j], q.vel[j]);
+    let contact = [c(0), c(1), c(2), c(3), c(4)];
     let g = Vec3::constant(world.gravity);
+    let a = |leg: usize| {
+        let j = 1 + leg;
+        let (sin_psi, cos_psi) = cpg_angle(robot, clock, leg);
+        let m = robot.mass[j];
+        let other_forces = contact[j].force + g * m;
+        let uncapped = uncapped(leg, (sin_psi, cos_psi), other_forces);
+        let uncapped_norm = uncapped.norm();
+        let cap = m * world.force_cap;
+        let capped = uncapped_norm.value() > cap.value();
+        let (force, force_norm) =
+            if capped { (uncapped * (cap / uncapped_norm), cap) } else { (uncapped, uncapped_norm) };
+        Actuator {
+            sin_psi,
+            cos_psi,
+            other_forces,
+            beta: robot.beta[leg],
+            uncapped,
+            uncapped_norm,
+            capped,
+            force,
+            force_norm,
+            speed: q.vel[j].norm(),
+        }
+    };
+    let actuator = [a(0), a(1), a(2), a(3)];
     let mut body_actuation = Vec3::zero();
     for a in &actuator {
         body_actuation -= a.force;
     }
     let mut accel = [Vec3::zero(); N_SPHERES];
-    accel[BODY] = (body_actuation + contact[BODY].force) / robot.mass[BODY] + g;
+    accel[BODY] = (body_actuation + contact[BODY].force) * robot.inv_mass[BODY] + g;
     for i in 0..N_LEGS {
-        accel[1 + i] = (actuator[i].force + contact[1 + i].force) / robot.mass[1 + i] + g;
+        accel[1 + i] = (actuator[i].force + contact[1 + i].force) * robot.inv_mass[1 + i] + g;
     }
+    SubstepRecord { contact, actuator, accel }
+}
+
+/// One substep `q_s -> q_(s+1)` at substep index `s`: [`forces`], then semi-implicit Euler.
+#[inline(always)]
+pub fn substep<T: Scalar>(robot: &Robot<T>, world: &World, s: usize, q: &State<T>) -> (State<T>, SubstepRecord<T>) {
+    let record = forces(robot, world, s, q, |leg, angle, other| pd_force(robot, world, leg, angle, q, other));
+    (integrate(q, &record), record)
+}
+
+/// Semi-implicit Euler: `v_j <- v_j + h·a_j`, then `p_j <- p_j + h·v_j` with the new velocity.
+#[inline(always)]
+pub fn integrate<T: Scalar>(q: &State<T>, record: &SubstepRecord<T>) -> State<T> {
+    let accel = &record.accel;
     let mut next = *q;
     for j in 0..N_SPHERES {
         next.vel[j] = q.vel[j] + accel[j].scale(H);
         next.pos[j] = q.pos[j] + next.vel[j].scale(H);
     }
-    (next, SubstepRecord { contact, actuator, accel })
+    next
 }
 
 #[cfg(test)]
@@ -334,7 +385,7 @@ mod tests {
     fn actuators_conserve_momentum() {
         // With no gravity and no ground contact, the total momentum never changes.
         let robot = centre_robot();
-        let world = World { gravity: Vec3::new(0.0, 0.0, 0.0), force_cap: 60.0 };
+        let world = World::with_gravity_vector(Vec3::new(0.0, 0.0, 0.0), 60.0);
         let mut q = State::initial(&robot);
         for p in q.pos.iter_mut() {
             p.z += 1.0;

@@ -81,9 +81,15 @@ impl MetricsAccumulator {
         self.body_pen_max = self.body_pen_max.max(pen);
         for a in 1..=N_LEGS {
             for b in a + 1..=N_LEGS {
-                let d = (q.pos[a].value() - q.pos[b].value()).norm();
-                let overlap = robot.radius[a].value() + robot.radius[b].value() - d;
-                self.leg_overlap_max = self.leg_overlap_max.max(overlap);
+                // The overlap r_a + r_b - d beats the running maximum only if d < reach; the
+                // square root is taken only then (it is most of this function's cost).
+                let reach = robot.radius[a].value() + robot.radius[b].value() - self.leg_overlap_max;
+                let delta = q.pos[a].value() - q.pos[b].value();
+                let d2 = delta.dot(delta);
+                if reach > 0.0 && d2 <= reach * reach {
+                    let overlap = robot.radius[a].value() + robot.radius[b].value() - d2.sqrt();
+                    self.leg_overlap_max = self.leg_overlap_max.max(overlap);
+                }
             }
         }
     }

@@ -261,6 +261,44 @@ pub fn pd_force<T: Scalar>(
     (pd - other_forces * robot.beta[leg]) * robot.inv_one_plus_beta[leg]
 }
 
+/// The actuator of leg `leg`: its PD force from `uncapped`, then the force cap.
+#[inline(always)]
+fn leg_actuator<T: Scalar, U>(
+    robot: &Robot<T>,
+    world: &World,
+    clock: (f64, f64),
+    q: &State<T>,
+    contact: &Contact<T>,
+    leg: usize,
+    uncapped: &U,
+) -> Actuator<T>
+where
+    U: Fn(usize, (T, T), Vec3<T>) -> Vec3<T>,
+{
+    let j = 1 + leg;
+    let (sin_psi, cos_psi) = cpg_angle(robot, clock, leg);
+    let m = robot.mass[j];
+    let other_forces = contact.force + Vec3::constant(world.gravity) * m;
+    let uncapped = uncapped(leg, (sin_psi, cos_psi), other_forces);
+    let uncapped_norm = uncapped.norm();
+    let cap = m * world.force_cap;
+    let capped = uncapped_norm.value() > cap.value();
+    let (force, force_norm) =
+        if capped { (uncapped * (cap / uncapped_norm), cap) } else { (uncapped, uncapped_norm) };
+    Actuator {
+        sin_psi,
+        cos_psi,
+        other_forces,
+        beta: robot.beta[leg],
+        uncapped,
+        uncapped_norm,
+        capped,
+        force,
+        force_norm,
+        speed: q.vel[j].norm(),
+    }
+}
+
 /// All forces of one substep, from the state `q_s`: ground contact of every sphere, then each
 /// leg's actuator, with its PD force from `uncapped(leg, (sin psi, cos psi), G_i)` (the
 /// forward pass passes [`pd_force`]; the reverse pass the PD forces it stored), under the cap
@@ -280,30 +318,7 @@ where
     let c = |j: usize| ground_contact(robot.mass[j], robot.radius[j], q.pos[j], q.vel[j]);
     let contact = [c(0), c(1), c(2), c(3), c(4)];
     let g = Vec3::constant(world.gravity);
-    let a = |leg: usize| {
-        let j = 1 + leg;
-        let (sin_psi, cos_psi) = cpg_angle(robot, clock, leg);
-        let m = robot.mass[j];
-        let other_forces = contact[j].force + g * m;
-        let uncapped = uncapped(leg, (sin_psi, cos_psi), other_forces);
-        let uncapped_norm = uncapped.norm();
-        let cap = m * world.force_cap;
-        let capped = uncapped_norm.value() > cap.value();
-        let (force, force_norm) =
-            if capped { (uncapped * (cap / uncapped_norm), cap) } else { (uncapped, uncapped_norm) };
-        Actuator {
-            sin_psi,
-            cos_psi,
-            other_forces,
-            beta: robot.beta[leg],
-            uncapped,
-            uncapped_norm,
-            capped,
-            force,
-            force_norm,
-            speed: q.vel[j].norm(),
-        }
-    };
+    let a = |leg: usize| leg_actuator(robot, world, clock, q, &contact[1 + leg], leg, &uncapped);
     let actuator = [a(0), a(1), a(2), a(3)];
     let mut body_actuation = Vec3::zero();
     for a in &actuator {

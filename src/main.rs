@@ -19,6 +19,12 @@ enum Command {
     Simulate(cli::simulate::SimulateArgs),
     /// Simulate designs and compute the exact gradient of the loss (dL/du and dL/dtheta).
     Grad(cli::simulate::GradArgs),
+    /// Run one trial of co-optimisation (SPEC 9) and write its designs, loss curve and verdict.
+    Optimize(cli::study::OptimizeArgs),
+    /// Run (or resume) the study of SPEC 10 into a SQLite store, in parallel, optionally one shard.
+    Study(cli::study::StudyArgs),
+    /// Combine study stores (e.g. the shards of one study) into one.
+    Merge(cli::study::MergeArgs),
 }
 
 fn main() {
@@ -38,6 +44,9 @@ fn main() {
     let result = match parsed.command {
         Command::Simulate(args) => cli::simulate::simulate(args),
         Command::Grad(args) => cli::simulate::grad(args),
+        Command::Optimize(args) => cli::study::optimize(args),
+        Command::Study(args) => cli::study::study(args),
+        Command::Merge(args) => cli::study::merge(args),
     };
     if let Err(failure) = result {
         eprintln!("error: {failure}");

@@ -1,6 +1,7 @@
 //! Command handlers of the `spheropod` binary, one file per command family.
 
 pub mod simulate;
+pub mod study;
 
 use std::fmt;
 

@@ -11,7 +11,7 @@ use crate::model::Design;
 use crate::optimize::noise::NoiseSchedule;
 use crate::optimize::optimizer::{clip_norm, OptimizerKind};
 use crate::optimize::seed::TrialSeed;
-use crate::sim::{evaluate, evaluate_with_gradient, Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
+use crate::sim::{evaluate, loss_and_gradient, Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
 use crate::study::record::{TrialRecord, TrialStatus};
 use rand::distr::{Distribution, Uniform};
 use rand_chacha::ChaCha8Rng;
@@ -276,8 +276,9 @@ fn optimise(
     let mut optimizer = settings.optimizer.build();
     for k in 0..settings.iters {
         let design = Design { raw: p.raw };
-        let (evaluation, gradient) = evaluate_with_gradient(&design, &scenario);
-        p.loss_curve.push(evaluation.loss);
+        let (terms, gradient) = loss_and_gradient(&design, &scenario);
+        let loss = terms.loss();
+        p.loss_curve.push(loss);
         if k == 0 {
             p.first_grad = gradient;
         }
@@ -298,7 +299,7 @@ fn optimise(
                 *x += sigma * z;
             }
         }
-        let it = Iteration { k, iters: settings.iters, loss: evaluation.loss, gradient: &gradient, skipped: !finite, raw: &p.raw };
+        let it = Iteration { k, iters: settings.iters, loss, gradient: &gradient, skipped: !finite, raw: &p.raw };
         if observer.iteration(&it).is_break() {
             return Err(Cancelled);
         }

@@ -129,7 +129,7 @@ pub struct Overrides {
 pub fn environment_name_for(gravity: f64) -> String {
     match environment_with_gravity(gravity) {
         Some(e) => e.name.to_string(),
-        None => format!("g{gravity}"),
+        None => format!("g{gravity:?}"),
     }
 }
 

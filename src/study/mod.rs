@@ -3,12 +3,15 @@
 //!
 //! - [`config`]: what a study runs ([`StudyConfig`], TOML), and sharding ([`Shard`]).
 //! - [`store`]: the SQLite store ([`Store`]), its schema, and merging shard stores.
+//! - [`runner`]: running a study (or a shard) into a store on a thread pool, resumably.
 //! - [`record`]: one finished trial as plain data ([`TrialRecord`]).
 
 pub mod config;
 pub mod record;
+pub mod runner;
 pub mod store;
 
 pub use config::{EnvironmentConfig, Overrides, Shard, StudyConfig};
 pub use record::{TrialRecord, TrialStatus};
-pub use store::{Store, StoreError, StudyInfo};
+pub use runner::{run_study, RunOptions, RunReport, StudyProgress};
+pub use store::{merge, Store, StoreError, StudyInfo, Summary, TrialKey};

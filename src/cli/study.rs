@@ -1,0 +1,387 @@
+//! `spheropod optimize` (one trial, SPEC 9), `spheropod study` (the study of SPEC 10 into a
+//! SQLite store, resumable and shardable) and `spheropod merge` (combine shard stores).
+
+use super::{parse_force_cap, parse_gravity, parse_positive, CliResult, Failure};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::json;
+use spheropod::model::constants::TOTAL_MASS;
+use spheropod::model::design::theta_of;
+use spheropod::optimize::{run_trial, Iteration, OptimizerKind, TrialSettings, TrialSpec};
+use spheropod::study::config::{environment_name_for, Overrides, Shard, StudyConfig};
+use spheropod::study::runner::{run_study, RunOptions, StudyProgress};
+use spheropod::study::store::{code_version, merge as merge_stores, Store, Summary};
+use spheropod::study::{TrialRecord, TrialStatus};
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+fn parse_optimizer(text: &str) -> Result<OptimizerKind, String> {
+    text.parse()
+}
+
+fn parse_clip(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(c) if c.is_finite() && c > 0.0 => Ok(c),
+        _ => Err(format!("gradient-norm clip must be a positive number, got '{text}'")),
+    }
+}
+
+fn parse_count(text: &str) -> Result<u64, String> {
+    text.trim().parse::<u64>().map_err(|_| format!("must be a whole number >= 0, got '{text}'"))
+}
+
+/// Arguments of `spheropod optimize`.
+#[derive(Args, Debug)]
+pub struct OptimizeArgs {
+    /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
+    #[arg(long, value_name = "G", value_parser = parse_gravity, allow_hyphen_values = true)]
+    pub gravity: f64,
+    /// Force cap a_max, N/kg.
+    #[arg(long, value_name = "A", value_parser = parse_force_cap, allow_hyphen_values = true)]
+    pub force_cap: f64,
+    /// Seed index; with the same study seed, K and T this is trial (environment, cap, N) of the study.
+    #[arg(long, value_name = "N", value_parser = parse_count)]
+    pub seed: u64,
+    /// adam (default, K = 300) or sgd (the paper's protocol, K = 1000).
+    #[arg(long, value_name = "NAME", default_value = "adam", value_parser = parse_optimizer)]
+    pub optimizer: OptimizerKind,
+    /// Iterations K (default: the optimiser's own).
+    #[arg(long, value_name = "K", value_parser = parse_positive)]
+    pub iters: Option<usize>,
+    /// Control steps T (4 substeps each).
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_positive)]
+    pub steps: usize,
+    /// Clip the gradient's Euclidean norm to C before each update (off by default).
+    #[arg(long, value_name = "C", value_parser = parse_clip)]
+    pub grad_clip: Option<f64>,
+    /// The study seed that, with (environment, force cap, seed), seeds the trial's generator.
+    #[arg(long, value_name = "S", default_value = "0", value_parser = parse_count)]
+    pub study_seed: u64,
+    /// Write the run as JSON to this file (otherwise the JSON goes to stdout).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
+/// Arguments of `spheropod study`.
+#[derive(Args, Debug)]
+pub struct StudyArgs {
+    /// A TOML configuration (see --print-config); flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Print the configuration (built-in default, file and flags applied) as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// The store (default results/spheropod.sqlite; with --shard K/N, results/spheropod-shard-K-of-N.sqlite).
+    #[arg(long, value_name = "PATH")]
+    pub db: Option<PathBuf>,
+    /// Environments, comma-separated names or gravities (e.g. moon,mars,9.81).
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    pub envs: Option<Vec<String>>,
+    /// Force caps, comma-separated N/kg (e.g. 30,120).
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse_force_cap)]
+    pub caps: Option<Vec<f64>>,
+    /// Seeds per environment and force cap (overrides every environment's count).
+    #[arg(long, value_name = "N", value_parser = parse_positive)]
+    pub seeds: Option<usize>,
+    /// adam (default, K = 300) or sgd (K = 1000).
+    #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
+    pub optimizer: Option<OptimizerKind>,
+    /// Iterations K per trial.
+    #[arg(long, value_name = "K", value_parser = parse_positive)]
+    pub iters: Option<usize>,
+    /// Control steps T per rollout.
+    #[arg(long, value_name = "T", value_parser = parse_positive)]
+    pub steps: Option<usize>,
+    /// Clip the gradient's Euclidean norm to C before each update (off by default).
+    #[arg(long, value_name = "C", value_parser = parse_clip)]
+    pub grad_clip: Option<f64>,
+    /// The study seed (default 0).
+    #[arg(long, value_name = "S", value_parser = parse_count)]
+    pub study_seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "J", value_parser = parse_positive)]
+    pub jobs: Option<usize>,
+    /// Run only the K-th of N deterministic parts of the study (K from 1), into its own store.
+    #[arg(long, value_name = "K/N", value_parser = |s: &str| s.parse::<Shard>())]
+    pub shard: Option<Shard>,
+}
+
+/// Arguments of `spheropod merge`.
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// The combined store (created if missing).
+    #[arg(value_name = "OUT")]
+    pub out: PathBuf,
+    /// The stores to combine, typically the shards of one study.
+    #[arg(value_name = "IN", required = true)]
+    pub inputs: Vec<PathBuf>,
+}
+
+fn spinner_style(template: &str) -> ProgressStyle {
+    ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> ")
+}
+
+/// The JSON document of one trial: `spheropod optimize`'s output.
+pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json::Value {
+    let (status, failure) = match &record.status {
+        TrialStatus::Done => ("done", None),
+        TrialStatus::Failed(why) => ("failed", Some(why.clone())),
+    };
+    let verdict = settings.survivor.judge(record.terms.d_x, &record.metrics);
+    let reasons = match &record.status {
+        TrialStatus::Done => verdict.reasons,
+        TrialStatus::Failed(why) => vec![format!("trial failed: {why}")],
+    };
+    json!({
+        "environment": record.environment,
+        "gravity": record.gravity,
+        "force_cap": record.force_cap,
+        "seed": record.seed,
+        "study_seed": settings.study_seed,
+        "optimizer": record.optimizer,
+        "iters": record.iters,
+        "steps": record.steps,
+        "grad_clip": settings.grad_clip,
+        "code_version": code_version(),
+        "status": status,
+        "failure": failure,
+        "initial": { "raw": record.initial_raw, "theta": theta_of(&record.initial_raw) },
+        "final": { "raw": record.design_raw, "theta": record.design_theta },
+        "loss_curve": record.loss_curve,
+        "first_gradient": { "raw": record.first_grad_raw, "theta": record.first_grad_theta },
+        "final_loss": record.final_loss,
+        "terms": record.terms,
+        "metrics": record.metrics,
+        "masses": record.masses,
+        "body_mass_fraction": record.masses[0] / TOTAL_MASS,
+        "survivor": record.survivor,
+        "survivor_criteria": settings.survivor,
+        "survivor_reasons": reasons,
+        "skipped_updates": record.skipped_updates,
+        "seconds": record.seconds,
+    })
+}
+
+/// `spheropod optimize`: one trial of SPEC 9 with a progress bar over iterations.
+pub fn optimize(args: OptimizeArgs) -> CliResult {
+    let iters = args.iters.unwrap_or(args.optimizer.default_iters());
+    let settings = TrialSettings {
+        iters,
+        steps: args.steps,
+        grad_clip: args.grad_clip,
+        study_seed: args.study_seed,
+        ..TrialSettings::spec(args.optimizer)
+    };
+    if args.study_seed > i64::MAX as u64 {
+        return Err(format!("study seed must be at most {}", i64::MAX).into());
+    }
+    let spec = TrialSpec {
+        environment: environment_name_for(args.gravity),
+        gravity: args.gravity,
+        force_cap: args.force_cap,
+        seed: args.seed,
+    };
+    spec.scenario(&settings).validate()?;
+    if let Some(out) = &args.out {
+        // Fail before the run, not after it.
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(out)
+            .map_err(|e| Failure(format!("cannot write {}: {e}", out.display())))?;
+    }
+    let bar = ProgressBar::new(iters as u64);
+    bar.set_style(spinner_style("{prefix} [{bar:30}] {pos}/{len} iterations, loss {msg} (ETA {eta})"));
+    bar.set_prefix(format!("{} {} N/kg seed {} {}", spec.environment, spec.force_cap, spec.seed, settings.optimizer));
+    let mut observer = |it: &Iteration<'_>| {
+        bar.set_message(format!("{:.4}", it.loss));
+        bar.inc(1);
+        ControlFlow::Continue(())
+    };
+    let record = run_trial(&spec, &settings, &mut observer).map_err(|e| Failure(e.to_string()))?;
+    bar.finish_and_clear();
+    let doc = trial_json(&record, &settings);
+    let text = serde_json::to_string_pretty(&doc).expect("JSON");
+    match &args.out {
+        Some(out) => {
+            std::fs::write(out, text + "\n").map_err(|e| Failure(format!("cannot write {}: {e}", out.display())))?;
+            let first = record.loss_curve.first().copied().unwrap_or(f64::NAN);
+            let verdict = match &record.status {
+                TrialStatus::Failed(why) => format!("FAILED: {why}"),
+                TrialStatus::Done if record.survivor => "survivor".to_string(),
+                TrialStatus::Done => format!("not a survivor: {}", doc["survivor_reasons"].as_array().map(|r| r.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join("; ")).unwrap_or_default()),
+            };
+            println!(
+                "{} g={} a_max={} seed {} {} K={} T={}: loss {first:.4} -> {:.4}, d_x {:.3} m, {verdict}; {} skipped updates; wrote {}",
+                spec.environment, spec.gravity, spec.force_cap, spec.seed, settings.optimizer, iters, settings.steps,
+                record.final_loss, record.terms.d_x, record.skipped_updates, out.display()
+            );
+        }
+        None => println!("{text}"),
+    }
+    Ok(())
+}
+
+/// The study's progress bar over trials: ETA and survivors so far.
+struct Bar {
+    bar: ProgressBar,
+}
+
+impl StudyProgress for Bar {
+    fn start(&mut self, planned: usize, already: &Summary, _to_run: usize) {
+        self.bar.set_length(planned as u64);
+        self.bar.set_position((already.done + already.failed) as u64);
+        self.bar.reset_eta();
+        self.bar.set_message(message(already));
+    }
+    fn trial_stored(&mut self, _record: &TrialRecord, summary: &Summary) {
+        self.bar.inc(1);
+        self.bar.set_message(message(summary));
+    }
+    fn finish(&mut self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+fn message(s: &Summary) -> String {
+    let mut m = format!("{} survivors", s.survivors);
+    if s.failed > 0 {
+        m.push_str(&format!(", {} failed", s.failed));
+    }
+    m
+}
+
+fn default_db(shard: Option<Shard>) -> PathBuf {
+    match shard {
+        Some(s) => PathBuf::from(format!("results/spheropod-shard-{}-of-{}.sqlite", s.index, s.count)),
+        None => PathBuf::from("results/spheropod.sqlite"),
+    }
+}
+
+fn minutes(d: Duration) -> String {
+    let s = d.as_secs_f64();
+    if s < 60.0 {
+        format!("{s:.1} s")
+    } else {
+        format!("{}m{:02.0}s", (s / 60.0).floor(), s % 60.0)
+    }
+}
+
+/// `spheropod study`: run (or resume) the study into its store.
+pub fn study(args: StudyArgs) -> CliResult {
+    let toml_text = match &args.config {
+        Some(p) => Some(std::fs::read_to_string(p).map_err(|e| Failure(format!("cannot read {}: {e}", p.display())))?),
+        None => None,
+    };
+    let overrides = Overrides {
+        envs: args.envs.clone(),
+        caps: args.caps.clone(),
+        seeds: args.seeds,
+        optimizer: args.optimizer,
+        iters: args.iters,
+        steps: args.steps,
+        grad_clip: args.grad_clip,
+        study_seed: args.study_seed,
+    };
+    let config = StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
+        Some(p) => Failure(format!("{}: {e}", p.display())),
+        None => Failure(e),
+    })?;
+    if args.print_config {
+        print!("{}", config.to_toml());
+        return Ok(());
+    }
+    let db = args.db.clone().unwrap_or_else(|| default_db(args.shard));
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let mut store = Store::open_for_study(&db, &config, args.shard).map_err(|e| Failure(e.to_string()))?;
+    let here = code_version();
+    if store.code_version() != here && store.summary().map(|s| s.done + s.failed > 0).unwrap_or(false) {
+        eprintln!(
+            "warning: {} was started by {}; this is {} (each row records the version that ran it)",
+            db.display(),
+            store.code_version(),
+            here
+        );
+    }
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let presses = Arc::new(AtomicUsize::new(0));
+    {
+        let stop = stop.clone();
+        let presses = presses.clone();
+        // A second handler cannot be installed in one process; a failure here only means no
+        // graceful Ctrl-C.
+        let _ = ctrlc::set_handler(move || {
+            stop.store(true, Ordering::SeqCst);
+            if presses.fetch_add(1, Ordering::SeqCst) >= 1 {
+                eprintln!("\nerror: interrupted twice; exiting now (finished trials are stored)");
+                std::process::exit(130);
+            }
+            eprintln!("\ninterrupted: finishing nothing new; finished trials stay stored (Ctrl-C again to quit at once)");
+        });
+    }
+
+    let share = match args.shard {
+        Some(s) => s.select(config.trials()).len(),
+        None => config.trial_count(),
+    };
+    let already = store.summary().map_err(|e| Failure(e.to_string()))?;
+    eprintln!(
+        "study: {} trials ({} environments x {} force caps{}), {} K={} T={}; {} stored already, {} to run on {} threads -> {}",
+        share,
+        config.environments.len(),
+        config.force_caps.len(),
+        args.shard.map(|s| format!(", shard {s}")).unwrap_or_default(),
+        config.optimizer,
+        config.iters,
+        config.steps,
+        already.done + already.failed,
+        share.saturating_sub(already.done + already.failed),
+        jobs,
+        db.display()
+    );
+    let bar = ProgressBar::new(share as u64);
+    bar.set_style(spinner_style("[{elapsed_precise}] [{bar:30}] {pos}/{len} trials, {msg} (ETA {eta})"));
+    bar.enable_steady_tick(Duration::from_millis(500));
+    let mut progress = Bar { bar };
+    let options = RunOptions { jobs, shard: args.shard, stop: &stop };
+    let report = run_study(&mut store, &options, &mut progress).map_err(|e| Failure(e.to_string()))?;
+    let s = report.summary;
+    let rate = report.trial_iterations as f64 / report.wall.as_secs_f64().max(1e-9);
+    let line = format!(
+        "{} of {} trials stored in {} ({} run now in {}, {:.0} trial-iterations/s; {} already there); {} survivors, {} failed{}",
+        s.done + s.failed,
+        report.planned,
+        db.display(),
+        report.ran,
+        minutes(report.wall),
+        rate,
+        report.already,
+        s.survivors,
+        s.failed,
+        if report.skipped_updates > 0 { format!(", {} updates skipped for a non-finite gradient", report.skipped_updates) } else { String::new() },
+    );
+    if report.interrupted {
+        return Err(Failure(format!("interrupted: {line}; run the same command again to resume")));
+    }
+    println!("{line}");
+    Ok(())
+}
+
+/// `spheropod merge OUT IN...`: combine stores of one configuration.
+pub fn merge(args: MergeArgs) -> CliResult {
+    let summary = merge_stores(Path::new(&args.out), &args.inputs).map_err(|e| Failure(e.to_string()))?;
+    println!(
+        "merged {} stores into {}: {} trials copied; it holds {} of the study's {} trials{}",
+        args.inputs.len(),
+        args.out.display(),
+        summary.copied,
+        summary.total,
+        summary.planned,
+        if summary.total < summary.planned { " (run `spheropod study` on it with the same configuration to finish it)" } else { "" }
+    );
+    Ok(())
+}

@@ -19,5 +19,6 @@ pub mod analysis;
 pub mod math;
 pub mod model;
 pub mod optimize;
+pub mod report;
 pub mod sim;
 pub mod study;

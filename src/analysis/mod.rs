@@ -162,6 +162,55 @@ pub mod synthetic {
         }
     }
 
+    /// A small pseudo-random study over the nine environments and three force caps, `seeds`
+    /// seeds each, with trends in g loosely like the paper's (deterministic).
+    pub fn study(seeds: u64) -> Vec<TrialRecord> {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut out = Vec::new();
+        for &cap in &crate::model::FORCE_CAPS {
+            for env in &crate::model::ENVIRONMENTS {
+                let load = env.gravity / 9.81 * 60.0 / cap;
+                for seed in 0..seeds {
+                    let r_b = (0.27 - 0.08 * load + 0.03 * (uniform() - 0.5)).clamp(0.11, 0.29);
+                    let legs: [f64; 4] = std::array::from_fn(|_| {
+                        let v = 0.06 + 0.10 * uniform() + 0.03 * load;
+                        if uniform() < 0.35 * load { 0.04 } else { v.clamp(0.035, 0.21) }
+                    });
+                    let aerial = uniform() > 0.3 + 0.5 * load;
+                    let phases = if aerial {
+                        [20.0 * uniform(), 180.0 + 20.0 * uniform(), 180.0 + 20.0 * uniform()]
+                    } else if uniform() < 0.5 {
+                        [180.0 + 20.0 * uniform(), 180.0 + 20.0 * uniform(), 10.0 * uniform()]
+                    } else {
+                        [90.0 + 20.0 * uniform(), 180.0, 270.0 + 20.0 * uniform()]
+                    };
+                    let mut r = record(env.name, env.gravity, cap, seed, theta(legs, r_b, phases));
+                    r.terms.d_x = 2.0 * uniform() - 0.2 * load;
+                    r.final_loss = -r.terms.d_x;
+                    r.metrics.flight_frac = if aerial { 0.1 + 0.2 * uniform() } else { 0.03 * uniform() };
+                    r.metrics.body_contact_frac = if uniform() < 0.1 { 0.3 } else { 0.0 };
+                    r.survivor = r.terms.d_x > 0.5 && r.metrics.body_contact_frac <= 0.1;
+                    for i in 0..4 {
+                        r.metrics.leg_contact_frac[i] = if legs[i] < 0.07 { 0.05 * uniform() } else { 0.4 + 0.4 * uniform() };
+                    }
+                    r.first_grad_theta = std::array::from_fn(|j| match j {
+                        5 | 6 => 0.02 * (uniform() - 0.5),
+                        8..=10 => 0.5 * (uniform() - 0.5),
+                        _ => (uniform() - 0.5) * (1.0 + load),
+                    });
+                    out.push(r);
+                }
+            }
+        }
+        out
+    }
+
     /// A physical design: leg radii, body radius, and phases (FR, BL, BR) in degrees; stance and
     /// amplitude mid-range.
     pub fn theta(legs: [f64; 4], r_b: f64, phases_deg: [f64; 3]) -> [f64; N_PARAMS] {

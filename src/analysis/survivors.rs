@@ -82,6 +82,27 @@ pub fn survival_table(records: &[TrialRecord], criteria: &SurvivorCriteria) -> V
         .collect()
 }
 
+/// The best run of one environment at one force cap: the survivor with the lowest final loss,
+/// or, without survivors, the finished trial with the lowest final loss. Returns the record and
+/// whether it survives; `None` when no finished trial with a finite loss is stored.
+pub fn best_run<'a>(
+    records: &'a [TrialRecord],
+    environment: &str,
+    force_cap: f64,
+    criteria: &SurvivorCriteria,
+) -> Option<(&'a TrialRecord, bool)> {
+    let candidates = || {
+        records.iter().filter(move |r| {
+            r.environment == environment && r.force_cap == force_cap && r.status == TrialStatus::Done && r.final_loss.is_finite()
+        })
+    };
+    let lowest = |it: &mut dyn Iterator<Item = &'a TrialRecord>| it.min_by(|a, b| a.final_loss.total_cmp(&b.final_loss).then(a.seed.cmp(&b.seed)));
+    if let Some(r) = lowest(&mut candidates().filter(|r| is_survivor(r, criteria))) {
+        return Some((r, true));
+    }
+    lowest(&mut candidates()).map(|r| (r, false))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -113,5 +134,22 @@ mod tests {
         // Looser thresholds let the short one through.
         let loose = SurvivorCriteria { min_d_x: 0.4, ..c };
         assert_eq!(survival_table(&records, &loose)[0].survivors, 2);
+    }
+
+    #[test]
+    fn best_run_prefers_survivors() {
+        let t = theta([0.1; 4], 0.2, [180.0, 180.0, 0.0]);
+        let mut a = record("Mars", 3.71, 30.0, 0, t);
+        a.final_loss = -2.0;
+        let mut b = record("Mars", 3.71, 30.0, 1, t);
+        b.final_loss = -5.0;
+        b.metrics.body_contact_frac = 0.5;
+        let c = SurvivorCriteria::default();
+        let recs = vec![a, b];
+        let (best, survives) = best_run(&recs, "Mars", 30.0, &c).unwrap();
+        assert_eq!((best.seed, survives), (0, true));
+        let (best, survives) = best_run(&recs[1..], "Mars", 30.0, &c).unwrap();
+        assert_eq!((best.seed, survives), (1, false));
+        assert!(best_run(&recs, "Mars", 60.0, &c).is_none());
     }
 }

@@ -153,6 +153,20 @@ pub enum StoreError {
         /// What was requested.
         requested: String,
     },
+    /// Two stores to merge hold studies of different configurations.
+    #[error("cannot merge {second} with {first}: their configurations differ in {field} ({second_value} there, {first_value} in {first})")]
+    ConfigsDiffer {
+        /// The store the others are compared with.
+        first: PathBuf,
+        /// The store that differs.
+        second: PathBuf,
+        /// The first differing field.
+        field: String,
+        /// The value in `first`.
+        first_value: String,
+        /// The value in `second`.
+        second_value: String,
+    },
     /// A trial is present twice (merging).
     #[error("trial {trial} is in both {first} and {second}; refusing to merge")]
     Duplicate {
@@ -728,12 +742,13 @@ pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<MergeSummary, StoreError>
     }
     let config = stores[0].config().clone();
     for s in &stores[1..] {
-        if let Some((field, theirs, first)) = s.config().first_difference(&config) {
-            return Err(StoreError::ConfigMismatch {
-                path: s.path().to_path_buf(),
-                field: format!("{field} (compared with {})", first_path.display()),
-                stored: theirs,
-                requested: first,
+        if let Some((field, first_value, second_value)) = config.first_difference(s.config()) {
+            return Err(StoreError::ConfigsDiffer {
+                first: first_path.clone(),
+                second: s.path().to_path_buf(),
+                field,
+                first_value,
+                second_value,
             });
         }
     }

@@ -51,7 +51,11 @@ struct RobotAdjoint {
     stance_half_length: f64,
     stance_half_width: f64,
     stride_amplitude: f64,
-    phase: [f64; N_LEGS],
+    /// `dL/dphi_i / A`, scaled by the amplitude at the end.
+    phase_over_amplitude: [f64; N_LEGS],
+    /// Per leg, the sum over substeps of the adjoint of the PD numerator `N_i`, through which
+    /// the stance `s_x, s_y` and the radius `r_i` enter (`Kp·(sx·s_x, sy·s_y, r_i)`).
+    numerator_sum: [Vec3f; N_LEGS],
 }
 
 /// Adjoint of the state: `dL/dp_j`, `dL/dv_j`.
@@ -77,9 +81,10 @@ impl Tape {
         Self { states, uncapped: Vec::with_capacity(substeps) }
     }
     #[inline(always)]
-    fn push(&mut self, record: &SubstepRecord<f64>, next: &State<f64>) {
+    fn record(&mut self, record: &SubstepRecord<f64>, next: &State<f64>) {
         self.states.push(*next);
-        self.uncapped.push([0, 1, 2, 3].map(|i| record.actuator[i].uncapped));
+        let a = &record.actuator;
+        self.uncapped.push([a[0].uncapped, a[1].uncapped, a[2].uncapped, a[3].uncapped]);
     }
 }
 
@@ -87,7 +92,7 @@ impl Tape {
 pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluation, Gradient) {
     let robot = Robot::<f64>::from_raw(&design.raw);
     let mut tape = Tape::new(&robot, scenario.substeps());
-    let (terms, metrics) = rollout_with_metrics(&robot, scenario, |_, _, record, next| tape.push(record, next));
+    let (terms, metrics) = rollout_with_metrics(&robot, scenario, |_, _, record, next| tape.record(record, next));
     let evaluation = Evaluation { loss: terms.loss(), terms, metrics, masses: robot.mass };
     let gradient = reverse_pass(design, scenario, &robot, &tape);
     (evaluation, gradient)
@@ -98,7 +103,7 @@ pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluati
 pub fn loss_and_gradient(design: &Design, scenario: &Scenario) -> (LossTerms<f64>, Gradient) {
     let robot = Robot::<f64>::from_raw(&design.raw);
     let mut tape = Tape::new(&robot, scenario.substeps());
-    let terms = rollout(&robot, scenario, |_, _, record, next| tape.push(record, next));
+    let terms = rollout(&robot, scenario, |_, _, record, next| tape.record(record, next));
     let gradient = reverse_pass(design, scenario, &robot, &tape);
     (terms, gradient)
 }
@@ -137,6 +142,10 @@ fn reverse_pass(design: &Design, scenario: &Scenario, robot: &Robot<f64>, tape: 
     // The -x_CoM(q_0) half of d_x, then the initial state's dependence on the design.
     centre_of_mass_x_adjoint(&robot, &states[0], 1.0, &mut q_bar, &mut bar);
     for i in 0..N_LEGS {
+        let n = bar.numerator_sum[i];
+        bar.stance_half_length += KP * LEG_SIGN_X[i] * n.x;
+        bar.stance_half_width += KP * LEG_SIGN_Y[i] * n.y;
+        bar.radius[1 + i] += KP * n.z;
         bar.stance_half_length += LEG_SIGN_X[i] * q_bar.pos[1 + i].x;
         bar.stance_half_width += LEG_SIGN_Y[i] * q_bar.pos[1 + i].y;
         bar.radius[1 + i] += q_bar.pos[1 + i].z;
@@ -177,7 +186,7 @@ fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint) ->
     theta[STANCE_HALF_WIDTH] = bar.stance_half_width;
     theta[STRIDE_AMPLITUDE] = bar.stride_amplitude;
     for i in 1..N_LEGS {
-        theta[PHASE + i - 1] = bar.phase[i];
+        theta[PHASE + i - 1] = bar.phase_over_amplitude[i] * robot.stride_amplitude;
     }
     let scale = dtheta_du(raw);
     Gradient { raw: std::array::from_fn(|j| theta[j] * scale[j]), theta }
@@ -216,6 +225,8 @@ fn substep_adjoint(
     bar.mass[BODY] -= per_mass.dot(record.accel[BODY] - g);
 
     let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
+    let omega_kd = OMEGA * KD;
+    let mut amplitude_bar = 0.0;
     for i in 0..N_LEGS {
         let j = 1 + i;
         let m = robot.mass[j];
@@ -224,11 +235,11 @@ fn substep_adjoint(
         let per_mass = accel_bar[j].scale(robot.inv_mass[j]);
         force_bar[i] += per_mass;
         contact_bar[j] += per_mass;
-        bar.mass[j] -= per_mass.dot(record.accel[j] - g);
+        let mut mass_bar = -per_mass.dot(record.accel[j] - g);
 
         // Power |F_i|·|v_i| (|F_i| = a_max·m_i when capped).
         if act.capped {
-            bar.mass[j] += energy_weight * act.speed * world.force_cap;
+            mass_bar += energy_weight * act.speed * world.force_cap;
         } else if act.force_norm > 0.0 {
             force_bar[i] += act.force.scale(energy_weight * act.speed / act.force_norm);
         }
@@ -241,7 +252,7 @@ fn substep_adjoint(
             let n = act.uncapped_norm;
             let unit = act.uncapped.scale(1.0 / n);
             let along = force_bar[i].dot(unit);
-            bar.mass[j] += world.force_cap * along;
+            mass_bar += world.force_cap * along;
             (force_bar[i] - unit.scale(along)).scale(world.force_cap * m / n)
         } else {
             force_bar[i]
@@ -251,35 +262,32 @@ fn substep_adjoint(
         let beta = act.beta;
         let inv_d = robot.inv_one_plus_beta[i];
         let numerator_bar = uncapped_bar.scale(inv_d);
-        let mut beta_bar = -uncapped_bar.dot(act.uncapped) * inv_d;
+        let beta_bar = -(uncapped_bar.dot(act.uncapped) * inv_d) - numerator_bar.dot(act.other_forces);
         let offset_bar = numerator_bar.scale(KP);
         let rate_bar = numerator_bar.scale(KD);
         q_bar.pos[BODY] += offset_bar;
         q_bar.pos[j] -= offset_bar;
         q_bar.vel[BODY] += rate_bar;
         q_bar.vel[j] -= rate_bar;
-        beta_bar -= numerator_bar.dot(act.other_forces);
+        // G = F_contact + m·g_vec;  beta = h·Kd/m
         let other_bar = numerator_bar.scale(-beta);
-        // beta = h·Kd/m
-        bar.mass[j] -= beta_bar * beta * robot.inv_mass[j];
-        // G = F_contact + m·g_vec
         contact_bar[j] += other_bar;
-        bar.mass[j] += other_bar.dot(g);
+        mass_bar += other_bar.dot(g) - beta_bar * beta * robot.inv_mass[j];
+        bar.mass[j] += mass_bar;
 
-        // o_i and do_i/dt
-        bar.stance_half_length += LEG_SIGN_X[i] * offset_bar.x;
-        bar.stance_half_width += LEG_SIGN_Y[i] * offset_bar.y;
-        bar.radius[j] += offset_bar.z;
+        // o_i and do_i/dt. The stance and radius terms are linear in the numerator's adjoint,
+        // so its sum over the substeps is kept and scaled at the end; with
+        // P = Kp·sin(psi) + omega·Kd·cos(psi) and Q = Kp·cos(psi) - omega·Kd·sin(psi),
+        // dN/dA = (sin(alpha)·P, 0, cos(alpha)·Q) and dN/dphi = A·(sin(alpha)·Q, 0, -cos(alpha)·P).
+        bar.numerator_sum[i] += numerator_bar;
         let (sp, cp) = (act.sin_psi, act.cos_psi);
-        bar.stride_amplitude += offset_bar.x * sin_a * sp + offset_bar.z * cos_a * cp
-            + rate_bar.x * OMEGA * sin_a * cp
-            - rate_bar.z * OMEGA * cos_a * sp;
-        let a = robot.stride_amplitude;
-        bar.phase[i] += a
-            * (offset_bar.x * sin_a * cp - offset_bar.z * cos_a * sp
-                - rate_bar.x * OMEGA * sin_a * sp
-                - rate_bar.z * OMEGA * cos_a * cp);
+        let p = KP * sp + omega_kd * cp;
+        let q_ = KP * cp - omega_kd * sp;
+        let (x_bar, z_bar) = (sin_a * numerator_bar.x, cos_a * numerator_bar.z);
+        amplitude_bar += x_bar * p + z_bar * q_;
+        bar.phase_over_amplitude[i] += x_bar * q_ - z_bar * p;
     }
+    bar.stride_amplitude += amplitude_bar;
 
     for j in 0..N_SPHERES {
         contact_adjoint(robot, j, q, &record.contact[j], contact_bar[j], q_bar, bar);

@@ -25,6 +25,10 @@ enum Command {
     Study(cli::study::StudyArgs),
     /// Combine study stores (e.g. the shards of one study) into one.
     Merge(cli::study::MergeArgs),
+    /// Analyse a study store: figures (PNG, SVG), tables (CSV, summary.md) and one self-contained index.html.
+    Report(cli::report::ReportArgs),
+    /// Animate one run as a GIF: a stored trial (--db, --trial) or a design (--design, --gravity, --force-cap).
+    Animate(cli::report::AnimateArgs),
 }
 
 fn main() {
@@ -47,6 +51,8 @@ fn main() {
         Command::Optimize(args) => cli::study::optimize(args),
         Command::Study(args) => cli::study::study(args),
         Command::Merge(args) => cli::study::merge(args),
+        Command::Report(args) => cli::report::report(args),
+        Command::Animate(args) => cli::report::animate(args),
     };
     if let Err(failure) = result {
         eprintln!("error: {failure}");

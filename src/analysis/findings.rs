@@ -110,7 +110,11 @@ pub fn findings(a: &Analysis) -> Vec<Finding> {
         let (t, e) = (morph("Titan", 60.0), morph("Earth", 60.0));
         let val = |r: Option<&crate::analysis::morphology::MorphologyRow>| r.map(|r| (r.body_radius.mean, r.survivors));
         let (tv, ev) = (val(t), val(e));
-        let show = |v: Option<(f64, usize)>| v.map_or("no data".into(), |(m, n)| format!("{} (n = {n})", cm(m)));
+        let show = |v: Option<(f64, usize)>| match v {
+            None => "no data".to_string(),
+            Some((_, 0)) => "no survivors".to_string(),
+            Some((m, n)) => format!("{} (n = {n})", cm(m)),
+        };
         let ok = match (tv, ev) {
             (Some((tm, _)), Some((em, _))) if tm.is_finite() && em.is_finite() => {
                 Some((tm - 0.268).abs() <= RADIUS_TOLERANCE && (em - 0.187).abs() <= RADIUS_TOLERANCE)
@@ -131,7 +135,11 @@ pub fn findings(a: &Analysis) -> Vec<Finding> {
         let (t, e) = (morph("Titan", cap), morph("Earth", cap));
         let val = |r: Option<&crate::analysis::morphology::MorphologyRow>| r.map(|r| (r.body_mass_fraction.mean, r.survivors));
         let (tv, ev) = (val(t), val(e));
-        let show = |v: Option<(f64, usize)>| v.map_or("no data".into(), |(m, n)| format!("{} (n = {n})", pct(m)));
+        let show = |v: Option<(f64, usize)>| match v {
+            None => "no data".to_string(),
+            Some((_, 0)) => "no survivors".to_string(),
+            Some((m, n)) => format!("{} (n = {n})", pct(m)),
+        };
         let ok = match (tv, ev) {
             (Some((tm, _)), Some((em, _))) if tm.is_finite() && em.is_finite() => {
                 Some((tm - paper_hi).abs() <= FRACTION_TOLERANCE && (em - paper_lo).abs() <= FRACTION_TOLERANCE)
@@ -241,7 +249,12 @@ pub fn findings(a: &Analysis) -> Vec<Finding> {
     let aerial = |env: &str, cap: f64| {
         a.gaits.iter().find(|r| r.cell.environment == env && r.cell.force_cap == cap).filter(|r| r.survivors > 0).map(|r| (r.class_fractions[0], r.survivors))
     };
-    let show = |v: Option<(f64, usize)>| v.map_or("no survivors / no data".into(), |(f, n)| format!("{} of {n} survivors", pct(f)));
+    let has_cell = |env: &str, cap: f64| a.gaits.iter().any(|r| r.cell.environment == env && r.cell.force_cap == cap);
+    let show = |v: Option<(f64, usize)>, env: &str, cap: f64| match v {
+        Some((f, n)) => format!("{} of {n} survivors", pct(f)),
+        None if has_cell(env, cap) => "no survivors".to_string(),
+        None => "no data".to_string(),
+    };
     {
         let (m, e) = (aerial("Moon", 30.0), aerial("Earth", 30.0));
         let ok = match (m, e) {
@@ -252,7 +265,7 @@ pub fn findings(a: &Analysis) -> Vec<Finding> {
             topic: "Gaits".into(),
             claim: "At 30 N/kg aerial gaits are common among Moon survivors and absent at Earth.".into(),
             paper: "65% (Moon) → 0% (Earth)".into(),
-            ours: format!("{} (Moon) → {} (Earth)", show(m), show(e)),
+            ours: format!("{} (Moon) → {} (Earth)", show(m, "Moon", 30.0), show(e, "Earth", 30.0)),
             rule: format!("both within ±{:.0} points of the paper's", 100.0 * GAIT_TOLERANCE),
             verdict: Verdict::of(ok),
         });
@@ -263,7 +276,7 @@ pub fn findings(a: &Analysis) -> Vec<Finding> {
             topic: "Gaits".into(),
             claim: "At 120 N/kg aerial gaits persist even at Earth.".into(),
             paper: "above 24% at Earth".into(),
-            ours: format!("{} (Earth)", show(e)),
+            ours: format!("{} (Earth)", show(e, "Earth", 120.0)),
             rule: "our Earth fraction above 24%".into(),
             verdict: Verdict::of(e.map(|(f, _)| f > 0.24)),
         });

@@ -241,10 +241,9 @@ fn fig2<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) ->
 }
 
 fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str, cap: f64, best: Option<&BestRun>) -> DrawResult {
-    let (xr, yr) = (0.66, 0.62);
     let header = format!("{env} · {}", cap_label(cap));
     let sub = match best {
-        None => "no data".to_string(),
+        None => String::new(),
         Some(b) => {
             let r = b.record;
             format!(
@@ -256,11 +255,24 @@ fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str
             )
         }
     };
-    let mut chart = ChartBuilder::on(area)
-        .caption(header, bold(20))
-        .margin(8)
-        .x_label_area_size(34)
-        .y_label_area_size(46)
+    let area = area.titled(&header, bold(20)).map_err(err)?;
+    // Equal scales on both axes: size the ranges to the plotting area's pixels.
+    let (margin, x_label, y_label) = (8u32, 34u32, 46u32);
+    let (aw, ah) = area.dim_in_pixel();
+    let (pw, ph) = ((aw.saturating_sub(2 * margin + y_label)).max(1) as f64, (ah.saturating_sub(2 * margin + x_label)).max(1) as f64);
+    let (mut xr, mut yr) = (0.66, 0.66 * ph / pw);
+    if yr < 0.62 {
+        yr = 0.62;
+        xr = yr * pw / ph;
+    }
+    let fmt = |v: &f64| {
+        let s = format!("{v:.1}");
+        if s == "-0.0" { "0.0".into() } else { s }
+    };
+    let mut chart = ChartBuilder::on(&area)
+        .margin(margin)
+        .x_label_area_size(x_label)
+        .y_label_area_size(y_label)
         .build_cartesian_2d(-xr..xr, -yr..yr)
         .map_err(err)?;
     chart
@@ -269,6 +281,8 @@ fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str
         .bold_line_style(RGBColor(220, 220, 220))
         .x_labels(7)
         .y_labels(7)
+        .x_label_formatter(&fmt)
+        .y_label_formatter(&fmt)
         .label_style(font(13))
         .x_desc("x uphill (m)")
         .y_desc("y (m)")
@@ -284,6 +298,7 @@ fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str
     };
     let t = &b.record.design_theta;
     let (sx, sy) = (t[STANCE_HALF_LENGTH], t[STANCE_HALF_WIDTH]);
+    let yr = yr;
     // Body.
     let body = circle_points(0.0, 0.0, t[BODY_RADIUS]);
     chart.draw_series(std::iter::once(Polygon::new(body.clone(), rgb(BODY_COLOR).mix(0.35).filled()))).map_err(err)?;

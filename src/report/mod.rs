@@ -3,6 +3,241 @@
 //!
 //! - [`font`]: the embedded font every figure uses.
 //! - [`figures`]: Fig. 2–5 and survival, body mass fraction and body radius versus gravity.
+//! - [`tables`]: every table, as CSV and for `summary.md` and the page.
+//! - [`motion`]: re-simulated runs as animated GIFs and as data for the page's player.
+//! - [`html`]: the page.
+//!
+//! [`write_report`] takes plain data ([`ReportInput`]: records, thresholds, the configured
+//! cells, the configuration text and code version), so it works on any set of records; the
+//! `spheropod report` command fills it from a study store.
+//!
+//! Layout of the output directory:
+//!
+//! ```text
+//! DIR/index.html          the page (figures embedded)
+//! DIR/summary.md          tables and findings in Markdown
+//! DIR/figures/*.png|svg   the figures
+//! DIR/tables/*.csv        the tables
+//! DIR/motion/*.gif        the best run of each environment and force cap
+//! ```
 
 pub mod figures;
 pub mod font;
+pub mod html;
+pub mod motion;
+pub mod tables;
+
+use crate::analysis::coverage::{coverage, Coverage, ExpectedCell};
+use crate::analysis::findings::{findings, Finding};
+use crate::analysis::survivors::best_run;
+use crate::analysis::Analysis;
+use crate::model::Design;
+use crate::sim::{Scenario, SurvivorCriteria};
+use crate::study::TrialRecord;
+use figures::{BestRun, FigureData, FigureFile};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// What a report is made from.
+#[derive(Debug, Clone)]
+pub struct ReportInput {
+    /// The trials.
+    pub records: Vec<TrialRecord>,
+    /// The survivor thresholds (the study's configuration).
+    pub criteria: SurvivorCriteria,
+    /// The (environment, force cap, seeds) cells the configuration asks for; empty: unknown.
+    pub expected: Vec<ExpectedCell>,
+    /// The configuration, as text (TOML).
+    pub configuration: String,
+    /// Provenance lines: store path, the code version that made it, dates.
+    pub provenance: Vec<(String, String)>,
+    /// Animate the best runs (GIFs and the page's player).
+    pub motion: bool,
+}
+
+/// What [`write_report`] wrote.
+#[derive(Debug, Clone)]
+pub struct ReportOutcome {
+    /// The output directory.
+    pub dir: PathBuf,
+    /// `index.html`.
+    pub index: PathBuf,
+    /// The figures.
+    pub figures: Vec<FigureFile>,
+    /// The GIFs, by run id.
+    pub gifs: Vec<(String, PathBuf)>,
+    /// The coverage of the configuration.
+    pub coverage: Coverage,
+    /// The findings.
+    pub findings: Vec<Finding>,
+    /// Trials and survivors analysed.
+    pub trials: usize,
+    /// Survivors.
+    pub survivors: usize,
+}
+
+/// Frames per second of the page's player (every 32nd substep).
+const PLAYER_EVERY: usize = 32;
+
+fn union_sorted(mut a: Vec<f64>, b: impl IntoIterator<Item = f64>) -> Vec<f64> {
+    a.extend(b);
+    a.sort_by(f64::total_cmp);
+    a.dedup();
+    a
+}
+
+fn file_id(env: &str, cap: f64) -> String {
+    let clean: String = env.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' { c } else { '_' }).collect();
+    format!("{clean}-{cap}")
+}
+
+fn mkdir(p: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(p).map_err(|e| format!("{}: cannot create directory: {e}", p.display()))
+}
+
+fn write(p: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(p, text).map_err(|e| format!("{}: cannot write: {e}", p.display()))
+}
+
+/// The best runs, re-simulated: `(id, record, survivor, motion)`.
+fn best_motions<'a>(
+    records: &'a [TrialRecord],
+    cells: &[(String, f64)],
+    criteria: &SurvivorCriteria,
+) -> Vec<(String, &'a TrialRecord, bool, motion::Motion)> {
+    let picks: Vec<(String, &TrialRecord, bool)> = cells
+        .iter()
+        .filter_map(|(env, cap)| best_run(records, env, *cap, criteria).map(|(r, s)| (file_id(env, *cap), r, s)))
+        .collect();
+    picks
+        .into_par_iter()
+        .filter_map(|(id, r, survivor)| {
+            let design = Design::from_raw(r.design_raw).ok()?;
+            let scenario = Scenario { gravity: r.gravity, force_cap: r.force_cap, steps: r.steps };
+            let title = format!(
+                "{} · {} N/kg · seed {} ({}, d_x {:.2} m)",
+                r.environment,
+                r.force_cap,
+                r.seed,
+                if survivor { "best survivor" } else { "best run, no survivor" },
+                r.d_x()
+            );
+            Some((id, r, survivor, motion::simulate(&design, &scenario, 1, title)))
+        })
+        .collect()
+}
+
+/// Write the whole report into `out` (created if needed).
+pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, String> {
+    let records = &input.records;
+    let fig_dir = out.join("figures");
+    let tab_dir = out.join("tables");
+    let mot_dir = out.join("motion");
+    for d in [out, &fig_dir, &tab_dir] {
+        mkdir(d)?;
+    }
+    let analysis = Analysis::compute(records, &input.criteria);
+    let found = findings(&analysis);
+    let cover = coverage(records, &input.expected);
+
+    // What to draw: the configured caps and environments, and any others present.
+    let force_caps = union_sorted(input.expected.iter().map(|c| c.force_cap).collect(), records.iter().map(|r| r.force_cap));
+    let mut environments: Vec<(String, f64)> = input.expected.iter().map(|c| (c.environment.clone(), c.gravity)).collect();
+    environments.extend(crate::analysis::environments(records));
+    environments.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    environments.dedup();
+
+    let mut best = Vec::new();
+    for (env, _) in &environments {
+        for &cap in &force_caps {
+            let b = best_run(records, env, cap, &input.criteria).map(|(record, survivor)| BestRun { record, survivor });
+            best.push((env.clone(), cap, b));
+        }
+    }
+    let data = FigureData { analysis: &analysis, force_caps: force_caps.clone(), environments: environments.clone(), best };
+    let figs = figures::write_figures(&data, &fig_dir)?;
+
+    let tables = tables::all_tables(records, &analysis, &found);
+    for t in &tables {
+        t.write_csv(&tab_dir)?;
+    }
+
+    // Motion.
+    let mut gifs = Vec::new();
+    let mut runs = Vec::new();
+    if input.motion {
+        mkdir(&mot_dir)?;
+        let cells: Vec<(String, f64)> =
+            force_caps.iter().flat_map(|&cap| environments.iter().map(move |(e, _)| (e.clone(), cap))).collect();
+        let motions = best_motions(records, &cells, &input.criteria);
+        let written: Vec<Result<(String, PathBuf), String>> = motions
+            .par_iter()
+            .map(|(id, _, _, m)| {
+                let path = mot_dir.join(format!("{id}.gif"));
+                motion::write_gif(m, &path).map(|_| (id.clone(), path))
+            })
+            .collect();
+        for w in written {
+            gifs.push(w?);
+        }
+        runs = motions.iter().map(|(id, _, _, m)| motion::player_run(id.clone(), m, PLAYER_EVERY)).collect();
+    }
+
+    // summary.md
+    let mut md = String::from("# spheropod study report\n\n");
+    for (k, v) in &input.provenance {
+        md.push_str(&format!("- **{k}**: {v}\n"));
+    }
+    md.push('\n');
+    let lines = cover.describe();
+    if lines.is_empty() {
+        md.push_str(&format!("Complete: all {} trials of the configuration are in the store.\n\n", cover.expected_trials));
+    } else {
+        md.push_str("**Partial store** — this report shows what is there.\n\n");
+        md.push_str(&tables::coverage_markdown(&cover));
+        md.push('\n');
+    }
+    md.push_str(&format!(
+        "Survivor thresholds: d_x > {} m; body on the ground in at most {:.0}% of substeps; body penetration at most {} m; \
+         leg overlap at most {} m.\n\n",
+        input.criteria.min_d_x,
+        100.0 * input.criteria.max_body_contact_frac,
+        input.criteria.max_body_penetration,
+        input.criteria.max_leg_overlap
+    ));
+    md.push_str("## Figures\n\n");
+    for f in &figs {
+        md.push_str(&format!("- [{}](figures/{}.png) ([SVG](figures/{}.svg)): {}\n", f.title, f.stem, f.stem, f.caption));
+    }
+    if !gifs.is_empty() {
+        md.push_str("\nAnimations of the best run per environment and force cap: ");
+        md.push_str(&gifs.iter().map(|(id, _)| format!("[{id}](motion/{id}.gif)")).collect::<Vec<_>>().join(", "));
+        md.push('\n');
+    }
+    for t in tables.iter().filter(|t| t.shown) {
+        md.push_str(&format!("\n## {}\n\n{} ([CSV](tables/{}))\n\n{}", t.title, t.note, t.file, t.to_markdown()));
+    }
+    md.push_str(&format!("\n## Configuration\n\n```toml\n{}\n```\n", input.configuration.trim_end()));
+    write(&out.join("summary.md"), &md)?;
+
+    // index.html
+    let page = html::Page {
+        title: "spheropod — study report".into(),
+        provenance: input.provenance.clone(),
+        configuration: input.configuration.clone(),
+        coverage: &cover,
+        findings: &found,
+        figures: &figs,
+        tables: &tables,
+        runs: &runs,
+        gifs: gifs.iter().map(|(id, _)| (id.clone(), format!("motion/{id}.gif"))).collect(),
+        tables_dir: "tables".into(),
+        figures_dir: "figures".into(),
+    };
+    let text = html::render(&page, &|f: &FigureFile| std::fs::read(&f.png).map_err(|e| format!("{}: {e}", f.png.display())))?;
+    let index = out.join("index.html");
+    write(&index, &text)?;
+
+    let survivors = analysis.survival.iter().map(|r| r.survivors).sum();
+    Ok(ReportOutcome { dir: out.to_path_buf(), index, figures: figs, gifs, coverage: cover, findings: found, trials: records.len(), survivors })
+}

@@ -1,0 +1,166 @@
+//! `spheropod report` (the analyses, figures, tables and page of a study store) and
+//! `spheropod animate` (an animated GIF of one stored trial or of a design file).
+
+use super::{parse_force_cap, parse_gravity, parse_positive, CliResult, Failure};
+use clap::Args;
+use spheropod::analysis::coverage::ExpectedCell;
+use spheropod::model::design_file::load_designs;
+use spheropod::model::Design;
+use spheropod::report::motion::{simulate, write_gif};
+use spheropod::report::{write_report, ReportInput};
+use spheropod::sim::Scenario;
+use spheropod::study::store::{code_version, Store};
+use spheropod::study::TrialRecord;
+use std::path::PathBuf;
+
+/// Arguments of `spheropod report`.
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// The study store to report on.
+    #[arg(long, value_name = "PATH", default_value = "results/spheropod.sqlite")]
+    pub db: PathBuf,
+    /// The output directory (index.html, summary.md, figures/, tables/, motion/).
+    #[arg(long, value_name = "DIR", default_value = "results/report")]
+    pub out: PathBuf,
+    /// Skip the animations (GIFs and the page's player).
+    #[arg(long)]
+    pub no_motion: bool,
+}
+
+/// Arguments of `spheropod animate`: a stored trial (`--db`, `--trial`) or a design
+/// (`--design`, `--gravity`, `--force-cap`).
+#[derive(Args, Debug)]
+pub struct AnimateArgs {
+    /// The study store holding the trial.
+    #[arg(long, value_name = "PATH", requires = "trial", conflicts_with_all = ["design", "gravity", "force_cap"])]
+    pub db: Option<PathBuf>,
+    /// The trial, as ENVIRONMENT/FORCE_CAP/SEED (e.g. Earth/60/3).
+    #[arg(long, value_name = "ID", requires = "db")]
+    pub trial: Option<String>,
+    /// A design file holding one design ({"raw": [...]} or {"theta": [...]}).
+    #[arg(long, value_name = "FILE", requires_all = ["gravity", "force_cap"])]
+    pub design: Option<PathBuf>,
+    /// Gravity in m/s², or an environment name (with --design).
+    #[arg(long, value_name = "G", value_parser = parse_gravity, allow_hyphen_values = true)]
+    pub gravity: Option<f64>,
+    /// Force cap a_max, N/kg (with --design).
+    #[arg(long, value_name = "A", value_parser = parse_force_cap, allow_hyphen_values = true)]
+    pub force_cap: Option<f64>,
+    /// Control steps T (with --design; a stored trial uses its own).
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_positive)]
+    pub steps: usize,
+    /// The GIF to write.
+    #[arg(long, value_name = "FILE.gif")]
+    pub out: PathBuf,
+}
+
+fn open(db: &PathBuf) -> Result<(Store, Vec<TrialRecord>), Failure> {
+    let store = Store::open_read_only(db).map_err(|e| Failure::from(e.to_string()))?;
+    let records = store.records().map_err(|e| Failure::from(e.to_string()))?;
+    Ok((store, records))
+}
+
+/// `spheropod report`.
+pub fn report(args: ReportArgs) -> CliResult {
+    let (store, records) = open(&args.db)?;
+    if records.is_empty() {
+        return Err(Failure(format!("{}: the store holds no trials yet; nothing to report", args.db.display())));
+    }
+    let config = store.config().clone();
+    let info = store.info().clone();
+    let expected: Vec<ExpectedCell> = config
+        .force_caps
+        .iter()
+        .flat_map(|&cap| {
+            config.environments.iter().map(move |e| ExpectedCell {
+                environment: e.name.clone(),
+                gravity: e.gravity,
+                force_cap: cap,
+                seeds: e.seeds as u64,
+            })
+        })
+        .collect();
+    let mut provenance = vec![
+        ("store".to_string(), args.db.display().to_string()),
+        ("trials stored".to_string(), format!("{} (the configuration asks for {})", records.len(), config.trial_count())),
+        ("made by".to_string(), store.code_version().to_string()),
+        ("store created".to_string(), info.created_at.clone()),
+        ("report made by".to_string(), code_version()),
+        ("optimizer".to_string(), format!("{}, K = {} iterations, T = {} steps", config.optimizer, config.iters, config.steps)),
+    ];
+    if let Some(shard) = info.shard {
+        provenance.push(("shard".to_string(), format!("this store holds shard {shard} of the study")));
+    }
+    let input = ReportInput {
+        records,
+        criteria: config.survivor,
+        expected,
+        configuration: config.to_toml(),
+        provenance,
+        motion: !args.no_motion,
+    };
+    let outcome = write_report(&input, &args.out)?;
+    println!(
+        "report of {} trials ({} survivors) written to {}",
+        outcome.trials,
+        outcome.survivors,
+        outcome.index.display()
+    );
+    for line in outcome.coverage.describe() {
+        println!("  partial: {line}");
+    }
+    let agrees = outcome.findings.iter().filter(|f| f.verdict == spheropod::analysis::findings::Verdict::Agrees).count();
+    println!("  findings: {agrees} of {} agree with the paper", outcome.findings.len());
+    Ok(())
+}
+
+/// Parse `ENV/CAP/SEED`.
+fn parse_trial(id: &str) -> Result<(String, f64, u64), Failure> {
+    let parts: Vec<&str> = id.split('/').map(str::trim).collect();
+    let bad = || Failure(format!("--trial must be ENVIRONMENT/FORCE_CAP/SEED (e.g. Earth/60/3), got '{id}'"));
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let cap: f64 = parts[1].parse().map_err(|_| bad())?;
+    let seed: u64 = parts[2].parse().map_err(|_| bad())?;
+    Ok((parts[0].to_string(), cap, seed))
+}
+
+/// `spheropod animate`.
+pub fn animate(args: AnimateArgs) -> CliResult {
+    let (design, scenario, title) = match (&args.db, &args.design) {
+        (Some(db), None) => {
+            let trial = args.trial.as_deref().ok_or("--db needs --trial ENVIRONMENT/FORCE_CAP/SEED")?;
+            let (env, cap, seed) = parse_trial(trial)?;
+            let (_, records) = open(db)?;
+            let r = records
+                .iter()
+                .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)
+                .ok_or_else(|| Failure(format!("{}: no trial {trial} in the store", db.display())))?;
+            let design = Design::from_raw(r.design_raw).map_err(|e| Failure(format!("trial {trial}: {e}")))?;
+            let scenario = Scenario { gravity: r.gravity, force_cap: r.force_cap, steps: r.steps };
+            (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
+        }
+        (None, Some(file)) => {
+            let designs = load_designs(file)?;
+            if designs.len() != 1 {
+                return Err(Failure(format!("{}: holds {} designs; animate takes one", file.display(), designs.len())));
+            }
+            let (Some(gravity), Some(force_cap)) = (args.gravity, args.force_cap) else {
+                return Err("--design needs --gravity and --force-cap".into());
+            };
+            let scenario = Scenario { gravity, force_cap, steps: args.steps };
+            scenario.validate()?;
+            let name = file.file_stem().and_then(|s| s.to_str()).unwrap_or("design").to_string();
+            (designs[0], scenario, format!("{name} · g {gravity} m/s² · {force_cap} N/kg"))
+        }
+        _ => return Err("give either --db PATH --trial ID or --design FILE --gravity G --force-cap A".into()),
+    };
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Failure(format!("{}: cannot create directory: {e}", dir.display())))?;
+    }
+    let motion = simulate(&design, &scenario, 1, title);
+    write_gif(&motion, &args.out)?;
+    println!("wrote {} ({:.2} s, d_x = {:.3} m)", args.out.display(), motion.pos.len() as f64 * motion.dt, motion.d_x);
+    Ok(())
+}

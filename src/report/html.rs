@@ -1,0 +1,403 @@
+//! `index.html`: one self-contained page (no network, no external files needed) with the
+//! figures (PNG embedded as base64 data URIs), the tables, the configuration and code version,
+//! the paper's findings beside ours, and a canvas player (play, pause, scrub) for the best run
+//! of each environment and force cap, its trajectories inlined as JSON.
+//!
+//! The page checks itself on load: every image decoded, no script error or `console.error`,
+//! the player advances and paints. It writes the verdict into `#selftest` (`data-status` `ok`
+//! or `fail`), which the browser test reads.
+
+use crate::analysis::coverage::Coverage;
+use crate::analysis::findings::{Finding, Verdict};
+use crate::report::figures::FigureFile;
+use crate::report::motion::PlayerRun;
+use crate::report::tables::Table;
+
+/// Everything the page shows.
+pub struct Page<'a> {
+    /// Title.
+    pub title: String,
+    /// Lines about the source: store path, code versions, dates.
+    pub provenance: Vec<(String, String)>,
+    /// The configuration as TOML.
+    pub configuration: String,
+    /// What is missing.
+    pub coverage: &'a Coverage,
+    /// Findings.
+    pub findings: &'a [Finding],
+    /// Figures (their PNGs are embedded).
+    pub figures: &'a [FigureFile],
+    /// Tables.
+    pub tables: &'a [Table],
+    /// Player runs.
+    pub runs: &'a [PlayerRun],
+    /// Relative paths of the GIFs, by run id.
+    pub gifs: Vec<(String, String)>,
+    /// Relative directory of the CSVs (`tables`).
+    pub tables_dir: String,
+    /// Relative directory of the figures (`figures`).
+    pub figures_dir: String,
+}
+
+/// Escape text for HTML.
+pub fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// Standard base64 with padding.
+pub fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+        out.push(A[(n >> 18) as usize & 63] as char);
+        out.push(A[(n >> 12) as usize & 63] as char);
+        out.push(if chunk.len() > 1 { A[(n >> 6) as usize & 63] as char } else { '=' });
+        out.push(if chunk.len() > 2 { A[n as usize & 63] as char } else { '=' });
+    }
+    out
+}
+
+const STYLE: &str = r##"
+body { font-family: "DejaVu Sans", Verdana, sans-serif; margin: 0 auto; max-width: 1240px; padding: 0 18px 60px; color: #1a1a1a; line-height: 1.45; }
+h1 { margin: 22px 0 4px; } h2 { margin-top: 38px; border-bottom: 2px solid #ddd; padding-bottom: 4px; }
+nav a { margin-right: 14px; }
+table { border-collapse: collapse; margin: 8px 0 4px; font-size: 13px; }
+th, td { border: 1px solid #d6d6d6; padding: 3px 7px; text-align: right; vertical-align: top; }
+th { background: #f3f3f3; text-align: center; }
+td.text { text-align: left; }
+.scroll { overflow-x: auto; max-width: 100%; }
+.note { color: #444; font-size: 14px; max-width: 980px; }
+.agrees { background: #d9f2e1; font-weight: bold; color: #14532d; text-align: center; }
+.differs { background: #fbdcdc; font-weight: bold; color: #7f1d1d; text-align: center; }
+.nodata { background: #eee; color: #555; text-align: center; }
+figure { margin: 24px 0; } figure img { max-width: 100%; border: 1px solid #e4e4e4; }
+figcaption { font-size: 14px; color: #333; max-width: 980px; }
+.warn { background: #fff4d6; border: 1px solid #e0c060; padding: 8px 12px; }
+.ok { background: #e6f5ea; border: 1px solid #8fc79f; padding: 8px 12px; }
+pre { background: #f7f7f7; border: 1px solid #e2e2e2; padding: 10px; overflow-x: auto; font-size: 13px; }
+#player { border: 1px solid #ccc; padding: 10px; display: inline-block; }
+#player canvas { display: block; background: #fff; }
+#controls { margin-top: 8px; display: flex; gap: 10px; align-items: center; flex-wrap: wrap; }
+#scrub { width: 420px; }
+#selftest { font-size: 12px; color: #666; margin-top: 40px; }
+"##;
+
+const PLAYER_JS: &str = r##"
+"use strict";
+(function () {
+  var errors = [];
+  window.addEventListener("error", function (e) { errors.push(String(e.message || e)); });
+  var origError = console.error;
+  console.error = function () { errors.push(Array.prototype.join.call(arguments, " ")); origError.apply(console, arguments); };
+
+  var RUNS = JSON.parse(document.getElementById("runs-data").textContent);
+  var canvas = document.getElementById("stage");
+  var ctx = canvas ? canvas.getContext("2d") : null;
+  var menu = document.getElementById("run");
+  var playBtn = document.getElementById("play");
+  var scrub = document.getElementById("scrub");
+  var clock = document.getElementById("clock");
+  var LEG = ["FL", "FR", "BL", "BR"];
+  var COLORS = ["rgb(96,96,120)", "rgb(213,94,0)", "rgb(230,159,0)", "rgb(0,114,178)", "rgb(86,180,233)"];
+  var SLOPE = 25 * Math.PI / 180, SCALE = 210;
+  var player = { run: null, index: 0, frame: 0, playing: false, t: 0, last: null };
+  window.spheropodPlayer = player;
+
+  function pos(run, k, i) { var f = run.frames[k]; return [f[3 * i] / 1000, f[3 * i + 1] / 1000, f[3 * i + 2] / 1000]; }
+  function inContact(run, k, i) { return (run.contact[k] & (1 << i)) !== 0; }
+
+  function ball(x, y, r, color, contact, alpha) {
+    ctx.globalAlpha = alpha; ctx.fillStyle = color;
+    ctx.beginPath(); ctx.arc(x, y, Math.max(1, r), 0, 2 * Math.PI); ctx.fill();
+    ctx.globalAlpha = 1; ctx.lineWidth = contact ? 2.5 : 1.5; ctx.strokeStyle = contact ? "#000" : color; ctx.stroke();
+  }
+  function seg(a, b, color, w) { ctx.strokeStyle = color; ctx.lineWidth = w; ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(b[0], b[1]); ctx.stroke(); }
+
+  function drawSide(run, k, x0, y0, w, h) {
+    ctx.save(); ctx.beginPath(); ctx.rect(x0, y0, w, h); ctx.clip();
+    ctx.fillStyle = "#fff"; ctx.fillRect(x0, y0, w, h);
+    var s = Math.sin(SLOPE), c = Math.cos(SLOPE);
+    var b = pos(run, k, 0), cam = [b[0], 0.32];
+    var cx = cam[0] * c - cam[1] * s, cz = cam[0] * s + cam[1] * c;
+    function px(x, z) { var wx = x * c - z * s, wz = x * s + z * c; return [x0 + w / 2 + SCALE * (wx - cx), y0 + h * 0.52 - SCALE * (wz - cz)]; }
+    var a = px(cam[0] - 3, 0), e = px(cam[0] + 3, 0);
+    ctx.fillStyle = "#ccc"; ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(e[0], e[1]); ctx.lineTo(e[0], y0 + h + 400); ctx.lineTo(a[0], y0 + h + 400); ctx.closePath(); ctx.fill();
+    seg(a, e, "#666", 2);
+    for (var t = Math.ceil((cam[0] - 3) / 0.25); t <= Math.floor((cam[0] + 3) / 0.25); t++) {
+      var x = t * 0.25; seg(px(x, 0), px(x, t % 4 === 0 ? -0.05 : -0.025), "#666", 1.5);
+    }
+    var bp = px(b[0], b[2]);
+    var legs = [1, 2, 3, 4].sort(function (i, j) { return pos(run, k, j)[1] - pos(run, k, i)[1]; });
+    var order = legs.filter(function (i) { return pos(run, k, i)[1] > b[1]; }).concat([0], legs.filter(function (i) { return pos(run, k, i)[1] <= b[1]; }));
+    for (var i = 1; i < 5; i++) { var p = pos(run, k, i); seg(bp, px(p[0], p[2]), "#999", 1.5); }
+    order.forEach(function (i) { var p = pos(run, k, i), q = px(p[0], p[2]); ball(q[0], q[1], SCALE * run.radius[i], COLORS[i], inContact(run, k, i), i === 0 ? 0.8 : 0.9); });
+    ctx.fillStyle = "#000"; ctx.font = "13px sans-serif"; ctx.fillText("side (slope at 25°), ticks 0.25 m", x0 + 8, y0 + 16);
+    ctx.restore();
+  }
+
+  function drawTop(run, k, x0, y0, w, h) {
+    ctx.save(); ctx.beginPath(); ctx.rect(x0, y0, w, h); ctx.clip();
+    ctx.fillStyle = "#f5f5f5"; ctx.fillRect(x0, y0, w, h);
+    var b = pos(run, k, 0);
+    function px(x, y) { return [x0 + w / 2 + SCALE * (x - b[0]), y0 + h / 2 - SCALE * (y - b[1])]; }
+    var sx = w / SCALE / 2 + 0.3, sy = h / SCALE / 2 + 0.3, t;
+    for (t = Math.floor((b[0] - sx) / 0.25); t <= Math.ceil((b[0] + sx) / 0.25); t++) seg(px(t * 0.25, b[1] - sy), px(t * 0.25, b[1] + sy), t % 4 === 0 ? "#999" : "#ccc", 1);
+    for (t = Math.floor((b[1] - sy) / 0.25); t <= Math.ceil((b[1] + sy) / 0.25); t++) seg(px(b[0] - sx, t * 0.25), px(b[0] + sx, t * 0.25), "#ccc", 1);
+    var bp = px(b[0], b[1]);
+    for (var i = 1; i < 5; i++) { var p = pos(run, k, i); seg(bp, px(p[0], p[1]), "#999", 1.5); }
+    var order = [0, 1, 2, 3, 4].sort(function (i, j) { return pos(run, k, i)[2] - pos(run, k, j)[2]; });
+    order.forEach(function (i) { var p = pos(run, k, i), q = px(p[0], p[1]); ball(q[0], q[1], SCALE * run.radius[i], COLORS[i], inContact(run, k, i), i === 0 ? 0.67 : 0.9); });
+    ctx.fillStyle = "#000"; ctx.font = "13px sans-serif"; ctx.fillText("top (x uphill →)", x0 + 8, y0 + 16);
+    ctx.restore();
+  }
+
+  function draw() {
+    if (!ctx || !player.run) return;
+    var run = player.run, k = player.frame, w = canvas.width, h = canvas.height, header = 30;
+    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, w, h);
+    drawSide(run, k, 0, header, w / 2 - 3, h - header);
+    drawTop(run, k, w / 2 + 3, header, w / 2 - 3, h - header);
+    var feet = LEG.filter(function (n, i) { return inContact(run, k, i + 1); });
+    ctx.fillStyle = "#000"; ctx.font = "15px sans-serif";
+    ctx.fillText(run.title + "   t = " + (k * run.dt).toFixed(2) + " s   on the ground: " + (feet.length ? feet.join(" ") : "none (airborne)"), 8, 20);
+    if (scrub) scrub.value = String(k);
+    if (clock) clock.textContent = (k * run.dt).toFixed(2) + " s / " + ((run.frames.length - 1) * run.dt).toFixed(2) + " s";
+  }
+
+  player.select = function (i) {
+    player.index = i; player.run = RUNS[i] || null; player.frame = 0; player.t = 0;
+    if (scrub && player.run) { scrub.max = String(player.run.frames.length - 1); scrub.value = "0"; }
+    draw();
+  };
+  player.tick = function (seconds) {
+    if (!player.run) return;
+    player.t += seconds;
+    var n = player.run.frames.length;
+    player.frame = Math.floor(player.t / player.run.dt) % n;
+    draw();
+  };
+  function loop(now) {
+    if (!player.playing) return;
+    if (player.last !== null) player.tick(Math.min(0.1, (now - player.last) / 1000));
+    player.last = now;
+    window.requestAnimationFrame(loop);
+  }
+  player.play = function () {
+    if (player.playing || !player.run) return;
+    player.playing = true; player.last = null; if (playBtn) playBtn.textContent = "Pause";
+    window.requestAnimationFrame(loop);
+  };
+  player.pause = function () { player.playing = false; if (playBtn) playBtn.textContent = "Play"; };
+  player.seek = function (k) { if (!player.run) return; player.frame = Math.max(0, Math.min(player.run.frames.length - 1, k)); player.t = player.frame * player.run.dt; draw(); };
+
+  if (menu) {
+    RUNS.forEach(function (r, i) { var o = document.createElement("option"); o.value = String(i); o.textContent = r.title; menu.appendChild(o); });
+    menu.addEventListener("change", function () { player.select(parseInt(menu.value, 10)); });
+  }
+  if (playBtn) playBtn.addEventListener("click", function () { if (player.playing) player.pause(); else player.play(); });
+  if (scrub) scrub.addEventListener("input", function () { player.pause(); player.seek(parseInt(scrub.value, 10)); });
+  if (RUNS.length) player.select(0);
+
+  function painted() {
+    if (!ctx) return false;
+    var d = ctx.getImageData(0, 0, canvas.width, canvas.height).data, colored = 0;
+    for (var i = 0; i < d.length; i += 16) if (Math.abs(d[i] - d[i + 1]) > 30 || Math.abs(d[i + 1] - d[i + 2]) > 30) colored++;
+    return colored > 50;
+  }
+
+  function selftest() {
+    var out = { images: 0, broken: [], runs: RUNS.length, advanced: null, painted: null, errors: errors };
+    Array.prototype.forEach.call(document.images, function (img) {
+      out.images++;
+      if (!(img.complete && img.naturalWidth > 0)) out.broken.push(img.alt || img.src.slice(0, 60));
+    });
+    if (RUNS.length) {
+      player.select(0);
+      player.play();
+      var f0 = player.frame;
+      for (var i = 0; i < 45; i++) player.tick(1 / 60);
+      out.advanced = player.frame > f0;
+      out.painted = painted();
+      out.frame = player.frame;
+    }
+    var ok = out.images > 0 && out.broken.length === 0 && errors.length === 0 && (RUNS.length === 0 || (out.advanced && out.painted));
+    var el = document.getElementById("selftest");
+    el.setAttribute("data-status", ok ? "ok" : "fail");
+    el.textContent = "page self-check: " + (ok ? "ok" : "FAILED") + " " + JSON.stringify(out);
+  }
+  window.addEventListener("load", function () { window.setTimeout(selftest, 0); });
+})();
+"##;
+
+fn table_html(t: &Table, csv_href: &str) -> String {
+    let mut out = format!(
+        "<h3 id=\"t-{}\">{}</h3>\n<p class=\"note\">{} <a href=\"{}\">CSV</a></p>\n<div class=\"scroll\"><table>\n<tr>",
+        esc(t.file.trim_end_matches(".csv")),
+        esc(&t.title),
+        esc(&t.note),
+        esc(csv_href)
+    );
+    for h in &t.headers {
+        out.push_str(&format!("<th>{}</th>", esc(h)));
+    }
+    out.push_str("</tr>\n");
+    for row in &t.rows {
+        out.push_str("<tr>");
+        for v in row {
+            let class = if matches!(v, crate::report::tables::Value::Text(_)) { " class=\"text\"" } else { "" };
+            out.push_str(&format!("<td{class}>{}</td>", esc(&v.display())));
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</table></div>\n");
+    out
+}
+
+fn findings_html(findings: &[Finding]) -> String {
+    let mut out = String::from(
+        "<div class=\"scroll\"><table>\n<tr><th>topic</th><th>the paper's finding</th><th>paper</th><th>ours</th><th>verdict</th><th>rule</th></tr>\n",
+    );
+    for f in findings {
+        let class = match f.verdict {
+            Verdict::Agrees => "agrees",
+            Verdict::Differs => "differs",
+            Verdict::NoData => "nodata",
+        };
+        out.push_str(&format!(
+            "<tr><td class=\"text\">{}</td><td class=\"text\">{}</td><td class=\"text\">{}</td><td class=\"text\">{}</td><td class=\"{class}\">{}</td><td class=\"text\">{}</td></tr>\n",
+            esc(&f.topic),
+            esc(&f.claim),
+            esc(&f.paper),
+            esc(&f.ours),
+            esc(f.verdict.label()),
+            esc(&f.rule)
+        ));
+    }
+    out.push_str("</table></div>\n");
+    out
+}
+
+/// The page's HTML. `png_bytes` gives each figure's PNG (embedded as data URIs).
+pub fn render(page: &Page, png_bytes: &dyn Fn(&FigureFile) -> Result<Vec<u8>, String>) -> Result<String, String> {
+    let mut h = String::new();
+    h.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
+    h.push_str("<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n");
+    h.push_str(&format!("<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n", esc(&page.title)));
+    h.push_str(&format!("<h1>{}</h1>\n", esc(&page.title)));
+    h.push_str("<p class=\"note\">Differentiable co-design of five-sphere legged robots across planetary gravity: the analyses of \
+                SPEC 10 on one study store, the figures of SPEC 11, and the paper's findings (SPEC 12) beside ours.</p>\n");
+    h.push_str("<nav><a href=\"#status\">Status</a><a href=\"#findings\">Findings</a><a href=\"#motion\">Motion</a>\
+                <a href=\"#figures\">Figures</a><a href=\"#tables\">Tables</a><a href=\"#configuration\">Configuration</a></nav>\n");
+
+    // Status.
+    h.push_str("<h2 id=\"status\">Status</h2>\n<table>\n");
+    for (k, v) in &page.provenance {
+        h.push_str(&format!("<tr><th>{}</th><td class=\"text\">{}</td></tr>\n", esc(k), esc(v)));
+    }
+    h.push_str("</table>\n");
+    let lines = page.coverage.describe();
+    if lines.is_empty() {
+        h.push_str(&format!(
+            "<p class=\"ok\">Complete: all {} trials of the configuration are in the store.</p>\n",
+            page.coverage.expected_trials
+        ));
+    } else {
+        h.push_str("<div class=\"warn\"><b>Partial store.</b> This report shows what is there.<ul>\n");
+        for l in &lines {
+            h.push_str(&format!("<li>{}</li>\n", esc(l)));
+        }
+        h.push_str("</ul></div>\n");
+    }
+
+    // Findings.
+    h.push_str("<h2 id=\"findings\">The paper's findings beside ours</h2>\n");
+    h.push_str("<p class=\"note\">Every verdict is computed from the numbers in this store by the rule in its row; the paper's numbers \
+                are quoted from its text (SPEC 12). They are findings to compare with, not targets.</p>\n");
+    h.push_str(&findings_html(page.findings));
+
+    // Motion.
+    h.push_str("<h2 id=\"motion\">Motion: the best run of each environment and force cap</h2>\n");
+    if page.runs.is_empty() {
+        h.push_str("<p class=\"note\">No runs to animate.</p>\n");
+    } else {
+        h.push_str("<p class=\"note\">Re-simulated from the stored final designs. Left: side view with the slope drawn at 25°; right: \
+                    top view, x uphill. A foot with a black outline is on the ground; grey lines are the virtual legs. Both views \
+                    follow the body.</p>\n");
+        h.push_str("<div id=\"player\"><canvas id=\"stage\" width=\"980\" height=\"400\"></canvas>\n<div id=\"controls\">\
+                    <select id=\"run\" aria-label=\"run\"></select><button id=\"play\" type=\"button\">Play</button>\
+                    <input id=\"scrub\" type=\"range\" min=\"0\" max=\"0\" value=\"0\" aria-label=\"time\"><span id=\"clock\"></span></div></div>\n");
+        if !page.gifs.is_empty() {
+            h.push_str("<p class=\"note\">The same runs as animated GIFs: ");
+            let links: Vec<String> = page.gifs.iter().map(|(id, href)| format!("<a href=\"{}\">{}</a>", esc(href), esc(id))).collect();
+            h.push_str(&links.join(" · "));
+            h.push_str("</p>\n");
+        }
+    }
+
+    // Figures.
+    h.push_str("<h2 id=\"figures\">Figures</h2>\n");
+    for f in page.figures {
+        let bytes = png_bytes(f)?;
+        h.push_str(&format!(
+            "<figure id=\"{}\"><img alt=\"{}\" src=\"data:image/png;base64,{}\">\n<figcaption><b>{}.</b> {} \
+             <a href=\"{}/{}.svg\">SVG</a> · <a href=\"{}/{}.png\">PNG</a></figcaption></figure>\n",
+            esc(&f.stem),
+            esc(&f.title),
+            base64(&bytes),
+            esc(&f.title),
+            esc(&f.caption),
+            esc(&page.figures_dir),
+            esc(&f.stem),
+            esc(&page.figures_dir),
+            esc(&f.stem)
+        ));
+    }
+
+    // Tables.
+    h.push_str("<h2 id=\"tables\">Tables</h2>\n");
+    for t in page.tables {
+        if t.shown {
+            h.push_str(&table_html(t, &format!("{}/{}", page.tables_dir, t.file)));
+        } else {
+            h.push_str(&format!(
+                "<h3>{}</h3><p class=\"note\">{} <a href=\"{}/{}\">CSV</a> ({} rows).</p>\n",
+                esc(&t.title),
+                esc(&t.note),
+                esc(&page.tables_dir),
+                esc(&t.file),
+                t.rows.len()
+            ));
+        }
+    }
+
+    // Configuration.
+    h.push_str("<h2 id=\"configuration\">Configuration and code version</h2>\n");
+    h.push_str(&format!("<pre>{}</pre>\n", esc(&page.configuration)));
+
+    h.push_str("<div id=\"selftest\" data-status=\"pending\">page self-check: pending</div>\n");
+    let json = serde_json::to_string(page.runs).map_err(|e| e.to_string())?.replace("</", "<\\/");
+    h.push_str(&format!("<script type=\"application/json\" id=\"runs-data\">{json}</script>\n"));
+    h.push_str(&format!("<script>{PLAYER_JS}</script>\n</body>\n</html>\n"));
+    Ok(h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_matches_the_standard() {
+        assert_eq!(base64(b""), "");
+        assert_eq!(base64(b"f"), "Zg==");
+        assert_eq!(base64(b"fo"), "Zm8=");
+        assert_eq!(base64(b"foo"), "Zm9v");
+        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
+    }
+
+    #[test]
+    fn escapes_markup() {
+        assert_eq!(esc("<a href=\"x\">&</a>"), "&lt;a href=&quot;x&quot;&gt;&amp;&lt;/a&gt;");
+    }
+}

@@ -257,6 +257,8 @@ pub fn code_version() -> String {
         .get_or_init(|| {
             let git = std::process::Command::new("git")
                 .args(["-C", env!("CARGO_MANIFEST_DIR"), "describe", "--always", "--dirty", "--abbrev=12"])
+                // Never take the index lock (others may be committing in the same tree).
+                .env("GIT_OPTIONAL_LOCKS", "0")
                 .stderr(std::process::Stdio::null())
                 .output()
                 .ok()

@@ -32,13 +32,13 @@ pub struct ReportArgs {
 #[derive(Args, Debug)]
 pub struct AnimateArgs {
     /// The study store holding the trial.
-    #[arg(long, value_name = "PATH", requires = "trial", conflicts_with_all = ["design", "gravity", "force_cap"])]
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["design", "gravity", "force_cap"])]
     pub db: Option<PathBuf>,
     /// The trial, as ENVIRONMENT/FORCE_CAP/SEED (e.g. Earth/60/3).
-    #[arg(long, value_name = "ID", requires = "db")]
+    #[arg(long, value_name = "ID")]
     pub trial: Option<String>,
     /// A design file holding one design ({"raw": [...]} or {"theta": [...]}).
-    #[arg(long, value_name = "FILE", requires_all = ["gravity", "force_cap"])]
+    #[arg(long, value_name = "FILE")]
     pub design: Option<PathBuf>,
     /// Gravity in m/s², or an environment name (with --design).
     #[arg(long, value_name = "G", value_parser = parse_gravity, allow_hyphen_values = true)]
@@ -154,6 +154,7 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let name = file.file_stem().and_then(|s| s.to_str()).unwrap_or("design").to_string();
             (designs[0], scenario, format!("{name} · g {gravity} m/s² · {force_cap} N/kg"))
         }
+        _ if args.trial.is_some() => return Err("--trial needs --db PATH".into()),
         _ => return Err("give either --db PATH --trial ID or --design FILE --gravity G --force-cap A".into()),
     };
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {

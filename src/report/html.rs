@@ -221,6 +221,8 @@ const PLAYER_JS: &str = r##"
       out.advanced = player.frame > f0;
       out.painted = painted();
       out.frame = player.frame;
+      player.pause();
+      player.seek(0);
     }
     var ok = out.images > 0 && out.broken.length === 0 && errors.length === 0 && (RUNS.length === 0 || (out.advanced && out.painted));
     var el = document.getElementById("selftest");

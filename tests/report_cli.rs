@@ -1,0 +1,146 @@
+//! `spheropod report` and `spheropod animate` from the real binary on tiny real studies:
+//! every output is written, every relative link in the page resolves, a partial store says
+//! what is missing, and an empty, foreign or missing file is one line of error with exit 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_spheropod"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// One line on stderr starting `error: `, exit code 2.
+fn one_line_error(args: &[&str]) -> String {
+    let out = run(args);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: not one line: {err}");
+    assert!(err.starts_with("error: "), "{err}");
+    err
+}
+
+/// A tiny study: Moon and Earth at 60 N/kg, 2 seeds, 3 iterations of 50 steps.
+fn tiny_study(dir: &Path, extra: &[&str]) -> PathBuf {
+    let db = dir.join("tiny.sqlite");
+    let db_s = db.to_str().unwrap();
+    let mut args = vec!["study", "--envs", "moon,earth", "--caps", "60", "--seeds", "2", "--iters", "3", "--steps", "50", "--db", db_s];
+    args.extend_from_slice(extra);
+    ok(&args);
+    db
+}
+
+/// Every `href="..."` / `src="..."` that is a relative path resolves to a file under `dir`.
+fn relative_links_resolve(dir: &Path, html: &str) -> usize {
+    let mut n = 0;
+    for attr in ["href=\"", "src=\""] {
+        for piece in html.split(attr).skip(1) {
+            let target = &piece[..piece.find('"').unwrap()];
+            if target.starts_with('#') || target.starts_with("data:") || target.contains("://") {
+                continue;
+            }
+            assert!(dir.join(target).is_file(), "broken link in index.html: {target}");
+            n += 1;
+        }
+    }
+    n
+}
+
+#[test]
+fn report_on_a_tiny_study_writes_everything() {
+    let tmp = tempfile::tempdir().unwrap();
+    let db = tiny_study(tmp.path(), &[]);
+    let out = tmp.path().join("report");
+    let stdout = ok(&["report", "--db", db.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(stdout.contains("report of 4 trials"), "{stdout}");
+    for f in ["index.html", "summary.md", "tables/findings.csv", "tables/survival.csv", "tables/gradient_map.csv", "tables/trials.csv", "motion/Moon-60.gif", "motion/Earth-60.gif"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    for stem in ["fig2_morphology", "fig3_vestigial", "fig4_gaits", "fig5_gradient_map", "survival_rate", "body_mass_fraction", "body_radius"] {
+        for ext in ["png", "svg"] {
+            let p = out.join("figures").join(format!("{stem}.{ext}"));
+            assert!(std::fs::metadata(&p).map(|m| m.len() > 1000).unwrap_or(false), "{} missing or empty", p.display());
+        }
+    }
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(html.matches("<img ").count(), 7, "seven figures embedded");
+    assert_eq!(html.matches("src=\"data:image/png;base64,").count(), 7);
+    assert!(relative_links_resolve(&out, &html) >= 14 + 10 + 2, "figure, table and GIF links");
+    for section in ["id=\"findings\"", "id=\"motion\"", "id=\"configuration\"", "<canvas id=\"stage\"", "id=\"runs-data\"", "min_d_x"] {
+        assert!(html.contains(section), "index.html lacks {section}");
+    }
+    assert!(html.contains("made by") && html.contains("spheropod 0.1.0"), "code version shown");
+    assert!(html.contains("Complete: all 4 trials"), "complete store says so");
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("## The paper's findings beside ours") && md.contains("## Survivors") && md.contains("```toml"), "{md}");
+    let survival = std::fs::read_to_string(out.join("tables/survival.csv")).unwrap();
+    assert!(survival.starts_with("environment,g (m/s²),force cap (N/kg),trials,"), "{survival}");
+    assert_eq!(survival.lines().count(), 3, "header and two cells");
+}
+
+#[test]
+fn a_partial_store_reports_what_is_missing() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Shard 1 of 2 of a study of Moon and Earth at 30 and 60 N/kg, 2 seeds: half the trials.
+    let db = tmp.path().join("half.sqlite");
+    ok(&["study", "--envs", "moon,earth", "--caps", "30,60", "--seeds", "2", "--iters", "2", "--steps", "40", "--shard", "1/2", "--db", db.to_str().unwrap()]);
+    let out = tmp.path().join("report");
+    let stdout = ok(&["report", "--db", db.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-motion"]);
+    assert!(stdout.contains("partial: The store holds 4 of the 8 trials"), "{stdout}");
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("Partial store") && html.contains("missing seeds"), "the page names what is missing");
+    assert!(html.contains("shard 1/2"), "the page says it is a shard");
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("**Partial store**") && md.contains("4 of the 8 trials"), "{md}");
+    for stem in ["fig2_morphology", "fig4_gaits", "fig5_gradient_map"] {
+        assert!(out.join("figures").join(format!("{stem}.png")).is_file(), "{stem} still renders");
+    }
+    assert!(!out.join("motion").exists(), "--no-motion writes no GIFs");
+}
+
+#[test]
+fn empty_foreign_and_missing_files_are_one_line_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let empty = tmp.path().join("empty.sqlite");
+    std::fs::write(&empty, b"").unwrap();
+    let foreign = tmp.path().join("notes.sqlite");
+    std::fs::write(&foreign, "these are not the trials you are looking for\n").unwrap();
+    let out = tmp.path().join("r");
+    let out_s = out.to_str().unwrap();
+    let e = one_line_error(&["report", "--db", empty.to_str().unwrap(), "--out", out_s]);
+    assert!(e.contains("empty.sqlite"), "{e}");
+    let e = one_line_error(&["report", "--db", foreign.to_str().unwrap(), "--out", out_s]);
+    assert!(e.contains("notes.sqlite"), "{e}");
+    let e = one_line_error(&["report", "--db", tmp.path().join("nope.sqlite").to_str().unwrap(), "--out", out_s]);
+    assert!(e.contains("no such store"), "{e}");
+    assert!(!out.join("index.html").exists(), "nothing written on error");
+}
+
+#[test]
+fn animate_a_stored_trial_and_a_design_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let db = tiny_study(tmp.path(), &[]);
+    let db_s = db.to_str().unwrap();
+    let gif = tmp.path().join("moon.gif");
+    ok(&["animate", "--db", db_s, "--trial", "moon/60/1", "--out", gif.to_str().unwrap()]);
+    assert_eq!(&std::fs::read(&gif).unwrap()[..6], b"GIF89a");
+    let design = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/centre.json");
+    let gif2 = tmp.path().join("sub/centre.gif");
+    ok(&["animate", "--design", design, "--gravity", "mars", "--force-cap", "120", "--steps", "60", "--out", gif2.to_str().unwrap()]);
+    assert_eq!(&std::fs::read(&gif2).unwrap()[..6], b"GIF89a");
+    let e = one_line_error(&["animate", "--db", db_s, "--trial", "Moon/60/7", "--out", gif.to_str().unwrap()]);
+    assert!(e.contains("no trial Moon/60/7"), "{e}");
+    let e = one_line_error(&["animate", "--db", db_s, "--trial", "Moon-60-1", "--out", gif.to_str().unwrap()]);
+    assert!(e.contains("ENVIRONMENT/FORCE_CAP/SEED"), "{e}");
+    one_line_error(&["animate", "--out", gif.to_str().unwrap()]);
+    one_line_error(&["animate", "--design", design, "--out", gif.to_str().unwrap()]);
+}

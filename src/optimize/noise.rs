@@ -28,7 +28,7 @@ impl NoiseSchedule {
     /// `sigma_k = sigma_0 · max(0, 1 - k/(decay_fraction·K))`.
     pub fn sigma(&self, k: usize) -> f64 {
         let horizon = self.decay_fraction * self.iters as f64;
-        if !(horizon > 0.0) {
+        if horizon.is_nan() || horizon <= 0.0 {
             return 0.0;
         }
         self.sigma_0 * (1.0 - k as f64 / horizon).max(0.0)

@@ -822,8 +822,8 @@ mod tests {
     fn columns_match_the_schema() {
         let conn = Connection::open_in_memory().unwrap();
         conn.execute_batch(CREATE).unwrap();
-        let mut stmt = conn.prepare("SELECT * FROM trials").unwrap();
-        let names: Vec<String> = stmt.column_names().into_iter().map(String::from).collect();
+        let stmt = conn.prepare("SELECT * FROM trials").unwrap();
+        let names: Vec<String> = stmt.column_names().map(String::from).collect();
         assert_eq!(names, TRIAL_COLUMNS);
         for (j, name) in PARAM_NAMES.iter().enumerate() {
             assert_eq!(TRIAL_COLUMNS[23 + j], *name);

@@ -1,6 +1,6 @@
 //! The reverse pass: the exact gradient `dL/du` of the loss through all `S` substeps.
 //!
-//! The forward pass stores the states `q_0..q_S` and each substep's PD forces (2.7 MB at the
+//! The forward pass stores the states `q_0..q_S` and each substep's PD forces (3.2 MB at the
 //! full horizon). The reverse pass walks back from `q_S`, recomputes each substep's other
 //! intermediates from its start state with the same [`forces`] code the forward pass ran, and applies the
 //! vector–Jacobian product of that substep by hand. The adjoint of the state,
@@ -30,7 +30,7 @@ use crate::model::Design;
 use crate::sim::robot::Robot;
 use crate::sim::loss::LossTerms;
 use crate::sim::rollout::{rollout, rollout_with_metrics, Evaluation};
-use crate::sim::substep::{forces, Contact, ContactBranch, State, SubstepRecord, World};
+use crate::sim::substep::{forces, Contact, ContactBranch, PdForce, State, SubstepRecord, World};
 use crate::sim::Scenario;
 use serde::{Deserialize, Serialize};
 
@@ -66,12 +66,13 @@ struct StateAdjoint {
 }
 
 /// What the forward pass keeps for the reverse pass: every state `q_0..q_S` and, per
-/// substep, the legs' PD forces before the cap (336 bytes a substep: 2.7 MB at the full
-/// horizon). The reverse pass recomputes the rest of each substep (contacts, cap,
-/// accelerations) from these, with the same [`forces`] code the forward pass ran.
+/// substep, the legs' PD forces before the cap with their lengths and the legs' speeds
+/// (400 bytes a substep: 3.2 MB at the full horizon). The reverse pass recomputes the rest of
+/// each substep (contacts, cap, accelerations) from these, with the same [`forces`] code the
+/// forward pass ran.
 struct Tape {
     states: Vec<State<f64>>,
-    uncapped: Vec<[Vec3f; N_LEGS]>,
+    uncapped: Vec<[PdForce<f64>; N_LEGS]>,
 }
 
 impl Tape {
@@ -84,7 +85,8 @@ impl Tape {
     fn record(&mut self, record: &SubstepRecord<f64>, next: &State<f64>) {
         self.states.push(*next);
         let a = &record.actuator;
-        self.uncapped.push([a[0].uncapped, a[1].uncapped, a[2].uncapped, a[3].uncapped]);
+        let pd = |i: usize| PdForce { force: a[i].uncapped, norm: a[i].uncapped_norm, leg_speed: a[i].speed };
+        self.uncapped.push([pd(0), pd(1), pd(2), pd(3)]);
     }
 }
 

@@ -261,26 +261,44 @@ pub fn pd_force<T: Scalar>(
     (pd - other_forces * robot.beta[leg]) * robot.inv_one_plus_beta[leg]
 }
 
+/// The PD force of a leg before the cap, with the two lengths the rest of the substep needs.
+#[derive(Debug, Clone, Copy)]
+pub struct PdForce<T> {
+    /// The force before the cap.
+    pub force: Vec3<T>,
+    /// Its length.
+    pub norm: T,
+    /// The leg's speed `|v_i|` at the start of the substep.
+    pub leg_speed: T,
+}
+
+impl<T: Scalar> PdForce<T> {
+    /// A PD force, measuring both lengths.
+    #[inline(always)]
+    pub fn new(force: Vec3<T>, leg_velocity: Vec3<T>) -> Self {
+        Self { force, norm: force.norm(), leg_speed: leg_velocity.norm() }
+    }
+}
+
 /// The actuator of leg `leg`: its PD force from `uncapped`, then the force cap.
 #[inline(always)]
 fn leg_actuator<T: Scalar, U>(
     robot: &Robot<T>,
     world: &World,
     clock: (f64, f64),
-    q: &State<T>,
     contact: &Contact<T>,
     leg: usize,
     uncapped: &U,
 ) -> Actuator<T>
 where
-    U: Fn(usize, (T, T), Vec3<T>) -> Vec3<T>,
+    U: Fn(usize, (T, T), Vec3<T>) -> PdForce<T>,
 {
     let j = 1 + leg;
     let (sin_psi, cos_psi) = cpg_angle(robot, clock, leg);
     let m = robot.mass[j];
     let other_forces = contact.force + Vec3::constant(world.gravity) * m;
-    let uncapped = uncapped(leg, (sin_psi, cos_psi), other_forces);
-    let uncapped_norm = uncapped.norm();
+    let pd = uncapped(leg, (sin_psi, cos_psi), other_forces);
+    let (uncapped, uncapped_norm) = (pd.force, pd.norm);
     let cap = m * world.force_cap;
     let capped = uncapped_norm.value() > cap.value();
     let (force, force_norm) =
@@ -295,13 +313,13 @@ where
         capped,
         force,
         force_norm,
-        speed: q.vel[j].norm(),
+        speed: pd.leg_speed,
     }
 }
 
 /// All forces of one substep, from the state `q_s`: ground contact of every sphere, then each
 /// leg's actuator, with its PD force from `uncapped(leg, (sin psi, cos psi), G_i)` (the
-/// forward pass passes [`pd_force`]; the reverse pass the PD forces it stored), under the cap
+/// forward pass passes [`pd_force`]; the reverse pass the [`PdForce`]s it stored), under the cap
 ///
 /// ```text
 /// if |F_i| > a_max·m_i:  F_i <- F_i·(a_max·m_i/|F_i|)
@@ -311,14 +329,14 @@ where
 #[inline(always)]
 pub fn forces<T: Scalar, U>(robot: &Robot<T>, world: &World, s: usize, q: &State<T>, uncapped: U) -> SubstepRecord<T>
 where
-    U: Fn(usize, (T, T), Vec3<T>) -> Vec3<T>,
+    U: Fn(usize, (T, T), Vec3<T>) -> PdForce<T>,
 {
     let clock = cpg_clock(s);
     // Spelled out rather than `array::from_fn`, which does not inline here.
     let c = |j: usize| ground_contact(robot.mass[j], robot.radius[j], q.pos[j], q.vel[j]);
     let contact = [c(0), c(1), c(2), c(3), c(4)];
     let g = Vec3::constant(world.gravity);
-    let a = |leg: usize| leg_actuator(robot, world, clock, q, &contact[1 + leg], leg, &uncapped);
+    let a = |leg: usize| leg_actuator(robot, world, clock, &contact[1 + leg], leg, &uncapped);
     let actuator = [a(0), a(1), a(2), a(3)];
     let mut body_actuation = Vec3::zero();
     for a in &actuator {
@@ -335,7 +353,9 @@ where
 /// One substep `q_s -> q_(s+1)` at substep index `s`: [`forces`], then semi-implicit Euler.
 #[inline(always)]
 pub fn substep<T: Scalar>(robot: &Robot<T>, world: &World, s: usize, q: &State<T>) -> (State<T>, SubstepRecord<T>) {
-    let record = forces(robot, world, s, q, |leg, angle, other| pd_force(robot, world, leg, angle, q, other));
+    let record = forces(robot, world, s, q, |leg, angle, other| {
+        PdForce::new(pd_force(robot, world, leg, angle, q, other), q.vel[1 + leg])
+    });
     (integrate(q, &record), record)
 }
 

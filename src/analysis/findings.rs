@@ -3,6 +3,8 @@
 //! store) is marked *no data*.
 //!
 //! Rules (our choices, stated beside each verdict in the report):
+//! - a comparison of several numbers differs as soon as one of ours is outside the tolerance,
+//!   agrees when all are inside, and has no verdict when one is missing and none is outside;
 //! - a body radius agrees within ±2 cm ([`RADIUS_TOLERANCE`]), a body mass fraction within ±10
 //!   percentage points ([`FRACTION_TOLERANCE`]), a gait fraction within ±15 points
 //!   ([`GAIT_TOLERANCE`]);
@@ -100,6 +102,28 @@ fn cm(x: f64) -> String {
     }
 }
 
+/// Compare several of our values `(mean, n)` with the paper's within `tol`: any value outside
+/// decides "differs"; all present and inside, "agrees"; otherwise (a value missing or from no
+/// survivors) there is no verdict.
+fn all_within(parts: &[(Option<(f64, usize)>, f64)], tol: f64) -> Option<bool> {
+    let mut all = true;
+    for (ours, paper) in parts {
+        match ours {
+            Some((v, n)) if *n > 0 && v.is_finite() => {
+                if (v - paper).abs() > tol {
+                    return Some(false);
+                }
+            }
+            _ => all = false,
+        }
+    }
+    if all {
+        Some(true)
+    } else {
+        None
+    }
+}
+
 /// Every SPEC 12 finding beside our numbers.
 pub fn findings(a: &Analysis) -> Vec<Finding> {
     let mut out = Vec::new();
@@ -115,18 +139,13 @@ pub fn findings(a: &Analysis) -> Vec<Finding> {
             Some((_, 0)) => "no survivors".to_string(),
             Some((m, n)) => format!("{} (n = {n})", cm(m)),
         };
-        let ok = match (tv, ev) {
-            (Some((tm, _)), Some((em, _))) if tm.is_finite() && em.is_finite() => {
-                Some((tm - 0.268).abs() <= RADIUS_TOLERANCE && (em - 0.187).abs() <= RADIUS_TOLERANCE)
-            }
-            _ => None,
-        };
+        let ok = all_within(&[(tv, 0.268), (ev, 0.187)], RADIUS_TOLERANCE);
         out.push(Finding {
             topic: "Body mass".into(),
             claim: "At 60 N/kg the mean survivor body radius falls from Titan to Earth.".into(),
             paper: "26.8 cm (Titan) → 18.7 cm (Earth)".into(),
             ours: format!("{} (Titan) → {} (Earth)", show(tv), show(ev)),
-            rule: format!("both within ±{:.0} cm of the paper's", RADIUS_TOLERANCE * 100.0),
+            rule: format!("both within ±{:.0} cm of the paper's (either outside: differs)", RADIUS_TOLERANCE * 100.0),
             verdict: Verdict::of(ok),
         });
     }
@@ -140,18 +159,13 @@ pub fn findings(a: &Analysis) -> Vec<Finding> {
             Some((_, 0)) => "no survivors".to_string(),
             Some((m, n)) => format!("{} (n = {n})", pct(m)),
         };
-        let ok = match (tv, ev) {
-            (Some((tm, _)), Some((em, _))) if tm.is_finite() && em.is_finite() => {
-                Some((tm - paper_hi).abs() <= FRACTION_TOLERANCE && (em - paper_lo).abs() <= FRACTION_TOLERANCE)
-            }
-            _ => None,
-        };
+        let ok = all_within(&[(tv, paper_hi), (ev, paper_lo)], FRACTION_TOLERANCE);
         out.push(Finding {
             topic: "Body mass".into(),
             claim: format!("At {cap} N/kg the survivor body mass fraction falls from Titan to Earth."),
             paper: format!("{} (Titan) → {} (Earth)", pct(paper_hi), pct(paper_lo)),
             ours: format!("{} (Titan) → {} (Earth)", show(tv), show(ev)),
-            rule: format!("both within ±{:.0} points of the paper's", FRACTION_TOLERANCE * 100.0),
+            rule: format!("both within ±{:.0} points of the paper's (either outside: differs)", FRACTION_TOLERANCE * 100.0),
             verdict: Verdict::of(ok),
         });
     }
@@ -257,16 +271,13 @@ pub fn findings(a: &Analysis) -> Vec<Finding> {
     };
     {
         let (m, e) = (aerial("Moon", 30.0), aerial("Earth", 30.0));
-        let ok = match (m, e) {
-            (Some((mf, _)), Some((ef, _))) => Some((mf - 0.65).abs() <= GAIT_TOLERANCE && (ef - 0.0).abs() <= GAIT_TOLERANCE),
-            _ => None,
-        };
+        let ok = all_within(&[(m, 0.65), (e, 0.0)], GAIT_TOLERANCE);
         out.push(Finding {
             topic: "Gaits".into(),
             claim: "At 30 N/kg aerial gaits are common among Moon survivors and absent at Earth.".into(),
             paper: "65% (Moon) → 0% (Earth)".into(),
             ours: format!("{} (Moon) → {} (Earth)", show(m, "Moon", 30.0), show(e, "Earth", 30.0)),
-            rule: format!("both within ±{:.0} points of the paper's", 100.0 * GAIT_TOLERANCE),
+            rule: format!("both within ±{:.0} points of the paper's (either outside: differs)", 100.0 * GAIT_TOLERANCE),
             verdict: Verdict::of(ok),
         });
     }
@@ -360,6 +371,13 @@ mod tests {
         let f = findings(&Analysis::compute(&recs, &SurvivorCriteria::default()));
         assert_eq!(f.iter().find(|f| f.claim.contains("body radius")).unwrap().verdict, Verdict::Differs);
         assert_eq!(f.iter().find(|f| f.claim.contains("monotonically")).unwrap().verdict, Verdict::Differs);
+    }
+
+    #[test]
+    fn one_number_outside_decides_even_when_another_is_missing() {
+        assert_eq!(all_within(&[(Some((0.0, 6)), 0.65), (None, 0.0)], 0.15), Some(false));
+        assert_eq!(all_within(&[(Some((0.6, 6)), 0.65), (Some((f64::NAN, 0)), 0.0)], 0.15), None);
+        assert_eq!(all_within(&[(Some((0.6, 6)), 0.65), (Some((0.1, 3)), 0.0)], 0.15), Some(true));
     }
 
     #[test]

@@ -247,7 +247,7 @@ fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str
         Some(b) => {
             let r = b.record;
             format!(
-                "seed {} · d_x {:.2} m · body {:.0}% of mass{}",
+                "seed {} · d_x {:.2} m · body {:.0}% of mass{} · radii in cm",
                 r.seed,
                 r.d_x(),
                 100.0 * r.body_mass_fraction(),
@@ -256,6 +256,7 @@ fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str
         }
     };
     let area = area.titled(&header, bold(20)).map_err(err)?;
+    let area = area.titled(if sub.is_empty() { " " } else { sub.as_str() }, font(14).color(&RGBColor(60, 60, 60))).map_err(err)?;
     // Equal scales on both axes: size the ranges to the plotting area's pixels.
     let (margin, x_label, y_label) = (8u32, 34u32, 46u32);
     let (aw, ah) = area.dim_in_pixel();
@@ -291,7 +292,6 @@ fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str
         .map_err(err)?;
     let plot = chart.plotting_area().strip_coord_spec();
     let (w, h) = plot.dim_in_pixel();
-    plot.draw(&Text::new(sub, (6, 4), font(14).color(&RGBColor(60, 60, 60)))).map_err(err)?;
     let Some(b) = best else {
         plot.draw(&Text::new("no data", (w as i32 / 2 - 35, h as i32 / 2), font(20).color(&RGBColor(150, 150, 150)))).map_err(err)?;
         return Ok(());
@@ -334,7 +334,6 @@ fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str
     chart
         .draw_series(std::iter::once(Text::new(format!("body {:.1}", t[BODY_RADIUS] * 100.0), (0.0, 0.0), style)))
         .map_err(err)?;
-    plot.draw(&Text::new("radii in cm", (6, h as i32 - 20), font(12).color(&RGBColor(90, 90, 90)))).map_err(err)?;
     Ok(())
 }
 

@@ -102,9 +102,19 @@ const PLAYER_JS: &str = r##"
   var LEG = ["FL", "FR", "BL", "BR"];
   var COLORS = ["rgb(96,96,120)", "rgb(213,94,0)", "rgb(230,159,0)", "rgb(0,114,178)", "rgb(86,180,233)"];
   var SLOPE = 25 * Math.PI / 180, SCALE = 210;
-  var player = { run: null, index: 0, frame: 0, playing: false, t: 0, last: null };
+  var player = { run: null, index: 0, frame: 0, playing: false, t: 0, last: null, camera: [] };
   window.spheropodPlayer = player;
 
+  // The camera: the body's x averaged over one CPG period (1/1.5 s) centred on the frame.
+  function cameraTrack(run) {
+    var n = run.frames.length, half = Math.max(1, Math.round(0.5 / 1.5 / run.dt)), out = new Array(n);
+    for (var k = 0; k < n; k++) {
+      var lo = Math.max(0, k - half), hi = Math.min(n - 1, k + half), s = 0;
+      for (var j = lo; j <= hi; j++) s += run.frames[j][0] / 1000;
+      out[k] = s / (hi - lo + 1);
+    }
+    return out;
+  }
   function pos(run, k, i) { var f = run.frames[k]; return [f[3 * i] / 1000, f[3 * i + 1] / 1000, f[3 * i + 2] / 1000]; }
   function inContact(run, k, i) { return (run.contact[k] & (1 << i)) !== 0; }
 
@@ -119,7 +129,7 @@ const PLAYER_JS: &str = r##"
     ctx.save(); ctx.beginPath(); ctx.rect(x0, y0, w, h); ctx.clip();
     ctx.fillStyle = "#fff"; ctx.fillRect(x0, y0, w, h);
     var s = Math.sin(SLOPE), c = Math.cos(SLOPE);
-    var b = pos(run, k, 0), cam = [b[0], 0.32];
+    var b = pos(run, k, 0), cam = [player.camera[k], 0.32];
     var cx = cam[0] * c - cam[1] * s, cz = cam[0] * s + cam[1] * c;
     function px(x, z) { var wx = x * c - z * s, wz = x * s + z * c; return [x0 + w / 2 + SCALE * (wx - cx), y0 + h * 0.52 - SCALE * (wz - cz)]; }
     var a = px(cam[0] - 3, 0), e = px(cam[0] + 3, 0);
@@ -140,11 +150,11 @@ const PLAYER_JS: &str = r##"
   function drawTop(run, k, x0, y0, w, h) {
     ctx.save(); ctx.beginPath(); ctx.rect(x0, y0, w, h); ctx.clip();
     ctx.fillStyle = "#f5f5f5"; ctx.fillRect(x0, y0, w, h);
-    var b = pos(run, k, 0);
-    function px(x, y) { return [x0 + w / 2 + SCALE * (x - b[0]), y0 + h / 2 - SCALE * (y - b[1])]; }
+    var b = pos(run, k, 0), cam = [player.camera[k], 0];
+    function px(x, y) { return [x0 + w / 2 + SCALE * (x - cam[0]), y0 + h / 2 - SCALE * (y - cam[1])]; }
     var sx = w / SCALE / 2 + 0.3, sy = h / SCALE / 2 + 0.3, t;
-    for (t = Math.floor((b[0] - sx) / 0.25); t <= Math.ceil((b[0] + sx) / 0.25); t++) seg(px(t * 0.25, b[1] - sy), px(t * 0.25, b[1] + sy), t % 4 === 0 ? "#999" : "#ccc", 1);
-    for (t = Math.floor((b[1] - sy) / 0.25); t <= Math.ceil((b[1] + sy) / 0.25); t++) seg(px(b[0] - sx, t * 0.25), px(b[0] + sx, t * 0.25), "#ccc", 1);
+    for (t = Math.floor((cam[0] - sx) / 0.25); t <= Math.ceil((cam[0] + sx) / 0.25); t++) seg(px(t * 0.25, cam[1] - sy), px(t * 0.25, cam[1] + sy), t % 4 === 0 ? "#999" : "#ccc", 1);
+    for (t = Math.floor((cam[1] - sy) / 0.25); t <= Math.ceil((cam[1] + sy) / 0.25); t++) seg(px(cam[0] - sx, t * 0.25), px(cam[0] + sx, t * 0.25), "#ccc", 1);
     var bp = px(b[0], b[1]);
     for (var i = 1; i < 5; i++) { var p = pos(run, k, i); seg(bp, px(p[0], p[1]), "#999", 1.5); }
     var order = [0, 1, 2, 3, 4].sort(function (i, j) { return pos(run, k, i)[2] - pos(run, k, j)[2]; });
@@ -168,6 +178,7 @@ const PLAYER_JS: &str = r##"
 
   player.select = function (i) {
     player.index = i; player.run = RUNS[i] || null; player.frame = 0; player.t = 0;
+    player.camera = player.run ? cameraTrack(player.run) : [];
     if (scrub && player.run) { scrub.max = String(player.run.frames.length - 1); scrub.value = "0"; }
     draw();
   };

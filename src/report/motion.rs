@@ -61,17 +61,35 @@ pub fn simulate(design: &Design, scenario: &Scenario, stride: usize, title: Stri
     }
 }
 
-/// GIF frame rate: 25 frames per second, each 77 substeps (77·h = 40.1 ms, so the GIF plays at
-/// real time within 0.3%).
-pub const GIF_STRIDE: usize = 77;
+/// GIF frame rate: 20 frames per second, each 96 substeps (96·h = 50 ms: real time).
+pub const GIF_STRIDE: usize = 96;
 /// GIF frame delay, hundredths of a second.
-const GIF_DELAY: u16 = 4;
+const GIF_DELAY: u16 = 5;
 /// GIF size, pixels.
-pub const GIF_SIZE: (u32, u32) = (760, 360);
+pub const GIF_SIZE: (u32, u32) = (700, 330);
+
+/// The camera's position along x at frame `k`: the body's x averaged over one CPG period
+/// centred on `k`, so the views glide with the robot and its stride stays visible.
+fn camera_x(m: &Motion, k: usize) -> f32 {
+    let half = ((0.5 * crate::model::constants::CPG_PERIOD_SUBSTEPS as f64 * H / m.dt).round() as usize).max(1);
+    let lo = k.saturating_sub(half);
+    let hi = (k + half).min(m.pos.len() - 1);
+    let sum: f32 = m.pos[lo..=hi].iter().map(|p| p[0][0]).sum();
+    sum / (hi - lo + 1) as f32
+}
 /// Pixels per metre in both views.
 const SCALE: f32 = 210.0;
 
-/// The fixed palette: the 6×6×6 colour cube and 40 greys.
+/// Greys in the palette after the colour cube.
+const GREYS: i32 = 39;
+/// The palette index that means "unchanged from the previous frame" (transparent).
+const UNCHANGED: u8 = 255;
+
+fn grey(k: i32) -> i32 {
+    (k * 255 + (GREYS - 1) / 2) / (GREYS - 1)
+}
+
+/// The fixed palette: the 6×6×6 colour cube, 39 greys, and the transparent index 255.
 fn palette() -> Vec<[u8; 3]> {
     let mut p = Vec::with_capacity(256);
     for r in 0..6u8 {
@@ -81,10 +99,11 @@ fn palette() -> Vec<[u8; 3]> {
             }
         }
     }
-    for k in 0..40u32 {
-        let v = ((k * 255 + 20) / 40) as u8;
+    for k in 0..GREYS {
+        let v = grey(k) as u8;
         p.push([v, v, v]);
     }
+    p.push([255, 0, 255]);
     p
 }
 
@@ -96,8 +115,8 @@ fn quantize(rgb: &[u8], out: &mut Vec<u8>) {
         let (qr, qg, qb) = (q(r), q(g), q(b));
         let cube_err = (r - qr * 51).pow(2) + (g - qg * 51).pow(2) + (b - qb * 51).pow(2);
         let mean = (r + g + b) / 3;
-        let k = ((mean * 40) / 256).clamp(0, 39);
-        let gv = ((k as u32 * 255 + 20) / 40) as i32;
+        let k = ((mean * (GREYS - 1) + 127) / 255).clamp(0, GREYS - 1);
+        let gv = grey(k);
         let gray_err = (r - gv).pow(2) + (g - gv).pow(2) + (b - gv).pow(2);
         out.push(if gray_err < cube_err { 216 + k as u8 } else { (qr * 36 + qg * 6 + qb) as u8 });
     }
@@ -141,7 +160,7 @@ fn side_px(x: f32, z: f32, cam: (f32, f32), centre: (f32, f32)) -> (f32, f32) {
 fn draw_side(pm: &mut Pixmap, m: &Motion, k: usize) {
     let (w, h) = (pm.width() as f32, pm.height() as f32);
     let p = &m.pos[k];
-    let cam = (p[0][0], 0.32);
+    let cam = (camera_x(m, k), 0.32);
     let centre = (w / 2.0, h * 0.52);
     // Ground: the slope line and the region below it.
     let (x0, x1) = (cam.0 - 3.0, cam.0 + 3.0);
@@ -189,7 +208,7 @@ fn draw_side(pm: &mut Pixmap, m: &Motion, k: usize) {
 fn draw_top(pm: &mut Pixmap, m: &Motion, k: usize) {
     let (w, h) = (pm.width() as f32, pm.height() as f32);
     let p = &m.pos[k];
-    let cam = (p[0][0], p[0][1]);
+    let cam = (camera_x(m, k), 0.0);
     let to_px = |x: f32, y: f32| (w / 2.0 + SCALE * (x - cam.0), h / 2.0 - SCALE * (y - cam.1));
     // Ground grid every 0.25 m.
     let span_x = w / SCALE / 2.0 + 0.3;
@@ -285,12 +304,21 @@ pub fn write_gif(m: &Motion, path: &Path) -> Result<(), String> {
     enc.set_repeat(gif::Repeat::Infinite).map_err(|e| e.to_string())?;
     let step = (GIF_STRIDE as f64 * H / m.dt).round().max(1.0) as usize;
     let mut indices = Vec::with_capacity((w * h) as usize);
+    let mut previous: Option<Vec<u8>> = None;
     for k in (0..m.pos.len()).step_by(step) {
         let rgb = render_frame(m, k)?;
         quantize(&rgb, &mut indices);
-        let mut frame = gif::Frame::from_indexed_pixels(w as u16, h as u16, indices.clone(), None);
+        // After the first frame, pixels that did not change are transparent: the frame below
+        // shows through (disposal "keep"), and long transparent runs compress well.
+        let pixels: Vec<u8> = match &previous {
+            None => indices.clone(),
+            Some(prev) => indices.iter().zip(prev).map(|(&now, &before)| if now == before { UNCHANGED } else { now }).collect(),
+        };
+        let mut frame = gif::Frame::from_indexed_pixels(w as u16, h as u16, pixels, Some(UNCHANGED));
         frame.delay = GIF_DELAY;
+        frame.dispose = gif::DisposalMethod::Keep;
         enc.write_frame(&frame).map_err(|e| format!("{}: {e}", path.display()))?;
+        previous = Some(indices.clone());
     }
     Ok(())
 }

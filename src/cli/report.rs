@@ -6,7 +6,7 @@ use clap::Args;
 use spheropod::analysis::coverage::ExpectedCell;
 use spheropod::model::design_file::load_designs;
 use spheropod::model::Design;
-use spheropod::report::motion::{simulate, write_gif};
+use spheropod::report::motion::{simulate, write_frame_png, write_gif};
 use spheropod::report::{write_report, ReportInput};
 use spheropod::sim::Scenario;
 use spheropod::study::store::{code_version, Store};
@@ -49,9 +49,19 @@ pub struct AnimateArgs {
     /// Control steps T (with --design; a stored trial uses its own).
     #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_positive)]
     pub steps: usize,
-    /// The GIF to write.
+    /// The GIF to write (a name ending in .png writes one still frame instead, at --at).
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
+    /// With --out FILE.png: the time of the still frame, s.
+    #[arg(long, value_name = "SECONDS", default_value = "2.0", value_parser = parse_seconds)]
+    pub at: f64,
+}
+
+fn parse_seconds(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
+        _ => Err(format!("must be a time in seconds, at least 0, got '{text}'")),
+    }
 }
 
 fn open(db: &PathBuf) -> Result<(Store, Vec<TrialRecord>), Failure> {
@@ -161,6 +171,12 @@ pub fn animate(args: AnimateArgs) -> CliResult {
         std::fs::create_dir_all(dir).map_err(|e| Failure(format!("{}: cannot create directory: {e}", dir.display())))?;
     }
     let motion = simulate(&design, &scenario, 1, title);
+    if args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+        let k = ((args.at / motion.dt).round() as usize).min(motion.pos.len().saturating_sub(1));
+        write_frame_png(&motion, k, &args.out)?;
+        println!("wrote {} (frame at t = {:.2} s, d_x = {:.3} m)", args.out.display(), k as f64 * motion.dt, motion.d_x);
+        return Ok(());
+    }
     write_gif(&motion, &args.out)?;
     println!("wrote {} ({:.2} s, d_x = {:.3} m)", args.out.display(), motion.pos.len() as f64 * motion.dt, motion.d_x);
     Ok(())

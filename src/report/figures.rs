@@ -541,7 +541,7 @@ fn fig4<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) ->
             .margin_right(10)
             .x_label_area_size(50)
             .y_label_area_size(78)
-            .build_cartesian_2d(0.0..x_max, 0.0..1.22)
+            .build_cartesian_2d(0.0..x_max, 0.0..1.27)
             .map_err(err)?;
         chart
             .configure_mesh()
@@ -560,7 +560,7 @@ fn fig4<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) ->
         for (k, (env, g)) in data.environments.iter().enumerate() {
             let row = rows.iter().find(|r| &r.cell.environment == env && r.cell.gravity == *g);
             let half = 0.11;
-            let label_y = if k % 2 == 0 { 1.17 } else { 1.105 };
+            let label_y = if k % 2 == 0 { 1.15 } else { 1.085 };
             chart
                 .draw_series(std::iter::once(Text::new(env.clone(), (*g, label_y + 0.045), font(13).color(&RGBColor(100, 100, 100)).pos(top))))
                 .map_err(err)?;
@@ -592,6 +592,8 @@ fn fig4<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) ->
 }
 
 fn survival<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) -> DrawResult {
+    let top = data.analysis.survival.iter().map(|r| r.rate).filter(|r| r.is_finite()).fold(0.0f64, f64::max);
+    let y_top = if top <= 0.4 { 0.5 } else { 1.2 };
     let series = data
         .force_caps
         .iter()
@@ -608,7 +610,7 @@ fn survival<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData
         &GravityChart {
             title: "Survival rate vs gravity".into(),
             y_desc: "trials that survive".into(),
-            y_range: (0.0, 1.2),
+            y_range: (0.0, y_top),
             percent: true,
             series,
             references: vec![],

@@ -101,16 +101,17 @@ const PLAYER_JS: &str = r##"
   var clock = document.getElementById("clock");
   var LEG = ["FL", "FR", "BL", "BR"];
   var COLORS = ["rgb(96,96,120)", "rgb(213,94,0)", "rgb(230,159,0)", "rgb(0,114,178)", "rgb(86,180,233)"];
-  var SLOPE = 25 * Math.PI / 180, SCALE = 210;
+  var SLOPE = 25 * Math.PI / 180, SCALE = 165;
   var player = { run: null, index: 0, frame: 0, playing: false, t: 0, last: null, camera: [] };
   window.spheropodPlayer = player;
 
   // The camera: the body's x averaged over one CPG period (1/1.5 s) centred on the frame.
-  function cameraTrack(run) {
+  // Its height likewise, never below h_ref.
+  function cameraTrack(run, c) {
     var n = run.frames.length, half = Math.max(1, Math.round(0.5 / 1.5 / run.dt)), out = new Array(n);
     for (var k = 0; k < n; k++) {
       var lo = Math.max(0, k - half), hi = Math.min(n - 1, k + half), s = 0;
-      for (var j = lo; j <= hi; j++) s += run.frames[j][0] / 1000;
+      for (var j = lo; j <= hi; j++) s += run.frames[j][c] / 1000;
       out[k] = s / (hi - lo + 1);
     }
     return out;
@@ -129,9 +130,9 @@ const PLAYER_JS: &str = r##"
     ctx.save(); ctx.beginPath(); ctx.rect(x0, y0, w, h); ctx.clip();
     ctx.fillStyle = "#fff"; ctx.fillRect(x0, y0, w, h);
     var s = Math.sin(SLOPE), c = Math.cos(SLOPE);
-    var b = pos(run, k, 0), cam = [player.camera[k], 0.32];
+    var b = pos(run, k, 0), cam = [player.camera[k], Math.max(0.32, player.cameraZ[k])];
     var cx = cam[0] * c - cam[1] * s, cz = cam[0] * s + cam[1] * c;
-    function px(x, z) { var wx = x * c - z * s, wz = x * s + z * c; return [x0 + w / 2 + SCALE * (wx - cx), y0 + h * 0.52 - SCALE * (wz - cz)]; }
+    function px(x, z) { var wx = x * c - z * s, wz = x * s + z * c; return [x0 + w / 2 + SCALE * (wx - cx), y0 + h * 0.5 - SCALE * (wz - cz)]; }
     var a = px(cam[0] - 3, 0), e = px(cam[0] + 3, 0);
     ctx.fillStyle = "#ccc"; ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(e[0], e[1]); ctx.lineTo(e[0], y0 + h + 400); ctx.lineTo(a[0], y0 + h + 400); ctx.closePath(); ctx.fill();
     seg(a, e, "#666", 2);
@@ -178,7 +179,8 @@ const PLAYER_JS: &str = r##"
 
   player.select = function (i) {
     player.index = i; player.run = RUNS[i] || null; player.frame = 0; player.t = 0;
-    player.camera = player.run ? cameraTrack(player.run) : [];
+    player.camera = player.run ? cameraTrack(player.run, 0) : [];
+    player.cameraZ = player.run ? cameraTrack(player.run, 2) : [];
     if (scrub && player.run) { scrub.max = String(player.run.frames.length - 1); scrub.value = "0"; }
     draw();
   };

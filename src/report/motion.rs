@@ -71,14 +71,19 @@ pub const GIF_SIZE: (u32, u32) = (700, 330);
 /// The camera's position along x at frame `k`: the body's x averaged over one CPG period
 /// centred on `k`, so the views glide with the robot and its stride stays visible.
 fn camera_x(m: &Motion, k: usize) -> f32 {
+    smoothed(m, k, 0)
+}
+
+/// The body's coordinate `c` averaged over one CPG period centred on frame `k`.
+fn smoothed(m: &Motion, k: usize, c: usize) -> f32 {
     let half = ((0.5 * crate::model::constants::CPG_PERIOD_SUBSTEPS as f64 * H / m.dt).round() as usize).max(1);
     let lo = k.saturating_sub(half);
     let hi = (k + half).min(m.pos.len() - 1);
-    let sum: f32 = m.pos[lo..=hi].iter().map(|p| p[0][0]).sum();
+    let sum: f32 = m.pos[lo..=hi].iter().map(|p| p[0][c]).sum();
     sum / (hi - lo + 1) as f32
 }
 /// Pixels per metre in both views.
-const SCALE: f32 = 210.0;
+const SCALE: f32 = 165.0;
 
 /// Greys in the palette after the colour cube.
 const GREYS: i32 = 39;
@@ -160,8 +165,10 @@ fn side_px(x: f32, z: f32, cam: (f32, f32), centre: (f32, f32)) -> (f32, f32) {
 fn draw_side(pm: &mut Pixmap, m: &Motion, k: usize) {
     let (w, h) = (pm.width() as f32, pm.height() as f32);
     let p = &m.pos[k];
-    let cam = (camera_x(m, k), 0.32);
-    let centre = (w / 2.0, h * 0.52);
+    // Height: the body's, averaged over a period, but never below h_ref (a hopping robot
+    // stays in view, a resting one keeps the ground in place).
+    let cam = (camera_x(m, k), smoothed(m, k, 2).max(0.32));
+    let centre = (w / 2.0, h * 0.5);
     // Ground: the slope line and the region below it.
     let (x0, x1) = (cam.0 - 3.0, cam.0 + 3.0);
     let mut pb = PathBuilder::new();
@@ -270,14 +277,27 @@ pub fn render_frame(m: &Motion, k: usize) -> Result<Vec<u8>, String> {
     let mut rgb: Vec<u8> = pm.data().chunks_exact(4).flat_map(|px| [px[0], px[1], px[2]]).collect();
     let t = k as f64 * m.dt;
     let feet: String = (0..4).filter(|i| m.contact[k] & (1 << (i + 1)) != 0).map(|i| LEG_NAMES[i]).collect::<Vec<_>>().join(" ");
-    let lines = vec![
+    let mut lines = vec![
         (format!("{}   t = {t:.2} s   x = {:+.2} m", m.title, m.pos[k][0][0]), (10, 8), 17),
         ("side (slope at 25°)".to_string(), (8, header as i32 + 6), 13),
         ("top (x uphill →)".to_string(), (half as i32 + 12, header as i32 + 6), 13),
-        (format!("on the ground: {}", if feet.is_empty() { "none (airborne)".into() } else { feet }), (half as i32 + 12, h as i32 - 22), 13),
+        (format!("on the ground: {}", if feet.is_empty() { "none (airborne)".into() } else { feet }), (half as i32 + 12, h as i32 - 40), 13),
         ("ticks 0.25 m".to_string(), (8, h as i32 - 22), 13),
     ];
+    lines.push(("legs:".to_string(), (w as i32 - 190, h as i32 - 22), 13));
     text_overlay(&mut rgb, (w, h), &lines)?;
+    // Colour key for the legs, bottom right.
+    let key: Vec<(String, (i32, i32), (u8, u8, u8))> =
+        (0..4).map(|i| (LEG_NAMES[i].to_string(), (w as i32 - 150 + 36 * i as i32, h as i32 - 22), LEG_COLORS[i])).collect();
+    font::register();
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        for (text, pos, c) in &key {
+            root.draw(&Text::new(text.as_str(), *pos, (FAMILY, 13.0, FontStyle::Bold).into_font().color(&RGBColor(c.0, c.1, c.2))))
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
     Ok(rgb)
 }
 

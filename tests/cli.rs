@@ -129,6 +129,8 @@ fn bad_conditions_name_the_option() {
         (&["--gravity", "earth", "--force-cap", "60", "--steps", "0"], &["--steps"]),
         (&["--gravity", "earth", "--force-cap", "60", "--steps", "-5"], &["--steps"]),
         (&["--gravity", "earth", "--force-cap", "60", "--steps", "ten"], &["--steps"]),
+        (&["--gravity", "earth", "--force-cap", "60", "--friction-time", "0.0001"], &["--friction-time"]),
+        (&["--gravity", "earth", "--force-cap", "60", "--friction-time", "-1"], &["--friction-time"]),
     ];
     for (args, needles) in cases {
         for cmd in ["simulate", "grad"] {

@@ -28,11 +28,7 @@ fn golden_cases_match_the_independent_implementation() {
     for (k, case) in cases().iter().enumerate() {
         let raw: [f64; 11] = arr(&case["raw"]).try_into().unwrap();
         let design = Design::from_raw(raw).unwrap();
-        let scenario = Scenario {
-            gravity: case["gravity"].as_f64().unwrap(),
-            force_cap: case["force_cap"].as_f64().unwrap(),
-            steps: case["steps"].as_u64().unwrap() as usize,
-        };
+        let scenario = Scenario::with_steps(case["gravity"].as_f64().unwrap(), case["force_cap"].as_f64().unwrap(), case["steps"].as_u64().unwrap() as usize);
         let (eval, grad) = evaluate_with_gradient(&design, &scenario);
         let loss_tol = case["loss_rel_tol"].as_f64().unwrap();
         let grad_tol = case["grad_rel_tol"].as_f64().unwrap();

@@ -35,7 +35,7 @@ fn random_design(rng: &mut ChaCha8Rng) -> Design {
 }
 
 fn random_scenario(rng: &mut ChaCha8Rng, steps: usize) -> Scenario {
-    Scenario { gravity: rng.random_range(0.5..12.0), force_cap: rng.random_range(10.0..150.0), steps }
+    Scenario::with_steps(rng.random_range(0.5..12.0), rng.random_range(10.0..150.0), steps)
 }
 
 fn check_against_duals(seed: u64, designs: usize, steps: usize) {
@@ -76,7 +76,7 @@ fn adjoint_equals_dual_numbers_at_the_bounds_and_extreme_conditions() {
     for raw in designs {
         for (gravity, force_cap) in [(0.01, 1.0), (1.35, 120.0), (9.81, 30.0), (30.0, 500.0)] {
             let design = Design::from_raw(raw).unwrap();
-            let scenario = Scenario { gravity, force_cap, steps: 300 };
+            let scenario = Scenario::with_steps(gravity, force_cap, 300);
             let (_, grad) = evaluate_with_gradient(&design, &scenario);
             let (_, dual) = dual_gradient(&design, &scenario);
             assert!(grad.raw.iter().all(|g| g.is_finite()));
@@ -87,10 +87,25 @@ fn adjoint_equals_dual_numbers_at_the_bounds_and_extreme_conditions() {
 }
 
 #[test]
+fn adjoint_equals_dual_numbers_with_another_friction_time() {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for friction_time in [spheropod::model::constants::H, 0.01] {
+        for _ in 0..3 {
+            let design = random_design(&mut rng);
+            let scenario = random_scenario(&mut rng, 300).with_friction_time(friction_time);
+            let (_, grad) = evaluate_with_gradient(&design, &scenario);
+            let (_, dual) = dual_gradient(&design, &scenario);
+            let err = rel_l2(&grad.raw, &dual);
+            assert!(err < 1e-9, "tau_f = {friction_time}: rel err {err:.3e}");
+        }
+    }
+}
+
+#[test]
 fn physical_gradient_is_the_raw_gradient_over_the_chain_factor() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let design = random_design(&mut rng);
-    let (_, grad) = evaluate_with_gradient(&design, &Scenario { gravity: 3.71, force_cap: 60.0, steps: 100 });
+    let (_, grad) = evaluate_with_gradient(&design, &Scenario::with_steps(3.71, 60.0, 100));
     let chain = spheropod::model::design::dtheta_du(&design.raw);
     for j in 0..N_PARAMS {
         assert!((grad.theta[j] * chain[j] - grad.raw[j]).abs() <= 1e-15 * grad.raw[j].abs().max(1e-300) * 4.0);
@@ -109,7 +124,7 @@ fn adjoint_agrees_with_central_finite_differences_on_smooth_cases() {
     ];
     for (raw, gravity, force_cap, steps) in cases {
         let design = Design::from_raw(raw).unwrap();
-        let scenario = Scenario { gravity, force_cap, steps };
+        let scenario = Scenario::with_steps(gravity, force_cap, steps);
         let (_, grad) = evaluate_with_gradient(&design, &scenario);
         let h = 1e-6;
         let fd: Vec<f64> = (0..N_PARAMS)
@@ -132,6 +147,6 @@ fn adjoint_agrees_with_central_finite_differences_on_smooth_cases() {
 fn gradient_is_finite_at_rest_where_every_velocity_is_zero() {
     // One substep: every velocity is zero at q_0, so |v_i| and |vt| are zero-length vectors.
     let design = Design::centre();
-    let (_, grad) = evaluate_with_gradient(&design, &Scenario { gravity: 9.81, force_cap: 60.0, steps: 1 });
+    let (_, grad) = evaluate_with_gradient(&design, &Scenario::with_steps(9.81, 60.0, 1));
     assert!(grad.raw.iter().all(|g| g.is_finite()), "{:?}", grad.raw);
 }

@@ -41,7 +41,7 @@ fn the_force_cap_is_never_exceeded_over_whole_trajectories() {
         for (gravity, force_cap) in [(1.62, 30.0), (9.81, 30.0), (9.81, 120.0)] {
             let mut worst: f64 = 0.0;
             let mut capped = 0usize;
-            rollout(&robot, &Scenario { gravity, force_cap, steps: 2000 }, |_, _, rec, _| {
+            rollout(&robot, &Scenario::with_steps(gravity, force_cap, 2000), |_, _, rec, _| {
                 for (i, a) in rec.actuator.iter().enumerate() {
                     let ratio = a.force.norm() / (force_cap * robot.mass[1 + i]);
                     worst = worst.max(ratio);
@@ -98,13 +98,23 @@ fn a_robot_with_legs_held_still_creeps_down_the_slope_as_the_friction_law_allows
     // viscous below the Coulomb limit, ft = -vt·m_i/tau_f, so on a 25° slope (tan 25° < mu)
     // the robot does not stick but creeps at the speed where the legs' friction balances the
     // whole robot's weight along the slope:  v = M·g·sin(alpha)·tau_f / sum_i m_i.
-    for (gravity, design) in [(9.81, Design::centre()), (1.62, Design::centre()), (3.71, Design::from_theta([0.08, 0.15, 0.12, 0.2, 0.25, 0.3, 0.2, 0.1, 0.0, 0.0, 0.0]).unwrap())] {
+    let light_legs = Design::from_theta([0.08, 0.15, 0.12, 0.2, 0.25, 0.3, 0.2, 0.1, 0.0, 0.0, 0.0]).unwrap();
+    let cases = [
+        (9.81, Design::centre(), FRICTION_TIME),
+        (1.62, Design::centre(), FRICTION_TIME),
+        (3.71, light_legs, FRICTION_TIME),
+        // The `--friction-time` alternative: the creep shrinks in proportion to tau_f.
+        (9.81, Design::centre(), H),
+        (3.71, light_legs, H),
+    ];
+    for (gravity, design, friction_time) in cases {
         let mut robot = Robot::<f64>::from_raw(&design.raw);
         robot.stride_amplitude = 0.0;
-        let world = World::new(gravity, 120.0);
+        let scenario = Scenario::new(gravity, 120.0).with_friction_time(friction_time);
+        let world = World::of(&scenario);
         let mut q = State::initial(&robot);
         let leg_mass: f64 = robot.mass[1..].iter().sum();
-        let creep = -TOTAL_MASS * gravity * SLOPE_ANGLE.sin() * FRICTION_TIME / leg_mass;
+        let creep = -TOTAL_MASS * gravity * SLOPE_ANGLE.sin() * friction_time / leg_mass;
         let mut body_heights = Vec::new();
         for s in 0..8000 {
             let (next, rec) = substep(&robot, &world, s, &q);
@@ -122,7 +132,10 @@ fn a_robot_with_legs_held_still_creeps_down_the_slope_as_the_friction_law_allows
             momentum += q.vel[j].scale(robot.mass[j]);
         }
         let v = momentum.scale(1.0 / TOTAL_MASS);
-        assert!((v.x - creep).abs() < 1e-3 * creep.abs(), "g = {gravity}: creep {} vs closed form {creep}", v.x);
+        // At tau_f = h the viscous step removes the tangential velocity within one substep and
+        // the discrete steady state sits a fraction of a percent from the continuous one.
+        let tolerance = if friction_time == FRICTION_TIME { 1e-3 } else { 1e-2 };
+        assert!((v.x - creep).abs() < tolerance * creep.abs(), "g = {gravity}, tau_f = {friction_time}: creep {} vs closed form {creep}", v.x);
         assert!(v.y.abs() < 1e-9 && v.z.abs() < 1e-6, "{v:?}");
         let (lo, hi) = body_heights.iter().fold((f64::MAX, f64::MIN), |(a, b), &z| (a.min(z), b.max(z)));
         assert!(hi - lo < 1e-5, "the body holds its height: {lo}..{hi}");
@@ -136,7 +149,7 @@ fn loss_terms_match_a_hand_computation_on_a_short_trajectory() {
     for _ in 0..4 {
         let design = random_design(&mut rng);
         let robot = Robot::<f64>::from_raw(&design.raw);
-        let scenario = Scenario { gravity: 5.0, force_cap: 60.0, steps: 40 };
+        let scenario = Scenario::with_steps(5.0, 60.0, 40);
         let mut states = vec![State::initial(&robot)];
         let mut power = Vec::new();
         let mut normal = [0.0; N_LEGS];

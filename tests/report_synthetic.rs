@@ -72,6 +72,7 @@ fn write_report_on_synthetic_records_with_partial_coverage() {
         configuration: "# synthetic\n".into(),
         provenance: vec![("store".into(), "synthetic records".into())],
         motion: true,
+        friction_time: spheropod::model::constants::FRICTION_TIME,
     };
     let (_keep, dir) = out_dir("report");
     let outcome = write_report(&input, &dir).unwrap();

@@ -22,7 +22,7 @@ fn settings(optimizer: OptimizerKind, iters: usize, sigma_0: f64) -> TrialSettin
 }
 
 fn gradient_at(u: &[f64; N], steps: usize) -> [f64; N] {
-    loss_and_gradient(&Design { raw: *u }, &Scenario { gravity: 3.71, force_cap: 60.0, steps }).1.raw
+    loss_and_gradient(&Design { raw: *u }, &Scenario::with_steps(3.71, 60.0, steps)).1.raw
 }
 
 /// `eta_j = 0.02` for morphology, `0.015·15` for the phases.

@@ -45,6 +45,16 @@ pub fn parse_force_cap(text: &str) -> Result<f64, String> {
     }
 }
 
+/// clap parser for a friction regularisation time: at least h/2 (the explicit step's stability).
+pub fn parse_friction_time(text: &str) -> Result<f64, String> {
+    let h = spheropod::model::constants::H;
+    match text.trim().parse::<f64>() {
+        Ok(t) if t.is_finite() && t >= h / 2.0 => Ok(t),
+        Ok(t) => Err(format!("friction time must be at least h/2 = {} s, got {t}", h / 2.0)),
+        Err(_) => Err(format!("friction time must be a number of seconds, got '{text}'")),
+    }
+}
+
 /// clap parser for a positive whole number (steps, iterations, stride).
 pub fn parse_positive(text: &str) -> Result<usize, String> {
     match text.trim().parse::<i64>() {

@@ -49,6 +49,10 @@ pub struct AnimateArgs {
     /// Control steps T (with --design; a stored trial uses its own).
     #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_positive)]
     pub steps: usize,
+    /// Friction regularisation time tau_f in s (with --design; default SPEC's 0.002; a stored
+    /// trial uses its study's).
+    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
+    pub friction_time: f64,
     /// The GIF to write (a name ending in .png writes one still frame instead, at --at).
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
@@ -108,6 +112,7 @@ pub fn report(args: ReportArgs) -> CliResult {
         configuration: config.to_toml(),
         provenance,
         motion: !args.no_motion,
+        friction_time: config.friction_time,
     };
     let outcome = write_report(&input, &args.out)?;
     println!(
@@ -142,13 +147,14 @@ pub fn animate(args: AnimateArgs) -> CliResult {
         (Some(db), None) => {
             let trial = args.trial.as_deref().ok_or("--db needs --trial ENVIRONMENT/FORCE_CAP/SEED")?;
             let (env, cap, seed) = parse_trial(trial)?;
-            let (_, records) = open(db)?;
+            let (store, records) = open(db)?;
+            let friction_time = store.config().friction_time;
             let r = records
                 .iter()
                 .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)
                 .ok_or_else(|| Failure(format!("{}: no trial {trial} in the store", db.display())))?;
             let design = Design::from_raw(r.design_raw).map_err(|e| Failure(format!("trial {trial}: {e}")))?;
-            let scenario = Scenario { gravity: r.gravity, force_cap: r.force_cap, steps: r.steps };
+            let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps).with_friction_time(friction_time);
             (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
         }
         (None, Some(file)) => {
@@ -159,7 +165,7 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let (Some(gravity), Some(force_cap)) = (args.gravity, args.force_cap) else {
                 return Err("--design needs --gravity and --force-cap".into());
             };
-            let scenario = Scenario { gravity, force_cap, steps: args.steps };
+            let scenario = Scenario::with_steps(gravity, force_cap, args.steps).with_friction_time(args.friction_time);
             scenario.validate()?;
             let name = file.file_stem().and_then(|s| s.to_str()).unwrap_or("design").to_string();
             (designs[0], scenario, format!("{name} · g {gravity} m/s² · {force_cap} N/kg"))

@@ -28,6 +28,11 @@ pub struct ScenarioArgs {
     /// One JSON object per design, one per line, instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
+    /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
+    /// mass); 0.000520833 (= h) is the smallest value without overshoot.
+    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
+    pub friction_time: f64,
 }
 
 /// Arguments of `spheropod simulate`.
@@ -53,7 +58,7 @@ pub struct GradArgs {
 
 fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
     let designs = load_designs(&args.design)?;
-    let scenario = Scenario { gravity: args.gravity, force_cap: args.force_cap, steps: args.steps };
+    let scenario = Scenario::with_steps(args.gravity, args.force_cap, args.steps).with_friction_time(args.friction_time);
     scenario.validate()?;
     Ok((designs, scenario))
 }
@@ -77,6 +82,7 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
         "gravity": scenario.gravity,
         "force_cap": scenario.force_cap,
         "steps": scenario.steps,
+        "friction_time": scenario.friction_time,
         "raw": design.raw,
         "theta": design.theta(),
         "masses": e.masses,

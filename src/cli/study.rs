@@ -60,6 +60,11 @@ pub struct OptimizeArgs {
     /// The study seed that, with (environment, force cap, seed), seeds the trial's generator.
     #[arg(long, value_name = "S", default_value = "0", value_parser = parse_count)]
     pub study_seed: u64,
+    /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
+    /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
+    /// mass); 0.000520833 (= h) is the smallest value without overshoot.
+    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
+    pub friction_time: f64,
     /// Write the run as JSON to this file (otherwise the JSON goes to stdout).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -101,6 +106,11 @@ pub struct StudyArgs {
     /// The study seed (default 0).
     #[arg(long, value_name = "S", value_parser = parse_count)]
     pub study_seed: Option<u64>,
+    /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
+    /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
+    /// mass); 0.000520833 (= h) is the smallest value without overshoot.
+    #[arg(long, value_name = "TAU", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
+    pub friction_time: Option<f64>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "J", value_parser = parse_positive)]
     pub jobs: Option<usize>,
@@ -145,6 +155,7 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
         "iters": record.iters,
         "steps": record.steps,
         "grad_clip": settings.grad_clip,
+        "friction_time": settings.friction_time,
         "code_version": code_version(),
         "status": status,
         "failure": failure,
@@ -173,6 +184,7 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
         steps: args.steps,
         grad_clip: args.grad_clip,
         study_seed: args.study_seed,
+        friction_time: args.friction_time,
         ..TrialSettings::spec(args.optimizer)
     };
     if args.study_seed > i64::MAX as u64 {
@@ -285,6 +297,7 @@ pub fn study(args: StudyArgs) -> CliResult {
         steps: args.steps,
         grad_clip: args.grad_clip,
         study_seed: args.study_seed,
+        friction_time: args.friction_time,
     };
     let config = StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
         Some(p) => Failure(format!("{}: {e}", p.display())),

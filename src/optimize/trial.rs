@@ -53,6 +53,8 @@ pub struct TrialSettings {
     pub study_seed: u64,
     /// Survivor thresholds of SPEC 10.
     pub survivor: SurvivorCriteria,
+    /// Friction regularisation time `tau_f`, s (SPEC: 0.002; see `Scenario::with_friction_time`).
+    pub friction_time: f64,
 }
 
 impl TrialSettings {
@@ -68,6 +70,7 @@ impl TrialSettings {
             grad_clip: None,
             study_seed: 0,
             survivor: SurvivorCriteria::default(),
+            friction_time: crate::model::constants::FRICTION_TIME,
         }
     }
     /// The exploration schedule.
@@ -79,7 +82,7 @@ impl TrialSettings {
 impl TrialSpec {
     /// The trial's scenario under `settings`.
     pub fn scenario(&self, settings: &TrialSettings) -> Scenario {
-        Scenario { gravity: self.gravity, force_cap: self.force_cap, steps: settings.steps }
+        Scenario::with_steps(self.gravity, self.force_cap, settings.steps).with_friction_time(settings.friction_time)
     }
     /// The trial's own generator (SPEC 9), from (study seed, environment, force cap, seed) alone.
     pub fn rng(&self, settings: &TrialSettings) -> ChaCha8Rng {

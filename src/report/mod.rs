@@ -53,6 +53,9 @@ pub struct ReportInput {
     pub provenance: Vec<(String, String)>,
     /// Animate the best runs (GIFs and the page's player).
     pub motion: bool,
+    /// The study's friction regularisation time `tau_f`, s (SPEC's 0.002 unless the study
+    /// departed from it), with which the best runs are re-simulated.
+    pub friction_time: f64,
 }
 
 /// What [`write_report`] wrote.
@@ -104,6 +107,7 @@ fn best_motions<'a>(
     records: &'a [TrialRecord],
     cells: &[(String, f64)],
     criteria: &SurvivorCriteria,
+    friction_time: f64,
 ) -> Vec<(String, &'a TrialRecord, bool, motion::Motion)> {
     let picks: Vec<(String, &TrialRecord, bool)> = cells
         .iter()
@@ -113,7 +117,7 @@ fn best_motions<'a>(
         .into_par_iter()
         .filter_map(|(id, r, survivor)| {
             let design = Design::from_raw(r.design_raw).ok()?;
-            let scenario = Scenario { gravity: r.gravity, force_cap: r.force_cap, steps: r.steps };
+            let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps).with_friction_time(friction_time);
             let title = format!(
                 "{} · {} N/kg · seed {} ({}, d_x {:.2} m)",
                 r.environment,
@@ -169,7 +173,7 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, St
         mkdir(&mot_dir)?;
         let cells: Vec<(String, f64)> =
             force_caps.iter().flat_map(|&cap| environments.iter().map(move |(e, _)| (e.clone(), cap))).collect();
-        let motions = best_motions(records, &cells, &input.criteria);
+        let motions = best_motions(records, &cells, &input.criteria, input.friction_time);
         let written: Vec<Result<(String, PathBuf), String>> = motions
             .par_iter()
             .map(|(id, _, _, m)| {

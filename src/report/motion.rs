@@ -406,7 +406,7 @@ mod tests {
 
     #[test]
     fn a_short_motion_makes_a_gif() {
-        let m = simulate(&Design::centre(), &Scenario { gravity: 9.81, force_cap: 60.0, steps: 100 }, 4, "centre".into());
+        let m = simulate(&Design::centre(), &Scenario::with_steps(9.81, 60.0, 100), 4, "centre".into());
         assert_eq!(m.pos.len(), 100);
         assert!(m.contact.iter().any(|&c| c != 0), "the feet start on the ground");
         let dir = tempfile::tempdir().unwrap();

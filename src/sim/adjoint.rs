@@ -114,7 +114,7 @@ pub fn loss_and_gradient(design: &Design, scenario: &Scenario) -> (LossTerms<f64
 fn reverse_pass(design: &Design, scenario: &Scenario, robot: &Robot<f64>, tape: &Tape) -> Gradient {
     let robot = *robot;
     let states = &tape.states;
-    let world = World::new(scenario.gravity, scenario.force_cap);
+    let world = World::of(scenario);
     let substeps = scenario.substeps();
     debug_assert_eq!(states.len(), substeps + 1);
 
@@ -292,7 +292,7 @@ fn substep_adjoint(
     bar.stride_amplitude += amplitude_bar;
 
     for j in 0..N_SPHERES {
-        contact_adjoint(robot, j, q, &record.contact[j], contact_bar[j], q_bar, bar);
+        contact_adjoint(robot, world, j, q, &record.contact[j], contact_bar[j], q_bar, bar);
     }
 }
 
@@ -300,6 +300,7 @@ fn substep_adjoint(
 #[inline(always)]
 fn contact_adjoint(
     robot: &Robot<f64>,
+    world: &World,
     j: usize,
     q: &State<f64>,
     contact: &Contact<f64>,
@@ -314,9 +315,9 @@ fn contact_adjoint(
         ContactBranch::Free | ContactBranch::Unloaded => return,
         ContactBranch::Viscous => {
             // ft = -vt·m/tau_f
-            q_bar.vel[j].x -= force_bar.x * m / FRICTION_TIME;
-            q_bar.vel[j].y -= force_bar.y * m / FRICTION_TIME;
-            bar.mass[j] -= (force_bar.x * v.x + force_bar.y * v.y) / FRICTION_TIME;
+            q_bar.vel[j].x -= force_bar.x * m / world.friction_time;
+            q_bar.vel[j].y -= force_bar.y * m / world.friction_time;
+            bar.mass[j] -= (force_bar.x * v.x + force_bar.y * v.y) / world.friction_time;
         }
         ContactBranch::Sliding => {
             // ft = -mu·fn·vt/|vt|

@@ -23,7 +23,8 @@ pub use rollout::{evaluate, Evaluation};
 
 use serde::{Deserialize, Serialize};
 
-/// The conditions a design is simulated in: gravity, force cap and horizon.
+/// The conditions a design is simulated in: gravity, force cap and horizon, and the friction
+/// regularisation time (SPEC's `tau_f` unless changed on purpose).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Scenario {
     /// Gravity magnitude `g`, m/s².
@@ -32,12 +33,41 @@ pub struct Scenario {
     pub force_cap: f64,
     /// Control steps `T` (each of 4 substeps).
     pub steps: usize,
+    /// Friction regularisation time `tau_f`, s: SPEC's 0.002 by default. Not SPEC's model when
+    /// changed; see [`Scenario::with_friction_time`].
+    #[serde(default = "spec_friction_time")]
+    pub friction_time: f64,
+}
+
+fn spec_friction_time() -> f64 {
+    crate::model::constants::FRICTION_TIME
 }
 
 impl Scenario {
     /// A scenario at the full horizon `T = 2000`.
     pub fn new(gravity: f64, force_cap: f64) -> Self {
-        Self { gravity, force_cap, steps: crate::model::constants::STEPS }
+        Self::with_steps(gravity, force_cap, crate::model::constants::STEPS)
+    }
+    /// A scenario of `steps` control steps, with SPEC's friction.
+    pub fn with_steps(gravity: f64, force_cap: f64, steps: usize) -> Self {
+        Self { gravity, force_cap, steps, friction_time: spec_friction_time() }
+    }
+    /// The same scenario with another friction regularisation time.
+    ///
+    /// SPEC 6's friction is viscous below the Coulomb limit, `ft = -vt·m_j/tau_f`: its grip
+    /// scales with the sphere's mass, not with its load, so a robot cannot stand on the slope
+    /// (although `mu = 0.9 > tan 25°`): it creeps downhill at `M·g·sin(alpha)·tau_f / sum m_legs`,
+    /// faster the higher the gravity and the lighter the legs (0.19 m over the horizon for the
+    /// centre design on Earth). A smaller `tau_f` shrinks the creep in proportion; the explicit
+    /// step stays stable down to `tau_f = h/2` and does not overshoot down to `tau_f = h`
+    /// (`spheropod ... --friction-time 0.000520833`, i.e. h = 1/1920 s). Do not use a value
+    /// other than SPEC's to compare with SPEC-exact results.
+    pub fn with_friction_time(self, friction_time: f64) -> Self {
+        Self { friction_time, ..self }
+    }
+    /// Whether this is SPEC's friction.
+    pub fn has_spec_friction(&self) -> bool {
+        self.friction_time == spec_friction_time()
     }
     /// The number of substeps `S = 4·T`.
     pub fn substeps(&self) -> usize {
@@ -53,6 +83,14 @@ impl Scenario {
         }
         if self.steps == 0 {
             return Err("steps must be at least 1".into());
+        }
+        let h = crate::model::constants::H;
+        if !(self.friction_time.is_finite() && self.friction_time >= h / 2.0) {
+            return Err(format!(
+                "friction time must be at least h/2 = {} s (below it the explicit friction step is unstable), got {}",
+                h / 2.0,
+                self.friction_time
+            ));
         }
         Ok(())
     }

@@ -32,7 +32,7 @@ where
     T: Scalar,
     F: FnMut(usize, &State<T>, &SubstepRecord<T>, &State<T>),
 {
-    let world = World::new(scenario.gravity, scenario.force_cap);
+    let world = World::of(scenario);
     let substeps = scenario.substeps();
     let q0 = State::initial(robot);
     let zero = T::constant(0.0);

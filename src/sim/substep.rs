@@ -112,7 +112,7 @@ impl<T> Contact<T> {
 /// otherwise F = 0
 /// ```
 #[inline(always)]
-pub fn ground_contact<T: Scalar>(mass: T, radius: T, pos: Vec3<T>, vel: Vec3<T>) -> Contact<T> {
+pub fn ground_contact<T: Scalar>(mass: T, radius: T, pos: Vec3<T>, vel: Vec3<T>, friction_time: f64) -> Contact<T> {
     let penetration = radius - pos.z;
     if penetration.value() <= 0.0 {
         return Contact { force: Vec3::zero(), branch: ContactBranch::Free };
@@ -121,7 +121,7 @@ pub fn ground_contact<T: Scalar>(mass: T, radius: T, pos: Vec3<T>, vel: Vec3<T>)
     if normal.value() <= 0.0 {
         return Contact { force: Vec3::zero(), branch: ContactBranch::Unloaded };
     }
-    let viscous = mass / FRICTION_TIME;
+    let viscous = mass / friction_time;
     let speed_sq = vel.x * vel.x + vel.y * vel.y;
     let (k, branch) = if speed_sq.value() == 0.0 {
         (viscous, ContactBranch::Viscous)
@@ -205,16 +205,28 @@ pub struct World {
     pub sin_slope: f64,
     /// `cos(alpha)`.
     pub cos_slope: f64,
+    /// Friction regularisation time `tau_f`, s.
+    pub friction_time: f64,
 }
 
 impl World {
-    /// The world of a gravity magnitude and force cap.
+    /// The world of a gravity magnitude and force cap, with SPEC's friction.
     pub fn new(gravity: f64, force_cap: f64) -> Self {
         Self::with_gravity_vector(gravity_vector(gravity), force_cap)
     }
-    /// A world with any gravity vector (tests use zero gravity).
+    /// The world of a scenario.
+    pub fn of(scenario: &crate::sim::Scenario) -> Self {
+        Self { friction_time: scenario.friction_time, ..Self::new(scenario.gravity, scenario.force_cap) }
+    }
+    /// A world with any gravity vector (tests use zero gravity), with SPEC's friction.
     pub fn with_gravity_vector(gravity: Vec3f, force_cap: f64) -> Self {
-        Self { gravity, force_cap, sin_slope: SLOPE_ANGLE.sin(), cos_slope: SLOPE_ANGLE.cos() }
+        Self {
+            gravity,
+            force_cap,
+            sin_slope: SLOPE_ANGLE.sin(),
+            cos_slope: SLOPE_ANGLE.cos(),
+            friction_time: FRICTION_TIME,
+        }
     }
 }
 
@@ -333,7 +345,7 @@ where
 {
     let clock = cpg_clock(s);
     // Spelled out rather than `array::from_fn`, which does not inline here.
-    let c = |j: usize| ground_contact(robot.mass[j], robot.radius[j], q.pos[j], q.vel[j]);
+    let c = |j: usize| ground_contact(robot.mass[j], robot.radius[j], q.pos[j], q.vel[j], world.friction_time);
     let contact = [c(0), c(1), c(2), c(3), c(4)];
     let g = Vec3::constant(world.gravity);
     let a = |leg: usize| leg_actuator(robot, world, clock, &contact[1 + leg], leg, &uncapped);
@@ -382,16 +394,16 @@ mod tests {
 
     #[test]
     fn contact_is_continuous_at_touch_down() {
-        let c = ground_contact(1.0, 0.1, Vec3::new(0.0, 0.0, 0.1 - 1e-12), Vec3::new(0.0, 0.0, -0.5));
+        let c = ground_contact(1.0, 0.1, Vec3::new(0.0, 0.0, 0.1 - 1e-12), Vec3::new(0.0, 0.0, -0.5), FRICTION_TIME);
         assert!(c.force.z > 0.0 && c.force.z < 1e-6);
-        let c = ground_contact(1.0, 0.1, Vec3::new(0.0, 0.0, 0.1), Vec3::new(0.0, 0.0, -0.5));
+        let c = ground_contact(1.0, 0.1, Vec3::new(0.0, 0.0, 0.1), Vec3::new(0.0, 0.0, -0.5), FRICTION_TIME);
         assert_eq!(c.branch, ContactBranch::Free);
     }
 
     #[test]
     fn friction_never_exceeds_the_coulomb_cone() {
         for vx in [1e-6, 1e-3, 0.01, 0.1, 1.0, 10.0] {
-            let c = ground_contact(2.0f64, 0.1, Vec3::new(0.0, 0.0, 0.09), Vec3::new(vx, -0.3 * vx, 0.0));
+            let c = ground_contact(2.0f64, 0.1, Vec3::new(0.0, 0.0, 0.09), Vec3::new(vx, -0.3 * vx, 0.0), FRICTION_TIME);
             let ft = (c.force.x * c.force.x + c.force.y * c.force.y).sqrt();
             assert!(ft <= FRICTION_COEFFICIENT * c.force.z * (1.0 + 1e-14), "{vx}: {ft}");
             assert!(c.force.x < 0.0 && c.force.y > 0.0, "friction opposes sliding");

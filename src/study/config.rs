@@ -53,6 +53,18 @@ pub struct StudyConfig {
     pub survivor: SurvivorCriteria,
     /// The environments, each with its seed count per force cap.
     pub environments: Vec<EnvironmentConfig>,
+    /// Friction regularisation time `tau_f`, s: SPEC's 0.002, and then absent from the
+    /// configuration's text (a deliberate departure from SPEC; see `Scenario::with_friction_time`).
+    #[serde(default = "spec_friction_time", skip_serializing_if = "is_spec_friction_time")]
+    pub friction_time: f64,
+}
+
+fn spec_friction_time() -> f64 {
+    crate::model::constants::FRICTION_TIME
+}
+
+fn is_spec_friction_time(t: &f64) -> bool {
+    *t == crate::model::constants::FRICTION_TIME
 }
 
 impl Default for StudyConfig {
@@ -73,6 +85,7 @@ impl Default for StudyConfig {
                 .iter()
                 .map(|e| EnvironmentConfig { name: e.name.to_string(), gravity: e.gravity, seeds: e.seeds })
                 .collect(),
+            friction_time: spec_friction_time(),
         }
     }
 }
@@ -101,6 +114,7 @@ struct ConfigFile {
     force_caps: Option<Vec<f64>>,
     survivor: Option<SurvivorFile>,
     environments: Option<Vec<EnvironmentConfig>>,
+    friction_time: Option<f64>,
 }
 
 /// Command-line overrides of a configuration (each `None` leaves the value as it is).
@@ -122,6 +136,8 @@ pub struct Overrides {
     pub grad_clip: Option<f64>,
     /// `--study-seed`.
     pub study_seed: Option<u64>,
+    /// `--friction-time`.
+    pub friction_time: Option<f64>,
 }
 
 /// The canonical name of an environment given by gravity: SPEC's name if `g` is one of SPEC 10's,
@@ -173,6 +189,12 @@ impl StudyConfig {
             if let Some(v) = f.environments {
                 c.environments = v;
             }
+            if let Some(v) = f.friction_time {
+                c.friction_time = v;
+            }
+        }
+        if let Some(v) = overrides.friction_time {
+            c.friction_time = v;
         }
         if let Some(v) = overrides.study_seed {
             c.study_seed = v;
@@ -247,6 +269,14 @@ impl StudyConfig {
             if !positive(c) {
                 return Err(format!("grad_clip must be positive, got {c}"));
             }
+        }
+        let h = crate::model::constants::H;
+        if !(self.friction_time.is_finite() && self.friction_time >= h / 2.0) {
+            return Err(format!(
+                "friction_time must be at least h/2 = {} s (below it the explicit friction step is unstable), got {}",
+                h / 2.0,
+                self.friction_time
+            ));
         }
         if self.force_caps.is_empty() {
             return Err("force_caps must not be empty".into());
@@ -332,6 +362,7 @@ impl StudyConfig {
             grad_clip: self.grad_clip,
             study_seed: self.study_seed,
             survivor: self.survivor,
+            friction_time: self.friction_time,
         }
     }
 
@@ -436,6 +467,21 @@ impl FromStr for Shard {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn friction_time_is_specs_unless_asked_and_then_recorded() {
+        let spec = StudyConfig::default();
+        assert_eq!(spec.friction_time, crate::model::constants::FRICTION_TIME);
+        assert!(!spec.to_toml().contains("friction_time"), "SPEC's value stays out of the text");
+        let h = crate::model::constants::H;
+        let c = StudyConfig::resolve(Some(&format!("friction_time = {h}")), &Overrides::default()).unwrap();
+        assert_eq!(c.friction_time, h);
+        assert!(c.to_toml().contains("friction_time"));
+        assert_eq!(c.trial_settings().friction_time, h);
+        assert_eq!(spec.first_difference(&c).unwrap().0, "friction_time");
+        let o = Overrides { friction_time: Some(1e-5), ..Overrides::default() };
+        assert!(StudyConfig::resolve(None, &o).unwrap_err().contains("friction_time"));
+    }
 
     #[test]
     fn default_is_specs_full_study() {

@@ -37,7 +37,6 @@ use rusqlite::{params_from_iter, Connection, ErrorCode, OpenFlags, OptionalExten
 use std::collections::{HashMap, HashSet};
 use std::fs::{File, OpenOptions, TryLockError};
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 /// Version of the schema below; a store of another version is refused.
 pub const SCHEMA_VERSION: i64 = 1;
@@ -249,28 +248,14 @@ pub struct Store {
     _lock: Option<File>,
 }
 
-/// The version of this code: the crate version and, when the source tree is a git checkout,
-/// `git describe --always --dirty` of it (read once, at run time).
+/// The version of this code: the crate version and, when it was built from a git checkout,
+/// `git describe --always --dirty` of that tree at build time.
 pub fn code_version() -> String {
-    static VERSION: OnceLock<String> = OnceLock::new();
-    VERSION
-        .get_or_init(|| {
-            let git = std::process::Command::new("git")
-                .args(["-C", env!("CARGO_MANIFEST_DIR"), "describe", "--always", "--dirty", "--abbrev=12"])
-                // Never take the index lock (others may be committing in the same tree).
-                .env("GIT_OPTIONAL_LOCKS", "0")
-                .stderr(std::process::Stdio::null())
-                .output()
-                .ok()
-                .filter(|o| o.status.success())
-                .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-                .filter(|s| !s.is_empty());
-            match git {
-                Some(g) => format!("spheropod {} (git {g})", env!("CARGO_PKG_VERSION")),
-                None => format!("spheropod {}", env!("CARGO_PKG_VERSION")),
-            }
-        })
-        .clone()
+    // `git describe` of the tree this binary was built from, pinned by build.rs.
+    match env!("SPHEROPOD_GIT_DESCRIBE") {
+        "" => format!("spheropod {}", env!("CARGO_PKG_VERSION")),
+        git => format!("spheropod {} (git {git})", env!("CARGO_PKG_VERSION")),
+    }
 }
 
 fn classify(path: &Path, e: rusqlite::Error) -> StoreError {

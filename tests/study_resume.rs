@@ -84,9 +84,13 @@ fn sigint_keeps_finished_rows_and_says_so() {
     let db = dir.path().join("s.sqlite");
     let mut child = spawn(&db);
     wait_for_rows(&db, 1, &mut child);
-    let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
-    assert!(status.success());
+    if child.try_wait().unwrap().is_none() {
+        let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap();
+        assert!(status.success());
+    }
+    // Either interrupted, or (on a fast machine) already done before the signal: both below.
     let out = child.wait_with_output().unwrap();
+    assert!(out.status.code() == Some(2) || (out.status.success() && count(&db) == TOTAL), "{out:?}");
     let stderr = String::from_utf8_lossy(&out.stderr);
     let kept = count(&db);
     if kept < TOTAL {

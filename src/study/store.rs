@@ -545,11 +545,18 @@ impl Store {
             | OpenFlags::SQLITE_OPEN_NO_MUTEX
             | OpenFlags::SQLITE_OPEN_URI;
         let mut conn = Connection::open_with_flags(&path, flags).map_err(|e| classify(&path, e))?;
-        conn.busy_timeout(std::time::Duration::ZERO).map_err(|e| classify(&path, e))?;
+        // Another study is kept out by the lock file above; SQLite's own locks are only ever held
+        // briefly by readers (sqlite3, pandas, `spheropod report`), so wait for them rather than fail.
+        conn.busy_timeout(std::time::Duration::from_secs(5)).map_err(|e| classify(&path, e))?;
         let names = table_names(&conn, &path)?;
         let ours = names.iter().any(|n| n == "studies") && names.iter().any(|n| n == "trials");
         if !names.is_empty() && !ours {
             return Err(StoreError::NotAStore { path, detail: format!("it holds other tables: {}", names.join(", ")) });
+        }
+        // WAL before anything is written, so that readers never block the study's writes.
+        let mode: String = conn.query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0)).map_err(|e| classify(&path, e))?;
+        if !mode.eq_ignore_ascii_case("wal") {
+            return Err(unwritable(format!("cannot switch it to WAL mode (got {mode})")));
         }
         let info = if ours {
             let check: String = conn.query_row("PRAGMA quick_check", [], |r| r.get(0)).map_err(|e| classify(&path, e))?;
@@ -590,10 +597,6 @@ impl Store {
             tx.commit().map_err(|e| classify(&path, e))?;
             read_info(&conn, &path).unwrap_or(info)
         };
-        let mode: String = conn.query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0)).map_err(|e| classify(&path, e))?;
-        if !mode.eq_ignore_ascii_case("wal") {
-            return Err(unwritable(format!("cannot switch it to WAL mode (got {mode})")));
-        }
         conn.pragma_update(None, "synchronous", "NORMAL").map_err(|e| classify(&path, e))?;
         Ok(Store { conn, path, info, _lock: Some(lock) })
     }

@@ -39,9 +39,13 @@ fn main() {
             if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand) {
                 e.exit();
             }
+            // clap's message up to its first blank line (the usage and hints follow), on one line.
             let text = e.to_string();
-            let first = text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ");
-            eprintln!("error: {first} (see 'spheropod --help')");
+            let message: Vec<&str> =
+                text.lines().take_while(|l| !l.trim().is_empty()).map(|l| l.trim()).collect();
+            let message = message.join(" ");
+            let message = message.trim_start_matches("error: ");
+            eprintln!("error: {message} (see 'spheropod --help')");
             std::process::exit(2);
         }
     };

@@ -114,6 +114,12 @@ fn bad_design_files_name_the_file_and_the_field() {
 }
 
 #[test]
+fn a_missing_option_is_named_on_the_one_line() {
+    let out = spheropod(&["simulate", "--gravity", "earth", "--force-cap", "60"]);
+    assert_fails(&out, &["--design"]);
+}
+
+#[test]
 fn bad_conditions_name_the_option() {
     let dir = tempfile::tempdir().unwrap();
     let f = write(dir.path(), "c.json", CENTRE);

@@ -179,3 +179,21 @@ fn another_configuration_is_refused_naming_the_field() {
     assert!(e.contains("bad.toml") && e.contains("learning_rate"), "{e}");
     assert_eq!(rows(&db), before);
 }
+
+#[test]
+fn a_malformed_configuration_names_the_file_and_the_field() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, text, field) in [
+        ("type.toml", "iters = \"many\"\n", "field iters"),
+        ("negative.toml", "iters = 3\nsteps = -1\n", "field steps"),
+        ("nested.toml", "[survivor]\nmin_d_x = \"x\"\n", "field min_d_x"),
+        ("unknown.toml", "itrs = 3\n", "unknown field `itrs`"),
+    ] {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        let db = dir.path().join("never.sqlite");
+        let e = run_err(&["study", "--config", path.to_str().unwrap(), "--db", db.to_str().unwrap()]);
+        assert!(e.contains(name) && e.contains(field), "{e}");
+        assert!(!db.exists(), "nothing is created for a bad configuration");
+    }
+}

@@ -156,7 +156,7 @@ impl StudyConfig {
         let mut c = StudyConfig::default();
         let mut iters: Option<usize> = None;
         if let Some(text) = toml_text {
-            let f: ConfigFile = toml::from_str(text).map_err(|e| one_line(&e.to_string()))?;
+            let f: ConfigFile = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
             if let Some(v) = f.study_seed {
                 c.study_seed = v;
             }
@@ -372,6 +372,25 @@ impl StudyConfig {
         let a = serde_json::to_value(self).expect("serialisable");
         let b = serde_json::to_value(other).expect("serialisable");
         diff(&a, &b, String::new())
+    }
+}
+
+/// A TOML error as one line: where, then what (`line 3, column 9: invalid type: ...`).
+fn toml_error(text: &str, e: &toml::de::Error) -> String {
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            // Name the key when the line is `key = value`.
+            let line_text = text.lines().nth(line - 1).unwrap_or("");
+            let key = line_text.split_once('=').map(|(k, _)| k.trim()).filter(|k| !k.is_empty() && !k.contains(' '));
+            match key {
+                Some(key) => format!("field {key} (line {line}, column {column}): {}", one_line(e.message())),
+                None => format!("line {line}, column {column}: {}", one_line(e.message())),
+            }
+        }
+        None => one_line(e.message()),
     }
 }
 

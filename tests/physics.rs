@@ -194,3 +194,23 @@ fn loss_terms_match_a_hand_computation_on_a_short_trajectory() {
         }
     }
 }
+
+#[test]
+fn a_robot_with_legs_held_still_stays_put_where_gravity_has_no_downhill_part() {
+    // The same robot with gravity along the slope normal only (as on level ground): nothing
+    // pushes it sideways, so it settles onto its feet and stays where it is.
+    let mut robot = Robot::<f64>::from_raw(&Design::centre().raw);
+    robot.stride_amplitude = 0.0;
+    let world = World::with_gravity_vector(Vec3f::new(0.0, 0.0, -9.81), 120.0);
+    let mut q = State::initial(&robot);
+    let start = q.centre_of_mass(&robot);
+    for s in 0..8000 {
+        q = substep(&robot, &world, s, &q).0;
+    }
+    let end = q.centre_of_mass(&robot);
+    assert!((end.x - start.x).abs() < 1e-12 && (end.y - start.y).abs() < 1e-12, "{start:?} -> {end:?}");
+    for j in 0..N_SPHERES {
+        assert!(q.vel[j].norm() < 1e-6, "sphere {j} still moves: {:?}", q.vel[j]);
+    }
+    assert!(end.z < start.z, "it sags onto its feet");
+}

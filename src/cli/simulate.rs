@@ -100,11 +100,16 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
 
 fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
     println!(
-        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps)",
+        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}",
         scenario.gravity,
         scenario.force_cap,
         scenario.steps,
-        scenario.substeps()
+        scenario.substeps(),
+        if scenario.has_spec_friction() {
+            String::new()
+        } else {
+            format!(", friction time {} s (not SPEC's)", scenario.friction_time)
+        }
     );
     println!(
         "{:>6} {:>12} {:>9} {:>8} {:>10} {:>9} {:>9} {:>8} {:>8} {:>9}",

@@ -47,12 +47,9 @@ pub fn parse_force_cap(text: &str) -> Result<f64, String> {
 
 /// clap parser for a friction regularisation time: at least h/2 (the explicit step's stability).
 pub fn parse_friction_time(text: &str) -> Result<f64, String> {
-    let h = spheropod::model::constants::H;
-    match text.trim().parse::<f64>() {
-        Ok(t) if t.is_finite() && t >= h / 2.0 => Ok(t),
-        Ok(t) => Err(format!("friction time must be at least h/2 = {} s, got {t}", h / 2.0)),
-        Err(_) => Err(format!("friction time must be a number of seconds, got '{text}'")),
-    }
+    let t = text.trim().parse::<f64>().map_err(|_| format!("friction time must be a number of seconds, got '{text}'"))?;
+    spheropod::sim::check_friction_time(t).map_err(|e| format!("friction time {e}"))?;
+    Ok(t)
 }
 
 /// clap parser for a positive whole number (steps, iterations, stride).

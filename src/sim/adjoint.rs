@@ -95,7 +95,7 @@ pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluati
     let robot = Robot::<f64>::from_raw(&design.raw);
     let mut tape = Tape::new(&robot, scenario.substeps());
     let (terms, metrics) = rollout_with_metrics(&robot, scenario, |_, _, record, next| tape.record(record, next));
-    let evaluation = Evaluation { loss: terms.loss(), terms, metrics, masses: robot.mass };
+    let evaluation = Evaluation::of(&robot, terms, metrics);
     let gradient = reverse_pass(design, scenario, &robot, &tape);
     (evaluation, gradient)
 }

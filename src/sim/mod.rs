@@ -39,8 +39,28 @@ pub struct Scenario {
     pub friction_time: f64,
 }
 
-fn spec_friction_time() -> f64 {
+/// SPEC's friction regularisation time (the serde default of every `friction_time`).
+pub(crate) fn spec_friction_time() -> f64 {
     crate::model::constants::FRICTION_TIME
+}
+
+/// Whether `t` is SPEC's friction time (for `skip_serializing_if`).
+pub(crate) fn is_spec_friction_time(t: &f64) -> bool {
+    *t == spec_friction_time()
+}
+
+/// Check a friction regularisation time: finite and at least `h/2`, below which the explicit
+/// friction step is unstable. The error reads after the name of the field that holds it.
+pub fn check_friction_time(friction_time: f64) -> Result<(), String> {
+    let h = crate::model::constants::H;
+    if friction_time.is_finite() && friction_time >= h / 2.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "must be at least h/2 = {} s (below it the explicit friction step is unstable), got {friction_time}",
+            h / 2.0
+        ))
+    }
 }
 
 impl Scenario {
@@ -67,7 +87,7 @@ impl Scenario {
     }
     /// Whether this is SPEC's friction.
     pub fn has_spec_friction(&self) -> bool {
-        self.friction_time == spec_friction_time()
+        is_spec_friction_time(&self.friction_time)
     }
     /// The number of substeps `S = 4·T`.
     pub fn substeps(&self) -> usize {
@@ -84,14 +104,6 @@ impl Scenario {
         if self.steps == 0 {
             return Err("steps must be at least 1".into());
         }
-        let h = crate::model::constants::H;
-        if !(self.friction_time.is_finite() && self.friction_time >= h / 2.0) {
-            return Err(format!(
-                "friction time must be at least h/2 = {} s (below it the explicit friction step is unstable), got {}",
-                h / 2.0,
-                self.friction_time
-            ));
-        }
-        Ok(())
+        check_friction_time(self.friction_time).map_err(|e| format!("friction time {e}"))
     }
 }

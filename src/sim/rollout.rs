@@ -25,6 +25,13 @@ pub struct Evaluation {
     pub masses: [f64; N_SPHERES],
 }
 
+impl Evaluation {
+    /// The evaluation of a robot from its rollout's loss terms and metrics.
+    pub fn of(robot: &Robot<f64>, terms: LossTerms<f64>, metrics: Metrics) -> Self {
+        Self { loss: terms.loss(), terms, metrics, masses: robot.mass }
+    }
+}
+
 /// Run the forward pass of a robot, calling `observe(s, q_s, record_s, q_(s+1))` after every
 /// substep, and return the loss terms.
 pub fn rollout<T, F>(robot: &Robot<T>, scenario: &Scenario, mut observe: F) -> LossTerms<T>
@@ -82,5 +89,5 @@ pub fn loss_terms<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> LossTe
 pub fn evaluate(design: &Design, scenario: &Scenario) -> Evaluation {
     let robot = Robot::<f64>::from_raw(&design.raw);
     let (terms, metrics) = rollout_with_metrics(&robot, scenario, |_, _, _, _| {});
-    Evaluation { loss: terms.loss(), terms, metrics, masses: robot.mass }
+    Evaluation::of(&robot, terms, metrics)
 }

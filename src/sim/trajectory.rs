@@ -55,7 +55,7 @@ pub fn record(design: &Design, scenario: &Scenario, stride: usize) -> (Evaluatio
             });
         }
     });
-    let evaluation = Evaluation { loss: terms.loss(), terms, metrics, masses: robot.mass };
+    let evaluation = Evaluation::of(&robot, terms, metrics);
     (evaluation, Trajectory { radius: robot.radius, masses: robot.mass, frames })
 }
 

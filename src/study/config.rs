@@ -55,16 +55,11 @@ pub struct StudyConfig {
     pub environments: Vec<EnvironmentConfig>,
     /// Friction regularisation time `tau_f`, s: SPEC's 0.002, and then absent from the
     /// configuration's text (a deliberate departure from SPEC; see `Scenario::with_friction_time`).
-    #[serde(default = "spec_friction_time", skip_serializing_if = "is_spec_friction_time")]
+    #[serde(
+        default = "crate::sim::spec_friction_time",
+        skip_serializing_if = "crate::sim::is_spec_friction_time"
+    )]
     pub friction_time: f64,
-}
-
-fn spec_friction_time() -> f64 {
-    crate::model::constants::FRICTION_TIME
-}
-
-fn is_spec_friction_time(t: &f64) -> bool {
-    *t == crate::model::constants::FRICTION_TIME
 }
 
 impl Default for StudyConfig {
@@ -85,7 +80,7 @@ impl Default for StudyConfig {
                 .iter()
                 .map(|e| EnvironmentConfig { name: e.name.to_string(), gravity: e.gravity, seeds: e.seeds })
                 .collect(),
-            friction_time: spec_friction_time(),
+            friction_time: crate::sim::spec_friction_time(),
         }
     }
 }
@@ -270,14 +265,7 @@ impl StudyConfig {
                 return Err(format!("grad_clip must be positive, got {c}"));
             }
         }
-        let h = crate::model::constants::H;
-        if !(self.friction_time.is_finite() && self.friction_time >= h / 2.0) {
-            return Err(format!(
-                "friction_time must be at least h/2 = {} s (below it the explicit friction step is unstable), got {}",
-                h / 2.0,
-                self.friction_time
-            ));
-        }
+        crate::sim::check_friction_time(self.friction_time).map_err(|e| format!("friction_time {e}"))?;
         if self.force_caps.is_empty() {
             return Err("force_caps must not be empty".into());
         }

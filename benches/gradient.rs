@@ -63,3 +63,38 @@ fn forward_loss_only(b: divan::Bencher) {
     let d = designs(1)[0];
     b.bench(|| spheropod::sim::rollout::loss_terms(divan::black_box(&d.raw), &scenario()).d_x);
 }
+
+/// One lane batch (as many designs as this CPU has lanes) through each engine, in the same
+/// run: the per-design time is the batch time over the lane count (divan's items/s).
+mod engines {
+    use super::*;
+    use spheropod::sim::batch::{loss_and_gradient_batch, loss_batch, Case, Engine};
+    use spheropod::sim::lane_width;
+
+    fn cases() -> Vec<Case> {
+        designs(lane_width()).into_iter().map(|d| (d, scenario())).collect()
+    }
+
+    #[divan::bench(args = [Engine::Scalar, Engine::Lanes])]
+    fn forward_loss_only(b: divan::Bencher, engine: Engine) {
+        let cases = cases();
+        b.counter(divan::counter::ItemsCount::new(cases.len()))
+            .bench(|| loss_batch(engine, divan::black_box(&cases))[0].d_x);
+    }
+
+    #[divan::bench(args = [Engine::Scalar, Engine::Lanes])]
+    fn loss_and_gradient(b: divan::Bencher, engine: Engine) {
+        let cases = cases();
+        b.counter(divan::counter::ItemsCount::new(cases.len()))
+            .bench(|| loss_and_gradient_batch(engine, divan::black_box(&cases))[0].1.raw[0]);
+    }
+
+    /// 64 designs with gradients over all cores, each core running lane batches.
+    #[divan::bench(args = [Engine::Scalar, Engine::Lanes], sample_count = 20)]
+    fn loss_and_gradient_64_parallel(b: divan::Bencher, engine: Engine) {
+        let cases: Vec<Case> = designs(64).into_iter().map(|d| (d, scenario())).collect();
+        b.counter(divan::counter::ItemsCount::new(64usize)).bench(|| {
+            cases.par_chunks(lane_width()).map(|c| loss_and_gradient_batch(engine, c)[0].1.raw[0]).sum::<f64>()
+        });
+    }
+}

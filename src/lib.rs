@@ -8,7 +8,8 @@
 //!
 //! - [`model`]: constants, the design vector and its reparameterisation, the mass model,
 //!   the environments (SPEC 1–3, 10).
-//! - [`sim`]: the differentiable simulator and its exact reverse pass (SPEC 4–8).
+//! - [`sim`]: the differentiable simulator and its exact reverse pass (SPEC 4–8), scalar and in
+//!   SIMD lanes ([`simd`]).
 //! - [`optimize`]: one trial of co-optimisation, Adam or the paper's SGD (SPEC 9).
 //! - [`study`]: the 900-trial study, its SQLite store, resumable and shardable (SPEC 10).
 //! - [`analysis`]: survivors, mass fractions, vestigial legs, contact loads, gaits, gradient map.
@@ -21,4 +22,5 @@ pub mod model;
 pub mod optimize;
 pub mod report;
 pub mod sim;
+pub mod simd;
 pub mod study;

@@ -3,7 +3,9 @@
 //!
 //! The simulator is written once, generic over [`Scalar`]. With `f64` it is the production
 //! forward pass; with [`num_dual`] dual numbers it is the forward-mode oracle that checks the
-//! hand-written reverse pass (`sim::adjoint`).
+//! hand-written reverse pass (`sim::adjoint`). [`Vec3`]'s arithmetic needs only [`Arith`],
+//! which the lanes of [`crate::simd::F64s`] also have, so the lane engine (`sim::lanes`) uses
+//! the same vector type.
 
 use num_dual::DualNum;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
@@ -22,6 +24,40 @@ pub trait Scalar: DualNum<Primitive = f64> + Copy {
     }
 }
 impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
+
+/// The arithmetic [`Vec3`] needs: the field operations, scaling by a plain `f64`, constants,
+/// and a square root that is zero (with zero derivative) at zero. Every [`Scalar`] has it, and
+/// so do SIMD lanes ([`crate::simd::F64s`]), lane by lane.
+pub trait Arith:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Mul<f64, Output = Self>
+{
+    /// A constant.
+    fn splat(x: f64) -> Self;
+    /// `sqrt(sq)` where `sq > 0`, else `0` (SPEC 8: the length of a zero vector has gradient
+    /// zero, never NaN).
+    fn sqrt_or_zero(sq: Self) -> Self;
+}
+
+impl<T: Scalar> Arith for T {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Self::from(x)
+    }
+    #[inline(always)]
+    fn sqrt_or_zero(sq: Self) -> Self {
+        if sq.value() > 0.0 {
+            sq.sqrt()
+        } else {
+            T::constant(0.0)
+        }
+    }
+}
 
 /// A vector in the slope-aligned frame: `x` uphill, `y` lateral (left positive), `z` slope normal.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -45,17 +81,17 @@ impl<T> Vec3<T> {
     }
 }
 
-impl<T: Scalar> Vec3<T> {
+impl<T: Arith> Vec3<T> {
     /// The zero vector.
     #[inline]
     pub fn zero() -> Self {
-        let z = T::constant(0.0);
+        let z = T::splat(0.0);
         Self::new(z, z, z)
     }
     /// A vector of constants.
     #[inline]
     pub fn constant(v: Vec3f) -> Self {
-        Self::new(T::constant(v.x), T::constant(v.y), T::constant(v.z))
+        Self::new(T::splat(v.x), T::splat(v.y), T::splat(v.z))
     }
     /// The dot product `a·b`.
     #[inline]
@@ -71,13 +107,11 @@ impl<T: Scalar> Vec3<T> {
     /// (SPEC 8: "the length of a zero vector has gradient zero, never NaN").
     #[inline]
     pub fn norm(self) -> T {
-        let sq = self.dot(self);
-        if sq.value() > 0.0 {
-            sq.sqrt()
-        } else {
-            T::constant(0.0)
-        }
+        T::sqrt_or_zero(self.dot(self))
     }
+}
+
+impl<T: Scalar> Vec3<T> {
     /// The real parts.
     #[inline]
     pub fn value(self) -> Vec3f {
@@ -85,47 +119,47 @@ impl<T: Scalar> Vec3<T> {
     }
 }
 
-impl<T: Scalar> Add for Vec3<T> {
+impl<T: Arith> Add for Vec3<T> {
     type Output = Self;
     #[inline]
     fn add(self, o: Self) -> Self {
         Self::new(self.x + o.x, self.y + o.y, self.z + o.z)
     }
 }
-impl<T: Scalar> Sub for Vec3<T> {
+impl<T: Arith> Sub for Vec3<T> {
     type Output = Self;
     #[inline]
     fn sub(self, o: Self) -> Self {
         Self::new(self.x - o.x, self.y - o.y, self.z - o.z)
     }
 }
-impl<T: Scalar> Neg for Vec3<T> {
+impl<T: Arith> Neg for Vec3<T> {
     type Output = Self;
     #[inline]
     fn neg(self) -> Self {
         Self::new(-self.x, -self.y, -self.z)
     }
 }
-impl<T: Scalar> AddAssign for Vec3<T> {
+impl<T: Arith> AddAssign for Vec3<T> {
     #[inline]
     fn add_assign(&mut self, o: Self) {
         *self = *self + o;
     }
 }
-impl<T: Scalar> SubAssign for Vec3<T> {
+impl<T: Arith> SubAssign for Vec3<T> {
     #[inline]
     fn sub_assign(&mut self, o: Self) {
         *self = *self - o;
     }
 }
-impl<T: Scalar> Mul<T> for Vec3<T> {
+impl<T: Arith> Mul<T> for Vec3<T> {
     type Output = Self;
     #[inline]
     fn mul(self, k: T) -> Self {
         Self::new(self.x * k, self.y * k, self.z * k)
     }
 }
-impl<T: Scalar> Div<T> for Vec3<T> {
+impl<T: Arith> Div<T> for Vec3<T> {
     type Output = Self;
     #[inline]
     fn div(self, k: T) -> Self {

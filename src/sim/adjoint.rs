@@ -45,24 +45,24 @@ pub struct Gradient {
 
 /// Adjoints of the robot's parameters, accumulated over the trajectory.
 #[derive(Debug, Clone, Copy, Default)]
-struct RobotAdjoint {
-    radius: [f64; N_SPHERES],
-    mass: [f64; N_SPHERES],
-    stance_half_length: f64,
-    stance_half_width: f64,
-    stride_amplitude: f64,
+pub(crate) struct RobotAdjoint {
+    pub(crate) radius: [f64; N_SPHERES],
+    pub(crate) mass: [f64; N_SPHERES],
+    pub(crate) stance_half_length: f64,
+    pub(crate) stance_half_width: f64,
+    pub(crate) stride_amplitude: f64,
     /// `dL/dphi_i / A`, scaled by the amplitude at the end.
-    phase_over_amplitude: [f64; N_LEGS],
+    pub(crate) phase_over_amplitude: [f64; N_LEGS],
     /// Per leg, the sum over substeps of the adjoint of the PD numerator `N_i`, through which
     /// the stance `s_x, s_y` and the radius `r_i` enter (`Kp·(sx·s_x, sy·s_y, r_i)`).
-    numerator_sum: [Vec3f; N_LEGS],
+    pub(crate) numerator_sum: [Vec3f; N_LEGS],
 }
 
 /// Adjoint of the state: `dL/dp_j`, `dL/dv_j`.
 #[derive(Debug, Clone, Copy)]
-struct StateAdjoint {
-    pos: [Vec3f; N_SPHERES],
-    vel: [Vec3f; N_SPHERES],
+pub(crate) struct StateAdjoint {
+    pub(crate) pos: [Vec3f; N_SPHERES],
+    pub(crate) vel: [Vec3f; N_SPHERES],
 }
 
 /// What the forward pass keeps for the reverse pass: every state `q_0..q_S` and, per
@@ -141,8 +141,20 @@ fn reverse_pass(design: &Design, scenario: &Scenario, robot: &Robot<f64>, tape: 
         let record = forces(&robot, &world, s, q, |leg, _, _| stored[leg]);
         substep_adjoint(&robot, &world, q, &record, WEIGHT_ENERGY / n, &mut q_bar, &mut bar);
     }
-    // The -x_CoM(q_0) half of d_x, then the initial state's dependence on the design.
-    centre_of_mass_x_adjoint(&robot, &states[0], 1.0, &mut q_bar, &mut bar);
+    finish_reverse_pass(&design.raw, &robot, &states[0], &mut q_bar, &mut bar)
+}
+
+/// The end of the reverse pass, once the adjoint has reached `q_0`: the `-x_CoM(q_0)` half
+/// of `d_x`, the initial state's and the summed PD numerators' dependence on the design, then
+/// [`gradient_of`]. The lane engine ends each lane here too.
+pub(crate) fn finish_reverse_pass(
+    raw: &[f64; N_PARAMS],
+    robot: &Robot<f64>,
+    q0: &State<f64>,
+    q_bar: &mut StateAdjoint,
+    bar: &mut RobotAdjoint,
+) -> Gradient {
+    centre_of_mass_x_adjoint(robot, q0, 1.0, q_bar, bar);
     for i in 0..N_LEGS {
         let n = bar.numerator_sum[i];
         bar.stance_half_length += KP * LEG_SIGN_X[i] * n.x;
@@ -152,8 +164,7 @@ fn reverse_pass(design: &Design, scenario: &Scenario, robot: &Robot<f64>, tape: 
         bar.stance_half_width += LEG_SIGN_Y[i] * q_bar.pos[1 + i].y;
         bar.radius[1 + i] += q_bar.pos[1 + i].z;
     }
-
-    gradient_of(&design.raw, &robot, &bar)
+    gradient_of(raw, robot, bar)
 }
 
 /// Accumulate the adjoint of `weight · x_CoM(q)` with `x_CoM = sum_j m_j·x_j / M`.

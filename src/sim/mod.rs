@@ -5,9 +5,13 @@
 //!   cap, ground contact — written once, generic over the scalar.
 //! - [`rollout`]: the forward pass over all substeps, accumulating the loss and the metrics.
 //! - [`adjoint`]: the hand-written reverse pass, giving the exact gradient `dL/du`.
+//! - [`lanes`]: the same forward and reverse pass over `W` designs at once in SIMD lanes,
+//!   bit-identical to the scalar engine; [`batch`] evaluates many designs through either.
 //! - [`loss`], [`metrics`], [`trajectory`]: what a rollout reports.
 
 pub mod adjoint;
+pub mod batch;
+pub mod lanes;
 pub mod loss;
 pub mod metrics;
 pub mod robot;
@@ -16,6 +20,7 @@ pub mod substep;
 pub mod trajectory;
 
 pub use adjoint::{evaluate_with_gradient, loss_and_gradient, Gradient};
+pub use batch::{lane_width, Engine};
 pub use loss::LossTerms;
 pub use metrics::{Metrics, SurvivorCriteria, Verdict};
 pub use robot::Robot;

@@ -1,0 +1,116 @@
+//! Batched evaluation, the normal case: many designs, each in its own scenario, through the
+//! scalar engine or the lane engine ([`Engine`]).
+//!
+//! Both engines give the same numbers bit for bit; the lanes are faster. These functions run
+//! on the calling thread (callers parallelise over batches, e.g. with
+//! `par_chunks(lane_width())`); consecutive cases that share the horizon and the friction time
+//! go through the lanes together, `W` at a time (`W` from [`lane_width`]).
+
+use crate::model::Design;
+use crate::sim::lanes::{run_cases, LaneOutput, Want};
+use crate::sim::{evaluate, evaluate_with_gradient, loss_and_gradient, Evaluation, Gradient, LossTerms, Scenario};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+pub use crate::sim::lanes::lane_width;
+
+/// Which engine evaluates designs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Engine {
+    /// One design at a time in `f64` (`sim::rollout`, `sim::adjoint`): the reference.
+    Scalar,
+    /// `W` designs at a time in SIMD lanes (`sim::lanes`), bit-identical to `Scalar`.
+    #[default]
+    Lanes,
+}
+
+impl Engine {
+    /// The engine's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Engine::Scalar => "scalar",
+            Engine::Lanes => "lanes",
+        }
+    }
+}
+
+impl fmt::Display for Engine {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An engine name that is neither `scalar` nor `lanes`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown engine {0:?} (expected scalar or lanes)")]
+pub struct UnknownEngine(pub String);
+
+impl FromStr for Engine {
+    type Err = UnknownEngine;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "scalar" => Ok(Engine::Scalar),
+            "lanes" => Ok(Engine::Lanes),
+            _ => Err(UnknownEngine(s.to_string())),
+        }
+    }
+}
+
+/// One design in its scenario.
+pub type Case = (Design, Scenario);
+
+/// Run the lanes over runs of consecutive cases that share the horizon and the friction time.
+fn through_lanes(cases: &[Case], want: Want) -> Vec<LaneOutput> {
+    let mut out = Vec::with_capacity(cases.len());
+    let mut start = 0;
+    while start < cases.len() {
+        let key = |c: &Case| (c.1.steps, c.1.friction_time.to_bits());
+        let first = key(&cases[start]);
+        let end = cases[start..].iter().position(|c| key(c) != first).map_or(cases.len(), |n| start + n);
+        out.extend(run_cases(&cases[start..end], want));
+        start = end;
+    }
+    out
+}
+
+/// Loss, terms and metrics of every case.
+pub fn evaluate_batch(engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
+    match engine {
+        Engine::Scalar => cases.iter().map(|(d, s)| evaluate(d, s)).collect(),
+        Engine::Lanes => {
+            through_lanes(cases, Want { metrics: true, gradient: false }).iter().map(LaneOutput::evaluation).collect()
+        }
+    }
+}
+
+/// The loss terms of every case, no metrics: the cheapest forward pass.
+pub fn loss_batch(engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
+    match engine {
+        Engine::Scalar => cases.iter().map(|(d, s)| crate::sim::rollout::loss_terms(&d.raw, s)).collect(),
+        Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: false }).iter().map(|o| o.terms).collect(),
+    }
+}
+
+/// The loss terms and the exact gradient of every case (what an optimiser iteration needs).
+pub fn loss_and_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
+    match engine {
+        Engine::Scalar => cases.iter().map(|(d, s)| loss_and_gradient(d, s)).collect(),
+        Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: true })
+            .iter()
+            .map(|o| (o.terms, o.gradient.expect("gradient was computed")))
+            .collect(),
+    }
+}
+
+/// Loss, terms, metrics and the exact gradient of every case.
+pub fn evaluate_with_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
+    match engine {
+        Engine::Scalar => cases.iter().map(|(d, s)| evaluate_with_gradient(d, s)).collect(),
+        Engine::Lanes => through_lanes(cases, Want { metrics: true, gradient: true })
+            .iter()
+            .map(|o| (o.evaluation(), o.gradient.expect("gradient was computed")))
+            .collect(),
+    }
+}

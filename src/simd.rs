@@ -1,0 +1,407 @@
+//! SIMD lanes: several float64 numbers that every operation treats lane by lane, in lockstep.
+//!
+//! [`Lanes`] is the one type the lane engine (`sim::lanes`) is written over, as rapier's
+//! `SimdReal`: arithmetic, square root, comparisons giving a [`Lanes::Mask`], and
+//! [`Lanes::select`] in place of a branch. Two implementations:
+//!
+//! - [`Wide<S>`]: one SIMD register of the [`pulp`] instruction set `S` (8 lanes with AVX-512,
+//!   4 with AVX2), each operation one vector instruction (`vaddpd`, `vmulpd`, `vdivpd`,
+//!   `vsqrtpd`, `vcmppd`, a masked blend). `pulp` chooses the instruction set at run time.
+//! - [`F64s<W>`]: a plain array, the portable fallback (2 lanes on CPUs without AVX2).
+//!
+//! Each lane performs exactly the IEEE-754 operation the scalar code does, in the same order:
+//! additions, multiplications, divisions and square roots are correctly rounded in both, and
+//! neither fuses a multiply and an add (no `mul_add` is ever called). So a lane's numbers equal
+//! the scalar engine's bit for bit. A select computes both sides and keeps, per lane, the one
+//! its mask picks, so a lane holding a NaN or an extreme design changes no other lane.
+
+use crate::math::Arith;
+use pulp::Simd;
+use std::fmt::Debug;
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
+
+/// Float64 lanes in lockstep: the arithmetic of [`Arith`] and the masks that replace branches.
+pub trait Lanes:
+    Arith + Add<f64, Output = Self> + Sub<f64, Output = Self> + Div<f64, Output = Self> + AddAssign + SubAssign + Debug
+{
+    /// The number of lanes.
+    const WIDTH: usize;
+    /// A per-lane condition.
+    type Mask: Copy;
+    /// Lanes from a function of the lane index.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// Lane `k`.
+    fn lane(self, k: usize) -> f64;
+    /// `sqrt` in every lane.
+    fn sqrt(self) -> Self;
+    /// `f64::max` in every lane: a NaN loses to a number.
+    fn max(self, o: Self) -> Self;
+    /// `self <= o` (false where either is NaN).
+    fn le(self, o: Self) -> Self::Mask;
+    /// `self > o` (false where either is NaN).
+    fn gt(self, o: Self) -> Self::Mask;
+    /// `self == o`.
+    fn eq_lanes(self, o: Self) -> Self::Mask;
+    /// Per lane, `a` where `mask` holds and `b` elsewhere.
+    fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
+    /// Both conditions.
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// Either condition.
+    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// The opposite condition.
+    fn not(m: Self::Mask) -> Self::Mask;
+    /// Whether `m` holds in any lane. Work whose result every lane would discard can be
+    /// skipped where this is false, without changing a bit.
+    fn any(m: Self::Mask) -> bool;
+    /// 1 where `m` holds, 0 elsewhere (for counting).
+    #[inline(always)]
+    fn indicator(m: Self::Mask) -> Self {
+        Self::select(m, Self::splat(1.0), Self::splat(0.0))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The portable fallback: an array.
+
+/// `W` float64 lanes as a plain array (the fallback where no SIMD instruction set is found).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct F64s<const W: usize>(pub [f64; W]);
+
+impl<const W: usize> F64s<W> {
+    #[inline(always)]
+    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut out = self.0;
+        for k in 0..W {
+            out[k] = f(self.0[k], o.0[k]);
+        }
+        Self(out)
+    }
+    #[inline(always)]
+    fn compare(self, o: Self, f: impl Fn(f64, f64) -> bool) -> [bool; W] {
+        let mut out = [false; W];
+        for k in 0..W {
+            out[k] = f(self.0[k], o.0[k]);
+        }
+        out
+    }
+}
+
+macro_rules! array_op {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl<const W: usize> $trait for F64s<W> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, o: Self) -> Self {
+                self.zip(o, |a, b| a $op b)
+            }
+        }
+        impl<const W: usize> $trait<f64> for F64s<W> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, o: f64) -> Self {
+                self.zip(Self([o; W]), |a, b| a $op b)
+            }
+        }
+    };
+}
+array_op!(Add, add, +);
+array_op!(Sub, sub, -);
+array_op!(Mul, mul, *);
+array_op!(Div, div, /);
+
+impl<const W: usize> Neg for F64s<W> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        let mut out = self.0;
+        for x in out.iter_mut() {
+            *x = -*x;
+        }
+        Self(out)
+    }
+}
+impl<const W: usize> AddAssign for F64s<W> {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Self) {
+        *self = *self + o;
+    }
+}
+impl<const W: usize> SubAssign for F64s<W> {
+    #[inline(always)]
+    fn sub_assign(&mut self, o: Self) {
+        *self = *self - o;
+    }
+}
+
+impl<const W: usize> Arith for F64s<W> {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Self([x; W])
+    }
+    #[inline(always)]
+    fn sqrt_or_zero(sq: Self) -> Self {
+        Self::select(sq.gt(Self::splat(0.0)), sq.sqrt(), Self::splat(0.0))
+    }
+}
+
+impl<const W: usize> Lanes for F64s<W> {
+    const WIDTH: usize = W;
+    type Mask = [bool; W];
+    #[inline(always)]
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        Self(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn lane(self, k: usize) -> f64 {
+        self.0[k]
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        let mut out = self.0;
+        for x in out.iter_mut() {
+            *x = x.sqrt();
+        }
+        Self(out)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        self.zip(o, f64::max)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> [bool; W] {
+        self.compare(o, |a, b| a <= b)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> [bool; W] {
+        self.compare(o, |a, b| a > b)
+    }
+    #[inline(always)]
+    fn eq_lanes(self, o: Self) -> [bool; W] {
+        self.compare(o, |a, b| a == b)
+    }
+    #[inline(always)]
+    fn select(mask: [bool; W], a: Self, b: Self) -> Self {
+        let mut out = b.0;
+        for k in 0..W {
+            if mask[k] {
+                out[k] = a.0[k];
+            }
+        }
+        Self(out)
+    }
+    #[inline(always)]
+    fn and(a: [bool; W], b: [bool; W]) -> [bool; W] {
+        let mut out = a;
+        for k in 0..W {
+            out[k] &= b[k];
+        }
+        out
+    }
+    #[inline(always)]
+    fn or(a: [bool; W], b: [bool; W]) -> [bool; W] {
+        let mut out = a;
+        for k in 0..W {
+            out[k] |= b[k];
+        }
+        out
+    }
+    #[inline(always)]
+    fn any(m: [bool; W]) -> bool {
+        m.iter().any(|&b| b)
+    }
+    #[inline(always)]
+    fn not(m: [bool; W]) -> [bool; W] {
+        let mut out = m;
+        for b in out.iter_mut() {
+            *b = !*b;
+        }
+        out
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// One SIMD register of a pulp instruction set.
+
+/// One SIMD register of float64 lanes of the `pulp` instruction set `S`.
+///
+/// Values exist only inside code that `pulp` dispatched for `S` after checking that the CPU
+/// has it (`sim::lanes`); that is what makes the token [`Wide::simd`] conjures valid.
+#[derive(Clone, Copy, Debug)]
+pub struct Wide<S: Simd>(S::f64s);
+
+impl<S: Simd> Wide<S> {
+    /// The instruction-set token. `pulp`'s tokens are zero-sized proofs that the CPU has the
+    /// instruction set; a `Wide<S>` is only made where such a proof was checked at run time.
+    #[inline(always)]
+    fn simd() -> S {
+        const { assert!(std::mem::size_of::<S>() == 0) };
+        // SAFETY: `S` is zero-sized (checked above), so it has no bytes to be invalid, and a
+        // `Wide<S>` is only ever created inside `pulp::Arch::dispatch` for `S`, which checked
+        // that this CPU supports `S` (the only invariant the token stands for).
+        unsafe { std::mem::zeroed() }
+    }
+}
+
+macro_rules! wide_op {
+    ($trait:ident, $method:ident, $simd:ident) => {
+        impl<S: Simd> $trait for Wide<S> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, o: Self) -> Self {
+                Self(Self::simd().$simd(self.0, o.0))
+            }
+        }
+        impl<S: Simd> $trait<f64> for Wide<S> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, o: f64) -> Self {
+                let s = Self::simd();
+                Self(s.$simd(self.0, s.splat_f64s(o)))
+            }
+        }
+    };
+}
+wide_op!(Add, add, add_f64s);
+wide_op!(Sub, sub, sub_f64s);
+wide_op!(Mul, mul, mul_f64s);
+wide_op!(Div, div, div_f64s);
+
+impl<S: Simd> Neg for Wide<S> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self(Self::simd().neg_f64s(self.0))
+    }
+}
+impl<S: Simd> AddAssign for Wide<S> {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Self) {
+        *self = *self + o;
+    }
+}
+impl<S: Simd> SubAssign for Wide<S> {
+    #[inline(always)]
+    fn sub_assign(&mut self, o: Self) {
+        *self = *self - o;
+    }
+}
+
+impl<S: Simd> Arith for Wide<S> {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Self(Self::simd().splat_f64s(x))
+    }
+    #[inline(always)]
+    fn sqrt_or_zero(sq: Self) -> Self {
+        Self::select(sq.gt(Self::splat(0.0)), sq.sqrt(), Self::splat(0.0))
+    }
+}
+
+impl<S: Simd> Lanes for Wide<S> {
+    const WIDTH: usize = S::F64_LANES;
+    type Mask = S::m64s;
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        let mut buf = [0.0f64; 16];
+        for (k, x) in buf.iter_mut().take(Self::WIDTH).enumerate() {
+            *x = f(k);
+        }
+        Self(Self::simd().partial_load_f64s(&buf[..Self::WIDTH]))
+    }
+    #[inline(always)]
+    fn lane(self, k: usize) -> f64 {
+        bytemuck::cast_slice::<S::f64s, f64>(std::slice::from_ref(&self.0))[k]
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Self(Self::simd().sqrt_f64s(self.0))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        // `f64::max`: the vector max where both are numbers, else whichever is not NaN.
+        let s = Self::simd();
+        let m = Self(s.max_f64s(self.0, o.0));
+        let self_nan = Self::not(self.eq_lanes(self));
+        let o_nan = Self::not(o.eq_lanes(o));
+        Self::select(self_nan, o, Self::select(o_nan, self, m))
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> S::m64s {
+        Self::simd().less_than_or_equal_f64s(self.0, o.0)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> S::m64s {
+        Self::simd().greater_than_f64s(self.0, o.0)
+    }
+    #[inline(always)]
+    fn eq_lanes(self, o: Self) -> S::m64s {
+        Self::simd().equal_f64s(self.0, o.0)
+    }
+    #[inline(always)]
+    fn select(mask: S::m64s, a: Self, b: Self) -> Self {
+        Self(Self::simd().select_f64s(mask, a.0, b.0))
+    }
+    #[inline(always)]
+    fn and(a: S::m64s, b: S::m64s) -> S::m64s {
+        Self::simd().and_m64s(a, b)
+    }
+    #[inline(always)]
+    fn or(a: S::m64s, b: S::m64s) -> S::m64s {
+        Self::simd().or_m64s(a, b)
+    }
+    #[inline(always)]
+    fn any(m: S::m64s) -> bool {
+        Self::simd().first_true_m64s(m) < Self::WIDTH
+    }
+    #[inline(always)]
+    fn not(m: S::m64s) -> S::m64s {
+        Self::simd().not_m64s(m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check<L: Lanes>() {
+        let a = L::from_fn(|k| [1.0, f64::NAN, -0.0, 1e308, 5.0, 6.0, 7.0, 8.0][k % 8]);
+        let b = L::from_fn(|k| [3.0, 2.0, 0.0, 1e308, 5.0, -6.0, 7.5, 0.0][k % 8]);
+        let s = a + b;
+        assert_eq!(s.lane(0), 4.0);
+        assert!(s.lane(1).is_nan());
+        assert_eq!(s.lane(2).to_bits(), 0.0f64.to_bits(), "-0 + 0 = +0 as in IEEE");
+        assert!(s.lane(3).is_infinite());
+        assert_eq!((a / b).lane(0), 1.0 / 3.0);
+        let sel = L::select(a.le(b), a, b);
+        assert_eq!([sel.lane(0), sel.lane(1), sel.lane(2), sel.lane(3)], [1.0, 2.0, -0.0, 1e308]);
+        let r = L::sqrt_or_zero(L::from_fn(|k| [4.0, 0.0, -0.0, 2.0][k % 4]));
+        assert_eq!([r.lane(0), r.lane(1), r.lane(2), r.lane(3)], [2.0, 0.0, 0.0, 2f64.sqrt()]);
+        assert_eq!(a.max(b).lane(1), 2.0, "NaN loses to a number, as f64::max");
+        assert_eq!(b.max(a).lane(1), 2.0);
+        assert!(L::any(a.le(b)) && !L::any(L::splat(1.0).gt(L::splat(2.0))));
+        assert!(L::any(L::from_fn(|k| if k + 1 == L::WIDTH { 3.0 } else { 0.0 }).gt(L::splat(2.0))), "the last lane counts");
+        assert_eq!(L::indicator(L::and(a.gt(L::splat(0.5)), L::not(a.eq_lanes(L::splat(1.0))))).lane(0), 0.0);
+    }
+
+    #[test]
+    fn arrays_are_exact_lane_by_lane() {
+        check::<F64s<8>>();
+        check::<F64s<4>>();
+    }
+
+    #[test]
+    fn wide_lanes_are_exact_lane_by_lane() {
+        struct Check;
+        impl pulp::WithSimd for Check {
+            type Output = usize;
+            #[inline(always)]
+            fn with_simd<S: Simd>(self, _: S) -> usize {
+                if S::F64_LANES >= 4 {
+                    check::<Wide<S>>();
+                }
+                S::F64_LANES
+            }
+        }
+        assert!(pulp::Arch::new().dispatch(Check) >= 1);
+    }
+}

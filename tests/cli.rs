@@ -146,3 +146,32 @@ fn bad_conditions_name_the_option() {
         }
     }
 }
+
+#[test]
+fn both_engines_print_the_same_bytes_for_simulate_and_grad() {
+    let dir = tempfile::tempdir().unwrap();
+    // 11 designs: more than one lane batch and not a multiple of any lane width.
+    let designs: Vec<String> = (0..11)
+        .map(|k| {
+            let u: Vec<String> = (0..11).map(|j| format!("{}", ((k * 7 + j * 3) % 13) as f64 * 0.25 - 1.5)).collect();
+            format!("{{\"raw\": [{}]}}", u.join(","))
+        })
+        .collect();
+    let f = write(dir.path(), "many.json", &format!("[{}]", designs.join(",")));
+    for command in ["simulate", "grad"] {
+        for format in [&["--json"][..], &[][..]] {
+            let run = |engine: &str| {
+                let mut args = vec![command, "--design", f.to_str().unwrap(), "--gravity", "Earth", "--force-cap", "30"];
+                args.extend(["--steps", "300", "--engine", engine]);
+                args.extend(format);
+                let out = spheropod(&args);
+                assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+                out.stdout
+            };
+            let (scalar, lanes) = (run("scalar"), run("lanes"));
+            assert!(!scalar.is_empty());
+            assert_eq!(scalar, lanes, "{command} {format:?}: engines differ");
+        }
+    }
+    assert_fails(&spheropod(&["grad", "--design", f.to_str().unwrap(), "--gravity", "1", "--force-cap", "1", "--engine", "gpu"]), &["--engine", "gpu"]);
+}

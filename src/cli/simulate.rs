@@ -7,7 +7,8 @@ use serde_json::json;
 use spheropod::model::design_file::load_designs;
 use spheropod::model::{Design, PARAM_NAMES};
 use spheropod::sim::trajectory::record;
-use spheropod::sim::{evaluate, evaluate_with_gradient, Evaluation, Gradient, Scenario};
+use spheropod::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, Case};
+use spheropod::sim::{lane_width, Engine, Evaluation, Gradient, Scenario};
 use std::path::{Path, PathBuf};
 
 /// Where and how to simulate.
@@ -33,6 +34,10 @@ pub struct ScenarioArgs {
     /// mass); 0.000520833 (= h) is the smallest value without overshoot.
     #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
     pub friction_time: f64,
+    /// The engine: lanes (several designs per core in SIMD lockstep) or scalar (one at a
+    /// time); both give the same numbers bit for bit.
+    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    pub engine: Engine,
 }
 
 /// Arguments of `spheropod simulate`.
@@ -158,7 +163,14 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
     let (designs, scenario) = load(&args.scenario)?;
     let n = designs.len();
     let rows: Vec<(Design, Evaluation, Option<Gradient>)> = match &args.trajectory {
-        None => designs.par_iter().map(|d| (*d, evaluate(d, &scenario), None)).collect(),
+        None => designs
+            .par_chunks(lane_width())
+            .flat_map_iter(|chunk| {
+                let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+                let evaluations = evaluate_batch(args.scenario.engine, &cases);
+                chunk.iter().zip(evaluations).map(|(d, e)| (*d, e, None)).collect::<Vec<_>>()
+            })
+            .collect(),
         Some(out) => {
             let results: Vec<_> = designs
                 .par_iter()
@@ -184,10 +196,11 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
 pub fn grad(args: GradArgs) -> CliResult {
     let (designs, scenario) = load(&args.scenario)?;
     let rows: Vec<_> = designs
-        .par_iter()
-        .map(|d| {
-            let (e, g) = evaluate_with_gradient(d, &scenario);
-            (*d, e, Some(g))
+        .par_chunks(lane_width())
+        .flat_map_iter(|chunk| {
+            let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+            let results = evaluate_with_gradient_batch(args.scenario.engine, &cases);
+            chunk.iter().zip(results).map(|(d, (e, g))| (*d, e, Some(g))).collect::<Vec<_>>()
         })
         .collect();
     emit(&args.scenario, &scenario, &rows);

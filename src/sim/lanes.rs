@@ -136,7 +136,7 @@ fn run_chunk<L: Lanes>(chunk: &[(Design, Scenario)], want: Want) -> Vec<LaneOutp
     }
     let robots: Vec<Robot<f64>> = (0..L::WIDTH).map(|k| Robot::from_raw(&case(k).0.raw)).collect();
     let worlds: Vec<World> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
-    let robot = RobotLanes::<L>::new(&robots);
+    let robot = RobotLanes::<L>::new(&robots, friction_time);
     let world = WorldLanes::<L>::new(&worlds);
     let substeps = steps * SUBSTEPS_PER_STEP;
 
@@ -197,10 +197,13 @@ struct RobotLanes<L: Lanes> {
     stride_amplitude: L,
     sin_phase: [L; N_LEGS],
     cos_phase: [L; N_LEGS],
+    /// `m_j/tau_f`, the viscous friction coefficient of SPEC 6 (the scalar code divides in
+    /// every substep; the quotient is the same).
+    viscous: [L; N_SPHERES],
 }
 
 impl<L: Lanes> RobotLanes<L> {
-    fn new(r: &[Robot<f64>]) -> Self {
+    fn new(r: &[Robot<f64>], friction_time: f64) -> Self {
         let per_sphere = |f: &dyn Fn(&Robot<f64>) -> [f64; N_SPHERES]| {
             std::array::from_fn(|j| L::from_fn(|k| f(&r[k])[j]))
         };
@@ -216,6 +219,7 @@ impl<L: Lanes> RobotLanes<L> {
             stride_amplitude: L::from_fn(|k| r[k].stride_amplitude),
             sin_phase: per_leg(&|r| r.sin_phase),
             cos_phase: per_leg(&|r| r.cos_phase),
+            viscous: per_sphere(&|r| r.mass.map(|m| m / friction_time)),
         }
     }
 }
@@ -302,7 +306,7 @@ struct ContactLanes<L: Lanes> {
 
 /// [`crate::sim::substep::ground_contact`], every branch a mask.
 #[inline(always)]
-fn ground_contact<L: Lanes>(mass: L, radius: L, pos: V<L>, vel: V<L>, friction_time: f64) -> ContactLanes<L> {
+fn ground_contact<L: Lanes>(mass: L, radius: L, viscous: L, pos: V<L>, vel: V<L>) -> ContactLanes<L> {
     let zero = L::splat(0.0);
     let penetration = radius - pos.z;
     let touching = L::not(penetration.le(zero));
@@ -313,7 +317,6 @@ fn ground_contact<L: Lanes>(mass: L, radius: L, pos: V<L>, vel: V<L>, friction_t
     let normal = mass * penetration * (-vel.z * CONTACT_DAMPING + CONTACT_STIFFNESS);
     let loaded = L::not(normal.le(zero));
     let active = L::and(touching, loaded);
-    let viscous = mass / friction_time;
     let speed_sq = vel.x * vel.x + vel.y * vel.y;
     let coulomb = normal * FRICTION_COEFFICIENT / speed_sq.sqrt();
     let sliding = L::and(L::not(speed_sq.eq_lanes(zero)), L::not(viscous.le(coulomb)));
@@ -404,6 +407,11 @@ fn leg_actuator<L: Lanes>(
     };
     let cap = m * world.force_cap;
     let capped = pd.norm.gt(cap);
+    let (force, force_norm) = if L::any(capped) {
+        (select3(capped, pd.force * (cap / pd.norm), pd.force), L::select(capped, cap, pd.norm))
+    } else {
+        (pd.force, pd.norm)
+    };
     ActuatorLanes {
         sin_psi,
         cos_psi,
@@ -411,8 +419,8 @@ fn leg_actuator<L: Lanes>(
         uncapped: pd.force,
         uncapped_norm: pd.norm,
         capped,
-        force: select3(capped, pd.force * (cap / pd.norm), pd.force),
-        force_norm: L::select(capped, cap, pd.norm),
+        force,
+        force_norm,
         speed: pd.leg_speed,
     }
 }
@@ -428,13 +436,12 @@ fn forces<L: Lanes>(
     stored: Option<&[PdLanes<L>; N_LEGS]>,
 ) -> RecordLanes<L> {
     let clock = cpg_clock(s);
-    let tau = world.friction_time;
     let contact = [
-        ground_contact(robot.mass[0], robot.radius[0], q.pos[0], q.vel[0], tau),
-        ground_contact(robot.mass[1], robot.radius[1], q.pos[1], q.vel[1], tau),
-        ground_contact(robot.mass[2], robot.radius[2], q.pos[2], q.vel[2], tau),
-        ground_contact(robot.mass[3], robot.radius[3], q.pos[3], q.vel[3], tau),
-        ground_contact(robot.mass[4], robot.radius[4], q.pos[4], q.vel[4], tau),
+        ground_contact(robot.mass[0], robot.radius[0], robot.viscous[0], q.pos[0], q.vel[0]),
+        ground_contact(robot.mass[1], robot.radius[1], robot.viscous[1], q.pos[1], q.vel[1]),
+        ground_contact(robot.mass[2], robot.radius[2], robot.viscous[2], q.pos[2], q.vel[2]),
+        ground_contact(robot.mass[3], robot.radius[3], robot.viscous[3], q.pos[3], q.vel[3]),
+        ground_contact(robot.mass[4], robot.radius[4], robot.viscous[4], q.pos[4], q.vel[4]),
     ];
     let actuator = [
         leg_actuator(robot, world, clock, q, &contact[1], 0, stored),

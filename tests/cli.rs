@@ -173,5 +173,17 @@ fn both_engines_print_the_same_bytes_for_simulate_and_grad() {
             assert_eq!(scalar, lanes, "{command} {format:?}: engines differ");
         }
     }
+    // Trajectories too: design k's file from each engine, byte for byte.
+    let mut files = Vec::new();
+    for engine in ["scalar", "lanes"] {
+        let out_path = dir.path().join(format!("{engine}.csv"));
+        let out = spheropod(&[
+            "simulate", "--design", f.to_str().unwrap(), "--gravity", "Moon", "--force-cap", "60", "--steps", "120",
+            "--stride", "3", "--engine", engine, "--trajectory", out_path.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        files.push((0..11).map(|k| std::fs::read(dir.path().join(format!("{engine}-{k}.csv"))).unwrap()).collect::<Vec<_>>());
+    }
+    assert_eq!(files[0], files[1], "trajectory files differ between engines");
     assert_fails(&spheropod(&["grad", "--design", f.to_str().unwrap(), "--gravity", "1", "--force-cap", "1", "--engine", "gpu"]), &["--engine", "gpu"]);
 }

@@ -176,3 +176,20 @@ fn mixed_horizons_and_partial_batches() {
         assert_engines_agree(&cases[..size], &format!("first {size}"));
     }
 }
+
+#[test]
+fn trajectories_are_recorded_identically() {
+    use spheropod::sim::batch::record_batch;
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let cases: Vec<Case> = (0..lane_width() + 3).map(|k| (design(&mut rng, k % 4), scenario(&mut rng, 90, 0.002))).collect();
+    for stride in [1, 4, 7] {
+        let s = record_batch(Engine::Scalar, &cases, stride);
+        let l = record_batch(Engine::Lanes, &cases, stride);
+        for (k, (a, b)) in s.iter().zip(&l).enumerate() {
+            assert!(same(&numbers(&a.0), &numbers(&b.0)), "case {k}: evaluation differs");
+            // JSON of round-tripping floats: equal text is equal bits (and -0 stays -0).
+            assert_eq!(serde_json::to_string(&a.1).unwrap(), serde_json::to_string(&b.1).unwrap(), "case {k}, stride {stride}");
+            assert_eq!(a.1.frames.len(), 360_usize.div_ceil(stride));
+        }
+    }
+}

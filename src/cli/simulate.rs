@@ -6,8 +6,7 @@ use rayon::prelude::*;
 use serde_json::json;
 use spheropod::model::design_file::load_designs;
 use spheropod::model::{Design, PARAM_NAMES};
-use spheropod::sim::trajectory::record;
-use spheropod::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, Case};
+use spheropod::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
 use spheropod::sim::{lane_width, Engine, Evaluation, Gradient, Scenario};
 use std::path::{Path, PathBuf};
 
@@ -172,17 +171,20 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
             })
             .collect(),
         Some(out) => {
-            let results: Vec<_> = designs
-                .par_iter()
-                .enumerate()
-                .map(|(k, d)| {
-                    let (e, traj) = record(d, &scenario, args.stride);
-                    let path = trajectory_path(out, k, n);
-                    let file = std::fs::File::create(&path)
-                        .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
-                    traj.write_csv(std::io::BufWriter::new(file))
-                        .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
-                    Ok::<_, String>((*d, e, None))
+            let cases: Vec<(usize, Case)> = designs.iter().enumerate().map(|(k, d)| (k, (*d, scenario))).collect();
+            let results: Vec<_> = cases
+                .par_chunks(lane_width())
+                .flat_map_iter(|chunk| {
+                    let batch: Vec<Case> = chunk.iter().map(|(_, c)| *c).collect();
+                    let recorded = record_batch(args.scenario.engine, &batch, args.stride);
+                    chunk.iter().zip(recorded).map(|((k, (d, _)), (e, traj))| {
+                        let path = trajectory_path(out, *k, n);
+                        let file = std::fs::File::create(&path)
+                            .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                        traj.write_csv(std::io::BufWriter::new(file))
+                            .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                        Ok::<_, String>((*d, e, None))
+                    }).collect::<Vec<_>>()
                 })
                 .collect();
             results.into_iter().collect::<Result<_, _>>()?

@@ -8,6 +8,7 @@
 
 use crate::model::Design;
 use crate::sim::lanes::{run_cases, LaneOutput, Want};
+use crate::sim::trajectory::{record, Trajectory};
 use crate::sim::{evaluate, evaluate_with_gradient, loss_and_gradient, Evaluation, Gradient, LossTerms, Scenario};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -80,7 +81,7 @@ pub fn evaluate_batch(engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| evaluate(d, s)).collect(),
         Engine::Lanes => {
-            through_lanes(cases, Want { metrics: true, gradient: false }).iter().map(LaneOutput::evaluation).collect()
+            through_lanes(cases, Want { metrics: true, gradient: false, frames: None }).iter().map(LaneOutput::evaluation).collect()
         }
     }
 }
@@ -89,7 +90,7 @@ pub fn evaluate_batch(engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
 pub fn loss_batch(engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| crate::sim::rollout::loss_terms(&d.raw, s)).collect(),
-        Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: false }).iter().map(|o| o.terms).collect(),
+        Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: false, frames: None }).iter().map(|o| o.terms).collect(),
     }
 }
 
@@ -97,7 +98,7 @@ pub fn loss_batch(engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
 pub fn loss_and_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| loss_and_gradient(d, s)).collect(),
-        Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: true })
+        Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: true, frames: None })
             .iter()
             .map(|o| (o.terms, o.gradient.expect("gradient was computed")))
             .collect(),
@@ -108,9 +109,24 @@ pub fn loss_and_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(LossTerms
 pub fn evaluate_with_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| evaluate_with_gradient(d, s)).collect(),
-        Engine::Lanes => through_lanes(cases, Want { metrics: true, gradient: true })
+        Engine::Lanes => through_lanes(cases, Want { metrics: true, gradient: true, frames: None })
             .iter()
             .map(|o| (o.evaluation(), o.gradient.expect("gradient was computed")))
+            .collect(),
+    }
+}
+
+/// Every case evaluated, with its trajectory recorded every `stride` substeps
+/// ([`crate::sim::trajectory::record`]).
+pub fn record_batch(engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
+    match engine {
+        Engine::Scalar => cases.iter().map(|(d, s)| record(d, s, stride)).collect(),
+        Engine::Lanes => through_lanes(cases, Want { metrics: true, gradient: false, frames: Some(stride.max(1)) })
+            .into_iter()
+            .map(|o| {
+                let trajectory = Trajectory { radius: o.robot.radius, masses: o.robot.mass, frames: o.frames.clone() };
+                (o.evaluation(), trajectory)
+            })
             .collect(),
     }
 }

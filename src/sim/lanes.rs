@@ -36,6 +36,7 @@ use crate::sim::metrics::Metrics;
 use crate::sim::robot::Robot;
 use crate::sim::rollout::Evaluation;
 use crate::sim::substep::{cpg_clock, State, World};
+use crate::sim::trajectory::Frame;
 use crate::sim::Scenario;
 use pulp::{Arch, Simd, WithSimd};
 
@@ -51,15 +52,18 @@ pub(crate) struct Want {
     pub metrics: bool,
     /// The exact gradient (a tape and the reverse pass).
     pub gradient: bool,
+    /// Record every `n`-th substep as a trajectory frame.
+    pub frames: Option<usize>,
 }
 
 /// One lane's results.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub(crate) struct LaneOutput {
     pub terms: LossTerms<f64>,
     pub metrics: Option<Metrics>,
     pub gradient: Option<Gradient>,
     pub robot: Robot<f64>,
+    pub frames: Vec<Frame>,
 }
 
 impl LaneOutput {
@@ -116,7 +120,7 @@ fn run_all<L: Lanes>(cases: &[(Design, Scenario)], want: Want) -> Vec<LaneOutput
     let mut out = Vec::with_capacity(cases.len());
     for chunk in cases.chunks(L::WIDTH) {
         let lanes = run_chunk::<L>(chunk, want);
-        out.extend_from_slice(&lanes[..chunk.len()]);
+        out.extend(lanes.into_iter().take(chunk.len()));
     }
     out
 }
@@ -142,7 +146,8 @@ fn run_chunk<L: Lanes>(chunk: &[(Design, Scenario)], want: Want) -> Vec<LaneOutp
 
     let mut metrics = if want.metrics { Some(MetricsLanes::new(&robot, &StateLanes::initial(&robot))) } else { None };
     let mut tape = if want.gradient { Some(Tape::new(&robot, substeps)) } else { None };
-    let terms = rollout(&robot, &world, substeps, &mut metrics, &mut tape);
+    let mut frames = want.frames.map(|stride| Frames { stride: stride.max(1), lanes: vec![Vec::new(); L::WIDTH] });
+    let terms = rollout(&robot, &world, substeps, &mut metrics, &mut tape, &mut frames);
     let metrics = metrics.map(|m| m.finish());
     let raw: Vec<_> = (0..L::WIDTH).map(|k| case(k).0.raw).collect();
     // A `match`, not `Option::map`: a closure would be compiled outside this function, for
@@ -151,6 +156,7 @@ fn run_chunk<L: Lanes>(chunk: &[(Design, Scenario)], want: Want) -> Vec<LaneOutp
         Some(t) => Some(reverse_pass(&robots, &robot, &world, &t, &raw)),
         None => None,
     };
+    let mut frames = frames.map(|f| f.lanes).unwrap_or_default().into_iter();
     (0..L::WIDTH)
         .map(|k| LaneOutput {
             terms: LossTerms {
@@ -163,6 +169,7 @@ fn run_chunk<L: Lanes>(chunk: &[(Design, Scenario)], want: Want) -> Vec<LaneOutp
             metrics: metrics.as_ref().map(|m| m[k]),
             gradient: gradients.as_ref().map(|g| g[k]),
             robot: robots[k],
+            frames: frames.next().unwrap_or_default(),
         })
         .collect()
 }
@@ -482,6 +489,7 @@ fn rollout<L: Lanes>(
     substeps: usize,
     metrics: &mut Option<MetricsLanes<L>>,
     tape: &mut Option<Tape<L>>,
+    frames: &mut Option<Frames>,
 ) -> LossTerms<L> {
     let q0 = StateLanes::initial(robot);
     let zero = L::splat(0.0);
@@ -489,6 +497,9 @@ fn rollout<L: Lanes>(
     let mut q = q0;
     for s in 0..substeps {
         let record = forces(robot, world, s, &q, None);
+        if let Some(f) = frames.as_mut() {
+            f.record(s, &q, &record);
+        }
         let next = integrate(&q, &record);
         let mut p = zero;
         for a in &record.actuator {
@@ -591,6 +602,32 @@ impl<L: Lanes> MetricsLanes<L> {
             leg_normal_force_mean: std::array::from_fn(|i| self.leg_normal_sum[i].lane(k) / n),
         })
         .collect()
+    }
+}
+
+/// Trajectory frames of every lane ([`crate::sim::trajectory::record`]).
+struct Frames {
+    stride: usize,
+    lanes: Vec<Vec<Frame>>,
+}
+
+impl Frames {
+    /// Frame the start state of substep `s` and its forces, every `stride` substeps.
+    #[inline(always)]
+    fn record<L: Lanes>(&mut self, s: usize, q: &StateLanes<L>, record: &RecordLanes<L>) {
+        if s % self.stride != 0 {
+            return;
+        }
+        for (k, frames) in self.lanes.iter_mut().enumerate() {
+            frames.push(Frame {
+                substep: s,
+                time: s as f64 * H,
+                pos: q.pos.map(|p| lane(p, k)),
+                vel: q.vel.map(|v| lane(v, k)),
+                actuator_force: record.actuator.map(|a| lane(a.force, k)),
+                contact_force: record.contact.map(|c| lane(c.force, k)),
+            });
+        }
     }
 }
 

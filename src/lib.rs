@@ -2,7 +2,8 @@
 //!
 //! Differentiable co-design of small, mass-limited five-sphere legged robots across planetary
 //! gravity: the system of "Differentiable Co-Optimization of Mass-Limited Legged Robots Across
-//! Variable Gravity", made exact by `SPEC.md`.
+//! Variable Gravity", made exact by the specification stated in docs/MODEL.md (whose
+//! section numbers the "SPEC n" references below follow).
 //!
 //! The modules follow the pipeline:
 //!

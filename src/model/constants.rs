@@ -1,4 +1,6 @@
-//! Every physical and numerical constant of the model, named as in SPEC.md, in one place.
+//! Every physical and numerical constant of the model, named as in the specification, in one place.
+//!
+//! See docs/MODEL.md §1–§8: each constant's "SPEC n" is §n there.
 
 use crate::math::Vec3f;
 use std::f64::consts::PI;

@@ -8,6 +8,8 @@
 //! ```
 //!
 //! and back, strictly inside the bounds, `u_j = atanh(2·(theta_j - lo_j)/(hi_j - lo_j) - 1)`.
+//!
+//! See docs/MODEL.md §3.
 
 use crate::math::Scalar;
 use serde::{Deserialize, Serialize};

@@ -1,5 +1,7 @@
 //! Design files: one design `{"raw": [11 numbers]}` or `{"theta": [11 numbers]}`, or a JSON
 //! array of them. Every problem is reported as one line naming the file and the field.
+//!
+//! See docs/CLI.md (design files).
 
 use crate::model::design::{Design, N_PARAMS};
 use serde_json::Value;

@@ -1,4 +1,6 @@
 //! The gravity environments and force caps of the study (SPEC 10), and how a user names them.
+//!
+//! See docs/MODEL.md §10.1.
 
 use serde::{Deserialize, Serialize};
 

@@ -7,6 +7,8 @@
 //! ```
 //!
 //! so the five masses always sum to `M = 12 kg`.
+//!
+//! See docs/MODEL.md §2.
 
 use crate::math::Scalar;
 use crate::model::constants::{DENSITY_RATIO, N_SPHERES, TOTAL_MASS};

@@ -7,6 +7,8 @@
 //! with `d_x = x_CoM(q_S) - x_CoM(q_0)`, and `z_bar`, `e_b2 = mean (z_b - h_ref)²`,
 //! `vz2 = mean vz_b²` over the states `q_1..q_S` after each substep, and
 //! `E = mean sum_i |F_i|·|v_i|` over the substeps' start states `q_0..q_(S-1)`.
+//!
+//! See docs/MODEL.md §8.
 
 use crate::math::Scalar;
 use crate::model::constants::{WEIGHT_BOUNCE, WEIGHT_ENERGY, WEIGHT_HEIGHT, WEIGHT_POSTURE};

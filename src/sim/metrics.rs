@@ -3,6 +3,8 @@
 //! A sphere is *in contact* in substep `s` when its contact force is non-zero there; "ever"
 //! ranges over every state `q_0..q_S`; a mean is over the `S` substeps (zero where not in
 //! contact).
+//!
+//! See docs/MODEL.md §10.2 (metrics) and §10.3 (survivors).
 
 use crate::math::Scalar;
 use crate::model::constants::{BODY, N_LEGS};

@@ -1,5 +1,7 @@
 //! The forward pass: all `S = 4·T` substeps from the initial state, the loss terms of SPEC 8
 //! and the metrics of SPEC 10, generic over the scalar.
+//!
+//! See docs/MODEL.md §7, §8 and §10.2.
 
 use crate::math::Scalar;
 use crate::model::constants::{BODY, H_REF, N_SPHERES};

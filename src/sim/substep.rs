@@ -11,6 +11,8 @@
 //!
 //! The function returns, beside the new state, a [`SubstepRecord`] of every intermediate the
 //! loss, the metrics and the reverse pass (`sim::adjoint`) need.
+//!
+//! See docs/MODEL.md §5 (controller), §6 (contact) and §7 (integration, initial state).
 
 use crate::math::{Scalar, Vec3, Vec3f};
 use crate::model::constants::*;

@@ -15,7 +15,7 @@
 # Extra study flags (e.g. "--optimizer sgd" or "--config study.toml") go in STUDY_FLAGS and
 # must be the same for every shard; the merge refuses shards of different configurations.
 #
-# Cost (docs/STUDY.md): the default study (900 trials x 300 iterations at T = 2000) is about
+# Cost (docs/PERFORMANCE.md): the default study (900 trials x 300 iterations at T = 2000) is about
 # 7 core-minutes (~1.5 ms per iteration), so 16 shards x 4 cores need well under a minute each;
 # the time limit below is generous. Memory is small (~15 MB per process).
 #

@@ -159,6 +159,12 @@ pub mod synthetic {
             first_grad_theta: [0.0; N_PARAMS],
             skipped_updates: 0,
             seconds: 0.1,
+            final_design: "last".into(),
+            forward_calls: 0,
+            gradient_calls: 3,
+            budget_spent: 8.7,
+            cpu_seconds: 0.1,
+            best_curve: vec![(2.9, -0.5), (5.8, -0.8), (8.7, -1.0)],
         }
     }
 

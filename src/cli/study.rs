@@ -7,7 +7,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use spheropod::model::constants::TOTAL_MASS;
 use spheropod::model::design::theta_of;
-use spheropod::optimize::{run_trial, Iteration, OptimizerKind, TrialSettings, TrialSpec};
+use spheropod::optimize::{run_trial, FinalDesign, Iteration, OptimizerKind, TrialSettings, TrialSpec};
 use spheropod::study::config::{environment_name_for, Overrides, Shard, StudyConfig};
 use spheropod::study::runner::{run_study, RunOptions, StudyProgress};
 use spheropod::study::store::{code_version, merge as merge_stores, Store, Summary};
@@ -20,6 +20,18 @@ use std::time::Duration;
 
 fn parse_optimizer(text: &str) -> Result<OptimizerKind, String> {
     text.parse()
+}
+
+fn parse_final_design(text: &str) -> Result<FinalDesign, String> {
+    text.parse()
+}
+
+/// clap parser for a budget: at least one forward pass.
+pub fn parse_budget(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(b) if b.is_finite() && b >= 1.0 => Ok(b),
+        _ => Err(format!("budget must be a number of forward passes >= 1, got '{text}'")),
+    }
 }
 
 fn parse_clip(text: &str) -> Result<f64, String> {
@@ -45,9 +57,15 @@ pub struct OptimizeArgs {
     /// Seed index; with the same study seed, K and T this is trial (environment, cap, N) of the study.
     #[arg(long, value_name = "N", value_parser = parse_count)]
     pub seed: u64,
-    /// adam (default, K = 300) or sgd (the paper's protocol, K = 1000).
+    /// adam (default, K = 300), sgd (the paper's protocol, K = 1000), random, cmaes or multistart.
     #[arg(long, value_name = "NAME", default_value = "adam", value_parser = parse_optimizer)]
     pub optimizer: OptimizerKind,
+    /// Budget in forward-pass equivalents (a loss + gradient costs 2.9); default K x 2.9.
+    #[arg(long, value_name = "FPE", value_parser = parse_budget)]
+    pub budget: Option<f64>,
+    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best (evaluated).
+    #[arg(long, value_name = "WHICH", default_value = "last", value_parser = parse_final_design)]
+    pub final_design: FinalDesign,
     /// Iterations K (default: the optimiser's own).
     #[arg(long, value_name = "K", value_parser = parse_positive)]
     pub iters: Option<usize>,
@@ -91,9 +109,15 @@ pub struct StudyArgs {
     /// Seeds per environment and force cap (overrides every environment's count).
     #[arg(long, value_name = "N", value_parser = parse_positive)]
     pub seeds: Option<usize>,
-    /// adam (default, K = 300) or sgd (K = 1000).
+    /// adam (default, K = 300), sgd (K = 1000), random, cmaes or multistart.
     #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
     pub optimizer: Option<OptimizerKind>,
+    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 2.9).
+    #[arg(long, value_name = "FPE", value_parser = parse_budget)]
+    pub budget: Option<f64>,
+    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best.
+    #[arg(long, value_name = "WHICH", value_parser = parse_final_design)]
+    pub final_design: Option<FinalDesign>,
     /// Iterations K per trial.
     #[arg(long, value_name = "K", value_parser = parse_positive)]
     pub iters: Option<usize>,
@@ -153,6 +177,13 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
         "study_seed": settings.study_seed,
         "optimizer": record.optimizer,
         "iters": record.iters,
+        "final_design": record.final_design,
+        "budget": settings.budget_fpe(),
+        "budget_spent": record.budget_spent,
+        "forward_calls": record.forward_calls,
+        "gradient_calls": record.gradient_calls,
+        "cpu_seconds": record.cpu_seconds,
+        "best_curve": record.best_curve,
         "steps": record.steps,
         "grad_clip": settings.grad_clip,
         "friction_time": settings.friction_time,
@@ -185,6 +216,8 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
         grad_clip: args.grad_clip,
         study_seed: args.study_seed,
         friction_time: args.friction_time,
+        budget: args.budget,
+        final_design: args.final_design,
         ..TrialSettings::spec(args.optimizer)
     };
     if args.study_seed > i64::MAX as u64 {
@@ -205,10 +238,11 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
             .open(out)
             .map_err(|e| Failure(format!("cannot write {}: {e}", out.display())))?;
     }
-    let bar = ProgressBar::new(iters as u64);
+    let bar = ProgressBar::new(0);
     bar.set_style(spinner_style("{prefix} [{bar:30}] {pos}/{len} iterations, loss {msg} (ETA {eta})"));
     bar.set_prefix(format!("{} {} N/kg seed {} {}", spec.environment, spec.force_cap, spec.seed, settings.optimizer));
     let mut observer = |it: &Iteration<'_>| {
+        bar.set_length(it.iters as u64);
         bar.set_message(format!("{:.4}", it.loss));
         bar.inc(1);
         ControlFlow::Continue(())
@@ -293,6 +327,8 @@ pub fn study(args: StudyArgs) -> CliResult {
         caps: args.caps.clone(),
         seeds: args.seeds,
         optimizer: args.optimizer,
+        budget: args.budget,
+        final_design: args.final_design,
         iters: args.iters,
         steps: args.steps,
         grad_clip: args.grad_clip,

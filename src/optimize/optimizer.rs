@@ -126,7 +126,7 @@ impl Optimizer for Sgd {
     }
 }
 
-/// Which optimiser a trial uses; every stored result names it.
+/// Which method a trial uses; every stored result names it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum OptimizerKind {
@@ -135,28 +135,50 @@ pub enum OptimizerKind {
     Adam,
     /// [`Sgd`], the paper's protocol.
     Sgd,
+    /// Random search in SPEC 9's start distribution ([`crate::optimize::random`]).
+    Random,
+    /// CMA-ES with its standard settings ([`crate::optimize::cmaes`]).
+    Cmaes,
+    /// Multi-start Adam ([`crate::optimize::multistart`]).
+    Multistart,
 }
 
 impl OptimizerKind {
-    /// The name stored with every result: `adam` or `sgd`.
+    /// Every method, in the league's order.
+    pub const ALL: [OptimizerKind; 5] =
+        [OptimizerKind::Adam, OptimizerKind::Sgd, OptimizerKind::Random, OptimizerKind::Cmaes, OptimizerKind::Multistart];
+
+    /// The name stored with every result: `adam`, `sgd`, `random`, `cmaes` or `multistart`.
     pub fn name(self) -> &'static str {
         match self {
             OptimizerKind::Adam => "adam",
             OptimizerKind::Sgd => "sgd",
+            OptimizerKind::Random => "random",
+            OptimizerKind::Cmaes => "cmaes",
+            OptimizerKind::Multistart => "multistart",
         }
     }
-    /// SPEC 9's default iteration count `K`: 300 for Adam, 1000 for SGD.
+    /// SPEC 9's default iteration count `K`: 300 for Adam, 1000 for SGD. The other methods
+    /// take 300 too: without an explicit budget they get `K` Adam iterations' worth
+    /// (`K` × the gradient's cost in forward passes).
     pub fn default_iters(self) -> usize {
         match self {
-            OptimizerKind::Adam => 300,
             OptimizerKind::Sgd => 1000,
+            _ => 300,
         }
     }
-    /// A fresh optimiser of this kind with SPEC 9's constants.
-    pub fn build(self) -> Box<dyn Optimizer + Send> {
+    /// Whether this is one of SPEC 9's first-order descents (Adam, SGD), which have an
+    /// iterate of their own and may keep the last one as the final design.
+    pub fn is_descent(self) -> bool {
+        matches!(self, OptimizerKind::Adam | OptimizerKind::Sgd)
+    }
+    /// A fresh first-order optimiser of this kind with SPEC 9's constants (`None` for the
+    /// methods that are not descents).
+    pub fn build(self) -> Option<Box<dyn Optimizer + Send>> {
         match self {
-            OptimizerKind::Adam => Box::new(Adam::spec()),
-            OptimizerKind::Sgd => Box::new(Sgd::spec()),
+            OptimizerKind::Adam => Some(Box::new(Adam::spec())),
+            OptimizerKind::Sgd => Some(Box::new(Sgd::spec())),
+            _ => None,
         }
     }
 }
@@ -170,10 +192,42 @@ impl fmt::Display for OptimizerKind {
 impl FromStr for OptimizerKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
+        let t = s.trim().to_ascii_lowercase();
+        OptimizerKind::ALL
+            .into_iter()
+            .find(|k| k.name() == t)
+            .ok_or_else(|| format!("unknown optimizer '{s}' (use adam, sgd, random, cmaes or multistart)"))
+    }
+}
+
+/// Which design a trial's final evaluation is at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FinalDesign {
+    /// Adam's and SGD's last iterate (the paper's protocol, the default for them).
+    #[default]
+    Last,
+    /// The best design the method evaluated (always, for the methods that are not descents).
+    Best,
+}
+
+impl FinalDesign {
+    /// `last` or `best`.
+    pub fn name(self) -> &'static str {
+        match self {
+            FinalDesign::Last => "last",
+            FinalDesign::Best => "best",
+        }
+    }
+}
+
+impl FromStr for FinalDesign {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
         match s.trim().to_ascii_lowercase().as_str() {
-            "adam" => Ok(OptimizerKind::Adam),
-            "sgd" => Ok(OptimizerKind::Sgd),
-            _ => Err(format!("unknown optimizer '{s}' (use adam or sgd)")),
+            "last" => Ok(FinalDesign::Last),
+            "best" => Ok(FinalDesign::Best),
+            _ => Err(format!("unknown final design '{s}' (use last or best)")),
         }
     }
 }
@@ -240,5 +294,8 @@ mod tests {
         assert_eq!("ADAM".parse::<OptimizerKind>().unwrap(), OptimizerKind::Adam);
         assert_eq!("sgd".parse::<OptimizerKind>().unwrap().default_iters(), 1000);
         assert!("lbfgs".parse::<OptimizerKind>().is_err());
+        for k in OptimizerKind::ALL {
+            assert_eq!(k.name().parse::<OptimizerKind>().unwrap(), k);
+        }
     }
 }

@@ -1,5 +1,6 @@
-//! One trial of SPEC 9: a seeded start, `K` iterations of (loss and gradient, update,
-//! exploration noise), and one last evaluation of the final design.
+//! One trial of SPEC 9: a seeded start, a method run within its budget (for Adam and SGD,
+//! `K` iterations of loss and gradient, update, exploration noise), and one last evaluation of
+//! the final design: the method's best evaluated design, or Adam's or SGD's last iterate.
 //!
 //! [`run_trial`] is single-threaded and depends only on its [`TrialSpec`] and
 //! [`TrialSettings`], so a trial's numbers are bit-identical whatever runs beside it. A panic
@@ -8,14 +9,19 @@
 use crate::model::constants::N_SPHERES;
 use crate::model::design::{theta_of, N_MORPHOLOGY, N_PARAMS};
 use crate::model::Design;
+use crate::optimize::cmaes::Cmaes;
+use crate::optimize::descent::Descent;
+use crate::optimize::method::{drive, Method, Outcome, Step};
+use crate::optimize::multistart::{MultiStart, MultiStartParams};
 use crate::optimize::noise::NoiseSchedule;
-use crate::optimize::optimizer::{clip_norm, OptimizerKind};
+use crate::optimize::optimizer::{FinalDesign, OptimizerKind};
+use crate::optimize::problem::{Calls, Cost, Point, Problem, SimProblem};
+use crate::optimize::random::RandomSearch;
 use crate::optimize::seed::TrialSeed;
-use crate::sim::{evaluate, loss_and_gradient, Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
+use crate::sim::{evaluate, Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
 use crate::study::record::{TrialRecord, TrialStatus};
 use rand::distr::{Distribution, Uniform};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -55,6 +61,15 @@ pub struct TrialSettings {
     pub survivor: SurvivorCriteria,
     /// Friction regularisation time `tau_f`, s (SPEC: 0.002; see `Scenario::with_friction_time`).
     pub friction_time: f64,
+    /// The budget per trial in forward-pass equivalents (the final evaluation not counted);
+    /// `None`: `K` Adam iterations' worth, `iters × gradient_cost`. For Adam and SGD a budget
+    /// sets `K = floor(budget / gradient_cost)`.
+    pub budget: Option<f64>,
+    /// What one loss + gradient costs in forward passes (measured: 2.9).
+    pub gradient_cost: f64,
+    /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
+    /// or the best design they evaluated. The other methods always end at their best.
+    pub final_design: FinalDesign,
 }
 
 impl TrialSettings {
@@ -71,11 +86,62 @@ impl TrialSettings {
             study_seed: 0,
             survivor: SurvivorCriteria::default(),
             friction_time: crate::model::constants::FRICTION_TIME,
+            budget: None,
+            gradient_cost: Cost::GRADIENT,
+            final_design: FinalDesign::Last,
         }
     }
-    /// The exploration schedule.
+    /// The exploration schedule (over the descent's iterations).
     pub fn noise(&self) -> NoiseSchedule {
-        NoiseSchedule { sigma_0: self.noise_sigma_0, decay_fraction: self.noise_decay_fraction, iters: self.iters }
+        NoiseSchedule { sigma_0: self.noise_sigma_0, decay_fraction: self.noise_decay_fraction, iters: self.descent_iters() }
+    }
+    /// The price list of the budget.
+    pub fn cost(&self) -> Cost {
+        Cost { gradient: self.gradient_cost }
+    }
+    /// Adam's or SGD's iterations: `K`, or as many as the budget pays for.
+    pub fn descent_iters(&self) -> usize {
+        match self.budget {
+            None => self.iters,
+            Some(b) => (b / self.gradient_cost + 1e-9).floor() as usize,
+        }
+    }
+    /// The budget per trial, forward-pass equivalents.
+    pub fn budget_fpe(&self) -> f64 {
+        match self.budget {
+            Some(b) => b,
+            None => Calls { forward: 0, gradient: self.iters }.fpe(&self.cost()),
+        }
+    }
+    /// The final design actually used: `best` for every method but Adam and SGD.
+    pub fn effective_final_design(&self) -> FinalDesign {
+        if self.optimizer.is_descent() {
+            self.final_design
+        } else {
+            FinalDesign::Best
+        }
+    }
+    /// The trial's method, from its start and its generator (after the start was drawn).
+    pub fn method(&self, start: Point, rng: ChaCha8Rng) -> Box<dyn Method> {
+        let budget = self.budget_fpe();
+        match self.optimizer {
+            OptimizerKind::Adam | OptimizerKind::Sgd => Box::new(Descent::new(
+                self.optimizer.build().expect("a descent"),
+                start,
+                self.descent_iters(),
+                self.noise(),
+                self.grad_clip,
+                rng,
+            )),
+            OptimizerKind::Random => Box::new(RandomSearch::new(start, (budget + 1e-9).floor() as usize, rng)),
+            OptimizerKind::Cmaes => {
+                let sd = std::array::from_fn(|j| if j < N_MORPHOLOGY { 0.3 * 3.0 } else { 0.3 * std::f64::consts::TAU });
+                Box::new(Cmaes::new(start, sd, Cmaes::generations_for((budget + 1e-9).floor() as usize), rng))
+            }
+            OptimizerKind::Multistart => {
+                Box::new(MultiStart::new(start, budget, &self.cost(), MultiStartParams::default(), rng))
+            }
+        }
     }
 }
 
@@ -97,17 +163,20 @@ impl TrialSpec {
     }
 }
 
-/// What an observer sees after each iteration.
+/// What an observer sees after each iteration (each answered ask of the method).
 #[derive(Debug, Clone, Copy)]
 pub struct Iteration<'a> {
     /// Iteration index `k`, from 0.
     pub k: usize,
     /// Iterations `K` in all.
     pub iters: usize,
-    /// The loss at this iteration, before its update.
+    /// The loss at this iteration, before its update (a batch: its first loss).
     pub loss: f64,
-    /// The gradient at this iteration, before its update.
-    pub gradient: &'a Gradient,
+    /// The gradient at this iteration, before its update (`None` if the method asked for
+    /// losses only).
+    pub gradient: Option<&'a Gradient>,
+    /// The best loss evaluated so far.
+    pub best: f64,
     /// Whether the update was skipped for a non-finite gradient.
     pub skipped: bool,
     /// The raw design after the update and the noise.
@@ -169,9 +238,8 @@ fn nan_metrics() -> Metrics {
 struct Progress {
     initial: [f64; N_PARAMS],
     raw: [f64; N_PARAMS],
-    loss_curve: Vec<f64>,
-    first_grad: Gradient,
-    skipped: usize,
+    outcome: Outcome,
+    cpu_started: f64,
 }
 
 impl Progress {
@@ -193,24 +261,24 @@ impl Progress {
             terms: LossTerms { d_x: f64::NAN, z_bar: f64::NAN, e_b2: f64::NAN, vz2: f64::NAN, energy: f64::NAN },
             metrics: nan_metrics(),
             survivor: false,
-            loss_curve: self.loss_curve.clone(),
-            first_grad_raw: self.first_grad.raw,
-            first_grad_theta: self.first_grad.theta,
-            skipped_updates: self.skipped,
+            loss_curve: self.outcome.losses.clone(),
+            first_grad_raw: self.outcome.first_gradient.map_or([f64::NAN; N_PARAMS], |g| g.raw),
+            first_grad_theta: self.outcome.first_gradient.map_or([f64::NAN; N_PARAMS], |g| g.theta),
+            skipped_updates: self.outcome.skipped,
             seconds,
+            final_design: settings.effective_final_design().name().to_string(),
+            forward_calls: self.outcome.calls.forward,
+            gradient_calls: self.outcome.calls.gradient,
+            budget_spent: self.outcome.calls.fpe(&settings.cost()),
+            cpu_seconds: (thread_cpu_seconds() - self.cpu_started).max(0.0),
+            best_curve: self.outcome.curve.clone(),
         }
     }
 }
 
 /// A record for a trial that failed before it could be run at all (its reason stored).
 pub fn failed_record(spec: &TrialSpec, settings: &TrialSettings, reason: String) -> TrialRecord {
-    let p = Progress {
-        initial: [f64::NAN; N_PARAMS],
-        raw: [f64::NAN; N_PARAMS],
-        loss_curve: Vec::new(),
-        first_grad: Gradient { raw: [f64::NAN; N_PARAMS], theta: [f64::NAN; N_PARAMS] },
-        skipped: 0,
-    };
+    let p = Progress { initial: [f64::NAN; N_PARAMS], raw: [f64::NAN; N_PARAMS], outcome: Outcome::default(), cpu_started: thread_cpu_seconds() };
     p.record(spec, settings, TrialStatus::Failed(reason), 0.0)
 }
 
@@ -225,40 +293,53 @@ pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
+/// CPU time of the calling thread, s (`CLOCK_THREAD_CPUTIME_ID`).
+pub fn thread_cpu_seconds() -> f64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec through a valid pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    if rc == 0 {
+        t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+    } else {
+        f64::NAN
+    }
+}
+
 /// Run one trial of SPEC 9.
 ///
-/// For `k = 0..K-1`: evaluate the loss and `dL/du` at `u` (the loss goes to the loss curve,
-/// the first gradient is kept); if the gradient is finite, optionally clip its norm and apply
-/// one optimiser update, otherwise skip the update and count it; then add `N(0, sigma_k²)` to
-/// every entry of `u` with `sigma_k = sigma_0·max(0, 1 - k/(0.3·K))`. The result is the design
-/// after the last iteration, evaluated once more: that evaluation gives the final loss, terms,
-/// metrics and the survivor verdict. A non-finite final loss or a panic makes the trial
-/// [`TrialStatus::Failed`] with its reason. Returns [`Cancelled`] only if the observer asks.
+/// The start is drawn from the trial's generator; the method (its settings' optimiser) then
+/// runs within the budget, every evaluation through one [`Problem`] (today [`SimProblem`], a
+/// loop over the scalar simulator). For Adam and SGD, each iteration `k = 0..K-1` evaluates
+/// the loss and `dL/du` at `u` (the loss goes to the loss curve, the first gradient is kept);
+/// if the gradient is finite, optionally clips its norm and applies one update, otherwise
+/// skips the update and counts it; then adds `N(0, sigma_k²)` to every entry of `u` with
+/// `sigma_k = sigma_0·max(0, 1 - k/(0.3·K))`. The final design — Adam's or SGD's last iterate
+/// (`final_design = last`), else the best design evaluated — is evaluated once more: that
+/// evaluation gives the final loss, terms, metrics and the survivor verdict. A non-finite
+/// final loss or a panic makes the trial [`TrialStatus::Failed`] with its reason. Returns
+/// [`Cancelled`] only if the observer asks.
 pub fn run_trial(
     spec: &TrialSpec,
     settings: &TrialSettings,
     observer: &mut dyn TrialObserver,
 ) -> Result<TrialRecord, Cancelled> {
     let started = Instant::now();
+    let cpu_started = thread_cpu_seconds();
     let mut rng = spec.rng(settings);
     let initial = initial_raw(&mut rng);
-    let mut progress = Progress {
-        initial,
-        raw: initial,
-        loss_curve: Vec::with_capacity(settings.iters),
-        first_grad: Gradient { raw: [f64::NAN; N_PARAMS], theta: [f64::NAN; N_PARAMS] },
-        skipped: 0,
-    };
-    let outcome = catch_unwind(AssertUnwindSafe(|| optimise(spec, settings, observer, &mut rng, &mut progress)));
+    let mut progress = Progress { initial, raw: initial, outcome: Outcome::default(), cpu_started };
+    let outcome = catch_unwind(AssertUnwindSafe(|| optimise(spec, settings, observer, rng, &mut progress)));
     let seconds = started.elapsed().as_secs_f64();
     match outcome {
         Ok(Ok(mut record)) => {
             record.seconds = seconds;
+            record.cpu_seconds = (thread_cpu_seconds() - cpu_started).max(0.0);
             Ok(record)
         }
         Ok(Err(Cancelled)) => Err(Cancelled),
         Err(payload) => {
             let reason = format!("panicked: {}", panic_message(payload.as_ref()).replace('\n', " "));
+            progress.raw = progress.outcome.last.unwrap_or(progress.raw);
             Ok(progress.record(spec, settings, TrialStatus::Failed(reason), seconds))
         }
     }
@@ -268,45 +349,36 @@ fn optimise(
     spec: &TrialSpec,
     settings: &TrialSettings,
     observer: &mut dyn TrialObserver,
-    rng: &mut ChaCha8Rng,
+    rng: ChaCha8Rng,
     p: &mut Progress,
 ) -> Result<TrialRecord, Cancelled> {
     let scenario = spec.scenario(settings);
     if let Err(e) = scenario.validate() {
         return Ok(p.record(spec, settings, TrialStatus::Failed(e), 0.0));
     }
-    let noise = settings.noise();
-    let mut optimizer = settings.optimizer.build();
-    for k in 0..settings.iters {
-        let design = Design { raw: p.raw };
-        let (terms, gradient) = loss_and_gradient(&design, &scenario);
-        let loss = terms.loss();
-        p.loss_curve.push(loss);
-        if k == 0 {
-            p.first_grad = gradient;
-        }
-        let finite = gradient.raw.iter().all(|g| g.is_finite());
-        if finite {
-            let mut g = gradient.raw;
-            if let Some(max_norm) = settings.grad_clip {
-                clip_norm(&mut g, max_norm);
-            }
-            optimizer.step(&mut p.raw, &g);
-        } else {
-            p.skipped += 1;
-        }
-        let sigma = noise.sigma(k);
-        if sigma > 0.0 {
-            for x in p.raw.iter_mut() {
-                let z: f64 = StandardNormal.sample(rng);
-                *x += sigma * z;
-            }
-        }
-        let it = Iteration { k, iters: settings.iters, loss, gradient: &gradient, skipped: !finite, raw: &p.raw };
-        if observer.iteration(&it).is_break() {
-            return Err(Cancelled);
-        }
+    let mut method = settings.method(p.initial, rng);
+    let mut problem = SimProblem::new(scenario);
+    let mut watch = |s: &Step<'_>| {
+        let it = Iteration {
+            k: s.k,
+            iters: s.planned,
+            loss: s.loss,
+            gradient: s.gradient,
+            best: s.best,
+            skipped: s.skipped,
+            raw: s.raw,
+        };
+        observer.iteration(&it)
+    };
+    let run = drive(method.as_mut(), &mut problem, &settings.cost(), settings.budget_fpe(), &mut watch, &mut p.outcome);
+    p.raw = match (settings.effective_final_design(), p.outcome.best) {
+        (FinalDesign::Best, Some((_, best))) => best,
+        _ => p.outcome.last.unwrap_or(p.initial),
+    };
+    if run.is_err() {
+        return Err(Cancelled);
     }
+    debug_assert_eq!(problem.calls(), p.outcome.calls, "every evaluation went through the problem and was counted");
     let design = match Design::from_raw(p.raw) {
         Ok(d) => d,
         Err(e) => return Ok(p.record(spec, settings, TrialStatus::Failed(format!("final design is invalid: {e}")), 0.0)),

@@ -8,7 +8,7 @@
 //! default (300 for Adam, 1000 for SGD).
 
 use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
-use crate::optimize::{NoiseSchedule, OptimizerKind, TrialSettings, TrialSpec};
+use crate::optimize::{Cost, FinalDesign, NoiseSchedule, OptimizerKind, TrialSettings, TrialSpec};
 use crate::sim::SurvivorCriteria;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -34,8 +34,20 @@ pub struct EnvironmentConfig {
 pub struct StudyConfig {
     /// Seeds every trial's generator together with the trial's identity (default 0).
     pub study_seed: u64,
-    /// `adam` (default) or `sgd`.
+    /// The method: `adam` (default), `sgd`, `random`, `cmaes` or `multistart`.
     pub optimizer: OptimizerKind,
+    /// Budget per trial in forward-pass equivalents (the final evaluation not counted);
+    /// absent: `iters × gradient_cost` (for Adam and SGD: `K` iterations). For Adam and SGD a
+    /// budget sets `K = floor(budget / gradient_cost)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget: Option<f64>,
+    /// What one loss + gradient costs, in forward passes (measured, `cargo bench --bench gradient`).
+    #[serde(default = "default_gradient_cost")]
+    pub gradient_cost: f64,
+    /// Adam's and SGD's final design: `last` iterate (the paper's protocol) or `best` evaluated.
+    /// The other methods always end at the best design they evaluated.
+    #[serde(default)]
+    pub final_design: FinalDesign,
     /// Iterations `K` per trial.
     pub iters: usize,
     /// Horizon `T` in control steps (SPEC: 2000).
@@ -62,6 +74,10 @@ pub struct StudyConfig {
     pub friction_time: f64,
 }
 
+fn default_gradient_cost() -> f64 {
+    Cost::GRADIENT
+}
+
 impl Default for StudyConfig {
     /// SPEC 10's full study: 9 environments × 3 force caps, 20 or 50 seeds, 900 trials, Adam,
     /// `K = 300`, `T = 2000`.
@@ -69,6 +85,9 @@ impl Default for StudyConfig {
         Self {
             study_seed: 0,
             optimizer: OptimizerKind::Adam,
+            budget: None,
+            gradient_cost: Cost::GRADIENT,
+            final_design: FinalDesign::Last,
             iters: OptimizerKind::Adam.default_iters(),
             steps: crate::model::constants::STEPS,
             noise_sigma_0: NoiseSchedule::SIGMA_0,
@@ -101,6 +120,9 @@ struct SurvivorFile {
 struct ConfigFile {
     study_seed: Option<u64>,
     optimizer: Option<OptimizerKind>,
+    budget: Option<f64>,
+    gradient_cost: Option<f64>,
+    final_design: Option<FinalDesign>,
     iters: Option<usize>,
     steps: Option<usize>,
     noise_sigma_0: Option<f64>,
@@ -123,6 +145,10 @@ pub struct Overrides {
     pub seeds: Option<usize>,
     /// `--optimizer`.
     pub optimizer: Option<OptimizerKind>,
+    /// `--budget`.
+    pub budget: Option<f64>,
+    /// `--final-design`.
+    pub final_design: Option<FinalDesign>,
     /// `--iters`.
     pub iters: Option<usize>,
     /// `--steps`.
@@ -157,6 +183,15 @@ impl StudyConfig {
             }
             if let Some(v) = f.optimizer {
                 c.optimizer = v;
+            }
+            if f.budget.is_some() {
+                c.budget = f.budget;
+            }
+            if let Some(v) = f.gradient_cost {
+                c.gradient_cost = v;
+            }
+            if let Some(v) = f.final_design {
+                c.final_design = v;
             }
             iters = f.iters.or(iters);
             if let Some(v) = f.steps {
@@ -196,6 +231,12 @@ impl StudyConfig {
         }
         if let Some(v) = overrides.optimizer {
             c.optimizer = v;
+        }
+        if overrides.budget.is_some() {
+            c.budget = overrides.budget;
+        }
+        if let Some(v) = overrides.final_design {
+            c.final_design = v;
         }
         iters = overrides.iters.or(iters);
         c.iters = iters.unwrap_or(c.optimizer.default_iters());
@@ -250,6 +291,17 @@ impl StudyConfig {
         }
         if self.iters == 0 {
             return Err("iters must be at least 1".into());
+        }
+        if !(self.gradient_cost.is_finite() && self.gradient_cost > 0.0) {
+            return Err(format!("gradient_cost must be a positive number of forward passes, got {}", self.gradient_cost));
+        }
+        if let Some(b) = self.budget {
+            if !(b.is_finite() && b >= 1.0) {
+                return Err(format!("budget must be at least 1 forward pass, got {b}"));
+            }
+            if self.optimizer.is_descent() && b < self.gradient_cost {
+                return Err(format!("budget {b} pays for no {} iteration (one costs gradient_cost = {})", self.optimizer, self.gradient_cost));
+            }
         }
         if self.steps == 0 {
             return Err("steps must be at least 1".into());
@@ -314,7 +366,10 @@ impl StudyConfig {
         let mut out = String::from(
             "# spheropod study configuration (SPEC 9-10). Edit and pass back with --config FILE;\n\
              # any key may be left out (the built-in default is used) and flags override the file.\n\
-             # optimizer: \"adam\" (K = 300 by default) or \"sgd\" (K = 1000 by default).\n\
+             # optimizer: \"adam\" (K = 300 by default), \"sgd\" (K = 1000 by default), \"random\",\n\
+             # \"cmaes\" or \"multistart\"; budget = 870.0 gives every method that many forward-pass\n\
+             # equivalents per trial (a loss + gradient costs gradient_cost of them; absent: iters x gradient_cost).\n\
+             # final_design: \"last\" (Adam's or SGD's last iterate, the paper's protocol) or \"best\".\n\
              # grad_clip = 1.0 would clip the gradient norm before each update (off by default).\n\n",
         );
         out.push_str(&body);
@@ -351,6 +406,9 @@ impl StudyConfig {
             study_seed: self.study_seed,
             survivor: self.survivor,
             friction_time: self.friction_time,
+            budget: self.budget,
+            gradient_cost: self.gradient_cost,
+            final_design: self.final_design,
         }
     }
 

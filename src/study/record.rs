@@ -28,7 +28,7 @@ pub struct TrialRecord {
     pub force_cap: f64,
     /// Seed index within (environment, force cap), from 0.
     pub seed: u64,
-    /// `adam` or `sgd`.
+    /// The method: `adam`, `sgd`, `random`, `cmaes` or `multistart`.
     pub optimizer: String,
     /// Iterations `K`.
     pub iters: usize,
@@ -62,6 +62,20 @@ pub struct TrialRecord {
     pub skipped_updates: usize,
     /// Wall time of the trial, s.
     pub seconds: f64,
+    /// Which design the final evaluation is at: `last` (Adam's or SGD's last iterate) or
+    /// `best` (the best design the method evaluated).
+    pub final_design: String,
+    /// Designs the method evaluated forward only (the final evaluation not counted).
+    pub forward_calls: usize,
+    /// Designs the method evaluated with loss and gradient.
+    pub gradient_calls: usize,
+    /// The budget spent, forward-pass equivalents (`forward_calls + gradient_cost · gradient_calls`).
+    pub budget_spent: f64,
+    /// CPU time of the trial's thread, s.
+    pub cpu_seconds: f64,
+    /// The best-so-far curve: `(forward-pass equivalents spent, best loss so far)` at every
+    /// improvement.
+    pub best_curve: Vec<(f64, f64)>,
 }
 
 impl TrialRecord {

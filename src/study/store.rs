@@ -16,8 +16,15 @@
 //!           body_contact_frac, body_pen_max, leg_overlap_max, flight_frac,
 //!           leg_contact_frac, leg_normal_force_mean (JSON [FL, FR, BL, BR]),
 //!           loss_curve (JSON, K numbers), first_grad_raw, first_grad_theta (JSON arrays of 11),
-//!           skipped_updates, seconds, code_version, finished_at
+//!           skipped_updates, final_design ('last' | 'best'), forward_calls, gradient_calls,
+//!           budget_spent (forward-pass equivalents), best_curve (JSON [[fpe, loss], ...]),
+//!           seconds, code_version, finished_at, cpu_seconds
 //! ```
+//!
+//! Schema version 2 added `final_design` … `best_curve` and `cpu_seconds`. A version-1 store
+//! reads as it is (its trials were Adam or SGD: `last`, `K` gradients, the best-so-far curve
+//! rebuilt from the loss curve, no CPU time) and is migrated in place, in one transaction,
+//! when a study opens it for writing; `merge` refuses a version-1 input until then.
 //!
 //! A NaN is stored as SQL `NULL`, and a non-finite entry of a JSON array as `null`. Numbers
 //! round-trip exactly (REAL is IEEE double; JSON numbers are written in Rust's shortest
@@ -38,8 +45,8 @@ use std::collections::{HashMap, HashSet};
 use std::fs::{File, OpenOptions, TryLockError};
 use std::path::{Path, PathBuf};
 
-/// Version of the schema below; a store of another version is refused.
-pub const SCHEMA_VERSION: i64 = 1;
+/// Version of the schema below; version 1 is read and migrated, any other is refused.
+pub const SCHEMA_VERSION: i64 = 2;
 
 const CREATE: &str = "
 CREATE TABLE studies (
@@ -76,23 +83,71 @@ CREATE TABLE trials (
     leg_contact_frac TEXT NOT NULL, leg_normal_force_mean TEXT NOT NULL,
     loss_curve TEXT NOT NULL, first_grad_raw TEXT NOT NULL, first_grad_theta TEXT NOT NULL,
     skipped_updates INTEGER NOT NULL,
+    final_design TEXT NOT NULL CHECK (final_design IN ('last', 'best')),
+    forward_calls INTEGER NOT NULL,
+    gradient_calls INTEGER NOT NULL,
+    budget_spent REAL,
+    best_curve TEXT NOT NULL,
     seconds REAL NOT NULL,
     code_version TEXT NOT NULL,
     finished_at TEXT NOT NULL,
+    cpu_seconds REAL,
     PRIMARY KEY (environment, force_cap, seed)
 );
 ";
 
-/// The columns of `trials`, in table order.
-pub const TRIAL_COLUMNS: [&str; 47] = [
+/// The columns of `trials`, in table order, but the last: [`CPU_COLUMN`] (a timing that,
+/// like `seconds` and `finished_at`, differs from run to run).
+pub const TRIAL_COLUMNS: [&str; 52] = [
     "environment", "gravity", "force_cap", "seed", "optimizer", "iters", "steps", "status", "failure",
     "final_loss", "d_x", "z_bar", "e_b2", "vz2", "energy", "survivor", "survivor_reasons",
     "body_mass_fraction", "masses", "initial_raw", "initial_theta", "design_raw", "design_theta",
     "r_FL", "r_FR", "r_BL", "r_BR", "r_b", "s_x", "s_y", "A", "phi_FR", "phi_BL", "phi_BR",
     "body_contact_frac", "body_pen_max", "leg_overlap_max", "flight_frac", "leg_contact_frac",
     "leg_normal_force_mean", "loss_curve", "first_grad_raw", "first_grad_theta", "skipped_updates",
+    "final_design", "forward_calls", "gradient_calls", "budget_spent", "best_curve",
     "seconds", "code_version", "finished_at",
 ];
+
+/// The last column of `trials`: the trial thread's CPU time, s.
+pub const CPU_COLUMN: &str = "cpu_seconds";
+
+/// Every column of `trials`, in table order.
+pub fn all_trial_columns() -> Vec<&'static str> {
+    let mut c = TRIAL_COLUMNS.to_vec();
+    c.push(CPU_COLUMN);
+    c
+}
+
+/// A best-so-far curve as JSON `[[fpe, loss], ...]` (non-finite entries `null`).
+pub fn encode_curve(curve: &[(f64, f64)]) -> String {
+    let pairs: Vec<String> = curve.iter().map(|&(a, b)| encode_floats(&[a, b])).collect();
+    format!("[{}]", pairs.join(","))
+}
+
+/// Read a curve written by [`encode_curve`].
+pub fn decode_curve(text: &str) -> Result<Vec<(f64, f64)>, String> {
+    let v: Vec<Vec<Option<f64>>> = serde_json::from_str(text).map_err(|e| format!("not a curve: {e}"))?;
+    v.into_iter()
+        .map(|p| match p.as_slice() {
+            [a, b] => Ok((a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN))),
+            _ => Err("a curve point is not a pair".to_string()),
+        })
+        .collect()
+}
+
+/// The best-so-far curve of a descent's loss curve (one gradient of `cost` per iteration).
+pub fn curve_of_losses(losses: &[f64], gradient_cost: f64) -> Vec<(f64, f64)> {
+    let mut best = f64::INFINITY;
+    let mut out = Vec::new();
+    for (k, &l) in losses.iter().enumerate() {
+        if l.is_finite() && l < best {
+            best = l;
+            out.push(((k + 1) as f64 * gradient_cost, l));
+        }
+    }
+    out
+}
 
 /// Why a store cannot be used. Every message is one line and names the file.
 #[derive(Debug, thiserror::Error)]
@@ -245,6 +300,7 @@ pub struct Store {
     conn: Connection,
     path: PathBuf,
     info: StudyInfo,
+    schema: i64,
     _lock: Option<File>,
 }
 
@@ -383,10 +439,17 @@ fn row_values(r: &TrialRecord, config: &StudyConfig, code: &str) -> Vec<SqlValue
         text(encode_floats(&r.first_grad_raw)),
         text(encode_floats(&r.first_grad_theta)),
         SqlValue::Integer(r.skipped_updates as i64),
+        text(r.final_design.clone()),
+        SqlValue::Integer(r.forward_calls as i64),
+        SqlValue::Integer(r.gradient_calls as i64),
+        real(r.budget_spent),
+        text(encode_curve(&r.best_curve)),
         real(r.seconds),
         text(code.to_string()),
     ]);
     debug_assert_eq!(v.len(), TRIAL_COLUMNS.len() - 1);
+    // After finished_at (given by SQL): the CPU time.
+    v.push(real(r.cpu_seconds));
     v
 }
 
@@ -433,6 +496,12 @@ fn record_of(row: &rusqlite::Row<'_>) -> Result<TrialRecord, String> {
         first_grad_theta: arr("first_grad_theta")?,
         skipped_updates: get::<i64>(row, "skipped_updates")? as usize,
         seconds: f("seconds")?,
+        final_design: get(row, "final_design")?,
+        forward_calls: get::<i64>(row, "forward_calls")? as usize,
+        gradient_calls: get::<i64>(row, "gradient_calls")? as usize,
+        budget_spent: f("budget_spent")?,
+        cpu_seconds: f("cpu_seconds")?,
+        best_curve: decode_curve(&get::<String>(row, "best_curve")?).map_err(|e| format!("column best_curve: {e}"))?,
     })
 }
 
@@ -471,8 +540,8 @@ fn read_info(conn: &Connection, path: &Path) -> Result<StudyInfo, StoreError> {
         })?;
     let (schema, toml_text, code_version, shard, planned, created_at) =
         row.ok_or_else(|| not_store("its studies table is empty".into()))?;
-    if schema != SCHEMA_VERSION {
-        return Err(not_store(format!("schema version {schema}, this code reads version {SCHEMA_VERSION}")));
+    if schema != SCHEMA_VERSION && schema != 1 {
+        return Err(not_store(format!("schema version {schema}, this code reads versions 1 and {SCHEMA_VERSION}")));
     }
     let config: StudyConfig =
         toml::from_str(&toml_text).map_err(|e| not_store(format!("its configuration does not read: {}", one_line(&e.to_string()))))?;
@@ -481,6 +550,49 @@ fn read_info(conn: &Connection, path: &Path) -> Result<StudyInfo, StoreError> {
         None => None,
     };
     Ok(StudyInfo { config, code_version, shard, trials_planned: planned as usize, created_at })
+}
+
+fn read_schema(conn: &Connection, path: &Path) -> Result<i64, StoreError> {
+    conn.query_row("SELECT schema_version FROM studies WHERE id = 1", [], |r| r.get(0)).map_err(|e| classify(path, e))
+}
+
+/// Version 1 to 2: add the accounting columns, fill them as the version-1 trials ran (Adam or
+/// SGD, last iterate, one gradient per loss-curve entry, the curve rebuilt from the loss
+/// curve, no CPU time), in one transaction.
+fn migrate_v1(conn: &mut Connection, path: &Path, gradient_cost: f64) -> Result<(), StoreError> {
+    let tx = conn.transaction().map_err(|e| classify(path, e))?;
+    tx.execute_batch(
+        "ALTER TABLE trials ADD COLUMN final_design TEXT NOT NULL DEFAULT 'last' CHECK (final_design IN ('last', 'best'));
+         ALTER TABLE trials ADD COLUMN forward_calls INTEGER NOT NULL DEFAULT 0;
+         ALTER TABLE trials ADD COLUMN gradient_calls INTEGER NOT NULL DEFAULT 0;
+         ALTER TABLE trials ADD COLUMN budget_spent REAL;
+         ALTER TABLE trials ADD COLUMN best_curve TEXT NOT NULL DEFAULT '[]';
+         ALTER TABLE trials ADD COLUMN cpu_seconds REAL;",
+    )
+    .map_err(|e| classify(path, e))?;
+    let rows: Vec<(i64, String)> = {
+        let mut stmt = tx.prepare("SELECT rowid, loss_curve FROM trials").map_err(|e| classify(path, e))?;
+        let rows = stmt
+            .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+            .and_then(|rows| rows.collect::<Result<Vec<_>, _>>())
+            .map_err(|e| classify(path, e))?;
+        rows
+    };
+    for (rowid, text) in rows {
+        let losses = decode_floats(&text).map_err(|detail| StoreError::NotAStore { path: path.to_path_buf(), detail })?;
+        tx.execute(
+            "UPDATE trials SET gradient_calls = ?1, budget_spent = ?2, best_curve = ?3 WHERE rowid = ?4",
+            rusqlite::params![
+                losses.len() as i64,
+                losses.len() as f64 * gradient_cost,
+                encode_curve(&curve_of_losses(&losses, gradient_cost)),
+                rowid
+            ],
+        )
+        .map_err(|e| classify(path, e))?;
+    }
+    tx.execute("UPDATE studies SET schema_version = ?1 WHERE id = 1", [SCHEMA_VERSION]).map_err(|e| classify(path, e))?;
+    tx.commit().map_err(|e| classify(path, e))
 }
 
 fn describe_shard(shard: Option<Shard>) -> String {
@@ -504,7 +616,8 @@ impl Store {
             return Err(StoreError::NotAStore { path, detail: "no studies and trials tables".into() });
         }
         let info = read_info(&conn, &path)?;
-        Ok(Store { conn, path, info, _lock: None })
+        let schema = read_schema(&conn, &path)?;
+        Ok(Store { conn, path, info, schema, _lock: None })
     }
 
     /// Open a store to run `config` (or the given shard of it) into: create it if it does not
@@ -570,6 +683,9 @@ impl Store {
             if info.shard != shard {
                 return Err(StoreError::ShardMismatch { path, stored: describe_shard(info.shard), requested: describe_shard(shard) });
             }
+            if read_schema(&conn, &path)? == 1 {
+                migrate_v1(&mut conn, &path, info.config.gradient_cost)?;
+            }
             info
         } else {
             let info = StudyInfo {
@@ -598,7 +714,7 @@ impl Store {
             read_info(&conn, &path).unwrap_or(info)
         };
         conn.pragma_update(None, "synchronous", "NORMAL").map_err(|e| classify(&path, e))?;
-        Ok(Store { conn, path, info, _lock: Some(lock) })
+        Ok(Store { conn, path, info, schema: SCHEMA_VERSION, _lock: Some(lock) })
     }
 
     /// The store's file.
@@ -628,14 +744,25 @@ impl Store {
 
     /// Every finished trial, ordered by gravity, environment, force cap and seed.
     pub fn records(&self) -> Result<Vec<TrialRecord>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare("SELECT * FROM trials ORDER BY gravity, environment, force_cap, seed")
-            .map_err(|e| classify(&self.path, e))?;
+        let select = if self.schema == 1 {
+            // A version-1 store read as it is: its trials were Adam or SGD, last iterate.
+            "SELECT *, 'last' AS final_design, 0 AS forward_calls, json_array_length(loss_curve) AS gradient_calls,
+                    NULL AS budget_spent, '[]' AS best_curve, NULL AS cpu_seconds FROM trials"
+        } else {
+            "SELECT * FROM trials"
+        };
+        let sql = format!("{select} ORDER BY gravity, environment, force_cap, seed");
+        let mut stmt = self.conn.prepare(&sql).map_err(|e| classify(&self.path, e))?;
         let mut rows = stmt.query([]).map_err(|e| classify(&self.path, e))?;
         let mut out = Vec::new();
         while let Some(row) = rows.next().map_err(|e| classify(&self.path, e))? {
-            out.push(record_of(row).map_err(|detail| StoreError::NotAStore { path: self.path.clone(), detail })?);
+            let mut r = record_of(row).map_err(|detail| StoreError::NotAStore { path: self.path.clone(), detail })?;
+            if self.schema == 1 {
+                let cost = self.info.config.gradient_cost;
+                r.budget_spent = r.gradient_calls as f64 * cost;
+                r.best_curve = curve_of_losses(&r.loss_curve, cost);
+            }
+            out.push(r);
         }
         Ok(out)
     }
@@ -681,9 +808,10 @@ impl Store {
     /// (the row is never overwritten).
     pub fn insert(&mut self, record: &TrialRecord) -> Result<(), StoreError> {
         let values = row_values(record, &self.info.config, &code_version());
-        let columns = TRIAL_COLUMNS.join(", ");
-        let marks = (1..TRIAL_COLUMNS.len()).map(|i| format!("?{i}")).collect::<Vec<_>>().join(", ");
-        let sql = format!("INSERT INTO trials ({columns}) VALUES ({marks}, strftime('%Y-%m-%dT%H:%M:%fZ', 'now'))");
+        let columns = all_trial_columns().join(", ");
+        let n = TRIAL_COLUMNS.len();
+        let marks = (1..n).map(|i| format!("?{i}")).collect::<Vec<_>>().join(", ");
+        let sql = format!("INSERT INTO trials ({columns}) VALUES ({marks}, strftime('%Y-%m-%dT%H:%M:%fZ', 'now'), ?{n})");
         let path = self.path.clone();
         let tx = self.conn.transaction().map_err(|e| classify(&path, e))?;
         tx.execute(&sql, params_from_iter(values)).map_err(|e| classify(&path, e))?;
@@ -692,12 +820,22 @@ impl Store {
 
     /// Every row of `trials` as SQL values in [`TRIAL_COLUMNS`] order, by key.
     fn raw_rows(&self) -> Result<Vec<(TrialKey, Vec<SqlValue>)>, StoreError> {
-        let sql = format!("SELECT {} FROM trials ORDER BY environment, force_cap, seed", TRIAL_COLUMNS.join(", "));
+        if self.schema != SCHEMA_VERSION {
+            return Err(StoreError::NotAStore {
+                path: self.path.clone(),
+                detail: format!(
+                    "schema version {}; run `spheropod study` on it once with its configuration to migrate it to version {SCHEMA_VERSION}",
+                    self.schema
+                ),
+            });
+        }
+        let columns = all_trial_columns();
+        let sql = format!("SELECT {} FROM trials ORDER BY environment, force_cap, seed", columns.join(", "));
         let mut stmt = self.conn.prepare(&sql).map_err(|e| classify(&self.path, e))?;
         let rows = stmt
             .query_map([], |r| {
                 let key = TrialKey::new(&r.get::<_, String>(0)?, r.get::<_, f64>(2)?, r.get::<_, i64>(3)? as u64);
-                let values = (0..TRIAL_COLUMNS.len()).map(|i| r.get::<_, SqlValue>(i)).collect::<Result<Vec<_>, _>>()?;
+                let values = (0..columns.len()).map(|i| r.get::<_, SqlValue>(i)).collect::<Result<Vec<_>, _>>()?;
                 Ok((key, values))
             })
             .and_then(|rows| rows.collect::<Result<Vec<_>, _>>())
@@ -762,8 +900,9 @@ pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<MergeSummary, StoreError>
             return Err(StoreError::Duplicate { trial: key.to_string(), first: out.to_path_buf(), second: input.clone() });
         }
     }
-    let columns = TRIAL_COLUMNS.join(", ");
-    let marks = (1..=TRIAL_COLUMNS.len()).map(|i| format!("?{i}")).collect::<Vec<_>>().join(", ");
+    let all = all_trial_columns();
+    let columns = all.join(", ");
+    let marks = (1..=all.len()).map(|i| format!("?{i}")).collect::<Vec<_>>().join(", ");
     let sql = format!("INSERT INTO trials ({columns}) VALUES ({marks})");
     let path = out.to_path_buf();
     let tx = target.conn.transaction().map_err(|e| classify(&path, e))?;
@@ -812,7 +951,7 @@ mod tests {
         conn.execute_batch(CREATE).unwrap();
         let stmt = conn.prepare("SELECT * FROM trials").unwrap();
         let names: Vec<String> = stmt.column_names().map(String::from).collect();
-        assert_eq!(names, TRIAL_COLUMNS);
+        assert_eq!(names, all_trial_columns());
         for (j, name) in PARAM_NAMES.iter().enumerate() {
             assert_eq!(TRIAL_COLUMNS[23 + j], *name);
         }

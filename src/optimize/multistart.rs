@@ -1,0 +1,182 @@
+//! Multi-start Adam ("memetic" in the words): draw a population from SPEC 9's start
+//! distribution (forward passes only), keep the best few, and refine them with Adam in
+//! lockstep (one batch of gradients per iteration), restarting a chain whose loss has stopped
+//! improving from the next-best unrefined sample. The result is the best design evaluated.
+//!
+//! Gradient-informed (the refinement follows the exact gradient) and global (the population
+//! covers the start distribution, and restarts leave plateaus). The constants of
+//! [`MultiStartParams::default`] were chosen from measurements on study seeds other than the
+//! league's (docs/LEAGUE.md).
+
+use crate::optimize::method::{Ask, Method, Tell};
+use crate::optimize::optimizer::{Adam, Optimizer};
+use crate::optimize::problem::{Cost, Point};
+use crate::optimize::trial::initial_raw;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// The constants of multi-start Adam.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MultiStartParams {
+    /// Share of the budget spent on the population (forward passes).
+    pub sample_fraction: f64,
+    /// Chains refined at once (one gradient batch of this size per iteration).
+    pub chains: usize,
+    /// Adam's step size in the refinement.
+    pub step: f64,
+    /// A chain whose best loss has not improved by `min_gain` in this many iterations is
+    /// restarted from the next-best unrefined sample (0: never).
+    pub patience: usize,
+    /// The improvement that resets the patience counter.
+    pub min_gain: f64,
+}
+
+impl Default for MultiStartParams {
+    fn default() -> Self {
+        Self { sample_fraction: 0.4, chains: 4, step: 0.05, patience: 0, min_gain: 1e-3 }
+    }
+}
+
+struct Chain {
+    u: Point,
+    adam: Adam,
+    best: f64,
+    since: usize,
+}
+
+/// Multi-start Adam.
+pub struct MultiStart {
+    params: MultiStartParams,
+    start: Option<Point>,
+    to_sample: usize,
+    samples: Vec<(f64, Point)>,
+    sampled: bool,
+    next_sample: usize,
+    chains: Vec<Chain>,
+    iterations: usize,
+    done_iterations: usize,
+    rng: ChaCha8Rng,
+    best: Option<(f64, Point)>,
+    fallback: Point,
+    planned: usize,
+}
+
+impl MultiStart {
+    /// Points per population ask.
+    pub const BATCH: usize = 8;
+
+    /// Multi-start Adam from the trial's `start` within `budget` forward-pass equivalents.
+    pub fn new(start: Point, budget: f64, cost: &Cost, params: MultiStartParams, rng: ChaCha8Rng) -> Self {
+        let chains = params.chains.max(1);
+        let to_sample = ((budget * params.sample_fraction).floor() as usize).max(chains);
+        let left = (budget - to_sample as f64).max(0.0);
+        let iterations = (left / (cost.gradient * chains as f64) + 1e-9).floor() as usize;
+        let planned = to_sample.div_ceil(Self::BATCH) + iterations;
+        Self {
+            params: MultiStartParams { chains, ..params },
+            start: Some(start),
+            to_sample,
+            samples: Vec::new(),
+            sampled: false,
+            next_sample: 0,
+            chains: Vec::new(),
+            iterations,
+            done_iterations: 0,
+            rng,
+            best: None,
+            fallback: start,
+            planned,
+        }
+    }
+
+    fn adam(&self) -> Adam {
+        let mut a = Adam::spec();
+        a.step_size = self.params.step;
+        a
+    }
+
+    fn chain_from_next_sample(&mut self) -> Option<Chain> {
+        let (l, u) = *self.samples.get(self.next_sample)?;
+        self.next_sample += 1;
+        Some(Chain { u, adam: self.adam(), best: l, since: 0 })
+    }
+}
+
+impl Method for MultiStart {
+    fn ask(&mut self) -> Option<Ask> {
+        if self.samples.len() < self.to_sample {
+            let n = (self.to_sample - self.samples.len()).min(Self::BATCH);
+            let mut points = Vec::with_capacity(n);
+            for _ in 0..n {
+                points.push(match self.start.take() {
+                    Some(s) => s,
+                    None => initial_raw(&mut self.rng),
+                });
+            }
+            return Some(Ask::Losses(points));
+        }
+        if !self.sampled {
+            self.sampled = true;
+            let key = |l: f64| if l.is_nan() { f64::INFINITY } else { l };
+            self.samples.sort_by(|a, b| key(a.0).total_cmp(&key(b.0)));
+            for _ in 0..self.params.chains {
+                match self.chain_from_next_sample() {
+                    Some(c) => self.chains.push(c),
+                    None => break,
+                }
+            }
+        }
+        if self.done_iterations >= self.iterations || self.chains.is_empty() {
+            return None;
+        }
+        Some(Ask::Gradients(self.chains.iter().map(|c| c.u).collect()))
+    }
+
+    fn tell(&mut self, points: &[Point], told: Tell<'_>) {
+        for (i, p) in points.iter().enumerate() {
+            let l = told.loss(i);
+            if l.is_finite() && self.best.is_none_or(|(b, _)| l < b) {
+                self.best = Some((l, *p));
+            }
+        }
+        match told {
+            Tell::Losses(losses) => {
+                for (l, p) in losses.iter().zip(points) {
+                    self.samples.push((*l, *p));
+                }
+            }
+            Tell::Gradients(results) => {
+                self.done_iterations += 1;
+                for i in 0..self.chains.len() {
+                    let (loss, g) = &results[i];
+                    let restart = {
+                        let c = &mut self.chains[i];
+                        if loss.is_finite() && *loss < c.best - self.params.min_gain {
+                            c.best = *loss;
+                            c.since = 0;
+                        } else {
+                            c.since += 1;
+                        }
+                        if g.raw.iter().all(|x| x.is_finite()) {
+                            c.adam.step(&mut c.u, &g.raw);
+                        }
+                        self.params.patience > 0 && c.since >= self.params.patience
+                    };
+                    if restart {
+                        if let Some(fresh) = self.chain_from_next_sample() {
+                            self.chains[i] = fresh;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn current(&self) -> Point {
+        self.best.map_or(self.fallback, |b| b.1)
+    }
+
+    fn planned_asks(&self) -> usize {
+        self.planned
+    }
+}

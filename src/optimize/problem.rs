@@ -1,0 +1,161 @@
+//! What a method optimises: a [`Problem`] evaluates a *batch* of raw designs, forward only
+//! ([`Problem::loss_batch`]) or with the exact gradient ([`Problem::loss_and_gradient_batch`]).
+//!
+//! Every evaluation inside a trial goes through these two calls, so that an engine that
+//! evaluates several designs per call (SIMD lanes) or an executor that steps several trials in
+//! lockstep (concatenating their asks) can stand in without touching a method. Today's
+//! [`SimProblem`] is a plain loop over the scalar simulator (`sim::evaluate`,
+//! `sim::loss_and_gradient`), on the calling thread.
+//!
+//! A problem also counts its calls: [`Calls`] turns them into the budget's one currency,
+//! forward-pass equivalents, with a gradient at its measured cost ([`Cost`]).
+
+use crate::model::design::N_PARAMS;
+use crate::model::Design;
+use crate::sim::{evaluate, loss_and_gradient, Gradient, Scenario};
+use serde::{Deserialize, Serialize};
+
+/// A raw design vector `u`.
+pub type Point = [f64; N_PARAMS];
+
+/// A batch evaluator of the loss over raw designs.
+pub trait Problem {
+    /// The loss at every point (forward passes only).
+    fn loss_batch(&mut self, points: &[Point]) -> Vec<f64>;
+    /// The loss and its exact gradient at every point.
+    fn loss_and_gradient_batch(&mut self, points: &[Point]) -> Vec<(f64, Gradient)>;
+    /// The calls made so far.
+    fn calls(&self) -> Calls;
+}
+
+/// Calls made to a problem: designs evaluated forward only, and with a gradient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Calls {
+    /// Designs evaluated forward only.
+    pub forward: usize,
+    /// Designs evaluated with loss and gradient.
+    pub gradient: usize,
+}
+
+impl Calls {
+    /// Forward-pass equivalents under `cost`.
+    pub fn fpe(&self, cost: &Cost) -> f64 {
+        self.forward as f64 + cost.gradient * self.gradient as f64
+    }
+}
+
+/// The price list of the budget, in forward passes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Cost {
+    /// One loss + gradient, in forward passes (measured: `cargo bench --bench gradient`, the
+    /// time of `loss_and_gradient_one_design` over `forward_with_metrics`).
+    pub gradient: f64,
+}
+
+impl Cost {
+    /// The measured cost of a loss + gradient: 2.9 forward passes.
+    pub const GRADIENT: f64 = 2.9;
+    /// The measured price list.
+    pub fn measured() -> Self {
+        Self { gradient: Self::GRADIENT }
+    }
+}
+
+/// The simulator as a [`Problem`]: one scenario, a plain loop over `sim`'s scalar functions.
+#[derive(Debug, Clone)]
+pub struct SimProblem {
+    scenario: Scenario,
+    calls: Calls,
+}
+
+impl SimProblem {
+    /// The problem of one scenario.
+    pub fn new(scenario: Scenario) -> Self {
+        Self { scenario, calls: Calls::default() }
+    }
+}
+
+impl Problem for SimProblem {
+    fn loss_batch(&mut self, points: &[Point]) -> Vec<f64> {
+        self.calls.forward += points.len();
+        points.iter().map(|u| evaluate(&Design { raw: *u }, &self.scenario).loss).collect()
+    }
+    fn loss_and_gradient_batch(&mut self, points: &[Point]) -> Vec<(f64, Gradient)> {
+        self.calls.gradient += points.len();
+        points
+            .iter()
+            .map(|u| {
+                let (terms, g) = loss_and_gradient(&Design { raw: *u }, &self.scenario);
+                (terms.loss(), g)
+            })
+            .collect()
+    }
+    fn calls(&self) -> Calls {
+        self.calls
+    }
+}
+
+/// A known function as a [`Problem`] (tests, and checking a method against published behaviour):
+/// `f` gives the loss, `grad` its gradient (the `theta` part of the returned gradient is a copy
+/// of `raw`).
+pub struct FnProblem<F, G> {
+    f: F,
+    grad: G,
+    calls: Calls,
+}
+
+impl<F: FnMut(&Point) -> f64, G: FnMut(&Point) -> Point> FnProblem<F, G> {
+    /// A problem of `f` and its gradient `grad`.
+    pub fn new(f: F, grad: G) -> Self {
+        Self { f, grad, calls: Calls::default() }
+    }
+}
+
+impl<F: FnMut(&Point) -> f64, G: FnMut(&Point) -> Point> Problem for FnProblem<F, G> {
+    fn loss_batch(&mut self, points: &[Point]) -> Vec<f64> {
+        self.calls.forward += points.len();
+        points.iter().map(|u| (self.f)(u)).collect()
+    }
+    fn loss_and_gradient_batch(&mut self, points: &[Point]) -> Vec<(f64, Gradient)> {
+        self.calls.gradient += points.len();
+        points
+            .iter()
+            .map(|u| {
+                let g = (self.grad)(u);
+                ((self.f)(u), Gradient { raw: g, theta: g })
+            })
+            .collect()
+    }
+    fn calls(&self) -> Calls {
+        self.calls
+    }
+}
+
+/// Standard test functions of `N_PARAMS` variables, with their gradients.
+pub mod functions {
+    use super::Point;
+    use crate::model::design::N_PARAMS;
+
+    /// `sum x_j²`, minimum 0 at 0.
+    pub fn sphere(x: &Point) -> f64 {
+        x.iter().map(|v| v * v).sum()
+    }
+    /// The gradient of [`sphere`].
+    pub fn sphere_grad(x: &Point) -> Point {
+        std::array::from_fn(|j| 2.0 * x[j])
+    }
+    /// Rosenbrock, `sum 100(x_{j+1} - x_j²)² + (1 - x_j)²`, minimum 0 at `(1, ..., 1)`.
+    pub fn rosenbrock(x: &Point) -> f64 {
+        (0..N_PARAMS - 1).map(|j| 100.0 * (x[j + 1] - x[j] * x[j]).powi(2) + (1.0 - x[j]).powi(2)).sum()
+    }
+    /// The gradient of [`rosenbrock`].
+    pub fn rosenbrock_grad(x: &Point) -> Point {
+        let mut g = [0.0; N_PARAMS];
+        for j in 0..N_PARAMS - 1 {
+            let d = x[j + 1] - x[j] * x[j];
+            g[j] += -400.0 * x[j] * d - 2.0 * (1.0 - x[j]);
+            g[j + 1] += 200.0 * d;
+        }
+        g
+    }
+}

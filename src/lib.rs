@@ -9,13 +9,16 @@
 //! - [`model`]: constants, the design vector and its reparameterisation, the mass model,
 //!   the environments (SPEC 1–3, 10).
 //! - [`sim`]: the differentiable simulator and its exact reverse pass (SPEC 4–8).
-//! - [`optimize`]: one trial of co-optimisation, Adam or the paper's SGD (SPEC 9).
+//! - [`optimize`]: one trial of co-optimisation: Adam or the paper's SGD (SPEC 9), random
+//!   search, CMA-ES or multi-start Adam, behind one ask/tell trait and a batch problem.
 //! - [`study`]: the 900-trial study, its SQLite store, resumable and shardable (SPEC 10).
 //! - [`analysis`]: survivors, mass fractions, vestigial legs, contact loads, gaits, gradient map.
 //! - [`report`]: figures, tables, the HTML page and animations (SPEC 11–12).
+//! - [`league`]: every optimisation method on the same starts and budget, a table and a figure.
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod league;
 pub mod math;
 pub mod model;
 pub mod optimize;

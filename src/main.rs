@@ -25,6 +25,8 @@ enum Command {
     Study(cli::study::StudyArgs),
     /// Combine study stores (e.g. the shards of one study) into one.
     Merge(cli::study::MergeArgs),
+    /// Run every optimisation method on the same starts and budget; write a table and a figure.
+    League(cli::league::LeagueArgs),
     /// Analyse a study store: figures (PNG, SVG), tables (CSV, summary.md) and one self-contained index.html.
     Report(cli::report::ReportArgs),
     /// Animate one run as a GIF: a stored trial (--db, --trial) or a design (--design, --gravity, --force-cap).
@@ -55,6 +57,7 @@ fn main() {
         Command::Optimize(args) => cli::study::optimize(args),
         Command::Study(args) => cli::study::study(args),
         Command::Merge(args) => cli::study::merge(args),
+        Command::League(args) => cli::league::league(args),
         Command::Report(args) => cli::report::report(args),
         Command::Animate(args) => cli::report::animate(args),
     };

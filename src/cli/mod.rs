@@ -1,5 +1,6 @@
 //! Command handlers of the `spheropod` binary, one file per command family.
 
+pub mod league;
 pub mod report;
 pub mod simulate;
 pub mod study;

@@ -60,7 +60,7 @@ pub struct OptimizeArgs {
     /// adam (default, K = 300), sgd (the paper's protocol, K = 1000), random, cmaes or multistart.
     #[arg(long, value_name = "NAME", default_value = "adam", value_parser = parse_optimizer)]
     pub optimizer: OptimizerKind,
-    /// Budget in forward-pass equivalents (a loss + gradient costs 2.9); default K x 2.9.
+    /// Budget in forward-pass equivalents (a loss + gradient costs 2.24); default K x 2.24.
     #[arg(long, value_name = "FPE", value_parser = parse_budget)]
     pub budget: Option<f64>,
     /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best (evaluated).
@@ -112,7 +112,7 @@ pub struct StudyArgs {
     /// adam (default, K = 300), sgd (K = 1000), random, cmaes or multistart.
     #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
     pub optimizer: Option<OptimizerKind>,
-    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 2.9).
+    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 2.24).
     #[arg(long, value_name = "FPE", value_parser = parse_budget)]
     pub budget: Option<f64>,
     /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best.

@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 /// The constants of multi-start Adam.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct MultiStartParams {
     /// Share of the budget spent on the population (forward passes).
     pub sample_fraction: f64,
@@ -34,6 +35,25 @@ pub struct MultiStartParams {
 impl Default for MultiStartParams {
     fn default() -> Self {
         Self { sample_fraction: 0.4, chains: 4, step: 0.05, patience: 0, min_gain: 1e-3 }
+    }
+}
+
+impl MultiStartParams {
+    /// Check the constants; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.sample_fraction.is_finite() && self.sample_fraction > 0.0 && self.sample_fraction <= 1.0) {
+            return Err(format!("sample_fraction must be in (0, 1], got {}", self.sample_fraction));
+        }
+        if self.chains == 0 {
+            return Err("chains must be at least 1".into());
+        }
+        if !(self.step.is_finite() && self.step > 0.0) {
+            return Err(format!("step must be positive, got {}", self.step));
+        }
+        if !(self.min_gain.is_finite() && self.min_gain >= 0.0) {
+            return Err(format!("min_gain must be >= 0, got {}", self.min_gain));
+        }
+        Ok(())
     }
 }
 

@@ -47,14 +47,18 @@ impl Calls {
 /// The price list of the budget, in forward passes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Cost {
-    /// One loss + gradient, in forward passes (measured: `cargo bench --bench gradient`, the
-    /// time of `loss_and_gradient_one_design` over `forward_with_metrics`).
+    /// One loss + gradient, in forward passes: the time of `sim::loss_and_gradient` over that
+    /// of `sim::evaluate`, the forward pass [`SimProblem`] uses.
     pub gradient: f64,
 }
 
 impl Cost {
-    /// The measured cost of a loss + gradient: 2.9 forward passes.
-    pub const GRADIENT: f64 = 2.9;
+    /// The measured cost of a loss + gradient: 2.24 forward passes. `cargo bench --bench
+    /// gradient` gives 1.41 ms for `loss_and_gradient_one_design` and 0.63 ms for
+    /// `forward_with_metrics` (`sim::evaluate`, README "Speed"), and the trial threads' CPU
+    /// time gives 2.1–2.2 (docs/LEAGUE.md). Against the loss-only forward pass (0.49 ms), which
+    /// the problem does not use, it would be 2.9.
+    pub const GRADIENT: f64 = 2.24;
     /// The measured price list.
     pub fn measured() -> Self {
         Self { gradient: Self::GRADIENT }

@@ -65,11 +65,13 @@ pub struct TrialSettings {
     /// `None`: `K` Adam iterations' worth, `iters × gradient_cost`. For Adam and SGD a budget
     /// sets `K = floor(budget / gradient_cost)`.
     pub budget: Option<f64>,
-    /// What one loss + gradient costs in forward passes (measured: 2.9).
+    /// What one loss + gradient costs in forward passes (measured: 2.24).
     pub gradient_cost: f64,
     /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
     /// or the best design they evaluated. The other methods always end at their best.
     pub final_design: FinalDesign,
+    /// The constants of multi-start Adam.
+    pub multistart: MultiStartParams,
 }
 
 impl TrialSettings {
@@ -89,6 +91,7 @@ impl TrialSettings {
             budget: None,
             gradient_cost: Cost::GRADIENT,
             final_design: FinalDesign::Last,
+            multistart: MultiStartParams::default(),
         }
     }
     /// The exploration schedule (over the descent's iterations).
@@ -139,7 +142,7 @@ impl TrialSettings {
                 Box::new(Cmaes::new(start, sd, Cmaes::generations_for((budget + 1e-9).floor() as usize), rng))
             }
             OptimizerKind::Multistart => {
-                Box::new(MultiStart::new(start, budget, &self.cost(), MultiStartParams::default(), rng))
+                Box::new(MultiStart::new(start, budget, &self.cost(), self.multistart, rng))
             }
         }
     }

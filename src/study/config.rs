@@ -8,6 +8,7 @@
 //! default (300 for Adam, 1000 for SGD).
 
 use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
+use crate::optimize::multistart::MultiStartParams;
 use crate::optimize::{Cost, FinalDesign, NoiseSchedule, OptimizerKind, TrialSettings, TrialSpec};
 use crate::sim::SurvivorCriteria;
 use serde::{Deserialize, Serialize};
@@ -48,6 +49,9 @@ pub struct StudyConfig {
     /// The other methods always end at the best design they evaluated.
     #[serde(default)]
     pub final_design: FinalDesign,
+    /// The constants of multi-start Adam (used when `optimizer = "multistart"`).
+    #[serde(default)]
+    pub multistart: MultiStartParams,
     /// Iterations `K` per trial.
     pub iters: usize,
     /// Horizon `T` in control steps (SPEC: 2000).
@@ -88,6 +92,7 @@ impl Default for StudyConfig {
             budget: None,
             gradient_cost: Cost::GRADIENT,
             final_design: FinalDesign::Last,
+            multistart: MultiStartParams::default(),
             iters: OptimizerKind::Adam.default_iters(),
             steps: crate::model::constants::STEPS,
             noise_sigma_0: NoiseSchedule::SIGMA_0,
@@ -123,6 +128,7 @@ struct ConfigFile {
     budget: Option<f64>,
     gradient_cost: Option<f64>,
     final_design: Option<FinalDesign>,
+    multistart: Option<MultiStartParams>,
     iters: Option<usize>,
     steps: Option<usize>,
     noise_sigma_0: Option<f64>,
@@ -192,6 +198,9 @@ impl StudyConfig {
             }
             if let Some(v) = f.final_design {
                 c.final_design = v;
+            }
+            if let Some(v) = f.multistart {
+                c.multistart = v;
             }
             iters = f.iters.or(iters);
             if let Some(v) = f.steps {
@@ -317,6 +326,7 @@ impl StudyConfig {
                 return Err(format!("grad_clip must be positive, got {c}"));
             }
         }
+        self.multistart.validate().map_err(|e| format!("multistart.{e}"))?;
         crate::sim::check_friction_time(self.friction_time).map_err(|e| format!("friction_time {e}"))?;
         if self.force_caps.is_empty() {
             return Err("force_caps must not be empty".into());
@@ -367,7 +377,7 @@ impl StudyConfig {
             "# spheropod study configuration (SPEC 9-10). Edit and pass back with --config FILE;\n\
              # any key may be left out (the built-in default is used) and flags override the file.\n\
              # optimizer: \"adam\" (K = 300 by default), \"sgd\" (K = 1000 by default), \"random\",\n\
-             # \"cmaes\" or \"multistart\"; budget = 870.0 gives every method that many forward-pass\n\
+             # \"cmaes\" or \"multistart\"; budget = 672.0 gives every method that many forward-pass\n\
              # equivalents per trial (a loss + gradient costs gradient_cost of them; absent: iters x gradient_cost).\n\
              # final_design: \"last\" (Adam's or SGD's last iterate, the paper's protocol) or \"best\".\n\
              # grad_clip = 1.0 would clip the gradient norm before each update (off by default).\n\n",
@@ -409,6 +419,7 @@ impl StudyConfig {
             budget: self.budget,
             gradient_cost: self.gradient_cost,
             final_design: self.final_design,
+            multistart: self.multistart,
         }
     }
 

@@ -1,0 +1,106 @@
+//! `spheropod league`: every method on the same starts and budget (one study store per
+//! method, resumable), then the table and the figure.
+
+use super::{parse_force_cap, parse_positive, CliResult, Failure};
+use clap::Args;
+use spheropod::league::{write_outputs, League};
+use spheropod::optimize::OptimizerKind;
+use spheropod::study::runner::{run_study, Quiet, RunOptions};
+use spheropod::study::store::Store;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+/// Arguments of `spheropod league`.
+#[derive(Args, Debug)]
+pub struct LeagueArgs {
+    /// Methods, comma-separated (default: adam,sgd,random,cmaes,multistart).
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = |s: &str| s.parse::<OptimizerKind>())]
+    pub methods: Option<Vec<OptimizerKind>>,
+    /// Environments (default: the reduced study, moon,mars,g6.5,earth).
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    pub envs: Option<Vec<String>>,
+    /// Force caps (default: 30,60).
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse_force_cap)]
+    pub caps: Option<Vec<f64>>,
+    /// Seeds per environment and force cap (default 16).
+    #[arg(long, value_name = "N", value_parser = parse_positive)]
+    pub seeds: Option<usize>,
+    /// Budget per trial, forward-pass equivalents (default 672 = 300 Adam iterations at 2.24).
+    #[arg(long, value_name = "FPE", value_parser = super::study::parse_budget)]
+    pub budget: Option<f64>,
+    /// The study seed of the league's starts (default 1; the tuning used 2 and 3).
+    #[arg(long, value_name = "S")]
+    pub study_seed: Option<u64>,
+    /// Control steps per rollout (default SPEC's 2000).
+    #[arg(long, value_name = "T", value_parser = parse_positive)]
+    pub steps: Option<usize>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "J", value_parser = parse_positive)]
+    pub jobs: Option<usize>,
+    /// Directory of the stores, one per method, `<method>.sqlite` (default results/league).
+    #[arg(long, value_name = "DIR", default_value = "results/league")]
+    pub dir: PathBuf,
+    /// Directory of the table and the figure (default: the stores' directory).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// `spheropod league`.
+pub fn league(args: LeagueArgs) -> CliResult {
+    let mut l = League::reduced();
+    if let Some(m) = args.methods {
+        l.methods = m;
+    }
+    if let Some(e) = args.envs {
+        l.envs = e;
+    }
+    if let Some(c) = args.caps {
+        l.caps = c;
+    }
+    if let Some(n) = args.seeds {
+        l.seeds = n;
+    }
+    if let Some(b) = args.budget {
+        l.budget = b;
+    }
+    if let Some(s) = args.study_seed {
+        l.study_seed = s;
+    }
+    l.steps = args.steps;
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let stop = AtomicBool::new(false);
+    let mut all = Vec::new();
+    for &m in &l.methods {
+        let config = l.config(m).map_err(Failure)?;
+        let path = League::store_path(&args.dir, m);
+        let mut store = Store::open_for_study(&path, &config, None).map_err(|e| Failure(e.to_string()))?;
+        let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop }, &mut Quiet).map_err(|e| Failure(e.to_string()))?;
+        eprintln!(
+            "league: {m}: {} trials ({} run now, {} already there) in {:.1} s -> {}",
+            r.planned,
+            r.ran,
+            r.already,
+            r.wall.as_secs_f64(),
+            path.display()
+        );
+        all.push((m.name().to_string(), store.records().map_err(|e| Failure(e.to_string()))?));
+    }
+    let out = args.out.unwrap_or(args.dir.clone());
+    let header = format!(
+        "League: {} on {} at {} N/kg, {} seeds, study seed {}, budget {} forward-pass equivalents per trial \
+         (a loss + gradient counts {} of them), horizon T = {}.",
+        l.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", "),
+        l.envs.join(", "),
+        l.caps.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(" and "),
+        l.seeds,
+        l.study_seed,
+        l.budget,
+        spheropod::optimize::Cost::GRADIENT,
+        l.steps.unwrap_or(spheropod::model::constants::STEPS),
+    );
+    let files = write_outputs(&out, &all, l.budget, &header).map_err(Failure)?;
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}

@@ -50,6 +50,7 @@ fn main() {
                 step: p[2],
                 patience: p[3] as usize,
                 min_gain: p[4],
+                phase_trials: p.get(5).copied().unwrap_or(0.0) as usize,
             };
             s
         } else {

@@ -87,7 +87,7 @@ fn multistart_refines_the_best_samples() {
     let budget = 600.0;
     let mut m = MultiStart::new(start(), budget, &Cost::measured(), MultiStartParams::default(), rng(3));
     let out = run(&mut m, &mut p, budget);
-    let samples = out.calls.forward;
+    let samples = out.calls.forward + 1; // the start (with its gradient), then the population
     let sampled_best = out.losses[..samples].iter().cloned().fold(f64::INFINITY, f64::min);
     assert!(out.calls.gradient > 0);
     assert!(out.best.unwrap().0 < 1e-2 * sampled_best, "{} vs {sampled_best}", out.best.unwrap().0);

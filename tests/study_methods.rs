@@ -70,13 +70,22 @@ fn every_method_is_deterministic_across_jobs_and_shards() {
 fn all_methods_start_from_the_same_design() {
     let dir = tempfile::tempdir().unwrap();
     let mut starts = Vec::new();
+    let mut first_gradients = Vec::new();
     for m in OptimizerKind::ALL {
         let db = dir.path().join(format!("{}.sqlite", m.name()));
         small_study(&db, &["--optimizer", m.name(), "--budget", "10", "--shard", "1/4"]);
         let rs = Store::open_read_only(&db).unwrap().records().unwrap();
         starts.push(rs.iter().map(|r| r.initial_raw.map(f64::to_bits)).collect::<Vec<_>>());
+        first_gradients.push((m, rs.iter().map(|r| r.first_grad_theta.map(f64::to_bits)).collect::<Vec<_>>()));
     }
     assert!(starts.windows(2).all(|w| w[0] == w[1]));
+    // Adam, SGD and multi-start Adam all take their first gradient at the start (Fig. 5).
+    let adam = &first_gradients[0].1;
+    for (m, g) in &first_gradients {
+        if !matches!(m, OptimizerKind::Random | OptimizerKind::Cmaes) {
+            assert_eq!(g, adam, "{m}");
+        }
+    }
 }
 
 #[test]

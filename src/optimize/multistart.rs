@@ -1,13 +1,17 @@
-//! Multi-start Adam ("memetic" in the words): draw a population from SPEC 9's start
-//! distribution (forward passes only), keep the best few, and refine them with Adam in
-//! lockstep (one batch of gradients per iteration), restarting a chain whose loss has stopped
-//! improving from the next-best unrefined sample. The result is the best design evaluated.
+//! Multi-start Adam (a memetic scheme): evaluate the trial's start with its gradient (so the
+//! study's first-iteration gradient map is still at the random start), draw a population from
+//! SPEC 9's start distribution (forward passes only), keep the best few, and refine them with
+//! Adam in lockstep (one batch of gradients per iteration, no exploration noise), optionally
+//! restarting a chain whose loss has stopped improving from the next-best unrefined sample, or
+//! screening random phases for each chain's morphology first. The result is the best design
+//! evaluated.
 //!
 //! Gradient-informed (the refinement follows the exact gradient) and global (the population
 //! covers the start distribution, and restarts leave plateaus). The constants of
 //! [`MultiStartParams::default`] were chosen from measurements on study seeds other than the
 //! league's (docs/LEAGUE.md).
 
+use crate::model::design::N_MORPHOLOGY;
 use crate::optimize::method::{Ask, Method, Tell};
 use crate::optimize::optimizer::{Adam, Optimizer};
 use crate::optimize::problem::{Cost, Point};
@@ -30,11 +34,15 @@ pub struct MultiStartParams {
     pub patience: usize,
     /// The improvement that resets the patience counter.
     pub min_gain: f64,
+    /// Before refining, each chain's start keeps its morphology and tries this many phase
+    /// triples drawn from `U(0, 2 pi)³` (forward passes, paid from the refinement's share);
+    /// the best of them and the start is refined (0: off).
+    pub phase_trials: usize,
 }
 
 impl Default for MultiStartParams {
     fn default() -> Self {
-        Self { sample_fraction: 0.4, chains: 4, step: 0.05, patience: 0, min_gain: 1e-3 }
+        Self { sample_fraction: 0.6, chains: 2, step: 0.05, patience: 0, min_gain: 1e-3, phase_trials: 0 }
     }
 }
 
@@ -49,6 +57,9 @@ impl MultiStartParams {
         }
         if !(self.step.is_finite() && self.step > 0.0) {
             return Err(format!("step must be positive, got {}", self.step));
+        }
+        if self.phase_trials > 100_000 {
+            return Err(format!("phase_trials must be at most 100000, got {}", self.phase_trials));
         }
         if !(self.min_gain.is_finite() && self.min_gain >= 0.0) {
             return Err(format!("min_gain must be >= 0, got {}", self.min_gain));
@@ -73,6 +84,8 @@ pub struct MultiStart {
     sampled: bool,
     next_sample: usize,
     chains: Vec<Chain>,
+    /// Phase screening: `(chain, candidates asked)` while it runs.
+    screened: bool,
     iterations: usize,
     done_iterations: usize,
     rng: ChaCha8Rng,
@@ -89,9 +102,12 @@ impl MultiStart {
     pub fn new(start: Point, budget: f64, cost: &Cost, params: MultiStartParams, rng: ChaCha8Rng) -> Self {
         let chains = params.chains.max(1);
         let to_sample = ((budget * params.sample_fraction).floor() as usize).max(chains);
-        let left = (budget - to_sample as f64).max(0.0);
+        let screen = params.phase_trials * chains;
+        // The start is evaluated with its gradient (the study's first-iteration gradient map),
+        // the other samples forward only.
+        let left = (budget - (to_sample - 1) as f64 - cost.gradient - screen as f64).max(0.0);
         let iterations = (left / (cost.gradient * chains as f64) + 1e-9).floor() as usize;
-        let planned = to_sample.div_ceil(Self::BATCH) + iterations;
+        let planned = 1 + (to_sample - 1).div_ceil(Self::BATCH) + usize::from(screen > 0) + iterations;
         Self {
             params: MultiStartParams { chains, ..params },
             start: Some(start),
@@ -100,6 +116,7 @@ impl MultiStart {
             sampled: false,
             next_sample: 0,
             chains: Vec::new(),
+            screened: params.phase_trials == 0,
             iterations,
             done_iterations: 0,
             rng,
@@ -124,15 +141,12 @@ impl MultiStart {
 
 impl Method for MultiStart {
     fn ask(&mut self) -> Option<Ask> {
+        if let Some(s) = self.start.take() {
+            return Some(Ask::Gradients(vec![s]));
+        }
         if self.samples.len() < self.to_sample {
             let n = (self.to_sample - self.samples.len()).min(Self::BATCH);
-            let mut points = Vec::with_capacity(n);
-            for _ in 0..n {
-                points.push(match self.start.take() {
-                    Some(s) => s,
-                    None => initial_raw(&mut self.rng),
-                });
-            }
+            let points = (0..n).map(|_| initial_raw(&mut self.rng)).collect();
             return Some(Ask::Losses(points));
         }
         if !self.sampled {
@@ -145,6 +159,21 @@ impl Method for MultiStart {
                     None => break,
                 }
             }
+        }
+        if !self.screened && !self.chains.is_empty() {
+            // One batch: for every chain, its start's morphology with fresh phases.
+            let phase = rand::distr::Uniform::new(0.0, std::f64::consts::TAU).expect("valid range");
+            let mut points = Vec::with_capacity(self.params.phase_trials * self.chains.len());
+            for c in &self.chains {
+                for _ in 0..self.params.phase_trials {
+                    let mut u = c.u;
+                    for x in u.iter_mut().skip(N_MORPHOLOGY) {
+                        *x = rand::distr::Distribution::sample(&phase, &mut self.rng);
+                    }
+                    points.push(u);
+                }
+            }
+            return Some(Ask::Losses(points));
         }
         if self.done_iterations >= self.iterations || self.chains.is_empty() {
             return None;
@@ -160,10 +189,26 @@ impl Method for MultiStart {
             }
         }
         match told {
-            Tell::Losses(losses) => {
+            Tell::Losses(losses) if !self.sampled => {
                 for (l, p) in losses.iter().zip(points) {
                     self.samples.push((*l, *p));
                 }
+            }
+            Tell::Losses(losses) => {
+                // The phase screen: each chain moves to its best candidate if it beats the start.
+                self.screened = true;
+                let k = self.params.phase_trials;
+                for (i, c) in self.chains.iter_mut().enumerate() {
+                    for j in i * k..(i + 1) * k {
+                        if losses[j].is_finite() && losses[j] < c.best {
+                            c.best = losses[j];
+                            c.u = points[j];
+                        }
+                    }
+                }
+            }
+            Tell::Gradients(results) if !self.sampled => {
+                self.samples.push((results[0].0, points[0]));
             }
             Tell::Gradients(results) => {
                 self.done_iterations += 1;

@@ -248,7 +248,7 @@ pub fn draw_curves<DB: DrawingBackend>(
     let (title, rest) = root.split_vertically(56);
     title
         .draw(&Text::new(
-            format!("Best-so-far loss vs budget (mean over seeds; budget {budget:.0} forward-pass equivalents per trial)"),
+            format!("Best loss evaluated so far vs budget spent (mean over seeds; {budget:.0} forward-pass equivalents per trial)"),
             (16, 14),
             (FAMILY, 24.0, FontStyle::Bold).into_font().color(&BLACK),
         ))
@@ -270,9 +270,9 @@ pub fn draw_curves<DB: DrawingBackend>(
             lines.push((i, m.clone(), pts));
         }
         let ys: Vec<f64> = lines.iter().flat_map(|l| l.2.iter().map(|p| p.1)).filter(|y| y.is_finite()).collect();
-        // The y range: from the lowest mean to the typical level after a tenth of the budget.
+        // The y range: from the lowest mean to the highest level after 5% of the budget.
         let lo = ys.iter().cloned().fold(f64::INFINITY, f64::min);
-        let tenth: Vec<f64> = lines.iter().filter_map(|l| l.2.iter().find(|p| p.0 >= budget * 0.1).map(|p| p.1)).collect();
+        let tenth: Vec<f64> = lines.iter().filter_map(|l| l.2.iter().find(|p| p.0 >= budget * 0.05).map(|p| p.1)).collect();
         let hi = tenth.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo { (lo, hi) } else { (-1.0, 1.0) };
         let pad = 0.08 * (hi - lo);
@@ -293,12 +293,14 @@ pub fn draw_curves<DB: DrawingBackend>(
             .axis_desc_style((FAMILY, 13).into_font())
             .y_label_formatter(&|v| format!("{v:.2}"))
             .x_label_formatter(&|v| format!("{v:.0}"))
-            .light_line_style(RGBColor(235, 235, 235))
+            .max_light_lines(1)
+            .light_line_style(RGBColor(240, 240, 240))
             .draw()
             .map_err(err)?;
         for (i, _, pts) in &lines {
-            let clipped: Vec<(f64, f64)> = pts.iter().map(|&(x, y)| (x, y.min(hi + pad))).collect();
-            chart.draw_series(LineSeries::new(clipped, method_color(*i).stroke_width(3))).map_err(err)?;
+            // Above the panel's range the line is left out (it enters from the top), not clamped.
+            let inside: Vec<(f64, f64)> = pts.iter().copied().skip_while(|&(_, y)| y > hi + pad).collect();
+            chart.draw_series(LineSeries::new(inside, method_color(*i).stroke_width(3))).map_err(err)?;
         }
     }
     for (i, (m, _)) in records.iter().enumerate() {

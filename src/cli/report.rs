@@ -100,7 +100,14 @@ pub fn report(args: ReportArgs) -> CliResult {
         ("made by".to_string(), store.code_version().to_string()),
         ("store created".to_string(), info.created_at.clone()),
         ("report made by".to_string(), code_version()),
-        ("optimizer".to_string(), format!("{}, K = {} iterations, T = {} steps", config.optimizer, config.iters, config.steps)),
+        ("optimizer".to_string(), {
+            let s = config.trial_settings();
+            if config.optimizer.is_descent() {
+                format!("{}, K = {} iterations, T = {} steps, final design: {} iterate", config.optimizer, s.descent_iters(), config.steps, s.final_design.name())
+            } else {
+                format!("{}, budget {} forward-pass equivalents per trial, T = {} steps", config.optimizer, s.budget_fpe(), config.steps)
+            }
+        }),
     ];
     if let Some(shard) = info.shard {
         provenance.push(("shard".to_string(), format!("this store holds shard {shard} of the study")));

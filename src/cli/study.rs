@@ -261,9 +261,11 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
                 TrialStatus::Done => format!("not a survivor: {}", doc["survivor_reasons"].as_array().map(|r| r.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join("; ")).unwrap_or_default()),
             };
             println!(
-                "{} g={} a_max={} seed {} {} K={} T={}: loss {first:.4} -> {:.4}, d_x {:.3} m, {verdict}; {} skipped updates; wrote {}",
-                spec.environment, spec.gravity, spec.force_cap, spec.seed, settings.optimizer, iters, settings.steps,
-                record.final_loss, record.terms.d_x, record.skipped_updates, out.display()
+                "{} g={} a_max={} seed {} {} {} T={}: loss {first:.4} -> {:.4} ({} design), d_x {:.3} m, {verdict}; {} skipped updates; {:.0} of {} forward-pass equivalents; wrote {}",
+                spec.environment, spec.gravity, spec.force_cap, spec.seed, settings.optimizer,
+                if settings.optimizer.is_descent() { format!("K={}", settings.descent_iters()) } else { "-".to_string() },
+                settings.steps, record.final_loss, record.final_design, record.terms.d_x, record.skipped_updates,
+                record.budget_spent, settings.budget_fpe(), out.display()
             );
         }
         None => println!("{text}"),

@@ -381,13 +381,20 @@ pub fn study(args: StudyArgs) -> CliResult {
     };
     let already = store.summary().map_err(|e| Failure(e.to_string()))?;
     eprintln!(
-        "study: {} trials ({} environments x {} force caps{}), {} K={} T={}; {} stored already, {} to run on {} threads -> {}",
+        "study: {} trials ({} environments x {} force caps{}), {} {} T={}; {} stored already, {} to run on {} threads -> {}",
         share,
         config.environments.len(),
         config.force_caps.len(),
         args.shard.map(|s| format!(", shard {s}")).unwrap_or_default(),
         config.optimizer,
-        config.iters,
+        {
+            let s = config.trial_settings();
+            if config.optimizer.is_descent() {
+                format!("K={}", s.descent_iters())
+            } else {
+                format!("budget {} forward-pass equivalents", s.budget_fpe())
+            }
+        },
         config.steps,
         already.done + already.failed,
         share.saturating_sub(already.done + already.failed),

@@ -64,7 +64,8 @@ pub struct RunReport {
     pub interrupted: bool,
     /// Wall time of this run.
     pub wall: Duration,
-    /// Trial-iterations run now (`ran · K`).
+    /// Trial-iterations run now (`ran · K`; for a method that is not a descent, its budget in
+    /// loss + gradient evaluations).
     pub trial_iterations: usize,
 }
 
@@ -198,7 +199,8 @@ pub fn run_study_with(
         summary,
         interrupted: already + ran < planned,
         wall: started.elapsed(),
-        trial_iterations: ran * config.iters,
+        // Adam's or SGD's K; for the other methods their budget in Adam iterations (loss + gradient).
+        trial_iterations: ran * (settings.budget_fpe() / settings.gradient_cost + 1e-9).floor() as usize,
     })
 }
 

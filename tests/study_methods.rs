@@ -1,5 +1,5 @@
 //! Every method through the real binary: `--jobs 1` = `--jobs 2`, three shards merged = one
-//! run; what the store records (method, final design, calls, budget spent, CPU time, the
+//! run, a partial store resumed = one run; what the store records (method, final design, calls, budget spent, CPU time, the
 //! best-so-far curve); the migration of a version-1 store; and `spheropod league`.
 
 mod study_support;
@@ -32,6 +32,13 @@ fn every_method_is_deterministic_across_jobs_and_shards() {
         args.extend(shards);
         run_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
         assert_eq!(rows(&merged), rows(&one), "{name}: merged shards = one run");
+        // Resuming: a store holding one shard's trials, finished by the study, = one run.
+        let partial = dir.path().join(format!("{name}-partial.sqlite"));
+        run_ok(&["merge", partial.to_str().unwrap(), &dir.path().join(format!("{name}-shard2.sqlite")).to_string_lossy()]);
+        assert_eq!(count(&partial), 4);
+        let again = small_study(&partial, &flags);
+        assert!(String::from_utf8_lossy(&again.stdout).contains("8 run now"), "{name}");
+        assert_eq!(rows(&partial), rows(&one), "{name}: resumed = one run");
 
         let records = Store::open_read_only(&one).unwrap().records().unwrap();
         assert_eq!(records.len(), 12);

@@ -54,6 +54,7 @@ fn every_method_is_deterministic_across_jobs_and_shards() {
             match m {
                 OptimizerKind::Adam | OptimizerKind::Sgd => {
                     assert_eq!((r.forward_calls, r.gradient_calls), (0, 13), "{name}: K = floor(30 / 2.24)");
+                    assert_eq!((r.iters, r.loss_curve.len()), (13, 13), "{name}: the stored K is the one run");
                     assert_eq!(r.final_design, "last");
                 }
                 _ => {

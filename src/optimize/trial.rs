@@ -253,7 +253,7 @@ impl Progress {
             force_cap: spec.force_cap,
             seed: spec.seed,
             optimizer: settings.optimizer.name().to_string(),
-            iters: settings.iters,
+            iters: if settings.optimizer.is_descent() { settings.descent_iters() } else { settings.iters },
             steps: settings.steps,
             status,
             initial_raw: self.initial,

@@ -30,7 +30,8 @@ pub struct TrialRecord {
     pub seed: u64,
     /// The method: `adam`, `sgd`, `random`, `cmaes` or `multistart`.
     pub optimizer: String,
-    /// Iterations `K`.
+    /// Iterations `K` (Adam, SGD: the iterations run, `floor(budget / gradient_cost)` under a
+    /// budget; the other methods: the configuration's `iters`).
     pub iters: usize,
     /// Horizon `T` (control steps).
     pub steps: usize,

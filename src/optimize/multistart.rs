@@ -1,0 +1,247 @@
+//! Multi-start Adam (a memetic scheme): evaluate the trial's start with its gradient (so the
+//! study's first-iteration gradient map is still at the random start), draw a population from
+//! SPEC 9's start distribution (forward passes only), keep the best few, and refine them with
+//! Adam in lockstep (one batch of gradients per iteration, no exploration noise), optionally
+//! restarting a chain whose loss has stopped improving from the next-best unrefined sample, or
+//! screening random phases for each chain's morphology first. The result is the best design
+//! evaluated.
+//!
+//! Gradient-informed (the refinement follows the exact gradient) and global (the population
+//! covers the start distribution, and restarts leave plateaus). The constants of
+//! [`MultiStartParams::default`] were chosen from measurements on study seeds other than the
+//! league's (docs/LEAGUE.md).
+
+use crate::model::design::N_MORPHOLOGY;
+use crate::optimize::method::{Ask, Method, Tell};
+use crate::optimize::optimizer::{Adam, Optimizer};
+use crate::optimize::problem::{Cost, Point};
+use crate::optimize::trial::initial_raw;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// The constants of multi-start Adam.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MultiStartParams {
+    /// Share of the budget spent on the population (forward passes).
+    pub sample_fraction: f64,
+    /// Chains refined at once (one gradient batch of this size per iteration).
+    pub chains: usize,
+    /// Adam's step size in the refinement.
+    pub step: f64,
+    /// A chain whose best loss has not improved by `min_gain` in this many iterations is
+    /// restarted from the next-best unrefined sample (0: never).
+    pub patience: usize,
+    /// The improvement that resets the patience counter.
+    pub min_gain: f64,
+    /// Before refining, each chain's start keeps its morphology and tries this many phase
+    /// triples drawn from `U(0, 2 pi)³` (forward passes, paid from the refinement's share);
+    /// the best of them and the start is refined (0: off).
+    pub phase_trials: usize,
+}
+
+impl Default for MultiStartParams {
+    fn default() -> Self {
+        Self { sample_fraction: 0.6, chains: 2, step: 0.05, patience: 0, min_gain: 1e-3, phase_trials: 0 }
+    }
+}
+
+impl MultiStartParams {
+    /// Check the constants; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.sample_fraction.is_finite() && self.sample_fraction > 0.0 && self.sample_fraction <= 1.0) {
+            return Err(format!("sample_fraction must be in (0, 1], got {}", self.sample_fraction));
+        }
+        if self.chains == 0 {
+            return Err("chains must be at least 1".into());
+        }
+        if !(self.step.is_finite() && self.step > 0.0) {
+            return Err(format!("step must be positive, got {}", self.step));
+        }
+        if self.phase_trials > 100_000 {
+            return Err(format!("phase_trials must be at most 100000, got {}", self.phase_trials));
+        }
+        if !(self.min_gain.is_finite() && self.min_gain >= 0.0) {
+            return Err(format!("min_gain must be >= 0, got {}", self.min_gain));
+        }
+        Ok(())
+    }
+}
+
+struct Chain {
+    u: Point,
+    adam: Adam,
+    best: f64,
+    since: usize,
+}
+
+/// Multi-start Adam.
+pub struct MultiStart {
+    params: MultiStartParams,
+    start: Option<Point>,
+    to_sample: usize,
+    samples: Vec<(f64, Point)>,
+    sampled: bool,
+    next_sample: usize,
+    chains: Vec<Chain>,
+    /// Phase screening: `(chain, candidates asked)` while it runs.
+    screened: bool,
+    iterations: usize,
+    done_iterations: usize,
+    rng: ChaCha8Rng,
+    best: Option<(f64, Point)>,
+    fallback: Point,
+    planned: usize,
+}
+
+impl MultiStart {
+    /// Points per population ask.
+    pub const BATCH: usize = 8;
+
+    /// Multi-start Adam from the trial's `start` within `budget` forward-pass equivalents.
+    pub fn new(start: Point, budget: f64, cost: &Cost, params: MultiStartParams, rng: ChaCha8Rng) -> Self {
+        let chains = params.chains.max(1);
+        let to_sample = ((budget * params.sample_fraction).floor() as usize).max(chains);
+        let screen = params.phase_trials * chains;
+        // The start is evaluated with its gradient (the study's first-iteration gradient map),
+        // the other samples forward only.
+        let left = (budget - (to_sample - 1) as f64 - cost.gradient - screen as f64).max(0.0);
+        let iterations = (left / (cost.gradient * chains as f64) + 1e-9).floor() as usize;
+        let planned = 1 + (to_sample - 1).div_ceil(Self::BATCH) + usize::from(screen > 0) + iterations;
+        Self {
+            params: MultiStartParams { chains, ..params },
+            start: Some(start),
+            to_sample,
+            samples: Vec::new(),
+            sampled: false,
+            next_sample: 0,
+            chains: Vec::new(),
+            screened: params.phase_trials == 0,
+            iterations,
+            done_iterations: 0,
+            rng,
+            best: None,
+            fallback: start,
+            planned,
+        }
+    }
+
+    fn adam(&self) -> Adam {
+        let mut a = Adam::spec();
+        a.step_size = self.params.step;
+        a
+    }
+
+    fn chain_from_next_sample(&mut self) -> Option<Chain> {
+        let (l, u) = *self.samples.get(self.next_sample)?;
+        self.next_sample += 1;
+        Some(Chain { u, adam: self.adam(), best: l, since: 0 })
+    }
+}
+
+impl Method for MultiStart {
+    fn ask(&mut self) -> Option<Ask> {
+        if let Some(s) = self.start.take() {
+            return Some(Ask::Gradients(vec![s]));
+        }
+        if self.samples.len() < self.to_sample {
+            let n = (self.to_sample - self.samples.len()).min(Self::BATCH);
+            let points = (0..n).map(|_| initial_raw(&mut self.rng)).collect();
+            return Some(Ask::Losses(points));
+        }
+        if !self.sampled {
+            self.sampled = true;
+            let key = |l: f64| if l.is_nan() { f64::INFINITY } else { l };
+            self.samples.sort_by(|a, b| key(a.0).total_cmp(&key(b.0)));
+            for _ in 0..self.params.chains {
+                match self.chain_from_next_sample() {
+                    Some(c) => self.chains.push(c),
+                    None => break,
+                }
+            }
+        }
+        if !self.screened && !self.chains.is_empty() {
+            // One batch: for every chain, its start's morphology with fresh phases.
+            let phase = rand::distr::Uniform::new(0.0, std::f64::consts::TAU).expect("valid range");
+            let mut points = Vec::with_capacity(self.params.phase_trials * self.chains.len());
+            for c in &self.chains {
+                for _ in 0..self.params.phase_trials {
+                    let mut u = c.u;
+                    for x in u.iter_mut().skip(N_MORPHOLOGY) {
+                        *x = rand::distr::Distribution::sample(&phase, &mut self.rng);
+                    }
+                    points.push(u);
+                }
+            }
+            return Some(Ask::Losses(points));
+        }
+        if self.done_iterations >= self.iterations || self.chains.is_empty() {
+            return None;
+        }
+        Some(Ask::Gradients(self.chains.iter().map(|c| c.u).collect()))
+    }
+
+    fn tell(&mut self, points: &[Point], told: Tell<'_>) {
+        for (i, p) in points.iter().enumerate() {
+            let l = told.loss(i);
+            if l.is_finite() && self.best.is_none_or(|(b, _)| l < b) {
+                self.best = Some((l, *p));
+            }
+        }
+        match told {
+            Tell::Losses(losses) if !self.sampled => {
+                for (l, p) in losses.iter().zip(points) {
+                    self.samples.push((*l, *p));
+                }
+            }
+            Tell::Losses(losses) => {
+                // The phase screen: each chain moves to its best candidate if it beats the start.
+                self.screened = true;
+                let k = self.params.phase_trials;
+                for (i, c) in self.chains.iter_mut().enumerate() {
+                    for j in i * k..(i + 1) * k {
+                        if losses[j].is_finite() && losses[j] < c.best {
+                            c.best = losses[j];
+                            c.u = points[j];
+                        }
+                    }
+                }
+            }
+            Tell::Gradients(results) if !self.sampled => {
+                self.samples.push((results[0].0, points[0]));
+            }
+            Tell::Gradients(results) => {
+                self.done_iterations += 1;
+                for i in 0..self.chains.len() {
+                    let (loss, g) = &results[i];
+                    let restart = {
+                        let c = &mut self.chains[i];
+                        if loss.is_finite() && *loss < c.best - self.params.min_gain {
+                            c.best = *loss;
+                            c.since = 0;
+                        } else {
+                            c.since += 1;
+                        }
+                        if g.raw.iter().all(|x| x.is_finite()) {
+                            c.adam.step(&mut c.u, &g.raw);
+                        }
+                        self.params.patience > 0 && c.since >= self.params.patience
+                    };
+                    if restart {
+                        if let Some(fresh) = self.chain_from_next_sample() {
+                            self.chains[i] = fresh;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn current(&self) -> Point {
+        self.best.map_or(self.fallback, |b| b.1)
+    }
+
+    fn planned_asks(&self) -> usize {
+        self.planned
+    }
+}

@@ -8,7 +8,8 @@
 //!
 //! - [`model`]: constants, the design vector and its reparameterisation, the mass model,
 //!   the environments (SPEC 1–3, 10).
-//! - [`sim`]: the differentiable simulator and its exact reverse pass (SPEC 4–8).
+//! - [`sim`]: the differentiable simulator and its exact reverse pass (SPEC 4–8), scalar and in
+//!   SIMD lanes ([`simd`]).
 //! - [`optimize`]: one trial of co-optimisation: Adam or the paper's SGD (SPEC 9), random
 //!   search, CMA-ES or multi-start Adam, behind one ask/tell trait and a batch problem.
 //! - [`study`]: the 900-trial study, its SQLite store, resumable and shardable (SPEC 10).
@@ -24,4 +25,5 @@ pub mod model;
 pub mod optimize;
 pub mod report;
 pub mod sim;
+pub mod simd;
 pub mod study;

@@ -4,7 +4,8 @@
 
 mod study_support;
 
-use spheropod::optimize::{TrialSettings, TrialSpec};
+use spheropod::optimize::{Problem, TrialSettings, TrialSpec};
+use spheropod::sim::Engine;
 use spheropod::study::runner::{run_study_with, spec_trial, Quiet, RunOptions};
 use spheropod::study::{Store, StudyConfig, TrialStatus};
 use std::path::Path;
@@ -53,14 +54,14 @@ fn a_panicking_trial_is_stored_as_failed_and_the_study_goes_on() {
     config.environments.truncate(1);
     config.environments[0].seeds = 4;
     let mut store = Store::open_for_study(dir.path().join("s.sqlite"), &config, None).unwrap();
-    let boom = |spec: &TrialSpec, settings: &TrialSettings, stop: &AtomicBool| {
+    let boom = |spec: &TrialSpec, settings: &TrialSettings, stop: &AtomicBool, problem: &mut dyn Problem| {
         if spec.seed == 1 {
             panic!("injected fault");
         }
-        spec_trial(spec, settings, stop)
+        spec_trial(spec, settings, stop, problem)
     };
     let stop = AtomicBool::new(false);
-    let report = run_study_with(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop }, &mut Quiet, &boom).unwrap();
+    let report = run_study_with(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop, engine: Engine::default() }, &mut Quiet, &boom).unwrap();
     assert_eq!((report.ran, report.failed_now, report.interrupted), (4, 1, false));
     let records = store.records().unwrap();
     assert_eq!(records.len(), 4);

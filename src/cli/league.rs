@@ -13,6 +13,10 @@ use std::sync::atomic::AtomicBool;
 /// Arguments of `spheropod league`.
 #[derive(Args, Debug)]
 pub struct LeagueArgs {
+    /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
+    /// core) or scalar (one design at a time); both give the same numbers bit for bit.
+    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    pub engine: spheropod::sim::Engine,
     /// Methods, comma-separated (default: adam,sgd,random,cmaes,multistart).
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = |s: &str| s.parse::<OptimizerKind>())]
     pub methods: Option<Vec<OptimizerKind>>,
@@ -74,7 +78,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
         let config = l.config(m).map_err(Failure)?;
         let path = League::store_path(&args.dir, m);
         let mut store = Store::open_for_study(&path, &config, None).map_err(|e| Failure(e.to_string()))?;
-        let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop }, &mut Quiet).map_err(|e| Failure(e.to_string()))?;
+        let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet).map_err(|e| Failure(e.to_string()))?;
         eprintln!(
             "league: {m}: {} trials ({} run now, {} already there) in {:.1} s -> {}",
             r.planned,

@@ -7,7 +7,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use spheropod::model::constants::TOTAL_MASS;
 use spheropod::model::design::theta_of;
-use spheropod::optimize::{run_trial, FinalDesign, Iteration, OptimizerKind, TrialSettings, TrialSpec};
+use spheropod::optimize::{FinalDesign, Iteration, OptimizerKind, TrialSettings, TrialSpec};
 use spheropod::study::config::{environment_name_for, Overrides, Shard, StudyConfig};
 use spheropod::study::runner::{run_study, RunOptions, StudyProgress};
 use spheropod::study::store::{code_version, merge as merge_stores, Store, Summary};
@@ -48,6 +48,10 @@ fn parse_count(text: &str) -> Result<u64, String> {
 /// Arguments of `spheropod optimize`.
 #[derive(Args, Debug)]
 pub struct OptimizeArgs {
+    /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
+    /// core) or scalar (one design at a time); both give the same numbers bit for bit.
+    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    pub engine: spheropod::sim::Engine,
     /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
     #[arg(long, value_name = "G", value_parser = parse_gravity, allow_hyphen_values = true)]
     pub gravity: f64,
@@ -91,6 +95,10 @@ pub struct OptimizeArgs {
 /// Arguments of `spheropod study`.
 #[derive(Args, Debug)]
 pub struct StudyArgs {
+    /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
+    /// core) or scalar (one design at a time); both give the same numbers bit for bit.
+    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    pub engine: spheropod::sim::Engine,
     /// A TOML configuration (see --print-config); flags override it.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -247,7 +255,9 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
         bar.inc(1);
         ControlFlow::Continue(())
     };
-    let record = run_trial(&spec, &settings, &mut observer).map_err(|e| Failure(e.to_string()))?;
+    let mut problem = spheropod::optimize::SimProblem::with_engine(spec.scenario(&settings), args.engine);
+    let record = spheropod::optimize::trial::run_trial_on(&spec, &settings, &mut observer, &mut problem)
+        .map_err(|e| Failure(e.to_string()))?;
     bar.finish_and_clear();
     let doc = trial_json(&record, &settings);
     let text = serde_json::to_string_pretty(&doc).expect("JSON");
@@ -396,7 +406,7 @@ pub fn study(args: StudyArgs) -> CliResult {
     bar.set_style(spinner_style("[{elapsed_precise}] [{bar:30}] {pos}/{len} trials, {msg} (ETA {eta})"));
     bar.enable_steady_tick(Duration::from_millis(500));
     let mut progress = Bar { bar };
-    let options = RunOptions { jobs, shard: args.shard, stop: &stop };
+    let options = RunOptions { jobs, shard: args.shard, stop: &stop, engine: args.engine };
     let report = run_study(&mut store, &options, &mut progress).map_err(|e| Failure(e.to_string()))?;
     let s = report.summary;
     let rate = report.trial_iterations as f64 / report.wall.as_secs_f64().max(1e-9);

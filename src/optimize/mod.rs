@@ -15,6 +15,7 @@
 
 pub mod cmaes;
 pub mod descent;
+pub mod lockstep;
 pub mod method;
 pub mod multistart;
 pub mod noise;

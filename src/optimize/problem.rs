@@ -12,7 +12,8 @@
 
 use crate::model::design::N_PARAMS;
 use crate::model::Design;
-use crate::sim::{evaluate, loss_and_gradient, Gradient, Scenario};
+use crate::sim::batch::{loss_and_gradient_batch, loss_batch, Case, Engine};
+use crate::sim::{Gradient, Scenario};
 use serde::{Deserialize, Serialize};
 
 /// A raw design vector `u`.
@@ -26,6 +27,12 @@ pub trait Problem {
     fn loss_and_gradient_batch(&mut self, points: &[Point]) -> Vec<(f64, Gradient)>;
     /// The calls made so far.
     fn calls(&self) -> Calls;
+    /// CPU seconds spent on other threads evaluating for this problem (a lockstep group's
+    /// batcher, `optimize::lockstep`); a problem that evaluates on the caller's thread
+    /// returns 0, its time being the caller's.
+    fn cpu_seconds(&self) -> f64 {
+        0.0
+    }
 }
 
 /// Calls made to a problem: designs evaluated forward only, and with a gradient.
@@ -65,34 +72,37 @@ impl Cost {
     }
 }
 
-/// The simulator as a [`Problem`]: one scenario, a plain loop over `sim`'s scalar functions.
+/// The simulator as a [`Problem`]: one scenario, evaluated on the calling thread through an
+/// engine (`sim::batch`: the lanes take `W` points of a batch at once).
 #[derive(Debug, Clone)]
 pub struct SimProblem {
     scenario: Scenario,
+    engine: Engine,
     calls: Calls,
 }
 
 impl SimProblem {
-    /// The problem of one scenario.
+    /// The problem of one scenario, evaluated through the default engine (the lanes).
     pub fn new(scenario: Scenario) -> Self {
-        Self { scenario, calls: Calls::default() }
+        Self::with_engine(scenario, Engine::default())
+    }
+    /// The problem of one scenario, evaluated through `engine`.
+    pub fn with_engine(scenario: Scenario, engine: Engine) -> Self {
+        Self { scenario, engine, calls: Calls::default() }
+    }
+    fn cases(&self, points: &[Point]) -> Vec<Case> {
+        points.iter().map(|u| (Design { raw: *u }, self.scenario)).collect()
     }
 }
 
 impl Problem for SimProblem {
     fn loss_batch(&mut self, points: &[Point]) -> Vec<f64> {
         self.calls.forward += points.len();
-        points.iter().map(|u| evaluate(&Design { raw: *u }, &self.scenario).loss).collect()
+        loss_batch(self.engine, &self.cases(points)).into_iter().map(|t| t.loss()).collect()
     }
     fn loss_and_gradient_batch(&mut self, points: &[Point]) -> Vec<(f64, Gradient)> {
         self.calls.gradient += points.len();
-        points
-            .iter()
-            .map(|u| {
-                let (terms, g) = loss_and_gradient(&Design { raw: *u }, &self.scenario);
-                (terms.loss(), g)
-            })
-            .collect()
+        loss_and_gradient_batch(self.engine, &self.cases(points)).into_iter().map(|(t, g)| (t.loss(), g)).collect()
     }
     fn calls(&self) -> Calls {
         self.calls

@@ -326,17 +326,31 @@ pub fn run_trial(
     settings: &TrialSettings,
     observer: &mut dyn TrialObserver,
 ) -> Result<TrialRecord, Cancelled> {
+    run_trial_on(spec, settings, observer, &mut SimProblem::new(spec.scenario(settings)))
+}
+
+/// [`run_trial`] with its evaluations going to `problem`, which must evaluate the trial's
+/// scenario (`spec.scenario(settings)`): a [`SimProblem`] through a chosen engine, or a
+/// lockstep group's [`crate::optimize::lockstep::SharedProblem`]. The numbers are the same
+/// whichever evaluates them; the record's CPU seconds add the problem's
+/// [`Problem::cpu_seconds`] to this thread's.
+pub fn run_trial_on(
+    spec: &TrialSpec,
+    settings: &TrialSettings,
+    observer: &mut dyn TrialObserver,
+    problem: &mut dyn Problem,
+) -> Result<TrialRecord, Cancelled> {
     let started = Instant::now();
     let cpu_started = thread_cpu_seconds();
     let mut rng = spec.rng(settings);
     let initial = initial_raw(&mut rng);
     let mut progress = Progress { initial, raw: initial, outcome: Outcome::default(), cpu_started };
-    let outcome = catch_unwind(AssertUnwindSafe(|| optimise(spec, settings, observer, rng, &mut progress)));
+    let outcome = catch_unwind(AssertUnwindSafe(|| optimise(spec, settings, observer, rng, &mut progress, &mut *problem)));
     let seconds = started.elapsed().as_secs_f64();
     match outcome {
         Ok(Ok(mut record)) => {
             record.seconds = seconds;
-            record.cpu_seconds = (thread_cpu_seconds() - cpu_started).max(0.0);
+            record.cpu_seconds = (thread_cpu_seconds() - cpu_started).max(0.0) + problem.cpu_seconds();
             Ok(record)
         }
         Ok(Err(Cancelled)) => Err(Cancelled),
@@ -354,13 +368,13 @@ fn optimise(
     observer: &mut dyn TrialObserver,
     rng: ChaCha8Rng,
     p: &mut Progress,
+    problem: &mut dyn Problem,
 ) -> Result<TrialRecord, Cancelled> {
     let scenario = spec.scenario(settings);
     if let Err(e) = scenario.validate() {
         return Ok(p.record(spec, settings, TrialStatus::Failed(e), 0.0));
     }
     let mut method = settings.method(p.initial, rng);
-    let mut problem = SimProblem::new(scenario);
     let mut watch = |s: &Step<'_>| {
         let it = Iteration {
             k: s.k,
@@ -373,7 +387,7 @@ fn optimise(
         };
         observer.iteration(&it)
     };
-    let run = drive(method.as_mut(), &mut problem, &settings.cost(), settings.budget_fpe(), &mut watch, &mut p.outcome);
+    let run = drive(method.as_mut(), problem, &settings.cost(), settings.budget_fpe(), &mut watch, &mut p.outcome);
     p.raw = match (settings.effective_final_design(), p.outcome.best) {
         (FinalDesign::Best, Some((_, best))) => best,
         _ => p.outcome.last.unwrap_or(p.initial),

@@ -8,7 +8,10 @@
 //! (Ctrl-C) starts nothing new and cancels the trials in flight; finished rows stay.
 
 use crate::optimize::trial::{failed_record, panic_message};
-use crate::optimize::{run_trial, TrialSettings, TrialSpec};
+use crate::optimize::lockstep::Batcher;
+use crate::optimize::trial::run_trial_on;
+use crate::optimize::{Problem, SimProblem, TrialSettings, TrialSpec};
+use crate::sim::{lane_width, Engine};
 use crate::study::config::Shard;
 use crate::study::record::{TrialRecord, TrialStatus};
 use crate::study::store::{Store, StoreError, Summary, TrialKey};
@@ -27,6 +30,9 @@ pub struct RunOptions<'a> {
     pub shard: Option<Shard>,
     /// When set, start no new trial and cancel those in flight.
     pub stop: &'a AtomicBool,
+    /// The engine. With the lanes, each worker runs trials in lockstep groups of the lane
+    /// width (`optimize::lockstep`); every trial's numbers are the same either way.
+    pub engine: Engine,
 }
 
 /// Progress callbacks, all on the calling thread.
@@ -68,11 +74,18 @@ pub struct RunReport {
     pub trial_iterations: usize,
 }
 
-/// A function that runs one trial; `None` means it was cancelled through the stop flag.
-pub type TrialFn<'f> = dyn Fn(&TrialSpec, &TrialSettings, &AtomicBool) -> Option<TrialRecord> + Sync + 'f;
+/// A function that runs one trial with its evaluations going to the problem it is given (the
+/// trial's scenario); `None` means it was cancelled through the stop flag.
+pub type TrialFn<'f> =
+    dyn Fn(&TrialSpec, &TrialSettings, &AtomicBool, &mut dyn Problem) -> Option<TrialRecord> + Sync + 'f;
 
-/// The trial function of a real study: [`run_trial`], cancelled when `stop` is set.
-pub fn spec_trial(spec: &TrialSpec, settings: &TrialSettings, stop: &AtomicBool) -> Option<TrialRecord> {
+/// The trial function of a real study: [`run_trial_on`], cancelled when `stop` is set.
+pub fn spec_trial(
+    spec: &TrialSpec,
+    settings: &TrialSettings,
+    stop: &AtomicBool,
+    problem: &mut dyn Problem,
+) -> Option<TrialRecord> {
     let mut watch = |_: &crate::optimize::Iteration<'_>| {
         if stop.load(Ordering::Relaxed) {
             ControlFlow::Break(())
@@ -80,7 +93,7 @@ pub fn spec_trial(spec: &TrialSpec, settings: &TrialSettings, stop: &AtomicBool)
             ControlFlow::Continue(())
         }
     };
-    run_trial(spec, settings, &mut watch).ok()
+    run_trial_on(spec, settings, &mut watch, problem).ok()
 }
 
 /// Run the study the store holds (its configuration) into it, skipping stored trials.
@@ -120,6 +133,10 @@ pub fn run_study_with(
         .build()
         .map_err(|e| StoreError::Sqlite { path: store.path().to_path_buf(), detail: format!("cannot start {jobs} threads: {e}") })?;
     let next = AtomicUsize::new(0);
+    let group = match options.engine {
+        Engine::Lanes => lane_width(),
+        Engine::Scalar => 1,
+    };
     let stop = options.stop;
     let (tx, rx) = mpsc::channel::<TrialRecord>();
     let mut ran = 0;
@@ -141,17 +158,12 @@ pub fn run_study_with(
                         if stop.load(Ordering::Relaxed) || halt.load(Ordering::Relaxed) {
                             break;
                         }
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(spec) = pending.get(i) else { break };
-                        let record = match catch_unwind(AssertUnwindSafe(|| trial(spec, settings, stop))) {
-                            Ok(Some(r)) => r,
-                            Ok(None) => break,
-                            Err(payload) => {
-                                let why = format!("panicked: {}", panic_message(payload.as_ref()).replace('\n', " "));
-                                failed_record(spec, settings, why)
-                            }
-                        };
-                        if tx.send(record).is_err() {
+                        let first = next.fetch_add(group, Ordering::Relaxed);
+                        if first >= pending.len() {
+                            break;
+                        }
+                        let specs = &pending[first..(first + group).min(pending.len())];
+                        if !run_group(specs, settings, stop, options.engine, trial, &tx) {
                             break;
                         }
                     });
@@ -202,6 +214,58 @@ pub fn run_study_with(
     })
 }
 
+/// Run one group of trials and send each record as it finishes: a lone trial on this thread
+/// against a [`SimProblem`], or several in lockstep, one thread each, with this thread
+/// serving their evaluations ([`Batcher`]). A panic in `trial` becomes a failed record.
+/// Returns false once a trial was cancelled or the receiver is gone.
+fn run_group(
+    specs: &[TrialSpec],
+    settings: &TrialSettings,
+    stop: &AtomicBool,
+    engine: Engine,
+    trial: &TrialFn<'_>,
+    tx: &mpsc::Sender<TrialRecord>,
+) -> bool {
+    let one = |spec: &TrialSpec, problem: &mut dyn Problem| -> Option<TrialRecord> {
+        match catch_unwind(AssertUnwindSafe(|| trial(spec, settings, stop, problem))) {
+            Ok(record) => record,
+            Err(payload) => {
+                let why = format!("panicked: {}", panic_message(payload.as_ref()).replace('\n', " "));
+                Some(failed_record(spec, settings, why))
+            }
+        }
+    };
+    if specs.len() == 1 {
+        let spec = &specs[0];
+        let mut problem = SimProblem::with_engine(spec.scenario(settings), engine);
+        return match one(spec, &mut problem) {
+            Some(record) => tx.send(record).is_ok(),
+            None => false,
+        };
+    }
+    let batcher = Batcher::new(engine);
+    let problems: Vec<_> = specs.iter().map(|spec| batcher.problem(spec.scenario(settings))).collect();
+    let carried_on = AtomicBool::new(true);
+    std::thread::scope(|scope| {
+        for (spec, mut problem) in specs.iter().zip(problems) {
+            let (tx, carried_on, one) = (tx.clone(), &carried_on, &one);
+            std::thread::Builder::new()
+                .name(format!("trial-{}-{}", spec.environment, spec.seed))
+                .spawn_scoped(scope, move || {
+                    let record = one(spec, &mut problem);
+                    drop(problem);
+                    let sent = record.is_some_and(|r| tx.send(r).is_ok());
+                    if !sent {
+                        carried_on.store(false, Ordering::Relaxed);
+                    }
+                })
+                .expect("start a trial thread");
+        }
+        batcher.serve(specs.len());
+    });
+    carried_on.load(Ordering::Relaxed)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -222,7 +286,7 @@ mod tests {
         let path = dir.path().join("s.sqlite");
         let stop = AtomicBool::new(false);
         let mut store = Store::open_for_study(&path, &small(), None).unwrap();
-        let opts = RunOptions { jobs: 2, shard: None, stop: &stop };
+        let opts = RunOptions { jobs: 2, shard: None, stop: &stop, engine: Engine::default() };
         let r = run_study(&mut store, &opts, &mut Quiet).unwrap();
         assert_eq!((r.planned, r.already, r.ran, r.interrupted), (6, 0, 6, false));
         assert_eq!(r.trial_iterations, 12);
@@ -235,7 +299,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut store = Store::open_for_study(dir.path().join("s.sqlite"), &small(), None).unwrap();
         let stop = AtomicBool::new(true);
-        let r = run_study(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop }, &mut Quiet).unwrap();
+        let r = run_study(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop, engine: Engine::default() }, &mut Quiet).unwrap();
         assert_eq!(r.ran, 0);
         assert!(r.interrupted);
     }

@@ -386,8 +386,7 @@ fn pd_force<L: Lanes>(
     (pd - other_forces * robot.beta[leg]) * robot.inv_one_plus_beta[leg]
 }
 
-/// The scalar `leg_actuator` (`sim::substep`): the PD force (computed, or `stored` by the tape),
-/// then the cap.
+/// The scalar `leg_actuator` (`sim::substep`): the PD force, then the cap.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn leg_actuator<L: Lanes>(
@@ -397,7 +396,6 @@ fn leg_actuator<L: Lanes>(
     q: &StateLanes<L>,
     contact: &ContactLanes<L>,
     leg: usize,
-    stored: Option<&[PdLanes<L>; N_LEGS]>,
 ) -> ActuatorLanes<L> {
     let j = 1 + leg;
     let (sin_wt, cos_wt) = clock;
@@ -405,13 +403,8 @@ fn leg_actuator<L: Lanes>(
     let (sin_psi, cos_psi) = (sp * cos_wt + cp * sin_wt, cp * cos_wt - sp * sin_wt);
     let m = robot.mass[j];
     let other_forces = contact.force + world.gravity * m;
-    let pd = match stored {
-        Some(stored) => stored[leg],
-        None => {
-            let force = pd_force(robot, world, leg, (sin_psi, cos_psi), q, other_forces);
-            PdLanes { force, norm: force.norm(), leg_speed: q.vel[j].norm() }
-        }
-    };
+    let force = pd_force(robot, world, leg, (sin_psi, cos_psi), q, other_forces);
+    let pd = PdLanes { force, norm: force.norm(), leg_speed: q.vel[j].norm() };
     let cap = m * world.force_cap;
     let capped = pd.norm.gt(cap);
     let (force, force_norm) = if L::any(capped) {
@@ -432,15 +425,14 @@ fn leg_actuator<L: Lanes>(
     }
 }
 
-/// [`crate::sim::substep::forces`]: contacts, actuators under the cap, accelerations. The PD
-/// forces are computed from `q` (the forward pass) or read from `stored` (the reverse pass).
+/// [`crate::sim::substep::forces`]: contacts, actuators under the cap, accelerations, all from
+/// the state `q` (the forward pass, and the reverse pass replaying it).
 #[inline(always)]
 fn forces<L: Lanes>(
     robot: &RobotLanes<L>,
     world: &WorldLanes<L>,
     s: usize,
     q: &StateLanes<L>,
-    stored: Option<&[PdLanes<L>; N_LEGS]>,
 ) -> RecordLanes<L> {
     let clock = cpg_clock(s);
     let contact = [
@@ -451,10 +443,10 @@ fn forces<L: Lanes>(
         ground_contact(robot.mass[4], robot.radius[4], robot.viscous[4], q.pos[4], q.vel[4]),
     ];
     let actuator = [
-        leg_actuator(robot, world, clock, q, &contact[1], 0, stored),
-        leg_actuator(robot, world, clock, q, &contact[2], 1, stored),
-        leg_actuator(robot, world, clock, q, &contact[3], 2, stored),
-        leg_actuator(robot, world, clock, q, &contact[4], 3, stored),
+        leg_actuator(robot, world, clock, q, &contact[1], 0),
+        leg_actuator(robot, world, clock, q, &contact[2], 1),
+        leg_actuator(robot, world, clock, q, &contact[3], 2),
+        leg_actuator(robot, world, clock, q, &contact[4], 3),
     ];
     let g = world.gravity;
     let mut body_actuation = Vec3::zero();
@@ -496,7 +488,7 @@ fn rollout<L: Lanes>(
     let (mut z_sum, mut e_sum, mut vz_sum, mut power_sum) = (zero, zero, zero, zero);
     let mut q = q0;
     for s in 0..substeps {
-        let record = forces(robot, world, s, &q, None);
+        let record = forces(robot, world, s, &q);
         if let Some(f) = frames.as_mut() {
             f.record(s, &q, &record);
         }
@@ -631,24 +623,23 @@ impl Frames {
     }
 }
 
-/// The adjoint's tape of the lanes (the scalar `Tape`: states and uncapped PD forces).
+/// The adjoint's tape of the lanes: the states `q_0..q_S` only, 240 bytes a substep and lane
+/// (1.9 MB a design at the full horizon). Unlike the scalar tape it keeps no PD forces: the
+/// reverse pass recomputes them from each state with the forward pass's own code, the same
+/// bits, which costs less than moving them through memory eight lanes wide.
 struct Tape<L: Lanes> {
     states: Vec<StateLanes<L>>,
-    uncapped: Vec<[PdLanes<L>; N_LEGS]>,
 }
 
 impl<L: Lanes> Tape<L> {
     fn new(robot: &RobotLanes<L>, substeps: usize) -> Self {
         let mut states = Vec::with_capacity(substeps + 1);
         states.push(StateLanes::initial(robot));
-        Self { states, uncapped: Vec::with_capacity(substeps) }
+        Self { states }
     }
     #[inline(always)]
-    fn record(&mut self, record: &RecordLanes<L>, next: &StateLanes<L>) {
+    fn record(&mut self, _record: &RecordLanes<L>, next: &StateLanes<L>) {
         self.states.push(*next);
-        let a = &record.actuator;
-        let pd = |i: usize| PdLanes { force: a[i].uncapped, norm: a[i].uncapped_norm, leg_speed: a[i].speed };
-        self.uncapped.push([pd(0), pd(1), pd(2), pd(3)]);
     }
 }
 
@@ -680,7 +671,7 @@ fn reverse_pass<L: Lanes>(
     raw: &[[f64; crate::model::design::N_PARAMS]],
 ) -> Vec<Gradient> {
     let states = &tape.states;
-    let substeps = tape.uncapped.len();
+    let substeps = tape.states.len() - 1;
     let n = substeps as f64;
     let zero = L::splat(0.0);
     let mut bar = RobotAdjointLanes {
@@ -707,8 +698,7 @@ fn reverse_pass<L: Lanes>(
         q_bar.vel[BODY].z += next.vel[BODY].z * (WEIGHT_BOUNCE / n * 2.0);
 
         let q = &states[s];
-        let stored = &tape.uncapped[s];
-        let record = forces(robot, world, s, q, Some(stored));
+        let record = forces(robot, world, s, q);
         substep_adjoint(robot, world, q, &record, WEIGHT_ENERGY / n, &mut q_bar, &mut bar);
     }
     (0..L::WIDTH).map(|k| {

@@ -179,7 +179,10 @@ impl Method for Cmaes {
         let (eig, vecs) = jacobi_eigen(&self.c);
         let max_eig = eig.iter().cloned().fold(f64::MIN, f64::max);
         let min_eig = eig.iter().cloned().fold(f64::MAX, f64::min);
-        if !(min_eig > 0.0) || max_eig / min_eig > 1e14 || !self.sigma.is_finite() || self.sigma * max_eig.sqrt() < 1e-13 {
+        // `!(x > 0)` on purpose: a NaN eigenvalue counts as a collapse.
+        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+        let degenerate = !(min_eig > 0.0);
+        if degenerate || max_eig / min_eig > 1e14 || !self.sigma.is_finite() || self.sigma * max_eig.sqrt() < 1e-13 {
             self.collapsed = true;
         } else {
             self.b = vecs;

@@ -10,6 +10,7 @@
 //! concatenate their asks into one batch without any method noticing.
 
 use crate::optimize::problem::{Calls, Cost, Point, Problem};
+use crate::optimize::trial::Cancelled;
 use crate::sim::Gradient;
 use std::ops::ControlFlow;
 
@@ -134,7 +135,7 @@ pub fn within(calls: Calls, cost: &Cost, budget: f64) -> bool {
 
 /// Run `method` on `problem` until it is done or its next ask would exceed `budget`
 /// (forward-pass equivalents under `cost`), filling `out`. The observer sees every step and
-/// may stop the run (`Err(())`).
+/// may stop the run ([`Cancelled`]).
 pub fn drive(
     method: &mut dyn Method,
     problem: &mut dyn Problem,
@@ -142,7 +143,7 @@ pub fn drive(
     budget: f64,
     observer: &mut dyn FnMut(&Step<'_>) -> ControlFlow<()>,
     out: &mut Outcome,
-) -> Result<(), ()> {
+) -> Result<(), Cancelled> {
     let planned = method.planned_asks();
     while let Some(ask) = method.ask() {
         if !within(out.calls.plus(ask.calls()), cost, budget) {
@@ -203,7 +204,7 @@ pub fn drive(
         };
         out.asks += 1;
         if observer(&step).is_break() {
-            return Err(());
+            return Err(Cancelled);
         }
     }
     if out.last.is_none() {

@@ -28,7 +28,7 @@ pub struct LeagueArgs {
     /// Budget per trial, forward-pass equivalents (default 672 = 300 Adam iterations at 2.24).
     #[arg(long, value_name = "FPE", value_parser = super::study::parse_budget)]
     pub budget: Option<f64>,
-    /// The study seed of the league's starts (default 1; the tuning used 2 and 3).
+    /// The study seed of the league's starts (default 1; the multi-start constants were tuned on 2).
     #[arg(long, value_name = "S")]
     pub study_seed: Option<u64>,
     /// Control steps per rollout (default SPEC's 2000).

@@ -23,9 +23,12 @@
 //! round-trip exactly (REAL is IEEE double; JSON numbers are written in Rust's shortest
 //! round-trip form and read back with Rust's correctly rounded parser).
 //!
-//! Writers take an exclusive lock on `<store>.lock` (an OS file lock, released when the
-//! process dies, even by SIGKILL), so two studies never write one store; readers
-//! ([`Store::open_read_only`]) need no lock and may read while a study runs.
+//! Writers take an exclusive lock on `<store>.lock` beside the store's canonical path (an OS
+//! file lock, released when the process dies, even by SIGKILL), so two studies never write one
+//! store, whatever path (a symlink, `..`) names it. An existing file is checked, reading only,
+//! before the lock file is made or anything is written: a refused file keeps every byte and
+//! gets nothing beside it. Readers ([`Store::open_read_only`]) need no lock, may read while a
+//! study runs, and create nothing beside the store (they work on a read-only file or mount).
 
 use crate::model::constants::{N_LEGS, N_SPHERES, TOTAL_MASS};
 use crate::model::design::{theta_of, N_PARAMS};
@@ -101,7 +104,7 @@ pub enum StoreError {
     #[error("{0}: no such store")]
     Missing(PathBuf),
     /// Another study holds the store's lock.
-    #[error("{0} is in use by another study (its lock file {0}.lock is held); wait for it to finish or use another --db")]
+    #[error("{0} is in use by another study (its lock file is held); wait for it to finish or use another --db")]
     Locked(PathBuf),
     /// The file is not a SQLite database.
     #[error("{0} is not a SQLite database (corrupt, or another kind of file); refusing to touch it")]
@@ -125,6 +128,14 @@ pub enum StoreError {
     /// The store cannot be created or written.
     #[error("cannot write the store {path}: {detail}")]
     Unwritable {
+        /// The store.
+        path: PathBuf,
+        /// The operating system's or SQLite's reason.
+        detail: String,
+    },
+    /// The store cannot be read (a reader's failure: permissions, I/O, a log it cannot see).
+    #[error("cannot read the store {path}: {detail}")]
+    Unreadable {
         /// The store.
         path: PathBuf,
         /// The operating system's or SQLite's reason.
@@ -490,21 +501,169 @@ fn describe_shard(shard: Option<Shard>) -> String {
     }
 }
 
+/// `PRAGMA application_id` of a spheropod store ("SPOD" in ASCII), set when a store is created.
+/// A store made before it was introduced has 0 and is recognised by its tables; any other id
+/// is another program's file.
+pub const APPLICATION_ID: i32 = 0x5350_4F44;
+
+/// The first 16 bytes of every SQLite database file.
+const SQLITE_MAGIC: &[u8; 16] = b"SQLite format 3\0";
+
+/// `path` with `suffix` appended to its file name (`s.sqlite` -> `s.sqlite-wal`).
+fn sibling(path: &Path, suffix: &str) -> PathBuf {
+    let mut s = path.as_os_str().to_os_string();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
+/// What is at a store's path, found by reading its first 100 bytes and nothing else.
+enum Existing {
+    /// No file: a writer creates it.
+    Absent,
+    /// A file of 0 bytes: a writer makes it a store.
+    Empty,
+    /// A SQLite database; `wal` if its header says WAL mode.
+    Database { wal: bool },
+}
+
+/// Look at the file before SQLite does: SQLite would happily make a journal beside anything.
+fn sniff(path: &Path, io_error: &dyn Fn(String) -> StoreError) -> Result<Existing, StoreError> {
+    use std::io::Read;
+    let meta = match std::fs::metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Existing::Absent),
+        Err(e) => return Err(io_error(e.to_string())),
+    };
+    if meta.is_dir() {
+        return Err(io_error("it is a directory".into()));
+    }
+    if !meta.is_file() {
+        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: "it is not a regular file (a device, FIFO or socket)".into() });
+    }
+    if meta.len() == 0 {
+        return Ok(Existing::Empty);
+    }
+    let mut header = [0u8; 100];
+    let mut file = File::open(path).map_err(|e| io_error(e.to_string()))?;
+    let mut got = 0;
+    while got < header.len() {
+        match file.read(&mut header[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(io_error(e.to_string())),
+        }
+    }
+    if got < header.len() || &header[..16] != SQLITE_MAGIC {
+        return Err(StoreError::NotADatabase(path.to_path_buf()));
+    }
+    // Bytes 18 and 19: the file format's write and read versions, 2 for WAL.
+    Ok(Existing::Database { wal: header[18] == 2 && header[19] == 2 })
+}
+
+/// A `file:` URI for SQLite naming `path`, with `query`. Every byte but unreserved ones and `/`
+/// is percent-encoded (SQLite's URI rules are RFC 3986's; this is eight lines, not a crate).
+fn file_uri(path: &Path, query: &str) -> String {
+    use std::os::unix::ffi::OsStrExt;
+    let mut uri = String::from("file:");
+    for &b in path.as_os_str().as_bytes() {
+        if b.is_ascii_alphanumeric() || b"-._~/".contains(&b) {
+            uri.push(b as char);
+        } else {
+            uri.push_str(&format!("%{b:02X}"));
+        }
+    }
+    uri.push('?');
+    uri.push_str(query);
+    uri
+}
+
+/// Open an existing database so that nothing in it or beside it is created or changed.
+///
+/// With no log beside it that holds changes the file lacks (no `-wal`, which a WAL store's last
+/// connection removes when it closes, and no hot `-journal`), the file is the whole database and
+/// SQLite's `immutable=1` reads it as it is: no locks, no `-wal`, `-shm` or `-journal` files,
+/// on a read-only file or mount too. With a log, a study is writing the store (or was killed)
+/// and the log is part of it: SQLite's plain read-only mode reads it through the `-shm` that
+/// the writer made.
+fn open_for_reading(path: &Path, wal: bool) -> rusqlite::Result<Connection> {
+    let live_wal = wal && sibling(path, "-wal").exists();
+    let hot_journal = std::fs::metadata(sibling(path, "-journal")).map(|m| m.len() > 0).unwrap_or(false);
+    let query = if live_wal || hot_journal { "mode=ro" } else { "mode=ro&immutable=1" };
+    let flags = OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX | OpenFlags::SQLITE_OPEN_URI;
+    let path = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let conn = Connection::open_with_flags(file_uri(&path, query), flags)?;
+    conn.busy_timeout(std::time::Duration::from_secs(5))?;
+    Ok(conn)
+}
+
+/// Check an open database, reading only: spheropod's application id (or none), its tables, the
+/// integrity check and its `studies` row. `None`: a database with no tables at all.
+fn inspect(conn: &Connection, path: &Path) -> Result<Option<StudyInfo>, StoreError> {
+    let app_id: i32 = conn.query_row("PRAGMA application_id", [], |r| r.get(0)).map_err(|e| classify(path, e))?;
+    if app_id != 0 && app_id != APPLICATION_ID {
+        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: format!("its application id is {app_id:#010x}, another program's") });
+    }
+    let names = table_names(conn, path)?;
+    let ours = names.iter().any(|n| n == "studies") && names.iter().any(|n| n == "trials");
+    if names.is_empty() {
+        return Ok(None);
+    }
+    if !ours {
+        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: format!("it holds other tables: {}", names.join(", ")) });
+    }
+    let check: String = conn.query_row("PRAGMA quick_check", [], |r| r.get(0)).map_err(|e| classify(path, e))?;
+    if check != "ok" {
+        return Err(StoreError::Corrupt { path: path.to_path_buf(), detail: one_line(&check) });
+    }
+    read_info(conn, path).map(Some)
+}
+
+/// A reader's view of an error: what failed is reading, never writing.
+fn as_read_error(e: StoreError) -> StoreError {
+    match e {
+        StoreError::Unwritable { path, detail } => StoreError::Unreadable { path, detail },
+        StoreError::Locked(path) => StoreError::Unreadable { path, detail: "SQLite kept it locked for 5 s".into() },
+        other => other,
+    }
+}
+
+/// The file a path names, with every symbolic link resolved: the existing file, or (for a store
+/// yet to be created) its canonical directory and name. Locks are keyed by it.
+fn canonical_target(path: &Path) -> Result<PathBuf, String> {
+    match path.canonicalize() {
+        Ok(p) => Ok(p),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if path.symlink_metadata().is_ok() {
+                return Err("it is a symbolic link to a missing file".into());
+            }
+            let name = path.file_name().ok_or_else(|| "it names no file".to_string())?;
+            let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            let parent = parent.canonicalize().map_err(|e| format!("cannot resolve {}: {e}", parent.display()))?;
+            Ok(parent.join(name))
+        }
+        Err(e) => Err(format!("cannot resolve it: {e}")),
+    }
+}
+
 impl Store {
     /// Open an existing store for reading. Takes no lock: it may be read while a study writes it.
+    /// Nothing is created beside the store or written to it, so it reads on a read-only file or
+    /// mount and leaves no files of this user's behind (see `open_for_reading`).
     pub fn open_read_only(path: impl AsRef<Path>) -> Result<Store, StoreError> {
         let path = path.as_ref().to_path_buf();
-        if !path.is_file() {
-            return Err(StoreError::Missing(path));
+        let unreadable = |detail: String| StoreError::Unreadable { path: path.clone(), detail };
+        match sniff(&path, &unreadable)? {
+            Existing::Absent => Err(StoreError::Missing(path)),
+            Existing::Empty => Err(StoreError::NotAStore { path, detail: "it is empty".into() }),
+            Existing::Database { wal } => {
+                let conn = open_for_reading(&path, wal).map_err(|e| as_read_error(classify(&path, e)))?;
+                match inspect(&conn, &path).map_err(as_read_error)? {
+                    Some(info) => Ok(Store { conn, path, info, _lock: None }),
+                    None => Err(StoreError::NotAStore { path, detail: "no studies and trials tables".into() }),
+                }
+            }
         }
-        let flags = OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX | OpenFlags::SQLITE_OPEN_URI;
-        let conn = Connection::open_with_flags(&path, flags).map_err(|e| classify(&path, e))?;
-        let names = table_names(&conn, &path)?;
-        if !(names.iter().any(|n| n == "studies") && names.iter().any(|n| n == "trials")) {
-            return Err(StoreError::NotAStore { path, detail: "no studies and trials tables".into() });
-        }
-        let info = read_info(&conn, &path)?;
-        Ok(Store { conn, path, info, _lock: None })
     }
 
     /// Open a store to run `config` (or the given shard of it) into: create it if it does not
@@ -518,6 +677,26 @@ impl Store {
         Self::open_writable(path.as_ref(), config, shard, &code_version(), planned)
     }
 
+    /// An existing store's `studies` row if it may take `config` and `shard`, `None` if there is
+    /// no store yet (no file, an empty file or a database without tables); read-only, so that
+    /// a refused file keeps every byte and gets nothing beside it.
+    fn check_existing(path: &Path, real: &Path, config: &StudyConfig, shard: Option<Shard>) -> Result<Option<StudyInfo>, StoreError> {
+        let unwritable = |detail: String| StoreError::Unwritable { path: path.to_path_buf(), detail };
+        let wal = match sniff(real, &unwritable)? {
+            Existing::Absent | Existing::Empty => return Ok(None),
+            Existing::Database { wal } => wal,
+        };
+        let conn = open_for_reading(real, wal).map_err(|e| classify(path, e))?;
+        let Some(info) = inspect(&conn, path)? else { return Ok(None) };
+        if let Some((field, stored, requested)) = info.config.first_difference(config) {
+            return Err(StoreError::ConfigMismatch { path: path.to_path_buf(), field, stored, requested });
+        }
+        if info.shard != shard {
+            return Err(StoreError::ShardMismatch { path: path.to_path_buf(), stored: describe_shard(info.shard), requested: describe_shard(shard) });
+        }
+        Ok(Some(info))
+    }
+
     fn open_writable(path: &Path, config: &StudyConfig, shard: Option<Shard>, code: &str, planned: usize) -> Result<Store, StoreError> {
         let path = path.to_path_buf();
         let unwritable = |detail: String| StoreError::Unwritable { path: path.clone(), detail };
@@ -527,49 +706,39 @@ impl Store {
         if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).map_err(|e| unwritable(format!("cannot create {}: {e}", parent.display())))?;
         }
-        let mut lock_name = path.clone().into_os_string();
-        lock_name.push(".lock");
+        // Every name of the store (a symlink, `./x`, an absolute path) resolves to one file, and
+        // the lock and SQLite both use that file's canonical path.
+        let real = canonical_target(&path).map_err(unwritable)?;
+        // Check first, reading only and before any lock file exists, so that a refused file is
+        // left exactly as it was; then again under the lock, since another study may have
+        // created the store in between.
+        Self::check_existing(&path, &real, config, shard)?;
+        let lock_name = sibling(&real, ".lock");
         let lock = OpenOptions::new()
             .create(true)
             .truncate(false)
             .write(true)
             .open(&lock_name)
-            .map_err(|e| unwritable(format!("cannot create its lock file {}: {e}", PathBuf::from(&lock_name).display())))?;
+            .map_err(|e| unwritable(format!("cannot create its lock file {}: {e}", lock_name.display())))?;
         match lock.try_lock() {
             Ok(()) => {}
             Err(TryLockError::WouldBlock) => return Err(StoreError::Locked(path)),
-            Err(TryLockError::Error(e)) => return Err(unwritable(format!("cannot lock {}: {e}", PathBuf::from(&lock_name).display()))),
+            Err(TryLockError::Error(e)) => return Err(unwritable(format!("cannot lock {}: {e}", lock_name.display()))),
         }
-        let flags = OpenFlags::SQLITE_OPEN_READ_WRITE
-            | OpenFlags::SQLITE_OPEN_CREATE
-            | OpenFlags::SQLITE_OPEN_NO_MUTEX
-            | OpenFlags::SQLITE_OPEN_URI;
-        let mut conn = Connection::open_with_flags(&path, flags).map_err(|e| classify(&path, e))?;
+        let existing = Self::check_existing(&path, &real, config, shard)?;
+        // No SQLITE_OPEN_URI: the canonical path is absolute, so it is never read as a URI.
+        let flags = OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_CREATE | OpenFlags::SQLITE_OPEN_NO_MUTEX;
+        let mut conn = Connection::open_with_flags(&real, flags).map_err(|e| classify(&path, e))?;
         // Another study is kept out by the lock file above; SQLite's own locks are only ever held
         // briefly by readers (sqlite3, pandas, `spheropod report`), so wait for them rather than fail.
         conn.busy_timeout(std::time::Duration::from_secs(5)).map_err(|e| classify(&path, e))?;
-        let names = table_names(&conn, &path)?;
-        let ours = names.iter().any(|n| n == "studies") && names.iter().any(|n| n == "trials");
-        if !names.is_empty() && !ours {
-            return Err(StoreError::NotAStore { path, detail: format!("it holds other tables: {}", names.join(", ")) });
-        }
-        // WAL before anything is written, so that readers never block the study's writes.
+        // WAL before anything is written, so that readers never block the study's writes; the
+        // store has passed every check by now.
         let mode: String = conn.query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0)).map_err(|e| classify(&path, e))?;
         if !mode.eq_ignore_ascii_case("wal") {
             return Err(unwritable(format!("cannot switch it to WAL mode (got {mode})")));
         }
-        let info = if ours {
-            let check: String = conn.query_row("PRAGMA quick_check", [], |r| r.get(0)).map_err(|e| classify(&path, e))?;
-            if check != "ok" {
-                return Err(StoreError::Corrupt { path, detail: one_line(&check) });
-            }
-            let info = read_info(&conn, &path)?;
-            if let Some((field, stored, requested)) = info.config.first_difference(config) {
-                return Err(StoreError::ConfigMismatch { path, field, stored, requested });
-            }
-            if info.shard != shard {
-                return Err(StoreError::ShardMismatch { path, stored: describe_shard(info.shard), requested: describe_shard(shard) });
-            }
+        let info = if let Some(info) = existing {
             info
         } else {
             let info = StudyInfo {
@@ -581,6 +750,7 @@ impl Store {
             };
             let tx = conn.transaction().map_err(|e| classify(&path, e))?;
             tx.execute_batch(CREATE).map_err(|e| classify(&path, e))?;
+            tx.pragma_update(None, "application_id", APPLICATION_ID).map_err(|e| classify(&path, e))?;
             tx.execute(
                 "INSERT INTO studies (id, schema_version, config_toml, config_json, code_version, shard, trials_planned, created_at)
                  VALUES (1, ?1, ?2, ?3, ?4, ?5, ?6, strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",

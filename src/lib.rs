@@ -13,9 +13,11 @@
 //! - [`study`]: the 900-trial study, its SQLite store, resumable and shardable (SPEC 10).
 //! - [`analysis`]: survivors, mass fractions, vestigial legs, contact loads, gaits, gradient map.
 //! - [`report`]: figures, tables, the HTML page and animations (SPEC 11–12).
+//! - [`files`]: inputs read with a size limit, outputs written atomically.
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod files;
 pub mod math;
 pub mod model;
 pub mod optimize;

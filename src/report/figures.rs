@@ -107,18 +107,19 @@ macro_rules! save_both {
     ($dir:expr, $stem:expr, $size:expr, $draw:expr) => {{
         let png = $dir.join(format!("{}.png", $stem));
         let svg = $dir.join(format!("{}.svg", $stem));
-        {
-            let root = BitMapBackend::new(&png, $size).into_drawing_area();
+        // Each drawn to a temporary file beside it and renamed (crate::files): never a partial figure.
+        crate::files::write_atomic_with(&png, |tmp| {
+            let root = BitMapBackend::new(tmp, $size).into_drawing_area();
             root.fill(&WHITE).map_err(err)?;
             $draw(&root)?;
-            root.present().map_err(err)?;
-        }
-        {
-            let root = SVGBackend::new(&svg, $size).into_drawing_area();
+            root.present().map_err(|e| format!("{}: {}", png.display(), err(e)))
+        })?;
+        crate::files::write_atomic_with(&svg, |tmp| {
+            let root = SVGBackend::new(tmp, $size).into_drawing_area();
             root.fill(&WHITE).map_err(err)?;
             $draw(&root)?;
-            root.present().map_err(err)?;
-        }
+            root.present().map_err(|e| format!("{}: {}", svg.display(), err(e)))
+        })?;
         (png, svg)
     }};
 }

@@ -12,6 +12,7 @@ use crate::analysis::findings::{Finding, Verdict};
 use crate::report::figures::FigureFile;
 use crate::report::motion::PlayerRun;
 use crate::report::tables::Table;
+use maud::{html, Markup, PreEscaped, DOCTYPE};
 
 /// Everything the page shows.
 pub struct Page<'a> {
@@ -39,24 +40,10 @@ pub struct Page<'a> {
     pub figures_dir: String,
 }
 
-/// Escape text for HTML.
-pub fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
-}
-
-/// Standard base64 with padding.
+/// Standard base64 with padding (the `base64` crate).
 pub fn base64(bytes: &[u8]) -> String {
-    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
-        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
-        out.push(A[(n >> 18) as usize & 63] as char);
-        out.push(A[(n >> 12) as usize & 63] as char);
-        out.push(if chunk.len() > 1 { A[(n >> 6) as usize & 63] as char } else { '=' });
-        out.push(if chunk.len() > 2 { A[n as usize & 63] as char } else { '=' });
-    }
-    out
+    use base64::Engine;
+    base64::engine::general_purpose::STANDARD.encode(bytes)
 }
 
 const STYLE: &str = r##"
@@ -246,156 +233,173 @@ const PLAYER_JS: &str = r##"
 })();
 "##;
 
-fn table_html(t: &Table, csv_href: &str) -> String {
-    let mut out = format!(
-        "<h3 id=\"t-{}\">{}</h3>\n<p class=\"note\">{} <a href=\"{}\">CSV</a></p>\n<div class=\"scroll\"><table>\n<tr>",
-        esc(t.file.trim_end_matches(".csv")),
-        esc(&t.title),
-        esc(&t.note),
-        esc(csv_href)
-    );
-    for h in &t.headers {
-        out.push_str(&format!("<th>{}</th>", esc(h)));
-    }
-    out.push_str("</tr>\n");
-    for row in &t.rows {
-        out.push_str("<tr>");
-        for v in row {
-            let class = if matches!(v, crate::report::tables::Value::Text(_)) { " class=\"text\"" } else { "" };
-            out.push_str(&format!("<td{class}>{}</td>", esc(&v.display())));
+fn table_html(t: &Table, csv_href: &str) -> Markup {
+    html! {
+        h3 id=(format!("t-{}", t.file.trim_end_matches(".csv"))) { (t.title) }
+        p.note { (t.note) " " a href=(csv_href) { "CSV" } }
+        div.scroll {
+            table {
+                tr { @for h in &t.headers { th { (h) } } }
+                @for row in &t.rows {
+                    tr {
+                        @for v in row {
+                            @if matches!(v, crate::report::tables::Value::Text(_)) {
+                                td.text { (v.display()) }
+                            } @else {
+                                td { (v.display()) }
+                            }
+                        }
+                    }
+                }
+            }
         }
-        out.push_str("</tr>\n");
     }
-    out.push_str("</table></div>\n");
-    out
 }
 
-fn findings_html(findings: &[Finding]) -> String {
-    let mut out = String::from(
-        "<div class=\"scroll\"><table>\n<tr><th>topic</th><th>the paper's finding</th><th>paper</th><th>ours</th><th>verdict</th><th>rule</th></tr>\n",
-    );
-    for f in findings {
-        let class = match f.verdict {
-            Verdict::Agrees => "agrees",
-            Verdict::Differs => "differs",
-            Verdict::NoData => "nodata",
-        };
-        out.push_str(&format!(
-            "<tr><td class=\"text\">{}</td><td class=\"text\">{}</td><td class=\"text\">{}</td><td class=\"text\">{}</td><td class=\"{class}\">{}</td><td class=\"text\">{}</td></tr>\n",
-            esc(&f.topic),
-            esc(&f.claim),
-            esc(&f.paper),
-            esc(&f.ours),
-            esc(f.verdict.label()),
-            esc(&f.rule)
-        ));
+fn findings_html(findings: &[Finding]) -> Markup {
+    html! {
+        div.scroll {
+            table {
+                tr { th { "topic" } th { "the paper's finding" } th { "paper" } th { "ours" } th { "verdict" } th { "rule" } }
+                @for f in findings {
+                    @let class = match f.verdict {
+                        Verdict::Agrees => "agrees",
+                        Verdict::Differs => "differs",
+                        Verdict::NoData => "nodata",
+                    };
+                    tr {
+                        td.text { (f.topic) }
+                        td.text { (f.claim) }
+                        td.text { (f.paper) }
+                        td.text { (f.ours) }
+                        td class=(class) { (f.verdict.label()) }
+                        td.text { (f.rule) }
+                    }
+                }
+            }
+        }
     }
-    out.push_str("</table></div>\n");
-    out
 }
 
 /// The page's HTML. `png_bytes` gives each figure's PNG (embedded as data URIs).
+///
+/// Built with `maud`, which escapes every interpolated value for HTML by construction; the
+/// only text inserted unescaped is this file's own CSS and JavaScript and the player's JSON,
+/// escaped for `<script>` by [`script_json`](crate::report::text::script_json).
 pub fn render(page: &Page, png_bytes: &dyn Fn(&FigureFile) -> Result<Vec<u8>, String>) -> Result<String, String> {
-    let mut h = String::new();
-    h.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
-    h.push_str("<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n");
-    h.push_str(&format!("<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n", esc(&page.title)));
-    h.push_str(&format!("<h1>{}</h1>\n", esc(&page.title)));
-    h.push_str("<p class=\"note\">Differentiable co-design of five-sphere legged robots across planetary gravity: the analyses of \
-                SPEC 10 on one study store, the figures of SPEC 11, and the paper's findings (SPEC 12) beside ours.</p>\n");
-    h.push_str("<nav><a href=\"#status\">Status</a><a href=\"#findings\">Findings</a><a href=\"#motion\">Motion</a>\
-                <a href=\"#figures\">Figures</a><a href=\"#tables\">Tables</a><a href=\"#configuration\">Configuration</a></nav>\n");
-
-    // Status.
-    h.push_str("<h2 id=\"status\">Status</h2>\n<table>\n");
-    for (k, v) in &page.provenance {
-        h.push_str(&format!("<tr><th>{}</th><td class=\"text\">{}</td></tr>\n", esc(k), esc(v)));
-    }
-    h.push_str("</table>\n");
+    let figures: Vec<(&FigureFile, String)> =
+        page.figures.iter().map(|f| png_bytes(f).map(|b| (f, base64(&b)))).collect::<Result<_, _>>()?;
     let lines = page.coverage.describe();
-    if lines.is_empty() {
-        h.push_str(&format!(
-            "<p class=\"ok\">Complete: all {} trials of the configuration are in the store.</p>\n",
-            page.coverage.expected_trials
-        ));
-    } else {
-        h.push_str("<div class=\"warn\"><b>Partial store.</b> This report shows what is there.<ul>\n");
-        for l in &lines {
-            h.push_str(&format!("<li>{}</li>\n", esc(l)));
+    let json = crate::report::text::script_json(&serde_json::to_string(page.runs).map_err(|e| e.to_string())?);
+    let markup = html! {
+        (DOCTYPE)
+        html lang="en" {
+            head {
+                meta charset="utf-8";
+                meta name="viewport" content="width=device-width, initial-scale=1";
+                title { (page.title) }
+                style { (PreEscaped(STYLE)) }
+            }
+            body {
+                h1 { (page.title) }
+                p.note {
+                    "Differentiable co-design of five-sphere legged robots across planetary gravity: the analyses of \
+                     SPEC 10 on one study store, the figures of SPEC 11, and the paper's findings (SPEC 12) beside ours."
+                }
+                nav {
+                    a href="#status" { "Status" }
+                    a href="#findings" { "Findings" }
+                    a href="#motion" { "Motion" }
+                    a href="#figures" { "Figures" }
+                    a href="#tables" { "Tables" }
+                    a href="#configuration" { "Configuration" }
+                }
+
+                h2 #status { "Status" }
+                table {
+                    @for (k, v) in &page.provenance {
+                        tr { th { (k) } td.text { (v) } }
+                    }
+                }
+                @if lines.is_empty() {
+                    p.ok { "Complete: all " (page.coverage.expected_trials) " trials of the configuration are in the store." }
+                } @else {
+                    div.warn {
+                        b { "Partial store." }
+                        " This report shows what is there."
+                        ul { @for l in &lines { li { (l) } } }
+                    }
+                }
+
+                h2 #findings { "The paper's findings beside ours" }
+                p.note {
+                    "Every verdict is computed from the numbers in this store by the rule in its row; the paper's numbers \
+                     are quoted from its text (SPEC 12). They are findings to compare with, not targets."
+                }
+                (findings_html(page.findings))
+
+                h2 #motion { "Motion: the best run of each environment and force cap" }
+                @if page.runs.is_empty() {
+                    p.note { "No runs to animate." }
+                } @else {
+                    p.note {
+                        "Re-simulated from the stored final designs. Left: side view with the slope drawn at 25°; right: \
+                         top view, x uphill. A foot with a black outline is on the ground; grey lines are the virtual legs. Both views \
+                         follow the body."
+                    }
+                    div #player {
+                        canvas #stage width="980" height="400" {}
+                        div #controls {
+                            select #run aria-label="run" {}
+                            button #play type="button" { "Play" }
+                            input #scrub type="range" min="0" max="0" value="0" aria-label="time";
+                            span #clock {}
+                        }
+                    }
+                    @if !page.gifs.is_empty() {
+                        p.note {
+                            "The same runs as animated GIFs: "
+                            @for (i, (id, href)) in page.gifs.iter().enumerate() {
+                                @if i > 0 { " · " }
+                                a href=(href) { (id) }
+                            }
+                        }
+                    }
+                }
+
+                h2 #figures { "Figures" }
+                @for (f, b64) in &figures {
+                    figure id=(f.stem) {
+                        img alt=(f.title) src={ "data:image/png;base64," (b64) };
+                        figcaption {
+                            b { (f.title) "." } " " (f.caption) " "
+                            a href={ (page.figures_dir) "/" (f.stem) ".svg" } { "SVG" }
+                            " · "
+                            a href={ (page.figures_dir) "/" (f.stem) ".png" } { "PNG" }
+                        }
+                    }
+                }
+
+                h2 #tables { "Tables" }
+                @for t in page.tables {
+                    @if t.shown {
+                        (table_html(t, &format!("{}/{}", page.tables_dir, t.file)))
+                    } @else {
+                        h3 { (t.title) }
+                        p.note { (t.note) " " a href={ (page.tables_dir) "/" (t.file) } { "CSV" } " (" (t.rows.len()) " rows)." }
+                    }
+                }
+
+                h2 #configuration { "Configuration and code version" }
+                pre { (page.configuration) }
+
+                div #selftest data-status="pending" { "page self-check: pending" }
+                script type="application/json" #runs-data { (PreEscaped(json)) }
+                script { (PreEscaped(PLAYER_JS)) }
+            }
         }
-        h.push_str("</ul></div>\n");
-    }
-
-    // Findings.
-    h.push_str("<h2 id=\"findings\">The paper's findings beside ours</h2>\n");
-    h.push_str("<p class=\"note\">Every verdict is computed from the numbers in this store by the rule in its row; the paper's numbers \
-                are quoted from its text (SPEC 12). They are findings to compare with, not targets.</p>\n");
-    h.push_str(&findings_html(page.findings));
-
-    // Motion.
-    h.push_str("<h2 id=\"motion\">Motion: the best run of each environment and force cap</h2>\n");
-    if page.runs.is_empty() {
-        h.push_str("<p class=\"note\">No runs to animate.</p>\n");
-    } else {
-        h.push_str("<p class=\"note\">Re-simulated from the stored final designs. Left: side view with the slope drawn at 25°; right: \
-                    top view, x uphill. A foot with a black outline is on the ground; grey lines are the virtual legs. Both views \
-                    follow the body.</p>\n");
-        h.push_str("<div id=\"player\"><canvas id=\"stage\" width=\"980\" height=\"400\"></canvas>\n<div id=\"controls\">\
-                    <select id=\"run\" aria-label=\"run\"></select><button id=\"play\" type=\"button\">Play</button>\
-                    <input id=\"scrub\" type=\"range\" min=\"0\" max=\"0\" value=\"0\" aria-label=\"time\"><span id=\"clock\"></span></div></div>\n");
-        if !page.gifs.is_empty() {
-            h.push_str("<p class=\"note\">The same runs as animated GIFs: ");
-            let links: Vec<String> = page.gifs.iter().map(|(id, href)| format!("<a href=\"{}\">{}</a>", esc(href), esc(id))).collect();
-            h.push_str(&links.join(" · "));
-            h.push_str("</p>\n");
-        }
-    }
-
-    // Figures.
-    h.push_str("<h2 id=\"figures\">Figures</h2>\n");
-    for f in page.figures {
-        let bytes = png_bytes(f)?;
-        h.push_str(&format!(
-            "<figure id=\"{}\"><img alt=\"{}\" src=\"data:image/png;base64,{}\">\n<figcaption><b>{}.</b> {} \
-             <a href=\"{}/{}.svg\">SVG</a> · <a href=\"{}/{}.png\">PNG</a></figcaption></figure>\n",
-            esc(&f.stem),
-            esc(&f.title),
-            base64(&bytes),
-            esc(&f.title),
-            esc(&f.caption),
-            esc(&page.figures_dir),
-            esc(&f.stem),
-            esc(&page.figures_dir),
-            esc(&f.stem)
-        ));
-    }
-
-    // Tables.
-    h.push_str("<h2 id=\"tables\">Tables</h2>\n");
-    for t in page.tables {
-        if t.shown {
-            h.push_str(&table_html(t, &format!("{}/{}", page.tables_dir, t.file)));
-        } else {
-            h.push_str(&format!(
-                "<h3>{}</h3><p class=\"note\">{} <a href=\"{}/{}\">CSV</a> ({} rows).</p>\n",
-                esc(&t.title),
-                esc(&t.note),
-                esc(&page.tables_dir),
-                esc(&t.file),
-                t.rows.len()
-            ));
-        }
-    }
-
-    // Configuration.
-    h.push_str("<h2 id=\"configuration\">Configuration and code version</h2>\n");
-    h.push_str(&format!("<pre>{}</pre>\n", esc(&page.configuration)));
-
-    h.push_str("<div id=\"selftest\" data-status=\"pending\">page self-check: pending</div>\n");
-    let json = serde_json::to_string(page.runs).map_err(|e| e.to_string())?.replace("</", "<\\/");
-    h.push_str(&format!("<script type=\"application/json\" id=\"runs-data\">{json}</script>\n"));
-    h.push_str(&format!("<script>{PLAYER_JS}</script>\n</body>\n</html>\n"));
-    Ok(h)
+    };
+    Ok(markup.into_string())
 }
 
 #[cfg(test)]
@@ -412,7 +416,39 @@ mod tests {
     }
 
     #[test]
-    fn escapes_markup() {
-        assert_eq!(esc("<a href=\"x\">&</a>"), "&lt;a href=&quot;x&quot;&gt;&amp;&lt;/a&gt;");
+    fn hostile_names_cannot_break_out_of_the_page() {
+        use crate::analysis::coverage::Coverage;
+        let coverage = Coverage { expected_trials: 1, present_trials: 1, missing_cells: vec![], partial_cells: vec![], unexpected: 0 };
+        let evil = "</script><!--<script>alert(1)</script>\"'&\u{2028}";
+        let runs = vec![crate::report::motion::PlayerRun {
+            id: evil.into(),
+            title: evil.into(),
+            radius: [0.1; 5],
+            dt: 0.1,
+            frames: vec![[0; 15]],
+            contact: vec![0],
+        }];
+        let page = Page {
+            title: evil.into(),
+            provenance: vec![(evil.into(), evil.into())],
+            configuration: evil.into(),
+            coverage: &coverage,
+            findings: &[],
+            figures: &[],
+            tables: &[],
+            runs: &runs,
+            gifs: vec![(evil.into(), "motion/x.gif".into())],
+            tables_dir: "tables".into(),
+            figures_dir: "figures".into(),
+        };
+        let h = render(&page, &|_| Ok(Vec::new())).unwrap();
+        assert_eq!(h.matches("<script").count(), 2, "only the page's own two scripts");
+        assert_eq!(h.matches("</script>").count(), 2);
+        assert!(!h.contains("<!--"), "no comment opened");
+        assert!(h.contains("&lt;/script&gt;&lt;!--"));
+        let data = &h[h.find("runs-data").unwrap()..];
+        let data = &data[data.find('>').unwrap() + 1..data.find("</script>").unwrap()];
+        let back: serde_json::Value = serde_json::from_str(data).unwrap();
+        assert_eq!(back[0]["title"], evil, "the JSON reads back to the same text");
     }
 }

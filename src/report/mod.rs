@@ -26,6 +26,7 @@ pub mod font;
 pub mod html;
 pub mod motion;
 pub mod tables;
+pub mod text;
 
 use crate::analysis::coverage::{coverage, Coverage, ExpectedCell};
 use crate::analysis::findings::{findings, Finding};
@@ -90,8 +91,7 @@ fn union_sorted(mut a: Vec<f64>, b: impl IntoIterator<Item = f64>) -> Vec<f64> {
 }
 
 fn file_id(env: &str, cap: f64) -> String {
-    let clean: String = env.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' { c } else { '_' }).collect();
-    format!("{clean}-{cap}")
+    text::file_stem(env, cap)
 }
 
 fn mkdir(p: &Path) -> Result<(), String> {
@@ -99,7 +99,13 @@ fn mkdir(p: &Path) -> Result<(), String> {
 }
 
 fn write(p: &Path, text: &str) -> Result<(), String> {
-    std::fs::write(p, text).map_err(|e| format!("{}: cannot write: {e}", p.display()))
+    crate::files::write_atomic(p, text.as_bytes())
+}
+
+/// A Markdown code fence longer than any run of backticks in `body`, so the body cannot close it.
+fn fence(body: &str) -> String {
+    let longest = body.split(|c| c != '`').map(str::len).max().unwrap_or(0);
+    "`".repeat(longest.max(2) + 1)
 }
 
 /// The best runs, re-simulated: `(id, record, survivor, motion)`.
@@ -133,6 +139,22 @@ fn best_motions<'a>(
 
 /// Write the whole report into `out` (created if needed).
 pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, String> {
+    // Text that came from a store or a configuration, cleaned of control characters once here
+    // (for SVG, CSV, Markdown and the terminal); each format then escapes it its own way.
+    let mut input = input.clone();
+    for r in &mut input.records {
+        r.environment = text::clean(&r.environment);
+    }
+    for c in &mut input.expected {
+        c.environment = text::clean(&c.environment);
+    }
+    for (k, v) in &mut input.provenance {
+        *k = text::clean(k);
+        *v = text::clean(v);
+    }
+    // Line by line: the configuration's own line breaks stay, any other control character goes.
+    input.configuration = input.configuration.lines().map(text::clean).collect::<Vec<_>>().join("\n");
+    let input = &input;
     let records = &input.records;
     let fig_dir = out.join("figures");
     let tab_dir = out.join("tables");
@@ -190,7 +212,7 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, St
     // summary.md
     let mut md = String::from("# spheropod study report\n\n");
     for (k, v) in &input.provenance {
-        md.push_str(&format!("- **{k}**: {v}\n"));
+        md.push_str(&format!("- **{}**: {}\n", text::markdown(k), text::markdown(v)));
     }
     md.push('\n');
     let lines = cover.describe();
@@ -211,17 +233,31 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, St
     ));
     md.push_str("## Figures\n\n");
     for f in &figs {
-        md.push_str(&format!("- [{}](figures/{}.png) ([SVG](figures/{}.svg)): {}\n", f.title, f.stem, f.stem, f.caption));
+        md.push_str(&format!(
+            "- [{}](figures/{}.png) ([SVG](figures/{}.svg)): {}\n",
+            text::markdown(&f.title),
+            f.stem,
+            f.stem,
+            text::markdown(&f.caption)
+        ));
     }
     if !gifs.is_empty() {
         md.push_str("\nAnimations of the best run per environment and force cap: ");
-        md.push_str(&gifs.iter().map(|(id, _)| format!("[{id}](motion/{id}.gif)")).collect::<Vec<_>>().join(", "));
+        md.push_str(&gifs.iter().map(|(id, _)| format!("[{}](motion/{id}.gif)", text::markdown(id))).collect::<Vec<_>>().join(", "));
         md.push('\n');
     }
     for t in tables.iter().filter(|t| t.shown) {
-        md.push_str(&format!("\n## {}\n\n{} ([CSV](tables/{}))\n\n{}", t.title, t.note, t.file, t.to_markdown()));
+        md.push_str(&format!(
+            "\n## {}\n\n{} ([CSV](tables/{}))\n\n{}",
+            text::markdown(&t.title),
+            text::markdown(&t.note),
+            t.file,
+            t.to_markdown()
+        ));
     }
-    md.push_str(&format!("\n## Configuration\n\n```toml\n{}\n```\n", input.configuration.trim_end()));
+    let configuration = input.configuration.trim_end();
+    let f = fence(configuration);
+    md.push_str(&format!("\n## Configuration\n\n{f}toml\n{configuration}\n{f}\n"));
     write(&out.join("summary.md"), &md)?;
 
     // index.html

@@ -309,7 +309,8 @@ pub fn write_frame_png(m: &Motion, k: usize, path: &Path) -> Result<(), String> 
     for (dst, src) in pm.data_mut().chunks_exact_mut(4).zip(rgb.chunks_exact(3)) {
         dst.copy_from_slice(&[src[0], src[1], src[2], 255]);
     }
-    pm.save_png(path).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+    let bytes = pm.encode_png().map_err(|e| format!("{}: cannot encode: {e}", path.display()))?;
+    crate::files::write_atomic(path, &bytes)
 }
 
 /// Write the motion as an animated GIF, 25 frames per second, looping.
@@ -319,28 +320,33 @@ pub fn write_gif(m: &Motion, path: &Path) -> Result<(), String> {
     }
     let (w, h) = GIF_SIZE;
     let pal: Vec<u8> = palette().into_iter().flatten().collect();
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
-    let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &pal).map_err(|e| format!("{}: {e}", path.display()))?;
-    enc.set_repeat(gif::Repeat::Infinite).map_err(|e| e.to_string())?;
-    let step = (GIF_STRIDE as f64 * H / m.dt).round().max(1.0) as usize;
-    let mut indices = Vec::with_capacity((w * h) as usize);
-    let mut previous: Option<Vec<u8>> = None;
-    for k in (0..m.pos.len()).step_by(step) {
-        let rgb = render_frame(m, k)?;
-        quantize(&rgb, &mut indices);
-        // After the first frame, pixels that did not change are transparent: the frame below
-        // shows through (disposal "keep"), and long transparent runs compress well.
-        let pixels: Vec<u8> = match &previous {
-            None => indices.clone(),
-            Some(prev) => indices.iter().zip(prev).map(|(&now, &before)| if now == before { UNCHANGED } else { now }).collect(),
-        };
-        let mut frame = gif::Frame::from_indexed_pixels(w as u16, h as u16, pixels, Some(UNCHANGED));
-        frame.delay = GIF_DELAY;
-        frame.dispose = gif::DisposalMethod::Keep;
-        enc.write_frame(&frame).map_err(|e| format!("{}: {e}", path.display()))?;
-        previous = Some(indices.clone());
-    }
-    Ok(())
+    // Encoded into a temporary file beside `path` and renamed (crate::files): never a partial GIF.
+    crate::files::write_atomic_with(path, |tmp| {
+        let file = std::fs::File::create(tmp).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+        let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &pal).map_err(|e| format!("{}: {e}", path.display()))?;
+        enc.set_repeat(gif::Repeat::Infinite).map_err(|e| format!("{}: {e}", path.display()))?;
+        let step = (GIF_STRIDE as f64 * H / m.dt).round().max(1.0) as usize;
+        let mut indices = Vec::with_capacity((w * h) as usize);
+        let mut previous: Option<Vec<u8>> = None;
+        for k in (0..m.pos.len()).step_by(step) {
+            let rgb = render_frame(m, k)?;
+            quantize(&rgb, &mut indices);
+            // After the first frame, pixels that did not change are transparent: the frame below
+            // shows through (disposal "keep"), and long transparent runs compress well.
+            let pixels: Vec<u8> = match &previous {
+                None => indices.clone(),
+                Some(prev) => indices.iter().zip(prev).map(|(&now, &before)| if now == before { UNCHANGED } else { now }).collect(),
+            };
+            let mut frame = gif::Frame::from_indexed_pixels(w as u16, h as u16, pixels, Some(UNCHANGED));
+            frame.delay = GIF_DELAY;
+            frame.dispose = gif::DisposalMethod::Keep;
+            enc.write_frame(&frame).map_err(|e| format!("{}: {e}", path.display()))?;
+            previous = Some(indices.clone());
+        }
+        // The trailer and the buffer's last bytes, with their errors (a drop would hide them).
+        let mut out = enc.into_inner().map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        std::io::Write::flush(&mut out).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+    })
 }
 
 /// One run for the page's player: positions rounded to the millimetre, flattened.

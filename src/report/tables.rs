@@ -86,29 +86,29 @@ pub struct Table {
     pub shown: bool,
 }
 
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
 impl Table {
-    /// The CSV text.
+    /// The CSV text (the `csv` crate's quoting; `\n` line ends). Text cells that a spreadsheet
+    /// would run as a formula get a leading `'`; number cells are written as numbers.
     pub fn to_csv(&self) -> String {
-        let mut out = self.headers.iter().map(|h| csv_field(h)).collect::<Vec<_>>().join(",");
-        out.push('\n');
+        let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_writer(Vec::new());
+        let header: Vec<String> = self.headers.iter().map(|h| super::text::csv_text(&super::text::clean(h))).collect();
+        w.write_record(&header).expect("writing to memory");
         for row in &self.rows {
-            out.push_str(&row.iter().map(|v| csv_field(&v.csv())).collect::<Vec<_>>().join(","));
-            out.push('\n');
+            let cells: Vec<String> = row
+                .iter()
+                .map(|v| match v {
+                    Value::Text(t) => super::text::csv_text(&super::text::clean(t)),
+                    other => other.csv(),
+                })
+                .collect();
+            w.write_record(&cells).expect("writing to memory");
         }
-        out
+        String::from_utf8(w.into_inner().expect("writing to memory")).expect("UTF-8 in, UTF-8 out")
     }
 
-    /// A Markdown table.
+    /// A Markdown table; every cell escaped for Markdown.
     pub fn to_markdown(&self) -> String {
-        let esc = |s: &str| s.replace('|', "\\|");
+        let esc = super::text::markdown;
         let mut out = format!("| {} |\n", self.headers.iter().map(|h| esc(h)).collect::<Vec<_>>().join(" | "));
         out.push_str(&format!("|{}\n", "---|".repeat(self.headers.len())));
         for row in &self.rows {
@@ -117,10 +117,9 @@ impl Table {
         out
     }
 
-    /// Write the CSV into `dir`.
+    /// Write the CSV into `dir` (atomically).
     pub fn write_csv(&self, dir: &Path) -> Result<(), String> {
-        let path = dir.join(&self.file);
-        std::fs::write(&path, self.to_csv()).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+        crate::files::write_atomic(&dir.join(&self.file), self.to_csv().as_bytes())
     }
 }
 
@@ -488,7 +487,7 @@ fn trials_table(records: &[TrialRecord], a: &Analysis) -> Table {
 
 /// The coverage as a short Markdown list (empty when complete).
 pub fn coverage_markdown(c: &Coverage) -> String {
-    c.describe().iter().map(|l| format!("- {l}\n")).collect()
+    c.describe().iter().map(|l| format!("- {}\n", super::text::markdown(l))).collect()
 }
 
 #[cfg(test)]
@@ -508,5 +507,30 @@ mod tests {
         assert_eq!(table.to_csv(), "a,\"b, c\"\n,\"say \"\"hi\"\"\"\n0.25,3\n");
         let md = table.to_markdown();
         assert!(md.contains("| – | say \"hi\" |") && md.contains("| 25% | 3 |"), "{md}");
+    }
+
+    #[test]
+    fn csv_guards_formulas_in_text_but_not_numbers_and_markdown_escapes() {
+        let table = Table {
+            file: "x.csv".into(),
+            title: "x".into(),
+            note: String::new(),
+            headers: vec!["environment".into(), "value".into()],
+            rows: vec![
+                vec![Value::Text("=cmd|' /C calc'!A0".into()), Value::Num(-0.5, 2)],
+                vec![Value::Text("@SUM(1)".into()), Value::Count(3)],
+                vec![Value::Text("a|b\nc".into()), Value::Num(1.0, 0)],
+            ],
+            shown: true,
+        };
+        let csv = table.to_csv();
+        let mut r = csv::ReaderBuilder::new().from_reader(csv.as_bytes());
+        let rows: Vec<Vec<String>> = r.records().map(|x| x.unwrap().iter().map(String::from).collect()).collect();
+        assert_eq!(rows[0], ["'=cmd|' /C calc'!A0", "-0.5"]);
+        assert_eq!(rows[1], ["'@SUM(1)", "3"]);
+        assert_eq!(rows[2], ["a|b\u{FFFD}c", "1"], "a control character does not split the row");
+        let md = table.to_markdown();
+        assert!(md.contains("| a\\|b\u{FFFD}c | 1 |"), "{md}");
+        assert_eq!(md.lines().count(), 5);
     }
 }

@@ -14,10 +14,12 @@
 //! - [`analysis`]: survivors, mass fractions, vestigial legs, contact loads, gaits, gradient map.
 //! - [`report`]: figures, tables, the HTML page and animations (SPEC 11–12).
 //! - [`files`]: inputs read with a size limit, outputs written atomically.
+//! - [`limits`]: the bounds on every count, size and physical input.
 #![warn(missing_docs)]
 
 pub mod analysis;
 pub mod files;
+pub mod limits;
 pub mod math;
 pub mod model;
 pub mod optimize;

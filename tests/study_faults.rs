@@ -24,21 +24,37 @@ fn err(args: &[String]) -> String {
 
 #[test]
 fn non_finite_trials_are_stored_as_failed_and_the_study_goes_on() {
+    // A gravity with no finite result is refused at the door (issue 11) ...
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("s.sqlite");
-    let out = run_ok(&[
-        "study", "--db", db.to_str().unwrap(), "--envs", "moon,1e300", "--caps", "60", "--seeds", "2", "--iters", "3",
-        "--steps", "40",
-    ]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("2 failed") && stdout.contains("6 updates skipped for a non-finite gradient"), "{stdout}");
-    let records = Store::open_read_only(&db).unwrap().records().unwrap();
+    let e = run_err(&["study", "--db", db.to_str().unwrap(), "--envs", "moon,1e300", "--caps", "60", "--seeds", "2"]);
+    assert!(e.contains("gravity must be at most 100 m/s²") && e.contains("1e300"), "{e}");
+    assert!(!db.exists());
+    // ... so a simulator fault is injected behind it: trials of the second environment run at
+    // g = 1e300 and end non-finite; they are stored as failed and the study goes on.
+    let mut config = StudyConfig { iters: 3, steps: 40, force_caps: vec![60.0], ..StudyConfig::default() };
+    config.environments.truncate(2);
+    for e in &mut config.environments {
+        e.seeds = 2;
+    }
+    let mut store = Store::open_for_study(&db, &config, None).unwrap();
+    let absurd = |spec: &TrialSpec, settings: &TrialSettings, stop: &AtomicBool| {
+        let mut spec = spec.clone();
+        if spec.environment == "Moon" {
+            spec.gravity = 1e300;
+        }
+        spec_trial(&spec, settings, stop)
+    };
+    let stop = AtomicBool::new(false);
+    let report = run_study_with(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop }, &mut Quiet, &absurd).unwrap();
+    assert_eq!((report.ran, report.failed_now, report.skipped_updates), (4, 2, 6));
+    let records = store.records().unwrap();
     assert_eq!(records.len(), 4);
     for r in &records {
-        if r.environment == "Moon" {
+        if r.environment == "Titan" {
             assert_eq!(r.status, TrialStatus::Done);
         } else {
-            assert_eq!(r.environment, "g1e300");
+            assert_eq!(r.environment, "Moon");
             assert_eq!(r.skipped_updates, 3);
             assert!(matches!(&r.status, TrialStatus::Failed(why) if why.contains("not finite")), "{:?}", r.status);
             assert!(r.final_loss.is_nan() && !r.survivor);

@@ -36,10 +36,14 @@ pub fn parse_gravity(text: &str) -> Result<f64, String> {
     spheropod::model::environment::parse_gravity(text)
 }
 
-/// clap parser for a force cap: a positive finite number of N/kg.
+/// clap parser for a force cap: a positive finite number of N/kg, at most
+/// [`MAX_FORCE_CAP`](spheropod::limits::MAX_FORCE_CAP).
 pub fn parse_force_cap(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
-        Ok(a) if a.is_finite() && a > 0.0 => Ok(a),
+        Ok(a) if a.is_finite() && a > 0.0 && a <= spheropod::limits::MAX_FORCE_CAP => Ok(a),
+        Ok(a) if a > spheropod::limits::MAX_FORCE_CAP => {
+            Err(format!("force cap must be at most {} N/kg, got {}", spheropod::limits::MAX_FORCE_CAP, text.trim()))
+        }
         Ok(a) => Err(format!("force cap must be a positive finite number of N/kg, got {a}")),
         Err(_) => Err(format!("force cap must be a number of N/kg, got '{text}'")),
     }
@@ -52,11 +56,42 @@ pub fn parse_friction_time(text: &str) -> Result<f64, String> {
     Ok(t)
 }
 
-/// clap parser for a positive whole number (steps, iterations, stride).
-pub fn parse_positive(text: &str) -> Result<usize, String> {
-    match text.trim().parse::<i64>() {
-        Ok(n) if n >= 1 => Ok(n as usize),
-        Ok(n) => Err(format!("must be at least 1, got {n}")),
+/// clap parser for a whole number from 1 to `MAX` (steps, iterations, seeds, jobs, stride).
+pub fn parse_positive_at_most<const MAX: usize>(text: &str) -> Result<usize, String> {
+    let t = text.trim();
+    match t.parse::<u128>() {
+        Ok(n) if n >= 1 && n <= MAX as u128 => Ok(n as usize),
+        Ok(0) => Err("must be at least 1, got 0".into()),
+        Ok(n) => Err(format!("must be at most {MAX}, got {n}")),
+        Err(_) if t.starts_with('-') && t[1..].chars().all(|c| c.is_ascii_digit()) && t.len() > 1 => {
+            Err(format!("must be at least 1, got {t}"))
+        }
+        Err(_) if !t.is_empty() && t.chars().all(|c| c.is_ascii_digit()) => Err(format!("must be at most {MAX}, got {t}")),
         Err(_) => Err(format!("must be a whole number, got '{text}'")),
     }
+}
+
+/// Control steps `T`: 1 to [`MAX_STEPS`](spheropod::limits::MAX_STEPS).
+pub fn parse_steps(text: &str) -> Result<usize, String> {
+    parse_positive_at_most::<{ spheropod::limits::MAX_STEPS }>(text)
+}
+
+/// Iterations `K`: 1 to [`MAX_ITERS`](spheropod::limits::MAX_ITERS).
+pub fn parse_iters(text: &str) -> Result<usize, String> {
+    parse_positive_at_most::<{ spheropod::limits::MAX_ITERS }>(text)
+}
+
+/// Seeds per environment and force cap: 1 to [`MAX_SEEDS`](spheropod::limits::MAX_SEEDS).
+pub fn parse_seeds(text: &str) -> Result<usize, String> {
+    parse_positive_at_most::<{ spheropod::limits::MAX_SEEDS }>(text)
+}
+
+/// Worker threads: 1 to [`MAX_JOBS`](spheropod::limits::MAX_JOBS).
+pub fn parse_jobs(text: &str) -> Result<usize, String> {
+    parse_positive_at_most::<{ spheropod::limits::MAX_JOBS }>(text)
+}
+
+/// A trajectory's stride in substeps: 1 to the substeps of the longest rollout.
+pub fn parse_stride(text: &str) -> Result<usize, String> {
+    parse_positive_at_most::<{ 4 * spheropod::limits::MAX_STEPS }>(text)
 }

@@ -1,7 +1,7 @@
 //! `spheropod report` (the analyses, figures, tables and page of a study store) and
 //! `spheropod animate` (an animated GIF of one stored trial or of a design file).
 
-use super::{parse_force_cap, parse_gravity, parse_positive, CliResult, Failure};
+use super::{parse_force_cap, parse_gravity, parse_steps, CliResult, Failure};
 use clap::Args;
 use spheropod::analysis::coverage::ExpectedCell;
 use spheropod::model::design_file::load_designs;
@@ -47,7 +47,7 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "A", value_parser = parse_force_cap, allow_hyphen_values = true)]
     pub force_cap: Option<f64>,
     /// Control steps T (with --design; a stored trial uses its own).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_positive)]
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_steps)]
     pub steps: usize,
     /// Friction regularisation time tau_f in s (with --design; default SPEC's 0.002; a stored
     /// trial uses its study's).

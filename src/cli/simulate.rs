@@ -1,6 +1,6 @@
 //! `spheropod simulate` and `spheropod grad`: evaluate designs from a file, in parallel.
 
-use super::{parse_force_cap, parse_gravity, parse_positive, CliResult, Failure};
+use super::{parse_force_cap, parse_gravity, parse_steps, parse_stride, CliResult, Failure};
 use clap::Args;
 use rayon::prelude::*;
 use serde_json::json;
@@ -23,7 +23,7 @@ pub struct ScenarioArgs {
     #[arg(long, value_name = "A", value_parser = parse_force_cap, allow_hyphen_values = true)]
     pub force_cap: f64,
     /// Control steps T (4 substeps each).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_positive, allow_hyphen_values = true)]
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_steps, allow_hyphen_values = true)]
     pub steps: usize,
     /// One JSON object per design, one per line, instead of a table.
     #[arg(long)]
@@ -45,7 +45,7 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "OUT")]
     pub trajectory: Option<PathBuf>,
     /// Record every N-th substep in the trajectory (4 = once per control step).
-    #[arg(long, value_name = "N", default_value = "4", value_parser = parse_positive)]
+    #[arg(long, value_name = "N", default_value = "4", value_parser = parse_stride)]
     pub stride: usize,
 }
 
@@ -166,10 +166,14 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
                 .map(|(k, d)| {
                     let (e, traj) = record(d, &scenario, args.stride);
                     let path = trajectory_path(out, k, n);
-                    let file = std::fs::File::create(&path)
-                        .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
-                    traj.write_csv(std::io::BufWriter::new(file))
-                        .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                    spheropod::files::write_atomic_with(&path, |tmp| {
+                        let file = std::fs::File::create(tmp)
+                            .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                        let mut out = std::io::BufWriter::new(file);
+                        traj.write_csv(&mut out)
+                            .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                        std::io::Write::flush(&mut out).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))
+                    })?;
                     Ok::<_, String>((*d, e, None))
                 })
                 .collect();

@@ -1,7 +1,7 @@
 //! `spheropod optimize` (one trial, SPEC 9), `spheropod study` (the study of SPEC 10 into a
 //! SQLite store, resumable and shardable) and `spheropod merge` (combine shard stores).
 
-use super::{parse_force_cap, parse_gravity, parse_positive, CliResult, Failure};
+use super::{parse_force_cap, parse_gravity, parse_iters, parse_jobs, parse_seeds, parse_steps, CliResult, Failure};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
@@ -49,10 +49,10 @@ pub struct OptimizeArgs {
     #[arg(long, value_name = "NAME", default_value = "adam", value_parser = parse_optimizer)]
     pub optimizer: OptimizerKind,
     /// Iterations K (default: the optimiser's own).
-    #[arg(long, value_name = "K", value_parser = parse_positive)]
+    #[arg(long, value_name = "K", value_parser = parse_iters)]
     pub iters: Option<usize>,
     /// Control steps T (4 substeps each).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_positive)]
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_steps)]
     pub steps: usize,
     /// Clip the gradient's Euclidean norm to C before each update (off by default).
     #[arg(long, value_name = "C", value_parser = parse_clip)]
@@ -89,16 +89,16 @@ pub struct StudyArgs {
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse_force_cap)]
     pub caps: Option<Vec<f64>>,
     /// Seeds per environment and force cap (overrides every environment's count).
-    #[arg(long, value_name = "N", value_parser = parse_positive)]
+    #[arg(long, value_name = "N", value_parser = parse_seeds)]
     pub seeds: Option<usize>,
     /// adam (default, K = 300) or sgd (K = 1000).
     #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
     pub optimizer: Option<OptimizerKind>,
     /// Iterations K per trial.
-    #[arg(long, value_name = "K", value_parser = parse_positive)]
+    #[arg(long, value_name = "K", value_parser = parse_iters)]
     pub iters: Option<usize>,
     /// Control steps T per rollout.
-    #[arg(long, value_name = "T", value_parser = parse_positive)]
+    #[arg(long, value_name = "T", value_parser = parse_steps)]
     pub steps: Option<usize>,
     /// Clip the gradient's Euclidean norm to C before each update (off by default).
     #[arg(long, value_name = "C", value_parser = parse_clip)]
@@ -112,7 +112,7 @@ pub struct StudyArgs {
     #[arg(long, value_name = "TAU", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
     pub friction_time: Option<f64>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "J", value_parser = parse_positive)]
+    #[arg(long, value_name = "J", value_parser = parse_jobs)]
     pub jobs: Option<usize>,
     /// Run only the K-th of N deterministic parts of the study (K from 1), into its own store.
     #[arg(long, value_name = "K/N", value_parser = |s: &str| s.parse::<Shard>())]
@@ -198,12 +198,8 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
     };
     spec.scenario(&settings).validate()?;
     if let Some(out) = &args.out {
-        // Fail before the run, not after it.
-        std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(out)
-            .map_err(|e| Failure(format!("cannot write {}: {e}", out.display())))?;
+        // Fail before the run, not after it, and leave no empty file behind.
+        spheropod::files::check_writable(out).map_err(Failure)?;
     }
     let bar = ProgressBar::new(iters as u64);
     bar.set_style(spinner_style("{prefix} [{bar:30}] {pos}/{len} iterations, loss {msg} (ETA {eta})"));
@@ -219,7 +215,7 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
     let text = serde_json::to_string_pretty(&doc).expect("JSON");
     match &args.out {
         Some(out) => {
-            std::fs::write(out, text + "\n").map_err(|e| Failure(format!("cannot write {}: {e}", out.display())))?;
+            spheropod::files::write_atomic(out, (text + "\n").as_bytes()).map_err(Failure)?;
             let first = record.loss_curve.first().copied().unwrap_or(f64::NAN);
             let verdict = match &record.status {
                 TrialStatus::Failed(why) => format!("FAILED: {why}"),
@@ -285,7 +281,7 @@ fn minutes(d: Duration) -> String {
 /// `spheropod study`: run (or resume) the study into its store.
 pub fn study(args: StudyArgs) -> CliResult {
     let toml_text = match &args.config {
-        Some(p) => Some(std::fs::read_to_string(p).map_err(|e| Failure(format!("cannot read {}: {e}", p.display())))?),
+        Some(p) => Some(spheropod::files::read_text_limited(p, "the configuration", spheropod::files::MAX_INPUT_BYTES).map_err(Failure)?),
         None => None,
     };
     let overrides = Overrides {

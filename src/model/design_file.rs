@@ -8,7 +8,7 @@ use std::path::Path;
 /// Read every design in a design file, in file order.
 pub fn load_designs(path: &Path) -> Result<Vec<Design>, String> {
     let shown = path.display();
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{shown}: cannot read design file: {e}"))?;
+    let text = crate::files::read_text_limited(path, "the design file", crate::files::MAX_INPUT_BYTES)?;
     parse_designs(&text).map_err(|e| format!("{shown}: {e}"))
 }
 

@@ -45,7 +45,10 @@ pub fn parse_gravity(text: &str) -> Result<f64, String> {
         return Ok(env.gravity);
     }
     match text.trim().parse::<f64>() {
-        Ok(g) if g.is_finite() && g > 0.0 => Ok(g),
+        Ok(g) if g.is_finite() && g > 0.0 && g <= crate::limits::MAX_GRAVITY => Ok(g),
+        Ok(g) if g > crate::limits::MAX_GRAVITY => {
+            Err(format!("gravity must be at most {} m/s² (the simulator has no finite result far beyond), got {}", crate::limits::MAX_GRAVITY, text.trim()))
+        }
         Ok(g) => Err(format!("gravity must be a positive finite number of m/s², got {g}")),
         Err(_) => Err(format!(
             "unknown environment '{text}' (use a number in m/s² or one of: {})",
@@ -67,6 +70,8 @@ mod tests {
         assert!(parse_gravity("-1").is_err());
         assert!(parse_gravity("0").is_err());
         assert!(parse_gravity("nan").is_err());
+        assert!(parse_gravity("100").is_ok());
+        assert!(parse_gravity("1e300").unwrap_err().contains("at most 100"));
     }
 
     #[test]

@@ -181,7 +181,11 @@ impl StudyConfig {
                 d.max_body_penetration = s.max_body_penetration.unwrap_or(d.max_body_penetration);
                 d.max_leg_overlap = s.max_leg_overlap.unwrap_or(d.max_leg_overlap);
             }
-            if let Some(v) = f.environments {
+            if let Some(mut v) = f.environments {
+                // Names are normalised once, here: " Moon" and "Moon" are one environment.
+                for e in &mut v {
+                    e.name = e.name.trim().to_string();
+                }
                 c.environments = v;
             }
             if let Some(v) = f.friction_time {
@@ -211,7 +215,7 @@ impl StudyConfig {
         if let Some(names) = &overrides.envs {
             let mut chosen = Vec::new();
             for name in names {
-                chosen.push(c.environment_for(name)?);
+                chosen.push(c.environment_for(name).map_err(|e| format!("--envs {}: {e}", name.trim()))?);
             }
             c.environments = chosen;
         }
@@ -248,11 +252,18 @@ impl StudyConfig {
         if self.study_seed > i64::MAX as u64 {
             return Err(format!("study_seed must be at most {}, got {}", i64::MAX, self.study_seed));
         }
+        use crate::limits::*;
         if self.iters == 0 {
             return Err("iters must be at least 1".into());
         }
+        if self.iters > MAX_ITERS {
+            return Err(format!("iters must be at most {MAX_ITERS}, got {}", self.iters));
+        }
         if self.steps == 0 {
             return Err("steps must be at least 1".into());
+        }
+        if self.steps > MAX_STEPS {
+            return Err(format!("steps must be at most {MAX_STEPS}, got {}", self.steps));
         }
         if !(self.noise_sigma_0.is_finite() && self.noise_sigma_0 >= 0.0) {
             return Err(format!("noise_sigma_0 must be a finite number >= 0, got {}", self.noise_sigma_0));
@@ -269,9 +280,15 @@ impl StudyConfig {
         if self.force_caps.is_empty() {
             return Err("force_caps must not be empty".into());
         }
+        if self.force_caps.len() > MAX_FORCE_CAPS {
+            return Err(format!("force_caps must hold at most {MAX_FORCE_CAPS} values, got {}", self.force_caps.len()));
+        }
         for (i, &a) in self.force_caps.iter().enumerate() {
             if !positive(a) {
                 return Err(format!("force_caps[{i}] must be a positive number of N/kg, got {a}"));
+            }
+            if a > MAX_FORCE_CAP {
+                return Err(format!("force_caps[{i}] must be at most {MAX_FORCE_CAP} N/kg, got {a:?}"));
             }
             if self.force_caps[..i].contains(&a) {
                 return Err(format!("force cap {a} is listed twice"));
@@ -280,19 +297,47 @@ impl StudyConfig {
         if self.environments.is_empty() {
             return Err("environments must not be empty".into());
         }
+        if self.environments.len() > MAX_ENVIRONMENTS {
+            return Err(format!("environments must hold at most {MAX_ENVIRONMENTS} entries, got {}", self.environments.len()));
+        }
         for (i, e) in self.environments.iter().enumerate() {
             if e.name.trim().is_empty() {
                 return Err(format!("environments[{i}] has an empty name"));
             }
+            check_name(&e.name).map_err(|why| format!("environments[{i}].name {why}"))?;
+            if e.name.trim() != e.name {
+                return Err(format!("environments[{i}].name has leading or trailing spaces"));
+            }
             if !positive(e.gravity) {
                 return Err(format!("environment {} must have a positive gravity, got {}", e.name, e.gravity));
+            }
+            if e.gravity > MAX_GRAVITY {
+                return Err(format!(
+                    "environment {} must have a gravity of at most {MAX_GRAVITY} m/s² (the simulator has no finite result far beyond), got {:?}",
+                    e.name, e.gravity
+                ));
             }
             if e.seeds == 0 {
                 return Err(format!("environment {} must have at least 1 seed", e.name));
             }
+            if e.seeds > MAX_SEEDS {
+                return Err(format!("environment {} must have at most {MAX_SEEDS} seeds, got {}", e.name, e.seeds));
+            }
             if self.environments[..i].iter().any(|o| o.name.eq_ignore_ascii_case(&e.name)) {
                 return Err(format!("environment {} is listed twice", e.name));
             }
+        }
+        // Every count is bounded above, so these products cannot overflow.
+        let trials = self.trial_count();
+        if trials > MAX_TRIALS {
+            return Err(format!("the study has {trials} trials, more than the limit of {MAX_TRIALS}"));
+        }
+        let work = trials as f64 * self.iters as f64 * self.steps as f64;
+        if work > MAX_WORK {
+            return Err(format!(
+                "the study asks for {work:.3e} step-iterations (trials x iters x steps), more than the limit of {MAX_WORK:.1e} \
+                 (100 times SPEC's full study); lower iters, steps or seeds"
+            ));
         }
         let s = &self.survivor;
         for (name, v) in [
@@ -466,6 +511,9 @@ impl FromStr for Shard {
         let n: usize = n.trim().parse().map_err(|_| bad())?;
         if n == 0 || k == 0 || k > n {
             return Err(bad());
+        }
+        if n > crate::limits::MAX_SHARDS {
+            return Err(format!("shard count must be at most {}, got '{s}'", crate::limits::MAX_SHARDS));
         }
         Ok(Shard { index: k, count: n })
     }

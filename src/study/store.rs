@@ -415,14 +415,20 @@ fn record_of(row: &rusqlite::Row<'_>) -> Result<TrialRecord, String> {
         decode_array(&get::<String>(row, "leg_normal_force_mean")?, "leg_normal_force_mean")?;
     let masses: [f64; N_SPHERES] = decode_array(&get::<String>(row, "masses")?, "masses")?;
     let arr = |c: &str| -> Result<[f64; N_PARAMS], String> { decode_array(&get::<String>(row, c)?, c) };
+    // Counts from the file are bounded before anything sizes a buffer or a loop by them.
+    let steps = get::<i64>(row, "steps")?;
+    let iters = get::<i64>(row, "iters")?;
+    if !(1..=crate::limits::MAX_STEPS as i64).contains(&steps) || !(1..=crate::limits::MAX_ITERS as i64).contains(&iters) {
+        return Err(format!("a row has steps {steps} and iters {iters}, outside 1..={} and 1..={}", crate::limits::MAX_STEPS, crate::limits::MAX_ITERS));
+    }
     Ok(TrialRecord {
         environment: get(row, "environment")?,
         gravity: f("gravity")?,
         force_cap: f("force_cap")?,
         seed: get::<i64>(row, "seed")? as u64,
         optimizer: get(row, "optimizer")?,
-        iters: get::<i64>(row, "iters")? as usize,
-        steps: get::<i64>(row, "steps")? as usize,
+        iters: iters as usize,
+        steps: steps as usize,
         status,
         initial_raw: arr("initial_raw")?,
         design_raw: arr("design_raw")?,
@@ -487,6 +493,8 @@ fn read_info(conn: &Connection, path: &Path) -> Result<StudyInfo, StoreError> {
     }
     let config: StudyConfig =
         toml::from_str(&toml_text).map_err(|e| not_store(format!("its configuration does not read: {}", one_line(&e.to_string()))))?;
+    // A configuration out of bounds (written by something else) would overflow or run away later.
+    config.validate().map_err(|e| not_store(format!("its configuration is invalid: {e}")))?;
     let shard = match shard {
         Some(s) => Some(s.parse::<Shard>().map_err(|e| not_store(format!("its shard does not read: {e}")))?),
         None => None,

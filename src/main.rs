@@ -45,7 +45,7 @@ fn main() {
                 text.lines().take_while(|l| !l.trim().is_empty()).map(|l| l.trim()).collect();
             let message = message.join(" ");
             let message = message.trim_start_matches("error: ");
-            eprintln!("error: {message} (see 'spheropod --help')");
+            eprintln!("error: {} (see 'spheropod --help')", printable(message));
             std::process::exit(2);
         }
     };
@@ -59,7 +59,13 @@ fn main() {
         Command::Animate(args) => cli::report::animate(args),
     };
     if let Err(failure) = result {
-        eprintln!("error: {failure}");
+        eprintln!("error: {}", printable(&failure.to_string()));
         std::process::exit(2);
     }
+}
+
+/// The error line as it is printed: every control character (a file name's or a flag's text
+/// may hold any) shown as an escape, so the message stays one line and cannot move the cursor.
+fn printable(message: &str) -> String {
+    message.chars().flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect()
 }

@@ -188,3 +188,14 @@ fn a_store_with_counts_out_of_bounds_is_refused_by_its_readers() {
         &["s.sqlite", "its configuration is invalid: steps must be at most 100000"],
     );
 }
+
+#[test]
+fn error_lines_show_control_characters_as_escapes() {
+    // A file name or a flag's text may hold anything; the error stays one printable line.
+    let out = spheropod(&["simulate", "--design", "no\rsuch\u{1b}[2J.json", "--gravity", "moon", "--force-cap", "60"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!stderr.trim_end().contains(['\r', '\u{1b}']), "{stderr:?}");
+    assert!(stderr.contains("no\\rsuch\\u{1b}[2J.json"), "{stderr:?}");
+    assert_fails(&["study", "--envs", "moon,pl\u{7}uto", "--db", "/nonexistent/x.sqlite"], &["--envs pl\\u{7}uto", "unknown environment"]);
+}

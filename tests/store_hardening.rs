@@ -251,3 +251,40 @@ fn a_reader_sees_the_rows_of_a_running_or_killed_study_through_its_log() {
     assert_eq!(reader.records().unwrap(), vec![record]);
     drop(store);
 }
+
+#[test]
+fn what_only_a_writer_finds_is_refused_without_leaving_a_lock_file() {
+    // Found by tests/fuzz.rs: a file format SQLite opens only read-only (write version 3), and
+    // a schema whose CHECK constraint names no column (read-only connections do not resolve
+    // it). Both pass a read-only check; the writer must still leave nothing behind.
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("s.sqlite");
+    run_ok(&["study", "--db", db.to_str().unwrap(), "--envs", "moon", "--caps", "60", "--seeds", "1", "--iters", "2", "--steps", "20"]);
+    std::fs::remove_file(dir.path().join("s.sqlite.lock")).unwrap();
+    let good = std::fs::read(&db).unwrap();
+    let flags = ["--envs", "moon", "--caps", "60", "--seeds", "1", "--iters", "2", "--steps", "20"];
+
+    let mut newer = good.clone();
+    newer[18] = 3;
+    std::fs::write(&db, &newer).unwrap();
+    let before = snapshot(dir.path());
+    let e = study_err(&db, &flags);
+    assert!(e.contains("write version is newer"), "{e}");
+    assert_eq!(snapshot(dir.path()), before);
+
+    let needle = b"CHECK (id = 1)";
+    let at = good.windows(needle.len()).position(|w| w == needle).expect("the schema text is in the file");
+    let mut bad = good.clone();
+    bad[at..at + needle.len()].copy_from_slice(b"CHECK (xd = 1)");
+    std::fs::write(&db, &bad).unwrap();
+    let before = snapshot(dir.path());
+    let e = study_err(&db, &flags);
+    assert!(e.contains("s.sqlite") && e.contains("corrupt"), "{e}");
+    assert_eq!(snapshot(dir.path()), before, "no .lock, -wal or -shm left, not one byte changed");
+
+    // A lock file that was there before a refusal stays (another study may hold it).
+    std::fs::write(dir.path().join("s.sqlite.lock"), b"").unwrap();
+    let before = snapshot(dir.path());
+    study_err(&db, &flags);
+    assert_eq!(snapshot(dir.path()), before);
+}

@@ -51,7 +51,8 @@ pub fn parse_gravity(text: &str) -> Result<f64, String> {
         }
         Ok(g) => Err(format!("gravity must be a positive finite number of m/s², got {g}")),
         Err(_) => Err(format!(
-            "unknown environment '{text}' (use a number in m/s² or one of: {})",
+            "unknown environment '{}' (use a number in m/s² or one of: {})",
+            text.escape_debug(),
             ENVIRONMENTS.iter().map(|e| e.name.to_lowercase()).collect::<Vec<_>>().join(", ")
         )),
     }

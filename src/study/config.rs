@@ -215,7 +215,7 @@ impl StudyConfig {
         if let Some(names) = &overrides.envs {
             let mut chosen = Vec::new();
             for name in names {
-                chosen.push(c.environment_for(name).map_err(|e| format!("--envs {}: {e}", name.trim()))?);
+                chosen.push(c.environment_for(name).map_err(|e| format!("--envs {}: {e}", name.trim().escape_debug()))?);
             }
             c.environments = chosen;
         }
@@ -412,12 +412,17 @@ impl StudyConfig {
 fn toml_error(text: &str, e: &toml::de::Error) -> String {
     match e.span() {
         Some(span) => {
-            let before = &text[..span.start.min(text.len())];
+            let before = text.get(..span.start.min(text.len())).unwrap_or(text);
             let line = before.matches('\n').count() + 1;
             let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
             // Name the key when the line is `key = value`.
             let line_text = text.lines().nth(line - 1).unwrap_or("");
-            let key = line_text.split_once('=').map(|(k, _)| k.trim()).filter(|k| !k.is_empty() && !k.contains(' '));
+            // Shown escaped and cut short: the key is the file's text, which may hold anything.
+            let key = line_text
+                .split_once('=')
+                .map(|(k, _)| k.trim())
+                .filter(|k| !k.is_empty() && !k.contains(' '))
+                .map(|k| k.chars().take(64).flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect::<String>());
             match key {
                 Some(key) => format!("field {key} (line {line}, column {column}): {}", one_line(e.message())),
                 None => format!("line {line}, column {column}: {}", one_line(e.message())),

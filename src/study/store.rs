@@ -530,8 +530,9 @@ enum Existing {
     Absent,
     /// A file of 0 bytes: a writer makes it a store.
     Empty,
-    /// A SQLite database; `wal` if its header says WAL mode.
-    Database { wal: bool },
+    /// A SQLite database; `wal` if its header says WAL mode, `writable_format` if its file
+    /// format's write version is one this SQLite writes (1 or 2; a higher one opens read-only).
+    Database { wal: bool, writable_format: bool },
 }
 
 /// Look at the file before SQLite does: SQLite would happily make a journal beside anything.
@@ -565,8 +566,12 @@ fn sniff(path: &Path, io_error: &dyn Fn(String) -> StoreError) -> Result<Existin
     if got < header.len() || &header[..16] != SQLITE_MAGIC {
         return Err(StoreError::NotADatabase(path.to_path_buf()));
     }
-    // Bytes 18 and 19: the file format's write and read versions, 2 for WAL.
-    Ok(Existing::Database { wal: header[18] == 2 && header[19] == 2 })
+    // Bytes 18 and 19: the file format's write and read versions (1 rollback journal, 2 WAL);
+    // a read version above 2 cannot be read at all.
+    if !(1..=2).contains(&header[19]) {
+        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: format!("its SQLite file format read version is {}", header[19]) });
+    }
+    Ok(Existing::Database { wal: header[18] == 2 && header[19] == 2, writable_format: (1..=2).contains(&header[18]) })
 }
 
 /// A `file:` URI for SQLite naming `path`, with `query`. Every byte but unreserved ones and `/`
@@ -654,6 +659,38 @@ fn canonical_target(path: &Path) -> Result<PathBuf, String> {
     }
 }
 
+/// Take the exclusive OS lock on `lock_name`, creating the file if needed; returns the held
+/// file and whether this call created it. `Err(None)`: another process holds it; `Err(Some(_))`:
+/// the reason it could not be taken. After locking, the path must still name the locked file
+/// (a refused writer removes a lock file it created); otherwise the lock protects nothing and
+/// this tries again.
+fn take_lock(lock_name: &Path) -> Result<(File, bool), Option<String>> {
+    use std::os::unix::fs::MetadataExt;
+    let io = |e: std::io::Error| Some(format!("cannot create or lock its lock file {}: {e}", lock_name.display()));
+    for _ in 0..100 {
+        let (file, created) = match OpenOptions::new().write(true).create_new(true).open(lock_name) {
+            Ok(f) => (f, true),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => match OpenOptions::new().write(true).open(lock_name) {
+                Ok(f) => (f, false),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+                Err(e) => return Err(io(e)),
+            },
+            Err(e) => return Err(io(e)),
+        };
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => return Err(None),
+            Err(TryLockError::Error(e)) => return Err(io(e)),
+        }
+        let held = file.metadata().map_err(io)?;
+        match std::fs::metadata(lock_name) {
+            Ok(now) if now.dev() == held.dev() && now.ino() == held.ino() => return Ok((file, created)),
+            _ => continue,
+        }
+    }
+    Err(Some(format!("its lock file {} keeps being replaced", lock_name.display())))
+}
+
 impl Store {
     /// Open an existing store for reading. Takes no lock: it may be read while a study writes it.
     /// Nothing is created beside the store or written to it, so it reads on a read-only file or
@@ -664,7 +701,7 @@ impl Store {
         match sniff(&path, &unreadable)? {
             Existing::Absent => Err(StoreError::Missing(path)),
             Existing::Empty => Err(StoreError::NotAStore { path, detail: "it is empty".into() }),
-            Existing::Database { wal } => {
+            Existing::Database { wal, .. } => {
                 let conn = open_for_reading(&path, wal).map_err(|e| as_read_error(classify(&path, e)))?;
                 match inspect(&conn, &path).map_err(as_read_error)? {
                     Some(info) => Ok(Store { conn, path, info, _lock: None }),
@@ -692,8 +729,22 @@ impl Store {
         let unwritable = |detail: String| StoreError::Unwritable { path: path.to_path_buf(), detail };
         let wal = match sniff(real, &unwritable)? {
             Existing::Absent | Existing::Empty => return Ok(None),
-            Existing::Database { wal } => wal,
+            Existing::Database { writable_format: false, .. } => {
+                return Err(unwritable("its SQLite file format's write version is newer than this SQLite writes".into()))
+            }
+            Existing::Database { wal, .. } => wal,
         };
+        // Writing needs the file and its directory (for the -wal and -shm logs) writable: find
+        // out now, before the lock file is made, rather than from a failed write after it.
+        let access = |p: &Path, mode: libc::c_int| -> std::io::Result<()> {
+            use std::os::unix::ffi::OsStrExt;
+            let c = std::ffi::CString::new(p.as_os_str().as_bytes()).map_err(std::io::Error::other)?;
+            // SAFETY: `c` is a valid NUL-terminated path; access(2) only reads it.
+            if unsafe { libc::access(c.as_ptr(), mode) } == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+        };
+        access(real, libc::R_OK | libc::W_OK).map_err(|e| unwritable(format!("cannot write it: {e}")))?;
+        let dir = real.parent().unwrap_or(Path::new("/"));
+        access(dir, libc::W_OK | libc::X_OK).map_err(|e| unwritable(format!("cannot write its directory {}: {e}", dir.display())))?;
         let conn = open_for_reading(real, wal).map_err(|e| classify(path, e))?;
         let Some(info) = inspect(&conn, path)? else { return Ok(None) };
         if let Some((field, stored, requested)) = info.config.first_difference(config) {
@@ -722,21 +773,43 @@ impl Store {
         // created the store in between.
         Self::check_existing(&path, &real, config, shard)?;
         let lock_name = sibling(&real, ".lock");
-        let lock = OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&lock_name)
-            .map_err(|e| unwritable(format!("cannot create its lock file {}: {e}", lock_name.display())))?;
-        match lock.try_lock() {
-            Ok(()) => {}
-            Err(TryLockError::WouldBlock) => return Err(StoreError::Locked(path)),
-            Err(TryLockError::Error(e)) => return Err(unwritable(format!("cannot lock {}: {e}", lock_name.display()))),
+        let (lock, created) = match take_lock(&lock_name) {
+            Ok(taken) => taken,
+            Err(None) => return Err(StoreError::Locked(path)),
+            Err(Some(detail)) => return Err(unwritable(detail)),
+        };
+        match Self::open_locked(&path, &real, config, shard, code, planned) {
+            Ok((conn, info)) => Ok(Store { conn, path, info, _lock: Some(lock) }),
+            Err(e) => {
+                // Refused after all (SQLite found more than the read-only check could): leave
+                // no lock file that was not there before. It is removed while still held, so
+                // no other writer holds it; `take_lock` makes a writer that opened it before
+                // the removal try again.
+                if created {
+                    let _ = std::fs::remove_file(&lock_name);
+                }
+                drop(lock);
+                Err(e)
+            }
         }
-        let existing = Self::check_existing(&path, &real, config, shard)?;
+    }
+
+    /// The part of [`Store::open_writable`] done under the lock: check again, open for writing,
+    /// switch to WAL and create the tables of a new store.
+    fn open_locked(
+        path: &Path,
+        real: &Path,
+        config: &StudyConfig,
+        shard: Option<Shard>,
+        code: &str,
+        planned: usize,
+    ) -> Result<(Connection, StudyInfo), StoreError> {
+        let path = path.to_path_buf();
+        let unwritable = |detail: String| StoreError::Unwritable { path: path.clone(), detail };
+        let existing = Self::check_existing(&path, real, config, shard)?;
         // No SQLITE_OPEN_URI: the canonical path is absolute, so it is never read as a URI.
         let flags = OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_CREATE | OpenFlags::SQLITE_OPEN_NO_MUTEX;
-        let mut conn = Connection::open_with_flags(&real, flags).map_err(|e| classify(&path, e))?;
+        let mut conn = Connection::open_with_flags(real, flags).map_err(|e| classify(&path, e))?;
         // Another study is kept out by the lock file above; SQLite's own locks are only ever held
         // briefly by readers (sqlite3, pandas, `spheropod report`), so wait for them rather than fail.
         conn.busy_timeout(std::time::Duration::from_secs(5)).map_err(|e| classify(&path, e))?;
@@ -776,7 +849,7 @@ impl Store {
             read_info(&conn, &path).unwrap_or(info)
         };
         conn.pragma_update(None, "synchronous", "NORMAL").map_err(|e| classify(&path, e))?;
-        Ok(Store { conn, path, info, _lock: Some(lock) })
+        Ok((conn, info))
     }
 
     /// The store's file.

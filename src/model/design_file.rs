@@ -35,7 +35,9 @@ fn parse_one(value: &Value) -> Result<Design, String> {
     let obj = value.as_object().ok_or("expected an object with a field \"raw\" or \"theta\"")?;
     for key in obj.keys() {
         if key != "raw" && key != "theta" {
-            return Err(format!("unknown field \"{key}\" (expected \"raw\" or \"theta\")"));
+            // Shown as a JSON string: the key may hold line breaks or control characters.
+            let shown = serde_json::to_string(key).unwrap_or_default();
+            return Err(format!("unknown field {shown} (expected \"raw\" or \"theta\")"));
         }
     }
     match (obj.get("raw"), obj.get("theta")) {
@@ -85,7 +87,8 @@ mod tests {
         let e = parse_designs(r#"{"raw": [NaN,0,0,0,0,0,0,0,1,2,3]}"#).unwrap_err();
         assert!(e.contains("not valid JSON"), "{e}");
         assert!(parse_designs("[]").is_err());
-        assert!(parse_designs(r#"{"rwa": []}"#).unwrap_err().contains("unknown field"));
+        assert!(parse_designs(r#"{"rwa": []}"#).unwrap_err().contains("unknown field \"rwa\""));
+        assert!(!parse_designs(r#"{"a\nb": []}"#).unwrap_err().contains('\n'), "one line");
         assert!(parse_designs(r#"{"raw": [1e999,0,0,0,0,0,0,0,1,2,3]}"#).is_err());
     }
 }

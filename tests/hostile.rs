@@ -1,0 +1,315 @@
+//! Issue 11, point 10: a campaign of hostile runs of the real binary, by class, counting what
+//! docs/RELIABILITY.md reports: inputs tried, panics, aborts (killed by a signal), hangs (over
+//! 60 s), results that are not one `error:` line with exit code 2 where one is due, and bytes
+//! changed (or files created) beside refused stores. The goal is zero in every column but the
+//! first; the test fails otherwise and prints the table either way (`--nocapture`).
+
+mod study_support;
+
+use std::collections::BTreeMap;
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Default, Debug)]
+struct Counts {
+    inputs: usize,
+    panics: usize,
+    aborts: usize,
+    hangs: usize,
+    unclear: usize,
+    bytes_changed: usize,
+    examples: Vec<String>,
+}
+
+enum Expect {
+    /// Exit code 2 and exactly one line `error: ...`.
+    Refused,
+    /// Either success or a one-line refusal; only panics, signals and hangs count.
+    Either,
+}
+
+struct Campaign {
+    classes: BTreeMap<&'static str, Counts>,
+}
+
+fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_spheropod"))
+}
+
+impl Campaign {
+    fn run(&mut self, class: &'static str, args: &[String], expect: Expect) {
+        let c = self.classes.entry(class).or_default();
+        c.inputs += 1;
+        let mut child = Command::new(bin()).args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        let started = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break Some(s);
+            }
+            if started.elapsed() > Duration::from_secs(60) {
+                child.kill().unwrap();
+                child.wait().unwrap();
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        };
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        let note = |c: &mut Counts, what: &str| {
+            if c.examples.len() < 5 {
+                c.examples.push(format!("{what}: {args:?}: {}", stderr.trim()));
+            }
+        };
+        match status {
+            None => {
+                c.hangs += 1;
+                note(c, "hang");
+            }
+            Some(s) if s.signal().is_some() => {
+                c.aborts += 1;
+                note(c, "signal");
+            }
+            Some(s) if s.code() == Some(101) || stderr.contains("panicked") => {
+                c.panics += 1;
+                note(c, "panic");
+            }
+            Some(s) => {
+                let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+                let errors = lines.iter().filter(|l| l.starts_with("error: ")).count();
+                let one_line_refusal = s.code() == Some(2) && errors == 1;
+                let ok = match expect {
+                    Expect::Refused => one_line_refusal,
+                    Expect::Either => s.success() || one_line_refusal,
+                };
+                if !ok {
+                    c.unclear += 1;
+                    note(c, "unclear");
+                }
+            }
+        }
+    }
+
+    fn changed(&mut self, class: &'static str, what: String) {
+        let c = self.classes.entry(class).or_default();
+        c.bytes_changed += 1;
+        if c.examples.len() < 5 {
+            c.examples.push(what);
+        }
+    }
+}
+
+fn s(v: &[&str]) -> Vec<String> {
+    v.iter().map(|x| x.to_string()).collect()
+}
+
+/// Every file in `dir` with its bytes.
+fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| (p.file_name().unwrap().to_string_lossy().to_string(), std::fs::read(&p).unwrap()))
+        .collect()
+}
+
+const NUMBERS: [&str; 22] = [
+    "0", "-1", "-0", "2147483648", "4294967296", "4611686018427387904", "9223372036854775807", "9223372036854775808",
+    "18446744073709551616", "99999999999999999999999999", "1e9", "1.5", "", " ", "NaN", "inf", "+5", "0x10", "٣", "1_000",
+    "100001", "ten",
+];
+
+const PHYSICAL: [&str; 20] = [
+    "1e300", "-1e300", "0", "-0", "inf", "-inf", "nan", "1e-320", "100.0000001", "1e5", "5e-324", "1.7976931348623157e308",
+    "moon ", "MOON", "pluto", "g2.5", "", "\u{1b}[2J", "9.81e0", "1e-3",
+];
+
+#[test]
+fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let centre = d.join("centre.json");
+    std::fs::write(&centre, r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#).unwrap();
+    let c = centre.to_str().unwrap().to_string();
+    let never = d.join("never.sqlite").to_str().unwrap().to_string();
+    let mut k = Campaign { classes: BTreeMap::new() };
+
+    // 1. Counts and sizes on every flag that takes one.
+    for n in NUMBERS {
+        for (cmd, flag) in [("simulate", "--steps"), ("simulate", "--stride"), ("grad", "--steps"), ("animate", "--steps")] {
+            let mut a = s(&[cmd, "--design", &c, "--gravity", "moon", "--force-cap", "60", flag, n]);
+            if cmd == "simulate" && flag == "--stride" {
+                a.extend(s(&["--steps", "5", "--trajectory", d.join("t.csv").to_str().unwrap()]));
+            }
+            if cmd == "animate" {
+                a.extend(s(&["--out", d.join("x.gif").to_str().unwrap()]));
+            }
+            let expect = if flag == "--steps" && (!n.trim_start_matches('+').chars().all(|c| c.is_ascii_digit()) || n.is_empty() || n == "0" || n.len() > 6 || n == "100001") {
+                Expect::Refused
+            } else {
+                Expect::Either
+            };
+            k.run("counts (flags)", &a, expect);
+        }
+        for flag in ["--iters", "--seeds", "--jobs", "--steps", "--study-seed"] {
+            let a = s(&["study", "--db", &never, "--envs", "moon", "--caps", "60", flag, n, "--print-config"]);
+            k.run("counts (flags)", &a, Expect::Either);
+        }
+        k.run("counts (flags)", &s(&["study", "--db", &never, "--shard", &format!("1/{n}"), "--print-config"]), Expect::Either);
+        k.run("counts (flags)", &s(&["optimize", "--gravity", "moon", "--force-cap", "60", "--seed", n, "--iters", "1", "--steps", "5"]), Expect::Either);
+    }
+    assert!(!Path::new(&never).exists(), "--print-config and refusals create no store");
+
+    // 2. Physical inputs.
+    for v in PHYSICAL {
+        for flag in ["--gravity", "--force-cap", "--friction-time"] {
+            let mut a = s(&["simulate", "--design", &c, "--gravity", "moon", "--force-cap", "60", "--steps", "20"]);
+            a.extend(s(&[flag, v]));
+            k.run("physical inputs", &a, Expect::Either);
+        }
+        k.run("physical inputs", &s(&["study", "--db", &never, "--envs", &format!("moon,{v}"), "--print-config"]), Expect::Either);
+        k.run("physical inputs", &s(&["study", "--db", &never, "--caps", &format!("60,{v}"), "--print-config"]), Expect::Either);
+    }
+
+    // 3. Input files: design files and configurations.
+    let fifo = d.join("fifo");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let big = d.join("big");
+    std::fs::File::create(&big).unwrap().set_len(1 << 34).unwrap();
+    let mut files: Vec<String> = vec![
+        "/dev/zero".into(),
+        "/dev/null".into(),
+        "/dev/urandom".into(),
+        fifo.to_str().unwrap().into(),
+        big.to_str().unwrap().into(),
+        d.to_str().unwrap().into(),
+        d.join("missing").to_str().unwrap().into(),
+    ];
+    let texts: Vec<(&str, String)> = vec![
+        ("empty", String::new()),
+        ("binary", String::from_utf8_lossy(&[0u8, 159, 146, 150, 255, 0, 1]).to_string()),
+        ("deep", format!("{}{}", "[".repeat(100_000), "]".repeat(100_000))),
+        ("nan", r#"{"raw": [NaN,0,0,0,0,0,0,0,0,0,0]}"#.into()),
+        ("huge", r#"{"raw": [1e400,0,0,0,0,0,0,0,0,0,0]}"#.into()),
+        ("theta out", r#"{"theta": [9,9,9,9,9,9,9,9,9,9,9]}"#.into()),
+        ("short", r#"{"raw": [0]}"#.into()),
+        ("many", format!("[{}]", vec![r#"{"raw": [0,0,0,0,0,0,0,0,0,0,0]}"#; 3].join(","))),
+        ("toml steps", "steps = 4611686018427387904\n".into()),
+        ("toml seeds", "[[environments]]\nname = \"Moon\"\ngravity = 1.62\nseeds = 18446744073709551615\n".into()),
+        ("toml name", "[[environments]]\nname = \"a\\u0000\\r\\nb\"\ngravity = 1.62\nseeds = 1\n".into()),
+        ("toml gravity", "[[environments]]\nname = \"X\"\ngravity = 1e308\nseeds = 1\n".into()),
+        ("toml work", "iters = 100000\nsteps = 100000\n".into()),
+        ("toml raw line", "\u{1b}[2J\r = 1\n".into()),
+    ];
+    for (name, text) in &texts {
+        let p = d.join(name.replace(' ', "_"));
+        std::fs::write(&p, text).unwrap();
+        files.push(p.to_str().unwrap().into());
+    }
+    for f in &files {
+        k.run("input files", &s(&["simulate", "--design", f, "--gravity", "moon", "--force-cap", "60", "--steps", "5"]), Expect::Either);
+        k.run("input files", &s(&["animate", "--design", f, "--gravity", "moon", "--force-cap", "60", "--steps", "5", "--out", d.join("f.gif").to_str().unwrap()]), Expect::Either);
+        k.run("input files", &s(&["study", "--config", f, "--db", &never, "--print-config"]), Expect::Either);
+    }
+    assert!(!Path::new(&never).exists());
+
+    // 4. Refused stores, through every command that opens one: not one byte changed, nothing
+    //    created beside them.
+    let good_dir = d.join("good");
+    std::fs::create_dir(&good_dir).unwrap();
+    let good = good_dir.join("s.sqlite");
+    study_support::small_study(&good, &[]);
+    let good_bytes = std::fs::read(&good).unwrap();
+    let mut stores: Vec<(String, Vec<u8>)> = vec![
+        ("text".into(), b"not a database\n".repeat(300)),
+        ("empty sqlite header".into(), b"SQLite format 3\0".to_vec()),
+        ("truncated".into(), good_bytes[..good_bytes.len() / 2].to_vec()),
+        ("zeros".into(), vec![0; 8192]),
+    ];
+    for (i, at) in [4096usize, 8192, 12288, 100, 28, 40, 56, 60, 96].iter().enumerate() {
+        let mut b = good_bytes.clone();
+        if *at < 100 {
+            b[*at] ^= 0xFF;
+        } else {
+            for x in &mut b[*at..(*at + 64).min(good_bytes.len())] {
+                *x = 0xA5 ^ (i as u8);
+            }
+        }
+        stores.push((format!("damaged at {at}"), b));
+    }
+    {
+        let p = d.join("foreign.db");
+        let cn = rusqlite::Connection::open(&p).unwrap();
+        cn.execute_batch("CREATE TABLE notes (t TEXT); INSERT INTO notes VALUES ('keep');").unwrap();
+        drop(cn);
+        stores.push(("foreign".into(), std::fs::read(&p).unwrap()));
+        let p = d.join("rollback.db");
+        std::fs::write(&p, &good_bytes).unwrap();
+        let cn = rusqlite::Connection::open(&p).unwrap();
+        cn.query_row("PRAGMA journal_mode = DELETE", [], |r| r.get::<_, String>(0)).unwrap();
+        drop(cn);
+        stores.push(("rollback journal, other configuration".into(), std::fs::read(&p).unwrap()));
+    }
+    let shard = d.join("shard.sqlite");
+    study_support::run_ok(&[
+        "study", "--db", shard.to_str().unwrap(), "--envs", "moon", "--caps", "60", "--seeds", "2", "--iters", "2", "--steps", "20",
+    ]);
+    for (name, bytes) in &stores {
+        let sd = d.join(format!("store-{}", name.replace(' ', "_")));
+        std::fs::create_dir(&sd).unwrap();
+        let p = sd.join("s.sqlite");
+        std::fs::write(&p, bytes).unwrap();
+        let ps = p.to_str().unwrap().to_string();
+        let runs: Vec<Vec<String>> = vec![
+            s(&["study", "--db", &ps, "--envs", "moon", "--caps", "60", "--seeds", "2", "--iters", "2", "--steps", "20"]),
+            s(&["study", "--db", &ps, "--envs", "moon,earth", "--caps", "30,120", "--seeds", "3", "--iters", "4", "--steps", "60", "--shard", "1/2"]),
+            s(&["merge", &ps, shard.to_str().unwrap()]),
+            s(&["report", "--db", &ps, "--out", d.join("r").to_str().unwrap(), "--no-motion"]),
+            s(&["animate", "--db", &ps, "--trial", "Moon/30/0", "--out", d.join("a.png").to_str().unwrap()]),
+            s(&["merge", d.join("m.sqlite").to_str().unwrap(), &ps]),
+        ];
+        for (i, a) in runs.into_iter().enumerate() {
+            let before = snapshot(&sd);
+            // The three writers must refuse every one of these; the readers may read a store
+            // whose damage they do not meet, but must not change it either.
+            k.run("refused stores", &a, if i < 3 { Expect::Refused } else { Expect::Either });
+            if snapshot(&sd) != before {
+                k.changed("refused stores", format!("{name}: {a:?} changed or created files beside the store"));
+            }
+        }
+    }
+
+    // 5. Readers on a good store: nothing created beside it, bytes unchanged.
+    for a in [
+        s(&["report", "--db", good.to_str().unwrap(), "--out", d.join("rg").to_str().unwrap(), "--no-motion"]),
+        s(&["animate", "--db", good.to_str().unwrap(), "--trial", "Moon/30/0", "--out", d.join("g.png").to_str().unwrap(), "--at", "0.1"]),
+        s(&["merge", d.join("mg.sqlite").to_str().unwrap(), good.to_str().unwrap()]),
+    ] {
+        let _ = std::fs::remove_file(good_dir.join("s.sqlite.lock"));
+        let before = snapshot(&good_dir);
+        k.run("readers", &a, Expect::Either);
+        if snapshot(&good_dir) != before {
+            k.changed("readers", format!("{a:?} changed or created files beside the store"));
+        }
+    }
+
+    println!("\n| class | inputs tried | panics | aborts | hangs | unclear errors | bytes changed / files created |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut total = Counts::default();
+    for (class, c) in &k.classes {
+        println!("| {class} | {} | {} | {} | {} | {} | {} |", c.inputs, c.panics, c.aborts, c.hangs, c.unclear, c.bytes_changed);
+        total.inputs += c.inputs;
+        total.panics += c.panics;
+        total.aborts += c.aborts;
+        total.hangs += c.hangs;
+        total.unclear += c.unclear;
+        total.bytes_changed += c.bytes_changed;
+    }
+    println!(
+        "| all | {} | {} | {} | {} | {} | {} |",
+        total.inputs, total.panics, total.aborts, total.hangs, total.unclear, total.bytes_changed
+    );
+    let problems: Vec<&String> = k.classes.values().flat_map(|c| &c.examples).collect();
+    assert_eq!(total.panics + total.aborts + total.hangs + total.unclear + total.bytes_changed, 0, "{problems:#?}");
+}

@@ -98,6 +98,12 @@ fn hostile_environment_names_are_escaped_in_every_output() {
         assert_eq!(unescaped, cells + 2, "a cell split a Markdown row: {line}");
     }
 
+    // Fig. 2 draws custom environments when Moon and Mars are not there (here: the lightest,
+    // a middle and the heaviest), their names escaped for XML.
+    let fig2 = std::fs::read_to_string(dir.path().join("figures/fig2_morphology.svg")).unwrap();
+    assert!(fig2.contains("&lt;/script&gt;&lt;!--&lt;script&gt;alert(1)&lt;/script&gt; · 60 N/kg"), "custom names in Fig. 2");
+    assert!(fig2.contains("Earth · 60 N/kg"));
+
     // SVG/XML and everything else: no control character but line breaks and tabs.
     for p in files(dir.path()).iter().filter(|p| p.extension().is_some_and(|e| e != "gif" && e != "png")) {
         let text = std::fs::read_to_string(p).unwrap();

@@ -137,7 +137,8 @@ pub fn write_figures(data: &FigureData, dir: &Path) -> Result<Vec<FigureFile>, S
         "fig2_morphology",
         "Fig. 2 — Best-run morphology",
         format!(
-            "Top-down view of the best run (lowest final loss among survivors) per environment and force cap, drawn to scale: \
+            "Top-down view of the best run (lowest final loss among survivors) per environment and force cap (Moon, Mars and Earth at \
+             30, 60 and 120 N/kg, or the lightest, a middle and the heaviest of a study without them), drawn to scale: \
              body and legs as circles of their radius, legs at (±s_x, ±s_y), x uphill. Crossed hollow circles mark vestigial legs \
              (r < {:.0} cm). A panel marked \"no survivor\" shows the best finished run instead.",
             VESTIGIAL_RADIUS * 100.0
@@ -230,15 +231,39 @@ fn fig2<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) ->
     title_area
         .draw(&Text::new("Fig. 2 — Best-run morphology (top-down, to scale)", (20, 15), bold(28)))
         .map_err(err)?;
-    let envs = ["Moon", "Mars", "Earth"];
-    let caps = [30.0, 60.0, 120.0];
+    let (envs, caps) = fig2_grid(data);
     let panels = body.split_evenly((caps.len(), envs.len()));
     for (k, panel) in panels.iter().enumerate() {
-        let (cap, env) = (caps[k / envs.len()], envs[k % envs.len()]);
+        let (cap, env) = (caps[k / envs.len()], envs[k % envs.len()].as_str());
         let best = data.best.iter().find(|(e, c, _)| e == env && *c == cap).and_then(|(_, _, b)| b.as_ref());
         morphology_panel(panel, env, cap, best)?;
     }
     Ok(())
+}
+
+/// Fig. 2's environments and force caps: SPEC 11's Moon, Mars, Earth when the study has them,
+/// else (custom environments) the lightest, a middle and the heaviest it has; SPEC's 30, 60,
+/// 120 N/kg unless the study has another cap, then the lowest, a middle and the highest it has.
+fn fig2_grid(data: &FigureData) -> (Vec<String>, Vec<f64>) {
+    fn ends<T: Clone>(xs: &[T]) -> Vec<T> {
+        match xs.len() {
+            0..=3 => xs.to_vec(),
+            n => vec![xs[0].clone(), xs[n / 2].clone(), xs[n - 1].clone()],
+        }
+    }
+    let spec_envs = ["Moon", "Mars", "Earth"];
+    let envs = if spec_envs.iter().all(|e| data.environments.iter().any(|(n, _)| n == e)) || data.environments.is_empty() {
+        spec_envs.map(String::from).to_vec()
+    } else {
+        ends(&data.environments.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>())
+    };
+    let spec_caps = [30.0, 60.0, 120.0];
+    let caps = if data.force_caps.iter().all(|c| spec_caps.contains(c)) {
+        spec_caps.to_vec()
+    } else {
+        ends(&data.force_caps)
+    };
+    (envs, caps)
 }
 
 fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str, cap: f64, best: Option<&BestRun>) -> DrawResult {

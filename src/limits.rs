@@ -32,6 +32,13 @@ pub const MAX_SHARDS: usize = 100_000;
 /// (5.4e8), about five hours on two cores. More is refused as a likely typo; run shards.
 pub const MAX_WORK: f64 = 5.4e10;
 
+/// Rows of one `--trajectory` file: substeps / stride + 1 (a row is about 1 kB of CSV, so
+/// 200 000 rows is about 200 MB). SPEC's horizon at stride 1 is 8001 rows.
+pub const MAX_TRAJECTORY_ROWS: usize = 200_000;
+
+/// Designs in one design file.
+pub const MAX_DESIGNS: usize = 100_000;
+
 /// Characters of an environment name (they appear in file names, figures and tables).
 pub const MAX_NAME_CHARS: usize = 64;
 

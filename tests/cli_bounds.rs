@@ -49,6 +49,14 @@ fn counts_past_their_bounds_name_the_flag() {
     assert_fails(&sim(&["--steps", "0"]), &["--steps", "at least 1"]);
     assert_fails(&sim(&["--steps", "-5"]), &["--steps", "at least 1"]);
     assert_fails(&sim(&["--trajectory", "t.csv", "--stride", "18446744073709551616"]), &["--stride", "at most"]);
+    // Within both bounds, a trajectory of 400 001 rows (about 400 MB of CSV) is refused.
+    let traj = dir.path().join("t.csv");
+    let mut args = sim(&["--steps", "100000", "--stride", "1", "--trajectory"]);
+    args.push(traj.to_str().unwrap().to_string());
+    assert_fails(&args, &["--trajectory", "400001 rows", "raise --stride"]);
+    assert!(!traj.exists());
+    let many = write(dir.path(), "many.json", &format!("[{}]", vec![CENTRE; 100_001].join(",")));
+    assert_fails(&["grad", "--design", many.to_str().unwrap(), "--gravity", "moon", "--force-cap", "60"], &["many.json", "100001 designs, more than the limit of 100000"]);
     let study = |extra: &[&'static str]| -> Vec<String> {
         ["study", "--db", db, "--envs", "moon", "--caps", "60"].iter().chain(extra).map(|s| s.to_string()).collect()
     };

@@ -157,6 +157,18 @@ fn emit(args: &ScenarioArgs, scenario: &Scenario, rows: &[(Design, Evaluation, O
 pub fn simulate(args: SimulateArgs) -> CliResult {
     let (designs, scenario) = load(&args.scenario)?;
     let n = designs.len();
+    if args.trajectory.is_some() {
+        let frames = scenario.substeps() / args.stride + 1;
+        if frames > spheropod::limits::MAX_TRAJECTORY_ROWS {
+            return Err(Failure(format!(
+                "--trajectory would hold {frames} rows (--steps {} is {} substeps, --stride {}), more than the limit of {}; raise --stride",
+                scenario.steps,
+                scenario.substeps(),
+                args.stride,
+                spheropod::limits::MAX_TRAJECTORY_ROWS
+            )));
+        }
+    }
     let rows: Vec<(Design, Evaluation, Option<Gradient>)> = match &args.trajectory {
         None => designs.par_iter().map(|d| (*d, evaluate(d, &scenario), None)).collect(),
         Some(out) => {

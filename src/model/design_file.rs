@@ -20,6 +20,9 @@ pub fn parse_designs(text: &str) -> Result<Vec<Design>, String> {
             if items.is_empty() {
                 return Err("the design array is empty".into());
             }
+            if items.len() > crate::limits::MAX_DESIGNS {
+                return Err(format!("{} designs, more than the limit of {}", items.len(), crate::limits::MAX_DESIGNS));
+            }
             items
                 .iter()
                 .enumerate()

@@ -288,3 +288,33 @@ fn what_only_a_writer_finds_is_refused_without_leaving_a_lock_file() {
     study_err(&db, &flags);
     assert_eq!(snapshot(dir.path()), before);
 }
+
+#[test]
+fn the_python_reader_reads_a_read_only_store_and_creates_nothing() {
+    // The system's Python (a user's pyenv under /root is not readable by `nobody`).
+    let python = if Path::new("/usr/bin/python3").exists() { "/usr/bin/python3" } else { "python3" };
+    if Command::new(python).arg("--version").output().is_err() {
+        eprintln!("skipped: no python3");
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    chmod(root.path(), 0o755);
+    let (dir, db) = finished_store(root.path());
+    chmod(&db, 0o444);
+    chmod(&dir, 0o555);
+    let before = snapshot(&dir);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/read_store.py");
+    let root_user = unsafe { libc_geteuid() } == 0;
+    let mut cmd = if root_user && Path::new("/usr/bin/setpriv").exists() {
+        let mut c = Command::new("/usr/bin/setpriv");
+        c.args(["--reuid=65534", "--regid=65534", "--clear-groups", "--", python]);
+        c
+    } else {
+        Command::new(python)
+    };
+    let o = cmd.arg(&script).arg(&db).output().unwrap();
+    chmod(&dir, 0o755);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("12 trials"), "{}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(snapshot(&dir), before, "the Python reader created or changed files beside the store");
+}

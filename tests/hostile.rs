@@ -280,6 +280,22 @@ fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
         }
     }
 
+    // Stores that are not files: devices, a FIFO, a directory, a dangling symlink.
+    let dangling = d.join("dangling.sqlite");
+    std::os::unix::fs::symlink(d.join("nowhere.sqlite"), &dangling).unwrap();
+    for p in ["/dev/null".to_string(), "/dev/zero".to_string(), fifo.to_str().unwrap().to_string(), d.to_str().unwrap().to_string(), dangling.to_str().unwrap().to_string()] {
+        for a in [
+            s(&["study", "--db", &p, "--envs", "moon", "--caps", "60", "--seeds", "1", "--iters", "1", "--steps", "5"]),
+            s(&["report", "--db", &p, "--out", d.join("rx").to_str().unwrap()]),
+            s(&["animate", "--db", &p, "--trial", "Moon/60/0", "--out", d.join("x.png").to_str().unwrap()]),
+            s(&["merge", &p, shard.to_str().unwrap()]),
+            s(&["merge", d.join("mx.sqlite").to_str().unwrap(), &p]),
+        ] {
+            k.run("refused stores", &a, Expect::Refused);
+        }
+    }
+    assert!(!d.join("nowhere.sqlite").exists(), "a dangling symlink is not followed into a new store");
+
     // 5. Readers on a good store: nothing created beside it, bytes unchanged.
     for a in [
         s(&["report", "--db", good.to_str().unwrap(), "--out", d.join("rg").to_str().unwrap(), "--no-motion"]),

@@ -187,8 +187,18 @@ fn a_store_with_counts_out_of_bounds_is_refused_by_its_readers() {
         &["s.sqlite", "steps 4611686018427387904"],
     );
     {
+        // ... or a gravity with no finite result.
         let c = rusqlite::Connection::open(&db).unwrap();
-        c.execute("UPDATE trials SET steps = 20", []).unwrap();
+        c.execute("UPDATE trials SET steps = 20, gravity = 1e300", []).unwrap();
+    }
+    assert_fails(
+        &["animate", "--db", db.to_str().unwrap(), "--trial", "Moon/60/0", "--out", dir.path().join("x.gif").to_str().unwrap()],
+        &["s.sqlite", "trial Moon/60/0 has gravity 1e300"],
+    );
+    assert!(!dir.path().join("x.gif").exists());
+    {
+        let c = rusqlite::Connection::open(&db).unwrap();
+        c.execute("UPDATE trials SET steps = 20, gravity = 1.62", []).unwrap();
         c.execute("UPDATE studies SET config_toml = replace(config_toml, 'steps = 20', 'steps = 4611686018427387904')", []).unwrap();
     }
     assert_fails(

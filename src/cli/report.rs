@@ -154,6 +154,20 @@ pub fn animate(args: AnimateArgs) -> CliResult {
                 .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)
                 .ok_or_else(|| Failure(format!("{}: no trial {trial} in the store", db.display())))?;
             let design = Design::from_raw(r.design_raw).map_err(|e| Failure(format!("trial {trial}: {e}")))?;
+            // The store's numbers meet the same bounds as a command line's (another program may
+            // have written them): no simulation without a finite result.
+            if !(r.gravity > 0.0 && r.gravity <= spheropod::limits::MAX_GRAVITY)
+                || !(r.force_cap > 0.0 && r.force_cap <= spheropod::limits::MAX_FORCE_CAP)
+            {
+                return Err(Failure(format!(
+                    "{}: trial {trial} has gravity {:?} and force cap {:?}, outside (0, {}] m/s² and (0, {}] N/kg",
+                    db.display(),
+                    r.gravity,
+                    r.force_cap,
+                    spheropod::limits::MAX_GRAVITY,
+                    spheropod::limits::MAX_FORCE_CAP
+                )));
+            }
             let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps).with_friction_time(friction_time);
             (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
         }

@@ -122,6 +122,16 @@ fn best_motions<'a>(
     picks
         .into_par_iter()
         .filter_map(|(id, r, survivor)| {
+            // A run whose physics is out of bounds (a store written by something else) has no
+            // finite motion to show.
+            let physical = r.gravity > 0.0
+                && r.gravity <= crate::limits::MAX_GRAVITY
+                && r.force_cap > 0.0
+                && r.force_cap <= crate::limits::MAX_FORCE_CAP
+                && (1..=crate::limits::MAX_STEPS).contains(&r.steps);
+            if !physical {
+                return None;
+            }
             let design = Design::from_raw(r.design_raw).ok()?;
             let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps).with_friction_time(friction_time);
             let title = format!(

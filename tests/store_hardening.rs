@@ -133,12 +133,17 @@ fn one_writer_per_store_whatever_path_names_it() {
     let dotted = sub.join("..").join("s.sqlite");
     let linked_dir = dir.path().join("alias");
     std::os::unix::fs::symlink(dir.path(), &linked_dir).unwrap();
-    for name in [link.clone(), dotted, linked_dir.join("s.sqlite")] {
+    // A hard link in another directory: another name, another lock file, the same file.
+    let other = tempfile::tempdir().unwrap();
+    let hard = other.path().join("hard.sqlite");
+    std::fs::hard_link(&db, &hard).unwrap();
+    for name in [link.clone(), dotted, linked_dir.join("s.sqlite"), hard.clone()] {
         let e = study_err(&name, &SMALL);
         assert!(e.contains("is in use by another study"), "{}: {e}", name.display());
         assert!(matches!(Store::open_for_study(&name, &config, None), Err(spheropod::study::store::StoreError::Locked(_))));
     }
     drop(held);
+    assert!(!other.path().join("hard.sqlite.lock").exists(), "the refused writer left no lock file");
     // Released, the store resumes through the symlink, and only one lock file exists.
     small_study(&link, &[]);
     let locks: Vec<String> = std::fs::read_dir(dir.path())

@@ -25,7 +25,8 @@
 //!
 //! Writers take an exclusive lock on `<store>.lock` beside the store's canonical path (an OS
 //! file lock, released when the process dies, even by SIGKILL), so two studies never write one
-//! store, whatever path (a symlink, `..`) names it. An existing file is checked, reading only,
+//! store, whatever path (a symlink, `..`) names it; and an OFD lock on one byte of the store
+//! file itself, which a hard link meets too. An existing file is checked, reading only,
 //! before the lock file is made or anything is written: a refused file keeps every byte and
 //! gets nothing beside it. Readers ([`Store::open_read_only`]) need no lock, may read while a
 //! study runs, and create nothing beside the store (they work on a read-only file or mount).
@@ -257,6 +258,8 @@ pub struct Store {
     path: PathBuf,
     info: StudyInfo,
     _lock: Option<File>,
+    /// The writer's lock on the store file itself (see `lock_inode`).
+    _inode_lock: Option<File>,
 }
 
 /// The version of this code: the crate version and, when it was built from a git checkout,
@@ -691,6 +694,34 @@ fn take_lock(lock_name: &Path) -> Result<(File, bool), Option<String>> {
     Err(Some(format!("its lock file {} keeps being replaced", lock_name.display())))
 }
 
+/// The byte of the store file that writers lock: far past SQLite's own lock bytes (which start
+/// at 1 GiB) and past any real file's end, so it never meets SQLite's locks.
+const INODE_LOCK_OFFSET: i64 = 0x7000_0000_0000_0000;
+
+/// Take an open-file-description write lock (`F_OFD_SETLK`) on one byte of the store file, at
+/// [`INODE_LOCK_OFFSET`]. It belongs to the file, not to a name, so every hard link of the store
+/// meets it; being an OFD lock, SQLite closing its own descriptors does not release it, and
+/// being a byte-range lock it works over NFS like SQLite's. `Err(None)`: another writer holds it.
+fn lock_inode(real: &Path) -> Result<File, Option<String>> {
+    use std::os::fd::AsRawFd;
+    let file = OpenOptions::new().read(true).write(true).open(real).map_err(|e| Some(format!("cannot lock it: {e}")))?;
+    // SAFETY: a zeroed `flock` is a valid value of this plain C struct; its fields are set below.
+    let mut lock: libc::flock = unsafe { std::mem::zeroed() };
+    lock.l_type = libc::F_WRLCK as libc::c_short;
+    lock.l_whence = libc::SEEK_SET as libc::c_short;
+    lock.l_start = INODE_LOCK_OFFSET;
+    lock.l_len = 1;
+    // SAFETY: `file` is an open descriptor and `lock` a valid flock for F_OFD_SETLK.
+    if unsafe { libc::fcntl(file.as_raw_fd(), libc::F_OFD_SETLK, &lock) } == 0 {
+        return Ok(file);
+    }
+    let e = std::io::Error::last_os_error();
+    match e.raw_os_error() {
+        Some(libc::EAGAIN) | Some(libc::EACCES) => Err(None),
+        _ => Err(Some(format!("cannot lock it: {e}"))),
+    }
+}
+
 impl Store {
     /// Open an existing store for reading. Takes no lock: it may be read while a study writes it.
     /// Nothing is created beside the store or written to it, so it reads on a read-only file or
@@ -704,7 +735,7 @@ impl Store {
             Existing::Database { wal, .. } => {
                 let conn = open_for_reading(&path, wal).map_err(|e| as_read_error(classify(&path, e)))?;
                 match inspect(&conn, &path).map_err(as_read_error)? {
-                    Some(info) => Ok(Store { conn, path, info, _lock: None }),
+                    Some(info) => Ok(Store { conn, path, info, _lock: None, _inode_lock: None }),
                     None => Err(StoreError::NotAStore { path, detail: "no studies and trials tables".into() }),
                 }
             }
@@ -779,7 +810,7 @@ impl Store {
             Err(Some(detail)) => return Err(unwritable(detail)),
         };
         match Self::open_locked(&path, &real, config, shard, code, planned) {
-            Ok((conn, info)) => Ok(Store { conn, path, info, _lock: Some(lock) }),
+            Ok((conn, info, inode)) => Ok(Store { conn, path, info, _lock: Some(lock), _inode_lock: Some(inode) }),
             Err(e) => {
                 // Refused after all (SQLite found more than the read-only check could): leave
                 // no lock file that was not there before. It is removed while still held, so
@@ -803,13 +834,20 @@ impl Store {
         shard: Option<Shard>,
         code: &str,
         planned: usize,
-    ) -> Result<(Connection, StudyInfo), StoreError> {
+    ) -> Result<(Connection, StudyInfo, File), StoreError> {
         let path = path.to_path_buf();
         let unwritable = |detail: String| StoreError::Unwritable { path: path.clone(), detail };
         let existing = Self::check_existing(&path, real, config, shard)?;
         // No SQLITE_OPEN_URI: the canonical path is absolute, so it is never read as a URI.
         let flags = OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_CREATE | OpenFlags::SQLITE_OPEN_NO_MUTEX;
         let mut conn = Connection::open_with_flags(real, flags).map_err(|e| classify(&path, e))?;
+        // The file exists now: lock it too, which keeps out a writer that names it by another
+        // hard link (whose lock file would be another).
+        let inode = match lock_inode(real) {
+            Ok(f) => f,
+            Err(None) => return Err(StoreError::Locked(path)),
+            Err(Some(detail)) => return Err(unwritable(detail)),
+        };
         // Another study is kept out by the lock file above; SQLite's own locks are only ever held
         // briefly by readers (sqlite3, pandas, `spheropod report`), so wait for them rather than fail.
         conn.busy_timeout(std::time::Duration::from_secs(5)).map_err(|e| classify(&path, e))?;
@@ -849,7 +887,7 @@ impl Store {
             read_info(&conn, &path).unwrap_or(info)
         };
         conn.pragma_update(None, "synchronous", "NORMAL").map_err(|e| classify(&path, e))?;
-        Ok((conn, info))
+        Ok((conn, info, inode))
     }
 
     /// The store's file.

@@ -323,3 +323,31 @@ fn the_python_reader_reads_a_read_only_store_and_creates_nothing() {
     assert!(String::from_utf8_lossy(&o.stdout).starts_with("12 trials"), "{}", String::from_utf8_lossy(&o.stdout));
     assert_eq!(snapshot(&dir), before, "the Python reader created or changed files beside the store");
 }
+
+#[test]
+fn a_reader_that_read_without_locks_reads_again_when_a_study_changed_the_file() {
+    // A reader opens a closed store with immutable=1 (no locks); a study then starts on it,
+    // adds trials and checkpoints them into the file. The reader's next read notices the file
+    // changed and reads it again through SQLite's locks: whole rows, the new ones included.
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("s.sqlite");
+    let mut config = StudyConfig { iters: 2, steps: 20, force_caps: vec![60.0], ..StudyConfig::default() };
+    config.environments.truncate(1);
+    config.environments[0].seeds = 3;
+    let trials = config.trials();
+    let run = |i: usize| spheropod::optimize::run_trial(&trials[i], &config.trial_settings(), &mut spheropod::optimize::Unobserved).unwrap();
+    Store::open_for_study(&db, &config, None).unwrap().insert(&run(0)).unwrap();
+    assert!(!dir.path().join("s.sqlite-wal").exists(), "closed cleanly");
+    let reader = Store::open_read_only(&db).unwrap();
+    assert_eq!(reader.records().unwrap().len(), 1);
+    {
+        let mut writer = Store::open_for_study(&db, &config, None).unwrap();
+        writer.insert(&run(1)).unwrap();
+        writer.insert(&run(2)).unwrap();
+        let c = rusqlite::Connection::open(&db).unwrap();
+        c.query_row("PRAGMA wal_checkpoint(TRUNCATE)", [], |_| Ok(())).unwrap();
+        let records = reader.records().unwrap();
+        assert_eq!(records.len(), 3, "the reader sees the checkpointed rows");
+        assert_eq!(records, Store::open_read_only(&db).unwrap().records().unwrap());
+    }
+}

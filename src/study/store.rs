@@ -260,6 +260,8 @@ pub struct Store {
     _lock: Option<File>,
     /// The writer's lock on the store file itself (see `lock_inode`).
     _inode_lock: Option<File>,
+    /// A reader that opened the file with `immutable=1`: its size and time then (see `reread`).
+    immutable_state: Option<(u64, Option<std::time::SystemTime>)>,
 }
 
 /// The version of this code: the crate version and, when it was built from a git checkout,
@@ -603,14 +605,25 @@ fn file_uri(path: &Path, query: &str) -> String {
 /// and the log is part of it: SQLite's plain read-only mode reads it through the `-shm` that
 /// the writer made.
 fn open_for_reading(path: &Path, wal: bool) -> rusqlite::Result<Connection> {
-    let live_wal = wal && sibling(path, "-wal").exists();
-    let hot_journal = std::fs::metadata(sibling(path, "-journal")).map(|m| m.len() > 0).unwrap_or(false);
-    let query = if live_wal || hot_journal { "mode=ro" } else { "mode=ro&immutable=1" };
+    let query = if reads_immutable(path, wal) { "mode=ro&immutable=1" } else { "mode=ro" };
     let flags = OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX | OpenFlags::SQLITE_OPEN_URI;
     let path = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
     let conn = Connection::open_with_flags(file_uri(&path, query), flags)?;
     conn.busy_timeout(std::time::Duration::from_secs(5))?;
     Ok(conn)
+}
+
+/// Whether [`open_for_reading`] reads `path` with `immutable=1`: no `-wal` (for a WAL file) and
+/// no hot `-journal` beside it.
+fn reads_immutable(path: &Path, wal: bool) -> bool {
+    let live_wal = wal && sibling(path, "-wal").exists();
+    let hot_journal = std::fs::metadata(sibling(path, "-journal")).map(|m| m.len() > 0).unwrap_or(false);
+    !(live_wal || hot_journal)
+}
+
+/// The size and modification time of a file, to tell whether it changed under an immutable read.
+fn file_state(path: &Path) -> Option<(u64, Option<std::time::SystemTime>)> {
+    std::fs::metadata(path).ok().map(|m| (m.len(), m.modified().ok()))
 }
 
 /// Check an open database, reading only: spheropod's application id (or none), its tables, the
@@ -733,9 +746,10 @@ impl Store {
             Existing::Absent => Err(StoreError::Missing(path)),
             Existing::Empty => Err(StoreError::NotAStore { path, detail: "it is empty".into() }),
             Existing::Database { wal, .. } => {
+                let immutable_state = if reads_immutable(&path, wal) { file_state(&path) } else { None };
                 let conn = open_for_reading(&path, wal).map_err(|e| as_read_error(classify(&path, e)))?;
                 match inspect(&conn, &path).map_err(as_read_error)? {
-                    Some(info) => Ok(Store { conn, path, info, _lock: None, _inode_lock: None }),
+                    Some(info) => Ok(Store { conn, path, info, _lock: None, _inode_lock: None, immutable_state }),
                     None => Err(StoreError::NotAStore { path, detail: "no studies and trials tables".into() }),
                 }
             }
@@ -810,7 +824,9 @@ impl Store {
             Err(Some(detail)) => return Err(unwritable(detail)),
         };
         match Self::open_locked(&path, &real, config, shard, code, planned) {
-            Ok((conn, info, inode)) => Ok(Store { conn, path, info, _lock: Some(lock), _inode_lock: Some(inode) }),
+            Ok((conn, info, inode)) => {
+                Ok(Store { conn, path, info, _lock: Some(lock), _inode_lock: Some(inode), immutable_state: None })
+            }
             Err(e) => {
                 // Refused after all (SQLite found more than the read-only check could): leave
                 // no lock file that was not there before. It is removed while still held, so
@@ -917,16 +933,33 @@ impl Store {
 
     /// Every finished trial, ordered by gravity, environment, force cap and seed.
     pub fn records(&self) -> Result<Vec<TrialRecord>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare("SELECT * FROM trials ORDER BY gravity, environment, force_cap, seed")
-            .map_err(|e| classify(&self.path, e))?;
-        let mut rows = stmt.query([]).map_err(|e| classify(&self.path, e))?;
-        let mut out = Vec::new();
-        while let Some(row) = rows.next().map_err(|e| classify(&self.path, e))? {
-            out.push(record_of(row).map_err(|detail| StoreError::NotAStore { path: self.path.clone(), detail })?);
+        self.reread(|conn| {
+            let mut stmt = conn
+                .prepare("SELECT * FROM trials ORDER BY gravity, environment, force_cap, seed")
+                .map_err(|e| classify(&self.path, e))?;
+            let mut rows = stmt.query([]).map_err(|e| classify(&self.path, e))?;
+            let mut out = Vec::new();
+            while let Some(row) = rows.next().map_err(|e| classify(&self.path, e))? {
+                out.push(record_of(row).map_err(|detail| StoreError::NotAStore { path: self.path.clone(), detail })?);
+            }
+            Ok(out)
+        })
+    }
+
+    /// Run a read. A reader that opened the file with `immutable=1` (no study had it open)
+    /// takes no lock, so a study that started meanwhile and checkpointed into the file could
+    /// have changed pages under it: if the file's size or time moved, the read is done again
+    /// through SQLite's plain read-only mode, which sees the study's log and locks.
+    fn reread<T>(&self, read: impl Fn(&Connection) -> Result<T, StoreError>) -> Result<T, StoreError> {
+        let first = read(&self.conn);
+        match self.immutable_state {
+            Some(then) if file_state(&self.path) != Some(then) => {
+                let conn = open_for_reading(&self.path, true).map_err(|e| as_read_error(classify(&self.path, e)))?;
+                read(&conn).map_err(as_read_error)
+            }
+            _ if self._lock.is_none() => first.map_err(as_read_error),
+            _ => first,
         }
-        Ok(out)
     }
 
     /// The survivor verdict's reasons of every trial (empty for survivors), by key.
@@ -981,8 +1014,12 @@ impl Store {
 
     /// Every row of `trials` as SQL values in [`TRIAL_COLUMNS`] order, by key.
     fn raw_rows(&self) -> Result<Vec<(TrialKey, Vec<SqlValue>)>, StoreError> {
+        self.reread(|conn| self.raw_rows_from(conn))
+    }
+
+    fn raw_rows_from(&self, conn: &Connection) -> Result<Vec<(TrialKey, Vec<SqlValue>)>, StoreError> {
         let sql = format!("SELECT {} FROM trials ORDER BY environment, force_cap, seed", TRIAL_COLUMNS.join(", "));
-        let mut stmt = self.conn.prepare(&sql).map_err(|e| classify(&self.path, e))?;
+        let mut stmt = conn.prepare(&sql).map_err(|e| classify(&self.path, e))?;
         let rows = stmt
             .query_map([], |r| {
                 let key = TrialKey::new(&r.get::<_, String>(0)?, r.get::<_, f64>(2)?, r.get::<_, i64>(3)? as u64);

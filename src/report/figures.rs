@@ -109,16 +109,22 @@ macro_rules! save_both {
         let svg = $dir.join(format!("{}.svg", $stem));
         // Each drawn to a temporary file beside it and renamed (crate::files): never a partial figure.
         crate::files::write_atomic_with(&png, |tmp| {
-            let root = BitMapBackend::new(tmp, $size).into_drawing_area();
-            root.fill(&WHITE).map_err(err)?;
-            $draw(&root)?;
-            root.present().map_err(|e| format!("{}: {}", png.display(), err(e)))
+            let draw = || -> Result<(), String> {
+                let root = BitMapBackend::new(tmp, $size).into_drawing_area();
+                root.fill(&WHITE).map_err(err)?;
+                $draw(&root)?;
+                root.present().map_err(err)
+            };
+            draw().map_err(|e| format!("{}: cannot draw: {e}", png.display()))
         })?;
         crate::files::write_atomic_with(&svg, |tmp| {
-            let root = SVGBackend::new(tmp, $size).into_drawing_area();
-            root.fill(&WHITE).map_err(err)?;
-            $draw(&root)?;
-            root.present().map_err(|e| format!("{}: {}", svg.display(), err(e)))
+            let draw = || -> Result<(), String> {
+                let root = SVGBackend::new(tmp, $size).into_drawing_area();
+                root.fill(&WHITE).map_err(err)?;
+                $draw(&root)?;
+                root.present().map_err(err)
+            };
+            draw().map_err(|e| format!("{}: cannot draw: {e}", svg.display()))
         })?;
         (png, svg)
     }};

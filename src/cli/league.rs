@@ -1,7 +1,7 @@
 //! `spheropod league`: every method on the same starts and budget (one study store per
 //! method, resumable), then the table and the figure.
 
-use super::{parse_force_cap, parse_positive, CliResult, Failure};
+use super::{parse_force_cap, parse_jobs, parse_seeds, parse_steps, CliResult, Failure};
 use clap::Args;
 use spheropod::league::{write_outputs, League};
 use spheropod::optimize::OptimizerKind;
@@ -27,7 +27,7 @@ pub struct LeagueArgs {
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse_force_cap)]
     pub caps: Option<Vec<f64>>,
     /// Seeds per environment and force cap (default 16).
-    #[arg(long, value_name = "N", value_parser = parse_positive)]
+    #[arg(long, value_name = "N", value_parser = parse_seeds)]
     pub seeds: Option<usize>,
     /// Budget per trial, forward-pass equivalents (default 672 = 300 Adam iterations at 2.24).
     #[arg(long, value_name = "FPE", value_parser = super::study::parse_budget)]
@@ -36,10 +36,10 @@ pub struct LeagueArgs {
     #[arg(long, value_name = "S")]
     pub study_seed: Option<u64>,
     /// Control steps per rollout (default SPEC's 2000).
-    #[arg(long, value_name = "T", value_parser = parse_positive)]
+    #[arg(long, value_name = "T", value_parser = parse_steps)]
     pub steps: Option<usize>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "J", value_parser = parse_positive)]
+    #[arg(long, value_name = "J", value_parser = parse_jobs)]
     pub jobs: Option<usize>,
     /// Directory of the stores, one per method, `<method>.sqlite` (default results/league).
     #[arg(long, value_name = "DIR", default_value = "results/league")]

@@ -1,7 +1,7 @@
 //! `spheropod report` (the analyses, figures, tables and page of a study store) and
 //! `spheropod animate` (an animated GIF of one stored trial or of a design file).
 
-use super::{parse_force_cap, parse_gravity, parse_positive, CliResult, Failure};
+use super::{parse_force_cap, parse_gravity, parse_steps, CliResult, Failure};
 use clap::Args;
 use spheropod::analysis::coverage::ExpectedCell;
 use spheropod::model::design_file::load_designs;
@@ -47,7 +47,7 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "A", value_parser = parse_force_cap, allow_hyphen_values = true)]
     pub force_cap: Option<f64>,
     /// Control steps T (with --design; a stored trial uses its own).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_positive)]
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_steps)]
     pub steps: usize,
     /// Friction regularisation time tau_f in s (with --design; default SPEC's 0.002; a stored
     /// trial uses its study's).
@@ -161,6 +161,20 @@ pub fn animate(args: AnimateArgs) -> CliResult {
                 .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)
                 .ok_or_else(|| Failure(format!("{}: no trial {trial} in the store", db.display())))?;
             let design = Design::from_raw(r.design_raw).map_err(|e| Failure(format!("trial {trial}: {e}")))?;
+            // The store's numbers meet the same bounds as a command line's (another program may
+            // have written them): no simulation without a finite result.
+            if !(r.gravity > 0.0 && r.gravity <= spheropod::limits::MAX_GRAVITY)
+                || !(r.force_cap > 0.0 && r.force_cap <= spheropod::limits::MAX_FORCE_CAP)
+            {
+                return Err(Failure(format!(
+                    "{}: trial {trial} has gravity {:?} and force cap {:?}, outside (0, {}] m/s² and (0, {}] N/kg",
+                    db.display(),
+                    r.gravity,
+                    r.force_cap,
+                    spheropod::limits::MAX_GRAVITY,
+                    spheropod::limits::MAX_FORCE_CAP
+                )));
+            }
             let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps).with_friction_time(friction_time);
             (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
         }

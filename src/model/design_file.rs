@@ -10,7 +10,7 @@ use std::path::Path;
 /// Read every design in a design file, in file order.
 pub fn load_designs(path: &Path) -> Result<Vec<Design>, String> {
     let shown = path.display();
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{shown}: cannot read design file: {e}"))?;
+    let text = crate::files::read_text_limited(path, "the design file", crate::files::MAX_INPUT_BYTES)?;
     parse_designs(&text).map_err(|e| format!("{shown}: {e}"))
 }
 
@@ -21,6 +21,9 @@ pub fn parse_designs(text: &str) -> Result<Vec<Design>, String> {
         Value::Array(items) => {
             if items.is_empty() {
                 return Err("the design array is empty".into());
+            }
+            if items.len() > crate::limits::MAX_DESIGNS {
+                return Err(format!("{} designs, more than the limit of {}", items.len(), crate::limits::MAX_DESIGNS));
             }
             items
                 .iter()
@@ -37,7 +40,9 @@ fn parse_one(value: &Value) -> Result<Design, String> {
     let obj = value.as_object().ok_or("expected an object with a field \"raw\" or \"theta\"")?;
     for key in obj.keys() {
         if key != "raw" && key != "theta" {
-            return Err(format!("unknown field \"{key}\" (expected \"raw\" or \"theta\")"));
+            // Shown as a JSON string: the key may hold line breaks or control characters.
+            let shown = serde_json::to_string(key).unwrap_or_default();
+            return Err(format!("unknown field {shown} (expected \"raw\" or \"theta\")"));
         }
     }
     match (obj.get("raw"), obj.get("theta")) {
@@ -87,7 +92,8 @@ mod tests {
         let e = parse_designs(r#"{"raw": [NaN,0,0,0,0,0,0,0,1,2,3]}"#).unwrap_err();
         assert!(e.contains("not valid JSON"), "{e}");
         assert!(parse_designs("[]").is_err());
-        assert!(parse_designs(r#"{"rwa": []}"#).unwrap_err().contains("unknown field"));
+        assert!(parse_designs(r#"{"rwa": []}"#).unwrap_err().contains("unknown field \"rwa\""));
+        assert!(!parse_designs(r#"{"a\nb": []}"#).unwrap_err().contains('\n'), "one line");
         assert!(parse_designs(r#"{"raw": [1e999,0,0,0,0,0,0,0,1,2,3]}"#).is_err());
     }
 }

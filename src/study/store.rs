@@ -30,9 +30,13 @@
 //! round-trip exactly (REAL is IEEE double; JSON numbers are written in Rust's shortest
 //! round-trip form and read back with Rust's correctly rounded parser).
 //!
-//! Writers take an exclusive lock on `<store>.lock` (an OS file lock, released when the
-//! process dies, even by SIGKILL), so two studies never write one store; readers
-//! ([`Store::open_read_only`]) need no lock and may read while a study runs.
+//! Writers take an exclusive lock on `<store>.lock` beside the store's canonical path (an OS
+//! file lock, released when the process dies, even by SIGKILL), so two studies never write one
+//! store, whatever path (a symlink, `..`) names it; and an OFD lock on one byte of the store
+//! file itself, which a hard link meets too. An existing file is checked, reading only,
+//! before the lock file is made or anything is written: a refused file keeps every byte and
+//! gets nothing beside it. Readers ([`Store::open_read_only`]) need no lock, may read while a
+//! study runs, and create nothing beside the store (they work on a read-only file or mount).
 
 use crate::model::constants::{N_LEGS, N_SPHERES, TOTAL_MASS};
 use crate::model::design::{theta_of, N_PARAMS};
@@ -156,7 +160,7 @@ pub enum StoreError {
     #[error("{0}: no such store")]
     Missing(PathBuf),
     /// Another study holds the store's lock.
-    #[error("{0} is in use by another study (its lock file {0}.lock is held); wait for it to finish or use another --db")]
+    #[error("{0} is in use by another study (its lock file is held); wait for it to finish or use another --db")]
     Locked(PathBuf),
     /// The file is not a SQLite database.
     #[error("{0} is not a SQLite database (corrupt, or another kind of file); refusing to touch it")]
@@ -180,6 +184,14 @@ pub enum StoreError {
     /// The store cannot be created or written.
     #[error("cannot write the store {path}: {detail}")]
     Unwritable {
+        /// The store.
+        path: PathBuf,
+        /// The operating system's or SQLite's reason.
+        detail: String,
+    },
+    /// The store cannot be read (a reader's failure: permissions, I/O, a log it cannot see).
+    #[error("cannot read the store {path}: {detail}")]
+    Unreadable {
         /// The store.
         path: PathBuf,
         /// The operating system's or SQLite's reason.
@@ -302,6 +314,10 @@ pub struct Store {
     info: StudyInfo,
     schema: i64,
     _lock: Option<File>,
+    /// The writer's lock on the store file itself (see `lock_inode`).
+    _inode_lock: Option<File>,
+    /// A reader that opened the file with `immutable=1`: its size and time then (see `reread`).
+    immutable_state: Option<(u64, Option<std::time::SystemTime>)>,
 }
 
 /// The version of this code: the crate version and, when it was built from a git checkout,
@@ -467,14 +483,20 @@ fn record_of(row: &rusqlite::Row<'_>) -> Result<TrialRecord, String> {
         decode_array(&get::<String>(row, "leg_normal_force_mean")?, "leg_normal_force_mean")?;
     let masses: [f64; N_SPHERES] = decode_array(&get::<String>(row, "masses")?, "masses")?;
     let arr = |c: &str| -> Result<[f64; N_PARAMS], String> { decode_array(&get::<String>(row, c)?, c) };
+    // Counts from the file are bounded before anything sizes a buffer or a loop by them.
+    let steps = get::<i64>(row, "steps")?;
+    let iters = get::<i64>(row, "iters")?;
+    if !(1..=crate::limits::MAX_STEPS as i64).contains(&steps) || !(1..=crate::limits::MAX_ITERS as i64).contains(&iters) {
+        return Err(format!("a row has steps {steps} and iters {iters}, outside 1..={} and 1..={}", crate::limits::MAX_STEPS, crate::limits::MAX_ITERS));
+    }
     Ok(TrialRecord {
         environment: get(row, "environment")?,
         gravity: f("gravity")?,
         force_cap: f("force_cap")?,
         seed: get::<i64>(row, "seed")? as u64,
         optimizer: get(row, "optimizer")?,
-        iters: get::<i64>(row, "iters")? as usize,
-        steps: get::<i64>(row, "steps")? as usize,
+        iters: iters as usize,
+        steps: steps as usize,
         status,
         initial_raw: arr("initial_raw")?,
         design_raw: arr("design_raw")?,
@@ -545,6 +567,8 @@ fn read_info(conn: &Connection, path: &Path) -> Result<StudyInfo, StoreError> {
     }
     let config: StudyConfig =
         toml::from_str(&toml_text).map_err(|e| not_store(format!("its configuration does not read: {}", one_line(&e.to_string()))))?;
+    // A configuration out of bounds (written by something else) would overflow or run away later.
+    config.validate().map_err(|e| not_store(format!("its configuration is invalid: {e}")))?;
     let shard = match shard {
         Some(s) => Some(s.parse::<Shard>().map_err(|e| not_store(format!("its shard does not read: {e}")))?),
         None => None,
@@ -602,22 +626,249 @@ fn describe_shard(shard: Option<Shard>) -> String {
     }
 }
 
+/// `PRAGMA application_id` of a spheropod store ("SPOD" in ASCII), set when a store is created.
+/// A store made before it was introduced has 0 and is recognised by its tables; any other id
+/// is another program's file.
+pub const APPLICATION_ID: i32 = 0x5350_4F44;
+
+/// The first 16 bytes of every SQLite database file.
+const SQLITE_MAGIC: &[u8; 16] = b"SQLite format 3\0";
+
+/// `path` with `suffix` appended to its file name (`s.sqlite` -> `s.sqlite-wal`).
+fn sibling(path: &Path, suffix: &str) -> PathBuf {
+    let mut s = path.as_os_str().to_os_string();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
+/// What is at a store's path, found by reading its first 100 bytes and nothing else.
+enum Existing {
+    /// No file: a writer creates it.
+    Absent,
+    /// A file of 0 bytes: a writer makes it a store.
+    Empty,
+    /// A SQLite database; `wal` if its header says WAL mode, `writable_format` if its file
+    /// format's write version is one this SQLite writes (1 or 2; a higher one opens read-only).
+    Database { wal: bool, writable_format: bool },
+}
+
+/// Look at the file before SQLite does: SQLite would happily make a journal beside anything.
+fn sniff(path: &Path, io_error: &dyn Fn(String) -> StoreError) -> Result<Existing, StoreError> {
+    use std::io::Read;
+    let meta = match std::fs::metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Existing::Absent),
+        Err(e) => return Err(io_error(e.to_string())),
+    };
+    if meta.is_dir() {
+        return Err(io_error("it is a directory".into()));
+    }
+    if !meta.is_file() {
+        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: "it is not a regular file (a device, FIFO or socket)".into() });
+    }
+    if meta.len() == 0 {
+        return Ok(Existing::Empty);
+    }
+    let mut header = [0u8; 100];
+    let mut file = File::open(path).map_err(|e| io_error(e.to_string()))?;
+    let mut got = 0;
+    while got < header.len() {
+        match file.read(&mut header[got..]) {
+            Ok(0) => break,
+            Ok(n) => got += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(io_error(e.to_string())),
+        }
+    }
+    if got < header.len() || &header[..16] != SQLITE_MAGIC {
+        return Err(StoreError::NotADatabase(path.to_path_buf()));
+    }
+    // Bytes 18 and 19: the file format's write and read versions (1 rollback journal, 2 WAL);
+    // a read version above 2 cannot be read at all.
+    if !(1..=2).contains(&header[19]) {
+        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: format!("its SQLite file format read version is {}", header[19]) });
+    }
+    Ok(Existing::Database { wal: header[18] == 2 && header[19] == 2, writable_format: (1..=2).contains(&header[18]) })
+}
+
+/// A `file:` URI for SQLite naming `path`, with `query`. Every byte but unreserved ones and `/`
+/// is percent-encoded (SQLite's URI rules are RFC 3986's; this is eight lines, not a crate).
+fn file_uri(path: &Path, query: &str) -> String {
+    use std::os::unix::ffi::OsStrExt;
+    let mut uri = String::from("file:");
+    for &b in path.as_os_str().as_bytes() {
+        if b.is_ascii_alphanumeric() || b"-._~/".contains(&b) {
+            uri.push(b as char);
+        } else {
+            uri.push_str(&format!("%{b:02X}"));
+        }
+    }
+    uri.push('?');
+    uri.push_str(query);
+    uri
+}
+
+/// Open an existing database so that nothing in it or beside it is created or changed.
+///
+/// With no log beside it that holds changes the file lacks (no `-wal`, which a WAL store's last
+/// connection removes when it closes, and no hot `-journal`), the file is the whole database and
+/// SQLite's `immutable=1` reads it as it is: no locks, no `-wal`, `-shm` or `-journal` files,
+/// on a read-only file or mount too. With a log, a study is writing the store (or was killed)
+/// and the log is part of it: SQLite's plain read-only mode reads it through the `-shm` that
+/// the writer made.
+fn open_for_reading(path: &Path, wal: bool) -> rusqlite::Result<Connection> {
+    let query = if reads_immutable(path, wal) { "mode=ro&immutable=1" } else { "mode=ro" };
+    let flags = OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX | OpenFlags::SQLITE_OPEN_URI;
+    let path = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let conn = Connection::open_with_flags(file_uri(&path, query), flags)?;
+    conn.busy_timeout(std::time::Duration::from_secs(5))?;
+    Ok(conn)
+}
+
+/// Whether [`open_for_reading`] reads `path` with `immutable=1`: no `-wal` (for a WAL file) and
+/// no hot `-journal` beside it.
+fn reads_immutable(path: &Path, wal: bool) -> bool {
+    let live_wal = wal && sibling(path, "-wal").exists();
+    let hot_journal = std::fs::metadata(sibling(path, "-journal")).map(|m| m.len() > 0).unwrap_or(false);
+    !(live_wal || hot_journal)
+}
+
+/// The size and modification time of a file, to tell whether it changed under an immutable read.
+fn file_state(path: &Path) -> Option<(u64, Option<std::time::SystemTime>)> {
+    std::fs::metadata(path).ok().map(|m| (m.len(), m.modified().ok()))
+}
+
+/// Check an open database, reading only: spheropod's application id (or none), its tables, the
+/// integrity check and its `studies` row. `None`: a database with no tables at all.
+fn inspect(conn: &Connection, path: &Path) -> Result<Option<StudyInfo>, StoreError> {
+    let app_id: i32 = conn.query_row("PRAGMA application_id", [], |r| r.get(0)).map_err(|e| classify(path, e))?;
+    if app_id != 0 && app_id != APPLICATION_ID {
+        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: format!("its application id is {app_id:#010x}, another program's") });
+    }
+    let names = table_names(conn, path)?;
+    let ours = names.iter().any(|n| n == "studies") && names.iter().any(|n| n == "trials");
+    if names.is_empty() {
+        return Ok(None);
+    }
+    if !ours {
+        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: format!("it holds other tables: {}", names.join(", ")) });
+    }
+    let check: String = conn.query_row("PRAGMA quick_check", [], |r| r.get(0)).map_err(|e| classify(path, e))?;
+    if check != "ok" {
+        return Err(StoreError::Corrupt { path: path.to_path_buf(), detail: one_line(&check) });
+    }
+    read_info(conn, path).map(Some)
+}
+
+/// A reader's view of an error: what failed is reading, never writing.
+fn as_read_error(e: StoreError) -> StoreError {
+    match e {
+        StoreError::Unwritable { path, detail } => StoreError::Unreadable { path, detail },
+        StoreError::Locked(path) => StoreError::Unreadable { path, detail: "SQLite kept it locked for 5 s".into() },
+        other => other,
+    }
+}
+
+/// The file a path names, with every symbolic link resolved: the existing file, or (for a store
+/// yet to be created) its canonical directory and name. Locks are keyed by it.
+fn canonical_target(path: &Path) -> Result<PathBuf, String> {
+    match path.canonicalize() {
+        Ok(p) => Ok(p),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            if path.symlink_metadata().is_ok() {
+                return Err("it is a symbolic link to a missing file".into());
+            }
+            let name = path.file_name().ok_or_else(|| "it names no file".to_string())?;
+            let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            let parent = parent.canonicalize().map_err(|e| format!("cannot resolve {}: {e}", parent.display()))?;
+            Ok(parent.join(name))
+        }
+        Err(e) => Err(format!("cannot resolve it: {e}")),
+    }
+}
+
+/// Take the exclusive OS lock on `lock_name`, creating the file if needed; returns the held
+/// file and whether this call created it. `Err(None)`: another process holds it; `Err(Some(_))`:
+/// the reason it could not be taken. After locking, the path must still name the locked file
+/// (a refused writer removes a lock file it created); otherwise the lock protects nothing and
+/// this tries again.
+fn take_lock(lock_name: &Path) -> Result<(File, bool), Option<String>> {
+    use std::os::unix::fs::MetadataExt;
+    let io = |e: std::io::Error| Some(format!("cannot create or lock its lock file {}: {e}", lock_name.display()));
+    for _ in 0..100 {
+        let (file, created) = match OpenOptions::new().write(true).create_new(true).open(lock_name) {
+            Ok(f) => (f, true),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => match OpenOptions::new().write(true).open(lock_name) {
+                Ok(f) => (f, false),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+                Err(e) => return Err(io(e)),
+            },
+            Err(e) => return Err(io(e)),
+        };
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(TryLockError::WouldBlock) => return Err(None),
+            Err(TryLockError::Error(e)) => return Err(io(e)),
+        }
+        let held = file.metadata().map_err(io)?;
+        match std::fs::metadata(lock_name) {
+            Ok(now) if now.dev() == held.dev() && now.ino() == held.ino() => return Ok((file, created)),
+            _ => continue,
+        }
+    }
+    Err(Some(format!("its lock file {} keeps being replaced", lock_name.display())))
+}
+
+/// The byte of the store file that writers lock: far past SQLite's own lock bytes (which start
+/// at 1 GiB) and past any real file's end, so it never meets SQLite's locks.
+const INODE_LOCK_OFFSET: i64 = 0x7000_0000_0000_0000;
+
+/// Take an open-file-description write lock (`F_OFD_SETLK`) on one byte of the store file, at
+/// [`INODE_LOCK_OFFSET`]. It belongs to the file, not to a name, so every hard link of the store
+/// meets it; being an OFD lock, SQLite closing its own descriptors does not release it, and
+/// being a byte-range lock it works over NFS like SQLite's. `Err(None)`: another writer holds it.
+fn lock_inode(real: &Path) -> Result<File, Option<String>> {
+    use std::os::fd::AsRawFd;
+    let file = OpenOptions::new().read(true).write(true).open(real).map_err(|e| Some(format!("cannot lock it: {e}")))?;
+    // SAFETY: a zeroed `flock` is a valid value of this plain C struct; its fields are set below.
+    let mut lock: libc::flock = unsafe { std::mem::zeroed() };
+    lock.l_type = libc::F_WRLCK as libc::c_short;
+    lock.l_whence = libc::SEEK_SET as libc::c_short;
+    lock.l_start = INODE_LOCK_OFFSET;
+    lock.l_len = 1;
+    // SAFETY: `file` is an open descriptor and `lock` a valid flock for F_OFD_SETLK.
+    if unsafe { libc::fcntl(file.as_raw_fd(), libc::F_OFD_SETLK, &lock) } == 0 {
+        return Ok(file);
+    }
+    let e = std::io::Error::last_os_error();
+    match e.raw_os_error() {
+        Some(libc::EAGAIN) | Some(libc::EACCES) => Err(None),
+        _ => Err(Some(format!("cannot lock it: {e}"))),
+    }
+}
+
 impl Store {
     /// Open an existing store for reading. Takes no lock: it may be read while a study writes it.
+    /// Nothing is created beside the store or written to it, so it reads on a read-only file or
+    /// mount and leaves no files of this user's behind (see `open_for_reading`).
     pub fn open_read_only(path: impl AsRef<Path>) -> Result<Store, StoreError> {
         let path = path.as_ref().to_path_buf();
-        if !path.is_file() {
-            return Err(StoreError::Missing(path));
+        let unreadable = |detail: String| StoreError::Unreadable { path: path.clone(), detail };
+        match sniff(&path, &unreadable)? {
+            Existing::Absent => Err(StoreError::Missing(path)),
+            Existing::Empty => Err(StoreError::NotAStore { path, detail: "it is empty".into() }),
+            Existing::Database { wal, .. } => {
+                let immutable_state = if reads_immutable(&path, wal) { file_state(&path) } else { None };
+                let conn = open_for_reading(&path, wal).map_err(|e| as_read_error(classify(&path, e)))?;
+                match inspect(&conn, &path).map_err(as_read_error)? {
+                    Some(info) => {
+                        let schema = read_schema(&conn, &path).map_err(as_read_error)?;
+                        Ok(Store { conn, path, info, schema, _lock: None, _inode_lock: None, immutable_state })
+                    }
+                    None => Err(StoreError::NotAStore { path, detail: "no studies and trials tables".into() }),
+                }
+            }
         }
-        let flags = OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX | OpenFlags::SQLITE_OPEN_URI;
-        let conn = Connection::open_with_flags(&path, flags).map_err(|e| classify(&path, e))?;
-        let names = table_names(&conn, &path)?;
-        if !(names.iter().any(|n| n == "studies") && names.iter().any(|n| n == "trials")) {
-            return Err(StoreError::NotAStore { path, detail: "no studies and trials tables".into() });
-        }
-        let info = read_info(&conn, &path)?;
-        let schema = read_schema(&conn, &path)?;
-        Ok(Store { conn, path, info, schema, _lock: None })
     }
 
     /// Open a store to run `config` (or the given shard of it) into: create it if it does not
@@ -631,6 +882,40 @@ impl Store {
         Self::open_writable(path.as_ref(), config, shard, &code_version(), planned)
     }
 
+    /// An existing store's `studies` row if it may take `config` and `shard`, `None` if there is
+    /// no store yet (no file, an empty file or a database without tables); read-only, so that
+    /// a refused file keeps every byte and gets nothing beside it.
+    fn check_existing(path: &Path, real: &Path, config: &StudyConfig, shard: Option<Shard>) -> Result<Option<StudyInfo>, StoreError> {
+        let unwritable = |detail: String| StoreError::Unwritable { path: path.to_path_buf(), detail };
+        let wal = match sniff(real, &unwritable)? {
+            Existing::Absent | Existing::Empty => return Ok(None),
+            Existing::Database { writable_format: false, .. } => {
+                return Err(unwritable("its SQLite file format's write version is newer than this SQLite writes".into()))
+            }
+            Existing::Database { wal, .. } => wal,
+        };
+        // Writing needs the file and its directory (for the -wal and -shm logs) writable: find
+        // out now, before the lock file is made, rather than from a failed write after it.
+        let access = |p: &Path, mode: libc::c_int| -> std::io::Result<()> {
+            use std::os::unix::ffi::OsStrExt;
+            let c = std::ffi::CString::new(p.as_os_str().as_bytes()).map_err(std::io::Error::other)?;
+            // SAFETY: `c` is a valid NUL-terminated path; access(2) only reads it.
+            if unsafe { libc::access(c.as_ptr(), mode) } == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+        };
+        access(real, libc::R_OK | libc::W_OK).map_err(|e| unwritable(format!("cannot write it: {e}")))?;
+        let dir = real.parent().unwrap_or(Path::new("/"));
+        access(dir, libc::W_OK | libc::X_OK).map_err(|e| unwritable(format!("cannot write its directory {}: {e}", dir.display())))?;
+        let conn = open_for_reading(real, wal).map_err(|e| classify(path, e))?;
+        let Some(info) = inspect(&conn, path)? else { return Ok(None) };
+        if let Some((field, stored, requested)) = info.config.first_difference(config) {
+            return Err(StoreError::ConfigMismatch { path: path.to_path_buf(), field, stored, requested });
+        }
+        if info.shard != shard {
+            return Err(StoreError::ShardMismatch { path: path.to_path_buf(), stored: describe_shard(info.shard), requested: describe_shard(shard) });
+        }
+        Ok(Some(info))
+    }
+
     fn open_writable(path: &Path, config: &StudyConfig, shard: Option<Shard>, code: &str, planned: usize) -> Result<Store, StoreError> {
         let path = path.to_path_buf();
         let unwritable = |detail: String| StoreError::Unwritable { path: path.clone(), detail };
@@ -640,49 +925,72 @@ impl Store {
         if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
             std::fs::create_dir_all(parent).map_err(|e| unwritable(format!("cannot create {}: {e}", parent.display())))?;
         }
-        let mut lock_name = path.clone().into_os_string();
-        lock_name.push(".lock");
-        let lock = OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&lock_name)
-            .map_err(|e| unwritable(format!("cannot create its lock file {}: {e}", PathBuf::from(&lock_name).display())))?;
-        match lock.try_lock() {
-            Ok(()) => {}
-            Err(TryLockError::WouldBlock) => return Err(StoreError::Locked(path)),
-            Err(TryLockError::Error(e)) => return Err(unwritable(format!("cannot lock {}: {e}", PathBuf::from(&lock_name).display()))),
+        // Every name of the store (a symlink, `./x`, an absolute path) resolves to one file, and
+        // the lock and SQLite both use that file's canonical path.
+        let real = canonical_target(&path).map_err(unwritable)?;
+        // Check first, reading only and before any lock file exists, so that a refused file is
+        // left exactly as it was; then again under the lock, since another study may have
+        // created the store in between.
+        Self::check_existing(&path, &real, config, shard)?;
+        let lock_name = sibling(&real, ".lock");
+        let (lock, created) = match take_lock(&lock_name) {
+            Ok(taken) => taken,
+            Err(None) => return Err(StoreError::Locked(path)),
+            Err(Some(detail)) => return Err(unwritable(detail)),
+        };
+        match Self::open_locked(&path, &real, config, shard, code, planned) {
+            Ok((conn, info, inode)) => {
+                Ok(Store { conn, path, info, schema: SCHEMA_VERSION, _lock: Some(lock), _inode_lock: Some(inode), immutable_state: None })
+            }
+            Err(e) => {
+                // Refused after all (SQLite found more than the read-only check could): leave
+                // no lock file that was not there before. It is removed while still held, so
+                // no other writer holds it; `take_lock` makes a writer that opened it before
+                // the removal try again.
+                if created {
+                    let _ = std::fs::remove_file(&lock_name);
+                }
+                drop(lock);
+                Err(e)
+            }
         }
-        let flags = OpenFlags::SQLITE_OPEN_READ_WRITE
-            | OpenFlags::SQLITE_OPEN_CREATE
-            | OpenFlags::SQLITE_OPEN_NO_MUTEX
-            | OpenFlags::SQLITE_OPEN_URI;
-        let mut conn = Connection::open_with_flags(&path, flags).map_err(|e| classify(&path, e))?;
+    }
+
+    /// The part of [`Store::open_writable`] done under the lock: check again, open for writing,
+    /// switch to WAL and create the tables of a new store.
+    fn open_locked(
+        path: &Path,
+        real: &Path,
+        config: &StudyConfig,
+        shard: Option<Shard>,
+        code: &str,
+        planned: usize,
+    ) -> Result<(Connection, StudyInfo, File), StoreError> {
+        let path = path.to_path_buf();
+        let unwritable = |detail: String| StoreError::Unwritable { path: path.clone(), detail };
+        let existing = Self::check_existing(&path, real, config, shard)?;
+        // No SQLITE_OPEN_URI: the canonical path is absolute, so it is never read as a URI.
+        let flags = OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_CREATE | OpenFlags::SQLITE_OPEN_NO_MUTEX;
+        let mut conn = Connection::open_with_flags(real, flags).map_err(|e| classify(&path, e))?;
+        // The file exists now: lock it too, which keeps out a writer that names it by another
+        // hard link (whose lock file would be another).
+        let inode = match lock_inode(real) {
+            Ok(f) => f,
+            Err(None) => return Err(StoreError::Locked(path)),
+            Err(Some(detail)) => return Err(unwritable(detail)),
+        };
         // Another study is kept out by the lock file above; SQLite's own locks are only ever held
         // briefly by readers (sqlite3, pandas, `spheropod report`), so wait for them rather than fail.
         conn.busy_timeout(std::time::Duration::from_secs(5)).map_err(|e| classify(&path, e))?;
-        let names = table_names(&conn, &path)?;
-        let ours = names.iter().any(|n| n == "studies") && names.iter().any(|n| n == "trials");
-        if !names.is_empty() && !ours {
-            return Err(StoreError::NotAStore { path, detail: format!("it holds other tables: {}", names.join(", ")) });
-        }
-        // WAL before anything is written, so that readers never block the study's writes.
+        // WAL before anything is written, so that readers never block the study's writes; the
+        // store has passed every check by now.
         let mode: String = conn.query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0)).map_err(|e| classify(&path, e))?;
         if !mode.eq_ignore_ascii_case("wal") {
             return Err(unwritable(format!("cannot switch it to WAL mode (got {mode})")));
         }
-        let info = if ours {
-            let check: String = conn.query_row("PRAGMA quick_check", [], |r| r.get(0)).map_err(|e| classify(&path, e))?;
-            if check != "ok" {
-                return Err(StoreError::Corrupt { path, detail: one_line(&check) });
-            }
-            let info = read_info(&conn, &path)?;
-            if let Some((field, stored, requested)) = info.config.first_difference(config) {
-                return Err(StoreError::ConfigMismatch { path, field, stored, requested });
-            }
-            if info.shard != shard {
-                return Err(StoreError::ShardMismatch { path, stored: describe_shard(info.shard), requested: describe_shard(shard) });
-            }
+        let info = if let Some(info) = existing {
+            // A version-1 store that passed every check is brought to this schema, in one
+            // transaction, before the study adds to it.
             if read_schema(&conn, &path)? == 1 {
                 migrate_v1(&mut conn, &path, info.config.gradient_cost)?;
             }
@@ -697,6 +1005,7 @@ impl Store {
             };
             let tx = conn.transaction().map_err(|e| classify(&path, e))?;
             tx.execute_batch(CREATE).map_err(|e| classify(&path, e))?;
+            tx.pragma_update(None, "application_id", APPLICATION_ID).map_err(|e| classify(&path, e))?;
             tx.execute(
                 "INSERT INTO studies (id, schema_version, config_toml, config_json, code_version, shard, trials_planned, created_at)
                  VALUES (1, ?1, ?2, ?3, ?4, ?5, ?6, strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))",
@@ -714,7 +1023,7 @@ impl Store {
             read_info(&conn, &path).unwrap_or(info)
         };
         conn.pragma_update(None, "synchronous", "NORMAL").map_err(|e| classify(&path, e))?;
-        Ok(Store { conn, path, info, schema: SCHEMA_VERSION, _lock: Some(lock) })
+        Ok((conn, info, inode))
     }
 
     /// The store's file.
@@ -752,19 +1061,37 @@ impl Store {
             "SELECT * FROM trials"
         };
         let sql = format!("{select} ORDER BY gravity, environment, force_cap, seed");
-        let mut stmt = self.conn.prepare(&sql).map_err(|e| classify(&self.path, e))?;
-        let mut rows = stmt.query([]).map_err(|e| classify(&self.path, e))?;
-        let mut out = Vec::new();
-        while let Some(row) = rows.next().map_err(|e| classify(&self.path, e))? {
-            let mut r = record_of(row).map_err(|detail| StoreError::NotAStore { path: self.path.clone(), detail })?;
-            if self.schema == 1 {
-                let cost = self.info.config.gradient_cost;
-                r.budget_spent = r.gradient_calls as f64 * cost;
-                r.best_curve = curve_of_losses(&r.loss_curve, cost);
+        self.reread(|conn| {
+            let mut stmt = conn.prepare(&sql).map_err(|e| classify(&self.path, e))?;
+            let mut rows = stmt.query([]).map_err(|e| classify(&self.path, e))?;
+            let mut out = Vec::new();
+            while let Some(row) = rows.next().map_err(|e| classify(&self.path, e))? {
+                let mut r = record_of(row).map_err(|detail| StoreError::NotAStore { path: self.path.clone(), detail })?;
+                if self.schema == 1 {
+                    let cost = self.info.config.gradient_cost;
+                    r.budget_spent = r.gradient_calls as f64 * cost;
+                    r.best_curve = curve_of_losses(&r.loss_curve, cost);
+                }
+                out.push(r);
             }
-            out.push(r);
+            Ok(out)
+        })
+    }
+
+    /// Run a read. A reader that opened the file with `immutable=1` (no study had it open)
+    /// takes no lock, so a study that started meanwhile and checkpointed into the file could
+    /// have changed pages under it: if the file's size or time moved, the read is done again
+    /// through SQLite's plain read-only mode, which sees the study's log and locks.
+    fn reread<T>(&self, read: impl Fn(&Connection) -> Result<T, StoreError>) -> Result<T, StoreError> {
+        let first = read(&self.conn);
+        match self.immutable_state {
+            Some(then) if file_state(&self.path) != Some(then) => {
+                let conn = open_for_reading(&self.path, true).map_err(|e| as_read_error(classify(&self.path, e)))?;
+                read(&conn).map_err(as_read_error)
+            }
+            _ if self._lock.is_none() => first.map_err(as_read_error),
+            _ => first,
         }
-        Ok(out)
     }
 
     /// The survivor verdict's reasons of every trial (empty for survivors), by key.
@@ -829,9 +1156,13 @@ impl Store {
                 ),
             });
         }
+        self.reread(|conn| self.raw_rows_from(conn))
+    }
+
+    fn raw_rows_from(&self, conn: &Connection) -> Result<Vec<(TrialKey, Vec<SqlValue>)>, StoreError> {
         let columns = all_trial_columns();
         let sql = format!("SELECT {} FROM trials ORDER BY environment, force_cap, seed", columns.join(", "));
-        let mut stmt = self.conn.prepare(&sql).map_err(|e| classify(&self.path, e))?;
+        let mut stmt = conn.prepare(&sql).map_err(|e| classify(&self.path, e))?;
         let rows = stmt
             .query_map([], |r| {
                 let key = TrialKey::new(&r.get::<_, String>(0)?, r.get::<_, f64>(2)?, r.get::<_, i64>(3)? as u64);

@@ -4,7 +4,7 @@
 
 mod study_support;
 
-use spheropod::optimize::{Problem, TrialSettings, TrialSpec};
+use spheropod::optimize::{Problem, SimProblem, TrialSettings, TrialSpec};
 use spheropod::sim::Engine;
 use spheropod::study::runner::{run_study_with, spec_trial, Quiet, RunOptions};
 use spheropod::study::{Store, StudyConfig, TrialStatus};
@@ -39,15 +39,16 @@ fn non_finite_trials_are_stored_as_failed_and_the_study_goes_on() {
         e.seeds = 2;
     }
     let mut store = Store::open_for_study(&db, &config, None).unwrap();
-    let absurd = |spec: &TrialSpec, settings: &TrialSettings, stop: &AtomicBool| {
+    let absurd = |spec: &TrialSpec, settings: &TrialSettings, stop: &AtomicBool, _: &mut dyn Problem| {
         let mut spec = spec.clone();
         if spec.environment == "Moon" {
             spec.gravity = 1e300;
         }
-        spec_trial(&spec, settings, stop)
+        // The fault must reach the simulator, so this trial evaluates its own scenario.
+        spec_trial(&spec, settings, stop, &mut SimProblem::new(spec.scenario(settings)))
     };
     let stop = AtomicBool::new(false);
-    let report = run_study_with(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop }, &mut Quiet, &absurd).unwrap();
+    let report = run_study_with(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop, engine: Engine::default() }, &mut Quiet, &absurd).unwrap();
     assert_eq!((report.ran, report.failed_now, report.skipped_updates), (4, 2, 6));
     let records = store.records().unwrap();
     assert_eq!(records.len(), 4);

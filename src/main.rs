@@ -34,7 +34,13 @@ enum Command {
 }
 
 fn main() {
-    let parsed = match Cli::try_parse() {
+    run(std::env::args_os());
+}
+
+/// The command line from its arguments (the first names the program): what `main` runs, and
+/// what the Python package runs for `python -m spheropod` (see python/src/cli.rs).
+pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) {
+    let parsed = match Cli::try_parse_from(args) {
         Ok(c) => c,
         Err(e) => {
             use clap::error::ErrorKind;

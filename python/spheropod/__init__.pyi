@@ -1,0 +1,54 @@
+"""Type stubs of spheropod (see __init__.py for the docstrings)."""
+
+from os import PathLike
+from typing import Any, Dict, List, Optional, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+PARAM_NAMES: Tuple[str, ...]
+BOUNDS: Dict[str, Tuple[float, float]]
+ENVIRONMENTS: Dict[str, float]
+FORCE_CAPS: Tuple[float, ...]
+LANE_WIDTH: int
+
+Gravity = Union[float, str]
+
+def loss_and_grad(
+    designs: npt.ArrayLike,
+    gravity: Gravity,
+    force_cap: float,
+    steps: int = 2000,
+    friction_time: Optional[float] = None,
+    *,
+    engine: str = "lanes",
+) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def simulate(
+    designs: npt.ArrayLike,
+    gravity: Gravity,
+    force_cap: float,
+    steps: int = 2000,
+    friction_time: Optional[float] = None,
+    *,
+    engine: str = "lanes",
+) -> Dict[str, Any]: ...
+def to_theta(raw: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+def to_raw(theta: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+def optimize(
+    gravity: Gravity,
+    force_cap: float,
+    seed: int,
+    method: str = "adam",
+    *,
+    iters: Optional[int] = None,
+    steps: int = 2000,
+    budget: Optional[float] = None,
+    final_design: str = "last",
+    grad_clip: Optional[float] = None,
+    study_seed: int = 0,
+    friction_time: Optional[float] = None,
+    engine: str = "lanes",
+) -> Dict[str, Any]: ...
+def read_store(path: Union[str, "PathLike[str]"]) -> Any: ...
+def main(argv: Optional[List[str]] = None) -> None: ...

@@ -1,0 +1,48 @@
+"""Type stubs of the extension module (called through spheropod/__init__.py)."""
+
+from typing import Any, Dict, List, Optional, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+PARAM_NAMES: List[str]
+BOUNDS: Dict[str, Tuple[float, float]]
+ENVIRONMENTS: Dict[str, float]
+FORCE_CAPS: List[float]
+LANE_WIDTH: int
+VERSION: str
+
+def loss_and_grad(
+    designs: npt.NDArray[np.float64],
+    gravity: Union[float, str],
+    force_cap: float,
+    steps: int = 2000,
+    friction_time: Optional[float] = None,
+    engine: str = "lanes",
+) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+def simulate(
+    designs: npt.NDArray[np.float64],
+    gravity: Union[float, str],
+    force_cap: float,
+    steps: int = 2000,
+    friction_time: Optional[float] = None,
+    engine: str = "lanes",
+) -> Dict[str, Any]: ...
+def to_theta(raw: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def to_raw(theta: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def optimize_json(
+    gravity: Union[float, str],
+    force_cap: float,
+    seed: int,
+    method: str = "adam",
+    iters: Optional[int] = None,
+    steps: int = 2000,
+    budget: Optional[float] = None,
+    final_design: str = "last",
+    grad_clip: Optional[float] = None,
+    study_seed: int = 0,
+    friction_time: Optional[float] = None,
+    engine: str = "lanes",
+) -> str: ...
+def read_store_json(path: str) -> str: ...
+def main(argv: List[str]) -> None: ...

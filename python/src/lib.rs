@@ -1,0 +1,366 @@
+//! `spheropod._spheropod`: the PyO3 extension behind the Python package `spheropod`.
+//!
+//! The Python layer (`python/spheropod/__init__.py`) converts its inputs to contiguous float64
+//! arrays and calls the functions here, which check them with the command line's own messages,
+//! release the GIL and evaluate the designs in parallel over all cores (rayon, in chunks of
+//! the lane width) through the chosen engine, exactly as `spheropod simulate` / `grad` do.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyString};
+use rayon::prelude::*;
+use spheropod::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
+use spheropod::model::environment::{parse_gravity, ENVIRONMENTS, FORCE_CAPS};
+use spheropod::model::Design;
+use spheropod::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSettings, TrialSpec, Unobserved};
+use spheropod::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
+use spheropod::sim::{check_friction_time, lane_width, Engine, Scenario, SurvivorCriteria};
+use spheropod::study::store::Store;
+use spheropod::study::TrialStatus;
+
+/// The command line of `src/main.rs` (and `src/cli/`), compiled into the extension so that
+/// `python -m spheropod ...` runs it in-process.
+#[allow(dead_code)]
+#[path = "../../src/main.rs"]
+mod cli_main;
+
+fn value_error(message: impl Into<String>) -> PyErr {
+    PyValueError::new_err(message.into())
+}
+
+/// The message the command line prints for a bad value of `flag` (without its `error: `
+/// prefix and its `(see 'spheropod --help')` hint).
+fn invalid(text: &str, flag: &str, why: &str) -> PyErr {
+    value_error(format!("invalid value '{text}' for '{flag}': {why}"))
+}
+
+/// A gravity: an environment name or a number of m/s², checked as `--gravity` is.
+fn gravity_of(value: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let text = if value.is_instance_of::<PyString>() {
+        value.extract::<String>()?
+    } else {
+        let g: f64 = value.extract()?;
+        format!("{g}")
+    };
+    parse_gravity(&text).map_err(|why| invalid(&text, "--gravity <G>", &why))
+}
+
+/// A force cap, checked as `--force-cap` is.
+fn force_cap_of(a: f64) -> PyResult<f64> {
+    if a.is_finite() && a > 0.0 {
+        Ok(a)
+    } else {
+        Err(invalid(&format!("{a}"), "--force-cap <A>", &format!("force cap must be a positive finite number of N/kg, got {a}")))
+    }
+}
+
+/// A positive whole number, checked as `flag` is.
+fn positive_of(n: i64, flag: &str) -> PyResult<usize> {
+    if n >= 1 {
+        Ok(n as usize)
+    } else {
+        Err(invalid(&format!("{n}"), flag, &format!("must be at least 1, got {n}")))
+    }
+}
+
+/// A friction time, checked as `--friction-time` is; `None`: SPEC's.
+fn friction_time_of(t: Option<f64>) -> PyResult<f64> {
+    match t {
+        None => Ok(spheropod::model::constants::FRICTION_TIME),
+        Some(t) => check_friction_time(t)
+            .map(|_| t)
+            .map_err(|e| invalid(&format!("{t}"), "--friction-time <TAU>", &format!("friction time {e}"))),
+    }
+}
+
+fn engine_of(name: &str) -> PyResult<Engine> {
+    name.parse::<Engine>().map_err(|e| invalid(name, "--engine <ENGINE>", &e.to_string()))
+}
+
+fn scenario_of(gravity: &Bound<'_, PyAny>, force_cap: f64, steps: i64, friction_time: Option<f64>) -> PyResult<Scenario> {
+    let scenario = Scenario::with_steps(gravity_of(gravity)?, force_cap_of(force_cap)?, positive_of(steps, "--steps <T>")?)
+        .with_friction_time(friction_time_of(friction_time)?);
+    scenario.validate().map_err(value_error)?;
+    Ok(scenario)
+}
+
+/// The rows of a float64 array of shape (n, 11) or (11,), with the design file's messages
+/// (a 1-D array is one design, as a file with one object; rows are "design k" as in an array).
+fn rows_of(designs: &PyReadonlyArrayDyn<'_, f64>, field: &str) -> PyResult<(Vec<[f64; N_PARAMS]>, bool)> {
+    let shape = designs.shape().to_vec();
+    let single = shape.len() == 1;
+    let (n, m) = match shape.as_slice() {
+        [m] => (1, *m),
+        [n, m] => (*n, *m),
+        _ => {
+            return Err(value_error(format!(
+                "expected an array of shape (n, {N_PARAMS}) or ({N_PARAMS},) of {field} vectors, found shape {shape:?}"
+            )))
+        }
+    };
+    if m != N_PARAMS {
+        let e = format!("field {field}: expected {N_PARAMS} numbers, found {m}");
+        return Err(value_error(if single || n == 0 { e } else { format!("design 0: {e}") }));
+    }
+    if n == 0 {
+        return Err(value_error("the design array is empty"));
+    }
+    let flat: Vec<f64> = match designs.as_slice() {
+        Ok(s) => s.to_vec(),
+        Err(_) => designs.as_array().iter().copied().collect(),
+    };
+    let rows = flat.chunks_exact(N_PARAMS).map(|c| <[f64; N_PARAMS]>::try_from(c).expect("11")).collect();
+    Ok((rows, single))
+}
+
+fn prefixed(single: bool, k: usize, e: impl std::fmt::Display) -> PyErr {
+    value_error(if single { e.to_string() } else { format!("design {k}: {e}") })
+}
+
+fn designs_of(designs: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<Vec<Design>> {
+    let (rows, single) = rows_of(designs, "raw")?;
+    rows.into_iter().enumerate().map(|(k, r)| Design::from_raw(r).map_err(|e| prefixed(single, k, e))).collect()
+}
+
+/// Loss and `dL/du` of each row of `designs` (float64, (n, 11)), without the GIL, over all
+/// cores and lanes.
+#[pyfunction]
+#[pyo3(signature = (designs, gravity, force_cap, steps=2000, friction_time=None, engine="lanes"))]
+fn loss_and_grad<'py>(
+    py: Python<'py>,
+    designs: PyReadonlyArrayDyn<'py, f64>,
+    gravity: &Bound<'py, PyAny>,
+    force_cap: f64,
+    steps: i64,
+    friction_time: Option<f64>,
+    engine: &str,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time)?;
+    let engine = engine_of(engine)?;
+    let designs = designs_of(&designs)?;
+    let n = designs.len();
+    let (loss, grad) = py.detach(|| {
+        let results: Vec<_> = designs
+            .par_chunks(lane_width())
+            .flat_map_iter(|chunk| {
+                let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+                loss_and_gradient_batch(engine, &cases)
+            })
+            .collect();
+        let loss: Vec<f64> = results.iter().map(|(t, _)| t.loss()).collect();
+        let grad: Vec<f64> = results.iter().flat_map(|(_, g)| g.raw).collect();
+        (loss, grad)
+    });
+    let grad = PyArray1::from_vec(py, grad).reshape([n, N_PARAMS])?;
+    Ok((PyArray1::from_vec(py, loss), grad))
+}
+
+/// Loss, its terms, the masses, the SPEC 10 metrics and the survivor verdict of each row of
+/// `designs`, as a dict of numpy arrays.
+#[pyfunction]
+#[pyo3(signature = (designs, gravity, force_cap, steps=2000, friction_time=None, engine="lanes"))]
+fn simulate<'py>(
+    py: Python<'py>,
+    designs: PyReadonlyArrayDyn<'py, f64>,
+    gravity: &Bound<'py, PyAny>,
+    force_cap: f64,
+    steps: i64,
+    friction_time: Option<f64>,
+    engine: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time)?;
+    let engine = engine_of(engine)?;
+    let designs = designs_of(&designs)?;
+    let n = designs.len();
+    let evaluations = py.detach(|| {
+        designs
+            .par_chunks(lane_width())
+            .flat_map_iter(|chunk| {
+                let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+                evaluate_batch(engine, &cases)
+            })
+            .collect::<Vec<_>>()
+    });
+    let criteria = SurvivorCriteria::default();
+    let out = PyDict::new(py);
+    let column = |f: &dyn Fn(&spheropod::sim::Evaluation) -> f64| PyArray1::from_vec(py, evaluations.iter().map(f).collect());
+    out.set_item("loss", column(&|e| e.loss))?;
+    out.set_item("dx", column(&|e| e.terms.d_x))?;
+    out.set_item("d_x", column(&|e| e.terms.d_x))?;
+    out.set_item("z_bar", column(&|e| e.terms.z_bar))?;
+    out.set_item("e_b2", column(&|e| e.terms.e_b2))?;
+    out.set_item("vz2", column(&|e| e.terms.vz2))?;
+    out.set_item("E", column(&|e| e.terms.energy))?;
+    out.set_item("body_contact_frac", column(&|e| e.metrics.body_contact_frac))?;
+    out.set_item("body_pen_max", column(&|e| e.metrics.body_pen_max))?;
+    out.set_item("leg_overlap_max", column(&|e| e.metrics.leg_overlap_max))?;
+    out.set_item("flight_frac", column(&|e| e.metrics.flight_frac))?;
+    let per_leg = |f: &dyn Fn(&spheropod::sim::Evaluation) -> [f64; 4]| {
+        PyArray1::from_vec(py, evaluations.iter().flat_map(f).collect()).reshape([n, 4])
+    };
+    out.set_item("leg_contact_frac", per_leg(&|e| e.metrics.leg_contact_frac)?)?;
+    out.set_item("leg_normal_force_mean", per_leg(&|e| e.metrics.leg_normal_force_mean)?)?;
+    let masses: Vec<f64> = evaluations.iter().flat_map(|e| e.masses).collect();
+    out.set_item("masses", PyArray1::from_vec(py, masses).reshape([n, 5])?)?;
+    let verdicts: Vec<_> = evaluations.iter().map(|e| criteria.judge(e.terms.d_x, &e.metrics)).collect();
+    let survivor: Vec<bool> = verdicts.iter().map(|v| v.survivor).collect();
+    out.set_item("survivor", PyArray1::from_vec(py, survivor))?;
+    let reasons = PyList::empty(py);
+    for v in &verdicts {
+        reasons.append(v.reasons.clone())?;
+    }
+    out.set_item("survivor_reasons", reasons)?;
+    Ok(out)
+}
+
+/// Physical values `theta` of raw vectors (same shape).
+#[pyfunction]
+fn to_theta<'py>(py: Python<'py>, raw: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let (rows, _) = rows_of(&raw, "raw")?;
+    let n = rows.len();
+    let flat: Vec<f64> = rows.iter().flat_map(theta_of).collect();
+    PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
+}
+
+/// Raw vectors of physical values `theta`; each bounded entry must lie strictly inside its bounds.
+#[pyfunction]
+fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let (rows, single) = rows_of(&theta, "theta")?;
+    let n = rows.len();
+    let mut flat = Vec::with_capacity(n * N_PARAMS);
+    for (k, r) in rows.into_iter().enumerate() {
+        flat.extend(Design::from_theta(r).map_err(|e| prefixed(single, k, e))?.raw);
+    }
+    PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
+}
+
+/// One trial of co-optimisation with any method; the record (and the survivor reasons) as JSON.
+#[pyfunction]
+#[pyo3(signature = (gravity, force_cap, seed, method="adam", iters=None, steps=2000, budget=None,
+    final_design="last", grad_clip=None, study_seed=0, friction_time=None, engine="lanes"))]
+#[allow(clippy::too_many_arguments)]
+fn optimize_json(
+    py: Python<'_>,
+    gravity: &Bound<'_, PyAny>,
+    force_cap: f64,
+    seed: i64,
+    method: &str,
+    iters: Option<i64>,
+    steps: i64,
+    budget: Option<f64>,
+    final_design: &str,
+    grad_clip: Option<f64>,
+    study_seed: i64,
+    friction_time: Option<f64>,
+    engine: &str,
+) -> PyResult<String> {
+    let gravity = gravity_of(gravity)?;
+    let force_cap = force_cap_of(force_cap)?;
+    let count = |n: i64, flag: &str| {
+        u64::try_from(n).map_err(|_| invalid(&n.to_string(), flag, &format!("must be a whole number >= 0, got '{n}'")))
+    };
+    let seed = count(seed, "--seed <N>")?;
+    let study_seed = count(study_seed, "--study-seed <S>")?;
+    let optimizer: OptimizerKind = method.parse().map_err(|e: String| invalid(method, "--optimizer <NAME>", &e))?;
+    let final_design: FinalDesign =
+        final_design.parse().map_err(|e: String| invalid(final_design, "--final-design <WHICH>", &e))?;
+    let iters = match iters {
+        Some(k) => positive_of(k, "--iters <K>")?,
+        None => optimizer.default_iters(),
+    };
+    if let Some(b) = budget {
+        if !(b.is_finite() && b >= 1.0) {
+            return Err(invalid(&format!("{b}"), "--budget <FPE>", &format!("budget must be a number of forward passes >= 1, got '{b}'")));
+        }
+    }
+    if let Some(c) = grad_clip {
+        if !(c.is_finite() && c > 0.0) {
+            return Err(invalid(&format!("{c}"), "--grad-clip <C>", &format!("gradient-norm clip must be a positive number, got '{c}'")));
+        }
+    }
+    let engine = engine_of(engine)?;
+    let settings = TrialSettings {
+        iters,
+        steps: positive_of(steps, "--steps <T>")?,
+        grad_clip,
+        study_seed,
+        friction_time: friction_time_of(friction_time)?,
+        budget,
+        final_design,
+        ..TrialSettings::spec(optimizer)
+    };
+    let spec = TrialSpec {
+        environment: spheropod::study::config::environment_name_for(gravity),
+        gravity,
+        force_cap,
+        seed,
+    };
+    spec.scenario(&settings).validate().map_err(value_error)?;
+    let record = py.detach(|| {
+        let mut problem = SimProblem::with_engine(spec.scenario(&settings), engine);
+        spheropod::optimize::trial::run_trial_on(&spec, &settings, &mut Unobserved, &mut problem)
+    });
+    let record = record.map_err(|e| value_error(e.to_string()))?;
+    let reasons = match &record.status {
+        TrialStatus::Done => settings.survivor.judge(record.terms.d_x, &record.metrics).reasons,
+        TrialStatus::Failed(why) => vec![format!("trial failed: {why}")],
+    };
+    let doc = serde_json::json!({ "record": record, "survivor_reasons": reasons, "budget": settings.budget_fpe() });
+    Ok(doc.to_string())
+}
+
+/// The trials of a study store, opened read only, as JSON: a list of records with their
+/// survivor reasons.
+#[pyfunction]
+fn read_store_json(py: Python<'_>, path: std::path::PathBuf) -> PyResult<String> {
+    let doc = py.detach(|| -> Result<String, String> {
+        let store = Store::open_read_only(&path).map_err(|e| e.to_string())?;
+        let records = store.records().map_err(|e| e.to_string())?;
+        let reasons = store.survivor_reasons().map_err(|e| e.to_string())?;
+        let rows: Vec<serde_json::Value> = records
+            .iter()
+            .map(|r| {
+                let key = spheropod::study::store::TrialKey::new(&r.environment, r.force_cap, r.seed);
+                serde_json::json!({ "record": r, "survivor_reasons": reasons.get(&key).cloned().unwrap_or_default() })
+            })
+            .collect();
+        Ok(serde_json::Value::Array(rows).to_string())
+    });
+    doc.map_err(value_error)
+}
+
+/// Run the command line with these arguments (the first names the program), in this process.
+/// Returns when the command succeeds; a failing command exits the process with code 2, as the
+/// `spheropod` binary does.
+#[pyfunction]
+fn main(py: Python<'_>, argv: Vec<String>) {
+    py.detach(|| cli_main::run(argv.into_iter().map(std::ffi::OsString::from)));
+}
+
+#[pymodule]
+fn _spheropod(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add_function(wrap_pyfunction!(loss_and_grad, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(to_theta, m)?)?;
+    m.add_function(wrap_pyfunction!(to_raw, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize_json, m)?)?;
+    m.add_function(wrap_pyfunction!(read_store_json, m)?)?;
+    m.add_function(wrap_pyfunction!(main, m)?)?;
+    m.add("PARAM_NAMES", PARAM_NAMES.to_vec())?;
+    let bounds = PyDict::new(py);
+    for j in 0..N_MORPHOLOGY {
+        bounds.set_item(PARAM_NAMES[j], BOUNDS[j])?;
+    }
+    m.add("BOUNDS", bounds)?;
+    let envs = PyDict::new(py);
+    for e in ENVIRONMENTS {
+        envs.set_item(e.name, e.gravity)?;
+    }
+    m.add("ENVIRONMENTS", envs)?;
+    m.add("FORCE_CAPS", FORCE_CAPS.to_vec())?;
+    m.add("LANE_WIDTH", lane_width())?;
+    m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

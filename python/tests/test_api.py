@@ -1,0 +1,85 @@
+"""The fixed names and shapes of the API."""
+
+import numpy as np
+import pytest
+
+import spheropod
+
+
+def test_constants():
+    assert spheropod.PARAM_NAMES[0] == "r_FL" and len(spheropod.PARAM_NAMES) == 11
+    assert spheropod.BOUNDS["r_b"] == (0.10, 0.30) and len(spheropod.BOUNDS) == 8
+    assert spheropod.ENVIRONMENTS["Mars"] == 3.71 and len(spheropod.ENVIRONMENTS) == 9
+    assert spheropod.LANE_WIDTH >= 4
+
+
+def test_theta_round_trip():
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(5, 11))
+    theta = spheropod.to_theta(u)
+    assert theta.shape == (5, 11)
+    for j, (name, (lo, hi)) in enumerate(spheropod.BOUNDS.items()):
+        assert spheropod.PARAM_NAMES[j] == name
+        assert np.all((theta[:, j] > lo) & (theta[:, j] < hi))
+    assert np.array_equal(theta[:, 8:], u[:, 8:])
+    assert np.allclose(spheropod.to_raw(theta), u, atol=1e-9)
+    assert spheropod.to_theta(u[0]).shape == (11,)
+    assert spheropod.to_raw(theta[0]).shape == (11,)
+
+
+def test_shapes_and_input_kinds(centre):
+    loss, grad = spheropod.loss_and_grad(centre, "mars", 60, steps=50)
+    assert loss.shape == (1,) and grad.shape == (1, 11) and loss.dtype == np.float64
+    for variant in [list(centre), tuple(centre), np.asfortranarray(np.array([centre, centre])), np.array([centre, centre, centre])[::2]]:
+        l2, g2 = spheropod.loss_and_grad(variant, "mars", 60, steps=50)
+        assert l2[0] == loss[0] and np.array_equal(g2[0], grad[0])
+    ints = np.zeros((2, 11), dtype=np.int32)
+    assert spheropod.loss_and_grad(ints, 3.71, 60, steps=50)[0].shape == (2,)
+    s = spheropod.simulate(np.array([centre] * 3), "mars", 60, steps=50)
+    assert s["loss"].shape == (3,) and s["leg_contact_frac"].shape == (3, 4)
+    assert s["survivor"].dtype == bool and len(s["survivor_reasons"]) == 3
+
+
+@pytest.mark.parametrize("method", ["adam", "sgd", "random", "cmaes", "multistart"])
+def test_optimize_every_method(method):
+    r = spheropod.optimize("moon", 120, 1, method, budget=12, steps=60)
+    assert r["optimizer"] == method and r["status"] == "done"
+    assert r["initial_raw"].shape == (11,) and r["best_raw"].shape == (11,)
+    assert np.array_equal(r["design_theta"], spheropod.to_theta(r["design_raw"]))
+    assert isinstance(r["survivor"], bool) and isinstance(r["survivor_reasons"], list)
+    assert r["loss_curve"].ndim == 1 and r["best_curve"].shape[1] == 2
+    assert r["budget_spent"] <= 12 + 1e-9
+
+
+def test_read_store(study_store):
+    df = spheropod.read_store(study_store)
+    assert len(df) == 2
+    assert set(df["environment"]) == {"Moon", "Earth"}
+    for col in ["gravity", "force_cap", "seed", "survivor", "final_loss", "d_x", "design_raw", "loss_curve"]:
+        assert col in df.columns
+    assert df["survivor"].dtype == bool
+
+
+def test_read_store_without_pandas(study_store, monkeypatch):
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_pandas(name, *a, **k):
+        if name == "pandas":
+            raise ImportError("no pandas")
+        return real_import(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_pandas)
+    rows = spheropod.read_store(study_store)
+    assert isinstance(rows, list) and isinstance(rows[0], dict) and len(rows) == 2
+
+
+def test_python_dash_m(tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "spheropod", "--version"], capture_output=True, text=True)
+    assert p.returncode == 0 and p.stdout.startswith("spheropod")
+    p = subprocess.run([sys.executable, "-m", "spheropod", "simulate", "--gravity", "pluto"], capture_output=True, text=True)
+    assert p.returncode == 2 and p.stderr.startswith("error: ")

@@ -251,9 +251,18 @@ def main(argv: Optional[List[str]] = None) -> None:
     args = sys.argv[1:] if argv is None else list(argv)
     sys.stdout.flush()
     sys.stderr.flush()
-    # Ctrl-C as for the binary (Python's handler would only run once the command returned).
+    # Ctrl-C as for the binary (Python's handler would only run once the command returned),
+    # and a closed pipe (`| head`) ends the process quietly.
     try:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if hasattr(signal, "SIGPIPE"):
+            signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     except ValueError:  # not the main thread
         pass
-    _spheropod.main(["spheropod", *args])
+    try:
+        _spheropod.main(["spheropod", *args])
+    except BaseException as e:  # a Rust panic (pyo3's PanicException): exit as the binary would
+        if type(e).__name__ != "PanicException":
+            raise
+        print(f"spheropod panicked: {e}", file=sys.stderr)
+        sys.exit(101)

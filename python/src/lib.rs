@@ -214,6 +214,38 @@ fn simulate<'py>(
     Ok(out)
 }
 
+/// The batch of [`loss_and_grad`] evaluated `repeats` times from Rust alone (no Python between
+/// the runs): the seconds of each run. For measuring what the Python layer adds (docs/PYTHON.md).
+#[pyfunction]
+#[pyo3(signature = (designs, gravity, force_cap, steps=2000, repeats=5))]
+fn rust_batch_seconds(
+    py: Python<'_>,
+    designs: PyReadonlyArrayDyn<'_, f64>,
+    gravity: &Bound<'_, PyAny>,
+    force_cap: f64,
+    steps: i64,
+    repeats: usize,
+) -> PyResult<Vec<f64>> {
+    let scenario = scenario_of(gravity, force_cap, steps, None)?;
+    let designs = designs_of(&designs)?;
+    Ok(py.detach(|| {
+        (0..repeats)
+            .map(|_| {
+                let t = std::time::Instant::now();
+                let results: Vec<_> = designs
+                    .par_chunks(lane_width())
+                    .flat_map_iter(|chunk| {
+                        let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+                        loss_and_gradient_batch(Engine::Lanes, &cases)
+                    })
+                    .collect();
+                std::hint::black_box(&results);
+                t.elapsed().as_secs_f64()
+            })
+            .collect()
+    }))
+}
+
 /// Physical values `theta` of raw vectors (same shape).
 #[pyfunction]
 fn to_theta<'py>(py: Python<'py>, raw: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -348,6 +380,7 @@ fn _spheropod(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(optimize_json, m)?)?;
     m.add_function(wrap_pyfunction!(read_store_json, m)?)?;
     m.add_function(wrap_pyfunction!(main, m)?)?;
+    m.add_function(wrap_pyfunction!(rust_batch_seconds, m)?)?;
     m.add("PARAM_NAMES", PARAM_NAMES.to_vec())?;
     let bounds = PyDict::new(py);
     for j in 0..N_MORPHOLOGY {

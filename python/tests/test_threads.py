@@ -1,25 +1,26 @@
 """Batches release the GIL: two Python threads evaluating batches together finish faster
 than one after the other."""
 
+import hashlib
 import threading
 import time
 
 import numpy as np
+import pytest
 
 import spheropod
 
 
-def test_two_threads_beat_sequential(centre):
-    # One chunk of the lane width per call: one core each, so two threads can use two cores.
-    u = np.tile(centre, (spheropod.LANE_WIDTH, 1))
-    steps = 600
+def batch(centre):
+    # One chunk of the lane width: one core per call, so two threads can use two cores.
+    return np.tile(centre, (spheropod.LANE_WIDTH, 1))
 
-    def work():
-        spheropod.loss_and_grad(u, "mars", 60, steps=steps)
 
+def speedup(work, rounds):
+    """Best (sequential, two threads) wall times of `work` over `rounds` rounds."""
     work()  # warm up
     best_seq, best_par = float("inf"), float("inf")
-    for _ in range(3):
+    for _ in range(rounds):
         t = time.perf_counter()
         work()
         work()
@@ -31,7 +32,45 @@ def test_two_threads_beat_sequential(centre):
         for th in threads:
             th.join()
         best_par = min(best_par, time.perf_counter() - t)
-        if best_par < 0.8 * best_seq:
+        if best_par < 0.75 * best_seq:
             break
-    print(f"sequential {best_seq:.3f} s, two threads {best_par:.3f} s")
-    assert best_par < 0.8 * best_seq, (best_seq, best_par)
+    return best_seq, best_par
+
+
+def test_the_gil_is_released_during_a_batch(centre):
+    """While a batch runs in one thread, Python code runs in another."""
+    u = np.tile(batch(centre), (4, 1))
+    done = threading.Event()
+
+    def work():
+        spheropod.loss_and_grad(u, "mars", 60, steps=2000)
+        done.set()
+
+    th = threading.Thread(target=work)
+    ticks = 0
+    th.start()
+    while not done.is_set():
+        ticks += 1
+        time.sleep(0)
+    th.join()
+    assert ticks > 100, ticks
+
+
+def test_two_threads_beat_sequential(centre):
+    u = batch(centre)
+
+    def work():
+        for _ in range(4):
+            spheropod.loss_and_grad(u, "mars", 60, steps=2000)
+
+    seq, par = speedup(work, rounds=5)
+    print(f"spheropod: sequential {seq:.3f} s, two threads {par:.3f} s")
+    if par >= 0.75 * seq:
+        # Is there a second core to be had at all? hashlib also runs without the GIL.
+        buf = b"x" * (32 << 20)
+        hseq, hpar = speedup(lambda: hashlib.sha256(buf).digest(), rounds=3)
+        print(f"hashlib: sequential {hseq:.3f} s, two threads {hpar:.3f} s")
+        if hpar >= 0.75 * hseq:
+            pytest.skip(f"no second core free on this machine now (hashlib: {hseq:.3f} s vs {hpar:.3f} s)")
+        seq, par = speedup(work, rounds=5)
+    assert par < 0.75 * seq, (seq, par)

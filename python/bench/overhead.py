@@ -5,7 +5,10 @@
 Each round times the batch once from Rust alone (`_spheropod.rust_batch_seconds`: the same
 par_chunks(lane_width()) loop over `loss_and_gradient_batch` that `loss_and_grad` runs, with
 no Python between) and once through `spheropod.loss_and_grad` (conversion, checks, GIL
-release, numpy outputs), interleaved; the overhead is min(Python) / min(Rust) - 1.
+release, numpy outputs), interleaved; the overhead is min(Python) / min(Rust) - 1. On a shared
+machine that ratio is as noisy as the machine; so the script also measures the Python layer's
+fixed cost alone, the same batch at T = 1 (where the simulation costs next to nothing), Python
+minus Rust over many calls, and gives it as a share of the T = 2000 batch.
 """
 
 import argparse
@@ -38,6 +41,17 @@ def main():
     print(f"batch of {a.n} gradients, T = {a.steps}: Rust {r * 1e3:.1f} ms, Python {q * 1e3:.1f} ms "
           f"(min of {a.rounds}); overhead {100 * (q / r - 1):+.2f}%")
     print(f"medians: Rust {np.median(rust) * 1e3:.1f} ms, Python {np.median(py) * 1e3:.1f} ms")
+
+    calls = 2000
+    tiny_rust = min(_spheropod.rust_batch_seconds(u, "mars", 60.0, 1, calls))
+    tiny_py = []
+    for _ in range(calls):
+        t = time.perf_counter()
+        spheropod.loss_and_grad(designs, "mars", 60, steps=1)
+        tiny_py.append(time.perf_counter() - t)
+    fixed = min(tiny_py) - tiny_rust
+    print(f"the Python layer alone (T = 1, min of {calls}): Python {min(tiny_py) * 1e6:.1f} us - Rust "
+          f"{tiny_rust * 1e6:.1f} us = {fixed * 1e6:.1f} us per call = {100 * fixed / r:.3f}% of the T = {a.steps} batch")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ See docs/PYTHON.md.
 from __future__ import annotations
 
 import json
+import operator
 from typing import Any, Dict, List, Optional, Union
 
 import numpy as np
@@ -65,6 +66,11 @@ def _friction(friction_time: Optional[float]) -> Optional[float]:
     return None if friction_time is None else float(friction_time)
 
 
+def _int(n: Any) -> int:
+    """A whole number (an int, a numpy integer); a float such as 200.5 is a TypeError."""
+    return operator.index(n)
+
+
 def _gravity(gravity: Gravity) -> Gravity:
     return gravity if isinstance(gravity, str) else float(gravity)
 
@@ -90,7 +96,7 @@ def loss_and_grad(
     Releases the GIL and runs over all cores.
     """
     return _spheropod.loss_and_grad(
-        _matrix(designs), _gravity(gravity), float(force_cap), int(steps), _friction(friction_time), engine
+        _matrix(designs), _gravity(gravity), float(force_cap), _int(steps), _friction(friction_time), engine
     )
 
 
@@ -113,7 +119,7 @@ def simulate(
     Arguments as for :func:`loss_and_grad`.
     """
     return _spheropod.simulate(
-        _matrix(designs), _gravity(gravity), float(force_cap), int(steps), _friction(friction_time), engine
+        _matrix(designs), _gravity(gravity), float(force_cap), _int(steps), _friction(friction_time), engine
     )
 
 
@@ -201,14 +207,14 @@ def optimize(
     text = _spheropod.optimize_json(
         _gravity(gravity),
         float(force_cap),
-        int(seed),
+        _int(seed),
         method,
-        None if iters is None else int(iters),
-        int(steps),
+        None if iters is None else _int(iters),
+        _int(steps),
         None if budget is None else float(budget),
         final_design,
         None if grad_clip is None else float(grad_clip),
-        int(study_seed),
+        _int(study_seed),
         _friction(friction_time),
         engine,
     )

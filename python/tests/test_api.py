@@ -83,3 +83,24 @@ def test_python_dash_m(tmp_path):
     assert p.returncode == 0 and p.stdout.startswith("spheropod")
     p = subprocess.run([sys.executable, "-m", "spheropod", "simulate", "--gravity", "pluto"], capture_output=True, text=True)
     assert p.returncode == 2 and p.stderr.startswith("error: ")
+
+
+def test_whole_numbers_only(centre):
+    with pytest.raises(TypeError):
+        spheropod.loss_and_grad(centre, "mars", 60, steps=200.5)
+    assert spheropod.loss_and_grad(centre, "mars", 60, steps=np.int64(20))[0].shape == (1,)
+
+
+def test_stubs_and_docstrings():
+    import ast
+    from pathlib import Path
+
+    stub = Path(spheropod.__file__).with_name("__init__.pyi")
+    names = {n.name for n in ast.parse(stub.read_text()).body if isinstance(n, ast.FunctionDef)}
+    names |= {t.id for n in ast.parse(stub.read_text()).body if isinstance(n, ast.AnnAssign) for t in [n.target]}
+    assert set(spheropod.__all__) <= names, set(spheropod.__all__) - names
+    assert Path(spheropod.__file__).with_name("py.typed").exists()
+    for name in spheropod.__all__:
+        obj = getattr(spheropod, name)
+        if callable(obj):
+            assert obj.__doc__, name

@@ -1,7 +1,7 @@
 //! The `spheropod` command line: a thin clap layer over the library. Every command lives in
 //! `src/cli/`; every failure ends as one line `error: ...` on stderr and exit code 2.
 
-mod cli;
+pub mod cli;
 
 use clap::{Parser, Subcommand};
 

@@ -46,22 +46,22 @@ fn gravity_of(value: &Bound<'_, PyAny>) -> PyResult<f64> {
     parse_gravity(&text).map_err(|why| invalid(&text, "--gravity <G>", &why))
 }
 
-/// A force cap, checked as `--force-cap` is.
+/// A force cap, checked by the command line's own parser for `--force-cap`.
 fn force_cap_of(a: f64) -> PyResult<f64> {
-    if a.is_finite() && a > 0.0 {
-        Ok(a)
-    } else {
-        Err(invalid(&format!("{a}"), "--force-cap <A>", &format!("force cap must be a positive finite number of N/kg, got {a}")))
-    }
+    let text = format!("{a}");
+    cli_main::cli::parse_force_cap(&text).map_err(|why| invalid(&text, "--force-cap <A>", &why))
 }
 
-/// A positive whole number, checked as `flag` is.
+/// A whole number checked by the command line's own parser for `flag` (`--steps <T>` or
+/// `--iters <K>`: at least 1, at most the bound of `spheropod::limits`).
 fn positive_of(n: i64, flag: &str) -> PyResult<usize> {
-    if n >= 1 {
-        Ok(n as usize)
+    let text = format!("{n}");
+    let parsed = if flag.starts_with("--iters") {
+        cli_main::cli::parse_iters(&text)
     } else {
-        Err(invalid(&format!("{n}"), flag, &format!("must be at least 1, got {n}")))
-    }
+        cli_main::cli::parse_steps(&text)
+    };
+    parsed.map_err(|why| invalid(&text, flag, &why))
 }
 
 /// A friction time, checked as `--friction-time` is; `None`: SPEC's.

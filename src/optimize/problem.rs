@@ -3,9 +3,9 @@
 //!
 //! Every evaluation inside a trial goes through these two calls, so that an engine that
 //! evaluates several designs per call (SIMD lanes) or an executor that steps several trials in
-//! lockstep (concatenating their asks) can stand in without touching a method. Today's
-//! [`SimProblem`] is a plain loop over the scalar simulator (`sim::evaluate`,
-//! `sim::loss_and_gradient`), on the calling thread.
+//! lockstep (concatenating their asks) can stand in without touching a method. [`SimProblem`]
+//! evaluates on the calling thread through an engine (`sim::batch`: the lanes by default, or
+//! the scalar engine); `optimize::lockstep` steps several trials together.
 //!
 //! A problem also counts its calls: [`Calls`] turns them into the budget's one currency,
 //! forward-pass equivalents, with a gradient at its measured cost ([`Cost`]).
@@ -54,17 +54,18 @@ impl Calls {
 /// The price list of the budget, in forward passes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Cost {
-    /// One loss + gradient, in forward passes: the time of `sim::loss_and_gradient` over that
-    /// of `sim::evaluate`, the forward pass [`SimProblem`] uses.
+    /// One loss + gradient, in forward passes (the configuration's `gradient_cost`).
     pub gradient: f64,
 }
 
 impl Cost {
-    /// The measured cost of a loss + gradient: 2.24 forward passes. `cargo bench --bench
-    /// gradient` gives 1.41 ms for `loss_and_gradient_one_design` and 0.63 ms for
-    /// `forward_with_metrics` (`sim::evaluate`, README "Speed"), and the trial threads' CPU
-    /// time gives 2.1–2.2 (docs/LEAGUE.md). Against the loss-only forward pass (0.49 ms), which
-    /// the problem does not use, it would be 2.9.
+    /// The cost of a loss + gradient the league was run with: 2.24 forward passes, measured on
+    /// the scalar engine against a forward pass with metrics (`cargo bench --bench gradient`:
+    /// 1.41 ms for `loss_and_gradient_one_design`, 0.63 ms for `forward_with_metrics`). Since
+    /// the problem's forward passes are loss-only and go through the lanes, the lanes' own
+    /// ratio (0.69 ms against 0.18 ms, `engines` in the same bench: 3.8) is the one to use when
+    /// the league is run again (docs/LEAGUE.md); it stays 2.24 until then so that stores and
+    /// the league's numbers keep their meaning.
     pub const GRADIENT: f64 = 2.24;
     /// The measured price list.
     pub fn measured() -> Self {

@@ -22,7 +22,7 @@ use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
 /// Float64 lanes in lockstep: the arithmetic of [`Arith`] and the masks that replace branches.
 pub trait Lanes:
-    Arith + Add<f64, Output = Self> + Sub<f64, Output = Self> + Div<f64, Output = Self> + AddAssign + SubAssign + Debug
+    Arith + Add<f64, Output = Self> + Sub<f64, Output = Self> + Div<f64, Output = Self> + AddAssign + SubAssign + Debug + 'static
 {
     /// The number of lanes.
     const WIDTH: usize;

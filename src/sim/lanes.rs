@@ -39,6 +39,8 @@ use crate::sim::substep::{cpg_clock, State, World};
 use crate::sim::trajectory::Frame;
 use crate::sim::Scenario;
 use pulp::{Arch, Simd, WithSimd};
+use std::any::Any;
+use std::cell::RefCell;
 
 type V<L> = Vec3<L>;
 
@@ -153,7 +155,11 @@ fn run_chunk<L: Lanes>(chunk: &[(Design, Scenario)], want: Want) -> Vec<LaneOutp
     // A `match`, not `Option::map`: a closure would be compiled outside this function, for
     // the baseline CPU rather than the lanes' instruction set.
     let gradients = match tape {
-        Some(t) => Some(reverse_pass(&robots, &robot, &world, &t, &raw)),
+        Some(t) => {
+            let gradients = reverse_pass(&robots, &robot, &world, &t, &raw);
+            t.give_back();
+            Some(gradients)
+        }
         None => None,
     };
     let mut frames = frames.map(|f| f.lanes).unwrap_or_default().into_iter();
@@ -631,11 +637,31 @@ struct Tape<L: Lanes> {
     states: Vec<StateLanes<L>>,
 }
 
+thread_local! {
+    /// The last tape this thread used, kept for its next gradient: a fresh 15 MB allocation per
+    /// call would cost page faults, and freed tapes left in the allocator's per-thread arenas
+    /// would double the study's memory.
+    static SPARE_TAPE: RefCell<Option<Box<dyn Any>>> = const { RefCell::new(None) };
+}
+
 impl<L: Lanes> Tape<L> {
     fn new(robot: &RobotLanes<L>, substeps: usize) -> Self {
-        let mut states = Vec::with_capacity(substeps + 1);
+        let spare = SPARE_TAPE.with(|s| s.borrow_mut().take());
+        let mut states = match spare.and_then(|b| b.downcast::<Vec<StateLanes<L>>>().ok()) {
+            Some(v) => {
+                let mut v = *v;
+                v.clear();
+                v
+            }
+            None => Vec::new(),
+        };
+        states.reserve_exact(substeps + 1);
         states.push(StateLanes::initial(robot));
         Self { states }
+    }
+    /// Keep this tape's memory for the thread's next gradient.
+    fn give_back(self) {
+        SPARE_TAPE.with(|s| *s.borrow_mut() = Some(Box::new(self.states)));
     }
     #[inline(always)]
     fn record(&mut self, _record: &RecordLanes<L>, next: &StateLanes<L>) {

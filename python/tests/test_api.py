@@ -104,3 +104,27 @@ def test_stubs_and_docstrings():
         obj = getattr(spheropod, name)
         if callable(obj):
             assert obj.__doc__, name
+
+
+def test_read_store_only_reads(study_store, tmp_path):
+    """A copy of the store on a read-only file in a read-only folder reads, and nothing is
+    created beside it (no -wal, -shm or .lock) and no byte of it changes."""
+    import os
+    import shutil
+    import stat
+
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    copy = folder / "store.sqlite"
+    shutil.copyfile(study_store, copy)
+    before = copy.read_bytes()
+    os.chmod(copy, stat.S_IRUSR | stat.S_IRGRP | stat.S_IROTH)
+    os.chmod(folder, stat.S_IRUSR | stat.S_IXUSR | stat.S_IRGRP | stat.S_IXGRP | stat.S_IROTH | stat.S_IXOTH)
+    try:
+        rows = spheropod.read_store(copy)
+        assert len(rows) == 2
+        assert sorted(os.listdir(folder)) == ["store.sqlite"]
+        assert copy.read_bytes() == before
+    finally:
+        os.chmod(folder, stat.S_IRWXU)
+        os.chmod(copy, stat.S_IRUSR | stat.S_IWUSR)

@@ -144,3 +144,21 @@ fn animate_a_stored_trial_and_a_design_file() {
     one_line_error(&["animate", "--out", gif.to_str().unwrap()]);
     one_line_error(&["animate", "--design", design, "--out", gif.to_str().unwrap()]);
 }
+
+#[test]
+fn both_engines_animate_the_same_frames() {
+    let tmp = tempfile::tempdir().unwrap();
+    let db = tiny_study(tmp.path(), &[]);
+    let mut pages = Vec::new();
+    for engine in ["scalar", "lanes"] {
+        let out = tmp.path().join(format!("report-{engine}"));
+        ok(&["report", "--db", db.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", engine]);
+        let gifs: Vec<Vec<u8>> = ["Moon-60.gif", "Earth-60.gif"].iter().map(|f| std::fs::read(out.join("motion").join(f)).unwrap()).collect();
+        let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+        let player = html.split("id=\"runs-data\"").nth(1).unwrap().split("</script>").next().unwrap().to_string();
+        let still = tmp.path().join(format!("still-{engine}.png"));
+        ok(&["animate", "--db", db.to_str().unwrap(), "--trial", "Earth/60/1", "--out", still.to_str().unwrap(), "--engine", engine]);
+        pages.push((gifs, player, std::fs::read(&still).unwrap()));
+    }
+    assert!(pages[0] == pages[1], "the engines animate different frames");
+}

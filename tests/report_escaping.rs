@@ -51,6 +51,7 @@ fn hostile_environment_names_are_escaped_in_every_output() {
         provenance: vec![("store".into(), "</td><b>x</b> | *y*".into())],
         motion: true,
         friction_time: spheropod::model::constants::FRICTION_TIME,
+        engine: spheropod::sim::Engine::default(),
     };
     let dir = tempfile::tempdir().unwrap();
     let out = write_report(&input, dir.path()).unwrap();
@@ -123,6 +124,7 @@ fn an_unwritable_report_directory_names_the_file_and_leaves_no_partial_file() {
         provenance: vec![],
         motion: false,
         friction_time: spheropod::model::constants::FRICTION_TIME,
+        engine: spheropod::sim::Engine::default(),
     };
     let dir = tempfile::tempdir().unwrap();
     // index.html is a directory: the page cannot be written, and the error names it.

@@ -16,6 +16,10 @@ use std::path::PathBuf;
 /// Arguments of `spheropod report`.
 #[derive(Args, Debug)]
 pub struct ReportArgs {
+    /// The engine that re-simulates runs for animation: lanes or scalar (the same frames, bit
+    /// for bit).
+    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    pub engine: spheropod::sim::Engine,
     /// The study store to report on.
     #[arg(long, value_name = "PATH", default_value = "results/spheropod.sqlite")]
     pub db: PathBuf,
@@ -31,6 +35,10 @@ pub struct ReportArgs {
 /// (`--design`, `--gravity`, `--force-cap`).
 #[derive(Args, Debug)]
 pub struct AnimateArgs {
+    /// The engine that re-simulates runs for animation: lanes or scalar (the same frames, bit
+    /// for bit).
+    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    pub engine: spheropod::sim::Engine,
     /// The study store holding the trial.
     #[arg(long, value_name = "PATH", conflicts_with_all = ["design", "gravity", "force_cap"])]
     pub db: Option<PathBuf>,
@@ -120,6 +128,7 @@ pub fn report(args: ReportArgs) -> CliResult {
         provenance,
         motion: !args.no_motion,
         friction_time: config.friction_time,
+        engine: args.engine,
     };
     let outcome = write_report(&input, &args.out)?;
     println!(
@@ -197,7 +206,7 @@ pub fn animate(args: AnimateArgs) -> CliResult {
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Failure(format!("{}: cannot create directory: {e}", dir.display())))?;
     }
-    let motion = simulate(&design, &scenario, 1, title);
+    let motion = simulate(&design, &scenario, 1, title, args.engine);
     if args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")) {
         let k = ((args.at / motion.dt).round() as usize).min(motion.pos.len().saturating_sub(1));
         write_frame_png(&motion, k, &args.out)?;

@@ -57,6 +57,8 @@ pub struct ReportInput {
     /// The study's friction regularisation time `tau_f`, s (SPEC's 0.002 unless the study
     /// departed from it), with which the best runs are re-simulated.
     pub friction_time: f64,
+    /// The engine that re-simulates the best runs (the same frames either way).
+    pub engine: crate::sim::Engine,
 }
 
 /// What [`write_report`] wrote.
@@ -108,19 +110,18 @@ fn fence(body: &str) -> String {
     "`".repeat(longest.max(2) + 1)
 }
 
-/// The best runs, re-simulated: `(id, record, survivor, motion)`.
+/// The best runs, re-simulated through `engine`, a lane batch at a time:
+/// `(id, record, survivor, motion)`.
 fn best_motions<'a>(
     records: &'a [TrialRecord],
     cells: &[(String, f64)],
     criteria: &SurvivorCriteria,
     friction_time: f64,
+    engine: crate::sim::Engine,
 ) -> Vec<(String, &'a TrialRecord, bool, motion::Motion)> {
-    let picks: Vec<(String, &TrialRecord, bool)> = cells
+    let picks: Vec<(String, &TrialRecord, bool, Design, Scenario, String)> = cells
         .iter()
         .filter_map(|(env, cap)| best_run(records, env, *cap, criteria).map(|(r, s)| (file_id(env, *cap), r, s)))
-        .collect();
-    picks
-        .into_par_iter()
         .filter_map(|(id, r, survivor)| {
             // A run whose physics is out of bounds (a store written by something else) has no
             // finite motion to show.
@@ -142,7 +143,21 @@ fn best_motions<'a>(
                 if survivor { "best survivor" } else { "best run, no survivor" },
                 r.d_x()
             );
-            Some((id, r, survivor, motion::simulate(&design, &scenario, 1, title)))
+            Some((id, r, survivor, design, scenario, title))
+        })
+        .collect();
+    picks
+        .par_chunks(crate::sim::lane_width())
+        .flat_map_iter(|chunk| {
+            let cases: Vec<_> = chunk.iter().map(|(_, _, _, d, s, _)| (*d, *s)).collect();
+            let recorded = crate::sim::batch::record_batch(engine, &cases, 1);
+            chunk
+                .iter()
+                .zip(recorded)
+                .map(|((id, r, survivor, _, scenario, title), (eval, traj))| {
+                    (id.clone(), *r, *survivor, motion::motion_of(&eval, &traj, scenario, 1, title.clone()))
+                })
+                .collect::<Vec<_>>()
         })
         .collect()
 }
@@ -205,7 +220,7 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, St
         mkdir(&mot_dir)?;
         let cells: Vec<(String, f64)> =
             force_caps.iter().flat_map(|&cap| environments.iter().map(move |(e, _)| (e.clone(), cap))).collect();
-        let motions = best_motions(records, &cells, &input.criteria, input.friction_time);
+        let motions = best_motions(records, &cells, &input.criteria, input.friction_time, input.engine);
         let written: Vec<Result<(String, PathBuf), String>> = motions
             .par_iter()
             .map(|(id, _, _, m)| {

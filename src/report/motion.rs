@@ -11,8 +11,9 @@ use crate::model::constants::{H, LEG_NAMES, N_SPHERES, SLOPE_ANGLE};
 use crate::model::Design;
 use crate::report::figures::{BODY_COLOR, LEG_COLORS};
 use crate::report::font::{self, FAMILY};
-use crate::sim::trajectory::record;
-use crate::sim::Scenario;
+use crate::sim::batch::{record_batch, Engine};
+use crate::sim::trajectory::Trajectory;
+use crate::sim::{Evaluation, Scenario};
 use plotters::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -39,10 +40,15 @@ pub struct Motion {
     pub d_x: f64,
 }
 
-/// Simulate `design` in `scenario` and keep every `stride`-th substep.
-pub fn simulate(design: &Design, scenario: &Scenario, stride: usize, title: String) -> Motion {
+/// Simulate `design` in `scenario` through `engine` and keep every `stride`-th substep.
+pub fn simulate(design: &Design, scenario: &Scenario, stride: usize, title: String, engine: Engine) -> Motion {
     let stride = stride.max(1);
-    let (eval, traj) = record(design, scenario, stride);
+    let (eval, traj) = record_batch(engine, &[(*design, *scenario)], stride).remove(0);
+    motion_of(&eval, &traj, scenario, stride, title)
+}
+
+/// The motion of a trajectory recorded every `stride`-th substep, with its evaluation.
+pub fn motion_of(eval: &Evaluation, traj: &Trajectory, scenario: &Scenario, stride: usize, title: String) -> Motion {
     let pos = traj.frames.iter().map(|f| f.pos.map(|p| [p.x as f32, p.y as f32, p.z as f32])).collect();
     let contact = traj
         .frames

@@ -418,7 +418,7 @@ mod tests {
 
     #[test]
     fn a_short_motion_makes_a_gif() {
-        let m = simulate(&Design::centre(), &Scenario::with_steps(9.81, 60.0, 100), 4, "centre".into());
+        let m = simulate(&Design::centre(), &Scenario::with_steps(9.81, 60.0, 100), 4, "centre".into(), Engine::default());
         assert_eq!(m.pos.len(), 100);
         assert!(m.contact.iter().any(|&c| c != 0), "the feet start on the ground");
         let dir = tempfile::tempdir().unwrap();

@@ -124,8 +124,8 @@ pub fn record_batch(engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evalu
         Engine::Lanes => through_lanes(cases, Want { metrics: true, gradient: false, frames: Some(stride.max(1)) })
             .into_iter()
             .map(|o| {
-                let trajectory = Trajectory { radius: o.robot.radius, masses: o.robot.mass, frames: o.frames.clone() };
-                (o.evaluation(), trajectory)
+                let evaluation = o.evaluation();
+                (evaluation, Trajectory { radius: o.robot.radius, masses: o.robot.mass, frames: o.frames })
             })
             .collect(),
     }

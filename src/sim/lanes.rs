@@ -512,7 +512,7 @@ fn rollout<L: Lanes>(
             m.observe(robot, &record, &next);
         }
         if let Some(t) = tape.as_mut() {
-            t.record(&record, &next);
+            t.record(&next);
         }
         q = next;
     }
@@ -664,7 +664,7 @@ impl<L: Lanes> Tape<L> {
         SPARE_TAPE.with(|s| *s.borrow_mut() = Some(Box::new(self.states)));
     }
     #[inline(always)]
-    fn record(&mut self, _record: &RecordLanes<L>, next: &StateLanes<L>) {
+    fn record(&mut self, next: &StateLanes<L>) {
         self.states.push(*next);
     }
 }

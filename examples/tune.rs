@@ -3,7 +3,7 @@
 //! survivors per environment and force cap.
 //!
 //! `cargo run --release --example tune -- STUDY_SEED SEEDS VARIANT...` where a variant is
-//! `adam`, `random`, `cmaes`, or `ms:SAMPLE_FRACTION:CHAINS:STEP:PATIENCE:MIN_GAIN`.
+//! `adam`, `random`, `cmaes`, or `ms:SAMPLE_FRACTION:CHAINS:STEP:PATIENCE:MIN_GAIN[:PHASE_TRIALS[:CLEARANCE]]`.
 
 use rayon::prelude::*;
 use spheropod::optimize::multistart::MultiStartParams;
@@ -12,27 +12,39 @@ use spheropod::optimize::{run_trial, OptimizerKind, TrialSettings, TrialSpec, Un
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args[0] == "cost" {
-        // Thread CPU time of forward passes (sim::evaluate) and of loss + gradient, same designs.
+        // Thread CPU time, per design, of what a problem asks the lanes for: a loss-only
+        // forward pass (`loss_batch`) and a loss + gradient (`loss_and_gradient_batch`), on the
+        // same 64 designs; and of the leg clearance check of multi-start Adam.
+        use spheropod::model::clearance::leg_clearance;
         use spheropod::model::Design;
         use spheropod::optimize::trial::{initial_raw, thread_cpu_seconds};
-        use spheropod::sim::{evaluate, loss_and_gradient, Scenario};
+        use spheropod::sim::batch::{loss_and_gradient_batch, loss_batch, Engine};
+        use spheropod::sim::Scenario;
         let sc = Scenario::new(9.81, 60.0);
         let mut rng = TrialSpec { environment: "Earth".into(), gravity: 9.81, force_cap: 60.0, seed: 0 }
             .rng(&TrialSettings::spec(OptimizerKind::Adam));
-        let ds: Vec<Design> = (0..40).map(|_| Design { raw: initial_raw(&mut rng) }).collect();
-        for round in 0..3 {
+        let cases: Vec<_> = (0..64).map(|_| (Design { raw: initial_raw(&mut rng) }, sc)).collect();
+        let n = cases.len() as f64;
+        let mut ratios = Vec::new();
+        for round in 0..5 {
             let t0 = thread_cpu_seconds();
-            let a: f64 = ds.iter().map(|d| evaluate(d, &sc).loss).sum();
+            let a: f64 = loss_batch(Engine::Lanes, &cases).iter().map(|t| t.loss()).sum();
             let t1 = thread_cpu_seconds();
-            let b: f64 = ds.iter().map(|d| loss_and_gradient(d, &sc).0.loss()).sum();
+            let b: f64 = loss_and_gradient_batch(Engine::Lanes, &cases).iter().map(|r| r.0.loss()).sum();
             let t2 = thread_cpu_seconds();
+            let c: f64 = (0..100).flat_map(|_| cases.iter()).map(|(d, _)| leg_clearance(&d.theta())).sum();
+            let t3 = thread_cpu_seconds();
+            ratios.push((t2 - t1) / (t1 - t0));
             println!(
-                "round {round}: forward {:.3} ms, loss+gradient {:.3} ms, ratio {:.2} ({a:.3} {b:.3})",
-                (t1 - t0) * 1e3 / 40.0,
-                (t2 - t1) * 1e3 / 40.0,
-                (t2 - t1) / (t1 - t0)
+                "round {round}: forward {:.3} ms, loss+gradient {:.3} ms, ratio {:.2}; clearance {:.2} us ({a:.3} {b:.3} {c:.3})",
+                (t1 - t0) * 1e3 / n,
+                (t2 - t1) * 1e3 / n,
+                (t2 - t1) / (t1 - t0),
+                (t3 - t2) * 1e6 / (100.0 * n),
             );
         }
+        ratios.sort_by(f64::total_cmp);
+        println!("median ratio {:.2}", ratios[ratios.len() / 2]);
         return;
     }
     let study_seed: u64 = args[0].parse().unwrap();
@@ -51,13 +63,14 @@ fn main() {
                 patience: p[3] as usize,
                 min_gain: p[4],
                 phase_trials: p.get(5).copied().unwrap_or(0.0) as usize,
+                clearance: p.get(6).copied().unwrap_or(MultiStartParams::default().clearance),
             };
             s
         } else {
             TrialSettings::spec(v.parse().unwrap())
         };
         s.study_seed = study_seed;
-        s.budget = Some(672.0);
+        s.budget = Some(300.0 * spheropod::optimize::Cost::GRADIENT);
         let specs: Vec<TrialSpec> = envs
             .iter()
             .flat_map(|&(e, g)| {

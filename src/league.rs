@@ -37,7 +37,8 @@ pub struct League {
 
 impl League {
     /// The reduced study of SPEC 9 (Moon, Mars, g6.5, Earth) at 30 and 60 N/kg, 16 seeds,
-    /// every method, 672 forward-pass equivalents (300 Adam iterations at 2.24), study seed 1.
+    /// every method, 1350 forward-pass equivalents (300 Adam iterations at 4.5, the study's default
+    /// Adam), study seed 1.
     pub fn reduced() -> Self {
         Self {
             methods: vec![
@@ -50,7 +51,7 @@ impl League {
             envs: ["moon", "mars", "g6.5", "earth"].map(String::from).to_vec(),
             caps: vec![30.0, 60.0],
             seeds: 16,
-            budget: 672.0,
+            budget: 1350.0,
             study_seed: 1,
             steps: None,
         }

@@ -84,7 +84,7 @@ fn random_search_is_reproducible_and_keeps_the_best() {
 #[test]
 fn multistart_refines_the_best_samples() {
     let mut p = FnProblem::new(sphere, sphere_grad);
-    let budget = 600.0;
+    let budget = 900.0;
     let mut m = MultiStart::new(start(), budget, &Cost::measured(), MultiStartParams::default(), rng(3));
     let out = run(&mut m, &mut p, budget);
     let samples = out.calls.forward + 1; // the start (with its gradient), then the population
@@ -97,6 +97,45 @@ fn multistart_refines_the_best_samples() {
     let mut m = MultiStart::new(start(), 3000.0, &Cost::measured(), MultiStartParams::default(), rng(3));
     let out = run(&mut m, &mut p, 3000.0);
     assert!(out.best.unwrap().0 < 10.0, "{}", out.best.unwrap().0);
+}
+
+/// With a clearance, multi-start Adam evaluates (after the trial's start) and returns only
+/// designs whose legs clear each other by that much at their foot targets, even where the loss
+/// pulls the legs into each other; without it, the same loss ends in an overlap.
+#[test]
+fn multistart_keeps_its_clearance() {
+    use spheropod::model::clearance::leg_clearance;
+    use spheropod::model::Design;
+    use std::cell::RefCell;
+    // Bigger legs and a narrower stance lower the loss.
+    let f = |x: &Point| -x[0] - x[1] - x[2] - x[3] + x[5] + x[6];
+    let grad = |_: &Point| -> Point { std::array::from_fn(|j| [-1.0, -1.0, -1.0, -1.0, 0.0, 1.0, 1.0][..].get(j).copied().unwrap_or(0.0)) };
+    let clearance = |u: &Point| leg_clearance(&Design { raw: *u }.theta());
+    let go = |c: f64| {
+        let seen = RefCell::new(Vec::new());
+        let mut p = FnProblem::new(
+            |x: &Point| {
+                seen.borrow_mut().push(*x);
+                f(x)
+            },
+            grad,
+        );
+        let params = MultiStartParams { clearance: c, phase_trials: 4, ..MultiStartParams::default() };
+        let mut m = MultiStart::new(start(), 800.0, &Cost::measured(), params, rng(5));
+        let out = run(&mut m, &mut p, 800.0);
+        assert!(out.calls.gradient > 20, "the chains ran: {:?}", out.calls);
+        (out, seen.into_inner())
+    };
+    let (out, seen) = go(0.03);
+    for (k, u) in seen.iter().enumerate().skip(1) {
+        assert!(clearance(u) >= 0.03, "point {k}: clearance {}", clearance(u));
+    }
+    let best = out.best.unwrap();
+    assert!(out.best_feasible && clearance(&best.1) >= 0.03);
+    assert!(seen.contains(&best.1), "the result is a design it evaluated");
+    let (free, _) = go(-1.0);
+    assert!(clearance(&free.best.unwrap().1) < 0.0, "without the clearance the legs overlap");
+    assert!(free.best.unwrap().0 < best.0, "the clearance costs loss here");
 }
 
 /// The driver's accounting equals the calls the function saw, and no method exceeds its budget.

@@ -4,7 +4,7 @@
 
 mod study_support;
 
-use spheropod::optimize::{Problem, SimProblem, TrialSettings, TrialSpec};
+use spheropod::optimize::{OptimizerKind, Problem, SimProblem, TrialSettings, TrialSpec};
 use spheropod::sim::Engine;
 use spheropod::study::runner::{run_study_with, spec_trial, Quiet, RunOptions};
 use spheropod::study::{Store, StudyConfig, TrialStatus};
@@ -33,7 +33,7 @@ fn non_finite_trials_are_stored_as_failed_and_the_study_goes_on() {
     assert!(!db.exists());
     // ... so a simulator fault is injected behind it: trials of the second environment run at
     // g = 1e300 and end non-finite; they are stored as failed and the study goes on.
-    let mut config = StudyConfig { iters: 3, steps: 40, force_caps: vec![60.0], ..StudyConfig::default() };
+    let mut config = StudyConfig { optimizer: OptimizerKind::Adam, iters: 3, steps: 40, force_caps: vec![60.0], ..StudyConfig::default() };
     config.environments.truncate(2);
     for e in &mut config.environments {
         e.seeds = 2;
@@ -189,7 +189,10 @@ fn another_configuration_is_refused_naming_the_field() {
     args.extend(["--envs", "moon,earth", "--caps", "30,120", "--seeds", "2", "--iters", "4", "--steps", "60"].map(String::from));
     let e = err(&args);
     assert!(e.contains("different configuration") && e.contains("environments.Moon.seeds is 3 there but 2 here"), "{e}");
-    let e = err(&[study_args(&db), vec!["--optimizer".into(), "sgd".into()]].concat());
+    let mut sgd = study_args(&db);
+    let at = sgd.iter().position(|a| a == "--optimizer").unwrap();
+    sgd[at + 1] = "sgd".into();
+    let e = err(&sgd);
     assert!(e.contains("optimizer is adam there but sgd here"), "{e}");
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, "iters = 4\nlearning_rate = 0.1\n").unwrap();

@@ -4,7 +4,7 @@
 
 mod study_support;
 
-use spheropod::optimize::OptimizerKind;
+use spheropod::optimize::{Cost, OptimizerKind};
 use spheropod::study::{Store, TrialStatus};
 use study_support::{count, rows, run_err, run_ok, small_study};
 
@@ -45,16 +45,17 @@ fn every_method_is_deterministic_across_jobs_and_shards() {
         for r in &records {
             assert_eq!(r.status, TrialStatus::Done, "{name}");
             assert_eq!(r.optimizer, name);
-            assert!(r.budget_spent <= 30.0 && r.budget_spent > 30.0 - 12.0 * 2.24, "{name}: spent {}", r.budget_spent);
-            assert_eq!(r.budget_spent, r.forward_calls as f64 + 2.24 * r.gradient_calls as f64);
+            assert!(r.budget_spent <= 30.0 && r.budget_spent > 30.0 - 12.0 * Cost::GRADIENT, "{name}: spent {}", r.budget_spent);
+            assert_eq!(r.budget_spent, r.forward_calls as f64 + Cost::GRADIENT * r.gradient_calls as f64);
             assert_eq!(r.loss_curve.len(), r.forward_calls + r.gradient_calls, "{name}: every evaluation's loss");
             assert!(r.cpu_seconds > 0.0 && r.cpu_seconds.is_finite());
             let best = r.loss_curve.iter().cloned().filter(|l| l.is_finite()).fold(f64::INFINITY, f64::min);
             assert_eq!(r.best_curve.last().unwrap().1, best, "{name}: the curve ends at the best loss");
             match m {
                 OptimizerKind::Adam | OptimizerKind::Sgd => {
-                    assert_eq!((r.forward_calls, r.gradient_calls), (0, 13), "{name}: K = floor(30 / 2.24)");
-                    assert_eq!((r.iters, r.loss_curve.len()), (13, 13), "{name}: the stored K is the one run");
+                    let k = (30.0 / Cost::GRADIENT).floor() as usize;
+                    assert_eq!((r.forward_calls, r.gradient_calls), (0, k), "{name}: K = floor(30 / gradient_cost)");
+                    assert_eq!((r.iters, r.loss_curve.len()), (k, k), "{name}: the stored K is the one run");
                     assert_eq!(r.final_design, "last");
                 }
                 _ => {

@@ -29,7 +29,7 @@ pub struct LeagueArgs {
     /// Seeds per environment and force cap (default 16).
     #[arg(long, value_name = "N", value_parser = parse_seeds)]
     pub seeds: Option<usize>,
-    /// Budget per trial, forward-pass equivalents (default 672 = 300 Adam iterations at 2.24).
+    /// Budget per trial, forward-pass equivalents (default 1350 = 300 Adam iterations at 4.5).
     #[arg(long, value_name = "FPE", value_parser = super::study::parse_budget)]
     pub budget: Option<f64>,
     /// The study seed of the league's starts (default 1; the multi-start constants were tuned on 2).

@@ -64,10 +64,12 @@ pub struct OptimizeArgs {
     /// Seed index; with the same study seed, K and T this is trial (environment, cap, N) of the study.
     #[arg(long, value_name = "N", value_parser = parse_count)]
     pub seed: u64,
-    /// adam (default, K = 300), sgd (the paper's protocol, K = 1000), random, cmaes or multistart.
-    #[arg(long, value_name = "NAME", default_value = "adam", value_parser = parse_optimizer)]
+    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's
+    /// protocol, K = 1000), random or cmaes; every method but sgd gets the budget of 300 Adam
+    /// iterations unless --budget or --iters says otherwise.
+    #[arg(long, value_name = "NAME", default_value = "multistart", value_parser = parse_optimizer)]
     pub optimizer: OptimizerKind,
-    /// Budget in forward-pass equivalents (a loss + gradient costs 2.24); default K x 2.24.
+    /// Budget in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5); default K x 4.5.
     #[arg(long, value_name = "FPE", value_parser = parse_budget)]
     pub budget: Option<f64>,
     /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best (evaluated).
@@ -120,10 +122,11 @@ pub struct StudyArgs {
     /// Seeds per environment and force cap (overrides every environment's count).
     #[arg(long, value_name = "N", value_parser = parse_seeds)]
     pub seeds: Option<usize>,
-    /// adam (default, K = 300), sgd (K = 1000), random, cmaes or multistart.
+    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's,
+    /// K = 1000), random or cmaes.
     #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
     pub optimizer: Option<OptimizerKind>,
-    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 2.24).
+    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5).
     #[arg(long, value_name = "FPE", value_parser = parse_budget)]
     pub budget: Option<f64>,
     /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best.

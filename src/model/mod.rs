@@ -1,8 +1,9 @@
 //! The robot and its world, as numbers: SPEC 1–5 constants, the design vector and its
-//! reparameterisation, the mass model, and the gravity environments of the study.
+//! reparameterisation, the legs' clearance at their foot targets, the mass model, and the gravity environments of the study.
 //!
 //! See docs/MODEL.md §1–§5 and §10.1.
 
+pub mod clearance;
 pub mod constants;
 pub mod design;
 pub mod design_file;

@@ -85,6 +85,12 @@ pub trait Method {
     fn last_skipped(&self) -> bool {
         false
     }
+    /// Whether `u` satisfies the method's own constraints (by default every point does).
+    /// [`drive`] keeps as the best design the lowest loss among the feasible points
+    /// evaluated, and an infeasible point only while no feasible one has been evaluated.
+    fn feasible(&self, _u: &Point) -> bool {
+        true
+    }
 }
 
 /// What [`drive`] shows an observer after each tell.
@@ -111,12 +117,16 @@ pub struct Step<'a> {
 pub struct Outcome {
     /// Every loss evaluated, in the order asked (for Adam and SGD: one per iteration).
     pub losses: Vec<f64>,
-    /// The best (lowest finite) loss evaluated and its design (the first of ties).
+    /// The best (lowest finite) loss evaluated and its design (the first of ties), among the
+    /// points the method calls feasible ([`Method::feasible`]) once it has evaluated one.
     pub best: Option<(f64, Point)>,
+    /// Whether [`Outcome::best`] is feasible.
+    pub best_feasible: bool,
     /// The first gradient evaluated (for Adam and SGD: at the start).
     pub first_gradient: Option<Gradient>,
     /// The best-so-far curve: `(forward-pass equivalents spent, best loss)` after every tell
-    /// that improved it.
+    /// that improved it (for a method with constraints the curve may rise once, when its
+    /// first feasible point replaces a better infeasible one).
     pub curve: Vec<(f64, f64)>,
     /// Calls made.
     pub calls: Calls,
@@ -150,12 +160,18 @@ pub fn drive(
             break;
         }
         let points = ask.points().to_vec();
+        let feasible: Vec<bool> = points.iter().map(|u| method.feasible(u)).collect();
         let mut first_gradient = None;
         let mut improved = false;
         let mut consider = |i: usize, loss: f64, out: &mut Outcome| {
             out.losses.push(loss);
-            if loss.is_finite() && out.best.is_none_or(|(b, _)| loss < b) {
+            let better = match out.best {
+                None => true,
+                Some((b, _)) => (feasible[i] && !out.best_feasible) || (feasible[i] == out.best_feasible && loss < b),
+            };
+            if loss.is_finite() && better {
                 out.best = Some((loss, points[i]));
+                out.best_feasible = feasible[i];
                 improved = true;
             }
         };

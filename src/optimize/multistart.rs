@@ -6,12 +6,24 @@
 //! screening random phases for each chain's morphology first. The result is the best design
 //! evaluated.
 //!
+//! **Clearance.** SPEC's loss never sees two legs pass through each other (the model has no
+//! contact between spheres), yet the survivor filter rejects such a design. With
+//! `clearance = c` the method keeps to designs whose legs clear each other at their foot
+//! targets by at least `c` metres ([`crate::model::clearance::leg_clearance`], no
+//! simulation): the population is drawn from SPEC 9's start distribution conditioned on it
+//! (rejection sampling, at most [`MultiStart::MAX_DRAWS`] draws a sample), phase candidates
+//! must satisfy it, an Adam step that would leave it is shortened by halving (at most
+//! [`MultiStart::BACKTRACKS`] times, else the chain stays), and the result is the best design
+//! evaluated among those that satisfy it (the trial's random start is evaluated but may not).
+//! `clearance <= -1` turns it off (no design in the bounds has a clearance below -0.44 m).
+//!
 //! Gradient-informed (the refinement follows the exact gradient) and global (the population
 //! covers the start distribution, and restarts leave plateaus). The constants of
 //! [`MultiStartParams::default`] were chosen from measurements on study seeds other than the
 //! league's (docs/LEAGUE.md).
 
-use crate::model::design::N_MORPHOLOGY;
+use crate::model::clearance::leg_clearance;
+use crate::model::design::{theta_of, N_MORPHOLOGY};
 use crate::optimize::method::{Ask, Method, Tell};
 use crate::optimize::optimizer::{Adam, Optimizer};
 use crate::optimize::problem::{Cost, Point};
@@ -38,11 +50,23 @@ pub struct MultiStartParams {
     /// triples drawn from `U(0, 2 pi)³` (forward passes, paid from the refinement's share);
     /// the best of them and the start is refined (0: off).
     pub phase_trials: usize,
+    /// The leg clearance (m) a design needs ([`crate::model::clearance`]): the population,
+    /// the phase candidates, the Adam steps and the result keep to designs whose legs clear
+    /// each other by this much at their foot targets; at most -1: off.
+    pub clearance: f64,
 }
 
 impl Default for MultiStartParams {
     fn default() -> Self {
-        Self { sample_fraction: 0.6, chains: 2, step: 0.05, patience: 0, min_gain: 1e-3, phase_trials: 0 }
+        Self {
+            sample_fraction: 0.6,
+            chains: 2,
+            step: 0.05,
+            patience: 0,
+            min_gain: 1e-3,
+            phase_trials: 0,
+            clearance: 0.03,
+        }
     }
 }
 
@@ -61,6 +85,9 @@ impl MultiStartParams {
         if self.phase_trials > 100_000 {
             return Err(format!("phase_trials must be at most 100000, got {}", self.phase_trials));
         }
+        if !(self.clearance.is_finite() && self.clearance <= 0.5) {
+            return Err(format!("clearance must be a finite number of metres, at most 0.5, got {}", self.clearance));
+        }
         if !(self.min_gain.is_finite() && self.min_gain >= 0.0) {
             return Err(format!("min_gain must be >= 0, got {}", self.min_gain));
         }
@@ -70,6 +97,8 @@ impl MultiStartParams {
 
 struct Chain {
     u: Point,
+    /// Whether `u` has the clearance (a chain started from an infeasible point moves freely).
+    feasible: bool,
     adam: Adam,
     best: f64,
     since: usize,
@@ -80,7 +109,8 @@ pub struct MultiStart {
     params: MultiStartParams,
     start: Option<Point>,
     to_sample: usize,
-    samples: Vec<(f64, Point)>,
+    /// `(loss, point, feasible)` of every population sample.
+    samples: Vec<(f64, Point, bool)>,
     sampled: bool,
     next_sample: usize,
     chains: Vec<Chain>,
@@ -90,6 +120,7 @@ pub struct MultiStart {
     done_iterations: usize,
     rng: ChaCha8Rng,
     best: Option<(f64, Point)>,
+    best_clear: bool,
     fallback: Point,
     planned: usize,
 }
@@ -97,6 +128,11 @@ pub struct MultiStart {
 impl MultiStart {
     /// Points per population ask.
     pub const BATCH: usize = 8;
+    /// Draws from the start distribution per population sample before one without the
+    /// clearance is taken anyway.
+    pub const MAX_DRAWS: usize = 1000;
+    /// Halvings of an Adam step that would leave the clearance.
+    pub const BACKTRACKS: usize = 8;
 
     /// Multi-start Adam from the trial's `start` within `budget` forward-pass equivalents.
     pub fn new(start: Point, budget: f64, cost: &Cost, params: MultiStartParams, rng: ChaCha8Rng) -> Self {
@@ -121,6 +157,7 @@ impl MultiStart {
             done_iterations: 0,
             rng,
             best: None,
+            best_clear: false,
             fallback: start,
             planned,
         }
@@ -133,9 +170,49 @@ impl MultiStart {
     }
 
     fn chain_from_next_sample(&mut self) -> Option<Chain> {
-        let (l, u) = *self.samples.get(self.next_sample)?;
+        let (l, u, feasible) = *self.samples.get(self.next_sample)?;
         self.next_sample += 1;
-        Some(Chain { u, adam: self.adam(), best: l, since: 0 })
+        Some(Chain { u, feasible, adam: self.adam(), best: l, since: 0 })
+    }
+
+    /// Whether `u` has the clearance (always, when it is off).
+    fn clear(&self, u: &Point) -> bool {
+        self.params.clearance <= -1.0 || leg_clearance(&theta_of(u)) >= self.params.clearance
+    }
+
+    /// A draw from the start distribution with the clearance (the last of
+    /// [`Self::MAX_DRAWS`] draws if none has it).
+    fn draw(&mut self) -> Point {
+        let mut u = initial_raw(&mut self.rng);
+        for _ in 1..Self::MAX_DRAWS {
+            if self.clear(&u) {
+                break;
+            }
+            u = initial_raw(&mut self.rng);
+        }
+        u
+    }
+
+    /// One Adam step of chain `i` along `g`, shortened by halving while it would leave the
+    /// clearance; the chain stays if no halving keeps it.
+    fn step_chain(&mut self, i: usize, g: &Point) {
+        let before = self.chains[i].u;
+        let c = &mut self.chains[i];
+        c.adam.step(&mut c.u, g);
+        if !self.chains[i].feasible || self.clear(&self.chains[i].u) {
+            return;
+        }
+        let full: Point = std::array::from_fn(|j| self.chains[i].u[j] - before[j]);
+        let mut t = 1.0;
+        for _ in 0..Self::BACKTRACKS {
+            t *= 0.5;
+            let u: Point = std::array::from_fn(|j| before[j] + t * full[j]);
+            if self.clear(&u) {
+                self.chains[i].u = u;
+                return;
+            }
+        }
+        self.chains[i].u = before;
     }
 }
 
@@ -146,13 +223,14 @@ impl Method for MultiStart {
         }
         if self.samples.len() < self.to_sample {
             let n = (self.to_sample - self.samples.len()).min(Self::BATCH);
-            let points = (0..n).map(|_| initial_raw(&mut self.rng)).collect();
+            let points = (0..n).map(|_| self.draw()).collect();
             return Some(Ask::Losses(points));
         }
         if !self.sampled {
             self.sampled = true;
             let key = |l: f64| if l.is_nan() { f64::INFINITY } else { l };
-            self.samples.sort_by(|a, b| key(a.0).total_cmp(&key(b.0)));
+            // Samples with the clearance first, each group by loss.
+            self.samples.sort_by(|a, b| (!a.2).cmp(&!b.2).then(key(a.0).total_cmp(&key(b.0))));
             for _ in 0..self.params.chains {
                 match self.chain_from_next_sample() {
                     Some(c) => self.chains.push(c),
@@ -164,11 +242,18 @@ impl Method for MultiStart {
             // One batch: for every chain, its start's morphology with fresh phases.
             let phase = rand::distr::Uniform::new(0.0, std::f64::consts::TAU).expect("valid range");
             let mut points = Vec::with_capacity(self.params.phase_trials * self.chains.len());
-            for c in &self.chains {
+            for i in 0..self.chains.len() {
+                let (start, feasible) = (self.chains[i].u, self.chains[i].feasible);
                 for _ in 0..self.params.phase_trials {
-                    let mut u = c.u;
-                    for x in u.iter_mut().skip(N_MORPHOLOGY) {
-                        *x = rand::distr::Distribution::sample(&phase, &mut self.rng);
+                    // Phases with the clearance if the chain has it (the last of MAX_DRAWS).
+                    let mut u = start;
+                    for _ in 0..Self::MAX_DRAWS {
+                        for x in u.iter_mut().skip(N_MORPHOLOGY) {
+                            *x = rand::distr::Distribution::sample(&phase, &mut self.rng);
+                        }
+                        if !feasible || self.clear(&u) {
+                            break;
+                        }
                     }
                     points.push(u);
                 }
@@ -182,33 +267,44 @@ impl Method for MultiStart {
     }
 
     fn tell(&mut self, points: &[Point], told: Tell<'_>) {
+        // The incumbent: the lowest loss with the clearance, else the lowest loss (as `drive`).
         for (i, p) in points.iter().enumerate() {
-            let l = told.loss(i);
-            if l.is_finite() && self.best.is_none_or(|(b, _)| l < b) {
+            let (l, clear) = (told.loss(i), self.clear(p));
+            let better = match self.best {
+                None => true,
+                Some((b, _)) => (clear && !self.best_clear) || (clear == self.best_clear && l < b),
+            };
+            if l.is_finite() && better {
                 self.best = Some((l, *p));
+                self.best_clear = clear;
             }
         }
         match told {
             Tell::Losses(losses) if !self.sampled => {
                 for (l, p) in losses.iter().zip(points) {
-                    self.samples.push((*l, *p));
+                    let clear = self.clear(p);
+                    self.samples.push((*l, *p, clear));
                 }
             }
             Tell::Losses(losses) => {
                 // The phase screen: each chain moves to its best candidate if it beats the start.
                 self.screened = true;
                 let k = self.params.phase_trials;
-                for (i, c) in self.chains.iter_mut().enumerate() {
+                for i in 0..self.chains.len() {
                     for j in i * k..(i + 1) * k {
-                        if losses[j].is_finite() && losses[j] < c.best {
+                        let clear = self.clear(&points[j]);
+                        let c = &mut self.chains[i];
+                        if losses[j].is_finite() && losses[j] < c.best && (clear || !c.feasible) {
                             c.best = losses[j];
                             c.u = points[j];
+                            c.feasible = clear;
                         }
                     }
                 }
             }
             Tell::Gradients(results) if !self.sampled => {
-                self.samples.push((results[0].0, points[0]));
+                let clear = self.clear(&points[0]);
+                self.samples.push((results[0].0, points[0], clear));
             }
             Tell::Gradients(results) => {
                 self.done_iterations += 1;
@@ -222,11 +318,11 @@ impl Method for MultiStart {
                         } else {
                             c.since += 1;
                         }
-                        if g.raw.iter().all(|x| x.is_finite()) {
-                            c.adam.step(&mut c.u, &g.raw);
-                        }
                         self.params.patience > 0 && c.since >= self.params.patience
                     };
+                    if g.raw.iter().all(|x| x.is_finite()) {
+                        self.step_chain(i, &g.raw);
+                    }
                     if restart {
                         if let Some(fresh) = self.chain_from_next_sample() {
                             self.chains[i] = fresh;
@@ -243,5 +339,9 @@ impl Method for MultiStart {
 
     fn planned_asks(&self) -> usize {
         self.planned
+    }
+
+    fn feasible(&self, u: &Point) -> bool {
+        self.clear(u)
     }
 }

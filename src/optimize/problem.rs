@@ -59,14 +59,16 @@ pub struct Cost {
 }
 
 impl Cost {
-    /// The cost of a loss + gradient the league was run with: 2.24 forward passes, measured on
-    /// the scalar engine against a forward pass with metrics (`cargo bench --bench gradient`:
-    /// 1.41 ms for `loss_and_gradient_one_design`, 0.63 ms for `forward_with_metrics`). Since
-    /// the problem's forward passes are loss-only and go through the lanes, the lanes' own
-    /// ratio (0.69 ms against 0.18 ms, `engines` in the same bench: 3.8) is the one to use when
-    /// the league is run again (docs/LEAGUE.md); it stays 2.24 until then so that stores and
-    /// the league's numbers keep their meaning.
-    pub const GRADIENT: f64 = 2.24;
+    /// The measured cost of a loss + gradient: 4.5 forward passes, on the engine every problem
+    /// uses by default (the lanes) and with both cores busy, as in a study. The league's own
+    /// CPU seconds give it: Adam's CPU time per gradient over random search's per forward pass
+    /// (docs/LEAGUE.md). A single design on a quiet core gives a lower ratio, 3.8
+    /// (`cargo bench --bench gradient -- engines`: 0.69 ms for a loss + gradient, 0.182 ms for
+    /// a loss-only forward pass, the one a problem's `loss_batch` makes); with both cores busy
+    /// the gradient's memory traffic costs more (0.85 ms a gradient in
+    /// `loss_and_gradient_64_parallel`). Stores keep the price they were made with in their
+    /// configuration (`gradient_cost`; before the lanes it was 2.24).
+    pub const GRADIENT: f64 = 4.5;
     /// The measured price list.
     pub fn measured() -> Self {
         Self { gradient: Self::GRADIENT }

@@ -65,7 +65,7 @@ pub struct TrialSettings {
     /// `None`: `K` Adam iterations' worth, `iters × gradient_cost`. For Adam and SGD a budget
     /// sets `K = floor(budget / gradient_cost)`.
     pub budget: Option<f64>,
-    /// What one loss + gradient costs in forward passes (measured: 2.24).
+    /// What one loss + gradient costs in forward passes (measured: 4.5, `Cost::GRADIENT`).
     pub gradient_cost: f64,
     /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
     /// or the best design they evaluated. The other methods always end at their best.

@@ -35,7 +35,8 @@ pub struct EnvironmentConfig {
 pub struct StudyConfig {
     /// Seeds every trial's generator together with the trial's identity (default 0).
     pub study_seed: u64,
-    /// The method: `adam` (default), `sgd`, `random`, `cmaes` or `multistart`.
+    /// The method: `multistart` (default, the league's winner), `adam` (SPEC 9's), `sgd` (the
+    /// paper's), `random` or `cmaes`.
     pub optimizer: OptimizerKind,
     /// Budget per trial in forward-pass equivalents (the final evaluation not counted);
     /// absent: `iters × gradient_cost` (for Adam and SGD: `K` iterations). For Adam and SGD a
@@ -78,22 +79,26 @@ pub struct StudyConfig {
     pub friction_time: f64,
 }
 
+/// The price of a stored configuration that does not record one (schema 1, before the
+/// league): those studies ran on the scalar engine, where the league first measured 2.24.
+/// A configuration file without it gets today's [`Cost::GRADIENT`] (`FileConfig`).
 fn default_gradient_cost() -> f64 {
-    Cost::GRADIENT
+    2.24
 }
 
 impl Default for StudyConfig {
-    /// SPEC 10's full study: 9 environments × 3 force caps, 20 or 50 seeds, 900 trials, Adam,
-    /// `K = 300`, `T = 2000`.
+    /// SPEC 10's full study: 9 environments × 3 force caps, 20 or 50 seeds, 900 trials, by the
+    /// optimiser league's winner, multi-start Adam, with the budget of `K = 300` Adam
+    /// iterations (`300 × gradient_cost` forward-pass equivalents), `T = 2000`.
     fn default() -> Self {
         Self {
             study_seed: 0,
-            optimizer: OptimizerKind::Adam,
+            optimizer: OptimizerKind::Multistart,
             budget: None,
             gradient_cost: Cost::GRADIENT,
             final_design: FinalDesign::Last,
             multistart: MultiStartParams::default(),
-            iters: OptimizerKind::Adam.default_iters(),
+            iters: OptimizerKind::Multistart.default_iters(),
             steps: crate::model::constants::STEPS,
             noise_sigma_0: NoiseSchedule::SIGMA_0,
             noise_decay_fraction: NoiseSchedule::DECAY_FRACTION,
@@ -427,7 +432,7 @@ impl StudyConfig {
             "# spheropod study configuration (SPEC 9-10). Edit and pass back with --config FILE;\n\
              # any key may be left out (the built-in default is used) and flags override the file.\n\
              # optimizer: \"adam\" (K = 300 by default), \"sgd\" (K = 1000 by default), \"random\",\n\
-             # \"cmaes\" or \"multistart\"; budget = 672.0 gives every method that many forward-pass\n\
+             # \"cmaes\" or \"multistart\"; budget = 1350.0 gives every method that many forward-pass\n\
              # equivalents per trial (a loss + gradient costs gradient_cost of them; absent: iters x gradient_cost).\n\
              # final_design: \"last\" (Adam's or SGD's last iterate, the paper's protocol) or \"best\".\n\
              # grad_clip = 1.0 would clip the gradient norm before each update (off by default).\n\n",
@@ -623,7 +628,8 @@ mod tests {
         assert_eq!(c.trial_count(), 900);
         assert_eq!(c.trials().len(), 900);
         assert_eq!(c.iters, 300);
-        assert_eq!(c.optimizer, OptimizerKind::Adam);
+        assert_eq!(c.optimizer, OptimizerKind::Multistart);
+        assert_eq!(c.trial_settings().budget_fpe(), 300.0 * Cost::GRADIENT);
         c.validate().unwrap();
     }
 

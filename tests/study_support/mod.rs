@@ -8,9 +8,9 @@ use spheropod::study::store::TRIAL_COLUMNS;
 use std::path::Path;
 use std::process::{Command, Output};
 
-/// A small study: 2 environments × 2 force caps × 3 seeds = 12 trials, 4 iterations of a
+/// A small study: 2 environments × 2 force caps × 3 seeds = 12 trials, 4 Adam iterations of a
 /// 60-step horizon.
-pub const SMALL: [&str; 10] = ["--envs", "moon,earth", "--caps", "30,120", "--seeds", "3", "--iters", "4", "--steps", "60"];
+pub const SMALL: [&str; 12] = ["--envs", "moon,earth", "--caps", "30,120", "--seeds", "3", "--optimizer", "adam", "--iters", "4", "--steps", "60"];
 
 /// The binary under test.
 pub fn bin() -> Command {
@@ -46,6 +46,11 @@ pub fn run_err(args: &[&str]) -> String {
 pub fn small_study(db: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["study", "--db", db.to_str().unwrap()];
     args.extend_from_slice(&SMALL);
+    if extra.contains(&"--optimizer") {
+        // The caller's method instead of SMALL's Adam.
+        let at = args.iter().position(|a| *a == "--optimizer").expect("SMALL names its method");
+        args.drain(at..at + 2);
+    }
     args.extend_from_slice(extra);
     run_ok(&args)
 }

@@ -180,7 +180,7 @@ def optimize(
     gravity: Gravity,
     force_cap: float,
     seed: int,
-    method: str = "adam",
+    method: str = "multistart",
     *,
     iters: Optional[int] = None,
     steps: int = 2000,
@@ -193,7 +193,8 @@ def optimize(
 ) -> Dict[str, Any]:
     """Run one trial of co-optimisation (SPEC 9), as ``spheropod optimize`` does.
 
-    ``method``: ``adam`` (K = 300), ``sgd`` (K = 1000), ``random``, ``cmaes`` or ``multistart``.
+    ``method``: ``multistart`` (the default, the league's winner), ``adam`` (K = 300), ``sgd``
+    (K = 1000), ``random`` or ``cmaes``.
     The settings are the command line's flags: ``iters`` (K, default the method's),
     ``steps`` (T), ``budget`` (forward-pass equivalents), ``final_design`` (``last``/``best``),
     ``grad_clip``, ``study_seed``, ``friction_time``, ``engine``. With the same study seed, K

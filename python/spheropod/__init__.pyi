@@ -39,7 +39,7 @@ def optimize(
     gravity: Gravity,
     force_cap: float,
     seed: int,
-    method: str = "adam",
+    method: str = "multistart",
     *,
     iters: Optional[int] = None,
     steps: int = 2000,

@@ -34,7 +34,7 @@ def optimize_json(
     gravity: Union[float, str],
     force_cap: float,
     seed: int,
-    method: str = "adam",
+    method: str = "multistart",
     iters: Optional[int] = None,
     steps: int = 2000,
     budget: Optional[float] = None,

@@ -269,7 +269,7 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult
 
 /// One trial of co-optimisation with any method; the record (and the survivor reasons) as JSON.
 #[pyfunction]
-#[pyo3(signature = (gravity, force_cap, seed, method="adam", iters=None, steps=2000, budget=None,
+#[pyo3(signature = (gravity, force_cap, seed, method="multistart", iters=None, steps=2000, budget=None,
     final_design="last", grad_clip=None, study_seed=0, friction_time=None, engine="lanes"))]
 #[allow(clippy::too_many_arguments)]
 fn optimize_json(

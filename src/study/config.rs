@@ -431,8 +431,8 @@ impl StudyConfig {
         let mut out = String::from(
             "# spheropod study configuration (SPEC 9-10). Edit and pass back with --config FILE;\n\
              # any key may be left out (the built-in default is used) and flags override the file.\n\
-             # optimizer: \"adam\" (K = 300 by default), \"sgd\" (K = 1000 by default), \"random\",\n\
-             # \"cmaes\" or \"multistart\"; budget = 1350.0 gives every method that many forward-pass\n\
+             # optimizer: \"multistart\" (the default), \"adam\" (K = 300 by default), \"sgd\" (K = 1000\n\
+             # by default), \"random\" or \"cmaes\"; budget = 1350.0 gives every method that many forward-pass\n\
              # equivalents per trial (a loss + gradient costs gradient_cost of them; absent: iters x gradient_cost).\n\
              # final_design: \"last\" (Adam's or SGD's last iterate, the paper's protocol) or \"best\".\n\
              # grad_clip = 1.0 would clip the gradient norm before each update (off by default).\n\n",

@@ -52,8 +52,12 @@ def test_engines_agree_bit_for_bit():
 
 
 def test_optimize_matches_the_cli():
-    out = spheropod.optimize("mars", 60, 3, "adam", iters=4, steps=100)
-    doc = json.loads(run_cli("optimize", "--gravity", "mars", "--force-cap", 60, "--seed", 3, "--iters", 4, "--steps", 100).stdout)
-    assert out["final_loss"] == doc["final_loss"]
-    assert list(out["loss_curve"]) == doc["loss_curve"]
-    assert out["survivor"] == doc["survivor"]
+    # Both defaults (multi-start Adam), and SPEC's Adam named on both sides.
+    for method in (None, "adam"):
+        args = () if method is None else ("--optimizer", method)
+        out = spheropod.optimize("mars", 60, 3, **({} if method is None else {"method": method}), iters=4, steps=100)
+        doc = json.loads(run_cli("optimize", "--gravity", "mars", "--force-cap", 60, "--seed", 3, "--iters", 4, "--steps", 100, *args).stdout)
+        assert out["optimizer"] == doc["optimizer"] == (method or "multistart")
+        assert out["final_loss"] == doc["final_loss"]
+        assert list(out["loss_curve"]) == doc["loss_curve"]
+        assert out["survivor"] == doc["survivor"]

@@ -108,6 +108,32 @@ fn a_partial_store_reports_what_is_missing() {
 }
 
 #[test]
+fn a_baseline_store_is_shown_beside_the_study() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ours = tiny_study(tmp.path(), &[]);
+    let adam = tmp.path().join("adam.sqlite");
+    let adam_s = adam.to_str().unwrap();
+    ok(&["study", "--envs", "moon,earth", "--caps", "60", "--seeds", "2", "--optimizer", "adam", "--iters", "3", "--steps", "50", "--db", adam_s]);
+    let out = tmp.path().join("report");
+    ok(&["report", "--db", ours.to_str().unwrap(), "--baseline", adam_s, "--out", out.to_str().unwrap(), "--no-motion"]);
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    for title in ["The paper's findings, beside adam", "Survival and body mass, beside adam", "Gaits and phases, beside adam"] {
+        assert!(md.contains(title), "{title}");
+    }
+    assert!(md.contains("**baseline**") && md.contains("adam.sqlite (adam)"), "the provenance names the baseline");
+    let cells = std::fs::read_to_string(out.join("tables").join("baseline_cells.csv")).unwrap();
+    assert_eq!(cells.lines().count(), 3, "a header and the two cells: {cells}");
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("beside adam"));
+    // Without --baseline there is no comparison; a missing baseline is a one-line error.
+    let plain = tmp.path().join("plain");
+    ok(&["report", "--db", ours.to_str().unwrap(), "--out", plain.to_str().unwrap(), "--no-motion"]);
+    assert!(!plain.join("tables").join("baseline_cells.csv").exists());
+    let e = one_line_error(&["report", "--db", ours.to_str().unwrap(), "--baseline", tmp.path().join("nope.sqlite").to_str().unwrap(), "--out", plain.to_str().unwrap()]);
+    assert!(e.contains("nope.sqlite"), "{e}");
+}
+
+#[test]
 fn empty_foreign_and_missing_files_are_one_line_errors() {
     let tmp = tempfile::tempdir().unwrap();
     let empty = tmp.path().join("empty.sqlite");

@@ -44,6 +44,7 @@ fn hostile_environment_names_are_escaped_in_every_output() {
         }
     }
     let input = ReportInput {
+        baseline: None,
         records,
         criteria: SurvivorCriteria::default(),
         expected: vec![],
@@ -117,6 +118,7 @@ fn an_unwritable_report_directory_names_the_file_and_leaves_no_partial_file() {
     let mut records = synthetic::study(1);
     records.truncate(3);
     let input = ReportInput {
+        baseline: None,
         records,
         criteria: SurvivorCriteria::default(),
         expected: vec![],

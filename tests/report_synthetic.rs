@@ -66,6 +66,7 @@ fn write_report_on_synthetic_records_with_partial_coverage() {
         })
         .collect();
     let input = ReportInput {
+        baseline: None,
         records,
         criteria: SurvivorCriteria::default(),
         expected,

@@ -29,6 +29,10 @@ pub struct ReportArgs {
     /// Skip the animations (GIFs and the page's player).
     #[arg(long)]
     pub no_motion: bool,
+    /// Another study store to show beside this one (survival, body mass, gaits, findings),
+    /// e.g. SPEC's Adam beside the default study; named by its optimizer.
+    #[arg(long, value_name = "PATH")]
+    pub baseline: Option<PathBuf>,
 }
 
 /// Arguments of `spheropod animate`: a stored trial (`--db`, `--trial`) or a design
@@ -120,7 +124,23 @@ pub fn report(args: ReportArgs) -> CliResult {
     if let Some(shard) = info.shard {
         provenance.push(("shard".to_string(), format!("this store holds shard {shard} of the study")));
     }
+    let baseline = match &args.baseline {
+        None => None,
+        Some(path) => {
+            let (base_store, base_records) = open(path)?;
+            if base_records.is_empty() {
+                return Err(Failure(format!("{}: the baseline store holds no trials yet; nothing to compare with", path.display())));
+            }
+            provenance.push(("baseline".to_string(), format!("{} ({})", path.display(), base_store.config().optimizer)));
+            Some(spheropod::report::baseline::Baseline {
+                label: base_store.config().optimizer.to_string(),
+                records: base_records,
+                criteria: base_store.config().survivor,
+            })
+        }
+    };
     let input = ReportInput {
+        baseline,
         records,
         criteria: config.survivor,
         expected,

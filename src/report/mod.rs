@@ -6,6 +6,7 @@
 //! - [`tables`]: every table, as CSV and for `summary.md` and the page.
 //! - [`motion`]: re-simulated runs as animated GIFs and as data for the page's player.
 //! - [`html`]: the page.
+//! - [`baseline`]: another study's survival, body mass, gaits and findings beside this one's.
 //!
 //! [`write_report`] takes plain data ([`ReportInput`]: records, thresholds, the configured
 //! cells, the configuration text and code version), so it works on any set of records; the
@@ -21,6 +22,7 @@
 //! DIR/motion/*.gif        the best run of each environment and force cap
 //! ```
 
+pub mod baseline;
 pub mod figures;
 pub mod font;
 pub mod html;
@@ -59,6 +61,8 @@ pub struct ReportInput {
     pub friction_time: f64,
     /// The engine that re-simulates the best runs (the same frames either way).
     pub engine: crate::sim::Engine,
+    /// Another study to show beside this one ([`baseline`]), if any.
+    pub baseline: Option<baseline::Baseline>,
 }
 
 /// What [`write_report`] wrote.
@@ -208,7 +212,10 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, St
     let data = FigureData { analysis: &analysis, force_caps: force_caps.clone(), environments: environments.clone(), best };
     let figs = figures::write_figures(&data, &fig_dir)?;
 
-    let tables = tables::all_tables(records, &analysis, &found);
+    let mut tables = tables::all_tables(records, &analysis, &found);
+    if let Some(base) = &input.baseline {
+        tables.extend(baseline::baseline_tables(records, &input.criteria, &found, base));
+    }
     for t in &tables {
         t.write_csv(&tab_dir)?;
     }

@@ -15,6 +15,7 @@ pub mod lanes;
 pub mod loss;
 pub mod metrics;
 pub mod robot;
+pub mod rigid;
 pub mod rollout;
 pub mod substep;
 pub mod trajectory;

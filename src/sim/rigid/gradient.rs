@@ -1,0 +1,104 @@
+//! The rigid model's reverse pass (docs/RIGID.md §9): the exact gradient `dL/du`.
+//!
+//! The forward pass (in `f64`) keeps every state `q_0..q_S` (37 numbers each, 2.4 MB at the
+//! full horizon). The reverse pass walks back from `q_S`; for each substep it re-runs the
+//! *same generic forward code* ([`super::substep`], [`super::step_loss`]) over the taped
+//! scalar [`Var`], with the design `theta` and the start state `q_s` as the tape's leaves,
+//! seeds the outputs with the adjoint of `q_(s+1)` and with 1 for the substep's share of the
+//! loss, and sweeps the tape once backwards. That gives the adjoint of `q_s` (carried to the
+//! previous substep) and this substep's contribution to `dL/dtheta` (summed). The `d_x` term
+//! is taped at both ends: `-x_CoM(q_S)` first, and `x_CoM(q_0)` with `q_0 = initial(theta)`
+//! last. Finally `dL/du = dL/dtheta ∘ dtheta/du` (SPEC 3).
+//!
+//! Branches (contact or not, friction at the cone or not, cap bound or not, the quaternion
+//! step's series or closed form) are those the forward pass took, as with forward-mode dual
+//! numbers over the same code; tests check both agree to 1e-9.
+
+use super::tape::{self, Var};
+use super::{loss_of, rollout_with, step_loss, substep, RigidMetrics, RigidRobot, RigidState, RigidWorld, STATE_LEN};
+use crate::model::design::{dtheta_du, N_PARAMS};
+use crate::model::Design;
+use crate::sim::loss::LossTerms;
+use crate::sim::rollout::Evaluation;
+use crate::sim::{Gradient, Scenario};
+
+fn leaves<const N: usize>(values: &[f64; N]) -> [Var; N] {
+    std::array::from_fn(|k| Var::leaf(values[k]))
+}
+
+/// Loss terms, metrics and the gradient of a design under the rigid model.
+pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluation, Gradient) {
+    let theta = design.theta();
+    let world = RigidWorld::of(scenario);
+    let substeps = scenario.substeps();
+    let robot = RigidRobot::<f64>::from_theta(&theta);
+    let q0 = RigidState::initial(&robot);
+    let mut states = Vec::with_capacity(substeps + 1);
+    states.push(q0);
+    let mut metrics = RigidMetrics::new(&robot, &q0);
+    let t = rollout_with(&robot, &world, q0, substeps, |_, _, rec, next| {
+        metrics.observe(rec, next);
+        states.push(*next);
+    });
+    let evaluation = Evaluation { loss: loss_of(&t.terms), terms: t.terms, metrics: metrics.finish(), masses: robot.mass };
+    let theta_adj = reverse(&theta, &world, &states);
+    let d = dtheta_du(&design.raw);
+    let raw = std::array::from_fn(|j| theta_adj[j] * d[j]);
+    (evaluation, Gradient { raw, theta: theta_adj })
+}
+
+/// Loss terms and gradient under the rigid model.
+pub fn loss_and_gradient(design: &Design, scenario: &Scenario) -> (LossTerms<f64>, Gradient) {
+    let (e, g) = evaluate_with_gradient(design, scenario);
+    (e.terms, g)
+}
+
+/// `dL/dtheta` from the stored states `q_0..q_S`.
+pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState<f64>]) -> [f64; N_PARAMS] {
+    let substeps = states.len() - 1;
+    let mut theta_adj = [0.0; N_PARAMS];
+    let mut add = |adj: &[f64]| {
+        for j in 0..N_PARAMS {
+            theta_adj[j] += adj[j];
+        }
+    };
+    // L contains -d_x = -x_CoM(q_S) + x_CoM(q_0).
+    tape::reset();
+    let th = leaves(theta);
+    let qs = leaves(&states[substeps].to_array());
+    let robot = RigidRobot::from_theta(&th);
+    let x = RigidState::from_array(&qs).centre_of_mass(&robot).x;
+    let all: Vec<Var> = th.iter().chain(qs.iter()).copied().collect();
+    let adj = tape::backward(&[(x, -1.0)], &all);
+    add(&adj[..N_PARAMS]);
+    let mut state_adj: [f64; STATE_LEN] = std::array::from_fn(|k| adj[N_PARAMS + k]);
+    let mut seeds = Vec::with_capacity(STATE_LEN + 1);
+    for s in (0..substeps).rev() {
+        tape::reset();
+        let th = leaves(theta);
+        let qv = leaves(&states[s].to_array());
+        let robot = RigidRobot::from_theta(&th);
+        let (next, record) = substep(&robot, world, s, &RigidState::from_array(&qv));
+        let (loss, _) = step_loss(&robot, &record, &next, substeps);
+        let out = next.to_array();
+        seeds.clear();
+        seeds.push((loss, 1.0));
+        seeds.extend(out.iter().zip(state_adj.iter()).map(|(v, a)| (*v, *a)));
+        let all: Vec<Var> = th.iter().chain(qv.iter()).copied().collect();
+        let adj = tape::backward(&seeds, &all);
+        add(&adj[..N_PARAMS]);
+        state_adj = std::array::from_fn(|k| adj[N_PARAMS + k]);
+    }
+    tape::reset();
+    let th = leaves(theta);
+    let robot = RigidRobot::from_theta(&th);
+    let q0 = RigidState::initial(&robot);
+    let x0 = q0.centre_of_mass(&robot).x;
+    seeds.clear();
+    seeds.push((x0, 1.0));
+    seeds.extend(q0.to_array().iter().zip(state_adj.iter()).map(|(v, a)| (*v, *a)));
+    let adj = tape::backward(&seeds, &th);
+    add(&adj);
+    tape::reset();
+    theta_adj
+}

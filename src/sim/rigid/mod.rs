@@ -1,0 +1,828 @@
+//! The rigid model: a second simulator beside SPEC's point-mass model (issue 12).
+//!
+//! Everything here is specified in docs/RIGID.md; a comment "RIGID n" refers to its §n.
+//!
+//! - The body is a solid sphere with an orientation (unit quaternion) and an angular velocity
+//!   (RIGID 2, 6); the hips are fixed in the body frame at `(±s_x, ±s_y, 0)`, the CPG targets
+//!   are taken in the body frame, and each actuator's reaction turns the body (RIGID 3).
+//! - Every pair of spheres (six leg pairs, four leg–body pairs) has a continuous penalty
+//!   contact (RIGID 4), so legs push each other apart.
+//! - Ground friction is regularised Coulomb friction that follows the normal load, solved
+//!   linearly implicitly together with the actuator's damping, so it holds (RIGID 5).
+//! - The loss is SPEC's, with the posture term extended by the body's tilt (RIGID 7).
+//!
+//! The forward model is written once, generic over [`Real`]: with `f64` it is the forward
+//! pass, with `num_dual` dual numbers the forward-mode oracle, and with the taped [`tape::Var`]
+//! the reverse pass ([`gradient`], RIGID 9). SPEC's model (`sim::rollout`, `sim::adjoint`,
+//! `sim::lanes`) is untouched; the rigid model runs only in the scalar engine (RIGID 10).
+
+pub mod gradient;
+pub mod tape;
+
+use crate::math::{Arith, Scalar, Vec3, Vec3f};
+use crate::model::constants::*;
+use crate::model::design::{
+    theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH,
+    STRIDE_AMPLITUDE,
+};
+use crate::model::Design;
+use crate::sim::loss::LossTerms;
+use crate::sim::metrics::Metrics;
+use crate::sim::rollout::Evaluation;
+use crate::sim::substep::cpg_clock;
+use crate::sim::Scenario;
+
+pub use gradient::{evaluate_with_gradient, loss_and_gradient};
+
+/// Regularisation speed `v_eps` of the ground friction, m/s (RIGID 5).
+pub const FRICTION_SPEED: f64 = 1e-4;
+/// Depth `delta` at which the sphere–sphere contact damping saturates, m (RIGID 4).
+pub const PAIR_DAMPING_DEPTH: f64 = 0.002;
+/// Centres closer than this have no contact normal and exert no contact force, m (RIGID 4).
+pub const PAIR_DISTANCE_EPS: f64 = 1e-6;
+/// Length `l_tilt` that turns the body's tilt into a posture error: the rigid `e_b2` adds
+/// `l_tilt²·(1 - R_zz)` (RIGID 7), m.
+pub const TILT_LENGTH: f64 = 1.0;
+/// Below this `y = (|omega|·h/2)²` the quaternion step uses its Taylor series (RIGID 6).
+pub const EXP_SERIES_BELOW: f64 = 1e-6;
+
+/// The sphere pairs that touch (RIGID 4): the six leg pairs, then each leg with the body.
+pub const PAIRS: [(usize, usize); 10] =
+    [(1, 2), (1, 3), (1, 4), (2, 3), (2, 4), (3, 4), (0, 1), (0, 2), (0, 3), (0, 4)];
+
+/// The arithmetic the rigid model needs: [`Arith`] plus `sqrt`, `sin`, `cos` and the real
+/// part. Every [`Scalar`] (`f64`, `num_dual` duals) has it, and so has the taped [`tape::Var`].
+pub trait Real: Arith {
+    /// The real part (branches decide on it).
+    fn val(&self) -> f64;
+    /// `sqrt(x)`; callers only take it of a positive number.
+    fn sqrt(self) -> Self;
+    /// `sin(x)`.
+    fn sin(self) -> Self;
+    /// `cos(x)`.
+    fn cos(self) -> Self;
+}
+
+impl<T: Scalar> Real for T {
+    #[inline(always)]
+    fn val(&self) -> f64 {
+        self.re()
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        num_dual::DualNum::sqrt(&self)
+    }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        num_dual::DualNum::sin(&self)
+    }
+    #[inline(always)]
+    fn cos(self) -> Self {
+        num_dual::DualNum::cos(&self)
+    }
+}
+
+impl Real for tape::Var {
+    #[inline(always)]
+    fn val(&self) -> f64 {
+        self.v
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        tape::Var::sqrt(self)
+    }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        tape::Var::sin(self)
+    }
+    #[inline(always)]
+    fn cos(self) -> Self {
+        tape::Var::cos(self)
+    }
+}
+
+#[inline(always)]
+fn c<T: Real>(x: f64) -> T {
+    T::splat(x)
+}
+
+/// `a × b`.
+#[inline(always)]
+pub fn cross<T: Real>(a: Vec3<T>, b: Vec3<T>) -> Vec3<T> {
+    Vec3::new(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x)
+}
+
+/// A unit quaternion `(w, x, y, z)` turning body-frame vectors into world-frame ones.
+pub type Quat<T> = [T; 4];
+
+/// `R(q)·v` for a unit quaternion `q` (RIGID 2).
+#[inline(always)]
+pub fn rotate<T: Real>(q: &Quat<T>, v: Vec3<T>) -> Vec3<T> {
+    // v + 2·w·(u × v) + 2·u × (u × v), u = (x, y, z)
+    let u = Vec3::new(q[1], q[2], q[3]);
+    let t = cross(u, v) * c::<T>(2.0);
+    v + t * q[0] + cross(u, t)
+}
+
+/// `R_zz = 1 - 2·(x² + y²)`, the world `z` component of the body's `z` axis.
+#[inline(always)]
+pub fn upright<T: Real>(q: &Quat<T>) -> T {
+    c::<T>(1.0) - (q[1] * q[1] + q[2] * q[2]) * 2.0
+}
+
+/// The rigid robot a design describes (RIGID 2), in sphere order (body, FL, FR, BL, BR).
+#[derive(Debug, Clone, Copy)]
+pub struct RigidRobot<T> {
+    /// Radii, m.
+    pub radius: [T; N_SPHERES],
+    /// Masses (SPEC 2), kg.
+    pub mass: [T; N_SPHERES],
+    /// `1/m_j`.
+    pub inv_mass: [T; N_SPHERES],
+    /// The body's moment of inertia `I_b = 2/5·m_b·r_b²` (solid sphere), kg·m².
+    pub inertia: T,
+    /// `1/I_b`.
+    pub inv_inertia: T,
+    /// Per leg `beta_i = h·Kd/m_i`.
+    pub beta: [T; N_LEGS],
+    /// Stance half-length `s_x`, m.
+    pub stance_half_length: T,
+    /// Stance half-width `s_y`, m.
+    pub stance_half_width: T,
+    /// Stride amplitude `A`, m.
+    pub stride_amplitude: T,
+    /// `sin(phi_i)` (`phi_FL = 0`).
+    pub sin_phase: [T; N_LEGS],
+    /// `cos(phi_i)`.
+    pub cos_phase: [T; N_LEGS],
+}
+
+impl<T: Real> RigidRobot<T> {
+    /// The robot of a physical design `theta` (any values: tests use `A = 0` or `s_y = 0`).
+    pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
+        let radius: [T; N_SPHERES] =
+            std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
+        // SPEC 2, the mass model (the same formula as `model::mass::masses`).
+        let volume: [T; N_SPHERES] = std::array::from_fn(|j| radius[j] * radius[j] * radius[j] * (4.0 / 3.0 * std::f64::consts::PI));
+        let weighted = volume[0] * DENSITY_RATIO + volume[1] + volume[2] + volume[3] + volume[4];
+        let leg_density = c::<T>(TOTAL_MASS) / weighted;
+        let mass: [T; N_SPHERES] = std::array::from_fn(|j| {
+            if j == 0 {
+                leg_density * volume[0] * DENSITY_RATIO
+            } else {
+                leg_density * volume[j]
+            }
+        });
+        let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| c::<T>(1.0) / mass[j]);
+        let inertia = mass[0] * radius[0] * radius[0] * 0.4;
+        let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { c::<T>(0.0) } else { theta[PHASE + i - 1] });
+        Self {
+            radius,
+            mass,
+            inv_mass,
+            inertia,
+            inv_inertia: c::<T>(1.0) / inertia,
+            beta: std::array::from_fn(|i| inv_mass[1 + i] * (H * KD)),
+            stance_half_length: theta[STANCE_HALF_LENGTH],
+            stance_half_width: theta[STANCE_HALF_WIDTH],
+            stride_amplitude: theta[STRIDE_AMPLITUDE],
+            sin_phase: std::array::from_fn(|i| phase[i].sin()),
+            cos_phase: std::array::from_fn(|i| phase[i].cos()),
+        }
+    }
+
+    /// Real parts of the masses.
+    pub fn mass_values(&self) -> [f64; N_SPHERES] {
+        self.mass.map(|m| m.val())
+    }
+}
+
+/// The rigid model's state (RIGID 2): the five centres and velocities (world frame), the
+/// body's orientation and its angular velocity (world frame).
+#[derive(Debug, Clone, Copy)]
+pub struct RigidState<T> {
+    /// Positions, m.
+    pub pos: [Vec3<T>; N_SPHERES],
+    /// Velocities, m/s.
+    pub vel: [Vec3<T>; N_SPHERES],
+    /// The body's orientation `q = (w, x, y, z)`, unit.
+    pub quat: Quat<T>,
+    /// The body's angular velocity `omega`, world frame, rad/s.
+    pub omega: Vec3<T>,
+}
+
+/// The number of reals in a [`RigidState`].
+pub const STATE_LEN: usize = 6 * N_SPHERES + 7;
+
+impl<T: Real> RigidState<T> {
+    /// The initial state (RIGID 8): SPEC 7's positions, every velocity zero, `q = (1, 0, 0, 0)`.
+    pub fn initial(robot: &RigidRobot<T>) -> Self {
+        let zero = c::<T>(0.0);
+        let mut pos = [Vec3::zero(); N_SPHERES];
+        pos[BODY] = Vec3::new(zero, zero, c(H_REF));
+        for i in 0..N_LEGS {
+            pos[1 + i] = Vec3::new(
+                robot.stance_half_length * LEG_SIGN_X[i],
+                robot.stance_half_width * LEG_SIGN_Y[i],
+                robot.radius[1 + i],
+            );
+        }
+        Self { pos, vel: [Vec3::zero(); N_SPHERES], quat: [c(1.0), zero, zero, zero], omega: Vec3::zero() }
+    }
+
+    /// The centre of mass `sum_j m_j·p_j / M`.
+    pub fn centre_of_mass(&self, robot: &RigidRobot<T>) -> Vec3<T> {
+        let mut s = Vec3::zero();
+        for j in 0..N_SPHERES {
+            s += self.pos[j] * robot.mass[j];
+        }
+        s.scale(1.0 / TOTAL_MASS)
+    }
+
+    /// The state as `STATE_LEN` reals: positions, velocities, quaternion, angular velocity.
+    pub fn to_array(&self) -> [T; STATE_LEN] {
+        let mut a = [c::<T>(0.0); STATE_LEN];
+        for j in 0..N_SPHERES {
+            a[3 * j] = self.pos[j].x;
+            a[3 * j + 1] = self.pos[j].y;
+            a[3 * j + 2] = self.pos[j].z;
+            a[15 + 3 * j] = self.vel[j].x;
+            a[15 + 3 * j + 1] = self.vel[j].y;
+            a[15 + 3 * j + 2] = self.vel[j].z;
+        }
+        a[30..34].copy_from_slice(&self.quat);
+        a[34] = self.omega.x;
+        a[35] = self.omega.y;
+        a[36] = self.omega.z;
+        a
+    }
+
+    /// The inverse of [`RigidState::to_array`].
+    pub fn from_array(a: &[T; STATE_LEN]) -> Self {
+        Self {
+            pos: std::array::from_fn(|j| Vec3::new(a[3 * j], a[3 * j + 1], a[3 * j + 2])),
+            vel: std::array::from_fn(|j| Vec3::new(a[15 + 3 * j], a[15 + 3 * j + 1], a[15 + 3 * j + 2])),
+            quat: [a[30], a[31], a[32], a[33]],
+            omega: Vec3::new(a[34], a[35], a[36]),
+        }
+    }
+
+    /// Real parts.
+    pub fn value(&self) -> RigidState<f64> {
+        RigidState {
+            pos: self.pos.map(|p| Vec3::new(p.x.val(), p.y.val(), p.z.val())),
+            vel: self.vel.map(|p| Vec3::new(p.x.val(), p.y.val(), p.z.val())),
+            quat: self.quat.map(|x| x.val()),
+            omega: Vec3::new(self.omega.x.val(), self.omega.y.val(), self.omega.z.val()),
+        }
+    }
+}
+
+/// The world and the switches of the rigid model. [`RigidWorld::of`] gives the model of
+/// docs/RIGID.md; tests switch parts off to show that each one matters.
+#[derive(Debug, Clone, Copy)]
+pub struct RigidWorld {
+    /// Gravity vector in the slope frame.
+    pub gravity: Vec3f,
+    /// Force cap `a_max`, N/kg.
+    pub force_cap: f64,
+    /// Actuator stiffness `Kp`, N/m.
+    pub kp: f64,
+    /// Actuator damping `Kd`, N·s/m (also in `beta_i`, which the robot holds: a test that sets
+    /// it to zero builds its robot accordingly, see [`RigidRobot::without_damping`]).
+    pub kd: f64,
+    /// Hunt–Crossley damping per unit mass and depth `D_c` of every contact, 1/(m·s).
+    pub contact_damping: f64,
+    /// Friction coefficient `mu`.
+    pub friction: f64,
+    /// Whether the ground is there.
+    pub ground: bool,
+    /// Whether the spheres touch one another.
+    pub sphere_contact: bool,
+}
+
+impl RigidWorld {
+    /// The rigid model of a scenario (its gravity and force cap; `friction_time` is SPEC's
+    /// friction and does not apply).
+    pub fn of(scenario: &Scenario) -> Self {
+        Self::new(gravity_vector(scenario.gravity), scenario.force_cap)
+    }
+    /// The rigid model with any gravity vector.
+    pub fn new(gravity: Vec3f, force_cap: f64) -> Self {
+        Self {
+            gravity,
+            force_cap,
+            kp: KP,
+            kd: KD,
+            contact_damping: CONTACT_DAMPING,
+            friction: FRICTION_COEFFICIENT,
+            ground: true,
+            sphere_contact: true,
+        }
+    }
+}
+
+impl<T: Real> RigidRobot<T> {
+    /// The same robot with `beta_i = 0` (for a world with `kd = 0`, energy tests).
+    pub fn without_damping(mut self) -> Self {
+        self.beta = [c(0.0); N_LEGS];
+        self
+    }
+}
+
+/// What one substep computed besides the new state (for the loss, metrics and tests).
+#[derive(Debug, Clone, Copy)]
+pub struct RigidRecord<T> {
+    /// Ground normal force of each sphere (0 when not in contact), N.
+    pub ground_normal: [T; N_SPHERES],
+    /// Ground friction force of each sphere (tangential), N.
+    pub ground_friction: [Vec3<T>; N_SPHERES],
+    /// Whether each sphere touched the ground (normal force > 0).
+    pub in_contact: [bool; N_SPHERES],
+    /// The sum of the sphere–sphere contact forces on each sphere, N.
+    pub pair_force: [Vec3<T>; N_SPHERES],
+    /// The actuator force `F_i` on each leg (after the cap), N.
+    pub actuator: [Vec3<T>; N_LEGS],
+    /// `|F_i|`.
+    pub actuator_norm: [T; N_LEGS],
+    /// `|v_i|` at the start of the substep.
+    pub leg_speed: [T; N_LEGS],
+    /// The torque on the body about its centre, N·m.
+    pub torque: Vec3<T>,
+}
+
+impl<T: Real> RigidRecord<T> {
+    /// `sum_i |F_i|·|v_i|` (SPEC 8's `E` integrand).
+    pub fn power(&self) -> T {
+        let mut p = c::<T>(0.0);
+        for i in 0..N_LEGS {
+            p = p + self.actuator_norm[i] * self.leg_speed[i];
+        }
+        p
+    }
+}
+
+/// SPEC 6's normal force `fn = m·pen·(K_c - D_c·vz)` of a sphere on the ground (0 unless
+/// `pen > 0` and `fn > 0`).
+#[inline(always)]
+fn ground_normal<T: Real>(world: &RigidWorld, m: T, r: T, p: Vec3<T>, v: Vec3<T>) -> (T, bool) {
+    let pen = r - p.z;
+    if !world.ground || pen.val() <= 0.0 {
+        return (c(0.0), false);
+    }
+    let f = m * pen * (c::<T>(CONTACT_STIFFNESS) - v.z * world.contact_damping);
+    if f.val() <= 0.0 {
+        (c(0.0), false)
+    } else {
+        (f, true)
+    }
+}
+
+/// Linearly implicit regularised Coulomb friction (RIGID 5). `vt` is the contact point's
+/// tangential velocity, `push` the tangential acceleration of the contact point from every
+/// other force, `mobility` the tangential acceleration per newton of friction. Returns the
+/// friction force `f = -k·vt'` with `k = mu·fn/sqrt(|vt|² + v_eps²)` and
+/// `vt' = (vt + h·push)/(1 + h·k·mobility)`, limited to `|f| <= mu·fn`.
+#[inline(always)]
+fn friction<T: Real>(world: &RigidWorld, normal: T, vt: Vec3<T>, push: Vec3<T>, mobility: T) -> Vec3<T> {
+    let limit = normal * world.friction;
+    let k = limit / (vt.x * vt.x + vt.y * vt.y + c::<T>(FRICTION_SPEED * FRICTION_SPEED)).sqrt();
+    let denom = c::<T>(1.0) + k * mobility * H;
+    let fx = -(k * (vt.x + push.x * H)) / denom;
+    let fy = -(k * (vt.y + push.y * H)) / denom;
+    let f2 = fx * fx + fy * fy;
+    if f2.val() > limit.val() * limit.val() {
+        let s = limit / f2.sqrt();
+        Vec3::new(fx * s, fy * s, c(0.0))
+    } else {
+        Vec3::new(fx, fy, c(0.0))
+    }
+}
+
+/// One substep `q_s -> q_(s+1)` of the rigid model (RIGID 3–6): every force from the start
+/// state, then semi-implicit Euler and the quaternion's exponential step.
+pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: &RigidState<T>) -> (RigidState<T>, RigidRecord<T>) {
+    let zero = c::<T>(0.0);
+    let g = Vec3::<T>::constant(world.gravity);
+    // RIGID 4: sphere–sphere contact.
+    let mut pair_force = [Vec3::<T>::zero(); N_SPHERES];
+    if world.sphere_contact {
+        for &(a, b) in &PAIRS {
+            let d = q.pos[a] - q.pos[b];
+            let d2 = d.dot(d);
+            // Coincident centres have no contact normal: no force, and no derivative (never
+            // sqrt(0) or 0/0). Any other distance gives the smooth penalty below.
+            if d2.val() <= PAIR_DISTANCE_EPS * PAIR_DISTANCE_EPS {
+                continue;
+            }
+            let dist = d2.sqrt();
+            let pen = robot.radius[a] + robot.radius[b] - dist;
+            if pen.val() <= 0.0 {
+                continue;
+            }
+            let n = d / dist;
+            let vn = (q.vel[a] - q.vel[b]).dot(n);
+            let reduced = robot.mass[a] * robot.mass[b] / (robot.mass[a] + robot.mass[b]);
+            let damping = pen * world.contact_damping / (pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0));
+            let f = reduced * (pen * CONTACT_STIFFNESS - damping * vn);
+            if f.val() <= 0.0 {
+                continue;
+            }
+            pair_force[a] += n * f;
+            pair_force[b] -= n * f;
+        }
+    }
+    // RIGID 5: ground normal forces (SPEC 6's law, at the lowest point of each sphere).
+    let mut ground_n = [zero; N_SPHERES];
+    let mut in_contact = [false; N_SPHERES];
+    for j in 0..N_SPHERES {
+        let (f, touching) = ground_normal(world, robot.mass[j], robot.radius[j], q.pos[j], q.vel[j]);
+        ground_n[j] = f;
+        in_contact[j] = touching;
+    }
+    let mut ground_f = [Vec3::<T>::zero(); N_SPHERES];
+    // RIGID 3: actuators, body-frame CPG targets.
+    let (sin_wt, cos_wt) = cpg_clock(s);
+    let (sin_a, cos_a) = (SLOPE_ANGLE.sin(), SLOPE_ANGLE.cos());
+    let a_amp = robot.stride_amplitude;
+    let mut actuator = [Vec3::<T>::zero(); N_LEGS];
+    let mut actuator_norm = [zero; N_LEGS];
+    let mut leg_speed = [zero; N_LEGS];
+    let mut other = [Vec3::<T>::zero(); N_LEGS];
+    let mut arms = [Vec3::<T>::zero(); N_LEGS];
+    let mut kappa = [zero; N_LEGS];
+    let mut explicit_torque = Vec3::<T>::zero();
+    let mut damping = [[zero; 3]; 3];
+    for i in 0..N_LEGS {
+        let j = 1 + i;
+        let (sp, cp) = (robot.sin_phase[i], robot.cos_phase[i]);
+        let (sin_psi, cos_psi) = (sp * cos_wt + cp * sin_wt, cp * cos_wt - sp * sin_wt);
+        let offset = Vec3::new(
+            robot.stance_half_length * LEG_SIGN_X[i] + a_amp * sin_a * sin_psi,
+            robot.stance_half_width * LEG_SIGN_Y[i],
+            robot.radius[j] - c::<T>(H_REF) + a_amp * cos_a * cos_psi,
+        );
+        let offset_rate = Vec3::new(a_amp * (OMEGA * sin_a) * cos_psi, zero, -(a_amp * (OMEGA * cos_a) * sin_psi));
+        let arm = rotate(&q.quat, offset);
+        let target = q.pos[BODY] + arm;
+        let target_vel = q.vel[BODY] + cross(q.omega, arm) + rotate(&q.quat, offset_rate);
+        let numerator = (target - q.pos[j]).scale(world.kp) + (target_vel - q.vel[j]).scale(world.kd);
+        let beta = robot.beta[i];
+        let one_plus_beta = beta + c::<T>(1.0);
+        let other0 = g * robot.mass[j] + pair_force[j] + Vec3::new(zero, zero, ground_n[j]);
+        if in_contact[j] {
+            let mobility = robot.inv_mass[j] / one_plus_beta;
+            let push = (numerator + other0) * mobility;
+            ground_f[j] = friction(world, ground_n[j], q.vel[j], push, mobility);
+        }
+        other[i] = other0 + ground_f[j];
+        actuator[i] = cap_force(robot, world, j, (numerator - other[i] * beta) / one_plus_beta).0;
+        leg_speed[i] = q.vel[j].norm();
+        arms[i] = arm;
+        let lever = q.pos[j] - q.pos[BODY];
+        explicit_torque += cross(lever, -actuator[i]);
+        // D += kappa·((l·a)·1 - a·lᵀ): the torque's derivative in omega is -D (RIGID 6)
+        kappa[i] = c::<T>(world.kd) / one_plus_beta;
+        let la = lever.dot(arm);
+        let (ar, lr) = ([arm.x, arm.y, arm.z], [lever.x, lever.y, lever.z]);
+        for r in 0..3 {
+            for k in 0..3 {
+                let diag = if r == k { la } else { zero };
+                damping[r][k] = damping[r][k] + (diag - ar[r] * lr[k]) * kappa[i];
+            }
+        }
+    }
+    // RIGID 6: the actuators' damping taken at the new angular velocity, linearised:
+    // delta_omega = h·(I_b·1 + h·D)^-1·torque, and each leg's damping force follows it,
+    // F_i <- cap(F_i + kappa_i·(delta_omega × a_i)), so action and reaction stay equal.
+    let mut m = damping;
+    for r in 0..3 {
+        for k in 0..3 {
+            m[r][k] = m[r][k] * H;
+        }
+        m[r][r] = m[r][r] + robot.inertia;
+    }
+    let delta_omega = solve3(&m, explicit_torque).scale(H);
+    let mut body_force = g * robot.mass[BODY] + pair_force[BODY] + Vec3::new(zero, zero, ground_n[BODY]);
+    let mut torque = Vec3::<T>::zero();
+    let mut leg_total = [Vec3::<T>::zero(); N_LEGS];
+    for i in 0..N_LEGS {
+        let j = 1 + i;
+        let (f, norm) = cap_force(robot, world, j, actuator[i] + cross(delta_omega, arms[i]) * kappa[i]);
+        actuator[i] = f;
+        actuator_norm[i] = norm;
+        leg_total[i] = f + other[i];
+        body_force -= f;
+        torque += cross(q.pos[j] - q.pos[BODY], -f);
+    }
+    // RIGID 5: the body's friction, at its centre (the body skids, it does not roll).
+    if in_contact[BODY] {
+        let push = body_force * robot.inv_mass[BODY];
+        let f = friction(world, ground_n[BODY], q.vel[BODY], push, robot.inv_mass[BODY]);
+        ground_f[BODY] = f;
+        body_force += f;
+    }
+    // RIGID 6: semi-implicit Euler, then the exponential map for the orientation.
+    let mut next = *q;
+    for i in 0..N_LEGS {
+        let j = 1 + i;
+        next.vel[j] = q.vel[j] + (leg_total[i] * robot.inv_mass[j]).scale(H);
+        next.pos[j] = q.pos[j] + next.vel[j].scale(H);
+    }
+    next.vel[BODY] = q.vel[BODY] + (body_force * robot.inv_mass[BODY]).scale(H);
+    next.pos[BODY] = q.pos[BODY] + next.vel[BODY].scale(H);
+    next.omega = q.omega + (torque * robot.inv_inertia).scale(H);
+    next.quat = exp_step(&q.quat, next.omega);
+    let record = RigidRecord {
+        ground_normal: ground_n,
+        ground_friction: ground_f,
+        in_contact,
+        pair_force,
+        actuator,
+        actuator_norm,
+        leg_speed,
+        torque,
+    };
+    (next, record)
+}
+
+/// SPEC 5.3's cap on leg sphere `j`: `F <- F·(a_max·m/|F|)` when `|F| > a_max·m`; with `|F|`.
+#[inline(always)]
+fn cap_force<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, j: usize, f: Vec3<T>) -> (Vec3<T>, T) {
+    let norm = f.norm();
+    let cap = robot.mass[j] * world.force_cap;
+    if norm.val() > cap.val() {
+        (f * (cap / norm), cap)
+    } else {
+        (f, norm)
+    }
+}
+
+/// `m⁻¹·b` for a 3×3 matrix `m` (rows), by cofactors (Cramer's rule).
+#[inline(always)]
+pub fn solve3<T: Real>(m: &[[T; 3]; 3], b: Vec3<T>) -> Vec3<T> {
+    let c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1];
+    let c01 = m[1][2] * m[2][0] - m[1][0] * m[2][2];
+    let c02 = m[1][0] * m[2][1] - m[1][1] * m[2][0];
+    let det = m[0][0] * c00 + m[0][1] * c01 + m[0][2] * c02;
+    let inv = c::<T>(1.0) / det;
+    // adjugate (transpose of the cofactors) times b
+    let c10 = m[0][2] * m[2][1] - m[0][1] * m[2][2];
+    let c11 = m[0][0] * m[2][2] - m[0][2] * m[2][0];
+    let c12 = m[0][1] * m[2][0] - m[0][0] * m[2][1];
+    let c20 = m[0][1] * m[1][2] - m[0][2] * m[1][1];
+    let c21 = m[0][2] * m[1][0] - m[0][0] * m[1][2];
+    let c22 = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    Vec3::new(
+        (c00 * b.x + c10 * b.y + c20 * b.z) * inv,
+        (c01 * b.x + c11 * b.y + c21 * b.z) * inv,
+        (c02 * b.x + c12 * b.y + c22 * b.z) * inv,
+    )
+}
+
+/// `normalise(exp(omega·h/2) ⊗ q)` (RIGID 6): the rotation by the angle `|omega|·h` about
+/// `omega`, applied in the world frame; `sin(|omega|h/2)/|omega|` by its series near zero, so
+/// the derivative never takes `sqrt(0)`.
+#[inline(always)]
+pub fn exp_step<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> Quat<T> {
+    let half = 0.5 * H;
+    let y = omega.dot(omega) * (half * half);
+    let (cos_t, sinc) = if y.val() < EXP_SERIES_BELOW {
+        let y2 = y * y;
+        let y3 = y2 * y;
+        (
+            c::<T>(1.0) - y * 0.5 + y2 * (1.0 / 24.0) - y3 * (1.0 / 720.0),
+            c::<T>(1.0) - y * (1.0 / 6.0) + y2 * (1.0 / 120.0) - y3 * (1.0 / 5040.0),
+        )
+    } else {
+        let t = y.sqrt();
+        (t.cos(), t.sin() / t)
+    };
+    let k = sinc * half;
+    let (w, x, yy, z) = (cos_t, omega.x * k, omega.y * k, omega.z * k);
+    let p = [
+        w * q[0] - x * q[1] - yy * q[2] - z * q[3],
+        w * q[1] + x * q[0] + yy * q[3] - z * q[2],
+        w * q[2] - x * q[3] + yy * q[0] + z * q[1],
+        w * q[3] + x * q[2] - yy * q[1] + z * q[0],
+    ];
+    let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3]).sqrt();
+    [p[0] / n, p[1] / n, p[2] / n, p[3] / n]
+}
+
+/// The per-substep part of the loss (RIGID 7), already divided by `S`:
+/// `(-0.3·z_CoM' + 0.4·((z_b' - h_ref)² + l_tilt²·(1 - R_zz')) + 0.1·vz_b'² + 0.005·P)/S`
+/// with `'` the state after the substep and `P` the power of the record.
+#[inline(always)]
+pub fn step_loss<T: Real>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next: &RigidState<T>, substeps: usize) -> (T, [T; 5]) {
+    let terms = step_terms(robot, record, next);
+    let loss = (-(terms[0] * WEIGHT_HEIGHT) + terms[1] * WEIGHT_POSTURE + terms[2] * WEIGHT_BOUNCE + terms[3] * WEIGHT_ENERGY)
+        * (1.0 / substeps as f64);
+    (loss, terms)
+}
+
+/// `[z_CoM', e² + l_tilt²·(1 - R_zz'), vz_b'², P, 1 - R_zz']` of one substep.
+#[inline(always)]
+fn step_terms<T: Real>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next: &RigidState<T>) -> [T; 5] {
+    let z = next.centre_of_mass(robot).z;
+    let e = next.pos[BODY].z - c::<T>(H_REF);
+    let tilt = c::<T>(1.0) - upright(&next.quat);
+    let vz = next.vel[BODY].z;
+    [z, e * e + tilt * (TILT_LENGTH * TILT_LENGTH), vz * vz, record.power(), tilt]
+}
+
+/// The loss terms of a rollout (RIGID 7): SPEC's five, with `e_b2` the extended posture error,
+/// plus the mean tilt `1 - R_zz` on its own.
+#[derive(Debug, Clone, Copy)]
+pub struct RigidTerms<T> {
+    /// SPEC 8's terms (`e_b2` includes the tilt).
+    pub terms: LossTerms<T>,
+    /// Mean of `1 - R_zz` over `q_1..q_S` (already inside `e_b2`, times `l_tilt²`).
+    pub tilt: T,
+}
+
+/// Run the rigid forward pass, calling `observe(s, q_s, record_s, q_(s+1))` after every substep.
+pub fn rollout_with<T: Real, F>(robot: &RigidRobot<T>, world: &RigidWorld, q0: RigidState<T>, substeps: usize, mut observe: F) -> RigidTerms<T>
+where
+    F: FnMut(usize, &RigidState<T>, &RigidRecord<T>, &RigidState<T>),
+{
+    let zero = c::<T>(0.0);
+    let mut sums = [zero; 5];
+    let mut q = q0;
+    for s in 0..substeps {
+        let (next, record) = substep(robot, world, s, &q);
+        let t = step_terms(robot, &record, &next);
+        for k in 0..5 {
+            sums[k] = sums[k] + t[k];
+        }
+        observe(s, &q, &record, &next);
+        q = next;
+    }
+    let n = 1.0 / substeps as f64;
+    RigidTerms {
+        terms: LossTerms {
+            d_x: q.centre_of_mass(robot).x - q0.centre_of_mass(robot).x,
+            z_bar: sums[0] * n,
+            e_b2: sums[1] * n,
+            vz2: sums[2] * n,
+            energy: sums[3] * n,
+        },
+        tilt: sums[4] * n,
+    }
+}
+
+/// `L = -d_x - 0.3·z_bar + 0.4·e_b2 + 0.10·vz2 + 0.005·E` over any [`Real`] (SPEC 8's formula).
+pub fn loss_of<T: Real>(t: &LossTerms<T>) -> T {
+    -t.d_x - t.z_bar * WEIGHT_HEIGHT + t.e_b2 * WEIGHT_POSTURE + t.vz2 * WEIGHT_BOUNCE + t.energy * WEIGHT_ENERGY
+}
+
+/// The rigid loss of a physical design over any [`Real`], from SPEC's initial state: the
+/// forward-mode oracle's entry point (dual numbers over this give the gradient).
+pub fn loss_of_theta<T: Real>(theta: &[T; N_PARAMS], scenario: &Scenario) -> T {
+    let robot = RigidRobot::from_theta(theta);
+    let q0 = RigidState::initial(&robot);
+    loss_of(&rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |_, _, _, _| {}).terms)
+}
+
+/// The rigid loss of a raw design over any `num_dual` scalar (the reparameterisation of SPEC 3
+/// in front of [`loss_of_theta`]).
+pub fn loss_of_raw<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> T {
+    loss_of_theta(&theta_of(raw), scenario)
+}
+
+/// Accumulates SPEC 10's metrics over a rigid rollout (the same definitions; the contact of
+/// substep `s` is the ground contact computed from `q_s`).
+#[derive(Debug, Clone)]
+pub struct RigidMetrics {
+    substeps: usize,
+    body_contacts: usize,
+    body_pen_max: f64,
+    leg_overlap_max: f64,
+    flights: usize,
+    leg_contacts: [usize; N_LEGS],
+    leg_normal_sum: [f64; N_LEGS],
+    radius: [f64; N_SPHERES],
+}
+
+impl RigidMetrics {
+    /// Start from the initial state.
+    pub fn new(robot: &RigidRobot<f64>, q0: &RigidState<f64>) -> Self {
+        let mut m = Self {
+            substeps: 0,
+            body_contacts: 0,
+            body_pen_max: 0.0,
+            leg_overlap_max: f64::NEG_INFINITY,
+            flights: 0,
+            leg_contacts: [0; N_LEGS],
+            leg_normal_sum: [0.0; N_LEGS],
+            radius: robot.radius,
+        };
+        m.observe_state(q0);
+        m
+    }
+    fn observe_state(&mut self, q: &RigidState<f64>) {
+        self.body_pen_max = self.body_pen_max.max(self.radius[BODY] - q.pos[BODY].z);
+        for &(a, b) in &PAIRS[..6] {
+            let overlap = self.radius[a] + self.radius[b] - (q.pos[a] - q.pos[b]).norm();
+            self.leg_overlap_max = self.leg_overlap_max.max(overlap);
+        }
+    }
+    /// Take in one substep.
+    pub fn observe(&mut self, record: &RigidRecord<f64>, next: &RigidState<f64>) {
+        self.substeps += 1;
+        if record.in_contact[BODY] {
+            self.body_contacts += 1;
+        }
+        let mut any = false;
+        for i in 0..N_LEGS {
+            if record.in_contact[1 + i] {
+                any = true;
+                self.leg_contacts[i] += 1;
+                self.leg_normal_sum[i] += record.ground_normal[1 + i];
+            }
+        }
+        if !any {
+            self.flights += 1;
+        }
+        self.observe_state(next);
+    }
+    /// The metrics.
+    pub fn finish(&self) -> Metrics {
+        let n = self.substeps.max(1) as f64;
+        Metrics {
+            body_contact_frac: self.body_contacts as f64 / n,
+            body_pen_max: self.body_pen_max.max(0.0),
+            leg_overlap_max: self.leg_overlap_max,
+            flight_frac: self.flights as f64 / n,
+            leg_contact_frac: self.leg_contacts.map(|k| k as f64 / n),
+            leg_normal_force_mean: self.leg_normal_sum.map(|f| f / n),
+        }
+    }
+}
+
+/// A rigid evaluation: the [`Evaluation`] every command shows, and the mean tilt.
+#[derive(Debug, Clone, Copy)]
+pub struct RigidEvaluation {
+    /// Loss (RIGID 7), terms, metrics and masses.
+    pub evaluation: Evaluation,
+    /// Mean `1 - R_zz` over the substeps.
+    pub tilt: f64,
+    /// The final state.
+    pub last: RigidState<f64>,
+}
+
+/// Evaluate a design under the rigid model: loss, terms, metrics, no gradient.
+pub fn evaluate_rigid(design: &Design, scenario: &Scenario) -> RigidEvaluation {
+    let robot = RigidRobot::<f64>::from_theta(&design.theta());
+    let q0 = RigidState::initial(&robot);
+    let mut metrics = RigidMetrics::new(&robot, &q0);
+    let mut last = q0;
+    let t = rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |_, _, rec, next| {
+        metrics.observe(rec, next);
+        last = *next;
+    });
+    RigidEvaluation {
+        evaluation: Evaluation { loss: loss_of(&t.terms), terms: t.terms, metrics: metrics.finish(), masses: robot.mass },
+        tilt: t.tilt,
+        last,
+    }
+}
+
+/// [`evaluate_rigid`]'s [`Evaluation`].
+pub fn evaluate(design: &Design, scenario: &Scenario) -> Evaluation {
+    evaluate_rigid(design, scenario).evaluation
+}
+
+/// The rigid loss terms of a design (no metrics).
+pub fn loss_terms(design: &Design, scenario: &Scenario) -> LossTerms<f64> {
+    let robot = RigidRobot::<f64>::from_theta(&design.theta());
+    let q0 = RigidState::initial(&robot);
+    rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |_, _, _, _| {}).terms
+}
+
+/// Simulate a design under the rigid model and record every `stride`-th substep, in SPEC's
+/// trajectory format (the body's orientation is not in it; the actuator column holds `F_i`,
+/// the contact column the ground force).
+pub fn record(design: &Design, scenario: &Scenario, stride: usize) -> (Evaluation, crate::sim::trajectory::Trajectory) {
+    use crate::sim::trajectory::{Frame, Trajectory};
+    let stride = stride.max(1);
+    let robot = RigidRobot::<f64>::from_theta(&design.theta());
+    let q0 = RigidState::initial(&robot);
+    let mut metrics = RigidMetrics::new(&robot, &q0);
+    let mut frames = Vec::new();
+    let t = rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |s, q, rec, next| {
+        metrics.observe(rec, next);
+        if s % stride == 0 {
+            frames.push(Frame {
+                substep: s,
+                time: s as f64 * H,
+                pos: q.pos,
+                vel: q.vel,
+                actuator_force: rec.actuator,
+                contact_force: std::array::from_fn(|j| rec.ground_friction[j] + Vec3::new(0.0, 0.0, rec.ground_normal[j])),
+            });
+        }
+    });
+    let evaluation = Evaluation { loss: loss_of(&t.terms), terms: t.terms, metrics: metrics.finish(), masses: robot.mass };
+    (evaluation, Trajectory { radius: robot.radius, masses: robot.mass, frames })
+}

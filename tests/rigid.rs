@@ -1,0 +1,373 @@
+//! The rigid model (docs/RIGID.md): its physics (RIGID 12) and its gradient (RIGID 9).
+//!
+//! Every physics test is built so that it fails when the part of the model it tests is
+//! removed (the contact test runs once without the sphere contact and checks that the legs
+//! then do pass through each other).
+
+use num_dual::Dual64;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use spheropod::math::{Vec3, Vec3f};
+use spheropod::model::constants::*;
+use spheropod::model::design::N_PARAMS;
+use spheropod::model::{Design, ENVIRONMENTS};
+use spheropod::sim::rigid::{self, cross, rollout_with, upright, RigidRobot, RigidState, RigidWorld};
+use spheropod::sim::Scenario;
+
+/// The centre design's physical values, with the stride amplitude `A` replaced.
+fn centre_theta(amplitude: f64) -> [f64; N_PARAMS] {
+    let mut t = Design::centre().theta();
+    t[7] = amplitude;
+    t
+}
+
+fn no_gravity() -> Vec3f {
+    Vec3f::new(0.0, 0.0, 0.0)
+}
+
+fn flat(g: f64) -> Vec3f {
+    Vec3f::new(0.0, 0.0, -g)
+}
+
+fn run(robot: &RigidRobot<f64>, world: &RigidWorld, q0: RigidState<f64>, substeps: usize) -> Vec<RigidState<f64>> {
+    let mut states = vec![q0];
+    rollout_with(robot, world, q0, substeps, |_, _, _, next| states.push(*next));
+    states
+}
+
+fn angular_momentum(robot: &RigidRobot<f64>, q: &RigidState<f64>) -> Vec3f {
+    let mut l = q.omega.scale(robot.inertia);
+    for j in 0..N_SPHERES {
+        l += cross(q.pos[j], q.vel[j]).scale(robot.mass[j]);
+    }
+    l
+}
+
+fn momentum(robot: &RigidRobot<f64>, q: &RigidState<f64>) -> Vec3f {
+    let mut p = Vec3::zero();
+    for j in 0..N_SPHERES {
+        p += q.vel[j].scale(robot.mass[j]);
+    }
+    p
+}
+
+/// A free-flying robot with its legs moving and its body spinning.
+fn tumbling_start(robot: &RigidRobot<f64>) -> RigidState<f64> {
+    let mut q = RigidState::initial(robot);
+    for p in q.pos.iter_mut() {
+        p.z += 2.0;
+    }
+    q.vel[1] = Vec3::new(0.4, -0.3, 0.2);
+    q.vel[3] = Vec3::new(-0.2, 0.5, -0.1);
+    q.pos[2].x += 0.05;
+    q.omega = Vec3::new(0.7, -1.1, 2.3);
+    q
+}
+
+#[test]
+fn angular_and_linear_momentum_are_conserved_in_free_flight() {
+    let robot = RigidRobot::from_theta(&centre_theta(0.135));
+    let mut world = RigidWorld::new(no_gravity(), 60.0);
+    world.ground = false;
+    let states = run(&robot, &world, tumbling_start(&robot), 4000);
+    let (l0, p0) = (angular_momentum(&robot, &states[0]), momentum(&robot, &states[0]));
+    let mut turned = 0.0f64;
+    for q in &states {
+        let l = angular_momentum(&robot, q);
+        let p = momentum(&robot, q);
+        assert!((l - l0).norm() < 1e-11 * (1.0 + l0.norm()), "angular momentum {l0:?} -> {l:?}");
+        assert!((p - p0).norm() < 1e-11 * (1.0 + p0.norm()), "momentum {p0:?} -> {p:?}");
+        turned = turned.max(1.0 - q.quat[0].abs());
+    }
+    assert!(turned > 0.1, "the body did turn ({turned})");
+    // The actuators do turn the body: its spin is not constant.
+    let w_end = states.last().unwrap().omega;
+    assert!((w_end - states[0].omega).norm() > 0.1, "{w_end:?}");
+}
+
+#[test]
+fn energy_is_conserved_without_damping() {
+    // No damping anywhere, no ground, no gravity, no stride: the springs of the actuators
+    // (targets fixed in the body frame) are the only forces, and they are conservative.
+    let robot = RigidRobot::from_theta(&centre_theta(0.0)).without_damping();
+    let mut world = RigidWorld::new(no_gravity(), 1e9);
+    world.ground = false;
+    world.kd = 0.0;
+    world.contact_damping = 0.0;
+    let q0 = tumbling_start(&robot);
+    let states = run(&robot, &world, q0, 8000);
+    let energy = |q: &RigidState<f64>| {
+        let mut e = 0.5 * robot.inertia * q.omega.dot(q.omega);
+        for j in 0..N_SPHERES {
+            e += 0.5 * robot.mass[j] * q.vel[j].dot(q.vel[j]);
+        }
+        for i in 0..N_LEGS {
+            let offset = Vec3::new(
+                robot.stance_half_length * LEG_SIGN_X[i],
+                robot.stance_half_width * LEG_SIGN_Y[i],
+                robot.radius[1 + i] - H_REF,
+            );
+            let e_i = q.pos[BODY] + rigid::rotate(&q.quat, offset) - q.pos[1 + i];
+            e += 0.5 * KP * e_i.dot(e_i);
+        }
+        e
+    };
+    let es: Vec<f64> = states.iter().map(energy).collect();
+    let mean = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
+    let (first, last) = (mean(&es[..1280]), mean(&es[es.len() - 1280..]));
+    let (lo, hi) = es.iter().fold((f64::MAX, f64::MIN), |(a, b), &e| (a.min(e), b.max(e)));
+    println!("energy {first} -> {last}, range {lo}..{hi}");
+    // Semi-implicit Euler keeps a nearby energy exactly: the energy oscillates by O(h) and does
+    // not drift.
+    assert!((last - first).abs() < 1e-3 * first, "drift {first} -> {last}");
+    assert!(hi - lo < 0.05 * first, "oscillation {lo}..{hi}");
+}
+
+#[test]
+fn a_dropped_robot_comes_to_rest_upright_on_flat_ground() {
+    let robot = RigidRobot::from_theta(&centre_theta(0.0));
+    let world = RigidWorld::new(flat(9.81), 60.0);
+    let mut q0 = RigidState::initial(&robot);
+    for p in q0.pos.iter_mut() {
+        p.z += 0.15;
+    }
+    // tilted by 0.2 rad about x and spinning a little
+    q0.quat = [(0.1f64).cos(), (0.1f64).sin(), 0.0, 0.0];
+    q0.omega = Vec3::new(0.3, -0.5, 0.2);
+    let states = run(&robot, &world, q0, 4 * 480 * 4);
+    let q = states.last().unwrap();
+    for j in 0..N_SPHERES {
+        assert!(q.vel[j].norm() < 1e-3, "sphere {j} still moves: {:?}", q.vel[j]);
+    }
+    assert!(q.omega.norm() < 1e-3, "still turning: {:?}", q.omega);
+    assert!(upright(&q.quat) > 0.999, "not upright: {:?}", q.quat);
+    assert!(q.pos[BODY].z > robot.radius[BODY], "the body stands on its legs: {}", q.pos[BODY].z);
+    for i in 0..N_LEGS {
+        assert!(q.pos[1 + i].z < robot.radius[1 + i], "leg {i} is on the ground");
+    }
+}
+
+#[test]
+fn legs_pressed_together_stop_at_contact() {
+    // The targets of the left and right legs are 4 cm apart (s_y = 0.02) but the legs are
+    // 25 cm wide: the actuators press them together; the contact must keep them apart.
+    let mut theta = centre_theta(0.0);
+    theta[6] = 0.02;
+    let robot = RigidRobot::from_theta(&theta);
+    let wide = RigidRobot::from_theta(&centre_theta(0.0));
+    let q0 = RigidState::initial(&wide);
+    let gap = |states: &[RigidState<f64>]| {
+        states[960..].iter().map(|q| (q.pos[1] - q.pos[2]).norm()).fold(f64::MAX, f64::min)
+    };
+    let mut world = RigidWorld::new(no_gravity(), 60.0);
+    world.ground = false;
+    let touching = robot.radius[1] + robot.radius[2];
+    let with = gap(&run(&robot, &world, q0, 3840));
+    assert!(with > touching - 0.01, "legs overlap by {} m", touching - with);
+    let mut ghost = world;
+    ghost.sphere_contact = false;
+    let without = gap(&run(&robot, &ghost, q0, 3840));
+    assert!(without < touching - 0.1, "without contact the legs pass through each other ({without})");
+}
+
+/// Feet held still (A = 0) on the 25° slope at gravity `g`: once settled (from 1 s on; a
+/// design whose legs start inside its body is first pushed apart), the largest tangential
+/// slide of a foot, the centre of mass's and the body centre's tangential displacement
+/// once settled (from 1 s on), and the final tilt `1 - R_zz`.
+fn creep(radii: &[f64; 5], g: f64, force_cap: f64, settle: usize) -> (f64, f64, f64, f64) {
+    let mut theta = centre_theta(0.0);
+    theta[..5].copy_from_slice(radii);
+    let robot = RigidRobot::from_theta(&theta);
+    let world = RigidWorld::new(gravity_vector(g), force_cap);
+    let states = run(&robot, &world, RigidState::initial(&robot), 4 * STEPS);
+    let (first, settled, last) = (&states[0], &states[settle], states.last().unwrap());
+    let along = |d: Vec3f| (d.x * d.x + d.y * d.y).sqrt();
+    let (mut feet, mut from_start) = (0.0f64, 0.0f64);
+    for j in 1..N_SPHERES {
+        feet = feet.max(along(last.pos[j] - settled.pos[j]));
+        from_start = from_start.max(along(last.pos[j] - first.pos[j]));
+    }
+    let com = along(last.centre_of_mass(&robot) - settled.centre_of_mass(&robot));
+    let body = along(last.pos[BODY] - settled.pos[BODY]);
+    println!("  foot slide from t = 0: {from_start:.2e} m");
+    (feet, com, body, 1.0 - upright(&last.quat))
+}
+
+#[test]
+fn the_creep_bound_holds_at_every_gravity_and_leg_mass() {
+    // Robots that stand on their legs (the force cap of SPEC's own creep test, 120 N/kg),
+    // from 2.7 kg legs to 0.39 kg legs (lighter legs cannot carry the robot at every gravity: it falls over, which is not a matter of friction): once settled (after 1 s), no foot slides 1 mm and the
+    // centre of mass moves less than 1 mm over the rest of the horizon.
+    let standing = [
+        [0.22, 0.22, 0.22, 0.22, 0.10], // 2.7 kg legs
+        [0.125, 0.125, 0.125, 0.125, 0.20],
+        [0.08, 0.15, 0.12, 0.17, 0.20], // unequal legs, none touching the body
+        [0.11, 0.11, 0.11, 0.11, 0.20], // 0.39 kg legs
+    ];
+    let mut worst = [0.0f64; 3];
+    for env in &ENVIRONMENTS {
+        for radii in &standing {
+            let (feet, com, body, tilt) = creep(radii, env.gravity, 120.0, 1920);
+            println!("{} {radii:?}: foot slide {feet:.2e} m, CoM {com:.2e} m, body {body:.2e} m, tilt {tilt:.1e}", env.name);
+            worst = [worst[0].max(feet), worst[1].max(com), worst[2].max(body)];
+            assert!(feet < 1e-3, "{} {radii:?}: a foot slid {feet} m", env.name);
+            assert!(com < 1e-3, "{} {radii:?}: the robot crept {com} m", env.name);
+            assert!(tilt < 1e-2, "{} {radii:?}: it stands upright ({tilt})", env.name);
+        }
+    }
+    // The lightest legs (2.7 g, the smallest radius) cannot carry the body at any cap of the
+    // study: the body comes down onto the slope (at Titan's gravity it lands after about 1 s
+    // and is settled by 2 s) and its own friction must hold it there. Its orientation is not
+    // held: it skids without rolling resistance and its weak legs turn it.
+    for env in &ENVIRONMENTS {
+        for cap in [30.0, 120.0] {
+            let (feet, com, body, tilt) = creep(&[0.03, 0.03, 0.03, 0.03, 0.3], env.gravity, cap, 3840);
+            println!("{} lightest legs, cap {cap}: foot slide {feet:.2e} m, CoM {com:.2e} m, body {body:.2e} m, tilt {tilt:.1e}", env.name);
+            worst[2] = worst[2].max(body);
+            assert!(body < 1e-3, "{}: the resting body crept {body} m", env.name);
+        }
+    }
+    println!("worst: foot slide {} m, CoM {} m, body {} m", worst[0], worst[1], worst[2]);
+}
+
+#[test]
+fn trot_pace_and_bound_differ_on_a_design_with_equal_legs() {
+    let scenario = Scenario::with_steps(3.71, 60.0, 500);
+    let pi = std::f64::consts::PI;
+    let loss = |phases: [f64; 3]| {
+        let mut raw = Design::centre().raw;
+        raw[8..].copy_from_slice(&phases);
+        rigid::evaluate(&Design::from_raw(raw).unwrap(), &scenario).loss
+    };
+    let (trot, pace, bound) = (loss([pi, pi, 0.0]), loss([pi, 0.0, pi]), loss([0.0, pi, pi]));
+    println!("rigid: trot {trot}, pace {pace}, bound {bound}");
+    let differ = |a: f64, b: f64| (a - b).abs() > 1e-3 * (a.abs() + b.abs());
+    assert!(differ(trot, pace) && differ(trot, bound) && differ(pace, bound));
+}
+
+#[test]
+fn stance_has_a_non_zero_gradient() {
+    let scenario = Scenario::with_steps(3.71, 60.0, 250);
+    let (_, g) = rigid::loss_and_gradient(&Design::centre(), &scenario);
+    println!("dL/ds_x = {}, dL/ds_y = {}", g.theta[5], g.theta[6]);
+    assert!(g.theta[5].abs() > 1e-3 && g.theta[6].abs() > 1e-3, "{:?}", g.theta);
+    // SPEC's point-mass model, for contrast: the stance does not enter its loss.
+    let (_, spec) = spheropod::sim::loss_and_gradient(&Design::centre(), &scenario);
+    assert!(spec.theta[5].abs() < 1e-10 && spec.theta[6].abs() < 1e-10, "{:?}", spec.theta);
+}
+
+fn random_design(rng: &mut ChaCha8Rng) -> Design {
+    let mut raw = [0.0; N_PARAMS];
+    for u in raw.iter_mut().take(8) {
+        *u = rng.random_range(-1.5..1.5);
+    }
+    for u in raw.iter_mut().skip(8) {
+        *u = rng.random_range(0.0..std::f64::consts::TAU);
+    }
+    Design::from_raw(raw).unwrap()
+}
+
+/// dL/du by dual numbers over the same generic forward code.
+fn dual_gradient(design: &Design, scenario: &Scenario) -> [f64; N_PARAMS] {
+    std::array::from_fn(|k| {
+        let raw: [Dual64; N_PARAMS] =
+            std::array::from_fn(|j| Dual64::new(design.raw[j], if j == k { 1.0 } else { 0.0 }));
+        rigid::loss_of_raw(&raw, scenario).eps
+    })
+}
+
+#[test]
+fn the_reverse_pass_equals_dual_numbers_over_the_same_forward_code() {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let mut cases = vec![(Design::centre(), Scenario::with_steps(9.81, 60.0, 300))];
+    for k in 0..5 {
+        let g = [1.35, 3.71, 9.81, 6.5, 1.62][k];
+        let cap = [30.0, 60.0, 120.0, 30.0, 120.0][k];
+        cases.push((random_design(&mut rng), Scenario::with_steps(g, cap, 200 + 50 * k)));
+    }
+    for (design, scenario) in &cases {
+        let (terms, g) = rigid::loss_and_gradient(design, scenario);
+        let loss = rigid::loss_of_raw(&design.raw, scenario);
+        assert_eq!(loss.to_bits(), spheropod::sim::rigid::loss_of(&terms).to_bits(), "same loss");
+        let dual = dual_gradient(design, scenario);
+        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for j in 0..N_PARAMS {
+            assert!(g.raw[j].is_finite());
+            let err = (g.raw[j] - dual[j]).abs();
+            assert!(err <= 1e-9 * scale.max(1.0), "param {j}: reverse {} vs dual {} (scale {scale})", g.raw[j], dual[j]);
+        }
+    }
+}
+
+#[test]
+fn the_gradient_matches_central_differences_on_a_smooth_case() {
+    // Short horizon from SPEC's initial state: the contacts are smooth (continuous forces), no
+    // cap binds; the gradient must match central differences of the loss.
+    let scenario = Scenario::with_steps(3.71, 120.0, 60);
+    let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
+    let (_, g) = rigid::loss_and_gradient(&design, &scenario);
+    for j in 0..N_PARAMS {
+        let e = 1e-6;
+        let (mut a, mut b) = (design.raw, design.raw);
+        a[j] += e;
+        b[j] -= e;
+        let la = rigid::evaluate(&Design::from_raw(a).unwrap(), &scenario).loss;
+        let lb = rigid::evaluate(&Design::from_raw(b).unwrap(), &scenario).loss;
+        let fd = (la - lb) / (2.0 * e);
+        assert!((fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()), "param {j}: fd {fd} vs reverse {}", g.raw[j]);
+    }
+}
+
+#[test]
+fn the_gradient_is_never_nan_at_rest_at_identity_and_with_zero_length_normals() {
+    // s_y = 0: the left and right legs start at the same point (a zero-length contact normal);
+    // the body starts at rest with q = (1, 0, 0, 0) (the quaternion step's series branch).
+    let mut theta = Design::centre().theta();
+    theta[7] = 0.0;
+    theta[6] = 0.0;
+    let robot = RigidRobot::from_theta(&theta);
+    let world = RigidWorld::new(gravity_vector(9.81), 60.0);
+    let q0 = RigidState::initial(&robot);
+    assert_eq!((q0.pos[1] - q0.pos[2]).norm(), 0.0);
+    let states = run(&robot, &world, q0, 400);
+    let g = rigid::gradient::reverse(&theta, &world, &states);
+    assert!(g.iter().all(|x| x.is_finite()), "{g:?}");
+    // the same with dual numbers
+    for k in 0..N_PARAMS {
+        let th: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(theta[j], if j == k { 1.0 } else { 0.0 }));
+        let l = rigid::loss_of_theta(&th, &Scenario::with_steps(9.81, 60.0, 100));
+        assert!(l.re.is_finite() && l.eps.is_finite(), "{k}: {l:?}");
+    }
+    // and a body exactly at rest at identity through the quaternion step alone
+    let q = rigid::exp_step(&[Dual64::new(1.0, 0.0), Dual64::new(0.0, 1.0), Dual64::new(0.0, 0.0), Dual64::new(0.0, 0.0)], Vec3::new(Dual64::new(0.0, 1.0), Dual64::new(0.0, 1.0), Dual64::new(0.0, 0.0)));
+    assert!(q.iter().all(|x| x.re.is_finite() && x.eps.is_finite()), "{q:?}");
+}
+
+#[test]
+fn the_quaternion_stays_unit_and_the_series_matches_the_closed_form() {
+    let w = Vec3f::new(3.0, -2.0, 1.0);
+    let q0 = [1.0f64, 0.0, 0.0, 0.0];
+    let q = rigid::exp_step(&q0, w);
+    let angle = w.norm() * H;
+    assert!((q[0] - (angle / 2.0).cos()).abs() < 1e-15);
+    assert!((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-15);
+    // on both sides of the switch to the series
+    let y_switch = rigid::EXP_SERIES_BELOW;
+    let speed = y_switch.sqrt() / (0.5 * H);
+    let a = rigid::exp_step(&q0, Vec3f::new(speed * (1.0 - 1e-9), 0.0, 0.0));
+    let b = rigid::exp_step(&q0, Vec3f::new(speed * (1.0 + 1e-9), 0.0, 0.0));
+    assert!((a[1] - b[1]).abs() < 1e-11 && (a[0] - b[0]).abs() < 1e-11, "{a:?} {b:?}");
+}
+
+#[test]
+fn solve3_inverts_a_matrix() {
+    let m = [[2.0, 0.3, -0.1], [0.2, 1.5, 0.4], [-0.3, 0.1, 3.0]];
+    let x = Vec3f::new(0.7, -1.2, 0.4);
+    let b = Vec3f::new(
+        m[0][0] * x.x + m[0][1] * x.y + m[0][2] * x.z,
+        m[1][0] * x.x + m[1][1] * x.y + m[1][2] * x.z,
+        m[2][0] * x.x + m[2][1] * x.y + m[2][2] * x.z,
+    );
+    let y = rigid::solve3(&m, b);
+    assert!((y - x).norm() < 1e-14, "{y:?}");
+}

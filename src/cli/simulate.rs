@@ -7,7 +7,7 @@ use serde_json::json;
 use spheropod::model::design_file::load_designs;
 use spheropod::model::{Design, PARAM_NAMES};
 use spheropod::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
-use spheropod::sim::{lane_width, Engine, Evaluation, Gradient, Scenario};
+use spheropod::sim::{lane_width, Engine, Evaluation, Gradient, Model, Scenario};
 use std::path::{Path, PathBuf};
 
 /// Where and how to simulate.
@@ -37,6 +37,11 @@ pub struct ScenarioArgs {
     /// time); both give the same numbers bit for bit.
     #[arg(long, value_name = "ENGINE", default_value = "lanes")]
     pub engine: Engine,
+    /// The model: spec (SPEC's point masses, the default) or rigid (docs/RIGID.md: rotating
+    /// body, sphere–sphere contact, friction that holds). The rigid model has no lanes: it
+    /// always runs one design at a time in the scalar engine, whatever --engine says.
+    #[arg(long, value_name = "MODEL", default_value = "spec")]
+    pub model: Model,
 }
 
 /// Arguments of `spheropod simulate`.
@@ -62,7 +67,8 @@ pub struct GradArgs {
 
 fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
     let designs = load_designs(&args.design)?;
-    let scenario = Scenario::with_steps(args.gravity, args.force_cap, args.steps).with_friction_time(args.friction_time);
+    let scenario =
+        Scenario::with_steps(args.gravity, args.force_cap, args.steps).with_friction_time(args.friction_time).with_model(args.model);
     scenario.validate()?;
     Ok((designs, scenario))
 }
@@ -95,6 +101,9 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
         "terms": e.terms,
         "metrics": e.metrics,
     });
+    if scenario.model != Model::Spec {
+        v["model"] = json!(scenario.model.name());
+    }
     if let Some(g) = g {
         v["grad_raw"] = json!(g.raw);
         v["grad_theta"] = json!(g.theta);
@@ -104,7 +113,7 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
 
 fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
     println!(
-        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}",
+        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}",
         scenario.gravity,
         scenario.force_cap,
         scenario.steps,
@@ -113,7 +122,8 @@ fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient
             String::new()
         } else {
             format!(", friction time {} s (not SPEC's)", scenario.friction_time)
-        }
+        },
+        if scenario.model == Model::Spec { String::new() } else { format!(", model {} (docs/RIGID.md; not SPEC's)", scenario.model) }
     );
     println!(
         "{:>6} {:>12} {:>9} {:>8} {:>10} {:>9} {:>9} {:>8} {:>8} {:>9}",

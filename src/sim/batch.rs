@@ -9,7 +9,7 @@
 use crate::model::Design;
 use crate::sim::lanes::{run_cases, LaneOutput, Want};
 use crate::sim::trajectory::{record, Trajectory};
-use crate::sim::{evaluate, evaluate_with_gradient, loss_and_gradient, Evaluation, Gradient, LossTerms, Scenario};
+use crate::sim::{evaluate, evaluate_with_gradient, loss_and_gradient, rigid, Evaluation, Gradient, LossTerms, Model, Scenario};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -76,8 +76,18 @@ fn through_lanes(cases: &[Case], want: Want) -> Vec<LaneOutput> {
     out
 }
 
+/// Whether any case runs the rigid model: then the whole batch is evaluated one case at a
+/// time in the scalar engine (the rigid model has no lanes; SPEC cases give the same bits
+/// either way). See docs/RIGID.md §10.
+fn any_rigid(cases: &[Case]) -> bool {
+    cases.iter().any(|c| c.1.model == Model::Rigid)
+}
+
 /// Loss, terms and metrics of every case.
 pub fn evaluate_batch(engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
+    if any_rigid(cases) {
+        return cases.iter().map(|(d, s)| if s.model == Model::Rigid { rigid::evaluate(d, s) } else { evaluate(d, s) }).collect();
+    }
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| evaluate(d, s)).collect(),
         Engine::Lanes => {
@@ -88,6 +98,12 @@ pub fn evaluate_batch(engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
 
 /// The loss terms of every case, no metrics: the cheapest forward pass.
 pub fn loss_batch(engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
+    if any_rigid(cases) {
+        return cases
+            .iter()
+            .map(|(d, s)| if s.model == Model::Rigid { rigid::loss_terms(d, s) } else { crate::sim::rollout::loss_terms(&d.raw, s) })
+            .collect();
+    }
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| crate::sim::rollout::loss_terms(&d.raw, s)).collect(),
         Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: false, frames: None }).iter().map(|o| o.terms).collect(),
@@ -96,6 +112,12 @@ pub fn loss_batch(engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
 
 /// The loss terms and the exact gradient of every case (what an optimiser iteration needs).
 pub fn loss_and_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
+    if any_rigid(cases) {
+        return cases
+            .iter()
+            .map(|(d, s)| if s.model == Model::Rigid { rigid::loss_and_gradient(d, s) } else { loss_and_gradient(d, s) })
+            .collect();
+    }
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| loss_and_gradient(d, s)).collect(),
         Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: true, frames: None })
@@ -107,6 +129,12 @@ pub fn loss_and_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(LossTerms
 
 /// Loss, terms, metrics and the exact gradient of every case.
 pub fn evaluate_with_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
+    if any_rigid(cases) {
+        return cases
+            .iter()
+            .map(|(d, s)| if s.model == Model::Rigid { rigid::evaluate_with_gradient(d, s) } else { evaluate_with_gradient(d, s) })
+            .collect();
+    }
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| evaluate_with_gradient(d, s)).collect(),
         Engine::Lanes => through_lanes(cases, Want { metrics: true, gradient: true, frames: None })
@@ -119,6 +147,9 @@ pub fn evaluate_with_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(Eval
 /// Every case evaluated, with its trajectory recorded every `stride` substeps
 /// ([`crate::sim::trajectory::record`]).
 pub fn record_batch(engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
+    if any_rigid(cases) {
+        return cases.iter().map(|(d, s)| if s.model == Model::Rigid { rigid::record(d, s, stride) } else { record(d, s, stride) }).collect();
+    }
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| record(d, s, stride)).collect(),
         Engine::Lanes => through_lanes(cases, Want { metrics: true, gradient: false, frames: Some(stride.max(1)) })

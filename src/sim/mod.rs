@@ -43,6 +43,53 @@ pub struct Scenario {
     /// changed; see [`Scenario::with_friction_time`].
     #[serde(default = "spec_friction_time")]
     pub friction_time: f64,
+    /// Which model simulates: SPEC's point-mass model (the default, absent from the JSON) or
+    /// the rigid model of docs/RIGID.md.
+    #[serde(default, skip_serializing_if = "Model::is_spec")]
+    pub model: Model,
+}
+
+/// Which simulator a [`Scenario`] runs: SPEC's point-mass model or the rigid model
+/// ([`rigid`], docs/RIGID.md). SPEC's is the default everywhere.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Model {
+    /// SPEC's five point masses (docs/MODEL.md).
+    #[default]
+    Spec,
+    /// The rigid model (docs/RIGID.md): rotating body, sphere–sphere contact, friction that holds.
+    Rigid,
+}
+
+impl Model {
+    /// Whether this is SPEC's model (for `skip_serializing_if`).
+    pub fn is_spec(&self) -> bool {
+        *self == Model::Spec
+    }
+    /// The model's name on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Spec => "spec",
+            Model::Rigid => "rigid",
+        }
+    }
+}
+
+impl std::fmt::Display for Model {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Model {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "spec" => Ok(Model::Spec),
+            "rigid" => Ok(Model::Rigid),
+            _ => Err(format!("unknown model {s:?} (expected spec or rigid)")),
+        }
+    }
 }
 
 /// SPEC's friction regularisation time (the serde default of every `friction_time`).
@@ -76,7 +123,11 @@ impl Scenario {
     }
     /// A scenario of `steps` control steps, with SPEC's friction.
     pub fn with_steps(gravity: f64, force_cap: f64, steps: usize) -> Self {
-        Self { gravity, force_cap, steps, friction_time: spec_friction_time() }
+        Self { gravity, force_cap, steps, friction_time: spec_friction_time(), model: Model::Spec }
+    }
+    /// The same scenario under another model.
+    pub fn with_model(self, model: Model) -> Self {
+        Self { model, ..self }
     }
     /// The same scenario with another friction regularisation time.
     ///

@@ -371,3 +371,100 @@ fn solve3_inverts_a_matrix() {
     let y = rigid::solve3(&m, b);
     assert!((y - x).norm() < 1e-14, "{y:?}");
 }
+
+// --- Plumbing: the model choice in scenarios, batches, the study configuration, the CLI ---
+
+use spheropod::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, loss_and_gradient_batch};
+use spheropod::sim::{Engine, Model};
+
+#[test]
+fn spec_is_the_default_model_and_stays_out_of_the_json() {
+    let spec = Scenario::with_steps(9.81, 60.0, 100);
+    assert_eq!(spec.model, Model::Spec);
+    let text = serde_json::to_string(&spec).unwrap();
+    assert!(!text.contains("model"), "{text}");
+    let old: Scenario = serde_json::from_str(r#"{"gravity":9.81,"force_cap":60.0,"steps":100,"friction_time":0.002}"#).unwrap();
+    assert_eq!(old, spec);
+    let rigid = spec.with_model(Model::Rigid);
+    let text = serde_json::to_string(&rigid).unwrap();
+    assert!(text.contains(r#""model":"rigid""#), "{text}");
+    assert_eq!(serde_json::from_str::<Scenario>(&text).unwrap(), rigid);
+    assert_eq!("rigid".parse::<Model>().unwrap(), Model::Rigid);
+    assert!("Rigid".parse::<Model>().is_err());
+}
+
+#[test]
+fn every_engine_runs_rigid_cases_through_the_rigid_model() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let cases: Vec<_> = (0..3)
+        .map(|k| {
+            let s = Scenario::with_steps(3.71, 60.0, 80);
+            (random_design(&mut rng), if k == 1 { s } else { s.with_model(Model::Rigid) })
+        })
+        .collect();
+    for engine in [Engine::Scalar, Engine::Lanes] {
+        let e = evaluate_batch(engine, &cases);
+        let g = evaluate_with_gradient_batch(engine, &cases);
+        let lg = loss_and_gradient_batch(engine, &cases);
+        for (k, (d, s)) in cases.iter().enumerate() {
+            let (want, want_g) = if s.model == Model::Rigid {
+                rigid::evaluate_with_gradient(d, s)
+            } else {
+                spheropod::sim::evaluate_with_gradient(d, s)
+            };
+            assert_eq!(e[k].loss.to_bits(), want.loss.to_bits(), "{engine} case {k}");
+            assert_eq!(g[k].0.loss.to_bits(), want.loss.to_bits());
+            assert_eq!(g[k].1.raw, want_g.raw);
+            assert_eq!(lg[k].1.raw, want_g.raw);
+        }
+    }
+    // the rigid and SPEC losses of one design differ
+    let (d, s) = cases[0];
+    assert_ne!(rigid::evaluate(&d, &s).loss, spheropod::sim::evaluate(&d, &s).loss);
+}
+
+#[test]
+fn a_study_configuration_records_the_model_and_old_ones_read_as_spec() {
+    use spheropod::optimize::trial::TrialSpec;
+    use spheropod::study::{Overrides, StudyConfig};
+    let spec = StudyConfig::resolve(None, &Overrides::default()).unwrap();
+    assert_eq!(spec.model, Model::Spec);
+    assert!(!spec.to_toml().contains("model"), "SPEC's model stays out of the text");
+    let c = StudyConfig::resolve(Some("model = \"rigid\""), &Overrides::default()).unwrap();
+    assert_eq!(c.model, Model::Rigid);
+    assert!(c.to_toml().contains("model = \"rigid\""));
+    assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
+    assert_eq!(spec.first_difference(&c).unwrap().0, "model");
+    let o = Overrides { model: Some(Model::Rigid), ..Overrides::default() };
+    assert_eq!(StudyConfig::resolve(None, &o).unwrap().model, Model::Rigid);
+    assert!(StudyConfig::resolve(Some("model = \"point\""), &Overrides::default()).is_err());
+    let trial = TrialSpec { environment: "Mars".into(), gravity: 3.71, force_cap: 60.0, seed: 0 };
+    assert_eq!(trial.scenario(&c.trial_settings()).model, Model::Rigid);
+    assert_eq!(trial.scenario(&spec.trial_settings()).model, Model::Spec);
+}
+
+#[test]
+fn simulate_and_grad_take_model_rigid() {
+    use std::process::Command;
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("d.json");
+    std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#).unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["grad", "--design", file.to_str().unwrap(), "--gravity", "mars", "--force-cap", "60", "--steps", "60", "--json"];
+        args.extend_from_slice(extra);
+        let out = Command::new(env!("CARGO_BIN_EXE_spheropod")).args(&args).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let scenario = Scenario::with_steps(3.71, 60.0, 60);
+    let (want, grad) = rigid::evaluate_with_gradient(&Design::centre(), &scenario);
+    for extra in [&["--model", "rigid"][..], &["--model", "rigid", "--engine", "scalar"][..]] {
+        let v = run(extra);
+        assert_eq!(v["model"], "rigid");
+        assert_eq!(v["loss"].as_f64().unwrap().to_bits(), want.loss.to_bits());
+        assert_eq!(v["grad_raw"][5].as_f64().unwrap().to_bits(), grad.raw[5].to_bits());
+    }
+    let spec = run(&[]);
+    assert!(spec.get("model").is_none(), "SPEC's output has no model key");
+    assert_eq!(spec["loss"].as_f64().unwrap().to_bits(), spheropod::sim::evaluate(&Design::centre(), &scenario).loss.to_bits());
+}

@@ -120,6 +120,13 @@ pub fn report(args: ReportArgs) -> CliResult {
     if let Some(shard) = info.shard {
         provenance.push(("shard".to_string(), format!("this store holds shard {shard} of the study")));
     }
+    if config.model != spheropod::sim::Model::Spec {
+        return Err(Failure(format!(
+            "{}: this study ran the {} model; the report re-simulates best runs with SPEC's model only and does not yet support it (docs/RIGID.md §13)",
+            args.db.display(),
+            config.model
+        )));
+    }
     let input = ReportInput {
         records,
         criteria: config.survivor,
@@ -165,6 +172,13 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let (env, cap, seed) = parse_trial(trial)?;
             let (store, records) = open(db)?;
             let friction_time = store.config().friction_time;
+            if store.config().model != spheropod::sim::Model::Spec {
+                return Err(Failure(format!(
+                    "{}: this study ran the {} model; animate re-simulates with SPEC's model only and does not yet support it (docs/RIGID.md §13)",
+                    db.display(),
+                    store.config().model
+                )));
+            }
             let r = records
                 .iter()
                 .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)

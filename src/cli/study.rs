@@ -90,6 +90,9 @@ pub struct OptimizeArgs {
     /// mass); 0.000520833 (= h) is the smallest value without overshoot.
     #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
     pub friction_time: f64,
+    /// The model: spec (the default) or rigid (docs/RIGID.md; scalar engine only).
+    #[arg(long, value_name = "MODEL", default_value = "spec")]
+    pub model: spheropod::sim::Model,
     /// Write the run as JSON to this file (otherwise the JSON goes to stdout).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -146,6 +149,10 @@ pub struct StudyArgs {
     /// mass); 0.000520833 (= h) is the smallest value without overshoot.
     #[arg(long, value_name = "TAU", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
     pub friction_time: Option<f64>,
+    /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md; scalar engine only),
+    /// recorded in the store's configuration as `model`.
+    #[arg(long, value_name = "MODEL")]
+    pub model: Option<spheropod::sim::Model>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "J", value_parser = parse_jobs)]
     pub jobs: Option<usize>,
@@ -180,7 +187,7 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
         TrialStatus::Done => verdict.reasons,
         TrialStatus::Failed(why) => vec![format!("trial failed: {why}")],
     };
-    json!({
+    let mut v = json!({
         "environment": record.environment,
         "gravity": record.gravity,
         "force_cap": record.force_cap,
@@ -215,7 +222,11 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
         "survivor_reasons": reasons,
         "skipped_updates": record.skipped_updates,
         "seconds": record.seconds,
-    })
+    });
+    if settings.model != spheropod::sim::Model::Spec {
+        v["model"] = json!(settings.model.name());
+    }
+    v
 }
 
 /// `spheropod optimize`: one trial of SPEC 9 with a progress bar over iterations.
@@ -229,6 +240,7 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
         friction_time: args.friction_time,
         budget: args.budget,
         final_design: args.final_design,
+        model: args.model,
         ..TrialSettings::spec(args.optimizer)
     };
     if args.study_seed > i64::MAX as u64 {
@@ -345,6 +357,7 @@ pub fn study(args: StudyArgs) -> CliResult {
         grad_clip: args.grad_clip,
         study_seed: args.study_seed,
         friction_time: args.friction_time,
+        model: args.model,
     };
     let config = StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
         Some(p) => Failure(format!("{}: {e}", p.display())),

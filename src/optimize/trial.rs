@@ -72,6 +72,9 @@ pub struct TrialSettings {
     pub final_design: FinalDesign,
     /// The constants of multi-start Adam.
     pub multistart: MultiStartParams,
+    /// The model every trial simulates: SPEC's (the default) or the rigid model (docs/RIGID.md).
+    #[serde(default, skip_serializing_if = "crate::sim::Model::is_spec")]
+    pub model: crate::sim::Model,
 }
 
 impl TrialSettings {
@@ -92,6 +95,7 @@ impl TrialSettings {
             gradient_cost: Cost::GRADIENT,
             final_design: FinalDesign::Last,
             multistart: MultiStartParams::default(),
+            model: crate::sim::Model::Spec,
         }
     }
     /// The exploration schedule (over the descent's iterations).
@@ -151,7 +155,7 @@ impl TrialSettings {
 impl TrialSpec {
     /// The trial's scenario under `settings`.
     pub fn scenario(&self, settings: &TrialSettings) -> Scenario {
-        Scenario::with_steps(self.gravity, self.force_cap, settings.steps).with_friction_time(settings.friction_time)
+        Scenario::with_steps(self.gravity, self.force_cap, settings.steps).with_friction_time(settings.friction_time).with_model(settings.model)
     }
     /// The trial's own generator (SPEC 9), from (study seed, environment, force cap, seed) alone.
     pub fn rng(&self, settings: &TrialSettings) -> ChaCha8Rng {

@@ -76,6 +76,10 @@ pub struct StudyConfig {
         skip_serializing_if = "crate::sim::is_spec_friction_time"
     )]
     pub friction_time: f64,
+    /// The model: SPEC's point-mass model (the default, and then absent from the text) or the
+    /// rigid model of docs/RIGID.md (`model = "rigid"`), recorded with the study.
+    #[serde(default, skip_serializing_if = "crate::sim::Model::is_spec")]
+    pub model: crate::sim::Model,
 }
 
 fn default_gradient_cost() -> f64 {
@@ -105,6 +109,7 @@ impl Default for StudyConfig {
                 .map(|e| EnvironmentConfig { name: e.name.to_string(), gravity: e.gravity, seeds: e.seeds })
                 .collect(),
             friction_time: crate::sim::spec_friction_time(),
+            model: crate::sim::Model::Spec,
         }
     }
 }
@@ -138,6 +143,7 @@ struct ConfigFile {
     survivor: Option<SurvivorFile>,
     environments: Option<Vec<EnvironmentConfig>>,
     friction_time: Option<f64>,
+    model: Option<crate::sim::Model>,
 }
 
 /// Command-line overrides of a configuration (each `None` leaves the value as it is).
@@ -165,6 +171,8 @@ pub struct Overrides {
     pub study_seed: Option<u64>,
     /// `--friction-time`.
     pub friction_time: Option<f64>,
+    /// `--model`.
+    pub model: Option<crate::sim::Model>,
 }
 
 /// The canonical name of an environment given by gravity: SPEC's name if `g` is one of SPEC 10's,
@@ -235,9 +243,15 @@ impl StudyConfig {
             if let Some(v) = f.friction_time {
                 c.friction_time = v;
             }
+            if let Some(v) = f.model {
+                c.model = v;
+            }
         }
         if let Some(v) = overrides.friction_time {
             c.friction_time = v;
+        }
+        if let Some(v) = overrides.model {
+            c.model = v;
         }
         if let Some(v) = overrides.study_seed {
             c.study_seed = v;
@@ -466,6 +480,7 @@ impl StudyConfig {
             study_seed: self.study_seed,
             survivor: self.survivor,
             friction_time: self.friction_time,
+            model: self.model,
             budget: self.budget,
             gradient_cost: self.gradient_cost,
             final_design: self.final_design,

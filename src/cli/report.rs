@@ -124,6 +124,13 @@ pub fn report(args: ReportArgs) -> CliResult {
     if let Some(shard) = info.shard {
         provenance.push(("shard".to_string(), format!("this store holds shard {shard} of the study")));
     }
+    if config.model != spheropod::sim::Model::Spec {
+        return Err(Failure(format!(
+            "{}: this study ran the {} model; the report re-simulates best runs with SPEC's model only and does not yet support it (docs/RIGID.md §13)",
+            args.db.display(),
+            config.model
+        )));
+    }
     let baseline = match &args.baseline {
         None => None,
         Some(path) => {
@@ -131,9 +138,16 @@ pub fn report(args: ReportArgs) -> CliResult {
             if base_records.is_empty() {
                 return Err(Failure(format!("{}: the baseline store holds no trials yet; nothing to compare with", path.display())));
             }
-            provenance.push(("baseline".to_string(), format!("{} ({})", path.display(), base_store.config().optimizer)));
+            // Only the stored records are compared, so a baseline of any model will do.
+            let c = base_store.config();
+            let label = if c.model == spheropod::sim::Model::Spec {
+                c.optimizer.to_string()
+            } else {
+                format!("{}, {} model", c.optimizer, c.model)
+            };
+            provenance.push(("baseline".to_string(), format!("{} ({label})", path.display())));
             Some(spheropod::report::baseline::Baseline {
-                label: base_store.config().optimizer.to_string(),
+                label,
                 records: base_records,
                 criteria: base_store.config().survivor,
             })
@@ -185,6 +199,13 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let (env, cap, seed) = parse_trial(trial)?;
             let (store, records) = open(db)?;
             let friction_time = store.config().friction_time;
+            if store.config().model != spheropod::sim::Model::Spec {
+                return Err(Failure(format!(
+                    "{}: this study ran the {} model; animate re-simulates with SPEC's model only and does not yet support it (docs/RIGID.md §13)",
+                    db.display(),
+                    store.config().model
+                )));
+            }
             let r = records
                 .iter()
                 .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)

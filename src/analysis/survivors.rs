@@ -12,7 +12,7 @@ use serde::Serialize;
 /// Whether a record survives under `criteria`: it finished (a failed trial never survives)
 /// and its final trajectory passes every criterion of SPEC 10.
 pub fn is_survivor(record: &TrialRecord, criteria: &SurvivorCriteria) -> bool {
-    record.status == TrialStatus::Done && criteria.judge(record.d_x(), &record.metrics).survivor
+    record.survives(criteria)
 }
 
 /// Survival in one environment at one force cap.

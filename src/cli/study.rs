@@ -175,11 +175,7 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
         TrialStatus::Done => ("done", None),
         TrialStatus::Failed(why) => ("failed", Some(why.clone())),
     };
-    let verdict = settings.survivor.judge(record.terms.d_x, &record.metrics);
-    let reasons = match &record.status {
-        TrialStatus::Done => verdict.reasons,
-        TrialStatus::Failed(why) => vec![format!("trial failed: {why}")],
-    };
+    let reasons = record.verdict(&settings.survivor).reasons;
     json!({
         "environment": record.environment,
         "gravity": record.gravity,

@@ -12,6 +12,7 @@
 //! - [`noise`]: the linearly decaying exploration noise `sigma_k`.
 //! - [`seed`]: the stable hash from a trial's identity to its generator.
 //! - [`trial`]: [`run_trial`], with an observer hook for progress and cancellation.
+//! - [`record`]: a trial's outcome ([`TrialRecord`]), which the study stores.
 
 pub mod cmaes;
 pub mod descent;
@@ -22,6 +23,7 @@ pub mod noise;
 pub mod optimizer;
 pub mod problem;
 pub mod random;
+pub mod record;
 pub mod seed;
 pub mod trial;
 
@@ -29,4 +31,5 @@ pub use noise::NoiseSchedule;
 pub use method::{drive, Ask, Method, Outcome, Step, Tell};
 pub use optimizer::{clip_norm, Adam, FinalDesign, Optimizer, OptimizerKind, Sgd};
 pub use problem::{Calls, Cost, FnProblem, Point, Problem, SimProblem};
+pub use record::{TrialRecord, TrialStatus};
 pub use trial::{run_trial, Cancelled, Iteration, TrialObserver, TrialSettings, TrialSpec, Unobserved};

@@ -19,7 +19,7 @@ use crate::optimize::problem::{Calls, Cost, Point, Problem, SimProblem};
 use crate::optimize::random::RandomSearch;
 use crate::optimize::seed::TrialSeed;
 use crate::sim::{evaluate, Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
-use crate::study::record::{TrialRecord, TrialStatus};
+use crate::optimize::record::{verdict, TrialRecord, TrialStatus};
 use rand::distr::{Distribution, Uniform};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -225,15 +225,29 @@ pub fn initial_raw(rng: &mut ChaCha8Rng) -> [f64; N_PARAMS] {
     u
 }
 
-/// Metrics with every entry NaN, for a trial that never reached its final evaluation.
-fn nan_metrics() -> Metrics {
-    Metrics {
-        body_contact_frac: f64::NAN,
-        body_pen_max: f64::NAN,
-        leg_overlap_max: f64::NAN,
-        flight_frac: f64::NAN,
-        leg_contact_frac: [f64::NAN; 4],
-        leg_normal_force_mean: [f64::NAN; 4],
+/// The final design's evaluation, or NaN everywhere for a trial that never reached it.
+struct Final {
+    masses: [f64; N_SPHERES],
+    loss: f64,
+    terms: LossTerms<f64>,
+    metrics: Metrics,
+}
+
+impl Final {
+    fn missing() -> Self {
+        Final {
+            masses: [f64::NAN; N_SPHERES],
+            loss: f64::NAN,
+            terms: LossTerms { d_x: f64::NAN, z_bar: f64::NAN, e_b2: f64::NAN, vz2: f64::NAN, energy: f64::NAN },
+            metrics: Metrics {
+                body_contact_frac: f64::NAN,
+                body_pen_max: f64::NAN,
+                leg_overlap_max: f64::NAN,
+                flight_frac: f64::NAN,
+                leg_contact_frac: [f64::NAN; 4],
+                leg_normal_force_mean: [f64::NAN; 4],
+            },
+        }
     }
 }
 
@@ -246,7 +260,9 @@ struct Progress {
 }
 
 impl Progress {
-    fn record(&self, spec: &TrialSpec, settings: &TrialSettings, status: TrialStatus, seconds: f64) -> TrialRecord {
+    /// The trial's record, built once from its progress, how it ended and its final evaluation.
+    fn record(&self, spec: &TrialSpec, settings: &TrialSettings, status: TrialStatus, last: Final, seconds: f64) -> TrialRecord {
+        let survivor = verdict(&status, &settings.survivor, last.terms.d_x, &last.metrics).survivor;
         TrialRecord {
             environment: spec.environment.clone(),
             gravity: spec.gravity,
@@ -259,11 +275,11 @@ impl Progress {
             initial_raw: self.initial,
             design_raw: self.raw,
             design_theta: theta_of(&self.raw),
-            masses: [f64::NAN; N_SPHERES],
-            final_loss: f64::NAN,
-            terms: LossTerms { d_x: f64::NAN, z_bar: f64::NAN, e_b2: f64::NAN, vz2: f64::NAN, energy: f64::NAN },
-            metrics: nan_metrics(),
-            survivor: false,
+            masses: last.masses,
+            final_loss: last.loss,
+            terms: last.terms,
+            metrics: last.metrics,
+            survivor,
             loss_curve: self.outcome.losses.clone(),
             first_grad_raw: self.outcome.first_gradient.map_or([f64::NAN; N_PARAMS], |g| g.raw),
             first_grad_theta: self.outcome.first_gradient.map_or([f64::NAN; N_PARAMS], |g| g.theta),
@@ -282,7 +298,7 @@ impl Progress {
 /// A record for a trial that failed before it could be run at all (its reason stored).
 pub fn failed_record(spec: &TrialSpec, settings: &TrialSettings, reason: String) -> TrialRecord {
     let p = Progress { initial: [f64::NAN; N_PARAMS], raw: [f64::NAN; N_PARAMS], outcome: Outcome::default(), cpu_started: thread_cpu_seconds() };
-    p.record(spec, settings, TrialStatus::Failed(reason), 0.0)
+    p.record(spec, settings, TrialStatus::Failed(reason), Final::missing(), 0.0)
 }
 
 /// The text of a panic's payload.
@@ -357,7 +373,7 @@ pub fn run_trial_on(
         Err(payload) => {
             let reason = format!("panicked: {}", panic_message(payload.as_ref()).replace('\n', " "));
             progress.raw = progress.outcome.last.unwrap_or(progress.raw);
-            Ok(progress.record(spec, settings, TrialStatus::Failed(reason), seconds))
+            Ok(progress.record(spec, settings, TrialStatus::Failed(reason), Final::missing(), seconds))
         }
     }
 }
@@ -372,7 +388,7 @@ fn optimise(
 ) -> Result<TrialRecord, Cancelled> {
     let scenario = spec.scenario(settings);
     if let Err(e) = scenario.validate() {
-        return Ok(p.record(spec, settings, TrialStatus::Failed(e), 0.0));
+        return Ok(p.record(spec, settings, TrialStatus::Failed(e), Final::missing(), 0.0));
     }
     let mut method = settings.method(p.initial, rng);
     let mut watch = |s: &Step<'_>| {
@@ -398,7 +414,7 @@ fn optimise(
     debug_assert_eq!(problem.calls(), p.outcome.calls, "every evaluation went through the problem and was counted");
     let design = match Design::from_raw(p.raw) {
         Ok(d) => d,
-        Err(e) => return Ok(p.record(spec, settings, TrialStatus::Failed(format!("final design is invalid: {e}")), 0.0)),
+        Err(e) => return Ok(p.record(spec, settings, TrialStatus::Failed(format!("final design is invalid: {e}")), Final::missing(), 0.0)),
     };
     let evaluation = evaluate(&design, &scenario);
     let status = if evaluation.loss.is_finite() {
@@ -406,13 +422,8 @@ fn optimise(
     } else {
         TrialStatus::Failed(format!("final loss is not finite ({})", evaluation.loss))
     };
-    let mut record = p.record(spec, settings, status.clone(), 0.0);
-    record.masses = evaluation.masses;
-    record.final_loss = evaluation.loss;
-    record.terms = evaluation.terms;
-    record.metrics = evaluation.metrics;
-    record.survivor = status == TrialStatus::Done && settings.survivor.judge(evaluation.terms.d_x, &evaluation.metrics).survivor;
-    Ok(record)
+    let last = Final { masses: evaluation.masses, loss: evaluation.loss, terms: evaluation.terms, metrics: evaluation.metrics };
+    Ok(p.record(spec, settings, status, last, 0.0))
 }
 
 #[cfg(test)]

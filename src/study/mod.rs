@@ -4,14 +4,14 @@
 //! - [`config`]: what a study runs ([`StudyConfig`], TOML), and sharding ([`Shard`]).
 //! - [`store`]: the SQLite store ([`Store`]), its schema, and merging shard stores.
 //! - [`runner`]: running a study (or a shard) into a store on a thread pool, resumably.
-//! - [`record`]: one finished trial as plain data ([`TrialRecord`]).
+//! - [`record`]: one finished trial as plain data ([`TrialRecord`]), owned by [`crate::optimize`].
 
 pub mod config;
-pub mod record;
+
 pub mod runner;
 pub mod store;
 
 pub use config::{EnvironmentConfig, Overrides, Shard, StudyConfig};
-pub use record::{TrialRecord, TrialStatus};
+pub use crate::optimize::record::{self, TrialRecord, TrialStatus};
 pub use runner::{run_study, RunOptions, RunReport, StudyProgress};
 pub use store::{merge, Store, StoreError, StudyInfo, Summary, TrialKey};

@@ -13,7 +13,7 @@ use crate::optimize::trial::run_trial_on;
 use crate::optimize::{Problem, SimProblem, TrialSettings, TrialSpec};
 use crate::sim::{lane_width, Engine};
 use crate::study::config::Shard;
-use crate::study::record::{TrialRecord, TrialStatus};
+use crate::optimize::record::{TrialRecord, TrialStatus};
 use crate::study::store::{Store, StoreError, Summary, TrialKey};
 use std::ops::ControlFlow;
 use std::panic::{catch_unwind, AssertUnwindSafe};

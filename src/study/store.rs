@@ -42,7 +42,7 @@ use crate::model::constants::{N_LEGS, N_SPHERES, TOTAL_MASS};
 use crate::model::design::{theta_of, N_PARAMS};
 use crate::sim::{LossTerms, Metrics};
 use crate::study::config::{Shard, StudyConfig};
-use crate::study::record::{TrialRecord, TrialStatus};
+use crate::optimize::record::{TrialRecord, TrialStatus};
 use rusqlite::types::Value as SqlValue;
 use rusqlite::{params_from_iter, Connection, ErrorCode, OpenFlags, OptionalExtension};
 use std::collections::{HashMap, HashSet};

@@ -1,11 +1,12 @@
-//! One finished trial as plain data: what the store keeps and the analyses read.
+//! One finished trial as plain data: the outcome of [`crate::optimize::run_trial`], built once
+//! when the trial ends. The study's store maps it to rows; the analyses read it.
 //!
-//! The analyses (`crate::analysis`) work on `&[TrialRecord]`, never on the database, so they
-//! test on synthetic records.
+//! The analyses work on `&[TrialRecord]`, never on a database, so they test on synthetic
+//! records.
 
 use crate::model::constants::N_SPHERES;
 use crate::model::design::N_PARAMS;
-use crate::sim::{LossTerms, Metrics};
+use crate::sim::{LossTerms, Metrics, SurvivorCriteria, Verdict};
 use serde::{Deserialize, Serialize};
 
 /// How a trial ended.
@@ -79,7 +80,25 @@ pub struct TrialRecord {
     pub best_curve: Vec<(f64, f64)>,
 }
 
+/// The survivor verdict of a trial (SPEC 10): a failed trial never survives, its one reason
+/// being its failure; a finished trial is judged by `criteria` on its final trajectory. The one
+/// place that decides; [`TrialRecord::survivor`] is this verdict under the study's thresholds.
+pub fn verdict(status: &TrialStatus, criteria: &SurvivorCriteria, d_x: f64, metrics: &Metrics) -> Verdict {
+    match status {
+        TrialStatus::Done => criteria.judge(d_x, metrics),
+        TrialStatus::Failed(why) => Verdict { survivor: false, reasons: vec![format!("trial failed: {why}")] },
+    }
+}
+
 impl TrialRecord {
+    /// The record's survivor verdict under `criteria` (see [`verdict`]).
+    pub fn verdict(&self, criteria: &SurvivorCriteria) -> Verdict {
+        verdict(&self.status, criteria, self.d_x(), &self.metrics)
+    }
+    /// Whether the record survives under `criteria`.
+    pub fn survives(&self, criteria: &SurvivorCriteria) -> bool {
+        self.verdict(criteria).survivor
+    }
     /// The final design's displacement `d_x`, m.
     pub fn d_x(&self) -> f64 {
         self.terms.d_x

@@ -17,7 +17,7 @@ fn main() {
         .unwrap_or_default();
     println!("cargo:rustc-env=SPHEROPOD_GIT_DESCRIBE={describe}");
     // Rebuild when the sources change (dirty or not) or when a commit moves HEAD.
-    for path in ["src", "tests", "benches", "examples", "Cargo.toml", "build.rs"] {
+    for path in ["src", "crates", "tests", "benches", "examples", "Cargo.toml", "build.rs"] {
         println!("cargo:rerun-if-changed={path}");
     }
     for path in [".git/HEAD", ".git/index", ".git/refs/heads"] {

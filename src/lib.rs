@@ -5,7 +5,8 @@
 //! Variable Gravity", made exact by the specification stated in docs/MODEL.md (whose
 //! section numbers the "SPEC n" references below follow).
 //!
-//! The modules follow the pipeline:
+//! The modules follow the pipeline; the first three (and [`files`], [`limits`], [`math`],
+//! [`simd`]) are the crate `spheropod-core`, re-exported:
 //!
 //! - [`model`]: constants, the design vector and its reparameterisation, the mass model,
 //!   the environments (SPEC 1–3, 10).
@@ -22,13 +23,10 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
-pub mod files;
 pub mod league;
-pub mod limits;
-pub mod math;
-pub mod model;
-pub mod optimize;
 pub mod report;
-pub mod sim;
-pub mod simd;
 pub mod study;
+
+/// The numbers live in the core crate ([`spheropod_core`]); they are re-exported here so that
+/// `spheropod::sim::...` and `spheropod::model::...` name the same items.
+pub use spheropod_core::{files, limits, math, model, optimize, sim, simd};

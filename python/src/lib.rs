@@ -10,14 +10,14 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 use rayon::prelude::*;
-use spheropod::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
-use spheropod::model::environment::{parse_gravity, ENVIRONMENTS, FORCE_CAPS};
-use spheropod::model::Design;
-use spheropod::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSettings, TrialSpec, Unobserved};
-use spheropod::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
-use spheropod::sim::{check_friction_time, lane_width, Engine, Scenario, SurvivorCriteria};
+use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
+use spheropod_core::model::environment::{parse_gravity, ENVIRONMENTS, FORCE_CAPS};
+use spheropod_core::model::Design;
+use spheropod_core::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSettings, TrialSpec, Unobserved};
+use spheropod_core::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
+use spheropod_core::sim::{check_friction_time, lane_width, Engine, Scenario, SurvivorCriteria};
 use spheropod::study::store::Store;
-use spheropod::study::TrialStatus;
+use spheropod_core::optimize::TrialStatus;
 
 /// The command line of `src/main.rs` (and `src/cli/`), compiled into the extension so that
 /// `python -m spheropod ...` runs it in-process.
@@ -53,7 +53,7 @@ fn force_cap_of(a: f64) -> PyResult<f64> {
 }
 
 /// A whole number checked by the command line's own parser for `flag` (`--steps <T>` or
-/// `--iters <K>`: at least 1, at most the bound of `spheropod::limits`).
+/// `--iters <K>`: at least 1, at most the bound of `spheropod_core::limits`).
 fn positive_of(n: i64, flag: &str) -> PyResult<usize> {
     let text = format!("{n}");
     let parsed = if flag.starts_with("--iters") {
@@ -67,7 +67,7 @@ fn positive_of(n: i64, flag: &str) -> PyResult<usize> {
 /// A friction time, checked as `--friction-time` is; `None`: SPEC's.
 fn friction_time_of(t: Option<f64>) -> PyResult<f64> {
     match t {
-        None => Ok(spheropod::model::constants::FRICTION_TIME),
+        None => Ok(spheropod_core::model::constants::FRICTION_TIME),
         Some(t) => check_friction_time(t)
             .map(|_| t)
             .map_err(|e| invalid(&format!("{t}"), "--friction-time <TAU>", &format!("friction time {e}"))),
@@ -184,7 +184,7 @@ fn simulate<'py>(
     });
     let criteria = SurvivorCriteria::default();
     let out = PyDict::new(py);
-    let column = |f: &dyn Fn(&spheropod::sim::Evaluation) -> f64| PyArray1::from_vec(py, evaluations.iter().map(f).collect());
+    let column = |f: &dyn Fn(&spheropod_core::sim::Evaluation) -> f64| PyArray1::from_vec(py, evaluations.iter().map(f).collect());
     out.set_item("loss", column(&|e| e.loss))?;
     out.set_item("dx", column(&|e| e.terms.d_x))?;
     out.set_item("d_x", column(&|e| e.terms.d_x))?;
@@ -196,7 +196,7 @@ fn simulate<'py>(
     out.set_item("body_pen_max", column(&|e| e.metrics.body_pen_max))?;
     out.set_item("leg_overlap_max", column(&|e| e.metrics.leg_overlap_max))?;
     out.set_item("flight_frac", column(&|e| e.metrics.flight_frac))?;
-    let per_leg = |f: &dyn Fn(&spheropod::sim::Evaluation) -> [f64; 4]| {
+    let per_leg = |f: &dyn Fn(&spheropod_core::sim::Evaluation) -> [f64; 4]| {
         PyArray1::from_vec(py, evaluations.iter().flat_map(f).collect()).reshape([n, 4])
     };
     out.set_item("leg_contact_frac", per_leg(&|e| e.metrics.leg_contact_frac)?)?;
@@ -331,7 +331,7 @@ fn optimize_json(
     spec.scenario(&settings).validate().map_err(value_error)?;
     let record = py.detach(|| {
         let mut problem = SimProblem::with_engine(spec.scenario(&settings), engine);
-        spheropod::optimize::trial::run_trial_on(&spec, &settings, &mut Unobserved, &mut problem)
+        spheropod_core::optimize::trial::run_trial_on(&spec, &settings, &mut Unobserved, &mut problem)
     });
     let record = record.map_err(|e| value_error(e.to_string()))?;
     let reasons = match &record.status {

@@ -45,12 +45,12 @@ pub struct Scenario {
 }
 
 /// SPEC's friction regularisation time (the serde default of every `friction_time`).
-pub(crate) fn spec_friction_time() -> f64 {
+pub fn spec_friction_time() -> f64 {
     crate::model::constants::FRICTION_TIME
 }
 
 /// Whether `t` is SPEC's friction time (for `skip_serializing_if`).
-pub(crate) fn is_spec_friction_time(t: &f64) -> bool {
+pub fn is_spec_friction_time(t: &f64) -> bool {
     *t == spec_friction_time()
 }
 

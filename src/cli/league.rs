@@ -77,8 +77,8 @@ pub fn league(args: LeagueArgs) -> CliResult {
     for &m in &l.methods {
         let config = l.config(m).map_err(Failure)?;
         let path = League::store_path(&args.dir, m);
-        let mut store = Store::open_for_study(&path, &config, None).map_err(|e| Failure(e.to_string()))?;
-        let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet).map_err(|e| Failure(e.to_string()))?;
+        let mut store = Store::open_for_study(&path, &config, None)?;
+        let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet)?;
         eprintln!(
             "league: {m}: {} trials ({} run now, {} already there) in {:.1} s -> {}",
             r.planned,
@@ -87,7 +87,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
             r.wall.as_secs_f64(),
             path.display()
         );
-        all.push((m.name().to_string(), store.records().map_err(|e| Failure(e.to_string()))?));
+        all.push((m.name().to_string(), store.records()?));
     }
     let out = args.out.unwrap_or(args.dir.clone());
     let header = format!(

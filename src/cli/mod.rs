@@ -29,6 +29,20 @@ impl From<&str> for Failure {
     }
 }
 
+impl From<spheropod::study::StoreError> for Failure {
+    /// The store's one-line message, with the hint of the flag to change where there is one.
+    fn from(e: spheropod::study::StoreError) -> Self {
+        use spheropod::study::StoreError::*;
+        let hint = match &e {
+            Locked(_) => "; wait for it to finish or use another --db",
+            ConfigMismatch { .. } => " (use another --db, or the store's configuration)",
+            ShardMismatch { .. } => " (use the same --shard, or another --db)",
+            _ => "",
+        };
+        Failure(format!("{e}{hint}").replace('\n', " "))
+    }
+}
+
 /// The result of a command handler.
 pub type CliResult = Result<(), Failure>;
 

@@ -77,8 +77,8 @@ fn parse_seconds(text: &str) -> Result<f64, String> {
 }
 
 fn open(db: &PathBuf) -> Result<(Store, Vec<TrialRecord>), Failure> {
-    let store = Store::open_read_only(db).map_err(|e| Failure::from(e.to_string()))?;
-    let records = store.records().map_err(|e| Failure::from(e.to_string()))?;
+    let store = Store::open_read_only(db)?;
+    let records = store.records()?;
     Ok((store, records))
 }
 

@@ -352,7 +352,7 @@ pub fn study(args: StudyArgs) -> CliResult {
     }
     let db = args.db.clone().unwrap_or_else(|| default_db(args.shard));
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-    let mut store = Store::open_for_study(&db, &config, args.shard).map_err(|e| Failure(e.to_string()))?;
+    let mut store = Store::open_for_study(&db, &config, args.shard)?;
     let here = code_version();
     if store.code_version() != here && store.summary().map(|s| s.done + s.failed > 0).unwrap_or(false) {
         eprintln!(
@@ -384,7 +384,7 @@ pub fn study(args: StudyArgs) -> CliResult {
         Some(s) => s.select(config.trials()).len(),
         None => config.trial_count(),
     };
-    let already = store.summary().map_err(|e| Failure(e.to_string()))?;
+    let already = store.summary()?;
     eprintln!(
         "study: {} trials ({} environments x {} force caps{}), {} {} T={}; {} stored already, {} to run on {} threads -> {}",
         share,
@@ -411,7 +411,7 @@ pub fn study(args: StudyArgs) -> CliResult {
     bar.enable_steady_tick(Duration::from_millis(500));
     let mut progress = Bar { bar };
     let options = RunOptions { jobs, shard: args.shard, stop: &stop, engine: args.engine };
-    let report = run_study(&mut store, &options, &mut progress).map_err(|e| Failure(e.to_string()))?;
+    let report = run_study(&mut store, &options, &mut progress)?;
     let s = report.summary;
     let rate = report.trial_iterations as f64 / report.wall.as_secs_f64().max(1e-9);
     let line = format!(
@@ -436,7 +436,7 @@ pub fn study(args: StudyArgs) -> CliResult {
 
 /// `spheropod merge OUT IN...`: combine stores of one configuration.
 pub fn merge(args: MergeArgs) -> CliResult {
-    let summary = merge_stores(Path::new(&args.out), &args.inputs).map_err(|e| Failure(e.to_string()))?;
+    let summary = merge_stores(Path::new(&args.out), &args.inputs)?;
     println!(
         "merged {} stores into {}: {} trials copied; it holds {} of the study's {} trials{}",
         args.inputs.len(),

@@ -153,14 +153,15 @@ pub fn curve_of_losses(losses: &[f64], gradient_cost: f64) -> Vec<(f64, f64)> {
     out
 }
 
-/// Why a store cannot be used. Every message is one line and names the file.
+/// Why a store cannot be used. Every message is one line and names the file; it says what is
+/// wrong, not what to type (the command line adds its flag hints, see `spheropod`'s `cli`).
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     /// The store does not exist (reading).
     #[error("{0}: no such store")]
     Missing(PathBuf),
     /// Another study holds the store's lock.
-    #[error("{0} is in use by another study (its lock file is held); wait for it to finish or use another --db")]
+    #[error("{0} is in use by another study (its lock file is held)")]
     Locked(PathBuf),
     /// The file is not a SQLite database.
     #[error("{0} is not a SQLite database (corrupt, or another kind of file); refusing to touch it")]
@@ -198,7 +199,7 @@ pub enum StoreError {
         detail: String,
     },
     /// The store holds a study of another configuration.
-    #[error("{path} holds a study with a different configuration: {field} is {stored} there but {requested} here (use another --db, or the store's configuration)")]
+    #[error("{path} holds a study with a different configuration: {field} is {stored} there but {requested} here")]
     ConfigMismatch {
         /// The store.
         path: PathBuf,
@@ -210,7 +211,7 @@ pub enum StoreError {
         requested: String,
     },
     /// The store holds another shard (or a whole study) than the one requested.
-    #[error("{path} holds {stored}, not {requested} (use the same --shard, or another --db)")]
+    #[error("{path} holds {stored}, not {requested}")]
     ShardMismatch {
         /// The store.
         path: PathBuf,

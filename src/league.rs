@@ -57,7 +57,7 @@ impl League {
     }
 
     /// The study configuration of one method.
-    pub fn config(&self, method: OptimizerKind) -> Result<StudyConfig, String> {
+    pub fn config(&self, method: OptimizerKind) -> Result<StudyConfig, crate::study::config::ConfigError> {
         let o = Overrides {
             envs: Some(self.envs.clone()),
             caps: Some(self.caps.clone()),

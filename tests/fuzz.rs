@@ -108,7 +108,7 @@ fn design_files_never_panic_and_errors_are_one_line() {
                         prop_assert!(d.theta().iter().all(|x| x.is_finite()));
                     }
                 }
-                Err(e) => one_line(&e),
+                Err(e) => one_line(&e.to_string()),
             }
             Ok(())
         })
@@ -132,7 +132,7 @@ fn configurations_never_panic_and_accepted_ones_are_bounded_and_round_trip() {
                     let back = StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap();
                     prop_assert_eq!(back, c);
                 }
-                Err(e) => one_line(&e),
+                Err(e) => one_line(&e.to_string()),
             }
             Ok(())
         })

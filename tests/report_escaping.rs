@@ -129,13 +129,13 @@ fn an_unwritable_report_directory_names_the_file_and_leaves_no_partial_file() {
     let dir = tempfile::tempdir().unwrap();
     // index.html is a directory: the page cannot be written, and the error names it.
     std::fs::create_dir_all(dir.path().join("index.html")).unwrap();
-    let e = write_report(&input, dir.path()).unwrap_err();
+    let e = write_report(&input, dir.path()).unwrap_err().to_string();
     assert!(e.contains("index.html") && e.contains("cannot write"), "{e}");
     // A figure that cannot be written: the error names it, and no temporary file stays.
     std::fs::remove_dir(dir.path().join("index.html")).unwrap();
     let _ = std::fs::remove_file(dir.path().join("figures/fig5_gradient_map.svg"));
     std::fs::create_dir_all(dir.path().join("figures/fig5_gradient_map.svg")).unwrap();
-    let e = write_report(&input, dir.path()).unwrap_err();
+    let e = write_report(&input, dir.path()).unwrap_err().to_string();
     assert!(e.contains("fig5_gradient_map.svg") && e.contains("cannot write"), "{e}");
     for p in files(dir.path()) {
         assert!(!p.file_name().unwrap().to_string_lossy().starts_with('.'), "temporary file left: {}", p.display());

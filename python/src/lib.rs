@@ -17,7 +17,6 @@ use spheropod_core::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSett
 use spheropod_core::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
 use spheropod_core::sim::{check_friction_time, lane_width, Engine, Scenario, SurvivorCriteria};
 use spheropod::study::store::Store;
-use spheropod_core::optimize::TrialStatus;
 
 /// The command line of `src/main.rs` (and `src/cli/`), compiled into the extension so that
 /// `python -m spheropod ...` runs it in-process.
@@ -43,7 +42,7 @@ fn gravity_of(value: &Bound<'_, PyAny>) -> PyResult<f64> {
         let g: f64 = value.extract()?;
         format!("{g}")
     };
-    parse_gravity(&text).map_err(|why| invalid(&text, "--gravity <G>", &why))
+    parse_gravity(&text).map_err(|why| invalid(&text, "--gravity <G>", &why.to_string()))
 }
 
 /// A force cap, checked by the command line's own parser for `--force-cap`.
@@ -81,7 +80,7 @@ fn engine_of(name: &str) -> PyResult<Engine> {
 fn scenario_of(gravity: &Bound<'_, PyAny>, force_cap: f64, steps: i64, friction_time: Option<f64>) -> PyResult<Scenario> {
     let scenario = Scenario::with_steps(gravity_of(gravity)?, force_cap_of(force_cap)?, positive_of(steps, "--steps <T>")?)
         .with_friction_time(friction_time_of(friction_time)?);
-    scenario.validate().map_err(value_error)?;
+    scenario.validate().map_err(|e| value_error(e.to_string()))?;
     Ok(scenario)
 }
 
@@ -294,9 +293,9 @@ fn optimize_json(
     };
     let seed = count(seed, "--seed <N>")?;
     let study_seed = count(study_seed, "--study-seed <S>")?;
-    let optimizer: OptimizerKind = method.parse().map_err(|e: String| invalid(method, "--optimizer <NAME>", &e))?;
+    let optimizer: OptimizerKind = method.parse().map_err(|e: spheropod_core::optimize::UnknownName| invalid(method, "--optimizer <NAME>", &e.to_string()))?;
     let final_design: FinalDesign =
-        final_design.parse().map_err(|e: String| invalid(final_design, "--final-design <WHICH>", &e))?;
+        final_design.parse().map_err(|e: spheropod_core::optimize::UnknownName| invalid(final_design, "--final-design <WHICH>", &e.to_string()))?;
     let iters = match iters {
         Some(k) => positive_of(k, "--iters <K>")?,
         None => optimizer.default_iters(),
@@ -328,16 +327,13 @@ fn optimize_json(
         force_cap,
         seed,
     };
-    spec.scenario(&settings).validate().map_err(value_error)?;
+    spec.scenario(&settings).validate().map_err(|e| value_error(e.to_string()))?;
     let record = py.detach(|| {
         let mut problem = SimProblem::with_engine(spec.scenario(&settings), engine);
         spheropod_core::optimize::trial::run_trial_on(&spec, &settings, &mut Unobserved, &mut problem)
     });
     let record = record.map_err(|e| value_error(e.to_string()))?;
-    let reasons = match &record.status {
-        TrialStatus::Done => settings.survivor.judge(record.terms.d_x, &record.metrics).reasons,
-        TrialStatus::Failed(why) => vec![format!("trial failed: {why}")],
-    };
+    let reasons = record.verdict(&settings.survivor).reasons;
     let doc = serde_json::json!({ "record": record, "survivor_reasons": reasons, "budget": settings.budget_fpe() });
     Ok(doc.to_string())
 }

@@ -75,7 +75,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
     let stop = AtomicBool::new(false);
     let mut all = Vec::new();
     for &m in &l.methods {
-        let config = l.config(m).map_err(Failure)?;
+        let config = l.config(m)?;
         let path = League::store_path(&args.dir, m);
         let mut store = Store::open_for_study(&path, &config, None)?;
         let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet)?;

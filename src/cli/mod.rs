@@ -43,17 +43,36 @@ impl From<spheropod::study::StoreError> for Failure {
     }
 }
 
+/// Every layer's error becomes its one-line message.
+macro_rules! failure_from {
+    ($($t:ty),*) => {$(
+        impl From<$t> for Failure {
+            fn from(e: $t) -> Self {
+                Failure(e.to_string().replace('\n', " "))
+            }
+        }
+    )*};
+}
+
+failure_from!(
+    spheropod::files::FileError,
+    spheropod::model::ModelError,
+    spheropod::sim::ScenarioError,
+    spheropod::study::config::ConfigError,
+    spheropod::report::ReportError
+);
+
 /// The result of a command handler.
 pub type CliResult = Result<(), Failure>;
 
 /// clap parser for a gravity: a positive number in m/s² or an environment name of SPEC 10.
-pub fn parse_gravity(text: &str) -> Result<f64, String> {
-    spheropod::model::environment::parse_gravity(text)
+pub(crate) fn parse_gravity(text: &str) -> Result<f64, String> {
+    spheropod::model::environment::parse_gravity(text).map_err(|e| e.to_string())
 }
 
 /// clap parser for a force cap: a positive finite number of N/kg, at most
 /// [`MAX_FORCE_CAP`](spheropod::limits::MAX_FORCE_CAP).
-pub fn parse_force_cap(text: &str) -> Result<f64, String> {
+pub(crate) fn parse_force_cap(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(a) if a.is_finite() && a > 0.0 && a <= spheropod::limits::MAX_FORCE_CAP => Ok(a),
         Ok(a) if a > spheropod::limits::MAX_FORCE_CAP => {
@@ -65,14 +84,14 @@ pub fn parse_force_cap(text: &str) -> Result<f64, String> {
 }
 
 /// clap parser for a friction regularisation time: at least h/2 (the explicit step's stability).
-pub fn parse_friction_time(text: &str) -> Result<f64, String> {
+pub(crate) fn parse_friction_time(text: &str) -> Result<f64, String> {
     let t = text.trim().parse::<f64>().map_err(|_| format!("friction time must be a number of seconds, got '{text}'"))?;
     spheropod::sim::check_friction_time(t).map_err(|e| format!("friction time {e}"))?;
     Ok(t)
 }
 
 /// clap parser for a whole number from 1 to `MAX` (steps, iterations, seeds, jobs, stride).
-pub fn parse_positive_at_most<const MAX: usize>(text: &str) -> Result<usize, String> {
+pub(crate) fn parse_positive_at_most<const MAX: usize>(text: &str) -> Result<usize, String> {
     let t = text.trim();
     match t.parse::<u128>() {
         Ok(n) if n >= 1 && n <= MAX as u128 => Ok(n as usize),
@@ -87,26 +106,26 @@ pub fn parse_positive_at_most<const MAX: usize>(text: &str) -> Result<usize, Str
 }
 
 /// Control steps `T`: 1 to [`MAX_STEPS`](spheropod::limits::MAX_STEPS).
-pub fn parse_steps(text: &str) -> Result<usize, String> {
+pub(crate) fn parse_steps(text: &str) -> Result<usize, String> {
     parse_positive_at_most::<{ spheropod::limits::MAX_STEPS }>(text)
 }
 
 /// Iterations `K`: 1 to [`MAX_ITERS`](spheropod::limits::MAX_ITERS).
-pub fn parse_iters(text: &str) -> Result<usize, String> {
+pub(crate) fn parse_iters(text: &str) -> Result<usize, String> {
     parse_positive_at_most::<{ spheropod::limits::MAX_ITERS }>(text)
 }
 
 /// Seeds per environment and force cap: 1 to [`MAX_SEEDS`](spheropod::limits::MAX_SEEDS).
-pub fn parse_seeds(text: &str) -> Result<usize, String> {
+pub(crate) fn parse_seeds(text: &str) -> Result<usize, String> {
     parse_positive_at_most::<{ spheropod::limits::MAX_SEEDS }>(text)
 }
 
 /// Worker threads: 1 to [`MAX_JOBS`](spheropod::limits::MAX_JOBS).
-pub fn parse_jobs(text: &str) -> Result<usize, String> {
+pub(crate) fn parse_jobs(text: &str) -> Result<usize, String> {
     parse_positive_at_most::<{ spheropod::limits::MAX_JOBS }>(text)
 }
 
 /// A trajectory's stride in substeps: 1 to the substeps of the longest rollout.
-pub fn parse_stride(text: &str) -> Result<usize, String> {
+pub(crate) fn parse_stride(text: &str) -> Result<usize, String> {
     parse_positive_at_most::<{ 4 * spheropod::limits::MAX_STEPS }>(text)
 }

@@ -198,7 +198,7 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
                             traj.write_csv(&mut out)
                                 .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
                             std::io::Write::flush(&mut out).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))
-                        })?;
+                        }).map_err(|e| e.to_string())?;
                         Ok::<_, String>((*d, e, None))
                     }).collect::<Vec<_>>()
                 })

@@ -18,16 +18,16 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-fn parse_optimizer(text: &str) -> Result<OptimizerKind, String> {
+fn parse_optimizer(text: &str) -> Result<OptimizerKind, spheropod::optimize::UnknownName> {
     text.parse()
 }
 
-fn parse_final_design(text: &str) -> Result<FinalDesign, String> {
+fn parse_final_design(text: &str) -> Result<FinalDesign, spheropod::optimize::UnknownName> {
     text.parse()
 }
 
 /// clap parser for a budget: at least one forward pass.
-pub fn parse_budget(text: &str) -> Result<f64, String> {
+pub(crate) fn parse_budget(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(b) if b.is_finite() && (1.0..=spheropod::limits::MAX_BUDGET).contains(&b) => Ok(b),
         _ => Err(format!(
@@ -239,7 +239,7 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
     spec.scenario(&settings).validate()?;
     if let Some(out) = &args.out {
         // Fail before the run, not after it, and leave no empty file behind.
-        spheropod::files::check_writable(out).map_err(Failure)?;
+        spheropod::files::check_writable(out)?;
     }
     let bar = ProgressBar::new(0);
     bar.set_style(spinner_style("{prefix} [{bar:30}] {pos}/{len} iterations, loss {msg} (ETA {eta})"));
@@ -258,7 +258,7 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
     let text = serde_json::to_string_pretty(&doc).expect("JSON");
     match &args.out {
         Some(out) => {
-            spheropod::files::write_atomic(out, (text + "\n").as_bytes()).map_err(Failure)?;
+            spheropod::files::write_atomic(out, (text + "\n").as_bytes())?;
             let first = record.loss_curve.first().copied().unwrap_or(f64::NAN);
             let verdict = match &record.status {
                 TrialStatus::Failed(why) => format!("FAILED: {why}"),
@@ -326,7 +326,7 @@ fn minutes(d: Duration) -> String {
 /// `spheropod study`: run (or resume) the study into its store.
 pub fn study(args: StudyArgs) -> CliResult {
     let toml_text = match &args.config {
-        Some(p) => Some(spheropod::files::read_text_limited(p, "the configuration", spheropod::files::MAX_INPUT_BYTES).map_err(Failure)?),
+        Some(p) => Some(spheropod::files::read_text_limited(p, "the configuration", spheropod::files::MAX_INPUT_BYTES)?),
         None => None,
     };
     let overrides = Overrides {
@@ -344,7 +344,7 @@ pub fn study(args: StudyArgs) -> CliResult {
     };
     let config = StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
         Some(p) => Failure(format!("{}: {e}", p.display())),
-        None => Failure(e),
+        None => Failure::from(e),
     })?;
     if args.print_config {
         print!("{}", config.to_toml());

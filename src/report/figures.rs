@@ -131,7 +131,7 @@ macro_rules! save_both {
 }
 
 /// Draw every figure into `dir` (which must exist).
-pub fn write_figures(data: &FigureData, dir: &Path) -> Result<Vec<FigureFile>, String> {
+pub fn write_figures(data: &FigureData, dir: &Path) -> Result<Vec<FigureFile>, super::ReportError> {
     font::register();
     let mut out = Vec::new();
     let mut push = |stem: &str, title: &str, caption: String, files: (PathBuf, PathBuf)| {

@@ -7,6 +7,7 @@
 //! the player advances and paints. It writes the verdict into `#selftest` (`data-status` `ok`
 //! or `fail`), which the browser test reads.
 
+use crate::report::ReportError;
 use crate::analysis::coverage::Coverage;
 use crate::analysis::findings::{Finding, Verdict};
 use crate::report::figures::FigureFile;
@@ -286,11 +287,11 @@ fn findings_html(findings: &[Finding]) -> Markup {
 /// Built with `maud`, which escapes every interpolated value for HTML by construction; the
 /// only text inserted unescaped is this file's own CSS and JavaScript and the player's JSON,
 /// escaped for `<script>` by [`script_json`](crate::report::text::script_json).
-pub fn render(page: &Page, png_bytes: &dyn Fn(&FigureFile) -> Result<Vec<u8>, String>) -> Result<String, String> {
+pub fn render(page: &Page, png_bytes: &dyn Fn(&FigureFile) -> Result<Vec<u8>, ReportError>) -> Result<String, ReportError> {
     let figures: Vec<(&FigureFile, String)> =
         page.figures.iter().map(|f| png_bytes(f).map(|b| (f, base64(&b)))).collect::<Result<_, _>>()?;
     let lines = page.coverage.describe();
-    let json = crate::report::text::script_json(&serde_json::to_string(page.runs).map_err(|e| e.to_string())?);
+    let json = crate::report::text::script_json(&serde_json::to_string(page.runs).map_err(|e| ReportError::Render(e.to_string()))?);
     let markup = html! {
         (DOCTYPE)
         html lang="en" {

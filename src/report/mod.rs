@@ -39,6 +39,39 @@ use figures::{BestRun, FigureData, FigureFile};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
+/// Why a report (or an animation) could not be written: the report layer's error type. Every
+/// message is one line and names the file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReportError {
+    /// An output file could not be written.
+    #[error(transparent)]
+    File(#[from] crate::files::FileError),
+    /// An output directory could not be made.
+    #[error("{}: cannot create directory: {detail}", .path.display())]
+    Directory {
+        /// The directory.
+        path: PathBuf,
+        /// The operating system's reason.
+        detail: String,
+    },
+    /// A figure, frame or animation could not be drawn or encoded (the drawing library's
+    /// message, naming the file where there is one).
+    #[error("{0}")]
+    Render(String),
+}
+
+impl From<String> for ReportError {
+    fn from(message: String) -> Self {
+        ReportError::Render(message)
+    }
+}
+
+impl From<&str> for ReportError {
+    fn from(message: &str) -> Self {
+        ReportError::Render(message.to_string())
+    }
+}
+
 /// What a report is made from.
 #[derive(Debug, Clone)]
 pub struct ReportInput {
@@ -96,12 +129,12 @@ fn file_id(env: &str, cap: f64) -> String {
     text::file_stem(env, cap)
 }
 
-fn mkdir(p: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(p).map_err(|e| format!("{}: cannot create directory: {e}", p.display()))
+fn mkdir(p: &Path) -> Result<(), ReportError> {
+    std::fs::create_dir_all(p).map_err(|e| ReportError::Directory { path: p.to_path_buf(), detail: e.to_string() })
 }
 
-fn write(p: &Path, text: &str) -> Result<(), String> {
-    crate::files::write_atomic(p, text.as_bytes())
+fn write(p: &Path, text: &str) -> Result<(), ReportError> {
+    Ok(crate::files::write_atomic(p, text.as_bytes())?)
 }
 
 /// A Markdown code fence longer than any run of backticks in `body`, so the body cannot close it.
@@ -163,7 +196,7 @@ fn best_motions<'a>(
 }
 
 /// Write the whole report into `out` (created if needed).
-pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, String> {
+pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, ReportError> {
     // Text that came from a store or a configuration, cleaned of control characters once here
     // (for SVG, CSV, Markdown and the terminal); each format then escapes it its own way.
     let mut input = input.clone();
@@ -221,7 +254,7 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, St
         let cells: Vec<(String, f64)> =
             force_caps.iter().flat_map(|&cap| environments.iter().map(move |(e, _)| (e.clone(), cap))).collect();
         let motions = best_motions(records, &cells, &input.criteria, input.friction_time, input.engine);
-        let written: Vec<Result<(String, PathBuf), String>> = motions
+        let written: Vec<Result<(String, PathBuf), ReportError>> = motions
             .par_iter()
             .map(|(id, _, _, m)| {
                 let path = mot_dir.join(format!("{id}.gif"));
@@ -299,7 +332,7 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, St
         tables_dir: "tables".into(),
         figures_dir: "figures".into(),
     };
-    let text = html::render(&page, &|f: &FigureFile| std::fs::read(&f.png).map_err(|e| format!("{}: {e}", f.png.display())))?;
+    let text = html::render(&page, &|f: &FigureFile| std::fs::read(&f.png).map_err(|e| ReportError::Render(format!("{}: {e}", f.png.display()))))?;
     let index = out.join("index.html");
     write(&index, &text)?;
 

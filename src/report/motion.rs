@@ -263,7 +263,7 @@ fn text_overlay(rgb: &mut [u8], size: (u32, u32), lines: &[(String, (i32, i32), 
 }
 
 /// Render one frame (index `k` into the motion) as RGB, `GIF_SIZE`.
-pub fn render_frame(m: &Motion, k: usize) -> Result<Vec<u8>, String> {
+pub fn render_frame(m: &Motion, k: usize) -> Result<Vec<u8>, super::ReportError> {
     let (w, h) = GIF_SIZE;
     let header = 34;
     let half = w / 2;
@@ -308,7 +308,7 @@ pub fn render_frame(m: &Motion, k: usize) -> Result<Vec<u8>, String> {
 }
 
 /// Write frame `k` of the motion as a PNG still.
-pub fn write_frame_png(m: &Motion, k: usize, path: &Path) -> Result<(), String> {
+pub fn write_frame_png(m: &Motion, k: usize, path: &Path) -> Result<(), super::ReportError> {
     let (w, h) = GIF_SIZE;
     let rgb = render_frame(m, k.min(m.pos.len().saturating_sub(1)))?;
     let mut pm = Pixmap::new(w, h).ok_or("cannot allocate a frame")?;
@@ -316,18 +316,18 @@ pub fn write_frame_png(m: &Motion, k: usize, path: &Path) -> Result<(), String> 
         dst.copy_from_slice(&[src[0], src[1], src[2], 255]);
     }
     let bytes = pm.encode_png().map_err(|e| format!("{}: cannot encode: {e}", path.display()))?;
-    crate::files::write_atomic(path, &bytes)
+    Ok(crate::files::write_atomic(path, &bytes)?)
 }
 
 /// Write the motion as an animated GIF, 25 frames per second, looping.
-pub fn write_gif(m: &Motion, path: &Path) -> Result<(), String> {
+pub fn write_gif(m: &Motion, path: &Path) -> Result<(), super::ReportError> {
     if m.pos.is_empty() {
         return Err("the motion has no frames".into());
     }
     let (w, h) = GIF_SIZE;
     let pal: Vec<u8> = palette().into_iter().flatten().collect();
     // Encoded into a temporary file beside `path` and renamed (crate::files): never a partial GIF.
-    crate::files::write_atomic_with(path, |tmp| {
+    Ok(crate::files::write_atomic_with(path, |tmp| {
         let file = std::fs::File::create(tmp).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
         let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &pal).map_err(|e| format!("{}: {e}", path.display()))?;
         enc.set_repeat(gif::Repeat::Infinite).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -335,7 +335,7 @@ pub fn write_gif(m: &Motion, path: &Path) -> Result<(), String> {
         let mut indices = Vec::with_capacity((w * h) as usize);
         let mut previous: Option<Vec<u8>> = None;
         for k in (0..m.pos.len()).step_by(step) {
-            let rgb = render_frame(m, k)?;
+            let rgb = render_frame(m, k).map_err(|e| e.to_string())?;
             quantize(&rgb, &mut indices);
             // After the first frame, pixels that did not change are transparent: the frame below
             // shows through (disposal "keep"), and long transparent runs compress well.
@@ -352,7 +352,7 @@ pub fn write_gif(m: &Motion, path: &Path) -> Result<(), String> {
         // The trailer and the buffer's last bytes, with their errors (a drop would hide them).
         let mut out = enc.into_inner().map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
         std::io::Write::flush(&mut out).map_err(|e| format!("{}: cannot write: {e}", path.display()))
-    })
+    })?)
 }
 
 /// One run for the page's player: positions rounded to the millimetre, flattened.

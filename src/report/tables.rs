@@ -118,7 +118,7 @@ impl Table {
     }
 
     /// Write the CSV into `dir` (atomically).
-    pub fn write_csv(&self, dir: &Path) -> Result<(), String> {
+    pub fn write_csv(&self, dir: &Path) -> Result<(), crate::files::FileError> {
         crate::files::write_atomic(&dir.join(&self.file), self.to_csv().as_bytes())
     }
 }

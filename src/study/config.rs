@@ -7,6 +7,7 @@
 //! file. When the optimiser is changed and `iters` is not given, `K` is that optimiser's
 //! default (300 for Adam, 1000 for SGD).
 
+use crate::model::ModelError;
 use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
 use crate::optimize::multistart::MultiStartParams;
 use crate::optimize::{Cost, FinalDesign, NoiseSchedule, OptimizerKind, TrialSettings, TrialSpec};
@@ -179,7 +180,7 @@ pub fn environment_name_for(gravity: f64) -> String {
 impl StudyConfig {
     /// Build a configuration: the built-in default, then the TOML file `toml_text` if given,
     /// then the command-line overrides; then validate it.
-    pub fn resolve(toml_text: Option<&str>, overrides: &Overrides) -> Result<StudyConfig, String> {
+    pub fn resolve(toml_text: Option<&str>, overrides: &Overrides) -> Result<StudyConfig, ConfigError> {
         let mut c = StudyConfig::default();
         let mut iters: Option<usize> = None;
         if let Some(text) = toml_text {
@@ -265,7 +266,7 @@ impl StudyConfig {
         if let Some(names) = &overrides.envs {
             let mut chosen = Vec::new();
             for name in names {
-                chosen.push(c.environment_for(name).map_err(|e| format!("--envs {}: {e}", name.trim().escape_debug()))?);
+                chosen.push(c.environment_for(name).map_err(|source| ConfigError::Environment { name: name.trim().to_string(), source })?);
             }
             c.environments = chosen;
         }
@@ -281,7 +282,7 @@ impl StudyConfig {
     /// An environment named by a user: a name or a gravity, looked up first in this
     /// configuration, then among SPEC 10's; any other positive gravity is a custom environment
     /// with 20 seeds.
-    fn environment_for(&self, text: &str) -> Result<EnvironmentConfig, String> {
+    fn environment_for(&self, text: &str) -> Result<EnvironmentConfig, ModelError> {
         let t = text.trim();
         if let Some(e) = self.environments.iter().find(|e| e.name.eq_ignore_ascii_case(t)) {
             return Ok(e.clone());
@@ -297,7 +298,11 @@ impl StudyConfig {
     }
 
     /// Check every value; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.check().map_err(|message| ConfigError::Invalid { message })
+    }
+
+    fn check(&self) -> Result<(), String> {
         let positive = |x: f64| x.is_finite() && x > 0.0;
         if self.study_seed > i64::MAX as u64 {
             return Err(format!("study_seed must be at most {}, got {}", i64::MAX, self.study_seed));
@@ -482,8 +487,60 @@ impl StudyConfig {
     }
 }
 
-/// A TOML error as one line: where, then what (`line 3, column 9: invalid type: ...`).
-fn toml_error(text: &str, e: &toml::de::Error) -> String {
+/// Why a study configuration is refused: the study configuration's error type. Every message
+/// is one line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The TOML text does not read: where, then what (`line 3, column 9: invalid type: ...`).
+    #[error("{}", toml_message(.key.as_deref(), *.place, .detail))]
+    Toml {
+        /// The key of the line, when the line is `key = value`.
+        key: Option<String>,
+        /// Line and column, from 1, when the parser knows them.
+        place: Option<(usize, usize)>,
+        /// The parser's message, on one line.
+        detail: String,
+    },
+    /// An environment given on the command line (`--envs`) that is neither a name nor a gravity.
+    #[error("--envs {}: {source}", .name.escape_debug())]
+    Environment {
+        /// The text given (trimmed).
+        name: String,
+        /// Why it is not one.
+        source: ModelError,
+    },
+    /// A value out of its range; the message names the field.
+    #[error("{message}")]
+    Invalid {
+        /// What is wrong, naming the field (`iters must be at least 1`).
+        message: String,
+    },
+    /// A shard that is not `K/N` with `1 <= K <= N`.
+    #[error("shard must be K/N with 1 <= K <= N, got '{text}'")]
+    Shard {
+        /// The text given.
+        text: String,
+    },
+    /// More shards than [`crate::limits::MAX_SHARDS`].
+    #[error("shard count must be at most {max}, got '{text}'")]
+    ShardCount {
+        /// The text given.
+        text: String,
+        /// The limit.
+        max: usize,
+    },
+}
+
+fn toml_message(key: Option<&str>, place: Option<(usize, usize)>, detail: &str) -> String {
+    match (key, place) {
+        (Some(key), Some((line, column))) => format!("field {key} (line {line}, column {column}): {detail}"),
+        (None, Some((line, column))) => format!("line {line}, column {column}: {detail}"),
+        _ => detail.to_string(),
+    }
+}
+
+/// A TOML error as data: the key, line and column, and the parser's message on one line.
+fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
     match e.span() {
         Some(span) => {
             let before = text.get(..span.start.min(text.len())).unwrap_or(text);
@@ -497,12 +554,9 @@ fn toml_error(text: &str, e: &toml::de::Error) -> String {
                 .map(|(k, _)| k.trim())
                 .filter(|k| !k.is_empty() && !k.contains(' '))
                 .map(|k| k.chars().take(64).flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect::<String>());
-            match key {
-                Some(key) => format!("field {key} (line {line}, column {column}): {}", one_line(e.message())),
-                None => format!("line {line}, column {column}: {}", one_line(e.message())),
-            }
+            ConfigError::Toml { key, place: Some((line, column)), detail: one_line(e.message()) }
         }
-        None => one_line(e.message()),
+        None => ConfigError::Toml { key: None, place: None, detail: one_line(e.message()) },
     }
 }
 
@@ -582,9 +636,9 @@ impl fmt::Display for Shard {
 }
 
 impl FromStr for Shard {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("shard must be K/N with 1 <= K <= N, got '{s}'");
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, ConfigError> {
+        let bad = || ConfigError::Shard { text: s.to_string() };
         let (k, n) = s.trim().split_once('/').ok_or_else(bad)?;
         let k: usize = k.trim().parse().map_err(|_| bad())?;
         let n: usize = n.trim().parse().map_err(|_| bad())?;
@@ -592,7 +646,7 @@ impl FromStr for Shard {
             return Err(bad());
         }
         if n > crate::limits::MAX_SHARDS {
-            return Err(format!("shard count must be at most {}, got '{s}'", crate::limits::MAX_SHARDS));
+            return Err(ConfigError::ShardCount { text: s.to_string(), max: crate::limits::MAX_SHARDS });
         }
         Ok(Shard { index: k, count: n })
     }
@@ -614,7 +668,7 @@ mod tests {
         assert_eq!(c.trial_settings().friction_time, h);
         assert_eq!(spec.first_difference(&c).unwrap().0, "friction_time");
         let o = Overrides { friction_time: Some(1e-5), ..Overrides::default() };
-        assert!(StudyConfig::resolve(None, &o).unwrap_err().contains("friction_time"));
+        assert!(StudyConfig::resolve(None, &o).unwrap_err().to_string().contains("friction_time"));
     }
 
     #[test]
@@ -638,9 +692,9 @@ mod tests {
 
     #[test]
     fn unknown_keys_are_refused() {
-        let e = StudyConfig::resolve(Some("iterations = 5\n"), &Overrides::default()).unwrap_err();
+        let e = StudyConfig::resolve(Some("iterations = 5\n"), &Overrides::default()).unwrap_err().to_string();
         assert!(e.contains("iterations"), "{e}");
-        let e = StudyConfig::resolve(Some("[survivor]\nmin_dx = 1.0\n"), &Overrides::default()).unwrap_err();
+        let e = StudyConfig::resolve(Some("[survivor]\nmin_dx = 1.0\n"), &Overrides::default()).unwrap_err().to_string();
         assert!(e.contains("min_dx"), "{e}");
     }
 

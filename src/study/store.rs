@@ -130,7 +130,7 @@ pub fn encode_curve(curve: &[(f64, f64)]) -> String {
 }
 
 /// Read a curve written by [`encode_curve`].
-pub fn decode_curve(text: &str) -> Result<Vec<(f64, f64)>, String> {
+pub(crate) fn decode_curve(text: &str) -> Result<Vec<(f64, f64)>, String> {
     let v: Vec<Vec<Option<f64>>> = serde_json::from_str(text).map_err(|e| format!("not a curve: {e}"))?;
     v.into_iter()
         .map(|p| match p.as_slice() {
@@ -372,7 +372,7 @@ pub fn encode_floats(xs: &[f64]) -> String {
 }
 
 /// Read a JSON array of numbers written by [`encode_floats`]; `null` reads as NaN.
-pub fn decode_floats(text: &str) -> Result<Vec<f64>, String> {
+pub(crate) fn decode_floats(text: &str) -> Result<Vec<f64>, String> {
     let inner = text
         .trim()
         .strip_prefix('[')

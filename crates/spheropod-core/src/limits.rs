@@ -56,18 +56,38 @@ pub const MAX_FORCE_CAP: f64 = 10_000.0;
 /// Check an environment name: not empty, at most [`MAX_NAME_CHARS`] characters, no control
 /// character and no `/` (which separates `ENVIRONMENT/FORCE_CAP/SEED` in `--trial`). The name
 /// is expected trimmed.
-pub fn check_name(name: &str) -> Result<(), String> {
+pub fn check_name(name: &str) -> Result<(), NameError> {
     if name.is_empty() {
-        return Err("is empty".into());
+        return Err(NameError::Empty);
     }
     if name.chars().count() > MAX_NAME_CHARS {
-        return Err(format!("is longer than {MAX_NAME_CHARS} characters"));
+        return Err(NameError::TooLong { max: MAX_NAME_CHARS });
     }
     if name.chars().any(|c| c.is_control()) {
-        return Err("contains a control character".into());
+        return Err(NameError::ControlCharacter);
     }
     if name.contains('/') {
-        return Err("contains '/'".into());
+        return Err(NameError::Slash);
     }
     Ok(())
+}
+
+/// Why a name is refused. The message reads after the name's field ("environments[0].name is empty").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum NameError {
+    /// The empty name.
+    #[error("is empty")]
+    Empty,
+    /// Longer than the limit.
+    #[error("is longer than {max} characters")]
+    TooLong {
+        /// The limit, characters.
+        max: usize,
+    },
+    /// A control character (a line break, say).
+    #[error("contains a control character")]
+    ControlCharacter,
+    /// A `/`.
+    #[error("contains '/'")]
+    Slash,
 }

@@ -2,6 +2,7 @@
 //!
 //! See docs/MODEL.md §10.1.
 
+use crate::model::ModelError;
 use serde::{Deserialize, Serialize};
 
 /// One gravity environment of the study.
@@ -42,22 +43,23 @@ pub fn environment_with_gravity(g: f64) -> Option<&'static Environment> {
 }
 
 /// A gravity given by a user: a positive finite number in m/s², or an environment name.
-pub fn parse_gravity(text: &str) -> Result<f64, String> {
+pub fn parse_gravity(text: &str) -> Result<f64, ModelError> {
     if let Some(env) = environment_named(text) {
         return Ok(env.gravity);
     }
     match text.trim().parse::<f64>() {
         Ok(g) if g.is_finite() && g > 0.0 && g <= crate::limits::MAX_GRAVITY => Ok(g),
         Ok(g) if g > crate::limits::MAX_GRAVITY => {
-            Err(format!("gravity must be at most {} m/s² (the simulator has no finite result far beyond), got {}", crate::limits::MAX_GRAVITY, text.trim()))
+            Err(ModelError::GravityTooHigh { text: text.trim().to_string(), max: crate::limits::MAX_GRAVITY })
         }
-        Ok(g) => Err(format!("gravity must be a positive finite number of m/s², got {g}")),
-        Err(_) => Err(format!(
-            "unknown environment '{}' (use a number in m/s² or one of: {})",
-            text.escape_debug(),
-            ENVIRONMENTS.iter().map(|e| e.name.to_lowercase()).collect::<Vec<_>>().join(", ")
-        )),
+        Ok(g) => Err(ModelError::GravityNotPositive { value: g }),
+        Err(_) => Err(ModelError::UnknownEnvironment { name: text.to_string() }),
     }
+}
+
+/// The environments' names in lower case, comma-separated (for messages).
+pub(crate) fn environment_list() -> String {
+    ENVIRONMENTS.iter().map(|e| e.name.to_lowercase()).collect::<Vec<_>>().join(", ")
 }
 
 #[cfg(test)]
@@ -74,7 +76,7 @@ mod tests {
         assert!(parse_gravity("0").is_err());
         assert!(parse_gravity("nan").is_err());
         assert!(parse_gravity("100").is_ok());
-        assert!(parse_gravity("1e300").unwrap_err().contains("at most 100"));
+        assert!(parse_gravity("1e300").unwrap_err().to_string().contains("at most 100"));
     }
 
     #[test]

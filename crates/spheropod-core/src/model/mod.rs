@@ -10,4 +10,50 @@ pub mod environment;
 pub mod mass;
 
 pub use design::{Design, DesignError, N_PARAMS, PARAM_NAMES};
+pub use design_file::DesignFileProblem;
+
+use std::path::PathBuf;
+
+/// Why a model input (a gravity, a design, a design file) was refused: the model layer's one
+/// error type. Every message is one line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// A gravity given by name that is no environment of SPEC 10 and no number.
+    #[error("unknown environment '{}' (use a number in m/s² or one of: {})", .name.escape_debug(), environment::environment_list())]
+    UnknownEnvironment {
+        /// The text given.
+        name: String,
+    },
+    /// A gravity above [`crate::limits::MAX_GRAVITY`].
+    #[error("gravity must be at most {max} m/s² (the simulator has no finite result far beyond), got {text}")]
+    GravityTooHigh {
+        /// The text given (trimmed).
+        text: String,
+        /// The limit, m/s².
+        max: f64,
+    },
+    /// A gravity that is not a positive finite number.
+    #[error("gravity must be a positive finite number of m/s², got {value}")]
+    GravityNotPositive {
+        /// The value given.
+        value: f64,
+    },
+    /// A design that is not acceptable.
+    #[error(transparent)]
+    Design(#[from] DesignError),
+    /// A design file that could not be read.
+    #[error(transparent)]
+    File(#[from] crate::files::FileError),
+    /// The text of a design file that does not hold designs.
+    #[error(transparent)]
+    DesignText(#[from] DesignFileProblem),
+    /// A design file whose text does not hold designs.
+    #[error("{}: {problem}", .path.display())]
+    DesignFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong in it.
+        problem: DesignFileProblem,
+    },
+}
 pub use environment::{Environment, ENVIRONMENTS, FORCE_CAPS};

@@ -29,7 +29,7 @@ pub mod trial;
 
 pub use noise::NoiseSchedule;
 pub use method::{drive, Ask, Method, Outcome, Step, Tell};
-pub use optimizer::{clip_norm, Adam, FinalDesign, Optimizer, OptimizerKind, Sgd};
+pub use optimizer::{clip_norm, Adam, FinalDesign, Optimizer, OptimizerKind, Sgd, UnknownName};
 pub use problem::{Calls, Cost, FnProblem, Point, Problem, SimProblem};
 pub use record::{TrialRecord, TrialStatus};
 pub use trial::{run_trial, Cancelled, Iteration, TrialObserver, TrialSettings, TrialSpec, Unobserved};

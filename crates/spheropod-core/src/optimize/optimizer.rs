@@ -189,14 +189,22 @@ impl fmt::Display for OptimizerKind {
     }
 }
 
+/// A name that is no method or no final design: the optimisers' error type.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum UnknownName {
+    /// Not `adam`, `sgd`, `random`, `cmaes` or `multistart`.
+    #[error("unknown optimizer '{0}' (use adam, sgd, random, cmaes or multistart)")]
+    Optimizer(String),
+    /// Not `last` or `best`.
+    #[error("unknown final design '{0}' (use last or best)")]
+    FinalDesign(String),
+}
+
 impl FromStr for OptimizerKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
         let t = s.trim().to_ascii_lowercase();
-        OptimizerKind::ALL
-            .into_iter()
-            .find(|k| k.name() == t)
-            .ok_or_else(|| format!("unknown optimizer '{s}' (use adam, sgd, random, cmaes or multistart)"))
+        OptimizerKind::ALL.into_iter().find(|k| k.name() == t).ok_or_else(|| UnknownName::Optimizer(s.to_string()))
     }
 }
 
@@ -222,12 +230,12 @@ impl FinalDesign {
 }
 
 impl FromStr for FinalDesign {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
         match s.trim().to_ascii_lowercase().as_str() {
             "last" => Ok(FinalDesign::Last),
             "best" => Ok(FinalDesign::Best),
-            _ => Err(format!("unknown final design '{s}' (use last or best)")),
+            _ => Err(UnknownName::FinalDesign(s.to_string())),
         }
     }
 }

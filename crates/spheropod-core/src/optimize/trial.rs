@@ -388,7 +388,7 @@ fn optimise(
 ) -> Result<TrialRecord, Cancelled> {
     let scenario = spec.scenario(settings);
     if let Err(e) = scenario.validate() {
-        return Ok(p.record(spec, settings, TrialStatus::Failed(e), Final::missing(), 0.0));
+        return Ok(p.record(spec, settings, TrialStatus::Failed(e.to_string()), Final::missing(), 0.0));
     }
     let mut method = settings.method(p.initial, rng);
     let mut watch = |s: &Step<'_>| {

@@ -56,16 +56,41 @@ pub fn is_spec_friction_time(t: &f64) -> bool {
 
 /// Check a friction regularisation time: finite and at least `h/2`, below which the explicit
 /// friction step is unstable. The error reads after the name of the field that holds it.
-pub fn check_friction_time(friction_time: f64) -> Result<(), String> {
+pub fn check_friction_time(friction_time: f64) -> Result<(), FrictionTimeError> {
     let h = crate::model::constants::H;
     if friction_time.is_finite() && friction_time >= h / 2.0 {
         Ok(())
     } else {
-        Err(format!(
-            "must be at least h/2 = {} s (below it the explicit friction step is unstable), got {friction_time}",
-            h / 2.0
-        ))
+        Err(FrictionTimeError { value: friction_time, min: h / 2.0 })
     }
+}
+
+/// A friction regularisation time below `h/2` (or not finite). The message reads after the
+/// name of the field that holds it ("friction_time must be at least ...").
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("must be at least h/2 = {min} s (below it the explicit friction step is unstable), got {value}")]
+pub struct FrictionTimeError {
+    /// The value given, s.
+    pub value: f64,
+    /// The least value, `h/2`, s.
+    pub min: f64,
+}
+
+/// Why a scenario cannot be simulated: the simulator layer's error type.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    /// Gravity not positive and finite.
+    #[error("gravity must be positive and finite, got {0}")]
+    Gravity(f64),
+    /// Force cap not positive and finite.
+    #[error("force cap must be positive and finite, got {0}")]
+    ForceCap(f64),
+    /// An empty horizon.
+    #[error("steps must be at least 1")]
+    NoSteps,
+    /// A friction time the explicit step cannot take.
+    #[error("friction time {0}")]
+    FrictionTime(#[from] FrictionTimeError),
 }
 
 impl Scenario {
@@ -99,16 +124,16 @@ impl Scenario {
         self.steps * crate::model::constants::SUBSTEPS_PER_STEP
     }
     /// Check that gravity and force cap are positive and finite and the horizon is non-empty.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ScenarioError> {
         if !(self.gravity.is_finite() && self.gravity > 0.0) {
-            return Err(format!("gravity must be positive and finite, got {}", self.gravity));
+            return Err(ScenarioError::Gravity(self.gravity));
         }
         if !(self.force_cap.is_finite() && self.force_cap > 0.0) {
-            return Err(format!("force cap must be positive and finite, got {}", self.force_cap));
+            return Err(ScenarioError::ForceCap(self.force_cap));
         }
         if self.steps == 0 {
-            return Err("steps must be at least 1".into());
+            return Err(ScenarioError::NoSteps);
         }
-        check_friction_time(self.friction_time).map_err(|e| format!("friction time {e}"))
+        Ok(check_friction_time(self.friction_time)?)
     }
 }

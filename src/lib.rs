@@ -30,3 +30,7 @@ pub mod study;
 /// The numbers live in the core crate ([`spheropod_core`]); they are re-exported here so that
 /// `spheropod::sim::...` and `spheropod::model::...` name the same items.
 pub use spheropod_core::{files, limits, math, model, optimize, sim, simd};
+
+pub use report::{write_report, ReportError, ReportInput};
+pub use spheropod_core::{Design, Engine, Evaluation, OptimizerKind, Scenario, SurvivorCriteria, TrialRecord, TrialSettings, TrialSpec};
+pub use study::{run_study, ConfigError, Overrides, RunOptions, Store, StoreError, StudyConfig};

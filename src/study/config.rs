@@ -31,6 +31,20 @@ pub struct EnvironmentConfig {
 
 /// Everything that determines a study's numbers. Two runs into one store must agree on all of
 /// it; `--jobs` and `--shard` are not part of it.
+///
+/// ```
+/// use spheropod::study::{Overrides, StudyConfig};
+///
+/// // SPEC's study, then a file's keys, then the command line's overrides.
+/// let overrides = Overrides { seeds: Some(2), ..Overrides::default() };
+/// let c = StudyConfig::resolve(Some("iters = 5\nforce_caps = [60.0]\n"), &overrides).unwrap();
+/// assert_eq!((c.iters, c.trial_count()), (5, 9 * 2));
+/// // Its TOML reads back to the same configuration.
+/// assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
+/// // Errors name the field.
+/// let e = StudyConfig::resolve(Some("iters = 0\n"), &Overrides::default()).unwrap_err();
+/// assert_eq!(e.to_string(), "iters must be at least 1");
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyConfig {

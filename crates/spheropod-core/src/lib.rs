@@ -14,6 +14,19 @@
 //! - [`files`]: inputs read with a size limit, outputs written atomically.
 //! - [`limits`]: the bounds on every count, size and physical input.
 //! - [`math`]: the small vector algebra the simulator is written in.
+//!
+//! The few types a caller needs are re-exported here:
+//!
+//! ```
+//! use spheropod_core::{run_trial, OptimizerKind, TrialSettings, TrialSpec, TrialStatus, Unobserved};
+//!
+//! // One short trial of Adam on the Moon at 60 N/kg: 3 iterations over 30 control steps.
+//! let spec = TrialSpec { environment: "Moon".into(), gravity: 1.62, force_cap: 60.0, seed: 0 };
+//! let settings = TrialSettings { iters: 3, steps: 30, ..TrialSettings::spec(OptimizerKind::Adam) };
+//! let record = run_trial(&spec, &settings, &mut Unobserved).unwrap();
+//! assert_eq!(record.status, TrialStatus::Done);
+//! assert_eq!(record.loss_curve.len(), 3);
+//! ```
 #![warn(missing_docs)]
 
 pub mod files;
@@ -23,3 +36,10 @@ pub mod model;
 pub mod optimize;
 pub mod sim;
 pub mod simd;
+
+pub use model::{Design, DesignError, ModelError};
+pub use optimize::{
+    drive, run_trial, Method, OptimizerKind, Problem, SimProblem, TrialObserver, TrialRecord, TrialSettings, TrialSpec,
+    TrialStatus, Unobserved,
+};
+pub use sim::{Engine, Evaluation, Gradient, Scenario, ScenarioError, SurvivorCriteria};

@@ -106,6 +106,18 @@ pub enum DesignError {
 }
 
 /// One design: the raw (unconstrained) vector `u` in SPEC order.
+///
+/// ```
+/// use spheropod_core::Design;
+///
+/// let centre = Design::centre();
+/// let theta = centre.theta();
+/// // A physical design reads back to the same raw vector, up to rounding.
+/// let back = Design::from_theta(theta).unwrap();
+/// assert!(back.raw.iter().zip(&centre.raw).all(|(a, b)| (a - b).abs() < 1e-9));
+/// // Raw entries must be finite.
+/// assert!(Design::from_raw([f64::NAN; 11]).is_err());
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Design {
     /// The raw vector `u`.

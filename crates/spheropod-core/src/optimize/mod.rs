@@ -12,6 +12,26 @@
 //! - [`noise`]: the linearly decaying exploration noise `sigma_k`.
 //! - [`seed`]: the stable hash from a trial's identity to its generator.
 //! - [`trial`]: [`run_trial`], with an observer hook for progress and cancellation.
+//!
+//! Any [`Method`] runs on any [`Problem`] through [`drive`]: here random search on a
+//! [`SimProblem`] (the simulator over one scenario) within a budget of 16 forward passes.
+//!
+//! ```
+//! use rand::SeedableRng;
+//! use spheropod_core::optimize::random::RandomSearch;
+//! use spheropod_core::optimize::{drive, Cost, Outcome, Problem, SimProblem};
+//! use spheropod_core::{Design, Scenario};
+//! use std::ops::ControlFlow;
+//!
+//! let mut problem = SimProblem::new(Scenario::with_steps(3.71, 60.0, 20));
+//! let start = Design::centre().raw;
+//! let mut method = RandomSearch::new(start, 16, rand_chacha::ChaCha8Rng::seed_from_u64(7));
+//! let mut outcome = Outcome::default();
+//! drive(&mut method, &mut problem, &Cost::measured(), 16.0, &mut |_| ControlFlow::Continue(()), &mut outcome).unwrap();
+//! let (best, _design) = outcome.best.unwrap();
+//! assert!(best <= outcome.losses[0], "the start is among the designs evaluated");
+//! assert_eq!(problem.calls().forward, 16);
+//! ```
 //! - [`record`]: a trial's outcome ([`TrialRecord`]), which the study stores.
 
 pub mod cmaes;

@@ -130,3 +130,39 @@ pub fn record_batch(engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evalu
             .collect(),
     }
 }
+
+/// The scenario as the problem a caller evaluates: one design, or a batch through an engine.
+/// These are [`evaluate`], [`evaluate_batch`] and [`loss_and_gradient_batch`] with every case
+/// in this scenario; the numbers are the same bit for bit whichever engine runs them.
+///
+/// ```
+/// use spheropod_core::{Design, Engine, Scenario};
+///
+/// // The Moon at 60 N/kg, a short horizon of 40 control steps.
+/// let moon = Scenario::with_steps(1.62, 60.0, 40);
+/// moon.validate().unwrap();
+/// let centre = Design::centre();
+/// let one = moon.evaluate(&centre);
+/// let batch = moon.evaluate_batch(Engine::Lanes, &[centre, centre]);
+/// assert_eq!(batch[1].loss.to_bits(), one.loss.to_bits());
+/// let (terms, gradient) = moon.loss_and_gradient_batch(Engine::Scalar, &[centre])[0];
+/// assert_eq!(terms.d_x.to_bits(), one.terms.d_x.to_bits());
+/// assert!(gradient.raw.iter().all(|g| g.is_finite()));
+/// ```
+impl Scenario {
+    /// Loss, terms, metrics and masses of one design (the scalar engine).
+    pub fn evaluate(&self, design: &Design) -> Evaluation {
+        evaluate(design, self)
+    }
+    /// Loss, terms, metrics and masses of every design.
+    pub fn evaluate_batch(&self, engine: Engine, designs: &[Design]) -> Vec<Evaluation> {
+        evaluate_batch(engine, &self.cases(designs))
+    }
+    /// The loss terms and the exact gradient of every design.
+    pub fn loss_and_gradient_batch(&self, engine: Engine, designs: &[Design]) -> Vec<(LossTerms<f64>, Gradient)> {
+        loss_and_gradient_batch(engine, &self.cases(designs))
+    }
+    fn cases(&self, designs: &[Design]) -> Vec<Case> {
+        designs.iter().map(|d| (*d, *self)).collect()
+    }
+}

@@ -23,6 +23,7 @@ pub use adjoint::{evaluate_with_gradient, loss_and_gradient, Gradient};
 pub use batch::{lane_width, Engine};
 pub use loss::LossTerms;
 pub use metrics::{Metrics, SurvivorCriteria, Verdict};
+pub use batch::Case;
 pub use robot::Robot;
 pub use rollout::{evaluate, Evaluation};
 

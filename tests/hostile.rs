@@ -194,7 +194,7 @@ fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
         ("huge", r#"{"raw": [1e400,0,0,0,0,0,0,0,0,0,0]}"#.into()),
         ("theta out", r#"{"theta": [9,9,9,9,9,9,9,9,9,9,9]}"#.into()),
         ("short", r#"{"raw": [0]}"#.into()),
-        ("many", format!("[{}]", vec![r#"{"raw": [0,0,0,0,0,0,0,0,0,0,0]}"#; 3].join(","))),
+        ("many", format!("[{}]", [r#"{"raw": [0,0,0,0,0,0,0,0,0,0,0]}"#; 3].join(","))),
         ("toml steps", "steps = 4611686018427387904\n".into()),
         ("toml seeds", "[[environments]]\nname = \"Moon\"\ngravity = 1.62\nseeds = 18446744073709551615\n".into()),
         ("toml name", "[[environments]]\nname = \"a\\u0000\\r\\nb\"\ngravity = 1.62\nseeds = 1\n".into()),

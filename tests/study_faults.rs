@@ -11,7 +11,7 @@ use spheropod::study::{Store, StudyConfig, TrialStatus};
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
-use study_support::{bin, bytes, count, rows, run_err, run_ok, small_study, SMALL};
+use study_support::{bin, bytes, count, rows, run_err, small_study, SMALL};
 
 fn study_args(db: &Path) -> Vec<String> {
     let mut a = vec!["study".to_string(), "--db".into(), db.to_str().unwrap().into()];

@@ -388,7 +388,7 @@ struct GravityChart<'a> {
     percent: bool,
     series: Vec<Series>,
     /// Reference markers (paper): label, colour, points.
-    references: Vec<(String, RGBColor, Vec<(f64, f64)>)>,
+    references: Vec<Reference>,
     environments: &'a [(String, f64)],
     /// Per-environment annotations along the bottom (x, text).
     annotations: Vec<(f64, String)>,
@@ -652,9 +652,12 @@ fn survival<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData
     )
 }
 
-fn paper_refs(data: &FigureData, values: &[(f64, f64, f64)]) -> Vec<(String, RGBColor, Vec<(f64, f64)>)> {
+/// A reference marker of the paper: label, colour, points.
+type Reference = (String, RGBColor, Vec<(f64, f64)>);
+
+fn paper_refs(data: &FigureData, values: &[(f64, f64, f64)]) -> Vec<Reference> {
     // values: (cap, g, value)
-    let mut out: Vec<(String, RGBColor, Vec<(f64, f64)>)> = Vec::new();
+    let mut out: Vec<Reference> = Vec::new();
     for &(cap, g, v) in values {
         if !data.force_caps.contains(&cap) {
             continue;

@@ -293,7 +293,8 @@ pub fn render_frame(m: &Motion, k: usize) -> Result<Vec<u8>, super::ReportError>
     lines.push(("legs:".to_string(), (w as i32 - 190, h as i32 - 22), 13));
     text_overlay(&mut rgb, (w, h), &lines)?;
     // Colour key for the legs, bottom right.
-    let key: Vec<(String, (i32, i32), (u8, u8, u8))> =
+    type KeyLabel = (String, (i32, i32), (u8, u8, u8));
+    let key: Vec<KeyLabel> =
         (0..4).map(|i| (LEG_NAMES[i].to_string(), (w as i32 - 150 + 36 * i as i32, h as i32 - 22), LEG_COLORS[i])).collect();
     font::register();
     {

@@ -72,7 +72,7 @@ pub fn check_name(name: &str) -> Result<(), NameError> {
     Ok(())
 }
 
-/// Why a name is refused. The message reads after the name's field ("environments[0].name is empty").
+/// Why a name is refused. The message reads after the name's field (`environments[0].name is empty`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum NameError {
     /// The empty name.

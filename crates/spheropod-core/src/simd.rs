@@ -225,7 +225,7 @@ impl<const W: usize> Lanes for F64s<W> {
 /// One SIMD register of float64 lanes of the `pulp` instruction set `S`.
 ///
 /// Values exist only inside code that `pulp` dispatched for `S` after checking that the CPU
-/// has it (`sim::lanes`); that is what makes the token [`Wide::simd`] conjures valid.
+/// has it (`sim::lanes`); that is what makes the token `Wide::simd` conjures valid.
 #[derive(Clone, Copy, Debug)]
 pub struct Wide<S: Simd>(S::f64s);
 

@@ -191,9 +191,7 @@ fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint) ->
         }
     }
     let mut theta = [0.0; N_PARAMS];
-    for i in 0..N_LEGS {
-        theta[LEG_RADIUS + i] = radius_bar[1 + i];
-    }
+    theta[LEG_RADIUS..LEG_RADIUS + N_LEGS].copy_from_slice(&radius_bar[1..1 + N_LEGS]);
     theta[BODY_RADIUS] = radius_bar[BODY];
     theta[STANCE_HALF_LENGTH] = bar.stance_half_length;
     theta[STANCE_HALF_WIDTH] = bar.stance_half_width;
@@ -308,6 +306,9 @@ fn substep_adjoint(
 }
 
 /// The vector–Jacobian product of [`crate::sim::substep::ground_contact`] for sphere `j`.
+// The arguments are the forward pass's inputs and the adjoints of its outputs, as in the
+// equations; a struct of them would exist for this one call.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn contact_adjoint(
     robot: &Robot<f64>,

@@ -4,7 +4,8 @@
 //! Each lane holds one design with its own gravity and force cap; the lanes of one batch share
 //! the horizon `T` and the friction time. Every operation below is the scalar engine's
 //! (`substep.rs`, `rollout.rs`, `metrics.rs`, `adjoint.rs`) in the same order, on
-//! [`L`] instead of `f64`, and every branch of SPEC 6–8 is a [`Mask`] and a select:
+//! `L: `[`Lanes`] instead of `f64`, and every branch of SPEC 6–8 is a
+//! [`Lanes::Mask`] and a select:
 //!
 //! | scalar branch (SPEC) | lane mask |
 //! |---|---|
@@ -613,7 +614,7 @@ impl Frames {
     /// Frame the start state of substep `s` and its forces, every `stride` substeps.
     #[inline(always)]
     fn record<L: Lanes>(&mut self, s: usize, q: &StateLanes<L>, record: &RecordLanes<L>) {
-        if s % self.stride != 0 {
+        if !s.is_multiple_of(self.stride) {
             return;
         }
         for (k, frames) in self.lanes.iter_mut().enumerate() {

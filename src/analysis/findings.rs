@@ -124,224 +124,442 @@ fn all_within(parts: &[(Option<(f64, usize)>, f64)], tol: f64) -> Option<bool> {
     }
 }
 
-/// Every SPEC 12 finding beside our numbers.
-pub fn findings(a: &Analysis) -> Vec<Finding> {
-    let mut out = Vec::new();
-    let morph = |env: &str, cap: f64| a.morphology.iter().find(|r| r.cell.environment == env && r.cell.force_cap == cap);
+/// A survivor quantity of one environment at one force cap that a claim gives numbers for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    /// The mean survivor body radius `r_b`, m (the morphology table).
+    BodyRadius,
+    /// The mean survivor body mass fraction `m_b / M` (the morphology table).
+    BodyMassFraction,
+    /// The fraction of survivors with an aerial gait (the gait table's first class).
+    AerialFraction,
+}
 
-    // Body radius at 60 N/kg, Titan -> Earth.
-    {
-        let (t, e) = (morph("Titan", 60.0), morph("Earth", 60.0));
-        let val = |r: Option<&crate::analysis::morphology::MorphologyRow>| r.map(|r| (r.body_radius.mean, r.survivors));
-        let (tv, ev) = (val(t), val(e));
-        let show = |v: Option<(f64, usize)>| match v {
-            None => "no data".to_string(),
-            Some((_, 0)) => "no survivors".to_string(),
-            Some((m, n)) => format!("{} (n = {n})", cm(m)),
+/// What the analysis holds for a quantity in one cell.
+enum Lookup {
+    /// The cell is not in the store.
+    Missing,
+    /// The cell has no survivors.
+    NoSurvivors,
+    /// The mean and the survivors it is over.
+    Value(f64, usize),
+}
+
+impl Quantity {
+    fn lookup(self, a: &Analysis, env: &str, cap: f64) -> Lookup {
+        let at = |e: &str, c: f64| e == env && c == cap;
+        let (found, value) = match self {
+            Quantity::BodyRadius | Quantity::BodyMassFraction => {
+                match a.morphology.iter().find(|r| at(&r.cell.environment, r.cell.force_cap)) {
+                    None => (false, None),
+                    Some(r) => {
+                        let mean = if self == Quantity::BodyRadius { r.body_radius.mean } else { r.body_mass_fraction.mean };
+                        (true, Some((mean, r.survivors)))
+                    }
+                }
+            }
+            Quantity::AerialFraction => match a.gaits.iter().find(|r| at(&r.cell.environment, r.cell.force_cap)) {
+                None => (false, None),
+                Some(r) => (true, Some((r.class_fractions[0], r.survivors))),
+            },
         };
-        let ok = all_within(&[(tv, 0.268), (ev, 0.187)], RADIUS_TOLERANCE);
-        out.push(Finding {
-            topic: "Body mass".into(),
-            claim: "At 60 N/kg the mean survivor body radius falls from Titan to Earth.".into(),
-            paper: "26.8 cm (Titan) → 18.7 cm (Earth)".into(),
-            ours: format!("{} (Titan) → {} (Earth)", show(tv), show(ev)),
-            rule: format!("both within ±{:.0} cm of the paper's (either outside: differs)", RADIUS_TOLERANCE * 100.0),
-            verdict: Verdict::of(ok),
-        });
+        match (found, value) {
+            (_, Some((_, 0))) | (true, None) => Lookup::NoSurvivors,
+            (_, Some((v, n))) => Lookup::Value(v, n),
+            (false, None) => Lookup::Missing,
+        }
     }
-    // Body mass fraction at 60 and 120 N/kg, Titan -> Earth.
-    for (cap, paper_hi, paper_lo) in [(60.0, 0.84, 0.50), (120.0, 0.84, 0.67)] {
-        let (t, e) = (morph("Titan", cap), morph("Earth", cap));
-        let val = |r: Option<&crate::analysis::morphology::MorphologyRow>| r.map(|r| (r.body_mass_fraction.mean, r.survivors));
-        let (tv, ev) = (val(t), val(e));
-        let show = |v: Option<(f64, usize)>| match v {
-            None => "no data".to_string(),
-            Some((_, 0)) => "no survivors".to_string(),
-            Some((m, n)) => format!("{} (n = {n})", pct(m)),
+    /// The value as the report shows it.
+    fn show_value(self, x: f64) -> String {
+        match self {
+            Quantity::BodyRadius => cm(x),
+            _ => pct(x),
+        }
+    }
+    /// Ours as the report shows it.
+    fn show(self, v: &Lookup) -> String {
+        match (self, v) {
+            (_, Lookup::Missing) => "no data".to_string(),
+            (_, Lookup::NoSurvivors) => "no survivors".to_string(),
+            (Quantity::AerialFraction, Lookup::Value(f, n)) => format!("{} of {n} survivors", pct(*f)),
+            (_, Lookup::Value(m, n)) => format!("{} (n = {n})", self.show_value(*m)),
+        }
+    }
+    /// A tolerance as the report states it.
+    fn show_tolerance(self, tol: f64) -> String {
+        match self {
+            Quantity::BodyRadius => format!("±{:.0} cm", tol * 100.0),
+            _ => format!("±{:.0} points", tol * 100.0),
+        }
+    }
+}
+
+impl Lookup {
+    fn pair(&self) -> Option<(f64, usize)> {
+        match self {
+            Lookup::Value(v, n) => Some((*v, *n)),
+            Lookup::NoSurvivors => Some((f64::NAN, 0)),
+            Lookup::Missing => None,
+        }
+    }
+}
+
+/// The kind of rule a claim is checked by, with its thresholds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Rule {
+    /// Our survivor means at `cap` in these environments lie within `tolerance` of the paper's
+    /// numbers (`(environment, the paper's value)`, first to last).
+    Within {
+        /// The quantity compared.
+        quantity: Quantity,
+        /// The force cap, N/kg.
+        cap: f64,
+        /// `(environment, the paper's value)`.
+        paper: &'static [(&'static str, f64)],
+        /// The tolerance, in the quantity's unit.
+        tolerance: f64,
+    },
+    /// Our fraction in one environment at `cap` is above `threshold`.
+    Above {
+        /// The quantity compared.
+        quantity: Quantity,
+        /// The environment.
+        environment: &'static str,
+        /// The force cap, N/kg.
+        cap: f64,
+        /// The paper's lower bound.
+        threshold: f64,
+    },
+    /// At every force cap, the survivor mean body mass fraction never rises from one
+    /// environment to the next heavier one (one finding per cap).
+    MonotonicFall,
+    /// At every force cap, the fraction of runs with a vestigial leg rises with g (Spearman's
+    /// ρ at least `min_spearman`) and the fractions at `g >= plateau_from_g` lie within
+    /// `plateau_spread` of one another (one finding per cap).
+    RisingToPlateau {
+        /// The least rank correlation of a rise.
+        min_spearman: f64,
+        /// Where the plateau starts, m/s².
+        plateau_from_g: f64,
+        /// The widest spread of a plateau.
+        plateau_spread: f64,
+    },
+    /// Vestigial legs of survivors carry a negligible share of their robot's leg load
+    /// (the contact analysis's threshold).
+    NegligibleLoad,
+    /// In every environment the largest |normalised morphology gradient| is at least `ratio`
+    /// times the largest |normalised control gradient| (one finding per gradient map).
+    ComparableGradients {
+        /// The least ratio.
+        ratio: f64,
+    },
+    /// |normalised `s_x`| and |`s_y`| at most `limit` in every environment (one finding per
+    /// gradient map).
+    NearZeroStance {
+        /// The largest |normalised gradient| that is near zero.
+        limit: f64,
+    },
+}
+
+impl Rule {
+    /// Checked once per gradient map (the maps' findings interleave: both rules for the first
+    /// map, then for the next).
+    fn per_gradient_map(&self) -> bool {
+        matches!(self, Rule::ComparableGradients { .. } | Rule::NearZeroStance { .. })
+    }
+}
+
+/// One claim of the paper (SPEC 12), as data: where it is, its words, the paper's numbers
+/// (in the rule, or as text where the paper gives none) and the rule that checks ours.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Claim {
+    /// Paper section: `Body mass`, `Vestigial legs`, `Gaits`, `Gradients`.
+    pub topic: &'static str,
+    /// The claim in the paper's words; `{cap}` stands for the force cap of a per-cap rule.
+    pub claim: &'static str,
+    /// The paper's numbers as words, for the rules whose numbers are not in the rule.
+    pub paper: &'static str,
+    /// How ours are checked.
+    pub rule: Rule,
+}
+
+/// The paper's claims, in the report's order.
+pub const CLAIMS: &[Claim] = &[
+    Claim {
+        topic: "Body mass",
+        claim: "At 60 N/kg the mean survivor body radius falls from Titan to Earth.",
+        paper: "",
+        rule: Rule::Within { quantity: Quantity::BodyRadius, cap: 60.0, paper: &[("Titan", 0.268), ("Earth", 0.187)], tolerance: RADIUS_TOLERANCE },
+    },
+    Claim {
+        topic: "Body mass",
+        claim: "At 60 N/kg the survivor body mass fraction falls from Titan to Earth.",
+        paper: "",
+        rule: Rule::Within {
+            quantity: Quantity::BodyMassFraction,
+            cap: 60.0,
+            paper: &[("Titan", 0.84), ("Earth", 0.50)],
+            tolerance: FRACTION_TOLERANCE,
+        },
+    },
+    Claim {
+        topic: "Body mass",
+        claim: "At 120 N/kg the survivor body mass fraction falls from Titan to Earth.",
+        paper: "",
+        rule: Rule::Within {
+            quantity: Quantity::BodyMassFraction,
+            cap: 120.0,
+            paper: &[("Titan", 0.84), ("Earth", 0.67)],
+            tolerance: FRACTION_TOLERANCE,
+        },
+    },
+    Claim {
+        topic: "Body mass",
+        claim: "The body mass fraction falls monotonically with g at {cap} N/kg.",
+        paper: "monotonic at every force cap",
+        rule: Rule::MonotonicFall,
+    },
+    Claim {
+        topic: "Vestigial legs",
+        claim: "Vestigial legs become more frequent with g and plateau near 8 m/s² ({cap} N/kg).",
+        paper: "rising with g, plateau from about 8 m/s²",
+        rule: Rule::RisingToPlateau { min_spearman: TREND_MIN_SPEARMAN, plateau_from_g: PLATEAU_FROM_G, plateau_spread: PLATEAU_SPREAD },
+    },
+    Claim {
+        topic: "Vestigial legs",
+        claim: "Vestigial legs contribute negligible ground reaction force.",
+        paper: "negligible (no number given)",
+        rule: Rule::NegligibleLoad,
+    },
+    Claim {
+        topic: "Gaits",
+        claim: "At 30 N/kg aerial gaits are common among Moon survivors and absent at Earth.",
+        paper: "",
+        rule: Rule::Within { quantity: Quantity::AerialFraction, cap: 30.0, paper: &[("Moon", 0.65), ("Earth", 0.0)], tolerance: GAIT_TOLERANCE },
+    },
+    Claim {
+        topic: "Gaits",
+        claim: "At 120 N/kg aerial gaits persist even at Earth.",
+        paper: "above 24% at Earth",
+        rule: Rule::Above { quantity: Quantity::AerialFraction, environment: "Earth", cap: 120.0, threshold: 0.24 },
+    },
+    Claim {
+        topic: "Gradients",
+        claim: "Morphology gradients are comparable to or larger than control gradients in every environment ({cap} N/kg).",
+        paper: "in all nine environments",
+        rule: Rule::ComparableGradients { ratio: COMPARABLE_RATIO },
+    },
+    Claim {
+        topic: "Gradients",
+        claim: "The stance parameters s_x, s_y have near-zero gradients everywhere ({cap} N/kg).",
+        paper: "near zero in all environments",
+        rule: Rule::NearZeroStance { limit: NEAR_ZERO },
+    },
+];
+
+impl Claim {
+    fn finding(&self, cap: Option<f64>, paper: String, ours: String, rule: String, ok: Option<bool>) -> Finding {
+        let claim = match cap {
+            Some(cap) => self.claim.replace("{cap}", &format!("{cap}")),
+            None => self.claim.to_string(),
         };
-        let ok = all_within(&[(tv, paper_hi), (ev, paper_lo)], FRACTION_TOLERANCE);
-        out.push(Finding {
-            topic: "Body mass".into(),
-            claim: format!("At {cap} N/kg the survivor body mass fraction falls from Titan to Earth."),
-            paper: format!("{} (Titan) → {} (Earth)", pct(paper_hi), pct(paper_lo)),
-            ours: format!("{} (Titan) → {} (Earth)", show(tv), show(ev)),
-            rule: format!("both within ±{:.0} points of the paper's (either outside: differs)", FRACTION_TOLERANCE * 100.0),
-            verdict: Verdict::of(ok),
-        });
+        Finding { topic: self.topic.into(), claim, paper, ours, rule, verdict: Verdict::of(ok) }
     }
-    // Monotonic fall at every cap.
-    let caps: Vec<f64> = {
-        let mut c: Vec<f64> = a.morphology.iter().map(|r| r.cell.force_cap).collect();
-        c.sort_by(f64::total_cmp);
-        c.dedup();
-        c
+}
+
+/// Every SPEC 12 finding beside our numbers: each claim of [`CLAIMS`] checked by its rule.
+pub fn findings(a: &Analysis) -> Vec<Finding> {
+    findings_of(CLAIMS, a)
+}
+
+/// The findings of `claims` beside our numbers, in their order (the per-gradient-map claims
+/// that follow one another checked map by map).
+pub fn findings_of(claims: &[Claim], a: &Analysis) -> Vec<Finding> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < claims.len() {
+        if claims[i].rule.per_gradient_map() {
+            let run = claims[i..].iter().take_while(|c| c.rule.per_gradient_map()).count();
+            for map in &a.gradient_maps {
+                for c in &claims[i..i + run] {
+                    out.push(check_gradients(c, map));
+                }
+            }
+            i += run;
+            continue;
+        }
+        let c = &claims[i];
+        match c.rule {
+            Rule::Within { quantity, cap, paper, tolerance } => out.push(check_within(c, a, quantity, cap, paper, tolerance)),
+            Rule::Above { quantity, environment, cap, threshold } => out.push(check_above(c, a, quantity, environment, cap, threshold)),
+            Rule::MonotonicFall => out.extend(check_monotonic(c, a)),
+            Rule::RisingToPlateau { min_spearman, plateau_from_g, plateau_spread } => {
+                out.extend(check_plateau(c, a, min_spearman, plateau_from_g, plateau_spread))
+            }
+            Rule::NegligibleLoad => out.extend(check_negligible_load(c, a)),
+            Rule::ComparableGradients { .. } | Rule::NearZeroStance { .. } => unreachable!("checked per gradient map above"),
+        }
+        i += 1;
+    }
+    out
+}
+
+/// The force caps of the morphology table, ascending.
+fn caps(a: &Analysis) -> Vec<f64> {
+    let mut c: Vec<f64> = a.morphology.iter().map(|r| r.cell.force_cap).collect();
+    c.sort_by(f64::total_cmp);
+    c.dedup();
+    c
+}
+
+fn check_within(c: &Claim, a: &Analysis, q: Quantity, cap: f64, paper: &[(&str, f64)], tol: f64) -> Finding {
+    let ours: Vec<Lookup> = paper.iter().map(|(env, _)| q.lookup(a, env, cap)).collect();
+    let parts: Vec<(Option<(f64, usize)>, f64)> = ours.iter().zip(paper).map(|(o, (_, p))| (o.pair(), *p)).collect();
+    let ok = all_within(&parts, tol);
+    let join = |f: &dyn Fn(usize) -> String| paper.iter().enumerate().map(|(k, (env, _))| format!("{} ({env})", f(k))).collect::<Vec<_>>().join(" → ");
+    c.finding(
+        None,
+        join(&|k| q.show_value(paper[k].1)),
+        join(&|k| q.show(&ours[k])),
+        format!("both within {} of the paper's (either outside: differs)", q.show_tolerance(tol)),
+        ok,
+    )
+}
+
+fn check_above(c: &Claim, a: &Analysis, q: Quantity, env: &str, cap: f64, threshold: f64) -> Finding {
+    let ours = q.lookup(a, env, cap);
+    let ok = match ours {
+        Lookup::Value(f, _) => Some(f > threshold),
+        _ => None,
     };
-    for &cap in &caps {
-        let series: Vec<(String, f64)> = a
-            .morphology
-            .iter()
-            .filter(|r| r.cell.force_cap == cap && r.survivors > 0)
-            .map(|r| (r.cell.environment.clone(), r.body_mass_fraction.mean))
-            .collect();
-        let rises: Vec<String> = series
-            .windows(2)
-            .filter(|w| w[1].1 > w[0].1)
-            .map(|w| format!("{} {} → {} {}", w[0].0, pct(w[0].1), w[1].0, pct(w[1].1)))
-            .collect();
-        let gs: Vec<f64> = a.morphology.iter().filter(|r| r.cell.force_cap == cap && r.survivors > 0).map(|r| r.cell.gravity).collect();
-        let rho = spearman(&gs, &series.iter().map(|s| s.1).collect::<Vec<_>>());
-        let ok = if series.len() >= 2 { Some(rises.is_empty()) } else { None };
-        out.push(Finding {
-            topic: "Body mass".into(),
-            claim: format!("The body mass fraction falls monotonically with g at {cap} N/kg."),
-            paper: "monotonic at every force cap".into(),
-            ours: if series.len() < 2 {
+    c.finding(None, c.paper.into(), format!("{} ({env})", q.show(&ours)), format!("our {env} fraction above {}", pct(threshold)), ok)
+}
+
+fn check_monotonic(c: &Claim, a: &Analysis) -> Vec<Finding> {
+    caps(a)
+        .into_iter()
+        .map(|cap| {
+            let series: Vec<(String, f64)> = a
+                .morphology
+                .iter()
+                .filter(|r| r.cell.force_cap == cap && r.survivors > 0)
+                .map(|r| (r.cell.environment.clone(), r.body_mass_fraction.mean))
+                .collect();
+            let rises: Vec<String> = series
+                .windows(2)
+                .filter(|w| w[1].1 > w[0].1)
+                .map(|w| format!("{} {} → {} {}", w[0].0, pct(w[0].1), w[1].0, pct(w[1].1)))
+                .collect();
+            let gs: Vec<f64> =
+                a.morphology.iter().filter(|r| r.cell.force_cap == cap && r.survivors > 0).map(|r| r.cell.gravity).collect();
+            let rho = spearman(&gs, &series.iter().map(|s| s.1).collect::<Vec<_>>());
+            let ok = if series.len() >= 2 { Some(rises.is_empty()) } else { None };
+            let ours = if series.len() < 2 {
                 "fewer than two environments with survivors".into()
             } else if rises.is_empty() {
                 format!("monotonic over {} environments (Spearman ρ = {rho:.2})", series.len())
             } else {
                 format!("{} rise(s): {}; Spearman ρ = {rho:.2}", rises.len(), rises.join("; "))
-            },
-            rule: "the survivor mean never rises from one environment to the next heavier one".into(),
-            verdict: Verdict::of(ok),
-        });
-    }
-    // Vestigial legs: rising with g, plateau near 8 m/s².
-    for &cap in &caps {
-        let rows: Vec<_> = a.vestigial.iter().filter(|r| r.cell.force_cap == cap && r.runs > 0).collect();
-        let gs: Vec<f64> = rows.iter().map(|r| r.cell.gravity).collect();
-        let fr: Vec<f64> = rows.iter().map(|r| r.fraction_runs).collect();
-        let rho = spearman(&gs, &fr);
-        let high: Vec<f64> = rows.iter().filter(|r| r.cell.gravity >= PLATEAU_FROM_G).map(|r| r.fraction_runs).collect();
-        let spread = high.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - high.iter().cloned().fold(f64::INFINITY, f64::min);
-        let ok = if rows.len() >= 3 && high.len() >= 2 {
-            Some(rho >= TREND_MIN_SPEARMAN && spread <= PLATEAU_SPREAD)
-        } else if rows.len() >= 3 && rho.is_finite() && rho < TREND_MIN_SPEARMAN {
-            Some(false)
-        } else {
-            None
-        };
-        let series = rows.iter().map(|r| format!("{} {}", r.cell.environment, pct(r.fraction_runs))).collect::<Vec<_>>().join(", ");
-        out.push(Finding {
-            topic: "Vestigial legs".into(),
-            claim: format!("Vestigial legs become more frequent with g and plateau near 8 m/s² ({cap} N/kg)."),
-            paper: "rising with g, plateau from about 8 m/s²".into(),
-            ours: format!(
+            };
+            c.finding(Some(cap), c.paper.into(), ours, "the survivor mean never rises from one environment to the next heavier one".into(), ok)
+        })
+        .collect()
+}
+
+fn check_plateau(c: &Claim, a: &Analysis, min_spearman: f64, from_g: f64, max_spread: f64) -> Vec<Finding> {
+    caps(a)
+        .into_iter()
+        .map(|cap| {
+            let rows: Vec<_> = a.vestigial.iter().filter(|r| r.cell.force_cap == cap && r.runs > 0).collect();
+            let gs: Vec<f64> = rows.iter().map(|r| r.cell.gravity).collect();
+            let fr: Vec<f64> = rows.iter().map(|r| r.fraction_runs).collect();
+            let rho = spearman(&gs, &fr);
+            let high: Vec<f64> = rows.iter().filter(|r| r.cell.gravity >= from_g).map(|r| r.fraction_runs).collect();
+            let spread =
+                high.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - high.iter().cloned().fold(f64::INFINITY, f64::min);
+            let ok = if rows.len() >= 3 && high.len() >= 2 {
+                Some(rho >= min_spearman && spread <= max_spread)
+            } else if rows.len() >= 3 && rho.is_finite() && rho < min_spearman {
+                Some(false)
+            } else {
+                None
+            };
+            let series = rows.iter().map(|r| format!("{} {}", r.cell.environment, pct(r.fraction_runs))).collect::<Vec<_>>().join(", ");
+            let ours = format!(
                 "{series}; ρ = {}; spread at g ≥ 8: {}",
                 if rho.is_finite() { format!("{rho:.2}") } else { "–".into() },
                 if high.len() >= 2 { format!("{:.0} points", 100.0 * spread) } else { "–".into() }
-            ),
-            rule: format!(
-                "Spearman ρ(g, fraction of runs) ≥ {TREND_MIN_SPEARMAN} and fractions at g ≥ {PLATEAU_FROM_G} within {:.0} points",
-                100.0 * PLATEAU_SPREAD
-            ),
-            verdict: Verdict::of(ok),
-        });
-    }
-    // Vestigial legs carry negligible load.
-    if let Some(s) = a.contact_summary.first() {
-        out.push(Finding {
-            topic: "Vestigial legs".into(),
-            claim: "Vestigial legs contribute negligible ground reaction force.".into(),
-            paper: "negligible (no number given)".into(),
-            ours: if s.vestigial_legs == 0 {
-                "no vestigial legs among survivors".into()
-            } else {
-                format!(
-                    "{} vestigial legs of survivors carry {} of their robot's leg load on average (95th percentile {}; functional legs {})",
-                    s.vestigial_legs,
-                    pct(s.vestigial_share.mean),
-                    pct(s.vestigial_share_p95),
-                    pct(s.functional_share.mean)
-                )
-            },
-            rule: format!("mean share below {:.0}%", 100.0 * crate::analysis::contact::NEGLIGIBLE_LOAD_SHARE),
-            verdict: Verdict::of(s.negligible),
-        });
-    }
-    // Gaits.
-    let aerial = |env: &str, cap: f64| {
-        a.gaits.iter().find(|r| r.cell.environment == env && r.cell.force_cap == cap).filter(|r| r.survivors > 0).map(|r| (r.class_fractions[0], r.survivors))
+            );
+            let rule = format!(
+                "Spearman ρ(g, fraction of runs) ≥ {min_spearman} and fractions at g ≥ {from_g} within {:.0} points",
+                100.0 * max_spread
+            );
+            c.finding(Some(cap), c.paper.into(), ours, rule, ok)
+        })
+        .collect()
+}
+
+fn check_negligible_load(c: &Claim, a: &Analysis) -> Option<Finding> {
+    let s = a.contact_summary.first()?;
+    let ours = if s.vestigial_legs == 0 {
+        "no vestigial legs among survivors".into()
+    } else {
+        format!(
+            "{} vestigial legs of survivors carry {} of their robot's leg load on average (95th percentile {}; functional legs {})",
+            s.vestigial_legs,
+            pct(s.vestigial_share.mean),
+            pct(s.vestigial_share_p95),
+            pct(s.functional_share.mean)
+        )
     };
-    let has_cell = |env: &str, cap: f64| a.gaits.iter().any(|r| r.cell.environment == env && r.cell.force_cap == cap);
-    let show = |v: Option<(f64, usize)>, env: &str, cap: f64| match v {
-        Some((f, n)) => format!("{} of {n} survivors", pct(f)),
-        None if has_cell(env, cap) => "no survivors".to_string(),
-        None => "no data".to_string(),
-    };
-    {
-        let (m, e) = (aerial("Moon", 30.0), aerial("Earth", 30.0));
-        let ok = all_within(&[(m, 0.65), (e, 0.0)], GAIT_TOLERANCE);
-        out.push(Finding {
-            topic: "Gaits".into(),
-            claim: "At 30 N/kg aerial gaits are common among Moon survivors and absent at Earth.".into(),
-            paper: "65% (Moon) → 0% (Earth)".into(),
-            ours: format!("{} (Moon) → {} (Earth)", show(m, "Moon", 30.0), show(e, "Earth", 30.0)),
-            rule: format!("both within ±{:.0} points of the paper's (either outside: differs)", 100.0 * GAIT_TOLERANCE),
-            verdict: Verdict::of(ok),
-        });
-    }
-    {
-        let e = aerial("Earth", 120.0);
-        out.push(Finding {
-            topic: "Gaits".into(),
-            claim: "At 120 N/kg aerial gaits persist even at Earth.".into(),
-            paper: "above 24% at Earth".into(),
-            ours: format!("{} (Earth)", show(e, "Earth", 120.0)),
-            rule: "our Earth fraction above 24%".into(),
-            verdict: Verdict::of(e.map(|(f, _)| f > 0.24)),
-        });
-    }
-    // Gradients.
-    for map in &a.gradient_maps {
-        let rows: Vec<_> = map.rows.iter().filter(|r| r.seeds > 0 && r.scale > 0.0).collect();
-        let ratios: Vec<(String, f64)> = rows
-            .iter()
-            .map(|r| {
-                let m = r.normalized[..N_MORPHOLOGY].iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-                let c = r.normalized[N_MORPHOLOGY..].iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
-                (r.environment.clone(), if c > 0.0 { m / c } else { f64::INFINITY })
-            })
-            .collect();
-        let failing: Vec<String> =
-            ratios.iter().filter(|(_, q)| !(*q >= COMPARABLE_RATIO)).map(|(e, q)| format!("{e} {q:.2}")).collect();
-        let min_ratio = ratios.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
-        out.push(Finding {
-            topic: "Gradients".into(),
-            claim: format!("Morphology gradients are comparable to or larger than control gradients in every environment ({} N/kg).", map.force_cap),
-            paper: "in all nine environments".into(),
-            ours: if rows.is_empty() {
+    let rule = format!("mean share below {:.0}%", 100.0 * crate::analysis::contact::NEGLIGIBLE_LOAD_SHARE);
+    Some(c.finding(None, c.paper.into(), ours, rule, s.negligible))
+}
+
+fn check_gradients(c: &Claim, map: &crate::analysis::gradient::GradientMap) -> Finding {
+    let rows: Vec<_> = map.rows.iter().filter(|r| r.seeds > 0 && r.scale > 0.0).collect();
+    let cap = Some(map.force_cap);
+    match c.rule {
+        Rule::ComparableGradients { ratio } => {
+            let ratios: Vec<(String, f64)> = rows
+                .iter()
+                .map(|r| {
+                    let m = r.normalized[..N_MORPHOLOGY].iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+                    let c = r.normalized[N_MORPHOLOGY..].iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
+                    (r.environment.clone(), if c > 0.0 { m / c } else { f64::INFINITY })
+                })
+                .collect();
+            let failing: Vec<String> = ratios.iter().filter(|(_, q)| !(*q >= ratio)).map(|(e, q)| format!("{e} {q:.2}")).collect();
+            let min_ratio = ratios.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+            let ours = if rows.is_empty() {
                 "no gradients".into()
             } else if failing.is_empty() {
                 format!("max |morphology| / max |control| ≥ {min_ratio:.2} in all {} environments", rows.len())
             } else {
-                format!("ratio below {COMPARABLE_RATIO} in {} of {}: {}", failing.len(), rows.len(), failing.join(", "))
-            },
-            rule: format!("in every environment, max |normalised morphology entry| ≥ {COMPARABLE_RATIO} × max |normalised control entry|"),
-            verdict: Verdict::of(if rows.is_empty() { None } else { Some(failing.is_empty()) }),
-        });
-        let stance: Vec<(String, f64)> = rows
-            .iter()
-            .map(|r| (r.environment.clone(), r.normalized[STANCE_HALF_LENGTH].abs().max(r.normalized[STANCE_HALF_WIDTH].abs())))
-            .collect();
-        let big: Vec<String> = stance.iter().filter(|(_, v)| *v > NEAR_ZERO).map(|(e, v)| format!("{e} {v:.2}")).collect();
-        let worst = stance.iter().map(|s| s.1).fold(0.0f64, f64::max);
-        out.push(Finding {
-            topic: "Gradients".into(),
-            claim: format!("The stance parameters s_x, s_y have near-zero gradients everywhere ({} N/kg).", map.force_cap),
-            paper: "near zero in all environments".into(),
-            ours: if rows.is_empty() {
+                format!("ratio below {ratio} in {} of {}: {}", failing.len(), rows.len(), failing.join(", "))
+            };
+            let rule = format!("in every environment, max |normalised morphology entry| ≥ {ratio} × max |normalised control entry|");
+            c.finding(cap, c.paper.into(), ours, rule, if rows.is_empty() { None } else { Some(failing.is_empty()) })
+        }
+        Rule::NearZeroStance { limit } => {
+            let stance: Vec<(String, f64)> = rows
+                .iter()
+                .map(|r| (r.environment.clone(), r.normalized[STANCE_HALF_LENGTH].abs().max(r.normalized[STANCE_HALF_WIDTH].abs())))
+                .collect();
+            let big: Vec<String> = stance.iter().filter(|(_, v)| *v > limit).map(|(e, v)| format!("{e} {v:.2}")).collect();
+            let worst = stance.iter().map(|s| s.1).fold(0.0f64, f64::max);
+            let ours = if rows.is_empty() {
                 "no gradients".into()
             } else if big.is_empty() {
                 format!("largest |normalised s_x|, |s_y| = {worst:.2}")
             } else {
-                format!("above {NEAR_ZERO} in {} of {}: {}", big.len(), rows.len(), big.join(", "))
-            },
-            rule: format!("|normalised s_x| and |s_y| ≤ {NEAR_ZERO} in every environment"),
-            verdict: Verdict::of(if rows.is_empty() { None } else { Some(big.is_empty()) }),
-        });
+                format!("above {limit} in {} of {}: {}", big.len(), rows.len(), big.join(", "))
+            };
+            let rule = format!("|normalised s_x| and |s_y| ≤ {limit} in every environment");
+            c.finding(cap, c.paper.into(), ours, rule, if rows.is_empty() { None } else { Some(big.is_empty()) })
+        }
+        _ => unreachable!("only the gradient rules are checked per map"),
     }
-    out
 }
 
 #[cfg(test)]

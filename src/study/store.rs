@@ -1277,6 +1277,55 @@ mod tests {
         assert_eq!(decode_floats("[]").unwrap(), Vec::<f64>::new());
     }
 
+    /// The columns of a table as docs/STORE.md documents them: every backticked name in the
+    /// first cell of each row of the first table after the heading "### `table`", with the
+    /// row's type.
+    fn documented_columns(doc: &str, table: &str) -> Vec<(String, String)> {
+        let heading = format!("### `{table}`");
+        let start = doc.find(&heading).unwrap_or_else(|| panic!("docs/STORE.md has no heading {heading}"));
+        let rows = doc[start..]
+            .lines()
+            .skip(1)
+            .skip_while(|l| !l.starts_with('|'))
+            .take_while(|l| l.starts_with('|'))
+            .skip(2); // the header and its rule
+        let mut out = Vec::new();
+        for row in rows {
+            let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+            let (names, kind) = (cells[1], cells[2]);
+            for name in names.split('`').skip(1).step_by(2) {
+                out.push((name.to_string(), kind.to_string()));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn store_md_documents_every_column_and_only_them() {
+        let doc = include_str!("../../docs/STORE.md");
+        let conn = Connection::open_in_memory().unwrap();
+        conn.execute_batch(CREATE).unwrap();
+        for table in ["studies", "trials"] {
+            let mut stmt = conn.prepare(&format!("SELECT name, type FROM pragma_table_info('{table}')")).unwrap();
+            let code: Vec<(String, String)> =
+                stmt.query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, String>(1)?))).unwrap().map(Result::unwrap).collect();
+            let documented = documented_columns(doc, table);
+            for (name, kind) in &code {
+                let found = documented.iter().find(|(n, _)| n == name);
+                assert!(found.is_some(), "docs/STORE.md does not document column {table}.{name}");
+                assert_eq!(&found.unwrap().1, kind, "docs/STORE.md gives {table}.{name} another type");
+            }
+            for (name, _) in &documented {
+                assert!(code.iter().any(|(n, _)| n == name), "docs/STORE.md documents {table}.{name}, which the schema does not have");
+            }
+            let order: Vec<&str> = documented.iter().map(|(n, _)| n.as_str()).collect();
+            let code_order: Vec<&str> = code.iter().map(|(n, _)| n.as_str()).collect();
+            assert_eq!(order, code_order, "docs/STORE.md lists {table}'s columns in another order");
+        }
+        // The code's own list is the schema's (see columns_match_the_schema).
+        assert_eq!(documented_columns(doc, "trials").into_iter().map(|(n, _)| n).collect::<Vec<_>>(), all_trial_columns());
+    }
+
     #[test]
     fn columns_match_the_schema() {
         let conn = Connection::open_in_memory().unwrap();

@@ -197,8 +197,56 @@ fn best_motions<'a>(
 
 /// Write the whole report into `out` (created if needed).
 pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, ReportError> {
-    // Text that came from a store or a configuration, cleaned of control characters once here
-    // (for SVG, CSV, Markdown and the terminal); each format then escapes it its own way.
+    let input = &cleaned(input);
+    let records = &input.records;
+    let fig_dir = out.join("figures");
+    let tab_dir = out.join("tables");
+    for d in [out, &fig_dir, &tab_dir] {
+        mkdir(d)?;
+    }
+    let analysis = Analysis::compute(records, &input.criteria);
+    let found = findings(&analysis);
+    let cover = coverage(records, &input.expected);
+    let (force_caps, environments) = drawn_cells(input);
+
+    let best = best_runs(input, &environments, &force_caps);
+    let data = FigureData { analysis: &analysis, force_caps: force_caps.clone(), environments: environments.clone(), best };
+    let figs = figures::write_figures(&data, &fig_dir)?;
+
+    let tables = tables::all_tables(records, &analysis, &found);
+    for t in &tables {
+        t.write_csv(&tab_dir)?;
+    }
+
+    let (gifs, runs) = if input.motion { write_motions(input, &out.join("motion"), &environments, &force_caps)? } else { (Vec::new(), Vec::new()) };
+
+    write(&out.join("summary.md"), &summary_markdown(input, &cover, &figs, &gifs, &tables))?;
+
+    let page = html::Page {
+        title: "spheropod — study report".into(),
+        provenance: input.provenance.clone(),
+        configuration: input.configuration.clone(),
+        coverage: &cover,
+        findings: &found,
+        figures: &figs,
+        tables: &tables,
+        runs: &runs,
+        gifs: gifs.iter().map(|(id, _)| (id.clone(), format!("motion/{id}.gif"))).collect(),
+        tables_dir: "tables".into(),
+        figures_dir: "figures".into(),
+    };
+    let text = html::render(&page, &|f: &FigureFile| std::fs::read(&f.png).map_err(|e| ReportError::Render(format!("{}: {e}", f.png.display()))))?;
+    let index = out.join("index.html");
+    write(&index, &text)?;
+
+    let survivors = analysis.survival.iter().map(|r| r.survivors).sum();
+    Ok(ReportOutcome { dir: out.to_path_buf(), index, figures: figs, gifs, coverage: cover, findings: found, trials: records.len(), survivors })
+}
+
+/// The input with the text that came from a store or a configuration cleaned of control
+/// characters once (for SVG, CSV, Markdown and the terminal); each format then escapes it its
+/// own way.
+fn cleaned(input: &ReportInput) -> ReportInput {
     let mut input = input.clone();
     for r in &mut input.records {
         r.environment = text::clean(&r.environment);
@@ -212,62 +260,63 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, Re
     }
     // Line by line: the configuration's own line breaks stay, any other control character goes.
     input.configuration = input.configuration.lines().map(text::clean).collect::<Vec<_>>().join("\n");
-    let input = &input;
-    let records = &input.records;
-    let fig_dir = out.join("figures");
-    let tab_dir = out.join("tables");
-    let mot_dir = out.join("motion");
-    for d in [out, &fig_dir, &tab_dir] {
-        mkdir(d)?;
-    }
-    let analysis = Analysis::compute(records, &input.criteria);
-    let found = findings(&analysis);
-    let cover = coverage(records, &input.expected);
+    input
+}
 
-    // What to draw: the configured caps and environments, and any others present.
+/// What to draw: the configured force caps and environments, and any others present.
+fn drawn_cells(input: &ReportInput) -> (Vec<f64>, Vec<(String, f64)>) {
+    let records = &input.records;
     let force_caps = union_sorted(input.expected.iter().map(|c| c.force_cap).collect(), records.iter().map(|r| r.force_cap));
     let mut environments: Vec<(String, f64)> = input.expected.iter().map(|c| (c.environment.clone(), c.gravity)).collect();
     environments.extend(crate::analysis::environments(records));
     environments.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
     environments.dedup();
+    (force_caps, environments)
+}
 
+/// The best run of every environment and force cap (Fig. 2's panels).
+fn best_runs<'a>(input: &'a ReportInput, environments: &[(String, f64)], force_caps: &[f64]) -> Vec<(String, f64, Option<BestRun<'a>>)> {
     let mut best = Vec::new();
-    for (env, _) in &environments {
-        for &cap in &force_caps {
-            let b = best_run(records, env, cap, &input.criteria).map(|(record, survivor)| BestRun { record, survivor });
+    for (env, _) in environments {
+        for &cap in force_caps {
+            let b = best_run(&input.records, env, cap, &input.criteria).map(|(record, survivor)| BestRun { record, survivor });
             best.push((env.clone(), cap, b));
         }
     }
-    let data = FigureData { analysis: &analysis, force_caps: force_caps.clone(), environments: environments.clone(), best };
-    let figs = figures::write_figures(&data, &fig_dir)?;
+    best
+}
 
-    let tables = tables::all_tables(records, &analysis, &found);
-    for t in &tables {
-        t.write_csv(&tab_dir)?;
-    }
+/// The GIFs written: `(run id, path)`.
+type Gifs = Vec<(String, PathBuf)>;
 
-    // Motion.
+/// The best runs re-simulated and written as GIFs into `dir`, and their data for the page's
+/// player.
+fn write_motions(
+    input: &ReportInput,
+    dir: &Path,
+    environments: &[(String, f64)],
+    force_caps: &[f64],
+) -> Result<(Gifs, Vec<motion::PlayerRun>), ReportError> {
+    mkdir(dir)?;
+    let cells: Vec<(String, f64)> = force_caps.iter().flat_map(|&cap| environments.iter().map(move |(e, _)| (e.clone(), cap))).collect();
+    let motions = best_motions(&input.records, &cells, &input.criteria, input.friction_time, input.engine);
+    let written: Vec<Result<(String, PathBuf), ReportError>> = motions
+        .par_iter()
+        .map(|(id, _, _, m)| {
+            let path = dir.join(format!("{id}.gif"));
+            motion::write_gif(m, &path).map(|_| (id.clone(), path))
+        })
+        .collect();
     let mut gifs = Vec::new();
-    let mut runs = Vec::new();
-    if input.motion {
-        mkdir(&mot_dir)?;
-        let cells: Vec<(String, f64)> =
-            force_caps.iter().flat_map(|&cap| environments.iter().map(move |(e, _)| (e.clone(), cap))).collect();
-        let motions = best_motions(records, &cells, &input.criteria, input.friction_time, input.engine);
-        let written: Vec<Result<(String, PathBuf), ReportError>> = motions
-            .par_iter()
-            .map(|(id, _, _, m)| {
-                let path = mot_dir.join(format!("{id}.gif"));
-                motion::write_gif(m, &path).map(|_| (id.clone(), path))
-            })
-            .collect();
-        for w in written {
-            gifs.push(w?);
-        }
-        runs = motions.iter().map(|(id, _, _, m)| motion::player_run(id.clone(), m, PLAYER_EVERY)).collect();
+    for w in written {
+        gifs.push(w?);
     }
+    let runs = motions.iter().map(|(id, _, _, m)| motion::player_run(id.clone(), m, PLAYER_EVERY)).collect();
+    Ok((gifs, runs))
+}
 
-    // summary.md
+/// The text of `summary.md`.
+fn summary_markdown(input: &ReportInput, cover: &Coverage, figs: &[FigureFile], gifs: &[(String, PathBuf)], tables: &[tables::Table]) -> String {
     let mut md = String::from("# spheropod study report\n\n");
     for (k, v) in &input.provenance {
         md.push_str(&format!("- **{}**: {}\n", text::markdown(k), text::markdown(v)));
@@ -278,7 +327,7 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, Re
         md.push_str(&format!("Complete: all {} trials of the configuration are in the store.\n\n", cover.expected_trials));
     } else {
         md.push_str("**Partial store** — this report shows what is there.\n\n");
-        md.push_str(&tables::coverage_markdown(&cover));
+        md.push_str(&tables::coverage_markdown(cover));
         md.push('\n');
     }
     md.push_str(&format!(
@@ -290,7 +339,7 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, Re
         input.criteria.max_leg_overlap
     ));
     md.push_str("## Figures\n\n");
-    for f in &figs {
+    for f in figs {
         md.push_str(&format!(
             "- [{}](figures/{}.png) ([SVG](figures/{}.svg)): {}\n",
             text::markdown(&f.title),
@@ -316,26 +365,5 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, Re
     let configuration = input.configuration.trim_end();
     let f = fence(configuration);
     md.push_str(&format!("\n## Configuration\n\n{f}toml\n{configuration}\n{f}\n"));
-    write(&out.join("summary.md"), &md)?;
-
-    // index.html
-    let page = html::Page {
-        title: "spheropod — study report".into(),
-        provenance: input.provenance.clone(),
-        configuration: input.configuration.clone(),
-        coverage: &cover,
-        findings: &found,
-        figures: &figs,
-        tables: &tables,
-        runs: &runs,
-        gifs: gifs.iter().map(|(id, _)| (id.clone(), format!("motion/{id}.gif"))).collect(),
-        tables_dir: "tables".into(),
-        figures_dir: "figures".into(),
-    };
-    let text = html::render(&page, &|f: &FigureFile| std::fs::read(&f.png).map_err(|e| ReportError::Render(format!("{}: {e}", f.png.display()))))?;
-    let index = out.join("index.html");
-    write(&index, &text)?;
-
-    let survivors = analysis.survival.iter().map(|r| r.survivors).sum();
-    Ok(ReportOutcome { dir: out.to_path_buf(), index, figures: figs, gifs, coverage: cover, findings: found, trials: records.len(), survivors })
+    md
 }

@@ -12,7 +12,7 @@ use crate::optimize::lockstep::Batcher;
 use crate::optimize::trial::run_trial_on;
 use crate::optimize::{Problem, SimProblem, TrialSettings, TrialSpec};
 use crate::sim::{lane_width, Engine};
-use crate::study::config::Shard;
+use crate::study::config::{Shard, StudyConfig};
 use crate::optimize::record::{TrialRecord, TrialStatus};
 use crate::study::store::{Store, StoreError, Summary, TrialKey};
 use std::ops::ControlFlow;
@@ -113,16 +113,7 @@ pub fn run_study_with(
     let started = Instant::now();
     let config = store.config().clone();
     let settings = config.trial_settings();
-    let share = match options.shard {
-        Some(s) => s.select(config.trials()),
-        None => config.trials(),
-    };
-    let finished = store.finished_keys()?;
-    let planned = share.len();
-    let pending: Vec<TrialSpec> = share
-        .into_iter()
-        .filter(|t| !finished.contains(&TrialKey::new(&t.environment, t.force_cap, t.seed)))
-        .collect();
+    let (planned, pending) = pending_trials(store, &config, options.shard)?;
     let already = planned - pending.len();
     let mut summary = store.summary()?;
     progress.start(planned, &summary, pending.len());
@@ -133,87 +124,134 @@ pub fn run_study_with(
         .thread_name(|i| format!("trial-{i}"))
         .build()
         .map_err(|e| StoreError::Sqlite { path: store.path().to_path_buf(), detail: format!("cannot start {jobs} threads: {e}") })?;
-    let next = AtomicUsize::new(0);
-    let group = match options.engine {
-        Engine::Lanes => lane_width(),
-        Engine::Scalar => 1,
-    };
-    let stop = options.stop;
     let (tx, rx) = mpsc::channel::<TrialRecord>();
-    let mut ran = 0;
-    let mut failed_now = 0;
-    let mut skipped_updates = 0;
-    let mut error: Option<StoreError> = None;
     let halt = AtomicBool::new(false);
+    let mut tally = Tally::default();
 
     std::thread::scope(|scope| {
-        let pending = &pending;
-        let settings = &settings;
-        let next = &next;
-        let halt = &halt;
-        scope.spawn(move || {
-            pool.scope(|s| {
-                for _ in 0..jobs {
-                    let tx = tx.clone();
-                    s.spawn(move |_| loop {
-                        if stop.load(Ordering::Relaxed) || halt.load(Ordering::Relaxed) {
-                            break;
-                        }
-                        let first = next.fetch_add(group, Ordering::Relaxed);
-                        if first >= pending.len() {
-                            break;
-                        }
-                        let specs = &pending[first..(first + group).min(pending.len())];
-                        if !run_group(specs, settings, stop, options.engine, trial, &tx) {
-                            break;
-                        }
-                    });
-                }
-            });
-            drop(tx);
-        });
-        for record in rx {
-            if error.is_some() {
-                continue;
-            }
-            match store.insert(&record) {
-                Ok(()) => {
-                    ran += 1;
-                    skipped_updates += record.skipped_updates;
-                    match &record.status {
-                        TrialStatus::Done => summary.done += 1,
-                        TrialStatus::Failed(_) => {
-                            summary.failed += 1;
-                            failed_now += 1;
-                        }
-                    }
-                    summary.survivors += record.survivor as usize;
-                    progress.trial_stored(&record, &summary);
-                }
-                Err(e) => {
-                    halt.store(true, Ordering::Relaxed);
-                    error = Some(e);
-                }
-            }
-        }
+        let (pending, settings, halt) = (&pending, &settings, &halt);
+        scope.spawn(move || run_workers(&pool, jobs, pending, settings, options, trial, halt, tx));
+        tally = store_records(store, rx, &mut summary, progress, halt);
     });
     progress.finish();
-    if let Some(e) = error {
+    if let Some(e) = tally.error {
         return Err(e);
     }
     let summary = store.summary()?;
+    let ran = tally.ran;
     Ok(RunReport {
         planned,
         already,
         ran,
-        failed_now,
-        skipped_updates,
+        failed_now: tally.failed_now,
+        skipped_updates: tally.skipped_updates,
         summary,
         interrupted: already + ran < planned,
         wall: started.elapsed(),
         // Adam's or SGD's K; for the other methods their budget in Adam iterations (loss + gradient).
         trial_iterations: ran * (settings.budget_fpe() / settings.gradient_cost + 1e-9).floor() as usize,
     })
+}
+
+/// The trials of the study (or of its shard): how many in all, and those not yet in the store,
+/// in the study's order.
+fn pending_trials(store: &Store, config: &StudyConfig, shard: Option<Shard>) -> Result<(usize, Vec<TrialSpec>), StoreError> {
+    let share = match shard {
+        Some(s) => s.select(config.trials()),
+        None => config.trials(),
+    };
+    let finished = store.finished_keys()?;
+    let planned = share.len();
+    let pending = share.into_iter().filter(|t| !finished.contains(&TrialKey::new(&t.environment, t.force_cap, t.seed))).collect();
+    Ok((planned, pending))
+}
+
+/// What storing the records of one run counted.
+#[derive(Default)]
+struct Tally {
+    ran: usize,
+    failed_now: usize,
+    skipped_updates: usize,
+    error: Option<StoreError>,
+}
+
+/// `jobs` workers on `pool`, each taking the next group of pending trials (a lane group for
+/// the lane engine, one trial for the scalar engine) until none is left, the run is stopped,
+/// or the store failed (`halt`); every record goes to `tx`.
+#[allow(clippy::too_many_arguments)]
+fn run_workers(
+    pool: &rayon::ThreadPool,
+    jobs: usize,
+    pending: &[TrialSpec],
+    settings: &TrialSettings,
+    options: &RunOptions<'_>,
+    trial: &TrialFn<'_>,
+    halt: &AtomicBool,
+    tx: mpsc::Sender<TrialRecord>,
+) {
+    let next = AtomicUsize::new(0);
+    let next = &next;
+    let group = match options.engine {
+        Engine::Lanes => lane_width(),
+        Engine::Scalar => 1,
+    };
+    let stop = options.stop;
+    pool.scope(|s| {
+        for _ in 0..jobs {
+            let tx = tx.clone();
+            s.spawn(move |_| loop {
+                if stop.load(Ordering::Relaxed) || halt.load(Ordering::Relaxed) {
+                    break;
+                }
+                let first = next.fetch_add(group, Ordering::Relaxed);
+                if first >= pending.len() {
+                    break;
+                }
+                let specs = &pending[first..(first + group).min(pending.len())];
+                if !run_group(specs, settings, stop, options.engine, trial, &tx) {
+                    break;
+                }
+            });
+        }
+    });
+    drop(tx);
+}
+
+/// Store every record from `rx` as it arrives, keeping `summary` and the progress up to date;
+/// on the first store error, halt the workers and drop the rest.
+fn store_records(
+    store: &mut Store,
+    rx: mpsc::Receiver<TrialRecord>,
+    summary: &mut Summary,
+    progress: &mut dyn StudyProgress,
+    halt: &AtomicBool,
+) -> Tally {
+    let mut tally = Tally::default();
+    for record in rx {
+        if tally.error.is_some() {
+            continue;
+        }
+        match store.insert(&record) {
+            Ok(()) => {
+                tally.ran += 1;
+                tally.skipped_updates += record.skipped_updates;
+                match &record.status {
+                    TrialStatus::Done => summary.done += 1,
+                    TrialStatus::Failed(_) => {
+                        summary.failed += 1;
+                        tally.failed_now += 1;
+                    }
+                }
+                summary.survivors += record.survivor as usize;
+                progress.trial_stored(&record, summary);
+            }
+            Err(e) => {
+                halt.store(true, Ordering::Relaxed);
+                tally.error = Some(e);
+            }
+        }
+    }
+    tally
 }
 
 /// Run one group of trials and send each record as it finishes: a lone trial on this thread

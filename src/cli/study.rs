@@ -325,6 +325,39 @@ fn minutes(d: Duration) -> String {
 
 /// `spheropod study`: run (or resume) the study into its store.
 pub fn study(args: StudyArgs) -> CliResult {
+    let config = study_config(&args)?;
+    if args.print_config {
+        print!("{}", config.to_toml());
+        return Ok(());
+    }
+    let db = args.db.clone().unwrap_or_else(|| default_db(args.shard));
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let mut store = Store::open_for_study(&db, &config, args.shard)?;
+    warn_of_another_version(&store, &db);
+    let stop = install_interrupt_handler();
+
+    let share = match args.shard {
+        Some(s) => s.select(config.trials()).len(),
+        None => config.trial_count(),
+    };
+    let already = store.summary()?;
+    announce(&config, &args, share, already.done + already.failed, jobs, &db);
+    let bar = ProgressBar::new(share as u64);
+    bar.set_style(spinner_style("[{elapsed_precise}] [{bar:30}] {pos}/{len} trials, {msg} (ETA {eta})"));
+    bar.enable_steady_tick(Duration::from_millis(500));
+    let mut progress = Bar { bar };
+    let options = RunOptions { jobs, shard: args.shard, stop: &stop, engine: args.engine };
+    let report = run_study(&mut store, &options, &mut progress)?;
+    let line = outcome_line(&report, &db);
+    if report.interrupted {
+        return Err(Failure(format!("interrupted: {line}; run the same command again to resume")));
+    }
+    println!("{line}");
+    Ok(())
+}
+
+/// The study's configuration: the default, then `--config`'s file, then the flags.
+fn study_config(args: &StudyArgs) -> Result<StudyConfig, Failure> {
     let toml_text = match &args.config {
         Some(p) => Some(spheropod::files::read_text_limited(p, "the configuration", spheropod::files::MAX_INPUT_BYTES)?),
         None => None,
@@ -342,17 +375,14 @@ pub fn study(args: StudyArgs) -> CliResult {
         study_seed: args.study_seed,
         friction_time: args.friction_time,
     };
-    let config = StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
+    StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
         Some(p) => Failure(format!("{}: {e}", p.display())),
         None => Failure::from(e),
-    })?;
-    if args.print_config {
-        print!("{}", config.to_toml());
-        return Ok(());
-    }
-    let db = args.db.clone().unwrap_or_else(|| default_db(args.shard));
-    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-    let mut store = Store::open_for_study(&db, &config, args.shard)?;
+    })
+}
+
+/// Warn when the store was started by another version of the code and holds trials.
+fn warn_of_another_version(store: &Store, db: &Path) {
     let here = code_version();
     if store.code_version() != here && store.summary().map(|s| s.done + s.failed > 0).unwrap_or(false) {
         eprintln!(
@@ -362,7 +392,11 @@ pub fn study(args: StudyArgs) -> CliResult {
             here
         );
     }
+}
 
+/// Ctrl-C stops the study after the running trials (the flag returned is set); a second
+/// Ctrl-C exits at once.
+fn install_interrupt_handler() -> Arc<AtomicBool> {
     let stop = Arc::new(AtomicBool::new(false));
     let presses = Arc::new(AtomicUsize::new(0));
     {
@@ -379,12 +413,11 @@ pub fn study(args: StudyArgs) -> CliResult {
             eprintln!("\ninterrupted: finishing nothing new; finished trials stay stored (Ctrl-C again to quit at once)");
         });
     }
+    stop
+}
 
-    let share = match args.shard {
-        Some(s) => s.select(config.trials()).len(),
-        None => config.trial_count(),
-    };
-    let already = store.summary()?;
+/// The line on stderr that says what will run.
+fn announce(config: &StudyConfig, args: &StudyArgs, share: usize, stored: usize, jobs: usize, db: &Path) {
     eprintln!(
         "study: {} trials ({} environments x {} force caps{}), {} {} T={}; {} stored already, {} to run on {} threads -> {}",
         share,
@@ -401,20 +434,18 @@ pub fn study(args: StudyArgs) -> CliResult {
             }
         },
         config.steps,
-        already.done + already.failed,
-        share.saturating_sub(already.done + already.failed),
+        stored,
+        share.saturating_sub(stored),
         jobs,
         db.display()
     );
-    let bar = ProgressBar::new(share as u64);
-    bar.set_style(spinner_style("[{elapsed_precise}] [{bar:30}] {pos}/{len} trials, {msg} (ETA {eta})"));
-    bar.enable_steady_tick(Duration::from_millis(500));
-    let mut progress = Bar { bar };
-    let options = RunOptions { jobs, shard: args.shard, stop: &stop, engine: args.engine };
-    let report = run_study(&mut store, &options, &mut progress)?;
-    let s = report.summary;
+}
+
+/// The line that says what ran.
+fn outcome_line(report: &spheropod::study::RunReport, db: &Path) -> String {
+    let s = &report.summary;
     let rate = report.trial_iterations as f64 / report.wall.as_secs_f64().max(1e-9);
-    let line = format!(
+    format!(
         "{} of {} trials stored in {} ({} run now in {}, {:.0} trial-iterations/s; {} already there); {} survivors, {} failed{}",
         s.done + s.failed,
         report.planned,
@@ -426,12 +457,7 @@ pub fn study(args: StudyArgs) -> CliResult {
         s.survivors,
         s.failed,
         if report.skipped_updates > 0 { format!(", {} updates skipped for a non-finite gradient", report.skipped_updates) } else { String::new() },
-    );
-    if report.interrupted {
-        return Err(Failure(format!("interrupted: {line}; run the same command again to resume")));
-    }
-    println!("{line}");
-    Ok(())
+    )
 }
 
 /// `spheropod merge OUT IN...`: combine stores of one configuration.

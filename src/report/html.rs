@@ -302,94 +302,17 @@ pub fn render(page: &Page, png_bytes: &dyn Fn(&FigureFile) -> Result<Vec<u8>, Re
                 style { (PreEscaped(STYLE)) }
             }
             body {
-                h1 { (page.title) }
-                p.note {
-                    "Differentiable co-design of five-sphere legged robots across planetary gravity: the analyses of \
-                     SPEC 10 on one study store, the figures of SPEC 11, and the paper's findings (SPEC 12) beside ours."
-                }
-                nav {
-                    a href="#status" { "Status" }
-                    a href="#findings" { "Findings" }
-                    a href="#motion" { "Motion" }
-                    a href="#figures" { "Figures" }
-                    a href="#tables" { "Tables" }
-                    a href="#configuration" { "Configuration" }
-                }
-
-                h2 #status { "Status" }
-                table {
-                    @for (k, v) in &page.provenance {
-                        tr { th { (k) } td.text { (v) } }
-                    }
-                }
-                @if lines.is_empty() {
-                    p.ok { "Complete: all " (page.coverage.expected_trials) " trials of the configuration are in the store." }
-                } @else {
-                    div.warn {
-                        b { "Partial store." }
-                        " This report shows what is there."
-                        ul { @for l in &lines { li { (l) } } }
-                    }
-                }
-
+                (header_html(page))
+                (status_html(page, &lines))
                 h2 #findings { "The paper's findings beside ours" }
                 p.note {
                     "Every verdict is computed from the numbers in this store by the rule in its row; the paper's numbers \
                      are quoted from its text (SPEC 12). They are findings to compare with, not targets."
                 }
                 (findings_html(page.findings))
-
-                h2 #motion { "Motion: the best run of each environment and force cap" }
-                @if page.runs.is_empty() {
-                    p.note { "No runs to animate." }
-                } @else {
-                    p.note {
-                        "Re-simulated from the stored final designs. Left: side view with the slope drawn at 25°; right: \
-                         top view, x uphill. A foot with a black outline is on the ground; grey lines are the virtual legs. Both views \
-                         follow the body."
-                    }
-                    div #player {
-                        canvas #stage width="980" height="400" {}
-                        div #controls {
-                            select #run aria-label="run" {}
-                            button #play type="button" { "Play" }
-                            input #scrub type="range" min="0" max="0" value="0" aria-label="time";
-                            span #clock {}
-                        }
-                    }
-                    @if !page.gifs.is_empty() {
-                        p.note {
-                            "The same runs as animated GIFs: "
-                            @for (i, (id, href)) in page.gifs.iter().enumerate() {
-                                @if i > 0 { " · " }
-                                a href=(href) { (id) }
-                            }
-                        }
-                    }
-                }
-
-                h2 #figures { "Figures" }
-                @for (f, b64) in &figures {
-                    figure id=(f.stem) {
-                        img alt=(f.title) src={ "data:image/png;base64," (b64) };
-                        figcaption {
-                            b { (f.title) "." } " " (f.caption) " "
-                            a href={ (page.figures_dir) "/" (f.stem) ".svg" } { "SVG" }
-                            " · "
-                            a href={ (page.figures_dir) "/" (f.stem) ".png" } { "PNG" }
-                        }
-                    }
-                }
-
-                h2 #tables { "Tables" }
-                @for t in page.tables {
-                    @if t.shown {
-                        (table_html(t, &format!("{}/{}", page.tables_dir, t.file)))
-                    } @else {
-                        h3 { (t.title) }
-                        p.note { (t.note) " " a href={ (page.tables_dir) "/" (t.file) } { "CSV" } " (" (t.rows.len()) " rows)." }
-                    }
-                }
+                (motion_html(page))
+                (figures_html(page, &figures))
+                (tables_section_html(page))
 
                 h2 #configuration { "Configuration and code version" }
                 pre { (page.configuration) }
@@ -401,6 +324,113 @@ pub fn render(page: &Page, png_bytes: &dyn Fn(&FigureFile) -> Result<Vec<u8>, Re
         }
     };
     Ok(markup.into_string())
+}
+
+/// The title, the page's one-line purpose and the navigation.
+fn header_html(page: &Page) -> Markup {
+    html! {
+        h1 { (page.title) }
+        p.note {
+            "Differentiable co-design of five-sphere legged robots across planetary gravity: the analyses of \
+             SPEC 10 on one study store, the figures of SPEC 11, and the paper's findings (SPEC 12) beside ours."
+        }
+        nav {
+            a href="#status" { "Status" }
+            a href="#findings" { "Findings" }
+            a href="#motion" { "Motion" }
+            a href="#figures" { "Figures" }
+            a href="#tables" { "Tables" }
+            a href="#configuration" { "Configuration" }
+        }
+    }
+}
+
+/// The provenance and whether the store is complete (`lines`: what is missing).
+fn status_html(page: &Page, lines: &[String]) -> Markup {
+    html! {
+        h2 #status { "Status" }
+        table {
+            @for (k, v) in &page.provenance {
+                tr { th { (k) } td.text { (v) } }
+            }
+        }
+        @if lines.is_empty() {
+            p.ok { "Complete: all " (page.coverage.expected_trials) " trials of the configuration are in the store." }
+        } @else {
+            div.warn {
+                b { "Partial store." }
+                " This report shows what is there."
+                ul { @for l in lines { li { (l) } } }
+            }
+        }
+    }
+}
+
+/// The player of the best runs and the links to their GIFs.
+fn motion_html(page: &Page) -> Markup {
+    html! {
+        h2 #motion { "Motion: the best run of each environment and force cap" }
+        @if page.runs.is_empty() {
+            p.note { "No runs to animate." }
+        } @else {
+            p.note {
+                "Re-simulated from the stored final designs. Left: side view with the slope drawn at 25°; right: \
+                 top view, x uphill. A foot with a black outline is on the ground; grey lines are the virtual legs. Both views \
+                 follow the body."
+            }
+            div #player {
+                canvas #stage width="980" height="400" {}
+                div #controls {
+                    select #run aria-label="run" {}
+                    button #play type="button" { "Play" }
+                    input #scrub type="range" min="0" max="0" value="0" aria-label="time";
+                    span #clock {}
+                }
+            }
+            @if !page.gifs.is_empty() {
+                p.note {
+                    "The same runs as animated GIFs: "
+                    @for (i, (id, href)) in page.gifs.iter().enumerate() {
+                        @if i > 0 { " · " }
+                        a href=(href) { (id) }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The figures, embedded as PNG data URIs (`figures`: each with its base64 PNG).
+fn figures_html(page: &Page, figures: &[(&FigureFile, String)]) -> Markup {
+    html! {
+        h2 #figures { "Figures" }
+        @for (f, b64) in figures {
+            figure id=(f.stem) {
+                img alt=(f.title) src={ "data:image/png;base64," (b64) };
+                figcaption {
+                    b { (f.title) "." } " " (f.caption) " "
+                    a href={ (page.figures_dir) "/" (f.stem) ".svg" } { "SVG" }
+                    " · "
+                    a href={ (page.figures_dir) "/" (f.stem) ".png" } { "PNG" }
+                }
+            }
+        }
+    }
+}
+
+/// The tables: shown in full, or as a link to their CSV.
+fn tables_section_html(page: &Page) -> Markup {
+    html! {
+        h2 #tables { "Tables" }
+        @for t in page.tables {
+            @if t.shown {
+                (table_html(t, &format!("{}/{}", page.tables_dir, t.file)))
+            } @else {
+                h3 { (t.title) }
+                p.note { (t.note) " " a href={ (page.tables_dir) "/" (t.file) } { "CSV" } " (" (t.rows.len()) " rows)." }
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -124,7 +124,7 @@ fn configurations_never_panic_and_accepted_ones_are_bounded_and_round_trip() {
                 Ok(c) => {
                     prop_assert!(c.validate().is_ok());
                     prop_assert!(c.trial_count() <= spheropod::limits::MAX_TRIALS);
-                    prop_assert!(c.steps <= spheropod::limits::MAX_STEPS && c.iters <= spheropod::limits::MAX_ITERS);
+                    prop_assert!(c.trial.steps <= spheropod::limits::MAX_STEPS && c.trial.iters <= spheropod::limits::MAX_ITERS);
                     for e in &c.environments {
                         prop_assert!(e.gravity > 0.0 && e.gravity <= spheropod::limits::MAX_GRAVITY);
                         prop_assert_eq!(e.name.trim(), e.name.as_str());
@@ -146,7 +146,7 @@ fn store_bytes() -> &'static (Vec<u8>, StudyConfig) {
         use spheropod::optimize::{run_trial, Unobserved};
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("s.sqlite");
-        let mut config = StudyConfig { iters: 2, steps: 20, force_caps: vec![60.0], ..StudyConfig::default() };
+        let mut config = StudyConfig { trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
         config.environments.truncate(2);
         for e in &mut config.environments {
             e.seeds = 2;

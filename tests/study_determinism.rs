@@ -43,7 +43,7 @@ fn the_default_config_is_specs_full_study() {
     let c: spheropod::study::StudyConfig = toml::from_str(&toml).unwrap();
     assert_eq!(c, spheropod::study::StudyConfig::default());
     assert_eq!(c.trial_count(), 900);
-    assert_eq!((c.iters, c.steps), (300, 2000));
+    assert_eq!((c.trial.iters, c.trial.steps), (300, 2000));
 }
 
 #[test]

@@ -33,7 +33,7 @@ fn non_finite_trials_are_stored_as_failed_and_the_study_goes_on() {
     assert!(!db.exists());
     // ... so a simulator fault is injected behind it: trials of the second environment run at
     // g = 1e300 and end non-finite; they are stored as failed and the study goes on.
-    let mut config = StudyConfig { iters: 3, steps: 40, force_caps: vec![60.0], ..StudyConfig::default() };
+    let mut config = StudyConfig { trial: spheropod::optimize::TrialSettings { iters: 3, steps: 40, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
     config.environments.truncate(2);
     for e in &mut config.environments {
         e.seeds = 2;
@@ -67,7 +67,7 @@ fn non_finite_trials_are_stored_as_failed_and_the_study_goes_on() {
 #[test]
 fn a_panicking_trial_is_stored_as_failed_and_the_study_goes_on() {
     let dir = tempfile::tempdir().unwrap();
-    let mut config = StudyConfig { iters: 2, steps: 20, force_caps: vec![60.0], ..StudyConfig::default() };
+    let mut config = StudyConfig { trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
     config.environments.truncate(1);
     config.environments[0].seeds = 4;
     let mut store = Store::open_for_study(dir.path().join("s.sqlite"), &config, None).unwrap();

@@ -110,10 +110,10 @@ pub fn report(args: ReportArgs) -> CliResult {
         ("report made by".to_string(), code_version()),
         ("optimizer".to_string(), {
             let s = config.trial_settings();
-            if config.optimizer.is_descent() {
-                format!("{}, K = {} iterations, T = {} steps, final design: {} iterate", config.optimizer, s.descent_iters(), config.steps, s.final_design.name())
+            if config.trial.optimizer.is_descent() {
+                format!("{}, K = {} iterations, T = {} steps, final design: {} iterate", config.trial.optimizer, s.descent_iters(), config.trial.steps, s.final_design.name())
             } else {
-                format!("{}, budget {} forward-pass equivalents per trial, T = {} steps", config.optimizer, s.budget_fpe(), config.steps)
+                format!("{}, budget {} forward-pass equivalents per trial, T = {} steps", config.trial.optimizer, s.budget_fpe(), config.trial.steps)
             }
         }),
     ];
@@ -122,12 +122,12 @@ pub fn report(args: ReportArgs) -> CliResult {
     }
     let input = ReportInput {
         records,
-        criteria: config.survivor,
+        criteria: config.trial.survivor,
         expected,
         configuration: config.to_toml(),
         provenance,
         motion: !args.no_motion,
-        friction_time: config.friction_time,
+        friction_time: config.trial.friction_time,
         engine: args.engine,
     };
     let outcome = write_report(&input, &args.out)?;
@@ -164,7 +164,7 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let trial = args.trial.as_deref().ok_or("--db needs --trial ENVIRONMENT/FORCE_CAP/SEED")?;
             let (env, cap, seed) = parse_trial(trial)?;
             let (store, records) = open(db)?;
-            let friction_time = store.config().friction_time;
+            let friction_time = store.config().trial.friction_time;
             let r = records
                 .iter()
                 .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)

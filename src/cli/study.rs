@@ -424,16 +424,16 @@ fn announce(config: &StudyConfig, args: &StudyArgs, share: usize, stored: usize,
         config.environments.len(),
         config.force_caps.len(),
         args.shard.map(|s| format!(", shard {s}")).unwrap_or_default(),
-        config.optimizer,
+        config.trial.optimizer,
         {
             let s = config.trial_settings();
-            if config.optimizer.is_descent() {
+            if config.trial.optimizer.is_descent() {
                 format!("K={}", s.descent_iters())
             } else {
                 format!("budget {} forward-pass equivalents", s.budget_fpe())
             }
         },
-        config.steps,
+        config.trial.steps,
         stored,
         share.saturating_sub(stored),
         jobs,

@@ -10,8 +10,7 @@
 use crate::model::ModelError;
 use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
 use crate::optimize::multistart::MultiStartParams;
-use crate::optimize::{Cost, FinalDesign, NoiseSchedule, OptimizerKind, TrialSettings, TrialSpec};
-use crate::sim::SurvivorCriteria;
+use crate::optimize::{FinalDesign, OptimizerKind, TrialSettings, TrialSpec};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::fmt;
@@ -38,7 +37,7 @@ pub struct EnvironmentConfig {
 /// // SPEC's study, then a file's keys, then the command line's overrides.
 /// let overrides = Overrides { seeds: Some(2), ..Overrides::default() };
 /// let c = StudyConfig::resolve(Some("iters = 5\nforce_caps = [60.0]\n"), &overrides).unwrap();
-/// assert_eq!((c.iters, c.trial_count()), (5, 9 * 2));
+/// assert_eq!((c.trial.iters, c.trial_count()), (5, 9 * 2));
 /// // Its TOML reads back to the same configuration.
 /// assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
 /// // Errors name the field.
@@ -48,53 +47,15 @@ pub struct EnvironmentConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyConfig {
-    /// Seeds every trial's generator together with the trial's identity (default 0).
-    pub study_seed: u64,
-    /// The method: `adam` (default), `sgd`, `random`, `cmaes` or `multistart`.
-    pub optimizer: OptimizerKind,
-    /// Budget per trial in forward-pass equivalents (the final evaluation not counted);
-    /// absent: `iters × gradient_cost` (for Adam and SGD: `K` iterations). For Adam and SGD a
-    /// budget sets `K = floor(budget / gradient_cost)`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub budget: Option<f64>,
-    /// What one loss + gradient costs, in forward passes (measured, `cargo bench --bench gradient`).
-    #[serde(default = "default_gradient_cost")]
-    pub gradient_cost: f64,
-    /// Adam's and SGD's final design: `last` iterate (the paper's protocol) or `best` evaluated.
-    /// The other methods always end at the best design they evaluated.
-    #[serde(default)]
-    pub final_design: FinalDesign,
-    /// The constants of multi-start Adam (used when `optimizer = "multistart"`).
-    #[serde(default)]
-    pub multistart: MultiStartParams,
-    /// Iterations `K` per trial.
-    pub iters: usize,
-    /// Horizon `T` in control steps (SPEC: 2000).
-    pub steps: usize,
-    /// Exploration noise `sigma_0` (SPEC: 0.1).
-    pub noise_sigma_0: f64,
-    /// Fraction of `K` over which the noise decays to zero (SPEC: 0.3).
-    pub noise_decay_fraction: f64,
-    /// Gradient-norm clipping; absent (the default): off.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub grad_clip: Option<f64>,
+    /// How every trial is run: the method and its budget, `K`, `T`, the noise, clipping, the
+    /// survivor thresholds and the friction time ([`TrialSettings`]); its keys sit at the top
+    /// level of the TOML.
+    #[serde(flatten)]
+    pub trial: TrialSettings,
     /// Force caps `a_max`, N/kg.
     pub force_caps: Vec<f64>,
-    /// Survivor thresholds (SPEC 10).
-    pub survivor: SurvivorCriteria,
     /// The environments, each with its seed count per force cap.
     pub environments: Vec<EnvironmentConfig>,
-    /// Friction regularisation time `tau_f`, s: SPEC's 0.002, and then absent from the
-    /// configuration's text (a deliberate departure from SPEC; see `Scenario::with_friction_time`).
-    #[serde(
-        default = "crate::sim::spec_friction_time",
-        skip_serializing_if = "crate::sim::is_spec_friction_time"
-    )]
-    pub friction_time: f64,
-}
-
-fn default_gradient_cost() -> f64 {
-    Cost::GRADIENT
 }
 
 impl Default for StudyConfig {
@@ -102,24 +63,12 @@ impl Default for StudyConfig {
     /// `K = 300`, `T = 2000`.
     fn default() -> Self {
         Self {
-            study_seed: 0,
-            optimizer: OptimizerKind::Adam,
-            budget: None,
-            gradient_cost: Cost::GRADIENT,
-            final_design: FinalDesign::Last,
-            multistart: MultiStartParams::default(),
-            iters: OptimizerKind::Adam.default_iters(),
-            steps: crate::model::constants::STEPS,
-            noise_sigma_0: NoiseSchedule::SIGMA_0,
-            noise_decay_fraction: NoiseSchedule::DECAY_FRACTION,
-            grad_clip: None,
+            trial: TrialSettings::spec(OptimizerKind::Adam),
             force_caps: FORCE_CAPS.to_vec(),
-            survivor: SurvivorCriteria::default(),
             environments: ENVIRONMENTS
                 .iter()
                 .map(|e| EnvironmentConfig { name: e.name.to_string(), gravity: e.gravity, seeds: e.seeds })
                 .collect(),
-            friction_time: crate::sim::spec_friction_time(),
         }
     }
 }
@@ -200,41 +149,41 @@ impl StudyConfig {
         if let Some(text) = toml_text {
             let f: ConfigFile = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
             if let Some(v) = f.study_seed {
-                c.study_seed = v;
+                c.trial.study_seed = v;
             }
             if let Some(v) = f.optimizer {
-                c.optimizer = v;
+                c.trial.optimizer = v;
             }
             if f.budget.is_some() {
-                c.budget = f.budget;
+                c.trial.budget = f.budget;
             }
             if let Some(v) = f.gradient_cost {
-                c.gradient_cost = v;
+                c.trial.gradient_cost = v;
             }
             if let Some(v) = f.final_design {
-                c.final_design = v;
+                c.trial.final_design = v;
             }
             if let Some(v) = f.multistart {
-                c.multistart = v;
+                c.trial.multistart = v;
             }
             iters = f.iters.or(iters);
             if let Some(v) = f.steps {
-                c.steps = v;
+                c.trial.steps = v;
             }
             if let Some(v) = f.noise_sigma_0 {
-                c.noise_sigma_0 = v;
+                c.trial.noise_sigma_0 = v;
             }
             if let Some(v) = f.noise_decay_fraction {
-                c.noise_decay_fraction = v;
+                c.trial.noise_decay_fraction = v;
             }
             if f.grad_clip.is_some() {
-                c.grad_clip = f.grad_clip;
+                c.trial.grad_clip = f.grad_clip;
             }
             if let Some(v) = f.force_caps {
                 c.force_caps = v;
             }
             if let Some(s) = f.survivor {
-                let d = &mut c.survivor;
+                let d = &mut c.trial.survivor;
                 d.min_d_x = s.min_d_x.unwrap_or(d.min_d_x);
                 d.max_body_contact_frac = s.max_body_contact_frac.unwrap_or(d.max_body_contact_frac);
                 d.max_body_penetration = s.max_body_penetration.unwrap_or(d.max_body_penetration);
@@ -248,31 +197,31 @@ impl StudyConfig {
                 c.environments = v;
             }
             if let Some(v) = f.friction_time {
-                c.friction_time = v;
+                c.trial.friction_time = v;
             }
         }
         if let Some(v) = overrides.friction_time {
-            c.friction_time = v;
+            c.trial.friction_time = v;
         }
         if let Some(v) = overrides.study_seed {
-            c.study_seed = v;
+            c.trial.study_seed = v;
         }
         if let Some(v) = overrides.optimizer {
-            c.optimizer = v;
+            c.trial.optimizer = v;
         }
         if overrides.budget.is_some() {
-            c.budget = overrides.budget;
+            c.trial.budget = overrides.budget;
         }
         if let Some(v) = overrides.final_design {
-            c.final_design = v;
+            c.trial.final_design = v;
         }
         iters = overrides.iters.or(iters);
-        c.iters = iters.unwrap_or(c.optimizer.default_iters());
+        c.trial.iters = iters.unwrap_or(c.trial.optimizer.default_iters());
         if let Some(v) = overrides.steps {
-            c.steps = v;
+            c.trial.steps = v;
         }
         if overrides.grad_clip.is_some() {
-            c.grad_clip = overrides.grad_clip;
+            c.trial.grad_clip = overrides.grad_clip;
         }
         if let Some(v) = &overrides.caps {
             c.force_caps = v.clone();
@@ -318,46 +267,46 @@ impl StudyConfig {
 
     fn check(&self) -> Result<(), String> {
         let positive = |x: f64| x.is_finite() && x > 0.0;
-        if self.study_seed > i64::MAX as u64 {
-            return Err(format!("study_seed must be at most {}, got {}", i64::MAX, self.study_seed));
+        if self.trial.study_seed > i64::MAX as u64 {
+            return Err(format!("study_seed must be at most {}, got {}", i64::MAX, self.trial.study_seed));
         }
         use crate::limits::*;
-        if self.iters == 0 {
+        if self.trial.iters == 0 {
             return Err("iters must be at least 1".into());
         }
-        if !(self.gradient_cost.is_finite() && self.gradient_cost > 0.0) {
-            return Err(format!("gradient_cost must be a positive number of forward passes, got {}", self.gradient_cost));
+        if !(self.trial.gradient_cost.is_finite() && self.trial.gradient_cost > 0.0) {
+            return Err(format!("gradient_cost must be a positive number of forward passes, got {}", self.trial.gradient_cost));
         }
-        if let Some(b) = self.budget {
+        if let Some(b) = self.trial.budget {
             if !(b.is_finite() && (1.0..=MAX_BUDGET).contains(&b)) {
                 return Err(format!("budget must be between 1 and {MAX_BUDGET:.0} forward passes, got {b}"));
             }
-            if self.optimizer.is_descent() && b < self.gradient_cost {
-                return Err(format!("budget {b} pays for no {} iteration (one costs gradient_cost = {})", self.optimizer, self.gradient_cost));
+            if self.trial.optimizer.is_descent() && b < self.trial.gradient_cost {
+                return Err(format!("budget {b} pays for no {} iteration (one costs gradient_cost = {})", self.trial.optimizer, self.trial.gradient_cost));
             }
         }
-        if self.iters > MAX_ITERS {
-            return Err(format!("iters must be at most {MAX_ITERS}, got {}", self.iters));
+        if self.trial.iters > MAX_ITERS {
+            return Err(format!("iters must be at most {MAX_ITERS}, got {}", self.trial.iters));
         }
-        if self.steps == 0 {
+        if self.trial.steps == 0 {
             return Err("steps must be at least 1".into());
         }
-        if self.steps > MAX_STEPS {
-            return Err(format!("steps must be at most {MAX_STEPS}, got {}", self.steps));
+        if self.trial.steps > MAX_STEPS {
+            return Err(format!("steps must be at most {MAX_STEPS}, got {}", self.trial.steps));
         }
-        if !(self.noise_sigma_0.is_finite() && self.noise_sigma_0 >= 0.0) {
-            return Err(format!("noise_sigma_0 must be a finite number >= 0, got {}", self.noise_sigma_0));
+        if !(self.trial.noise_sigma_0.is_finite() && self.trial.noise_sigma_0 >= 0.0) {
+            return Err(format!("noise_sigma_0 must be a finite number >= 0, got {}", self.trial.noise_sigma_0));
         }
-        if !positive(self.noise_decay_fraction) {
-            return Err(format!("noise_decay_fraction must be positive, got {}", self.noise_decay_fraction));
+        if !positive(self.trial.noise_decay_fraction) {
+            return Err(format!("noise_decay_fraction must be positive, got {}", self.trial.noise_decay_fraction));
         }
-        if let Some(c) = self.grad_clip {
+        if let Some(c) = self.trial.grad_clip {
             if !positive(c) {
                 return Err(format!("grad_clip must be positive, got {c}"));
             }
         }
-        self.multistart.validate().map_err(|e| format!("multistart.{e}"))?;
-        crate::sim::check_friction_time(self.friction_time).map_err(|e| format!("friction_time {e}"))?;
+        self.trial.multistart.validate().map_err(|e| format!("multistart.{e}"))?;
+        crate::sim::check_friction_time(self.trial.friction_time).map_err(|e| format!("friction_time {e}"))?;
         if self.force_caps.is_empty() {
             return Err("force_caps must not be empty".into());
         }
@@ -414,18 +363,18 @@ impl StudyConfig {
             return Err(format!("the study has {trials} trials, more than the limit of {MAX_TRIALS}"));
         }
         // A trial's work in loss + gradient evaluations: its iterations, or its budget's worth.
-        let per_trial = match self.budget {
-            Some(b) => b / self.gradient_cost,
-            None => self.iters as f64,
+        let per_trial = match self.trial.budget {
+            Some(b) => b / self.trial.gradient_cost,
+            None => self.trial.iters as f64,
         };
-        let work = trials as f64 * per_trial * self.steps as f64;
+        let work = trials as f64 * per_trial * self.trial.steps as f64;
         if work > MAX_WORK {
             return Err(format!(
                 "the study asks for {work:.3e} step-iterations (trials x iters, or budget / gradient_cost, x steps), more than the limit of {MAX_WORK:.1e} \
                  (100 times SPEC's full study); lower iters, budget, steps or seeds"
             ));
         }
-        let s = &self.survivor;
+        let s = &self.trial.survivor;
         for (name, v) in [
             ("survivor.min_d_x", s.min_d_x),
             ("survivor.max_body_contact_frac", s.max_body_contact_frac),
@@ -475,21 +424,7 @@ impl StudyConfig {
 
     /// The settings every trial of this study runs with.
     pub fn trial_settings(&self) -> TrialSettings {
-        TrialSettings {
-            optimizer: self.optimizer,
-            iters: self.iters,
-            steps: self.steps,
-            noise_sigma_0: self.noise_sigma_0,
-            noise_decay_fraction: self.noise_decay_fraction,
-            grad_clip: self.grad_clip,
-            study_seed: self.study_seed,
-            survivor: self.survivor,
-            friction_time: self.friction_time,
-            budget: self.budget,
-            gradient_cost: self.gradient_cost,
-            final_design: self.final_design,
-            multistart: self.multistart,
-        }
+        self.trial.clone()
     }
 
     /// The first field in which `other` differs from `self`, as `(field, self's value,
@@ -673,11 +608,11 @@ mod tests {
     #[test]
     fn friction_time_is_specs_unless_asked_and_then_recorded() {
         let spec = StudyConfig::default();
-        assert_eq!(spec.friction_time, crate::model::constants::FRICTION_TIME);
+        assert_eq!(spec.trial.friction_time, crate::model::constants::FRICTION_TIME);
         assert!(!spec.to_toml().contains("friction_time"), "SPEC's value stays out of the text");
         let h = crate::model::constants::H;
         let c = StudyConfig::resolve(Some(&format!("friction_time = {h}")), &Overrides::default()).unwrap();
-        assert_eq!(c.friction_time, h);
+        assert_eq!(c.trial.friction_time, h);
         assert!(c.to_toml().contains("friction_time"));
         assert_eq!(c.trial_settings().friction_time, h);
         assert_eq!(spec.first_difference(&c).unwrap().0, "friction_time");
@@ -690,8 +625,8 @@ mod tests {
         let c = StudyConfig::default();
         assert_eq!(c.trial_count(), 900);
         assert_eq!(c.trials().len(), 900);
-        assert_eq!(c.iters, 300);
-        assert_eq!(c.optimizer, OptimizerKind::Adam);
+        assert_eq!(c.trial.iters, 300);
+        assert_eq!(c.trial.optimizer, OptimizerKind::Adam);
         c.validate().unwrap();
     }
 
@@ -700,7 +635,7 @@ mod tests {
         let c = StudyConfig::default();
         let back = StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap();
         assert_eq!(back, c);
-        let clipped = StudyConfig { grad_clip: Some(2.0), ..c };
+        let clipped = StudyConfig { trial: TrialSettings { grad_clip: Some(2.0), ..c.trial }, ..c };
         assert_eq!(StudyConfig::resolve(Some(&clipped.to_toml()), &Overrides::default()).unwrap(), clipped);
     }
 
@@ -725,9 +660,9 @@ mod tests {
         let names: Vec<&str> = c.environments.iter().map(|e| e.name.as_str()).collect();
         assert_eq!(names, ["Moon", "Earth", "g4.2"]);
         assert_eq!(c.trial_count(), 6);
-        assert_eq!(c.iters, 1000, "SGD's own default K");
+        assert_eq!(c.trial.iters, 1000, "SGD's own default K");
         let file = StudyConfig::resolve(Some("optimizer = \"sgd\"\niters = 7\n"), &Overrides::default()).unwrap();
-        assert_eq!(file.iters, 7);
+        assert_eq!(file.trial.iters, 7);
     }
 
     #[test]
@@ -737,7 +672,7 @@ mod tests {
         b.environments[3].seeds = 2;
         let (field, x, y) = a.first_difference(&b).unwrap();
         assert_eq!((field.as_str(), x.as_str(), y.as_str()), ("environments.Mars.seeds", "20", "2"));
-        b = StudyConfig { iters: 5, ..a.clone() };
+        b = StudyConfig { trial: TrialSettings { iters: 5, ..a.clone().trial }, ..a.clone() };
         assert_eq!(a.first_difference(&b).unwrap().0, "iters");
         assert!(a.first_difference(&a.clone()).is_none());
     }

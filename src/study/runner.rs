@@ -312,7 +312,7 @@ mod tests {
     use crate::study::config::StudyConfig;
 
     fn small() -> StudyConfig {
-        let mut c = StudyConfig { iters: 2, steps: 10, force_caps: vec![60.0], ..StudyConfig::default() };
+        let mut c = StudyConfig { trial: crate::optimize::TrialSettings { iters: 2, steps: 10, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
         c.environments.truncate(2);
         for e in c.environments.iter_mut() {
             e.seeds = 3;

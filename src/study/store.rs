@@ -413,10 +413,7 @@ fn row_values(r: &TrialRecord, config: &StudyConfig, code: &str) -> Vec<SqlValue
         TrialStatus::Done => ("done", SqlValue::Null),
         TrialStatus::Failed(why) => ("failed", SqlValue::Text(why.clone())),
     };
-    let reasons = match &r.status {
-        TrialStatus::Done => config.survivor.judge(r.terms.d_x, &r.metrics).reasons,
-        TrialStatus::Failed(why) => vec![format!("trial failed: {why}")],
-    };
+    let reasons = r.verdict(&config.trial.survivor).reasons;
     let text = |s: String| SqlValue::Text(s);
     let m = &r.metrics;
     let mut v = vec![
@@ -993,7 +990,7 @@ impl Store {
             // A version-1 store that passed every check is brought to this schema, in one
             // transaction, before the study adds to it.
             if read_schema(&conn, &path)? == 1 {
-                migrate_v1(&mut conn, &path, info.config.gradient_cost)?;
+                migrate_v1(&mut conn, &path, info.config.trial.gradient_cost)?;
             }
             info
         } else {
@@ -1069,7 +1066,7 @@ impl Store {
             while let Some(row) = rows.next().map_err(|e| classify(&self.path, e))? {
                 let mut r = record_of(row).map_err(|detail| StoreError::NotAStore { path: self.path.clone(), detail })?;
                 if self.schema == 1 {
-                    let cost = self.info.config.gradient_cost;
+                    let cost = self.info.config.trial.gradient_cost;
                     r.budget_spent = r.gradient_calls as f64 * cost;
                     r.best_curve = curve_of_losses(&r.loss_curve, cost);
                 }
@@ -1343,7 +1340,7 @@ mod tests {
         use crate::optimize::{run_trial, Unobserved};
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("sub").join("s.sqlite");
-        let config = StudyConfig { iters: 2, steps: 20, ..StudyConfig::default() };
+        let config = StudyConfig { trial: crate::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial }, ..StudyConfig::default() };
         let trial = &config.trials()[5];
         let record = run_trial(trial, &config.trial_settings(), &mut Unobserved).unwrap();
         {
@@ -1356,7 +1353,7 @@ mod tests {
         assert_eq!(store.records().unwrap(), vec![record.clone()]);
         assert_eq!(store.config(), &config);
         assert_eq!(store.summary().unwrap().done, 1);
-        let other = StudyConfig { iters: 3, ..config.clone() };
+        let other = StudyConfig { trial: crate::optimize::TrialSettings { iters: 3, ..config.clone().trial }, ..config.clone() };
         let e = Store::open_for_study(&path, &other, None).err().unwrap().to_string();
         assert!(e.contains("iters is 2 there but 3 here"), "{e}");
     }

@@ -40,38 +40,51 @@ pub struct TrialSpec {
     pub seed: u64,
 }
 
-/// How every trial of a study is run (SPEC 9).
+/// How every trial of a study is run (SPEC 9). A study configuration embeds it (its keys sit
+/// at the top level of the study's TOML, in this order).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialSettings {
-    /// The optimiser.
+    /// The study seed that, with the trial's identity, seeds its generator (default 0).
+    pub study_seed: u64,
+    /// The method: `adam` (default), `sgd`, `random`, `cmaes` or `multistart`.
     pub optimizer: OptimizerKind,
+    /// The budget per trial in forward-pass equivalents (the final evaluation not counted);
+    /// `None`: `K` Adam iterations' worth, `iters × gradient_cost`. For Adam and SGD a budget
+    /// sets `K = floor(budget / gradient_cost)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget: Option<f64>,
+    /// What one loss + gradient costs in forward passes (measured, `cargo bench --bench
+    /// gradient`: 2.24).
+    #[serde(default = "default_gradient_cost")]
+    pub gradient_cost: f64,
+    /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
+    /// or the best design they evaluated. The other methods always end at their best.
+    #[serde(default)]
+    pub final_design: FinalDesign,
+    /// The constants of multi-start Adam (used when `optimizer = "multistart"`).
+    #[serde(default)]
+    pub multistart: MultiStartParams,
     /// Iterations `K`.
     pub iters: usize,
-    /// Horizon `T` in control steps.
+    /// Horizon `T` in control steps (SPEC: 2000).
     pub steps: usize,
     /// Exploration noise `sigma_0` (SPEC: 0.1).
     pub noise_sigma_0: f64,
     /// Fraction of `K` over which the noise decays to zero (SPEC: 0.3).
     pub noise_decay_fraction: f64,
     /// Clip the gradient to this Euclidean norm before each update; `None` (the default): off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grad_clip: Option<f64>,
-    /// The study seed that, with the trial's identity, seeds its generator.
-    pub study_seed: u64,
     /// Survivor thresholds of SPEC 10.
     pub survivor: SurvivorCriteria,
-    /// Friction regularisation time `tau_f`, s (SPEC: 0.002; see `Scenario::with_friction_time`).
+    /// Friction regularisation time `tau_f`, s: SPEC's 0.002, and then absent from the
+    /// serialised text (a deliberate departure from SPEC; see `Scenario::with_friction_time`).
+    #[serde(default = "crate::sim::spec_friction_time", skip_serializing_if = "crate::sim::is_spec_friction_time")]
     pub friction_time: f64,
-    /// The budget per trial in forward-pass equivalents (the final evaluation not counted);
-    /// `None`: `K` Adam iterations' worth, `iters × gradient_cost`. For Adam and SGD a budget
-    /// sets `K = floor(budget / gradient_cost)`.
-    pub budget: Option<f64>,
-    /// What one loss + gradient costs in forward passes (measured: 2.24).
-    pub gradient_cost: f64,
-    /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
-    /// or the best design they evaluated. The other methods always end at their best.
-    pub final_design: FinalDesign,
-    /// The constants of multi-start Adam.
-    pub multistart: MultiStartParams,
+}
+
+fn default_gradient_cost() -> f64 {
+    Cost::GRADIENT
 }
 
 impl TrialSettings {

@@ -90,7 +90,7 @@ impl Coverage {
 }
 
 /// Seed indices as compact ranges: `[0,1,2,5,7,8]` → `"0-2, 5, 7-8"`.
-pub fn ranges(seeds: &[u64]) -> String {
+pub(crate) fn ranges(seeds: &[u64]) -> String {
     let mut parts = Vec::new();
     let mut k = 0;
     while k < seeds.len() {

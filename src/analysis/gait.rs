@@ -96,7 +96,7 @@ impl GaitClass {
 }
 
 /// The four leg phases `(0, phi_FR, phi_BL, phi_BR)` of a physical design, each mod 2·pi.
-pub fn leg_phases(theta: &[f64]) -> [f64; 4] {
+pub(crate) fn leg_phases(theta: &[f64]) -> [f64; 4] {
     let wrap = |p: f64| p.rem_euclid(2.0 * PI);
     [0.0, wrap(theta[PHASE]), wrap(theta[PHASE + 1]), wrap(theta[PHASE + 2])]
 }
@@ -117,7 +117,7 @@ fn circular_distance(a: f64, b: f64) -> f64 {
 /// cut at every gap between neighbours (including the wrap-around gap) wider than
 /// `tolerance` radians, and return each arc between cuts as the leg indices it holds
 /// (0 = FL, 1 = FR, 2 = BL, 3 = BR), in circle order.
-pub fn phase_clusters(phases: &[f64; 4], tolerance: f64) -> Vec<Vec<usize>> {
+pub(crate) fn phase_clusters(phases: &[f64; 4], tolerance: f64) -> Vec<Vec<usize>> {
     let p: Vec<f64> = phases.iter().map(|a| a.rem_euclid(2.0 * PI)).collect();
     let mut order: Vec<usize> = (0..4).collect();
     order.sort_by(|&a, &b| p[a].total_cmp(&p[b]).then(a.cmp(&b)));
@@ -150,7 +150,7 @@ pub fn phase_clusters(phases: &[f64; 4], tolerance: f64) -> Vec<Vec<usize>> {
 
 /// Classify the leg phases `(0, phi_FR, phi_BL, phi_BR)` (radians, any range) by SPEC 10 with
 /// the tolerance `tolerance_deg` (SPEC: 45°).
-pub fn classify_phases(phases: &[f64; 4], tolerance_deg: f64) -> GaitPattern {
+pub(crate) fn classify_phases(phases: &[f64; 4], tolerance_deg: f64) -> GaitPattern {
     let tol = tolerance_deg.to_radians();
     let clusters = phase_clusters(phases, tol);
     if clusters.len() == 1 {

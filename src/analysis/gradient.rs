@@ -39,7 +39,7 @@ pub struct GradientMap {
 
 /// Normalise a row by the 95th percentile of its absolute values (SPEC 10). Returns the
 /// scale and the normalised row; a zero scale leaves the row at zero.
-pub fn normalize_row(mean: &[f64; N_PARAMS]) -> (f64, [f64; N_PARAMS]) {
+pub(crate) fn normalize_row(mean: &[f64; N_PARAMS]) -> (f64, [f64; N_PARAMS]) {
     let abs: Vec<f64> = mean.iter().map(|v| v.abs()).collect();
     let scale = percentile(&abs, 0.95);
     let normalized = if scale > 0.0 { mean.map(|v| v / scale) } else { mean.map(|v| if v.is_nan() { v } else { 0.0 }) };

@@ -59,7 +59,7 @@ fn err<E: std::fmt::Display>(e: E) -> String {
 }
 
 /// The colour of a force cap (Okabe–Ito: 30 vermillion, 60 bluish green, 120 blue).
-pub fn cap_color(cap: f64) -> RGBColor {
+pub(crate) fn cap_color(cap: f64) -> RGBColor {
     match cap as i64 {
         30 => RGBColor(213, 94, 0),
         60 => RGBColor(0, 158, 115),
@@ -72,7 +72,7 @@ pub fn cap_color(cap: f64) -> RGBColor {
 }
 
 /// The colour of a gait class.
-pub fn class_color(c: GaitClass) -> RGBColor {
+pub(crate) fn class_color(c: GaitClass) -> RGBColor {
     match c {
         GaitClass::Aerial => RGBColor(204, 121, 167),
         GaitClass::TrotPace => RGBColor(0, 114, 178),
@@ -726,7 +726,7 @@ fn morph_series(data: &FigureData, f: impl Fn(&crate::analysis::morphology::Morp
 
 /// The diverging colour of a normalised gradient: white at 0, red towards -1, blue towards +1
 /// (clipped at ±1); light grey for NaN.
-pub fn diverging(v: f64) -> RGBColor {
+pub(crate) fn diverging(v: f64) -> RGBColor {
     if !v.is_finite() {
         return RGBColor(215, 215, 215);
     }

@@ -15,7 +15,7 @@ pub static DEJAVU_SANS_BOLD: &[u8] = include_bytes!("../../assets/DejaVuSans-Bol
 pub const FAMILY: &str = "sans-serif";
 
 /// Register the embedded fonts with plotters (idempotent, thread-safe).
-pub fn register() {
+pub(crate) fn register() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The bytes are a valid TrueType font; a failure here is a build defect.

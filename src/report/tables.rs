@@ -486,7 +486,7 @@ fn trials_table(records: &[TrialRecord], a: &Analysis) -> Table {
 }
 
 /// The coverage as a short Markdown list (empty when complete).
-pub fn coverage_markdown(c: &Coverage) -> String {
+pub(crate) fn coverage_markdown(c: &Coverage) -> String {
     c.describe().iter().map(|l| format!("- {}\n", super::text::markdown(l))).collect()
 }
 

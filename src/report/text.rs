@@ -12,7 +12,7 @@ pub fn clean(s: &str) -> String {
 
 /// Escape text for Markdown: the characters that start emphasis, code, links, HTML, table
 /// cells or strikethrough get a backslash; line breaks become spaces.
-pub fn markdown(s: &str) -> String {
+pub(crate) fn markdown(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in clean(s).chars() {
         if matches!(c, '\\' | '`' | '*' | '_' | '[' | ']' | '<' | '>' | '|' | '~' | '&' | '#' | '!') {

@@ -124,7 +124,7 @@ pub fn all_trial_columns() -> Vec<&'static str> {
 }
 
 /// A best-so-far curve as JSON `[[fpe, loss], ...]` (non-finite entries `null`).
-pub fn encode_curve(curve: &[(f64, f64)]) -> String {
+pub(crate) fn encode_curve(curve: &[(f64, f64)]) -> String {
     let pairs: Vec<String> = curve.iter().map(|&(a, b)| encode_floats(&[a, b])).collect();
     format!("[{}]", pairs.join(","))
 }
@@ -141,7 +141,7 @@ pub(crate) fn decode_curve(text: &str) -> Result<Vec<(f64, f64)>, String> {
 }
 
 /// The best-so-far curve of a descent's loss curve (one gradient of `cost` per iteration).
-pub fn curve_of_losses(losses: &[f64], gradient_cost: f64) -> Vec<(f64, f64)> {
+pub(crate) fn curve_of_losses(losses: &[f64], gradient_cost: f64) -> Vec<(f64, f64)> {
     let mut best = f64::INFINITY;
     let mut out = Vec::new();
     for (k, &l) in losses.iter().enumerate() {
@@ -354,7 +354,7 @@ fn one_line(s: &str) -> String {
 }
 
 /// A JSON array of numbers; non-finite entries are `null`.
-pub fn encode_floats(xs: &[f64]) -> String {
+pub(crate) fn encode_floats(xs: &[f64]) -> String {
     let mut s = String::with_capacity(2 + 22 * xs.len());
     s.push('[');
     for (i, x) in xs.iter().enumerate() {

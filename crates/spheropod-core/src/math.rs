@@ -95,7 +95,7 @@ impl<T: Arith> Vec3<T> {
     }
     /// The dot product `a·b`.
     #[inline]
-    pub fn dot(self, other: Self) -> T {
+    pub(crate) fn dot(self, other: Self) -> T {
         self.x * other.x + self.y * other.y + self.z * other.z
     }
     /// Scaling by a plain number.

@@ -51,7 +51,7 @@ pub const BOUNDS: [(f64, f64); N_MORPHOLOGY] = [
 
 /// The physical value of raw entry `j` (generic, so dual numbers differentiate it).
 #[inline]
-pub fn theta_of_raw<T: Scalar>(j: usize, u: T) -> T {
+pub(crate) fn theta_of_raw<T: Scalar>(j: usize, u: T) -> T {
     if j < N_MORPHOLOGY {
         let (lo, hi) = BOUNDS[j];
         (u.tanh() + 1.0) * 0.5 * (hi - lo) + lo

@@ -16,7 +16,7 @@ use std::f64::consts::PI;
 
 /// Sphere volume `V(r) = 4/3·pi·r³`.
 #[inline]
-pub fn sphere_volume<T: Scalar>(r: T) -> T {
+pub(crate) fn sphere_volume<T: Scalar>(r: T) -> T {
     r * r * r * (4.0 / 3.0 * PI)
 }
 
@@ -35,7 +35,7 @@ pub fn masses<T: Scalar>(radius: &[T; N_SPHERES]) -> [T; N_SPHERES] {
 }
 
 /// The Jacobian `J[j][k] = dm_j/dr_k` of [`masses`], by forward-mode dual numbers.
-pub fn mass_jacobian(radius: &[f64; N_SPHERES]) -> [[f64; N_SPHERES]; N_SPHERES] {
+pub(crate) fn mass_jacobian(radius: &[f64; N_SPHERES]) -> [[f64; N_SPHERES]; N_SPHERES] {
     use num_dual::Dual64;
     let mut jac = [[0.0; N_SPHERES]; N_SPHERES];
     for k in 0..N_SPHERES {

@@ -49,7 +49,7 @@ pub struct Cmaes {
 
 impl Cmaes {
     /// Standard population size for `n = 11`: `4 + floor(3 ln n)` = 11.
-    pub fn default_lambda() -> usize {
+    pub(crate) fn default_lambda() -> usize {
         4 + (3.0 * (N as f64).ln()).floor() as usize
     }
 
@@ -201,7 +201,7 @@ impl Method for Cmaes {
 }
 
 /// Eigenvalues and eigenvectors (as columns) of a symmetric matrix, by cyclic Jacobi rotations.
-pub fn jacobi_eigen(m: &Mat) -> (Point, Mat) {
+pub(crate) fn jacobi_eigen(m: &Mat) -> (Point, Mat) {
     let mut a = *m;
     for r in 0..N {
         for s in 0..r {

@@ -58,7 +58,7 @@ impl MetricsAccumulator {
     }
 
     /// Take in the state `q_(s+1)` reached by one substep, with that substep's record.
-    pub fn observe<T: Scalar>(&mut self, robot: &Robot<T>, record: &SubstepRecord<T>, next: &State<T>) {
+    pub(crate) fn observe<T: Scalar>(&mut self, robot: &Robot<T>, record: &SubstepRecord<T>, next: &State<T>) {
         self.substeps += 1;
         if record.contact[BODY].in_contact() {
             self.body_contacts += 1;

@@ -47,7 +47,7 @@ impl<T: Scalar> State<T> {
 
     /// The height of the centre of mass, `sum_j m_j·z_j / M`.
     #[inline]
-    pub fn centre_of_mass_height(&self, robot: &Robot<T>) -> T {
+    pub(crate) fn centre_of_mass_height(&self, robot: &Robot<T>) -> T {
         let mut z = T::constant(0.0);
         for j in 0..N_SPHERES {
             z += self.pos[j].z * robot.mass[j];
@@ -114,7 +114,7 @@ impl<T> Contact<T> {
 /// otherwise F = 0
 /// ```
 #[inline(always)]
-pub fn ground_contact<T: Scalar>(mass: T, radius: T, pos: Vec3<T>, vel: Vec3<T>, friction_time: f64) -> Contact<T> {
+pub(crate) fn ground_contact<T: Scalar>(mass: T, radius: T, pos: Vec3<T>, vel: Vec3<T>, friction_time: f64) -> Contact<T> {
     let penetration = radius - pos.z;
     if penetration.value() <= 0.0 {
         return Contact { force: Vec3::zero(), branch: ContactBranch::Free };
@@ -145,7 +145,7 @@ static CPG_CLOCK: LazyLock<Vec<(f64, f64)>> = LazyLock::new(|| {
 
 /// `(sin(omega·t_s), cos(omega·t_s))` at substep `s`.
 #[inline]
-pub fn cpg_clock(s: usize) -> (f64, f64) {
+pub(crate) fn cpg_clock(s: usize) -> (f64, f64) {
     CPG_CLOCK[s % CPG_PERIOD_SUBSTEPS]
 }
 
@@ -235,7 +235,7 @@ impl World {
 /// `(sin(psi_i), cos(psi_i))` of leg `i`'s CPG angle `psi_i = omega·t_s + phi_i`, by the
 /// angle-addition formulas from the clock `(sin(omega·t_s), cos(omega·t_s))`.
 #[inline(always)]
-pub fn cpg_angle<T: Scalar>(robot: &Robot<T>, clock: (f64, f64), leg: usize) -> (T, T) {
+pub(crate) fn cpg_angle<T: Scalar>(robot: &Robot<T>, clock: (f64, f64), leg: usize) -> (T, T) {
     let (sin_wt, cos_wt) = clock;
     let (sp, cp) = (robot.sin_phase[leg], robot.cos_phase[leg]);
     (sp * cos_wt + cp * sin_wt, cp * cos_wt - sp * sin_wt)
@@ -250,7 +250,7 @@ pub fn cpg_angle<T: Scalar>(robot: &Robot<T>, clock: (f64, f64), leg: usize) -> 
 /// F_i   = ( Kp·(p_b + o_i - p_i) + Kd·(v_b + do_i - v_i) - beta_i·G_i ) / (1 + beta_i)
 /// ```
 #[inline(always)]
-pub fn pd_force<T: Scalar>(
+pub(crate) fn pd_force<T: Scalar>(
     robot: &Robot<T>,
     world: &World,
     leg: usize,
@@ -333,7 +333,7 @@ where
 
 /// All forces of one substep, from the state `q_s`: ground contact of every sphere, then each
 /// leg's actuator, with its PD force from `uncapped(leg, (sin psi, cos psi), G_i)` (the
-/// forward pass passes [`pd_force`]; the reverse pass the [`PdForce`]s it stored), under the cap
+/// forward pass passes `pd_force`; the reverse pass the [`PdForce`]s it stored), under the cap
 ///
 /// ```text
 /// if |F_i| > a_max·m_i:  F_i <- F_i·(a_max·m_i/|F_i|)
@@ -375,7 +375,7 @@ pub fn substep<T: Scalar>(robot: &Robot<T>, world: &World, s: usize, q: &State<T
 
 /// Semi-implicit Euler: `v_j <- v_j + h·a_j`, then `p_j <- p_j + h·v_j` with the new velocity.
 #[inline(always)]
-pub fn integrate<T: Scalar>(q: &State<T>, record: &SubstepRecord<T>) -> State<T> {
+pub(crate) fn integrate<T: Scalar>(q: &State<T>, record: &SubstepRecord<T>) -> State<T> {
     let accel = &record.accel;
     let mut next = *q;
     for j in 0..N_SPHERES {

@@ -40,9 +40,10 @@ pub struct EnvironmentConfig {
 /// assert_eq!((c.trial.iters, c.trial_count()), (5, 9 * 2));
 /// // Its TOML reads back to the same configuration.
 /// assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
-/// // Errors name the field.
+/// // Errors name the field, as text and as data.
 /// let e = StudyConfig::resolve(Some("iters = 0\n"), &Overrides::default()).unwrap_err();
 /// assert_eq!(e.to_string(), "iters must be at least 1");
+/// assert!(matches!(e, spheropod::ConfigError::Invalid { field, .. } if field == "iters"));
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -262,105 +263,105 @@ impl StudyConfig {
 
     /// Check every value; the error names the field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.check().map_err(|message| ConfigError::Invalid { message })
+        self.check()
     }
 
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), ConfigError> {
         let positive = |x: f64| x.is_finite() && x > 0.0;
         if self.trial.study_seed > i64::MAX as u64 {
-            return Err(format!("study_seed must be at most {}, got {}", i64::MAX, self.trial.study_seed));
+            return Err(invalid("study_seed", format!("study_seed must be at most {}, got {}", i64::MAX, self.trial.study_seed)));
         }
         use crate::limits::*;
         if self.trial.iters == 0 {
-            return Err("iters must be at least 1".into());
+            return Err(invalid("iters", "iters must be at least 1"));
         }
         if !(self.trial.gradient_cost.is_finite() && self.trial.gradient_cost > 0.0) {
-            return Err(format!("gradient_cost must be a positive number of forward passes, got {}", self.trial.gradient_cost));
+            return Err(invalid("gradient_cost", format!("gradient_cost must be a positive number of forward passes, got {}", self.trial.gradient_cost)));
         }
         if let Some(b) = self.trial.budget {
             if !(b.is_finite() && (1.0..=MAX_BUDGET).contains(&b)) {
-                return Err(format!("budget must be between 1 and {MAX_BUDGET:.0} forward passes, got {b}"));
+                return Err(invalid("budget", format!("budget must be between 1 and {MAX_BUDGET:.0} forward passes, got {b}")));
             }
             if self.trial.optimizer.is_descent() && b < self.trial.gradient_cost {
-                return Err(format!("budget {b} pays for no {} iteration (one costs gradient_cost = {})", self.trial.optimizer, self.trial.gradient_cost));
+                return Err(invalid("budget", format!("budget {b} pays for no {} iteration (one costs gradient_cost = {})", self.trial.optimizer, self.trial.gradient_cost)));
             }
         }
         if self.trial.iters > MAX_ITERS {
-            return Err(format!("iters must be at most {MAX_ITERS}, got {}", self.trial.iters));
+            return Err(invalid("iters", format!("iters must be at most {MAX_ITERS}, got {}", self.trial.iters)));
         }
         if self.trial.steps == 0 {
-            return Err("steps must be at least 1".into());
+            return Err(invalid("steps", "steps must be at least 1"));
         }
         if self.trial.steps > MAX_STEPS {
-            return Err(format!("steps must be at most {MAX_STEPS}, got {}", self.trial.steps));
+            return Err(invalid("steps", format!("steps must be at most {MAX_STEPS}, got {}", self.trial.steps)));
         }
         if !(self.trial.noise_sigma_0.is_finite() && self.trial.noise_sigma_0 >= 0.0) {
-            return Err(format!("noise_sigma_0 must be a finite number >= 0, got {}", self.trial.noise_sigma_0));
+            return Err(invalid("noise_sigma_0", format!("noise_sigma_0 must be a finite number >= 0, got {}", self.trial.noise_sigma_0)));
         }
         if !positive(self.trial.noise_decay_fraction) {
-            return Err(format!("noise_decay_fraction must be positive, got {}", self.trial.noise_decay_fraction));
+            return Err(invalid("noise_decay_fraction", format!("noise_decay_fraction must be positive, got {}", self.trial.noise_decay_fraction)));
         }
         if let Some(c) = self.trial.grad_clip {
             if !positive(c) {
-                return Err(format!("grad_clip must be positive, got {c}"));
+                return Err(invalid("grad_clip", format!("grad_clip must be positive, got {c}")));
             }
         }
-        self.trial.multistart.validate().map_err(|e| format!("multistart.{e}"))?;
-        crate::sim::check_friction_time(self.trial.friction_time).map_err(|e| format!("friction_time {e}"))?;
+        self.trial.multistart.validate().map_err(|e| invalid("multistart", format!("multistart.{e}")))?;
+        crate::sim::check_friction_time(self.trial.friction_time).map_err(|e| invalid("friction_time", format!("friction_time {e}")))?;
         if self.force_caps.is_empty() {
-            return Err("force_caps must not be empty".into());
+            return Err(invalid("force_caps", "force_caps must not be empty"));
         }
         if self.force_caps.len() > MAX_FORCE_CAPS {
-            return Err(format!("force_caps must hold at most {MAX_FORCE_CAPS} values, got {}", self.force_caps.len()));
+            return Err(invalid("force_caps", format!("force_caps must hold at most {MAX_FORCE_CAPS} values, got {}", self.force_caps.len())));
         }
         for (i, &a) in self.force_caps.iter().enumerate() {
             if !positive(a) {
-                return Err(format!("force_caps[{i}] must be a positive number of N/kg, got {a}"));
+                return Err(invalid(format!("force_caps[{i}]"), format!("force_caps[{i}] must be a positive number of N/kg, got {a}")));
             }
             if a > MAX_FORCE_CAP {
-                return Err(format!("force_caps[{i}] must be at most {MAX_FORCE_CAP} N/kg, got {a:?}"));
+                return Err(invalid(format!("force_caps[{i}]"), format!("force_caps[{i}] must be at most {MAX_FORCE_CAP} N/kg, got {a:?}")));
             }
             if self.force_caps[..i].contains(&a) {
-                return Err(format!("force cap {a} is listed twice"));
+                return Err(invalid("force_caps", format!("force cap {a} is listed twice")));
             }
         }
         if self.environments.is_empty() {
-            return Err("environments must not be empty".into());
+            return Err(invalid("environments", "environments must not be empty"));
         }
         if self.environments.len() > MAX_ENVIRONMENTS {
-            return Err(format!("environments must hold at most {MAX_ENVIRONMENTS} entries, got {}", self.environments.len()));
+            return Err(invalid("environments", format!("environments must hold at most {MAX_ENVIRONMENTS} entries, got {}", self.environments.len())));
         }
         for (i, e) in self.environments.iter().enumerate() {
             if e.name.trim().is_empty() {
-                return Err(format!("environments[{i}] has an empty name"));
+                return Err(invalid(format!("environments[{i}].name"), format!("environments[{i}] has an empty name")));
             }
-            check_name(&e.name).map_err(|why| format!("environments[{i}].name {why}"))?;
+            check_name(&e.name).map_err(|why| invalid(format!("environments[{i}].name"), format!("environments[{i}].name {why}")))?;
             if e.name.trim() != e.name {
-                return Err(format!("environments[{i}].name has leading or trailing spaces"));
+                return Err(invalid(format!("environments[{i}].name"), format!("environments[{i}].name has leading or trailing spaces")));
             }
             if !positive(e.gravity) {
-                return Err(format!("environment {} must have a positive gravity, got {}", e.name, e.gravity));
+                return Err(invalid(format!("environments[{i}].gravity"), format!("environment {} must have a positive gravity, got {}", e.name, e.gravity)));
             }
             if e.gravity > MAX_GRAVITY {
-                return Err(format!(
+                return Err(invalid(format!("environments[{i}].gravity"), format!(
                     "environment {} must have a gravity of at most {MAX_GRAVITY} m/s² (the simulator has no finite result far beyond), got {:?}",
                     e.name, e.gravity
-                ));
+                )));
             }
             if e.seeds == 0 {
-                return Err(format!("environment {} must have at least 1 seed", e.name));
+                return Err(invalid(format!("environments[{i}].seeds"), format!("environment {} must have at least 1 seed", e.name)));
             }
             if e.seeds > MAX_SEEDS {
-                return Err(format!("environment {} must have at most {MAX_SEEDS} seeds, got {}", e.name, e.seeds));
+                return Err(invalid(format!("environments[{i}].seeds"), format!("environment {} must have at most {MAX_SEEDS} seeds, got {}", e.name, e.seeds)));
             }
             if self.environments[..i].iter().any(|o| o.name.eq_ignore_ascii_case(&e.name)) {
-                return Err(format!("environment {} is listed twice", e.name));
+                return Err(invalid(format!("environments[{i}].name"), format!("environment {} is listed twice", e.name)));
             }
         }
         // Every count is bounded above, so these products cannot overflow.
         let trials = self.trial_count();
         if trials > MAX_TRIALS {
-            return Err(format!("the study has {trials} trials, more than the limit of {MAX_TRIALS}"));
+            return Err(invalid("trials", format!("the study has {trials} trials, more than the limit of {MAX_TRIALS}")));
         }
         // A trial's work in loss + gradient evaluations: its iterations, or its budget's worth.
         let per_trial = match self.trial.budget {
@@ -369,10 +370,10 @@ impl StudyConfig {
         };
         let work = trials as f64 * per_trial * self.trial.steps as f64;
         if work > MAX_WORK {
-            return Err(format!(
+            return Err(invalid("work", format!(
                 "the study asks for {work:.3e} step-iterations (trials x iters, or budget / gradient_cost, x steps), more than the limit of {MAX_WORK:.1e} \
                  (100 times SPEC's full study); lower iters, budget, steps or seeds"
-            ));
+            )));
         }
         let s = &self.trial.survivor;
         for (name, v) in [
@@ -382,7 +383,7 @@ impl StudyConfig {
             ("survivor.max_leg_overlap", s.max_leg_overlap),
         ] {
             if !v.is_finite() {
-                return Err(format!("{name} must be finite, got {v}"));
+                return Err(invalid(name, format!("{name} must be finite, got {v}")));
             }
         }
         Ok(())
@@ -461,6 +462,9 @@ pub enum ConfigError {
     /// A value out of its range; the message names the field.
     #[error("{message}")]
     Invalid {
+        /// The key, as in the TOML (`iters`, `force_caps[1]`, `environments[0].seeds`,
+        /// `survivor.min_d_x`), or `trials` and `work` for the study's size.
+        field: String,
         /// What is wrong, naming the field (`iters must be at least 1`).
         message: String,
     },
@@ -478,6 +482,10 @@ pub enum ConfigError {
         /// The limit.
         max: usize,
     },
+}
+
+fn invalid(field: impl Into<String>, message: impl Into<String>) -> ConfigError {
+    ConfigError::Invalid { field: field.into(), message: message.into() }
 }
 
 fn toml_message(key: Option<&str>, place: Option<(usize, usize)>, detail: &str) -> String {

@@ -61,7 +61,7 @@ fn main() {
     for (label, path) in [("SPEC's model", &args[1]), ("rigid model", &args[2])] {
         let store = Store::open_read_only(path).expect("store");
         let records = store.records().expect("records");
-        println!("\n{label}: {path}, model {}", store.config().model);
+        println!("\n{label}: {path}, model {}", store.config().trial.model);
         summary(label, &records);
     }
 }

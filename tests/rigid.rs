@@ -428,15 +428,15 @@ fn a_study_configuration_records_the_model_and_old_ones_read_as_spec() {
     use spheropod::optimize::trial::TrialSpec;
     use spheropod::study::{Overrides, StudyConfig};
     let spec = StudyConfig::resolve(None, &Overrides::default()).unwrap();
-    assert_eq!(spec.model, Model::Spec);
+    assert_eq!(spec.trial.model, Model::Spec);
     assert!(!spec.to_toml().contains("model"), "SPEC's model stays out of the text");
     let c = StudyConfig::resolve(Some("model = \"rigid\""), &Overrides::default()).unwrap();
-    assert_eq!(c.model, Model::Rigid);
+    assert_eq!(c.trial.model, Model::Rigid);
     assert!(c.to_toml().contains("model = \"rigid\""));
     assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
     assert_eq!(spec.first_difference(&c).unwrap().0, "model");
     let o = Overrides { model: Some(Model::Rigid), ..Overrides::default() };
-    assert_eq!(StudyConfig::resolve(None, &o).unwrap().model, Model::Rigid);
+    assert_eq!(StudyConfig::resolve(None, &o).unwrap().trial.model, Model::Rigid);
     assert!(StudyConfig::resolve(Some("model = \"point\""), &Overrides::default()).is_err());
     let trial = TrialSpec { environment: "Mars".into(), gravity: 3.71, force_cap: 60.0, seed: 0 };
     assert_eq!(trial.scenario(&c.trial_settings()).model, Model::Rigid);

@@ -81,8 +81,8 @@ fn parse_seconds(text: &str) -> Result<f64, String> {
 }
 
 fn open(db: &PathBuf) -> Result<(Store, Vec<TrialRecord>), Failure> {
-    let store = Store::open_read_only(db).map_err(|e| Failure::from(e.to_string()))?;
-    let records = store.records().map_err(|e| Failure::from(e.to_string()))?;
+    let store = Store::open_read_only(db)?;
+    let records = store.records()?;
     Ok((store, records))
 }
 
@@ -114,21 +114,21 @@ pub fn report(args: ReportArgs) -> CliResult {
         ("report made by".to_string(), code_version()),
         ("optimizer".to_string(), {
             let s = config.trial_settings();
-            if config.optimizer.is_descent() {
-                format!("{}, K = {} iterations, T = {} steps, final design: {} iterate", config.optimizer, s.descent_iters(), config.steps, s.final_design.name())
+            if config.trial.optimizer.is_descent() {
+                format!("{}, K = {} iterations, T = {} steps, final design: {} iterate", config.trial.optimizer, s.descent_iters(), config.trial.steps, s.final_design.name())
             } else {
-                format!("{}, budget {} forward-pass equivalents per trial, T = {} steps", config.optimizer, s.budget_fpe(), config.steps)
+                format!("{}, budget {} forward-pass equivalents per trial, T = {} steps", config.trial.optimizer, s.budget_fpe(), config.trial.steps)
             }
         }),
     ];
     if let Some(shard) = info.shard {
         provenance.push(("shard".to_string(), format!("this store holds shard {shard} of the study")));
     }
-    if config.model != spheropod::sim::Model::Spec {
+    if config.trial.model != spheropod::sim::Model::Spec {
         return Err(Failure(format!(
             "{}: this study ran the {} model; the report re-simulates best runs with SPEC's model only and does not yet support it (docs/RIGID.md §13)",
             args.db.display(),
-            config.model
+            config.trial.model
         )));
     }
     let baseline = match &args.baseline {
@@ -140,28 +140,28 @@ pub fn report(args: ReportArgs) -> CliResult {
             }
             // Only the stored records are compared, so a baseline of any model will do.
             let c = base_store.config();
-            let label = if c.model == spheropod::sim::Model::Spec {
-                c.optimizer.to_string()
+            let label = if c.trial.model == spheropod::sim::Model::Spec {
+                c.trial.optimizer.to_string()
             } else {
-                format!("{}, {} model", c.optimizer, c.model)
+                format!("{}, {} model", c.trial.optimizer, c.trial.model)
             };
             provenance.push(("baseline".to_string(), format!("{} ({label})", path.display())));
             Some(spheropod::report::baseline::Baseline {
                 label,
                 records: base_records,
-                criteria: base_store.config().survivor,
+                criteria: base_store.config().trial.survivor,
             })
         }
     };
     let input = ReportInput {
         baseline,
         records,
-        criteria: config.survivor,
+        criteria: config.trial.survivor,
         expected,
         configuration: config.to_toml(),
         provenance,
         motion: !args.no_motion,
-        friction_time: config.friction_time,
+        friction_time: config.trial.friction_time,
         engine: args.engine,
     };
     let outcome = write_report(&input, &args.out)?;
@@ -198,12 +198,12 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let trial = args.trial.as_deref().ok_or("--db needs --trial ENVIRONMENT/FORCE_CAP/SEED")?;
             let (env, cap, seed) = parse_trial(trial)?;
             let (store, records) = open(db)?;
-            let friction_time = store.config().friction_time;
-            if store.config().model != spheropod::sim::Model::Spec {
+            let friction_time = store.config().trial.friction_time;
+            if store.config().trial.model != spheropod::sim::Model::Spec {
                 return Err(Failure(format!(
                     "{}: this study ran the {} model; animate re-simulates with SPEC's model only and does not yet support it (docs/RIGID.md §13)",
                     db.display(),
-                    store.config().model
+                    store.config().trial.model
                 )));
             }
             let r = records

@@ -18,16 +18,16 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-fn parse_optimizer(text: &str) -> Result<OptimizerKind, String> {
+fn parse_optimizer(text: &str) -> Result<OptimizerKind, spheropod::optimize::UnknownName> {
     text.parse()
 }
 
-fn parse_final_design(text: &str) -> Result<FinalDesign, String> {
+fn parse_final_design(text: &str) -> Result<FinalDesign, spheropod::optimize::UnknownName> {
     text.parse()
 }
 
 /// clap parser for a budget: at least one forward pass.
-pub fn parse_budget(text: &str) -> Result<f64, String> {
+pub(crate) fn parse_budget(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(b) if b.is_finite() && (1.0..=spheropod::limits::MAX_BUDGET).contains(&b) => Ok(b),
         _ => Err(format!(
@@ -185,11 +185,7 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
         TrialStatus::Done => ("done", None),
         TrialStatus::Failed(why) => ("failed", Some(why.clone())),
     };
-    let verdict = settings.survivor.judge(record.terms.d_x, &record.metrics);
-    let reasons = match &record.status {
-        TrialStatus::Done => verdict.reasons,
-        TrialStatus::Failed(why) => vec![format!("trial failed: {why}")],
-    };
+    let reasons = record.verdict(&settings.survivor).reasons;
     let mut v = json!({
         "environment": record.environment,
         "gravity": record.gravity,
@@ -258,7 +254,7 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
     spec.scenario(&settings).validate()?;
     if let Some(out) = &args.out {
         // Fail before the run, not after it, and leave no empty file behind.
-        spheropod::files::check_writable(out).map_err(Failure)?;
+        spheropod::files::check_writable(out)?;
     }
     let bar = ProgressBar::new(0);
     bar.set_style(spinner_style("{prefix} [{bar:30}] {pos}/{len} iterations, loss {msg} (ETA {eta})"));
@@ -277,7 +273,7 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
     let text = serde_json::to_string_pretty(&doc).expect("JSON");
     match &args.out {
         Some(out) => {
-            spheropod::files::write_atomic(out, (text + "\n").as_bytes()).map_err(Failure)?;
+            spheropod::files::write_atomic(out, (text + "\n").as_bytes())?;
             let first = record.loss_curve.first().copied().unwrap_or(f64::NAN);
             let verdict = match &record.status {
                 TrialStatus::Failed(why) => format!("FAILED: {why}"),
@@ -344,8 +340,41 @@ fn minutes(d: Duration) -> String {
 
 /// `spheropod study`: run (or resume) the study into its store.
 pub fn study(args: StudyArgs) -> CliResult {
+    let config = study_config(&args)?;
+    if args.print_config {
+        print!("{}", config.to_toml());
+        return Ok(());
+    }
+    let db = args.db.clone().unwrap_or_else(|| default_db(args.shard));
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let mut store = Store::open_for_study(&db, &config, args.shard)?;
+    warn_of_another_version(&store, &db);
+    let stop = install_interrupt_handler();
+
+    let share = match args.shard {
+        Some(s) => s.select(config.trials()).len(),
+        None => config.trial_count(),
+    };
+    let already = store.summary()?;
+    announce(&config, &args, share, already.done + already.failed, jobs, &db);
+    let bar = ProgressBar::new(share as u64);
+    bar.set_style(spinner_style("[{elapsed_precise}] [{bar:30}] {pos}/{len} trials, {msg} (ETA {eta})"));
+    bar.enable_steady_tick(Duration::from_millis(500));
+    let mut progress = Bar { bar };
+    let options = RunOptions { jobs, shard: args.shard, stop: &stop, engine: args.engine };
+    let report = run_study(&mut store, &options, &mut progress)?;
+    let line = outcome_line(&report, &db);
+    if report.interrupted {
+        return Err(Failure(format!("interrupted: {line}; run the same command again to resume")));
+    }
+    println!("{line}");
+    Ok(())
+}
+
+/// The study's configuration: the default, then `--config`'s file, then the flags.
+fn study_config(args: &StudyArgs) -> Result<StudyConfig, Failure> {
     let toml_text = match &args.config {
-        Some(p) => Some(spheropod::files::read_text_limited(p, "the configuration", spheropod::files::MAX_INPUT_BYTES).map_err(Failure)?),
+        Some(p) => Some(spheropod::files::read_text_limited(p, "the configuration", spheropod::files::MAX_INPUT_BYTES)?),
         None => None,
     };
     let overrides = Overrides {
@@ -362,17 +391,14 @@ pub fn study(args: StudyArgs) -> CliResult {
         friction_time: args.friction_time,
         model: args.model,
     };
-    let config = StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
+    StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
         Some(p) => Failure(format!("{}: {e}", p.display())),
-        None => Failure(e),
-    })?;
-    if args.print_config {
-        print!("{}", config.to_toml());
-        return Ok(());
-    }
-    let db = args.db.clone().unwrap_or_else(|| default_db(args.shard));
-    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-    let mut store = Store::open_for_study(&db, &config, args.shard).map_err(|e| Failure(e.to_string()))?;
+        None => Failure::from(e),
+    })
+}
+
+/// Warn when the store was started by another version of the code and holds trials.
+fn warn_of_another_version(store: &Store, db: &Path) {
     let here = code_version();
     if store.code_version() != here && store.summary().map(|s| s.done + s.failed > 0).unwrap_or(false) {
         eprintln!(
@@ -382,7 +408,11 @@ pub fn study(args: StudyArgs) -> CliResult {
             here
         );
     }
+}
 
+/// Ctrl-C stops the study after the running trials (the flag returned is set); a second
+/// Ctrl-C exits at once.
+fn install_interrupt_handler() -> Arc<AtomicBool> {
     let stop = Arc::new(AtomicBool::new(false));
     let presses = Arc::new(AtomicUsize::new(0));
     {
@@ -399,42 +429,39 @@ pub fn study(args: StudyArgs) -> CliResult {
             eprintln!("\ninterrupted: finishing nothing new; finished trials stay stored (Ctrl-C again to quit at once)");
         });
     }
+    stop
+}
 
-    let share = match args.shard {
-        Some(s) => s.select(config.trials()).len(),
-        None => config.trial_count(),
-    };
-    let already = store.summary().map_err(|e| Failure(e.to_string()))?;
+/// The line on stderr that says what will run.
+fn announce(config: &StudyConfig, args: &StudyArgs, share: usize, stored: usize, jobs: usize, db: &Path) {
     eprintln!(
         "study: {} trials ({} environments x {} force caps{}), {} {} T={}; {} stored already, {} to run on {} threads -> {}",
         share,
         config.environments.len(),
         config.force_caps.len(),
         args.shard.map(|s| format!(", shard {s}")).unwrap_or_default(),
-        config.optimizer,
+        config.trial.optimizer,
         {
             let s = config.trial_settings();
-            if config.optimizer.is_descent() {
+            if config.trial.optimizer.is_descent() {
                 format!("K={}", s.descent_iters())
             } else {
                 format!("budget {} forward-pass equivalents", s.budget_fpe())
             }
         },
-        config.steps,
-        already.done + already.failed,
-        share.saturating_sub(already.done + already.failed),
+        config.trial.steps,
+        stored,
+        share.saturating_sub(stored),
         jobs,
         db.display()
     );
-    let bar = ProgressBar::new(share as u64);
-    bar.set_style(spinner_style("[{elapsed_precise}] [{bar:30}] {pos}/{len} trials, {msg} (ETA {eta})"));
-    bar.enable_steady_tick(Duration::from_millis(500));
-    let mut progress = Bar { bar };
-    let options = RunOptions { jobs, shard: args.shard, stop: &stop, engine: args.engine };
-    let report = run_study(&mut store, &options, &mut progress).map_err(|e| Failure(e.to_string()))?;
-    let s = report.summary;
+}
+
+/// The line that says what ran.
+fn outcome_line(report: &spheropod::study::RunReport, db: &Path) -> String {
+    let s = &report.summary;
     let rate = report.trial_iterations as f64 / report.wall.as_secs_f64().max(1e-9);
-    let line = format!(
+    format!(
         "{} of {} trials stored in {} ({} run now in {}, {:.0} trial-iterations/s; {} already there); {} survivors, {} failed{}",
         s.done + s.failed,
         report.planned,
@@ -446,17 +473,12 @@ pub fn study(args: StudyArgs) -> CliResult {
         s.survivors,
         s.failed,
         if report.skipped_updates > 0 { format!(", {} updates skipped for a non-finite gradient", report.skipped_updates) } else { String::new() },
-    );
-    if report.interrupted {
-        return Err(Failure(format!("interrupted: {line}; run the same command again to resume")));
-    }
-    println!("{line}");
-    Ok(())
+    )
 }
 
 /// `spheropod merge OUT IN...`: combine stores of one configuration.
 pub fn merge(args: MergeArgs) -> CliResult {
-    let summary = merge_stores(Path::new(&args.out), &args.inputs).map_err(|e| Failure(e.to_string()))?;
+    let summary = merge_stores(Path::new(&args.out), &args.inputs)?;
     println!(
         "merged {} stores into {}: {} trials copied; it holds {} of the study's {} trials{}",
         args.inputs.len(),

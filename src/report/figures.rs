@@ -59,7 +59,7 @@ fn err<E: std::fmt::Display>(e: E) -> String {
 }
 
 /// The colour of a force cap (Okabe–Ito: 30 vermillion, 60 bluish green, 120 blue).
-pub fn cap_color(cap: f64) -> RGBColor {
+pub(crate) fn cap_color(cap: f64) -> RGBColor {
     match cap as i64 {
         30 => RGBColor(213, 94, 0),
         60 => RGBColor(0, 158, 115),
@@ -72,7 +72,7 @@ pub fn cap_color(cap: f64) -> RGBColor {
 }
 
 /// The colour of a gait class.
-pub fn class_color(c: GaitClass) -> RGBColor {
+pub(crate) fn class_color(c: GaitClass) -> RGBColor {
     match c {
         GaitClass::Aerial => RGBColor(204, 121, 167),
         GaitClass::TrotPace => RGBColor(0, 114, 178),
@@ -131,7 +131,7 @@ macro_rules! save_both {
 }
 
 /// Draw every figure into `dir` (which must exist).
-pub fn write_figures(data: &FigureData, dir: &Path) -> Result<Vec<FigureFile>, String> {
+pub fn write_figures(data: &FigureData, dir: &Path) -> Result<Vec<FigureFile>, super::ReportError> {
     font::register();
     let mut out = Vec::new();
     let mut push = |stem: &str, title: &str, caption: String, files: (PathBuf, PathBuf)| {
@@ -388,7 +388,7 @@ struct GravityChart<'a> {
     percent: bool,
     series: Vec<Series>,
     /// Reference markers (paper): label, colour, points.
-    references: Vec<(String, RGBColor, Vec<(f64, f64)>)>,
+    references: Vec<Reference>,
     environments: &'a [(String, f64)],
     /// Per-environment annotations along the bottom (x, text).
     annotations: Vec<(f64, String)>,
@@ -652,9 +652,12 @@ fn survival<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData
     )
 }
 
-fn paper_refs(data: &FigureData, values: &[(f64, f64, f64)]) -> Vec<(String, RGBColor, Vec<(f64, f64)>)> {
+/// A reference marker of the paper: label, colour, points.
+type Reference = (String, RGBColor, Vec<(f64, f64)>);
+
+fn paper_refs(data: &FigureData, values: &[(f64, f64, f64)]) -> Vec<Reference> {
     // values: (cap, g, value)
-    let mut out: Vec<(String, RGBColor, Vec<(f64, f64)>)> = Vec::new();
+    let mut out: Vec<Reference> = Vec::new();
     for &(cap, g, v) in values {
         if !data.force_caps.contains(&cap) {
             continue;
@@ -723,7 +726,7 @@ fn morph_series(data: &FigureData, f: impl Fn(&crate::analysis::morphology::Morp
 
 /// The diverging colour of a normalised gradient: white at 0, red towards -1, blue towards +1
 /// (clipped at ±1); light grey for NaN.
-pub fn diverging(v: f64) -> RGBColor {
+pub(crate) fn diverging(v: f64) -> RGBColor {
     if !v.is_finite() {
         return RGBColor(215, 215, 215);
     }

@@ -118,7 +118,7 @@ impl Table {
     }
 
     /// Write the CSV into `dir` (atomically).
-    pub fn write_csv(&self, dir: &Path) -> Result<(), String> {
+    pub fn write_csv(&self, dir: &Path) -> Result<(), crate::files::FileError> {
         crate::files::write_atomic(&dir.join(&self.file), self.to_csv().as_bytes())
     }
 }
@@ -486,7 +486,7 @@ fn trials_table(records: &[TrialRecord], a: &Analysis) -> Table {
 }
 
 /// The coverage as a short Markdown list (empty when complete).
-pub fn coverage_markdown(c: &Coverage) -> String {
+pub(crate) fn coverage_markdown(c: &Coverage) -> String {
     c.describe().iter().map(|l| format!("- {}\n", super::text::markdown(l))).collect()
 }
 

@@ -7,10 +7,10 @@
 //! file. When the optimiser is changed and `iters` is not given, `K` is that optimiser's
 //! default (300 for Adam, 1000 for SGD).
 
+use crate::model::ModelError;
 use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
 use crate::optimize::multistart::MultiStartParams;
-use crate::optimize::{Cost, FinalDesign, NoiseSchedule, OptimizerKind, TrialSettings, TrialSpec};
-use crate::sim::SurvivorCriteria;
+use crate::optimize::{FinalDesign, OptimizerKind, TrialSettings, TrialSpec};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::fmt;
@@ -30,64 +30,33 @@ pub struct EnvironmentConfig {
 
 /// Everything that determines a study's numbers. Two runs into one store must agree on all of
 /// it; `--jobs` and `--shard` are not part of it.
+///
+/// ```
+/// use spheropod::study::{Overrides, StudyConfig};
+///
+/// // SPEC's study, then a file's keys, then the command line's overrides.
+/// let overrides = Overrides { seeds: Some(2), ..Overrides::default() };
+/// let c = StudyConfig::resolve(Some("iters = 5\nforce_caps = [60.0]\n"), &overrides).unwrap();
+/// assert_eq!((c.trial.iters, c.trial_count()), (5, 9 * 2));
+/// // Its TOML reads back to the same configuration.
+/// assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
+/// // Errors name the field, as text and as data.
+/// let e = StudyConfig::resolve(Some("iters = 0\n"), &Overrides::default()).unwrap_err();
+/// assert_eq!(e.to_string(), "iters must be at least 1");
+/// assert!(matches!(e, spheropod::ConfigError::Invalid { field, .. } if field == "iters"));
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StudyConfig {
-    /// Seeds every trial's generator together with the trial's identity (default 0).
-    pub study_seed: u64,
-    /// The method: `multistart` (default, the league's winner), `adam` (SPEC 9's), `sgd` (the
-    /// paper's), `random` or `cmaes`.
-    pub optimizer: OptimizerKind,
-    /// Budget per trial in forward-pass equivalents (the final evaluation not counted);
-    /// absent: `iters × gradient_cost` (for Adam and SGD: `K` iterations). For Adam and SGD a
-    /// budget sets `K = floor(budget / gradient_cost)`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub budget: Option<f64>,
-    /// What one loss + gradient costs, in forward passes (measured, `cargo bench --bench gradient`).
-    #[serde(default = "default_gradient_cost")]
-    pub gradient_cost: f64,
-    /// Adam's and SGD's final design: `last` iterate (the paper's protocol) or `best` evaluated.
-    /// The other methods always end at the best design they evaluated.
-    #[serde(default)]
-    pub final_design: FinalDesign,
-    /// The constants of multi-start Adam (used when `optimizer = "multistart"`).
-    #[serde(default)]
-    pub multistart: MultiStartParams,
-    /// Iterations `K` per trial.
-    pub iters: usize,
-    /// Horizon `T` in control steps (SPEC: 2000).
-    pub steps: usize,
-    /// Exploration noise `sigma_0` (SPEC: 0.1).
-    pub noise_sigma_0: f64,
-    /// Fraction of `K` over which the noise decays to zero (SPEC: 0.3).
-    pub noise_decay_fraction: f64,
-    /// Gradient-norm clipping; absent (the default): off.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub grad_clip: Option<f64>,
+    /// How every trial is run: the method and its budget, `K`, `T`, the noise, clipping, the
+    /// survivor thresholds and the friction time ([`TrialSettings`]); its keys sit at the top
+    /// level of the TOML.
+    #[serde(flatten)]
+    pub trial: TrialSettings,
     /// Force caps `a_max`, N/kg.
     pub force_caps: Vec<f64>,
-    /// Survivor thresholds (SPEC 10).
-    pub survivor: SurvivorCriteria,
     /// The environments, each with its seed count per force cap.
     pub environments: Vec<EnvironmentConfig>,
-    /// Friction regularisation time `tau_f`, s: SPEC's 0.002, and then absent from the
-    /// configuration's text (a deliberate departure from SPEC; see `Scenario::with_friction_time`).
-    #[serde(
-        default = "crate::sim::spec_friction_time",
-        skip_serializing_if = "crate::sim::is_spec_friction_time"
-    )]
-    pub friction_time: f64,
-    /// The model: SPEC's point-mass model (the default, and then absent from the text) or the
-    /// rigid model of docs/RIGID.md (`model = "rigid"`), recorded with the study.
-    #[serde(default, skip_serializing_if = "crate::sim::Model::is_spec")]
-    pub model: crate::sim::Model,
-}
-
-/// The price of a stored configuration that does not record one (schema 1, before the
-/// league): those studies ran on the scalar engine, where the league first measured 2.24.
-/// A configuration file without it gets today's [`Cost::GRADIENT`] (`FileConfig`).
-fn default_gradient_cost() -> f64 {
-    2.24
 }
 
 impl Default for StudyConfig {
@@ -96,25 +65,12 @@ impl Default for StudyConfig {
     /// iterations (`300 × gradient_cost` forward-pass equivalents), `T = 2000`.
     fn default() -> Self {
         Self {
-            study_seed: 0,
-            optimizer: OptimizerKind::Multistart,
-            budget: None,
-            gradient_cost: Cost::GRADIENT,
-            final_design: FinalDesign::Last,
-            multistart: MultiStartParams::default(),
-            iters: OptimizerKind::Multistart.default_iters(),
-            steps: crate::model::constants::STEPS,
-            noise_sigma_0: NoiseSchedule::SIGMA_0,
-            noise_decay_fraction: NoiseSchedule::DECAY_FRACTION,
-            grad_clip: None,
+            trial: TrialSettings::spec(OptimizerKind::Multistart),
             force_caps: FORCE_CAPS.to_vec(),
-            survivor: SurvivorCriteria::default(),
             environments: ENVIRONMENTS
                 .iter()
                 .map(|e| EnvironmentConfig { name: e.name.to_string(), gravity: e.gravity, seeds: e.seeds })
                 .collect(),
-            friction_time: crate::sim::spec_friction_time(),
-            model: crate::sim::Model::Spec,
         }
     }
 }
@@ -192,47 +148,47 @@ pub fn environment_name_for(gravity: f64) -> String {
 impl StudyConfig {
     /// Build a configuration: the built-in default, then the TOML file `toml_text` if given,
     /// then the command-line overrides; then validate it.
-    pub fn resolve(toml_text: Option<&str>, overrides: &Overrides) -> Result<StudyConfig, String> {
+    pub fn resolve(toml_text: Option<&str>, overrides: &Overrides) -> Result<StudyConfig, ConfigError> {
         let mut c = StudyConfig::default();
         let mut iters: Option<usize> = None;
         if let Some(text) = toml_text {
             let f: ConfigFile = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
             if let Some(v) = f.study_seed {
-                c.study_seed = v;
+                c.trial.study_seed = v;
             }
             if let Some(v) = f.optimizer {
-                c.optimizer = v;
+                c.trial.optimizer = v;
             }
             if f.budget.is_some() {
-                c.budget = f.budget;
+                c.trial.budget = f.budget;
             }
             if let Some(v) = f.gradient_cost {
-                c.gradient_cost = v;
+                c.trial.gradient_cost = v;
             }
             if let Some(v) = f.final_design {
-                c.final_design = v;
+                c.trial.final_design = v;
             }
             if let Some(v) = f.multistart {
-                c.multistart = v;
+                c.trial.multistart = v;
             }
             iters = f.iters.or(iters);
             if let Some(v) = f.steps {
-                c.steps = v;
+                c.trial.steps = v;
             }
             if let Some(v) = f.noise_sigma_0 {
-                c.noise_sigma_0 = v;
+                c.trial.noise_sigma_0 = v;
             }
             if let Some(v) = f.noise_decay_fraction {
-                c.noise_decay_fraction = v;
+                c.trial.noise_decay_fraction = v;
             }
             if f.grad_clip.is_some() {
-                c.grad_clip = f.grad_clip;
+                c.trial.grad_clip = f.grad_clip;
             }
             if let Some(v) = f.force_caps {
                 c.force_caps = v;
             }
             if let Some(s) = f.survivor {
-                let d = &mut c.survivor;
+                let d = &mut c.trial.survivor;
                 d.min_d_x = s.min_d_x.unwrap_or(d.min_d_x);
                 d.max_body_contact_frac = s.max_body_contact_frac.unwrap_or(d.max_body_contact_frac);
                 d.max_body_penetration = s.max_body_penetration.unwrap_or(d.max_body_penetration);
@@ -246,37 +202,37 @@ impl StudyConfig {
                 c.environments = v;
             }
             if let Some(v) = f.friction_time {
-                c.friction_time = v;
+                c.trial.friction_time = v;
             }
             if let Some(v) = f.model {
-                c.model = v;
+                c.trial.model = v;
             }
         }
         if let Some(v) = overrides.friction_time {
-            c.friction_time = v;
+            c.trial.friction_time = v;
         }
         if let Some(v) = overrides.model {
-            c.model = v;
+            c.trial.model = v;
         }
         if let Some(v) = overrides.study_seed {
-            c.study_seed = v;
+            c.trial.study_seed = v;
         }
         if let Some(v) = overrides.optimizer {
-            c.optimizer = v;
+            c.trial.optimizer = v;
         }
         if overrides.budget.is_some() {
-            c.budget = overrides.budget;
+            c.trial.budget = overrides.budget;
         }
         if let Some(v) = overrides.final_design {
-            c.final_design = v;
+            c.trial.final_design = v;
         }
         iters = overrides.iters.or(iters);
-        c.iters = iters.unwrap_or(c.optimizer.default_iters());
+        c.trial.iters = iters.unwrap_or(c.trial.optimizer.default_iters());
         if let Some(v) = overrides.steps {
-            c.steps = v;
+            c.trial.steps = v;
         }
         if overrides.grad_clip.is_some() {
-            c.grad_clip = overrides.grad_clip;
+            c.trial.grad_clip = overrides.grad_clip;
         }
         if let Some(v) = &overrides.caps {
             c.force_caps = v.clone();
@@ -284,7 +240,7 @@ impl StudyConfig {
         if let Some(names) = &overrides.envs {
             let mut chosen = Vec::new();
             for name in names {
-                chosen.push(c.environment_for(name).map_err(|e| format!("--envs {}: {e}", name.trim().escape_debug()))?);
+                chosen.push(c.environment_for(name).map_err(|source| ConfigError::Environment { name: name.trim().to_string(), source })?);
             }
             c.environments = chosen;
         }
@@ -300,7 +256,7 @@ impl StudyConfig {
     /// An environment named by a user: a name or a gravity, looked up first in this
     /// configuration, then among SPEC 10's; any other positive gravity is a custom environment
     /// with 20 seeds.
-    fn environment_for(&self, text: &str) -> Result<EnvironmentConfig, String> {
+    fn environment_for(&self, text: &str) -> Result<EnvironmentConfig, ModelError> {
         let t = text.trim();
         if let Some(e) = self.environments.iter().find(|e| e.name.eq_ignore_ascii_case(t)) {
             return Ok(e.clone());
@@ -316,116 +272,120 @@ impl StudyConfig {
     }
 
     /// Check every value; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.check()
+    }
+
+    fn check(&self) -> Result<(), ConfigError> {
         let positive = |x: f64| x.is_finite() && x > 0.0;
-        if self.study_seed > i64::MAX as u64 {
-            return Err(format!("study_seed must be at most {}, got {}", i64::MAX, self.study_seed));
+        if self.trial.study_seed > i64::MAX as u64 {
+            return Err(invalid("study_seed", format!("study_seed must be at most {}, got {}", i64::MAX, self.trial.study_seed)));
         }
         use crate::limits::*;
-        if self.iters == 0 {
-            return Err("iters must be at least 1".into());
+        if self.trial.iters == 0 {
+            return Err(invalid("iters", "iters must be at least 1"));
         }
-        if !(self.gradient_cost.is_finite() && self.gradient_cost > 0.0) {
-            return Err(format!("gradient_cost must be a positive number of forward passes, got {}", self.gradient_cost));
+        if !(self.trial.gradient_cost.is_finite() && self.trial.gradient_cost > 0.0) {
+            return Err(invalid("gradient_cost", format!("gradient_cost must be a positive number of forward passes, got {}", self.trial.gradient_cost)));
         }
-        if let Some(b) = self.budget {
+        if let Some(b) = self.trial.budget {
             if !(b.is_finite() && (1.0..=MAX_BUDGET).contains(&b)) {
-                return Err(format!("budget must be between 1 and {MAX_BUDGET:.0} forward passes, got {b}"));
+                return Err(invalid("budget", format!("budget must be between 1 and {MAX_BUDGET:.0} forward passes, got {b}")));
             }
-            if self.optimizer.is_descent() && b < self.gradient_cost {
-                return Err(format!("budget {b} pays for no {} iteration (one costs gradient_cost = {})", self.optimizer, self.gradient_cost));
+            if self.trial.optimizer.is_descent() && b < self.trial.gradient_cost {
+                return Err(invalid("budget", format!("budget {b} pays for no {} iteration (one costs gradient_cost = {})", self.trial.optimizer, self.trial.gradient_cost)));
             }
         }
-        if self.iters > MAX_ITERS {
-            return Err(format!("iters must be at most {MAX_ITERS}, got {}", self.iters));
+        if self.trial.iters > MAX_ITERS {
+            return Err(invalid("iters", format!("iters must be at most {MAX_ITERS}, got {}", self.trial.iters)));
         }
-        if self.steps == 0 {
-            return Err("steps must be at least 1".into());
+        if self.trial.steps == 0 {
+            return Err(invalid("steps", "steps must be at least 1"));
         }
-        if self.steps > MAX_STEPS {
-            return Err(format!("steps must be at most {MAX_STEPS}, got {}", self.steps));
+        if self.trial.steps > MAX_STEPS {
+            return Err(invalid("steps", format!("steps must be at most {MAX_STEPS}, got {}", self.trial.steps)));
         }
-        if !(self.noise_sigma_0.is_finite() && self.noise_sigma_0 >= 0.0) {
-            return Err(format!("noise_sigma_0 must be a finite number >= 0, got {}", self.noise_sigma_0));
+        if !(self.trial.noise_sigma_0.is_finite() && self.trial.noise_sigma_0 >= 0.0) {
+            return Err(invalid("noise_sigma_0", format!("noise_sigma_0 must be a finite number >= 0, got {}", self.trial.noise_sigma_0)));
         }
-        if !positive(self.noise_decay_fraction) {
-            return Err(format!("noise_decay_fraction must be positive, got {}", self.noise_decay_fraction));
+        if !positive(self.trial.noise_decay_fraction) {
+            return Err(invalid("noise_decay_fraction", format!("noise_decay_fraction must be positive, got {}", self.trial.noise_decay_fraction)));
         }
-        if let Some(c) = self.grad_clip {
+        if let Some(c) = self.trial.grad_clip {
             if !positive(c) {
-                return Err(format!("grad_clip must be positive, got {c}"));
+                return Err(invalid("grad_clip", format!("grad_clip must be positive, got {c}")));
             }
         }
-        self.multistart.validate().map_err(|e| format!("multistart.{e}"))?;
-        crate::sim::check_friction_time(self.friction_time).map_err(|e| format!("friction_time {e}"))?;
+        self.trial.multistart.validate().map_err(|e| invalid("multistart", format!("multistart.{e}")))?;
+        crate::sim::check_friction_time(self.trial.friction_time).map_err(|e| invalid("friction_time", format!("friction_time {e}")))?;
         if self.force_caps.is_empty() {
-            return Err("force_caps must not be empty".into());
+            return Err(invalid("force_caps", "force_caps must not be empty"));
         }
         if self.force_caps.len() > MAX_FORCE_CAPS {
-            return Err(format!("force_caps must hold at most {MAX_FORCE_CAPS} values, got {}", self.force_caps.len()));
+            return Err(invalid("force_caps", format!("force_caps must hold at most {MAX_FORCE_CAPS} values, got {}", self.force_caps.len())));
         }
         for (i, &a) in self.force_caps.iter().enumerate() {
             if !positive(a) {
-                return Err(format!("force_caps[{i}] must be a positive number of N/kg, got {a}"));
+                return Err(invalid(format!("force_caps[{i}]"), format!("force_caps[{i}] must be a positive number of N/kg, got {a}")));
             }
             if a > MAX_FORCE_CAP {
-                return Err(format!("force_caps[{i}] must be at most {MAX_FORCE_CAP} N/kg, got {a:?}"));
+                return Err(invalid(format!("force_caps[{i}]"), format!("force_caps[{i}] must be at most {MAX_FORCE_CAP} N/kg, got {a:?}")));
             }
             if self.force_caps[..i].contains(&a) {
-                return Err(format!("force cap {a} is listed twice"));
+                return Err(invalid("force_caps", format!("force cap {a} is listed twice")));
             }
         }
         if self.environments.is_empty() {
-            return Err("environments must not be empty".into());
+            return Err(invalid("environments", "environments must not be empty"));
         }
         if self.environments.len() > MAX_ENVIRONMENTS {
-            return Err(format!("environments must hold at most {MAX_ENVIRONMENTS} entries, got {}", self.environments.len()));
+            return Err(invalid("environments", format!("environments must hold at most {MAX_ENVIRONMENTS} entries, got {}", self.environments.len())));
         }
         for (i, e) in self.environments.iter().enumerate() {
             if e.name.trim().is_empty() {
-                return Err(format!("environments[{i}] has an empty name"));
+                return Err(invalid(format!("environments[{i}].name"), format!("environments[{i}] has an empty name")));
             }
-            check_name(&e.name).map_err(|why| format!("environments[{i}].name {why}"))?;
+            check_name(&e.name).map_err(|why| invalid(format!("environments[{i}].name"), format!("environments[{i}].name {why}")))?;
             if e.name.trim() != e.name {
-                return Err(format!("environments[{i}].name has leading or trailing spaces"));
+                return Err(invalid(format!("environments[{i}].name"), format!("environments[{i}].name has leading or trailing spaces")));
             }
             if !positive(e.gravity) {
-                return Err(format!("environment {} must have a positive gravity, got {}", e.name, e.gravity));
+                return Err(invalid(format!("environments[{i}].gravity"), format!("environment {} must have a positive gravity, got {}", e.name, e.gravity)));
             }
             if e.gravity > MAX_GRAVITY {
-                return Err(format!(
+                return Err(invalid(format!("environments[{i}].gravity"), format!(
                     "environment {} must have a gravity of at most {MAX_GRAVITY} m/s² (the simulator has no finite result far beyond), got {:?}",
                     e.name, e.gravity
-                ));
+                )));
             }
             if e.seeds == 0 {
-                return Err(format!("environment {} must have at least 1 seed", e.name));
+                return Err(invalid(format!("environments[{i}].seeds"), format!("environment {} must have at least 1 seed", e.name)));
             }
             if e.seeds > MAX_SEEDS {
-                return Err(format!("environment {} must have at most {MAX_SEEDS} seeds, got {}", e.name, e.seeds));
+                return Err(invalid(format!("environments[{i}].seeds"), format!("environment {} must have at most {MAX_SEEDS} seeds, got {}", e.name, e.seeds)));
             }
             if self.environments[..i].iter().any(|o| o.name.eq_ignore_ascii_case(&e.name)) {
-                return Err(format!("environment {} is listed twice", e.name));
+                return Err(invalid(format!("environments[{i}].name"), format!("environment {} is listed twice", e.name)));
             }
         }
         // Every count is bounded above, so these products cannot overflow.
         let trials = self.trial_count();
         if trials > MAX_TRIALS {
-            return Err(format!("the study has {trials} trials, more than the limit of {MAX_TRIALS}"));
+            return Err(invalid("trials", format!("the study has {trials} trials, more than the limit of {MAX_TRIALS}")));
         }
         // A trial's work in loss + gradient evaluations: its iterations, or its budget's worth.
-        let per_trial = match self.budget {
-            Some(b) => b / self.gradient_cost,
-            None => self.iters as f64,
+        let per_trial = match self.trial.budget {
+            Some(b) => b / self.trial.gradient_cost,
+            None => self.trial.iters as f64,
         };
-        let work = trials as f64 * per_trial * self.steps as f64;
+        let work = trials as f64 * per_trial * self.trial.steps as f64;
         if work > MAX_WORK {
-            return Err(format!(
+            return Err(invalid("work", format!(
                 "the study asks for {work:.3e} step-iterations (trials x iters, or budget / gradient_cost, x steps), more than the limit of {MAX_WORK:.1e} \
                  (100 times SPEC's full study); lower iters, budget, steps or seeds"
-            ));
+            )));
         }
-        let s = &self.survivor;
+        let s = &self.trial.survivor;
         for (name, v) in [
             ("survivor.min_d_x", s.min_d_x),
             ("survivor.max_body_contact_frac", s.max_body_contact_frac),
@@ -433,7 +393,7 @@ impl StudyConfig {
             ("survivor.max_leg_overlap", s.max_leg_overlap),
         ] {
             if !v.is_finite() {
-                return Err(format!("{name} must be finite, got {v}"));
+                return Err(invalid(name, format!("{name} must be finite, got {v}")));
             }
         }
         Ok(())
@@ -475,22 +435,7 @@ impl StudyConfig {
 
     /// The settings every trial of this study runs with.
     pub fn trial_settings(&self) -> TrialSettings {
-        TrialSettings {
-            optimizer: self.optimizer,
-            iters: self.iters,
-            steps: self.steps,
-            noise_sigma_0: self.noise_sigma_0,
-            noise_decay_fraction: self.noise_decay_fraction,
-            grad_clip: self.grad_clip,
-            study_seed: self.study_seed,
-            survivor: self.survivor,
-            friction_time: self.friction_time,
-            model: self.model,
-            budget: self.budget,
-            gradient_cost: self.gradient_cost,
-            final_design: self.final_design,
-            multistart: self.multistart,
-        }
+        self.trial.clone()
     }
 
     /// The first field in which `other` differs from `self`, as `(field, self's value,
@@ -502,8 +447,67 @@ impl StudyConfig {
     }
 }
 
-/// A TOML error as one line: where, then what (`line 3, column 9: invalid type: ...`).
-fn toml_error(text: &str, e: &toml::de::Error) -> String {
+/// Why a study configuration is refused: the study configuration's error type. Every message
+/// is one line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The TOML text does not read: where, then what (`line 3, column 9: invalid type: ...`).
+    #[error("{}", toml_message(.key.as_deref(), *.place, .detail))]
+    Toml {
+        /// The key of the line, when the line is `key = value`.
+        key: Option<String>,
+        /// Line and column, from 1, when the parser knows them.
+        place: Option<(usize, usize)>,
+        /// The parser's message, on one line.
+        detail: String,
+    },
+    /// An environment given on the command line (`--envs`) that is neither a name nor a gravity.
+    #[error("--envs {}: {source}", .name.escape_debug())]
+    Environment {
+        /// The text given (trimmed).
+        name: String,
+        /// Why it is not one.
+        source: ModelError,
+    },
+    /// A value out of its range; the message names the field.
+    #[error("{message}")]
+    Invalid {
+        /// The key, as in the TOML (`iters`, `force_caps[1]`, `environments[0].seeds`,
+        /// `survivor.min_d_x`), or `trials` and `work` for the study's size.
+        field: String,
+        /// What is wrong, naming the field (`iters must be at least 1`).
+        message: String,
+    },
+    /// A shard that is not `K/N` with `1 <= K <= N`.
+    #[error("shard must be K/N with 1 <= K <= N, got '{text}'")]
+    Shard {
+        /// The text given.
+        text: String,
+    },
+    /// More shards than [`crate::limits::MAX_SHARDS`].
+    #[error("shard count must be at most {max}, got '{text}'")]
+    ShardCount {
+        /// The text given.
+        text: String,
+        /// The limit.
+        max: usize,
+    },
+}
+
+fn invalid(field: impl Into<String>, message: impl Into<String>) -> ConfigError {
+    ConfigError::Invalid { field: field.into(), message: message.into() }
+}
+
+fn toml_message(key: Option<&str>, place: Option<(usize, usize)>, detail: &str) -> String {
+    match (key, place) {
+        (Some(key), Some((line, column))) => format!("field {key} (line {line}, column {column}): {detail}"),
+        (None, Some((line, column))) => format!("line {line}, column {column}: {detail}"),
+        _ => detail.to_string(),
+    }
+}
+
+/// A TOML error as data: the key, line and column, and the parser's message on one line.
+fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
     match e.span() {
         Some(span) => {
             let before = text.get(..span.start.min(text.len())).unwrap_or(text);
@@ -517,12 +521,9 @@ fn toml_error(text: &str, e: &toml::de::Error) -> String {
                 .map(|(k, _)| k.trim())
                 .filter(|k| !k.is_empty() && !k.contains(' '))
                 .map(|k| k.chars().take(64).flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect::<String>());
-            match key {
-                Some(key) => format!("field {key} (line {line}, column {column}): {}", one_line(e.message())),
-                None => format!("line {line}, column {column}: {}", one_line(e.message())),
-            }
+            ConfigError::Toml { key, place: Some((line, column)), detail: one_line(e.message()) }
         }
-        None => one_line(e.message()),
+        None => ConfigError::Toml { key: None, place: None, detail: one_line(e.message()) },
     }
 }
 
@@ -602,9 +603,9 @@ impl fmt::Display for Shard {
 }
 
 impl FromStr for Shard {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("shard must be K/N with 1 <= K <= N, got '{s}'");
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, ConfigError> {
+        let bad = || ConfigError::Shard { text: s.to_string() };
         let (k, n) = s.trim().split_once('/').ok_or_else(bad)?;
         let k: usize = k.trim().parse().map_err(|_| bad())?;
         let n: usize = n.trim().parse().map_err(|_| bad())?;
@@ -612,7 +613,7 @@ impl FromStr for Shard {
             return Err(bad());
         }
         if n > crate::limits::MAX_SHARDS {
-            return Err(format!("shard count must be at most {}, got '{s}'", crate::limits::MAX_SHARDS));
+            return Err(ConfigError::ShardCount { text: s.to_string(), max: crate::limits::MAX_SHARDS });
         }
         Ok(Shard { index: k, count: n })
     }
@@ -625,16 +626,16 @@ mod tests {
     #[test]
     fn friction_time_is_specs_unless_asked_and_then_recorded() {
         let spec = StudyConfig::default();
-        assert_eq!(spec.friction_time, crate::model::constants::FRICTION_TIME);
+        assert_eq!(spec.trial.friction_time, crate::model::constants::FRICTION_TIME);
         assert!(!spec.to_toml().contains("friction_time"), "SPEC's value stays out of the text");
         let h = crate::model::constants::H;
         let c = StudyConfig::resolve(Some(&format!("friction_time = {h}")), &Overrides::default()).unwrap();
-        assert_eq!(c.friction_time, h);
+        assert_eq!(c.trial.friction_time, h);
         assert!(c.to_toml().contains("friction_time"));
         assert_eq!(c.trial_settings().friction_time, h);
         assert_eq!(spec.first_difference(&c).unwrap().0, "friction_time");
         let o = Overrides { friction_time: Some(1e-5), ..Overrides::default() };
-        assert!(StudyConfig::resolve(None, &o).unwrap_err().contains("friction_time"));
+        assert!(StudyConfig::resolve(None, &o).unwrap_err().to_string().contains("friction_time"));
     }
 
     #[test]
@@ -642,9 +643,9 @@ mod tests {
         let c = StudyConfig::default();
         assert_eq!(c.trial_count(), 900);
         assert_eq!(c.trials().len(), 900);
-        assert_eq!(c.iters, 300);
-        assert_eq!(c.optimizer, OptimizerKind::Multistart);
-        assert_eq!(c.trial_settings().budget_fpe(), 300.0 * Cost::GRADIENT);
+        assert_eq!(c.trial.iters, 300);
+        assert_eq!(c.trial.optimizer, OptimizerKind::Multistart);
+        assert_eq!(c.trial_settings().budget_fpe(), 300.0 * crate::optimize::Cost::GRADIENT);
         c.validate().unwrap();
     }
 
@@ -653,15 +654,15 @@ mod tests {
         let c = StudyConfig::default();
         let back = StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap();
         assert_eq!(back, c);
-        let clipped = StudyConfig { grad_clip: Some(2.0), ..c };
+        let clipped = StudyConfig { trial: TrialSettings { grad_clip: Some(2.0), ..c.trial }, ..c };
         assert_eq!(StudyConfig::resolve(Some(&clipped.to_toml()), &Overrides::default()).unwrap(), clipped);
     }
 
     #[test]
     fn unknown_keys_are_refused() {
-        let e = StudyConfig::resolve(Some("iterations = 5\n"), &Overrides::default()).unwrap_err();
+        let e = StudyConfig::resolve(Some("iterations = 5\n"), &Overrides::default()).unwrap_err().to_string();
         assert!(e.contains("iterations"), "{e}");
-        let e = StudyConfig::resolve(Some("[survivor]\nmin_dx = 1.0\n"), &Overrides::default()).unwrap_err();
+        let e = StudyConfig::resolve(Some("[survivor]\nmin_dx = 1.0\n"), &Overrides::default()).unwrap_err().to_string();
         assert!(e.contains("min_dx"), "{e}");
     }
 
@@ -678,9 +679,9 @@ mod tests {
         let names: Vec<&str> = c.environments.iter().map(|e| e.name.as_str()).collect();
         assert_eq!(names, ["Moon", "Earth", "g4.2"]);
         assert_eq!(c.trial_count(), 6);
-        assert_eq!(c.iters, 1000, "SGD's own default K");
+        assert_eq!(c.trial.iters, 1000, "SGD's own default K");
         let file = StudyConfig::resolve(Some("optimizer = \"sgd\"\niters = 7\n"), &Overrides::default()).unwrap();
-        assert_eq!(file.iters, 7);
+        assert_eq!(file.trial.iters, 7);
     }
 
     #[test]
@@ -690,7 +691,7 @@ mod tests {
         b.environments[3].seeds = 2;
         let (field, x, y) = a.first_difference(&b).unwrap();
         assert_eq!((field.as_str(), x.as_str(), y.as_str()), ("environments.Mars.seeds", "20", "2"));
-        b = StudyConfig { iters: 5, ..a.clone() };
+        b = StudyConfig { trial: TrialSettings { iters: 5, ..a.clone().trial }, ..a.clone() };
         assert_eq!(a.first_difference(&b).unwrap().0, "iters");
         assert!(a.first_difference(&a.clone()).is_none());
     }

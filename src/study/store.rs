@@ -42,7 +42,7 @@ use crate::model::constants::{N_LEGS, N_SPHERES, TOTAL_MASS};
 use crate::model::design::{theta_of, N_PARAMS};
 use crate::sim::{LossTerms, Metrics};
 use crate::study::config::{Shard, StudyConfig};
-use crate::study::record::{TrialRecord, TrialStatus};
+use crate::optimize::record::{TrialRecord, TrialStatus};
 use rusqlite::types::Value as SqlValue;
 use rusqlite::{params_from_iter, Connection, ErrorCode, OpenFlags, OptionalExtension};
 use std::collections::{HashMap, HashSet};
@@ -124,13 +124,13 @@ pub fn all_trial_columns() -> Vec<&'static str> {
 }
 
 /// A best-so-far curve as JSON `[[fpe, loss], ...]` (non-finite entries `null`).
-pub fn encode_curve(curve: &[(f64, f64)]) -> String {
+pub(crate) fn encode_curve(curve: &[(f64, f64)]) -> String {
     let pairs: Vec<String> = curve.iter().map(|&(a, b)| encode_floats(&[a, b])).collect();
     format!("[{}]", pairs.join(","))
 }
 
 /// Read a curve written by [`encode_curve`].
-pub fn decode_curve(text: &str) -> Result<Vec<(f64, f64)>, String> {
+pub(crate) fn decode_curve(text: &str) -> Result<Vec<(f64, f64)>, String> {
     let v: Vec<Vec<Option<f64>>> = serde_json::from_str(text).map_err(|e| format!("not a curve: {e}"))?;
     v.into_iter()
         .map(|p| match p.as_slice() {
@@ -141,7 +141,7 @@ pub fn decode_curve(text: &str) -> Result<Vec<(f64, f64)>, String> {
 }
 
 /// The best-so-far curve of a descent's loss curve (one gradient of `cost` per iteration).
-pub fn curve_of_losses(losses: &[f64], gradient_cost: f64) -> Vec<(f64, f64)> {
+pub(crate) fn curve_of_losses(losses: &[f64], gradient_cost: f64) -> Vec<(f64, f64)> {
     let mut best = f64::INFINITY;
     let mut out = Vec::new();
     for (k, &l) in losses.iter().enumerate() {
@@ -153,14 +153,15 @@ pub fn curve_of_losses(losses: &[f64], gradient_cost: f64) -> Vec<(f64, f64)> {
     out
 }
 
-/// Why a store cannot be used. Every message is one line and names the file.
+/// Why a store cannot be used. Every message is one line and names the file; it says what is
+/// wrong, not what to type (the command line adds its flag hints, see `spheropod`'s `cli`).
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     /// The store does not exist (reading).
     #[error("{0}: no such store")]
     Missing(PathBuf),
     /// Another study holds the store's lock.
-    #[error("{0} is in use by another study (its lock file is held); wait for it to finish or use another --db")]
+    #[error("{0} is in use by another study (its lock file is held)")]
     Locked(PathBuf),
     /// The file is not a SQLite database.
     #[error("{0} is not a SQLite database (corrupt, or another kind of file); refusing to touch it")]
@@ -198,7 +199,7 @@ pub enum StoreError {
         detail: String,
     },
     /// The store holds a study of another configuration.
-    #[error("{path} holds a study with a different configuration: {field} is {stored} there but {requested} here (use another --db, or the store's configuration)")]
+    #[error("{path} holds a study with a different configuration: {field} is {stored} there but {requested} here")]
     ConfigMismatch {
         /// The store.
         path: PathBuf,
@@ -210,7 +211,7 @@ pub enum StoreError {
         requested: String,
     },
     /// The store holds another shard (or a whole study) than the one requested.
-    #[error("{path} holds {stored}, not {requested} (use the same --shard, or another --db)")]
+    #[error("{path} holds {stored}, not {requested}")]
     ShardMismatch {
         /// The store.
         path: PathBuf,
@@ -353,7 +354,7 @@ fn one_line(s: &str) -> String {
 }
 
 /// A JSON array of numbers; non-finite entries are `null`.
-pub fn encode_floats(xs: &[f64]) -> String {
+pub(crate) fn encode_floats(xs: &[f64]) -> String {
     let mut s = String::with_capacity(2 + 22 * xs.len());
     s.push('[');
     for (i, x) in xs.iter().enumerate() {
@@ -371,7 +372,7 @@ pub fn encode_floats(xs: &[f64]) -> String {
 }
 
 /// Read a JSON array of numbers written by [`encode_floats`]; `null` reads as NaN.
-pub fn decode_floats(text: &str) -> Result<Vec<f64>, String> {
+pub(crate) fn decode_floats(text: &str) -> Result<Vec<f64>, String> {
     let inner = text
         .trim()
         .strip_prefix('[')
@@ -412,10 +413,7 @@ fn row_values(r: &TrialRecord, config: &StudyConfig, code: &str) -> Vec<SqlValue
         TrialStatus::Done => ("done", SqlValue::Null),
         TrialStatus::Failed(why) => ("failed", SqlValue::Text(why.clone())),
     };
-    let reasons = match &r.status {
-        TrialStatus::Done => config.survivor.judge(r.terms.d_x, &r.metrics).reasons,
-        TrialStatus::Failed(why) => vec![format!("trial failed: {why}")],
-    };
+    let reasons = r.verdict(&config.trial.survivor).reasons;
     let text = |s: String| SqlValue::Text(s);
     let m = &r.metrics;
     let mut v = vec![
@@ -992,7 +990,7 @@ impl Store {
             // A version-1 store that passed every check is brought to this schema, in one
             // transaction, before the study adds to it.
             if read_schema(&conn, &path)? == 1 {
-                migrate_v1(&mut conn, &path, info.config.gradient_cost)?;
+                migrate_v1(&mut conn, &path, info.config.trial.gradient_cost)?;
             }
             info
         } else {
@@ -1068,7 +1066,7 @@ impl Store {
             while let Some(row) = rows.next().map_err(|e| classify(&self.path, e))? {
                 let mut r = record_of(row).map_err(|detail| StoreError::NotAStore { path: self.path.clone(), detail })?;
                 if self.schema == 1 {
-                    let cost = self.info.config.gradient_cost;
+                    let cost = self.info.config.trial.gradient_cost;
                     r.budget_spent = r.gradient_calls as f64 * cost;
                     r.best_curve = curve_of_losses(&r.loss_curve, cost);
                 }
@@ -1276,6 +1274,55 @@ mod tests {
         assert_eq!(decode_floats("[]").unwrap(), Vec::<f64>::new());
     }
 
+    /// The columns of a table as docs/STORE.md documents them: every backticked name in the
+    /// first cell of each row of the first table after the heading "### `table`", with the
+    /// row's type.
+    fn documented_columns(doc: &str, table: &str) -> Vec<(String, String)> {
+        let heading = format!("### `{table}`");
+        let start = doc.find(&heading).unwrap_or_else(|| panic!("docs/STORE.md has no heading {heading}"));
+        let rows = doc[start..]
+            .lines()
+            .skip(1)
+            .skip_while(|l| !l.starts_with('|'))
+            .take_while(|l| l.starts_with('|'))
+            .skip(2); // the header and its rule
+        let mut out = Vec::new();
+        for row in rows {
+            let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+            let (names, kind) = (cells[1], cells[2]);
+            for name in names.split('`').skip(1).step_by(2) {
+                out.push((name.to_string(), kind.to_string()));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn store_md_documents_every_column_and_only_them() {
+        let doc = include_str!("../../docs/STORE.md");
+        let conn = Connection::open_in_memory().unwrap();
+        conn.execute_batch(CREATE).unwrap();
+        for table in ["studies", "trials"] {
+            let mut stmt = conn.prepare(&format!("SELECT name, type FROM pragma_table_info('{table}')")).unwrap();
+            let code: Vec<(String, String)> =
+                stmt.query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, String>(1)?))).unwrap().map(Result::unwrap).collect();
+            let documented = documented_columns(doc, table);
+            for (name, kind) in &code {
+                let found = documented.iter().find(|(n, _)| n == name);
+                assert!(found.is_some(), "docs/STORE.md does not document column {table}.{name}");
+                assert_eq!(&found.unwrap().1, kind, "docs/STORE.md gives {table}.{name} another type");
+            }
+            for (name, _) in &documented {
+                assert!(code.iter().any(|(n, _)| n == name), "docs/STORE.md documents {table}.{name}, which the schema does not have");
+            }
+            let order: Vec<&str> = documented.iter().map(|(n, _)| n.as_str()).collect();
+            let code_order: Vec<&str> = code.iter().map(|(n, _)| n.as_str()).collect();
+            assert_eq!(order, code_order, "docs/STORE.md lists {table}'s columns in another order");
+        }
+        // The code's own list is the schema's (see columns_match_the_schema).
+        assert_eq!(documented_columns(doc, "trials").into_iter().map(|(n, _)| n).collect::<Vec<_>>(), all_trial_columns());
+    }
+
     #[test]
     fn columns_match_the_schema() {
         let conn = Connection::open_in_memory().unwrap();
@@ -1293,7 +1340,7 @@ mod tests {
         use crate::optimize::{run_trial, Unobserved};
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("sub").join("s.sqlite");
-        let config = StudyConfig { iters: 2, steps: 20, ..StudyConfig::default() };
+        let config = StudyConfig { trial: crate::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial }, ..StudyConfig::default() };
         let trial = &config.trials()[5];
         let record = run_trial(trial, &config.trial_settings(), &mut Unobserved).unwrap();
         {
@@ -1306,7 +1353,7 @@ mod tests {
         assert_eq!(store.records().unwrap(), vec![record.clone()]);
         assert_eq!(store.config(), &config);
         assert_eq!(store.summary().unwrap().done, 1);
-        let other = StudyConfig { iters: 3, ..config.clone() };
+        let other = StudyConfig { trial: crate::optimize::TrialSettings { iters: 3, ..config.clone().trial }, ..config.clone() };
         let e = Store::open_for_study(&path, &other, None).err().unwrap().to_string();
         assert!(e.contains("iters is 2 there but 3 here"), "{e}");
     }

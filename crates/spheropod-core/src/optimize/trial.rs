@@ -19,7 +19,7 @@ use crate::optimize::problem::{Calls, Cost, Point, Problem, SimProblem};
 use crate::optimize::random::RandomSearch;
 use crate::optimize::seed::TrialSeed;
 use crate::sim::{evaluate, Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
-use crate::study::record::{TrialRecord, TrialStatus};
+use crate::optimize::record::{verdict, TrialRecord, TrialStatus};
 use rand::distr::{Distribution, Uniform};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -40,41 +40,58 @@ pub struct TrialSpec {
     pub seed: u64,
 }
 
-/// How every trial of a study is run (SPEC 9).
+/// How every trial of a study is run (SPEC 9). A study configuration embeds it (its keys sit
+/// at the top level of the study's TOML, in this order).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialSettings {
-    /// The optimiser.
+    /// The study seed that, with the trial's identity, seeds its generator (default 0).
+    pub study_seed: u64,
+    /// The method: `multistart` (the study's default, the league's winner), `adam` (SPEC 9's),
+    /// `sgd` (the paper's), `random` or `cmaes`.
     pub optimizer: OptimizerKind,
+    /// The budget per trial in forward-pass equivalents (the final evaluation not counted);
+    /// `None`: `K` Adam iterations' worth, `iters × gradient_cost`. For Adam and SGD a budget
+    /// sets `K = floor(budget / gradient_cost)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget: Option<f64>,
+    /// What one loss + gradient costs in forward passes (measured: 4.5, `Cost::GRADIENT`).
+    #[serde(default = "default_gradient_cost")]
+    pub gradient_cost: f64,
+    /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
+    /// or the best design they evaluated. The other methods always end at their best.
+    #[serde(default)]
+    pub final_design: FinalDesign,
+    /// The constants of multi-start Adam (used when `optimizer = "multistart"`).
+    #[serde(default)]
+    pub multistart: MultiStartParams,
     /// Iterations `K`.
     pub iters: usize,
-    /// Horizon `T` in control steps.
+    /// Horizon `T` in control steps (SPEC: 2000).
     pub steps: usize,
     /// Exploration noise `sigma_0` (SPEC: 0.1).
     pub noise_sigma_0: f64,
     /// Fraction of `K` over which the noise decays to zero (SPEC: 0.3).
     pub noise_decay_fraction: f64,
     /// Clip the gradient to this Euclidean norm before each update; `None` (the default): off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grad_clip: Option<f64>,
-    /// The study seed that, with the trial's identity, seeds its generator.
-    pub study_seed: u64,
     /// Survivor thresholds of SPEC 10.
     pub survivor: SurvivorCriteria,
-    /// Friction regularisation time `tau_f`, s (SPEC: 0.002; see `Scenario::with_friction_time`).
+    /// Friction regularisation time `tau_f`, s: SPEC's 0.002, and then absent from the
+    /// serialised text (a deliberate departure from SPEC; see `Scenario::with_friction_time`).
+    #[serde(default = "crate::sim::spec_friction_time", skip_serializing_if = "crate::sim::is_spec_friction_time")]
     pub friction_time: f64,
-    /// The budget per trial in forward-pass equivalents (the final evaluation not counted);
-    /// `None`: `K` Adam iterations' worth, `iters × gradient_cost`. For Adam and SGD a budget
-    /// sets `K = floor(budget / gradient_cost)`.
-    pub budget: Option<f64>,
-    /// What one loss + gradient costs in forward passes (measured: 4.5, `Cost::GRADIENT`).
-    pub gradient_cost: f64,
-    /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
-    /// or the best design they evaluated. The other methods always end at their best.
-    pub final_design: FinalDesign,
-    /// The constants of multi-start Adam.
-    pub multistart: MultiStartParams,
     /// The model every trial simulates: SPEC's (the default) or the rigid model (docs/RIGID.md).
     #[serde(default, skip_serializing_if = "crate::sim::Model::is_spec")]
     pub model: crate::sim::Model,
+}
+
+/// The price of a stored configuration that does not record one (schema 1, before the
+/// league): those studies ran on the scalar engine, where the league first measured 2.24. A
+/// configuration file without it gets today's [`Cost::GRADIENT`] (the study's `ConfigFile`
+/// starts from the built-in default).
+fn default_gradient_cost() -> f64 {
+    2.24
 }
 
 impl TrialSettings {
@@ -229,15 +246,29 @@ pub fn initial_raw(rng: &mut ChaCha8Rng) -> [f64; N_PARAMS] {
     u
 }
 
-/// Metrics with every entry NaN, for a trial that never reached its final evaluation.
-fn nan_metrics() -> Metrics {
-    Metrics {
-        body_contact_frac: f64::NAN,
-        body_pen_max: f64::NAN,
-        leg_overlap_max: f64::NAN,
-        flight_frac: f64::NAN,
-        leg_contact_frac: [f64::NAN; 4],
-        leg_normal_force_mean: [f64::NAN; 4],
+/// The final design's evaluation, or NaN everywhere for a trial that never reached it.
+struct Final {
+    masses: [f64; N_SPHERES],
+    loss: f64,
+    terms: LossTerms<f64>,
+    metrics: Metrics,
+}
+
+impl Final {
+    fn missing() -> Self {
+        Final {
+            masses: [f64::NAN; N_SPHERES],
+            loss: f64::NAN,
+            terms: LossTerms { d_x: f64::NAN, z_bar: f64::NAN, e_b2: f64::NAN, vz2: f64::NAN, energy: f64::NAN },
+            metrics: Metrics {
+                body_contact_frac: f64::NAN,
+                body_pen_max: f64::NAN,
+                leg_overlap_max: f64::NAN,
+                flight_frac: f64::NAN,
+                leg_contact_frac: [f64::NAN; 4],
+                leg_normal_force_mean: [f64::NAN; 4],
+            },
+        }
     }
 }
 
@@ -250,7 +281,9 @@ struct Progress {
 }
 
 impl Progress {
-    fn record(&self, spec: &TrialSpec, settings: &TrialSettings, status: TrialStatus, seconds: f64) -> TrialRecord {
+    /// The trial's record, built once from its progress, how it ended and its final evaluation.
+    fn record(&self, spec: &TrialSpec, settings: &TrialSettings, status: TrialStatus, last: Final, seconds: f64) -> TrialRecord {
+        let survivor = verdict(&status, &settings.survivor, last.terms.d_x, &last.metrics).survivor;
         TrialRecord {
             environment: spec.environment.clone(),
             gravity: spec.gravity,
@@ -263,11 +296,11 @@ impl Progress {
             initial_raw: self.initial,
             design_raw: self.raw,
             design_theta: theta_of(&self.raw),
-            masses: [f64::NAN; N_SPHERES],
-            final_loss: f64::NAN,
-            terms: LossTerms { d_x: f64::NAN, z_bar: f64::NAN, e_b2: f64::NAN, vz2: f64::NAN, energy: f64::NAN },
-            metrics: nan_metrics(),
-            survivor: false,
+            masses: last.masses,
+            final_loss: last.loss,
+            terms: last.terms,
+            metrics: last.metrics,
+            survivor,
             loss_curve: self.outcome.losses.clone(),
             first_grad_raw: self.outcome.first_gradient.map_or([f64::NAN; N_PARAMS], |g| g.raw),
             first_grad_theta: self.outcome.first_gradient.map_or([f64::NAN; N_PARAMS], |g| g.theta),
@@ -286,7 +319,7 @@ impl Progress {
 /// A record for a trial that failed before it could be run at all (its reason stored).
 pub fn failed_record(spec: &TrialSpec, settings: &TrialSettings, reason: String) -> TrialRecord {
     let p = Progress { initial: [f64::NAN; N_PARAMS], raw: [f64::NAN; N_PARAMS], outcome: Outcome::default(), cpu_started: thread_cpu_seconds() };
-    p.record(spec, settings, TrialStatus::Failed(reason), 0.0)
+    p.record(spec, settings, TrialStatus::Failed(reason), Final::missing(), 0.0)
 }
 
 /// The text of a panic's payload.
@@ -361,7 +394,7 @@ pub fn run_trial_on(
         Err(payload) => {
             let reason = format!("panicked: {}", panic_message(payload.as_ref()).replace('\n', " "));
             progress.raw = progress.outcome.last.unwrap_or(progress.raw);
-            Ok(progress.record(spec, settings, TrialStatus::Failed(reason), seconds))
+            Ok(progress.record(spec, settings, TrialStatus::Failed(reason), Final::missing(), seconds))
         }
     }
 }
@@ -376,7 +409,7 @@ fn optimise(
 ) -> Result<TrialRecord, Cancelled> {
     let scenario = spec.scenario(settings);
     if let Err(e) = scenario.validate() {
-        return Ok(p.record(spec, settings, TrialStatus::Failed(e), 0.0));
+        return Ok(p.record(spec, settings, TrialStatus::Failed(e.to_string()), Final::missing(), 0.0));
     }
     let mut method = settings.method(p.initial, rng);
     let mut watch = |s: &Step<'_>| {
@@ -402,7 +435,7 @@ fn optimise(
     debug_assert_eq!(problem.calls(), p.outcome.calls, "every evaluation went through the problem and was counted");
     let design = match Design::from_raw(p.raw) {
         Ok(d) => d,
-        Err(e) => return Ok(p.record(spec, settings, TrialStatus::Failed(format!("final design is invalid: {e}")), 0.0)),
+        Err(e) => return Ok(p.record(spec, settings, TrialStatus::Failed(format!("final design is invalid: {e}")), Final::missing(), 0.0)),
     };
     let evaluation = evaluate(&design, &scenario);
     let status = if evaluation.loss.is_finite() {
@@ -410,13 +443,8 @@ fn optimise(
     } else {
         TrialStatus::Failed(format!("final loss is not finite ({})", evaluation.loss))
     };
-    let mut record = p.record(spec, settings, status.clone(), 0.0);
-    record.masses = evaluation.masses;
-    record.final_loss = evaluation.loss;
-    record.terms = evaluation.terms;
-    record.metrics = evaluation.metrics;
-    record.survivor = status == TrialStatus::Done && settings.survivor.judge(evaluation.terms.d_x, &evaluation.metrics).survivor;
-    Ok(record)
+    let last = Final { masses: evaluation.masses, loss: evaluation.loss, terms: evaluation.terms, metrics: evaluation.metrics };
+    Ok(p.record(spec, settings, status, last, 0.0))
 }
 
 #[cfg(test)]

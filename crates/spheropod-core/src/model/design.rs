@@ -51,7 +51,7 @@ pub const BOUNDS: [(f64, f64); N_MORPHOLOGY] = [
 
 /// The physical value of raw entry `j` (generic, so dual numbers differentiate it).
 #[inline]
-pub fn theta_of_raw<T: Scalar>(j: usize, u: T) -> T {
+pub(crate) fn theta_of_raw<T: Scalar>(j: usize, u: T) -> T {
     if j < N_MORPHOLOGY {
         let (lo, hi) = BOUNDS[j];
         (u.tanh() + 1.0) * 0.5 * (hi - lo) + lo
@@ -106,6 +106,18 @@ pub enum DesignError {
 }
 
 /// One design: the raw (unconstrained) vector `u` in SPEC order.
+///
+/// ```
+/// use spheropod_core::Design;
+///
+/// let centre = Design::centre();
+/// let theta = centre.theta();
+/// // A physical design reads back to the same raw vector, up to rounding.
+/// let back = Design::from_theta(theta).unwrap();
+/// assert!(back.raw.iter().zip(&centre.raw).all(|(a, b)| (a - b).abs() < 1e-9));
+/// // Raw entries must be finite.
+/// assert!(Design::from_raw([f64::NAN; 11]).is_err());
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Design {
     /// The raw vector `u`.

@@ -9,6 +9,7 @@
 use crate::analysis::stats::Spread;
 use crate::optimize::OptimizerKind;
 use crate::report::font::{self, FAMILY};
+use crate::report::ReportError;
 use crate::study::config::{Overrides, StudyConfig};
 use crate::study::{TrialRecord, TrialStatus};
 use plotters::coord::Shift;
@@ -313,8 +314,8 @@ pub fn draw_curves<DB: DrawingBackend>(
 }
 
 /// Write `league.md` (the table), `league.csv` and `league_curves.png|svg` into `out`.
-pub fn write_outputs(out: &Path, records: &[(String, Vec<TrialRecord>)], budget: f64, header: &str) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+pub fn write_outputs(out: &Path, records: &[(String, Vec<TrialRecord>)], budget: f64, header: &str) -> Result<Vec<PathBuf>, ReportError> {
+    std::fs::create_dir_all(out).map_err(|e| ReportError::Directory { path: out.to_path_buf(), detail: e.to_string() })?;
     font::register();
     let methods: Vec<String> = records.iter().map(|r| r.0.clone()).collect();
     let cells = summarize(records);
@@ -326,9 +327,9 @@ pub fn write_outputs(out: &Path, records: &[(String, Vec<TrialRecord>)], budget:
     }
     let _ = writeln!(md, "\n{}", table_markdown(&cells, &methods));
     let md_path = out.join("league.md");
-    std::fs::write(&md_path, md).map_err(|e| format!("cannot write {}: {e}", md_path.display()))?;
+    crate::files::write_atomic(&md_path, md.as_bytes())?;
     let csv_path = out.join("league.csv");
-    std::fs::write(&csv_path, table_csv(&cells)).map_err(|e| format!("cannot write {}: {e}", csv_path.display()))?;
+    crate::files::write_atomic(&csv_path, table_csv(&cells).as_bytes())?;
     let png = out.join("league_curves.png");
     let svg = out.join("league_curves.svg");
     let mut caps: Vec<f64> = records.iter().flat_map(|(_, rs)| rs.iter().map(|r| r.force_cap)).collect();

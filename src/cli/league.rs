@@ -102,7 +102,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
         spheropod::optimize::Cost::GRADIENT,
         l.steps.unwrap_or(spheropod::model::constants::STEPS),
     );
-    let files = write_outputs(&out, &all, l.budget, &header).map_err(Failure)?;
+    let files = write_outputs(&out, &all, l.budget, &header).map_err(|e| Failure(e.to_string()))?;
     for f in files {
         println!("wrote {}", f.display());
     }

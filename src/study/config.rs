@@ -316,7 +316,7 @@ impl StudyConfig {
                 return Err(invalid("grad_clip", format!("grad_clip must be positive, got {c}")));
             }
         }
-        self.trial.multistart.validate().map_err(|e| invalid("multistart", format!("multistart.{e}")))?;
+        self.trial.multistart.validate().map_err(|e| invalid(format!("multistart.{}", e.field), format!("multistart.{e}")))?;
         crate::sim::check_friction_time(self.trial.friction_time).map_err(|e| invalid("friction_time", format!("friction_time {e}")))?;
         if self.force_caps.is_empty() {
             return Err(invalid("force_caps", "force_caps must not be empty"));

@@ -70,28 +70,36 @@ impl Default for MultiStartParams {
     }
 }
 
+/// A constant of multi-start Adam outside its range: which one, the rule it breaks and the
+/// value it has.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field} must be {rule}, got {value}")]
+pub struct MultiStartParamError {
+    /// The constant's name, as in `[multistart]`.
+    pub field: &'static str,
+    /// What it must be (`in (0, 1]`, `at least 1`).
+    pub rule: &'static str,
+    /// The value it has.
+    pub value: f64,
+}
+
 impl MultiStartParams {
-    /// Check the constants; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.sample_fraction.is_finite() && self.sample_fraction > 0.0 && self.sample_fraction <= 1.0) {
-            return Err(format!("sample_fraction must be in (0, 1], got {}", self.sample_fraction));
-        }
-        if self.chains == 0 {
-            return Err("chains must be at least 1".into());
-        }
-        if !(self.step.is_finite() && self.step > 0.0) {
-            return Err(format!("step must be positive, got {}", self.step));
-        }
-        if self.phase_trials > 100_000 {
-            return Err(format!("phase_trials must be at most 100000, got {}", self.phase_trials));
-        }
-        if !(self.clearance.is_finite() && self.clearance <= 0.5) {
-            return Err(format!("clearance must be a finite number of metres, at most 0.5, got {}", self.clearance));
-        }
-        if !(self.min_gain.is_finite() && self.min_gain >= 0.0) {
-            return Err(format!("min_gain must be >= 0, got {}", self.min_gain));
-        }
-        Ok(())
+    /// Check the constants.
+    pub fn validate(&self) -> Result<(), MultiStartParamError> {
+        let check = |ok: bool, field: &'static str, rule: &'static str, value: f64| {
+            if ok {
+                Ok(())
+            } else {
+                Err(MultiStartParamError { field, rule, value })
+            }
+        };
+        let p = self;
+        check(p.sample_fraction.is_finite() && p.sample_fraction > 0.0 && p.sample_fraction <= 1.0, "sample_fraction", "in (0, 1]", p.sample_fraction)?;
+        check(p.chains >= 1, "chains", "at least 1", p.chains as f64)?;
+        check(p.step.is_finite() && p.step > 0.0, "step", "positive", p.step)?;
+        check(p.phase_trials <= 100_000, "phase_trials", "at most 100000", p.phase_trials as f64)?;
+        check(p.clearance.is_finite() && p.clearance <= 0.5, "clearance", "a finite number of metres, at most 0.5", p.clearance)?;
+        check(p.min_gain.is_finite() && p.min_gain >= 0.0, "min_gain", ">= 0", p.min_gain)
     }
 }
 

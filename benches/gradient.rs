@@ -18,7 +18,11 @@ fn designs(n: usize) -> Vec<Design> {
             let t = k as f64 + 0.5;
             let raw = std::array::from_fn(|j| {
                 let x = ((t * (j as f64 + 1.0) * 0.618_033_988_7).fract() - 0.5) * 3.0;
-                if j < 8 { x } else { (x + 1.5) * 2.0 }
+                if j < 8 {
+                    x
+                } else {
+                    (x + 1.5) * 2.0
+                }
             });
             Design::from_raw(raw).unwrap()
         })
@@ -78,8 +82,7 @@ mod engines {
     #[divan::bench(args = [Engine::Scalar, Engine::Lanes])]
     fn forward_loss_only(b: divan::Bencher, engine: Engine) {
         let cases = cases();
-        b.counter(divan::counter::ItemsCount::new(cases.len()))
-            .bench(|| loss_batch(engine, divan::black_box(&cases))[0].d_x);
+        b.counter(divan::counter::ItemsCount::new(cases.len())).bench(|| loss_batch(engine, divan::black_box(&cases))[0].d_x);
     }
 
     #[divan::bench(args = [Engine::Scalar, Engine::Lanes])]
@@ -93,8 +96,7 @@ mod engines {
     #[divan::bench(args = [Engine::Scalar, Engine::Lanes], sample_count = 20)]
     fn loss_and_gradient_64_parallel(b: divan::Bencher, engine: Engine) {
         let cases: Vec<Case> = designs(64).into_iter().map(|d| (d, scenario())).collect();
-        b.counter(divan::counter::ItemsCount::new(64usize)).bench(|| {
-            cases.par_chunks(lane_width()).map(|c| loss_and_gradient_batch(engine, c)[0].1.raw[0]).sum::<f64>()
-        });
+        b.counter(divan::counter::ItemsCount::new(64usize))
+            .bench(|| cases.par_chunks(lane_width()).map(|c| loss_and_gradient_batch(engine, c)[0].1.raw[0]).sum::<f64>());
     }
 }

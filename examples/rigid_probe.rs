@@ -22,7 +22,10 @@ fn main() {
     let rigid_time = t.elapsed();
     println!("g = {g}, a_max = {cap}, T = {steps}");
     println!("spec : loss {:.6} terms {:?}\n       metrics {:?}\n       forward {:?}", spec.loss, spec.terms, spec.metrics, spec_time);
-    println!("rigid: loss {:.6} terms {:?}\n       tilt {:.3e}\n       metrics {:?}\n       forward {:?}", r.evaluation.loss, r.evaluation.terms, r.tilt, r.evaluation.metrics, rigid_time);
+    println!(
+        "rigid: loss {:.6} terms {:?}\n       tilt {:.3e}\n       metrics {:?}\n       forward {:?}",
+        r.evaluation.loss, r.evaluation.terms, r.tilt, r.evaluation.metrics, rigid_time
+    );
     println!("rigid last state {:?}", r.last);
     let t = Instant::now();
     let (_, gs) = evaluate_with_gradient(&design, &scenario);

@@ -74,9 +74,8 @@ fn main() {
         let specs: Vec<TrialSpec> = envs
             .iter()
             .flat_map(|&(e, g)| {
-                caps.iter().flat_map(move |&c| {
-                    (0..seeds).map(move |k| TrialSpec { environment: e.into(), gravity: g, force_cap: c, seed: k })
-                })
+                caps.iter()
+                    .flat_map(move |&c| (0..seeds).map(move |k| TrialSpec { environment: e.into(), gravity: g, force_cap: c, seed: k }))
             })
             .collect();
         let t = std::time::Instant::now();

@@ -42,13 +42,7 @@ impl League {
     /// Adam), study seed 1.
     pub fn reduced() -> Self {
         Self {
-            methods: vec![
-                OptimizerKind::Adam,
-                OptimizerKind::Sgd,
-                OptimizerKind::Random,
-                OptimizerKind::Cmaes,
-                OptimizerKind::Multistart,
-            ],
+            methods: vec![OptimizerKind::Adam, OptimizerKind::Sgd, OptimizerKind::Random, OptimizerKind::Cmaes, OptimizerKind::Multistart],
             envs: ["moon", "mars", "g6.5", "earth"].map(String::from).to_vec(),
             caps: vec![30.0, 60.0],
             seeds: 16,
@@ -196,8 +190,18 @@ pub fn table_csv(cells: &[Cell]) -> String {
         let _ = writeln!(
             s,
             "{},{},{},{},{},{},{},{},{},{},{},{}",
-            c.method, c.environment, c.gravity, c.force_cap, c.trials, c.final_loss.mean, c.final_loss.sd, c.mean_d_x, c.climbers,
-            c.survivors, c.cpu_seconds, c.budget_spent
+            c.method,
+            c.environment,
+            c.gravity,
+            c.force_cap,
+            c.trials,
+            c.final_loss.mean,
+            c.final_loss.sd,
+            c.mean_d_x,
+            c.climbers,
+            c.survivors,
+            c.cpu_seconds,
+            c.budget_spent
         );
     }
     s
@@ -208,10 +212,8 @@ pub fn table_csv(cells: &[Cell]) -> String {
 pub fn mean_curve(records: &[&TrialRecord], grid: &[f64]) -> Vec<Option<f64>> {
     grid.iter()
         .map(|&x| {
-            let vals: Vec<f64> = records
-                .iter()
-                .filter_map(|r| r.best_curve.iter().take_while(|(b, _)| *b <= x + 1e-9).last().map(|p| p.1))
-                .collect();
+            let vals: Vec<f64> =
+                records.iter().filter_map(|r| r.best_curve.iter().take_while(|(b, _)| *b <= x + 1e-9).last().map(|p| p.1)).collect();
             (vals.len() == records.len() && !vals.is_empty()).then(|| vals.iter().sum::<f64>() / vals.len() as f64)
         })
         .collect()
@@ -267,8 +269,7 @@ pub fn draw_curves<DB: DrawingBackend>(
             if group.is_empty() {
                 continue;
             }
-            let pts: Vec<(f64, f64)> =
-                grid.iter().zip(mean_curve(&group, &grid)).filter_map(|(&x, y)| y.map(|y| (x, y))).collect();
+            let pts: Vec<(f64, f64)> = grid.iter().zip(mean_curve(&group, &grid)).filter_map(|(&x, y)| y.map(|y| (x, y))).collect();
             lines.push((i, m.clone(), pts));
         }
         let ys: Vec<f64> = lines.iter().flat_map(|l| l.2.iter().map(|p| p.1)).filter(|y| y.is_finite()).collect();

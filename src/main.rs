@@ -44,13 +44,13 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) {
         Ok(c) => c,
         Err(e) => {
             use clap::error::ErrorKind;
-            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand) {
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand)
+            {
                 e.exit();
             }
             // clap's message up to its first blank line (the usage and hints follow), on one line.
             let text = e.to_string();
-            let message: Vec<&str> =
-                text.lines().take_while(|l| !l.trim().is_empty()).map(|l| l.trim()).collect();
+            let message: Vec<&str> = text.lines().take_while(|l| !l.trim().is_empty()).map(|l| l.trim()).collect();
             let message = message.join(" ");
             let message = message.trim_start_matches("error: ");
             eprintln!("error: {} (see 'spheropod --help')", printable(message));

@@ -113,7 +113,8 @@ fn the_report_page_loads_plays_and_logs_nothing_in_chromium() {
     let index = make_report(tmp.path());
 
     // 1. The page's verdict after load: images decoded, player advanced and painted, no errors.
-    let (dom, stderr) = browse(&browser, &tmp.path().join("profile1"), &["--virtual-time-budget=8000".into(), "--dump-dom".into(), url(&index)]);
+    let (dom, stderr) =
+        browse(&browser, &tmp.path().join("profile1"), &["--virtual-time-budget=8000".into(), "--dump-dom".into(), url(&index)]);
     let (status, text) = self_check(&dom);
     println!("{text}");
     let console = console_lines(&stderr);

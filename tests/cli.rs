@@ -31,11 +31,8 @@ fn assert_fails(out: &Output, needles: &[&str]) {
 #[test]
 fn grad_json_has_every_field_and_one_line_per_design_in_order() {
     let dir = tempfile::tempdir().unwrap();
-    let f = write(
-        dir.path(),
-        "two.json",
-        r#"[{"raw": [0,0,0,0,0,0,0,0,3.14,3.14,0]}, {"theta": [0.05,0.2,0.1,0.15,0.25,0.3,0.2,0.1,1,2,3]}]"#,
-    );
+    let f =
+        write(dir.path(), "two.json", r#"[{"raw": [0,0,0,0,0,0,0,0,3.14,3.14,0]}, {"theta": [0.05,0.2,0.1,0.15,0.25,0.3,0.2,0.1,1,2,3]}]"#);
     let out = spheropod(&["grad", "--design", f.to_str().unwrap(), "--gravity", "Mars", "--force-cap", "60", "--steps", "50", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();
@@ -65,8 +62,19 @@ fn simulate_prints_a_table_and_writes_a_trajectory() {
     let f = write(dir.path(), "c.json", CENTRE);
     let traj = dir.path().join("traj.csv");
     let out = spheropod(&[
-        "simulate", "--design", f.to_str().unwrap(), "--gravity", "earth", "--force-cap", "30",
-        "--steps", "100", "--trajectory", traj.to_str().unwrap(), "--stride", "8",
+        "simulate",
+        "--design",
+        f.to_str().unwrap(),
+        "--gravity",
+        "earth",
+        "--force-cap",
+        "30",
+        "--steps",
+        "100",
+        "--trajectory",
+        traj.to_str().unwrap(),
+        "--stride",
+        "8",
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let table = String::from_utf8(out.stdout).unwrap();
@@ -82,7 +90,8 @@ fn simulate_prints_a_table_and_writes_a_trajectory() {
 fn the_json_loss_matches_the_golden_case() {
     let dir = tempfile::tempdir().unwrap();
     let f = write(dir.path(), "c.json", CENTRE);
-    let out = spheropod(&["simulate", "--design", f.to_str().unwrap(), "--gravity", "3.71", "--force-cap", "60", "--steps", "200", "--json"]);
+    let out =
+        spheropod(&["simulate", "--design", f.to_str().unwrap(), "--gravity", "3.71", "--force-cap", "60", "--steps", "200", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let loss = v["loss"].as_f64().unwrap();
     assert!((loss - -0.012397297726089482).abs() < 1e-9 * 0.0124, "{loss}");
@@ -97,7 +106,11 @@ fn bad_design_files_name_the_file_and_the_field() {
         ("nan.json", r#"{"raw": [NaN,0,0,0,0,0,0,0,1,2,3]}"#, &["nan.json", "not valid JSON"]),
         ("inf.json", r#"{"raw": [0,1e999,0,0,0,0,0,0,1,2,3]}"#, &["inf.json"]),
         ("bounds.json", r#"{"theta": [0.1,0.1,0.1,0.1,0.2,0.5,0.2,0.1,1,2,3]}"#, &["bounds.json", "theta[5]", "s_x"]),
-        ("second.json", r#"[{"raw": [0,0,0,0,0,0,0,0,1,2,3]}, {"theta": [0.1,0.1,0.1,0.1,0.2,0.2,0.2,0.01,1,2,3]}]"#, &["second.json", "design 1", "theta[7]"]),
+        (
+            "second.json",
+            r#"[{"raw": [0,0,0,0,0,0,0,0,1,2,3]}, {"theta": [0.1,0.1,0.1,0.1,0.2,0.2,0.2,0.01,1,2,3]}]"#,
+            &["second.json", "design 1", "theta[7]"],
+        ),
         ("neither.json", r#"{"design": [0]}"#, &["neither.json", "design"]),
         ("empty.json", "", &["empty.json", "not valid JSON"]),
     ];
@@ -178,12 +191,28 @@ fn both_engines_print_the_same_bytes_for_simulate_and_grad() {
     for engine in ["scalar", "lanes"] {
         let out_path = dir.path().join(format!("{engine}.csv"));
         let out = spheropod(&[
-            "simulate", "--design", f.to_str().unwrap(), "--gravity", "Moon", "--force-cap", "60", "--steps", "120",
-            "--stride", "3", "--engine", engine, "--trajectory", out_path.to_str().unwrap(),
+            "simulate",
+            "--design",
+            f.to_str().unwrap(),
+            "--gravity",
+            "Moon",
+            "--force-cap",
+            "60",
+            "--steps",
+            "120",
+            "--stride",
+            "3",
+            "--engine",
+            engine,
+            "--trajectory",
+            out_path.to_str().unwrap(),
         ]);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         files.push((0..11).map(|k| std::fs::read(dir.path().join(format!("{engine}-{k}.csv"))).unwrap()).collect::<Vec<_>>());
     }
     assert_eq!(files[0], files[1], "trajectory files differ between engines");
-    assert_fails(&spheropod(&["grad", "--design", f.to_str().unwrap(), "--gravity", "1", "--force-cap", "1", "--engine", "gpu"]), &["--engine", "gpu"]);
+    assert_fails(
+        &spheropod(&["grad", "--design", f.to_str().unwrap(), "--gravity", "1", "--force-cap", "1", "--engine", "gpu"]),
+        &["--engine", "gpu"],
+    );
 }

@@ -56,7 +56,10 @@ fn counts_past_their_bounds_name_the_flag() {
     assert_fails(&args, &["--trajectory", "400001 rows", "raise --stride"]);
     assert!(!traj.exists());
     let many = write(dir.path(), "many.json", &format!("[{}]", vec![CENTRE; 100_001].join(",")));
-    assert_fails(&["grad", "--design", many.to_str().unwrap(), "--gravity", "moon", "--force-cap", "60"], &["many.json", "100001 designs, more than the limit of 100000"]);
+    assert_fails(
+        &["grad", "--design", many.to_str().unwrap(), "--gravity", "moon", "--force-cap", "60"],
+        &["many.json", "100001 designs, more than the limit of 100000"],
+    );
     let study = |extra: &[&'static str]| -> Vec<String> {
         ["study", "--db", db, "--envs", "moon", "--caps", "60"].iter().chain(extra).map(|s| s.to_string()).collect()
     };
@@ -139,7 +142,11 @@ fn configuration_counts_and_names_are_bounded_and_normalised() {
     }
     assert!(!Path::new(db).exists());
     // " Moon" is Moon: trimmed once, when the configuration is read.
-    let path = write(dir.path(), "spaced.toml", "iters = 2\nsteps = 20\nforce_caps = [60.0]\n[[environments]]\nname = \"  Moon \"\ngravity = 1.62\nseeds = 1\n");
+    let path = write(
+        dir.path(),
+        "spaced.toml",
+        "iters = 2\nsteps = 20\nforce_caps = [60.0]\n[[environments]]\nname = \"  Moon \"\ngravity = 1.62\nseeds = 1\n",
+    );
     let out = spheropod(&["study", "--config", path.to_str().unwrap(), "--print-config"]);
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("name = \"Moon\""), "{}", String::from_utf8_lossy(&out.stdout));
@@ -175,7 +182,21 @@ fn input_files_are_read_with_a_size_limit_and_devices_and_fifos_are_refused() {
 fn a_store_with_counts_out_of_bounds_is_refused_by_its_readers() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("s.sqlite");
-    let out = spheropod(&["study", "--db", db.to_str().unwrap(), "--envs", "moon", "--caps", "60", "--seeds", "1", "--iters", "2", "--steps", "20"]);
+    let out = spheropod(&[
+        "study",
+        "--db",
+        db.to_str().unwrap(),
+        "--envs",
+        "moon",
+        "--caps",
+        "60",
+        "--seeds",
+        "1",
+        "--iters",
+        "2",
+        "--steps",
+        "20",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     {
         // Another program's edit: a row claiming a huge T (animate would size a rollout by it).

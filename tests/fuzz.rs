@@ -54,7 +54,15 @@ fn toml_value() -> impl Strategy<Value = String> {
         any::<i64>().prop_map(|x| x.to_string()),
         Just("9223372036854775807".to_string()),
         (0i64..500_000).prop_map(|x| x.to_string()),
-        any::<f64>().prop_map(|x| if x.is_finite() { format!("{x:?}") } else if x.is_nan() { "nan".into() } else if x > 0.0 { "inf".into() } else { "-inf".into() }),
+        any::<f64>().prop_map(|x| if x.is_finite() {
+            format!("{x:?}")
+        } else if x.is_nan() {
+            "nan".into()
+        } else if x > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        }),
         (0.0f64..200.0).prop_map(|x| format!("{x:?}")),
         "\"[ -~\\x00-\\x1f\\u{2028}\\u{FFFF}]{0,12}\"".prop_map(|s| format!("{s:?}")),
         Just("\"adam\"".to_string()),
@@ -65,8 +73,16 @@ fn toml_value() -> impl Strategy<Value = String> {
 
 fn config_text() -> impl Strategy<Value = String> {
     let key = prop::sample::select(vec![
-        "iters", "steps", "study_seed", "optimizer", "force_caps", "noise_sigma_0", "noise_decay_fraction", "grad_clip",
-        "friction_time", "unknown_key",
+        "iters",
+        "steps",
+        "study_seed",
+        "optimizer",
+        "force_caps",
+        "noise_sigma_0",
+        "noise_decay_fraction",
+        "grad_clip",
+        "friction_time",
+        "unknown_key",
     ]);
     let top = prop::collection::vec((key, toml_value()), 0..6);
     let env = (toml_value(), toml_value(), toml_value())
@@ -146,7 +162,11 @@ fn store_bytes() -> &'static (Vec<u8>, StudyConfig) {
         use spheropod::optimize::{run_trial, Unobserved};
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("s.sqlite");
-        let mut config = StudyConfig { trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
+        let mut config = StudyConfig {
+            trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial },
+            force_caps: vec![60.0],
+            ..StudyConfig::default()
+        };
         config.environments.truncate(2);
         for e in &mut config.environments {
             e.seeds = 2;

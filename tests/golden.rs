@@ -28,7 +28,11 @@ fn golden_cases_match_the_independent_implementation() {
     for (k, case) in cases().iter().enumerate() {
         let raw: [f64; 11] = arr(&case["raw"]).try_into().unwrap();
         let design = Design::from_raw(raw).unwrap();
-        let scenario = Scenario::with_steps(case["gravity"].as_f64().unwrap(), case["force_cap"].as_f64().unwrap(), case["steps"].as_u64().unwrap() as usize);
+        let scenario = Scenario::with_steps(
+            case["gravity"].as_f64().unwrap(),
+            case["force_cap"].as_f64().unwrap(),
+            case["steps"].as_u64().unwrap() as usize,
+        );
         let (eval, grad) = evaluate_with_gradient(&design, &scenario);
         let loss_tol = case["loss_rel_tol"].as_f64().unwrap();
         let grad_tol = case["grad_rel_tol"].as_f64().unwrap();
@@ -55,7 +59,11 @@ fn golden_cases_match_the_independent_implementation() {
             failures.push(format!("case {k}: loss {} vs {loss} (rel {loss_err:.2e})", eval.loss));
         }
         if grad_err > grad_tol {
-            failures.push(format!("case {k}: grad rel err {grad_err:.2e} > {grad_tol:.0e}\n ours {:?}\n gold {:?}", grad.raw, arr(&case["grad_raw"])));
+            failures.push(format!(
+                "case {k}: grad rel err {grad_err:.2e} > {grad_tol:.0e}\n ours {:?}\n gold {:?}",
+                grad.raw,
+                arr(&case["grad_raw"])
+            ));
         }
 
         let m = &case["metrics"];

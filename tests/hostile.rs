@@ -115,14 +115,51 @@ fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 }
 
 const NUMBERS: [&str; 22] = [
-    "0", "-1", "-0", "2147483648", "4294967296", "4611686018427387904", "9223372036854775807", "9223372036854775808",
-    "18446744073709551616", "99999999999999999999999999", "1e9", "1.5", "", " ", "NaN", "inf", "+5", "0x10", "٣", "1_000",
-    "100001", "ten",
+    "0",
+    "-1",
+    "-0",
+    "2147483648",
+    "4294967296",
+    "4611686018427387904",
+    "9223372036854775807",
+    "9223372036854775808",
+    "18446744073709551616",
+    "99999999999999999999999999",
+    "1e9",
+    "1.5",
+    "",
+    " ",
+    "NaN",
+    "inf",
+    "+5",
+    "0x10",
+    "٣",
+    "1_000",
+    "100001",
+    "ten",
 ];
 
 const PHYSICAL: [&str; 20] = [
-    "1e300", "-1e300", "0", "-0", "inf", "-inf", "nan", "1e-320", "100.0000001", "1e5", "5e-324", "1.7976931348623157e308",
-    "moon ", "MOON", "pluto", "g2.5", "", "\u{1b}[2J", "9.81e0", "1e-3",
+    "1e300",
+    "-1e300",
+    "0",
+    "-0",
+    "inf",
+    "-inf",
+    "nan",
+    "1e-320",
+    "100.0000001",
+    "1e5",
+    "5e-324",
+    "1.7976931348623157e308",
+    "moon ",
+    "MOON",
+    "pluto",
+    "g2.5",
+    "",
+    "\u{1b}[2J",
+    "9.81e0",
+    "1e-3",
 ];
 
 #[test]
@@ -145,7 +182,13 @@ fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
             if cmd == "animate" {
                 a.extend(s(&["--out", d.join("x.gif").to_str().unwrap()]));
             }
-            let expect = if flag == "--steps" && (!n.trim_start_matches('+').chars().all(|c| c.is_ascii_digit()) || n.is_empty() || n == "0" || n.len() > 6 || n == "100001") {
+            let expect = if flag == "--steps"
+                && (!n.trim_start_matches('+').chars().all(|c| c.is_ascii_digit())
+                    || n.is_empty()
+                    || n == "0"
+                    || n.len() > 6
+                    || n == "100001")
+            {
                 Expect::Refused
             } else {
                 Expect::Either
@@ -157,7 +200,11 @@ fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
             k.run("counts (flags)", &a, Expect::Either);
         }
         k.run("counts (flags)", &s(&["study", "--db", &never, "--shard", &format!("1/{n}"), "--print-config"]), Expect::Either);
-        k.run("counts (flags)", &s(&["optimize", "--gravity", "moon", "--force-cap", "60", "--seed", n, "--iters", "1", "--steps", "5"]), Expect::Either);
+        k.run(
+            "counts (flags)",
+            &s(&["optimize", "--gravity", "moon", "--force-cap", "60", "--seed", n, "--iters", "1", "--steps", "5"]),
+            Expect::Either,
+        );
     }
     assert!(!Path::new(&never).exists(), "--print-config and refusals create no store");
 
@@ -209,7 +256,23 @@ fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
     }
     for f in &files {
         k.run("input files", &s(&["simulate", "--design", f, "--gravity", "moon", "--force-cap", "60", "--steps", "5"]), Expect::Either);
-        k.run("input files", &s(&["animate", "--design", f, "--gravity", "moon", "--force-cap", "60", "--steps", "5", "--out", d.join("f.gif").to_str().unwrap()]), Expect::Either);
+        k.run(
+            "input files",
+            &s(&[
+                "animate",
+                "--design",
+                f,
+                "--gravity",
+                "moon",
+                "--force-cap",
+                "60",
+                "--steps",
+                "5",
+                "--out",
+                d.join("f.gif").to_str().unwrap(),
+            ]),
+            Expect::Either,
+        );
         k.run("input files", &s(&["study", "--config", f, "--db", &never, "--print-config"]), Expect::Either);
     }
     assert!(!Path::new(&never).exists());
@@ -253,7 +316,19 @@ fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
     }
     let shard = d.join("shard.sqlite");
     study_support::run_ok(&[
-        "study", "--db", shard.to_str().unwrap(), "--envs", "moon", "--caps", "60", "--seeds", "2", "--iters", "2", "--steps", "20",
+        "study",
+        "--db",
+        shard.to_str().unwrap(),
+        "--envs",
+        "moon",
+        "--caps",
+        "60",
+        "--seeds",
+        "2",
+        "--iters",
+        "2",
+        "--steps",
+        "20",
     ]);
     for (name, bytes) in &stores {
         let sd = d.join(format!("store-{}", name.replace(' ', "_")));
@@ -263,7 +338,23 @@ fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
         let ps = p.to_str().unwrap().to_string();
         let runs: Vec<Vec<String>> = vec![
             s(&["study", "--db", &ps, "--envs", "moon", "--caps", "60", "--seeds", "2", "--iters", "2", "--steps", "20"]),
-            s(&["study", "--db", &ps, "--envs", "moon,earth", "--caps", "30,120", "--seeds", "3", "--iters", "4", "--steps", "60", "--shard", "1/2"]),
+            s(&[
+                "study",
+                "--db",
+                &ps,
+                "--envs",
+                "moon,earth",
+                "--caps",
+                "30,120",
+                "--seeds",
+                "3",
+                "--iters",
+                "4",
+                "--steps",
+                "60",
+                "--shard",
+                "1/2",
+            ]),
             s(&["merge", &ps, shard.to_str().unwrap()]),
             s(&["report", "--db", &ps, "--out", d.join("r").to_str().unwrap(), "--no-motion"]),
             s(&["animate", "--db", &ps, "--trial", "Moon/30/0", "--out", d.join("a.png").to_str().unwrap()]),
@@ -283,7 +374,13 @@ fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
     // Stores that are not files: devices, a FIFO, a directory, a dangling symlink.
     let dangling = d.join("dangling.sqlite");
     std::os::unix::fs::symlink(d.join("nowhere.sqlite"), &dangling).unwrap();
-    for p in ["/dev/null".to_string(), "/dev/zero".to_string(), fifo.to_str().unwrap().to_string(), d.to_str().unwrap().to_string(), dangling.to_str().unwrap().to_string()] {
+    for p in [
+        "/dev/null".to_string(),
+        "/dev/zero".to_string(),
+        fifo.to_str().unwrap().to_string(),
+        d.to_str().unwrap().to_string(),
+        dangling.to_str().unwrap().to_string(),
+    ] {
         for a in [
             s(&["study", "--db", &p, "--envs", "moon", "--caps", "60", "--seeds", "1", "--iters", "1", "--steps", "5"]),
             s(&["report", "--db", &p, "--out", d.join("rx").to_str().unwrap()]),

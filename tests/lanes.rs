@@ -8,9 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use spheropod::model::design::N_PARAMS;
 use spheropod::model::environment::ENVIRONMENTS;
 use spheropod::model::Design;
-use spheropod::sim::batch::{
-    evaluate_batch, evaluate_with_gradient_batch, loss_and_gradient_batch, loss_batch, Case, Engine,
-};
+use spheropod::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, loss_and_gradient_batch, loss_batch, Case, Engine};
 use spheropod::sim::{lane_width, Evaluation, Gradient, LossTerms, Scenario};
 
 /// Every number of an evaluation, in a fixed order.
@@ -70,9 +68,21 @@ fn design(rng: &mut ChaCha8Rng, kind: usize) -> Design {
             (0, true) => rng.random_range(-2.5..2.5),
             (_, false) => rng.random_range(-7.0..7.0),
             // Saturated at the bounds (tanh = ±1 to the last bit).
-            (1, true) => if rng.random_bool(0.5) { 25.0 } else { -25.0 },
+            (1, true) => {
+                if rng.random_bool(0.5) {
+                    25.0
+                } else {
+                    -25.0
+                }
+            }
             // Resting: the smallest stride, so the legs barely move.
-            (2, true) => if j == 7 { -25.0 } else { rng.random_range(-1.5..1.5) },
+            (2, true) => {
+                if j == 7 {
+                    -25.0
+                } else {
+                    rng.random_range(-1.5..1.5)
+                }
+            }
             // SPEC 9's start distribution.
             (_, true) => rng.random_range(-1.5..1.5),
         };
@@ -108,8 +118,7 @@ fn lanes_equal_scalar_on_ten_thousand_short_designs() {
         let steps = [1, 2, 7, 30, 60, 120][batch % 6];
         let friction_time = if batch % 3 == 2 { 0.000_520_833 } else { 0.002 };
         let size = 1 + (batch * 7) % 40;
-        let cases: Vec<Case> =
-            (0..size).map(|i| (design(&mut rng, i % 4), scenario(&mut rng, steps, friction_time))).collect();
+        let cases: Vec<Case> = (0..size).map(|i| (design(&mut rng, i % 4), scenario(&mut rng, steps, friction_time))).collect();
         assert_engines_agree(&cases, &format!("batch {batch}"));
         n += size;
     }
@@ -123,9 +132,7 @@ fn lanes_equal_scalar_at_the_full_horizon() {
     // Every environment at every study cap, four kinds of design each, plus a few at 400 steps.
     for (e, env) in ENVIRONMENTS.iter().enumerate() {
         for cap in [30.0, 60.0, 120.0] {
-            let cases: Vec<Case> = (0..4)
-                .map(|kind| (design(&mut rng, kind), Scenario::new(env.gravity, cap)))
-                .collect();
+            let cases: Vec<Case> = (0..4).map(|kind| (design(&mut rng, kind), Scenario::new(env.gravity, cap))).collect();
             assert_engines_agree(&cases, &format!("{} at {cap}", env.name));
             n += cases.len();
         }
@@ -150,7 +157,10 @@ fn a_bad_lane_changes_no_other_lane() {
                 if k == slot {
                     continue;
                 }
-                assert!(same(&numbers(&a.0), &numbers(&b.0)) && same(&grad(&a.1), &grad(&b.1)), "bad {bad} in lane {slot} changed lane {k}");
+                assert!(
+                    same(&numbers(&a.0), &numbers(&b.0)) && same(&grad(&a.1), &grad(&b.1)),
+                    "bad {bad} in lane {slot} changed lane {k}"
+                );
             }
             // The bad lane itself is what the scalar engine makes of it.
             let scalar = evaluate_with_gradient_batch(Engine::Scalar, &cases[slot..slot + 1]);

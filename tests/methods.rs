@@ -31,7 +31,8 @@ fn start() -> Point {
 #[test]
 fn adam_without_noise_descends_the_sphere() {
     let mut p = FnProblem::new(sphere, sphere_grad);
-    let mut m = Descent::new(Box::new(Adam::spec()), start(), 400, NoiseSchedule { sigma_0: 0.0, ..NoiseSchedule::spec(400) }, None, rng(0));
+    let mut m =
+        Descent::new(Box::new(Adam::spec()), start(), 400, NoiseSchedule { sigma_0: 0.0, ..NoiseSchedule::spec(400) }, None, rng(0));
     let out = run(&mut m, &mut p, 1e9);
     assert_eq!(out.losses.len(), 400);
     assert!(sphere(&m.current()) < 1e-3, "{}", sphere(&m.current()));

@@ -135,7 +135,11 @@ fn a_robot_with_legs_held_still_creeps_down_the_slope_as_the_friction_law_allows
         // At tau_f = h the viscous step removes the tangential velocity within one substep and
         // the discrete steady state sits a fraction of a percent from the continuous one.
         let tolerance = if friction_time == FRICTION_TIME { 1e-3 } else { 1e-2 };
-        assert!((v.x - creep).abs() < tolerance * creep.abs(), "g = {gravity}, tau_f = {friction_time}: creep {} vs closed form {creep}", v.x);
+        assert!(
+            (v.x - creep).abs() < tolerance * creep.abs(),
+            "g = {gravity}, tau_f = {friction_time}: creep {} vs closed form {creep}",
+            v.x
+        );
         assert!(v.y.abs() < 1e-9 && v.z.abs() < 1e-6, "{v:?}");
         let (lo, hi) = body_heights.iter().fold((f64::MAX, f64::MIN), |(a, b), &z| (a.min(z), b.max(z)));
         assert!(hi - lo < 1e-5, "the body holds its height: {lo}..{hi}");

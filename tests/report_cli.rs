@@ -62,10 +62,21 @@ fn report_on_a_tiny_study_writes_everything() {
     let out = tmp.path().join("report");
     let stdout = ok(&["report", "--db", db.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(stdout.contains("report of 4 trials"), "{stdout}");
-    for f in ["index.html", "summary.md", "tables/findings.csv", "tables/survival.csv", "tables/gradient_map.csv", "tables/trials.csv", "motion/Moon-60.gif", "motion/Earth-60.gif"] {
+    for f in [
+        "index.html",
+        "summary.md",
+        "tables/findings.csv",
+        "tables/survival.csv",
+        "tables/gradient_map.csv",
+        "tables/trials.csv",
+        "motion/Moon-60.gif",
+        "motion/Earth-60.gif",
+    ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
-    for stem in ["fig2_morphology", "fig3_vestigial", "fig4_gaits", "fig5_gradient_map", "survival_rate", "body_mass_fraction", "body_radius"] {
+    for stem in
+        ["fig2_morphology", "fig3_vestigial", "fig4_gaits", "fig5_gradient_map", "survival_rate", "body_mass_fraction", "body_radius"]
+    {
         for ext in ["png", "svg"] {
             let p = out.join("figures").join(format!("{stem}.{ext}"));
             assert!(std::fs::metadata(&p).map(|m| m.len() > 1000).unwrap_or(false), "{} missing or empty", p.display());
@@ -92,7 +103,23 @@ fn a_partial_store_reports_what_is_missing() {
     let tmp = tempfile::tempdir().unwrap();
     // Shard 1 of 2 of a study of Moon and Earth at 30 and 60 N/kg, 2 seeds: half the trials.
     let db = tmp.path().join("half.sqlite");
-    ok(&["study", "--envs", "moon,earth", "--caps", "30,60", "--seeds", "2", "--iters", "2", "--steps", "40", "--shard", "1/2", "--db", db.to_str().unwrap()]);
+    ok(&[
+        "study",
+        "--envs",
+        "moon,earth",
+        "--caps",
+        "30,60",
+        "--seeds",
+        "2",
+        "--iters",
+        "2",
+        "--steps",
+        "40",
+        "--shard",
+        "1/2",
+        "--db",
+        db.to_str().unwrap(),
+    ]);
     let out = tmp.path().join("report");
     let stdout = ok(&["report", "--db", db.to_str().unwrap(), "--out", out.to_str().unwrap(), "--no-motion"]);
     assert!(stdout.contains("partial: The store holds 4 of the 8 trials"), "{stdout}");
@@ -113,7 +140,23 @@ fn a_baseline_store_is_shown_beside_the_study() {
     let ours = tiny_study(tmp.path(), &[]);
     let adam = tmp.path().join("adam.sqlite");
     let adam_s = adam.to_str().unwrap();
-    ok(&["study", "--envs", "moon,earth", "--caps", "60", "--seeds", "2", "--optimizer", "adam", "--iters", "3", "--steps", "50", "--db", adam_s]);
+    ok(&[
+        "study",
+        "--envs",
+        "moon,earth",
+        "--caps",
+        "60",
+        "--seeds",
+        "2",
+        "--optimizer",
+        "adam",
+        "--iters",
+        "3",
+        "--steps",
+        "50",
+        "--db",
+        adam_s,
+    ]);
     let out = tmp.path().join("report");
     ok(&["report", "--db", ours.to_str().unwrap(), "--baseline", adam_s, "--out", out.to_str().unwrap(), "--no-motion"]);
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
@@ -129,7 +172,15 @@ fn a_baseline_store_is_shown_beside_the_study() {
     let plain = tmp.path().join("plain");
     ok(&["report", "--db", ours.to_str().unwrap(), "--out", plain.to_str().unwrap(), "--no-motion"]);
     assert!(!plain.join("tables").join("baseline_cells.csv").exists());
-    let e = one_line_error(&["report", "--db", ours.to_str().unwrap(), "--baseline", tmp.path().join("nope.sqlite").to_str().unwrap(), "--out", plain.to_str().unwrap()]);
+    let e = one_line_error(&[
+        "report",
+        "--db",
+        ours.to_str().unwrap(),
+        "--baseline",
+        tmp.path().join("nope.sqlite").to_str().unwrap(),
+        "--out",
+        plain.to_str().unwrap(),
+    ]);
     assert!(e.contains("nope.sqlite"), "{e}");
 }
 
@@ -179,7 +230,8 @@ fn both_engines_animate_the_same_frames() {
     for engine in ["scalar", "lanes"] {
         let out = tmp.path().join(format!("report-{engine}"));
         ok(&["report", "--db", db.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", engine]);
-        let gifs: Vec<Vec<u8>> = ["Moon-60.gif", "Earth-60.gif"].iter().map(|f| std::fs::read(out.join("motion").join(f)).unwrap()).collect();
+        let gifs: Vec<Vec<u8>> =
+            ["Moon-60.gif", "Earth-60.gif"].iter().map(|f| std::fs::read(out.join("motion").join(f)).unwrap()).collect();
         let html = std::fs::read_to_string(out.join("index.html")).unwrap();
         let player = html.split("id=\"runs-data\"").nth(1).unwrap().split("</script>").next().unwrap().to_string();
         let still = tmp.path().join(format!("still-{engine}.png"));

@@ -85,7 +85,8 @@ fn hostile_environment_names_are_escaped_in_every_output() {
     let csv_text = std::fs::read_to_string(dir.path().join("tables/survival.csv")).unwrap();
     let mut reader = csv::Reader::from_reader(csv_text.as_bytes());
     let width = reader.headers().unwrap().len();
-    let envs: Vec<String> = reader.records().map(|r| r.unwrap()).inspect(|r| assert_eq!(r.len(), width)).map(|r| r[0].to_string()).collect();
+    let envs: Vec<String> =
+        reader.records().map(|r| r.unwrap()).inspect(|r| assert_eq!(r.len(), width)).map(|r| r[0].to_string()).collect();
     assert!(envs.contains(&"'=HYPERLINK(\"http://x\")".to_string()), "{envs:?}");
     assert!(!envs.iter().any(|e| e.starts_with('=')));
 

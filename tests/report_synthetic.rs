@@ -52,7 +52,9 @@ fn write_report_on_synthetic_records_with_partial_coverage() {
     use spheropod::report::{write_report, ReportInput};
     let mut records = synthetic::study(3);
     // Drop Earth at 120 N/kg entirely and one seed of Mars at 30 N/kg.
-    records.retain(|r| !(r.environment == "Earth" && r.force_cap == 120.0) && !(r.environment == "Mars" && r.force_cap == 30.0 && r.seed == 1));
+    records.retain(|r| {
+        !(r.environment == "Earth" && r.force_cap == 120.0) && !(r.environment == "Mars" && r.force_cap == 30.0 && r.seed == 1)
+    });
     // Keep the animations short.
     for r in &mut records {
         r.steps = 120;
@@ -60,9 +62,12 @@ fn write_report_on_synthetic_records_with_partial_coverage() {
     let expected: Vec<ExpectedCell> = spheropod::model::FORCE_CAPS
         .iter()
         .flat_map(|&cap| {
-            spheropod::model::ENVIRONMENTS
-                .iter()
-                .map(move |e| ExpectedCell { environment: e.name.into(), gravity: e.gravity, force_cap: cap, seeds: 3 })
+            spheropod::model::ENVIRONMENTS.iter().map(move |e| ExpectedCell {
+                environment: e.name.into(),
+                gravity: e.gravity,
+                force_cap: cap,
+                seeds: 3,
+            })
         })
         .collect();
     let input = ReportInput {
@@ -82,7 +87,10 @@ fn write_report_on_synthetic_records_with_partial_coverage() {
     assert_eq!(outcome.gifs.len(), 26, "one GIF per environment and cap present");
     assert!(!outcome.coverage.complete());
     let text = outcome.coverage.describe().join("\n");
-    assert!(text.contains("Missing entirely at 120 N/kg: Earth") && text.contains("Mars at 30 N/kg: 2 of 3 seeds (missing seeds 1)"), "{text}");
+    assert!(
+        text.contains("Missing entirely at 120 N/kg: Earth") && text.contains("Mars at 30 N/kg: 2 of 3 seeds (missing seeds 1)"),
+        "{text}"
+    );
     let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
     assert!(html.contains("Missing entirely at 120 N/kg: Earth"));
     // Findings are computed, not typed: every verdict is one of the three labels.

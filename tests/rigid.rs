@@ -102,11 +102,8 @@ fn energy_is_conserved_without_damping() {
             e += 0.5 * robot.mass[j] * q.vel[j].dot(q.vel[j]);
         }
         for i in 0..N_LEGS {
-            let offset = Vec3::new(
-                robot.stance_half_length * LEG_SIGN_X[i],
-                robot.stance_half_width * LEG_SIGN_Y[i],
-                robot.radius[1 + i] - H_REF,
-            );
+            let offset =
+                Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], robot.radius[1 + i] - H_REF);
             let e_i = q.pos[BODY] + rigid::rotate(&q.quat, offset) - q.pos[1 + i];
             e += 0.5 * KP * e_i.dot(e_i);
         }
@@ -156,9 +153,7 @@ fn legs_pressed_together_stop_at_contact() {
     let robot = RigidRobot::from_theta(&theta);
     let wide = RigidRobot::from_theta(&centre_theta(0.0));
     let q0 = RigidState::initial(&wide);
-    let gap = |states: &[RigidState<f64>]| {
-        states[960..].iter().map(|q| (q.pos[1] - q.pos[2]).norm()).fold(f64::MAX, f64::min)
-    };
+    let gap = |states: &[RigidState<f64>]| states[960..].iter().map(|q| (q.pos[1] - q.pos[2]).norm()).fold(f64::MAX, f64::min);
     let mut world = RigidWorld::new(no_gravity(), 60.0);
     world.ground = false;
     let touching = robot.radius[1] + robot.radius[2];
@@ -270,8 +265,7 @@ fn random_design(rng: &mut ChaCha8Rng) -> Design {
 /// dL/du by dual numbers over the same generic forward code.
 fn dual_gradient(design: &Design, scenario: &Scenario) -> [f64; N_PARAMS] {
     std::array::from_fn(|k| {
-        let raw: [Dual64; N_PARAMS] =
-            std::array::from_fn(|j| Dual64::new(design.raw[j], if j == k { 1.0 } else { 0.0 }));
+        let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if j == k { 1.0 } else { 0.0 }));
         rigid::loss_of_raw(&raw, scenario).eps
     })
 }
@@ -339,7 +333,10 @@ fn the_gradient_is_never_nan_at_rest_at_identity_and_with_zero_length_normals() 
         assert!(l.re.is_finite() && l.eps.is_finite(), "{k}: {l:?}");
     }
     // and a body exactly at rest at identity through the quaternion step alone
-    let q = rigid::exp_step(&[Dual64::new(1.0, 0.0), Dual64::new(0.0, 1.0), Dual64::new(0.0, 0.0), Dual64::new(0.0, 0.0)], Vec3::new(Dual64::new(0.0, 1.0), Dual64::new(0.0, 1.0), Dual64::new(0.0, 0.0)));
+    let q = rigid::exp_step(
+        &[Dual64::new(1.0, 0.0), Dual64::new(0.0, 1.0), Dual64::new(0.0, 0.0), Dual64::new(0.0, 0.0)],
+        Vec3::new(Dual64::new(0.0, 1.0), Dual64::new(0.0, 1.0), Dual64::new(0.0, 0.0)),
+    );
     assert!(q.iter().all(|x| x.re.is_finite() && x.eps.is_finite()), "{q:?}");
 }
 
@@ -407,11 +404,8 @@ fn every_engine_runs_rigid_cases_through_the_rigid_model() {
         let g = evaluate_with_gradient_batch(engine, &cases);
         let lg = loss_and_gradient_batch(engine, &cases);
         for (k, (d, s)) in cases.iter().enumerate() {
-            let (want, want_g) = if s.model == Model::Rigid {
-                rigid::evaluate_with_gradient(d, s)
-            } else {
-                spheropod::sim::evaluate_with_gradient(d, s)
-            };
+            let (want, want_g) =
+                if s.model == Model::Rigid { rigid::evaluate_with_gradient(d, s) } else { spheropod::sim::evaluate_with_gradient(d, s) };
             assert_eq!(e[k].loss.to_bits(), want.loss.to_bits(), "{engine} case {k}");
             assert_eq!(g[k].0.loss.to_bits(), want.loss.to_bits());
             assert_eq!(g[k].1.raw, want_g.raw);
@@ -450,7 +444,8 @@ fn simulate_and_grad_take_model_rigid() {
     let file = dir.path().join("d.json");
     std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#).unwrap();
     let run = |extra: &[&str]| {
-        let mut args = vec!["grad", "--design", file.to_str().unwrap(), "--gravity", "mars", "--force-cap", "60", "--steps", "60", "--json"];
+        let mut args =
+            vec!["grad", "--design", file.to_str().unwrap(), "--gravity", "mars", "--force-cap", "60", "--steps", "60", "--json"];
         args.extend_from_slice(extra);
         let out = Command::new(env!("CARGO_BIN_EXE_spheropod")).args(&args).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

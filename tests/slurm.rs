@@ -61,11 +61,7 @@ fn the_sbatch_script_runs_a_sharded_study_whose_merge_equals_one_run() {
     );
     assert!(ok, "submitting failed: {said}");
     assert!(said.contains("submitted 3 shards"), "{said}");
-    let jobs: Vec<&str> = said
-        .split("(job ")
-        .skip(1)
-        .filter_map(|s| s.split(|c: char| !c.is_ascii_digit()).next())
-        .collect();
+    let jobs: Vec<&str> = said.split("(job ").skip(1).filter_map(|s| s.split(|c: char| !c.is_ascii_digit()).next()).collect();
     assert_eq!(jobs.len(), 2, "{said}");
     let deadline = Instant::now() + Duration::from_secs(600);
     loop {

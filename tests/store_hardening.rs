@@ -244,7 +244,11 @@ fn a_reader_sees_the_rows_of_a_running_or_killed_study_through_its_log() {
     // A study killed before a checkpoint leaves rows only in `-wal`: a reader must see them.
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("s.sqlite");
-    let mut config = StudyConfig { trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
+    let mut config = StudyConfig {
+        trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial },
+        force_caps: vec![60.0],
+        ..StudyConfig::default()
+    };
     config.environments.truncate(1);
     config.environments[0].seeds = 2;
     let mut store = Store::open_for_study(&db, &config, None).unwrap();
@@ -331,11 +335,16 @@ fn a_reader_that_read_without_locks_reads_again_when_a_study_changed_the_file() 
     // changed and reads it again through SQLite's locks: whole rows, the new ones included.
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("s.sqlite");
-    let mut config = StudyConfig { trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
+    let mut config = StudyConfig {
+        trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial },
+        force_caps: vec![60.0],
+        ..StudyConfig::default()
+    };
     config.environments.truncate(1);
     config.environments[0].seeds = 3;
     let trials = config.trials();
-    let run = |i: usize| spheropod::optimize::run_trial(&trials[i], &config.trial_settings(), &mut spheropod::optimize::Unobserved).unwrap();
+    let run =
+        |i: usize| spheropod::optimize::run_trial(&trials[i], &config.trial_settings(), &mut spheropod::optimize::Unobserved).unwrap();
     Store::open_for_study(&db, &config, None).unwrap().insert(&run(0)).unwrap();
     assert!(!dir.path().join("s.sqlite-wal").exists(), "closed cleanly");
     let reader = Store::open_read_only(&db).unwrap();

@@ -53,7 +53,20 @@ fn optimize_reproduces_the_studys_trial() {
     small_study(&db, &[]);
     let out = dir.path().join("one.json");
     run_ok(&[
-        "optimize", "--gravity", "earth", "--force-cap", "120", "--seed", "2", "--optimizer", "adam", "--iters", "4", "--steps", "60", "--out",
+        "optimize",
+        "--gravity",
+        "earth",
+        "--force-cap",
+        "120",
+        "--seed",
+        "2",
+        "--optimizer",
+        "adam",
+        "--iters",
+        "4",
+        "--steps",
+        "60",
+        "--out",
         out.to_str().unwrap(),
     ]);
     let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();

@@ -33,7 +33,11 @@ fn non_finite_trials_are_stored_as_failed_and_the_study_goes_on() {
     assert!(!db.exists());
     // ... so a simulator fault is injected behind it: trials of the second environment run at
     // g = 1e300 and end non-finite; they are stored as failed and the study goes on.
-    let mut config = StudyConfig { trial: spheropod::optimize::TrialSettings { optimizer: OptimizerKind::Adam, iters: 3, steps: 40, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
+    let mut config = StudyConfig {
+        trial: spheropod::optimize::TrialSettings { optimizer: OptimizerKind::Adam, iters: 3, steps: 40, ..StudyConfig::default().trial },
+        force_caps: vec![60.0],
+        ..StudyConfig::default()
+    };
     config.environments.truncate(2);
     for e in &mut config.environments {
         e.seeds = 2;
@@ -48,7 +52,9 @@ fn non_finite_trials_are_stored_as_failed_and_the_study_goes_on() {
         spec_trial(&spec, settings, stop, &mut SimProblem::new(spec.scenario(settings)))
     };
     let stop = AtomicBool::new(false);
-    let report = run_study_with(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop, engine: Engine::default() }, &mut Quiet, &absurd).unwrap();
+    let report =
+        run_study_with(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop, engine: Engine::default() }, &mut Quiet, &absurd)
+            .unwrap();
     assert_eq!((report.ran, report.failed_now, report.skipped_updates), (4, 2, 6));
     let records = store.records().unwrap();
     assert_eq!(records.len(), 4);
@@ -67,7 +73,11 @@ fn non_finite_trials_are_stored_as_failed_and_the_study_goes_on() {
 #[test]
 fn a_panicking_trial_is_stored_as_failed_and_the_study_goes_on() {
     let dir = tempfile::tempdir().unwrap();
-    let mut config = StudyConfig { trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
+    let mut config = StudyConfig {
+        trial: spheropod::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial },
+        force_caps: vec![60.0],
+        ..StudyConfig::default()
+    };
     config.environments.truncate(1);
     config.environments[0].seeds = 4;
     let mut store = Store::open_for_study(dir.path().join("s.sqlite"), &config, None).unwrap();
@@ -78,7 +88,9 @@ fn a_panicking_trial_is_stored_as_failed_and_the_study_goes_on() {
         spec_trial(spec, settings, stop, problem)
     };
     let stop = AtomicBool::new(false);
-    let report = run_study_with(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop, engine: Engine::default() }, &mut Quiet, &boom).unwrap();
+    let report =
+        run_study_with(&mut store, &RunOptions { jobs: 2, shard: None, stop: &stop, engine: Engine::default() }, &mut Quiet, &boom)
+            .unwrap();
     assert_eq!((report.ran, report.failed_now, report.interrupted), (4, 1, false));
     let records = store.records().unwrap();
     assert_eq!(records.len(), 4);
@@ -93,7 +105,13 @@ fn a_store_in_use_by_another_study_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("busy.sqlite");
     let long = ["--envs", "moon,earth", "--caps", "60", "--seeds", "20", "--iters", "30", "--steps", "2000", "--jobs", "1"];
-    let mut first = bin().args(["study", "--db", db.to_str().unwrap()]).args(long).stderr(std::process::Stdio::null()).stdout(std::process::Stdio::null()).spawn().unwrap();
+    let mut first = bin()
+        .args(["study", "--db", db.to_str().unwrap()])
+        .args(long)
+        .stderr(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
     let deadline = Instant::now() + Duration::from_secs(60);
     while count(&db) == 0 && Instant::now() < deadline && first.try_wait().unwrap().is_none() {
         std::thread::sleep(Duration::from_millis(5));
@@ -175,7 +193,21 @@ fn an_unwritable_path_is_refused() {
     assert!(e.contains("cannot write the store") && e.contains("s.sqlite"), "{e}");
     let e = err(&study_args(dir.path()));
     assert!(e.contains("it is a directory"), "{e}");
-    let e = run_err(&["optimize", "--gravity", "moon", "--force-cap", "60", "--seed", "0", "--iters", "1", "--steps", "10", "--out", file.join("x.json").to_str().unwrap()]);
+    let e = run_err(&[
+        "optimize",
+        "--gravity",
+        "moon",
+        "--force-cap",
+        "60",
+        "--seed",
+        "0",
+        "--iters",
+        "1",
+        "--steps",
+        "10",
+        "--out",
+        file.join("x.json").to_str().unwrap(),
+    ]);
     assert!(e.contains("cannot write"), "{e}");
 }
 

@@ -111,7 +111,23 @@ fn adam_can_end_at_its_best_iterate() {
         let min = y.loss_curve.iter().cloned().fold(f64::INFINITY, f64::min);
         assert!((y.final_loss - min).abs() <= 1e-12 * min.abs().max(1.0), "{} vs {min}", y.final_loss);
     }
-    let e = run_err(&["study", "--db", best.to_str().unwrap(), "--envs", "moon,earth", "--caps", "30,120", "--seeds", "3", "--iters", "4", "--steps", "60", "--shard", "1/4"]);
+    let e = run_err(&[
+        "study",
+        "--db",
+        best.to_str().unwrap(),
+        "--envs",
+        "moon,earth",
+        "--caps",
+        "30,120",
+        "--seeds",
+        "3",
+        "--iters",
+        "4",
+        "--steps",
+        "60",
+        "--shard",
+        "1/4",
+    ]);
     assert!(e.contains("final_design"), "{e}");
 }
 
@@ -156,8 +172,23 @@ fn the_league_command_writes_its_table_and_figure() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path().to_str().unwrap();
     let out = run_ok(&[
-        "league", "--methods", "adam,random,multistart", "--envs", "moon,earth", "--caps", "60", "--seeds", "2", "--budget", "20",
-        "--steps", "40", "--jobs", "2", "--dir", d,
+        "league",
+        "--methods",
+        "adam,random,multistart",
+        "--envs",
+        "moon,earth",
+        "--caps",
+        "60",
+        "--seeds",
+        "2",
+        "--budget",
+        "20",
+        "--steps",
+        "40",
+        "--jobs",
+        "2",
+        "--dir",
+        d,
     ]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("league_curves.png"));
     let md = std::fs::read_to_string(dir.path().join("league.md")).unwrap();
@@ -169,12 +200,33 @@ fn the_league_command_writes_its_table_and_figure() {
     let png = std::fs::read(dir.path().join("league_curves.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     // Run again: every store is complete, nothing runs, the same table comes out.
-    run_ok(&["league", "--methods", "adam,random,multistart", "--envs", "moon,earth", "--caps", "60", "--seeds", "2", "--budget", "20", "--steps", "40", "--dir", d]);
+    run_ok(&[
+        "league",
+        "--methods",
+        "adam,random,multistart",
+        "--envs",
+        "moon,earth",
+        "--caps",
+        "60",
+        "--seeds",
+        "2",
+        "--budget",
+        "20",
+        "--steps",
+        "40",
+        "--dir",
+        d,
+    ]);
     let md2 = std::fs::read_to_string(dir.path().join("league.md")).unwrap();
-    let table = |s: &str| s.lines().filter(|l| l.starts_with("| Moon") || l.starts_with("| Earth")).map(|l| {
-        // CPU seconds differ from run to run; compare the other columns.
-        let cells: Vec<&str> = l.split('|').collect();
-        [&cells[..9], &cells[10..]].concat().join("|")
-    }).collect::<Vec<_>>();
+    let table = |s: &str| {
+        s.lines()
+            .filter(|l| l.starts_with("| Moon") || l.starts_with("| Earth"))
+            .map(|l| {
+                // CPU seconds differ from run to run; compare the other columns.
+                let cells: Vec<&str> = l.split('|').collect();
+                [&cells[..9], &cells[10..]].concat().join("|")
+            })
+            .collect::<Vec<_>>()
+    };
     assert_eq!(table(&md), table(&md2));
 }

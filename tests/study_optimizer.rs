@@ -94,8 +94,21 @@ fn the_binary_runs_specs_sgd_step_with_noise() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run.json");
     run_ok(&[
-        "optimize", "--gravity", "mars", "--force-cap", "60", "--seed", "4", "--optimizer", "sgd", "--iters", "1",
-        "--steps", "80", "--out", out.to_str().unwrap(),
+        "optimize",
+        "--gravity",
+        "mars",
+        "--force-cap",
+        "60",
+        "--seed",
+        "4",
+        "--optimizer",
+        "sgd",
+        "--iters",
+        "1",
+        "--steps",
+        "80",
+        "--out",
+        out.to_str().unwrap(),
     ]);
     let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let arr = |v: &serde_json::Value| -> [f64; N] {

@@ -10,13 +10,13 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 use rayon::prelude::*;
+use spheropod::study::store::Store;
 use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
 use spheropod_core::model::environment::{parse_gravity, ENVIRONMENTS, FORCE_CAPS};
 use spheropod_core::model::Design;
 use spheropod_core::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSettings, TrialSpec, Unobserved};
 use spheropod_core::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
 use spheropod_core::sim::{check_friction_time, lane_width, Engine, Scenario, SurvivorCriteria};
-use spheropod::study::store::Store;
 
 /// The command line of `src/main.rs` (and `src/cli/`), compiled into the extension so that
 /// `python -m spheropod ...` runs it in-process.
@@ -55,11 +55,7 @@ fn force_cap_of(a: f64) -> PyResult<f64> {
 /// `--iters <K>`: at least 1, at most the bound of `spheropod_core::limits`).
 fn positive_of(n: i64, flag: &str) -> PyResult<usize> {
     let text = format!("{n}");
-    let parsed = if flag.starts_with("--iters") {
-        cli_main::cli::parse_iters(&text)
-    } else {
-        cli_main::cli::parse_steps(&text)
-    };
+    let parsed = if flag.starts_with("--iters") { cli_main::cli::parse_iters(&text) } else { cli_main::cli::parse_steps(&text) };
     parsed.map_err(|why| invalid(&text, flag, &why))
 }
 
@@ -67,9 +63,9 @@ fn positive_of(n: i64, flag: &str) -> PyResult<usize> {
 fn friction_time_of(t: Option<f64>) -> PyResult<f64> {
     match t {
         None => Ok(spheropod_core::model::constants::FRICTION_TIME),
-        Some(t) => check_friction_time(t)
-            .map(|_| t)
-            .map_err(|e| invalid(&format!("{t}"), "--friction-time <TAU>", &format!("friction time {e}"))),
+        Some(t) => {
+            check_friction_time(t).map(|_| t).map_err(|e| invalid(&format!("{t}"), "--friction-time <TAU>", &format!("friction time {e}")))
+        }
     }
 }
 
@@ -293,9 +289,11 @@ fn optimize_json(
     };
     let seed = count(seed, "--seed <N>")?;
     let study_seed = count(study_seed, "--study-seed <S>")?;
-    let optimizer: OptimizerKind = method.parse().map_err(|e: spheropod_core::optimize::UnknownName| invalid(method, "--optimizer <NAME>", &e.to_string()))?;
-    let final_design: FinalDesign =
-        final_design.parse().map_err(|e: spheropod_core::optimize::UnknownName| invalid(final_design, "--final-design <WHICH>", &e.to_string()))?;
+    let optimizer: OptimizerKind =
+        method.parse().map_err(|e: spheropod_core::optimize::UnknownName| invalid(method, "--optimizer <NAME>", &e.to_string()))?;
+    let final_design: FinalDesign = final_design
+        .parse()
+        .map_err(|e: spheropod_core::optimize::UnknownName| invalid(final_design, "--final-design <WHICH>", &e.to_string()))?;
     let iters = match iters {
         Some(k) => positive_of(k, "--iters <K>")?,
         None => optimizer.default_iters(),
@@ -321,12 +319,7 @@ fn optimize_json(
         final_design,
         ..TrialSettings::spec(optimizer)
     };
-    let spec = TrialSpec {
-        environment: spheropod::study::config::environment_name_for(gravity),
-        gravity,
-        force_cap,
-        seed,
-    };
+    let spec = TrialSpec { environment: spheropod::study::config::environment_name_for(gravity), gravity, force_cap, seed };
     spec.scenario(&settings).validate().map_err(|e| value_error(e.to_string()))?;
     let record = py.detach(|| {
         let mut problem = SimProblem::with_engine(spec.scenario(&settings), engine);

@@ -289,7 +289,12 @@ pub const CLAIMS: &[Claim] = &[
         topic: "Body mass",
         claim: "At 60 N/kg the mean survivor body radius falls from Titan to Earth.",
         paper: "",
-        rule: Rule::Within { quantity: Quantity::BodyRadius, cap: 60.0, paper: &[("Titan", 0.268), ("Earth", 0.187)], tolerance: RADIUS_TOLERANCE },
+        rule: Rule::Within {
+            quantity: Quantity::BodyRadius,
+            cap: 60.0,
+            paper: &[("Titan", 0.268), ("Earth", 0.187)],
+            tolerance: RADIUS_TOLERANCE,
+        },
     },
     Claim {
         topic: "Body mass",
@@ -335,7 +340,12 @@ pub const CLAIMS: &[Claim] = &[
         topic: "Gaits",
         claim: "At 30 N/kg aerial gaits are common among Moon survivors and absent at Earth.",
         paper: "",
-        rule: Rule::Within { quantity: Quantity::AerialFraction, cap: 30.0, paper: &[("Moon", 0.65), ("Earth", 0.0)], tolerance: GAIT_TOLERANCE },
+        rule: Rule::Within {
+            quantity: Quantity::AerialFraction,
+            cap: 30.0,
+            paper: &[("Moon", 0.65), ("Earth", 0.0)],
+            tolerance: GAIT_TOLERANCE,
+        },
     },
     Claim {
         topic: "Gaits",
@@ -416,7 +426,9 @@ fn check_within(c: &Claim, a: &Analysis, q: Quantity, cap: f64, paper: &[(&str, 
     let ours: Vec<Lookup> = paper.iter().map(|(env, _)| q.lookup(a, env, cap)).collect();
     let parts: Vec<(Option<(f64, usize)>, f64)> = ours.iter().zip(paper).map(|(o, (_, p))| (o.pair(), *p)).collect();
     let ok = all_within(&parts, tol);
-    let join = |f: &dyn Fn(usize) -> String| paper.iter().enumerate().map(|(k, (env, _))| format!("{} ({env})", f(k))).collect::<Vec<_>>().join(" → ");
+    let join = |f: &dyn Fn(usize) -> String| {
+        paper.iter().enumerate().map(|(k, (env, _))| format!("{} ({env})", f(k))).collect::<Vec<_>>().join(" → ")
+    };
     c.finding(
         None,
         join(&|k| q.show_value(paper[k].1)),
@@ -450,8 +462,7 @@ fn check_monotonic(c: &Claim, a: &Analysis) -> Vec<Finding> {
                 .filter(|w| w[1].1 > w[0].1)
                 .map(|w| format!("{} {} → {} {}", w[0].0, pct(w[0].1), w[1].0, pct(w[1].1)))
                 .collect();
-            let gs: Vec<f64> =
-                a.morphology.iter().filter(|r| r.cell.force_cap == cap && r.survivors > 0).map(|r| r.cell.gravity).collect();
+            let gs: Vec<f64> = a.morphology.iter().filter(|r| r.cell.force_cap == cap && r.survivors > 0).map(|r| r.cell.gravity).collect();
             let rho = spearman(&gs, &series.iter().map(|s| s.1).collect::<Vec<_>>());
             let ok = if series.len() >= 2 { Some(rises.is_empty()) } else { None };
             let ours = if series.len() < 2 {
@@ -461,7 +472,13 @@ fn check_monotonic(c: &Claim, a: &Analysis) -> Vec<Finding> {
             } else {
                 format!("{} rise(s): {}; Spearman ρ = {rho:.2}", rises.len(), rises.join("; "))
             };
-            c.finding(Some(cap), c.paper.into(), ours, "the survivor mean never rises from one environment to the next heavier one".into(), ok)
+            c.finding(
+                Some(cap),
+                c.paper.into(),
+                ours,
+                "the survivor mean never rises from one environment to the next heavier one".into(),
+                ok,
+            )
         })
         .collect()
 }
@@ -475,8 +492,7 @@ fn check_plateau(c: &Claim, a: &Analysis, min_spearman: f64, from_g: f64, max_sp
             let fr: Vec<f64> = rows.iter().map(|r| r.fraction_runs).collect();
             let rho = spearman(&gs, &fr);
             let high: Vec<f64> = rows.iter().filter(|r| r.cell.gravity >= from_g).map(|r| r.fraction_runs).collect();
-            let spread =
-                high.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - high.iter().cloned().fold(f64::INFINITY, f64::min);
+            let spread = high.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - high.iter().cloned().fold(f64::INFINITY, f64::min);
             let ok = if rows.len() >= 3 && high.len() >= 2 {
                 Some(rho >= min_spearman && spread <= max_spread)
             } else if rows.len() >= 3 && rho.is_finite() && rho < min_spearman {

@@ -336,11 +336,13 @@ mod tests {
     fn clusters_are_single_linkage_on_the_circle() {
         let c = phase_clusters(&deg([0.0, 180.0, 200.0, 340.0]), 45f64.to_radians());
         assert_eq!(c.len(), 2);
-        let mut sets: Vec<Vec<usize>> = c.into_iter().map(|mut v| {
-            v.sort();
-            v
-        })
-        .collect();
+        let mut sets: Vec<Vec<usize>> = c
+            .into_iter()
+            .map(|mut v| {
+                v.sort();
+                v
+            })
+            .collect();
         sets.sort();
         assert_eq!(sets, vec![vec![0, 3], vec![1, 2]]);
     }

@@ -60,8 +60,7 @@ pub fn gradient_maps(records: &[TrialRecord]) -> Vec<GradientMap> {
                     if group.is_empty() {
                         return None;
                     }
-                    let finite: Vec<&&TrialRecord> =
-                        group.iter().filter(|r| r.first_grad_theta.iter().all(|v| v.is_finite())).collect();
+                    let finite: Vec<&&TrialRecord> = group.iter().filter(|r| r.first_grad_theta.iter().all(|v| v.is_finite())).collect();
                     let n = finite.len();
                     let mean: [f64; N_PARAMS] = std::array::from_fn(|j| {
                         if n == 0 {

@@ -186,7 +186,11 @@ pub mod synthetic {
                     let r_b = (0.27 - 0.08 * load + 0.03 * (uniform() - 0.5)).clamp(0.11, 0.29);
                     let legs: [f64; 4] = std::array::from_fn(|_| {
                         let v = 0.06 + 0.10 * uniform() + 0.03 * load;
-                        if uniform() < 0.35 * load { 0.04 } else { v.clamp(0.035, 0.21) }
+                        if uniform() < 0.35 * load {
+                            0.04
+                        } else {
+                            v.clamp(0.035, 0.21)
+                        }
                     });
                     let aerial = uniform() > 0.3 + 0.5 * load;
                     let phases = if aerial {
@@ -220,7 +224,18 @@ pub mod synthetic {
     /// A physical design: leg radii, body radius, and phases (FR, BL, BR) in degrees; stance and
     /// amplitude mid-range.
     pub fn theta(legs: [f64; 4], r_b: f64, phases_deg: [f64; 3]) -> [f64; N_PARAMS] {
-        [legs[0], legs[1], legs[2], legs[3], r_b, 0.275, 0.225, 0.135,
-         phases_deg[0].to_radians(), phases_deg[1].to_radians(), phases_deg[2].to_radians()]
+        [
+            legs[0],
+            legs[1],
+            legs[2],
+            legs[3],
+            r_b,
+            0.275,
+            0.225,
+            0.135,
+            phases_deg[0].to_radians(),
+            phases_deg[1].to_radians(),
+            phases_deg[2].to_radians(),
+        ]
     }
 }

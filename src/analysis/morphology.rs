@@ -30,8 +30,7 @@ pub fn morphology_table(records: &[TrialRecord], survivor: &dyn Fn(&TrialRecord)
             let surv: Vec<&&TrialRecord> = group.iter().filter(|r| survivor(r)).collect();
             let bmf: Vec<f64> = surv.iter().map(|r| r.body_mass_fraction()).collect();
             let rb: Vec<f64> = surv.iter().map(|r| r.design_theta[BODY_RADIUS]).collect();
-            let all: Vec<f64> =
-                group.iter().filter(|r| r.status == TrialStatus::Done).map(|r| r.body_mass_fraction()).collect();
+            let all: Vec<f64> = group.iter().filter(|r| r.status == TrialStatus::Done).map(|r| r.body_mass_fraction()).collect();
             MorphologyRow {
                 cell,
                 survivors: surv.len(),

@@ -29,11 +29,7 @@ impl Spread {
             return Spread { n, mean: f64::NAN, sd: f64::NAN, min: f64::NAN, median: f64::NAN, max: f64::NAN };
         }
         let mean = values.iter().sum::<f64>() / n as f64;
-        let sd = if n > 1 {
-            (values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64).sqrt()
-        } else {
-            0.0
-        };
+        let sd = if n > 1 { (values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
         let mut sorted = values.to_vec();
         sorted.sort_by(f64::total_cmp);
         Spread { n, mean, sd, min: sorted[0], median: percentile_sorted(&sorted, 0.5), max: sorted[n - 1] }

@@ -96,7 +96,8 @@ pub fn best_run<'a>(
             r.environment == environment && r.force_cap == force_cap && r.status == TrialStatus::Done && r.final_loss.is_finite()
         })
     };
-    let lowest = |it: &mut dyn Iterator<Item = &'a TrialRecord>| it.min_by(|a, b| a.final_loss.total_cmp(&b.final_loss).then(a.seed.cmp(&b.seed)));
+    let lowest =
+        |it: &mut dyn Iterator<Item = &'a TrialRecord>| it.min_by(|a, b| a.final_loss.total_cmp(&b.final_loss).then(a.seed.cmp(&b.seed)));
     if let Some(r) = lowest(&mut candidates().filter(|r| is_survivor(r, criteria))) {
         return Some((r, true));
     }

@@ -115,9 +115,20 @@ pub fn report(args: ReportArgs) -> CliResult {
         ("optimizer".to_string(), {
             let s = config.trial_settings();
             if config.trial.optimizer.is_descent() {
-                format!("{}, K = {} iterations, T = {} steps, final design: {} iterate", config.trial.optimizer, s.descent_iters(), config.trial.steps, s.final_design.name())
+                format!(
+                    "{}, K = {} iterations, T = {} steps, final design: {} iterate",
+                    config.trial.optimizer,
+                    s.descent_iters(),
+                    config.trial.steps,
+                    s.final_design.name()
+                )
             } else {
-                format!("{}, budget {} forward-pass equivalents per trial, T = {} steps", config.trial.optimizer, s.budget_fpe(), config.trial.steps)
+                format!(
+                    "{}, budget {} forward-pass equivalents per trial, T = {} steps",
+                    config.trial.optimizer,
+                    s.budget_fpe(),
+                    config.trial.steps
+                )
             }
         }),
     ];
@@ -146,11 +157,7 @@ pub fn report(args: ReportArgs) -> CliResult {
                 format!("{}, {} model", c.trial.optimizer, c.trial.model)
             };
             provenance.push(("baseline".to_string(), format!("{} ({label})", path.display())));
-            Some(spheropod::report::baseline::Baseline {
-                label,
-                records: base_records,
-                criteria: base_store.config().trial.survivor,
-            })
+            Some(spheropod::report::baseline::Baseline { label, records: base_records, criteria: base_store.config().trial.survivor })
         }
     };
     let input = ReportInput {
@@ -165,12 +172,7 @@ pub fn report(args: ReportArgs) -> CliResult {
         engine: args.engine,
     };
     let outcome = write_report(&input, &args.out)?;
-    println!(
-        "report of {} trials ({} survivors) written to {}",
-        outcome.trials,
-        outcome.survivors,
-        outcome.index.display()
-    );
+    println!("report of {} trials ({} survivors) written to {}", outcome.trials, outcome.survivors, outcome.index.display());
     for line in outcome.coverage.describe() {
         println!("  partial: {line}");
     }

@@ -118,11 +118,7 @@ fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient
         scenario.force_cap,
         scenario.steps,
         scenario.substeps(),
-        if scenario.has_spec_friction() {
-            String::new()
-        } else {
-            format!(", friction time {} s (not SPEC's)", scenario.friction_time)
-        },
+        if scenario.has_spec_friction() { String::new() } else { format!(", friction time {} s (not SPEC's)", scenario.friction_time) },
         if scenario.model == Model::Spec { String::new() } else { format!(", model {} (docs/RIGID.md; not SPEC's)", scenario.model) }
     );
     println!(
@@ -199,18 +195,22 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
                 .flat_map_iter(|chunk| {
                     let batch: Vec<Case> = chunk.iter().map(|(_, c)| *c).collect();
                     let recorded = record_batch(args.scenario.engine, &batch, args.stride);
-                    chunk.iter().zip(recorded).map(|((k, (d, _)), (e, traj))| {
-                        let path = trajectory_path(out, *k, n);
-                        spheropod::files::write_atomic_with(&path, |tmp| {
-                            let file = std::fs::File::create(tmp)
-                                .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
-                            let mut out = std::io::BufWriter::new(file);
-                            traj.write_csv(&mut out)
-                                .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
-                            std::io::Write::flush(&mut out).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))
-                        }).map_err(|e| e.to_string())?;
-                        Ok::<_, String>((*d, e, None))
-                    }).collect::<Vec<_>>()
+                    chunk
+                        .iter()
+                        .zip(recorded)
+                        .map(|((k, (d, _)), (e, traj))| {
+                            let path = trajectory_path(out, *k, n);
+                            spheropod::files::write_atomic_with(&path, |tmp| {
+                                let file = std::fs::File::create(tmp)
+                                    .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                                let mut out = std::io::BufWriter::new(file);
+                                traj.write_csv(&mut out).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                                std::io::Write::flush(&mut out).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))
+                            })
+                            .map_err(|e| e.to_string())?;
+                            Ok::<_, String>((*d, e, None))
+                        })
+                        .collect::<Vec<_>>()
                 })
                 .collect();
             results.into_iter().collect::<Result<_, _>>()?

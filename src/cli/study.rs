@@ -30,10 +30,7 @@ fn parse_final_design(text: &str) -> Result<FinalDesign, spheropod::optimize::Un
 pub(crate) fn parse_budget(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(b) if b.is_finite() && (1.0..=spheropod::limits::MAX_BUDGET).contains(&b) => Ok(b),
-        _ => Err(format!(
-            "budget must be a number of forward passes from 1 to {:.0}, got '{text}'",
-            spheropod::limits::MAX_BUDGET
-        )),
+        _ => Err(format!("budget must be a number of forward passes from 1 to {:.0}, got '{text}'", spheropod::limits::MAX_BUDGET)),
     }
 }
 
@@ -245,12 +242,8 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
     if args.study_seed > i64::MAX as u64 {
         return Err(format!("study seed must be at most {}", i64::MAX).into());
     }
-    let spec = TrialSpec {
-        environment: environment_name_for(args.gravity),
-        gravity: args.gravity,
-        force_cap: args.force_cap,
-        seed: args.seed,
-    };
+    let spec =
+        TrialSpec { environment: environment_name_for(args.gravity), gravity: args.gravity, force_cap: args.force_cap, seed: args.seed };
     spec.scenario(&settings).validate()?;
     if let Some(out) = &args.out {
         // Fail before the run, not after it, and leave no empty file behind.
@@ -266,8 +259,8 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
         ControlFlow::Continue(())
     };
     let mut problem = spheropod::optimize::SimProblem::with_engine(spec.scenario(&settings), args.engine);
-    let record = spheropod::optimize::trial::run_trial_on(&spec, &settings, &mut observer, &mut problem)
-        .map_err(|e| Failure(e.to_string()))?;
+    let record =
+        spheropod::optimize::trial::run_trial_on(&spec, &settings, &mut observer, &mut problem).map_err(|e| Failure(e.to_string()))?;
     bar.finish_and_clear();
     let doc = trial_json(&record, &settings);
     let text = serde_json::to_string_pretty(&doc).expect("JSON");
@@ -278,7 +271,13 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
             let verdict = match &record.status {
                 TrialStatus::Failed(why) => format!("FAILED: {why}"),
                 TrialStatus::Done if record.survivor => "survivor".to_string(),
-                TrialStatus::Done => format!("not a survivor: {}", doc["survivor_reasons"].as_array().map(|r| r.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join("; ")).unwrap_or_default()),
+                TrialStatus::Done => format!(
+                    "not a survivor: {}",
+                    doc["survivor_reasons"]
+                        .as_array()
+                        .map(|r| r.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join("; "))
+                        .unwrap_or_default()
+                ),
             };
             println!(
                 "{} g={} a_max={} seed {} {} {} T={}: loss {first:.4} -> {:.4} ({} design), d_x {:.3} m, {verdict}; {} skipped updates; {:.0} of {} forward-pass equivalents; wrote {}",
@@ -472,7 +471,11 @@ fn outcome_line(report: &spheropod::study::RunReport, db: &Path) -> String {
         report.already,
         s.survivors,
         s.failed,
-        if report.skipped_updates > 0 { format!(", {} updates skipped for a non-finite gradient", report.skipped_updates) } else { String::new() },
+        if report.skipped_updates > 0 {
+            format!(", {} updates skipped for a non-finite gradient", report.skipped_updates)
+        } else {
+            String::new()
+        },
     )
 }
 

@@ -30,12 +30,7 @@ pub struct Baseline {
 /// The comparison tables, in the order the report shows them: findings, survival and body
 /// mass per cell, gaits and phases per force cap. `ours` are the report's own records and
 /// thresholds, `our_findings` its findings.
-pub fn baseline_tables(
-    records: &[TrialRecord],
-    criteria: &SurvivorCriteria,
-    our_findings: &[Finding],
-    base: &Baseline,
-) -> Vec<Table> {
+pub fn baseline_tables(records: &[TrialRecord], criteria: &SurvivorCriteria, our_findings: &[Finding], base: &Baseline) -> Vec<Table> {
     let ours = Analysis::compute(records, criteria);
     let theirs = Analysis::compute(&base.records, &base.criteria);
     let their_findings = findings(&theirs);
@@ -94,7 +89,9 @@ fn cells_table(ours: &Analysis, theirs: &Analysis, label: &str) -> Table {
     let mut rows = Vec::new();
     for cell in union_cells(ours, theirs) {
         let survival = |a: &Analysis| a.survival.iter().find(|r| r.cell == cell).map(|r| (r.runs, r.survivors));
-        let morph = |a: &Analysis| a.morphology.iter().find(|r| r.cell == cell && r.survivors > 0).map(|r| (r.body_mass_fraction.mean, r.body_radius.mean));
+        let morph = |a: &Analysis| {
+            a.morphology.iter().find(|r| r.cell == cell && r.survivors > 0).map(|r| (r.body_mass_fraction.mean, r.body_radius.mean))
+        };
         let count = |v: Option<(usize, usize)>, pick: fn((usize, usize)) -> usize| v.map_or(text("–"), |v| Value::Count(pick(v)));
         let (s_ours, s_theirs) = (survival(ours), survival(theirs));
         let (m_ours, m_theirs) = (morph(ours), morph(theirs));
@@ -239,11 +236,7 @@ mod tests {
         let ours = vec![record("Moon", 1.62, 60.0, 0, THETA), record("Moon", 1.62, 60.0, 1, THETA)];
         let mut lost = record("Moon", 1.62, 60.0, 0, THETA);
         lost.status = TrialStatus::Failed("x".into());
-        let base = Baseline {
-            label: "adam".into(),
-            records: vec![lost, record("Earth", 9.81, 60.0, 0, THETA)],
-            criteria,
-        };
+        let base = Baseline { label: "adam".into(), records: vec![lost, record("Earth", 9.81, 60.0, 0, THETA)], criteria };
         let found = findings(&Analysis::compute(&ours, &criteria));
         let tables = baseline_tables(&ours, &criteria, &found, &base);
         assert_eq!(tables.len(), 3);
@@ -252,7 +245,10 @@ mod tests {
         assert_eq!(cells.rows.len(), 2);
         let moon = &cells.rows[0];
         assert_eq!(moon[0].display(), "Moon");
-        assert_eq!((moon[3].display(), moon[4].display(), moon[5].display(), moon[6].display()), ("2".into(), "2".into(), "1".into(), "0".into()));
+        assert_eq!(
+            (moon[3].display(), moon[4].display(), moon[5].display(), moon[6].display()),
+            ("2".into(), "2".into(), "1".into(), "0".into())
+        );
         let earth = &cells.rows[1];
         assert_eq!((earth[3].display(), earth[4].display(), earth[6].display()), ("–".into(), "–".into(), "1".into()));
         // Every finding of ours has a row with the baseline's verdict.

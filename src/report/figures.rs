@@ -225,18 +225,17 @@ pub fn write_figures(data: &FigureData, dir: &Path) -> Result<Vec<FigureFile>, s
 // Fig. 2
 
 fn circle_points(cx: f64, cy: f64, r: f64) -> Vec<(f64, f64)> {
-    (0..=72).map(|k| {
-        let a = k as f64 * std::f64::consts::TAU / 72.0;
-        (cx + r * a.cos(), cy + r * a.sin())
-    })
-    .collect()
+    (0..=72)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 72.0;
+            (cx + r * a.cos(), cy + r * a.sin())
+        })
+        .collect()
 }
 
 fn fig2<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) -> DrawResult {
     let (title_area, body) = root.split_vertically(60);
-    title_area
-        .draw(&Text::new("Fig. 2 — Best-run morphology (top-down, to scale)", (20, 15), bold(28)))
-        .map_err(err)?;
+    title_area.draw(&Text::new("Fig. 2 — Best-run morphology (top-down, to scale)", (20, 15), bold(28))).map_err(err)?;
     let (envs, caps) = fig2_grid(data);
     let panels = body.split_evenly((caps.len(), envs.len()));
     for (k, panel) in panels.iter().enumerate() {
@@ -264,11 +263,7 @@ fn fig2_grid(data: &FigureData) -> (Vec<String>, Vec<f64>) {
         ends(&data.environments.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>())
     };
     let spec_caps = [30.0, 60.0, 120.0];
-    let caps = if data.force_caps.iter().all(|c| spec_caps.contains(c)) {
-        spec_caps.to_vec()
-    } else {
-        ends(&data.force_caps)
-    };
+    let caps = if data.force_caps.iter().all(|c| spec_caps.contains(c)) { spec_caps.to_vec() } else { ends(&data.force_caps) };
     (envs, caps)
 }
 
@@ -300,7 +295,11 @@ fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str
     }
     let fmt = |v: &f64| {
         let s = format!("{v:.1}");
-        if s == "-0.0" { "0.0".into() } else { s }
+        if s == "-0.0" {
+            "0.0".into()
+        } else {
+            s
+        }
     };
     let mut chart = ChartBuilder::on(&area)
         .margin(margin)
@@ -363,9 +362,7 @@ fn morphology_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, env: &str
         plotters::style::text_anchor::HPos::Center,
         plotters::style::text_anchor::VPos::Center,
     ));
-    chart
-        .draw_series(std::iter::once(Text::new(format!("body {:.1}", t[BODY_RADIUS] * 100.0), (0.0, 0.0), style)))
-        .map_err(err)?;
+    chart.draw_series(std::iter::once(Text::new(format!("body {:.1}", t[BODY_RADIUS] * 100.0), (0.0, 0.0), style))).map_err(err)?;
     Ok(())
 }
 
@@ -409,7 +406,11 @@ fn gravity_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &GravityC
     let percent = c.percent;
     let fmt_y = move |v: &f64| {
         if percent {
-            if *v > 1.0001 || *v < -0.0001 { String::new() } else { format!("{:.0}%", v * 100.0) }
+            if *v > 1.0001 || *v < -0.0001 {
+                String::new()
+            } else {
+                format!("{:.0}%", v * 100.0)
+            }
         } else {
             format!("{v:.0}")
         }
@@ -437,9 +438,7 @@ fn gravity_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &GravityC
             plotters::style::text_anchor::HPos::Center,
             plotters::style::text_anchor::VPos::Top,
         ));
-        chart
-            .draw_series(std::iter::once(Text::new(name.clone(), (*g, y1 - lift * (y1 - y0)), style)))
-            .map_err(err)?;
+        chart.draw_series(std::iter::once(Text::new(name.clone(), (*g, y1 - lift * (y1 - y0)), style))).map_err(err)?;
     }
     for (x, text) in &c.annotations {
         let style = font(12).color(&RGBColor(90, 90, 90)).pos(plotters::style::text_anchor::Pos::new(
@@ -534,10 +533,21 @@ fn fig3<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) ->
     for &cap in &data.force_caps {
         let rows: Vec<_> = data.analysis.vestigial.iter().filter(|r| r.cell.force_cap == cap).collect();
         let all: Vec<(f64, f64)> = rows.iter().filter(|r| r.runs > 0).map(|r| (r.cell.gravity, r.fraction_runs)).collect();
-        let surv: Vec<(f64, f64)> =
-            rows.iter().filter(|r| r.survivors > 0).map(|r| (r.cell.gravity, r.fraction_survivors)).collect();
-        series.push(Series { label: format!("{} · all runs", cap_label(cap)), color: cap_color(cap), points: all, err: None, dashed: false });
-        series.push(Series { label: format!("{} · survivors", cap_label(cap)), color: cap_color(cap), points: surv, err: None, dashed: true });
+        let surv: Vec<(f64, f64)> = rows.iter().filter(|r| r.survivors > 0).map(|r| (r.cell.gravity, r.fraction_survivors)).collect();
+        series.push(Series {
+            label: format!("{} · all runs", cap_label(cap)),
+            color: cap_color(cap),
+            points: all,
+            err: None,
+            dashed: false,
+        });
+        series.push(Series {
+            label: format!("{} · survivors", cap_label(cap)),
+            color: cap_color(cap),
+            points: surv,
+            err: None,
+            dashed: true,
+        });
     }
     gravity_chart(
         root,
@@ -588,18 +598,21 @@ fn fig4<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) ->
             .x_labels(12)
             .draw()
             .map_err(err)?;
-        let top = plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Center, plotters::style::text_anchor::VPos::Bottom);
+        let top =
+            plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Center, plotters::style::text_anchor::VPos::Bottom);
         for (k, (env, g)) in data.environments.iter().enumerate() {
             let row = rows.iter().find(|r| &r.cell.environment == env && r.cell.gravity == *g);
             let half = 0.11;
             let label_y = if k % 2 == 0 { 1.15 } else { 1.085 };
             chart
-                .draw_series(std::iter::once(Text::new(env.clone(), (*g, label_y + 0.045), font(13).color(&RGBColor(100, 100, 100)).pos(top))))
+                .draw_series(std::iter::once(Text::new(
+                    env.clone(),
+                    (*g, label_y + 0.045),
+                    font(13).color(&RGBColor(100, 100, 100)).pos(top),
+                )))
                 .map_err(err)?;
             let Some(row) = row else { continue };
-            chart
-                .draw_series(std::iter::once(Text::new(format!("{}", row.survivors), (*g, 1.015), font(13).pos(top))))
-                .map_err(err)?;
+            chart.draw_series(std::iter::once(Text::new(format!("{}", row.survivors), (*g, 1.015), font(13).pos(top)))).map_err(err)?;
             if row.survivors == 0 {
                 continue;
             }
@@ -632,7 +645,13 @@ fn survival<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData
         .map(|&cap| Series {
             label: cap_label(cap),
             color: cap_color(cap),
-            points: data.analysis.survival.iter().filter(|r| r.cell.force_cap == cap && r.runs > 0).map(|r| (r.cell.gravity, r.rate)).collect(),
+            points: data
+                .analysis
+                .survival
+                .iter()
+                .filter(|r| r.cell.force_cap == cap && r.runs > 0)
+                .map(|r| (r.cell.gravity, r.rate))
+                .collect(),
             err: None,
             dashed: false,
         })
@@ -738,9 +757,7 @@ pub(crate) fn diverging(v: f64) -> RGBColor {
 
 fn fig5<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) -> DrawResult {
     let (title_area, body) = root.split_vertically(60);
-    title_area
-        .draw(&Text::new("Fig. 5 — Normalised first-iteration gradient dL/dθ (mean over seeds)", (20, 16), bold(26)))
-        .map_err(err)?;
+    title_area.draw(&Text::new("Fig. 5 — Normalised first-iteration gradient dL/dθ (mean over seeds)", (20, 16), bold(26))).map_err(err)?;
     if data.analysis.gradient_maps.is_empty() {
         body.draw(&Text::new("no data", (500, 100), font(24))).map_err(err)?;
         return Ok(());
@@ -757,11 +774,19 @@ fn fig5<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, data: &FigureData) ->
 fn heatmap<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, map: &GradientMap, environments: &[(String, f64)]) -> DrawResult {
     let (left, top, cw, ch) = (232i32, 44i32, 72i32, 34i32);
     area.draw(&Text::new(cap_label(map.force_cap), (20, 8), bold(20))).map_err(err)?;
-    area.draw(&Text::new("environment (g in m/s²), n = seeds", (left - 8, top - 12), font(13).color(&RGBColor(90, 90, 90)).pos(
-        plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Right, plotters::style::text_anchor::VPos::Center),
-    ))).map_err(err)?;
-    let center = plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Center, plotters::style::text_anchor::VPos::Center);
-    let right = plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Right, plotters::style::text_anchor::VPos::Center);
+    area.draw(&Text::new(
+        "environment (g in m/s²), n = seeds",
+        (left - 8, top - 12),
+        font(13).color(&RGBColor(90, 90, 90)).pos(plotters::style::text_anchor::Pos::new(
+            plotters::style::text_anchor::HPos::Right,
+            plotters::style::text_anchor::VPos::Center,
+        )),
+    ))
+    .map_err(err)?;
+    let center =
+        plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Center, plotters::style::text_anchor::VPos::Center);
+    let right =
+        plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Right, plotters::style::text_anchor::VPos::Center);
     for (j, name) in PARAM_NAMES.iter().enumerate() {
         let x = left + j as i32 * cw + cw / 2;
         area.draw(&Text::new(name.to_string(), (x, top - 12), font(15).pos(center))).map_err(err)?;
@@ -801,7 +826,8 @@ fn heatmap<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, map: &GradientMap,
         area.draw(&Rectangle::new([(bx, y0), (bx + 22, y1)], diverging(v).filled())).map_err(err)?;
     }
     area.draw(&Rectangle::new([(bx, top), (bx + 22, top + bh)], BLACK.stroke_width(1))).map_err(err)?;
-    let left_mid = plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Left, plotters::style::text_anchor::VPos::Center);
+    let left_mid =
+        plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Left, plotters::style::text_anchor::VPos::Center);
     for (v, label) in [(1.0, "+1"), (0.0, "0"), (-1.0, "−1")] {
         let y = top + ((1.0 - v) / 2.0 * bh as f64) as i32;
         area.draw(&Text::new(label, (bx + 28, y), font(14).pos(left_mid))).map_err(err)?;

@@ -7,12 +7,12 @@
 //! the player advances and paints. It writes the verdict into `#selftest` (`data-status` `ok`
 //! or `fail`), which the browser test reads.
 
-use crate::report::ReportError;
 use crate::analysis::coverage::Coverage;
 use crate::analysis::findings::{Finding, Verdict};
 use crate::report::figures::FigureFile;
 use crate::report::motion::PlayerRun;
 use crate::report::tables::Table;
+use crate::report::ReportError;
 use maud::{html, Markup, PreEscaped, DOCTYPE};
 
 /// Everything the page shows.

@@ -225,7 +225,8 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, Re
         t.write_csv(&tab_dir)?;
     }
 
-    let (gifs, runs) = if input.motion { write_motions(input, &out.join("motion"), &environments, &force_caps)? } else { (Vec::new(), Vec::new()) };
+    let (gifs, runs) =
+        if input.motion { write_motions(input, &out.join("motion"), &environments, &force_caps)? } else { (Vec::new(), Vec::new()) };
 
     write(&out.join("summary.md"), &summary_markdown(input, &cover, &figs, &gifs, &tables))?;
 
@@ -242,12 +243,22 @@ pub fn write_report(input: &ReportInput, out: &Path) -> Result<ReportOutcome, Re
         tables_dir: "tables".into(),
         figures_dir: "figures".into(),
     };
-    let text = html::render(&page, &|f: &FigureFile| std::fs::read(&f.png).map_err(|e| ReportError::Render(format!("{}: {e}", f.png.display()))))?;
+    let text =
+        html::render(&page, &|f: &FigureFile| std::fs::read(&f.png).map_err(|e| ReportError::Render(format!("{}: {e}", f.png.display()))))?;
     let index = out.join("index.html");
     write(&index, &text)?;
 
     let survivors = analysis.survival.iter().map(|r| r.survivors).sum();
-    Ok(ReportOutcome { dir: out.to_path_buf(), index, figures: figs, gifs, coverage: cover, findings: found, trials: records.len(), survivors })
+    Ok(ReportOutcome {
+        dir: out.to_path_buf(),
+        index,
+        figures: figs,
+        gifs,
+        coverage: cover,
+        findings: found,
+        trials: records.len(),
+        survivors,
+    })
 }
 
 /// The input with the text that came from a store or a configuration cleaned of control
@@ -323,7 +334,13 @@ fn write_motions(
 }
 
 /// The text of `summary.md`.
-fn summary_markdown(input: &ReportInput, cover: &Coverage, figs: &[FigureFile], gifs: &[(String, PathBuf)], tables: &[tables::Table]) -> String {
+fn summary_markdown(
+    input: &ReportInput,
+    cover: &Coverage,
+    figs: &[FigureFile],
+    gifs: &[(String, PathBuf)],
+    tables: &[tables::Table],
+) -> String {
     let mut md = String::from("# spheropod study report\n\n");
     for (k, v) in &input.provenance {
         md.push_str(&format!("- **{}**: {}\n", text::markdown(k), text::markdown(v)));

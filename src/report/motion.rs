@@ -287,7 +287,11 @@ pub fn render_frame(m: &Motion, k: usize) -> Result<Vec<u8>, super::ReportError>
         (format!("{}   t = {t:.2} s   x = {:+.2} m", m.title, m.pos[k][0][0]), (10, 8), 17),
         ("side (slope at 25°)".to_string(), (8, header as i32 + 6), 13),
         ("top (x uphill →)".to_string(), (half as i32 + 12, header as i32 + 6), 13),
-        (format!("on the ground: {}", if feet.is_empty() { "none (airborne)".into() } else { feet }), (half as i32 + 12, h as i32 - 40), 13),
+        (
+            format!("on the ground: {}", if feet.is_empty() { "none (airborne)".into() } else { feet }),
+            (half as i32 + 12, h as i32 - 40),
+            13,
+        ),
         ("ticks 0.25 m".to_string(), (8, h as i32 - 22), 13),
     ];
     lines.push(("legs:".to_string(), (w as i32 - 190, h as i32 - 22), 13));
@@ -330,7 +334,8 @@ pub fn write_gif(m: &Motion, path: &Path) -> Result<(), super::ReportError> {
     // Encoded into a temporary file beside `path` and renamed (crate::files): never a partial GIF.
     Ok(crate::files::write_atomic_with(path, |tmp| {
         let file = std::fs::File::create(tmp).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
-        let mut enc = gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &pal).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut enc =
+            gif::Encoder::new(std::io::BufWriter::new(file), w as u16, h as u16, &pal).map_err(|e| format!("{}: {e}", path.display()))?;
         enc.set_repeat(gif::Repeat::Infinite).map_err(|e| format!("{}: {e}", path.display()))?;
         let step = (GIF_STRIDE as f64 * H / m.dt).round().max(1.0) as usize;
         let mut indices = Vec::with_capacity((w * h) as usize);

@@ -157,10 +157,7 @@ fn findings_table(findings: &[Finding]) -> Table {
         title: "The paper's findings beside ours".into(),
         note: "Each verdict is computed from our numbers by the rule given.".into(),
         headers: ["topic", "claim", "paper", "ours", "rule", "verdict"].map(String::from).to_vec(),
-        rows: findings
-            .iter()
-            .map(|f| vec![t(&f.topic), t(&f.claim), t(&f.paper), t(&f.ours), t(&f.rule), t(f.verdict.label())])
-            .collect(),
+        rows: findings.iter().map(|f| vec![t(&f.topic), t(&f.claim), t(&f.paper), t(&f.ours), t(&f.rule), t(f.verdict.label())]).collect(),
         shown: true,
     }
 }
@@ -233,7 +230,10 @@ fn morphology_table(a: &Analysis) -> Table {
 
 fn vestigial_table(a: &Analysis) -> Table {
     let mut headers = cell_cols();
-    headers.extend(["finished runs", "with vestigial leg", "fraction of runs", "survivors", "survivors with vestigial leg", "fraction of survivors"].map(String::from));
+    headers.extend(
+        ["finished runs", "with vestigial leg", "fraction of runs", "survivors", "survivors with vestigial leg", "fraction of survivors"]
+            .map(String::from),
+    );
     headers.extend((0..=4).map(|k| format!("runs with {k} vestigial")));
     headers.extend((0..=4).map(|k| format!("survivors with {k} vestigial")));
     headers.extend(LEG_NAMES.iter().map(|n| format!("{n} vestigial (runs)")));
@@ -417,13 +417,20 @@ fn airborne_table(a: &Analysis) -> Table {
 }
 
 fn gradient_table(a: &Analysis) -> Table {
-    let mut headers = vec!["force cap (N/kg)".to_string(), "environment".into(), "g (m/s²)".into(), "seeds".into(), "row scale (p95 |mean|)".into()];
+    let mut headers =
+        vec!["force cap (N/kg)".to_string(), "environment".into(), "g (m/s²)".into(), "seeds".into(), "row scale (p95 |mean|)".into()];
     headers.extend(PARAM_NAMES.iter().map(|n| n.to_string()));
     headers.extend(PARAM_NAMES.iter().map(|n| format!("mean dL/d{n}")));
     let mut rows = Vec::new();
     for map in &a.gradient_maps {
         for r in &map.rows {
-            let mut v = vec![Value::Num(map.force_cap, 0), t(&r.environment), Value::Num(r.gravity, 2), Value::Count(r.seeds), Value::Num(r.scale, 3)];
+            let mut v = vec![
+                Value::Num(map.force_cap, 0),
+                t(&r.environment),
+                Value::Num(r.gravity, 2),
+                Value::Count(r.seeds),
+                Value::Num(r.scale, 3),
+            ];
             v.extend(r.normalized.iter().map(|&x| Value::Num(x, 2)));
             v.extend(r.mean.iter().map(|&x| Value::Num(x, 3)));
             rows.push(v);
@@ -442,9 +449,25 @@ fn gradient_table(a: &Analysis) -> Table {
 }
 
 fn trials_table(records: &[TrialRecord], a: &Analysis) -> Table {
-    let mut headers = ["environment", "g (m/s²)", "force cap (N/kg)", "seed", "optimizer", "status", "survivor", "final loss", "d_x (m)", "body mass fraction", "r_b (m)", "vestigial legs", "gait", "gait class", "airborne fraction"]
-        .map(String::from)
-        .to_vec();
+    let mut headers = [
+        "environment",
+        "g (m/s²)",
+        "force cap (N/kg)",
+        "seed",
+        "optimizer",
+        "status",
+        "survivor",
+        "final loss",
+        "d_x (m)",
+        "body mass fraction",
+        "r_b (m)",
+        "vestigial legs",
+        "gait",
+        "gait class",
+        "airborne fraction",
+    ]
+    .map(String::from)
+    .to_vec();
     headers.extend(PARAM_NAMES.iter().map(|n| format!("theta {n}")));
     let rows = records
         .iter()

@@ -7,8 +7,8 @@
 //! file. When the optimiser is changed and `iters` is not given, `K` is that optimiser's
 //! default (300 for Adam, 1000 for SGD).
 
-use crate::model::ModelError;
 use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
+use crate::model::ModelError;
 use crate::optimize::multistart::MultiStartParams;
 use crate::optimize::{FinalDesign, OptimizerKind, TrialSettings, TrialSpec};
 use serde::{Deserialize, Serialize};
@@ -286,14 +286,23 @@ impl StudyConfig {
             return Err(invalid("iters", "iters must be at least 1"));
         }
         if !(self.trial.gradient_cost.is_finite() && self.trial.gradient_cost > 0.0) {
-            return Err(invalid("gradient_cost", format!("gradient_cost must be a positive number of forward passes, got {}", self.trial.gradient_cost)));
+            return Err(invalid(
+                "gradient_cost",
+                format!("gradient_cost must be a positive number of forward passes, got {}", self.trial.gradient_cost),
+            ));
         }
         if let Some(b) = self.trial.budget {
             if !(b.is_finite() && (1.0..=MAX_BUDGET).contains(&b)) {
                 return Err(invalid("budget", format!("budget must be between 1 and {MAX_BUDGET:.0} forward passes, got {b}")));
             }
             if self.trial.optimizer.is_descent() && b < self.trial.gradient_cost {
-                return Err(invalid("budget", format!("budget {b} pays for no {} iteration (one costs gradient_cost = {})", self.trial.optimizer, self.trial.gradient_cost)));
+                return Err(invalid(
+                    "budget",
+                    format!(
+                        "budget {b} pays for no {} iteration (one costs gradient_cost = {})",
+                        self.trial.optimizer, self.trial.gradient_cost
+                    ),
+                ));
             }
         }
         if self.trial.iters > MAX_ITERS {
@@ -309,7 +318,10 @@ impl StudyConfig {
             return Err(invalid("noise_sigma_0", format!("noise_sigma_0 must be a finite number >= 0, got {}", self.trial.noise_sigma_0)));
         }
         if !positive(self.trial.noise_decay_fraction) {
-            return Err(invalid("noise_decay_fraction", format!("noise_decay_fraction must be positive, got {}", self.trial.noise_decay_fraction)));
+            return Err(invalid(
+                "noise_decay_fraction",
+                format!("noise_decay_fraction must be positive, got {}", self.trial.noise_decay_fraction),
+            ));
         }
         if let Some(c) = self.trial.grad_clip {
             if !positive(c) {
@@ -322,14 +334,20 @@ impl StudyConfig {
             return Err(invalid("force_caps", "force_caps must not be empty"));
         }
         if self.force_caps.len() > MAX_FORCE_CAPS {
-            return Err(invalid("force_caps", format!("force_caps must hold at most {MAX_FORCE_CAPS} values, got {}", self.force_caps.len())));
+            return Err(invalid(
+                "force_caps",
+                format!("force_caps must hold at most {MAX_FORCE_CAPS} values, got {}", self.force_caps.len()),
+            ));
         }
         for (i, &a) in self.force_caps.iter().enumerate() {
             if !positive(a) {
                 return Err(invalid(format!("force_caps[{i}]"), format!("force_caps[{i}] must be a positive number of N/kg, got {a}")));
             }
             if a > MAX_FORCE_CAP {
-                return Err(invalid(format!("force_caps[{i}]"), format!("force_caps[{i}] must be at most {MAX_FORCE_CAP} N/kg, got {a:?}")));
+                return Err(invalid(
+                    format!("force_caps[{i}]"),
+                    format!("force_caps[{i}] must be at most {MAX_FORCE_CAP} N/kg, got {a:?}"),
+                ));
             }
             if self.force_caps[..i].contains(&a) {
                 return Err(invalid("force_caps", format!("force cap {a} is listed twice")));
@@ -339,7 +357,10 @@ impl StudyConfig {
             return Err(invalid("environments", "environments must not be empty"));
         }
         if self.environments.len() > MAX_ENVIRONMENTS {
-            return Err(invalid("environments", format!("environments must hold at most {MAX_ENVIRONMENTS} entries, got {}", self.environments.len())));
+            return Err(invalid(
+                "environments",
+                format!("environments must hold at most {MAX_ENVIRONMENTS} entries, got {}", self.environments.len()),
+            ));
         }
         for (i, e) in self.environments.iter().enumerate() {
             if e.name.trim().is_empty() {
@@ -350,7 +371,10 @@ impl StudyConfig {
                 return Err(invalid(format!("environments[{i}].name"), format!("environments[{i}].name has leading or trailing spaces")));
             }
             if !positive(e.gravity) {
-                return Err(invalid(format!("environments[{i}].gravity"), format!("environment {} must have a positive gravity, got {}", e.name, e.gravity)));
+                return Err(invalid(
+                    format!("environments[{i}].gravity"),
+                    format!("environment {} must have a positive gravity, got {}", e.name, e.gravity),
+                ));
             }
             if e.gravity > MAX_GRAVITY {
                 return Err(invalid(format!("environments[{i}].gravity"), format!(
@@ -362,7 +386,10 @@ impl StudyConfig {
                 return Err(invalid(format!("environments[{i}].seeds"), format!("environment {} must have at least 1 seed", e.name)));
             }
             if e.seeds > MAX_SEEDS {
-                return Err(invalid(format!("environments[{i}].seeds"), format!("environment {} must have at most {MAX_SEEDS} seeds, got {}", e.name, e.seeds)));
+                return Err(invalid(
+                    format!("environments[{i}].seeds"),
+                    format!("environment {} must have at most {MAX_SEEDS} seeds, got {}", e.name, e.seeds),
+                ));
             }
             if self.environments[..i].iter().any(|o| o.name.eq_ignore_ascii_case(&e.name)) {
                 return Err(invalid(format!("environments[{i}].name"), format!("environment {} is listed twice", e.name)));
@@ -516,11 +543,12 @@ fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
             // Name the key when the line is `key = value`.
             let line_text = text.lines().nth(line - 1).unwrap_or("");
             // Shown escaped and cut short: the key is the file's text, which may hold anything.
-            let key = line_text
-                .split_once('=')
-                .map(|(k, _)| k.trim())
-                .filter(|k| !k.is_empty() && !k.contains(' '))
-                .map(|k| k.chars().take(64).flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect::<String>());
+            let key = line_text.split_once('=').map(|(k, _)| k.trim()).filter(|k| !k.is_empty() && !k.contains(' ')).map(|k| {
+                k.chars()
+                    .take(64)
+                    .flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] })
+                    .collect::<String>()
+            });
             ConfigError::Toml { key, place: Some((line, column)), detail: one_line(e.message()) }
         }
         None => ConfigError::Toml { key: None, place: None, detail: one_line(e.message()) },

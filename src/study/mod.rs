@@ -11,7 +11,7 @@ pub mod config;
 pub mod runner;
 pub mod store;
 
-pub use config::{ConfigError, EnvironmentConfig, Overrides, Shard, StudyConfig};
 pub use crate::optimize::record::{self, TrialRecord, TrialStatus};
+pub use config::{ConfigError, EnvironmentConfig, Overrides, Shard, StudyConfig};
 pub use runner::{run_study, RunOptions, RunReport, StudyProgress};
 pub use store::{merge, Store, StoreError, StudyInfo, Summary, TrialKey};

@@ -7,13 +7,13 @@
 //! reports progress; so a kill loses at most the trials in flight. Setting the stop flag
 //! (Ctrl-C) starts nothing new and cancels the trials in flight; finished rows stay.
 
-use crate::optimize::trial::{failed_record, panic_message};
 use crate::optimize::lockstep::Batcher;
+use crate::optimize::record::{TrialRecord, TrialStatus};
 use crate::optimize::trial::run_trial_on;
+use crate::optimize::trial::{failed_record, panic_message};
 use crate::optimize::{Problem, SimProblem, TrialSettings, TrialSpec};
 use crate::sim::{lane_width, Engine};
 use crate::study::config::{Shard, StudyConfig};
-use crate::optimize::record::{TrialRecord, TrialStatus};
 use crate::study::store::{Store, StoreError, Summary, TrialKey};
 use std::ops::ControlFlow;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -77,16 +77,10 @@ pub struct RunReport {
 
 /// A function that runs one trial with its evaluations going to the problem it is given (the
 /// trial's scenario); `None` means it was cancelled through the stop flag.
-pub type TrialFn<'f> =
-    dyn Fn(&TrialSpec, &TrialSettings, &AtomicBool, &mut dyn Problem) -> Option<TrialRecord> + Sync + 'f;
+pub type TrialFn<'f> = dyn Fn(&TrialSpec, &TrialSettings, &AtomicBool, &mut dyn Problem) -> Option<TrialRecord> + Sync + 'f;
 
 /// The trial function of a real study: [`run_trial_on`], cancelled when `stop` is set.
-pub fn spec_trial(
-    spec: &TrialSpec,
-    settings: &TrialSettings,
-    stop: &AtomicBool,
-    problem: &mut dyn Problem,
-) -> Option<TrialRecord> {
+pub fn spec_trial(spec: &TrialSpec, settings: &TrialSettings, stop: &AtomicBool, problem: &mut dyn Problem) -> Option<TrialRecord> {
     let mut watch = |_: &crate::optimize::Iteration<'_>| {
         if stop.load(Ordering::Relaxed) {
             ControlFlow::Break(())
@@ -312,7 +306,11 @@ mod tests {
     use crate::study::config::StudyConfig;
 
     fn small() -> StudyConfig {
-        let mut c = StudyConfig { trial: crate::optimize::TrialSettings { iters: 2, steps: 10, ..StudyConfig::default().trial }, force_caps: vec![60.0], ..StudyConfig::default() };
+        let mut c = StudyConfig {
+            trial: crate::optimize::TrialSettings { iters: 2, steps: 10, ..StudyConfig::default().trial },
+            force_caps: vec![60.0],
+            ..StudyConfig::default()
+        };
         c.environments.truncate(2);
         for e in c.environments.iter_mut() {
             e.seeds = 3;

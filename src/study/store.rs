@@ -40,9 +40,9 @@
 
 use crate::model::constants::{N_LEGS, N_SPHERES, TOTAL_MASS};
 use crate::model::design::{theta_of, N_PARAMS};
+use crate::optimize::record::{TrialRecord, TrialStatus};
 use crate::sim::{LossTerms, Metrics};
 use crate::study::config::{Shard, StudyConfig};
-use crate::optimize::record::{TrialRecord, TrialStatus};
 use rusqlite::types::Value as SqlValue;
 use rusqlite::{params_from_iter, Connection, ErrorCode, OpenFlags, OptionalExtension};
 use std::collections::{HashMap, HashSet};
@@ -103,14 +103,58 @@ CREATE TABLE trials (
 /// The columns of `trials`, in table order, but the last: [`CPU_COLUMN`] (a timing that,
 /// like `seconds` and `finished_at`, differs from run to run).
 pub const TRIAL_COLUMNS: [&str; 52] = [
-    "environment", "gravity", "force_cap", "seed", "optimizer", "iters", "steps", "status", "failure",
-    "final_loss", "d_x", "z_bar", "e_b2", "vz2", "energy", "survivor", "survivor_reasons",
-    "body_mass_fraction", "masses", "initial_raw", "initial_theta", "design_raw", "design_theta",
-    "r_FL", "r_FR", "r_BL", "r_BR", "r_b", "s_x", "s_y", "A", "phi_FR", "phi_BL", "phi_BR",
-    "body_contact_frac", "body_pen_max", "leg_overlap_max", "flight_frac", "leg_contact_frac",
-    "leg_normal_force_mean", "loss_curve", "first_grad_raw", "first_grad_theta", "skipped_updates",
-    "final_design", "forward_calls", "gradient_calls", "budget_spent", "best_curve",
-    "seconds", "code_version", "finished_at",
+    "environment",
+    "gravity",
+    "force_cap",
+    "seed",
+    "optimizer",
+    "iters",
+    "steps",
+    "status",
+    "failure",
+    "final_loss",
+    "d_x",
+    "z_bar",
+    "e_b2",
+    "vz2",
+    "energy",
+    "survivor",
+    "survivor_reasons",
+    "body_mass_fraction",
+    "masses",
+    "initial_raw",
+    "initial_theta",
+    "design_raw",
+    "design_theta",
+    "r_FL",
+    "r_FR",
+    "r_BL",
+    "r_BR",
+    "r_b",
+    "s_x",
+    "s_y",
+    "A",
+    "phi_FR",
+    "phi_BL",
+    "phi_BR",
+    "body_contact_frac",
+    "body_pen_max",
+    "leg_overlap_max",
+    "flight_frac",
+    "leg_contact_frac",
+    "leg_normal_force_mean",
+    "loss_curve",
+    "first_grad_raw",
+    "first_grad_theta",
+    "skipped_updates",
+    "final_design",
+    "forward_calls",
+    "gradient_calls",
+    "budget_spent",
+    "best_curve",
+    "seconds",
+    "code_version",
+    "finished_at",
 ];
 
 /// The last column of `trials`: the trial thread's CPU time, s.
@@ -373,11 +417,7 @@ pub(crate) fn encode_floats(xs: &[f64]) -> String {
 
 /// Read a JSON array of numbers written by [`encode_floats`]; `null` reads as NaN.
 pub(crate) fn decode_floats(text: &str) -> Result<Vec<f64>, String> {
-    let inner = text
-        .trim()
-        .strip_prefix('[')
-        .and_then(|t| t.strip_suffix(']'))
-        .ok_or_else(|| format!("not a JSON array: {text:.40}"))?;
+    let inner = text.trim().strip_prefix('[').and_then(|t| t.strip_suffix(']')).ok_or_else(|| format!("not a JSON array: {text:.40}"))?;
     if inner.trim().is_empty() {
         return Ok(Vec::new());
     }
@@ -477,15 +517,18 @@ fn record_of(row: &rusqlite::Row<'_>) -> Result<TrialRecord, String> {
         _ => TrialStatus::Failed(get::<Option<String>>(row, "failure")?.unwrap_or_default()),
     };
     let leg_contact_frac: [f64; N_LEGS] = decode_array(&get::<String>(row, "leg_contact_frac")?, "leg_contact_frac")?;
-    let leg_normal_force_mean: [f64; N_LEGS] =
-        decode_array(&get::<String>(row, "leg_normal_force_mean")?, "leg_normal_force_mean")?;
+    let leg_normal_force_mean: [f64; N_LEGS] = decode_array(&get::<String>(row, "leg_normal_force_mean")?, "leg_normal_force_mean")?;
     let masses: [f64; N_SPHERES] = decode_array(&get::<String>(row, "masses")?, "masses")?;
     let arr = |c: &str| -> Result<[f64; N_PARAMS], String> { decode_array(&get::<String>(row, c)?, c) };
     // Counts from the file are bounded before anything sizes a buffer or a loop by them.
     let steps = get::<i64>(row, "steps")?;
     let iters = get::<i64>(row, "iters")?;
     if !(1..=crate::limits::MAX_STEPS as i64).contains(&steps) || !(1..=crate::limits::MAX_ITERS as i64).contains(&iters) {
-        return Err(format!("a row has steps {steps} and iters {iters}, outside 1..={} and 1..={}", crate::limits::MAX_STEPS, crate::limits::MAX_ITERS));
+        return Err(format!(
+            "a row has steps {steps} and iters {iters}, outside 1..={} and 1..={}",
+            crate::limits::MAX_STEPS,
+            crate::limits::MAX_ITERS
+        ));
     }
     Ok(TrialRecord {
         environment: get(row, "environment")?,
@@ -526,9 +569,7 @@ fn record_of(row: &rusqlite::Row<'_>) -> Result<TrialRecord, String> {
 }
 
 fn table_names(conn: &Connection, path: &Path) -> Result<Vec<String>, StoreError> {
-    let mut stmt = conn
-        .prepare("SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name")
-        .map_err(|e| classify(path, e))?;
+    let mut stmt = conn.prepare("SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name").map_err(|e| classify(path, e))?;
     let names = stmt
         .query_map([], |r| r.get::<_, String>(0))
         .and_then(|rows| rows.collect::<Result<Vec<_>, _>>())
@@ -662,7 +703,10 @@ fn sniff(path: &Path, io_error: &dyn Fn(String) -> StoreError) -> Result<Existin
         return Err(io_error("it is a directory".into()));
     }
     if !meta.is_file() {
-        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: "it is not a regular file (a device, FIFO or socket)".into() });
+        return Err(StoreError::NotAStore {
+            path: path.to_path_buf(),
+            detail: "it is not a regular file (a device, FIFO or socket)".into(),
+        });
     }
     if meta.len() == 0 {
         return Ok(Existing::Empty);
@@ -684,7 +728,10 @@ fn sniff(path: &Path, io_error: &dyn Fn(String) -> StoreError) -> Result<Existin
     // Bytes 18 and 19: the file format's write and read versions (1 rollback journal, 2 WAL);
     // a read version above 2 cannot be read at all.
     if !(1..=2).contains(&header[19]) {
-        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: format!("its SQLite file format read version is {}", header[19]) });
+        return Err(StoreError::NotAStore {
+            path: path.to_path_buf(),
+            detail: format!("its SQLite file format read version is {}", header[19]),
+        });
     }
     Ok(Existing::Database { wal: header[18] == 2 && header[19] == 2, writable_format: (1..=2).contains(&header[18]) })
 }
@@ -741,7 +788,10 @@ fn file_state(path: &Path) -> Option<(u64, Option<std::time::SystemTime>)> {
 fn inspect(conn: &Connection, path: &Path) -> Result<Option<StudyInfo>, StoreError> {
     let app_id: i32 = conn.query_row("PRAGMA application_id", [], |r| r.get(0)).map_err(|e| classify(path, e))?;
     if app_id != 0 && app_id != APPLICATION_ID {
-        return Err(StoreError::NotAStore { path: path.to_path_buf(), detail: format!("its application id is {app_id:#010x}, another program's") });
+        return Err(StoreError::NotAStore {
+            path: path.to_path_buf(),
+            detail: format!("its application id is {app_id:#010x}, another program's"),
+        });
     }
     let names = table_names(conn, path)?;
     let ours = names.iter().any(|n| n == "studies") && names.iter().any(|n| n == "trials");
@@ -898,7 +948,11 @@ impl Store {
             use std::os::unix::ffi::OsStrExt;
             let c = std::ffi::CString::new(p.as_os_str().as_bytes()).map_err(std::io::Error::other)?;
             // SAFETY: `c` is a valid NUL-terminated path; access(2) only reads it.
-            if unsafe { libc::access(c.as_ptr(), mode) } == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+            if unsafe { libc::access(c.as_ptr(), mode) } == 0 {
+                Ok(())
+            } else {
+                Err(std::io::Error::last_os_error())
+            }
         };
         access(real, libc::R_OK | libc::W_OK).map_err(|e| unwritable(format!("cannot write it: {e}")))?;
         let dir = real.parent().unwrap_or(Path::new("/"));
@@ -909,7 +963,11 @@ impl Store {
             return Err(StoreError::ConfigMismatch { path: path.to_path_buf(), field, stored, requested });
         }
         if info.shard != shard {
-            return Err(StoreError::ShardMismatch { path: path.to_path_buf(), stored: describe_shard(info.shard), requested: describe_shard(shard) });
+            return Err(StoreError::ShardMismatch {
+                path: path.to_path_buf(),
+                stored: describe_shard(info.shard),
+                requested: describe_shard(shard),
+            });
         }
         Ok(Some(info))
     }
@@ -1094,10 +1152,8 @@ impl Store {
 
     /// The survivor verdict's reasons of every trial (empty for survivors), by key.
     pub fn survivor_reasons(&self) -> Result<HashMap<TrialKey, Vec<String>>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare("SELECT environment, force_cap, seed, survivor_reasons FROM trials")
-            .map_err(|e| classify(&self.path, e))?;
+        let mut stmt =
+            self.conn.prepare("SELECT environment, force_cap, seed, survivor_reasons FROM trials").map_err(|e| classify(&self.path, e))?;
         let rows = stmt
             .query_map([], |r| Ok((r.get::<_, String>(0)?, r.get::<_, f64>(1)?, r.get::<_, i64>(2)?, r.get::<_, String>(3)?)))
             .and_then(|rows| rows.collect::<Result<Vec<_>, _>>())
@@ -1124,7 +1180,13 @@ impl Store {
             .query_row(
                 "SELECT COALESCE(SUM(status = 'done'), 0), COALESCE(SUM(status = 'failed'), 0), COALESCE(SUM(survivor), 0) FROM trials",
                 [],
-                |r| Ok(Summary { done: r.get::<_, i64>(0)? as usize, failed: r.get::<_, i64>(1)? as usize, survivors: r.get::<_, i64>(2)? as usize }),
+                |r| {
+                    Ok(Summary {
+                        done: r.get::<_, i64>(0)? as usize,
+                        failed: r.get::<_, i64>(1)? as usize,
+                        survivors: r.get::<_, i64>(2)? as usize,
+                    })
+                },
             )
             .map_err(|e| classify(&self.path, e))
     }
@@ -1280,12 +1342,7 @@ mod tests {
     fn documented_columns(doc: &str, table: &str) -> Vec<(String, String)> {
         let heading = format!("### `{table}`");
         let start = doc.find(&heading).unwrap_or_else(|| panic!("docs/STORE.md has no heading {heading}"));
-        let rows = doc[start..]
-            .lines()
-            .skip(1)
-            .skip_while(|l| !l.starts_with('|'))
-            .take_while(|l| l.starts_with('|'))
-            .skip(2); // the header and its rule
+        let rows = doc[start..].lines().skip(1).skip_while(|l| !l.starts_with('|')).take_while(|l| l.starts_with('|')).skip(2); // the header and its rule
         let mut out = Vec::new();
         for row in rows {
             let cells: Vec<&str> = row.split('|').map(str::trim).collect();
@@ -1340,7 +1397,10 @@ mod tests {
         use crate::optimize::{run_trial, Unobserved};
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("sub").join("s.sqlite");
-        let config = StudyConfig { trial: crate::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial }, ..StudyConfig::default() };
+        let config = StudyConfig {
+            trial: crate::optimize::TrialSettings { iters: 2, steps: 20, ..StudyConfig::default().trial },
+            ..StudyConfig::default()
+        };
         let trial = &config.trials()[5];
         let record = run_trial(trial, &config.trial_settings(), &mut Unobserved).unwrap();
         {

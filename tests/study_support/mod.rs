@@ -10,7 +10,8 @@ use std::process::{Command, Output};
 
 /// A small study: 2 environments × 2 force caps × 3 seeds = 12 trials, 4 Adam iterations of a
 /// 60-step horizon.
-pub const SMALL: [&str; 12] = ["--envs", "moon,earth", "--caps", "30,120", "--seeds", "3", "--optimizer", "adam", "--iters", "4", "--steps", "60"];
+pub const SMALL: [&str; 12] =
+    ["--envs", "moon,earth", "--caps", "30,120", "--seeds", "3", "--optimizer", "adam", "--iters", "4", "--steps", "60"];
 
 /// The binary under test.
 pub fn bin() -> Command {
@@ -20,12 +21,7 @@ pub fn bin() -> Command {
 /// Run the binary; it must succeed.
 pub fn run_ok(args: &[&str]) -> Output {
     let out = bin().args(args).output().expect("spawn spheropod");
-    assert!(
-        out.status.success(),
-        "spheropod {args:?} failed: {}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "spheropod {args:?} failed: {}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
     out
 }
 

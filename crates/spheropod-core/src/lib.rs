@@ -39,7 +39,7 @@ pub mod simd;
 
 pub use model::{Design, DesignError, ModelError};
 pub use optimize::{
-    drive, run_trial, Method, OptimizerKind, Problem, SimProblem, TrialObserver, TrialRecord, TrialSettings, TrialSpec,
-    TrialStatus, Unobserved,
+    drive, run_trial, Method, OptimizerKind, Problem, SimProblem, TrialObserver, TrialRecord, TrialSettings, TrialSpec, TrialStatus,
+    Unobserved,
 };
 pub use sim::{Engine, Evaluation, Gradient, Scenario, ScenarioError, SurvivorCriteria};

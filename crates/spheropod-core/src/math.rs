@@ -29,13 +29,7 @@ impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
 /// and a square root that is zero (with zero derivative) at zero. Every [`Scalar`] has it, and
 /// so do SIMD lanes ([`crate::simd::F64s`]), lane by lane.
 pub trait Arith:
-    Copy
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Mul<Output = Self>
-    + Div<Output = Self>
-    + Neg<Output = Self>
-    + Mul<f64, Output = Self>
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> + Mul<f64, Output = Self>
 {
     /// A constant.
     fn splat(x: f64) -> Self;

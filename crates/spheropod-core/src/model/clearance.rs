@@ -121,7 +121,8 @@ mod tests {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for _ in 0..200 {
-            let raw: [f64; N_PARAMS] = std::array::from_fn(|j| if j < 8 { rng.random_range(-2.0..2.0) } else { rng.random_range(-7.0..7.0) });
+            let raw: [f64; N_PARAMS] =
+                std::array::from_fn(|j| if j < 8 { rng.random_range(-2.0..2.0) } else { rng.random_range(-7.0..7.0) });
             let t = Design { raw }.theta();
             let mut worst = f64::INFINITY;
             for k in 0..CLEARANCE_SAMPLES {
@@ -130,7 +131,11 @@ mod tests {
                 let o: Vec<[f64; 3]> = (0..4)
                     .map(|i| {
                         let psi = tk + ph[i];
-                        [LEG_SIGN_X[i] * t[5] + t[7] * SLOPE_ANGLE.sin() * psi.sin(), LEG_SIGN_Y[i] * t[6], t[i] - H_REF + t[7] * SLOPE_ANGLE.cos() * psi.cos()]
+                        [
+                            LEG_SIGN_X[i] * t[5] + t[7] * SLOPE_ANGLE.sin() * psi.sin(),
+                            LEG_SIGN_Y[i] * t[6],
+                            t[i] - H_REF + t[7] * SLOPE_ANGLE.cos() * psi.cos(),
+                        ]
                     })
                     .collect();
                 for i in 0..4 {

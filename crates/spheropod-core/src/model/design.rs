@@ -20,9 +20,7 @@ pub const N_PARAMS: usize = 11;
 pub const N_MORPHOLOGY: usize = 8;
 
 /// Parameter names in SPEC order.
-pub const PARAM_NAMES: [&str; N_PARAMS] = [
-    "r_FL", "r_FR", "r_BL", "r_BR", "r_b", "s_x", "s_y", "A", "phi_FR", "phi_BL", "phi_BR",
-];
+pub const PARAM_NAMES: [&str; N_PARAMS] = ["r_FL", "r_FR", "r_BL", "r_BR", "r_b", "s_x", "s_y", "A", "phi_FR", "phi_BL", "phi_BR"];
 
 /// Index of the first leg radius; leg `i` radius is at `LEG_RADIUS + i`.
 pub const LEG_RADIUS: usize = 0;
@@ -38,16 +36,8 @@ pub const STRIDE_AMPLITUDE: usize = 7;
 pub const PHASE: usize = 8;
 
 /// Lower and upper bounds `(lo, hi)` of the morphology parameters 0..8 (SPEC 3 table).
-pub const BOUNDS: [(f64, f64); N_MORPHOLOGY] = [
-    (0.03, 0.22),
-    (0.03, 0.22),
-    (0.03, 0.22),
-    (0.03, 0.22),
-    (0.10, 0.30),
-    (0.15, 0.40),
-    (0.10, 0.35),
-    (0.02, 0.25),
-];
+pub const BOUNDS: [(f64, f64); N_MORPHOLOGY] =
+    [(0.03, 0.22), (0.03, 0.22), (0.03, 0.22), (0.03, 0.22), (0.10, 0.30), (0.15, 0.40), (0.10, 0.35), (0.02, 0.25)];
 
 /// The physical value of raw entry `j` (generic, so dual numbers differentiate it).
 #[inline]
@@ -146,13 +136,7 @@ impl Design {
                 let (lo, hi) = BOUNDS[j];
                 let u = (2.0 * (t - lo) / (hi - lo) - 1.0).atanh();
                 if !(t > lo && t < hi) || !u.is_finite() {
-                    return Err(DesignError::OutOfBounds {
-                        field: format!("theta[{j}]"),
-                        name: PARAM_NAMES[j],
-                        value: t,
-                        lo,
-                        hi,
-                    });
+                    return Err(DesignError::OutOfBounds { field: format!("theta[{j}]"), name: PARAM_NAMES[j], value: t, lo, hi });
                 }
                 raw[j] = u;
             } else {

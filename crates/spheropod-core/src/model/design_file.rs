@@ -148,10 +148,7 @@ mod tests {
     fn accepts_raw_theta_and_arrays() {
         let one = parse_designs(r#"{"raw": [0,0,0,0,0,0,0,0,3.14,3.14,0]}"#).unwrap();
         assert_eq!(one.len(), 1);
-        let two = parse_designs(
-            r#"[{"raw": [0,0,0,0,0,0,0,0,1,2,3]}, {"theta": [0.1,0.1,0.1,0.1,0.2,0.2,0.2,0.1,1,2,3]}]"#,
-        )
-        .unwrap();
+        let two = parse_designs(r#"[{"raw": [0,0,0,0,0,0,0,0,1,2,3]}, {"theta": [0.1,0.1,0.1,0.1,0.2,0.2,0.2,0.1,1,2,3]}]"#).unwrap();
         assert_eq!(two.len(), 2);
         assert!((two[1].theta()[4] - 0.2).abs() < 1e-14);
     }

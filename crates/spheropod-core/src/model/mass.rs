@@ -25,13 +25,7 @@ pub fn masses<T: Scalar>(radius: &[T; N_SPHERES]) -> [T; N_SPHERES] {
     let volume: [T; N_SPHERES] = std::array::from_fn(|j| sphere_volume(radius[j]));
     let weighted = volume[0] * DENSITY_RATIO + volume[1] + volume[2] + volume[3] + volume[4];
     let leg_density = T::constant(TOTAL_MASS) / weighted;
-    std::array::from_fn(|j| {
-        if j == 0 {
-            leg_density * volume[0] * DENSITY_RATIO
-        } else {
-            leg_density * volume[j]
-        }
-    })
+    std::array::from_fn(|j| if j == 0 { leg_density * volume[0] * DENSITY_RATIO } else { leg_density * volume[j] })
 }
 
 /// The Jacobian `J[j][k] = dm_j/dr_k` of [`masses`], by forward-mode dual numbers.
@@ -39,8 +33,7 @@ pub(crate) fn mass_jacobian(radius: &[f64; N_SPHERES]) -> [[f64; N_SPHERES]; N_S
     use num_dual::Dual64;
     let mut jac = [[0.0; N_SPHERES]; N_SPHERES];
     for k in 0..N_SPHERES {
-        let r: [Dual64; N_SPHERES] =
-            std::array::from_fn(|j| Dual64::new(radius[j], if j == k { 1.0 } else { 0.0 }));
+        let r: [Dual64; N_SPHERES] = std::array::from_fn(|j| Dual64::new(radius[j], if j == k { 1.0 } else { 0.0 }));
         let m = masses(&r);
         for j in 0..N_SPHERES {
             jac[j][k] = m[j].eps;

@@ -47,8 +47,8 @@ pub mod record;
 pub mod seed;
 pub mod trial;
 
-pub use noise::NoiseSchedule;
 pub use method::{drive, Ask, Method, Outcome, Step, Tell};
+pub use noise::NoiseSchedule;
 pub use optimizer::{clip_norm, Adam, FinalDesign, Optimizer, OptimizerKind, Sgd, UnknownName};
 pub use problem::{Calls, Cost, FnProblem, Point, Problem, SimProblem};
 pub use record::{TrialRecord, TrialStatus};

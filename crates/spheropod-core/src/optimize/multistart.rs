@@ -58,15 +58,7 @@ pub struct MultiStartParams {
 
 impl Default for MultiStartParams {
     fn default() -> Self {
-        Self {
-            sample_fraction: 0.6,
-            chains: 2,
-            step: 0.05,
-            patience: 0,
-            min_gain: 1e-3,
-            phase_trials: 0,
-            clearance: 0.03,
-        }
+        Self { sample_fraction: 0.6, chains: 2, step: 0.05, patience: 0, min_gain: 1e-3, phase_trials: 0, clearance: 0.03 }
     }
 }
 
@@ -94,7 +86,12 @@ impl MultiStartParams {
             }
         };
         let p = self;
-        check(p.sample_fraction.is_finite() && p.sample_fraction > 0.0 && p.sample_fraction <= 1.0, "sample_fraction", "in (0, 1]", p.sample_fraction)?;
+        check(
+            p.sample_fraction.is_finite() && p.sample_fraction > 0.0 && p.sample_fraction <= 1.0,
+            "sample_fraction",
+            "in (0, 1]",
+            p.sample_fraction,
+        )?;
         check(p.chains >= 1, "chains", "at least 1", p.chains as f64)?;
         check(p.step.is_finite() && p.step > 0.0, "step", "positive", p.step)?;
         check(p.phase_trials <= 100_000, "phase_trials", "at most 100000", p.phase_trials as f64)?;

@@ -17,9 +17,9 @@ use crate::optimize::noise::NoiseSchedule;
 use crate::optimize::optimizer::{FinalDesign, OptimizerKind};
 use crate::optimize::problem::{Calls, Cost, Point, Problem, SimProblem};
 use crate::optimize::random::RandomSearch;
+use crate::optimize::record::{verdict, TrialRecord, TrialStatus};
 use crate::optimize::seed::TrialSeed;
 use crate::sim::{evaluate, Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
-use crate::optimize::record::{verdict, TrialRecord, TrialStatus};
 use rand::distr::{Distribution, Uniform};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -162,9 +162,7 @@ impl TrialSettings {
                 let sd = std::array::from_fn(|j| if j < N_MORPHOLOGY { 0.3 * 3.0 } else { 0.3 * std::f64::consts::TAU });
                 Box::new(Cmaes::new(start, sd, Cmaes::generations_for((budget + 1e-9).floor() as usize), rng))
             }
-            OptimizerKind::Multistart => {
-                Box::new(MultiStart::new(start, budget, &self.cost(), self.multistart, rng))
-            }
+            OptimizerKind::Multistart => Box::new(MultiStart::new(start, budget, &self.cost(), self.multistart, rng)),
         }
     }
 }
@@ -172,7 +170,9 @@ impl TrialSettings {
 impl TrialSpec {
     /// The trial's scenario under `settings`.
     pub fn scenario(&self, settings: &TrialSettings) -> Scenario {
-        Scenario::with_steps(self.gravity, self.force_cap, settings.steps).with_friction_time(settings.friction_time).with_model(settings.model)
+        Scenario::with_steps(self.gravity, self.force_cap, settings.steps)
+            .with_friction_time(settings.friction_time)
+            .with_model(settings.model)
     }
     /// The trial's own generator (SPEC 9), from (study seed, environment, force cap, seed) alone.
     pub fn rng(&self, settings: &TrialSettings) -> ChaCha8Rng {
@@ -318,7 +318,12 @@ impl Progress {
 
 /// A record for a trial that failed before it could be run at all (its reason stored).
 pub fn failed_record(spec: &TrialSpec, settings: &TrialSettings, reason: String) -> TrialRecord {
-    let p = Progress { initial: [f64::NAN; N_PARAMS], raw: [f64::NAN; N_PARAMS], outcome: Outcome::default(), cpu_started: thread_cpu_seconds() };
+    let p = Progress {
+        initial: [f64::NAN; N_PARAMS],
+        raw: [f64::NAN; N_PARAMS],
+        outcome: Outcome::default(),
+        cpu_started: thread_cpu_seconds(),
+    };
     p.record(spec, settings, TrialStatus::Failed(reason), Final::missing(), 0.0)
 }
 
@@ -358,11 +363,7 @@ pub fn thread_cpu_seconds() -> f64 {
 /// evaluation gives the final loss, terms, metrics and the survivor verdict. A non-finite
 /// final loss or a panic makes the trial [`TrialStatus::Failed`] with its reason. Returns
 /// [`Cancelled`] only if the observer asks.
-pub fn run_trial(
-    spec: &TrialSpec,
-    settings: &TrialSettings,
-    observer: &mut dyn TrialObserver,
-) -> Result<TrialRecord, Cancelled> {
+pub fn run_trial(spec: &TrialSpec, settings: &TrialSettings, observer: &mut dyn TrialObserver) -> Result<TrialRecord, Cancelled> {
     run_trial_on(spec, settings, observer, &mut SimProblem::new(spec.scenario(settings)))
 }
 
@@ -413,15 +414,7 @@ fn optimise(
     }
     let mut method = settings.method(p.initial, rng);
     let mut watch = |s: &Step<'_>| {
-        let it = Iteration {
-            k: s.k,
-            iters: s.planned,
-            loss: s.loss,
-            gradient: s.gradient,
-            best: s.best,
-            skipped: s.skipped,
-            raw: s.raw,
-        };
+        let it = Iteration { k: s.k, iters: s.planned, loss: s.loss, gradient: s.gradient, best: s.best, skipped: s.skipped, raw: s.raw };
         observer.iteration(&it)
     };
     let run = drive(method.as_mut(), problem, &settings.cost(), settings.budget_fpe(), &mut watch, &mut p.outcome);

@@ -21,14 +21,11 @@
 
 use crate::math::Vec3f;
 use crate::model::constants::*;
-use crate::model::design::{
-    dtheta_du, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH,
-    STRIDE_AMPLITUDE,
-};
+use crate::model::design::{dtheta_du, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::mass_jacobian;
 use crate::model::Design;
-use crate::sim::robot::Robot;
 use crate::sim::loss::LossTerms;
+use crate::sim::robot::Robot;
 use crate::sim::rollout::{rollout, rollout_with_metrics, Evaluation};
 use crate::sim::substep::{forces, Contact, ContactBranch, PdForce, State, SubstepRecord, World};
 use crate::sim::Scenario;
@@ -168,13 +165,7 @@ pub(crate) fn finish_reverse_pass(
 }
 
 /// Accumulate the adjoint of `weight · x_CoM(q)` with `x_CoM = sum_j m_j·x_j / M`.
-fn centre_of_mass_x_adjoint(
-    robot: &Robot<f64>,
-    q: &State<f64>,
-    weight: f64,
-    q_bar: &mut StateAdjoint,
-    bar: &mut RobotAdjoint,
-) {
+fn centre_of_mass_x_adjoint(robot: &Robot<f64>, q: &State<f64>, weight: f64, q_bar: &mut StateAdjoint, bar: &mut RobotAdjoint) {
     for j in 0..N_SPHERES {
         q_bar.pos[j].x += weight * robot.mass[j] / TOTAL_MASS;
         bar.mass[j] += weight * q.pos[j].x / TOTAL_MASS;

@@ -148,7 +148,10 @@ pub fn evaluate_with_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(Eval
 /// ([`crate::sim::trajectory::record`]).
 pub fn record_batch(engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
     if any_rigid(cases) {
-        return cases.iter().map(|(d, s)| if s.model == Model::Rigid { rigid::record(d, s, stride) } else { record(d, s, stride) }).collect();
+        return cases
+            .iter()
+            .map(|(d, s)| if s.model == Model::Rigid { rigid::record(d, s, stride) } else { record(d, s, stride) })
+            .collect();
     }
     match engine {
         Engine::Scalar => cases.iter().map(|(d, s)| record(d, s, stride)).collect(),

@@ -30,7 +30,6 @@
 use crate::math::Vec3;
 use crate::model::constants::*;
 use crate::model::Design;
-use crate::simd::{F64s, Lanes, Wide};
 use crate::sim::adjoint::{finish_reverse_pass, Gradient, RobotAdjoint, StateAdjoint};
 use crate::sim::loss::LossTerms;
 use crate::sim::metrics::Metrics;
@@ -39,6 +38,7 @@ use crate::sim::rollout::Evaluation;
 use crate::sim::substep::{cpg_clock, State, World};
 use crate::sim::trajectory::Frame;
 use crate::sim::Scenario;
+use crate::simd::{F64s, Lanes, Wide};
 use pulp::{Arch, Simd, WithSimd};
 use std::any::Any;
 use std::cell::RefCell;
@@ -218,9 +218,7 @@ struct RobotLanes<L: Lanes> {
 
 impl<L: Lanes> RobotLanes<L> {
     fn new(r: &[Robot<f64>], friction_time: f64) -> Self {
-        let per_sphere = |f: &dyn Fn(&Robot<f64>) -> [f64; N_SPHERES]| {
-            std::array::from_fn(|j| L::from_fn(|k| f(&r[k])[j]))
-        };
+        let per_sphere = |f: &dyn Fn(&Robot<f64>) -> [f64; N_SPHERES]| std::array::from_fn(|j| L::from_fn(|k| f(&r[k])[j]));
         let per_leg = |f: &dyn Fn(&Robot<f64>) -> [f64; N_LEGS]| std::array::from_fn(|i| L::from_fn(|k| f(&r[k])[i]));
         Self {
             radius: per_sphere(&|r| r.radius),
@@ -276,11 +274,7 @@ impl<L: Lanes> StateLanes<L> {
         let mut pos = [Vec3::zero(); N_SPHERES];
         pos[BODY] = Vec3::new(zero, zero, L::splat(H_REF));
         for i in 0..N_LEGS {
-            pos[1 + i] = Vec3::new(
-                robot.stance_half_length * LEG_SIGN_X[i],
-                robot.stance_half_width * LEG_SIGN_Y[i],
-                robot.radius[1 + i],
-            );
+            pos[1 + i] = Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], robot.radius[1 + i]);
         }
         Self { pos, vel: [Vec3::zero(); N_SPHERES] }
     }
@@ -387,8 +381,7 @@ fn pd_force<L: Lanes>(
         robot.stance_half_width * LEG_SIGN_Y[leg],
         robot.radius[j] - H_REF + a * cos_a * cos_psi,
     );
-    let offset_rate =
-        Vec3::new(a * (OMEGA * sin_a) * cos_psi, L::splat(0.0), -(a * (OMEGA * cos_a) * sin_psi));
+    let offset_rate = Vec3::new(a * (OMEGA * sin_a) * cos_psi, L::splat(0.0), -(a * (OMEGA * cos_a) * sin_psi));
     let pd = (q.pos[BODY] + offset - q.pos[j]).scale(KP) + (q.vel[BODY] + offset_rate - q.vel[j]).scale(KD);
     (pd - other_forces * robot.beta[leg]) * robot.inv_one_plus_beta[leg]
 }
@@ -435,12 +428,7 @@ fn leg_actuator<L: Lanes>(
 /// [`crate::sim::substep::forces`]: contacts, actuators under the cap, accelerations, all from
 /// the state `q` (the forward pass, and the reverse pass replaying it).
 #[inline(always)]
-fn forces<L: Lanes>(
-    robot: &RobotLanes<L>,
-    world: &WorldLanes<L>,
-    s: usize,
-    q: &StateLanes<L>,
-) -> RecordLanes<L> {
+fn forces<L: Lanes>(robot: &RobotLanes<L>, world: &WorldLanes<L>, s: usize, q: &StateLanes<L>) -> RecordLanes<L> {
     let clock = cpg_clock(s);
     let contact = [
         ground_contact(robot.mass[0], robot.radius[0], robot.viscous[0], q.pos[0], q.vel[0]),
@@ -583,8 +571,7 @@ impl<L: Lanes> MetricsLanes<L> {
                 let d2 = delta.dot(delta);
                 let beats = L::and(reach.gt(zero), d2.le(reach * reach));
                 let overlap = robot.radius[a] + robot.radius[b] - d2.sqrt();
-                self.leg_overlap_max =
-                    L::select(beats, self.leg_overlap_max.max(overlap), self.leg_overlap_max);
+                self.leg_overlap_max = L::select(beats, self.leg_overlap_max.max(overlap), self.leg_overlap_max);
             }
         }
     }
@@ -592,15 +579,16 @@ impl<L: Lanes> MetricsLanes<L> {
     /// [`crate::sim::metrics::MetricsAccumulator::finish`], per lane.
     fn finish(&self) -> Vec<Metrics> {
         let n = self.substeps.max(1) as f64;
-        (0..L::WIDTH).map(|k| Metrics {
-            body_contact_frac: self.body_contacts.lane(k) / n,
-            body_pen_max: self.body_pen_max.lane(k),
-            leg_overlap_max: self.leg_overlap_max.lane(k),
-            flight_frac: self.flights.lane(k) / n,
-            leg_contact_frac: std::array::from_fn(|i| self.leg_contacts[i].lane(k) / n),
-            leg_normal_force_mean: std::array::from_fn(|i| self.leg_normal_sum[i].lane(k) / n),
-        })
-        .collect()
+        (0..L::WIDTH)
+            .map(|k| Metrics {
+                body_contact_frac: self.body_contacts.lane(k) / n,
+                body_pen_max: self.body_pen_max.lane(k),
+                leg_overlap_max: self.leg_overlap_max.lane(k),
+                flight_frac: self.flights.lane(k) / n,
+                leg_contact_frac: std::array::from_fn(|i| self.leg_contacts[i].lane(k) / n),
+                leg_normal_force_mean: std::array::from_fn(|i| self.leg_normal_sum[i].lane(k) / n),
+            })
+            .collect()
     }
 }
 
@@ -728,20 +716,20 @@ fn reverse_pass<L: Lanes>(
         let record = forces(robot, world, s, q);
         substep_adjoint(robot, world, q, &record, WEIGHT_ENERGY / n, &mut q_bar, &mut bar);
     }
-    (0..L::WIDTH).map(|k| {
-        let mut scalar_bar = RobotAdjoint {
-            radius: bar.radius.map(|x| x.lane(k)),
-            mass: bar.mass.map(|x| x.lane(k)),
-            stride_amplitude: bar.stride_amplitude.lane(k),
-            phase_over_amplitude: bar.phase_over_amplitude.map(|x| x.lane(k)),
-            numerator_sum: bar.numerator_sum.map(|v| lane(v, k)),
-            ..RobotAdjoint::default()
-        };
-        let mut scalar_q_bar =
-            StateAdjoint { pos: q_bar.pos.map(|v| lane(v, k)), vel: q_bar.vel.map(|v| lane(v, k)) };
-        finish_reverse_pass(&raw[k], &robots[k], &states[0].lane(k), &mut scalar_q_bar, &mut scalar_bar)
-    })
-    .collect()
+    (0..L::WIDTH)
+        .map(|k| {
+            let mut scalar_bar = RobotAdjoint {
+                radius: bar.radius.map(|x| x.lane(k)),
+                mass: bar.mass.map(|x| x.lane(k)),
+                stride_amplitude: bar.stride_amplitude.lane(k),
+                phase_over_amplitude: bar.phase_over_amplitude.map(|x| x.lane(k)),
+                numerator_sum: bar.numerator_sum.map(|v| lane(v, k)),
+                ..RobotAdjoint::default()
+            };
+            let mut scalar_q_bar = StateAdjoint { pos: q_bar.pos.map(|v| lane(v, k)), vel: q_bar.vel.map(|v| lane(v, k)) };
+            finish_reverse_pass(&raw[k], &robots[k], &states[0].lane(k), &mut scalar_q_bar, &mut scalar_bar)
+        })
+        .collect()
 }
 
 /// The scalar `substep_adjoint`, every branch a mask.
@@ -788,8 +776,7 @@ fn substep_adjoint<L: Lanes>(
         // Power |F_i|·|v_i|.
         let spends = L::and(L::not(act.capped), act.force_norm.gt(zero));
         mass_bar = L::select(act.capped, mass_bar + act.speed * energy_weight * cap, mass_bar);
-        force_bar[i] =
-            select3(spends, force_bar[i] + act.force * (act.speed * energy_weight / act.force_norm), force_bar[i]);
+        force_bar[i] = select3(spends, force_bar[i] + act.force * (act.speed * energy_weight / act.force_norm), force_bar[i]);
         let moving = act.speed.gt(zero);
         q_bar.vel[j] = select3(moving, q_bar.vel[j] + q.vel[j] * (act.force_norm * energy_weight / act.speed), q_bar.vel[j]);
 

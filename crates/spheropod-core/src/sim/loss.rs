@@ -33,10 +33,7 @@ pub struct LossTerms<T> {
 impl<T: Scalar> LossTerms<T> {
     /// `L = -d_x - 0.3·z_bar + 0.4·e_b2 + 0.10·vz2 + 0.005·E`.
     pub fn loss(&self) -> T {
-        -self.d_x - self.z_bar * WEIGHT_HEIGHT
-            + self.e_b2 * WEIGHT_POSTURE
-            + self.vz2 * WEIGHT_BOUNCE
-            + self.energy * WEIGHT_ENERGY
+        -self.d_x - self.z_bar * WEIGHT_HEIGHT + self.e_b2 * WEIGHT_POSTURE + self.vz2 * WEIGHT_BOUNCE + self.energy * WEIGHT_ENERGY
     }
 
     /// The real parts.

@@ -154,16 +154,10 @@ impl SurvivorCriteria {
             ));
         }
         if !(m.body_pen_max <= self.max_body_penetration) {
-            reasons.push(format!(
-                "body sank {:.4} m into the ground (limit {} m)",
-                m.body_pen_max, self.max_body_penetration
-            ));
+            reasons.push(format!("body sank {:.4} m into the ground (limit {} m)", m.body_pen_max, self.max_body_penetration));
         }
         if !(m.leg_overlap_max <= self.max_leg_overlap) {
-            reasons.push(format!(
-                "legs collided: overlap {:.4} m (limit {} m)",
-                m.leg_overlap_max, self.max_leg_overlap
-            ));
+            reasons.push(format!("legs collided: overlap {:.4} m (limit {} m)", m.leg_overlap_max, self.max_leg_overlap));
         }
         Verdict { survivor: reasons.is_empty(), reasons }
     }

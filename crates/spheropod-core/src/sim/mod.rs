@@ -14,17 +14,17 @@ pub mod batch;
 pub mod lanes;
 pub mod loss;
 pub mod metrics;
-pub mod robot;
 pub mod rigid;
+pub mod robot;
 pub mod rollout;
 pub mod substep;
 pub mod trajectory;
 
 pub use adjoint::{evaluate_with_gradient, loss_and_gradient, Gradient};
+pub use batch::Case;
 pub use batch::{lane_width, Engine};
 pub use loss::LossTerms;
 pub use metrics::{Metrics, SurvivorCriteria, Verdict};
-pub use batch::Case;
 pub use robot::Robot;
 pub use rollout::{evaluate, Evaluation};
 

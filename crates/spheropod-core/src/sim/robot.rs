@@ -2,10 +2,7 @@
 
 use crate::math::Scalar;
 use crate::model::constants::{H, KD, N_LEGS, N_SPHERES};
-use crate::model::design::{
-    theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH,
-    STRIDE_AMPLITUDE,
-};
+use crate::model::design::{theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::masses;
 
 /// The robot a design describes, in sphere order (body, FL, FR, BL, BR) where indexed by sphere.
@@ -43,15 +40,8 @@ impl<T: Scalar> Robot<T> {
 
     /// The robot of a physical design `theta`.
     pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
-        let radius: [T; N_SPHERES] = std::array::from_fn(|j| {
-            if j == 0 {
-                theta[BODY_RADIUS]
-            } else {
-                theta[LEG_RADIUS + j - 1]
-            }
-        });
-        let phase: [T; N_LEGS] =
-            std::array::from_fn(|i| if i == 0 { T::constant(0.0) } else { theta[PHASE + i - 1] });
+        let radius: [T; N_SPHERES] = std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
+        let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { T::constant(0.0) } else { theta[PHASE + i - 1] });
         let mass = masses(&radius);
         let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| mass[j].recip());
         let beta: [T; N_LEGS] = std::array::from_fn(|i| inv_mass[1 + i] * (H * KD));

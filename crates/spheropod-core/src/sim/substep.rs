@@ -36,11 +36,7 @@ impl<T: Scalar> State<T> {
         let mut pos = [Vec3::zero(); N_SPHERES];
         pos[BODY] = Vec3::new(zero, zero, T::constant(H_REF));
         for i in 0..N_LEGS {
-            pos[1 + i] = Vec3::new(
-                robot.stance_half_length * LEG_SIGN_X[i],
-                robot.stance_half_width * LEG_SIGN_Y[i],
-                robot.radius[1 + i],
-            );
+            pos[1 + i] = Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], robot.radius[1 + i]);
         }
         Self { pos, vel: [Vec3::zero(); N_SPHERES] }
     }
@@ -139,9 +135,8 @@ pub(crate) fn ground_contact<T: Scalar>(mass: T, radius: T, pos: Vec3<T>, vel: V
 }
 
 /// `(sin, cos)` of the CPG clock `omega·t_s` for one period of substeps (`t_s = s·h`).
-static CPG_CLOCK: LazyLock<Vec<(f64, f64)>> = LazyLock::new(|| {
-    (0..CPG_PERIOD_SUBSTEPS).map(|s| (OMEGA * (s as f64 * H)).sin_cos()).collect()
-});
+static CPG_CLOCK: LazyLock<Vec<(f64, f64)>> =
+    LazyLock::new(|| (0..CPG_PERIOD_SUBSTEPS).map(|s| (OMEGA * (s as f64 * H)).sin_cos()).collect());
 
 /// `(sin(omega·t_s), cos(omega·t_s))` at substep `s`.
 #[inline]
@@ -222,13 +217,7 @@ impl World {
     }
     /// A world with any gravity vector (tests use zero gravity), with SPEC's friction.
     pub fn with_gravity_vector(gravity: Vec3f, force_cap: f64) -> Self {
-        Self {
-            gravity,
-            force_cap,
-            sin_slope: SLOPE_ANGLE.sin(),
-            cos_slope: SLOPE_ANGLE.cos(),
-            friction_time: FRICTION_TIME,
-        }
+        Self { gravity, force_cap, sin_slope: SLOPE_ANGLE.sin(), cos_slope: SLOPE_ANGLE.cos(), friction_time: FRICTION_TIME }
     }
 }
 
@@ -266,11 +255,7 @@ pub(crate) fn pd_force<T: Scalar>(
         robot.stance_half_width * LEG_SIGN_Y[leg],
         robot.radius[j] - H_REF + a * cos_a * cos_psi,
     );
-    let offset_rate = Vec3::new(
-        a * (OMEGA * sin_a) * cos_psi,
-        T::constant(0.0),
-        -(a * (OMEGA * cos_a) * sin_psi),
-    );
+    let offset_rate = Vec3::new(a * (OMEGA * sin_a) * cos_psi, T::constant(0.0), -(a * (OMEGA * cos_a) * sin_psi));
     let pd = (q.pos[BODY] + offset - q.pos[j]).scale(KP) + (q.vel[BODY] + offset_rate - q.vel[j]).scale(KD);
     (pd - other_forces * robot.beta[leg]) * robot.inv_one_plus_beta[leg]
 }
@@ -315,8 +300,7 @@ where
     let (uncapped, uncapped_norm) = (pd.force, pd.norm);
     let cap = m * world.force_cap;
     let capped = uncapped_norm.value() > cap.value();
-    let (force, force_norm) =
-        if capped { (uncapped * (cap / uncapped_norm), cap) } else { (uncapped, uncapped_norm) };
+    let (force, force_norm) = if capped { (uncapped * (cap / uncapped_norm), cap) } else { (uncapped, uncapped_norm) };
     Actuator {
         sin_psi,
         cos_psi,
@@ -367,9 +351,7 @@ where
 /// One substep `q_s -> q_(s+1)` at substep index `s`: [`forces`], then semi-implicit Euler.
 #[inline(always)]
 pub fn substep<T: Scalar>(robot: &Robot<T>, world: &World, s: usize, q: &State<T>) -> (State<T>, SubstepRecord<T>) {
-    let record = forces(robot, world, s, q, |leg, angle, other| {
-        PdForce::new(pd_force(robot, world, leg, angle, q, other), q.vel[1 + leg])
-    });
+    let record = forces(robot, world, s, q, |leg, angle, other| PdForce::new(pd_force(robot, world, leg, angle, q, other), q.vel[1 + leg]));
     (integrate(q, &record), record)
 }
 

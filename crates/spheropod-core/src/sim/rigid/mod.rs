@@ -21,10 +21,7 @@ pub mod tape;
 
 use crate::math::{Arith, Scalar, Vec3, Vec3f};
 use crate::model::constants::*;
-use crate::model::design::{
-    theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH,
-    STRIDE_AMPLITUDE,
-};
+use crate::model::design::{theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::Design;
 use crate::sim::loss::LossTerms;
 use crate::sim::metrics::Metrics;
@@ -47,8 +44,7 @@ pub const TILT_LENGTH: f64 = 1.0;
 pub const EXP_SERIES_BELOW: f64 = 1e-6;
 
 /// The sphere pairs that touch (RIGID 4): the six leg pairs, then each leg with the body.
-pub const PAIRS: [(usize, usize); 10] =
-    [(1, 2), (1, 3), (1, 4), (2, 3), (2, 4), (3, 4), (0, 1), (0, 2), (0, 3), (0, 4)];
+pub const PAIRS: [(usize, usize); 10] = [(1, 2), (1, 3), (1, 4), (2, 3), (2, 4), (3, 4), (0, 1), (0, 2), (0, 3), (0, 4)];
 
 /// The arithmetic the rigid model needs: [`Arith`] plus `sqrt`, `sin`, `cos` and the real
 /// part. Every [`Scalar`] (`f64`, `num_dual` duals) has it, and so has the taped [`tape::Var`].
@@ -160,19 +156,13 @@ pub struct RigidRobot<T> {
 impl<T: Real> RigidRobot<T> {
     /// The robot of a physical design `theta` (any values: tests use `A = 0` or `s_y = 0`).
     pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
-        let radius: [T; N_SPHERES] =
-            std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
+        let radius: [T; N_SPHERES] = std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
         // SPEC 2, the mass model (the same formula as `model::mass::masses`).
         let volume: [T; N_SPHERES] = std::array::from_fn(|j| radius[j] * radius[j] * radius[j] * (4.0 / 3.0 * std::f64::consts::PI));
         let weighted = volume[0] * DENSITY_RATIO + volume[1] + volume[2] + volume[3] + volume[4];
         let leg_density = c::<T>(TOTAL_MASS) / weighted;
-        let mass: [T; N_SPHERES] = std::array::from_fn(|j| {
-            if j == 0 {
-                leg_density * volume[0] * DENSITY_RATIO
-            } else {
-                leg_density * volume[j]
-            }
-        });
+        let mass: [T; N_SPHERES] =
+            std::array::from_fn(|j| if j == 0 { leg_density * volume[0] * DENSITY_RATIO } else { leg_density * volume[j] });
         let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| c::<T>(1.0) / mass[j]);
         let inertia = mass[0] * radius[0] * radius[0] * 0.4;
         let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { c::<T>(0.0) } else { theta[PHASE + i - 1] });
@@ -221,11 +211,7 @@ impl<T: Real> RigidState<T> {
         let mut pos = [Vec3::zero(); N_SPHERES];
         pos[BODY] = Vec3::new(zero, zero, c(H_REF));
         for i in 0..N_LEGS {
-            pos[1 + i] = Vec3::new(
-                robot.stance_half_length * LEG_SIGN_X[i],
-                robot.stance_half_width * LEG_SIGN_Y[i],
-                robot.radius[1 + i],
-            );
+            pos[1 + i] = Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], robot.radius[1 + i]);
         }
         Self { pos, vel: [Vec3::zero(); N_SPHERES], quat: [c(1.0), zero, zero, zero], omega: Vec3::zero() }
     }
@@ -642,7 +628,13 @@ pub struct RigidTerms<T> {
 }
 
 /// Run the rigid forward pass, calling `observe(s, q_s, record_s, q_(s+1))` after every substep.
-pub fn rollout_with<T: Real, F>(robot: &RigidRobot<T>, world: &RigidWorld, q0: RigidState<T>, substeps: usize, mut observe: F) -> RigidTerms<T>
+pub fn rollout_with<T: Real, F>(
+    robot: &RigidRobot<T>,
+    world: &RigidWorld,
+    q0: RigidState<T>,
+    substeps: usize,
+    mut observe: F,
+) -> RigidTerms<T>
 where
     F: FnMut(usize, &RigidState<T>, &RigidRecord<T>, &RigidState<T>),
 {

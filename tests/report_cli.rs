@@ -185,6 +185,26 @@ fn a_baseline_store_is_shown_beside_the_study() {
 }
 
 #[test]
+fn a_rigid_study_reports_without_motion_and_beside_specs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rigid = tmp.path().join("rigid.sqlite");
+    let rigid_s = rigid.to_str().unwrap();
+    ok(&["study", "--model", "rigid", "--envs", "mars", "--caps", "60", "--seeds", "1", "--iters", "2", "--steps", "40", "--db", rigid_s]);
+    let out = tmp.path().join("r");
+    let e = one_line_error(&["report", "--db", rigid_s, "--out", out.to_str().unwrap()]);
+    assert!(e.contains("rigid model") && e.contains("--no-motion"), "{e}");
+    assert!(!out.join("index.html").exists());
+    ok(&["report", "--db", rigid_s, "--out", out.to_str().unwrap(), "--no-motion"]);
+    assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("model = \"rigid\""), "the configuration says which model");
+    // A rigid study as the baseline of a SPEC study's report, motion and all.
+    let spec = tmp.path().join("spec.sqlite");
+    ok(&["study", "--envs", "mars", "--caps", "60", "--seeds", "1", "--iters", "2", "--steps", "40", "--db", spec.to_str().unwrap()]);
+    let both = tmp.path().join("both");
+    ok(&["report", "--db", spec.to_str().unwrap(), "--baseline", rigid_s, "--out", both.to_str().unwrap()]);
+    assert!(std::fs::read_to_string(both.join("summary.md")).unwrap().contains("beside multistart, rigid model"));
+}
+
+#[test]
 fn empty_foreign_and_missing_files_are_one_line_errors() {
     let tmp = tempfile::tempdir().unwrap();
     let empty = tmp.path().join("empty.sqlite");

@@ -135,9 +135,11 @@ pub fn report(args: ReportArgs) -> CliResult {
     if let Some(shard) = info.shard {
         provenance.push(("shard".to_string(), format!("this store holds shard {shard} of the study")));
     }
-    if config.trial.model != spheropod::sim::Model::Spec {
+    // The analyses read stored numbers only; the animations re-simulate the best runs, and
+    // that path knows SPEC's model only.
+    if config.trial.model != spheropod::sim::Model::Spec && !args.no_motion {
         return Err(Failure(format!(
-            "{}: this study ran the {} model; the report re-simulates best runs with SPEC's model only and does not yet support it (docs/RIGID.md §13)",
+            "{}: this study ran the {} model, and the report's animations re-simulate with SPEC's model only; add --no-motion (docs/RIGID.md §13)",
             args.db.display(),
             config.trial.model
         )));

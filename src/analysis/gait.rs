@@ -108,7 +108,7 @@ fn circular_mean(angles: impl Iterator<Item = f64>) -> f64 {
 }
 
 /// The angular distance between two angles, radians in `[0, pi]`.
-fn circular_distance(a: f64, b: f64) -> f64 {
+pub(crate) fn circular_distance(a: f64, b: f64) -> f64 {
     let d = (a - b).rem_euclid(2.0 * PI);
     d.min(2.0 * PI - d)
 }

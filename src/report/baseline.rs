@@ -8,7 +8,8 @@
 //! studies' cells, a cell missing from one shown as empty there.
 
 use crate::analysis::findings::{findings, Finding};
-use crate::analysis::gait::GaitClass;
+use crate::analysis::gait::{circular_distance, GaitClass};
+use crate::analysis::stats::percentile;
 use crate::analysis::{Analysis, Cell};
 use crate::model::design::PHASE;
 use crate::model::Design;
@@ -141,22 +142,10 @@ pub fn median_phase_change(records: &[TrialRecord]) -> f64 {
     let mut d: Vec<f64> = Vec::new();
     for r in records.iter().filter(|r| r.status == TrialStatus::Done) {
         let start = Design { raw: r.initial_raw }.theta();
-        for j in PHASE..PHASE + 3 {
-            let x = (r.design_theta[j] - start[j]).rem_euclid(std::f64::consts::TAU);
-            d.push(x.min(std::f64::consts::TAU - x));
-        }
+        d.extend((PHASE..PHASE + 3).map(|j| circular_distance(r.design_theta[j], start[j])));
     }
     d.retain(|x| x.is_finite());
-    if d.is_empty() {
-        return f64::NAN;
-    }
-    d.sort_by(f64::total_cmp);
-    let n = d.len();
-    if n % 2 == 1 {
-        d[n / 2]
-    } else {
-        0.5 * (d[n / 2 - 1] + d[n / 2])
-    }
+    percentile(&d, 0.5)
 }
 
 fn gaits_table(records: &[TrialRecord], ours: &Analysis, base_records: &[TrialRecord], theirs: &Analysis, label: &str) -> Table {

@@ -138,6 +138,18 @@ pub struct Outcome {
     pub skipped: usize,
 }
 
+/// Whether a point with `loss` (feasible or not) replaces the incumbent `(loss, feasible)`:
+/// a finite loss, and a feasible point before an infeasible one, then the lower loss (ties
+/// keep the incumbent). The rule of [`drive`]'s best design, and of any method that keeps an
+/// incumbent under the same constraints.
+pub fn improves(loss: f64, feasible: bool, incumbent: Option<(f64, bool)>) -> bool {
+    loss.is_finite()
+        && match incumbent {
+            None => true,
+            Some((best, best_feasible)) => (feasible && !best_feasible) || (feasible == best_feasible && loss < best),
+        }
+}
+
 /// Whether spending `calls` stays within `budget` forward-pass equivalents.
 pub fn within(calls: Calls, cost: &Cost, budget: f64) -> bool {
     calls.fpe(cost) <= budget * (1.0 + 1e-12) + 1e-9
@@ -165,11 +177,7 @@ pub fn drive(
         let mut improved = false;
         let mut consider = |i: usize, loss: f64, out: &mut Outcome| {
             out.losses.push(loss);
-            let better = match out.best {
-                None => true,
-                Some((b, _)) => (feasible[i] && !out.best_feasible) || (feasible[i] == out.best_feasible && loss < b),
-            };
-            if loss.is_finite() && better {
+            if improves(loss, feasible[i], out.best.map(|(b, _)| (b, out.best_feasible))) {
                 out.best = Some((loss, points[i]));
                 out.best_feasible = feasible[i];
                 improved = true;

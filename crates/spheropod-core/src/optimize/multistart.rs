@@ -24,7 +24,7 @@
 
 use crate::model::clearance::leg_clearance;
 use crate::model::design::{theta_of, N_MORPHOLOGY};
-use crate::optimize::method::{Ask, Method, Tell};
+use crate::optimize::method::{improves, Ask, Method, Tell};
 use crate::optimize::optimizer::{Adam, Optimizer};
 use crate::optimize::problem::{Cost, Point};
 use crate::optimize::trial::initial_raw;
@@ -272,22 +272,19 @@ impl Method for MultiStart {
     }
 
     fn tell(&mut self, points: &[Point], told: Tell<'_>) {
-        // The incumbent: the lowest loss with the clearance, else the lowest loss (as `drive`).
+        // Each point's clearance, once; then the incumbent: the lowest loss with the
+        // clearance, else the lowest loss (as `drive`).
+        let clear: Vec<bool> = points.iter().map(|p| self.clear(p)).collect();
         for (i, p) in points.iter().enumerate() {
-            let (l, clear) = (told.loss(i), self.clear(p));
-            let better = match self.best {
-                None => true,
-                Some((b, _)) => (clear && !self.best_clear) || (clear == self.best_clear && l < b),
-            };
-            if l.is_finite() && better {
+            let l = told.loss(i);
+            if improves(l, clear[i], self.best.map(|(b, _)| (b, self.best_clear))) {
                 self.best = Some((l, *p));
-                self.best_clear = clear;
+                self.best_clear = clear[i];
             }
         }
         match told {
             Tell::Losses(losses) if !self.sampled => {
-                for (l, p) in losses.iter().zip(points) {
-                    let clear = self.clear(p);
+                for ((l, p), clear) in losses.iter().zip(points).zip(clear) {
                     self.samples.push((*l, *p, clear));
                 }
             }
@@ -297,19 +294,17 @@ impl Method for MultiStart {
                 let k = self.params.phase_trials;
                 for i in 0..self.chains.len() {
                     for j in i * k..(i + 1) * k {
-                        let clear = self.clear(&points[j]);
                         let c = &mut self.chains[i];
-                        if losses[j].is_finite() && losses[j] < c.best && (clear || !c.feasible) {
+                        if losses[j].is_finite() && losses[j] < c.best && (clear[j] || !c.feasible) {
                             c.best = losses[j];
                             c.u = points[j];
-                            c.feasible = clear;
+                            c.feasible = clear[j];
                         }
                     }
                 }
             }
             Tell::Gradients(results) if !self.sampled => {
-                let clear = self.clear(&points[0]);
-                self.samples.push((results[0].0, points[0], clear));
+                self.samples.push((results[0].0, points[0], clear[0]));
             }
             Tell::Gradients(results) => {
                 self.done_iterations += 1;

@@ -68,8 +68,14 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
     let qs = leaves(&states[substeps].to_array());
     let robot = RigidRobot::from_theta(&th);
     let x = RigidState::from_array(&qs).centre_of_mass(&robot).x;
-    let all: Vec<Var> = th.iter().chain(qs.iter()).copied().collect();
-    let adj = tape::backward(&[(x, -1.0)], &all);
+    let mut all = [Var::constant(0.0); N_PARAMS + STATE_LEN];
+    let mut adj = [0.0; N_PARAMS + STATE_LEN];
+    let gather = |all: &mut [Var; N_PARAMS + STATE_LEN], th: &[Var; N_PARAMS], q: &[Var; STATE_LEN]| {
+        all[..N_PARAMS].copy_from_slice(th);
+        all[N_PARAMS..].copy_from_slice(q);
+    };
+    gather(&mut all, &th, &qs);
+    tape::backward(&[(x, -1.0)], &all, &mut adj);
     add(&adj[..N_PARAMS]);
     let mut state_adj: [f64; STATE_LEN] = std::array::from_fn(|k| adj[N_PARAMS + k]);
     let mut seeds = Vec::with_capacity(STATE_LEN + 1);
@@ -84,8 +90,8 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
         seeds.clear();
         seeds.push((loss, 1.0));
         seeds.extend(out.iter().zip(state_adj.iter()).map(|(v, a)| (*v, *a)));
-        let all: Vec<Var> = th.iter().chain(qv.iter()).copied().collect();
-        let adj = tape::backward(&seeds, &all);
+        gather(&mut all, &th, &qv);
+        tape::backward(&seeds, &all, &mut adj);
         add(&adj[..N_PARAMS]);
         state_adj = std::array::from_fn(|k| adj[N_PARAMS + k]);
     }
@@ -97,7 +103,8 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
     seeds.clear();
     seeds.push((x0, 1.0));
     seeds.extend(q0.to_array().iter().zip(state_adj.iter()).map(|(v, a)| (*v, *a)));
-    let adj = tape::backward(&seeds, &th);
+    let mut adj = [0.0; N_PARAMS];
+    tape::backward(&seeds, &th, &mut adj);
     add(&adj);
     tape::reset();
     theta_adj

@@ -14,7 +14,7 @@
 //! taped (index [`NONE`]). [`backward`] sweeps the tape once in reverse.
 
 use crate::math::Arith;
-use std::cell::RefCell;
+use std::cell::UnsafeCell;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// The index of a value that is not on the tape (a constant).
@@ -28,8 +28,20 @@ struct Node {
     db: f64,
 }
 
+/// This thread's tape and the adjoint buffer of its reverse sweep.
+///
+/// An `UnsafeCell` rather than a `RefCell`: a tape push is the innermost operation of the
+/// reverse pass (a few thousand a substep, 8000 substeps), and the borrow flag's check, set
+/// and reset were a third of the gradient's time. It is sound because no reference into the
+/// cell outlives the function that takes it ([`push`], [`reset`], [`len`], [`backward`]), and
+/// none of them calls code that could reach the cell again.
+struct Tape {
+    nodes: Vec<Node>,
+    adj: Vec<f64>,
+}
+
 thread_local! {
-    static TAPE: RefCell<Vec<Node>> = const { RefCell::new(Vec::new()) };
+    static TAPE: UnsafeCell<Tape> = const { UnsafeCell::new(Tape { nodes: Vec::new(), adj: Vec::new() }) };
 }
 
 /// A real number recorded on this thread's tape.
@@ -41,25 +53,28 @@ pub struct Var {
     pub i: u32,
 }
 
-#[inline]
+#[inline(always)]
 fn push(a: u32, da: f64, b: u32, db: f64) -> u32 {
     TAPE.with(|t| {
-        let mut t = t.borrow_mut();
-        let i = t.len() as u32;
+        // SAFETY: see `Tape`; this reference ends with the closure.
+        let nodes = unsafe { &mut (*t.get()).nodes };
+        let i = nodes.len() as u32;
         assert!(i < NONE, "rigid tape overflow");
-        t.push(Node { a, b, da, db });
+        nodes.push(Node { a, b, da, db });
         i
     })
 }
 
 /// Empty this thread's tape (keeping its memory). Every [`Var`] made before is invalid after.
 pub fn reset() {
-    TAPE.with(|t| t.borrow_mut().clear());
+    // SAFETY: see `Tape`.
+    TAPE.with(|t| unsafe { (*t.get()).nodes.clear() });
 }
 
 /// The number of nodes on this thread's tape.
 pub fn len() -> usize {
-    TAPE.with(|t| t.borrow().len())
+    // SAFETY: see `Tape`.
+    TAPE.with(|t| unsafe { (*t.get()).nodes.len() })
 }
 
 impl Var {
@@ -111,22 +126,24 @@ impl Var {
 }
 
 /// The adjoints of `leaves` given seeds `(output, dL/doutput)`: one reverse sweep over this
-/// thread's tape. Seeds on constants are ignored.
-pub fn backward(seeds: &[(Var, f64)], leaves: &[Var]) -> Vec<f64> {
+/// thread's tape, written to `out[k]` for `leaves[k]`. Seeds on constants are ignored.
+pub fn backward(seeds: &[(Var, f64)], leaves: &[Var], out: &mut [f64]) {
     TAPE.with(|t| {
-        let t = t.borrow();
-        let mut adj = vec![0.0; t.len()];
+        // SAFETY: see `Tape`; these references end with the closure.
+        let Tape { nodes, adj } = unsafe { &mut *t.get() };
+        adj.clear();
+        adj.resize(nodes.len(), 0.0);
         for &(v, s) in seeds {
             if v.i != NONE {
                 adj[v.i as usize] += s;
             }
         }
-        for k in (0..t.len()).rev() {
+        for k in (0..nodes.len()).rev() {
             let a = adj[k];
             if a == 0.0 {
                 continue;
             }
-            let n = t[k];
+            let n = nodes[k];
             if n.a != NONE {
                 adj[n.a as usize] += a * n.da;
             }
@@ -134,7 +151,9 @@ pub fn backward(seeds: &[(Var, f64)], leaves: &[Var]) -> Vec<f64> {
                 adj[n.b as usize] += a * n.db;
             }
         }
-        leaves.iter().map(|l| if l.i == NONE { 0.0 } else { adj[l.i as usize] }).collect()
+        for (o, l) in out.iter_mut().zip(leaves) {
+            *o = if l.i == NONE { 0.0 } else { adj[l.i as usize] };
+        }
     })
 }
 
@@ -209,7 +228,8 @@ mod tests {
         let y = Var::leaf(-0.7);
         // f = sin(x·y) + sqrt(x)/y - 3·cos(y)
         let f = (x * y).sin() + x.sqrt() / y - y.cos() * 3.0;
-        let g = backward(&[(f, 1.0)], &[x, y]);
+        let mut g = [0.0; 2];
+        backward(&[(f, 1.0)], &[x, y], &mut g);
         let (xv, yv) = (1.3f64, -0.7f64);
         let dfdx = yv * (xv * yv).cos() + 0.5 / xv.sqrt() / yv;
         let dfdy = xv * (xv * yv).cos() - xv.sqrt() / (yv * yv) + 3.0 * yv.sin();

@@ -100,3 +100,79 @@ mod engines {
             .bench(|| cases.par_chunks(lane_width()).map(|c| loss_and_gradient_batch(engine, c)[0].1.raw[0]).sum::<f64>());
     }
 }
+
+/// The divider unit's throughput on this CPU, the bound of the lane engine
+/// (docs/PERFORMANCE.md, "What bounds it"): `N` independent divisions or square roots, as
+/// one AVX-512 instruction per 8 lanes (`vdivpd`/`vsqrtpd` on `zmm`) and as scalar ones
+/// (`divsd`/`sqrtsd`). divan's items/s is instructions a second. Hand-written intrinsics: the
+/// point is to time these exact instructions, which no SIMD crate guarantees to emit alone.
+#[cfg(target_arch = "x86_64")]
+mod divider {
+    use std::arch::x86_64::*;
+
+    const N: usize = 1 << 14;
+    const CHAINS: usize = 8;
+
+    /// `acc_c += op(x_c)`, `x_c += step` for `N / CHAINS` rounds of `CHAINS` independent chains.
+    #[target_feature(enable = "avx512f")]
+    fn zmm(sqrt: bool) -> f64 {
+        let step = _mm512_set1_pd(1.0e-3);
+        let y = _mm512_set1_pd(1.000_000_1);
+        let mut x: [__m512d; CHAINS] = std::array::from_fn(|c| _mm512_set1_pd(1.0 + c as f64));
+        let mut acc = [_mm512_setzero_pd(); CHAINS];
+        for _ in 0..N / CHAINS {
+            for c in 0..CHAINS {
+                let r = if sqrt { _mm512_sqrt_pd(x[c]) } else { _mm512_div_pd(x[c], y) };
+                acc[c] = _mm512_add_pd(acc[c], r);
+                x[c] = _mm512_add_pd(x[c], step);
+            }
+        }
+        acc.iter().map(|a| _mm512_reduce_add_pd(*a)).sum()
+    }
+
+    fn scalar(sqrt: bool) -> f64 {
+        let mut x: [f64; CHAINS] = std::array::from_fn(|c| 1.0 + c as f64);
+        let mut acc = [0.0; CHAINS];
+        for _ in 0..N / CHAINS {
+            for c in 0..CHAINS {
+                let r = if sqrt { divan::black_box(x[c]).sqrt() } else { divan::black_box(x[c]) / 1.000_000_1 };
+                acc[c] += r;
+                x[c] += 1.0e-3;
+            }
+        }
+        acc.iter().sum()
+    }
+
+    fn bench_zmm(b: divan::Bencher, sqrt: bool) {
+        if !std::arch::is_x86_feature_detected!("avx512f") {
+            eprintln!("no AVX-512 on this CPU: the zmm divider benchmarks are skipped");
+            return;
+        }
+        // SAFETY: AVX-512F is present (checked above).
+        b.counter(divan::counter::ItemsCount::new(N)).bench(|| unsafe { zmm(divan::black_box(sqrt)) });
+    }
+
+    /// `vdivpd zmm`: 8 divisions an instruction.
+    #[divan::bench]
+    fn vdivpd_zmm(b: divan::Bencher) {
+        bench_zmm(b, false);
+    }
+
+    /// `vsqrtpd zmm`: 8 square roots an instruction.
+    #[divan::bench]
+    fn vsqrtpd_zmm(b: divan::Bencher) {
+        bench_zmm(b, true);
+    }
+
+    /// `divsd`: one division an instruction.
+    #[divan::bench]
+    fn divsd(b: divan::Bencher) {
+        b.counter(divan::counter::ItemsCount::new(N)).bench(|| scalar(divan::black_box(false)));
+    }
+
+    /// `sqrtsd`: one square root an instruction.
+    #[divan::bench]
+    fn sqrtsd(b: divan::Bencher) {
+        b.counter(divan::counter::ItemsCount::new(N)).bench(|| scalar(divan::black_box(true)));
+    }
+}

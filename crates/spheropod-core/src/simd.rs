@@ -86,12 +86,44 @@ impl<const W: usize> F64s<W> {
     }
 }
 
+/// How many lane-wide divisions and square roots [`F64s`] has done on this thread (tests
+/// only): the work of the divider unit, which bounds the lane engine (docs/PERFORMANCE.md).
+/// Every [`Lanes`] type runs the same lane code, so these are the vector instructions
+/// `vdivpd` and `vsqrtpd` that [`Wide`] executes on the same batch.
+#[cfg(test)]
+pub(crate) mod divider_count {
+    use std::cell::Cell;
+
+    thread_local! {
+        static COUNTS: Cell<(u64, u64)> = const { Cell::new((0, 0)) };
+    }
+
+    /// Count one operation: `"/"` or `"sqrt"` (others are not the divider's).
+    pub(crate) fn tick(op: &str) {
+        COUNTS.with(|c| {
+            let (d, s) = c.get();
+            match op {
+                "/" => c.set((d + 1, s)),
+                "sqrt" => c.set((d, s + 1)),
+                _ => {}
+            }
+        });
+    }
+
+    /// The counts `(divisions, square roots)` since the last call, and reset them.
+    pub(crate) fn take() -> (u64, u64) {
+        COUNTS.with(|c| c.replace((0, 0)))
+    }
+}
+
 macro_rules! array_op {
     ($trait:ident, $method:ident, $op:tt) => {
         impl<const W: usize> $trait for F64s<W> {
             type Output = Self;
             #[inline(always)]
             fn $method(self, o: Self) -> Self {
+                #[cfg(test)]
+                divider_count::tick(stringify!($op));
                 self.zip(o, |a, b| a $op b)
             }
         }
@@ -99,6 +131,8 @@ macro_rules! array_op {
             type Output = Self;
             #[inline(always)]
             fn $method(self, o: f64) -> Self {
+                #[cfg(test)]
+                divider_count::tick(stringify!($op));
                 self.zip(Self([o; W]), |a, b| a $op b)
             }
         }
@@ -157,6 +191,8 @@ impl<const W: usize> Lanes for F64s<W> {
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
+        #[cfg(test)]
+        divider_count::tick("sqrt");
         let mut out = self.0;
         for x in out.iter_mut() {
             *x = x.sqrt();

@@ -877,3 +877,54 @@ fn contact_adjoint<L: Lanes>(
     q_bar.pos[j].z = L::select(active, q_bar.pos[j].z - penetration_bar, q_bar.pos[j].z);
     q_bar.vel[j] = vel_bar;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simd::divider_count;
+
+    /// A fixed spread of designs over the box (the benchmarks' spread).
+    fn designs(n: usize) -> Vec<Design> {
+        (0..n)
+            .map(|k| {
+                let t = k as f64 + 0.5;
+                let raw = std::array::from_fn(|j| {
+                    let x = ((t * (j as f64 + 1.0) * 0.618_033_988_7).fract() - 0.5) * 3.0;
+                    if j < 8 {
+                        x
+                    } else {
+                        (x + 1.5) * 2.0
+                    }
+                });
+                Design::from_raw(raw).unwrap()
+            })
+            .collect()
+    }
+
+    /// The divider's work per substep of a batch of 8 lanes: vector divisions and square roots,
+    /// counted on the array lanes (the same lane code as `vdivpd`/`vsqrtpd` on AVX-512).
+    /// docs/PERFORMANCE.md ("What bounds it") quotes these counts:
+    /// `cargo test --release -p spheropod-core --lib divider_work -- --nocapture`.
+    #[test]
+    fn divider_work_per_substep() {
+        let forward = Want { metrics: false, gradient: false, frames: None };
+        let gradient = Want { metrics: false, gradient: true, frames: None };
+        for (g, cap) in [(9.81, 60.0), (1.62, 30.0), (1.35, 120.0), (3.71, 60.0)] {
+            let cases: Vec<(Design, Scenario)> = designs(8).into_iter().map(|d| (d, Scenario::new(g, cap))).collect();
+            let substeps = (cases[0].1.steps * SUBSTEPS_PER_STEP) as f64;
+            let per_substep = |want| {
+                divider_count::take();
+                run_chunk::<F64s<8>>(&cases, want);
+                let (div, sqrt) = divider_count::take();
+                (div as f64 / substeps, sqrt as f64 / substeps)
+            };
+            let (fd, fs) = per_substep(forward);
+            let (gd, gs) = per_substep(gradient);
+            println!("g = {g}, cap = {cap}: forward {fd:.2} div + {fs:.2} sqrt; loss + gradient {gd:.2} div + {gs:.2} sqrt a substep");
+            // The loss terms' divisions alone are one per rollout; a substep's contacts and
+            // actuators need square roots in every lane batch where any lane touches or moves.
+            assert!((8.0..=20.0).contains(&fs) && fd <= 20.0, "forward {fd} div, {fs} sqrt");
+            assert!(gd >= fd && gs >= fs, "the gradient replays the forward pass");
+        }
+    }
+}

@@ -463,3 +463,24 @@ fn simulate_and_grad_take_model_rigid() {
     assert!(spec.get("model").is_none(), "SPEC's output has no model key");
     assert_eq!(spec["loss"].as_f64().unwrap().to_bits(), spheropod::sim::evaluate(&Design::centre(), &scenario).loss.to_bits());
 }
+
+#[test]
+fn a_rigid_trial_judges_its_final_design_by_the_rigid_model() {
+    // The regression: the trial's final evaluation (loss, terms, metrics, survivor verdict)
+    // once ran SPEC's model whatever the scenario's model, so a rigid study stored SPEC's
+    // verdict on rigid-optimised designs.
+    use spheropod::optimize::trial::{run_trial, TrialSettings, TrialSpec, Unobserved};
+    use spheropod::optimize::OptimizerKind;
+    use spheropod::sim::Model;
+    let settings = TrialSettings { iters: 4, steps: 60, model: Model::Rigid, ..TrialSettings::spec(OptimizerKind::Adam) };
+    let trial = TrialSpec { environment: "Mars".into(), gravity: 3.71, force_cap: 60.0, seed: 1 };
+    let record = run_trial(&trial, &settings, &mut Unobserved).unwrap();
+    let design = Design::from_raw(record.design_raw).unwrap();
+    let scenario = Scenario::with_steps(3.71, 60.0, 60);
+    let want = rigid::evaluate(&design, &scenario);
+    assert_eq!(record.final_loss.to_bits(), want.loss.to_bits());
+    assert_eq!(record.terms.d_x.to_bits(), want.terms.d_x.to_bits());
+    let spec = spheropod::sim::evaluate(&design, &scenario);
+    assert_ne!(record.final_loss.to_bits(), spec.loss.to_bits(), "SPEC's model gives another loss here");
+    assert_eq!(scenario.with_model(Model::Rigid).evaluate(&design).loss.to_bits(), want.loss.to_bits(), "Scenario::evaluate follows the model");
+}

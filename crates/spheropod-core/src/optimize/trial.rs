@@ -19,7 +19,7 @@ use crate::optimize::problem::{Calls, Cost, Point, Problem, SimProblem};
 use crate::optimize::random::RandomSearch;
 use crate::optimize::record::{verdict, TrialRecord, TrialStatus};
 use crate::optimize::seed::TrialSeed;
-use crate::sim::{evaluate, Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
+use crate::sim::{Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
 use rand::distr::{Distribution, Uniform};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -430,7 +430,8 @@ fn optimise(
         Ok(d) => d,
         Err(e) => return Ok(p.record(spec, settings, TrialStatus::Failed(format!("final design is invalid: {e}")), Final::missing(), 0.0)),
     };
-    let evaluation = evaluate(&design, &scenario);
+    // Under the scenario's model: the rigid model's final design is judged by the rigid model.
+    let evaluation = scenario.evaluate(&design);
     let status = if evaluation.loss.is_finite() {
         TrialStatus::Done
     } else {

@@ -184,9 +184,13 @@ pub fn record_batch(engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evalu
 /// assert!(gradient.raw.iter().all(|g| g.is_finite()));
 /// ```
 impl Scenario {
-    /// Loss, terms, metrics and masses of one design (the scalar engine).
+    /// Loss, terms, metrics and masses of one design (the scalar engine), under this
+    /// scenario's model.
     pub fn evaluate(&self, design: &Design) -> Evaluation {
-        evaluate(design, self)
+        match self.model {
+            Model::Spec => evaluate(design, self),
+            Model::Rigid => rigid::evaluate(design, self),
+        }
     }
     /// Loss, terms, metrics and masses of every design.
     pub fn evaluate_batch(&self, engine: Engine, designs: &[Design]) -> Vec<Evaluation> {

@@ -482,5 +482,9 @@ fn a_rigid_trial_judges_its_final_design_by_the_rigid_model() {
     assert_eq!(record.terms.d_x.to_bits(), want.terms.d_x.to_bits());
     let spec = spheropod::sim::evaluate(&design, &scenario);
     assert_ne!(record.final_loss.to_bits(), spec.loss.to_bits(), "SPEC's model gives another loss here");
-    assert_eq!(scenario.with_model(Model::Rigid).evaluate(&design).loss.to_bits(), want.loss.to_bits(), "Scenario::evaluate follows the model");
+    assert_eq!(
+        scenario.with_model(Model::Rigid).evaluate(&design).loss.to_bits(),
+        want.loss.to_bits(),
+        "Scenario::evaluate follows the model"
+    );
 }

@@ -130,17 +130,24 @@ mod divider {
         acc.iter().map(|a| _mm512_reduce_add_pd(*a)).sum()
     }
 
+    /// The same with scalar SSE2 instructions (`divsd`/`sqrtsd` on the low lane), which the
+    /// compiler would otherwise turn into two-lane `divpd`/`sqrtpd`.
     fn scalar(sqrt: bool) -> f64 {
-        let mut x: [f64; CHAINS] = std::array::from_fn(|c| 1.0 + c as f64);
-        let mut acc = [0.0; CHAINS];
-        for _ in 0..N / CHAINS {
-            for c in 0..CHAINS {
-                let r = if sqrt { divan::black_box(x[c]).sqrt() } else { divan::black_box(x[c]) / 1.000_000_1 };
-                acc[c] += r;
-                x[c] += 1.0e-3;
+        // SAFETY: SSE2 is part of x86_64.
+        unsafe {
+            let step = _mm_set_sd(1.0e-3);
+            let y = _mm_set_sd(1.000_000_1);
+            let mut x: [__m128d; CHAINS] = std::array::from_fn(|c| _mm_set_sd(1.0 + c as f64));
+            let mut acc = [_mm_setzero_pd(); CHAINS];
+            for _ in 0..N / CHAINS {
+                for c in 0..CHAINS {
+                    let r = if sqrt { _mm_sqrt_sd(x[c], x[c]) } else { _mm_div_sd(x[c], y) };
+                    acc[c] = _mm_add_sd(acc[c], r);
+                    x[c] = _mm_add_sd(x[c], step);
+                }
             }
+            acc.iter().map(|a| _mm_cvtsd_f64(*a)).sum()
         }
-        acc.iter().sum()
     }
 
     fn bench_zmm(b: divan::Bencher, sqrt: bool) {

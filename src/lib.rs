@@ -18,12 +18,14 @@
 //! - [`analysis`]: survivors, mass fractions, vestigial legs, contact loads, gaits, gradient map.
 //! - [`report`]: figures, tables, the HTML page and animations (SPEC 11–12).
 //! - [`league`]: every optimisation method on the same starts and budget, a table and a figure.
+//! - [`parallel`]: many designs over all cores, in lane batches.
 //! - [`files`]: inputs read with a size limit, outputs written atomically.
 //! - [`limits`]: the bounds on every count, size and physical input.
 #![warn(missing_docs)]
 
 pub mod analysis;
 pub mod league;
+pub mod parallel;
 pub mod report;
 pub mod study;
 

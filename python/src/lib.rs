@@ -9,7 +9,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArr
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
-use rayon::prelude::*;
+use spheropod::parallel::in_lane_batches;
 use spheropod::study::store::Store;
 use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
 use spheropod_core::model::environment::{parse_gravity, ENVIRONMENTS, FORCE_CAPS};
@@ -136,13 +136,10 @@ fn loss_and_grad<'py>(
     let designs = designs_of(&designs)?;
     let n = designs.len();
     let (loss, grad) = py.detach(|| {
-        let results: Vec<_> = designs
-            .par_chunks(lane_width())
-            .flat_map_iter(|chunk| {
-                let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
-                loss_and_gradient_batch(engine, &cases)
-            })
-            .collect();
+        let results = in_lane_batches(&designs, |chunk| {
+            let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+            loss_and_gradient_batch(engine, &cases)
+        });
         let loss: Vec<f64> = results.iter().map(|(t, _)| t.loss()).collect();
         let grad: Vec<f64> = results.iter().flat_map(|(_, g)| g.raw).collect();
         (loss, grad)
@@ -169,13 +166,10 @@ fn simulate<'py>(
     let designs = designs_of(&designs)?;
     let n = designs.len();
     let evaluations = py.detach(|| {
-        designs
-            .par_chunks(lane_width())
-            .flat_map_iter(|chunk| {
-                let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
-                evaluate_batch(engine, &cases)
-            })
-            .collect::<Vec<_>>()
+        in_lane_batches(&designs, |chunk| {
+            let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+            evaluate_batch(engine, &cases)
+        })
     });
     let criteria = SurvivorCriteria::default();
     let out = PyDict::new(py);
@@ -227,13 +221,10 @@ fn rust_batch_seconds(
         (0..repeats)
             .map(|_| {
                 let t = std::time::Instant::now();
-                let results: Vec<_> = designs
-                    .par_chunks(lane_width())
-                    .flat_map_iter(|chunk| {
-                        let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
-                        loss_and_gradient_batch(Engine::Lanes, &cases)
-                    })
-                    .collect();
+                let results = in_lane_batches(&designs, |chunk| {
+                    let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+                    loss_and_gradient_batch(Engine::Lanes, &cases)
+                });
                 std::hint::black_box(&results);
                 t.elapsed().as_secs_f64()
             })

@@ -2,12 +2,12 @@
 
 use super::{parse_force_cap, parse_gravity, parse_steps, parse_stride, CliResult, Failure};
 use clap::Args;
-use rayon::prelude::*;
 use serde_json::json;
 use spheropod::model::design_file::load_designs;
 use spheropod::model::{Design, PARAM_NAMES};
+use spheropod::parallel::in_lane_batches;
 use spheropod::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
-use spheropod::sim::{lane_width, Engine, Evaluation, Gradient, Model, Scenario};
+use spheropod::sim::{Engine, Evaluation, Gradient, Model, Scenario};
 use std::path::{Path, PathBuf};
 
 /// Where and how to simulate.
@@ -180,39 +180,33 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
         }
     }
     let rows: Vec<(Design, Evaluation, Option<Gradient>)> = match &args.trajectory {
-        None => designs
-            .par_chunks(lane_width())
-            .flat_map_iter(|chunk| {
-                let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
-                let evaluations = evaluate_batch(args.scenario.engine, &cases);
-                chunk.iter().zip(evaluations).map(|(d, e)| (*d, e, None)).collect::<Vec<_>>()
-            })
-            .collect(),
+        None => in_lane_batches(&designs, |chunk| {
+            let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+            let evaluations = evaluate_batch(args.scenario.engine, &cases);
+            chunk.iter().zip(evaluations).map(|(d, e)| (*d, e, None)).collect()
+        }),
         Some(out) => {
             let cases: Vec<(usize, Case)> = designs.iter().enumerate().map(|(k, d)| (k, (*d, scenario))).collect();
-            let results: Vec<_> = cases
-                .par_chunks(lane_width())
-                .flat_map_iter(|chunk| {
-                    let batch: Vec<Case> = chunk.iter().map(|(_, c)| *c).collect();
-                    let recorded = record_batch(args.scenario.engine, &batch, args.stride);
-                    chunk
-                        .iter()
-                        .zip(recorded)
-                        .map(|((k, (d, _)), (e, traj))| {
-                            let path = trajectory_path(out, *k, n);
-                            spheropod::files::write_atomic_with(&path, |tmp| {
-                                let file = std::fs::File::create(tmp)
-                                    .map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
-                                let mut out = std::io::BufWriter::new(file);
-                                traj.write_csv(&mut out).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
-                                std::io::Write::flush(&mut out).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))
-                            })
-                            .map_err(|e| e.to_string())?;
-                            Ok::<_, String>((*d, e, None))
+            let results: Vec<_> = in_lane_batches(&cases, |chunk| {
+                let batch: Vec<Case> = chunk.iter().map(|(_, c)| *c).collect();
+                let recorded = record_batch(args.scenario.engine, &batch, args.stride);
+                chunk
+                    .iter()
+                    .zip(recorded)
+                    .map(|((k, (d, _)), (e, traj))| {
+                        let path = trajectory_path(out, *k, n);
+                        spheropod::files::write_atomic_with(&path, |tmp| {
+                            let file =
+                                std::fs::File::create(tmp).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                            let mut out = std::io::BufWriter::new(file);
+                            traj.write_csv(&mut out).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
+                            std::io::Write::flush(&mut out).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))
                         })
-                        .collect::<Vec<_>>()
-                })
-                .collect();
+                        .map_err(|e| e.to_string())?;
+                        Ok::<_, String>((*d, e, None))
+                    })
+                    .collect()
+            });
             results.into_iter().collect::<Result<_, _>>()?
         }
     };
@@ -223,14 +217,11 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
 /// `spheropod grad`.
 pub fn grad(args: GradArgs) -> CliResult {
     let (designs, scenario) = load(&args.scenario)?;
-    let rows: Vec<_> = designs
-        .par_chunks(lane_width())
-        .flat_map_iter(|chunk| {
-            let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
-            let results = evaluate_with_gradient_batch(args.scenario.engine, &cases);
-            chunk.iter().zip(results).map(|(d, (e, g))| (*d, e, Some(g))).collect::<Vec<_>>()
-        })
-        .collect();
+    let rows: Vec<_> = in_lane_batches(&designs, |chunk| {
+        let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+        let results = evaluate_with_gradient_batch(args.scenario.engine, &cases);
+        chunk.iter().zip(results).map(|(d, (e, g))| (*d, e, Some(g))).collect()
+    });
     emit(&args.scenario, &scenario, &rows);
     Ok(())
 }

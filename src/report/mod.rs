@@ -183,20 +183,17 @@ fn best_motions<'a>(
             Some((id, r, survivor, design, scenario, title))
         })
         .collect();
-    picks
-        .par_chunks(crate::sim::lane_width())
-        .flat_map_iter(|chunk| {
-            let cases: Vec<_> = chunk.iter().map(|(_, _, _, d, s, _)| (*d, *s)).collect();
-            let recorded = crate::sim::batch::record_batch(engine, &cases, 1);
-            chunk
-                .iter()
-                .zip(recorded)
-                .map(|((id, r, survivor, _, scenario, title), (eval, traj))| {
-                    (id.clone(), *r, *survivor, motion::motion_of(&eval, &traj, scenario, 1, title.clone()))
-                })
-                .collect::<Vec<_>>()
-        })
-        .collect()
+    crate::parallel::in_lane_batches(&picks, |chunk| {
+        let cases: Vec<_> = chunk.iter().map(|(_, _, _, d, s, _)| (*d, *s)).collect();
+        let recorded = crate::sim::batch::record_batch(engine, &cases, 1);
+        chunk
+            .iter()
+            .zip(recorded)
+            .map(|((id, r, survivor, _, scenario, title), (eval, traj))| {
+                (id.clone(), *r, *survivor, motion::motion_of(&eval, &traj, scenario, 1, title.clone()))
+            })
+            .collect()
+    })
 }
 
 /// Write the whole report into `out` (created if needed).

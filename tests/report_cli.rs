@@ -185,17 +185,28 @@ fn a_baseline_store_is_shown_beside_the_study() {
 }
 
 #[test]
-fn a_rigid_study_reports_without_motion_and_beside_specs() {
+fn a_rigid_study_reports_and_animates_under_its_model_and_beside_specs() {
     let tmp = tempfile::tempdir().unwrap();
     let rigid = tmp.path().join("rigid.sqlite");
     let rigid_s = rigid.to_str().unwrap();
-    ok(&["study", "--model", "rigid", "--envs", "mars", "--caps", "60", "--seeds", "1", "--iters", "2", "--steps", "40", "--db", rigid_s]);
+    // 400 steps: long enough for the two models to move the robot differently.
+    ok(&["study", "--model", "rigid", "--envs", "mars", "--caps", "60", "--seeds", "1", "--iters", "2", "--steps", "400", "--db", rigid_s]);
     let out = tmp.path().join("r");
-    let e = one_line_error(&["report", "--db", rigid_s, "--out", out.to_str().unwrap()]);
-    assert!(e.contains("rigid model") && e.contains("--no-motion"), "{e}");
-    assert!(!out.join("index.html").exists());
-    ok(&["report", "--db", rigid_s, "--out", out.to_str().unwrap(), "--no-motion"]);
+    ok(&["report", "--db", rigid_s, "--out", out.to_str().unwrap()]);
     assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("model = \"rigid\""), "the configuration says which model");
+    assert!(
+        out.join("motion").read_dir().unwrap().any(|e| e.unwrap().path().extension().is_some_and(|x| x == "gif")),
+        "a GIF of the best run"
+    );
+    // The animation re-simulates under the study's model: its d_x is the stored (rigid) one.
+    let store = spheropod::Store::open_read_only(&rigid).unwrap();
+    let record = store.records().unwrap().remove(0);
+    let png = tmp.path().join("still.png");
+    let stdout = ok(&["animate", "--db", rigid_s, "--trial", "Mars/60/0", "--out", png.to_str().unwrap()]);
+    assert!(stdout.contains(&format!("d_x = {:.3} m", record.d_x())), "{stdout} against the stored d_x {}", record.d_x());
+    let design = spheropod::Design::from_raw(record.design_raw).unwrap();
+    let spec_dx = spheropod::Scenario::with_steps(3.71, 60.0, 400).evaluate(&design).terms.d_x;
+    assert_ne!(format!("{spec_dx:.3}"), format!("{:.3}", record.d_x()), "SPEC's model would move it differently");
     // A rigid study as the baseline of a SPEC study's report, motion and all.
     let spec = tmp.path().join("spec.sqlite");
     ok(&["study", "--envs", "mars", "--caps", "60", "--seeds", "1", "--iters", "2", "--steps", "40", "--db", spec.to_str().unwrap()]);

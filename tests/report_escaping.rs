@@ -52,6 +52,7 @@ fn hostile_environment_names_are_escaped_in_every_output() {
         provenance: vec![("store".into(), "</td><b>x</b> | *y*".into())],
         motion: true,
         friction_time: spheropod::model::constants::FRICTION_TIME,
+        model: spheropod::sim::Model::Spec,
         engine: spheropod::sim::Engine::default(),
     };
     let dir = tempfile::tempdir().unwrap();
@@ -127,6 +128,7 @@ fn an_unwritable_report_directory_names_the_file_and_leaves_no_partial_file() {
         provenance: vec![],
         motion: false,
         friction_time: spheropod::model::constants::FRICTION_TIME,
+        model: spheropod::sim::Model::Spec,
         engine: spheropod::sim::Engine::default(),
     };
     let dir = tempfile::tempdir().unwrap();

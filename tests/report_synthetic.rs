@@ -79,6 +79,7 @@ fn write_report_on_synthetic_records_with_partial_coverage() {
         provenance: vec![("store".into(), "synthetic records".into())],
         motion: true,
         friction_time: spheropod::model::constants::FRICTION_TIME,
+        model: spheropod::sim::Model::Spec,
         engine: spheropod::sim::Engine::default(),
     };
     let (_keep, dir) = out_dir("report");

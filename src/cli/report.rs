@@ -65,6 +65,11 @@ pub struct AnimateArgs {
     /// trial uses its study's).
     #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
     pub friction_time: f64,
+    /// The model (with --design; a stored trial uses its study's): spec (SPEC's, the default)
+    /// or rigid (docs/RIGID.md). A rigid body is drawn as a sphere, so its orientation does not
+    /// show.
+    #[arg(long, value_name = "MODEL", default_value = "spec")]
+    pub model: spheropod::sim::Model,
     /// The GIF to write (a name ending in .png writes one still frame instead, at --at).
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
@@ -137,13 +142,6 @@ pub fn report(args: ReportArgs) -> CliResult {
     }
     // The analyses read stored numbers only; the animations re-simulate the best runs, and
     // that path knows SPEC's model only.
-    if config.trial.model != spheropod::sim::Model::Spec && !args.no_motion {
-        return Err(Failure(format!(
-            "{}: this study ran the {} model, and the report's animations re-simulate with SPEC's model only; add --no-motion (docs/RIGID.md §13)",
-            args.db.display(),
-            config.trial.model
-        )));
-    }
     let baseline = match &args.baseline {
         None => None,
         Some(path) => {
@@ -171,6 +169,7 @@ pub fn report(args: ReportArgs) -> CliResult {
         provenance,
         motion: !args.no_motion,
         friction_time: config.trial.friction_time,
+        model: config.trial.model,
         engine: args.engine,
     };
     let outcome = write_report(&input, &args.out)?;
@@ -203,13 +202,7 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let (env, cap, seed) = parse_trial(trial)?;
             let (store, records) = open(db)?;
             let friction_time = store.config().trial.friction_time;
-            if store.config().trial.model != spheropod::sim::Model::Spec {
-                return Err(Failure(format!(
-                    "{}: this study ran the {} model; animate re-simulates with SPEC's model only and does not yet support it (docs/RIGID.md §13)",
-                    db.display(),
-                    store.config().trial.model
-                )));
-            }
+            let model = store.config().trial.model;
             let r = records
                 .iter()
                 .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)
@@ -229,7 +222,7 @@ pub fn animate(args: AnimateArgs) -> CliResult {
                     spheropod::limits::MAX_FORCE_CAP
                 )));
             }
-            let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps).with_friction_time(friction_time);
+            let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps).with_friction_time(friction_time).with_model(model);
             (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
         }
         (None, Some(file)) => {
@@ -240,7 +233,8 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let (Some(gravity), Some(force_cap)) = (args.gravity, args.force_cap) else {
                 return Err("--design needs --gravity and --force-cap".into());
             };
-            let scenario = Scenario::with_steps(gravity, force_cap, args.steps).with_friction_time(args.friction_time);
+            let scenario =
+                Scenario::with_steps(gravity, force_cap, args.steps).with_friction_time(args.friction_time).with_model(args.model);
             scenario.validate()?;
             let name = file.file_stem().and_then(|s| s.to_str()).unwrap_or("design").to_string();
             (designs[0], scenario, format!("{name} · g {gravity} m/s² · {force_cap} N/kg"))

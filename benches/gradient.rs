@@ -11,22 +11,9 @@ fn main() {
     divan::main();
 }
 
+/// The benchmarks' batch: [`Design::spread`] (no RNG dependency in the benchmark).
 fn designs(n: usize) -> Vec<Design> {
-    // A fixed spread of designs across the box (no RNG dependency in the benchmark).
-    (0..n)
-        .map(|k| {
-            let t = k as f64 + 0.5;
-            let raw = std::array::from_fn(|j| {
-                let x = ((t * (j as f64 + 1.0) * 0.618_033_988_7).fract() - 0.5) * 3.0;
-                if j < 8 {
-                    x
-                } else {
-                    (x + 1.5) * 2.0
-                }
-            });
-            Design::from_raw(raw).unwrap()
-        })
-        .collect()
+    Design::spread(n)
 }
 
 fn scenario() -> Scenario {

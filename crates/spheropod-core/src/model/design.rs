@@ -157,6 +157,26 @@ impl Design {
         let pi = std::f64::consts::PI;
         Self { raw: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, pi, pi, 0.0] }
     }
+
+    /// `n` designs spread over the box without a random generator (a golden-ratio sequence per
+    /// parameter; raw bounded entries in `[-1.5, 1.5]`, phases in `[0, 6]`): the fixed batch of
+    /// the benchmarks and of the lanes' divider count (docs/PERFORMANCE.md).
+    pub fn spread(n: usize) -> Vec<Self> {
+        (0..n)
+            .map(|k| {
+                let t = k as f64 + 0.5;
+                let raw = std::array::from_fn(|j| {
+                    let x = ((t * (j as f64 + 1.0) * 0.618_033_988_7).fract() - 0.5) * 3.0;
+                    if j < 8 {
+                        x
+                    } else {
+                        (x + 1.5) * 2.0
+                    }
+                });
+                Self { raw }
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]

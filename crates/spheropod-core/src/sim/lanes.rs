@@ -883,26 +883,9 @@ mod tests {
     use super::*;
     use crate::simd::divider_count;
 
-    /// A fixed spread of designs over the box (the benchmarks' spread).
-    fn designs(n: usize) -> Vec<Design> {
-        (0..n)
-            .map(|k| {
-                let t = k as f64 + 0.5;
-                let raw = std::array::from_fn(|j| {
-                    let x = ((t * (j as f64 + 1.0) * 0.618_033_988_7).fract() - 0.5) * 3.0;
-                    if j < 8 {
-                        x
-                    } else {
-                        (x + 1.5) * 2.0
-                    }
-                });
-                Design::from_raw(raw).unwrap()
-            })
-            .collect()
-    }
-
     /// The divider's work per substep of a batch of 8 lanes: vector divisions and square roots,
-    /// counted on the array lanes (the same lane code as `vdivpd`/`vsqrtpd` on AVX-512).
+    /// counted on the array lanes (the same lane code as `vdivpd`/`vsqrtpd` on AVX-512), for
+    /// the benchmarks' batch ([`Design::spread`]).
     /// docs/PERFORMANCE.md ("What bounds it") quotes these counts:
     /// `cargo test --release -p spheropod-core --lib divider_work -- --nocapture`.
     #[test]
@@ -910,7 +893,7 @@ mod tests {
         let forward = Want { metrics: false, gradient: false, frames: None };
         let gradient = Want { metrics: false, gradient: true, frames: None };
         for (g, cap) in [(9.81, 60.0), (1.62, 30.0), (1.35, 120.0), (3.71, 60.0)] {
-            let cases: Vec<(Design, Scenario)> = designs(8).into_iter().map(|d| (d, Scenario::new(g, cap))).collect();
+            let cases: Vec<(Design, Scenario)> = Design::spread(8).into_iter().map(|d| (d, Scenario::new(g, cap))).collect();
             let substeps = (cases[0].1.steps * SUBSTEPS_PER_STEP) as f64;
             let per_substep = |want| {
                 divider_count::take();

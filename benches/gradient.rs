@@ -5,7 +5,7 @@
 
 use rayon::prelude::*;
 use spheropod::model::Design;
-use spheropod::sim::{adjoint::loss_and_gradient, evaluate, evaluate_with_gradient, Scenario};
+use spheropod::sim::Scenario;
 
 fn main() {
     divan::main();
@@ -24,35 +24,35 @@ fn scenario() -> Scenario {
 #[divan::bench]
 fn forward_with_metrics(b: divan::Bencher) {
     let d = designs(1)[0];
-    b.bench(|| evaluate(divan::black_box(&d), &scenario()).loss);
+    b.bench(|| scenario().evaluate(divan::black_box(&d)).loss);
 }
 
 /// Loss + exact gradient, no metrics (what an optimiser iteration costs).
 #[divan::bench]
 fn loss_and_gradient_one_design(b: divan::Bencher) {
     let d = designs(1)[0];
-    b.bench(|| loss_and_gradient(divan::black_box(&d), &scenario()).1.raw[0]);
+    b.bench(|| scenario().loss_and_gradient(divan::black_box(&d)).1.raw[0]);
 }
 
 /// Loss + exact gradient + metrics.
 #[divan::bench]
 fn evaluate_with_gradient_one_design(b: divan::Bencher) {
     let d = designs(1)[0];
-    b.bench(|| evaluate_with_gradient(divan::black_box(&d), &scenario()).1.raw[0]);
+    b.bench(|| scenario().evaluate_with_gradient(divan::black_box(&d)).1.raw[0]);
 }
 
 /// 64 designs with gradients, in parallel over all cores (one process).
 #[divan::bench(sample_count = 20)]
 fn loss_and_gradient_64_designs_parallel(b: divan::Bencher) {
     let ds = designs(64);
-    b.bench(|| ds.par_iter().map(|d| loss_and_gradient(d, &scenario()).1.raw[0]).sum::<f64>());
+    b.bench(|| ds.par_iter().map(|d| scenario().loss_and_gradient(d).1.raw[0]).sum::<f64>());
 }
 
 /// Forward pass only, loss terms only (the baseline the gradient's cost is measured against).
 #[divan::bench]
 fn forward_loss_only(b: divan::Bencher) {
     let d = designs(1)[0];
-    b.bench(|| spheropod::sim::rollout::loss_terms(divan::black_box(&d.raw), &scenario()).d_x);
+    b.bench(|| spheropod::sim::spec::loss_terms(divan::black_box(&d.raw), &scenario()).d_x);
 }
 
 /// One lane batch (as many designs as this CPU has lanes) through each engine, in the same

@@ -4,7 +4,7 @@
 //! `cargo run --release --example profile_gradient -- [grad|forward] [N]`
 
 use spheropod::model::Design;
-use spheropod::sim::{loss_and_gradient, rollout::loss_terms, Scenario};
+use spheropod::sim::{spec::loss_terms, Scenario};
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -16,7 +16,7 @@ fn main() {
     for _ in 0..n {
         sink += match what.as_str() {
             "forward" => loss_terms(&design.raw, &scenario).loss(),
-            _ => loss_and_gradient(&design, &scenario).1.raw[0],
+            _ => scenario.loss_and_gradient(&design).1.raw[0],
         };
     }
     println!("{sink}");

@@ -4,7 +4,7 @@
 //! `cargo run --release --example rigid_probe [gravity] [force_cap] [steps]`
 
 use spheropod::model::Design;
-use spheropod::sim::{evaluate, evaluate_with_gradient, rigid, Scenario};
+use spheropod::sim::{Model, Scenario};
 use std::time::Instant;
 
 fn main() {
@@ -15,10 +15,10 @@ fn main() {
     let scenario = Scenario::with_steps(g, cap, steps);
     let design = Design::centre();
     let t = Instant::now();
-    let spec = evaluate(&design, &scenario);
+    let spec = scenario.evaluate(&design);
     let spec_time = t.elapsed();
     let t = Instant::now();
-    let r = rigid::evaluate_rigid(&design, &scenario);
+    let r = spheropod::sim::rigid::evaluate_rigid(&design, &scenario.with_model(Model::Rigid));
     let rigid_time = t.elapsed();
     println!("g = {g}, a_max = {cap}, T = {steps}");
     println!("spec : loss {:.6} terms {:?}\n       metrics {:?}\n       forward {:?}", spec.loss, spec.terms, spec.metrics, spec_time);
@@ -28,10 +28,10 @@ fn main() {
     );
     println!("rigid last state {:?}", r.last);
     let t = Instant::now();
-    let (_, gs) = evaluate_with_gradient(&design, &scenario);
+    let (_, gs) = scenario.evaluate_with_gradient(&design);
     let spec_grad_time = t.elapsed();
     let t = Instant::now();
-    let (_, gr) = rigid::evaluate_with_gradient(&design, &scenario);
+    let (_, gr) = scenario.with_model(Model::Rigid).evaluate_with_gradient(&design);
     let rigid_grad_time = t.elapsed();
     println!("spec  dL/dtheta {:?} ({spec_grad_time:?})", gs.theta);
     println!("rigid dL/dtheta {:?} ({rigid_grad_time:?})", gr.theta);

@@ -4,7 +4,7 @@
 
 use serde_json::Value;
 use spheropod::model::Design;
-use spheropod::sim::{evaluate_with_gradient, Scenario};
+use spheropod::sim::Scenario;
 
 fn cases() -> Vec<Value> {
     let text = include_str!("fixtures/golden.json");
@@ -33,7 +33,7 @@ fn golden_cases_match_the_independent_implementation() {
             case["force_cap"].as_f64().unwrap(),
             case["steps"].as_u64().unwrap() as usize,
         );
-        let (eval, grad) = evaluate_with_gradient(&design, &scenario);
+        let (eval, grad) = scenario.evaluate_with_gradient(&design);
         let loss_tol = case["loss_rel_tol"].as_f64().unwrap();
         let grad_tol = case["grad_rel_tol"].as_f64().unwrap();
 

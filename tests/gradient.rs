@@ -7,8 +7,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spheropod::model::design::N_PARAMS;
 use spheropod::model::Design;
-use spheropod::sim::rollout::loss_terms;
-use spheropod::sim::{evaluate, evaluate_with_gradient, Scenario};
+use spheropod::sim::spec::loss_terms;
+use spheropod::sim::Scenario;
 
 type D11 = DualSVec64<11>;
 
@@ -43,7 +43,7 @@ fn check_against_duals(seed: u64, designs: usize, steps: usize) {
     for k in 0..designs {
         let design = random_design(&mut rng);
         let scenario = random_scenario(&mut rng, steps);
-        let (eval, grad) = evaluate_with_gradient(&design, &scenario);
+        let (eval, grad) = scenario.evaluate_with_gradient(&design);
         let (loss, dual) = dual_gradient(&design, &scenario);
         assert!(grad.raw.iter().all(|g| g.is_finite()), "design {k}: non-finite gradient");
         // num-dual's elementary functions (tanh) round differently in the last bit.
@@ -77,7 +77,7 @@ fn adjoint_equals_dual_numbers_at_the_bounds_and_extreme_conditions() {
         for (gravity, force_cap) in [(0.01, 1.0), (1.35, 120.0), (9.81, 30.0), (30.0, 500.0)] {
             let design = Design::from_raw(raw).unwrap();
             let scenario = Scenario::with_steps(gravity, force_cap, 300);
-            let (_, grad) = evaluate_with_gradient(&design, &scenario);
+            let (_, grad) = scenario.evaluate_with_gradient(&design);
             let (_, dual) = dual_gradient(&design, &scenario);
             assert!(grad.raw.iter().all(|g| g.is_finite()));
             let err = rel_l2(&grad.raw, &dual);
@@ -93,7 +93,7 @@ fn adjoint_equals_dual_numbers_with_another_friction_time() {
         for _ in 0..3 {
             let design = random_design(&mut rng);
             let scenario = random_scenario(&mut rng, 300).with_friction_time(friction_time);
-            let (_, grad) = evaluate_with_gradient(&design, &scenario);
+            let (_, grad) = scenario.evaluate_with_gradient(&design);
             let (_, dual) = dual_gradient(&design, &scenario);
             let err = rel_l2(&grad.raw, &dual);
             assert!(err < 1e-9, "tau_f = {friction_time}: rel err {err:.3e}");
@@ -105,7 +105,7 @@ fn adjoint_equals_dual_numbers_with_another_friction_time() {
 fn physical_gradient_is_the_raw_gradient_over_the_chain_factor() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let design = random_design(&mut rng);
-    let (_, grad) = evaluate_with_gradient(&design, &Scenario::with_steps(3.71, 60.0, 100));
+    let (_, grad) = (Scenario::with_steps(3.71, 60.0, 100)).evaluate_with_gradient(&design);
     let chain = spheropod::model::design::dtheta_du(&design.raw);
     for j in 0..N_PARAMS {
         assert!((grad.theta[j] * chain[j] - grad.raw[j]).abs() <= 1e-15 * grad.raw[j].abs().max(1e-300) * 4.0);
@@ -125,7 +125,7 @@ fn adjoint_agrees_with_central_finite_differences_on_smooth_cases() {
     for (raw, gravity, force_cap, steps) in cases {
         let design = Design::from_raw(raw).unwrap();
         let scenario = Scenario::with_steps(gravity, force_cap, steps);
-        let (_, grad) = evaluate_with_gradient(&design, &scenario);
+        let (_, grad) = scenario.evaluate_with_gradient(&design);
         let h = 1e-6;
         let fd: Vec<f64> = (0..N_PARAMS)
             .map(|j| {
@@ -133,8 +133,8 @@ fn adjoint_agrees_with_central_finite_differences_on_smooth_cases() {
                 let mut minus = raw;
                 plus[j] += h;
                 minus[j] -= h;
-                let lp = evaluate(&Design::from_raw(plus).unwrap(), &scenario).loss;
-                let lm = evaluate(&Design::from_raw(minus).unwrap(), &scenario).loss;
+                let lp = scenario.evaluate(&Design::from_raw(plus).unwrap()).loss;
+                let lm = scenario.evaluate(&Design::from_raw(minus).unwrap()).loss;
                 (lp - lm) / (2.0 * h)
             })
             .collect();
@@ -147,6 +147,6 @@ fn adjoint_agrees_with_central_finite_differences_on_smooth_cases() {
 fn gradient_is_finite_at_rest_where_every_velocity_is_zero() {
     // One substep: every velocity is zero at q_0, so |v_i| and |vt| are zero-length vectors.
     let design = Design::centre();
-    let (_, grad) = evaluate_with_gradient(&design, &Scenario::with_steps(9.81, 60.0, 1));
+    let (_, grad) = (Scenario::with_steps(9.81, 60.0, 1)).evaluate_with_gradient(&design);
     assert!(grad.raw.iter().all(|g| g.is_finite()), "{:?}", grad.raw);
 }

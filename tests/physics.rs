@@ -7,9 +7,9 @@ use rand_chacha::ChaCha8Rng;
 use spheropod::math::Vec3f;
 use spheropod::model::constants::*;
 use spheropod::model::Design;
-use spheropod::sim::robot::Robot;
-use spheropod::sim::rollout::rollout;
-use spheropod::sim::substep::{substep, State, World};
+use spheropod::sim::spec::robot::Robot;
+use spheropod::sim::spec::rollout::{rollout, Each};
+use spheropod::sim::spec::substep::{substep, State, SubstepRecord, World};
 use spheropod::sim::Scenario;
 
 fn random_design(rng: &mut ChaCha8Rng) -> Design {
@@ -41,13 +41,19 @@ fn the_force_cap_is_never_exceeded_over_whole_trajectories() {
         for (gravity, force_cap) in [(1.62, 30.0), (9.81, 30.0), (9.81, 120.0)] {
             let mut worst: f64 = 0.0;
             let mut capped = 0usize;
-            rollout(&robot, &Scenario::with_steps(gravity, force_cap, 2000), |_, _, rec, _| {
-                for (i, a) in rec.actuator.iter().enumerate() {
-                    let ratio = a.force.norm() / (force_cap * robot.mass[1 + i]);
-                    worst = worst.max(ratio);
-                    capped += a.capped as usize;
-                }
-            });
+            let scenario = Scenario::with_steps(gravity, force_cap, 2000);
+            rollout(
+                &robot,
+                &World::of(&scenario),
+                scenario.substeps(),
+                &mut Each(|_, _: &State<f64>, rec: &SubstepRecord<f64>, _: &State<f64>| {
+                    for (i, a) in rec.actuator.iter().enumerate() {
+                        let ratio = a.force.norm() / (force_cap * robot.mass[1 + i]);
+                        worst = worst.max(ratio);
+                        capped += a.capped as usize;
+                    }
+                }),
+            );
             assert!(worst <= 1.0 + 1e-12, "|F|/cap reached {worst}");
             if force_cap == 30.0 {
                 assert!(capped > 0, "a tight cap should bind somewhere");
@@ -73,7 +79,7 @@ fn free_fall_matches_the_closed_form() {
         let n = 8000;
         for s in 0..n {
             let (next, rec) = substep(&robot, &world, s, &q);
-            assert!(rec.contact.iter().all(|c| !c.in_contact()));
+            assert!(rec.contact.iter().all(|c| !c.active));
             q = next;
         }
         let c = centre_of_mass(&robot, &q);
@@ -108,7 +114,7 @@ fn a_robot_with_legs_held_still_creeps_down_the_slope_as_the_friction_law_allows
         (3.71, light_legs, H),
     ];
     for (gravity, design, friction_time) in cases {
-        let mut robot = Robot::<f64>::from_raw(&design.raw);
+        let mut robot = Robot::<f64>::from_raw(&design.raw).with_friction_time(friction_time);
         robot.stride_amplitude = 0.0;
         let scenario = Scenario::new(gravity, 120.0).with_friction_time(friction_time);
         let world = World::of(&scenario);
@@ -120,9 +126,9 @@ fn a_robot_with_legs_held_still_creeps_down_the_slope_as_the_friction_law_allows
             let (next, rec) = substep(&robot, &world, s, &q);
             if s > 4000 {
                 for i in 0..N_LEGS {
-                    assert!(rec.contact[1 + i].in_contact(), "every foot stays on the ground");
+                    assert!(rec.contact[1 + i].active, "every foot stays on the ground");
                 }
-                assert!(!rec.contact[BODY].in_contact());
+                assert!(!rec.contact[BODY].active);
                 body_heights.push(next.pos[BODY].z);
             }
             q = next;
@@ -158,7 +164,7 @@ fn loss_terms_match_a_hand_computation_on_a_short_trajectory() {
         let mut power = Vec::new();
         let mut normal = [0.0; N_LEGS];
         let mut contacts = [0usize; N_LEGS];
-        let (terms, metrics) = spheropod::sim::rollout::rollout_with_metrics(&robot, &scenario, |_, q, rec, next| {
+        let observe = |_, q: &State<f64>, rec: &SubstepRecord<f64>, next: &State<f64>| {
             let mut p = 0.0;
             for i in 0..N_LEGS {
                 let f = rec.actuator[i].force;
@@ -171,7 +177,9 @@ fn loss_terms_match_a_hand_computation_on_a_short_trajectory() {
             }
             power.push(p);
             states.push(*next);
-        });
+        };
+        let terms = rollout(&robot, &World::of(&scenario), scenario.substeps(), &mut Each(observe));
+        let metrics = scenario.evaluate(&design).metrics;
         let s = scenario.substeps();
         assert_eq!(states.len(), s + 1);
         let com = |q: &State<f64>| {

@@ -232,7 +232,7 @@ fn trot_pace_and_bound_differ_on_a_design_with_equal_legs() {
     let loss = |phases: [f64; 3]| {
         let mut raw = Design::centre().raw;
         raw[8..].copy_from_slice(&phases);
-        rigid::evaluate(&Design::from_raw(raw).unwrap(), &scenario).loss
+        scenario.with_model(Model::Rigid).evaluate(&Design::from_raw(raw).unwrap()).loss
     };
     let (trot, pace, bound) = (loss([pi, pi, 0.0]), loss([pi, 0.0, pi]), loss([0.0, pi, pi]));
     println!("rigid: trot {trot}, pace {pace}, bound {bound}");
@@ -243,11 +243,11 @@ fn trot_pace_and_bound_differ_on_a_design_with_equal_legs() {
 #[test]
 fn stance_has_a_non_zero_gradient() {
     let scenario = Scenario::with_steps(3.71, 60.0, 250);
-    let (_, g) = rigid::loss_and_gradient(&Design::centre(), &scenario);
+    let (_, g) = scenario.with_model(Model::Rigid).loss_and_gradient(&Design::centre());
     println!("dL/ds_x = {}, dL/ds_y = {}", g.theta[5], g.theta[6]);
     assert!(g.theta[5].abs() > 1e-3 && g.theta[6].abs() > 1e-3, "{:?}", g.theta);
     // SPEC's point-mass model, for contrast: the stance does not enter its loss.
-    let (_, spec) = spheropod::sim::loss_and_gradient(&Design::centre(), &scenario);
+    let (_, spec) = scenario.with_model(Model::Spec).loss_and_gradient(&Design::centre());
     assert!(spec.theta[5].abs() < 1e-10 && spec.theta[6].abs() < 1e-10, "{:?}", spec.theta);
 }
 
@@ -266,7 +266,7 @@ fn random_design(rng: &mut ChaCha8Rng) -> Design {
 fn dual_gradient(design: &Design, scenario: &Scenario) -> [f64; N_PARAMS] {
     std::array::from_fn(|k| {
         let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if j == k { 1.0 } else { 0.0 }));
-        rigid::loss_of_raw(&raw, scenario).eps
+        rigid::loss_of_raw(&raw, &scenario.with_model(Model::Rigid)).eps
     })
 }
 
@@ -280,9 +280,9 @@ fn the_reverse_pass_equals_dual_numbers_over_the_same_forward_code() {
         cases.push((random_design(&mut rng), Scenario::with_steps(g, cap, 200 + 50 * k)));
     }
     for (design, scenario) in &cases {
-        let (terms, g) = rigid::loss_and_gradient(design, scenario);
-        let loss = rigid::loss_of_raw(&design.raw, scenario);
-        assert_eq!(loss.to_bits(), spheropod::sim::rigid::loss_of(&terms).to_bits(), "same loss");
+        let (terms, g) = scenario.with_model(Model::Rigid).loss_and_gradient(design);
+        let loss = rigid::loss_of_raw(&design.raw, &scenario.with_model(Model::Rigid));
+        assert_eq!(loss.to_bits(), terms.loss().to_bits(), "same loss");
         let dual = dual_gradient(design, scenario);
         let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         for j in 0..N_PARAMS {
@@ -299,14 +299,14 @@ fn the_gradient_matches_central_differences_on_a_smooth_case() {
     // cap binds; the gradient must match central differences of the loss.
     let scenario = Scenario::with_steps(3.71, 120.0, 60);
     let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
-    let (_, g) = rigid::loss_and_gradient(&design, &scenario);
+    let (_, g) = scenario.with_model(Model::Rigid).loss_and_gradient(&design);
     for j in 0..N_PARAMS {
         let e = 1e-6;
         let (mut a, mut b) = (design.raw, design.raw);
         a[j] += e;
         b[j] -= e;
-        let la = rigid::evaluate(&Design::from_raw(a).unwrap(), &scenario).loss;
-        let lb = rigid::evaluate(&Design::from_raw(b).unwrap(), &scenario).loss;
+        let la = scenario.with_model(Model::Rigid).evaluate(&Design::from_raw(a).unwrap()).loss;
+        let lb = scenario.with_model(Model::Rigid).evaluate(&Design::from_raw(b).unwrap()).loss;
         let fd = (la - lb) / (2.0 * e);
         assert!((fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()), "param {j}: fd {fd} vs reverse {}", g.raw[j]);
     }
@@ -329,7 +329,7 @@ fn the_gradient_is_never_nan_at_rest_at_identity_and_with_zero_length_normals() 
     // the same with dual numbers
     for k in 0..N_PARAMS {
         let th: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(theta[j], if j == k { 1.0 } else { 0.0 }));
-        let l = rigid::loss_of_theta(&th, &Scenario::with_steps(9.81, 60.0, 100));
+        let l = rigid::loss_of_theta(&th, &Scenario::with_steps(9.81, 60.0, 100).with_model(Model::Rigid));
         assert!(l.re.is_finite() && l.eps.is_finite(), "{k}: {l:?}");
     }
     // and a body exactly at rest at identity through the quaternion step alone
@@ -404,8 +404,8 @@ fn every_engine_runs_rigid_cases_through_the_rigid_model() {
         let g = evaluate_with_gradient_batch(engine, &cases);
         let lg = loss_and_gradient_batch(engine, &cases);
         for (k, (d, s)) in cases.iter().enumerate() {
-            let (want, want_g) =
-                if s.model == Model::Rigid { rigid::evaluate_with_gradient(d, s) } else { spheropod::sim::evaluate_with_gradient(d, s) };
+            // Each case alone, through its own model's simulator.
+            let (want, want_g) = s.model.simulator().evaluate_with_gradient(Engine::Scalar, &[(*d, *s)]).remove(0);
             assert_eq!(e[k].loss.to_bits(), want.loss.to_bits(), "{engine} case {k}");
             assert_eq!(g[k].0.loss.to_bits(), want.loss.to_bits());
             assert_eq!(g[k].1.raw, want_g.raw);
@@ -414,7 +414,7 @@ fn every_engine_runs_rigid_cases_through_the_rigid_model() {
     }
     // the rigid and SPEC losses of one design differ
     let (d, s) = cases[0];
-    assert_ne!(rigid::evaluate(&d, &s).loss, spheropod::sim::evaluate(&d, &s).loss);
+    assert_ne!(s.with_model(Model::Rigid).evaluate(&d).loss, s.with_model(Model::Spec).evaluate(&d).loss);
 }
 
 #[test]
@@ -452,7 +452,7 @@ fn simulate_and_grad_take_model_rigid() {
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
     };
     let scenario = Scenario::with_steps(3.71, 60.0, 60);
-    let (want, grad) = rigid::evaluate_with_gradient(&Design::centre(), &scenario);
+    let (want, grad) = scenario.with_model(Model::Rigid).evaluate_with_gradient(&Design::centre());
     for extra in [&["--model", "rigid"][..], &["--model", "rigid", "--engine", "scalar"][..]] {
         let v = run(extra);
         assert_eq!(v["model"], "rigid");
@@ -461,7 +461,7 @@ fn simulate_and_grad_take_model_rigid() {
     }
     let spec = run(&[]);
     assert!(spec.get("model").is_none(), "SPEC's output has no model key");
-    assert_eq!(spec["loss"].as_f64().unwrap().to_bits(), spheropod::sim::evaluate(&Design::centre(), &scenario).loss.to_bits());
+    assert_eq!(spec["loss"].as_f64().unwrap().to_bits(), scenario.with_model(Model::Spec).evaluate(&Design::centre()).loss.to_bits());
 }
 
 #[test]
@@ -477,10 +477,10 @@ fn a_rigid_trial_judges_its_final_design_by_the_rigid_model() {
     let record = run_trial(&trial, &settings, &mut Unobserved).unwrap();
     let design = Design::from_raw(record.design_raw).unwrap();
     let scenario = Scenario::with_steps(3.71, 60.0, 60);
-    let want = rigid::evaluate(&design, &scenario);
+    let want = scenario.with_model(Model::Rigid).evaluate(&design);
     assert_eq!(record.final_loss.to_bits(), want.loss.to_bits());
     assert_eq!(record.terms.d_x.to_bits(), want.terms.d_x.to_bits());
-    let spec = spheropod::sim::evaluate(&design, &scenario);
+    let spec = scenario.with_model(Model::Spec).evaluate(&design);
     assert_ne!(record.final_loss.to_bits(), spec.loss.to_bits(), "SPEC's model gives another loss here");
     assert_eq!(
         scenario.with_model(Model::Rigid).evaluate(&design).loss.to_bits(),

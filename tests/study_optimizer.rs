@@ -8,7 +8,7 @@ use rand_distr::{Distribution, StandardNormal};
 use spheropod::model::Design;
 use spheropod::optimize::trial::initial_raw;
 use spheropod::optimize::{run_trial, NoiseSchedule, OptimizerKind, TrialSettings, TrialSpec, Unobserved};
-use spheropod::sim::{loss_and_gradient, Scenario};
+use spheropod::sim::Scenario;
 use study_support::run_ok;
 
 const N: usize = 11;
@@ -22,7 +22,7 @@ fn settings(optimizer: OptimizerKind, iters: usize, sigma_0: f64) -> TrialSettin
 }
 
 fn gradient_at(u: &[f64; N], steps: usize) -> [f64; N] {
-    loss_and_gradient(&Design { raw: *u }, &Scenario::with_steps(3.71, 60.0, steps)).1.raw
+    (Scenario::with_steps(3.71, 60.0, steps)).loss_and_gradient(&Design { raw: *u }).1.raw
 }
 
 /// `eta_j = 0.02` for morphology, `0.015·15` for the phases.

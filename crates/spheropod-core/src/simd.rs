@@ -1,62 +1,95 @@
-//! SIMD lanes: several float64 numbers that every operation treats lane by lane, in lockstep.
+//! SIMD lanes: the wide implementations of [`Lanes`], and the run-time choice among them.
 //!
-//! [`Lanes`] is the one type the lane engine (`sim::lanes`) is written over, as rapier's
-//! `SimdReal`: arithmetic, square root, comparisons giving a [`Lanes::Mask`], and
-//! [`Lanes::select`] in place of a branch. Two implementations:
-//!
-//! - [`Wide<S>`]: one SIMD register of the [`pulp`] instruction set `S` (8 lanes with AVX-512,
+//! - `Wide<S>`: one SIMD register of the [`pulp`] instruction set `S` (8 lanes with AVX-512,
 //!   4 with AVX2), each operation one vector instruction (`vaddpd`, `vmulpd`, `vdivpd`,
-//!   `vsqrtpd`, `vcmppd`, a masked blend). `pulp` chooses the instruction set at run time.
-//! - [`F64s<W>`]: a plain array, the portable fallback (2 lanes on CPUs without AVX2).
+//!   `vsqrtpd`, `vcmppd`, a masked blend). It is private to this crate: a value exists only
+//!   inside code that `dispatch` or `at_width` runs after pulp checked that the CPU has
+//!   `S`, so no safe function can execute an instruction the CPU lacks.
+//! - [`F64s<W>`]: a plain array, the portable fallback (2 lanes on CPUs without AVX2), and the
+//!   emulation of a width the CPU lacks in tests.
 //!
-//! Each lane performs exactly the IEEE-754 operation the scalar code does, in the same order:
-//! additions, multiplications, divisions and square roots are correctly rounded in both, and
-//! neither fuses a multiply and an add (no `mul_add` is ever called). So a lane's numbers equal
-//! the scalar engine's bit for bit. A select computes both sides and keeps, per lane, the one
-//! its mask picks, so a lane holding a NaN or an extreme design changes no other lane.
+//! Each lane performs exactly the IEEE-754 operation the scalar code does (see
+//! [`crate::math`]), so a lane's numbers equal the scalar engine's bit for bit.
 
-use crate::math::Arith;
+use crate::math::Lanes;
 use pulp::Simd;
-use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
-/// Float64 lanes in lockstep: the arithmetic of [`Arith`] and the masks that replace branches.
-pub trait Lanes:
-    Arith + Add<f64, Output = Self> + Sub<f64, Output = Self> + Div<f64, Output = Self> + AddAssign + SubAssign + Debug + 'static
-{
-    /// The number of lanes.
-    const WIDTH: usize;
-    /// A per-lane condition.
-    type Mask: Copy;
-    /// Lanes from a function of the lane index.
-    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
-    /// Lane `k`.
-    fn lane(self, k: usize) -> f64;
-    /// `sqrt` in every lane.
-    fn sqrt(self) -> Self;
-    /// `f64::max` in every lane: a NaN loses to a number.
-    fn max(self, o: Self) -> Self;
-    /// `self <= o` (false where either is NaN).
-    fn le(self, o: Self) -> Self::Mask;
-    /// `self > o` (false where either is NaN).
-    fn gt(self, o: Self) -> Self::Mask;
-    /// `self == o`.
-    fn eq_lanes(self, o: Self) -> Self::Mask;
-    /// Per lane, `a` where `mask` holds and `b` elsewhere.
-    fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
-    /// Both conditions.
-    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
-    /// Either condition.
-    fn or(a: Self::Mask, b: Self::Mask) -> Self::Mask;
-    /// The opposite condition.
-    fn not(m: Self::Mask) -> Self::Mask;
-    /// Whether `m` holds in any lane. Work whose result every lane would discard can be
-    /// skipped where this is false, without changing a bit.
-    fn any(m: Self::Mask) -> bool;
-    /// 1 where `m` holds, 0 elsewhere (for counting).
+/// The widest lane count any CPU gets.
+pub const MAX_LANES: usize = 8;
+
+/// Lanes on CPUs without AVX2: a two-entry array.
+const FALLBACK_LANES: usize = 2;
+
+/// Code generic over the lane type, run by [`dispatch`] or [`at_width`] on one of them.
+pub(crate) trait WithLanes {
+    /// What it returns.
+    type Output;
+    /// Run on the lane type `L`.
+    fn with_lanes<L: Lanes>(self) -> Self::Output;
+}
+
+/// Adapts a [`WithLanes`] to pulp's dispatch: inlined into the code pulp compiles for `S`.
+struct Pulp<Op>(Op);
+
+impl<Op: WithLanes> pulp::WithSimd for Pulp<Op> {
+    type Output = Op::Output;
     #[inline(always)]
-    fn indicator(m: Self::Mask) -> Self {
-        Self::select(m, Self::splat(1.0), Self::splat(0.0))
+    fn with_simd<S: Simd>(self, _: S) -> Op::Output {
+        if S::F64_LANES >= 4 {
+            self.0.with_lanes::<Wide<S>>()
+        } else {
+            self.0.with_lanes::<F64s<FALLBACK_LANES>>()
+        }
+    }
+}
+
+/// Run `op` on the widest lanes of this CPU: 8 with AVX-512, 4 with AVX2, else a two-entry
+/// array. pulp detects the instruction set at run time (once) and compiles `op` for each.
+#[inline(always)]
+pub(crate) fn dispatch<Op: WithLanes>(op: Op) -> Op::Output {
+    pulp::Arch::new().dispatch(Pulp(op))
+}
+
+/// The lane count this CPU runs: 8 with AVX-512, 4 with AVX2, 2 otherwise.
+pub fn lane_width() -> usize {
+    struct Width;
+    impl WithLanes for Width {
+        type Output = usize;
+        fn with_lanes<L: Lanes>(self) -> usize {
+            L::WIDTH
+        }
+    }
+    dispatch(Width)
+}
+
+/// The lane widths the tests run on every machine (`at_width`).
+pub const WIDTHS: [usize; 4] = [8, 4, 2, 1];
+
+/// Run `op` on lanes of exactly `width` (8, 4, 2 or 1): pulp's AVX-512 or AVX2 register where
+/// the CPU has it, else an array of that width; 1 is `f64` itself. So every width's code runs
+/// on every machine (tests compare them bit for bit). `None` for another width.
+#[cfg(test)]
+pub(crate) fn at_width<Op: WithLanes>(width: usize, op: Op) -> Option<Op::Output> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if width == 8 {
+            if let Some(simd) = pulp::x86::V4::try_new() {
+                return Some(Simd::vectorize(simd, Pulp(op)));
+            }
+        }
+        if width == 4 {
+            if let Some(simd) = pulp::x86::V3::try_new() {
+                return Some(Simd::vectorize(simd, Pulp(op)));
+            }
+        }
+    }
+    match width {
+        8 => Some(op.with_lanes::<F64s<8>>()),
+        4 => Some(op.with_lanes::<F64s<4>>()),
+        2 => Some(op.with_lanes::<F64s<2>>()),
+        1 => Some(op.with_lanes::<f64>()),
+        _ => None,
     }
 }
 
@@ -167,20 +200,13 @@ impl<const W: usize> SubAssign for F64s<W> {
     }
 }
 
-impl<const W: usize> Arith for F64s<W> {
+impl<const W: usize> Lanes for F64s<W> {
+    const WIDTH: usize = W;
+    type Mask = [bool; W];
     #[inline(always)]
     fn splat(x: f64) -> Self {
         Self([x; W])
     }
-    #[inline(always)]
-    fn sqrt_or_zero(sq: Self) -> Self {
-        Self::select(sq.gt(Self::splat(0.0)), sq.sqrt(), Self::splat(0.0))
-    }
-}
-
-impl<const W: usize> Lanes for F64s<W> {
-    const WIDTH: usize = W;
-    type Mask = [bool; W];
     #[inline(always)]
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
         Self(std::array::from_fn(f))
@@ -260,10 +286,11 @@ impl<const W: usize> Lanes for F64s<W> {
 
 /// One SIMD register of float64 lanes of the `pulp` instruction set `S`.
 ///
-/// Values exist only inside code that `pulp` dispatched for `S` after checking that the CPU
-/// has it (`sim::lanes`); that is what makes the token `Wide::simd` conjures valid.
+/// Private to the crate: values exist only inside code that [`dispatch`] or [`at_width`] ran
+/// through pulp for `S` after checking that the CPU has it; that is what makes the token
+/// `Wide::simd` conjures valid.
 #[derive(Clone, Copy, Debug)]
-pub struct Wide<S: Simd>(S::f64s);
+pub(crate) struct Wide<S: Simd>(S::f64s);
 
 impl<S: Simd> Wide<S> {
     /// The instruction-set token. `pulp`'s tokens are zero-sized proofs that the CPU has the
@@ -322,20 +349,13 @@ impl<S: Simd> SubAssign for Wide<S> {
     }
 }
 
-impl<S: Simd> Arith for Wide<S> {
+impl<S: Simd> Lanes for Wide<S> {
+    const WIDTH: usize = S::F64_LANES;
+    type Mask = S::m64s;
     #[inline(always)]
     fn splat(x: f64) -> Self {
         Self(Self::simd().splat_f64s(x))
     }
-    #[inline(always)]
-    fn sqrt_or_zero(sq: Self) -> Self {
-        Self::select(sq.gt(Self::splat(0.0)), sq.sqrt(), Self::splat(0.0))
-    }
-}
-
-impl<S: Simd> Lanes for Wide<S> {
-    const WIDTH: usize = S::F64_LANES;
-    type Mask = S::m64s;
     #[inline(always)]
     fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
         let mut buf = [0.0f64; 16];
@@ -404,40 +424,42 @@ mod tests {
         let b = L::from_fn(|k| [3.0, 2.0, 0.0, 1e308, 5.0, -6.0, 7.5, 0.0][k % 8]);
         let s = a + b;
         assert_eq!(s.lane(0), 4.0);
-        assert!(s.lane(1).is_nan());
-        assert_eq!(s.lane(2).to_bits(), 0.0f64.to_bits(), "-0 + 0 = +0 as in IEEE");
-        assert!(s.lane(3).is_infinite());
-        assert_eq!((a / b).lane(0), 1.0 / 3.0);
+        assert!((a / b).lane(0) == 1.0 / 3.0);
         let sel = L::select(a.le(b), a, b);
-        assert_eq!([sel.lane(0), sel.lane(1), sel.lane(2), sel.lane(3)], [1.0, 2.0, -0.0, 1e308]);
-        let r = L::sqrt_or_zero(L::from_fn(|k| [4.0, 0.0, -0.0, 2.0][k % 4]));
-        assert_eq!([r.lane(0), r.lane(1), r.lane(2), r.lane(3)], [2.0, 0.0, 0.0, 2f64.sqrt()]);
-        assert_eq!(a.max(b).lane(1), 2.0, "NaN loses to a number, as f64::max");
-        assert_eq!(b.max(a).lane(1), 2.0);
+        assert_eq!(sel.lane(0), 1.0);
+        if L::WIDTH >= 4 {
+            assert!(s.lane(1).is_nan());
+            assert_eq!(s.lane(2).to_bits(), 0.0f64.to_bits(), "-0 + 0 = +0 as in IEEE");
+            assert!(s.lane(3).is_infinite());
+            assert_eq!([sel.lane(0), sel.lane(1), sel.lane(2), sel.lane(3)], [1.0, 2.0, -0.0, 1e308]);
+            let r = L::sqrt_or_zero(L::from_fn(|k| [4.0, 0.0, -0.0, 2.0][k % 4]));
+            assert_eq!([r.lane(0), r.lane(1), r.lane(2), r.lane(3)], [2.0, 0.0, 0.0, 2f64.sqrt()]);
+            assert_eq!(a.max(b).lane(1), 2.0, "NaN loses to a number, as f64::max");
+            assert_eq!(b.max(a).lane(1), 2.0);
+        }
         assert!(L::any(a.le(b)) && !L::any(L::splat(1.0).gt(L::splat(2.0))));
         assert!(L::any(L::from_fn(|k| if k + 1 == L::WIDTH { 3.0 } else { 0.0 }).gt(L::splat(2.0))), "the last lane counts");
         assert_eq!(L::indicator(L::and(a.gt(L::splat(0.5)), L::not(a.eq_lanes(L::splat(1.0))))).lane(0), 0.0);
+        assert_eq!(L::sqrt_or_zero(L::splat(0.0)).lane(0), 0.0);
+        assert_eq!(L::splat(f64::NAN).max(L::splat(1.0)).lane(0), 1.0);
     }
 
-    #[test]
-    fn arrays_are_exact_lane_by_lane() {
-        check::<F64s<8>>();
-        check::<F64s<4>>();
-    }
-
-    #[test]
-    fn wide_lanes_are_exact_lane_by_lane() {
-        struct Check;
-        impl pulp::WithSimd for Check {
-            type Output = usize;
-            #[inline(always)]
-            fn with_simd<S: Simd>(self, _: S) -> usize {
-                if S::F64_LANES >= 4 {
-                    check::<Wide<S>>();
-                }
-                S::F64_LANES
-            }
+    struct Check;
+    impl WithLanes for Check {
+        type Output = usize;
+        fn with_lanes<L: Lanes>(self) -> usize {
+            check::<L>();
+            L::WIDTH
         }
-        assert!(pulp::Arch::new().dispatch(Check) >= 1);
+    }
+
+    #[test]
+    fn every_width_is_exact_lane_by_lane() {
+        for width in WIDTHS {
+            assert_eq!(at_width(width, Check), Some(width));
+        }
+        assert_eq!(at_width(3, Check), None);
+        assert_eq!(dispatch(Check), lane_width());
+        assert!(lane_width() >= 2);
     }
 }

@@ -10,21 +10,22 @@
 //!
 //! See docs/MODEL.md §2.
 
-use crate::math::Scalar;
+use crate::math::Lanes;
 use crate::model::constants::{DENSITY_RATIO, N_SPHERES, TOTAL_MASS};
 use std::f64::consts::PI;
 
 /// Sphere volume `V(r) = 4/3·pi·r³`.
 #[inline]
-pub(crate) fn sphere_volume<T: Scalar>(r: T) -> T {
+pub(crate) fn sphere_volume<T: Lanes>(r: T) -> T {
     r * r * r * (4.0 / 3.0 * PI)
 }
 
-/// Masses in sphere order (body, FL, FR, BL, BR) from radii in the same order.
-pub fn masses<T: Scalar>(radius: &[T; N_SPHERES]) -> [T; N_SPHERES] {
+/// Masses in sphere order (body, FL, FR, BL, BR) from radii in the same order (generic over
+/// the lanes: both models build their robots with it, in `f64`, dual numbers or taped reals).
+pub fn masses<T: Lanes>(radius: &[T; N_SPHERES]) -> [T; N_SPHERES] {
     let volume: [T; N_SPHERES] = std::array::from_fn(|j| sphere_volume(radius[j]));
     let weighted = volume[0] * DENSITY_RATIO + volume[1] + volume[2] + volume[3] + volume[4];
-    let leg_density = T::constant(TOTAL_MASS) / weighted;
+    let leg_density = T::splat(TOTAL_MASS) / weighted;
     std::array::from_fn(|j| if j == 0 { leg_density * volume[0] * DENSITY_RATIO } else { leg_density * volume[j] })
 }
 

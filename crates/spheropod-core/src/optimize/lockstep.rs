@@ -175,7 +175,7 @@ mod tests {
             handles.into_iter().map(|h| h.join().unwrap()).collect::<Vec<_>>()
         });
         for (k, (g, f, calls)) in results.iter().enumerate() {
-            let (terms, grad) = crate::sim::loss_and_gradient(&Design { raw: points[k] }, &scenarios[k]);
+            let (terms, grad) = scenarios[k].loss_and_gradient(&Design { raw: points[k] });
             assert_eq!(g[0].0.to_bits(), terms.loss().to_bits());
             assert_eq!(g[0].1, grad);
             assert_eq!(f[0].to_bits(), terms.loss().to_bits());

@@ -1,28 +1,28 @@
 //! Batched evaluation, the normal case: many designs, each in its own scenario, through the
-//! scalar engine or the lane engine ([`Engine`]).
+//! [`Simulator`] of the scenario's model, on the engine asked for ([`Engine`]).
 //!
 //! Both engines give the same numbers bit for bit; the lanes are faster. These functions run
 //! on the calling thread (callers parallelise over batches, e.g. with
-//! `par_chunks(lane_width())`); consecutive cases that share the horizon and the friction time
-//! go through the lanes together, `W` at a time (`W` from [`lane_width`]).
+//! `crate::simd::lane_width()`-sized chunks). A batch that mixes models is split by model, and
+//! each part runs on the engine asked for; the outputs come back in the order of the cases.
 
 use crate::model::Design;
-use crate::sim::lanes::{run_cases, LaneOutput, Want};
-use crate::sim::trajectory::{record, Trajectory};
-use crate::sim::{evaluate, evaluate_with_gradient, loss_and_gradient, rigid, Evaluation, Gradient, LossTerms, Model, Scenario};
+use crate::sim::output::{Evaluation, Gradient};
+use crate::sim::trajectory::Trajectory;
+use crate::sim::{LossTerms, Model, Scenario};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-pub use crate::sim::lanes::lane_width;
+pub use crate::simd::lane_width;
 
 /// Which engine evaluates designs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Engine {
-    /// One design at a time in `f64` (`sim::rollout`, `sim::adjoint`): the reference.
+    /// One design at a time in `f64`: the reference.
     Scalar,
-    /// `W` designs at a time in SIMD lanes (`sim::lanes`), bit-identical to `Scalar`.
+    /// `W` designs at a time in SIMD lanes, bit-identical to `Scalar`.
     #[default]
     Lanes,
 }
@@ -62,112 +62,85 @@ impl FromStr for Engine {
 /// One design in its scenario.
 pub type Case = (Design, Scenario);
 
-/// Run the lanes over runs of consecutive cases that share the horizon and the friction time.
-fn through_lanes(cases: &[Case], want: Want) -> Vec<LaneOutput> {
-    let mut out = Vec::with_capacity(cases.len());
-    let mut start = 0;
-    while start < cases.len() {
-        let key = |c: &Case| (c.1.steps, c.1.friction_time.to_bits());
-        let first = key(&cases[start]);
-        let end = cases[start..].iter().position(|c| key(c) != first).map_or(cases.len(), |n| start + n);
-        out.extend(run_cases(&cases[start..end], want));
-        start = end;
-    }
-    out
+/// A model's simulator: what it computes for a batch of cases, all of its own model, on an
+/// engine. Reach one through [`Model::simulator`], or through the functions below, which
+/// split a batch by model; each refuses (panics on) a case of another model, so no scenario
+/// is ever simulated under the wrong one.
+pub trait Simulator: Sync {
+    /// The model it simulates.
+    fn model(&self) -> Model;
+    /// Loss, terms, metrics and masses of every case.
+    fn evaluate(&self, engine: Engine, cases: &[Case]) -> Vec<Evaluation>;
+    /// The loss terms of every case, no metrics: the cheapest forward pass.
+    fn loss(&self, engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>>;
+    /// The loss terms and the exact gradient of every case (what an optimiser iteration needs).
+    fn loss_and_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)>;
+    /// Loss, terms, metrics and the exact gradient of every case.
+    fn evaluate_with_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)>;
+    /// Every case evaluated, with its trajectory recorded every `stride` substeps (`stride >= 1`).
+    fn record(&self, engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)>;
 }
 
-/// Whether any case runs the rigid model: then the whole batch is evaluated one case at a
-/// time in the scalar engine (the rigid model has no lanes; SPEC cases give the same bits
-/// either way). See docs/RIGID.md §10.
-fn any_rigid(cases: &[Case]) -> bool {
-    cases.iter().any(|c| c.1.model == Model::Rigid)
-}
-
-/// Loss, terms and metrics of every case.
-pub fn evaluate_batch(engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
-    if any_rigid(cases) {
-        return cases.iter().map(|(d, s)| if s.model == Model::Rigid { rigid::evaluate(d, s) } else { evaluate(d, s) }).collect();
-    }
-    match engine {
-        Engine::Scalar => cases.iter().map(|(d, s)| evaluate(d, s)).collect(),
-        Engine::Lanes => {
-            through_lanes(cases, Want { metrics: true, gradient: false, frames: None }).iter().map(LaneOutput::evaluation).collect()
+impl Model {
+    /// This model's simulator.
+    pub fn simulator(self) -> &'static dyn Simulator {
+        match self {
+            Model::Spec => &crate::sim::spec::Spec,
+            Model::Rigid => &crate::sim::rigid::Rigid,
         }
     }
 }
 
+/// Run `f` on each model's part of `cases` through that model's simulator, and put the outputs
+/// back in the order of the cases. A batch of one model (the normal case) is passed whole.
+fn by_model<T>(cases: &[Case], f: impl Fn(&dyn Simulator, &[Case]) -> Vec<T>) -> Vec<T> {
+    let Some(first) = cases.first().map(|c| c.1.model) else {
+        return Vec::new();
+    };
+    if cases.iter().all(|c| c.1.model == first) {
+        return f(first.simulator(), cases);
+    }
+    let mut out: Vec<Option<T>> = (0..cases.len()).map(|_| None).collect();
+    for model in [Model::Spec, Model::Rigid] {
+        let index: Vec<usize> = (0..cases.len()).filter(|&k| cases[k].1.model == model).collect();
+        if index.is_empty() {
+            continue;
+        }
+        let part: Vec<Case> = index.iter().map(|&k| cases[k]).collect();
+        for (k, o) in index.into_iter().zip(f(model.simulator(), &part)) {
+            out[k] = Some(o);
+        }
+    }
+    out.into_iter().map(|o| o.expect("every case belongs to one model")).collect()
+}
+
+/// Loss, terms and metrics of every case.
+pub fn evaluate_batch(engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
+    by_model(cases, |sim, part| sim.evaluate(engine, part))
+}
+
 /// The loss terms of every case, no metrics: the cheapest forward pass.
 pub fn loss_batch(engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
-    if any_rigid(cases) {
-        return cases
-            .iter()
-            .map(|(d, s)| if s.model == Model::Rigid { rigid::loss_terms(d, s) } else { crate::sim::rollout::loss_terms(&d.raw, s) })
-            .collect();
-    }
-    match engine {
-        Engine::Scalar => cases.iter().map(|(d, s)| crate::sim::rollout::loss_terms(&d.raw, s)).collect(),
-        Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: false, frames: None }).iter().map(|o| o.terms).collect(),
-    }
+    by_model(cases, |sim, part| sim.loss(engine, part))
 }
 
 /// The loss terms and the exact gradient of every case (what an optimiser iteration needs).
 pub fn loss_and_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
-    if any_rigid(cases) {
-        return cases
-            .iter()
-            .map(|(d, s)| if s.model == Model::Rigid { rigid::loss_and_gradient(d, s) } else { loss_and_gradient(d, s) })
-            .collect();
-    }
-    match engine {
-        Engine::Scalar => cases.iter().map(|(d, s)| loss_and_gradient(d, s)).collect(),
-        Engine::Lanes => through_lanes(cases, Want { metrics: false, gradient: true, frames: None })
-            .iter()
-            .map(|o| (o.terms, o.gradient.expect("gradient was computed")))
-            .collect(),
-    }
+    by_model(cases, |sim, part| sim.loss_and_gradient(engine, part))
 }
 
 /// Loss, terms, metrics and the exact gradient of every case.
 pub fn evaluate_with_gradient_batch(engine: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
-    if any_rigid(cases) {
-        return cases
-            .iter()
-            .map(|(d, s)| if s.model == Model::Rigid { rigid::evaluate_with_gradient(d, s) } else { evaluate_with_gradient(d, s) })
-            .collect();
-    }
-    match engine {
-        Engine::Scalar => cases.iter().map(|(d, s)| evaluate_with_gradient(d, s)).collect(),
-        Engine::Lanes => through_lanes(cases, Want { metrics: true, gradient: true, frames: None })
-            .iter()
-            .map(|o| (o.evaluation(), o.gradient.expect("gradient was computed")))
-            .collect(),
-    }
+    by_model(cases, |sim, part| sim.evaluate_with_gradient(engine, part))
 }
 
-/// Every case evaluated, with its trajectory recorded every `stride` substeps
-/// ([`crate::sim::trajectory::record`]).
+/// Every case evaluated, with its trajectory recorded every `stride` substeps.
 pub fn record_batch(engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
-    if any_rigid(cases) {
-        return cases
-            .iter()
-            .map(|(d, s)| if s.model == Model::Rigid { rigid::record(d, s, stride) } else { record(d, s, stride) })
-            .collect();
-    }
-    match engine {
-        Engine::Scalar => cases.iter().map(|(d, s)| record(d, s, stride)).collect(),
-        Engine::Lanes => through_lanes(cases, Want { metrics: true, gradient: false, frames: Some(stride.max(1)) })
-            .into_iter()
-            .map(|o| {
-                let evaluation = o.evaluation();
-                (evaluation, Trajectory { radius: o.robot.radius, masses: o.robot.mass, frames: o.frames })
-            })
-            .collect(),
-    }
+    by_model(cases, |sim, part| sim.record(engine, part, stride))
 }
 
 /// The scenario as the problem a caller evaluates: one design, or a batch through an engine.
-/// These are [`evaluate`], [`evaluate_batch`] and [`loss_and_gradient_batch`] with every case
-/// in this scenario; the numbers are the same bit for bit whichever engine runs them.
+/// These are [`evaluate_batch`] and its siblings with every case in this scenario; the numbers are the same bit for bit whichever engine runs them.
 ///
 /// ```
 /// use spheropod_core::{Design, Engine, Scenario};
@@ -187,10 +160,20 @@ impl Scenario {
     /// Loss, terms, metrics and masses of one design (the scalar engine), under this
     /// scenario's model.
     pub fn evaluate(&self, design: &Design) -> Evaluation {
-        match self.model {
-            Model::Spec => evaluate(design, self),
-            Model::Rigid => rigid::evaluate(design, self),
-        }
+        evaluate_batch(Engine::Scalar, &[(*design, *self)]).remove(0)
+    }
+    /// The loss terms and the exact gradient of one design (the scalar engine), under this
+    /// scenario's model.
+    pub fn loss_and_gradient(&self, design: &Design) -> (LossTerms<f64>, Gradient) {
+        loss_and_gradient_batch(Engine::Scalar, &[(*design, *self)]).remove(0)
+    }
+    /// Loss, terms, metrics and the exact gradient of one design (the scalar engine).
+    pub fn evaluate_with_gradient(&self, design: &Design) -> (Evaluation, Gradient) {
+        evaluate_with_gradient_batch(Engine::Scalar, &[(*design, *self)]).remove(0)
+    }
+    /// One design evaluated with its trajectory recorded every `stride` substeps.
+    pub fn record(&self, design: &Design, stride: usize) -> (Evaluation, Trajectory) {
+        record_batch(Engine::Scalar, &[(*design, *self)], stride).remove(0)
     }
     /// Loss, terms, metrics and masses of every design.
     pub fn evaluate_batch(&self, engine: Engine, designs: &[Design]) -> Vec<Evaluation> {
@@ -202,5 +185,30 @@ impl Scenario {
     }
     fn cases(&self, designs: &[Design]) -> Vec<Case> {
         designs.iter().map(|d| (*d, *self)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A batch mixing models is split by model, each part on the engine asked for, and the
+    /// outputs come back in order, equal to each case alone.
+    #[test]
+    fn a_mixed_batch_is_split_by_model() {
+        let spec = Scenario::with_steps(9.81, 60.0, 5);
+        let rigid = spec.with_model(Model::Rigid);
+        let d = Design::spread(4);
+        let cases = vec![(d[0], spec), (d[1], rigid), (d[2], spec), (d[3], rigid)];
+        for engine in [Engine::Scalar, Engine::Lanes] {
+            let batch = loss_and_gradient_batch(engine, &cases);
+            for (k, c) in cases.iter().enumerate() {
+                let alone = c.1.model.simulator().loss_and_gradient(Engine::Scalar, &[*c]).remove(0);
+                assert_eq!(batch[k].0.d_x.to_bits(), alone.0.d_x.to_bits(), "{engine}: case {k}");
+                assert_eq!(batch[k].1.raw.map(f64::to_bits), alone.1.raw.map(f64::to_bits));
+            }
+        }
+        assert_ne!(evaluate_batch(Engine::Lanes, &cases)[0].loss, evaluate_batch(Engine::Lanes, &cases)[1].loss);
+        assert!(evaluate_batch(Engine::Lanes, &[]).is_empty());
     }
 }

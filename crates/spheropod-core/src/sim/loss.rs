@@ -10,7 +10,7 @@
 //!
 //! See docs/MODEL.md §8.
 
-use crate::math::Scalar;
+use crate::math::{Lanes, Real};
 use crate::model::constants::{WEIGHT_BOUNCE, WEIGHT_ENERGY, WEIGHT_HEIGHT, WEIGHT_POSTURE};
 use serde::{Deserialize, Serialize};
 
@@ -30,12 +30,26 @@ pub struct LossTerms<T> {
     pub energy: T,
 }
 
-impl<T: Scalar> LossTerms<T> {
-    /// `L = -d_x - 0.3·z_bar + 0.4·e_b2 + 0.10·vz2 + 0.005·E`.
+impl<T: Lanes> LossTerms<T> {
+    /// `L = -d_x - 0.3·z_bar + 0.4·e_b2 + 0.10·vz2 + 0.005·E` (both models).
+    #[inline(always)]
     pub fn loss(&self) -> T {
         -self.d_x - self.z_bar * WEIGHT_HEIGHT + self.e_b2 * WEIGHT_POSTURE + self.vz2 * WEIGHT_BOUNCE + self.energy * WEIGHT_ENERGY
     }
 
+    /// The terms of lane `k`.
+    pub fn lane(&self, k: usize) -> LossTerms<f64> {
+        LossTerms {
+            d_x: self.d_x.lane(k),
+            z_bar: self.z_bar.lane(k),
+            e_b2: self.e_b2.lane(k),
+            vz2: self.vz2.lane(k),
+            energy: self.energy.lane(k),
+        }
+    }
+}
+
+impl<T: Real> LossTerms<T> {
     /// The real parts.
     pub fn value(&self) -> LossTerms<f64> {
         LossTerms {

@@ -1,4 +1,5 @@
-//! Trajectory metrics for the post-hoc analyses (SPEC 10).
+//! Trajectory metrics for the post-hoc analyses, and the survivor verdict (SPEC 10), the same
+//! for both models (each model's accumulator fills them: `spec::metrics`, `rigid`).
 //!
 //! A sphere is *in contact* in substep `s` when its contact force is non-zero there; "ever"
 //! ranges over every state `q_0..q_S`; a mean is over the `S` substeps (zero where not in
@@ -6,10 +7,8 @@
 //!
 //! See docs/MODEL.md §10.2 (metrics) and §10.3 (survivors).
 
-use crate::math::Scalar;
-use crate::model::constants::{BODY, N_LEGS};
-use crate::sim::robot::Robot;
-use crate::sim::substep::{State, SubstepRecord};
+use crate::math::{Lanes, Vec3};
+use crate::model::constants::{BODY, N_LEGS, N_SPHERES};
 use serde::{Deserialize, Serialize};
 
 /// What later analyses need from one trajectory.
@@ -29,83 +28,88 @@ pub struct Metrics {
     pub leg_normal_force_mean: [f64; N_LEGS],
 }
 
-/// Accumulates [`Metrics`] over a rollout.
-#[derive(Debug, Clone)]
-pub struct MetricsAccumulator {
+/// Accumulates [`Metrics`] over a rollout of either model, in lanes (counts are exact small
+/// integers in `f64` lanes; each lane's numbers are those of one lane alone).
+#[derive(Debug, Clone, Copy)]
+pub struct MetricsAccumulator<L: Lanes> {
     substeps: usize,
-    body_contacts: usize,
-    body_pen_max: f64,
-    leg_overlap_max: f64,
-    flights: usize,
-    leg_contacts: [usize; N_LEGS],
-    leg_normal_sum: [f64; N_LEGS],
+    radius: [L; N_SPHERES],
+    body_contacts: L,
+    body_pen_max: L,
+    leg_overlap_max: L,
+    flights: L,
+    leg_contacts: [L; N_LEGS],
+    leg_normal_sum: [L; N_LEGS],
 }
 
-impl MetricsAccumulator {
-    /// Start from the initial state.
-    pub fn new<T: Scalar>(robot: &Robot<T>, q0: &State<T>) -> Self {
+impl<L: Lanes> MetricsAccumulator<L> {
+    /// Start from the initial positions of spheres of these radii.
+    #[inline(always)]
+    pub fn new(radius: &[L; N_SPHERES], q0: &[Vec3<L>; N_SPHERES]) -> Self {
+        let zero = L::splat(0.0);
         let mut acc = Self {
             substeps: 0,
-            body_contacts: 0,
-            body_pen_max: 0.0,
-            leg_overlap_max: f64::NEG_INFINITY,
-            flights: 0,
-            leg_contacts: [0; N_LEGS],
-            leg_normal_sum: [0.0; N_LEGS],
+            radius: *radius,
+            body_contacts: zero,
+            body_pen_max: zero,
+            leg_overlap_max: L::splat(f64::NEG_INFINITY),
+            flights: zero,
+            leg_contacts: [zero; N_LEGS],
+            leg_normal_sum: [zero; N_LEGS],
         };
-        acc.observe_state(robot, q0);
+        acc.observe_positions(q0);
         acc
     }
 
-    /// Take in the state `q_(s+1)` reached by one substep, with that substep's record.
-    pub(crate) fn observe<T: Scalar>(&mut self, robot: &Robot<T>, record: &SubstepRecord<T>, next: &State<T>) {
+    /// Take in one substep: which spheres were in ground contact (body, FL, FR, BL, BR), the
+    /// legs' normal ground forces, and the positions `q_(s+1)` it reached.
+    #[inline(always)]
+    pub fn observe(&mut self, in_contact: &[L::Mask; N_SPHERES], leg_normal: &[L; N_LEGS], next: &[Vec3<L>; N_SPHERES]) {
         self.substeps += 1;
-        if record.contact[BODY].in_contact() {
-            self.body_contacts += 1;
-        }
-        let mut any_foot = false;
+        self.body_contacts += L::indicator(in_contact[BODY]);
+        let mut any_foot = in_contact[1];
         for i in 0..N_LEGS {
-            let c = &record.contact[1 + i];
-            if c.in_contact() {
-                any_foot = true;
-                self.leg_contacts[i] += 1;
-                self.leg_normal_sum[i] += c.force.z.value();
-            }
+            let c = in_contact[1 + i];
+            any_foot = L::or(any_foot, c);
+            self.leg_contacts[i] += L::indicator(c);
+            self.leg_normal_sum[i] = L::select(c, self.leg_normal_sum[i] + leg_normal[i], self.leg_normal_sum[i]);
         }
-        if !any_foot {
-            self.flights += 1;
-        }
-        self.observe_state(robot, next);
+        self.flights += L::indicator(L::not(any_foot));
+        self.observe_positions(next);
     }
 
-    fn observe_state<T: Scalar>(&mut self, robot: &Robot<T>, q: &State<T>) {
-        let pen = robot.radius[BODY].value() - q.pos[BODY].z.value();
-        self.body_pen_max = self.body_pen_max.max(pen);
+    /// The body's penetration and the legs' overlaps in one state.
+    #[inline(always)]
+    fn observe_positions(&mut self, pos: &[Vec3<L>; N_SPHERES]) {
+        let r = &self.radius;
+        self.body_pen_max = self.body_pen_max.max(r[BODY] - pos[BODY].z);
+        let zero = L::splat(0.0);
         for a in 1..=N_LEGS {
             for b in a + 1..=N_LEGS {
                 // The overlap r_a + r_b - d beats the running maximum only if d < reach; the
-                // square root is taken only then (it is most of this function's cost).
-                let reach = robot.radius[a].value() + robot.radius[b].value() - self.leg_overlap_max;
-                let delta = q.pos[a].value() - q.pos[b].value();
+                // square root is taken only where some lane's does (it is most of the cost).
+                let reach = r[a] + r[b] - self.leg_overlap_max;
+                let delta = pos[a] - pos[b];
                 let d2 = delta.dot(delta);
-                if reach > 0.0 && d2 <= reach * reach {
-                    let overlap = robot.radius[a].value() + robot.radius[b].value() - d2.sqrt();
-                    self.leg_overlap_max = self.leg_overlap_max.max(overlap);
+                let beats = L::and(reach.gt(zero), d2.le(reach * reach));
+                if L::any(beats) {
+                    let overlap = r[a] + r[b] - d2.sqrt();
+                    self.leg_overlap_max = L::select(beats, self.leg_overlap_max.max(overlap), self.leg_overlap_max);
                 }
             }
         }
     }
 
-    /// The metrics of the substeps seen so far.
-    pub fn finish(&self) -> Metrics {
+    /// The metrics of the substeps seen so far, of lane `k`.
+    pub fn finish(&self, k: usize) -> Metrics {
         let n = self.substeps.max(1) as f64;
         Metrics {
-            body_contact_frac: self.body_contacts as f64 / n,
-            body_pen_max: self.body_pen_max,
-            leg_overlap_max: self.leg_overlap_max,
-            flight_frac: self.flights as f64 / n,
-            leg_contact_frac: self.leg_contacts.map(|c| c as f64 / n),
-            leg_normal_force_mean: self.leg_normal_sum.map(|f| f / n),
+            body_contact_frac: self.body_contacts.lane(k) / n,
+            body_pen_max: self.body_pen_max.lane(k),
+            leg_overlap_max: self.leg_overlap_max.lane(k),
+            flight_frac: self.flights.lane(k) / n,
+            leg_contact_frac: std::array::from_fn(|i| self.leg_contacts[i].lane(k) / n),
+            leg_normal_force_mean: std::array::from_fn(|i| self.leg_normal_sum[i].lane(k) / n),
         }
     }
 }

@@ -1,32 +1,25 @@
-//! The differentiable five-sphere simulator (SPEC 4–8).
+//! The differentiable simulators: SPEC's five point masses (SPEC 4–8) and the rigid model
+//! (docs/RIGID.md), behind one [`Simulator`] interface over batches.
 //!
-//! - [`robot`]: the physical robot a design describes (radii, masses, stance, gait).
-//! - [`substep`]: one semi-implicit Euler substep — CPG targets, PD actuators under the force
-//!   cap, ground contact — written once, generic over the scalar.
-//! - [`rollout`]: the forward pass over all substeps, accumulating the loss and the metrics.
-//! - [`adjoint`]: the hand-written reverse pass, giving the exact gradient `dL/du`.
-//! - [`lanes`]: the same forward and reverse pass over `W` designs at once in SIMD lanes,
-//!   bit-identical to the scalar engine; [`batch`] evaluates many designs through either.
-//! - [`loss`], [`metrics`], [`trajectory`]: what a rollout reports.
+//! - [`spec`]: SPEC's model, written once over the lanes: substep, rollout, the hand-written
+//!   reverse pass; the scalar engine is its one-lane case.
+//! - [`rigid`]: the rigid-body model and its reverse pass.
+//! - [`batch`]: the [`Simulator`] interface, the [`Engine`]s, and batches split by model.
+//! - [`loss`], [`metrics`], [`output`], [`trajectory`]: what a rollout of either model
+//!   reports.
 
-pub mod adjoint;
 pub mod batch;
-pub mod lanes;
 pub mod loss;
 pub mod metrics;
+pub mod output;
 pub mod rigid;
-pub mod robot;
-pub mod rollout;
-pub mod substep;
+pub mod spec;
 pub mod trajectory;
 
-pub use adjoint::{evaluate_with_gradient, loss_and_gradient, Gradient};
-pub use batch::Case;
-pub use batch::{lane_width, Engine};
+pub use batch::{lane_width, Case, Engine, Simulator};
 pub use loss::LossTerms;
 pub use metrics::{Metrics, SurvivorCriteria, Verdict};
-pub use robot::Robot;
-pub use rollout::{evaluate, Evaluation};
+pub use output::{Evaluation, Gradient};
 
 use serde::{Deserialize, Serialize};
 

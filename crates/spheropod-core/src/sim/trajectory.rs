@@ -1,12 +1,8 @@
 //! Optional trajectory export: positions, velocities and forces at a chosen stride, for plots
-//! and animations.
+//! and animations, in one format for both models ([`crate::sim::batch::Simulator::record`]).
 
 use crate::math::Vec3f;
-use crate::model::constants::{H, N_LEGS, N_SPHERES};
-use crate::model::Design;
-use crate::sim::robot::Robot;
-use crate::sim::rollout::{rollout_with_metrics, Evaluation};
-use crate::sim::Scenario;
+use crate::model::constants::{N_LEGS, N_SPHERES};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 
@@ -36,27 +32,6 @@ pub struct Trajectory {
     pub masses: [f64; N_SPHERES],
     /// Frames every `stride` substeps.
     pub frames: Vec<Frame>,
-}
-
-/// Simulate a design and record every `stride`-th substep (`stride >= 1`).
-pub fn record(design: &Design, scenario: &Scenario, stride: usize) -> (Evaluation, Trajectory) {
-    let stride = stride.max(1);
-    let robot = Robot::<f64>::from_raw(&design.raw);
-    let mut frames = Vec::new();
-    let (terms, metrics) = rollout_with_metrics(&robot, scenario, |s, q, rec, _| {
-        if s % stride == 0 {
-            frames.push(Frame {
-                substep: s,
-                time: s as f64 * H,
-                pos: q.pos,
-                vel: q.vel,
-                actuator_force: rec.actuator.map(|a| a.force),
-                contact_force: rec.contact.map(|c| c.force),
-            });
-        }
-    });
-    let evaluation = Evaluation::of(&robot, terms, metrics);
-    (evaluation, Trajectory { radius: robot.radius, masses: robot.mass, frames })
 }
 
 impl Trajectory {

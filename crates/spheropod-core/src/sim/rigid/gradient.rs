@@ -15,19 +15,19 @@
 //! numbers over the same code; tests check both agree to 1e-9.
 
 use super::tape::{self, Var};
-use super::{loss_of, rollout_with, step_loss, substep, RigidMetrics, RigidRobot, RigidState, RigidWorld, STATE_LEN};
+use super::{rollout_with, step_loss, substep, RigidMetrics, RigidRobot, RigidState, RigidWorld, STATE_LEN};
 use crate::model::design::{dtheta_du, N_PARAMS};
 use crate::model::Design;
 use crate::sim::loss::LossTerms;
-use crate::sim::rollout::Evaluation;
-use crate::sim::{Gradient, Scenario};
+use crate::sim::output::{Evaluation, Gradient};
+use crate::sim::Scenario;
 
 fn leaves<const N: usize>(values: &[f64; N]) -> [Var; N] {
     std::array::from_fn(|k| Var::leaf(values[k]))
 }
 
 /// Loss terms, metrics and the gradient of a design under the rigid model.
-pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluation, Gradient) {
+pub(super) fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluation, Gradient) {
     let theta = design.theta();
     let world = RigidWorld::of(scenario);
     let substeps = scenario.substeps();
@@ -40,7 +40,7 @@ pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluati
         metrics.observe(rec, next);
         states.push(*next);
     });
-    let evaluation = Evaluation { loss: loss_of(&t.terms), terms: t.terms, metrics: metrics.finish(), masses: robot.mass };
+    let evaluation = Evaluation::of(robot.mass, t.terms, metrics.finish());
     let theta_adj = reverse(&theta, &world, &states);
     let d = dtheta_du(&design.raw);
     let raw = std::array::from_fn(|j| theta_adj[j] * d[j]);
@@ -48,7 +48,7 @@ pub fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluati
 }
 
 /// Loss terms and gradient under the rigid model.
-pub fn loss_and_gradient(design: &Design, scenario: &Scenario) -> (LossTerms<f64>, Gradient) {
+pub(super) fn loss_and_gradient(design: &Design, scenario: &Scenario) -> (LossTerms<f64>, Gradient) {
     let (e, g) = evaluate_with_gradient(design, scenario);
     (e.terms, g)
 }

@@ -13,23 +13,25 @@
 //!
 //! The forward model is written once, generic over [`Real`]: with `f64` it is the forward
 //! pass, with `num_dual` dual numbers the forward-mode oracle, and with the taped [`tape::Var`]
-//! the reverse pass ([`gradient`], RIGID 9). SPEC's model (`sim::rollout`, `sim::adjoint`,
-//! `sim::lanes`) is untouched; the rigid model runs only in the scalar engine (RIGID 10).
+//! the reverse pass ([`gradient`], RIGID 9). It shares with SPEC's model (`sim::spec`) the mass
+//! model, the initial positions, the loss and the metrics; it runs only in the scalar engine
+//! (RIGID 10).
 
 pub mod gradient;
 pub mod tape;
 
-use crate::math::{Arith, Scalar, Vec3, Vec3f};
+use crate::math::{Real, Scalar, Vec3, Vec3f};
 use crate::model::constants::*;
 use crate::model::design::{theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
+use crate::model::mass::masses;
 use crate::model::Design;
+use crate::sim::batch::{Case, Engine, Simulator};
 use crate::sim::loss::LossTerms;
-use crate::sim::metrics::Metrics;
-use crate::sim::rollout::Evaluation;
-use crate::sim::substep::cpg_clock;
-use crate::sim::Scenario;
-
-pub use gradient::{evaluate_with_gradient, loss_and_gradient};
+use crate::sim::metrics::MetricsAccumulator;
+use crate::sim::output::{Evaluation, Gradient};
+use crate::sim::spec::substep::{cpg_clock, initial_positions};
+use crate::sim::trajectory::Trajectory;
+use crate::sim::{Model, Scenario};
 
 /// Regularisation speed `v_eps` of the ground friction, m/s (RIGID 5).
 pub const FRICTION_SPEED: f64 = 1e-4;
@@ -45,57 +47,6 @@ pub const EXP_SERIES_BELOW: f64 = 1e-6;
 
 /// The sphere pairs that touch (RIGID 4): the six leg pairs, then each leg with the body.
 pub const PAIRS: [(usize, usize); 10] = [(1, 2), (1, 3), (1, 4), (2, 3), (2, 4), (3, 4), (0, 1), (0, 2), (0, 3), (0, 4)];
-
-/// The arithmetic the rigid model needs: [`Arith`] plus `sqrt`, `sin`, `cos` and the real
-/// part. Every [`Scalar`] (`f64`, `num_dual` duals) has it, and so has the taped [`tape::Var`].
-pub trait Real: Arith {
-    /// The real part (branches decide on it).
-    fn val(&self) -> f64;
-    /// `sqrt(x)`; callers only take it of a positive number.
-    fn sqrt(self) -> Self;
-    /// `sin(x)`.
-    fn sin(self) -> Self;
-    /// `cos(x)`.
-    fn cos(self) -> Self;
-}
-
-impl<T: Scalar> Real for T {
-    #[inline(always)]
-    fn val(&self) -> f64 {
-        self.re()
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        num_dual::DualNum::sqrt(&self)
-    }
-    #[inline(always)]
-    fn sin(self) -> Self {
-        num_dual::DualNum::sin(&self)
-    }
-    #[inline(always)]
-    fn cos(self) -> Self {
-        num_dual::DualNum::cos(&self)
-    }
-}
-
-impl Real for tape::Var {
-    #[inline(always)]
-    fn val(&self) -> f64 {
-        self.v
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        tape::Var::sqrt(self)
-    }
-    #[inline(always)]
-    fn sin(self) -> Self {
-        tape::Var::sin(self)
-    }
-    #[inline(always)]
-    fn cos(self) -> Self {
-        tape::Var::cos(self)
-    }
-}
 
 #[inline(always)]
 fn c<T: Real>(x: f64) -> T {
@@ -157,12 +108,8 @@ impl<T: Real> RigidRobot<T> {
     /// The robot of a physical design `theta` (any values: tests use `A = 0` or `s_y = 0`).
     pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
         let radius: [T; N_SPHERES] = std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
-        // SPEC 2, the mass model (the same formula as `model::mass::masses`).
-        let volume: [T; N_SPHERES] = std::array::from_fn(|j| radius[j] * radius[j] * radius[j] * (4.0 / 3.0 * std::f64::consts::PI));
-        let weighted = volume[0] * DENSITY_RATIO + volume[1] + volume[2] + volume[3] + volume[4];
-        let leg_density = c::<T>(TOTAL_MASS) / weighted;
-        let mass: [T; N_SPHERES] =
-            std::array::from_fn(|j| if j == 0 { leg_density * volume[0] * DENSITY_RATIO } else { leg_density * volume[j] });
+        // SPEC 2, the mass model.
+        let mass = masses(&radius);
         let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| c::<T>(1.0) / mass[j]);
         let inertia = mass[0] * radius[0] * radius[0] * 0.4;
         let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { c::<T>(0.0) } else { theta[PHASE + i - 1] });
@@ -183,7 +130,7 @@ impl<T: Real> RigidRobot<T> {
 
     /// Real parts of the masses.
     pub fn mass_values(&self) -> [f64; N_SPHERES] {
-        self.mass.map(|m| m.val())
+        self.mass.map(|m| m.value())
     }
 }
 
@@ -208,11 +155,7 @@ impl<T: Real> RigidState<T> {
     /// The initial state (RIGID 8): SPEC 7's positions, every velocity zero, `q = (1, 0, 0, 0)`.
     pub fn initial(robot: &RigidRobot<T>) -> Self {
         let zero = c::<T>(0.0);
-        let mut pos = [Vec3::zero(); N_SPHERES];
-        pos[BODY] = Vec3::new(zero, zero, c(H_REF));
-        for i in 0..N_LEGS {
-            pos[1 + i] = Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], robot.radius[1 + i]);
-        }
+        let pos = initial_positions(robot.stance_half_length, robot.stance_half_width, &robot.radius);
         Self { pos, vel: [Vec3::zero(); N_SPHERES], quat: [c(1.0), zero, zero, zero], omega: Vec3::zero() }
     }
 
@@ -256,10 +199,10 @@ impl<T: Real> RigidState<T> {
     /// Real parts.
     pub fn value(&self) -> RigidState<f64> {
         RigidState {
-            pos: self.pos.map(|p| Vec3::new(p.x.val(), p.y.val(), p.z.val())),
-            vel: self.vel.map(|p| Vec3::new(p.x.val(), p.y.val(), p.z.val())),
-            quat: self.quat.map(|x| x.val()),
-            omega: Vec3::new(self.omega.x.val(), self.omega.y.val(), self.omega.z.val()),
+            pos: self.pos.map(|p| p.value()),
+            vel: self.vel.map(|v| v.value()),
+            quat: self.quat.map(|x| x.value()),
+            omega: self.omega.value(),
         }
     }
 }
@@ -342,7 +285,7 @@ impl<T: Real> RigidRecord<T> {
     pub fn power(&self) -> T {
         let mut p = c::<T>(0.0);
         for i in 0..N_LEGS {
-            p = p + self.actuator_norm[i] * self.leg_speed[i];
+            p += self.actuator_norm[i] * self.leg_speed[i];
         }
         p
     }
@@ -353,11 +296,11 @@ impl<T: Real> RigidRecord<T> {
 #[inline(always)]
 fn ground_normal<T: Real>(world: &RigidWorld, m: T, r: T, p: Vec3<T>, v: Vec3<T>) -> (T, bool) {
     let pen = r - p.z;
-    if !world.ground || pen.val() <= 0.0 {
+    if !world.ground || pen.value() <= 0.0 {
         return (c(0.0), false);
     }
     let f = m * pen * (c::<T>(CONTACT_STIFFNESS) - v.z * world.contact_damping);
-    if f.val() <= 0.0 {
+    if f.value() <= 0.0 {
         (c(0.0), false)
     } else {
         (f, true)
@@ -377,7 +320,7 @@ fn friction<T: Real>(world: &RigidWorld, normal: T, vt: Vec3<T>, push: Vec3<T>, 
     let fx = -(k * (vt.x + push.x * H)) / denom;
     let fy = -(k * (vt.y + push.y * H)) / denom;
     let f2 = fx * fx + fy * fy;
-    if f2.val() > limit.val() * limit.val() {
+    if f2.value() > limit.value() * limit.value() {
         let s = limit / f2.sqrt();
         Vec3::new(fx * s, fy * s, c(0.0))
     } else {
@@ -398,12 +341,12 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
             let d2 = d.dot(d);
             // Coincident centres have no contact normal: no force, and no derivative (never
             // sqrt(0) or 0/0). Any other distance gives the smooth penalty below.
-            if d2.val() <= PAIR_DISTANCE_EPS * PAIR_DISTANCE_EPS {
+            if d2.value() <= PAIR_DISTANCE_EPS * PAIR_DISTANCE_EPS {
                 continue;
             }
             let dist = d2.sqrt();
             let pen = robot.radius[a] + robot.radius[b] - dist;
-            if pen.val() <= 0.0 {
+            if pen.value() <= 0.0 {
                 continue;
             }
             let n = d / dist;
@@ -411,7 +354,7 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
             let reduced = robot.mass[a] * robot.mass[b] / (robot.mass[a] + robot.mass[b]);
             let damping = pen * world.contact_damping / (pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0));
             let f = reduced * (pen * CONTACT_STIFFNESS - damping * vn);
-            if f.val() <= 0.0 {
+            if f.value() <= 0.0 {
                 continue;
             }
             pair_force[a] += n * f;
@@ -474,7 +417,7 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
         for r in 0..3 {
             for k in 0..3 {
                 let diag = if r == k { la } else { zero };
-                damping[r][k] = damping[r][k] + (diag - ar[r] * lr[k]) * kappa[i];
+                damping[r][k] += (diag - ar[r] * lr[k]) * kappa[i];
             }
         }
     }
@@ -486,7 +429,7 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
         for k in 0..3 {
             m[r][k] = m[r][k] * H;
         }
-        m[r][r] = m[r][r] + robot.inertia;
+        m[r][r] += robot.inertia;
     }
     let delta_omega = solve3(&m, explicit_torque).scale(H);
     let mut body_force = g * robot.mass[BODY] + pair_force[BODY] + Vec3::new(zero, zero, ground_n[BODY]);
@@ -537,7 +480,7 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
 fn cap_force<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, j: usize, f: Vec3<T>) -> (Vec3<T>, T) {
     let norm = f.norm();
     let cap = robot.mass[j] * world.force_cap;
-    if norm.val() > cap.val() {
+    if norm.value() > cap.value() {
         (f * (cap / norm), cap)
     } else {
         (f, norm)
@@ -573,7 +516,7 @@ pub fn solve3<T: Real>(m: &[[T; 3]; 3], b: Vec3<T>) -> Vec3<T> {
 pub fn exp_step<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> Quat<T> {
     let half = 0.5 * H;
     let y = omega.dot(omega) * (half * half);
-    let (cos_t, sinc) = if y.val() < EXP_SERIES_BELOW {
+    let (cos_t, sinc) = if y.value() < EXP_SERIES_BELOW {
         let y2 = y * y;
         let y3 = y2 * y;
         (
@@ -645,7 +588,7 @@ where
         let (next, record) = substep(robot, world, s, &q);
         let t = step_terms(robot, &record, &next);
         for k in 0..5 {
-            sums[k] = sums[k] + t[k];
+            sums[k] += t[k];
         }
         observe(s, &q, &record, &next);
         q = next;
@@ -663,92 +606,44 @@ where
     }
 }
 
-/// `L = -d_x - 0.3·z_bar + 0.4·e_b2 + 0.10·vz2 + 0.005·E` over any [`Real`] (SPEC 8's formula).
-pub fn loss_of<T: Real>(t: &LossTerms<T>) -> T {
-    -t.d_x - t.z_bar * WEIGHT_HEIGHT + t.e_b2 * WEIGHT_POSTURE + t.vz2 * WEIGHT_BOUNCE + t.energy * WEIGHT_ENERGY
-}
-
 /// The rigid loss of a physical design over any [`Real`], from SPEC's initial state: the
 /// forward-mode oracle's entry point (dual numbers over this give the gradient).
+///
+/// # Panics
+/// If the scenario is not the rigid model's.
 pub fn loss_of_theta<T: Real>(theta: &[T; N_PARAMS], scenario: &Scenario) -> T {
+    assert_rigid(scenario);
     let robot = RigidRobot::from_theta(theta);
     let q0 = RigidState::initial(&robot);
-    loss_of(&rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |_, _, _, _| {}).terms)
+    rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
 }
 
 /// The rigid loss of a raw design over any `num_dual` scalar (the reparameterisation of SPEC 3
 /// in front of [`loss_of_theta`]).
+///
+/// # Panics
+/// If the scenario is not the rigid model's.
 pub fn loss_of_raw<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> T {
     loss_of_theta(&theta_of(raw), scenario)
 }
 
-/// Accumulates SPEC 10's metrics over a rigid rollout (the same definitions; the contact of
-/// substep `s` is the ground contact computed from `q_s`).
-#[derive(Debug, Clone)]
-pub struct RigidMetrics {
-    substeps: usize,
-    body_contacts: usize,
-    body_pen_max: f64,
-    leg_overlap_max: f64,
-    flights: usize,
-    leg_contacts: [usize; N_LEGS],
-    leg_normal_sum: [f64; N_LEGS],
-    radius: [f64; N_SPHERES],
-}
+/// SPEC 10's metrics of a rigid rollout (the same definitions and accumulator as SPEC's
+/// model; the contact of substep `s` is the ground contact computed from `q_s`).
+pub(crate) struct RigidMetrics(MetricsAccumulator<f64>);
 
 impl RigidMetrics {
     /// Start from the initial state.
-    pub fn new(robot: &RigidRobot<f64>, q0: &RigidState<f64>) -> Self {
-        let mut m = Self {
-            substeps: 0,
-            body_contacts: 0,
-            body_pen_max: 0.0,
-            leg_overlap_max: f64::NEG_INFINITY,
-            flights: 0,
-            leg_contacts: [0; N_LEGS],
-            leg_normal_sum: [0.0; N_LEGS],
-            radius: robot.radius,
-        };
-        m.observe_state(q0);
-        m
-    }
-    fn observe_state(&mut self, q: &RigidState<f64>) {
-        self.body_pen_max = self.body_pen_max.max(self.radius[BODY] - q.pos[BODY].z);
-        for &(a, b) in &PAIRS[..6] {
-            let overlap = self.radius[a] + self.radius[b] - (q.pos[a] - q.pos[b]).norm();
-            self.leg_overlap_max = self.leg_overlap_max.max(overlap);
-        }
+    pub(crate) fn new(robot: &RigidRobot<f64>, q0: &RigidState<f64>) -> Self {
+        Self(MetricsAccumulator::new(&robot.radius, &q0.pos))
     }
     /// Take in one substep.
-    pub fn observe(&mut self, record: &RigidRecord<f64>, next: &RigidState<f64>) {
-        self.substeps += 1;
-        if record.in_contact[BODY] {
-            self.body_contacts += 1;
-        }
-        let mut any = false;
-        for i in 0..N_LEGS {
-            if record.in_contact[1 + i] {
-                any = true;
-                self.leg_contacts[i] += 1;
-                self.leg_normal_sum[i] += record.ground_normal[1 + i];
-            }
-        }
-        if !any {
-            self.flights += 1;
-        }
-        self.observe_state(next);
+    pub(crate) fn observe(&mut self, record: &RigidRecord<f64>, next: &RigidState<f64>) {
+        let n = &record.ground_normal;
+        self.0.observe(&record.in_contact, &[n[1], n[2], n[3], n[4]], &next.pos);
     }
     /// The metrics.
-    pub fn finish(&self) -> Metrics {
-        let n = self.substeps.max(1) as f64;
-        Metrics {
-            body_contact_frac: self.body_contacts as f64 / n,
-            body_pen_max: self.body_pen_max.max(0.0),
-            leg_overlap_max: self.leg_overlap_max,
-            flight_frac: self.flights as f64 / n,
-            leg_contact_frac: self.leg_contacts.map(|k| k as f64 / n),
-            leg_normal_force_mean: self.leg_normal_sum.map(|f| f / n),
-        }
+    pub(crate) fn finish(&self) -> crate::sim::Metrics {
+        self.0.finish(0)
     }
 }
 
@@ -763,8 +658,13 @@ pub struct RigidEvaluation {
     pub last: RigidState<f64>,
 }
 
-/// Evaluate a design under the rigid model: loss, terms, metrics, no gradient.
+/// Evaluate a design under the rigid model: loss, terms, metrics and the mean tilt, no
+/// gradient.
+///
+/// # Panics
+/// If the scenario is not the rigid model's.
 pub fn evaluate_rigid(design: &Design, scenario: &Scenario) -> RigidEvaluation {
+    assert_rigid(scenario);
     let robot = RigidRobot::<f64>::from_theta(&design.theta());
     let q0 = RigidState::initial(&robot);
     let mut metrics = RigidMetrics::new(&robot, &q0);
@@ -773,20 +673,16 @@ pub fn evaluate_rigid(design: &Design, scenario: &Scenario) -> RigidEvaluation {
         metrics.observe(rec, next);
         last = *next;
     });
-    RigidEvaluation {
-        evaluation: Evaluation { loss: loss_of(&t.terms), terms: t.terms, metrics: metrics.finish(), masses: robot.mass },
-        tilt: t.tilt,
-        last,
-    }
+    RigidEvaluation { evaluation: Evaluation::of(robot.mass, t.terms, metrics.finish()), tilt: t.tilt, last }
 }
 
 /// [`evaluate_rigid`]'s [`Evaluation`].
-pub fn evaluate(design: &Design, scenario: &Scenario) -> Evaluation {
+fn evaluate(design: &Design, scenario: &Scenario) -> Evaluation {
     evaluate_rigid(design, scenario).evaluation
 }
 
 /// The rigid loss terms of a design (no metrics).
-pub fn loss_terms(design: &Design, scenario: &Scenario) -> LossTerms<f64> {
+fn loss_terms(design: &Design, scenario: &Scenario) -> LossTerms<f64> {
     let robot = RigidRobot::<f64>::from_theta(&design.theta());
     let q0 = RigidState::initial(&robot);
     rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |_, _, _, _| {}).terms
@@ -795,8 +691,8 @@ pub fn loss_terms(design: &Design, scenario: &Scenario) -> LossTerms<f64> {
 /// Simulate a design under the rigid model and record every `stride`-th substep, in SPEC's
 /// trajectory format (the body's orientation is not in it; the actuator column holds `F_i`,
 /// the contact column the ground force).
-pub fn record(design: &Design, scenario: &Scenario, stride: usize) -> (Evaluation, crate::sim::trajectory::Trajectory) {
-    use crate::sim::trajectory::{Frame, Trajectory};
+fn record(design: &Design, scenario: &Scenario, stride: usize) -> (Evaluation, Trajectory) {
+    use crate::sim::trajectory::Frame;
     let stride = stride.max(1);
     let robot = RigidRobot::<f64>::from_theta(&design.theta());
     let q0 = RigidState::initial(&robot);
@@ -815,6 +711,49 @@ pub fn record(design: &Design, scenario: &Scenario, stride: usize) -> (Evaluatio
             });
         }
     });
-    let evaluation = Evaluation { loss: loss_of(&t.terms), terms: t.terms, metrics: metrics.finish(), masses: robot.mass };
+    let evaluation = Evaluation::of(robot.mass, t.terms, metrics.finish());
     (evaluation, Trajectory { radius: robot.radius, masses: robot.mass, frames })
+}
+
+/// Panics unless the scenario is the rigid model's.
+fn assert_rigid(scenario: &Scenario) {
+    assert_eq!(scenario.model, Model::Rigid, "the rigid simulator was given a case of the {} model", scenario.model);
+}
+
+/// The rigid model as a [`Simulator`]. It has one engine, the scalar one: with
+/// [`Engine::Lanes`] it runs the same scalar code one case at a time (docs/RIGID.md §10).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rigid;
+
+impl Rigid {
+    fn each<T>(cases: &[Case], f: impl Fn(&Design, &Scenario) -> T) -> Vec<T> {
+        cases
+            .iter()
+            .map(|(d, s)| {
+                assert_rigid(s);
+                f(d, s)
+            })
+            .collect()
+    }
+}
+
+impl Simulator for Rigid {
+    fn model(&self) -> Model {
+        Model::Rigid
+    }
+    fn evaluate(&self, _: Engine, cases: &[Case]) -> Vec<Evaluation> {
+        Self::each(cases, evaluate)
+    }
+    fn loss(&self, _: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
+        Self::each(cases, loss_terms)
+    }
+    fn loss_and_gradient(&self, _: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
+        Self::each(cases, gradient::loss_and_gradient)
+    }
+    fn evaluate_with_gradient(&self, _: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
+        Self::each(cases, gradient::evaluate_with_gradient)
+    }
+    fn record(&self, _: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
+        Self::each(cases, |d, s| record(d, s, stride))
+    }
 }

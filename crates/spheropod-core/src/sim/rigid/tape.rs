@@ -13,9 +13,9 @@
 //! Every node has at most two parents with their local partial derivatives; constants are not
 //! taped (index [`NONE`]). [`backward`] sweeps the tape once in reverse.
 
-use crate::math::Arith;
+use crate::math::{Lanes, Real};
 use std::cell::UnsafeCell;
-use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 
 /// The index of a value that is not on the tape (a constant).
 pub const NONE: u32 = u32::MAX;
@@ -202,18 +202,118 @@ impl Mul<f64> for Var {
     }
 }
 
-impl Arith for Var {
+impl Add<f64> for Var {
+    type Output = Self;
+    #[inline]
+    fn add(self, k: f64) -> Self {
+        self.unary(self.v + k, 1.0)
+    }
+}
+impl Sub<f64> for Var {
+    type Output = Self;
+    #[inline]
+    fn sub(self, k: f64) -> Self {
+        self.unary(self.v - k, 1.0)
+    }
+}
+impl Div<f64> for Var {
+    type Output = Self;
+    #[inline]
+    fn div(self, k: f64) -> Self {
+        self.unary(self.v / k, 1.0 / k)
+    }
+}
+impl AddAssign for Var {
+    #[inline]
+    fn add_assign(&mut self, o: Self) {
+        *self = *self + o;
+    }
+}
+impl SubAssign for Var {
+    #[inline]
+    fn sub_assign(&mut self, o: Self) {
+        *self = *self - o;
+    }
+}
+
+/// One lane: comparisons on the value, `select` an `if` (the branch the forward pass took).
+impl Lanes for Var {
+    const WIDTH: usize = 1;
+    type Mask = bool;
     #[inline]
     fn splat(x: f64) -> Self {
         Self::constant(x)
     }
     #[inline]
-    fn sqrt_or_zero(sq: Self) -> Self {
-        if sq.v > 0.0 {
-            sq.sqrt()
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        Self::constant(f(0))
+    }
+    #[inline]
+    fn lane(self, _: usize) -> f64 {
+        self.v
+    }
+    #[inline]
+    fn sqrt(self) -> Self {
+        Var::sqrt(self)
+    }
+    #[inline]
+    fn max(self, o: Self) -> Self {
+        if self.v.max(o.v).to_bits() == self.v.to_bits() {
+            self
         } else {
-            Self::constant(0.0)
+            o
         }
+    }
+    #[inline]
+    fn le(self, o: Self) -> bool {
+        self.v <= o.v
+    }
+    #[inline]
+    fn gt(self, o: Self) -> bool {
+        self.v > o.v
+    }
+    #[inline]
+    fn eq_lanes(self, o: Self) -> bool {
+        self.v == o.v
+    }
+    #[inline]
+    fn select(mask: bool, a: Self, b: Self) -> Self {
+        if mask {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline]
+    fn and(a: bool, b: bool) -> bool {
+        a & b
+    }
+    #[inline]
+    fn or(a: bool, b: bool) -> bool {
+        a | b
+    }
+    #[inline]
+    fn not(m: bool) -> bool {
+        !m
+    }
+    #[inline]
+    fn any(m: bool) -> bool {
+        m
+    }
+}
+
+impl Real for Var {
+    #[inline]
+    fn value(&self) -> f64 {
+        self.v
+    }
+    #[inline]
+    fn sin(self) -> Self {
+        Var::sin(self)
+    }
+    #[inline]
+    fn cos(self) -> Self {
+        Var::cos(self)
     }
 }
 

@@ -1,0 +1,339 @@
+//! SPEC's model (docs/MODEL.md): five point masses, PD legs under a force cap, penalty ground
+//! contact, written once over the lanes ([`crate::math::Lanes`]).
+//!
+//! - [`robot`]: the physical robot a design describes (radii, masses, stance, gait).
+//! - [`substep`]: one semi-implicit Euler substep: CPG targets, PD actuators under the force
+//!   cap, ground contact (SPEC 5–7).
+//! - [`mod@rollout`]: the forward pass over all substeps and the loss terms (SPEC 8).
+//! - [`mod@adjoint`]: the hand-written reverse pass, giving the exact gradient `dL/du`.
+//!
+//! The engines are instances of that one source: [`Engine::Scalar`] runs it on `f64`, one
+//! design at a time; [`Engine::Lanes`] on the widest SIMD lanes of the CPU (8 with AVX-512, 4
+//! with AVX2, else a two-entry array), `W` designs at a time in lockstep. Each lane holds one
+//! design with its own gravity and force cap; the lanes of one batch share the horizon and the
+//! friction time (the batch is split where they change). The start (the robot from the
+//! design: `tanh`, the mass model, `sin`/`cos` of the phases) and the end (the mass Jacobian
+//! and the reparameterisation of the gradient) run per lane in `f64`. A lane's numbers equal
+//! the scalar engine's bit for bit, whatever its neighbours hold.
+//!
+//! Only `Spec`, the model's [`Simulator`] (reached through [`Model::simulator`]), evaluates
+//! cases from outside this module, and it refuses cases of another model.
+
+pub mod adjoint;
+pub mod robot;
+pub mod rollout;
+pub mod substep;
+
+use crate::math::Lanes;
+use crate::model::constants::{H, N_LEGS, SUBSTEPS_PER_STEP};
+use crate::model::design::N_PARAMS;
+use crate::sim::batch::{Case, Engine, Simulator};
+use crate::sim::loss::LossTerms;
+use crate::sim::metrics::{Metrics, MetricsAccumulator};
+use crate::sim::output::{Evaluation, Gradient};
+use crate::sim::trajectory::{Frame, Trajectory};
+use crate::sim::Model;
+use crate::simd::{dispatch, WithLanes};
+use adjoint::{reverse_pass, Tape};
+use robot::Robot;
+use rollout::{rollout, Observer};
+use substep::{State, SubstepRecord, World};
+
+pub use rollout::loss_terms;
+
+/// What a lane batch computes besides the loss terms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Want {
+    /// The SPEC 10 metrics (a forward pass's bookkeeping).
+    metrics: bool,
+    /// The exact gradient (a tape and the reverse pass).
+    gradient: bool,
+    /// Record every `n`-th substep as a trajectory frame.
+    frames: Option<usize>,
+}
+
+impl Want {
+    const LOSS: Want = Want { metrics: false, gradient: false, frames: None };
+    const EVALUATION: Want = Want { metrics: true, ..Want::LOSS };
+    const GRADIENT: Want = Want { gradient: true, ..Want::LOSS };
+    const BOTH: Want = Want { metrics: true, gradient: true, frames: None };
+}
+
+/// One case's results.
+#[derive(Debug, Clone)]
+struct Output {
+    terms: LossTerms<f64>,
+    metrics: Option<Metrics>,
+    gradient: Option<Gradient>,
+    robot: Robot<f64>,
+    frames: Vec<Frame>,
+}
+
+impl Output {
+    /// The evaluation (needs the metrics).
+    fn evaluation(&self) -> Evaluation {
+        Evaluation::of(self.robot.mass, self.terms, self.metrics.expect("metrics were computed"))
+    }
+    fn gradient(&self) -> Gradient {
+        self.gradient.expect("the gradient was computed")
+    }
+}
+
+/// SPEC 10's metrics, from each substep's ground contacts.
+struct SpecMetrics<L: Lanes>(MetricsAccumulator<L>);
+
+impl<L: Lanes> Observer<L> for SpecMetrics<L> {
+    #[inline(always)]
+    fn observe(&mut self, _: usize, _: &State<L>, record: &SubstepRecord<L>, next: &State<L>) {
+        let c = &record.contact;
+        let in_contact = [c[0].active, c[1].active, c[2].active, c[3].active, c[4].active];
+        let leg_normal: [L; N_LEGS] = [c[1].force.z, c[2].force.z, c[3].force.z, c[4].force.z];
+        self.0.observe(&in_contact, &leg_normal, &next.pos);
+    }
+}
+
+/// Trajectory frames of every lane: the start state of every `stride`-th substep and its forces.
+struct Frames {
+    stride: usize,
+    lanes: Vec<Vec<Frame>>,
+}
+
+impl<L: Lanes> Observer<L> for Frames {
+    #[inline(always)]
+    fn observe(&mut self, s: usize, q: &State<L>, record: &SubstepRecord<L>, _: &State<L>) {
+        if !s.is_multiple_of(self.stride) {
+            return;
+        }
+        for (k, frames) in self.lanes.iter_mut().enumerate() {
+            frames.push(Frame {
+                substep: s,
+                time: s as f64 * H,
+                pos: q.pos.map(|p| p.lane(k)),
+                vel: q.vel.map(|v| v.lane(k)),
+                actuator_force: record.actuator.map(|a| a.force.lane(k)),
+                contact_force: record.contact.map(|c| c.force.lane(k)),
+            });
+        }
+    }
+}
+
+/// Run up to `L::WIDTH` cases that share the horizon and the friction time in lockstep (a
+/// short chunk is padded with copies of its first case, whose outputs are dropped).
+#[inline(always)]
+fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
+    assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
+    let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
+    let (steps, friction_time) = (chunk[0].1.steps, chunk[0].1.friction_time);
+    for (_, s) in chunk {
+        assert_eq!(s.model, Model::Spec, "SPEC's simulator was given a case of the {} model", s.model);
+        assert!(
+            s.steps == steps && s.friction_time.to_bits() == friction_time.to_bits(),
+            "the lanes of one batch share the horizon and the friction time"
+        );
+    }
+    let robots: Vec<Robot<f64>> = (0..L::WIDTH).map(|k| Robot::from_raw(&case(k).0.raw).with_friction_time(friction_time)).collect();
+    let worlds: Vec<World<f64>> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
+    let robot = Robot::<L>::gather(&robots);
+    let world = World::<L>::gather(&worlds);
+    let substeps = steps * SUBSTEPS_PER_STEP;
+
+    let metrics = want.metrics.then(|| SpecMetrics(MetricsAccumulator::new(&robot.radius, &State::initial(&robot).pos)));
+    // A `match`, not `Option::map`: a closure would be compiled outside this function, for
+    // the baseline CPU rather than the lanes' instruction set.
+    let tape = match want.gradient {
+        true => Some(Tape::new(&robot, substeps)),
+        false => None,
+    };
+    let frames = want.frames.map(|stride| Frames { stride: stride.max(1), lanes: vec![Vec::new(); L::WIDTH] });
+    let mut observer = (metrics, (tape, frames));
+    let terms = rollout(&robot, &world, substeps, &mut observer);
+    let (metrics, (tape, frames)) = observer;
+    let raw: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.raw).collect();
+    let gradients = match tape {
+        Some(t) => {
+            let gradients = reverse_pass(&robots, &robot, &world, &t, &raw);
+            t.give_back();
+            Some(gradients)
+        }
+        None => None,
+    };
+    let mut frames = frames.map(|f| f.lanes).unwrap_or_default().into_iter();
+    (0..chunk.len())
+        .map(|k| Output {
+            terms: terms.lane(k),
+            metrics: metrics.as_ref().map(|m| m.0.finish(k)),
+            gradient: gradients.as_ref().map(|g| g[k]),
+            robot: robots[k],
+            frames: frames.next().unwrap_or_default(),
+        })
+        .collect()
+}
+
+/// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of
+/// consecutive cases that share the horizon and the friction time.
+struct RunAll<'a> {
+    cases: &'a [Case],
+    want: Want,
+}
+
+impl WithLanes for RunAll<'_> {
+    type Output = Vec<Output>;
+    #[inline(always)]
+    fn with_lanes<L: Lanes>(self) -> Vec<Output> {
+        let cases = self.cases;
+        let mut out = Vec::with_capacity(cases.len());
+        let mut start = 0;
+        while start < cases.len() {
+            let key = |c: &Case| (c.1.steps, c.1.friction_time.to_bits());
+            let first = key(&cases[start]);
+            let end = cases[start..].iter().position(|c| key(c) != first).map_or(cases.len(), |n| start + n);
+            for chunk in cases[start..end].chunks(L::WIDTH) {
+                out.extend(run_chunk::<L>(chunk, self.want));
+            }
+            start = end;
+        }
+        out
+    }
+}
+
+/// Run `cases` on `engine`: `f64` one at a time, or the widest lanes of this CPU.
+fn run(engine: Engine, cases: &[Case], want: Want) -> Vec<Output> {
+    let op = RunAll { cases, want };
+    match engine {
+        Engine::Scalar => op.with_lanes::<f64>(),
+        Engine::Lanes => dispatch(op),
+    }
+}
+
+/// SPEC's model as a [`Simulator`].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Spec;
+
+impl Simulator for Spec {
+    fn model(&self) -> Model {
+        Model::Spec
+    }
+    fn evaluate(&self, engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
+        run(engine, cases, Want::EVALUATION).iter().map(Output::evaluation).collect()
+    }
+    fn loss(&self, engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
+        run(engine, cases, Want::LOSS).iter().map(|o| o.terms).collect()
+    }
+    fn loss_and_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
+        run(engine, cases, Want::GRADIENT).iter().map(|o| (o.terms, o.gradient())).collect()
+    }
+    fn evaluate_with_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
+        run(engine, cases, Want::BOTH).iter().map(|o| (o.evaluation(), o.gradient())).collect()
+    }
+    fn record(&self, engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
+        run(engine, cases, Want { frames: Some(stride.max(1)), ..Want::EVALUATION })
+            .into_iter()
+            .map(|o| {
+                let evaluation = o.evaluation();
+                (evaluation, Trajectory { radius: o.robot.radius, masses: o.robot.mass, frames: o.frames })
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Design;
+    use crate::sim::Scenario;
+    use crate::simd::{at_width, divider_count, F64s, WIDTHS};
+
+    /// Every number a run gives, as bits (every NaN as one: its payload is not specified).
+    fn bits(o: &Output) -> Vec<u64> {
+        let t = &o.terms;
+        let mut v = vec![t.d_x, t.z_bar, t.e_b2, t.vz2, t.energy];
+        if let Some(m) = &o.metrics {
+            v.extend([m.body_contact_frac, m.body_pen_max, m.leg_overlap_max, m.flight_frac]);
+            v.extend(m.leg_contact_frac);
+            v.extend(m.leg_normal_force_mean);
+        }
+        if let Some(g) = &o.gradient {
+            v.extend(g.raw);
+            v.extend(g.theta);
+        }
+        for f in &o.frames {
+            v.extend(f.pos.iter().chain(&f.vel).chain(&f.actuator_force).chain(&f.contact_force).flat_map(|p| [p.x, p.y, p.z]));
+        }
+        v.into_iter().map(|x| if x.is_nan() { f64::NAN.to_bits() } else { x.to_bits() }).collect()
+    }
+
+    /// Designs and scenarios that reach every branch: the spread of the benchmarks, saturated
+    /// bounds, in-phase legs, a NaN design, a huge cap, tiny and large gravities.
+    fn cases(steps: usize) -> Vec<Case> {
+        let mut designs = Design::spread(9);
+        designs.push(Design { raw: [25.0; N_PARAMS] });
+        designs.push(Design { raw: [-25.0; N_PARAMS] });
+        designs.push(Design { raw: [0.0; N_PARAMS] });
+        let mut nan = Design::centre();
+        nan.raw[3] = f64::NAN;
+        designs.push(nan);
+        let scenarios = [(9.81, 60.0), (1.62, 30.0), (1e-3, 120.0), (40.0, 1e6), (3.71, 1.0)];
+        designs.iter().enumerate().map(|(k, d)| (*d, Scenario::with_steps(scenarios[k % 5].0, scenarios[k % 5].1, steps))).collect()
+    }
+
+    /// Every lane width the code has (8, 4, 2 and 1: the CPU's registers where it has them,
+    /// arrays where not) gives the scalar engine's bits, for every output, on partial batches.
+    #[test]
+    fn every_lane_width_equals_the_scalar_engine() {
+        struct Run<'a>(&'a [Case], Want);
+        impl WithLanes for Run<'_> {
+            type Output = Vec<Output>;
+            fn with_lanes<L: Lanes>(self) -> Vec<Output> {
+                RunAll { cases: self.0, want: self.1 }.with_lanes::<L>()
+            }
+        }
+        for steps in [1, 37] {
+            let cases = cases(steps);
+            for want in [Want::LOSS, Want::BOTH, Want { frames: Some(7), ..Want::EVALUATION }] {
+                let scalar: Vec<Vec<u64>> = Run(&cases, want).with_lanes::<f64>().iter().map(bits).collect();
+                for width in WIDTHS {
+                    for n in [1, 3, cases.len()] {
+                        let lanes = at_width(width, Run(&cases[..n], want)).unwrap();
+                        assert_eq!(lanes.len(), n);
+                        for (k, o) in lanes.iter().enumerate() {
+                            assert_eq!(bits(o), scalar[k], "width {width}, case {k}, {want:?}, {steps} steps");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The divider's work per substep of a batch of 8 lanes: vector divisions and square roots,
+    /// counted on the array lanes (the same lane code as `vdivpd`/`vsqrtpd` on AVX-512), for
+    /// the benchmarks' batch ([`Design::spread`]).
+    /// docs/PERFORMANCE.md ("What bounds it") quotes these counts:
+    /// `cargo test --release -p spheropod-core --lib divider_work -- --nocapture`.
+    #[test]
+    fn divider_work_per_substep() {
+        for (g, cap) in [(9.81, 60.0), (1.62, 30.0), (1.35, 120.0), (3.71, 60.0)] {
+            let cases: Vec<Case> = Design::spread(8).into_iter().map(|d| (d, Scenario::new(g, cap))).collect();
+            let substeps = (cases[0].1.steps * SUBSTEPS_PER_STEP) as f64;
+            let per_substep = |want| {
+                divider_count::take();
+                run_chunk::<F64s<8>>(&cases, want);
+                let (div, sqrt) = divider_count::take();
+                (div as f64 / substeps, sqrt as f64 / substeps)
+            };
+            let (fd, fs) = per_substep(Want::LOSS);
+            let (gd, gs) = per_substep(Want::GRADIENT);
+            println!("g = {g}, cap = {cap}: forward {fd:.2} div + {fs:.2} sqrt; loss + gradient {gd:.2} div + {gs:.2} sqrt a substep");
+            // A substep's contacts and actuators need square roots in every lane batch where
+            // any lane touches or moves.
+            assert!((4.0..=20.0).contains(&fs) && fd <= 20.0, "forward {fd} div, {fs} sqrt");
+            assert!(gd >= fd && gs >= fs, "the gradient replays the forward pass");
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "SPEC's simulator was given a case of the rigid model")]
+    fn a_rigid_case_is_refused() {
+        let case = (Design::centre(), Scenario::with_steps(9.81, 60.0, 3).with_model(Model::Rigid));
+        Spec.evaluate(Engine::Scalar, &[case]);
+    }
+}

@@ -1,0 +1,98 @@
+//! The physical robot of a design: what SPEC's simulator reads from `theta` (SPEC 2–3, 5).
+
+use crate::math::{Lanes, Real, Scalar};
+use crate::model::constants::{FRICTION_TIME, H, KD, N_LEGS, N_SPHERES};
+use crate::model::design::{theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
+use crate::model::mass::masses;
+
+/// The robot a design describes, in sphere order (body, FL, FR, BL, BR) where indexed by sphere;
+/// `Robot<L>` of lanes holds one robot per lane.
+#[derive(Debug, Clone, Copy)]
+pub struct Robot<T> {
+    /// Radii `r_b, r_FL, r_FR, r_BL, r_BR`, m.
+    pub radius: [T; N_SPHERES],
+    /// Masses `m_b, m_FL, m_FR, m_BL, m_BR`, kg (summing to 12).
+    pub mass: [T; N_SPHERES],
+    /// Stance half-length `s_x`, m.
+    pub stance_half_length: T,
+    /// Stance half-width `s_y`, m.
+    pub stance_half_width: T,
+    /// Stride amplitude `A`, m.
+    pub stride_amplitude: T,
+    /// `1/m_j`, precomputed (the simulator multiplies by it instead of dividing by `m_j`).
+    pub inv_mass: [T; N_SPHERES],
+    /// Per leg, `beta_i = h·Kd/m_i` of the linearly implicit damping (SPEC 5).
+    pub beta: [T; N_LEGS],
+    /// Per leg, `1/(1 + beta_i)`.
+    pub inv_one_plus_beta: [T; N_LEGS],
+    /// Phase offsets `phi_FL = 0, phi_FR, phi_BL, phi_BR`, rad.
+    pub phase: [T; N_LEGS],
+    /// `sin(phi_i)`, precomputed.
+    pub sin_phase: [T; N_LEGS],
+    /// `cos(phi_i)`, precomputed.
+    pub cos_phase: [T; N_LEGS],
+    /// `m_j/tau_f`, the viscous friction coefficient of SPEC 6, precomputed for the friction
+    /// time of the world the robot runs in: SPEC's `tau_f` from [`Robot::from_theta`], another
+    /// after [`Robot::with_friction_time`] (the engines set the scenario's).
+    pub viscous: [T; N_SPHERES],
+}
+
+impl<T: Scalar> Robot<T> {
+    /// The robot of a raw design vector `u`.
+    pub fn from_raw(raw: &[T; N_PARAMS]) -> Self {
+        Self::from_theta(&theta_of(raw))
+    }
+}
+
+impl<T: Real> Robot<T> {
+    /// The robot of a physical design `theta`.
+    pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
+        let radius: [T; N_SPHERES] = std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
+        let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { T::splat(0.0) } else { theta[PHASE + i - 1] });
+        let mass = masses(&radius);
+        let one = T::splat(1.0);
+        let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| one / mass[j]);
+        let beta: [T; N_LEGS] = std::array::from_fn(|i| inv_mass[1 + i] * (H * KD));
+        Self {
+            radius,
+            mass,
+            inv_mass,
+            beta,
+            inv_one_plus_beta: std::array::from_fn(|i| one / (beta[i] + 1.0)),
+            stance_half_length: theta[STANCE_HALF_LENGTH],
+            stance_half_width: theta[STANCE_HALF_WIDTH],
+            stride_amplitude: theta[STRIDE_AMPLITUDE],
+            phase,
+            sin_phase: std::array::from_fn(|i| phase[i].sin()),
+            cos_phase: std::array::from_fn(|i| phase[i].cos()),
+            viscous: mass.map(|m| m / FRICTION_TIME),
+        }
+    }
+
+    /// The same robot in a world of friction time `tau_f` ([`Robot::viscous`]).
+    pub fn with_friction_time(self, friction_time: f64) -> Self {
+        Self { viscous: self.mass.map(|m| m / friction_time), ..self }
+    }
+}
+
+impl<L: Lanes> Robot<L> {
+    /// The robots of the lanes, one per lane (`robots.len() == L::WIDTH`), field by field.
+    pub fn gather(robots: &[Robot<f64>]) -> Self {
+        debug_assert_eq!(robots.len(), L::WIDTH);
+        let lanes = |f: &dyn Fn(&Robot<f64>) -> f64| L::from_fn(|k| f(&robots[k]));
+        Self {
+            radius: std::array::from_fn(|j| lanes(&|r| r.radius[j])),
+            mass: std::array::from_fn(|j| lanes(&|r| r.mass[j])),
+            inv_mass: std::array::from_fn(|j| lanes(&|r| r.inv_mass[j])),
+            beta: std::array::from_fn(|i| lanes(&|r| r.beta[i])),
+            inv_one_plus_beta: std::array::from_fn(|i| lanes(&|r| r.inv_one_plus_beta[i])),
+            stance_half_length: lanes(&|r| r.stance_half_length),
+            stance_half_width: lanes(&|r| r.stance_half_width),
+            stride_amplitude: lanes(&|r| r.stride_amplitude),
+            phase: std::array::from_fn(|i| lanes(&|r| r.phase[i])),
+            sin_phase: std::array::from_fn(|i| lanes(&|r| r.sin_phase[i])),
+            cos_phase: std::array::from_fn(|i| lanes(&|r| r.cos_phase[i])),
+            viscous: std::array::from_fn(|j| lanes(&|r| r.viscous[j])),
+        }
+    }
+}

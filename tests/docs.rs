@@ -296,7 +296,9 @@ fn extract(output: &str, what: &str) -> Result<serde_json::Value, String> {
 
 fn sql(store: &Path, query: &str) -> Result<serde_json::Value, String> {
     use rusqlite::{types::ValueRef, Connection, OpenFlags};
-    let uri = format!("file:{}?immutable=1", store.display());
+    // As the store's own readers do: immutable when no study has it open, else through its log.
+    let wal = store.with_file_name(format!("{}-wal", store.file_name().unwrap().to_string_lossy()));
+    let uri = format!("file:{}?{}", store.display(), if wal.exists() { "mode=ro" } else { "immutable=1" });
     let con = Connection::open_with_flags(uri, OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_URI).map_err(|e| e.to_string())?;
     con.query_row(query, [], |row| {
         Ok(match row.get_ref(0)? {

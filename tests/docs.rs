@@ -89,7 +89,8 @@ fn parse(path: &Path) -> Result<Vec<Citation>, Vec<String>> {
     let mut i = 0;
     while i < lines.len() {
         let Some((open, kind)) = OPEN.iter().find(|(o, _)| lines[i].trim_start().starts_with(o)) else {
-            if lines[i].contains("<!-- check") {
+            // (one written in backticks is an example in the text, not a citation)
+            if lines[i].match_indices("<!-- check").any(|(at, _)| !lines[i][..at].ends_with('`')) {
                 errors.push(format!("{name}:{}: a citation must start its line: {}", i + 1, lines[i]));
             }
             i += 1;

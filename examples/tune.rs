@@ -17,7 +17,7 @@ fn main() {
         // same 64 designs; and of the leg clearance check of multi-start Adam.
         use spheropod::model::clearance::leg_clearance;
         use spheropod::model::Design;
-        use spheropod::optimize::trial::{initial_raw, thread_cpu_seconds};
+        use spheropod::optimize::{cpu::thread_cpu_seconds, start::initial_raw};
         use spheropod::sim::batch::{loss_and_gradient_batch, loss_batch, Engine};
         use spheropod::sim::Scenario;
         let sc = Scenario::new(9.81, 60.0);

@@ -6,7 +6,7 @@ mod study_support;
 
 use rand_distr::{Distribution, StandardNormal};
 use spheropod::model::Design;
-use spheropod::optimize::trial::initial_raw;
+use spheropod::optimize::start::initial_raw;
 use spheropod::optimize::{run_trial, NoiseSchedule, OptimizerKind, TrialSettings, TrialSpec, Unobserved};
 use spheropod::sim::{loss_and_gradient, Scenario};
 use study_support::run_ok;

@@ -14,8 +14,8 @@
 //! between methods and engines.
 
 use crate::model::Design;
+use crate::optimize::cpu::thread_cpu_seconds;
 use crate::optimize::problem::{Calls, Point, Problem};
-use crate::optimize::trial::thread_cpu_seconds;
 use crate::sim::batch::{loss_and_gradient_batch, loss_batch, Case, Engine};
 use crate::sim::{Gradient, Scenario};
 use std::sync::mpsc::{channel, Receiver, Sender};

@@ -10,9 +10,13 @@
 //! concatenate their asks into one batch without any method noticing.
 
 use crate::optimize::problem::{Calls, Cost, Point, Problem};
-use crate::optimize::trial::Cancelled;
 use crate::sim::Gradient;
 use std::ops::ControlFlow;
+
+/// The observer cancelled the trial; nothing of it is kept.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("trial cancelled")]
+pub struct Cancelled;
 
 /// What a method asks for next.
 #[derive(Debug, Clone, PartialEq)]

@@ -4,7 +4,8 @@
 //! - [`problem`]: the batch evaluator every method's evaluations go through ([`Problem`],
 //!   today [`SimProblem`]), and the budget's currency ([`Cost`], forward-pass equivalents).
 //! - [`method`]: the ask/tell [`Method`] trait and [`drive`], which runs a method within its
-//!   budget, keeps the best design evaluated and the best-so-far curve.
+//!   budget, counts its calls, keeps the best design evaluated and the best-so-far curve.
+//! - [`start`]: SPEC 9's start distribution; [`cpu`]: the thread's CPU clock.
 //! - [`descent`] (Adam and SGD with SPEC 9's noise), [`random`], [`cmaes`], [`multistart`]:
 //!   the methods.
 //! - [`optimizer`]: [`Adam`] (the default) and the paper's [`Sgd`], as small structs behind the
@@ -12,6 +13,9 @@
 //! - [`noise`]: the linearly decaying exploration noise `sigma_k`.
 //! - [`seed`]: the stable hash from a trial's identity to its generator.
 //! - [`trial`]: [`run_trial`], with an observer hook for progress and cancellation.
+//!
+//! The layers: the methods and `lockstep` use [`method`], [`problem`] and the modules below
+//! them, never [`trial`], which builds and runs them.
 //!
 //! Any [`Method`] runs on any [`Problem`] through [`drive`]: here random search on a
 //! [`SimProblem`] (the simulator over one scenario) within a budget of 16 forward passes.
@@ -35,6 +39,7 @@
 //! - [`record`]: a trial's outcome ([`TrialRecord`]), which the study stores.
 
 pub mod cmaes;
+pub mod cpu;
 pub mod descent;
 pub mod lockstep;
 pub mod method;
@@ -45,11 +50,12 @@ pub mod problem;
 pub mod random;
 pub mod record;
 pub mod seed;
+pub mod start;
 pub mod trial;
 
-pub use method::{drive, Ask, Method, Outcome, Step, Tell};
+pub use method::{drive, Ask, Cancelled, Method, Outcome, Step, Tell};
 pub use noise::NoiseSchedule;
 pub use optimizer::{clip_norm, Adam, FinalDesign, Optimizer, OptimizerKind, Sgd, UnknownName};
 pub use problem::{Calls, Cost, FnProblem, Point, Problem, SimProblem};
 pub use record::{TrialRecord, TrialStatus};
-pub use trial::{run_trial, Cancelled, Iteration, TrialObserver, TrialSettings, TrialSpec, Unobserved};
+pub use trial::{run_trial, Iteration, TrialObserver, TrialSettings, TrialSpec, Unobserved};

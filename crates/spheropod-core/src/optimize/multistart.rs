@@ -27,7 +27,7 @@ use crate::model::design::{theta_of, N_MORPHOLOGY};
 use crate::optimize::method::{improves, Ask, Method, Tell};
 use crate::optimize::optimizer::{Adam, Optimizer};
 use crate::optimize::problem::{Cost, Point};
-use crate::optimize::trial::initial_raw;
+use crate::optimize::start::initial_raw;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 

@@ -4,7 +4,7 @@
 
 use crate::optimize::method::{Ask, Method, Tell};
 use crate::optimize::problem::Point;
-use crate::optimize::trial::initial_raw;
+use crate::optimize::start::initial_raw;
 use rand_chacha::ChaCha8Rng;
 
 /// Random search.

@@ -10,8 +10,9 @@ use crate::model::constants::N_SPHERES;
 use crate::model::design::{theta_of, N_MORPHOLOGY, N_PARAMS};
 use crate::model::Design;
 use crate::optimize::cmaes::Cmaes;
+use crate::optimize::cpu::thread_cpu_seconds;
 use crate::optimize::descent::Descent;
-use crate::optimize::method::{drive, Method, Outcome, Step};
+use crate::optimize::method::{drive, Cancelled, Method, Outcome, Step};
 use crate::optimize::multistart::{MultiStart, MultiStartParams};
 use crate::optimize::noise::NoiseSchedule;
 use crate::optimize::optimizer::{FinalDesign, OptimizerKind};
@@ -19,8 +20,8 @@ use crate::optimize::problem::{Calls, Cost, Point, Problem, SimProblem};
 use crate::optimize::random::RandomSearch;
 use crate::optimize::record::{verdict, TrialRecord, TrialStatus};
 use crate::optimize::seed::TrialSeed;
+use crate::optimize::start::initial_raw;
 use crate::sim::{Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
-use rand::distr::{Distribution, Uniform};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
@@ -229,23 +230,6 @@ impl TrialObserver for Unobserved {
     }
 }
 
-/// The observer cancelled the trial; nothing of it is kept.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("trial cancelled")]
-pub struct Cancelled;
-
-/// SPEC 9's start: `u_0..u_7 ~ Uniform(-1.5, 1.5)`, then `u_8..u_10 ~ Uniform(0, 2·pi)`, drawn
-/// in that order from the trial's generator.
-pub fn initial_raw(rng: &mut ChaCha8Rng) -> [f64; N_PARAMS] {
-    let morphology = Uniform::new(-1.5, 1.5).expect("valid range");
-    let phase = Uniform::new(0.0, std::f64::consts::TAU).expect("valid range");
-    let mut u = [0.0; N_PARAMS];
-    for (j, x) in u.iter_mut().enumerate() {
-        *x = if j < N_MORPHOLOGY { morphology.sample(rng) } else { phase.sample(rng) };
-    }
-    u
-}
-
 /// The final design's evaluation, or NaN everywhere for a trial that never reached it.
 struct Final {
     masses: [f64; N_SPHERES],
@@ -335,18 +319,6 @@ pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
         s.clone()
     } else {
         "unknown panic".to_string()
-    }
-}
-
-/// CPU time of the calling thread, s (`CLOCK_THREAD_CPUTIME_ID`).
-pub fn thread_cpu_seconds() -> f64 {
-    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: clock_gettime writes one timespec through a valid pointer.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
-    if rc == 0 {
-        t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
-    } else {
-        f64::NAN
     }
 }
 
@@ -451,23 +423,6 @@ mod tests {
 
     fn short(optimizer: OptimizerKind) -> TrialSettings {
         TrialSettings { iters: 4, steps: 30, ..TrialSettings::spec(optimizer) }
-    }
-
-    #[test]
-    fn start_is_in_spec_ranges_and_seeded() {
-        let s = short(OptimizerKind::Adam);
-        let a = initial_raw(&mut spec().rng(&s));
-        let b = initial_raw(&mut spec().rng(&s));
-        assert_eq!(a, b);
-        for (j, &u) in a.iter().enumerate() {
-            if j < 8 {
-                assert!((-1.5..1.5).contains(&u));
-            } else {
-                assert!((0.0..std::f64::consts::TAU).contains(&u));
-            }
-        }
-        let other = TrialSpec { seed: 3, ..spec() };
-        assert_ne!(initial_raw(&mut other.rng(&s)), a);
     }
 
     #[test]

@@ -5,8 +5,8 @@
 //! Variable Gravity", made exact by the specification stated in docs/MODEL.md (whose
 //! section numbers the "SPEC n" references below follow).
 //!
-//! The modules follow the pipeline; the first three (and [`files`], [`limits`], [`math`],
-//! [`simd`]) are the crate `spheropod-core`, re-exported:
+//! The modules follow the pipeline; the first three (and [`files`], [`limits`], [`parse`],
+//! [`math`], [`simd`]) are the crate `spheropod-core`, re-exported:
 //!
 //! - [`model`]: constants, the design vector and its reparameterisation, the mass model,
 //!   the environments (SPEC 1–3, 10).
@@ -19,11 +19,14 @@
 //! - [`report`]: figures, tables, the HTML page and animations (SPEC 11–12).
 //! - [`league`]: every optimisation method on the same starts and budget, a table and a figure.
 //! - [`parallel`]: many designs over all cores, in lane batches.
+//! - [`cli`]: the command line, which the binary and the Python package run.
 //! - [`files`]: inputs read with a size limit, outputs written atomically.
-//! - [`limits`]: the bounds on every count, size and physical input.
+//! - [`limits`]: the bounds on every count, size and physical input, and their checks.
+//! - [`parse`]: the text of every setting, read and checked (the command line's value parsers).
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod cli;
 pub mod league;
 pub mod parallel;
 pub mod report;
@@ -31,7 +34,7 @@ pub mod study;
 
 /// The numbers live in the core crate ([`spheropod_core`]); they are re-exported here so that
 /// `spheropod::sim::...` and `spheropod::model::...` name the same items.
-pub use spheropod_core::{files, limits, math, model, optimize, sim, simd};
+pub use spheropod_core::{files, limits, math, model, optimize, parse, sim, simd};
 
 pub use report::{write_report, ReportError, ReportInput};
 pub use spheropod_core::{Design, Engine, Evaluation, OptimizerKind, Scenario, SurvivorCriteria, TrialRecord, TrialSettings, TrialSpec};

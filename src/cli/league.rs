@@ -1,12 +1,13 @@
 //! `spheropod league`: every method on the same starts and budget (one study store per
 //! method, resumable), then the table and the figure.
 
-use super::{parse_force_cap, parse_jobs, parse_seeds, parse_steps, CliResult, Failure};
+use super::{CliResult, Failure};
+use crate::league::{write_outputs, League};
+use crate::optimize::OptimizerKind;
+use crate::parse;
+use crate::study::runner::{run_study, Quiet, RunOptions};
+use crate::study::store::Store;
 use clap::Args;
-use spheropod::league::{write_outputs, League};
-use spheropod::optimize::OptimizerKind;
-use spheropod::study::runner::{run_study, Quiet, RunOptions};
-use spheropod::study::store::Store;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
@@ -16,7 +17,7 @@ pub struct LeagueArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
     #[arg(long, value_name = "ENGINE", default_value = "lanes")]
-    pub engine: spheropod::sim::Engine,
+    pub engine: crate::sim::Engine,
     /// Methods, comma-separated (default: adam,sgd,random,cmaes,multistart).
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = |s: &str| s.parse::<OptimizerKind>())]
     pub methods: Option<Vec<OptimizerKind>>,
@@ -24,22 +25,22 @@ pub struct LeagueArgs {
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub envs: Option<Vec<String>>,
     /// Force caps (default: 30,60).
-    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse_force_cap)]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse::force_cap)]
     pub caps: Option<Vec<f64>>,
     /// Seeds per environment and force cap (default 16).
-    #[arg(long, value_name = "N", value_parser = parse_seeds)]
+    #[arg(long, value_name = "N", value_parser = parse::seeds)]
     pub seeds: Option<usize>,
     /// Budget per trial, forward-pass equivalents (default 1350 = 300 Adam iterations at 4.5).
-    #[arg(long, value_name = "FPE", value_parser = super::study::parse_budget)]
+    #[arg(long, value_name = "FPE", value_parser = parse::budget)]
     pub budget: Option<f64>,
     /// The study seed of the league's starts (default 1; the multi-start constants were tuned on 2).
     #[arg(long, value_name = "S")]
     pub study_seed: Option<u64>,
     /// Control steps per rollout (default SPEC's 2000).
-    #[arg(long, value_name = "T", value_parser = parse_steps)]
+    #[arg(long, value_name = "T", value_parser = parse::steps)]
     pub steps: Option<usize>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "J", value_parser = parse_jobs)]
+    #[arg(long, value_name = "J", value_parser = parse::jobs)]
     pub jobs: Option<usize>,
     /// Directory of the stores, one per method, `<method>.sqlite` (default results/league).
     #[arg(long, value_name = "DIR", default_value = "results/league")]
@@ -99,8 +100,8 @@ pub fn league(args: LeagueArgs) -> CliResult {
         l.seeds,
         l.study_seed,
         l.budget,
-        spheropod::optimize::Cost::GRADIENT,
-        l.steps.unwrap_or(spheropod::model::constants::STEPS),
+        crate::optimize::Cost::GRADIENT,
+        l.steps.unwrap_or(crate::model::constants::STEPS),
     );
     let files = write_outputs(&out, &all, l.budget, &header).map_err(|e| Failure(e.to_string()))?;
     for f in files {

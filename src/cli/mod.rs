@@ -1,10 +1,13 @@
-//! Command handlers of the `spheropod` binary, one file per command family.
+//! The `spheropod` command line: a thin clap layer over the library, one file per command
+//! family. [`run`] parses the arguments and runs the command; every failure ends as one line
+//! `error: ...` on stderr and exit code 2. The flags' values are read by [`crate::parse`].
 
 pub mod league;
 pub mod report;
 pub mod simulate;
 pub mod study;
 
+use clap::{Parser, Subcommand};
 use std::fmt;
 
 /// A failure to report to the user: one line, exit code 2.
@@ -29,10 +32,10 @@ impl From<&str> for Failure {
     }
 }
 
-impl From<spheropod::study::StoreError> for Failure {
+impl From<crate::study::StoreError> for Failure {
     /// The store's one-line message, with the hint of the flag to change where there is one.
-    fn from(e: spheropod::study::StoreError) -> Self {
-        use spheropod::study::StoreError::*;
+    fn from(e: crate::study::StoreError) -> Self {
+        use crate::study::StoreError::*;
         let hint = match &e {
             Locked(_) => "; wait for it to finish or use another --db",
             ConfigMismatch { .. } => " (use another --db, or the store's configuration)",
@@ -55,77 +58,88 @@ macro_rules! failure_from {
 }
 
 failure_from!(
-    spheropod::files::FileError,
-    spheropod::model::ModelError,
-    spheropod::sim::ScenarioError,
-    spheropod::study::config::ConfigError,
-    spheropod::report::ReportError
+    crate::files::FileError,
+    crate::model::ModelError,
+    crate::sim::ScenarioError,
+    crate::study::config::ConfigError,
+    crate::report::ReportError
 );
 
 /// The result of a command handler.
 pub type CliResult = Result<(), Failure>;
 
-/// clap parser for a gravity: a positive number in m/s² or an environment name of SPEC 10.
-pub(crate) fn parse_gravity(text: &str) -> Result<f64, String> {
-    spheropod::model::environment::parse_gravity(text).map_err(|e| e.to_string())
+/// Differentiable co-design of mass-limited five-sphere legged robots across planetary gravity.
+#[derive(Parser)]
+#[command(name = "spheropod", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
 }
 
-/// clap parser for a force cap: a positive finite number of N/kg, at most
-/// [`MAX_FORCE_CAP`](spheropod::limits::MAX_FORCE_CAP).
-pub(crate) fn parse_force_cap(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(a) if a.is_finite() && a > 0.0 && a <= spheropod::limits::MAX_FORCE_CAP => Ok(a),
-        Ok(a) if a > spheropod::limits::MAX_FORCE_CAP => {
-            Err(format!("force cap must be at most {} N/kg, got {}", spheropod::limits::MAX_FORCE_CAP, text.trim()))
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate designs: loss, its five terms and the trajectory metrics.
+    Simulate(simulate::SimulateArgs),
+    /// Simulate designs and compute the exact gradient of the loss (dL/du and dL/dtheta).
+    Grad(simulate::GradArgs),
+    /// Run one trial of co-optimisation (SPEC 9) and write its designs, loss curve and verdict.
+    Optimize(study::OptimizeArgs),
+    /// Run (or resume) the study of SPEC 10 into a SQLite store, in parallel, optionally one shard.
+    Study(study::StudyArgs),
+    /// Combine study stores (e.g. the shards of one study) into one.
+    Merge(study::MergeArgs),
+    /// Run every optimisation method on the same starts and budget; write a table and a figure.
+    League(league::LeagueArgs),
+    /// Analyse a study store: figures (PNG, SVG), tables (CSV, summary.md) and one self-contained index.html.
+    Report(report::ReportArgs),
+    /// Animate one run as a GIF: a stored trial (--db, --trial) or a design (--design, --gravity, --force-cap).
+    Animate(report::AnimateArgs),
+}
+
+/// Run the command line with its arguments (the first names the program) and return the
+/// process's exit code: 0, or 2 after one line `error: ...` on stderr. The binary
+/// (`src/main.rs`) exits with it; the Python package runs it for `python -m spheropod`.
+pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
+    let parsed = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand)
+            {
+                // Help and version go to stdout; a failure to write them leaves nothing to say.
+                let _ = e.print();
+                return e.exit_code();
+            }
+            // clap's message up to its first blank line (the usage and hints follow), on one line.
+            let text = e.to_string();
+            let message: Vec<&str> = text.lines().take_while(|l| !l.trim().is_empty()).map(|l| l.trim()).collect();
+            let message = message.join(" ");
+            let message = message.trim_start_matches("error: ");
+            eprintln!("error: {} (see 'spheropod --help')", printable(message));
+            return 2;
         }
-        Ok(a) => Err(format!("force cap must be a positive finite number of N/kg, got {a}")),
-        Err(_) => Err(format!("force cap must be a number of N/kg, got '{text}'")),
+    };
+    let result = match parsed.command {
+        Command::Simulate(args) => simulate::simulate(args),
+        Command::Grad(args) => simulate::grad(args),
+        Command::Optimize(args) => study::optimize(args),
+        Command::Study(args) => study::study(args),
+        Command::Merge(args) => study::merge(args),
+        Command::League(args) => league::league(args),
+        Command::Report(args) => report::report(args),
+        Command::Animate(args) => report::animate(args),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(failure) => {
+            eprintln!("error: {}", printable(&failure.to_string()));
+            2
+        }
     }
 }
 
-/// clap parser for a friction regularisation time: at least h/2 (the explicit step's stability).
-pub(crate) fn parse_friction_time(text: &str) -> Result<f64, String> {
-    let t = text.trim().parse::<f64>().map_err(|_| format!("friction time must be a number of seconds, got '{text}'"))?;
-    spheropod::sim::check_friction_time(t).map_err(|e| format!("friction time {e}"))?;
-    Ok(t)
-}
-
-/// clap parser for a whole number from 1 to `MAX` (steps, iterations, seeds, jobs, stride).
-pub(crate) fn parse_positive_at_most<const MAX: usize>(text: &str) -> Result<usize, String> {
-    let t = text.trim();
-    match t.parse::<u128>() {
-        Ok(n) if n >= 1 && n <= MAX as u128 => Ok(n as usize),
-        Ok(0) => Err("must be at least 1, got 0".into()),
-        Ok(n) => Err(format!("must be at most {MAX}, got {n}")),
-        Err(_) if t.starts_with('-') && t[1..].chars().all(|c| c.is_ascii_digit()) && t.len() > 1 => {
-            Err(format!("must be at least 1, got {t}"))
-        }
-        Err(_) if !t.is_empty() && t.chars().all(|c| c.is_ascii_digit()) => Err(format!("must be at most {MAX}, got {t}")),
-        Err(_) => Err(format!("must be a whole number, got '{text}'")),
-    }
-}
-
-/// Control steps `T`: 1 to [`MAX_STEPS`](spheropod::limits::MAX_STEPS).
-pub(crate) fn parse_steps(text: &str) -> Result<usize, String> {
-    parse_positive_at_most::<{ spheropod::limits::MAX_STEPS }>(text)
-}
-
-/// Iterations `K`: 1 to [`MAX_ITERS`](spheropod::limits::MAX_ITERS).
-pub(crate) fn parse_iters(text: &str) -> Result<usize, String> {
-    parse_positive_at_most::<{ spheropod::limits::MAX_ITERS }>(text)
-}
-
-/// Seeds per environment and force cap: 1 to [`MAX_SEEDS`](spheropod::limits::MAX_SEEDS).
-pub(crate) fn parse_seeds(text: &str) -> Result<usize, String> {
-    parse_positive_at_most::<{ spheropod::limits::MAX_SEEDS }>(text)
-}
-
-/// Worker threads: 1 to [`MAX_JOBS`](spheropod::limits::MAX_JOBS).
-pub(crate) fn parse_jobs(text: &str) -> Result<usize, String> {
-    parse_positive_at_most::<{ spheropod::limits::MAX_JOBS }>(text)
-}
-
-/// A trajectory's stride in substeps: 1 to the substeps of the longest rollout.
-pub(crate) fn parse_stride(text: &str) -> Result<usize, String> {
-    parse_positive_at_most::<{ 4 * spheropod::limits::MAX_STEPS }>(text)
+/// The error line as it is printed: every control character (a file name's or a flag's text
+/// may hold any) shown as an escape, so the message stays one line and cannot move the cursor.
+fn printable(message: &str) -> String {
+    message.chars().flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect()
 }

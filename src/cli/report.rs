@@ -1,16 +1,17 @@
 //! `spheropod report` (the analyses, figures, tables and page of a study store) and
 //! `spheropod animate` (an animated GIF of one stored trial or of a design file).
 
-use super::{parse_force_cap, parse_gravity, parse_steps, CliResult, Failure};
+use super::{CliResult, Failure};
+use crate::analysis::coverage::ExpectedCell;
+use crate::model::design_file::load_designs;
+use crate::model::Design;
+use crate::parse;
+use crate::report::motion::{simulate, write_frame_png, write_gif};
+use crate::report::{write_report, ReportInput};
+use crate::sim::Scenario;
+use crate::study::store::{code_version, Store};
+use crate::study::TrialRecord;
 use clap::Args;
-use spheropod::analysis::coverage::ExpectedCell;
-use spheropod::model::design_file::load_designs;
-use spheropod::model::Design;
-use spheropod::report::motion::{simulate, write_frame_png, write_gif};
-use spheropod::report::{write_report, ReportInput};
-use spheropod::sim::Scenario;
-use spheropod::study::store::{code_version, Store};
-use spheropod::study::TrialRecord;
 use std::path::PathBuf;
 
 /// Arguments of `spheropod report`.
@@ -19,7 +20,7 @@ pub struct ReportArgs {
     /// The engine that re-simulates runs for animation: lanes or scalar (the same frames, bit
     /// for bit).
     #[arg(long, value_name = "ENGINE", default_value = "lanes")]
-    pub engine: spheropod::sim::Engine,
+    pub engine: crate::sim::Engine,
     /// The study store to report on.
     #[arg(long, value_name = "PATH", default_value = "results/spheropod.sqlite")]
     pub db: PathBuf,
@@ -42,7 +43,7 @@ pub struct AnimateArgs {
     /// The engine that re-simulates runs for animation: lanes or scalar (the same frames, bit
     /// for bit).
     #[arg(long, value_name = "ENGINE", default_value = "lanes")]
-    pub engine: spheropod::sim::Engine,
+    pub engine: crate::sim::Engine,
     /// The study store holding the trial.
     #[arg(long, value_name = "PATH", conflicts_with_all = ["design", "gravity", "force_cap"])]
     pub db: Option<PathBuf>,
@@ -53,36 +54,29 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "FILE")]
     pub design: Option<PathBuf>,
     /// Gravity in m/s², or an environment name (with --design).
-    #[arg(long, value_name = "G", value_parser = parse_gravity, allow_hyphen_values = true)]
+    #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
     pub gravity: Option<f64>,
     /// Force cap a_max, N/kg (with --design).
-    #[arg(long, value_name = "A", value_parser = parse_force_cap, allow_hyphen_values = true)]
+    #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: Option<f64>,
     /// Control steps T (with --design; a stored trial uses its own).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_steps)]
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse::steps)]
     pub steps: usize,
     /// Friction regularisation time tau_f in s (with --design; default SPEC's 0.002; a stored
     /// trial uses its study's).
-    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
+    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: f64,
     /// The model (with --design; a stored trial uses its study's): spec (SPEC's, the default)
     /// or rigid (docs/RIGID.md). A rigid body is drawn as a sphere, so its orientation does not
     /// show.
     #[arg(long, value_name = "MODEL", default_value = "spec")]
-    pub model: spheropod::sim::Model,
+    pub model: crate::sim::Model,
     /// The GIF to write (a name ending in .png writes one still frame instead, at --at).
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
     /// With --out FILE.png: the time of the still frame, s.
-    #[arg(long, value_name = "SECONDS", default_value = "2.0", value_parser = parse_seconds)]
+    #[arg(long, value_name = "SECONDS", default_value = "2.0", value_parser = parse::seconds)]
     pub at: f64,
-}
-
-fn parse_seconds(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
-        _ => Err(format!("must be a time in seconds, at least 0, got '{text}'")),
-    }
 }
 
 fn open(db: &PathBuf) -> Result<(Store, Vec<TrialRecord>), Failure> {
@@ -151,13 +145,13 @@ pub fn report(args: ReportArgs) -> CliResult {
             }
             // Only the stored records are compared, so a baseline of any model will do.
             let c = base_store.config();
-            let label = if c.trial.model == spheropod::sim::Model::Spec {
+            let label = if c.trial.model == crate::sim::Model::Spec {
                 c.trial.optimizer.to_string()
             } else {
                 format!("{}, {} model", c.trial.optimizer, c.trial.model)
             };
             provenance.push(("baseline".to_string(), format!("{} ({label})", path.display())));
-            Some(spheropod::report::baseline::Baseline { label, records: base_records, criteria: base_store.config().trial.survivor })
+            Some(crate::report::baseline::Baseline { label, records: base_records, criteria: base_store.config().trial.survivor })
         }
     };
     let input = ReportInput {
@@ -177,7 +171,7 @@ pub fn report(args: ReportArgs) -> CliResult {
     for line in outcome.coverage.describe() {
         println!("  partial: {line}");
     }
-    let agrees = outcome.findings.iter().filter(|f| f.verdict == spheropod::analysis::findings::Verdict::Agrees).count();
+    let agrees = outcome.findings.iter().filter(|f| f.verdict == crate::analysis::findings::Verdict::Agrees).count();
     println!("  findings: {agrees} of {} agree with the paper", outcome.findings.len());
     Ok(())
 }
@@ -210,16 +204,16 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let design = Design::from_raw(r.design_raw).map_err(|e| Failure(format!("trial {trial}: {e}")))?;
             // The store's numbers meet the same bounds as a command line's (another program may
             // have written them): no simulation without a finite result.
-            if !(r.gravity > 0.0 && r.gravity <= spheropod::limits::MAX_GRAVITY)
-                || !(r.force_cap > 0.0 && r.force_cap <= spheropod::limits::MAX_FORCE_CAP)
+            if !(r.gravity > 0.0 && r.gravity <= crate::limits::MAX_GRAVITY)
+                || !(r.force_cap > 0.0 && r.force_cap <= crate::limits::MAX_FORCE_CAP)
             {
                 return Err(Failure(format!(
                     "{}: trial {trial} has gravity {:?} and force cap {:?}, outside (0, {}] m/s² and (0, {}] N/kg",
                     db.display(),
                     r.gravity,
                     r.force_cap,
-                    spheropod::limits::MAX_GRAVITY,
-                    spheropod::limits::MAX_FORCE_CAP
+                    crate::limits::MAX_GRAVITY,
+                    crate::limits::MAX_FORCE_CAP
                 )));
             }
             let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps).with_friction_time(friction_time).with_model(model);

@@ -1,13 +1,14 @@
 //! `spheropod simulate` and `spheropod grad`: evaluate designs from a file, in parallel.
 
-use super::{parse_force_cap, parse_gravity, parse_steps, parse_stride, CliResult, Failure};
+use super::{CliResult, Failure};
+use crate::model::design_file::load_designs;
+use crate::model::{Design, PARAM_NAMES};
+use crate::parallel::in_lane_batches;
+use crate::parse;
+use crate::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
+use crate::sim::{Engine, Evaluation, Gradient, Model, Scenario};
 use clap::Args;
 use serde_json::json;
-use spheropod::model::design_file::load_designs;
-use spheropod::model::{Design, PARAM_NAMES};
-use spheropod::parallel::in_lane_batches;
-use spheropod::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
-use spheropod::sim::{Engine, Evaluation, Gradient, Model, Scenario};
 use std::path::{Path, PathBuf};
 
 /// Where and how to simulate.
@@ -17,13 +18,13 @@ pub struct ScenarioArgs {
     #[arg(long, value_name = "FILE")]
     pub design: PathBuf,
     /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
-    #[arg(long, value_name = "G", value_parser = parse_gravity, allow_hyphen_values = true)]
+    #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
     pub gravity: f64,
     /// Force cap a_max, N/kg.
-    #[arg(long, value_name = "A", value_parser = parse_force_cap, allow_hyphen_values = true)]
+    #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: f64,
     /// Control steps T (4 substeps each).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_steps, allow_hyphen_values = true)]
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse::steps, allow_hyphen_values = true)]
     pub steps: usize,
     /// One JSON object per design, one per line, instead of a table.
     #[arg(long)]
@@ -31,7 +32,7 @@ pub struct ScenarioArgs {
     /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
     /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
     /// mass); 0.000520833 (= h) is the smallest value without overshoot.
-    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
+    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: f64,
     /// The engine: lanes (several designs per core in SIMD lockstep) or scalar (one at a
     /// time); both give the same numbers bit for bit.
@@ -47,6 +48,7 @@ pub struct ScenarioArgs {
 /// Arguments of `spheropod simulate`.
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
+    /// Where and how to simulate.
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// Write the trajectory (positions, velocities, forces) as CSV; with several designs,
@@ -54,13 +56,14 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "OUT")]
     pub trajectory: Option<PathBuf>,
     /// Record every N-th substep in the trajectory (4 = once per control step).
-    #[arg(long, value_name = "N", default_value = "4", value_parser = parse_stride)]
+    #[arg(long, value_name = "N", default_value = "4", value_parser = parse::stride)]
     pub stride: usize,
 }
 
 /// Arguments of `spheropod grad`.
 #[derive(Args, Debug)]
 pub struct GradArgs {
+    /// Where and how to simulate.
     #[command(flatten)]
     pub scenario: ScenarioArgs,
 }
@@ -125,7 +128,7 @@ fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient
         "{:>6} {:>12} {:>9} {:>8} {:>10} {:>9} {:>9} {:>8} {:>8} {:>9}",
         "design", "loss", "d_x m", "z_bar m", "e_b2 m²", "vz2", "E W", "m_b kg", "flight", "survivor"
     );
-    let criteria = spheropod::sim::SurvivorCriteria::default();
+    let criteria = crate::sim::SurvivorCriteria::default();
     for (k, (_, e, _)) in rows.iter().enumerate() {
         let t = &e.terms;
         println!(
@@ -169,13 +172,13 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
     let n = designs.len();
     if args.trajectory.is_some() {
         let frames = scenario.substeps() / args.stride + 1;
-        if frames > spheropod::limits::MAX_TRAJECTORY_ROWS {
+        if frames > crate::limits::MAX_TRAJECTORY_ROWS {
             return Err(Failure(format!(
                 "--trajectory would hold {frames} rows (--steps {} is {} substeps, --stride {}), more than the limit of {}; raise --stride",
                 scenario.steps,
                 scenario.substeps(),
                 args.stride,
-                spheropod::limits::MAX_TRAJECTORY_ROWS
+                crate::limits::MAX_TRAJECTORY_ROWS
             )));
         }
     }
@@ -195,7 +198,7 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
                     .zip(recorded)
                     .map(|((k, (d, _)), (e, traj))| {
                         let path = trajectory_path(out, *k, n);
-                        spheropod::files::write_atomic_with(&path, |tmp| {
+                        crate::files::write_atomic_with(&path, |tmp| {
                             let file =
                                 std::fs::File::create(tmp).map_err(|err| format!("{}: cannot write trajectory: {err}", path.display()))?;
                             let mut out = std::io::BufWriter::new(file);

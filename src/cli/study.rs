@@ -1,48 +1,30 @@
 //! `spheropod optimize` (one trial, SPEC 9), `spheropod study` (the study of SPEC 10 into a
 //! SQLite store, resumable and shardable) and `spheropod merge` (combine shard stores).
 
-use super::{parse_force_cap, parse_gravity, parse_iters, parse_jobs, parse_seeds, parse_steps, CliResult, Failure};
+use super::{CliResult, Failure};
+use crate::model::constants::TOTAL_MASS;
+use crate::model::design::theta_of;
+use crate::optimize::{FinalDesign, Iteration, OptimizerKind, TrialSettings, TrialSpec};
+use crate::parse;
+use crate::study::config::{environment_name_for, Overrides, Shard, StudyConfig};
+use crate::study::runner::{run_study, RunOptions, StudyProgress};
+use crate::study::store::{code_version, merge as merge_stores, Store, Summary};
+use crate::study::{TrialRecord, TrialStatus};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use spheropod::model::constants::TOTAL_MASS;
-use spheropod::model::design::theta_of;
-use spheropod::optimize::{FinalDesign, Iteration, OptimizerKind, TrialSettings, TrialSpec};
-use spheropod::study::config::{environment_name_for, Overrides, Shard, StudyConfig};
-use spheropod::study::runner::{run_study, RunOptions, StudyProgress};
-use spheropod::study::store::{code_version, merge as merge_stores, Store, Summary};
-use spheropod::study::{TrialRecord, TrialStatus};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-fn parse_optimizer(text: &str) -> Result<OptimizerKind, spheropod::optimize::UnknownName> {
+fn parse_optimizer(text: &str) -> Result<OptimizerKind, crate::optimize::UnknownName> {
     text.parse()
 }
 
-fn parse_final_design(text: &str) -> Result<FinalDesign, spheropod::optimize::UnknownName> {
+fn parse_final_design(text: &str) -> Result<FinalDesign, crate::optimize::UnknownName> {
     text.parse()
-}
-
-/// clap parser for a budget: at least one forward pass.
-pub(crate) fn parse_budget(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(b) if b.is_finite() && (1.0..=spheropod::limits::MAX_BUDGET).contains(&b) => Ok(b),
-        _ => Err(format!("budget must be a number of forward passes from 1 to {:.0}, got '{text}'", spheropod::limits::MAX_BUDGET)),
-    }
-}
-
-fn parse_clip(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(c) if c.is_finite() && c > 0.0 => Ok(c),
-        _ => Err(format!("gradient-norm clip must be a positive number, got '{text}'")),
-    }
-}
-
-fn parse_count(text: &str) -> Result<u64, String> {
-    text.trim().parse::<u64>().map_err(|_| format!("must be a whole number >= 0, got '{text}'"))
 }
 
 /// Arguments of `spheropod optimize`.
@@ -51,15 +33,15 @@ pub struct OptimizeArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
     #[arg(long, value_name = "ENGINE", default_value = "lanes")]
-    pub engine: spheropod::sim::Engine,
+    pub engine: crate::sim::Engine,
     /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
-    #[arg(long, value_name = "G", value_parser = parse_gravity, allow_hyphen_values = true)]
+    #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
     pub gravity: f64,
     /// Force cap a_max, N/kg.
-    #[arg(long, value_name = "A", value_parser = parse_force_cap, allow_hyphen_values = true)]
+    #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: f64,
     /// Seed index; with the same study seed, K and T this is trial (environment, cap, N) of the study.
-    #[arg(long, value_name = "N", value_parser = parse_count)]
+    #[arg(long, value_name = "N", value_parser = parse::seed)]
     pub seed: u64,
     /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's
     /// protocol, K = 1000), random or cmaes; every method but sgd gets the budget of 300 Adam
@@ -67,31 +49,31 @@ pub struct OptimizeArgs {
     #[arg(long, value_name = "NAME", default_value = "multistart", value_parser = parse_optimizer)]
     pub optimizer: OptimizerKind,
     /// Budget in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5); default K x 4.5.
-    #[arg(long, value_name = "FPE", value_parser = parse_budget)]
+    #[arg(long, value_name = "FPE", value_parser = parse::budget)]
     pub budget: Option<f64>,
     /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best (evaluated).
     #[arg(long, value_name = "WHICH", default_value = "last", value_parser = parse_final_design)]
     pub final_design: FinalDesign,
     /// Iterations K (default: the optimiser's own).
-    #[arg(long, value_name = "K", value_parser = parse_iters)]
+    #[arg(long, value_name = "K", value_parser = parse::iters)]
     pub iters: Option<usize>,
     /// Control steps T (4 substeps each).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse_steps)]
+    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse::steps)]
     pub steps: usize,
     /// Clip the gradient's Euclidean norm to C before each update (off by default).
-    #[arg(long, value_name = "C", value_parser = parse_clip)]
+    #[arg(long, value_name = "C", value_parser = parse::grad_clip)]
     pub grad_clip: Option<f64>,
     /// The study seed that, with (environment, force cap, seed), seeds the trial's generator.
-    #[arg(long, value_name = "S", default_value = "0", value_parser = parse_count)]
+    #[arg(long, value_name = "S", default_value = "0", value_parser = parse::study_seed)]
     pub study_seed: u64,
     /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
     /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
     /// mass); 0.000520833 (= h) is the smallest value without overshoot.
-    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
+    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: f64,
     /// The model: spec (the default) or rigid (docs/RIGID.md; scalar engine only).
     #[arg(long, value_name = "MODEL", default_value = "spec")]
-    pub model: spheropod::sim::Model,
+    pub model: crate::sim::Model,
     /// Write the run as JSON to this file (otherwise the JSON goes to stdout).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -103,7 +85,7 @@ pub struct StudyArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
     #[arg(long, value_name = "ENGINE", default_value = "lanes")]
-    pub engine: spheropod::sim::Engine,
+    pub engine: crate::sim::Engine,
     /// A TOML configuration (see --print-config); flags override it.
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
@@ -117,44 +99,44 @@ pub struct StudyArgs {
     #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub envs: Option<Vec<String>>,
     /// Force caps, comma-separated N/kg (e.g. 30,120).
-    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse_force_cap)]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse::force_cap)]
     pub caps: Option<Vec<f64>>,
     /// Seeds per environment and force cap (overrides every environment's count).
-    #[arg(long, value_name = "N", value_parser = parse_seeds)]
+    #[arg(long, value_name = "N", value_parser = parse::seeds)]
     pub seeds: Option<usize>,
     /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's,
     /// K = 1000), random or cmaes.
     #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
     pub optimizer: Option<OptimizerKind>,
     /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5).
-    #[arg(long, value_name = "FPE", value_parser = parse_budget)]
+    #[arg(long, value_name = "FPE", value_parser = parse::budget)]
     pub budget: Option<f64>,
     /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best.
     #[arg(long, value_name = "WHICH", value_parser = parse_final_design)]
     pub final_design: Option<FinalDesign>,
     /// Iterations K per trial.
-    #[arg(long, value_name = "K", value_parser = parse_iters)]
+    #[arg(long, value_name = "K", value_parser = parse::iters)]
     pub iters: Option<usize>,
     /// Control steps T per rollout.
-    #[arg(long, value_name = "T", value_parser = parse_steps)]
+    #[arg(long, value_name = "T", value_parser = parse::steps)]
     pub steps: Option<usize>,
     /// Clip the gradient's Euclidean norm to C before each update (off by default).
-    #[arg(long, value_name = "C", value_parser = parse_clip)]
+    #[arg(long, value_name = "C", value_parser = parse::grad_clip)]
     pub grad_clip: Option<f64>,
     /// The study seed (default 0).
-    #[arg(long, value_name = "S", value_parser = parse_count)]
+    #[arg(long, value_name = "S", value_parser = parse::study_seed)]
     pub study_seed: Option<u64>,
     /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
     /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
     /// mass); 0.000520833 (= h) is the smallest value without overshoot.
-    #[arg(long, value_name = "TAU", value_parser = super::parse_friction_time, allow_hyphen_values = true)]
+    #[arg(long, value_name = "TAU", value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: Option<f64>,
     /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md; scalar engine only),
     /// recorded in the store's configuration as `model`.
     #[arg(long, value_name = "MODEL")]
-    pub model: Option<spheropod::sim::Model>,
+    pub model: Option<crate::sim::Model>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "J", value_parser = parse_jobs)]
+    #[arg(long, value_name = "J", value_parser = parse::jobs)]
     pub jobs: Option<usize>,
     /// Run only the K-th of N deterministic parts of the study (K from 1), into its own store.
     #[arg(long, value_name = "K/N", value_parser = |s: &str| s.parse::<Shard>())]
@@ -219,7 +201,7 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
         "skipped_updates": record.skipped_updates,
         "seconds": record.seconds,
     });
-    if settings.model != spheropod::sim::Model::Spec {
+    if settings.model != crate::sim::Model::Spec {
         v["model"] = json!(settings.model.name());
     }
     v
@@ -239,15 +221,13 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
         model: args.model,
         ..TrialSettings::spec(args.optimizer)
     };
-    if args.study_seed > i64::MAX as u64 {
-        return Err(format!("study seed must be at most {}", i64::MAX).into());
-    }
+    settings.validate().map_err(|e| Failure(e.to_string()))?;
     let spec =
         TrialSpec { environment: environment_name_for(args.gravity), gravity: args.gravity, force_cap: args.force_cap, seed: args.seed };
     spec.scenario(&settings).validate()?;
     if let Some(out) = &args.out {
         // Fail before the run, not after it, and leave no empty file behind.
-        spheropod::files::check_writable(out)?;
+        crate::files::check_writable(out)?;
     }
     let bar = ProgressBar::new(0);
     bar.set_style(spinner_style("{prefix} [{bar:30}] {pos}/{len} iterations, loss {msg} (ETA {eta})"));
@@ -258,15 +238,14 @@ pub fn optimize(args: OptimizeArgs) -> CliResult {
         bar.inc(1);
         ControlFlow::Continue(())
     };
-    let mut problem = spheropod::optimize::SimProblem::with_engine(spec.scenario(&settings), args.engine);
-    let record =
-        spheropod::optimize::trial::run_trial_on(&spec, &settings, &mut observer, &mut problem).map_err(|e| Failure(e.to_string()))?;
+    let mut problem = crate::optimize::SimProblem::with_engine(spec.scenario(&settings), args.engine);
+    let record = crate::optimize::trial::run_trial_on(&spec, &settings, &mut observer, &mut problem).map_err(|e| Failure(e.to_string()))?;
     bar.finish_and_clear();
     let doc = trial_json(&record, &settings);
     let text = serde_json::to_string_pretty(&doc).expect("JSON");
     match &args.out {
         Some(out) => {
-            spheropod::files::write_atomic(out, (text + "\n").as_bytes())?;
+            crate::files::write_atomic(out, (text + "\n").as_bytes())?;
             let first = record.loss_curve.first().copied().unwrap_or(f64::NAN);
             let verdict = match &record.status {
                 TrialStatus::Failed(why) => format!("FAILED: {why}"),
@@ -373,7 +352,7 @@ pub fn study(args: StudyArgs) -> CliResult {
 /// The study's configuration: the default, then `--config`'s file, then the flags.
 fn study_config(args: &StudyArgs) -> Result<StudyConfig, Failure> {
     let toml_text = match &args.config {
-        Some(p) => Some(spheropod::files::read_text_limited(p, "the configuration", spheropod::files::MAX_INPUT_BYTES)?),
+        Some(p) => Some(crate::files::read_text_limited(p, "the configuration", crate::files::MAX_INPUT_BYTES)?),
         None => None,
     };
     let overrides = Overrides {
@@ -457,7 +436,7 @@ fn announce(config: &StudyConfig, args: &StudyArgs, share: usize, stored: usize,
 }
 
 /// The line that says what ran.
-fn outcome_line(report: &spheropod::study::RunReport, db: &Path) -> String {
+fn outcome_line(report: &crate::study::RunReport, db: &Path) -> String {
     let s = &report.summary;
     let rate = report.trial_iterations as f64 / report.wall.as_secs_f64().max(1e-9);
     format!(

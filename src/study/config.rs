@@ -42,7 +42,7 @@ pub struct EnvironmentConfig {
 /// assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
 /// // Errors name the field, as text and as data.
 /// let e = StudyConfig::resolve(Some("iters = 0\n"), &Overrides::default()).unwrap_err();
-/// assert_eq!(e.to_string(), "iters must be at least 1");
+/// assert_eq!(e.to_string(), "iters must be at least 1, got 0");
 /// assert!(matches!(e, spheropod::ConfigError::Invalid { field, .. } if field == "iters"));
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -277,59 +277,9 @@ impl StudyConfig {
     }
 
     fn check(&self) -> Result<(), ConfigError> {
-        let positive = |x: f64| x.is_finite() && x > 0.0;
-        if self.trial.study_seed > i64::MAX as u64 {
-            return Err(invalid("study_seed", format!("study_seed must be at most {}, got {}", i64::MAX, self.trial.study_seed)));
-        }
         use crate::limits::*;
-        if self.trial.iters == 0 {
-            return Err(invalid("iters", "iters must be at least 1"));
-        }
-        if !(self.trial.gradient_cost.is_finite() && self.trial.gradient_cost > 0.0) {
-            return Err(invalid(
-                "gradient_cost",
-                format!("gradient_cost must be a positive number of forward passes, got {}", self.trial.gradient_cost),
-            ));
-        }
-        if let Some(b) = self.trial.budget {
-            if !(b.is_finite() && (1.0..=MAX_BUDGET).contains(&b)) {
-                return Err(invalid("budget", format!("budget must be between 1 and {MAX_BUDGET:.0} forward passes, got {b}")));
-            }
-            if self.trial.optimizer.is_descent() && b < self.trial.gradient_cost {
-                return Err(invalid(
-                    "budget",
-                    format!(
-                        "budget {b} pays for no {} iteration (one costs gradient_cost = {})",
-                        self.trial.optimizer, self.trial.gradient_cost
-                    ),
-                ));
-            }
-        }
-        if self.trial.iters > MAX_ITERS {
-            return Err(invalid("iters", format!("iters must be at most {MAX_ITERS}, got {}", self.trial.iters)));
-        }
-        if self.trial.steps == 0 {
-            return Err(invalid("steps", "steps must be at least 1"));
-        }
-        if self.trial.steps > MAX_STEPS {
-            return Err(invalid("steps", format!("steps must be at most {MAX_STEPS}, got {}", self.trial.steps)));
-        }
-        if !(self.trial.noise_sigma_0.is_finite() && self.trial.noise_sigma_0 >= 0.0) {
-            return Err(invalid("noise_sigma_0", format!("noise_sigma_0 must be a finite number >= 0, got {}", self.trial.noise_sigma_0)));
-        }
-        if !positive(self.trial.noise_decay_fraction) {
-            return Err(invalid(
-                "noise_decay_fraction",
-                format!("noise_decay_fraction must be positive, got {}", self.trial.noise_decay_fraction),
-            ));
-        }
-        if let Some(c) = self.trial.grad_clip {
-            if !positive(c) {
-                return Err(invalid("grad_clip", format!("grad_clip must be positive, got {c}")));
-            }
-        }
-        self.trial.multistart.validate().map_err(|e| invalid(format!("multistart.{}", e.field), format!("multistart.{e}")))?;
-        crate::sim::check_friction_time(self.trial.friction_time).map_err(|e| invalid("friction_time", format!("friction_time {e}")))?;
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        self.trial.validate().map_err(|e| invalid(e.field(), e.to_string()))?;
         if self.force_caps.is_empty() {
             return Err(invalid("force_caps", "force_caps must not be empty"));
         }
@@ -340,15 +290,7 @@ impl StudyConfig {
             ));
         }
         for (i, &a) in self.force_caps.iter().enumerate() {
-            if !positive(a) {
-                return Err(invalid(format!("force_caps[{i}]"), format!("force_caps[{i}] must be a positive number of N/kg, got {a}")));
-            }
-            if a > MAX_FORCE_CAP {
-                return Err(invalid(
-                    format!("force_caps[{i}]"),
-                    format!("force_caps[{i}] must be at most {MAX_FORCE_CAP} N/kg, got {a:?}"),
-                ));
-            }
+            check_force_cap(a).map_err(|e| invalid(format!("force_caps[{i}]"), format!("force_caps[{i}] {e}")))?;
             if self.force_caps[..i].contains(&a) {
                 return Err(invalid("force_caps", format!("force cap {a} is listed twice")));
             }
@@ -411,17 +353,6 @@ impl StudyConfig {
                 "the study asks for {work:.3e} step-iterations (trials x iters, or budget / gradient_cost, x steps), more than the limit of {MAX_WORK:.1e} \
                  (100 times SPEC's full study); lower iters, budget, steps or seeds"
             )));
-        }
-        let s = &self.trial.survivor;
-        for (name, v) in [
-            ("survivor.min_d_x", s.min_d_x),
-            ("survivor.max_body_contact_frac", s.max_body_contact_frac),
-            ("survivor.max_body_penetration", s.max_body_penetration),
-            ("survivor.max_leg_overlap", s.max_leg_overlap),
-        ] {
-            if !v.is_finite() {
-                return Err(invalid(name, format!("{name} must be finite, got {v}")));
-            }
         }
         Ok(())
     }

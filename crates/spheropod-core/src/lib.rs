@@ -12,7 +12,8 @@
 //! - [`optimize`]: one trial of co-optimisation: Adam or the paper's SGD (SPEC 9), random
 //!   search, CMA-ES or multi-start Adam, behind one ask/tell trait and a batch problem.
 //! - [`files`]: inputs read with a size limit, outputs written atomically.
-//! - [`limits`]: the bounds on every count, size and physical input.
+//! - [`limits`]: the bounds on every count, size and physical input, and their checks.
+//! - [`parse`]: the text of every setting, read and checked (the command line's value parsers).
 //! - [`math`]: the small vector algebra the simulator is written in.
 //!
 //! The few types a caller needs are re-exported here:
@@ -34,6 +35,7 @@ pub mod limits;
 pub mod math;
 pub mod model;
 pub mod optimize;
+pub mod parse;
 pub mod sim;
 pub mod simd;
 

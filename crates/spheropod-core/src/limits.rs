@@ -2,6 +2,12 @@
 //! SPEC's study needs and low enough that no value within it overflows, exhausts memory or
 //! runs for days by a slip of the finger; a value outside is refused with one line naming the
 //! flag or the configuration field.
+//!
+//! The checks of the values a user gives are here too, one for each setting, with typed
+//! errors whose messages read after the flag's or the field's name (`steps must be at most
+//! 100000, got 100001`): the command line's parsers ([`crate::parse`]), the trial settings
+//! ([`crate::optimize::TrialSettings::validate`]), the study configuration and the Python
+//! package all call them.
 
 /// Control steps `T` of a rollout (SPEC: 2000). The forward pass keeps every substep's state
 /// (240 bytes, 4 substeps a step, plus 160 bytes of PD forces in the scalar engine): 100 000
@@ -11,6 +17,7 @@ pub const MAX_STEPS: usize = 100_000;
 /// Budget of a trial in forward-pass equivalents (the default study: 300 Adam iterations, about
 /// 700): a million is an hour or more of one core per trial.
 pub const MAX_BUDGET: f64 = 1e6;
+
 /// Iterations `K` of a trial (SPEC: 300 with Adam, 1000 with SGD).
 pub const MAX_ITERS: usize = 100_000;
 
@@ -53,6 +60,164 @@ pub const MAX_GRAVITY: f64 = 100.0;
 /// Force cap `a_max`, N/kg (SPEC: 30 to 120).
 pub const MAX_FORCE_CAP: f64 = 10_000.0;
 
+/// The study seed: the store keeps it as a signed 64-bit integer.
+pub const MAX_STUDY_SEED: u64 = i64::MAX as u64;
+
+/// Check a count (steps, iterations, seeds, jobs, a stride): from 1 to `max`.
+pub fn check_count(n: usize, max: usize) -> Result<usize, CountError> {
+    match n {
+        0 => Err(CountError::TooSmall { value: "0".into() }),
+        n if n > max => Err(CountError::TooLarge { max, value: n.to_string() }),
+        n => Ok(n),
+    }
+}
+
+/// A count outside `1..=max`, or text that is not a whole number. The value is kept as text:
+/// it may be negative or beyond every integer type.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CountError {
+    /// Below 1.
+    #[error("must be at least 1, got {value}")]
+    TooSmall {
+        /// The value given.
+        value: String,
+    },
+    /// Above the bound.
+    #[error("must be at most {max}, got {value}")]
+    TooLarge {
+        /// The bound.
+        max: usize,
+        /// The value given.
+        value: String,
+    },
+    /// Not a whole number.
+    #[error("must be a whole number, got '{text}'")]
+    NotWhole {
+        /// The text given.
+        text: String,
+    },
+}
+
+/// Check a force cap: positive, finite, at most [`MAX_FORCE_CAP`].
+pub fn check_force_cap(a: f64) -> Result<f64, ForceCapError> {
+    if a.is_finite() && a > 0.0 && a <= MAX_FORCE_CAP {
+        Ok(a)
+    } else if a > MAX_FORCE_CAP {
+        Err(ForceCapError::TooHigh { value: a, max: MAX_FORCE_CAP })
+    } else {
+        Err(ForceCapError::NotPositive { value: a })
+    }
+}
+
+/// A force cap out of its range, or text that is not a number.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ForceCapError {
+    /// Zero, negative or NaN.
+    #[error("must be a positive finite number of N/kg, got {value}")]
+    NotPositive {
+        /// The value given.
+        value: f64,
+    },
+    /// Above [`MAX_FORCE_CAP`] (infinity included).
+    #[error("must be at most {max} N/kg, got {value:?}")]
+    TooHigh {
+        /// The value given.
+        value: f64,
+        /// The bound.
+        max: f64,
+    },
+    /// Not a number.
+    #[error("must be a number of N/kg, got '{text}'")]
+    NotANumber {
+        /// The text given.
+        text: String,
+    },
+}
+
+/// Check a budget: from 1 to [`MAX_BUDGET`] forward-pass equivalents.
+pub fn check_budget(b: f64) -> Result<f64, BudgetError> {
+    if b.is_finite() && (1.0..=MAX_BUDGET).contains(&b) {
+        Ok(b)
+    } else {
+        Err(BudgetError::OutOfRange { value: b, max: MAX_BUDGET })
+    }
+}
+
+/// A budget out of its range, or text that is not a number.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BudgetError {
+    /// Below 1, above the bound, or not finite.
+    #[error("must be a number of forward passes from 1 to {max:.0}, got {value}")]
+    OutOfRange {
+        /// The value given.
+        value: f64,
+        /// The bound.
+        max: f64,
+    },
+    /// Not a number.
+    #[error("must be a number of forward passes from 1 to {max:.0}, got '{text}'")]
+    NotANumber {
+        /// The text given.
+        text: String,
+        /// The bound.
+        max: f64,
+    },
+}
+
+/// Check a gradient-norm clip: positive and finite.
+pub fn check_grad_clip(c: f64) -> Result<f64, PositiveError> {
+    if c.is_finite() && c > 0.0 {
+        Ok(c)
+    } else {
+        Err(PositiveError::NotPositive { value: c })
+    }
+}
+
+/// A number that must be positive and finite (a gradient-norm clip), or text that is not one.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PositiveError {
+    /// Zero, negative or not finite.
+    #[error("must be a positive finite number, got {value}")]
+    NotPositive {
+        /// The value given.
+        value: f64,
+    },
+    /// Not a number.
+    #[error("must be a positive finite number, got '{text}'")]
+    NotANumber {
+        /// The text given.
+        text: String,
+    },
+}
+
+/// Check a study seed: at most [`MAX_STUDY_SEED`].
+pub fn check_study_seed(s: u64) -> Result<u64, SeedError> {
+    if s <= MAX_STUDY_SEED {
+        Ok(s)
+    } else {
+        Err(SeedError::TooLarge { value: s, max: MAX_STUDY_SEED })
+    }
+}
+
+/// A seed above its bound, or text that is not a whole number >= 0.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SeedError {
+    /// Above the bound.
+    #[error("must be at most {max}, got {value}")]
+    TooLarge {
+        /// The value given.
+        value: u64,
+        /// The bound.
+        max: u64,
+    },
+    /// Not a whole number >= 0.
+    #[error("must be a whole number >= 0, got '{text}'")]
+    NotWhole {
+        /// The text given.
+        text: String,
+    },
+}
+
 /// Check an environment name: not empty, at most [`MAX_NAME_CHARS`] characters, no control
 /// character and no `/` (which separates `ENVIRONMENT/FORCE_CAP/SEED` in `--trial`). The name
 /// is expected trimmed.
@@ -90,4 +255,31 @@ pub enum NameError {
     /// A `/`.
     #[error("contains '/'")]
     Slash,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_are_from_one_to_their_bound() {
+        assert_eq!(check_count(1, 5), Ok(1));
+        assert_eq!(check_count(5, 5), Ok(5));
+        assert_eq!(check_count(0, 5).unwrap_err().to_string(), "must be at least 1, got 0");
+        assert_eq!(check_count(6, 5).unwrap_err().to_string(), "must be at most 5, got 6");
+    }
+
+    #[test]
+    fn physical_values_name_their_unit_and_bound() {
+        assert_eq!(check_force_cap(60.0), Ok(60.0));
+        assert_eq!(check_force_cap(0.0).unwrap_err().to_string(), "must be a positive finite number of N/kg, got 0");
+        assert_eq!(check_force_cap(f64::INFINITY).unwrap_err().to_string(), "must be at most 10000 N/kg, got inf");
+        assert!(check_force_cap(f64::NAN).is_err());
+        assert_eq!(check_budget(1.0), Ok(1.0));
+        assert_eq!(check_budget(2e6).unwrap_err().to_string(), "must be a number of forward passes from 1 to 1000000, got 2000000");
+        assert!(check_budget(0.5).is_err() && check_budget(f64::NAN).is_err());
+        assert!(check_grad_clip(1.0).is_ok() && check_grad_clip(0.0).is_err() && check_grad_clip(f64::INFINITY).is_err());
+        assert_eq!(check_study_seed(MAX_STUDY_SEED), Ok(MAX_STUDY_SEED));
+        assert!(check_study_seed(MAX_STUDY_SEED + 1).is_err());
+    }
 }

@@ -58,4 +58,4 @@ pub use noise::NoiseSchedule;
 pub use optimizer::{clip_norm, Adam, FinalDesign, Optimizer, OptimizerKind, Sgd, UnknownName};
 pub use problem::{Calls, Cost, FnProblem, Point, Problem, SimProblem};
 pub use record::{TrialRecord, TrialStatus};
-pub use trial::{run_trial, Iteration, TrialObserver, TrialSettings, TrialSpec, Unobserved};
+pub use trial::{run_trial, Iteration, SettingError, TrialObserver, TrialSettings, TrialSpec, Unobserved};

@@ -87,6 +87,79 @@ pub struct TrialSettings {
     pub model: crate::sim::Model,
 }
 
+/// A trial setting out of its range. The message begins with the field's name, as in the
+/// study's TOML ([`SettingError::field`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SettingError {
+    /// `study_seed` above its bound.
+    #[error("study_seed {0}")]
+    StudySeed(crate::limits::SeedError),
+    /// `iters` out of its bounds.
+    #[error("iters {0}")]
+    Iters(crate::limits::CountError),
+    /// `steps` out of its bounds.
+    #[error("steps {0}")]
+    Steps(crate::limits::CountError),
+    /// `gradient_cost` not positive and finite.
+    #[error("gradient_cost must be a positive number of forward passes, got {0}")]
+    GradientCost(f64),
+    /// `budget` out of its bounds.
+    #[error("budget {0}")]
+    Budget(crate::limits::BudgetError),
+    /// A budget below the price of Adam's or SGD's one iteration.
+    #[error("budget {budget} pays for no {optimizer} iteration (one costs gradient_cost = {gradient_cost})")]
+    NoIteration {
+        /// The budget.
+        budget: f64,
+        /// The descent.
+        optimizer: OptimizerKind,
+        /// The price of one iteration.
+        gradient_cost: f64,
+    },
+    /// `noise_sigma_0` negative or not finite.
+    #[error("noise_sigma_0 must be a finite number >= 0, got {0}")]
+    NoiseSigma(f64),
+    /// `noise_decay_fraction` not positive.
+    #[error("noise_decay_fraction must be positive, got {0}")]
+    NoiseDecay(f64),
+    /// `grad_clip` not positive.
+    #[error("grad_clip {0}")]
+    GradClip(crate::limits::PositiveError),
+    /// A constant of `[multistart]` out of its range.
+    #[error("multistart.{0}")]
+    MultiStart(#[from] crate::optimize::multistart::MultiStartParamError),
+    /// `friction_time` below `h/2`.
+    #[error("friction_time {0}")]
+    FrictionTime(#[from] crate::sim::FrictionTimeError),
+    /// A survivor threshold that is not finite.
+    #[error("{field} must be finite, got {value}")]
+    Survivor {
+        /// The threshold, `survivor.min_d_x` say.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+impl SettingError {
+    /// The field, as in the study's TOML (`iters`, `multistart.chains`, `survivor.min_d_x`).
+    pub fn field(&self) -> String {
+        match self {
+            SettingError::StudySeed(_) => "study_seed".into(),
+            SettingError::Iters(_) => "iters".into(),
+            SettingError::Steps(_) => "steps".into(),
+            SettingError::GradientCost(_) => "gradient_cost".into(),
+            SettingError::Budget(_) | SettingError::NoIteration { .. } => "budget".into(),
+            SettingError::NoiseSigma(_) => "noise_sigma_0".into(),
+            SettingError::NoiseDecay(_) => "noise_decay_fraction".into(),
+            SettingError::GradClip(_) => "grad_clip".into(),
+            SettingError::MultiStart(e) => format!("multistart.{}", e.field),
+            SettingError::FrictionTime(_) => "friction_time".into(),
+            SettingError::Survivor { field, .. } => field.to_string(),
+        }
+    }
+}
+
 /// The price of a stored configuration that does not record one (schema 1, before the
 /// league): those studies ran on the scalar engine, where the league first measured 2.24. A
 /// configuration file without it gets today's [`Cost::GRADIENT`] (the study's `ConfigFile`
@@ -145,6 +218,46 @@ impl TrialSettings {
         } else {
             FinalDesign::Best
         }
+    }
+    /// Check every setting against its bounds; the error names the field. The study's
+    /// configuration, `spheropod optimize` and Python's `optimize` call this.
+    pub fn validate(&self) -> Result<(), SettingError> {
+        use crate::limits::{check_budget, check_count, check_grad_clip, check_study_seed, MAX_ITERS, MAX_STEPS};
+        check_study_seed(self.study_seed).map_err(SettingError::StudySeed)?;
+        check_count(self.iters, MAX_ITERS).map_err(SettingError::Iters)?;
+        if !(self.gradient_cost.is_finite() && self.gradient_cost > 0.0) {
+            return Err(SettingError::GradientCost(self.gradient_cost));
+        }
+        if let Some(b) = self.budget {
+            check_budget(b).map_err(SettingError::Budget)?;
+            if self.optimizer.is_descent() && b < self.gradient_cost {
+                return Err(SettingError::NoIteration { budget: b, optimizer: self.optimizer, gradient_cost: self.gradient_cost });
+            }
+        }
+        check_count(self.steps, MAX_STEPS).map_err(SettingError::Steps)?;
+        if !(self.noise_sigma_0.is_finite() && self.noise_sigma_0 >= 0.0) {
+            return Err(SettingError::NoiseSigma(self.noise_sigma_0));
+        }
+        if !(self.noise_decay_fraction.is_finite() && self.noise_decay_fraction > 0.0) {
+            return Err(SettingError::NoiseDecay(self.noise_decay_fraction));
+        }
+        if let Some(c) = self.grad_clip {
+            check_grad_clip(c).map_err(SettingError::GradClip)?;
+        }
+        self.multistart.validate()?;
+        crate::sim::check_friction_time(self.friction_time)?;
+        let s = &self.survivor;
+        for (field, value) in [
+            ("survivor.min_d_x", s.min_d_x),
+            ("survivor.max_body_contact_frac", s.max_body_contact_frac),
+            ("survivor.max_body_penetration", s.max_body_penetration),
+            ("survivor.max_leg_overlap", s.max_leg_overlap),
+        ] {
+            if !value.is_finite() {
+                return Err(SettingError::Survivor { field, value });
+            }
+        }
+        Ok(())
     }
     /// The trial's method, from its start and its generator (after the start was drawn).
     pub fn method(&self, start: Point, rng: ChaCha8Rng) -> Box<dyn Method> {

@@ -1,0 +1,181 @@
+//! The text of every setting a user types, read and checked once: the command line's value
+//! parsers are these functions, and the Python package passes its arguments through them as
+//! text, so both refuse the same values with the same words. Each checks its value with the
+//! check of [`crate::limits`] that the study configuration and the trial settings use too.
+//!
+//! A message names no flag: the command line puts the flag before it (`invalid value '0' for
+//! '--steps <T>': must be at least 1, got 0`).
+
+use crate::limits::{
+    check_budget, check_count, check_force_cap, check_grad_clip, check_study_seed, BudgetError, CountError, ForceCapError, PositiveError,
+    SeedError, MAX_BUDGET, MAX_ITERS, MAX_JOBS, MAX_SEEDS, MAX_STEPS,
+};
+use crate::model::ModelError;
+use crate::sim::FrictionTimeError;
+
+/// Why a setting's text is refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParseError {
+    /// A count: control steps, iterations, seeds, jobs, a stride.
+    #[error("{0}")]
+    Count(#[from] CountError),
+    /// A seed index or a study seed.
+    #[error("{0}")]
+    Seed(#[from] SeedError),
+    /// A gravity: neither an environment nor a number in range.
+    #[error("{0}")]
+    Gravity(#[from] ModelError),
+    /// A force cap.
+    #[error("force cap {0}")]
+    ForceCap(#[from] ForceCapError),
+    /// A budget.
+    #[error("budget {0}")]
+    Budget(#[from] BudgetError),
+    /// A gradient-norm clip.
+    #[error("gradient-norm clip {0}")]
+    GradClip(#[from] PositiveError),
+    /// A friction time the explicit step cannot take.
+    #[error("friction time {0}")]
+    FrictionTime(#[from] FrictionTimeError),
+    /// A friction time that is not a number.
+    #[error("friction time must be a number of seconds, got '{text}'")]
+    FrictionTimeText {
+        /// The text given.
+        text: String,
+    },
+    /// A time that is not a number of seconds >= 0.
+    #[error("must be a time in seconds, at least 0, got '{text}'")]
+    Time {
+        /// The text given.
+        text: String,
+    },
+}
+
+/// A whole number from 1 to `max`. Text beyond every integer type is still "at most `max`",
+/// and a negative number "at least 1".
+pub fn count_at_most(text: &str, max: usize) -> Result<usize, CountError> {
+    let t = text.trim();
+    let digits = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_digit());
+    match t.parse::<u128>() {
+        Ok(n) => check_count(usize::try_from(n).unwrap_or(usize::MAX), max).map_err(|e| match e {
+            CountError::TooLarge { max, .. } => CountError::TooLarge { max, value: n.to_string() },
+            other => other,
+        }),
+        Err(_) if t.strip_prefix('-').is_some_and(digits) => Err(CountError::TooSmall { value: t.to_string() }),
+        Err(_) if digits(t) => Err(CountError::TooLarge { max, value: t.to_string() }),
+        Err(_) => Err(CountError::NotWhole { text: text.to_string() }),
+    }
+}
+
+/// Control steps `T`: 1 to [`MAX_STEPS`].
+pub fn steps(text: &str) -> Result<usize, ParseError> {
+    Ok(count_at_most(text, MAX_STEPS)?)
+}
+
+/// Iterations `K`: 1 to [`MAX_ITERS`].
+pub fn iters(text: &str) -> Result<usize, ParseError> {
+    Ok(count_at_most(text, MAX_ITERS)?)
+}
+
+/// Seeds per environment and force cap: 1 to [`MAX_SEEDS`].
+pub fn seeds(text: &str) -> Result<usize, ParseError> {
+    Ok(count_at_most(text, MAX_SEEDS)?)
+}
+
+/// Worker threads: 1 to [`MAX_JOBS`].
+pub fn jobs(text: &str) -> Result<usize, ParseError> {
+    Ok(count_at_most(text, MAX_JOBS)?)
+}
+
+/// A trajectory's stride in substeps: 1 to the substeps of the longest rollout.
+pub fn stride(text: &str) -> Result<usize, ParseError> {
+    Ok(count_at_most(text, 4 * MAX_STEPS)?)
+}
+
+/// A seed index: a whole number >= 0.
+pub fn seed(text: &str) -> Result<u64, ParseError> {
+    text.trim().parse::<u64>().map_err(|_| SeedError::NotWhole { text: text.to_string() }.into())
+}
+
+/// A study seed: a whole number from 0 to [`crate::limits::MAX_STUDY_SEED`].
+pub fn study_seed(text: &str) -> Result<u64, ParseError> {
+    Ok(check_study_seed(seed(text)?)?)
+}
+
+/// A gravity: a positive finite number in m/s², at most [`crate::limits::MAX_GRAVITY`], or
+/// an environment name of SPEC 10 (any case).
+pub fn gravity(text: &str) -> Result<f64, ParseError> {
+    Ok(crate::model::environment::parse_gravity(text)?)
+}
+
+/// A force cap: a positive finite number of N/kg, at most [`crate::limits::MAX_FORCE_CAP`].
+pub fn force_cap(text: &str) -> Result<f64, ParseError> {
+    let a = text.trim().parse::<f64>().map_err(|_| ForceCapError::NotANumber { text: text.to_string() })?;
+    Ok(check_force_cap(a)?)
+}
+
+/// A budget: 1 to [`MAX_BUDGET`] forward-pass equivalents.
+pub fn budget(text: &str) -> Result<f64, ParseError> {
+    let b = text.trim().parse::<f64>().map_err(|_| BudgetError::NotANumber { text: text.to_string(), max: MAX_BUDGET })?;
+    Ok(check_budget(b)?)
+}
+
+/// A gradient-norm clip: a positive finite number.
+pub fn grad_clip(text: &str) -> Result<f64, ParseError> {
+    let c = text.trim().parse::<f64>().map_err(|_| PositiveError::NotANumber { text: text.to_string() })?;
+    Ok(check_grad_clip(c)?)
+}
+
+/// A friction regularisation time, s: at least `h/2` (the explicit step's stability).
+pub fn friction_time(text: &str) -> Result<f64, ParseError> {
+    let t = text.trim().parse::<f64>().map_err(|_| ParseError::FrictionTimeText { text: text.to_string() })?;
+    crate::sim::check_friction_time(t)?;
+    Ok(t)
+}
+
+/// A time, s: a finite number >= 0.
+pub fn seconds(text: &str) -> Result<f64, ParseError> {
+    match text.trim().parse::<f64>() {
+        Ok(t) if t.is_finite() && t >= 0.0 => Ok(t),
+        _ => Err(ParseError::Time { text: text.to_string() }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_say_which_bound_whatever_the_text() {
+        assert_eq!(steps(" 2000 "), Ok(2000));
+        let message = |r: Result<usize, ParseError>| r.unwrap_err().to_string();
+        assert_eq!(message(steps("0")), "must be at least 1, got 0");
+        assert_eq!(message(steps("-5")), "must be at least 1, got -5");
+        assert_eq!(message(steps("100001")), "must be at most 100000, got 100001");
+        assert_eq!(message(steps("4611686018427387904")), "must be at most 100000, got 4611686018427387904");
+        assert_eq!(
+            message(stride("99999999999999999999999999999999999999999")),
+            "must be at most 400000, got 99999999999999999999999999999999999999999"
+        );
+        assert_eq!(message(iters("many")), "must be a whole number, got 'many'");
+        assert_eq!(message(jobs("4097")), "must be at most 4096, got 4097");
+        assert_eq!(seeds("20"), Ok(20));
+    }
+
+    #[test]
+    fn numbers_name_what_they_are() {
+        assert_eq!(force_cap("60"), Ok(60.0));
+        assert_eq!(force_cap("-30").unwrap_err().to_string(), "force cap must be a positive finite number of N/kg, got -30");
+        assert_eq!(force_cap("x").unwrap_err().to_string(), "force cap must be a number of N/kg, got 'x'");
+        assert!(force_cap("1e9").unwrap_err().to_string().starts_with("force cap must be at most 10000 N/kg"));
+        assert_eq!(budget("1350"), Ok(1350.0));
+        assert_eq!(budget("2000000").unwrap_err().to_string(), "budget must be a number of forward passes from 1 to 1000000, got 2000000");
+        assert_eq!(budget("lots").unwrap_err().to_string(), "budget must be a number of forward passes from 1 to 1000000, got 'lots'");
+        assert_eq!(grad_clip("0").unwrap_err().to_string(), "gradient-norm clip must be a positive finite number, got 0");
+        assert_eq!(seed("-1").unwrap_err().to_string(), "must be a whole number >= 0, got '-1'");
+        assert!(study_seed("9223372036854775808").unwrap_err().to_string().starts_with("must be at most 9223372036854775807"));
+        assert_eq!(gravity("Mars"), Ok(3.71));
+        assert!(friction_time("0.000001").unwrap_err().to_string().starts_with("friction time must be at least h/2"));
+        assert_eq!(seconds("-1").unwrap_err().to_string(), "must be a time in seconds, at least 0, got '-1'");
+    }
+}

@@ -54,16 +54,14 @@ impl League {
 
     /// The study configuration of one method.
     pub fn config(&self, method: OptimizerKind) -> Result<StudyConfig, crate::study::config::ConfigError> {
-        let o = Overrides {
-            envs: Some(self.envs.clone()),
-            caps: Some(self.caps.clone()),
-            seeds: Some(self.seeds),
-            optimizer: Some(method),
-            budget: Some(self.budget),
-            steps: self.steps,
-            study_seed: Some(self.study_seed),
-            ..Overrides::default()
-        };
+        let mut o =
+            Overrides { envs: Some(self.envs.clone()), caps: Some(self.caps.clone()), seeds: Some(self.seeds), ..Overrides::default() }
+                .with("optimizer", method)
+                .with("budget", self.budget)
+                .with("study_seed", self.study_seed);
+        if let Some(steps) = self.steps {
+            o = o.with("steps", steps);
+        }
         StudyConfig::resolve(None, &o)
     }
 

@@ -429,7 +429,7 @@ fn a_study_configuration_records_the_model_and_old_ones_read_as_spec() {
     assert!(c.to_toml().contains("model = \"rigid\""));
     assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
     assert_eq!(spec.first_difference(&c).unwrap().0, "model");
-    let o = Overrides { model: Some(Model::Rigid), ..Overrides::default() };
+    let o = Overrides::default().with("model", Model::Rigid);
     assert_eq!(StudyConfig::resolve(None, &o).unwrap().trial.model, Model::Rigid);
     assert!(StudyConfig::resolve(Some("model = \"point\""), &Overrides::default()).is_err());
     let trial = TrialSpec { environment: "Mars".into(), gravity: 3.71, force_cap: 60.0, seed: 0 };

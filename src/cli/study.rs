@@ -12,6 +12,7 @@ use crate::study::store::{code_version, merge as merge_stores, Store, Summary};
 use crate::study::{TrialRecord, TrialStatus};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
 use serde_json::json;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -104,43 +105,61 @@ pub struct StudyArgs {
     /// Seeds per environment and force cap (overrides every environment's count).
     #[arg(long, value_name = "N", value_parser = parse::seeds)]
     pub seeds: Option<usize>,
-    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's,
-    /// K = 1000), random or cmaes.
-    #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
-    pub optimizer: Option<OptimizerKind>,
-    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5).
-    #[arg(long, value_name = "FPE", value_parser = parse::budget)]
-    pub budget: Option<f64>,
-    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best.
-    #[arg(long, value_name = "WHICH", value_parser = parse_final_design)]
-    pub final_design: Option<FinalDesign>,
-    /// Iterations K per trial.
-    #[arg(long, value_name = "K", value_parser = parse::iters)]
-    pub iters: Option<usize>,
-    /// Control steps T per rollout.
-    #[arg(long, value_name = "T", value_parser = parse::steps)]
-    pub steps: Option<usize>,
-    /// Clip the gradient's Euclidean norm to C before each update (off by default).
-    #[arg(long, value_name = "C", value_parser = parse::grad_clip)]
-    pub grad_clip: Option<f64>,
-    /// The study seed (default 0).
-    #[arg(long, value_name = "S", value_parser = parse::study_seed)]
-    pub study_seed: Option<u64>,
-    /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
-    /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
-    /// mass); 0.000520833 (= h) is the smallest value without overshoot.
-    #[arg(long, value_name = "TAU", value_parser = parse::friction_time, allow_hyphen_values = true)]
-    pub friction_time: Option<f64>,
-    /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md; scalar engine only),
-    /// recorded in the store's configuration as `model`.
-    #[arg(long, value_name = "MODEL")]
-    pub model: Option<crate::sim::Model>,
+    /// The trial settings given as flags.
+    #[command(flatten)]
+    pub trial: TrialFlags,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "J", value_parser = parse::jobs)]
     pub jobs: Option<usize>,
     /// Run only the K-th of N deterministic parts of the study (K from 1), into its own store.
     #[arg(long, value_name = "K/N", value_parser = |s: &str| s.parse::<Shard>())]
     pub shard: Option<Shard>,
+}
+
+/// The trial settings `spheropod study` takes as flags, under their keys in the configuration
+/// (a serde view of [`TrialSettings`]): the overrides of the configuration file.
+#[derive(Args, Debug, Serialize)]
+pub struct TrialFlags {
+    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's,
+    /// K = 1000), random or cmaes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
+    pub optimizer: Option<OptimizerKind>,
+    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "FPE", value_parser = parse::budget)]
+    pub budget: Option<f64>,
+    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "WHICH", value_parser = parse_final_design)]
+    pub final_design: Option<FinalDesign>,
+    /// Iterations K per trial.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "K", value_parser = parse::iters)]
+    pub iters: Option<usize>,
+    /// Control steps T per rollout.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "T", value_parser = parse::steps)]
+    pub steps: Option<usize>,
+    /// Clip the gradient's Euclidean norm to C before each update (off by default).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "C", value_parser = parse::grad_clip)]
+    pub grad_clip: Option<f64>,
+    /// The study seed (default 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "S", value_parser = parse::study_seed)]
+    pub study_seed: Option<u64>,
+    /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
+    /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
+    /// mass); 0.000520833 (= h) is the smallest value without overshoot.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "TAU", value_parser = parse::friction_time, allow_hyphen_values = true)]
+    pub friction_time: Option<f64>,
+    /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md; scalar engine only),
+    /// recorded in the store's configuration as `model`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "MODEL")]
+    pub model: Option<crate::sim::Model>,
 }
 
 /// Arguments of `spheropod merge`.
@@ -355,20 +374,8 @@ fn study_config(args: &StudyArgs) -> Result<StudyConfig, Failure> {
         Some(p) => Some(crate::files::read_text_limited(p, "the configuration", crate::files::MAX_INPUT_BYTES)?),
         None => None,
     };
-    let overrides = Overrides {
-        envs: args.envs.clone(),
-        caps: args.caps.clone(),
-        seeds: args.seeds,
-        optimizer: args.optimizer,
-        budget: args.budget,
-        final_design: args.final_design,
-        iters: args.iters,
-        steps: args.steps,
-        grad_clip: args.grad_clip,
-        study_seed: args.study_seed,
-        friction_time: args.friction_time,
-        model: args.model,
-    };
+    let trial = toml::Table::try_from(&args.trial).map_err(|e| Failure(e.to_string()))?;
+    let overrides = Overrides { envs: args.envs.clone(), caps: args.caps.clone(), seeds: args.seeds, trial };
     StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
         Some(p) => Failure(format!("{}: {e}", p.display())),
         None => Failure::from(e),

@@ -9,8 +9,7 @@
 
 use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
 use crate::model::ModelError;
-use crate::optimize::multistart::MultiStartParams;
-use crate::optimize::{FinalDesign, OptimizerKind, TrialSettings, TrialSpec};
+use crate::optimize::{OptimizerKind, TrialSettings, TrialSpec};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::fmt;
@@ -46,7 +45,7 @@ pub struct EnvironmentConfig {
 /// assert!(matches!(e, spheropod::ConfigError::Invalid { field, .. } if field == "iters"));
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct StudyConfig {
     /// How every trial is run: the method and its budget, `K`, `T`, the noise, clipping, the
     /// survivor thresholds and the friction time ([`TrialSettings`]); its keys sit at the top
@@ -75,39 +74,8 @@ impl Default for StudyConfig {
     }
 }
 
-/// Survivor thresholds as a configuration file may give them (any subset).
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SurvivorFile {
-    min_d_x: Option<f64>,
-    max_body_contact_frac: Option<f64>,
-    max_body_penetration: Option<f64>,
-    max_leg_overlap: Option<f64>,
-}
-
-/// A configuration file: any subset of [`StudyConfig`]'s keys.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ConfigFile {
-    study_seed: Option<u64>,
-    optimizer: Option<OptimizerKind>,
-    budget: Option<f64>,
-    gradient_cost: Option<f64>,
-    final_design: Option<FinalDesign>,
-    multistart: Option<MultiStartParams>,
-    iters: Option<usize>,
-    steps: Option<usize>,
-    noise_sigma_0: Option<f64>,
-    noise_decay_fraction: Option<f64>,
-    grad_clip: Option<f64>,
-    force_caps: Option<Vec<f64>>,
-    survivor: Option<SurvivorFile>,
-    environments: Option<Vec<EnvironmentConfig>>,
-    friction_time: Option<f64>,
-    model: Option<crate::sim::Model>,
-}
-
-/// Command-line overrides of a configuration (each `None` leaves the value as it is).
+/// Command-line overrides of a configuration, applied over its file (each `None`, each key
+/// left out, leaves the value as it is).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
     /// `--envs`: environment names or gravities.
@@ -116,24 +84,19 @@ pub struct Overrides {
     pub caps: Option<Vec<f64>>,
     /// `--seeds`: the seed count of every environment.
     pub seeds: Option<usize>,
-    /// `--optimizer`.
-    pub optimizer: Option<OptimizerKind>,
-    /// `--budget`.
-    pub budget: Option<f64>,
-    /// `--final-design`.
-    pub final_design: Option<FinalDesign>,
-    /// `--iters`.
-    pub iters: Option<usize>,
-    /// `--steps`.
-    pub steps: Option<usize>,
-    /// `--grad-clip`.
-    pub grad_clip: Option<f64>,
-    /// `--study-seed`.
-    pub study_seed: Option<u64>,
-    /// `--friction-time`.
-    pub friction_time: Option<f64>,
-    /// `--model`.
-    pub model: Option<crate::sim::Model>,
+    /// Trial settings under their keys in the configuration (`budget = 1350.0`,
+    /// `model = "rigid"`): [`TrialSettings`]'s serde view, read over the file's keys as the
+    /// file's are read over the default.
+    pub trial: toml::Table,
+}
+
+impl Overrides {
+    /// These overrides with the trial setting `key` (a field of [`TrialSettings`], as in the
+    /// TOML) set to `value`.
+    pub fn with(mut self, key: &str, value: impl Serialize) -> Self {
+        self.trial.insert(key.to_string(), toml::Value::try_from(value).expect("a setting is a TOML value"));
+        self
+    }
 }
 
 /// The canonical name of an environment given by gravity: SPEC's name if `g` is one of SPEC 10's,
@@ -149,90 +112,22 @@ impl StudyConfig {
     /// Build a configuration: the built-in default, then the TOML file `toml_text` if given,
     /// then the command-line overrides; then validate it.
     pub fn resolve(toml_text: Option<&str>, overrides: &Overrides) -> Result<StudyConfig, ConfigError> {
-        let mut c = StudyConfig::default();
-        let mut iters: Option<usize> = None;
-        if let Some(text) = toml_text {
-            let f: ConfigFile = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
-            if let Some(v) = f.study_seed {
-                c.trial.study_seed = v;
-            }
-            if let Some(v) = f.optimizer {
-                c.trial.optimizer = v;
-            }
-            if f.budget.is_some() {
-                c.trial.budget = f.budget;
-            }
-            if let Some(v) = f.gradient_cost {
-                c.trial.gradient_cost = v;
-            }
-            if let Some(v) = f.final_design {
-                c.trial.final_design = v;
-            }
-            if let Some(v) = f.multistart {
-                c.trial.multistart = v;
-            }
-            iters = f.iters.or(iters);
-            if let Some(v) = f.steps {
-                c.trial.steps = v;
-            }
-            if let Some(v) = f.noise_sigma_0 {
-                c.trial.noise_sigma_0 = v;
-            }
-            if let Some(v) = f.noise_decay_fraction {
-                c.trial.noise_decay_fraction = v;
-            }
-            if f.grad_clip.is_some() {
-                c.trial.grad_clip = f.grad_clip;
-            }
-            if let Some(v) = f.force_caps {
-                c.force_caps = v;
-            }
-            if let Some(s) = f.survivor {
-                let d = &mut c.trial.survivor;
-                d.min_d_x = s.min_d_x.unwrap_or(d.min_d_x);
-                d.max_body_contact_frac = s.max_body_contact_frac.unwrap_or(d.max_body_contact_frac);
-                d.max_body_penetration = s.max_body_penetration.unwrap_or(d.max_body_penetration);
-                d.max_leg_overlap = s.max_leg_overlap.unwrap_or(d.max_leg_overlap);
-            }
-            if let Some(mut v) = f.environments {
-                // Names are normalised once, here: " Moon" and "Moon" are one environment.
-                for e in &mut v {
-                    e.name = e.name.trim().to_string();
-                }
-                c.environments = v;
-            }
-            if let Some(v) = f.friction_time {
-                c.trial.friction_time = v;
-            }
-            if let Some(v) = f.model {
-                c.trial.model = v;
-            }
+        let (mut c, iters_in_file) = match toml_text {
+            Some(text) => StudyConfig::read(text)?,
+            None => (StudyConfig::default(), false),
+        };
+        if !overrides.trial.is_empty() {
+            let mut table = toml::Table::try_from(&c).expect("a study configuration is a TOML table");
+            table.extend(overrides.trial.clone());
+            c = table.try_into().map_err(|e: toml::de::Error| ConfigError::Toml {
+                key: None,
+                place: None,
+                detail: one_line(e.message()),
+            })?;
         }
-        if let Some(v) = overrides.friction_time {
-            c.trial.friction_time = v;
-        }
-        if let Some(v) = overrides.model {
-            c.trial.model = v;
-        }
-        if let Some(v) = overrides.study_seed {
-            c.trial.study_seed = v;
-        }
-        if let Some(v) = overrides.optimizer {
-            c.trial.optimizer = v;
-        }
-        if overrides.budget.is_some() {
-            c.trial.budget = overrides.budget;
-        }
-        if let Some(v) = overrides.final_design {
-            c.trial.final_design = v;
-        }
-        iters = overrides.iters.or(iters);
-        c.trial.iters = iters.unwrap_or(c.trial.optimizer.default_iters());
-        if let Some(v) = overrides.steps {
-            c.trial.steps = v;
-        }
-        if overrides.grad_clip.is_some() {
-            c.trial.grad_clip = overrides.grad_clip;
+        // K is the optimiser's own unless it was given.
+        if !(iters_in_file || overrides.trial.contains_key("iters")) {
+            c.trial.iters = c.trial.optimizer.default_iters();
         }
         if let Some(v) = &overrides.caps {
             c.force_caps = v.clone();
@@ -251,6 +146,24 @@ impl StudyConfig {
         }
         c.validate()?;
         Ok(c)
+    }
+
+    /// A configuration file: the built-in default under the file's keys, and whether it gives
+    /// `iters`. Every key left out keeps its default ([`StudyConfig`] and [`TrialSettings`]
+    /// are read with serde's defaults); unknown keys are refused.
+    fn read(text: &str) -> Result<(StudyConfig, bool), ConfigError> {
+        let fail = |e: toml::de::Error| toml_error(text, &e);
+        let keys: toml::Table = toml::from_str(text).map_err(fail)?;
+        // Within a StudyConfig the trial's keys are flattened, and serde reads them from a
+        // buffer that has lost their places in the text: read them on their own first, so that
+        // a value of the wrong type is reported at its line and column.
+        toml::from_str::<TrialSettings>(text).map_err(fail)?;
+        let mut c: StudyConfig = toml::from_str(text).map_err(fail)?;
+        // Names are normalised once, here: " Moon" and "Moon" are one environment.
+        for e in &mut c.environments {
+            e.name = e.name.trim().to_string();
+        }
+        Ok((c, keys.contains_key("iters")))
     }
 
     /// An environment named by a user: a name or a gravity, looked up first in this
@@ -467,7 +380,8 @@ fn toml_message(key: Option<&str>, place: Option<(usize, usize)>, detail: &str) 
 /// A TOML error as data: the key, line and column, and the parser's message on one line.
 fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
     match e.span() {
-        Some(span) => {
+        // An error of the flattened keys (an unknown key) spans the whole text: no place.
+        Some(span) if !(span.start == 0 && span.end >= text.trim_end().len()) => {
             let before = text.get(..span.start.min(text.len())).unwrap_or(text);
             let line = before.matches('\n').count() + 1;
             let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
@@ -482,7 +396,7 @@ fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
             });
             ConfigError::Toml { key, place: Some((line, column)), detail: one_line(e.message()) }
         }
-        None => ConfigError::Toml { key: None, place: None, detail: one_line(e.message()) },
+        _ => ConfigError::Toml { key: None, place: None, detail: one_line(e.message()) },
     }
 }
 
@@ -581,6 +495,7 @@ impl FromStr for Shard {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::SurvivorCriteria;
 
     #[test]
     fn friction_time_is_specs_unless_asked_and_then_recorded() {
@@ -593,7 +508,7 @@ mod tests {
         assert!(c.to_toml().contains("friction_time"));
         assert_eq!(c.trial_settings().friction_time, h);
         assert_eq!(spec.first_difference(&c).unwrap().0, "friction_time");
-        let o = Overrides { friction_time: Some(1e-5), ..Overrides::default() };
+        let o = Overrides::default().with("friction_time", 1e-5);
         assert!(StudyConfig::resolve(None, &o).unwrap_err().to_string().contains("friction_time"));
     }
 
@@ -626,13 +541,32 @@ mod tests {
     }
 
     #[test]
+    fn a_file_and_the_overrides_are_views_of_the_trial_settings() {
+        // Any subset of a table keeps the other values' defaults.
+        let c = StudyConfig::resolve(Some("[survivor]\nmin_d_x = 0.25\n[multistart]\nchains = 3\n"), &Overrides::default()).unwrap();
+        assert_eq!(c.trial.survivor, SurvivorCriteria { min_d_x: 0.25, ..SurvivorCriteria::default() });
+        assert_eq!(c.trial.multistart.chains, 3);
+        assert_eq!(c.trial.gradient_cost, crate::optimize::Cost::GRADIENT, "a file without it gets today's price");
+        // A type error is reported at its place, an unknown key by name, from the file or a flag.
+        let e = StudyConfig::resolve(Some("iters = 3\nsteps = \"many\"\n"), &Overrides::default()).unwrap_err().to_string();
+        assert!(e.starts_with("field steps (line 2, column 9)"), "{e}");
+        let e = StudyConfig::resolve(Some("itrs = 3\n"), &Overrides::default()).unwrap_err().to_string();
+        assert!(e.contains("unknown field `itrs`"), "{e}");
+        let e = StudyConfig::resolve(None, &Overrides::default().with("itrs", 3)).unwrap_err().to_string();
+        assert!(e.contains("unknown field `itrs`"), "{e}");
+        // A flag overrides the file's key, and the file's iters stays with another optimizer.
+        let o = Overrides::default().with("budget", 90.0).with("optimizer", OptimizerKind::Random);
+        let c = StudyConfig::resolve(Some("budget = 45.0\niters = 7\n"), &o).unwrap();
+        assert_eq!((c.trial.budget, c.trial.optimizer, c.trial.iters), (Some(90.0), OptimizerKind::Random, 7));
+    }
+
+    #[test]
     fn overrides_select_and_resize() {
         let o = Overrides {
             envs: Some(vec!["moon".into(), "9.81".into(), "4.2".into()]),
             caps: Some(vec![60.0]),
             seeds: Some(2),
-            optimizer: Some(OptimizerKind::Sgd),
-            ..Overrides::default()
+            ..Overrides::default().with("optimizer", OptimizerKind::Sgd)
         };
         let c = StudyConfig::resolve(None, &o).unwrap();
         let names: Vec<&str> = c.environments.iter().map(|e| e.name.as_str()).collect();

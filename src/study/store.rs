@@ -604,8 +604,14 @@ fn read_info(conn: &Connection, path: &Path) -> Result<StudyInfo, StoreError> {
     if schema != SCHEMA_VERSION && schema != 1 {
         return Err(not_store(format!("schema version {schema}, this code reads versions 1 and {SCHEMA_VERSION}")));
     }
-    let config: StudyConfig =
+    let mut config: StudyConfig =
         toml::from_str(&toml_text).map_err(|e| not_store(format!("its configuration does not read: {}", one_line(&e.to_string()))))?;
+    // A study made before the league (schema 1) records no price of a gradient: it ran on the
+    // scalar engine, where the league first measured 2.24 (a configuration file without one
+    // gets today's, `Cost::GRADIENT`).
+    if !toml_text.parse::<toml::Table>().is_ok_and(|t| t.contains_key("gradient_cost")) {
+        config.trial.gradient_cost = SCALAR_GRADIENT_COST;
+    }
     // A configuration out of bounds (written by something else) would overflow or run away later.
     config.validate().map_err(|e| not_store(format!("its configuration is invalid: {e}")))?;
     let shard = match shard {
@@ -614,6 +620,10 @@ fn read_info(conn: &Connection, path: &Path) -> Result<StudyInfo, StoreError> {
     };
     Ok(StudyInfo { config, code_version, shard, trials_planned: planned as usize, created_at })
 }
+
+/// The price of a loss + gradient in the studies before the league (schema 1), on the scalar
+/// engine, in forward passes.
+const SCALAR_GRADIENT_COST: f64 = 2.24;
 
 fn read_schema(conn: &Connection, path: &Path) -> Result<i64, StoreError> {
     conn.query_row("SELECT schema_version FROM studies WHERE id = 1", [], |r| r.get(0)).map_err(|e| classify(path, e))
@@ -1416,5 +1426,18 @@ mod tests {
         let other = StudyConfig { trial: crate::optimize::TrialSettings { iters: 3, ..config.clone().trial }, ..config.clone() };
         let e = Store::open_for_study(&path, &other, None).err().unwrap().to_string();
         assert!(e.contains("iters is 2 there but 3 here"), "{e}");
+    }
+
+    #[test]
+    fn a_configuration_stored_without_a_gradient_cost_is_priced_as_before_the_league() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.sqlite");
+        drop(Store::open_for_study(&path, &StudyConfig::default(), None).unwrap());
+        assert_eq!(Store::open_read_only(&path).unwrap().config().trial.gradient_cost, crate::optimize::Cost::GRADIENT);
+        {
+            let c = Connection::open(&path).unwrap();
+            c.execute("UPDATE studies SET config_toml = replace(config_toml, 'gradient_cost = 4.5', '')", []).unwrap();
+        }
+        assert_eq!(Store::open_read_only(&path).unwrap().config().trial.gradient_cost, SCALAR_GRADIENT_COST);
     }
 }

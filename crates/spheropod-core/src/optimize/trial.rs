@@ -42,8 +42,11 @@ pub struct TrialSpec {
 }
 
 /// How every trial of a study is run (SPEC 9). A study configuration embeds it (its keys sit
-/// at the top level of the study's TOML, in this order).
+/// at the top level of the study's TOML, in this order), and a configuration file or the
+/// command line's overrides are this same serde view: any key left out keeps its default
+/// ([`TrialSettings::default`], the study's), so a new setting is a new field here.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TrialSettings {
     /// The study seed that, with the trial's identity, seeds its generator (default 0).
     pub study_seed: u64,
@@ -56,14 +59,11 @@ pub struct TrialSettings {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub budget: Option<f64>,
     /// What one loss + gradient costs in forward passes (measured: 4.5, `Cost::GRADIENT`).
-    #[serde(default = "default_gradient_cost")]
     pub gradient_cost: f64,
     /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
     /// or the best design they evaluated. The other methods always end at their best.
-    #[serde(default)]
     pub final_design: FinalDesign,
     /// The constants of multi-start Adam (used when `optimizer = "multistart"`).
-    #[serde(default)]
     pub multistart: MultiStartParams,
     /// Iterations `K`.
     pub iters: usize,
@@ -76,14 +76,15 @@ pub struct TrialSettings {
     /// Clip the gradient to this Euclidean norm before each update; `None` (the default): off.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grad_clip: Option<f64>,
-    /// Survivor thresholds of SPEC 10.
+    /// Survivor thresholds of SPEC 10 (a table may give any of them).
+    #[serde(deserialize_with = "survivor_over_default")]
     pub survivor: SurvivorCriteria,
     /// Friction regularisation time `tau_f`, s: SPEC's 0.002, and then absent from the
     /// serialised text (a deliberate departure from SPEC; see `Scenario::with_friction_time`).
-    #[serde(default = "crate::sim::spec_friction_time", skip_serializing_if = "crate::sim::is_spec_friction_time")]
+    #[serde(skip_serializing_if = "crate::sim::is_spec_friction_time")]
     pub friction_time: f64,
     /// The model every trial simulates: SPEC's (the default) or the rigid model (docs/RIGID.md).
-    #[serde(default, skip_serializing_if = "crate::sim::Model::is_spec")]
+    #[serde(skip_serializing_if = "crate::sim::Model::is_spec")]
     pub model: crate::sim::Model,
 }
 
@@ -160,12 +161,22 @@ impl SettingError {
     }
 }
 
-/// The price of a stored configuration that does not record one (schema 1, before the
-/// league): those studies ran on the scalar engine, where the league first measured 2.24. A
-/// configuration file without it gets today's [`Cost::GRADIENT`] (the study's `ConfigFile`
-/// starts from the built-in default).
-fn default_gradient_cost() -> f64 {
-    2.24
+impl Default for TrialSettings {
+    /// The study's settings: multi-start Adam with SPEC 9's (`TrialSettings::spec`).
+    fn default() -> Self {
+        Self::spec(OptimizerKind::Multistart)
+    }
+}
+
+/// The survivor thresholds a table gives (any of them, numbers each, read in place so that a
+/// wrong type is reported at its line), over SPEC 10's.
+fn survivor_over_default<'de, D: serde::Deserializer<'de>>(d: D) -> Result<SurvivorCriteria, D::Error> {
+    use serde::de::{value::MapDeserializer, Error};
+    let given = std::collections::BTreeMap::<String, f64>::deserialize(d)?;
+    let defaults = serde_json::to_value(SurvivorCriteria::default()).map_err(D::Error::custom)?;
+    let mut all: std::collections::BTreeMap<String, f64> = serde_json::from_value(defaults).map_err(D::Error::custom)?;
+    all.extend(given);
+    SurvivorCriteria::deserialize(MapDeserializer::<_, serde::de::value::Error>::new(all.into_iter())).map_err(D::Error::custom)
 }
 
 impl TrialSettings {

@@ -83,6 +83,7 @@ def loss_and_grad(
     friction_time: Optional[float] = None,
     *,
     engine: str = "lanes",
+    model: str = "spec",
 ) -> "tuple[np.ndarray, np.ndarray]":
     """Loss and exact gradient ``dL/du`` (raw space) of every design.
 
@@ -90,13 +91,14 @@ def loss_and_grad(
     ``gravity``: m/s², or an environment name (``"mars"``, ``"Earth"``, ``"g2.5"``, ...).
     ``force_cap``: a_max in N/kg. ``steps``: control steps T (4 substeps each).
     ``friction_time``: tau_f in s (``None``: SPEC's 0.002). ``engine``: ``"lanes"`` or ``"scalar"``
-    (same numbers bit for bit).
+    (same numbers bit for bit). ``model``: ``"spec"`` (SPEC's point masses) or ``"rigid"``
+    (docs/RIGID.md; always one design at a time in the scalar engine), as ``--model``.
 
     Returns ``(loss, grad)`` of shapes (n,) and (n, 11), also for a single (11,) design.
     Releases the GIL and runs over all cores.
     """
     return _spheropod.loss_and_grad(
-        _matrix(designs), _gravity(gravity), float(force_cap), _int(steps), _friction(friction_time), engine
+        _matrix(designs), _gravity(gravity), float(force_cap), _int(steps), _friction(friction_time), engine, model
     )
 
 
@@ -108,6 +110,7 @@ def simulate(
     friction_time: Optional[float] = None,
     *,
     engine: str = "lanes",
+    model: str = "spec",
 ) -> Dict[str, Any]:
     """Simulate every design: a dict of numpy arrays, one entry per design.
 
@@ -119,7 +122,7 @@ def simulate(
     Arguments as for :func:`loss_and_grad`.
     """
     return _spheropod.simulate(
-        _matrix(designs), _gravity(gravity), float(force_cap), _int(steps), _friction(friction_time), engine
+        _matrix(designs), _gravity(gravity), float(force_cap), _int(steps), _friction(friction_time), engine, model
     )
 
 
@@ -190,6 +193,7 @@ def optimize(
     study_seed: int = 0,
     friction_time: Optional[float] = None,
     engine: str = "lanes",
+    model: str = "spec",
 ) -> Dict[str, Any]:
     """Run one trial of co-optimisation (SPEC 9), as ``spheropod optimize`` does.
 
@@ -197,8 +201,9 @@ def optimize(
     (K = 1000), ``random`` or ``cmaes``.
     The settings are the command line's flags: ``iters`` (K, default the method's),
     ``steps`` (T), ``budget`` (forward-pass equivalents), ``final_design`` (``last``/``best``),
-    ``grad_clip``, ``study_seed``, ``friction_time``, ``engine``. With the same study seed, K
-    and T, ``(gravity, force_cap, seed)`` is that trial of the study.
+    ``grad_clip``, ``study_seed``, ``friction_time``, ``engine``, ``model``, read and bounded
+    as the flags are (a ``budget`` above 1e6 is refused before any work). With the same study
+    seed, K and T, ``(gravity, force_cap, seed)`` is that trial of the study.
 
     Returns a dict: ``initial_raw`` and ``design_raw``/``best_raw`` (the final design; its
     physical values ``design_theta``), ``loss_curve`` and ``best_curve`` (numpy arrays),
@@ -218,6 +223,7 @@ def optimize(
         _int(study_seed),
         _friction(friction_time),
         engine,
+        model,
     )
     doc = json.loads(text)
     out = _flat(doc, arrays=True)
@@ -250,7 +256,8 @@ def main(argv: Optional[List[str]] = None) -> None:
     """Run the ``spheropod`` command line in this process (``python -m spheropod ...``).
 
     ``argv``: the arguments after the program name (default ``sys.argv[1:]``). Returns when the
-    command succeeds; a failing command prints ``error: ...`` and exits the process with code 2.
+    command succeeds (or has printed its help); a failing command prints ``error: ...`` and
+    exits the process with code 2.
     """
     import signal
     import sys

@@ -23,6 +23,7 @@ def loss_and_grad(
     friction_time: Optional[float] = None,
     *,
     engine: str = "lanes",
+    model: str = "spec",
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.ArrayLike,
@@ -32,6 +33,7 @@ def simulate(
     friction_time: Optional[float] = None,
     *,
     engine: str = "lanes",
+    model: str = "spec",
 ) -> Dict[str, Any]: ...
 def to_theta(raw: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 def to_raw(theta: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
@@ -49,6 +51,7 @@ def optimize(
     study_seed: int = 0,
     friction_time: Optional[float] = None,
     engine: str = "lanes",
+    model: str = "spec",
 ) -> Dict[str, Any]: ...
 def read_store(path: Union[str, "PathLike[str]"]) -> Any: ...
 def main(argv: Optional[List[str]] = None) -> None: ...

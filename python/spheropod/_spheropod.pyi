@@ -19,6 +19,7 @@ def loss_and_grad(
     steps: int = 2000,
     friction_time: Optional[float] = None,
     engine: str = "lanes",
+    model: str = "spec",
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.NDArray[np.float64],
@@ -27,6 +28,7 @@ def simulate(
     steps: int = 2000,
     friction_time: Optional[float] = None,
     engine: str = "lanes",
+    model: str = "spec",
 ) -> Dict[str, Any]: ...
 def to_theta(raw: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def to_raw(theta: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
@@ -43,6 +45,7 @@ def optimize_json(
     study_seed: int = 0,
     friction_time: Optional[float] = None,
     engine: str = "lanes",
+    model: str = "spec",
 ) -> str: ...
 def read_store_json(path: str) -> str: ...
 def main(argv: List[str]) -> None: ...

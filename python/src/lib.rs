@@ -1,8 +1,8 @@
 //! `spheropod._spheropod`: the PyO3 extension behind the Python package `spheropod`.
 //!
 //! The Python layer (`python/spheropod/__init__.py`) converts its inputs to contiguous float64
-//! arrays and calls the functions here, which check them with the command line's own messages,
-//! release the GIL and evaluate the designs in parallel over all cores (rayon, in chunks of
+//! arrays and calls the functions here, which read every setting with the command line's own
+//! parsers (`spheropod::parse`: the same bounds, the same messages), release the GIL and evaluate the designs in parallel over all cores (rayon, in chunks of
 //! the lane width) through the chosen engine, exactly as `spheropod simulate` / `grad` do.
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -10,19 +10,14 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 use spheropod::parallel::in_lane_batches;
+use spheropod::parse;
 use spheropod::study::store::Store;
 use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
-use spheropod_core::model::environment::{parse_gravity, ENVIRONMENTS, FORCE_CAPS};
+use spheropod_core::model::environment::{ENVIRONMENTS, FORCE_CAPS};
 use spheropod_core::model::Design;
 use spheropod_core::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSettings, TrialSpec, Unobserved};
 use spheropod_core::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
-use spheropod_core::sim::{check_friction_time, lane_width, Engine, Scenario, SurvivorCriteria};
-
-/// The command line of `src/main.rs` (and `src/cli/`), compiled into the extension so that
-/// `python -m spheropod ...` runs it in-process.
-#[allow(dead_code)]
-#[path = "../../src/main.rs"]
-mod cli_main;
+use spheropod_core::sim::{lane_width, Engine, Model, Scenario, SurvivorCriteria};
 
 fn value_error(message: impl Into<String>) -> PyErr {
     PyValueError::new_err(message.into())
@@ -34,48 +29,40 @@ fn invalid(text: &str, flag: &str, why: &str) -> PyErr {
     value_error(format!("invalid value '{text}' for '{flag}': {why}"))
 }
 
-/// A gravity: an environment name or a number of m/s², checked as `--gravity` is.
+/// A setting given as a number or a name, read by the command line's parser for `flag` from
+/// its text, with the command line's message.
+fn setting<T, E: std::fmt::Display>(text: String, flag: &str, parser: impl Fn(&str) -> Result<T, E>) -> PyResult<T> {
+    parser(&text).map_err(|why| invalid(&text, flag, &why.to_string()))
+}
+
+/// A gravity: an environment name or a number of m/s², read as `--gravity` is.
 fn gravity_of(value: &Bound<'_, PyAny>) -> PyResult<f64> {
-    let text = if value.is_instance_of::<PyString>() {
-        value.extract::<String>()?
-    } else {
-        let g: f64 = value.extract()?;
-        format!("{g}")
-    };
-    parse_gravity(&text).map_err(|why| invalid(&text, "--gravity <G>", &why.to_string()))
+    let text = if value.is_instance_of::<PyString>() { value.extract::<String>()? } else { format!("{}", value.extract::<f64>()?) };
+    setting(text, "--gravity <G>", parse::gravity)
 }
 
-/// A force cap, checked by the command line's own parser for `--force-cap`.
-fn force_cap_of(a: f64) -> PyResult<f64> {
-    let text = format!("{a}");
-    cli_main::cli::parse_force_cap(&text).map_err(|why| invalid(&text, "--force-cap <A>", &why))
-}
-
-/// A whole number checked by the command line's own parser for `flag` (`--steps <T>` or
-/// `--iters <K>`: at least 1, at most the bound of `spheropod_core::limits`).
-fn positive_of(n: i64, flag: &str) -> PyResult<usize> {
-    let text = format!("{n}");
-    let parsed = if flag.starts_with("--iters") { cli_main::cli::parse_iters(&text) } else { cli_main::cli::parse_steps(&text) };
-    parsed.map_err(|why| invalid(&text, flag, &why))
-}
-
-/// A friction time, checked as `--friction-time` is; `None`: SPEC's.
+/// A friction time, read as `--friction-time` is; `None`: SPEC's.
 fn friction_time_of(t: Option<f64>) -> PyResult<f64> {
     match t {
         None => Ok(spheropod_core::model::constants::FRICTION_TIME),
-        Some(t) => {
-            check_friction_time(t).map(|_| t).map_err(|e| invalid(&format!("{t}"), "--friction-time <TAU>", &format!("friction time {e}")))
-        }
+        Some(t) => setting(format!("{t}"), "--friction-time <TAU>", parse::friction_time),
     }
 }
 
 fn engine_of(name: &str) -> PyResult<Engine> {
-    name.parse::<Engine>().map_err(|e| invalid(name, "--engine <ENGINE>", &e.to_string()))
+    setting(name.to_string(), "--engine <ENGINE>", str::parse::<Engine>)
 }
 
-fn scenario_of(gravity: &Bound<'_, PyAny>, force_cap: f64, steps: i64, friction_time: Option<f64>) -> PyResult<Scenario> {
-    let scenario = Scenario::with_steps(gravity_of(gravity)?, force_cap_of(force_cap)?, positive_of(steps, "--steps <T>")?)
-        .with_friction_time(friction_time_of(friction_time)?);
+fn model_of(name: &str) -> PyResult<Model> {
+    setting(name.to_string(), "--model <MODEL>", str::parse::<Model>)
+}
+
+fn scenario_of(gravity: &Bound<'_, PyAny>, force_cap: f64, steps: i64, friction_time: Option<f64>, model: &str) -> PyResult<Scenario> {
+    let gravity = gravity_of(gravity)?;
+    let force_cap = setting(format!("{force_cap}"), "--force-cap <A>", parse::force_cap)?;
+    let steps = setting(format!("{steps}"), "--steps <T>", parse::steps)?;
+    let scenario =
+        Scenario::with_steps(gravity, force_cap, steps).with_friction_time(friction_time_of(friction_time)?).with_model(model_of(model)?);
     scenario.validate().map_err(|e| value_error(e.to_string()))?;
     Ok(scenario)
 }
@@ -121,7 +108,8 @@ fn designs_of(designs: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<Vec<Design>> {
 /// Loss and `dL/du` of each row of `designs` (float64, (n, 11)), without the GIL, over all
 /// cores and lanes.
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=2000, friction_time=None, engine="lanes"))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=2000, friction_time=None, engine="lanes", model="spec"))]
+#[allow(clippy::too_many_arguments)]
 fn loss_and_grad<'py>(
     py: Python<'py>,
     designs: PyReadonlyArrayDyn<'py, f64>,
@@ -130,8 +118,9 @@ fn loss_and_grad<'py>(
     steps: i64,
     friction_time: Option<f64>,
     engine: &str,
+    model: &str,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model)?;
     let engine = engine_of(engine)?;
     let designs = designs_of(&designs)?;
     let n = designs.len();
@@ -151,7 +140,8 @@ fn loss_and_grad<'py>(
 /// Loss, its terms, the masses, the SPEC 10 metrics and the survivor verdict of each row of
 /// `designs`, as a dict of numpy arrays.
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=2000, friction_time=None, engine="lanes"))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=2000, friction_time=None, engine="lanes", model="spec"))]
+#[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
     designs: PyReadonlyArrayDyn<'py, f64>,
@@ -160,8 +150,9 @@ fn simulate<'py>(
     steps: i64,
     friction_time: Option<f64>,
     engine: &str,
+    model: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model)?;
     let engine = engine_of(engine)?;
     let designs = designs_of(&designs)?;
     let n = designs.len();
@@ -215,7 +206,7 @@ fn rust_batch_seconds(
     steps: i64,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
-    let scenario = scenario_of(gravity, force_cap, steps, None)?;
+    let scenario = scenario_of(gravity, force_cap, steps, None, "spec")?;
     let designs = designs_of(&designs)?;
     Ok(py.detach(|| {
         (0..repeats)
@@ -253,10 +244,12 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult
     PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
 }
 
-/// One trial of co-optimisation with any method; the record (and the survivor reasons) as JSON.
+/// One trial of co-optimisation with any method, as `spheropod optimize` runs it: every
+/// setting read by the flag's parser, then checked as the trial settings are, before any
+/// work. The record (and the survivor reasons) as JSON.
 #[pyfunction]
 #[pyo3(signature = (gravity, force_cap, seed, method="multistart", iters=None, steps=2000, budget=None,
-    final_design="last", grad_clip=None, study_seed=0, friction_time=None, engine="lanes"))]
+    final_design="last", grad_clip=None, study_seed=0, friction_time=None, engine="lanes", model="spec"))]
 #[allow(clippy::too_many_arguments)]
 fn optimize_json(
     py: Python<'_>,
@@ -272,44 +265,27 @@ fn optimize_json(
     study_seed: i64,
     friction_time: Option<f64>,
     engine: &str,
+    model: &str,
 ) -> PyResult<String> {
     let gravity = gravity_of(gravity)?;
-    let force_cap = force_cap_of(force_cap)?;
-    let count = |n: i64, flag: &str| {
-        u64::try_from(n).map_err(|_| invalid(&n.to_string(), flag, &format!("must be a whole number >= 0, got '{n}'")))
-    };
-    let seed = count(seed, "--seed <N>")?;
-    let study_seed = count(study_seed, "--study-seed <S>")?;
-    let optimizer: OptimizerKind =
-        method.parse().map_err(|e: spheropod_core::optimize::UnknownName| invalid(method, "--optimizer <NAME>", &e.to_string()))?;
-    let final_design: FinalDesign = final_design
-        .parse()
-        .map_err(|e: spheropod_core::optimize::UnknownName| invalid(final_design, "--final-design <WHICH>", &e.to_string()))?;
+    let force_cap = setting(format!("{force_cap}"), "--force-cap <A>", parse::force_cap)?;
+    let seed = setting(format!("{seed}"), "--seed <N>", parse::seed)?;
+    let optimizer = setting(method.to_string(), "--optimizer <NAME>", str::parse::<OptimizerKind>)?;
+    let budget = budget.map(|b| setting(format!("{b}"), "--budget <FPE>", parse::budget)).transpose()?;
+    let final_design = setting(final_design.to_string(), "--final-design <WHICH>", str::parse::<FinalDesign>)?;
     let iters = match iters {
-        Some(k) => positive_of(k, "--iters <K>")?,
+        Some(k) => setting(format!("{k}"), "--iters <K>", parse::iters)?,
         None => optimizer.default_iters(),
     };
-    if let Some(b) = budget {
-        if !(b.is_finite() && b >= 1.0) {
-            return Err(invalid(&format!("{b}"), "--budget <FPE>", &format!("budget must be a number of forward passes >= 1, got '{b}'")));
-        }
-    }
-    if let Some(c) = grad_clip {
-        if !(c.is_finite() && c > 0.0) {
-            return Err(invalid(&format!("{c}"), "--grad-clip <C>", &format!("gradient-norm clip must be a positive number, got '{c}'")));
-        }
-    }
+    let steps = setting(format!("{steps}"), "--steps <T>", parse::steps)?;
+    let grad_clip = grad_clip.map(|c| setting(format!("{c}"), "--grad-clip <C>", parse::grad_clip)).transpose()?;
+    let study_seed = setting(format!("{study_seed}"), "--study-seed <S>", parse::study_seed)?;
+    let friction_time = friction_time_of(friction_time)?;
     let engine = engine_of(engine)?;
-    let settings = TrialSettings {
-        iters,
-        steps: positive_of(steps, "--steps <T>")?,
-        grad_clip,
-        study_seed,
-        friction_time: friction_time_of(friction_time)?,
-        budget,
-        final_design,
-        ..TrialSettings::spec(optimizer)
-    };
+    let model = model_of(model)?;
+    let settings =
+        TrialSettings { iters, steps, grad_clip, study_seed, friction_time, budget, final_design, model, ..TrialSettings::spec(optimizer) };
+    settings.validate().map_err(|e| value_error(e.to_string()))?;
     let spec = TrialSpec { environment: spheropod::study::config::environment_name_for(gravity), gravity, force_cap, seed };
     spec.scenario(&settings).validate().map_err(|e| value_error(e.to_string()))?;
     let record = py.detach(|| {
@@ -342,12 +318,15 @@ fn read_store_json(py: Python<'_>, path: std::path::PathBuf) -> PyResult<String>
     doc.map_err(value_error)
 }
 
-/// Run the command line with these arguments (the first names the program), in this process.
-/// Returns when the command succeeds; a failing command exits the process with code 2, as the
-/// `spheropod` binary does.
+/// Run the command line with these arguments (the first names the program), in this process
+/// (`spheropod::cli::run`, what the binary runs). Returns when the command succeeds; a
+/// failing command exits the process with its code (2), as the `spheropod` binary does.
 #[pyfunction]
 fn main(py: Python<'_>, argv: Vec<String>) {
-    py.detach(|| cli_main::run(argv.into_iter().map(std::ffi::OsString::from)));
+    let code = py.detach(|| spheropod::cli::run(argv.into_iter().map(std::ffi::OsString::from)));
+    if code != 0 {
+        std::process::exit(code);
+    }
 }
 
 #[pymodule]

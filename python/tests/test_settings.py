@@ -1,0 +1,80 @@
+"""The settings the command line takes: model= wherever it takes --model, and its bounds."""
+
+import json
+
+import numpy as np
+import pytest
+
+import spheropod
+from conftest import cli_error, run_cli, write_designs
+
+STEPS = 40
+
+
+def test_rigid_evaluation_is_the_clis_and_not_specs(tmp_path, centre):
+    path = write_designs(tmp_path / "centre.json", centre)
+    args = ["--design", path, "--gravity", "mars", "--force-cap", 60, "--steps", STEPS, "--json"]
+    grad = json.loads(run_cli("grad", *args, "--model", "rigid").stdout)
+    sim = json.loads(run_cli("simulate", *args, "--model", "rigid").stdout)
+    assert grad["model"] == "rigid"
+
+    loss, g = spheropod.loss_and_grad(centre, "mars", 60, steps=STEPS, model="rigid")
+    s = spheropod.simulate(centre, "mars", 60, steps=STEPS, model="rigid")
+    assert loss[0] == grad["loss"] == s["loss"][0] == sim["loss"]
+    assert list(g[0]) == grad["grad_raw"]
+    for name, v in sim["terms"].items():
+        assert v == s[name][0], name
+    assert list(s["masses"][0]) == sim["masses"]
+
+    spec_loss, spec_grad = spheropod.loss_and_grad(centre, "mars", 60, steps=STEPS)
+    assert spheropod.loss_and_grad(centre, "mars", 60, steps=STEPS, model="spec")[0][0] == spec_loss[0]
+    assert spec_loss[0] != loss[0] and not np.array_equal(spec_grad, g)
+
+
+def test_rigid_trial_is_the_clis():
+    out = spheropod.optimize("moon", 60, 0, "adam", iters=2, steps=STEPS, model="rigid")
+    doc = json.loads(
+        run_cli("optimize", "--gravity", "moon", "--force-cap", 60, "--seed", 0, "--optimizer", "adam", "--iters", 2, "--steps", STEPS, "--model", "rigid").stdout
+    )
+    assert doc["model"] == "rigid"
+    assert out["final_loss"] == doc["final_loss"]
+    assert list(out["loss_curve"]) == doc["loss_curve"]
+    spec = spheropod.optimize("moon", 60, 0, "adam", iters=2, steps=STEPS)
+    assert spec["final_loss"] != out["final_loss"]
+
+
+@pytest.mark.parametrize("fn", [spheropod.loss_and_grad, spheropod.simulate])
+def test_an_unknown_model_is_refused_as_by_the_cli(tmp_path, centre, fn):
+    path = write_designs(tmp_path / "centre.json", centre)
+    with pytest.raises(ValueError) as e:
+        fn(centre, "mars", 60, steps=STEPS, model="point")
+    assert str(e.value) == cli_error("grad", "--design", path, "--gravity", "mars", "--force-cap", 60, "--model", "point")
+
+
+@pytest.mark.parametrize(
+    "kwargs,flags",
+    [
+        (dict(budget=2e6), ["--budget", "2000000"]),
+        (dict(budget=0.5), ["--budget", "0.5"]),
+        (dict(iters=100001), ["--iters", "100001"]),
+        (dict(steps=100001), ["--steps", "100001"]),
+        (dict(grad_clip=0.0), ["--grad-clip", "0"]),
+        (dict(study_seed=-1), ["--study-seed=-1"]),
+        (dict(model="point"), ["--model", "point"]),
+    ],
+)
+def test_optimize_has_the_clis_bounds(kwargs, flags):
+    with pytest.raises(ValueError) as e:
+        spheropod.optimize("mars", 60, 0, **kwargs)
+    assert str(e.value) == cli_error("optimize", "--gravity", "mars", "--force-cap", 60, "--seed", 0, *flags)
+
+
+def test_the_budget_bound_is_checked_before_any_work():
+    # A million forward passes is within the bound (hours of work), so only the refusal may be quick:
+    # it comes back before a single rollout of the full horizon could have run.
+    import time
+
+    started = time.perf_counter()
+    with pytest.raises(ValueError, match="budget must be a number of forward passes from 1 to 1000000"):
+        spheropod.optimize("mars", 60, 0, budget=1e6 + 1)
+    assert time.perf_counter() - started < 0.5

@@ -92,7 +92,8 @@ pub struct Overrides {
 
 impl Overrides {
     /// These overrides with the trial setting `key` (a field of [`TrialSettings`], as in the
-    /// TOML) set to `value`.
+    /// TOML) set to `value`. An unknown key or a value of the wrong type is refused by
+    /// [`StudyConfig::resolve`]; a value TOML cannot hold (an integer beyond `i64`) panics.
     pub fn with(mut self, key: &str, value: impl Serialize) -> Self {
         self.trial.insert(key.to_string(), toml::Value::try_from(value).expect("a setting is a TOML value"));
         self

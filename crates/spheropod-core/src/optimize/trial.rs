@@ -10,8 +10,9 @@ use crate::model::constants::N_SPHERES;
 use crate::model::design::{theta_of, N_MORPHOLOGY, N_PARAMS};
 use crate::model::Design;
 use crate::optimize::cmaes::Cmaes;
+use crate::optimize::cpu::thread_cpu_seconds;
 use crate::optimize::descent::Descent;
-use crate::optimize::method::{drive, Method, Outcome, Step};
+use crate::optimize::method::{drive, Cancelled, Method, Outcome, Step};
 use crate::optimize::multistart::{MultiStart, MultiStartParams};
 use crate::optimize::noise::NoiseSchedule;
 use crate::optimize::optimizer::{FinalDesign, OptimizerKind};
@@ -19,8 +20,8 @@ use crate::optimize::problem::{Calls, Cost, Point, Problem, SimProblem};
 use crate::optimize::random::RandomSearch;
 use crate::optimize::record::{verdict, TrialRecord, TrialStatus};
 use crate::optimize::seed::TrialSeed;
+use crate::optimize::start::initial_raw;
 use crate::sim::{Gradient, LossTerms, Metrics, Scenario, SurvivorCriteria};
-use rand::distr::{Distribution, Uniform};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::ops::ControlFlow;
@@ -41,8 +42,11 @@ pub struct TrialSpec {
 }
 
 /// How every trial of a study is run (SPEC 9). A study configuration embeds it (its keys sit
-/// at the top level of the study's TOML, in this order).
+/// at the top level of the study's TOML, in this order), and a configuration file or the
+/// command line's overrides are this same serde view: any key left out keeps its default
+/// ([`TrialSettings::default`], the study's), so a new setting is a new field here.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TrialSettings {
     /// The study seed that, with the trial's identity, seeds its generator (default 0).
     pub study_seed: u64,
@@ -55,14 +59,11 @@ pub struct TrialSettings {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub budget: Option<f64>,
     /// What one loss + gradient costs in forward passes (measured: 4.5, `Cost::GRADIENT`).
-    #[serde(default = "default_gradient_cost")]
     pub gradient_cost: f64,
     /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
     /// or the best design they evaluated. The other methods always end at their best.
-    #[serde(default)]
     pub final_design: FinalDesign,
     /// The constants of multi-start Adam (used when `optimizer = "multistart"`).
-    #[serde(default)]
     pub multistart: MultiStartParams,
     /// Iterations `K`.
     pub iters: usize,
@@ -75,23 +76,107 @@ pub struct TrialSettings {
     /// Clip the gradient to this Euclidean norm before each update; `None` (the default): off.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grad_clip: Option<f64>,
-    /// Survivor thresholds of SPEC 10.
+    /// Survivor thresholds of SPEC 10 (a table may give any of them).
+    #[serde(deserialize_with = "survivor_over_default")]
     pub survivor: SurvivorCriteria,
     /// Friction regularisation time `tau_f`, s: SPEC's 0.002, and then absent from the
     /// serialised text (a deliberate departure from SPEC; see `Scenario::with_friction_time`).
-    #[serde(default = "crate::sim::spec_friction_time", skip_serializing_if = "crate::sim::is_spec_friction_time")]
+    #[serde(skip_serializing_if = "crate::sim::is_spec_friction_time")]
     pub friction_time: f64,
     /// The model every trial simulates: SPEC's (the default) or the rigid model (docs/RIGID.md).
-    #[serde(default, skip_serializing_if = "crate::sim::Model::is_spec")]
+    #[serde(skip_serializing_if = "crate::sim::Model::is_spec")]
     pub model: crate::sim::Model,
 }
 
-/// The price of a stored configuration that does not record one (schema 1, before the
-/// league): those studies ran on the scalar engine, where the league first measured 2.24. A
-/// configuration file without it gets today's [`Cost::GRADIENT`] (the study's `ConfigFile`
-/// starts from the built-in default).
-fn default_gradient_cost() -> f64 {
-    2.24
+/// A trial setting out of its range. The message begins with the field's name, as in the
+/// study's TOML ([`SettingError::field`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SettingError {
+    /// `study_seed` above its bound.
+    #[error("study_seed {0}")]
+    StudySeed(crate::limits::SeedError),
+    /// `iters` out of its bounds.
+    #[error("iters {0}")]
+    Iters(crate::limits::CountError),
+    /// `steps` out of its bounds.
+    #[error("steps {0}")]
+    Steps(crate::limits::CountError),
+    /// `gradient_cost` not positive and finite.
+    #[error("gradient_cost must be a positive number of forward passes, got {0}")]
+    GradientCost(f64),
+    /// `budget` out of its bounds.
+    #[error("budget {0}")]
+    Budget(crate::limits::BudgetError),
+    /// A budget below the price of Adam's or SGD's one iteration.
+    #[error("budget {budget} pays for no {optimizer} iteration (one costs gradient_cost = {gradient_cost})")]
+    NoIteration {
+        /// The budget.
+        budget: f64,
+        /// The descent.
+        optimizer: OptimizerKind,
+        /// The price of one iteration.
+        gradient_cost: f64,
+    },
+    /// `noise_sigma_0` negative or not finite.
+    #[error("noise_sigma_0 must be a finite number >= 0, got {0}")]
+    NoiseSigma(f64),
+    /// `noise_decay_fraction` not positive.
+    #[error("noise_decay_fraction must be positive, got {0}")]
+    NoiseDecay(f64),
+    /// `grad_clip` not positive.
+    #[error("grad_clip {0}")]
+    GradClip(crate::limits::PositiveError),
+    /// A constant of `[multistart]` out of its range.
+    #[error("multistart.{0}")]
+    MultiStart(#[from] crate::optimize::multistart::MultiStartParamError),
+    /// `friction_time` below `h/2`.
+    #[error("friction_time {0}")]
+    FrictionTime(#[from] crate::sim::FrictionTimeError),
+    /// A survivor threshold that is not finite.
+    #[error("{field} must be finite, got {value}")]
+    Survivor {
+        /// The threshold, `survivor.min_d_x` say.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+impl SettingError {
+    /// The field, as in the study's TOML (`iters`, `multistart.chains`, `survivor.min_d_x`).
+    pub fn field(&self) -> String {
+        match self {
+            SettingError::StudySeed(_) => "study_seed".into(),
+            SettingError::Iters(_) => "iters".into(),
+            SettingError::Steps(_) => "steps".into(),
+            SettingError::GradientCost(_) => "gradient_cost".into(),
+            SettingError::Budget(_) | SettingError::NoIteration { .. } => "budget".into(),
+            SettingError::NoiseSigma(_) => "noise_sigma_0".into(),
+            SettingError::NoiseDecay(_) => "noise_decay_fraction".into(),
+            SettingError::GradClip(_) => "grad_clip".into(),
+            SettingError::MultiStart(e) => format!("multistart.{}", e.field),
+            SettingError::FrictionTime(_) => "friction_time".into(),
+            SettingError::Survivor { field, .. } => field.to_string(),
+        }
+    }
+}
+
+impl Default for TrialSettings {
+    /// The study's settings: multi-start Adam with SPEC 9's (`TrialSettings::spec`).
+    fn default() -> Self {
+        Self::spec(OptimizerKind::Multistart)
+    }
+}
+
+/// The survivor thresholds a table gives (any of them, numbers each, read in place so that a
+/// wrong type is reported at its line), over SPEC 10's.
+fn survivor_over_default<'de, D: serde::Deserializer<'de>>(d: D) -> Result<SurvivorCriteria, D::Error> {
+    use serde::de::{value::MapDeserializer, Error};
+    let given = std::collections::BTreeMap::<String, f64>::deserialize(d)?;
+    let defaults = serde_json::to_value(SurvivorCriteria::default()).map_err(D::Error::custom)?;
+    let mut all: std::collections::BTreeMap<String, f64> = serde_json::from_value(defaults).map_err(D::Error::custom)?;
+    all.extend(given);
+    SurvivorCriteria::deserialize(MapDeserializer::<_, serde::de::value::Error>::new(all.into_iter())).map_err(D::Error::custom)
 }
 
 impl TrialSettings {
@@ -144,6 +229,46 @@ impl TrialSettings {
         } else {
             FinalDesign::Best
         }
+    }
+    /// Check every setting against its bounds; the error names the field. The study's
+    /// configuration, `spheropod optimize` and Python's `optimize` call this.
+    pub fn validate(&self) -> Result<(), SettingError> {
+        use crate::limits::{check_budget, check_count, check_grad_clip, check_study_seed, MAX_ITERS, MAX_STEPS};
+        check_study_seed(self.study_seed).map_err(SettingError::StudySeed)?;
+        check_count(self.iters, MAX_ITERS).map_err(SettingError::Iters)?;
+        if !(self.gradient_cost.is_finite() && self.gradient_cost > 0.0) {
+            return Err(SettingError::GradientCost(self.gradient_cost));
+        }
+        if let Some(b) = self.budget {
+            check_budget(b).map_err(SettingError::Budget)?;
+            if self.optimizer.is_descent() && b < self.gradient_cost {
+                return Err(SettingError::NoIteration { budget: b, optimizer: self.optimizer, gradient_cost: self.gradient_cost });
+            }
+        }
+        check_count(self.steps, MAX_STEPS).map_err(SettingError::Steps)?;
+        if !(self.noise_sigma_0.is_finite() && self.noise_sigma_0 >= 0.0) {
+            return Err(SettingError::NoiseSigma(self.noise_sigma_0));
+        }
+        if !(self.noise_decay_fraction.is_finite() && self.noise_decay_fraction > 0.0) {
+            return Err(SettingError::NoiseDecay(self.noise_decay_fraction));
+        }
+        if let Some(c) = self.grad_clip {
+            check_grad_clip(c).map_err(SettingError::GradClip)?;
+        }
+        self.multistart.validate()?;
+        crate::sim::check_friction_time(self.friction_time)?;
+        let s = &self.survivor;
+        for (field, value) in [
+            ("survivor.min_d_x", s.min_d_x),
+            ("survivor.max_body_contact_frac", s.max_body_contact_frac),
+            ("survivor.max_body_penetration", s.max_body_penetration),
+            ("survivor.max_leg_overlap", s.max_leg_overlap),
+        ] {
+            if !value.is_finite() {
+                return Err(SettingError::Survivor { field, value });
+            }
+        }
+        Ok(())
     }
     /// The trial's method, from its start and its generator (after the start was drawn).
     pub fn method(&self, start: Point, rng: ChaCha8Rng) -> Box<dyn Method> {
@@ -227,23 +352,6 @@ impl TrialObserver for Unobserved {
     fn iteration(&mut self, _: &Iteration<'_>) -> ControlFlow<()> {
         ControlFlow::Continue(())
     }
-}
-
-/// The observer cancelled the trial; nothing of it is kept.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("trial cancelled")]
-pub struct Cancelled;
-
-/// SPEC 9's start: `u_0..u_7 ~ Uniform(-1.5, 1.5)`, then `u_8..u_10 ~ Uniform(0, 2·pi)`, drawn
-/// in that order from the trial's generator.
-pub fn initial_raw(rng: &mut ChaCha8Rng) -> [f64; N_PARAMS] {
-    let morphology = Uniform::new(-1.5, 1.5).expect("valid range");
-    let phase = Uniform::new(0.0, std::f64::consts::TAU).expect("valid range");
-    let mut u = [0.0; N_PARAMS];
-    for (j, x) in u.iter_mut().enumerate() {
-        *x = if j < N_MORPHOLOGY { morphology.sample(rng) } else { phase.sample(rng) };
-    }
-    u
 }
 
 /// The final design's evaluation, or NaN everywhere for a trial that never reached it.
@@ -335,18 +443,6 @@ pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
         s.clone()
     } else {
         "unknown panic".to_string()
-    }
-}
-
-/// CPU time of the calling thread, s (`CLOCK_THREAD_CPUTIME_ID`).
-pub fn thread_cpu_seconds() -> f64 {
-    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: clock_gettime writes one timespec through a valid pointer.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
-    if rc == 0 {
-        t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
-    } else {
-        f64::NAN
     }
 }
 
@@ -451,23 +547,6 @@ mod tests {
 
     fn short(optimizer: OptimizerKind) -> TrialSettings {
         TrialSettings { iters: 4, steps: 30, ..TrialSettings::spec(optimizer) }
-    }
-
-    #[test]
-    fn start_is_in_spec_ranges_and_seeded() {
-        let s = short(OptimizerKind::Adam);
-        let a = initial_raw(&mut spec().rng(&s));
-        let b = initial_raw(&mut spec().rng(&s));
-        assert_eq!(a, b);
-        for (j, &u) in a.iter().enumerate() {
-            if j < 8 {
-                assert!((-1.5..1.5).contains(&u));
-            } else {
-                assert!((0.0..std::f64::consts::TAU).contains(&u));
-            }
-        }
-        let other = TrialSpec { seed: 3, ..spec() };
-        assert_ne!(initial_raw(&mut other.rng(&s)), a);
     }
 
     #[test]

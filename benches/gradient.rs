@@ -88,6 +88,50 @@ mod engines {
     }
 }
 
+/// Both models on both engines, one lane batch at the full horizon, in the same run
+/// (docs/PERFORMANCE.md, "Both models"): `cargo bench --bench gradient -- models`. The rigid
+/// model has no lanes yet and runs its scalar code on either engine.
+mod models {
+    use super::*;
+    use spheropod::sim::batch::{loss_and_gradient_batch, loss_batch, Case, Engine};
+    use spheropod::sim::{lane_width, Model};
+    use std::fmt;
+
+    /// A model on an engine, as divan's argument.
+    #[derive(Clone, Copy)]
+    struct Run(Model, Engine);
+
+    impl fmt::Display for Run {
+        fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            write!(f, "{} {}", self.0, self.1)
+        }
+    }
+
+    const RUNS: [Run; 4] = [
+        Run(Model::Spec, Engine::Scalar),
+        Run(Model::Spec, Engine::Lanes),
+        Run(Model::Rigid, Engine::Scalar),
+        Run(Model::Rigid, Engine::Lanes),
+    ];
+
+    fn cases(model: Model) -> Vec<Case> {
+        designs(lane_width()).into_iter().map(|d| (d, scenario().with_model(model))).collect()
+    }
+
+    #[divan::bench(args = RUNS, sample_count = 20)]
+    fn forward_loss_only(b: divan::Bencher, run: Run) {
+        let cases = cases(run.0);
+        b.counter(divan::counter::ItemsCount::new(cases.len())).bench(|| loss_batch(run.1, divan::black_box(&cases))[0].d_x);
+    }
+
+    #[divan::bench(args = RUNS, sample_count = 10)]
+    fn loss_and_gradient(b: divan::Bencher, run: Run) {
+        let cases = cases(run.0);
+        b.counter(divan::counter::ItemsCount::new(cases.len()))
+            .bench(|| loss_and_gradient_batch(run.1, divan::black_box(&cases))[0].1.raw[0]);
+    }
+}
+
 /// The divider unit's throughput on this CPU, the bound of the lane engine
 /// (docs/PERFORMANCE.md, "What bounds it"): `N` independent divisions or square roots, as
 /// one AVX-512 instruction per 8 lanes (`vdivpd`/`vsqrtpd` on `zmm`) and as scalar ones

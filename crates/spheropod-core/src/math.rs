@@ -75,7 +75,9 @@ pub trait Lanes:
     /// skipped where this is false, without changing a bit (with one lane it is the branch).
     fn any(m: Self::Mask) -> bool;
     /// `sqrt(sq)` where `sq > 0`, else `0` (SPEC 8: the length of a zero vector has gradient
-    /// zero, never NaN).
+    /// zero, never NaN). With one lane the root is a branch: a dual number or a taped real
+    /// must never take `sqrt(0)`, whose infinite derivative would reach the adjoint even
+    /// unselected. The SIMD lanes take every root and select.
     #[inline(always)]
     fn sqrt_or_zero(sq: Self) -> Self {
         let positive = sq.gt(Self::splat(0.0));

@@ -207,6 +207,12 @@ impl<const W: usize> Lanes for F64s<W> {
     fn splat(x: f64) -> Self {
         Self([x; W])
     }
+    /// Without the default's test for a lane that needs the root: a lane's root is cheaper
+    /// than the test, and no lane type here tapes the unused one.
+    #[inline(always)]
+    fn sqrt_or_zero(sq: Self) -> Self {
+        Self::select(sq.gt(Self::splat(0.0)), sq.sqrt(), Self::splat(0.0))
+    }
     #[inline(always)]
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
         Self(std::array::from_fn(f))
@@ -355,6 +361,11 @@ impl<S: Simd> Lanes for Wide<S> {
     #[inline(always)]
     fn splat(x: f64) -> Self {
         Self(Self::simd().splat_f64s(x))
+    }
+    /// As [`F64s`]'s: one root for all lanes, no test.
+    #[inline(always)]
+    fn sqrt_or_zero(sq: Self) -> Self {
+        Self::select(sq.gt(Self::splat(0.0)), sq.sqrt(), Self::splat(0.0))
     }
     #[inline(always)]
     fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {

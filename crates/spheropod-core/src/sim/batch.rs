@@ -140,7 +140,8 @@ pub fn record_batch(engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evalu
 }
 
 /// The scenario as the problem a caller evaluates: one design, or a batch through an engine.
-/// These are [`evaluate_batch`] and its siblings with every case in this scenario; the numbers are the same bit for bit whichever engine runs them.
+/// These are [`evaluate_batch`] and its siblings with every case in this scenario; the
+/// numbers are the same bit for bit whichever engine runs them.
 ///
 /// ```
 /// use spheropod_core::{Design, Engine, Scenario};

@@ -1,5 +1,5 @@
 //! Trajectory metrics for the post-hoc analyses, and the survivor verdict (SPEC 10), the same
-//! for both models (each model's accumulator fills them: `spec::metrics`, `rigid`).
+//! for both models: each model's rollout feeds [`MetricsAccumulator`] its ground contacts.
 //!
 //! A sphere is *in contact* in substep `s` when its contact force is non-zero there; "ever"
 //! ranges over every state `q_0..q_S`; a mean is over the `S` substeps (zero where not in

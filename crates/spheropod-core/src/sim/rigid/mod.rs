@@ -29,7 +29,7 @@ use crate::sim::batch::{Case, Engine, Simulator};
 use crate::sim::loss::LossTerms;
 use crate::sim::metrics::MetricsAccumulator;
 use crate::sim::output::{Evaluation, Gradient};
-use crate::sim::spec::substep::{cpg_clock, initial_positions};
+use crate::sim::spec::substep::{cpg_angle, cpg_clock, initial_positions};
 use crate::sim::trajectory::Trajectory;
 use crate::sim::{Model, Scenario};
 
@@ -371,7 +371,7 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
     }
     let mut ground_f = [Vec3::<T>::zero(); N_SPHERES];
     // RIGID 3: actuators, body-frame CPG targets.
-    let (sin_wt, cos_wt) = cpg_clock(s);
+    let clock = cpg_clock(s);
     let (sin_a, cos_a) = (SLOPE_ANGLE.sin(), SLOPE_ANGLE.cos());
     let a_amp = robot.stride_amplitude;
     let mut actuator = [Vec3::<T>::zero(); N_LEGS];
@@ -384,8 +384,7 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
     let mut damping = [[zero; 3]; 3];
     for i in 0..N_LEGS {
         let j = 1 + i;
-        let (sp, cp) = (robot.sin_phase[i], robot.cos_phase[i]);
-        let (sin_psi, cos_psi) = (sp * cos_wt + cp * sin_wt, cp * cos_wt - sp * sin_wt);
+        let (sin_psi, cos_psi) = cpg_angle(robot.sin_phase[i], robot.cos_phase[i], clock);
         let offset = Vec3::new(
             robot.stance_half_length * LEG_SIGN_X[i] + a_amp * sin_a * sin_psi,
             robot.stance_half_width * LEG_SIGN_Y[i],

@@ -131,7 +131,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
             "the lanes of one batch share the horizon and the friction time"
         );
     }
-    let robots: Vec<Robot<f64>> = (0..L::WIDTH).map(|k| Robot::from_raw(&case(k).0.raw).with_friction_time(friction_time)).collect();
+    let robots: Vec<Robot<f64>> = (0..L::WIDTH).map(|k| Robot::in_scenario(&case(k).0.raw, &case(k).1)).collect();
     let worlds: Vec<World<f64>> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
     let robot = Robot::<L>::gather(&robots);
     let world = World::<L>::gather(&worlds);

@@ -42,6 +42,11 @@ impl<T: Scalar> Robot<T> {
     pub fn from_raw(raw: &[T; N_PARAMS]) -> Self {
         Self::from_theta(&theta_of(raw))
     }
+    /// The robot of a raw design vector in a scenario: its friction coefficients for the
+    /// scenario's friction time, which the scenario's [`super::substep::World`] also holds.
+    pub fn in_scenario(raw: &[T; N_PARAMS], scenario: &crate::sim::Scenario) -> Self {
+        Self::from_raw(raw).with_friction_time(scenario.friction_time)
+    }
 }
 
 impl<T: Real> Robot<T> {

@@ -96,5 +96,5 @@ pub fn rollout<L: Lanes, O: Observer<L>>(robot: &Robot<L>, world: &World<L>, sub
 pub fn loss_terms<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> LossTerms<T> {
     assert_eq!(scenario.model, Model::Spec, "spec::loss_terms simulates SPEC's model only");
     let world = World::<T>::gather(&[World::of(scenario)]);
-    rollout(&Robot::from_raw(raw).with_friction_time(scenario.friction_time), &world, scenario.substeps(), &mut ())
+    rollout(&Robot::in_scenario(raw, scenario), &world, scenario.substeps(), &mut ())
 }

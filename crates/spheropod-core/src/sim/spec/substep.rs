@@ -243,12 +243,13 @@ impl<L: Lanes> SubstepRecord<L> {
     }
 }
 
-/// `(sin(psi_i), cos(psi_i))` of leg `i`'s CPG angle `psi_i = omega·t_s + phi_i`, by the
-/// angle-addition formulas from the clock `(sin(omega·t_s), cos(omega·t_s))`.
+/// `(sin(psi_i), cos(psi_i))` of a leg's CPG angle `psi_i = omega·t_s + phi_i`, by the
+/// angle-addition formulas from `(sin(phi_i), cos(phi_i))` and the clock
+/// `(sin(omega·t_s), cos(omega·t_s))` (both models).
 #[inline(always)]
-pub fn cpg_angle<L: Lanes>(robot: &Robot<L>, clock: (f64, f64), leg: usize) -> (L, L) {
+pub fn cpg_angle<L: Lanes>(sin_phase: L, cos_phase: L, clock: (f64, f64)) -> (L, L) {
     let (sin_wt, cos_wt) = clock;
-    let (sp, cp) = (robot.sin_phase[leg], robot.cos_phase[leg]);
+    let (sp, cp) = (sin_phase, cos_phase);
     (sp * cos_wt + cp * sin_wt, cp * cos_wt - sp * sin_wt)
 }
 
@@ -297,7 +298,7 @@ fn leg_actuator<L: Lanes>(
     leg: usize,
 ) -> Actuator<L> {
     let j = 1 + leg;
-    let (sin_psi, cos_psi) = cpg_angle(robot, clock, leg);
+    let (sin_psi, cos_psi) = cpg_angle(robot.sin_phase[leg], robot.cos_phase[leg], clock);
     let m = robot.mass[j];
     let other_forces = contact.force + world.gravity * m;
     let uncapped = pd_force(robot, world, leg, (sin_psi, cos_psi), q, other_forces);

@@ -134,7 +134,8 @@ mod models {
 
 /// The divider unit's throughput on this CPU, the bound of the lane engine
 /// (docs/PERFORMANCE.md, "What bounds it"): `N` independent divisions or square roots, as
-/// one AVX-512 instruction per 8 lanes (`vdivpd`/`vsqrtpd` on `zmm`) and as scalar ones
+/// one AVX-512 instruction per 8 lanes (`vdivpd`/`vsqrtpd` on `zmm`), one AVX instruction per
+/// 4 (on `ymm`) and as scalar ones
 /// (`divsd`/`sqrtsd`). divan's items/s is instructions a second. Hand-written intrinsics: the
 /// point is to time these exact instructions, which no SIMD crate guarantees to emit alone.
 #[cfg(target_arch = "x86_64")]
@@ -159,6 +160,28 @@ mod divider {
             }
         }
         acc.iter().map(|a| _mm512_reduce_add_pd(*a)).sum()
+    }
+
+    /// The same with AVX instructions on `ymm`, 4 lanes each (the lanes of an AVX2 CPU).
+    #[target_feature(enable = "avx")]
+    fn ymm(sqrt: bool) -> f64 {
+        let step = _mm256_set1_pd(1.0e-3);
+        let y = _mm256_set1_pd(1.000_000_1);
+        let mut x: [__m256d; CHAINS] = std::array::from_fn(|c| _mm256_set1_pd(1.0 + c as f64));
+        let mut acc = [_mm256_setzero_pd(); CHAINS];
+        for _ in 0..N / CHAINS {
+            for c in 0..CHAINS {
+                let r = if sqrt { _mm256_sqrt_pd(x[c]) } else { _mm256_div_pd(x[c], y) };
+                acc[c] = _mm256_add_pd(acc[c], r);
+                x[c] = _mm256_add_pd(x[c], step);
+            }
+        }
+        acc.iter()
+            .map(|a| {
+                let pair = _mm_add_pd(_mm256_castpd256_pd128(*a), _mm256_extractf128_pd::<1>(*a));
+                _mm_cvtsd_f64(pair) + _mm_cvtsd_f64(_mm_unpackhi_pd(pair, pair))
+            })
+            .sum()
     }
 
     /// The same with scalar SSE2 instructions (`divsd`/`sqrtsd` on the low lane), which the
@@ -188,6 +211,27 @@ mod divider {
         }
         // SAFETY: AVX-512F is present (checked above).
         b.counter(divan::counter::ItemsCount::new(N)).bench(|| unsafe { zmm(divan::black_box(sqrt)) });
+    }
+
+    fn bench_ymm(b: divan::Bencher, sqrt: bool) {
+        if !std::arch::is_x86_feature_detected!("avx") {
+            eprintln!("no AVX on this CPU: the ymm divider benchmarks are skipped");
+            return;
+        }
+        // SAFETY: AVX is present (checked above).
+        b.counter(divan::counter::ItemsCount::new(N)).bench(|| unsafe { ymm(divan::black_box(sqrt)) });
+    }
+
+    /// `vdivpd ymm`: 4 divisions an instruction.
+    #[divan::bench]
+    fn vdivpd_ymm(b: divan::Bencher) {
+        bench_ymm(b, false);
+    }
+
+    /// `vsqrtpd ymm`: 4 square roots an instruction.
+    #[divan::bench]
+    fn vsqrtpd_ymm(b: divan::Bencher) {
+        bench_ymm(b, true);
     }
 
     /// `vdivpd zmm`: 8 divisions an instruction.

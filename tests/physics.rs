@@ -9,7 +9,7 @@ use spheropod::model::constants::*;
 use spheropod::model::Design;
 use spheropod::sim::spec::robot::Robot;
 use spheropod::sim::spec::rollout::{rollout, Each};
-use spheropod::sim::spec::substep::{substep, State, SubstepRecord, World};
+use spheropod::sim::spec::substep::{substep, State, SubstepRecord, System, World};
 use spheropod::sim::Scenario;
 
 fn random_design(rng: &mut ChaCha8Rng) -> Design {
@@ -43,8 +43,7 @@ fn the_force_cap_is_never_exceeded_over_whole_trajectories() {
             let mut capped = 0usize;
             let scenario = Scenario::with_steps(gravity, force_cap, 2000);
             rollout(
-                &robot,
-                &World::of(&scenario),
+                &System::new(robot, World::of(&scenario)),
                 scenario.substeps(),
                 &mut Each(|_, _: &State<f64>, rec: &SubstepRecord<f64>, _: &State<f64>| {
                     for (i, a) in rec.actuator.iter().enumerate() {
@@ -70,6 +69,7 @@ fn free_fall_matches_the_closed_form() {
     let robot = Robot::<f64>::from_raw(&Design::centre().raw);
     for gravity in [1.35, 9.81] {
         let world = World::new(gravity, 60.0);
+        let sys = System::new(robot, world);
         let mut q = State::initial(&robot);
         for p in q.pos.iter_mut() {
             p.z += 200.0;
@@ -78,7 +78,7 @@ fn free_fall_matches_the_closed_form() {
         let g = gravity_vector(gravity);
         let n = 8000;
         for s in 0..n {
-            let (next, rec) = substep(&robot, &world, s, &q);
+            let (next, rec) = substep(&sys, s, &q);
             assert!(rec.contact.iter().all(|c| !c.active));
             q = next;
         }
@@ -114,16 +114,17 @@ fn a_robot_with_legs_held_still_creeps_down_the_slope_as_the_friction_law_allows
         (3.71, light_legs, H),
     ];
     for (gravity, design, friction_time) in cases {
-        let mut robot = Robot::<f64>::from_raw(&design.raw).with_friction_time(friction_time);
+        let mut robot = Robot::<f64>::from_raw(&design.raw);
         robot.stride_amplitude = 0.0;
         let scenario = Scenario::new(gravity, 120.0).with_friction_time(friction_time);
         let world = World::of(&scenario);
+        let sys = System::new(robot, world);
         let mut q = State::initial(&robot);
         let leg_mass: f64 = robot.mass[1..].iter().sum();
         let creep = -TOTAL_MASS * gravity * SLOPE_ANGLE.sin() * friction_time / leg_mass;
         let mut body_heights = Vec::new();
         for s in 0..8000 {
-            let (next, rec) = substep(&robot, &world, s, &q);
+            let (next, rec) = substep(&sys, s, &q);
             if s > 4000 {
                 for i in 0..N_LEGS {
                     assert!(rec.contact[1 + i].active, "every foot stays on the ground");
@@ -178,7 +179,7 @@ fn loss_terms_match_a_hand_computation_on_a_short_trajectory() {
             power.push(p);
             states.push(*next);
         };
-        let terms = rollout(&robot, &World::of(&scenario), scenario.substeps(), &mut Each(observe));
+        let terms = rollout(&System::new(robot, World::of(&scenario)), scenario.substeps(), &mut Each(observe));
         let metrics = scenario.evaluate(&design).metrics;
         let s = scenario.substeps();
         assert_eq!(states.len(), s + 1);
@@ -214,10 +215,11 @@ fn a_robot_with_legs_held_still_stays_put_where_gravity_has_no_downhill_part() {
     let mut robot = Robot::<f64>::from_raw(&Design::centre().raw);
     robot.stride_amplitude = 0.0;
     let world = World::with_gravity_vector(Vec3f::new(0.0, 0.0, -9.81), 120.0);
+    let sys = System::new(robot, world);
     let mut q = State::initial(&robot);
     let start = q.centre_of_mass(&robot);
     for s in 0..8000 {
-        q = substep(&robot, &world, s, &q).0;
+        q = substep(&sys, s, &q).0;
     }
     let end = q.centre_of_mass(&robot);
     assert!((end.x - start.x).abs() < 1e-12 && (end.y - start.y).abs() < 1e-12, "{start:?} -> {end:?}");

@@ -89,7 +89,7 @@ fn report_on_a_tiny_study_writes_everything() {
     for section in ["id=\"findings\"", "id=\"motion\"", "id=\"configuration\"", "<canvas id=\"stage\"", "id=\"runs-data\"", "min_d_x"] {
         assert!(html.contains(section), "index.html lacks {section}");
     }
-    assert!(html.contains("made by") && html.contains("spheropod 0.1.0"), "code version shown");
+    assert!(html.contains("made by") && html.contains("spheropod 0.2.0"), "code version shown");
     assert!(html.contains("Complete: all 4 trials"), "complete store says so");
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.contains("## The paper's findings beside ours") && md.contains("## Survivors") && md.contains("```toml"), "{md}");

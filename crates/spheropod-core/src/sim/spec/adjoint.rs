@@ -3,20 +3,21 @@
 //!
 //! The forward pass stores the states `q_0..q_S` (240 bytes a substep and lane: 1.9 MB a
 //! design at the full horizon). The reverse pass walks back from `q_S`, replays each substep's
-//! intermediates from its start state with the same [`forces`] code the forward pass ran (the
-//! same bits; cheaper than moving them through memory), and applies the vector–Jacobian
-//! product of that substep by hand. The adjoint of the state, `(p̄_j, v̄_j) = (dL/dp_j,
-//! dL/dv_j)`, flows backwards; the adjoints of the robot's parameters (radii, masses, stance,
-//! amplitude, phases) accumulate along the way, and at the end go, lane by lane, through the
-//! mass model and the reparameterisation to `dL/dtheta` and `dL/du`.
+//! contacts and actuators from its start state with the same code the forward pass ran
+//! ([`sphere_contact`], [`leg_actuator`]: the same bits; cheaper than moving them through
+//! memory), leg by leg, and applies the vector–Jacobian product of each by hand, reusing the
+//! replay's square roots and reciprocals (`1/|vt|`, `1/|F_i|`). The adjoint of the state,
+//! `(p̄_j, v̄_j) = (dL/dp_j, dL/dv_j)`, flows backwards; the adjoints of the robot's parameters
+//! (radii, masses, stance, amplitude, phases) accumulate along the way, and at the end go,
+//! lane by lane, through the mass model and the reparameterisation to `dL/dtheta` and `dL/du`.
 //!
-//! Semi-implicit Euler `v' = v + h·a`, `p' = p + h·v'` reverses as
+//! Semi-implicit Euler `v' = v + F·(h/m) + h·g_vec`, `p' = p + h·v'` reverses as
 //!
 //! ```text
-//! v̄' = v̄'_direct + h·p̄'        p̄ = p̄'        v̄ = v̄'        ā = h·v̄'
+//! v̄' = v̄'_direct + h·p̄'        p̄ = p̄'        v̄ = v̄'        F̄ = v̄'·(h/m)
 //! ```
 //!
-//! and every force's adjoint follows from `a_j = (F_actuator_j + F_contact_j)/m_j + g_vec`.
+//! and every force's adjoint follows from the net force `F_j = F_actuator_j + F_contact_j`.
 //! Branches (contact, friction regime, force cap) are those the forward pass took, as masks:
 //! the gradient is that of the branch the trajectory is on, as forward-mode dual numbers over
 //! the same code give it (tests check both agree to rounding). Where a branch updates an
@@ -31,7 +32,7 @@ use crate::model::mass::mass_jacobian;
 use crate::sim::output::Gradient;
 use crate::sim::spec::robot::Robot;
 use crate::sim::spec::rollout::Observer;
-use crate::sim::spec::substep::{forces, Contact, State, SubstepRecord, World};
+use crate::sim::spec::substep::{cpg_clock, leg_actuator, sphere_contact, Contact, State, SubstepRecord, System, World};
 use std::any::Any;
 use std::cell::RefCell;
 
@@ -42,12 +43,39 @@ struct RobotAdjoint<L> {
     mass: [L; N_SPHERES],
     stance_half_length: L,
     stance_half_width: L,
-    stride_amplitude: L,
-    /// `dL/dphi_i / A`, scaled by the amplitude at the end.
-    phase_over_amplitude: [L; N_LEGS],
-    /// Per leg, the sum over substeps of the adjoint of the PD numerator `N_i`, through which
-    /// the stance `s_x, s_y` and the radius `r_i` enter (`Kp·(sx·s_x, sy·s_y, r_i)`).
+    /// Per leg, the sum over substeps of the adjoint `N̄_i` of the PD numerator `N_i`, through
+    /// which the stance `s_x, s_y` and the radius `r_i` enter (`Kp·(sx·s_x, sy·s_y, r_i)`).
     numerator_sum: [Vec3<L>; N_LEGS],
+    /// Per leg, the sums over substeps of `N̄_i` times the CPG clock, through which the
+    /// amplitude and the phase enter (see [`ClockSums`]).
+    numerator_clock: [ClockSums<L>; N_LEGS],
+}
+
+/// `sum_s N̄_x·cos(omega·t_s)`, `sum_s N̄_x·sin(omega·t_s)`, `sum_s N̄_z·cos(omega·t_s)` and
+/// `sum_s N̄_z·sin(omega·t_s)` of one leg. The numerator depends on the amplitude `A` and the
+/// phase `phi` through `A·sin(alpha)·P(psi)` in `x` and `A·cos(alpha)·Q(psi)` in `z`, with
+/// `P(psi) = Kp·sin(psi) + omega·Kd·cos(psi) = P_0·cos(omega·t) + Q_0·sin(omega·t)` and
+/// `Q(psi) = Kp·cos(psi) - omega·Kd·sin(psi) = Q_0·cos(omega·t) - P_0·sin(omega·t)`
+/// (`P_0`, `Q_0` at `psi = phi`), so with
+///
+/// ```text
+/// U = sin(alpha)·sum N̄_x·cos - cos(alpha)·sum N̄_z·sin,   V = sin(alpha)·sum N̄_x·sin + cos(alpha)·sum N̄_z·cos
+/// dL/dA = P_0·U + Q_0·V,   dL/dphi = A·(Q_0·U - P_0·V)
+/// ```
+///
+/// which need four products a substep in place of the leg's CPG angle.
+#[derive(Debug, Clone, Copy)]
+struct ClockSums<L> {
+    x_cos: L,
+    x_sin: L,
+    z_cos: L,
+    z_sin: L,
+}
+
+impl<L: Lanes> ClockSums<L> {
+    fn lane(&self, k: usize) -> ClockSums<f64> {
+        ClockSums { x_cos: self.x_cos.lane(k), x_sin: self.x_sin.lane(k), z_cos: self.z_cos.lane(k), z_sin: self.z_sin.lane(k) }
+    }
 }
 
 impl<L: Lanes> RobotAdjoint<L> {
@@ -58,9 +86,8 @@ impl<L: Lanes> RobotAdjoint<L> {
             mass: [zero; N_SPHERES],
             stance_half_length: zero,
             stance_half_width: zero,
-            stride_amplitude: zero,
-            phase_over_amplitude: [zero; N_LEGS],
             numerator_sum: [Vec3::zero(); N_LEGS],
+            numerator_clock: [ClockSums { x_cos: zero, x_sin: zero, z_cos: zero, z_sin: zero }; N_LEGS],
         }
     }
     fn lane(&self, k: usize) -> RobotAdjoint<f64> {
@@ -69,9 +96,8 @@ impl<L: Lanes> RobotAdjoint<L> {
             mass: self.mass.map(|x| x.lane(k)),
             stance_half_length: self.stance_half_length.lane(k),
             stance_half_width: self.stance_half_width.lane(k),
-            stride_amplitude: self.stride_amplitude.lane(k),
-            phase_over_amplitude: self.phase_over_amplitude.map(|x| x.lane(k)),
             numerator_sum: self.numerator_sum.map(|v| v.lane(k)),
+            numerator_clock: self.numerator_clock.map(|c| c.lane(k)),
         }
     }
 }
@@ -128,16 +154,16 @@ impl<L: Lanes> Observer<L> for Tape<L> {
 /// lane, and their lanes `robot`), ending per lane in [`finish_reverse_pass`]: one gradient
 /// per lane.
 #[inline(always)]
-pub(crate) fn reverse_pass<L: Lanes>(
-    robots: &[Robot<f64>],
-    robot: &Robot<L>,
-    world: &World<L>,
-    tape: &Tape<L>,
-    raw: &[[f64; N_PARAMS]],
-) -> Vec<Gradient> {
+pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tape: &Tape<L>, raw: &[[f64; N_PARAMS]]) -> Vec<Gradient> {
+    let (robot, world) = (&sys.robot, &sys.world);
     let states = &tape.states;
     let substeps = states.len() - 1;
-    let n = substeps as f64;
+    let inv_substeps = 1.0 / substeps as f64;
+    // The weights of the terms at q_(s+1), each a mean over S.
+    let w_height = -WEIGHT_HEIGHT * inv_substeps / TOTAL_MASS;
+    let w_posture = WEIGHT_POSTURE * inv_substeps * 2.0;
+    let w_bounce = WEIGHT_BOUNCE * inv_substeps * 2.0;
+    let w_energy = WEIGHT_ENERGY * inv_substeps;
     let mut bar = RobotAdjoint::<L>::zero();
     let mut q_bar = StateAdjoint { pos: [Vec3::zero(); N_SPHERES], vel: [Vec3::zero(); N_SPHERES] };
 
@@ -145,23 +171,27 @@ pub(crate) fn reverse_pass<L: Lanes>(
     centre_of_mass_x_adjoint(robot, &states[substeps], -1.0, &mut q_bar, &mut bar);
     for s in (0..substeps).rev() {
         let next = &states[s + 1];
-        // Terms at q_(s+1): -0.3·z_CoM, 0.4·(z_b - h_ref)², 0.1·vz_b², each a mean over S.
-        let w_height = -WEIGHT_HEIGHT / n / TOTAL_MASS;
+        // Terms at q_(s+1): -0.3·z_CoM, 0.4·(z_b - h_ref)², 0.1·vz_b².
         for j in 0..N_SPHERES {
             q_bar.pos[j].z += robot.mass[j] * w_height;
             bar.mass[j] += next.pos[j].z * w_height;
         }
-        q_bar.pos[BODY].z += (next.pos[BODY].z - H_REF) * (WEIGHT_POSTURE / n * 2.0);
-        q_bar.vel[BODY].z += next.vel[BODY].z * (WEIGHT_BOUNCE / n * 2.0);
+        q_bar.pos[BODY].z += (next.pos[BODY].z - H_REF) * w_posture;
+        q_bar.vel[BODY].z += next.vel[BODY].z * w_bounce;
 
-        let q = &states[s];
-        let record = forces(robot, world, s, q);
-        substep_adjoint(robot, world, q, &record, WEIGHT_ENERGY / n, &mut q_bar, &mut bar);
+        substep_adjoint(sys, s, &states[s], w_energy, &mut q_bar, &mut bar);
     }
     (0..L::WIDTH)
         .map(|k| {
             let mut lane_q_bar = StateAdjoint { pos: q_bar.pos.map(|v| v.lane(k)), vel: q_bar.vel.map(|v| v.lane(k)) };
-            finish_reverse_pass(&raw[k], &robots[k], &states[0].lane(k), &mut lane_q_bar, &mut bar.lane(k))
+            finish_reverse_pass(
+                &raw[k],
+                &robots[k],
+                (world.sin_slope, world.cos_slope),
+                &states[0].lane(k),
+                &mut lane_q_bar,
+                &mut bar.lane(k),
+            )
         })
         .collect()
 }
@@ -172,11 +202,24 @@ pub(crate) fn reverse_pass<L: Lanes>(
 fn finish_reverse_pass(
     raw: &[f64; N_PARAMS],
     robot: &Robot<f64>,
+    (sin_slope, cos_slope): (f64, f64),
     q0: &State<f64>,
     q_bar: &mut StateAdjoint<f64>,
     bar: &mut RobotAdjoint<f64>,
 ) -> Gradient {
     centre_of_mass_x_adjoint(robot, q0, 1.0, q_bar, bar);
+    let mut amplitude = 0.0;
+    let mut phase = [0.0; N_LEGS];
+    for i in 0..N_LEGS {
+        let c = &bar.numerator_clock[i];
+        let (sp, cp) = (robot.sin_phase[i], robot.cos_phase[i]);
+        let p0 = sp * KP + cp * (OMEGA * KD);
+        let q0 = cp * KP - sp * (OMEGA * KD);
+        let u = c.x_cos * sin_slope - c.z_sin * cos_slope;
+        let v = c.x_sin * sin_slope + c.z_cos * cos_slope;
+        amplitude += p0 * u + q0 * v;
+        phase[i] = robot.stride_amplitude * (q0 * u - p0 * v);
+    }
     for i in 0..N_LEGS {
         let n = bar.numerator_sum[i];
         bar.stance_half_length += KP * LEG_SIGN_X[i] * n.x;
@@ -186,20 +229,21 @@ fn finish_reverse_pass(
         bar.stance_half_width += LEG_SIGN_Y[i] * q_bar.pos[1 + i].y;
         bar.radius[1 + i] += q_bar.pos[1 + i].z;
     }
-    gradient_of(raw, robot, bar)
+    gradient_of(raw, robot, bar, amplitude, &phase)
 }
 
 /// Accumulate the adjoint of `weight · x_CoM(q)` with `x_CoM = sum_j m_j·x_j / M`.
 #[inline(always)]
 fn centre_of_mass_x_adjoint<L: Lanes>(robot: &Robot<L>, q: &State<L>, weight: f64, q_bar: &mut StateAdjoint<L>, bar: &mut RobotAdjoint<L>) {
+    let w = weight / TOTAL_MASS;
     for j in 0..N_SPHERES {
-        q_bar.pos[j].x += robot.mass[j] * weight / TOTAL_MASS;
-        bar.mass[j] += q.pos[j].x * weight / TOTAL_MASS;
+        q_bar.pos[j].x += robot.mass[j] * w;
+        bar.mass[j] += q.pos[j].x * w;
     }
 }
 
 /// From the parameter adjoints to `dL/dtheta` (through the mass model) and `dL/du`.
-fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint<f64>) -> Gradient {
+fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint<f64>, amplitude: f64, phase: &[f64; N_LEGS]) -> Gradient {
     let jac = mass_jacobian(&robot.radius);
     let mut radius_bar = bar.radius;
     for (k, r) in radius_bar.iter_mut().enumerate() {
@@ -212,82 +256,79 @@ fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint<f64
     theta[BODY_RADIUS] = radius_bar[BODY];
     theta[STANCE_HALF_LENGTH] = bar.stance_half_length;
     theta[STANCE_HALF_WIDTH] = bar.stance_half_width;
-    theta[STRIDE_AMPLITUDE] = bar.stride_amplitude;
-    for i in 1..N_LEGS {
-        theta[PHASE + i - 1] = bar.phase_over_amplitude[i] * robot.stride_amplitude;
-    }
+    theta[STRIDE_AMPLITUDE] = amplitude;
+    theta[PHASE..PHASE + N_LEGS - 1].copy_from_slice(&phase[1..]);
     let scale = dtheta_du(raw);
     Gradient { raw: std::array::from_fn(|j| theta[j] * scale[j]), theta }
 }
 
-/// The vector–Jacobian product of one substep: on entry `q_bar` is the adjoint of `q_(s+1)`,
-/// on exit that of `q_s`; parameter adjoints accumulate into `bar`. `energy_weight` is
-/// `0.005/S`, the weight of this substep's power `sum_i |F_i|·|v_i|` in the loss.
+/// The vector–Jacobian product of substep `s` from state `q`: on entry `q_bar` is the
+/// adjoint of `q_(s+1)`, on exit that of `q_s`; parameter adjoints accumulate into `bar`.
+/// `energy_weight` is `0.005/S`, the weight of this substep's power `sum_i |F_i|·|v_i|` in the
+/// loss. Each sphere's contact and each leg's actuator are replayed with the forward pass's
+/// code ([`sphere_contact`], [`leg_actuator`]: the same bits) just before their adjoints, leg
+/// by leg, so that their intermediates stay in registers rather than in a record.
 #[inline(always)]
 fn substep_adjoint<L: Lanes>(
-    robot: &Robot<L>,
-    world: &World<L>,
+    sys: &System<L>,
+    s: usize,
     q: &State<L>,
-    record: &SubstepRecord<L>,
     energy_weight: f64,
     q_bar: &mut StateAdjoint<L>,
     bar: &mut RobotAdjoint<L>,
 ) {
+    let (robot, world) = (&sys.robot, &sys.world);
+    let clock = cpg_clock(s);
     let zero = L::splat(0.0);
-    // p' = p + h·v',  v' = v + h·a
-    let mut accel_bar = [Vec3::zero(); N_SPHERES];
+    // p' = p + h·v',  v' = v + F·(h/m) + h·g_vec: the adjoint of the net force F is
+    // v̄'·(h/m), and d(F·(h/m))/dm = -(F/m)·(h/m).
+    let mut per_mass = [Vec3::zero(); N_SPHERES];
     for j in 0..N_SPHERES {
         q_bar.vel[j] += q_bar.pos[j].scale(H);
-        accel_bar[j] = q_bar.vel[j].scale(H);
+        per_mass[j] = q_bar.vel[j] * sys.velocity_step[j];
     }
     let g = world.gravity;
-    let mut contact_bar = [Vec3::zero(); N_SPHERES];
-    let mut force_bar = [Vec3::zero(); N_LEGS];
-
-    // Body: a_b = (-sum_i F_i + F_contact_b)/m_b + g_vec
-    let per_mass = accel_bar[BODY] * robot.inv_mass[BODY];
-    contact_bar[BODY] += per_mass;
-    for f in force_bar.iter_mut() {
-        *f -= per_mass;
-    }
-    bar.mass[BODY] -= per_mass.dot(record.accel[BODY] - g);
-
-    let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
-    let omega_kd = OMEGA * KD;
-    let mut amplitude_bar = zero;
+    let cap = world.force_cap;
+    let (sin_wt, cos_wt) = clock;
+    // The body's net force F_b = -sum_i F_i + F_contact_b.
+    let mut body_actuation = Vec3::zero();
     for i in 0..N_LEGS {
         let j = 1 + i;
         let m = robot.mass[j];
-        let act = &record.actuator[i];
-        let cap = world.force_cap;
-        // a_i = (F_i + F_contact_i)/m_i + g_vec
-        let per_mass = accel_bar[j] * robot.inv_mass[j];
-        force_bar[i] += per_mass;
-        contact_bar[j] += per_mass;
-        let mut mass_bar = -per_mass.dot(record.accel[j] - g);
+        let contact = sphere_contact(sys, q, j);
+        let act = leg_actuator(sys, clock, q, &contact, i);
+        body_actuation -= act.force;
+        // F_j = F_i + F_contact_i, and -F_i acts on the body.
+        let mut force_bar = per_mass[j] - per_mass[BODY];
+        let mut contact_bar = per_mass[j];
+        let mut mass_bar = -per_mass[j].dot((act.force + contact.force) * robot.inv_mass[j]);
 
-        // Power |F_i|·|v_i| (|F_i| = a_max·m_i when capped).
-        let spends = L::and(L::not(act.capped), act.force_norm.gt(zero));
-        mass_bar = L::select(act.capped, mass_bar + act.speed * energy_weight * cap, mass_bar);
-        force_bar[i] = (force_bar[i] + act.force * (act.speed * energy_weight / act.force_norm)).select(spends, force_bar[i]);
-        let moving = act.speed.gt(zero);
-        q_bar.vel[j] = (q_bar.vel[j] + q.vel[j] * (act.force_norm * energy_weight / act.speed)).select(moving, q_bar.vel[j]);
+        // Power P = sqrt(|F_i|²·|v_i|²), one division for both lengths' derivatives:
+        // dP = (|v_i|²·F_i·dF_i + |F_i|²·v_i·dv_i)/P, and where capped (|F_i| = a_max·m_i)
+        // dP/dm_i = |v_i|²·a_max·(a_max·m_i)/P in place of the term in F_i.
+        let spends = act.power.gt(zero);
+        let per_power = L::splat(energy_weight) / act.power;
+        let force_weight = per_power * act.speed_sq;
+        mass_bar = L::select(L::and(act.capped, spends), mass_bar + force_weight * (cap * (m * cap)), mass_bar);
+        force_bar = (force_bar + act.force * force_weight).select(L::and(L::not(act.capped), spends), force_bar);
+        q_bar.vel[j] = (q_bar.vel[j] + q.vel[j] * (per_power * act.force_sq)).select(spends, q_bar.vel[j]);
 
-        // Cap: F = Fu·(a_max·m/|Fu|).
-        let mut uncapped_bar = force_bar[i];
+        // Cap: F = Fu·(a_max·m/|Fu|), with 1/|Fu| from the forward pass.
+        let mut uncapped_bar = force_bar;
         if L::any(act.capped) {
-            let n = act.uncapped_norm;
-            let unit = act.uncapped * (L::splat(1.0) / n);
-            let along = force_bar[i].dot(unit);
+            let inv_n = act.inv_uncapped_norm;
+            let unit = act.uncapped * inv_n;
+            let along = force_bar.dot(unit);
             mass_bar = L::select(act.capped, mass_bar + cap * along, mass_bar);
-            uncapped_bar = ((force_bar[i] - unit * along) * (cap * m / n)).select(act.capped, force_bar[i]);
+            uncapped_bar = ((force_bar - unit * along) * (m * cap * inv_n)).select(act.capped, force_bar);
         }
 
         // Fu = N/(1 + beta),  N = Kp·(p_b + o - p_i) + Kd·(v_b + do - v_i) - beta·G
         let beta = robot.beta[i];
         let inv_d = robot.inv_one_plus_beta[i];
         let numerator_bar = uncapped_bar * inv_d;
-        let beta_bar = -(uncapped_bar.dot(act.uncapped) * inv_d) - numerator_bar.dot(act.other_forces);
+        let other_forces = contact.force + g * m;
+        let beta_bar = -(uncapped_bar.dot(act.uncapped) * inv_d) - numerator_bar.dot(other_forces);
         let offset_bar = numerator_bar.scale(KP);
         let rate_bar = numerator_bar.scale(KD);
         q_bar.pos[BODY] += offset_bar;
@@ -296,27 +337,25 @@ fn substep_adjoint<L: Lanes>(
         q_bar.vel[j] -= rate_bar;
         // G = F_contact + m·g_vec;  beta = h·Kd/m
         let other_bar = numerator_bar * -beta;
-        contact_bar[j] += other_bar;
+        contact_bar += other_bar;
         mass_bar += other_bar.dot(g) - beta_bar * beta * robot.inv_mass[j];
         bar.mass[j] += mass_bar;
 
-        // o_i and do_i/dt. The stance and radius terms are linear in the numerator's adjoint,
-        // so its sum over the substeps is kept and scaled at the end; with
-        // P = Kp·sin(psi) + omega·Kd·cos(psi) and Q = Kp·cos(psi) - omega·Kd·sin(psi),
-        // dN/dA = (sin(alpha)·P, 0, cos(alpha)·Q) and dN/dphi = A·(sin(alpha)·Q, 0, -cos(alpha)·P).
+        // o_i and do_i/dt: the stance and radius terms are linear in the numerator's adjoint,
+        // and the amplitude and phase terms linear in it times the clock, so sums over the
+        // substeps are kept and the design's factors applied at the end (ClockSums).
         bar.numerator_sum[i] += numerator_bar;
-        let (sp, cp) = (act.sin_psi, act.cos_psi);
-        let p = sp * KP + cp * omega_kd;
-        let q_ = cp * KP - sp * omega_kd;
-        let (x_bar, z_bar) = (numerator_bar.x * sin_a, numerator_bar.z * cos_a);
-        amplitude_bar += x_bar * p + z_bar * q_;
-        bar.phase_over_amplitude[i] += x_bar * q_ - z_bar * p;
-    }
-    bar.stride_amplitude += amplitude_bar;
+        let c = &mut bar.numerator_clock[i];
+        c.x_cos += numerator_bar.x * cos_wt;
+        c.x_sin += numerator_bar.x * sin_wt;
+        c.z_cos += numerator_bar.z * cos_wt;
+        c.z_sin += numerator_bar.z * sin_wt;
 
-    for j in 0..N_SPHERES {
-        contact_adjoint(robot, world, j, q, &record.contact[j], contact_bar[j], q_bar, bar);
+        contact_adjoint(robot, world, j, q, &contact, contact_bar, q_bar, bar);
     }
+    let body_contact = sphere_contact(sys, q, BODY);
+    bar.mass[BODY] -= per_mass[BODY].dot((body_actuation + body_contact.force) * robot.inv_mass[BODY]);
+    contact_adjoint(robot, world, BODY, q, &body_contact, per_mass[BODY], q_bar, bar);
 }
 
 /// The vector–Jacobian product of [`crate::sim::spec::substep::ground_contact`] for sphere `j`.
@@ -341,28 +380,28 @@ fn contact_adjoint<L: Lanes>(
         return;
     }
     let viscous = L::and(active, L::not(contact.sliding));
-    let sliding = L::and(active, contact.sliding);
-    let normal = contact.force.z;
-    let tau = world.friction_time;
+    let sliding = contact.sliding;
+    // ft = -vt·k, with k = m/tau_f where viscous and mu·fn/|vt| where sliding.
+    let k = contact.friction;
     let mut vel_bar = q_bar.vel[j];
 
-    // Viscous: ft = -vt·m/tau_f.
+    // Viscous: ft = -vt·m·(1/tau_f).
     if L::any(viscous) {
-        let vx = vel_bar.x - force_bar.x * m / tau;
-        let vy = vel_bar.y - force_bar.y * m / tau;
-        bar.mass[j] = L::select(viscous, bar.mass[j] - (force_bar.x * v.x + force_bar.y * v.y) / tau, bar.mass[j]);
+        let vx = vel_bar.x - force_bar.x * k;
+        let vy = vel_bar.y - force_bar.y * k;
+        let mass_bar = bar.mass[j] - (force_bar.x * v.x + force_bar.y * v.y) * world.inv_friction_time;
+        bar.mass[j] = L::select(viscous, mass_bar, bar.mass[j]);
         vel_bar.x = L::select(viscous, vx, vel_bar.x);
         vel_bar.y = L::select(viscous, vy, vel_bar.y);
     }
 
-    // Sliding: ft = -mu·fn·vt/|vt|.
+    // Sliding: ft = -mu·fn·t, t = vt/|vt|, with 1/|vt| from the forward pass.
     let mut normal_bar = force_bar.z;
     if L::any(sliding) {
-        let speed = (v.x * v.x + v.y * v.y).sqrt();
-        let (tx, ty) = (v.x / speed, v.y / speed);
+        let inv_speed = contact.inv_slip_speed;
+        let (tx, ty) = (v.x * inv_speed, v.y * inv_speed);
         let along = force_bar.x * tx + force_bar.y * ty;
         normal_bar = L::select(sliding, force_bar.z - along * FRICTION_COEFFICIENT, force_bar.z);
-        let k = normal * FRICTION_COEFFICIENT / speed;
         vel_bar.x = L::select(sliding, vel_bar.x - k * (force_bar.x - tx * along), vel_bar.x);
         vel_bar.y = L::select(sliding, vel_bar.y - k * (force_bar.y - ty * along), vel_bar.y);
     }

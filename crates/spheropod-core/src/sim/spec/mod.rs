@@ -37,7 +37,7 @@ use crate::simd::{dispatch, WithLanes};
 use adjoint::{reverse_pass, Tape};
 use robot::Robot;
 use rollout::{rollout, Observer};
-use substep::{State, SubstepRecord, World};
+use substep::{State, SubstepRecord, System, World};
 
 pub use rollout::loss_terms;
 
@@ -131,27 +131,27 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
             "the lanes of one batch share the horizon and the friction time"
         );
     }
-    let robots: Vec<Robot<f64>> = (0..L::WIDTH).map(|k| Robot::in_scenario(&case(k).0.raw, &case(k).1)).collect();
+    let robots: Vec<Robot<f64>> = (0..L::WIDTH).map(|k| Robot::from_raw(&case(k).0.raw)).collect();
     let worlds: Vec<World<f64>> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
-    let robot = Robot::<L>::gather(&robots);
-    let world = World::<L>::gather(&worlds);
+    let sys = System::new(Robot::<L>::gather(&robots), World::<L>::gather(&worlds));
+    let robot = &sys.robot;
     let substeps = steps * SUBSTEPS_PER_STEP;
 
-    let metrics = want.metrics.then(|| SpecMetrics(MetricsAccumulator::new(&robot.radius, &State::initial(&robot).pos)));
+    let metrics = want.metrics.then(|| SpecMetrics(MetricsAccumulator::new(&robot.radius, &State::initial(robot).pos)));
     // A `match`, not `Option::map`: a closure would be compiled outside this function, for
     // the baseline CPU rather than the lanes' instruction set.
     let tape = match want.gradient {
-        true => Some(Tape::new(&robot, substeps)),
+        true => Some(Tape::new(robot, substeps)),
         false => None,
     };
     let frames = want.frames.map(|stride| Frames { stride: stride.max(1), lanes: vec![Vec::new(); L::WIDTH] });
     let mut observer = (metrics, (tape, frames));
-    let terms = rollout(&robot, &world, substeps, &mut observer);
+    let terms = rollout(&sys, substeps, &mut observer);
     let (metrics, (tape, frames)) = observer;
     let raw: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.raw).collect();
     let gradients = match tape {
         Some(t) => {
-            let gradients = reverse_pass(&robots, &robot, &world, &t, &raw);
+            let gradients = reverse_pass(&robots, &sys, &t, &raw);
             t.give_back();
             Some(gradients)
         }

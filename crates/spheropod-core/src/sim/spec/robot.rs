@@ -1,7 +1,7 @@
 //! The physical robot of a design: what SPEC's simulator reads from `theta` (SPEC 2–3, 5).
 
 use crate::math::{Lanes, Real, Scalar};
-use crate::model::constants::{FRICTION_TIME, H, KD, N_LEGS, N_SPHERES};
+use crate::model::constants::{H, KD, N_LEGS, N_SPHERES};
 use crate::model::design::{theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::masses;
 
@@ -31,21 +31,12 @@ pub struct Robot<T> {
     pub sin_phase: [T; N_LEGS],
     /// `cos(phi_i)`, precomputed.
     pub cos_phase: [T; N_LEGS],
-    /// `m_j/tau_f`, the viscous friction coefficient of SPEC 6, precomputed for the friction
-    /// time of the world the robot runs in: SPEC's `tau_f` from [`Robot::from_theta`], another
-    /// after [`Robot::with_friction_time`] (the engines set the scenario's).
-    pub viscous: [T; N_SPHERES],
 }
 
 impl<T: Scalar> Robot<T> {
     /// The robot of a raw design vector `u`.
     pub fn from_raw(raw: &[T; N_PARAMS]) -> Self {
         Self::from_theta(&theta_of(raw))
-    }
-    /// The robot of a raw design vector in a scenario: its friction coefficients for the
-    /// scenario's friction time, which the scenario's [`super::substep::World`] also holds.
-    pub fn in_scenario(raw: &[T; N_PARAMS], scenario: &crate::sim::Scenario) -> Self {
-        Self::from_raw(raw).with_friction_time(scenario.friction_time)
     }
 }
 
@@ -70,13 +61,7 @@ impl<T: Real> Robot<T> {
             phase,
             sin_phase: std::array::from_fn(|i| phase[i].sin()),
             cos_phase: std::array::from_fn(|i| phase[i].cos()),
-            viscous: mass.map(|m| m / FRICTION_TIME),
         }
-    }
-
-    /// The same robot in a world of friction time `tau_f` ([`Robot::viscous`]).
-    pub fn with_friction_time(self, friction_time: f64) -> Self {
-        Self { viscous: self.mass.map(|m| m / friction_time), ..self }
     }
 }
 
@@ -97,7 +82,6 @@ impl<L: Lanes> Robot<L> {
             phase: std::array::from_fn(|i| lanes(&|r| r.phase[i])),
             sin_phase: std::array::from_fn(|i| lanes(&|r| r.sin_phase[i])),
             cos_phase: std::array::from_fn(|i| lanes(&|r| r.cos_phase[i])),
-            viscous: std::array::from_fn(|j| lanes(&|r| r.viscous[j])),
         }
     }
 }

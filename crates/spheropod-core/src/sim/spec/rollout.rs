@@ -9,7 +9,7 @@ use crate::model::constants::{BODY, H_REF};
 use crate::model::design::N_PARAMS;
 use crate::sim::loss::LossTerms;
 use crate::sim::spec::robot::Robot;
-use crate::sim::spec::substep::{substep, State, SubstepRecord, World};
+use crate::sim::spec::substep::{forces, integrate_into, State, SubstepRecord, System, World};
 use crate::sim::{Model, Scenario};
 
 /// What watches a rollout: called after every substep with its index `s`, its start state
@@ -63,20 +63,26 @@ impl<L: Lanes, F: FnMut(usize, &State<L>, &SubstepRecord<L>, &State<L>)> Observe
 /// E    = mean sum_i |F_i|·|v_i|   (the substeps' start states)
 /// ```
 #[inline(always)]
-pub fn rollout<L: Lanes, O: Observer<L>>(robot: &Robot<L>, world: &World<L>, substeps: usize, observer: &mut O) -> LossTerms<L> {
+pub fn rollout<L: Lanes, O: Observer<L>>(sys: &System<L>, substeps: usize, observer: &mut O) -> LossTerms<L> {
+    let robot = &sys.robot;
     let q0 = State::initial(robot);
     let zero = L::splat(0.0);
     let (mut z_sum, mut e_sum, mut vz_sum, mut power_sum) = (zero, zero, zero, zero);
-    let mut q = q0;
+    // Two buffers, `q_s` and `q_(s+1)`, trading places by reference after each substep (a
+    // state does not fit in the registers, and a copy of it would be half a substep's loads).
+    let mut buffers = [q0, q0];
+    let (first, second) = buffers.split_at_mut(1);
+    let (mut q, mut next) = (&mut first[0], &mut second[0]);
     for s in 0..substeps {
-        let (next, record) = substep(robot, world, s, &q);
+        let record = forces(sys, s, q);
+        integrate_into(sys, q, &record, next);
         power_sum += record.power();
         z_sum += next.centre_of_mass_height(robot);
         let e = next.pos[BODY].z - H_REF;
         e_sum += e * e;
         vz_sum += next.vel[BODY].z * next.vel[BODY].z;
-        observer.observe(s, &q, &record, &next);
-        q = next;
+        observer.observe(s, q, &record, next);
+        std::mem::swap(&mut q, &mut next);
     }
     let n = substeps as f64;
     LossTerms {
@@ -96,5 +102,5 @@ pub fn rollout<L: Lanes, O: Observer<L>>(robot: &Robot<L>, world: &World<L>, sub
 pub fn loss_terms<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> LossTerms<T> {
     assert_eq!(scenario.model, Model::Spec, "spec::loss_terms simulates SPEC's model only");
     let world = World::<T>::gather(&[World::of(scenario)]);
-    rollout(&Robot::in_scenario(raw, scenario), &world, scenario.substeps(), &mut ())
+    rollout(&System::new(Robot::from_raw(raw), world), scenario.substeps(), &mut ())
 }

@@ -9,19 +9,27 @@
 //! p_j <- p_j + h·v_j            (the new velocity)
 //! ```
 //!
-//! [`forces`] returns, beside the accelerations, a [`SubstepRecord`] of every intermediate the
+//! [`forces`] returns a [`SubstepRecord`] of the net forces and of every intermediate the
 //! loss, the metrics and the reverse pass (`spec::adjoint`) need. Each branch of SPEC 5–6 is a
 //! [`Lanes::Mask`] and a select (with one lane, `f64`, a plain `if`):
 //!
 //! | branch (SPEC) | mask |
 //! |---|---|
 //! | `pen > 0` (6: touching) and `fn > 0` (6: loaded) | [`Contact::active`], SPEC 10's "in contact" |
-//! | `m/tau_f > mu·fn/|vt|` (6: friction at the Coulomb limit) | [`Contact::sliding`] |
-//! | `|F_i| > a_max·m_i` (5: the cap binds) | [`Actuator::capped`] |
-//! | `|x| > 0` (8: length of a zero vector) | inside [`Lanes::sqrt_or_zero`] |
+//! | `m/tau_f > mu·fn/|vt|` (6: friction at the Coulomb limit), as `(m/tau_f)²·|vt|² > (mu·fn)²` | [`Contact::sliding`] |
+//! | `|F_i| > a_max·m_i` (5: the cap binds), as `|F_i|² > (a_max·m_i)²` | [`Actuator::capped`] |
+//! | `|F_i|·|v_i| > 0` (8: length of a zero vector) | inside [`Lanes::sqrt_or_zero`] |
 //!
 //! Work every lane would discard is skipped where no lane needs it (`if L::any(mask)`), which
 //! changes no bit.
+//!
+//! Divisions and square roots share one slow unit of the CPU, the divider, which bounds the
+//! lanes (docs/PERFORMANCE.md), so a substep takes few of them: branches are decided on
+//! squared lengths, constants are multiplied by their reciprocals (`1/m_j`, `1/(1 + beta_i)`,
+//! `1/tau_f`), each leg's power `|F_i|·|v_i|` is one root of `|F_i|²·|v_i|²`, and the roots
+//! and reciprocals a contact or an actuator takes (`1/|vt|` where sliding, `1/|F_i|` where
+//! capped) stay in its record for the reverse pass. A substep takes one root per leg, and one
+//! root and one division per leg at the cap and per sphere at the Coulomb limit.
 //!
 //! See docs/MODEL.md §5 (controller), §6 (contact) and §7 (integration, initial state).
 
@@ -104,9 +112,9 @@ pub struct World<L = f64> {
     pub sin_slope: f64,
     /// `cos(alpha)`.
     pub cos_slope: f64,
-    /// Friction regularisation time `tau_f`, s (the robot's [`Robot::viscous`] must be for
-    /// the same: [`Robot::with_friction_time`]).
-    pub friction_time: f64,
+    /// `1/tau_f`, 1/s, of the friction regularisation time `tau_f`: sphere `j`'s viscous
+    /// friction coefficient is `m_j·(1/tau_f)` (SPEC 6's `m/tau_f`, by a multiplication).
+    pub inv_friction_time: f64,
 }
 
 impl World<f64> {
@@ -116,11 +124,11 @@ impl World<f64> {
     }
     /// The world of a scenario.
     pub fn of(scenario: &crate::sim::Scenario) -> Self {
-        Self { friction_time: scenario.friction_time, ..Self::new(scenario.gravity, scenario.force_cap) }
+        Self { inv_friction_time: 1.0 / scenario.friction_time, ..Self::new(scenario.gravity, scenario.force_cap) }
     }
     /// A world with any gravity vector (tests use zero gravity), with SPEC's friction.
     pub fn with_gravity_vector(gravity: Vec3f, force_cap: f64) -> Self {
-        Self { gravity, force_cap, sin_slope: SLOPE_ANGLE.sin(), cos_slope: SLOPE_ANGLE.cos(), friction_time: FRICTION_TIME }
+        Self { gravity, force_cap, sin_slope: SLOPE_ANGLE.sin(), cos_slope: SLOPE_ANGLE.cos(), inv_friction_time: 1.0 / FRICTION_TIME }
     }
 }
 
@@ -134,7 +142,7 @@ impl<L: Lanes> World<L> {
             force_cap: L::from_fn(|k| worlds[k].force_cap),
             sin_slope: worlds[0].sin_slope,
             cos_slope: worlds[0].cos_slope,
-            friction_time: worlds[0].friction_time,
+            inv_friction_time: worlds[0].inv_friction_time,
         }
     }
 }
@@ -147,10 +155,15 @@ pub struct Contact<L: Lanes> {
     /// Touching and loaded (`pen > 0`, `fn > 0`): the force is not zero, SPEC 10's "in
     /// contact".
     pub active: L::Mask,
-    /// Friction at the Coulomb limit `ft = -mu·fn·vt/|vt|` (where `active`); elsewhere viscous,
-    /// `ft = -vt·m/tau_f` (also at `|vt| = 0`, where the force is zero and its derivative is
-    /// the viscous one, the limit of both sides).
+    /// Active, with friction at the Coulomb limit, `ft = -mu·fn·vt/|vt|`. Elsewhere in
+    /// contact friction is viscous, `ft = -vt·m/tau_f` (also at `|vt| = 0`, where the force is
+    /// zero and its derivative is the viscous one, the limit of both sides).
     pub sliding: L::Mask,
+    /// The friction coefficient `k` of `ft = -vt·k` where active: `mu·fn/|vt|` where
+    /// sliding, `m/tau_f` elsewhere.
+    pub friction: L,
+    /// `1/|vt|` where sliding (elsewhere unspecified), for the reverse pass.
+    pub inv_slip_speed: L,
 }
 
 /// Ground contact of one sphere (SPEC 6): a per-unit-mass Hunt–Crossley penalty with
@@ -166,25 +179,44 @@ pub struct Contact<L: Lanes> {
 /// otherwise F = 0
 /// ```
 ///
-/// with `viscous = m/tau_f` precomputed ([`Robot::viscous`]).
+/// computed with one division and one square root, and only where some lane slides:
+///
+/// ```text
+/// m/tau_f = m·(1/tau_f)                              (1/tau_f: World::inv_friction_time)
+/// sliding ⇔ (m/tau_f)²·|vt|² > (mu·fn)²               (m/tau_f > mu·fn/|vt|, both sides ≥ 0)
+/// mu·fn/|vt| = mu·fn · (1/sqrt(|vt|²))
+/// ```
 #[inline(always)]
-pub fn ground_contact<L: Lanes>(mass: L, radius: L, viscous: L, pos: Vec3<L>, vel: Vec3<L>) -> Contact<L> {
+pub fn ground_contact<L: Lanes>(mass: L, radius: L, inv_friction_time: f64, pos: Vec3<L>, vel: Vec3<L>) -> Contact<L> {
     let zero = L::splat(0.0);
     let penetration = radius - pos.z;
     let touching = L::not(penetration.le(zero));
     if !L::any(touching) {
         // Every lane is free of the ground (the common case in flight).
-        return Contact { force: Vec3::zero(), active: touching, sliding: touching };
+        return Contact { force: Vec3::zero(), active: touching, sliding: touching, friction: zero, inv_slip_speed: zero };
     }
     let normal = mass * penetration * (-vel.z * CONTACT_DAMPING + CONTACT_STIFFNESS);
-    let loaded = L::not(normal.le(zero));
-    let active = L::and(touching, loaded);
-    let speed_sq = vel.x * vel.x + vel.y * vel.y;
-    let coulomb = normal * FRICTION_COEFFICIENT / speed_sq.sqrt();
-    let sliding = L::and(L::not(speed_sq.eq_lanes(zero)), L::not(viscous.le(coulomb)));
-    let k = L::select(sliding, coulomb, viscous);
-    let force = Vec3::new(-vel.x * k, -vel.y * k, normal).select(active, Vec3::zero());
-    Contact { force, active, sliding }
+    let active = L::and(touching, L::not(normal.le(zero)));
+    let viscous = mass * inv_friction_time;
+    let slip_sq = vel.x * vel.x + vel.y * vel.y;
+    let limit = normal * FRICTION_COEFFICIENT;
+    // Never at |vt| = 0, where the left side is 0.
+    let sliding = L::and(active, L::not((viscous * viscous * slip_sq).le(limit * limit)));
+    let (friction, inv_slip_speed) = if L::any(sliding) {
+        // Unselected lanes may divide by a zero root; one lane never does (it slides).
+        let inv_slip_speed = L::splat(1.0) / slip_sq.sqrt();
+        (L::select(sliding, limit * inv_slip_speed, viscous), inv_slip_speed)
+    } else {
+        (viscous, zero)
+    };
+    let force = Vec3::new(-vel.x * friction, -vel.y * friction, normal).select(active, Vec3::zero());
+    Contact { force, active, sliding, friction, inv_slip_speed }
+}
+
+/// The ground contact of sphere `j` of a system in state `q` ([`ground_contact`]).
+#[inline(always)]
+pub fn sphere_contact<L: Lanes>(sys: &System<L>, q: &State<L>, j: usize) -> Contact<L> {
+    ground_contact(sys.robot.mass[j], sys.robot.radius[j], sys.world.inv_friction_time, q.pos[j], q.vel[j])
 }
 
 /// `(sin, cos)` of the CPG clock `omega·t_s` for one period of substeps (`t_s = s·h`).
@@ -200,24 +232,20 @@ pub fn cpg_clock(s: usize) -> (f64, f64) {
 /// The actuator of one leg in one substep (SPEC 5).
 #[derive(Debug, Clone, Copy)]
 pub struct Actuator<L: Lanes> {
-    /// `sin(psi_i)`, `psi_i = omega·t_s + phi_i`.
-    pub sin_psi: L,
-    /// `cos(psi_i)`.
-    pub cos_psi: L,
-    /// The leg's other forces `G_i = F_contact_i + m_i·g_vec`.
-    pub other_forces: Vec3<L>,
     /// The PD force before the cap.
     pub uncapped: Vec3<L>,
-    /// `|uncapped|`.
-    pub uncapped_norm: L,
     /// Whether the cap `a_max·m_i` bound the force.
     pub capped: L::Mask,
+    /// `1/|uncapped|` where capped (elsewhere unspecified).
+    pub inv_uncapped_norm: L,
     /// The force `F_i` on the leg (`-F_i` acts on the body), N.
     pub force: Vec3<L>,
-    /// `|F_i|`.
-    pub force_norm: L,
-    /// `|v_i|` at the start of the substep.
-    pub speed: L,
+    /// `|F_i|²`: `(a_max·m_i)²` where capped.
+    pub force_sq: L,
+    /// `|v_i|²` at the start of the substep.
+    pub speed_sq: L,
+    /// The power proxy `|F_i|·|v_i| = sqrt(|F_i|²·|v_i|²)` (one root for both lengths).
+    pub power: L,
 }
 
 /// Everything one substep computed besides the new state.
@@ -227,8 +255,8 @@ pub struct SubstepRecord<L: Lanes> {
     pub contact: [Contact<L>; N_SPHERES],
     /// Actuator of each leg (FL, FR, BL, BR).
     pub actuator: [Actuator<L>; N_LEGS],
-    /// Accelerations `a_j`.
-    pub accel: [Vec3<L>; N_SPHERES],
+    /// The net force `F_actuator_j + F_contact_j` on each sphere (`a_j = F/m_j + g_vec`).
+    pub net_force: [Vec3<L>; N_SPHERES],
 }
 
 impl<L: Lanes> SubstepRecord<L> {
@@ -237,7 +265,7 @@ impl<L: Lanes> SubstepRecord<L> {
     pub fn power(&self) -> L {
         let mut p = L::splat(0.0);
         for a in &self.actuator {
-            p += a.force_norm * a.speed;
+            p += a.power;
         }
         p
     }
@@ -254,107 +282,183 @@ pub fn cpg_angle<L: Lanes>(sin_phase: L, cos_phase: L, clock: (f64, f64)) -> (L,
 }
 
 /// The PD force of leg `i` before the cap (SPEC 5), its damping linearly implicit in the
-/// leg's new velocity, with `G_i` the leg's other forces:
+/// leg's new velocity, with `G_i = F_contact_i + m_i·g_vec` the leg's other forces:
 ///
 /// ```text
 /// o_i   = ( sx_i·s_x + A·sin(alpha)·sin(psi_i),  sy_i·s_y,  r_i - h_ref + A·cos(alpha)·cos(psi_i) )
 /// do_i  = ( A·omega·sin(alpha)·cos(psi_i),       0,         -A·omega·cos(alpha)·sin(psi_i) )
 /// F_i   = ( Kp·(p_b + o_i - p_i) + Kd·(v_b + do_i - v_i) - beta_i·G_i ) / (1 + beta_i)
 /// ```
-#[inline(always)]
-pub fn pd_force<L: Lanes>(
-    robot: &Robot<L>,
-    world: &World<L>,
-    leg: usize,
-    (sin_psi, cos_psi): (L, L),
-    q: &State<L>,
-    other_forces: Vec3<L>,
-) -> Vec3<L> {
-    let j = 1 + leg;
-    let a = robot.stride_amplitude;
-    let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
-    let offset = Vec3::new(
-        robot.stance_half_length * LEG_SIGN_X[leg] + a * sin_a * sin_psi,
-        robot.stance_half_width * LEG_SIGN_Y[leg],
-        robot.radius[j] - H_REF + a * cos_a * cos_psi,
-    );
-    let offset_rate = Vec3::new(a * (OMEGA * sin_a) * cos_psi, L::splat(0.0), -(a * (OMEGA * cos_a) * sin_psi));
-    let pd = (q.pos[BODY] + offset - q.pos[j]).scale(KP) + (q.vel[BODY] + offset_rate - q.vel[j]).scale(KD);
-    (pd - other_forces * robot.beta[leg]) * robot.inv_one_plus_beta[leg]
-}
-
-/// The actuator of leg `leg`: its PD force, then the force cap
+///
+/// evaluated with the constants of the robot in its world folded in ([`LegDrive`]):
 ///
 /// ```text
-/// if |F_i| > a_max·m_i:  F_i <- F_i·(a_max·m_i/|F_i|)
+/// F_i = kp_i·(p_b - p_i) + kd_i·(v_b - v_i) - b_i·F_contact_i + c_i + cos(omega·t_s)·u_i + sin(omega·t_s)·w_i
 /// ```
 #[inline(always)]
-fn leg_actuator<L: Lanes>(
-    robot: &Robot<L>,
-    world: &World<L>,
-    clock: (f64, f64),
-    q: &State<L>,
-    contact: &Contact<L>,
-    leg: usize,
-) -> Actuator<L> {
+pub fn pd_force<L: Lanes>(
+    drive: &LegDrive<L>,
+    (sin_wt, cos_wt): (f64, f64),
+    body: (Vec3<L>, Vec3<L>),
+    leg: (Vec3<L>, Vec3<L>),
+    contact_force: Vec3<L>,
+) -> Vec3<L> {
+    let d = drive;
+    let (pos_gap, vel_gap) = (body.0 - leg.0, body.1 - leg.1);
+    let gaps = pos_gap * d.position_gain + vel_gap * d.velocity_gain - contact_force * d.contact_gain;
+    Vec3::new(
+        gaps.x + (d.target.x + d.target_cos.x * cos_wt + d.target_sin.x * sin_wt),
+        gaps.y + d.target.y,
+        gaps.z + (d.target.z + d.target_cos.z * cos_wt + d.target_sin.z * sin_wt),
+    )
+}
+
+/// The PD law of one leg with the constants of the robot in its world folded in, per lane
+/// (SPEC 5; [`pd_force`]). With `D_i = 1 + beta_i`, `P_i = Kp·sin(phi_i) + omega·Kd·cos(phi_i)`
+/// and `Q_i = Kp·cos(phi_i) - omega·Kd·sin(phi_i)`, the angle-addition formulas for
+/// `psi_i = omega·t_s + phi_i` give
+///
+/// ```text
+/// kp_i = Kp/D_i      kd_i = Kd/D_i      b_i = beta_i/D_i
+/// c_i  = ( Kp·(sx_i·s_x, sy_i·s_y, r_i - h_ref) - beta_i·m_i·g_vec ) / D_i
+/// u_i  = A/D_i·( sin(alpha)·P_i, 0,  cos(alpha)·Q_i )
+/// w_i  = A/D_i·( sin(alpha)·Q_i, 0, -cos(alpha)·P_i )
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct LegDrive<L> {
+    /// `kp_i`, 1/s² (per unit of the leg's force: N/m).
+    pub position_gain: L,
+    /// `kd_i`, N·s/m.
+    pub velocity_gain: L,
+    /// `b_i`, dimensionless.
+    pub contact_gain: L,
+    /// `c_i`, N.
+    pub target: Vec3<L>,
+    /// `u_i`, N (`y` is zero).
+    pub target_cos: Vec3<L>,
+    /// `w_i`, N (`y` is zero).
+    pub target_sin: Vec3<L>,
+}
+
+/// A robot in its world: what a substep reads, with each leg's PD law precomputed.
+#[derive(Debug, Clone, Copy)]
+pub struct System<L: Lanes> {
+    /// The robot.
+    pub robot: Robot<L>,
+    /// Its world.
+    pub world: World<L>,
+    /// Each leg's PD law (FL, FR, BL, BR).
+    pub drive: [LegDrive<L>; N_LEGS],
+    /// `h/m_j`, the velocity change per unit force over a substep.
+    pub velocity_step: [L; N_SPHERES],
+    /// `h·g_vec`, the velocity change of gravity over a substep.
+    pub gravity_step: Vec3<L>,
+}
+
+impl<L: Lanes> System<L> {
+    /// The robot in the world, its legs' [`LegDrive`]s computed.
+    #[inline(always)]
+    pub fn new(robot: Robot<L>, world: World<L>) -> Self {
+        let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
+        let omega_kd = OMEGA * KD;
+        let drive = std::array::from_fn(|i| {
+            let j = 1 + i;
+            let inv_d = robot.inv_one_plus_beta[i];
+            let (sp, cp) = (robot.sin_phase[i], robot.cos_phase[i]);
+            let p = sp * KP + cp * omega_kd;
+            let q = cp * KP - sp * omega_kd;
+            let a = robot.stride_amplitude * inv_d;
+            let stance =
+                Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], robot.radius[j] - H_REF);
+            let zero = L::splat(0.0);
+            LegDrive {
+                position_gain: inv_d * KP,
+                velocity_gain: inv_d * KD,
+                contact_gain: robot.beta[i] * inv_d,
+                target: (stance.scale(KP) - world.gravity * (robot.beta[i] * robot.mass[j])) * inv_d,
+                target_cos: Vec3::new(a * p * sin_a, zero, a * q * cos_a),
+                target_sin: Vec3::new(a * q * sin_a, zero, -(a * p * cos_a)),
+            }
+        });
+        Self { robot, world, drive, velocity_step: robot.inv_mass.map(|k| k * H), gravity_step: world.gravity.scale(H) }
+    }
+}
+
+/// The actuator of leg `leg`: its PD force, then the force cap, decided on squared lengths,
+/// and the power proxy:
+///
+/// ```text
+/// if |F_i|² > (a_max·m_i)²:  F_i <- F_i·(a_max·m_i · 1/sqrt(|F_i|²))
+/// |F_i|·|v_i| = sqrt(|F_i|²·|v_i|²)          (|F_i|² = (a_max·m_i)² when capped)
+/// ```
+#[inline(always)]
+pub fn leg_actuator<L: Lanes>(sys: &System<L>, clock: (f64, f64), q: &State<L>, contact: &Contact<L>, leg: usize) -> Actuator<L> {
     let j = 1 + leg;
-    let (sin_psi, cos_psi) = cpg_angle(robot.sin_phase[leg], robot.cos_phase[leg], clock);
-    let m = robot.mass[j];
-    let other_forces = contact.force + world.gravity * m;
-    let uncapped = pd_force(robot, world, leg, (sin_psi, cos_psi), q, other_forces);
-    let uncapped_norm = uncapped.norm();
-    let speed = q.vel[j].norm();
-    let cap = m * world.force_cap;
-    let capped = uncapped_norm.gt(cap);
-    let (force, force_norm) = if L::any(capped) {
-        ((uncapped * (cap / uncapped_norm)).select(capped, uncapped), L::select(capped, cap, uncapped_norm))
+    let m = sys.robot.mass[j];
+    let uncapped = pd_force(&sys.drive[leg], clock, (q.pos[BODY], q.vel[BODY]), (q.pos[j], q.vel[j]), contact.force);
+    let uncapped_sq = uncapped.dot(uncapped);
+    let speed_sq = q.vel[j].dot(q.vel[j]);
+    let cap = m * sys.world.force_cap;
+    let cap_sq = cap * cap;
+    let capped = uncapped_sq.gt(cap_sq);
+    let (force, force_sq, inv_uncapped_norm) = if L::any(capped) {
+        // A capped lane's |F_i|² exceeds a positive cap²: its root is never of zero.
+        let inv = L::splat(1.0) / uncapped_sq.sqrt();
+        ((uncapped * (cap * inv)).select(capped, uncapped), L::select(capped, cap_sq, uncapped_sq), inv)
     } else {
-        (uncapped, uncapped_norm)
+        (uncapped, uncapped_sq, L::splat(0.0))
     };
-    Actuator { sin_psi, cos_psi, other_forces, uncapped, uncapped_norm, capped, force, force_norm, speed }
+    let power = L::sqrt_or_zero(force_sq * speed_sq);
+    Actuator { uncapped, capped, inv_uncapped_norm, force, force_sq, speed_sq, power }
 }
 
 /// All forces of one substep, from the state `q_s` at substep index `s`: ground contact of
-/// every sphere, then each leg's actuator under the cap, and the accelerations
-/// `a_j = (F_actuator_j + F_contact_j)/m_j + g_vec` (`-F_i` on the body). The forward pass
-/// runs it, and the reverse pass replays it from the stored state.
+/// every sphere, then each leg's actuator under the cap, and each sphere's net force
+/// `F_actuator_j + F_contact_j` (`-F_i` on the body). The forward pass runs it; the reverse
+/// pass replays its parts, [`sphere_contact`] and [`leg_actuator`], from the stored state.
 #[inline(always)]
-pub fn forces<L: Lanes>(robot: &Robot<L>, world: &World<L>, s: usize, q: &State<L>) -> SubstepRecord<L> {
+pub fn forces<L: Lanes>(sys: &System<L>, s: usize, q: &State<L>) -> SubstepRecord<L> {
     let clock = cpg_clock(s);
     // Spelled out rather than `array::from_fn`, which does not inline here.
-    let c = |j: usize| ground_contact(robot.mass[j], robot.radius[j], robot.viscous[j], q.pos[j], q.vel[j]);
+    let c = |j: usize| sphere_contact(sys, q, j);
     let contact = [c(0), c(1), c(2), c(3), c(4)];
-    let a = |leg: usize| leg_actuator(robot, world, clock, q, &contact[1 + leg], leg);
+    let a = |leg: usize| leg_actuator(sys, clock, q, &contact[1 + leg], leg);
     let actuator = [a(0), a(1), a(2), a(3)];
-    let g = world.gravity;
     let mut body_actuation = Vec3::zero();
     for a in &actuator {
         body_actuation -= a.force;
     }
-    let mut accel = [Vec3::zero(); N_SPHERES];
-    accel[BODY] = (body_actuation + contact[BODY].force) * robot.inv_mass[BODY] + g;
+    let mut net_force = [Vec3::zero(); N_SPHERES];
+    net_force[BODY] = body_actuation + contact[BODY].force;
     for i in 0..N_LEGS {
-        accel[1 + i] = (actuator[i].force + contact[1 + i].force) * robot.inv_mass[1 + i] + g;
+        net_force[1 + i] = actuator[i].force + contact[1 + i].force;
     }
-    SubstepRecord { contact, actuator, accel }
+    SubstepRecord { contact, actuator, net_force }
 }
 
-/// Semi-implicit Euler: `v_j <- v_j + h·a_j`, then `p_j <- p_j + h·v_j` with the new velocity.
+/// Semi-implicit Euler: `v_j <- v_j + h·a_j`, then `p_j <- p_j + h·v_j` with the new velocity,
+/// as `v_j + F_j·(h/m_j) + h·g_vec` ([`System::velocity_step`], [`System::gravity_step`]).
 #[inline(always)]
-pub fn integrate<L: Lanes>(q: &State<L>, record: &SubstepRecord<L>) -> State<L> {
+pub fn integrate<L: Lanes>(sys: &System<L>, q: &State<L>, record: &SubstepRecord<L>) -> State<L> {
     let mut next = *q;
+    integrate_into(sys, q, record, &mut next);
+    next
+}
+
+/// [`integrate`] into the state `next`.
+#[inline(always)]
+pub fn integrate_into<L: Lanes>(sys: &System<L>, q: &State<L>, record: &SubstepRecord<L>, next: &mut State<L>) {
     for j in 0..N_SPHERES {
-        next.vel[j] = q.vel[j] + record.accel[j].scale(H);
+        next.vel[j] = q.vel[j] + record.net_force[j] * sys.velocity_step[j] + sys.gravity_step;
         next.pos[j] = q.pos[j] + next.vel[j].scale(H);
     }
-    next
 }
 
 /// One substep `q_s -> q_(s+1)` at substep index `s`: [`forces`], then [`integrate`].
 #[inline(always)]
-pub fn substep<L: Lanes>(robot: &Robot<L>, world: &World<L>, s: usize, q: &State<L>) -> (State<L>, SubstepRecord<L>) {
-    let record = forces(robot, world, s, q);
-    (integrate(q, &record), record)
+pub fn substep<L: Lanes>(sys: &System<L>, s: usize, q: &State<L>) -> (State<L>, SubstepRecord<L>) {
+    let record = forces(sys, s, q);
+    (integrate(sys, q, &record), record)
 }
 
 #[cfg(test)]
@@ -377,7 +481,7 @@ mod tests {
     #[test]
     fn friction_never_exceeds_the_coulomb_cone() {
         for vx in [1e-6, 1e-3, 0.01, 0.1, 1.0, 10.0] {
-            let c = ground_contact(2.0f64, 0.1, 2.0 / FRICTION_TIME, Vec3::new(0.0, 0.0, 0.09), Vec3::new(vx, -0.3 * vx, 0.0));
+            let c = ground_contact(2.0f64, 0.1, 1.0 / FRICTION_TIME, Vec3::new(0.0, 0.0, 0.09), Vec3::new(vx, -0.3 * vx, 0.0));
             let ft = (c.force.x * c.force.x + c.force.y * c.force.y).sqrt();
             assert!(ft <= FRICTION_COEFFICIENT * c.force.z * (1.0 + 1e-14), "{vx}: {ft}");
             assert!(c.force.x < 0.0 && c.force.y > 0.0, "friction opposes sliding");
@@ -392,7 +496,7 @@ mod tests {
             let mut q = State::initial(&robot);
             q.pos[BODY].z += 0.3; // far from the targets: the PD force saturates
             for s in 0..400 {
-                let (next, rec) = substep(&robot, &world, s, &q);
+                let (next, rec) = substep(&System::new(robot, world), s, &q);
                 for (i, a) in rec.actuator.iter().enumerate() {
                     let limit = cap * robot.mass[1 + i];
                     assert!(a.force.norm() <= limit * (1.0 + 1e-12));
@@ -421,7 +525,7 @@ mod tests {
         };
         let start = momentum(&q);
         for s in 0..2000 {
-            q = substep(&robot, &world, s, &q).0;
+            q = substep(&System::new(robot, world), s, &q).0;
         }
         let end = momentum(&q);
         assert!((end - start).norm() < 1e-12, "{start:?} -> {end:?}");

@@ -304,29 +304,36 @@ mod tests {
         }
     }
 
-    /// The divider's work per substep of a batch of 8 lanes: vector divisions and square roots,
-    /// counted on the array lanes (the same lane code as `vdivpd`/`vsqrtpd` on AVX-512), for
-    /// the benchmarks' batch ([`Design::spread`]).
+    /// The divider's work per substep of a batch of 8 lanes and of 4: vector divisions and
+    /// square roots, counted on the array lanes (the same lane code as `vdivpd`/`vsqrtpd` on
+    /// AVX-512 and AVX2), for the benchmarks' batch ([`Design::spread`]).
     /// docs/PERFORMANCE.md ("What bounds it") quotes these counts:
     /// `cargo test --release -p spheropod-core --lib divider_work -- --nocapture`.
     #[test]
     fn divider_work_per_substep() {
-        for (g, cap) in [(9.81, 60.0), (1.62, 30.0), (1.35, 120.0), (3.71, 60.0)] {
-            let cases: Vec<Case> = Design::spread(8).into_iter().map(|d| (d, Scenario::new(g, cap))).collect();
+        fn count<L: Lanes>(g: f64, cap: f64) -> [f64; 4] {
+            let cases: Vec<Case> = Design::spread(L::WIDTH).into_iter().map(|d| (d, Scenario::new(g, cap))).collect();
             let substeps = (cases[0].1.steps * SUBSTEPS_PER_STEP) as f64;
-            let per_substep = |want| {
+            let mut per_substep = |want| {
                 divider_count::take();
-                run_chunk::<F64s<8>>(&cases, want);
+                run_chunk::<L>(&cases, want);
                 let (div, sqrt) = divider_count::take();
                 (div as f64 / substeps, sqrt as f64 / substeps)
             };
             let (fd, fs) = per_substep(Want::LOSS);
             let (gd, gs) = per_substep(Want::GRADIENT);
-            println!("g = {g}, cap = {cap}: forward {fd:.2} div + {fs:.2} sqrt; loss + gradient {gd:.2} div + {gs:.2} sqrt a substep");
-            // A substep's contacts and actuators need square roots in every lane batch where
-            // any lane touches or moves.
-            assert!((4.0..=20.0).contains(&fs) && fd <= 20.0, "forward {fd} div, {fs} sqrt");
-            assert!(gd >= fd && gs >= fs, "the gradient replays the forward pass");
+            [fd, fs, gd, gs]
+        }
+        for (g, cap) in [(9.81, 60.0), (1.62, 30.0), (1.35, 120.0), (3.71, 60.0)] {
+            for (width, [fd, fs, gd, gs]) in [(8, count::<F64s<8>>(g, cap)), (4, count::<F64s<4>>(g, cap))] {
+                println!("{width} lanes, g = {g}, cap = {cap}: forward {fd:.2} div + {fs:.2} sqrt; loss + gradient {gd:.2} div + {gs:.2} sqrt a substep");
+                // One root per leg for its power, and a root and a division per leg at the
+                // cap and per sphere at the Coulomb limit, where some lane is there; the
+                // reverse pass replays them and adds one division per leg (and, once per
+                // design, a few at its ends: 0.01 a substep is 80 of them).
+                assert!((4.0..=13.0).contains(&fs) && fd <= fs - 4.0 + 0.01, "forward {fd} div, {fs} sqrt");
+                assert!(gs <= 2.0 * fs + 0.01 && gd <= 2.0 * fd + 4.01, "loss + gradient {gd} div, {gs} sqrt");
+            }
         }
     }
 

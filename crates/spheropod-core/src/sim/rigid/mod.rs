@@ -17,6 +17,7 @@
 //! model, the initial positions, the loss and the metrics; it runs only in the scalar engine
 //! (RIGID 10).
 
+pub mod adjoint;
 pub mod gradient;
 pub mod tape;
 
@@ -313,30 +314,191 @@ fn ground_normal<T: Real>(world: &RigidWorld, m: T, r: T, p: Vec3<T>, v: Vec3<T>
 /// friction force `f = -k·vt'` with `k = mu·fn/sqrt(|vt|² + v_eps²)` and
 /// `vt' = (vt + h·push)/(1 + h·k·mobility)`, limited to `|f| <= mu·fn`.
 #[inline(always)]
-fn friction<T: Real>(world: &RigidWorld, normal: T, vt: Vec3<T>, push: Vec3<T>, mobility: T) -> Vec3<T> {
+fn friction<T: Real>(world: &RigidWorld, normal: T, vt: Vec3<T>, push: Vec3<T>, mobility: T) -> (Vec3<T>, FrictionTrace<T>) {
     let limit = normal * world.friction;
-    let k = limit / (vt.x * vt.x + vt.y * vt.y + c::<T>(FRICTION_SPEED * FRICTION_SPEED)).sqrt();
+    let root = (vt.x * vt.x + vt.y * vt.y + c::<T>(FRICTION_SPEED * FRICTION_SPEED)).sqrt();
+    let k = limit / root;
     let denom = c::<T>(1.0) + k * mobility * H;
     let fx = -(k * (vt.x + push.x * H)) / denom;
     let fy = -(k * (vt.y + push.y * H)) / denom;
     let f2 = fx * fx + fy * fy;
+    let mut trace = FrictionTrace { limit, root, k, denom, fx, fy, clamped: false, length: c(0.0) };
     if f2.value() > limit.value() * limit.value() {
-        let s = limit / f2.sqrt();
-        Vec3::new(fx * s, fy * s, c(0.0))
+        let length = f2.sqrt();
+        let s = limit / length;
+        trace.clamped = true;
+        trace.length = length;
+        (Vec3::new(fx * s, fy * s, c(0.0)), trace)
     } else {
-        Vec3::new(fx, fy, c(0.0))
+        (Vec3::new(fx, fy, c(0.0)), trace)
     }
+}
+
+/// The intermediates of one [`friction`] call that its adjoint needs (RIGID 9).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FrictionTrace<T> {
+    /// `mu·fn`.
+    pub(crate) limit: T,
+    /// `sqrt(|vt|² + v_eps²)`.
+    pub(crate) root: T,
+    /// `k = mu·fn/root`.
+    pub(crate) k: T,
+    /// `1 + h·k·mobility`.
+    pub(crate) denom: T,
+    /// The unclamped friction `-k·vt'`.
+    pub(crate) fx: T,
+    /// Its `y` component.
+    pub(crate) fy: T,
+    /// Whether the cone clamp bound.
+    pub(crate) clamped: bool,
+    /// `|(fx, fy)|` where clamped (0 elsewhere).
+    pub(crate) length: T,
+}
+
+impl<T: Real> FrictionTrace<T> {
+    fn none() -> Self {
+        let z = c::<T>(0.0);
+        Self { limit: z, root: z, k: z, denom: z, fx: z, fy: z, clamped: false, length: z }
+    }
+}
+
+/// The intermediates of one [`cap_force`] call: the uncapped force, its length, the cap and
+/// whether it bound.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CapTrace<T> {
+    /// The force before the cap.
+    pub(crate) uncapped: Vec3<T>,
+    /// Its length (SPEC's guarded norm).
+    pub(crate) norm: T,
+    /// Whether `|F| > a_max·m` (then the force is scaled to length `a_max·m`).
+    pub(crate) capped: bool,
+}
+
+/// One sphere pair's contact in one substep (RIGID 4), for the adjoint.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PairTrace<T> {
+    /// Whether the pair exerted a force (distance above eps, penetrating, force positive).
+    pub(crate) active: bool,
+    /// `n = d/dist`.
+    pub(crate) n: Vec3<T>,
+    /// `dist = |p_a - p_b|`.
+    pub(crate) dist: T,
+    /// `pen = r_a + r_b - dist`.
+    pub(crate) pen: T,
+    /// `vn = (v_a - v_b)·n`.
+    pub(crate) vn: T,
+    /// `m_a·m_b/(m_a + m_b)`.
+    pub(crate) reduced: T,
+    /// `pen/delta + 1`.
+    pub(crate) den: T,
+    /// `c = D_c·pen/den`.
+    pub(crate) damping: T,
+    /// `f = m_ab·(K_c·pen - c·vn)`.
+    pub(crate) f: T,
+}
+
+/// One leg's intermediates in one substep (RIGID 3, 5, 6), for the adjoint.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LegTrace<T> {
+    /// `sin(psi_i)`, `cos(psi_i)`.
+    pub(crate) sin_psi: T,
+    /// `cos(psi_i)`.
+    pub(crate) cos_psi: T,
+    /// The body-frame offset `o_i` and its rate `do_i`.
+    pub(crate) offset: Vec3<T>,
+    /// `do_i`.
+    pub(crate) offset_rate: Vec3<T>,
+    /// The arm `a_i = R(q)·o_i`.
+    pub(crate) arm: Vec3<T>,
+    /// The PD numerator `N_i`.
+    pub(crate) numerator: Vec3<T>,
+    /// `G0_i`: weight, sphere contacts, ground normal.
+    pub(crate) other0: Vec3<T>,
+    /// `G_i = G0_i + f_i`.
+    pub(crate) other: Vec3<T>,
+    /// `1/(m_i·(1 + beta_i))` (where in contact).
+    pub(crate) mobility: T,
+    /// `(N_i + G0_i)·mobility` (where in contact).
+    pub(crate) push: Vec3<T>,
+    /// The leg's friction solve (where in contact).
+    pub(crate) friction: FrictionTrace<T>,
+    /// The first cap, of `(N_i - beta_i·G_i)/(1 + beta_i)`.
+    pub(crate) cap0: CapTrace<T>,
+    /// `F_i^0`, after the first cap.
+    pub(crate) actuator0: Vec3<T>,
+    /// `l_i = p_i - p_b`.
+    pub(crate) lever: Vec3<T>,
+    /// `kappa_i = Kd/(1 + beta_i)`.
+    pub(crate) kappa: T,
+    /// The second cap, of `F_i^0 + kappa_i·(delta_omega × a_i)`.
+    pub(crate) cap1: CapTrace<T>,
+}
+
+/// The quaternion step's intermediates ([`exp_step`]), for the adjoint.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ExpTrace<T> {
+    /// `y = (|omega|·h/2)²`.
+    pub(crate) y: T,
+    /// Whether the Taylor series was taken (`y < EXP_SERIES_BELOW`).
+    pub(crate) series: bool,
+    /// `sqrt(y)` where the closed form was taken (0 elsewhere).
+    pub(crate) t: T,
+    /// `cos(sqrt y)`.
+    pub(crate) cos_t: T,
+    /// `sin(sqrt y)/sqrt y`.
+    pub(crate) sinc: T,
+    /// The unnormalised product `exp(omega·h/2) ⊗ q`.
+    pub(crate) p: Quat<T>,
+    /// Its length.
+    pub(crate) n: T,
+}
+
+/// Everything one substep computed that its hand-written adjoint needs ([`adjoint`]); the
+/// forward pass fills it and drops it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SubstepTrace<T> {
+    /// The ten pair contacts, in [`PAIRS`] order.
+    pub(crate) pairs: [PairTrace<T>; 10],
+    /// The four legs.
+    pub(crate) legs: [LegTrace<T>; N_LEGS],
+    /// `I_b·1 + h·D`.
+    pub(crate) matrix: [[T; 3]; 3],
+    /// `(I_b·1 + h·D)⁻¹·tau^0` (then `delta_omega` is this times `h`).
+    pub(crate) solved: Vec3<T>,
+    /// `delta_omega`.
+    pub(crate) delta_omega: Vec3<T>,
+    /// The body's force before its friction.
+    pub(crate) body_force0: Vec3<T>,
+    /// The body's friction solve (where in contact).
+    pub(crate) body_friction: FrictionTrace<T>,
+    /// The quaternion step.
+    pub(crate) exp: ExpTrace<T>,
 }
 
 /// One substep `q_s -> q_(s+1)` of the rigid model (RIGID 3–6): every force from the start
 /// state, then semi-implicit Euler and the quaternion's exponential step.
 pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: &RigidState<T>) -> (RigidState<T>, RigidRecord<T>) {
+    let (next, record, _) = substep_traced(robot, world, s, q);
+    (next, record)
+}
+
+/// [`substep`], with the intermediates its adjoint needs (the same operations: the same bits).
+#[inline(always)]
+pub(crate) fn substep_traced<T: Real>(
+    robot: &RigidRobot<T>,
+    world: &RigidWorld,
+    s: usize,
+    q: &RigidState<T>,
+) -> (RigidState<T>, RigidRecord<T>, SubstepTrace<T>) {
     let zero = c::<T>(0.0);
+    let no_pair =
+        PairTrace { active: false, n: Vec3::zero(), dist: zero, pen: zero, vn: zero, reduced: zero, den: zero, damping: zero, f: zero };
+    let mut pairs = [no_pair; 10];
     let g = Vec3::<T>::constant(world.gravity);
     // RIGID 4: sphere–sphere contact.
     let mut pair_force = [Vec3::<T>::zero(); N_SPHERES];
     if world.sphere_contact {
-        for &(a, b) in &PAIRS {
+        for (pair, &(a, b)) in PAIRS.iter().enumerate() {
             let d = q.pos[a] - q.pos[b];
             let d2 = d.dot(d);
             // Coincident centres have no contact normal: no force, and no derivative (never
@@ -352,11 +514,13 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
             let n = d / dist;
             let vn = (q.vel[a] - q.vel[b]).dot(n);
             let reduced = robot.mass[a] * robot.mass[b] / (robot.mass[a] + robot.mass[b]);
-            let damping = pen * world.contact_damping / (pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0));
+            let den = pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0);
+            let damping = pen * world.contact_damping / den;
             let f = reduced * (pen * CONTACT_STIFFNESS - damping * vn);
             if f.value() <= 0.0 {
                 continue;
             }
+            pairs[pair] = PairTrace { active: true, n, dist, pen, vn, reduced, den, damping, f };
             pair_force[a] += n * f;
             pair_force[b] -= n * f;
         }
@@ -382,6 +546,26 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
     let mut kappa = [zero; N_LEGS];
     let mut explicit_torque = Vec3::<T>::zero();
     let mut damping = [[zero; 3]; 3];
+    let no_cap = CapTrace { uncapped: Vec3::zero(), norm: zero, capped: false };
+    let no_leg = LegTrace {
+        sin_psi: zero,
+        cos_psi: zero,
+        offset: Vec3::zero(),
+        offset_rate: Vec3::zero(),
+        arm: Vec3::zero(),
+        numerator: Vec3::zero(),
+        other0: Vec3::zero(),
+        other: Vec3::zero(),
+        mobility: zero,
+        push: Vec3::zero(),
+        friction: FrictionTrace::none(),
+        cap0: no_cap,
+        actuator0: Vec3::zero(),
+        lever: Vec3::zero(),
+        kappa: zero,
+        cap1: no_cap,
+    };
+    let mut legs = [no_leg; N_LEGS];
     for i in 0..N_LEGS {
         let j = 1 + i;
         let (sin_psi, cos_psi) = cpg_angle(robot.sin_phase[i], robot.cos_phase[i], clock);
@@ -398,19 +582,26 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
         let beta = robot.beta[i];
         let one_plus_beta = beta + c::<T>(1.0);
         let other0 = g * robot.mass[j] + pair_force[j] + Vec3::new(zero, zero, ground_n[j]);
+        let leg = &mut legs[i];
         if in_contact[j] {
             let mobility = robot.inv_mass[j] / one_plus_beta;
             let push = (numerator + other0) * mobility;
-            ground_f[j] = friction(world, ground_n[j], q.vel[j], push, mobility);
+            let (f, trace) = friction(world, ground_n[j], q.vel[j], push, mobility);
+            ground_f[j] = f;
+            (leg.mobility, leg.push, leg.friction) = (mobility, push, trace);
         }
         other[i] = other0 + ground_f[j];
-        actuator[i] = cap_force(robot, world, j, (numerator - other[i] * beta) / one_plus_beta).0;
+        let (f, _, cap0) = cap_force(robot, world, j, (numerator - other[i] * beta) / one_plus_beta);
+        actuator[i] = f;
         leg_speed[i] = q.vel[j].norm();
+        (leg.sin_psi, leg.cos_psi, leg.offset, leg.offset_rate, leg.arm) = (sin_psi, cos_psi, offset, offset_rate, arm);
+        (leg.numerator, leg.other0, leg.other, leg.cap0, leg.actuator0) = (numerator, other0, other[i], cap0, f);
         arms[i] = arm;
         let lever = q.pos[j] - q.pos[BODY];
         explicit_torque += cross(lever, -actuator[i]);
         // D += kappa·((l·a)·1 - a·lᵀ): the torque's derivative in omega is -D (RIGID 6)
         kappa[i] = c::<T>(world.kd) / one_plus_beta;
+        (leg.lever, leg.kappa) = (lever, kappa[i]);
         let la = lever.dot(arm);
         let (ar, lr) = ([arm.x, arm.y, arm.z], [lever.x, lever.y, lever.z]);
         for r in 0..3 {
@@ -430,13 +621,15 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
         }
         m[r][r] += robot.inertia;
     }
-    let delta_omega = solve3(&m, explicit_torque).scale(H);
+    let solved = solve3(&m, explicit_torque);
+    let delta_omega = solved.scale(H);
     let mut body_force = g * robot.mass[BODY] + pair_force[BODY] + Vec3::new(zero, zero, ground_n[BODY]);
     let mut torque = Vec3::<T>::zero();
     let mut leg_total = [Vec3::<T>::zero(); N_LEGS];
     for i in 0..N_LEGS {
         let j = 1 + i;
-        let (f, norm) = cap_force(robot, world, j, actuator[i] + cross(delta_omega, arms[i]) * kappa[i]);
+        let (f, norm, cap1) = cap_force(robot, world, j, actuator[i] + cross(delta_omega, arms[i]) * kappa[i]);
+        legs[i].cap1 = cap1;
         actuator[i] = f;
         actuator_norm[i] = norm;
         leg_total[i] = f + other[i];
@@ -444,9 +637,12 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
         torque += cross(q.pos[j] - q.pos[BODY], -f);
     }
     // RIGID 5: the body's friction, at its centre (the body skids, it does not roll).
+    let body_force0 = body_force;
+    let mut body_friction = FrictionTrace::none();
     if in_contact[BODY] {
         let push = body_force * robot.inv_mass[BODY];
-        let f = friction(world, ground_n[BODY], q.vel[BODY], push, robot.inv_mass[BODY]);
+        let (f, trace) = friction(world, ground_n[BODY], q.vel[BODY], push, robot.inv_mass[BODY]);
+        body_friction = trace;
         ground_f[BODY] = f;
         body_force += f;
     }
@@ -460,7 +656,8 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
     next.vel[BODY] = q.vel[BODY] + (body_force * robot.inv_mass[BODY]).scale(H);
     next.pos[BODY] = q.pos[BODY] + next.vel[BODY].scale(H);
     next.omega = q.omega + (torque * robot.inv_inertia).scale(H);
-    next.quat = exp_step(&q.quat, next.omega);
+    let exp;
+    (next.quat, exp) = exp_step_traced(&q.quat, next.omega);
     let record = RigidRecord {
         ground_normal: ground_n,
         ground_friction: ground_f,
@@ -471,18 +668,20 @@ pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: 
         leg_speed,
         torque,
     };
-    (next, record)
+    let trace = SubstepTrace { pairs, legs, matrix: m, solved, delta_omega, body_force0, body_friction, exp };
+    (next, record, trace)
 }
 
-/// SPEC 5.3's cap on leg sphere `j`: `F <- F·(a_max·m/|F|)` when `|F| > a_max·m`; with `|F|`.
+/// SPEC 5.3's cap on leg sphere `j`: `F <- F·(a_max·m/|F|)` when `|F| > a_max·m`; with `|F|`
+/// (after the cap) and the trace of the call.
 #[inline(always)]
-fn cap_force<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, j: usize, f: Vec3<T>) -> (Vec3<T>, T) {
+fn cap_force<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, j: usize, f: Vec3<T>) -> (Vec3<T>, T, CapTrace<T>) {
     let norm = f.norm();
     let cap = robot.mass[j] * world.force_cap;
     if norm.value() > cap.value() {
-        (f * (cap / norm), cap)
+        (f * (cap / norm), cap, CapTrace { uncapped: f, norm, capped: true })
     } else {
-        (f, norm)
+        (f, norm, CapTrace { uncapped: f, norm, capped: false })
     }
 }
 
@@ -513,9 +712,17 @@ pub fn solve3<T: Real>(m: &[[T; 3]; 3], b: Vec3<T>) -> Vec3<T> {
 /// the derivative never takes `sqrt(0)`.
 #[inline(always)]
 pub fn exp_step<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> Quat<T> {
+    exp_step_traced(q, omega).0
+}
+
+/// [`exp_step`] with its intermediates.
+#[inline(always)]
+pub(crate) fn exp_step_traced<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> (Quat<T>, ExpTrace<T>) {
     let half = 0.5 * H;
     let y = omega.dot(omega) * (half * half);
-    let (cos_t, sinc) = if y.value() < EXP_SERIES_BELOW {
+    let series = y.value() < EXP_SERIES_BELOW;
+    let mut root = c::<T>(0.0);
+    let (cos_t, sinc) = if series {
         let y2 = y * y;
         let y3 = y2 * y;
         (
@@ -524,6 +731,7 @@ pub fn exp_step<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> Quat<T> {
         )
     } else {
         let t = y.sqrt();
+        root = t;
         (t.cos(), t.sin() / t)
     };
     let k = sinc * half;
@@ -535,7 +743,7 @@ pub fn exp_step<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> Quat<T> {
         w * q[3] + x * q[2] - yy * q[1] + z * q[0],
     ];
     let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3]).sqrt();
-    [p[0] / n, p[1] / n, p[2] / n, p[3] / n]
+    ([p[0] / n, p[1] / n, p[2] / n, p[3] / n], ExpTrace { y, series, t: root, cos_t, sinc, p, n })
 }
 
 /// The per-substep part of the loss (RIGID 7), already divided by `S`:

@@ -1,0 +1,833 @@
+//! The rigid model's hand-written reverse pass (docs/RIGID.md §9): the exact gradient
+//! `dL/dtheta` through all `S` substeps, without a tape.
+//!
+//! The forward pass keeps only the states `q_0..q_S`. Walking back from `q_S`, each substep
+//! `s` is replayed in `f64` from `q_s` by the forward pass's own code
+//! ([`super::substep_traced`]: the same operations, so the same bits and the same branches),
+//! which hands back the intermediates below; then its vector–Jacobian product is applied by
+//! hand. `x̄` is `dL/dx`; `a × b` is the cross product, whose adjoint is
+//! `ā += b × c̄`, `b̄ += c̄ × a` for `c = a × b`. The adjoint of the state `q_(s+1)` enters,
+//! that of `q_s` leaves; the robot's parameters (radii, masses, `1/m_j`, `I_b`, `1/I_b`,
+//! `beta_i`, stance, amplitude, `sin phi_i`, `cos phi_i`) accumulate their adjoints over the
+//! whole trajectory and are pushed through the robot's construction at the end.
+//!
+//! In reverse order of the forward substep (RIGID 6):
+//!
+//! ```text
+//! loss at q_(s+1), w = 1/S:  z̄_j += -0.3·w·m_j/M,  m̄_j += -0.3·w·z_j/M,  z̄_b += 0.8·w·(z_b - h_ref),
+//!                            q̄_x += 1.6·w·l_tilt²·q_x,  q̄_y += 1.6·w·l_tilt²·q_y,  v̄z_b += 0.2·w·vz_b,
+//!                            |F_i|‾ = 0.005·w·|v_i|,  v̄_i += 0.005·w·|F_i|·v_i/|v_i| (0 at v_i = 0)
+//! q' = p/|p|:                p̄ = (q̄' - q'·(q'·q̄'))/|p|
+//! p = e ⊗ q:                 ē, q̄ by the product's bilinearity (e = (cos_t, omega'·k), k = sinc·h/2)
+//! cos_t, sinc of y:          ȳ = c̄os·dcos/dy + s̄inc·dsinc/dy, series: (-1/2 + y/12 - y²/240, -1/6 + y/60 - y²/1680),
+//!                            closed form (t = sqrt y): (-sinc/2, (cos_t - sinc)/(2y));  ω̄' += 2·ȳ·(h/2)²·omega'
+//! omega' = omega + h·tau/I_b: ω̄ += ω̄',  τ̄ = h·ω̄'/I_b,  (1/I_b)‾ += h·ω̄'·tau
+//! v' = v + h·F/m, p' = p + h·v':  v̄'' = v̄' + h·p̄',  p̄ += p̄',  v̄ += v̄'',  F̄ = h·v̄''/m,  (1/m)‾ += h·v̄''·F
+//! F_b += f_b (friction):     see friction below, push = F_b^0/m_b, mobility = 1/m_b
+//! F_b^0 = m_b·g + P_b + N_b·z - sum F_i:  m̄_b += F̄_b^0·g,  P̄_b += F̄_b^0,  N̄_b += F̄_b^0_z,  F̄_i -= F̄_b^0
+//! tau = sum l_i × (-F_i):    l̄_i += (-F_i) × τ̄,  F̄_i += l_i × τ̄
+//! F_i = cap(U_i):            capped (|U| > a_max·m): Ū = F̄·c/|U| - U·(c·(F̄·U)/|U|³) ... see cap below
+//! U_i = F_i^0 + kappa_i·(dω × a_i):  F̄_i^0 += Ū,  κ̄_i += Ū·(dω × a_i),  d̄ω += a_i × (κ_i·Ū),  ā_i += (κ_i·Ū) × dω
+//! dω = h·x, M·x = tau^0:     b̄ = M⁻ᵀ·(h·d̄ω) (solve3 with the transpose),  τ̄^0 = b̄,  M̄ = -b̄·xᵀ
+//! M = I_b·1 + h·D:           Ī_b += trace M̄,  D̄ = h·M̄
+//! D = sum kappa_i·((l·a)·1 - a·lᵀ):  κ̄ += D̄:((l·a)·1 - a·lᵀ),  (l·a)‾ = κ·trace D̄,
+//!                            ā -= κ·D̄·l,  l̄ -= κ·D̄ᵀ·a,  then l̄ += (l·a)‾·a,  ā += (l·a)‾·l
+//! tau^0 = sum l_i × (-F_i^0): as tau;  kappa = Kd/(1 + beta): (1+β)‾ -= κ̄·κ/(1 + β)
+//! l_i = p_i - p_b:           p̄_i += l̄_i,  p̄_b -= l̄_i
+//! F_i^0 = cap((N_i - beta·G_i)/(1 + beta)): X̄ = F̄^0u/(1+β), N̄ += X̄, Ḡ -= β·X̄, β̄ -= X̄·G, (1+β)‾ -= F̄^0u·F^0u/(1+β)
+//! G_i = G0_i + f_i;  f_i = friction(N_j, v_i, push = (N_i + G0_i)·mob, mob = (1/m_i)/(1 + beta))
+//! G0_i = m_i·g + P_i + N_j·z:  m̄ += Ḡ0·g,  P̄_i += Ḡ0,  N̄_j += Ḡ0_z
+//! N_i = Kp·(p_b + a_i - p_i) + Kd·(v_b + omega × a_i + R(q)·do_i - v_i)
+//! R(q)·u = u + w·t + e × t, t = 2·e × u:  ū += ō + 2·(t̄ × e),  w̄ += t·ō,  ē += t × ō + 2·(u × t̄),  t̄ = w·ō + ō × e
+//! o_i, do_i of s_x, s_y, r_i, A, sin psi, cos psi;  (sin psi, cos psi) = CPG angle of (sin phi, cos phi)
+//! ground normal N = m·pen·(K_c - D_c·vz), pen = r - z (where in contact)
+//! pair contact f = m_ab·(K_c·pen - c·vn) along n (where it acted)
+//! ```
+//!
+//! The friction's adjoint (RIGID 5): `f = -k·vt'`, `vt' = (vt + h·push)/(1 + h·k·mob)`,
+//! `k = mu·N/sqrt(|vt|² + v_eps²)`; where the cone clamp bound, `f = f_u·mu·N/|f_u|` and
+//! `f̄_u = (mu·N/|f_u|)·(f̄ - u·(u·f̄))`, `(mu·N)‾ += u·f̄` with `u = f_u/|f_u|`. The cap's:
+//! where it bound, `F = U·c/|U|` (`c = a_max·m`) and `Ū = (c/|U|)·(F̄ - û·(û·F̄))`,
+//! `c̄ = û·F̄ + |F|‾`; elsewhere `Ū = F̄ + |F|‾·U/|U|` (0 at `U = 0`).
+//!
+//! Every branch (contact or not, each pair's, the friction clamp, both caps, the quaternion
+//! step's series or closed form) is the one the replay took, which is the one the forward
+//! pass took: the gradient is that of the branch the trajectory is on, as with the taped
+//! oracle ([`super::gradient::reverse`]) and forward-mode dual numbers over the same code.
+//! Never NaN: every division is by a length that the branch guarantees positive (a pair
+//! acts only beyond `eps`, a cap binds only above `a_max·m > 0`, the friction root contains
+//! `v_eps²`, the closed form of the quaternion step needs `y >= 1e-6`), and the length of a
+//! zero vector (`|v_i|`, `|U|`) has gradient zero.
+//!
+//! At the end: `d_x` enters at both ends (`-x_CoM(q_S)` first, `+x_CoM(q_0)` last), the
+//! initial state `q_0(theta)` passes its adjoint to the stance and the leg radii, and the
+//! robot's construction is reversed: `1/I_b`, `I_b = 0.4·m_b·r_b²`, `beta_i = h·Kd/m_i`,
+//! `1/m_j`, the mass model ([`crate::model::mass::mass_jacobian`]) and `sin`, `cos` of the
+//! phases.
+
+use super::{
+    cross, solve3, substep_traced, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord, RigidRobot, RigidState, RigidWorld, SubstepTrace,
+    PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
+};
+use crate::math::{Vec3, Vec3f};
+use crate::model::constants::*;
+use crate::model::design::{BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
+use crate::model::mass::mass_jacobian;
+use crate::sim::spec::substep::cpg_clock;
+
+/// Adjoints of the robot's parameters ([`RigidRobot`]'s fields), summed over the trajectory.
+#[derive(Debug, Clone, Copy, Default)]
+struct RobotAdjoint {
+    radius: [f64; N_SPHERES],
+    mass: [f64; N_SPHERES],
+    inv_mass: [f64; N_SPHERES],
+    inertia: f64,
+    inv_inertia: f64,
+    beta: [f64; N_LEGS],
+    stance_half_length: f64,
+    stance_half_width: f64,
+    amplitude: f64,
+    sin_phase: [f64; N_LEGS],
+    cos_phase: [f64; N_LEGS],
+}
+
+/// Adjoint of a [`RigidState`].
+#[derive(Debug, Clone, Copy)]
+struct StateAdjoint {
+    pos: [Vec3f; N_SPHERES],
+    vel: [Vec3f; N_SPHERES],
+    quat: Quat<f64>,
+    omega: Vec3f,
+}
+
+impl StateAdjoint {
+    fn zero() -> Self {
+        Self { pos: [Vec3::zero(); N_SPHERES], vel: [Vec3::zero(); N_SPHERES], quat: [0.0; 4], omega: Vec3::zero() }
+    }
+}
+
+/// `dL/dtheta` from the stored states `q_0..q_S` of a forward pass of the physical design
+/// `theta` in `world` (the same meaning as the taped [`super::gradient::reverse`], which is
+/// this function's test oracle), by the hand-written adjoint of every substep.
+pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState<f64>]) -> [f64; N_PARAMS] {
+    let robot = RigidRobot::<f64>::from_theta(theta);
+    let substeps = states.len() - 1;
+    let w = 1.0 / substeps as f64;
+    let mut bar = RobotAdjoint::default();
+    let mut next_bar = StateAdjoint::zero();
+    // L contains -d_x = -x_CoM(q_S) + x_CoM(q_0).
+    centre_of_mass_x_adjoint(&robot, &states[substeps], -1.0, &mut next_bar, &mut bar);
+    for s in (0..substeps).rev() {
+        let q = &states[s];
+        let (next, record, trace) = substep_traced(&robot, world, s, q);
+        debug_assert!(next.to_array().iter().zip(states[s + 1].to_array().iter()).all(|(a, b)| a.to_bits() == b.to_bits()));
+        // The terms of this substep's loss at q_(s+1).
+        step_loss_adjoint(&robot, &next, w, &mut next_bar, &mut bar);
+        next_bar = substep_adjoint(&robot, world, s, q, &next, &record, &trace, &next_bar, w * WEIGHT_ENERGY, &mut bar);
+    }
+    let q0 = &states[0];
+    centre_of_mass_x_adjoint(&robot, q0, 1.0, &mut next_bar, &mut bar);
+    // q_0(theta): the legs start at (sx_i·s_x, sy_i·s_y, r_i); everything else is constant.
+    for i in 0..N_LEGS {
+        let p = next_bar.pos[1 + i];
+        bar.stance_half_length += p.x * LEG_SIGN_X[i];
+        bar.stance_half_width += p.y * LEG_SIGN_Y[i];
+        bar.radius[1 + i] += p.z;
+    }
+    theta_adjoint(&robot, &mut bar)
+}
+
+/// `weight · x_CoM(q)`, `x_CoM = sum_j m_j·x_j / M`.
+fn centre_of_mass_x_adjoint(robot: &RigidRobot<f64>, q: &RigidState<f64>, weight: f64, q_bar: &mut StateAdjoint, bar: &mut RobotAdjoint) {
+    let k = weight / TOTAL_MASS;
+    for j in 0..N_SPHERES {
+        q_bar.pos[j].x += robot.mass[j] * k;
+        bar.mass[j] += q.pos[j].x * k;
+    }
+}
+
+/// The terms of [`super::step_loss`] that depend on the new state `q' = next` (the power's
+/// part is in [`substep_adjoint`]), `w = 1/S`.
+fn step_loss_adjoint(robot: &RigidRobot<f64>, next: &RigidState<f64>, w: f64, q_bar: &mut StateAdjoint, bar: &mut RobotAdjoint) {
+    let height = -WEIGHT_HEIGHT * w / TOTAL_MASS;
+    for j in 0..N_SPHERES {
+        q_bar.pos[j].z += robot.mass[j] * height;
+        bar.mass[j] += next.pos[j].z * height;
+    }
+    let posture = WEIGHT_POSTURE * w;
+    q_bar.pos[BODY].z += posture * 2.0 * (next.pos[BODY].z - H_REF);
+    // tilt = 1 - R_zz = 2·(x² + y²)
+    let tilt = posture * TILT_LENGTH * TILT_LENGTH * 4.0;
+    q_bar.quat[1] += tilt * next.quat[1];
+    q_bar.quat[2] += tilt * next.quat[2];
+    q_bar.vel[BODY].z += WEIGHT_BOUNCE * w * 2.0 * next.vel[BODY].z;
+}
+
+/// The vector–Jacobian product of substep `s` from `q` (its replay gave `next`, `record` and
+/// `trace`): from the adjoint of `q_(s+1)` (`next_bar`) to that of `q_s` (returned), with the
+/// parameters' adjoints accumulated into `bar`. `energy_weight = 0.005/S` is the weight of the
+/// substep's power `sum_i |F_i|·|v_i|`.
+// The arguments are the replay's outputs and the adjoints, as in the equations.
+#[allow(clippy::too_many_arguments)]
+fn substep_adjoint(
+    robot: &RigidRobot<f64>,
+    world: &RigidWorld,
+    s: usize,
+    q: &RigidState<f64>,
+    next: &RigidState<f64>,
+    record: &RigidRecord<f64>,
+    trace: &SubstepTrace<f64>,
+    next_bar: &StateAdjoint,
+    energy_weight: f64,
+    bar: &mut RobotAdjoint,
+) -> StateAdjoint {
+    let mut qb = StateAdjoint::zero();
+    let g = world.gravity;
+
+    // The power sum_i |F_i|·|v_i|: |F_i| after the second cap, |v_i| at the start.
+    let mut norm_bar = [0.0; N_LEGS];
+    for i in 0..N_LEGS {
+        let j = 1 + i;
+        norm_bar[i] = energy_weight * record.leg_speed[i];
+        let speed = record.leg_speed[i];
+        if speed > 0.0 {
+            qb.vel[j] += q.vel[j] * (energy_weight * record.actuator_norm[i] / speed);
+        }
+    }
+
+    // q' = normalise(exp(omega'·h/2) ⊗ q).
+    let (quat_bar, omega_exp_bar) = exp_step_adjoint(&q.quat, next.omega, &trace.exp, &next_bar.quat);
+    qb.quat = quat_bar;
+    // omega' = omega + (tau·(1/I_b))·h.
+    let omega_next_bar = next_bar.omega + omega_exp_bar;
+    qb.omega += omega_next_bar;
+    bar.inv_inertia += omega_next_bar.dot(record.torque) * H;
+    let torque_bar = omega_next_bar.scale(robot.inv_inertia * H);
+
+    // Semi-implicit Euler: v' = v + (F·(1/m))·h, p' = p + v'·h.
+    let mut force_bar = [Vec3f::zero(); N_SPHERES];
+    for j in 0..N_SPHERES {
+        let vb = next_bar.vel[j] + next_bar.pos[j].scale(H);
+        qb.pos[j] += next_bar.pos[j];
+        qb.vel[j] += vb;
+        let force =
+            if j == BODY { trace.body_force0 + record.ground_friction[BODY] } else { record.actuator[j - 1] + trace.legs[j - 1].other };
+        bar.inv_mass[j] += vb.dot(force) * H;
+        force_bar[j] = vb.scale(robot.inv_mass[j] * H);
+    }
+
+    let mut normal_bar = [0.0; N_SPHERES];
+    let mut pair_bar = [Vec3f::zero(); N_SPHERES];
+
+    // The body's friction: F_b = F_b^0 + f_b, push = F_b^0·(1/m_b), mobility 1/m_b.
+    let mut body_force0_bar = force_bar[BODY];
+    if record.in_contact[BODY] {
+        let inv_m = robot.inv_mass[BODY];
+        let push = trace.body_force0 * inv_m;
+        let fa = friction_adjoint(world, &trace.body_friction, q.vel[BODY], push, inv_m, force_bar[BODY]);
+        normal_bar[BODY] += fa.normal;
+        qb.vel[BODY].x += fa.vt.0;
+        qb.vel[BODY].y += fa.vt.1;
+        body_force0_bar.x += fa.push.0 * inv_m;
+        body_force0_bar.y += fa.push.1 * inv_m;
+        bar.inv_mass[BODY] += fa.push.0 * trace.body_force0.x + fa.push.1 * trace.body_force0.y + fa.mobility;
+    }
+    // F_b^0 = m_b·g + P_b + N_b·z - sum_i F_i.
+    bar.mass[BODY] += body_force0_bar.dot(g);
+    pair_bar[BODY] += body_force0_bar;
+    normal_bar[BODY] += body_force0_bar.z;
+
+    // Per leg: F_i into Euler, the body's force and the torque; then the second cap.
+    let mut delta_omega_bar = Vec3f::zero();
+    let mut actuator0_bar = [Vec3f::zero(); N_LEGS];
+    let mut arm_bar = [Vec3f::zero(); N_LEGS];
+    let mut lever_bar = [Vec3f::zero(); N_LEGS];
+    let mut kappa_bar = [0.0; N_LEGS];
+    for i in 0..N_LEGS {
+        let j = 1 + i;
+        let leg = &trace.legs[i];
+        let f = record.actuator[i];
+        // tau = sum l_i × (-F_i)
+        let f_bar = force_bar[j] - body_force0_bar + cross(leg.lever, torque_bar);
+        lever_bar[i] += cross(-f, torque_bar);
+        // U_i = F_i^0 + (dω × a_i)·kappa_i, F_i = cap(U_i)
+        let u_bar = cap_adjoint(robot, world, j, &leg.cap1, f_bar, norm_bar[i], bar);
+        actuator0_bar[i] += u_bar;
+        let turn = cross(trace.delta_omega, leg.arm);
+        kappa_bar[i] += u_bar.dot(turn);
+        let turn_bar = u_bar * leg.kappa;
+        delta_omega_bar += cross(leg.arm, turn_bar);
+        arm_bar[i] += cross(turn_bar, trace.delta_omega);
+    }
+
+    // dω = x·h, M·x = tau^0: b̄ = M⁻ᵀ·x̄, M̄ = -b̄·xᵀ.
+    let solved_bar = delta_omega_bar.scale(H);
+    let m = &trace.matrix;
+    let transpose = std::array::from_fn(|r| std::array::from_fn(|k| m[k][r]));
+    let b_bar = solve3(&transpose, solved_bar);
+    let (bb, xs) = ([b_bar.x, b_bar.y, b_bar.z], [trace.solved.x, trace.solved.y, trace.solved.z]);
+    // M = D·h + I_b·1
+    let mut damping_bar = [[0.0; 3]; 3];
+    for r in 0..3 {
+        for k in 0..3 {
+            let m_bar = -bb[r] * xs[k];
+            damping_bar[r][k] = m_bar * H;
+            if r == k {
+                bar.inertia += m_bar;
+            }
+        }
+    }
+    let torque0_bar = b_bar;
+    let damping_trace = damping_bar[0][0] + damping_bar[1][1] + damping_bar[2][2];
+
+    let clock = cpg_clock(s);
+    let (sin_a, cos_a) = (SLOPE_ANGLE.sin(), SLOPE_ANGLE.cos());
+    let amp = robot.stride_amplitude;
+    for i in 0..N_LEGS {
+        let j = 1 + i;
+        let leg = &trace.legs[i];
+        let (l, a) = (leg.lever, leg.arm);
+        // tau^0 = sum l_i × (-F_i^0)
+        lever_bar[i] += cross(-leg.actuator0, torque0_bar);
+        actuator0_bar[i] += cross(l, torque0_bar);
+        // D += ((l·a)·1 - a·lᵀ)·kappa
+        let la = l.dot(a);
+        let (ar, lr) = ([a.x, a.y, a.z], [l.x, l.y, l.z]);
+        let mut a_bar = [0.0; 3];
+        let mut l_bar = [0.0; 3];
+        for r in 0..3 {
+            for k in 0..3 {
+                let db = damping_bar[r][k];
+                let diag = if r == k { la } else { 0.0 };
+                kappa_bar[i] += db * (diag - ar[r] * lr[k]);
+                a_bar[r] -= leg.kappa * db * lr[k];
+                l_bar[k] -= leg.kappa * db * ar[r];
+            }
+        }
+        let la_bar = leg.kappa * damping_trace;
+        arm_bar[i] += Vec3::new(a_bar[0], a_bar[1], a_bar[2]) + l * la_bar;
+        lever_bar[i] += Vec3::new(l_bar[0], l_bar[1], l_bar[2]) + a * la_bar;
+        // kappa = Kd/(1 + beta)
+        let beta = robot.beta[i];
+        let one_plus_beta = beta + 1.0;
+        let mut opb_bar = -kappa_bar[i] * leg.kappa / one_plus_beta;
+        // l_i = p_i - p_b
+        qb.pos[j] += lever_bar[i];
+        qb.pos[BODY] -= lever_bar[i];
+        // F_i^0 = cap(X/(1 + beta)), X = N_i - G_i·beta
+        let fu_bar = cap_adjoint(robot, world, j, &leg.cap0, actuator0_bar[i], 0.0, bar);
+        let x_bar = fu_bar / one_plus_beta;
+        opb_bar -= fu_bar.dot(leg.cap0.uncapped) / one_plus_beta;
+        let mut numerator_bar = x_bar;
+        let other_bar = force_bar[j] - x_bar * beta;
+        let mut beta_bar = -x_bar.dot(leg.other);
+        // G_i = G0_i + f_i
+        let mut other0_bar = other_bar;
+        if record.in_contact[j] {
+            let fa = friction_adjoint(world, &leg.friction, q.vel[j], leg.push, leg.mobility, other_bar);
+            normal_bar[j] += fa.normal;
+            qb.vel[j].x += fa.vt.0;
+            qb.vel[j].y += fa.vt.1;
+            // push = (N_i + G0_i)·mobility, mobility = (1/m_i)/(1 + beta)
+            let push_bar = Vec3::new(fa.push.0, fa.push.1, 0.0);
+            numerator_bar += push_bar * leg.mobility;
+            other0_bar += push_bar * leg.mobility;
+            let mobility_bar = push_bar.dot(leg.numerator + leg.other0) + fa.mobility;
+            bar.inv_mass[j] += mobility_bar / one_plus_beta;
+            opb_bar -= mobility_bar * leg.mobility / one_plus_beta;
+        }
+        // G0_i = m_i·g + P_i + N_i·z
+        bar.mass[j] += other0_bar.dot(g);
+        pair_bar[j] += other0_bar;
+        normal_bar[j] += other0_bar.z;
+        beta_bar += opb_bar;
+        bar.beta[i] += beta_bar;
+        // N_i = (target - p_i)·Kp + (target_vel - v_i)·Kd
+        let target_bar = numerator_bar.scale(world.kp);
+        let target_vel_bar = numerator_bar.scale(world.kd);
+        qb.pos[j] -= target_bar;
+        qb.vel[j] -= target_vel_bar;
+        // target = p_b + a_i;  target_vel = v_b + omega × a_i + R(q)·do_i
+        qb.pos[BODY] += target_bar;
+        arm_bar[i] += target_bar;
+        qb.vel[BODY] += target_vel_bar;
+        qb.omega += cross(a, target_vel_bar);
+        arm_bar[i] += cross(target_vel_bar, q.omega);
+        let rate_bar = rotate_adjoint(&q.quat, leg.offset_rate, target_vel_bar, &mut qb.quat);
+        // a_i = R(q)·o_i
+        let offset_bar = rotate_adjoint(&q.quat, leg.offset, arm_bar[i], &mut qb.quat);
+        // o_i = (s_x·sx_i + A·sin(alpha)·sin psi, s_y·sy_i, r_i - h_ref + A·cos(alpha)·cos psi)
+        // do_i = (A·(omega·sin(alpha))·cos psi, 0, -A·(omega·cos(alpha))·sin psi)
+        let (sin_psi, cos_psi) = (leg.sin_psi, leg.cos_psi);
+        bar.stance_half_length += offset_bar.x * LEG_SIGN_X[i];
+        bar.stance_half_width += offset_bar.y * LEG_SIGN_Y[i];
+        bar.radius[j] += offset_bar.z;
+        bar.amplitude += offset_bar.x * sin_a * sin_psi + offset_bar.z * cos_a * cos_psi + rate_bar.x * (OMEGA * sin_a) * cos_psi
+            - rate_bar.z * (OMEGA * cos_a) * sin_psi;
+        let sin_psi_bar = offset_bar.x * amp * sin_a - rate_bar.z * amp * (OMEGA * cos_a);
+        let cos_psi_bar = offset_bar.z * amp * cos_a + rate_bar.x * amp * (OMEGA * sin_a);
+        // (sin psi, cos psi) = (sp·cos wt + cp·sin wt, cp·cos wt - sp·sin wt)
+        let (sin_wt, cos_wt) = clock;
+        bar.sin_phase[i] += sin_psi_bar * cos_wt - cos_psi_bar * sin_wt;
+        bar.cos_phase[i] += sin_psi_bar * sin_wt + cos_psi_bar * cos_wt;
+    }
+
+    // Ground normals: N_j = m_j·pen·(K_c - vz·D_c), pen = r_j - z_j, where in contact.
+    for j in 0..N_SPHERES {
+        if !record.in_contact[j] {
+            continue;
+        }
+        let nb = normal_bar[j];
+        let pen = robot.radius[j] - q.pos[j].z;
+        let stiffness = CONTACT_STIFFNESS - q.vel[j].z * world.contact_damping;
+        bar.mass[j] += nb * pen * stiffness;
+        let pen_bar = nb * robot.mass[j] * stiffness;
+        qb.vel[j].z -= nb * robot.mass[j] * pen * world.contact_damping;
+        bar.radius[j] += pen_bar;
+        qb.pos[j].z -= pen_bar;
+    }
+
+    // Sphere pairs: +f·n on a, -f·n on b, where the pair acted.
+    for (pair, &(a, b)) in PAIRS.iter().enumerate() {
+        let t = &trace.pairs[pair];
+        if !t.active {
+            continue;
+        }
+        let gap_bar = pair_bar[a] - pair_bar[b];
+        let mut n_bar = gap_bar * t.f;
+        let f_bar = gap_bar.dot(t.n);
+        // f = m_ab·(pen·K_c - c·vn)
+        let inner = t.pen * CONTACT_STIFFNESS - t.damping * t.vn;
+        let reduced_bar = f_bar * inner;
+        let inner_bar = f_bar * t.reduced;
+        let mut pen_bar = inner_bar * CONTACT_STIFFNESS;
+        let damping_bar = -inner_bar * t.vn;
+        let vn_bar = -inner_bar * t.damping;
+        // c = pen·D_c/(pen/delta + 1)
+        pen_bar += damping_bar * (world.contact_damping - t.damping / PAIR_DAMPING_DEPTH) / t.den;
+        // m_ab = m_a·m_b/(m_a + m_b)
+        let sum = robot.mass[a] + robot.mass[b];
+        bar.mass[a] += reduced_bar * (robot.mass[b] - t.reduced) / sum;
+        bar.mass[b] += reduced_bar * (robot.mass[a] - t.reduced) / sum;
+        // vn = (v_a - v_b)·n
+        let dv = q.vel[a] - q.vel[b];
+        qb.vel[a] += t.n * vn_bar;
+        qb.vel[b] -= t.n * vn_bar;
+        n_bar += dv * vn_bar;
+        // n = d/dist, pen = r_a + r_b - dist, dist = |d|
+        let mut d_bar = n_bar / t.dist;
+        let dist_bar = -(n_bar.dot(t.n)) / t.dist - pen_bar;
+        bar.radius[a] += pen_bar;
+        bar.radius[b] += pen_bar;
+        d_bar += t.n * dist_bar;
+        qb.pos[a] += d_bar;
+        qb.pos[b] -= d_bar;
+    }
+    qb
+}
+
+/// The adjoint of a [`super::cap_force`] call on sphere `j`, from the adjoints of the capped
+/// force and of its length: the adjoint of the uncapped force (the cap's `a_max·m_j` passes its
+/// adjoint to `m_j` in `bar`).
+fn cap_adjoint(
+    robot: &RigidRobot<f64>,
+    world: &RigidWorld,
+    j: usize,
+    t: &CapTrace<f64>,
+    f_bar: Vec3f,
+    norm_bar: f64,
+    bar: &mut RobotAdjoint,
+) -> Vec3f {
+    let u = t.uncapped;
+    if t.capped {
+        // F = U·(c/|U|), |F| = c, c = m_j·a_max
+        let cap = robot.mass[j] * world.force_cap;
+        let ratio = cap / t.norm;
+        let ratio_bar = f_bar.dot(u);
+        let cap_bar = norm_bar + ratio_bar / t.norm;
+        bar.mass[j] += cap_bar * world.force_cap;
+        let n_bar = -ratio_bar * ratio / t.norm;
+        f_bar * ratio + u * (n_bar / t.norm)
+    } else if t.norm > 0.0 {
+        f_bar + u * (norm_bar / t.norm)
+    } else {
+        f_bar
+    }
+}
+
+/// The adjoints of a [`super::friction`] call's inputs.
+struct FrictionAdjoint {
+    normal: f64,
+    vt: (f64, f64),
+    push: (f64, f64),
+    mobility: f64,
+}
+
+/// The adjoint of a [`super::friction`] call (inputs `vt`, `push`, `mobility` and the trace
+/// of its normal force), from the adjoint `f_bar` of the friction force (its `x`, `y`).
+fn friction_adjoint(world: &RigidWorld, t: &FrictionTrace<f64>, vt: Vec3f, push: Vec3f, mobility: f64, f_bar: Vec3f) -> FrictionAdjoint {
+    let (mut fx_bar, mut fy_bar) = (f_bar.x, f_bar.y);
+    let mut limit_bar = 0.0;
+    if t.clamped {
+        // f = f_u·(limit/|f_u|)
+        let s = t.limit / t.length;
+        let (ux, uy) = (t.fx / t.length, t.fy / t.length);
+        let along = ux * f_bar.x + uy * f_bar.y;
+        fx_bar = s * (f_bar.x - ux * along);
+        fy_bar = s * (f_bar.y - uy * along);
+        limit_bar += along;
+    }
+    // f_u = -(k·(vt + push·h))/denom
+    let (ax, ay) = (vt.x + push.x * H, vt.y + push.y * H);
+    let mut k_bar = -(fx_bar * ax + fy_bar * ay) / t.denom;
+    let (ax_bar, ay_bar) = (-fx_bar * t.k / t.denom, -fy_bar * t.k / t.denom);
+    let denom_bar = -(fx_bar * t.fx + fy_bar * t.fy) / t.denom;
+    // denom = 1 + k·mobility·h
+    k_bar += denom_bar * mobility * H;
+    let mobility_bar = denom_bar * t.k * H;
+    // k = limit/root, root = sqrt(|vt|² + v_eps²), limit = mu·N
+    limit_bar += k_bar / t.root;
+    let root_bar = -k_bar * t.k / t.root;
+    FrictionAdjoint {
+        normal: limit_bar * world.friction,
+        vt: (ax_bar + root_bar * vt.x / t.root, ay_bar + root_bar * vt.y / t.root),
+        push: (ax_bar * H, ay_bar * H),
+        mobility: mobility_bar,
+    }
+}
+
+/// The adjoint of `R(q)·v` ([`super::rotate`]): adds the quaternion's to `quat_bar`, returns
+/// `v`'s.
+fn rotate_adjoint(q: &Quat<f64>, v: Vec3f, out_bar: Vec3f, quat_bar: &mut Quat<f64>) -> Vec3f {
+    // out = v + t·w + e × t, t = (e × v)·2
+    let e = Vec3::new(q[1], q[2], q[3]);
+    let t = cross(e, v) * 2.0;
+    quat_bar[0] += t.dot(out_bar);
+    let t_bar = out_bar * q[0] + cross(out_bar, e);
+    let mut e_bar = cross(t, out_bar);
+    let c_bar = t_bar * 2.0;
+    e_bar += cross(v, c_bar);
+    quat_bar[1] += e_bar.x;
+    quat_bar[2] += e_bar.y;
+    quat_bar[3] += e_bar.z;
+    out_bar + cross(c_bar, e)
+}
+
+/// The adjoint of [`super::exp_step`] (`q' = normalise(exp(omega·h/2) ⊗ q)`): the adjoints of
+/// `q` and `omega` from that of `q'`.
+fn exp_step_adjoint(q: &Quat<f64>, omega: Vec3f, t: &ExpTrace<f64>, out_bar: &Quat<f64>) -> (Quat<f64>, Vec3f) {
+    let half = 0.5 * H;
+    // q' = p/|p|
+    let out: Quat<f64> = std::array::from_fn(|k| t.p[k] / t.n);
+    let along = out[0] * out_bar[0] + out[1] * out_bar[1] + out[2] * out_bar[2] + out[3] * out_bar[3];
+    let pb: Quat<f64> = std::array::from_fn(|k| (out_bar[k] - out[k] * along) / t.n);
+    // p = (w, x, y, z) ⊗ q
+    let k = t.sinc * half;
+    let (w, x, y, z) = (t.cos_t, omega.x * k, omega.y * k, omega.z * k);
+    let w_bar = pb[0] * q[0] + pb[1] * q[1] + pb[2] * q[2] + pb[3] * q[3];
+    let x_bar = -pb[0] * q[1] + pb[1] * q[0] - pb[2] * q[3] + pb[3] * q[2];
+    let y_bar = -pb[0] * q[2] + pb[1] * q[3] + pb[2] * q[0] - pb[3] * q[1];
+    let z_bar = -pb[0] * q[3] - pb[1] * q[2] + pb[2] * q[1] + pb[3] * q[0];
+    let q_bar = [
+        pb[0] * w + pb[1] * x + pb[2] * y + pb[3] * z,
+        -pb[0] * x + pb[1] * w + pb[2] * z - pb[3] * y,
+        -pb[0] * y - pb[1] * z + pb[2] * w + pb[3] * x,
+        -pb[0] * z + pb[1] * y - pb[2] * x + pb[3] * w,
+    ];
+    // (x, y, z) = omega·k, k = sinc·h/2
+    let mut omega_bar = Vec3::new(x_bar, y_bar, z_bar) * k;
+    let sinc_bar = (x_bar * omega.x + y_bar * omega.y + z_bar * omega.z) * half;
+    // cos_t and sinc of y = |omega|²·(h/2)²
+    let yv = t.y;
+    let (dcos, dsinc) = if t.series {
+        (-0.5 + yv * (1.0 / 12.0) - yv * yv * (1.0 / 240.0), -1.0 / 6.0 + yv * (1.0 / 60.0) - yv * yv * (1.0 / 1680.0))
+    } else {
+        (-0.5 * t.sinc, (t.cos_t - t.sinc) / (2.0 * yv))
+    };
+    let y_bar = w_bar * dcos + sinc_bar * dsinc;
+    omega_bar += omega * (2.0 * y_bar * half * half);
+    (q_bar, omega_bar)
+}
+
+/// From the adjoints of the robot's fields to `dL/dtheta`: reverse [`RigidRobot::from_theta`].
+fn theta_adjoint(robot: &RigidRobot<f64>, bar: &mut RobotAdjoint) -> [f64; N_PARAMS] {
+    // 1/I_b, I_b = m_b·r_b·r_b·0.4
+    bar.inertia -= bar.inv_inertia * robot.inv_inertia * robot.inv_inertia;
+    let r_b = robot.radius[BODY];
+    bar.mass[BODY] += bar.inertia * r_b * r_b * 0.4;
+    bar.radius[BODY] += bar.inertia * robot.mass[BODY] * r_b * 0.8;
+    // beta_i = (1/m_i)·h·Kd
+    for i in 0..N_LEGS {
+        bar.inv_mass[1 + i] += bar.beta[i] * (H * KD);
+    }
+    // 1/m_j
+    for j in 0..N_SPHERES {
+        bar.mass[j] -= bar.inv_mass[j] * robot.inv_mass[j] * robot.inv_mass[j];
+    }
+    // the mass model m(r)
+    let jac = mass_jacobian(&robot.radius);
+    let mut radius_bar = bar.radius;
+    for (k, r) in radius_bar.iter_mut().enumerate() {
+        for j in 0..N_SPHERES {
+            *r += jac[j][k] * bar.mass[j];
+        }
+    }
+    let mut theta = [0.0; N_PARAMS];
+    theta[LEG_RADIUS..LEG_RADIUS + N_LEGS].copy_from_slice(&radius_bar[1..]);
+    theta[BODY_RADIUS] = radius_bar[BODY];
+    theta[STANCE_HALF_LENGTH] = bar.stance_half_length;
+    theta[STANCE_HALF_WIDTH] = bar.stance_half_width;
+    theta[STRIDE_AMPLITUDE] = bar.amplitude;
+    // sin phi_i, cos phi_i (phi_FL = 0 is not a parameter)
+    for i in 1..N_LEGS {
+        theta[PHASE + i - 1] = bar.sin_phase[i] * robot.cos_phase[i] - bar.cos_phase[i] * robot.sin_phase[i];
+    }
+    theta
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{gradient, loss_of_theta, rollout_with, RigidState, RigidWorld};
+    use super::*;
+    use crate::model::constants::gravity_vector;
+    use crate::model::Design;
+    use crate::sim::{Model, Scenario};
+    use num_dual::Dual64;
+
+    /// Which branches a trajectory took, summed over its substeps.
+    #[derive(Debug, Default)]
+    struct Branches {
+        pairs: usize,
+        body_ground: usize,
+        legs_ground: usize,
+        clamped: usize,
+        cap0: usize,
+        cap1: usize,
+        series: usize,
+        closed: usize,
+    }
+
+    fn states_of(theta: &[f64; N_PARAMS], world: &RigidWorld, substeps: usize) -> (Vec<RigidState<f64>>, Branches) {
+        let robot = RigidRobot::<f64>::from_theta(theta);
+        let q0 = RigidState::initial(&robot);
+        let mut states = vec![q0];
+        rollout_with(&robot, world, q0, substeps, |_, _, _, next| states.push(*next));
+        let mut b = Branches::default();
+        for s in 0..substeps {
+            let (next, rec, t) = substep_traced(&robot, world, s, &states[s]);
+            assert_eq!(next.to_array().map(f64::to_bits), states[s + 1].to_array().map(f64::to_bits), "the replay is the forward pass");
+            b.pairs += t.pairs.iter().filter(|p| p.active).count();
+            b.body_ground += rec.in_contact[BODY] as usize;
+            b.legs_ground += rec.in_contact[1..].iter().filter(|&&c| c).count();
+            b.clamped += t.legs.iter().filter(|l| l.friction.clamped).count() + t.body_friction.clamped as usize;
+            b.cap0 += t.legs.iter().filter(|l| l.cap0.capped).count();
+            b.cap1 += t.legs.iter().filter(|l| l.cap1.capped).count();
+            b.series += t.exp.series as usize;
+            b.closed += !t.exp.series as usize;
+        }
+        (states, b)
+    }
+
+    fn dual(theta: &[f64; N_PARAMS], scenario: &Scenario) -> [f64; N_PARAMS] {
+        std::array::from_fn(|k| {
+            let th: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(theta[j], if j == k { 1.0 } else { 0.0 }));
+            loss_of_theta(&th, scenario).eps
+        })
+    }
+
+    /// The hand-written gradient against the taped one and dual numbers, to 1e-9 of the
+    /// largest entry; returns the branches taken.
+    fn check(theta: &[f64; N_PARAMS], gravity: f64, cap: f64, steps: usize) -> Branches {
+        let scenario = Scenario::with_steps(gravity, cap, steps).with_model(Model::Rigid);
+        let world = RigidWorld::of(&scenario);
+        let (states, branches) = states_of(theta, &world, scenario.substeps());
+        let hand = reverse(theta, &world, &states);
+        let taped = gradient::reverse(theta, &world, &states);
+        let dual = dual(theta, &scenario);
+        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(scale > 0.0);
+        for j in 0..N_PARAMS {
+            assert!(hand[j].is_finite(), "{hand:?}");
+            let (e_tape, e_dual) = ((hand[j] - taped[j]).abs(), (hand[j] - dual[j]).abs());
+            assert!(
+                e_tape <= 1e-9 * scale && e_dual <= 1e-9 * scale,
+                "theta {j}: hand {} taped {} dual {} (scale {scale}, {theta:?}, g {gravity}, cap {cap}, {steps} steps)",
+                hand[j],
+                taped[j],
+                dual[j]
+            );
+        }
+        branches
+    }
+
+    fn theta(raw: [f64; N_PARAMS]) -> [f64; N_PARAMS] {
+        Design::from_raw(raw).unwrap().theta()
+    }
+
+    /// A small deterministic generator (no dev-dependency): raw designs in [-1.5, 1.5] and
+    /// phases in [0, 2 pi).
+    fn random_raw(seed: &mut u64) -> [f64; N_PARAMS] {
+        let mut next = || {
+            *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (*seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        std::array::from_fn(|j| if j < 8 { 3.0 * next() - 1.5 } else { std::f64::consts::TAU * next() })
+    }
+
+    #[test]
+    fn the_hand_written_adjoint_equals_the_tape_and_dual_numbers_on_the_centre_design() {
+        let b = check(&Design::centre().theta(), 3.71, 60.0, 60);
+        assert!(b.legs_ground > 0 && b.clamped > 0 && b.cap0 > 0 && b.cap1 > 0 && b.series > 0, "{b:?}");
+    }
+
+    #[test]
+    fn the_hand_written_adjoint_equals_the_tape_on_random_designs() {
+        let mut seed = 7;
+        let mut closed = 0;
+        for k in 0..6 {
+            let g = [1.35, 3.71, 9.81, 6.5, 1.62, 8.87][k];
+            let cap = [30.0, 60.0, 120.0, 30.0, 120.0, 60.0][k];
+            let b = check(&theta(random_raw(&mut seed)), g, cap, 60 + 20 * k);
+            println!("{b:?}");
+            closed += b.closed;
+        }
+        // the quaternion step's closed form (a body turning faster than 3.8 rad/s)
+        assert!(closed > 0);
+    }
+
+    #[test]
+    fn both_caps_and_the_friction_clamp_bind_under_a_tight_cap_and_none_under_a_huge_one() {
+        let t = Design::centre().theta();
+        let tight = check(&t, 9.81, 3.0, 80);
+        assert!(tight.cap0 > 0 && tight.cap1 > 0 && tight.clamped > 0, "{tight:?}");
+        let huge = check(&t, 9.81, 1e9, 80);
+        assert!(huge.cap0 == 0 && huge.cap1 == 0, "{huge:?}");
+    }
+
+    #[test]
+    fn saturated_bounds_in_phase_legs_and_zero_amplitude() {
+        check(&theta([25.0, -25.0, 25.0, -25.0, 25.0, -25.0, 25.0, 25.0, 0.0, 0.0, 0.0]), 3.71, 60.0, 60);
+        check(&theta([-25.0, 25.0, -25.0, 25.0, -25.0, 25.0, -25.0, -25.0, 1.0, 2.0, 3.0]), 9.81, 30.0, 60);
+        check(&theta([-25.0; N_PARAMS]), 1.62, 120.0, 60);
+        check(&theta([25.0; N_PARAMS]), 1.62, 120.0, 60);
+        let mut t = Design::centre().theta();
+        t[STRIDE_AMPLITUDE] = 0.0;
+        check(&t, 9.81, 60.0, 60);
+    }
+
+    #[test]
+    fn legs_touching_each_other_and_the_body_on_the_ground() {
+        // Big legs close together: the leg pairs and leg–body pairs touch.
+        let mut t = Design::centre().theta();
+        t[..4].copy_from_slice(&[0.2; 4]);
+        t[STANCE_HALF_LENGTH] = 0.16;
+        t[STANCE_HALF_WIDTH] = 0.12;
+        let b = check(&t, 3.71, 60.0, 60);
+        assert!(b.pairs > 0, "{b:?}");
+        // Tiny legs that cannot carry the body: it drops onto the slope and rests there.
+        let mut t = Design::centre().theta();
+        t[..4].copy_from_slice(&[0.03; 4]);
+        t[BODY_RADIUS] = 0.3;
+        let b = check(&t, 9.81, 30.0, 150);
+        assert!(b.body_ground > 0, "{b:?}");
+    }
+
+    #[test]
+    fn a_resting_body_at_identity_and_coincident_legs_give_no_nan() {
+        // s_y = 0: left and right legs start at the same point (no contact normal); A = 0:
+        // the body starts at rest at q = 1 (the quaternion step's series).
+        let mut t = Design::centre().theta();
+        t[STRIDE_AMPLITUDE] = 0.0;
+        t[STANCE_HALF_WIDTH] = 0.0;
+        let b = check(&t, 9.81, 60.0, 40);
+        assert!(b.series > 0, "{b:?}");
+        // No gravity, no ground: nothing moves, every derivative is finite (the taped pass too).
+        let mut world = RigidWorld::new(gravity_vector(0.0), 60.0);
+        world.ground = false;
+        let (states, b) = states_of(&t, &world, 100);
+        assert!(b.closed == 0, "{b:?}");
+        let g = reverse(&t, &world, &states);
+        let taped = gradient::reverse(&t, &world, &states);
+        for j in 0..N_PARAMS {
+            assert!(g[j].is_finite() && (g[j] - taped[j]).abs() <= 1e-9 * (1e-12 + taped[j].abs()), "{g:?} {taped:?}");
+        }
+    }
+
+    /// One substep's vector–Jacobian product against the tape's, for a random adjoint of
+    /// `q_(s+1)`, state by state (what a failing comparison of whole gradients points into).
+    #[test]
+    fn one_substep_equals_the_tape() {
+        use super::super::tape::{self, Var};
+        use super::super::STATE_LEN;
+        let mut seed = 3;
+        for (theta, g, cap, steps) in [
+            (Design::centre().theta(), 0.0, 1e9, 60),
+            (Design::centre().theta(), 3.71, 60.0, 60),
+            (theta(random_raw(&mut seed)), 1.35, 30.0, 60),
+            (Design::centre().theta(), 9.81, 3.0, 80),
+        ] {
+            let scenario = Scenario::with_steps(g, cap, steps).with_model(Model::Rigid);
+            let world = RigidWorld::of(&scenario);
+            let (states, _) = states_of(&theta, &world, scenario.substeps());
+            let robot = RigidRobot::<f64>::from_theta(&theta);
+            for s in (0..scenario.substeps()).step_by(7) {
+                let r = random_raw(&mut seed);
+                let nb_arr: [f64; STATE_LEN] = std::array::from_fn(|k| r[k % N_PARAMS] + 0.01 * k as f64);
+                let nbs = RigidState::<f64>::from_array(&nb_arr);
+                let next_bar = StateAdjoint { pos: nbs.pos, vel: nbs.vel, quat: nbs.quat, omega: nbs.omega };
+                let mut bar = RobotAdjoint::default();
+                let q = &states[s];
+                let (next, record, trace) = substep_traced(&robot, &world, s, q);
+                let qb = substep_adjoint(&robot, &world, s, q, &next, &record, &trace, &next_bar, 0.01, &mut bar);
+                let mine = RigidState { pos: qb.pos, vel: qb.vel, quat: qb.quat, omega: qb.omega }.to_array();
+                tape::reset();
+                let th: [Var; N_PARAMS] = std::array::from_fn(|k| Var::constant(theta[k]));
+                let qv: [Var; STATE_LEN] = q.to_array().map(Var::leaf);
+                let rv = RigidRobot::from_theta(&th);
+                let (nv, rec) = super::super::substep(&rv, &world, s, &RigidState::from_array(&qv));
+                let mut seeds: Vec<(Var, f64)> = nv.to_array().iter().zip(nb_arr.iter()).map(|(v, a)| (*v, *a)).collect();
+                seeds.push((rec.power(), 0.01));
+                let mut adj = [0.0; STATE_LEN];
+                tape::backward(&seeds, &qv, &mut adj);
+                tape::reset();
+                let bad: Vec<_> = (0..STATE_LEN)
+                    .filter(|&k| (mine[k] - adj[k]).abs() > 1e-9 * (1.0 + adj[k].abs()))
+                    .map(|k| (k, mine[k], adj[k]))
+                    .collect();
+                if !bad.is_empty() {
+                    println!("substep {s} ({g}, {cap}): {bad:?}");
+                }
+                for k in 0..STATE_LEN {
+                    assert!(
+                        (mine[k] - adj[k]).abs() <= 1e-9 * (1.0 + adj[k].abs()),
+                        "substep {s}, state {k}: hand {} taped {} ({g}, {cap})",
+                        mine[k],
+                        adj[k]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_quaternion_step_adjoint_matches_dual_numbers_in_both_branches() {
+        let q = [0.9f64, 0.1, -0.3, 0.2];
+        let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let q = q.map(|x| x / n);
+        let ob = [0.3, -1.1, 0.7, 0.4];
+        for omega in [Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.5, -0.2, 0.1), Vec3::new(3.0, 1.0, -2.0), Vec3::new(300.0, -100.0, 50.0)] {
+            let (_, t) = super::super::exp_step_traced(&q, omega);
+            let (qb, wb) = exp_step_adjoint(&q, omega, &t, &ob);
+            let wb = [wb.x, wb.y, wb.z];
+            for k in 0..7 {
+                let d = |j: usize| Dual64::new(0.0, if j == k { 1.0 } else { 0.0 });
+                let qd: Quat<Dual64> = std::array::from_fn(|j| d(j) + q[j]);
+                let wd = Vec3::new(d(4) + omega.x, d(5) + omega.y, d(6) + omega.z);
+                let out = super::super::exp_step(&qd, wd);
+                let dir: f64 = (0..4).map(|j| out[j].eps * ob[j]).sum();
+                let mine = if k < 4 { qb[k] } else { wb[k - 4] };
+                assert!((dir - mine).abs() <= 1e-13 * (1.0 + dir.abs()), "omega {omega:?}, input {k}: {mine} vs {dir}");
+            }
+        }
+    }
+}

@@ -294,6 +294,42 @@ fn the_reverse_pass_equals_dual_numbers_over_the_same_forward_code() {
 }
 
 #[test]
+fn the_hand_written_adjoint_equals_the_tape_and_dual_numbers_at_600_steps() {
+    // The gradient every command uses (the hand-written adjoint) against dual numbers, and the
+    // hand-written reverse pass against the taped one on the same states, over 2400 substeps:
+    // random designs, saturated bounds, in-phase legs, tight caps (both bind) and a huge one.
+    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    let mut cases = vec![
+        (Design::centre(), Scenario::with_steps(3.71, 60.0, 600)),
+        (Design::centre(), Scenario::with_steps(9.81, 3.0, 600)),
+        (Design::centre(), Scenario::with_steps(1.62, 1e9, 600)),
+        (Design::from_raw([25.0, -25.0, 25.0, -25.0, 25.0, -25.0, 25.0, 25.0, 0.0, 0.0, 0.0]).unwrap(), Scenario::with_steps(1.35, 30.0, 600)),
+    ];
+    for k in 0..3 {
+        cases.push((random_design(&mut rng), Scenario::with_steps([1.62, 6.5, 9.81][k], [120.0, 30.0, 60.0][k], 600)));
+    }
+    for (design, scenario) in &cases {
+        let scenario = scenario.with_model(Model::Rigid);
+        let (terms, g) = scenario.loss_and_gradient(design);
+        assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss().to_bits(), "same loss");
+        let dual = dual_gradient(design, &scenario);
+        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let theta = design.theta();
+        let world = RigidWorld::of(&scenario);
+        let robot = RigidRobot::from_theta(&theta);
+        let states = run(&robot, &world, RigidState::initial(&robot), scenario.substeps());
+        let hand = rigid::adjoint::reverse(&theta, &world, &states);
+        let taped = rigid::gradient::reverse(&theta, &world, &states);
+        let theta_scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for j in 0..N_PARAMS {
+            assert!((g.raw[j] - dual[j]).abs() <= 1e-9 * scale, "param {j}: hand-written {} vs dual {} (scale {scale})", g.raw[j], dual[j]);
+            assert_eq!(g.theta[j].to_bits(), hand[j].to_bits(), "the library's gradient is the hand-written one");
+            assert!((hand[j] - taped[j]).abs() <= 1e-9 * theta_scale, "theta {j}: hand-written {} vs taped {}", hand[j], taped[j]);
+        }
+    }
+}
+
+#[test]
 fn the_gradient_matches_central_differences_on_a_smooth_case() {
     // Short horizon from SPEC's initial state: the contacts are smooth (continuous forces), no
     // cap binds; the gradient must match central differences of the loss.
@@ -326,6 +362,11 @@ fn the_gradient_is_never_nan_at_rest_at_identity_and_with_zero_length_normals() 
     let states = run(&robot, &world, q0, 400);
     let g = rigid::gradient::reverse(&theta, &world, &states);
     assert!(g.iter().all(|x| x.is_finite()), "{g:?}");
+    let hand = rigid::adjoint::reverse(&theta, &world, &states);
+    let scale = g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for j in 0..N_PARAMS {
+        assert!(hand[j].is_finite() && (hand[j] - g[j]).abs() <= 1e-9 * scale, "param {j}: hand {} taped {}", hand[j], g[j]);
+    }
     // the same with dual numbers
     for k in 0..N_PARAMS {
         let th: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(theta[j], if j == k { 1.0 } else { 0.0 }));

@@ -3,7 +3,7 @@
 //!
 //! The forward pass keeps only the states `q_0..q_S`. Walking back from `q_S`, each substep
 //! `s` is replayed in `f64` from `q_s` by the forward pass's own code
-//! ([`super::substep_traced`]: the same operations, so the same bits and the same branches),
+//! (`substep_traced` in the parent module: the same operations, so the same bits and the same branches),
 //! which hands back the intermediates below; then its vector–Jacobian product is applied by
 //! hand. `x̄` is `dL/dx`; `a × b` is the cross product, whose adjoint is
 //! `ā += b × c̄`, `b̄ += c̄ × a` for `c = a × b`. The adjoint of the state `q_(s+1)` enters,
@@ -62,7 +62,7 @@
 //! At the end: `d_x` enters at both ends (`-x_CoM(q_S)` first, `+x_CoM(q_0)` last), the
 //! initial state `q_0(theta)` passes its adjoint to the stance and the leg radii, and the
 //! robot's construction is reversed: `1/I_b`, `I_b = 0.4·m_b·r_b²`, `beta_i = h·Kd/m_i`,
-//! `1/m_j`, the mass model ([`crate::model::mass::mass_jacobian`]) and `sin`, `cos` of the
+//! `1/m_j`, the mass model (`model::mass::mass_jacobian`) and `sin`, `cos` of the
 //! phases.
 
 use super::{

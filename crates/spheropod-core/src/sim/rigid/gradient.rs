@@ -1,7 +1,7 @@
 //! The rigid model's gradient (docs/RIGID.md §9): the exact gradient `dL/du`, and the taped
 //! reverse pass that is the test oracle of the hand-written one.
 //!
-//! [`evaluate_with_gradient`] runs the forward pass (in `f64`), keeping every state
+//! `evaluate_with_gradient` runs the forward pass (in `f64`), keeping every state
 //! `q_0..q_S` (37 numbers each, 2.4 MB at the full horizon), and hands them to the
 //! hand-written adjoint [`super::adjoint::reverse`]; then `dL/du = dL/dtheta ∘ dtheta/du`
 //! (SPEC 3).

@@ -12,8 +12,10 @@
 //! - The loss is SPEC's, with the posture term extended by the body's tilt (RIGID 7).
 //!
 //! The forward model is written once, generic over [`Real`]: with `f64` it is the forward
-//! pass, with `num_dual` dual numbers the forward-mode oracle, and with the taped [`tape::Var`]
-//! the reverse pass ([`gradient`], RIGID 9). It shares with SPEC's model (`sim::spec`) the mass
+//! pass (and, through `substep_traced`, the replay of the hand-written reverse pass
+//! [`adjoint`], RIGID 9), with `num_dual` dual numbers the forward-mode oracle, and with the
+//! taped [`tape::Var`] the taped reverse pass ([`gradient::reverse`]), the hand-written one's
+//! test oracle. It shares with SPEC's model (`sim::spec`) the mass
 //! model, the initial positions, the loss and the metrics; it runs only in the scalar engine
 //! (RIGID 10).
 
@@ -400,11 +402,11 @@ pub(crate) struct PairTrace<T> {
 /// One leg's intermediates in one substep (RIGID 3, 5, 6), for the adjoint.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct LegTrace<T> {
-    /// `sin(psi_i)`, `cos(psi_i)`.
+    /// `sin(psi_i)`.
     pub(crate) sin_psi: T,
     /// `cos(psi_i)`.
     pub(crate) cos_psi: T,
-    /// The body-frame offset `o_i` and its rate `do_i`.
+    /// The body-frame offset `o_i`.
     pub(crate) offset: Vec3<T>,
     /// `do_i`.
     pub(crate) offset_rate: Vec3<T>,
@@ -441,8 +443,6 @@ pub(crate) struct ExpTrace<T> {
     pub(crate) y: T,
     /// Whether the Taylor series was taken (`y < EXP_SERIES_BELOW`).
     pub(crate) series: bool,
-    /// `sqrt(y)` where the closed form was taken (0 elsewhere).
-    pub(crate) t: T,
     /// `cos(sqrt y)`.
     pub(crate) cos_t: T,
     /// `sin(sqrt y)/sqrt y`.
@@ -721,7 +721,6 @@ pub(crate) fn exp_step_traced<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> (Quat<T>,
     let half = 0.5 * H;
     let y = omega.dot(omega) * (half * half);
     let series = y.value() < EXP_SERIES_BELOW;
-    let mut root = c::<T>(0.0);
     let (cos_t, sinc) = if series {
         let y2 = y * y;
         let y3 = y2 * y;
@@ -731,7 +730,6 @@ pub(crate) fn exp_step_traced<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> (Quat<T>,
         )
     } else {
         let t = y.sqrt();
-        root = t;
         (t.cos(), t.sin() / t)
     };
     let k = sinc * half;
@@ -743,7 +741,7 @@ pub(crate) fn exp_step_traced<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> (Quat<T>,
         w * q[3] + x * q[2] - yy * q[1] + z * q[0],
     ];
     let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3]).sqrt();
-    ([p[0] / n, p[1] / n, p[2] / n, p[3] / n], ExpTrace { y, series, t: root, cos_t, sinc, p, n })
+    ([p[0] / n, p[1] / n, p[2] / n, p[3] / n], ExpTrace { y, series, cos_t, sinc, p, n })
 }
 
 /// The per-substep part of the loss (RIGID 7), already divided by `S`:

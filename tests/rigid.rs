@@ -303,7 +303,10 @@ fn the_hand_written_adjoint_equals_the_tape_and_dual_numbers_at_600_steps() {
         (Design::centre(), Scenario::with_steps(3.71, 60.0, 600)),
         (Design::centre(), Scenario::with_steps(9.81, 3.0, 600)),
         (Design::centre(), Scenario::with_steps(1.62, 1e9, 600)),
-        (Design::from_raw([25.0, -25.0, 25.0, -25.0, 25.0, -25.0, 25.0, 25.0, 0.0, 0.0, 0.0]).unwrap(), Scenario::with_steps(1.35, 30.0, 600)),
+        (
+            Design::from_raw([25.0, -25.0, 25.0, -25.0, 25.0, -25.0, 25.0, 25.0, 0.0, 0.0, 0.0]).unwrap(),
+            Scenario::with_steps(1.35, 30.0, 600),
+        ),
     ];
     for k in 0..3 {
         cases.push((random_design(&mut rng), Scenario::with_steps([1.62, 6.5, 9.81][k], [120.0, 30.0, 60.0][k], 600)));

@@ -8,19 +8,52 @@
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString};
+use pyo3::types::{PyDict, PyInt, PyList, PyString};
 use spheropod::parallel::in_lane_batches;
 use spheropod::parse;
 use spheropod::study::store::Store;
+use spheropod_core::limits::MAX_DESIGNS;
 use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
 use spheropod_core::model::environment::{ENVIRONMENTS, FORCE_CAPS};
-use spheropod_core::model::Design;
+use spheropod_core::model::{Design, DesignFileProblem};
 use spheropod_core::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSettings, TrialSpec, Unobserved};
 use spheropod_core::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
 use spheropod_core::sim::{lane_width, Engine, Model, Scenario, SurvivorCriteria};
 
+/// A `ValueError` with `message` as the command line prints it: control characters escaped
+/// (the text of a setting may hold any), and every number written out in more than 24
+/// characters (`1e-300` in full) in its short exponent form, so the message stays one short line.
 fn value_error(message: impl Into<String>) -> PyErr {
-    PyValueError::new_err(message.into())
+    PyValueError::new_err(short_numbers(&printable(&message.into())))
+}
+
+/// Every control character shown as an escape, as `spheropod::cli` prints its error line.
+fn printable(message: &str) -> String {
+    message.chars().flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect()
+}
+
+/// `message` with each run of digits and points longer than 24 characters that reads as a
+/// number written in its exponent form (`0.000…01` as `1e-300`).
+fn short_numbers(message: &str) -> String {
+    let mut out = String::with_capacity(message.len());
+    let mut run = String::new();
+    let flush = |run: &mut String, out: &mut String| {
+        match run.parse::<f64>() {
+            Ok(x) if run.len() > 24 => out.push_str(&format!("{x:e}")),
+            _ => out.push_str(run),
+        }
+        run.clear();
+    };
+    for c in message.chars() {
+        if c.is_ascii_digit() || c == '.' {
+            run.push(c);
+        } else {
+            flush(&mut run, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut run, &mut out);
+    out
 }
 
 /// The message the command line prints for a bad value of `flag` (without its `error: `
@@ -57,10 +90,16 @@ fn model_of(name: &str) -> PyResult<Model> {
     setting(name.to_string(), "--model <MODEL>", str::parse::<Model>)
 }
 
-fn scenario_of(gravity: &Bound<'_, PyAny>, force_cap: f64, steps: i64, friction_time: Option<f64>, model: &str) -> PyResult<Scenario> {
+/// A whole number's text, to be read by its flag's parser (so that one beyond every integer
+/// type gets the flag's message); `None`: `default`.
+fn int_text(value: Option<&Bound<'_, PyInt>>, default: u64) -> String {
+    value.map_or_else(|| default.to_string(), |v| v.to_string())
+}
+
+fn scenario_of(gravity: &Bound<'_, PyAny>, force_cap: f64, steps: String, friction_time: Option<f64>, model: &str) -> PyResult<Scenario> {
     let gravity = gravity_of(gravity)?;
     let force_cap = setting(format!("{force_cap}"), "--force-cap <A>", parse::force_cap)?;
-    let steps = setting(format!("{steps}"), "--steps <T>", parse::steps)?;
+    let steps = setting(steps, "--steps <T>", parse::steps)?;
     let scenario =
         Scenario::with_steps(gravity, force_cap, steps).with_friction_time(friction_time_of(friction_time)?).with_model(model_of(model)?);
     scenario.validate().map_err(|e| value_error(e.to_string()))?;
@@ -88,6 +127,10 @@ fn rows_of(designs: &PyReadonlyArrayDyn<'_, f64>, field: &str) -> PyResult<(Vec<
     if n == 0 {
         return Err(value_error("the design array is empty"));
     }
+    // The design files' limit, before any copy: a batch beyond it is refused, not allocated.
+    if n > MAX_DESIGNS {
+        return Err(value_error(DesignFileProblem::TooMany { count: n, limit: MAX_DESIGNS }.to_string()));
+    }
     let flat: Vec<f64> = match designs.as_slice() {
         Ok(s) => s.to_vec(),
         Err(_) => designs.as_array().iter().copied().collect(),
@@ -105,34 +148,52 @@ fn designs_of(designs: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<Vec<Design>> {
     rows.into_iter().enumerate().map(|(k, r)| Design::from_raw(r).map_err(|e| prefixed(single, k, e))).collect()
 }
 
+/// Designs a batch evaluates between two looks at Python's signals: a few hundred (a
+/// multiple of every lane width), under a second of SPEC's horizon on two cores, so Ctrl-C
+/// interrupts a long batch at once.
+const SIGNAL_CHUNK: usize = 256;
+
+/// `batch` applied to `designs` as [`in_lane_batches`] does, `SIGNAL_CHUNK` designs at a time
+/// without the GIL; between chunks a pending signal's Python handler runs (Ctrl-C:
+/// `KeyboardInterrupt`). The outputs are those of one call over all the designs.
+fn in_interruptible_chunks<T: Send>(
+    py: Python<'_>,
+    designs: &[Design],
+    batch: impl Fn(&[Design]) -> Vec<T> + Sync + Send,
+) -> PyResult<Vec<T>> {
+    let mut out = Vec::with_capacity(designs.len());
+    for chunk in designs.chunks(SIGNAL_CHUNK) {
+        out.extend(py.detach(|| in_lane_batches(chunk, &batch)));
+        py.check_signals()?;
+    }
+    Ok(out)
+}
+
 /// Loss and `dL/du` of each row of `designs` (float64, (n, 11)), without the GIL, over all
 /// cores and lanes.
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=2000, friction_time=None, engine="lanes", model="spec"))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec"))]
 #[allow(clippy::too_many_arguments)]
 fn loss_and_grad<'py>(
     py: Python<'py>,
     designs: PyReadonlyArrayDyn<'py, f64>,
     gravity: &Bound<'py, PyAny>,
     force_cap: f64,
-    steps: i64,
+    steps: Option<&Bound<'py, PyInt>>,
     friction_time: Option<f64>,
     engine: &str,
     model: &str,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model)?;
+    let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), friction_time, model)?;
     let engine = engine_of(engine)?;
     let designs = designs_of(&designs)?;
     let n = designs.len();
-    let (loss, grad) = py.detach(|| {
-        let results = in_lane_batches(&designs, |chunk| {
-            let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
-            loss_and_gradient_batch(engine, &cases)
-        });
-        let loss: Vec<f64> = results.iter().map(|(t, _)| t.loss()).collect();
-        let grad: Vec<f64> = results.iter().flat_map(|(_, g)| g.raw).collect();
-        (loss, grad)
-    });
+    let results = in_interruptible_chunks(py, &designs, |chunk| {
+        let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+        loss_and_gradient_batch(engine, &cases)
+    })?;
+    let loss: Vec<f64> = results.iter().map(|(t, _)| t.loss()).collect();
+    let grad: Vec<f64> = results.iter().flat_map(|(_, g)| g.raw).collect();
     let grad = PyArray1::from_vec(py, grad).reshape([n, N_PARAMS])?;
     Ok((PyArray1::from_vec(py, loss), grad))
 }
@@ -140,28 +201,26 @@ fn loss_and_grad<'py>(
 /// Loss, its terms, the masses, the SPEC 10 metrics and the survivor verdict of each row of
 /// `designs`, as a dict of numpy arrays.
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=2000, friction_time=None, engine="lanes", model="spec"))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec"))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
     designs: PyReadonlyArrayDyn<'py, f64>,
     gravity: &Bound<'py, PyAny>,
     force_cap: f64,
-    steps: i64,
+    steps: Option<&Bound<'py, PyInt>>,
     friction_time: Option<f64>,
     engine: &str,
     model: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model)?;
+    let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), friction_time, model)?;
     let engine = engine_of(engine)?;
     let designs = designs_of(&designs)?;
     let n = designs.len();
-    let evaluations = py.detach(|| {
-        in_lane_batches(&designs, |chunk| {
-            let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
-            evaluate_batch(engine, &cases)
-        })
-    });
+    let evaluations = in_interruptible_chunks(py, &designs, |chunk| {
+        let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+        evaluate_batch(engine, &cases)
+    })?;
     let criteria = SurvivorCriteria::default();
     let out = PyDict::new(py);
     let column = |f: &dyn Fn(&spheropod_core::sim::Evaluation) -> f64| PyArray1::from_vec(py, evaluations.iter().map(f).collect());
@@ -197,16 +256,16 @@ fn simulate<'py>(
 /// The batch of [`loss_and_grad`] evaluated `repeats` times from Rust alone (no Python between
 /// the runs): the seconds of each run. For measuring what the Python layer adds (docs/PYTHON.md).
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=2000, repeats=5))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=None, repeats=5))]
 fn rust_batch_seconds(
     py: Python<'_>,
     designs: PyReadonlyArrayDyn<'_, f64>,
     gravity: &Bound<'_, PyAny>,
     force_cap: f64,
-    steps: i64,
+    steps: Option<&Bound<'_, PyInt>>,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
-    let scenario = scenario_of(gravity, force_cap, steps, None, "spec")?;
+    let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), None, "spec")?;
     let designs = designs_of(&designs)?;
     Ok(py.detach(|| {
         (0..repeats)
@@ -248,38 +307,38 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult
 /// setting read by the flag's parser, then checked as the trial settings are, before any
 /// work. The record (and the survivor reasons) as JSON.
 #[pyfunction]
-#[pyo3(signature = (gravity, force_cap, seed, method="multistart", iters=None, steps=2000, budget=None,
-    final_design="last", grad_clip=None, study_seed=0, friction_time=None, engine="lanes", model="spec"))]
+#[pyo3(signature = (gravity, force_cap, seed, method="multistart", iters=None, steps=None, budget=None,
+    final_design="last", grad_clip=None, study_seed=None, friction_time=None, engine="lanes", model="spec"))]
 #[allow(clippy::too_many_arguments)]
 fn optimize_json(
     py: Python<'_>,
     gravity: &Bound<'_, PyAny>,
     force_cap: f64,
-    seed: i64,
+    seed: &Bound<'_, PyInt>,
     method: &str,
-    iters: Option<i64>,
-    steps: i64,
+    iters: Option<&Bound<'_, PyInt>>,
+    steps: Option<&Bound<'_, PyInt>>,
     budget: Option<f64>,
     final_design: &str,
     grad_clip: Option<f64>,
-    study_seed: i64,
+    study_seed: Option<&Bound<'_, PyInt>>,
     friction_time: Option<f64>,
     engine: &str,
     model: &str,
 ) -> PyResult<String> {
     let gravity = gravity_of(gravity)?;
     let force_cap = setting(format!("{force_cap}"), "--force-cap <A>", parse::force_cap)?;
-    let seed = setting(format!("{seed}"), "--seed <N>", parse::seed)?;
+    let seed = setting(seed.to_string(), "--seed <N>", parse::seed)?;
     let optimizer = setting(method.to_string(), "--optimizer <NAME>", str::parse::<OptimizerKind>)?;
     let budget = budget.map(|b| setting(format!("{b}"), "--budget <FPE>", parse::budget)).transpose()?;
     let final_design = setting(final_design.to_string(), "--final-design <WHICH>", str::parse::<FinalDesign>)?;
     let iters = match iters {
-        Some(k) => setting(format!("{k}"), "--iters <K>", parse::iters)?,
+        Some(k) => setting(k.to_string(), "--iters <K>", parse::iters)?,
         None => optimizer.default_iters(),
     };
-    let steps = setting(format!("{steps}"), "--steps <T>", parse::steps)?;
+    let steps = setting(int_text(steps, 2000), "--steps <T>", parse::steps)?;
     let grad_clip = grad_clip.map(|c| setting(format!("{c}"), "--grad-clip <C>", parse::grad_clip)).transpose()?;
-    let study_seed = setting(format!("{study_seed}"), "--study-seed <S>", parse::study_seed)?;
+    let study_seed = setting(int_text(study_seed, 0), "--study-seed <S>", parse::study_seed)?;
     let friction_time = friction_time_of(friction_time)?;
     let engine = engine_of(engine)?;
     let model = model_of(model)?;
@@ -319,14 +378,12 @@ fn read_store_json(py: Python<'_>, path: std::path::PathBuf) -> PyResult<String>
 }
 
 /// Run the command line with these arguments (the first names the program), in this process
-/// (`spheropod::cli::run`, what the binary runs). Returns when the command succeeds; a
-/// failing command exits the process with its code (2), as the `spheropod` binary does.
+/// (`spheropod::cli::run`, what the binary runs), each given to it as the OS's bytes (a str
+/// encoded as `os.fsencode` does, undecodable bytes included). Returns its exit code (0, or 2
+/// after its `error: ...` line), for the caller to exit with or not.
 #[pyfunction]
-fn main(py: Python<'_>, argv: Vec<String>) {
-    let code = py.detach(|| spheropod::cli::run(argv.into_iter().map(std::ffi::OsString::from)));
-    if code != 0 {
-        std::process::exit(code);
-    }
+fn main(py: Python<'_>, argv: Vec<std::ffi::OsString>) -> i32 {
+    py.detach(|| spheropod::cli::run(argv))
 }
 
 #[pymodule]

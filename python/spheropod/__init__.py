@@ -19,7 +19,9 @@ See docs/PYTHON.md.
 from __future__ import annotations
 
 import json
+import numbers
 import operator
+import os
 from typing import Any, Dict, List, Optional, Union
 
 import numpy as np
@@ -57,22 +59,43 @@ LANE_WIDTH: int = _spheropod.LANE_WIDTH
 Gravity = Union[float, str]
 
 
-def _matrix(x: Any) -> np.ndarray:
-    """``x`` as a C-contiguous float64 array (no copy when it already is one)."""
-    return np.ascontiguousarray(x, dtype=np.float64)
+def _matrix(x: Any, name: str = "designs") -> np.ndarray:
+    """``x`` as a C-contiguous float64 array (no copy when it already is one); an array of
+    booleans, complex numbers, dates, times, bytes or strings is a TypeError naming ``name``."""
+    a = np.asarray(x)
+    if a.dtype.kind not in "fiuO":
+        raise TypeError(f"{name} must be an array of real numbers, got an array of {_KINDS.get(a.dtype.kind, a.dtype.name)}")
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+_KINDS = {"b": "bool", "c": "complex", "M": "datetime64", "m": "timedelta64", "S": "bytes", "U": "str", "V": "void"}
+
+
+def _real(x: Any, name: str) -> float:
+    """A real number (int, float, numpy scalar, Fraction, ...) as a float; a bool, a complex
+    number, a string or anything else is a TypeError naming ``name``."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(x).__name__}")
+    return float(x)
 
 
 def _friction(friction_time: Optional[float]) -> Optional[float]:
-    return None if friction_time is None else float(friction_time)
+    return None if friction_time is None else _real(friction_time, "friction_time")
 
 
-def _int(n: Any) -> int:
-    """A whole number (an int, a numpy integer); a float such as 200.5 is a TypeError."""
-    return operator.index(n)
+def _int(n: Any, name: str) -> int:
+    """A whole number (an int, a numpy integer); a bool or a float such as 200.5 is a
+    TypeError naming ``name``."""
+    if isinstance(n, (bool, np.bool_)):
+        raise TypeError(f"{name} must be an integer, got bool")
+    try:
+        return operator.index(n)
+    except TypeError:
+        raise TypeError(f"{name} must be an integer, got {type(n).__name__}") from None
 
 
 def _gravity(gravity: Gravity) -> Gravity:
-    return gravity if isinstance(gravity, str) else float(gravity)
+    return gravity if isinstance(gravity, str) else _real(gravity, "gravity")
 
 
 def loss_and_grad(
@@ -98,7 +121,7 @@ def loss_and_grad(
     Releases the GIL and runs over all cores.
     """
     return _spheropod.loss_and_grad(
-        _matrix(designs), _gravity(gravity), float(force_cap), _int(steps), _friction(friction_time), engine, model
+        _matrix(designs), _gravity(gravity), _real(force_cap, "force_cap"), _int(steps, "steps"), _friction(friction_time), engine, model
     )
 
 
@@ -122,13 +145,13 @@ def simulate(
     Arguments as for :func:`loss_and_grad`.
     """
     return _spheropod.simulate(
-        _matrix(designs), _gravity(gravity), float(force_cap), _int(steps), _friction(friction_time), engine, model
+        _matrix(designs), _gravity(gravity), _real(force_cap, "force_cap"), _int(steps, "steps"), _friction(friction_time), engine, model
     )
 
 
 def to_theta(raw: Any) -> np.ndarray:
     """Physical values ``theta`` of raw vectors: shape (n, 11) for (n, 11), (11,) for (11,)."""
-    a = _matrix(raw)
+    a = _matrix(raw, "raw")
     out = _spheropod.to_theta(a)
     return out[0] if a.ndim == 1 else out
 
@@ -136,7 +159,7 @@ def to_theta(raw: Any) -> np.ndarray:
 def to_raw(theta: Any) -> np.ndarray:
     """Raw vectors of physical values (the inverse of :func:`to_theta`); every bounded entry
     must lie strictly inside its bounds, else ``ValueError``."""
-    a = _matrix(theta)
+    a = _matrix(theta, "theta")
     out = _spheropod.to_raw(a)
     return out[0] if a.ndim == 1 else out
 
@@ -212,15 +235,15 @@ def optimize(
     """
     text = _spheropod.optimize_json(
         _gravity(gravity),
-        float(force_cap),
-        _int(seed),
+        _real(force_cap, "force_cap"),
+        _int(seed, "seed"),
         method,
-        None if iters is None else _int(iters),
-        _int(steps),
-        None if budget is None else float(budget),
+        None if iters is None else _int(iters, "iters"),
+        _int(steps, "steps"),
+        None if budget is None else _real(budget, "budget"),
         final_design,
-        None if grad_clip is None else float(grad_clip),
-        _int(study_seed),
+        None if grad_clip is None else _real(grad_clip, "grad_clip"),
+        _int(study_seed, "study_seed"),
         _friction(friction_time),
         engine,
         model,
@@ -232,6 +255,51 @@ def optimize(
     return out
 
 
+#: The columns of :func:`read_store`'s DataFrame, in its order (the record's fields sorted, as
+#: its JSON gives them, then those :func:`_flat` adds).
+_STORE_COLUMNS = (
+    "best_curve",
+    "budget_spent",
+    "cpu_seconds",
+    "design_raw",
+    "design_theta",
+    "environment",
+    "final_design",
+    "final_loss",
+    "first_grad_raw",
+    "first_grad_theta",
+    "force_cap",
+    "forward_calls",
+    "gradient_calls",
+    "gravity",
+    "initial_raw",
+    "iters",
+    "loss_curve",
+    "masses",
+    "optimizer",
+    "seconds",
+    "seed",
+    "skipped_updates",
+    "steps",
+    "survivor",
+    "status",
+    "failure",
+    "E",
+    "d_x",
+    "e_b2",
+    "vz2",
+    "z_bar",
+    "dx",
+    "body_contact_frac",
+    "body_pen_max",
+    "flight_frac",
+    "leg_contact_frac",
+    "leg_normal_force_mean",
+    "leg_overlap_max",
+    "survivor_reasons",
+)
+
+
 def read_store(path: Any) -> Any:
     """The trials of a study store (SQLite, opened read only; a study may be writing it).
 
@@ -239,25 +307,30 @@ def read_store(path: Any) -> Any:
     optimizer, iters, steps, status, failure, final_loss, the loss terms (d_x, z_bar, e_b2,
     vz2, E), the metrics, survivor (bool) and survivor_reasons, the designs (initial_raw,
     design_raw, design_theta), masses, loss_curve, first_grad_raw/theta, best_curve, the
-    budget spent and the times. Returns a pandas DataFrame when pandas is installed, else a
-    list of dicts.
+    budget spent and the times. Returns a pandas DataFrame when pandas is installed (with
+    these columns also when the store holds no trial), else a list of dicts. ``path``: a str,
+    bytes or os.PathLike.
     """
-    import os
-
-    rows = [_flat(d, arrays=False) for d in json.loads(_spheropod.read_store_json(os.fspath(path)))]
+    try:
+        path = os.fsdecode(path)
+    except TypeError:
+        raise TypeError(f"path must be a str, bytes or os.PathLike, not {type(path).__name__}") from None
+    rows = [_flat(d, arrays=False) for d in json.loads(_spheropod.read_store_json(path))]
     try:
         import pandas as pd
     except ImportError:
         return rows
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=None if rows else list(_STORE_COLUMNS))
 
 
-def main(argv: Optional[List[str]] = None) -> None:
+def main(argv: Optional[List[Union[str, bytes]]] = None) -> int:
     """Run the ``spheropod`` command line in this process (``python -m spheropod ...``).
 
-    ``argv``: the arguments after the program name (default ``sys.argv[1:]``). Returns when the
-    command succeeds (or has printed its help); a failing command prints ``error: ...`` and
-    exits the process with code 2.
+    ``argv``: the arguments after the program name (default ``sys.argv[1:]``), str or bytes,
+    passed to the command line as the OS's bytes (``os.fsencode``). Returns the command's exit
+    code: 0, or 2 after it has printed ``error: ...`` (101 after a panic); it never ends the
+    interpreter. During the command Ctrl-C and a closed pipe act as for the binary; the signal
+    handlers are restored on return.
     """
     import signal
     import sys
@@ -266,17 +339,23 @@ def main(argv: Optional[List[str]] = None) -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     # Ctrl-C as for the binary (Python's handler would only run once the command returned),
-    # and a closed pipe (`| head`) ends the process quietly.
+    # and a closed pipe (`| head`) ends the process quietly; the handlers come back on return
+    # (also over the one a study installs for Ctrl-C).
+    signals = [s for s in (signal.SIGINT, getattr(signal, "SIGPIPE", None)) if s is not None]
+    saved = {s: signal.getsignal(s) for s in signals}
     try:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        if hasattr(signal, "SIGPIPE"):
-            signal.signal(signal.SIGPIPE, signal.SIG_DFL)
-    except ValueError:  # not the main thread
-        pass
+        for s in signals:
+            signal.signal(s, signal.SIG_DFL)
+    except ValueError:  # not the main thread: nothing changed, nothing to restore
+        saved = {}
     try:
-        _spheropod.main(["spheropod", *args])
-    except BaseException as e:  # a Rust panic (pyo3's PanicException): exit as the binary would
+        return _spheropod.main(["spheropod", *(os.fsdecode(a) for a in args)])
+    except BaseException as e:  # a Rust panic (pyo3's PanicException): the binary's code
         if type(e).__name__ != "PanicException":
             raise
         print(f"spheropod panicked: {e}", file=sys.stderr)
-        sys.exit(101)
+        return 101
+    finally:
+        for s, handler in saved.items():
+            if handler is not None:  # None: a handler not set from Python, which cannot be put back
+                signal.signal(s, handler)

@@ -1,6 +1,8 @@
 """``python -m spheropod ...``: the spheropod command line, run in this process."""
 
+import sys
+
 from . import main
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

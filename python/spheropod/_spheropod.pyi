@@ -16,7 +16,7 @@ def loss_and_grad(
     designs: npt.NDArray[np.float64],
     gravity: Union[float, str],
     force_cap: float,
-    steps: int = 2000,
+    steps: Optional[int] = None,
     friction_time: Optional[float] = None,
     engine: str = "lanes",
     model: str = "spec",
@@ -25,7 +25,7 @@ def simulate(
     designs: npt.NDArray[np.float64],
     gravity: Union[float, str],
     force_cap: float,
-    steps: int = 2000,
+    steps: Optional[int] = None,
     friction_time: Optional[float] = None,
     engine: str = "lanes",
     model: str = "spec",
@@ -38,21 +38,21 @@ def optimize_json(
     seed: int,
     method: str = "multistart",
     iters: Optional[int] = None,
-    steps: int = 2000,
+    steps: Optional[int] = None,
     budget: Optional[float] = None,
     final_design: str = "last",
     grad_clip: Optional[float] = None,
-    study_seed: int = 0,
+    study_seed: Optional[int] = None,
     friction_time: Optional[float] = None,
     engine: str = "lanes",
     model: str = "spec",
 ) -> str: ...
 def read_store_json(path: str) -> str: ...
-def main(argv: List[str]) -> None: ...
+def main(argv: List[str]) -> int: ...
 def rust_batch_seconds(
     designs: npt.NDArray[np.float64],
     gravity: Union[float, str],
     force_cap: float,
-    steps: int = 2000,
+    steps: Optional[int] = None,
     repeats: int = 5,
 ) -> List[float]: ...

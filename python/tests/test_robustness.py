@@ -1,0 +1,293 @@
+"""Issue 21: bounds, types, interrupts and the command line run from Python."""
+
+import os
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+import spheropod
+from conftest import cli_command, cli_error, run_cli, write_designs
+
+
+def python(code, timeout=120):
+    """Run `code` in a fresh interpreter; the CompletedProcess (text)."""
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture
+def design_file(tmp_path, centre):
+    return write_designs(tmp_path / "centre.json", centre)
+
+
+# Defect 2: the budget's upper bound.
+
+
+def test_a_huge_budget_is_refused_before_any_work():
+    started = time.perf_counter()
+    with pytest.raises(ValueError, match="'--budget <FPE>': budget must be a number of forward passes from 1 to 1000000, got 1000000000000$"):
+        spheropod.optimize("moon", 30, 0, "adam", steps=1, budget=1e12)
+    assert time.perf_counter() - started < 0.5
+
+
+# Defect 3: a batch above the design files' limit.
+
+
+@pytest.mark.parametrize("fn", [spheropod.loss_and_grad, spheropod.simulate])
+def test_a_batch_above_the_design_limit_is_refused(fn):
+    with pytest.raises(ValueError, match="^100001 designs, more than the limit of 100000$"):
+        fn(np.zeros((100_001, 11)), "moon", 30, steps=1)
+
+
+def test_ten_million_designs_under_a_memory_limit_raise_instead_of_aborting():
+    p = python(
+        """
+        import resource
+        import numpy as np
+        import spheropod
+
+        resource.setrlimit(resource.RLIMIT_AS, (6_000_000_000, 6_000_000_000))
+        try:
+            spheropod.loss_and_grad(np.zeros((10**7, 11)), "moon", 30, steps=1)
+        except ValueError as e:
+            print("ValueError:", e)
+        """
+    )
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "ValueError: 10000000 designs, more than the limit of 100000"
+
+
+# Defect 4: Ctrl-C during a batch, and chunked results.
+
+
+@pytest.mark.parametrize("fn", ["loss_and_grad", "simulate"])
+def test_ctrl_c_interrupts_a_batch_promptly(fn):
+    # 10 000 designs of SPEC's horizon take many seconds; SIGINT after 0.5 s must end the call soon after.
+    p = python(
+        f"""
+        import os, signal, threading, time
+        import numpy as np
+        import spheropod
+
+        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
+        started = time.perf_counter()
+        try:
+            spheropod.{fn}(np.zeros((10_000, 11)), "moon", 30, steps=2000)
+            print("finished")
+        except KeyboardInterrupt:
+            print("interrupted after", time.perf_counter() - started)
+        """
+    )
+    assert p.returncode == 0, p.stderr
+    word, _, seconds = p.stdout.strip().rpartition(" ")
+    assert word == "interrupted after", p.stdout
+    assert float(seconds) < 4.0, p.stdout
+
+
+def test_a_batch_in_chunks_gives_the_numbers_of_each_design_alone():
+    rng = np.random.default_rng(21)
+    u = rng.normal(0.0, 0.8, size=(1000, 11))
+    loss, grad = spheropod.loss_and_grad(u, "mars", 60, steps=40)
+    parts = [spheropod.loss_and_grad(u[a:b], "mars", 60, steps=40) for a, b in ((0, 1), (1, 333), (333, 1000))]
+    assert np.array_equal(loss, np.concatenate([p[0] for p in parts]))
+    assert np.array_equal(grad, np.concatenate([p[1] for p in parts]))
+    s = spheropod.simulate(u, "mars", 60, steps=40)
+    assert np.array_equal(s["loss"], loss)
+    t = spheropod.simulate(u[333:], "mars", 60, steps=40)
+    assert np.array_equal(s["leg_contact_frac"][333:], t["leg_contact_frac"])
+    assert s["survivor_reasons"][333:] == t["survivor_reasons"]
+
+
+# Defect 5: main() returns the exit code.
+
+
+def test_main_returns_the_exit_code_and_atexit_handlers_run(design_file):
+    p = python(
+        f"""
+        import atexit
+        import spheropod
+
+        atexit.register(print, "atexit ran")
+        print("version", spheropod.main(["--version"]))
+        print("help", spheropod.main(["--help"]) == 0)
+        print("nothing", spheropod.main([]))
+        print("failed", spheropod.main(["grad", "--design", {str(design_file)!r}, "--gravity", "pluto", "--force-cap", "60"]))
+        print("succeeded", spheropod.main(["grad", "--design", {str(design_file)!r}, "--gravity", "mars", "--force-cap", "60", "--steps", "5"]))
+        """
+    )
+    assert p.returncode == 0, p.stderr
+    lines = [line for line in p.stdout.splitlines() if line.split(" ")[0] in ("version", "help", "nothing", "failed", "succeeded", "atexit")]
+    assert lines == ["version 0", "help True", "nothing 2", "failed 2", "succeeded 0", "atexit ran"], p.stdout
+    assert "unknown environment 'pluto'" in p.stderr
+
+
+def test_python_m_spheropod_exits_with_the_clis_code():
+    p = subprocess.run([sys.executable, "-m", "spheropod", "grad", "--bogus"], capture_output=True, text=True)
+    q = run_cli("grad", "--bogus", check=False)
+    assert (p.returncode, p.stderr) == (q.returncode, q.stderr) == (2, q.stderr)
+
+
+# Defect 6: main() restores the signal handlers.
+
+
+def test_main_restores_the_python_signal_handlers(design_file):
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGPIPE)
+    assert spheropod.main(["simulate", "--design", str(design_file), "--gravity", "mars", "--force-cap", "60", "--steps", "5"]) == 0
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGPIPE)) == before
+
+
+@pytest.mark.parametrize("command", ["simulate", "study"])
+def test_ctrl_c_after_main_raises_keyboard_interrupt(tmp_path, design_file, command):
+    args = {
+        "simulate": ["simulate", "--design", str(design_file), "--gravity", "mars", "--force-cap", "60", "--steps", "5"],
+        "study": ["study", "--db", str(tmp_path / "s.sqlite"), "--envs", "moon", "--caps", "60", "--seeds", "1", "--iters", "2", "--steps", "20"],
+    }[command]
+    p = python(
+        f"""
+        import os, signal, time
+        import spheropod
+
+        print("code", spheropod.main({args!r}))
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(2)
+            print("not interrupted")
+        except KeyboardInterrupt:
+            print("KeyboardInterrupt")
+        """
+    )
+    assert p.returncode == 0, (p.returncode, p.stderr)
+    assert p.stdout.splitlines()[-2:] == ["code 0", "KeyboardInterrupt"], p.stdout
+
+
+# Defect 7: arguments as the OS's bytes.
+
+
+def test_an_argument_that_is_not_utf8_reaches_the_cli_as_bytes(tmp_path):
+    db = os.fsdecode(b"\xffx.sqlite")
+    p = subprocess.run([sys.executable, "-m", "spheropod", "report", "--db", db], capture_output=True, cwd=tmp_path)
+    q = subprocess.run([*cli_command(), "report", "--db", db], capture_output=True, cwd=tmp_path)
+    assert q.returncode == 2 and len(q.stderr.splitlines()) == 1
+    assert (p.returncode, p.stderr) == (q.returncode, q.stderr)
+    assert spheropod.main(["report", "--db", b"\xffx.sqlite"]) == 2
+
+
+# Defect 10: control characters escaped.
+
+
+def test_control_characters_in_a_message_are_escaped(centre):
+    text = "\x1b[2J\nmars"
+    with pytest.raises(ValueError) as e:
+        spheropod.loss_and_grad(centre, text, 60, steps=5)
+    message = str(e.value)
+    assert message.startswith("invalid value '\\u{1b}[2J\\nmars' for '--gravity <G>': unknown environment '\\u{1b}[2J\\nmars' ")
+
+
+# Defect 11: odd types are TypeErrors naming the argument.
+
+
+@pytest.mark.parametrize(
+    "kwargs,name",
+    [
+        (dict(gravity=True), "gravity"),
+        (dict(gravity=np.bool_(True)), "gravity"),
+        (dict(gravity=3.7 + 0j), "gravity"),
+        (dict(force_cap=True), "force_cap"),
+        (dict(force_cap=np.complex128(60 + 1j)), "force_cap"),
+        (dict(force_cap="60"), "force_cap"),
+        (dict(steps=True), "steps"),
+        (dict(steps=10.0), "steps"),
+        (dict(friction_time=True), "friction_time"),
+        (dict(friction_time=np.complex128(0.002)), "friction_time"),
+    ],
+)
+@pytest.mark.parametrize("fn", [spheropod.loss_and_grad, spheropod.simulate])
+def test_odd_scalar_types_are_type_errors(fn, centre, kwargs, name):
+    call = dict(gravity="mars", force_cap=60.0, steps=5)
+    call.update(kwargs)
+    with pytest.raises(TypeError, match=f"^{name} must be "):
+        fn(centre, **call)
+
+
+@pytest.mark.parametrize(
+    "designs,kind",
+    [
+        (np.zeros(11, dtype=complex), "complex"),
+        (np.zeros(11, dtype="datetime64[s]"), "datetime64"),
+        (np.zeros(11, dtype="timedelta64[s]"), "timedelta64"),
+        (np.array([b"0"] * 11), "bytes"),
+        (np.array(["0"] * 11), "str"),
+        (np.zeros(11, dtype=bool), "bool"),
+    ],
+)
+def test_odd_design_arrays_are_type_errors(designs, kind):
+    with pytest.raises(TypeError, match=f"^designs must be an array of real numbers, got an array of {kind}"):
+        spheropod.loss_and_grad(designs, "mars", 60, steps=5)
+    with pytest.raises(TypeError, match="^theta must be an array of real numbers"):
+        spheropod.to_raw(designs)
+
+
+@pytest.mark.parametrize(
+    "kwargs,name",
+    [(dict(budget=True), "budget"), (dict(seed=True), "seed"), (dict(iters=True), "iters"), (dict(study_seed=1.0), "study_seed"), (dict(grad_clip=1j), "grad_clip")],
+)
+def test_odd_optimize_types_are_type_errors(kwargs, name):
+    call = dict(gravity="mars", force_cap=60, seed=0)
+    call.update(kwargs)
+    with pytest.raises(TypeError, match=f"^{name} must be "):
+        spheropod.optimize(**call)
+
+
+def test_numbers_of_every_real_type_are_taken():
+    from fractions import Fraction
+
+    a = spheropod.loss_and_grad(np.zeros((1, 11), dtype=np.int32), np.float32(3.71), Fraction(60), steps=np.int64(5))
+    b = spheropod.loss_and_grad(np.zeros((1, 11)), float(np.float32(3.71)), 60.0, steps=5)
+    assert np.array_equal(a[0], b[0])
+
+
+# Defect 13: clear errors.
+
+
+def test_a_tiny_friction_time_gives_one_short_line(centre):
+    with pytest.raises(ValueError) as e:
+        spheropod.loss_and_grad(centre, "mars", 60, steps=5, friction_time=1e-300)
+    message = str(e.value)
+    assert message == (
+        "invalid value '1e-300' for '--friction-time <TAU>': friction time must be at least h/2 = 0.00026041666666666666 s "
+        "(below it the explicit friction step is unstable), got 1e-300"
+    )
+
+
+@pytest.mark.parametrize("fn", [spheropod.loss_and_grad, spheropod.simulate])
+def test_a_huge_step_count_names_the_argument(fn, centre, design_file):
+    with pytest.raises(ValueError) as e:
+        fn(centre, "mars", 60, steps=2**63)
+    assert str(e.value) == cli_error("grad", "--design", design_file, "--gravity", "mars", "--force-cap", "60", "--steps", str(2**63))
+    with pytest.raises(ValueError, match="'--seed <N>'"):
+        spheropod.optimize("mars", 60, 2**64)
+    with pytest.raises(ValueError, match="'--iters <K>'"):
+        spheropod.optimize("mars", 60, 0, iters=2**100)
+
+
+def test_read_store_takes_bytes_paths_and_names_its_argument(study_store):
+    assert len(spheropod.read_store(os.fsencode(study_store))) == len(spheropod.read_store(study_store)) == 2
+    with pytest.raises(TypeError, match="^path must be a str, bytes or os.PathLike, not int"):
+        spheropod.read_store(5)
+
+
+def test_an_empty_store_has_the_columns(tmp_path, study_store):
+    path = tmp_path / "empty.sqlite"
+    shutil.copy(study_store, path)
+    with sqlite3.connect(path) as db:
+        db.execute("DELETE FROM trials")
+    empty = spheropod.read_store(path)
+    full = spheropod.read_store(study_store)
+    assert len(empty) == 0
+    assert list(empty.columns) == list(full.columns)

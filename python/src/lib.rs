@@ -169,6 +169,9 @@ fn in_interruptible_chunks<T: Send>(
     Ok(out)
 }
 
+/// The losses (n,) and the gradients (n, 11) of a batch.
+type LossAndGrad<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+
 /// Loss and `dL/du` of each row of `designs` (float64, (n, 11)), without the GIL, over all
 /// cores and lanes.
 #[pyfunction]
@@ -183,7 +186,7 @@ fn loss_and_grad<'py>(
     friction_time: Option<f64>,
     engine: &str,
     model: &str,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<LossAndGrad<'py>> {
     let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), friction_time, model)?;
     let engine = engine_of(engine)?;
     let designs = designs_of(&designs)?;

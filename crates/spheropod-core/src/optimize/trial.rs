@@ -117,6 +117,23 @@ pub enum SettingError {
         /// The price of one iteration.
         gradient_cost: f64,
     },
+    /// A budget that buys Adam or SGD more iterations than [`crate::limits::MAX_ITERS`]
+    /// (`K = floor(budget / gradient_cost)`): the store's readers would refuse its rows.
+    #[error(
+        "budget {budget} buys {optimizer} {iters} iterations (budget / gradient_cost = {budget} / {gradient_cost}), more than the iters limit of {max}"
+    )]
+    TooManyIterations {
+        /// The budget.
+        budget: f64,
+        /// The descent.
+        optimizer: OptimizerKind,
+        /// The iterations it buys.
+        iters: usize,
+        /// The price of one iteration.
+        gradient_cost: f64,
+        /// The iters limit.
+        max: usize,
+    },
     /// `noise_sigma_0` negative or not finite.
     #[error("noise_sigma_0 must be a finite number >= 0, got {0}")]
     NoiseSigma(f64),
@@ -150,7 +167,7 @@ impl SettingError {
             SettingError::Iters(_) => "iters".into(),
             SettingError::Steps(_) => "steps".into(),
             SettingError::GradientCost(_) => "gradient_cost".into(),
-            SettingError::Budget(_) | SettingError::NoIteration { .. } => "budget".into(),
+            SettingError::Budget(_) | SettingError::NoIteration { .. } | SettingError::TooManyIterations { .. } => "budget".into(),
             SettingError::NoiseSigma(_) => "noise_sigma_0".into(),
             SettingError::NoiseDecay(_) => "noise_decay_fraction".into(),
             SettingError::GradClip(_) => "grad_clip".into(),
@@ -243,6 +260,17 @@ impl TrialSettings {
             check_budget(b).map_err(SettingError::Budget)?;
             if self.optimizer.is_descent() && b < self.gradient_cost {
                 return Err(SettingError::NoIteration { budget: b, optimizer: self.optimizer, gradient_cost: self.gradient_cost });
+            }
+            // The iterations a budget buys are bounded like `iters` itself: one bound for the
+            // writers and for the readers of the store (which check every row's `iters`).
+            if self.optimizer.is_descent() && self.descent_iters() > MAX_ITERS {
+                return Err(SettingError::TooManyIterations {
+                    budget: b,
+                    optimizer: self.optimizer,
+                    iters: self.descent_iters(),
+                    gradient_cost: self.gradient_cost,
+                    max: MAX_ITERS,
+                });
             }
         }
         check_count(self.steps, MAX_STEPS).map_err(SettingError::Steps)?;
@@ -583,5 +611,23 @@ mod tests {
         let s = short(OptimizerKind::Adam);
         let mut stop = |_: &Iteration<'_>| ControlFlow::Break(());
         assert_eq!(run_trial(&spec(), &s, &mut stop), Err(Cancelled));
+    }
+
+    #[test]
+    fn a_budget_is_bounded_by_the_iterations_it_buys() {
+        let at =
+            |budget: f64, optimizer: OptimizerKind| TrialSettings { budget: Some(budget), ..TrialSettings::spec(optimizer) }.validate();
+        // 450 000 / 4.5 = 100 000 iterations, the limit; 455 000 buys 101 111.
+        assert_eq!(at(450_000.0, OptimizerKind::Adam), Ok(()));
+        let e = at(455_000.0, OptimizerKind::Adam).unwrap_err();
+        assert_eq!(e.field(), "budget");
+        assert_eq!(
+            e.to_string(),
+            "budget 455000 buys adam 101111 iterations (budget / gradient_cost = 455000 / 4.5), more than the iters limit of 100000"
+        );
+        assert!(at(1e6, OptimizerKind::Sgd).is_err());
+        // The other methods record the configuration's iters: any budget within its own bound.
+        assert_eq!(at(1e6, OptimizerKind::Random), Ok(()));
+        assert_eq!(at(1e6, OptimizerKind::Multistart), Ok(()));
     }
 }

@@ -65,6 +65,18 @@ impl League {
         StudyConfig::resolve(None, &o)
     }
 
+    /// The study configuration of every method, in table order, all checked before any runs
+    /// (a budget that one method cannot take refuses the league, not its last store); a method
+    /// listed twice is refused like an environment or a force cap listed twice.
+    pub fn configs(&self) -> Result<Vec<(OptimizerKind, StudyConfig)>, crate::study::config::ConfigError> {
+        for (i, m) in self.methods.iter().enumerate() {
+            if self.methods[..i].contains(m) {
+                return Err(crate::study::config::invalid("methods", format!("method {m} is listed twice in methods")));
+            }
+        }
+        self.methods.iter().map(|&m| Ok((m, self.config(m)?))).collect()
+    }
+
     /// The store of one method in `dir`.
     pub fn store_path(dir: &Path, method: OptimizerKind) -> PathBuf {
         dir.join(format!("{}.sqlite", method.name()))

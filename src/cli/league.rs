@@ -75,8 +75,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let stop = AtomicBool::new(false);
     let mut all = Vec::new();
-    for &m in &l.methods {
-        let config = l.config(m)?;
+    for (m, config) in l.configs()? {
         let path = League::store_path(&args.dir, m);
         let mut store = Store::open_for_study(&path, &config, None)?;
         let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet)?;

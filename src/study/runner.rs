@@ -132,6 +132,9 @@ pub fn run_study_with(
         return Err(e);
     }
     let summary = store.summary()?;
+    // Every row into the store file itself, so that the file alone is the study even while a
+    // reader keeps it open (which stops SQLite from doing so when the study closes it).
+    store.checkpoint()?;
     let ran = tally.ran;
     Ok(RunReport {
         planned,

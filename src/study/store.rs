@@ -226,6 +226,15 @@ pub enum StoreError {
         /// Why not.
         detail: String,
     },
+    /// The file holds no study yet (it is empty, or a database without tables): a study or a
+    /// merge is creating it, or one was killed while creating it.
+    #[error("{path} is an incomplete study store ({detail}): it is being created by a study or merge, or its creation was interrupted")]
+    Incomplete {
+        /// The store.
+        path: PathBuf,
+        /// What it holds.
+        detail: String,
+    },
     /// The store cannot be created or written.
     #[error("cannot write the store {path}: {detail}")]
     Unwritable {
@@ -914,7 +923,7 @@ impl Store {
         let unreadable = |detail: String| StoreError::Unreadable { path: path.clone(), detail };
         match sniff(&path, &unreadable)? {
             Existing::Absent => Err(StoreError::Missing(path)),
-            Existing::Empty => Err(StoreError::NotAStore { path, detail: "it is empty".into() }),
+            Existing::Empty => Err(StoreError::Incomplete { path, detail: "the file is empty".into() }),
             Existing::Database { wal, .. } => {
                 let immutable_state = if reads_immutable(&path, wal) { file_state(&path) } else { None };
                 let conn = open_for_reading(&path, wal).map_err(|e| as_read_error(classify(&path, e)))?;
@@ -923,7 +932,7 @@ impl Store {
                         let schema = read_schema(&conn, &path).map_err(as_read_error)?;
                         Ok(Store { conn, path, info, schema, _lock: None, _inode_lock: None, immutable_state })
                     }
-                    None => Err(StoreError::NotAStore { path, detail: "no studies and trials tables".into() }),
+                    None => Err(StoreError::Incomplete { path, detail: "no studies and trials tables yet".into() }),
                 }
             }
         }
@@ -1215,6 +1224,16 @@ impl Store {
         tx.commit().map_err(|e| classify(&path, e))
     }
 
+    /// Copy every change in the `-wal` log into the store file and empty the log
+    /// (`PRAGMA wal_checkpoint(TRUNCATE)`), waiting up to the busy timeout for readers in the
+    /// middle of a read. Returns whether the log was emptied: `false` if a reader kept reading
+    /// older pages all along (the rows are then still safe in the log, and the next checkpoint
+    /// moves them). A study calls it when it ends, a merge before its output is renamed into place.
+    pub fn checkpoint(&self) -> Result<bool, StoreError> {
+        let busy: i64 = self.conn.query_row("PRAGMA wal_checkpoint(TRUNCATE)", [], |r| r.get(0)).map_err(|e| classify(&self.path, e))?;
+        Ok(busy == 0)
+    }
+
     /// Every row of `trials` as SQL values in [`TRIAL_COLUMNS`] order, by key.
     fn raw_rows(&self) -> Result<Vec<(TrialKey, Vec<SqlValue>)>, StoreError> {
         if self.schema != SCHEMA_VERSION {
@@ -1259,7 +1278,9 @@ pub struct MergeSummary {
 /// Combine stores `inputs` (typically the shards of one study) into `out`, creating it if
 /// needed. Refused, with nothing written, if the inputs' configurations differ (from each
 /// other or from an existing `out`), or if any trial is present twice. All rows are copied
-/// verbatim in one transaction.
+/// verbatim in one transaction, and the output is checkpointed (its file alone holds them).
+/// A new output is built beside it under a temporary name and renamed into place when
+/// complete, so that a merge killed at any moment leaves it absent or complete.
 pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<MergeSummary, StoreError> {
     let first_path = inputs.first().ok_or_else(|| StoreError::Sqlite { path: out.to_path_buf(), detail: "no stores to merge".into() })?;
     let mut stores = Vec::with_capacity(inputs.len());
@@ -1295,27 +1316,93 @@ pub fn merge(out: &Path, inputs: &[PathBuf]) -> Result<MergeSummary, StoreError>
     let mut versions: Vec<String> = stores.iter().map(|s| s.code_version().to_string()).collect();
     versions.dedup();
     let code = versions.join("; ");
-    let mut target = Store::open_writable(out, &config, None, &code, config.trial_count())?;
-    for key in target.finished_keys()? {
-        if let Some(input) = owner.get(&key) {
-            return Err(StoreError::Duplicate { trial: key.to_string(), first: out.to_path_buf(), second: input.clone() });
+    if out.symlink_metadata().is_ok() {
+        // Into an existing store: its rows stay, the new ones come in one transaction.
+        let mut target = Store::open_writable(out, &config, None, &code, config.trial_count())?;
+        for key in target.finished_keys()? {
+            if let Some(input) = owner.get(&key) {
+                return Err(StoreError::Duplicate { trial: key.to_string(), first: out.to_path_buf(), second: input.clone() });
+            }
         }
+        insert_rows(&mut target, out, &rows)?;
+        target.checkpoint()?;
+        let total = target.finished_keys()?.len();
+        return Ok(MergeSummary { copied: rows.len(), total, planned: config.trial_count() });
     }
+    merge_into_new(out, &config, &code, &rows)?;
+    Ok(MergeSummary { copied: rows.len(), total: rows.len(), planned: config.trial_count() })
+}
+
+/// Copy `rows` into `target` (named `out` in errors) in one transaction.
+fn insert_rows(target: &mut Store, out: &Path, rows: &[Vec<SqlValue>]) -> Result<(), StoreError> {
     let all = all_trial_columns();
     let columns = all.join(", ");
     let marks = (1..=all.len()).map(|i| format!("?{i}")).collect::<Vec<_>>().join(", ");
     let sql = format!("INSERT INTO trials ({columns}) VALUES ({marks})");
-    let path = out.to_path_buf();
-    let tx = target.conn.transaction().map_err(|e| classify(&path, e))?;
+    let tx = target.conn.transaction().map_err(|e| classify(out, e))?;
     {
-        let mut stmt = tx.prepare(&sql).map_err(|e| classify(&path, e))?;
-        for values in &rows {
-            stmt.execute(params_from_iter(values.iter())).map_err(|e| classify(&path, e))?;
+        let mut stmt = tx.prepare(&sql).map_err(|e| classify(out, e))?;
+        for values in rows {
+            stmt.execute(params_from_iter(values.iter())).map_err(|e| classify(out, e))?;
         }
     }
-    tx.commit().map_err(|e| classify(&path, e))?;
-    let total = target.finished_keys()?.len();
-    Ok(MergeSummary { copied: rows.len(), total, planned: config.trial_count() })
+    tx.commit().map_err(|e| classify(out, e))
+}
+
+/// The temporary name a merge builds a new output under: beside it (same directory, so the
+/// rename is atomic), hidden, `.<name>.merging`.
+fn merging_name(real_out: &Path) -> PathBuf {
+    let name = real_out.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    real_out.with_file_name(format!(".{name}.merging"))
+}
+
+/// A merge into a store that does not exist yet: built under [`merging_name`] while holding
+/// the output's lock (so no study creates it meanwhile, and no other merge uses the same
+/// temporary name), checkpointed, closed, and renamed into place only when complete; a merge
+/// killed at any moment leaves the output absent (and the temporary file, which the next merge
+/// into it removes) or complete.
+fn merge_into_new(out: &Path, config: &StudyConfig, code: &str, rows: &[Vec<SqlValue>]) -> Result<(), StoreError> {
+    let unwritable = |detail: String| StoreError::Unwritable { path: out.to_path_buf(), detail };
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| unwritable(format!("cannot create {}: {e}", parent.display())))?;
+    }
+    let real = canonical_target(out).map_err(unwritable)?;
+    let (_lock, _) = match take_lock(&sibling(&real, ".lock")) {
+        Ok(taken) => taken,
+        Err(None) => return Err(StoreError::Locked(out.to_path_buf())),
+        Err(Some(detail)) => return Err(unwritable(detail)),
+    };
+    if real.symlink_metadata().is_ok() {
+        return Err(unwritable("it was created by another program during the merge".into()));
+    }
+    let temp = merging_name(&real);
+    let remove_temp = || {
+        for suffix in ["", "-wal", "-shm", "-journal", ".lock"] {
+            let _ = std::fs::remove_file(sibling(&temp, suffix));
+        }
+    };
+    // What a killed merge into this output left.
+    remove_temp();
+    let built = (|| -> Result<(), StoreError> {
+        let mut target = Store::open_writable(&temp, config, None, code, config.trial_count())?;
+        insert_rows(&mut target, out, rows)?;
+        if !target.checkpoint()? {
+            return Err(unwritable("cannot move its rows out of the -wal log: a reader holds the temporary store".into()));
+        }
+        drop(target);
+        // Its own connection closed, SQLite removed the emptied log; no log may follow the rename.
+        if sibling(&temp, "-wal").exists() {
+            return Err(unwritable("its -wal log outlived the merge".into()));
+        }
+        std::fs::rename(&temp, &real).map_err(|e| unwritable(format!("cannot rename {} into place: {e}", temp.display())))?;
+        if let Some(dir) = real.parent() {
+            // The rename itself on disk (a failure here leaves a complete output all the same).
+            let _ = File::open(dir).and_then(|d| d.sync_all());
+        }
+        Ok(())
+    })();
+    remove_temp();
+    built
 }
 
 fn same_file(a: &Path, b: &Path) -> bool {

@@ -426,3 +426,235 @@ fn hostile_runs_by_class_panic_abort_hang_or_change_nothing() {
     let problems: Vec<&String> = k.classes.values().flat_map(|c| &c.examples).collect();
     assert_eq!(total.panics + total.aborts + total.hangs + total.unclear + total.bytes_changed, 0, "{problems:#?}");
 }
+
+// Issue 21: directed tests of the defects found by the second hostile round.
+
+use study_support::{count, run_err, run_ok};
+
+/// Issue 21, point 1: a budget whose `K = floor(budget / gradient_cost)` passes the iters
+/// limit is refused up front, by every writer, naming the setting; so no store holds a row that
+/// readers refuse.
+#[test]
+fn a_budget_whose_iterations_pass_the_iters_limit_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("s.sqlite");
+    let started = Instant::now();
+    let e = run_err(&[
+        "study",
+        "--optimizer",
+        "adam",
+        "--budget",
+        "455000",
+        "--steps",
+        "1",
+        "--envs",
+        "moon",
+        "--caps",
+        "30",
+        "--seeds",
+        "1",
+        "--db",
+        db.to_str().unwrap(),
+    ]);
+    assert!(e.contains("budget") && e.contains("101111") && e.contains("100000"), "{e}");
+    assert!(!db.exists(), "nothing is created for a refused budget");
+    let e = run_err(&[
+        "optimize",
+        "--optimizer",
+        "sgd",
+        "--budget",
+        "455000",
+        "--steps",
+        "1",
+        "--gravity",
+        "1.62",
+        "--force-cap",
+        "30",
+        "--seed",
+        "0",
+    ]);
+    assert!(e.contains("budget") && e.contains("101111"), "{e}");
+    let league = dir.path().join("league");
+    let e = run_err(&[
+        "league",
+        "--budget",
+        "1e6",
+        "--envs",
+        "moon",
+        "--caps",
+        "30",
+        "--seeds",
+        "1",
+        "--steps",
+        "1",
+        "--methods",
+        "random,adam",
+        "--dir",
+        league.to_str().unwrap(),
+    ]);
+    assert!(e.contains("budget") && e.contains("adam"), "{e}");
+    assert!(!league.join("random.sqlite").exists(), "the league checks every method before running any");
+    assert!(started.elapsed() < Duration::from_secs(10), "refused before any work");
+}
+
+/// Issue 21, point 8: `league --methods adam,adam` is refused like `--envs moon,moon`.
+#[test]
+fn league_refuses_a_method_listed_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let league = dir.path().join("league");
+    let e = run_err(&[
+        "league",
+        "--methods",
+        "adam,random,adam",
+        "--envs",
+        "moon",
+        "--caps",
+        "30",
+        "--seeds",
+        "1",
+        "--steps",
+        "1",
+        "--budget",
+        "9",
+        "--dir",
+        league.to_str().unwrap(),
+    ]);
+    assert!(e.contains("methods") && e.contains("adam") && e.contains("twice"), "{e}");
+    assert!(!league.exists(), "nothing is run or created");
+}
+
+/// Issue 21, point 9: a merge killed at any moment leaves its output absent or complete.
+#[test]
+fn a_killed_merge_leaves_its_output_absent_or_complete() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let input = d.join("in.sqlite");
+    run_ok(&[
+        "study",
+        "--optimizer",
+        "adam",
+        "--iters",
+        "1",
+        "--steps",
+        "1",
+        "--envs",
+        "moon",
+        "--caps",
+        "30,60",
+        "--seeds",
+        "1500",
+        "--jobs",
+        "2",
+        "--db",
+        input.to_str().unwrap(),
+    ]);
+    let total = count(&input);
+    let reference = d.join("whole.sqlite");
+    let started = Instant::now();
+    run_ok(&["merge", reference.to_str().unwrap(), input.to_str().unwrap()]);
+    let took = started.elapsed();
+    assert_eq!(count(&reference), total);
+    let mut absent = 0;
+    for (i, fraction) in [0.1, 0.3, 0.5, 0.7, 0.9].into_iter().enumerate() {
+        let sub = d.join(format!("kill{i}"));
+        std::fs::create_dir(&sub).unwrap();
+        let out = sub.join("out.sqlite");
+        let mut child = Command::new(bin())
+            .args(["merge", out.to_str().unwrap(), input.to_str().unwrap()])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(took.mul_f64(fraction));
+        let _ = child.kill();
+        child.wait().unwrap();
+        if out.exists() {
+            // Copied alone, without any log beside it, the output holds every trial.
+            let copy = sub.join("copy.sqlite");
+            std::fs::copy(&out, &copy).unwrap();
+            assert_eq!(count(&copy), total, "a killed merge left a partial output (killed at {fraction} of its time)");
+            assert!(!study_support_sibling(&out, "-wal").exists(), "a complete output has no -wal");
+        } else {
+            absent += 1;
+        }
+        // A merge after the killed one completes, whatever the first left.
+        let _ = std::fs::remove_file(&out);
+        run_ok(&["merge", out.to_str().unwrap(), input.to_str().unwrap()]);
+        assert_eq!(count(&out), total);
+    }
+    println!("{absent} of 5 killed merges left no output, the others a complete one");
+}
+
+fn study_support_sibling(p: &Path, suffix: &str) -> PathBuf {
+    let mut s = p.as_os_str().to_os_string();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
+/// Issue 21, point 12: a study that finishes while a reader holds its store open leaves every
+/// row in the store file itself, so copying the `.sqlite` alone copies the study.
+#[test]
+fn a_finished_study_leaves_its_rows_in_the_store_file_while_a_reader_holds_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("s.sqlite");
+    let mut child = Command::new(bin())
+        .args([
+            "study",
+            "--optimizer",
+            "adam",
+            "--iters",
+            "4",
+            "--steps",
+            "60",
+            "--envs",
+            "moon,earth",
+            "--caps",
+            "30,120",
+            "--seeds",
+            "12",
+            "--jobs",
+            "1",
+            "--db",
+        ])
+        .arg(&db)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // A reader that opens the store as soon as it holds its tables, and keeps it open.
+    let started = Instant::now();
+    let reader = loop {
+        assert!(started.elapsed() < Duration::from_secs(30), "the study never created its store");
+        if let Ok(c) = rusqlite::Connection::open_with_flags(&db, rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY) {
+            if c.query_row("SELECT COUNT(*) FROM studies", [], |r| r.get::<_, i64>(0)).is_ok() {
+                break c;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    assert!(child.wait().unwrap().success());
+    let copy = dir.path().join("copy.sqlite");
+    std::fs::copy(&db, &copy).unwrap();
+    assert_eq!(count(&copy), 2 * 2 * 12, "the store file alone holds every finished trial");
+    drop(reader);
+}
+
+/// Issue 21, point 13: a store still being created (empty, or a database without tables yet)
+/// reads as incomplete, not as another program's file.
+#[test]
+fn a_store_being_created_reads_as_incomplete() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("empty.sqlite");
+    std::fs::write(&empty, b"").unwrap();
+    let bare = dir.path().join("bare.sqlite");
+    rusqlite::Connection::open(&bare).unwrap().query_row("PRAGMA journal_mode = WAL", [], |r| r.get::<_, String>(0)).unwrap();
+    for p in [&empty, &bare] {
+        let before = snapshot(dir.path());
+        let e = run_err(&["report", "--db", p.to_str().unwrap(), "--out", dir.path().join("r").to_str().unwrap()]);
+        assert!(e.contains(p.to_str().unwrap()) && e.contains("incomplete") && e.contains("being created"), "{e}");
+        assert!(!e.contains("not a spheropod study store"), "{e}");
+        let e = run_err(&["merge", dir.path().join("m.sqlite").to_str().unwrap(), p.to_str().unwrap()]);
+        assert!(e.contains("incomplete"), "{e}");
+        assert_eq!(snapshot(dir.path()), before, "a reader changes nothing");
+    }
+}

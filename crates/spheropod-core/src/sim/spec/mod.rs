@@ -314,7 +314,7 @@ mod tests {
         fn count<L: Lanes>(g: f64, cap: f64) -> [f64; 4] {
             let cases: Vec<Case> = Design::spread(L::WIDTH).into_iter().map(|d| (d, Scenario::new(g, cap))).collect();
             let substeps = (cases[0].1.steps * SUBSTEPS_PER_STEP) as f64;
-            let mut per_substep = |want| {
+            let per_substep = |want| {
                 divider_count::take();
                 run_chunk::<L>(&cases, want);
                 let (div, sqrt) = divider_count::take();

@@ -216,3 +216,38 @@ fn both_engines_print_the_same_bytes_for_simulate_and_grad() {
         &["--engine", "gpu"],
     );
 }
+
+#[test]
+fn a_reader_that_closes_the_output_early_ends_the_command_quietly() {
+    // `spheropod grad … --json | head -c 100`: the command ends without a panic's backtrace.
+    use std::io::Read;
+    use std::process::Stdio;
+    // 2000 designs: far more output than a pipe holds, so the command is still writing.
+    let designs = std::env::temp_dir().join(format!("spheropod-closed-pipe-{}.json", std::process::id()));
+    let one = r#"{"raw": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 1.0, 2.0, 3.0]}"#;
+    std::fs::write(&designs, format!("[{}]", vec![one; 2000].join(","))).expect("write the designs");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_spheropod"))
+        .args([
+            "grad",
+            "--design",
+            designs.to_str().expect("a UTF-8 path"),
+            "--gravity",
+            "earth",
+            "--force-cap",
+            "60",
+            "--steps",
+            "1",
+            "--json",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run spheropod");
+    let mut first = [0u8; 100];
+    child.stdout.take().expect("stdout").read_exact(&mut first).expect("the first 100 bytes");
+    // The read end is dropped here, before the command has written its 64 designs.
+    let out = child.wait_with_output().expect("wait for spheropod");
+    std::fs::remove_file(&designs).ok();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked") && !stderr.contains("Broken pipe"), "{stderr}");
+}

@@ -24,12 +24,7 @@ use spheropod_core::sim::{lane_width, Engine, Model, Scenario, SurvivorCriteria}
 /// (the text of a setting may hold any), and every number written out in more than 24
 /// characters (`1e-300` in full) in its short exponent form, so the message stays one short line.
 fn value_error(message: impl Into<String>) -> PyErr {
-    PyValueError::new_err(short_numbers(&printable(&message.into())))
-}
-
-/// Every control character shown as an escape, as `spheropod::cli` prints its error line.
-fn printable(message: &str) -> String {
-    message.chars().flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect()
+    PyValueError::new_err(short_numbers(&spheropod::cli::printable(&message.into())))
 }
 
 /// `message` with each run of digits and points longer than 24 characters that reads as a

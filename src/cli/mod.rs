@@ -140,6 +140,7 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
 
 /// The error line as it is printed: every control character (a file name's or a flag's text
 /// may hold any) shown as an escape, so the message stays one line and cannot move the cursor.
-fn printable(message: &str) -> String {
+/// The Python package escapes its `ValueError` messages with it too.
+pub fn printable(message: &str) -> String {
     message.chars().flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect()
 }

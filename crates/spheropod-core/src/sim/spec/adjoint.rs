@@ -32,7 +32,7 @@ use crate::model::mass::mass_jacobian;
 use crate::sim::output::Gradient;
 use crate::sim::spec::robot::Robot;
 use crate::sim::spec::rollout::Observer;
-use crate::sim::spec::substep::{cpg_clock, leg_actuator, sphere_contact, Contact, State, SubstepRecord, System, World};
+use crate::sim::spec::substep::{cpg_clock, leg_actuator, phase_gains, sphere_contact, Contact, State, SubstepRecord, System, World};
 use std::any::Any;
 use std::cell::RefCell;
 
@@ -212,9 +212,7 @@ fn finish_reverse_pass(
     let mut phase = [0.0; N_LEGS];
     for i in 0..N_LEGS {
         let c = &bar.numerator_clock[i];
-        let (sp, cp) = (robot.sin_phase[i], robot.cos_phase[i]);
-        let p0 = sp * KP + cp * (OMEGA * KD);
-        let q0 = cp * KP - sp * (OMEGA * KD);
+        let (p0, q0) = phase_gains(robot.sin_phase[i], robot.cos_phase[i]);
         let u = c.x_cos * sin_slope - c.z_sin * cos_slope;
         let v = c.x_sin * sin_slope + c.z_cos * cos_slope;
         amplitude += p0 * u + q0 * v;

@@ -248,6 +248,15 @@ pub struct Actuator<L: Lanes> {
     pub power: L,
 }
 
+/// A leg's phase gains `(P_i, Q_i) = (Kp·sin(phi_i) + omega·Kd·cos(phi_i),
+/// Kp·cos(phi_i) - omega·Kd·sin(phi_i))`, through which its amplitude and phase enter the PD
+/// law ([`LegDrive`]; the reverse pass's `ClockSums`).
+#[inline(always)]
+pub fn phase_gains<L: Lanes>(sin_phase: L, cos_phase: L) -> (L, L) {
+    let omega_kd = OMEGA * KD;
+    (sin_phase * KP + cos_phase * omega_kd, cos_phase * KP - sin_phase * omega_kd)
+}
+
 /// Everything one substep computed besides the new state.
 #[derive(Debug, Clone, Copy)]
 pub struct SubstepRecord<L: Lanes> {
@@ -273,7 +282,8 @@ impl<L: Lanes> SubstepRecord<L> {
 
 /// `(sin(psi_i), cos(psi_i))` of a leg's CPG angle `psi_i = omega·t_s + phi_i`, by the
 /// angle-addition formulas from `(sin(phi_i), cos(phi_i))` and the clock
-/// `(sin(omega·t_s), cos(omega·t_s))` (both models).
+/// `(sin(omega·t_s), cos(omega·t_s))` (the rigid model's targets; SPEC's model folds the
+/// angle into [`LegDrive`]).
 #[inline(always)]
 pub fn cpg_angle<L: Lanes>(sin_phase: L, cos_phase: L, clock: (f64, f64)) -> (L, L) {
     let (sin_wt, cos_wt) = clock;
@@ -360,13 +370,10 @@ impl<L: Lanes> System<L> {
     #[inline(always)]
     pub fn new(robot: Robot<L>, world: World<L>) -> Self {
         let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
-        let omega_kd = OMEGA * KD;
         let drive = std::array::from_fn(|i| {
             let j = 1 + i;
             let inv_d = robot.inv_one_plus_beta[i];
-            let (sp, cp) = (robot.sin_phase[i], robot.cos_phase[i]);
-            let p = sp * KP + cp * omega_kd;
-            let q = cp * KP - sp * omega_kd;
+            let (p, q) = phase_gains(robot.sin_phase[i], robot.cos_phase[i]);
             let a = robot.stride_amplitude * inv_d;
             let stance =
                 Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], robot.radius[j] - H_REF);

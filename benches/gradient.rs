@@ -89,8 +89,9 @@ mod engines {
 }
 
 /// Both models on both engines, one lane batch at the full horizon, in the same run
-/// (docs/PERFORMANCE.md, "Both models"): `cargo bench --bench gradient -- models`. The rigid
-/// model has no lanes yet and runs its scalar code on either engine.
+/// (docs/PERFORMANCE.md, "Both models"): `cargo bench --bench gradient -- models`, with the
+/// rigid model's taped reverse pass (the engine before its hand-written adjoint, now the
+/// tests' oracle) beside them.
 mod models {
     use super::*;
     use spheropod::sim::batch::{loss_and_gradient_batch, loss_batch, Case, Engine};
@@ -129,6 +130,28 @@ mod models {
         let cases = cases(run.0);
         b.counter(divan::counter::ItemsCount::new(cases.len()))
             .bench(|| loss_and_gradient_batch(run.1, divan::black_box(&cases))[0].1.raw[0]);
+    }
+
+    /// The rigid model's loss and gradient by its taped reverse pass, one design at a time
+    /// (the forward pass keeps the states, the tape replays each substep): the rigid engine
+    /// before the hand-written adjoint, the baseline of issue 18's targets.
+    #[divan::bench(sample_count = 3)]
+    fn rigid_taped_loss_and_gradient(b: divan::Bencher) {
+        use spheropod::sim::rigid::{gradient, rollout_with, RigidRobot, RigidState, RigidWorld};
+        let cases = cases(Model::Rigid);
+        b.counter(divan::counter::ItemsCount::new(cases.len())).bench(|| {
+            let mut sink = 0.0;
+            for (d, s) in divan::black_box(&cases) {
+                let theta = d.theta();
+                let robot = RigidRobot::<f64>::from_theta(&theta);
+                let world = RigidWorld::of(s);
+                let q0 = RigidState::initial(&robot);
+                let mut states = vec![q0];
+                let t = rollout_with(&robot, &world, q0, s.substeps(), |_, _, _, next| states.push(*next));
+                sink += t.terms.loss() + gradient::reverse(&theta, &world, &states)[0];
+            }
+            sink
+        });
     }
 }
 

@@ -1,7 +1,8 @@
 //! The lane engine against the scalar engine, bit for bit: loss, terms, metrics and gradient
 //! of every lane equal the scalar engine's, on random designs, bounds, resting robots and
 //! branch edges, every environment and cap, short and full horizons; a NaN, infinite or
-//! extreme lane changes no other lane; batches of any size work.
+//! extreme lane changes no other lane; batches of any size work. Both models: SPEC's and the
+//! rigid model (resting and tumbling bodies, legs touching each other and the body).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -9,7 +10,7 @@ use spheropod::model::design::N_PARAMS;
 use spheropod::model::environment::ENVIRONMENTS;
 use spheropod::model::Design;
 use spheropod::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, loss_and_gradient_batch, loss_batch, Case, Engine};
-use spheropod::sim::{lane_width, Evaluation, Gradient, LossTerms, Scenario};
+use spheropod::sim::{lane_width, Evaluation, Gradient, LossTerms, Model, Scenario};
 
 /// Every number of an evaluation, in a fixed order.
 fn numbers(e: &Evaluation) -> Vec<f64> {
@@ -200,6 +201,99 @@ fn trajectories_are_recorded_identically() {
             // JSON of round-tripping floats: equal text is equal bits (and -0 stays -0).
             assert_eq!(serde_json::to_string(&a.1).unwrap(), serde_json::to_string(&b.1).unwrap(), "case {k}, stride {stride}");
             assert_eq!(a.1.frames.len(), 360_usize.div_ceil(stride));
+        }
+    }
+}
+
+/// A rigid design of one of several kinds: [`design`]'s, plus big legs that touch each other
+/// and the body, and a heavy body on tiny legs that falls and tumbles.
+fn rigid_design(rng: &mut ChaCha8Rng, kind: usize) -> Design {
+    let mut d = design(rng, kind % 4);
+    match kind % 6 {
+        // Legs at their largest, close together: the sphere pairs touch.
+        4 => {
+            d.raw[..4].copy_from_slice(&[25.0; 4]);
+            d.raw[5] = -25.0;
+            d.raw[6] = -25.0;
+        }
+        // The largest body on the smallest legs: it drops onto the slope and rolls.
+        5 => {
+            d.raw[..4].copy_from_slice(&[-25.0; 4]);
+            d.raw[4] = 25.0;
+        }
+        _ => {}
+    }
+    d
+}
+
+#[test]
+fn rigid_lanes_equal_scalar_on_short_designs() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let mut n = 0;
+    for batch in 0..60 {
+        let steps = [1, 2, 7, 30, 90][batch % 5];
+        let size = 1 + (batch * 5) % 19;
+        let cases: Vec<Case> =
+            (0..size).map(|i| (rigid_design(&mut rng, i), scenario(&mut rng, steps, 0.002).with_model(Model::Rigid))).collect();
+        assert_engines_agree(&cases, &format!("rigid batch {batch}"));
+        n += size;
+    }
+    assert!(n >= 500, "{n} designs");
+}
+
+#[test]
+fn rigid_lanes_equal_scalar_at_the_full_horizon() {
+    let mut rng = ChaCha8Rng::seed_from_u64(19);
+    for (env, cap) in [(0, 30.0), (3, 60.0), (8, 120.0)] {
+        let cases: Vec<Case> = (0..6)
+            .map(|kind| (rigid_design(&mut rng, kind), Scenario::new(ENVIRONMENTS[env].gravity, cap).with_model(Model::Rigid)))
+            .collect();
+        assert_engines_agree(&cases, &format!("rigid, {} at {cap}", ENVIRONMENTS[env].name));
+    }
+}
+
+#[test]
+fn a_bad_rigid_lane_changes_no_other_lane() {
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let rigid = Scenario::with_steps(9.81, 60.0, 120).with_model(Model::Rigid);
+    let good: Vec<Case> = (0..lane_width().max(4)).map(|k| (rigid_design(&mut rng, k), rigid)).collect();
+    let alone: Vec<_> = good.iter().map(|c| evaluate_with_gradient_batch(Engine::Scalar, std::slice::from_ref(c))[0]).collect();
+    for bad in [f64::NAN, f64::INFINITY, -1e300] {
+        for slot in 0..good.len() {
+            let mut cases = good.clone();
+            cases[slot].0.raw[(slot * 5) % N_PARAMS] = bad;
+            let lanes = evaluate_with_gradient_batch(Engine::Lanes, &cases);
+            for (k, (a, b)) in alone.iter().zip(&lanes).enumerate() {
+                if k != slot {
+                    assert!(
+                        same(&numbers(&a.0), &numbers(&b.0)) && same(&grad(&a.1), &grad(&b.1)),
+                        "bad {bad} in lane {slot} changed lane {k}"
+                    );
+                }
+            }
+            let scalar = evaluate_with_gradient_batch(Engine::Scalar, &cases[slot..slot + 1]);
+            assert!(same(&numbers(&scalar[0].0), &numbers(&lanes[slot].0)) && same(&grad(&scalar[0].1), &grad(&lanes[slot].1)));
+        }
+    }
+}
+
+#[test]
+fn rigid_mixed_horizons_partial_batches_and_trajectories() {
+    use spheropod::sim::batch::record_batch;
+    let mut rng = ChaCha8Rng::seed_from_u64(29);
+    let cases: Vec<Case> = (0..17)
+        .map(|k| (rigid_design(&mut rng, k), scenario(&mut rng, [10, 10, 25, 25, 3][k % 5], 0.002).with_model(Model::Rigid)))
+        .collect();
+    for size in 0..=(2 * lane_width() + 1) {
+        assert_engines_agree(&cases[..size], &format!("rigid, first {size}"));
+    }
+    assert_engines_agree(&cases, "rigid, mixed");
+    for stride in [1, 7] {
+        let s = record_batch(Engine::Scalar, &cases, stride);
+        let l = record_batch(Engine::Lanes, &cases, stride);
+        for (k, (a, b)) in s.iter().zip(&l).enumerate() {
+            assert!(same(&numbers(&a.0), &numbers(&b.0)), "case {k}: evaluation differs");
+            assert_eq!(serde_json::to_string(&a.1).unwrap(), serde_json::to_string(&b.1).unwrap(), "case {k}, stride {stride}");
         }
     }
 }

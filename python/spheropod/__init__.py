@@ -115,7 +115,7 @@ def loss_and_grad(
     ``force_cap``: a_max in N/kg. ``steps``: control steps T (4 substeps each).
     ``friction_time``: tau_f in s (``None``: SPEC's 0.002). ``engine``: ``"lanes"`` or ``"scalar"``
     (same numbers bit for bit). ``model``: ``"spec"`` (SPEC's point masses) or ``"rigid"``
-    (docs/RIGID.md; always one design at a time in the scalar engine), as ``--model``.
+    (docs/RIGID.md), as ``--model``; both models run on both engines.
 
     Returns ``(loss, grad)`` of shapes (n,) and (n, 11), also for a single (11,) design.
     Releases the GIL and runs over all cores.

@@ -39,8 +39,7 @@ pub struct ScenarioArgs {
     #[arg(long, value_name = "ENGINE", default_value = "lanes")]
     pub engine: Engine,
     /// The model: spec (SPEC's point masses, the default) or rigid (docs/RIGID.md: rotating
-    /// body, sphere–sphere contact, friction that holds). The rigid model has no lanes: it
-    /// always runs one design at a time in the scalar engine, whatever --engine says.
+    /// body, sphere–sphere contact, friction that holds). Both models run on both engines.
     #[arg(long, value_name = "MODEL", default_value = "spec")]
     pub model: Model,
 }

@@ -10,8 +10,8 @@
 //!
 //! | trait | adds | implemented by |
 //! |---|---|---|
-//! | [`Lanes`] | `+ - * /`, `sqrt`, comparisons as masks, `select`, `any` | `f64` (one lane, `Mask = bool`, `select` an `if`), [`num_dual`] dual numbers, the taped `Var` of the rigid reverse pass, and the SIMD lanes of [`crate::simd`] (`F64s<W>`, pulp's registers) |
-//! | [`Real`] | the real part, `sin`, `cos` (one lane: `Mask = bool`) | `f64`, dual numbers, `Var` |
+//! | [`Lanes`] | `+ - * /`, `sqrt`, `sin`, `cos`, comparisons as masks, `select`, `any` | `f64` (one lane, `Mask = bool`, `select` an `if`), [`num_dual`] dual numbers, the taped `Var` of the rigid reverse pass, and the SIMD lanes of [`crate::simd`] (`F64s<W>`, pulp's registers) |
+//! | [`Real`] | the real part (one lane: `Mask = bool`) | `f64`, dual numbers, `Var` |
 //! | [`Scalar`] | everything of [`num_dual::DualNum`] (`tanh`, …) | `f64`, dual numbers |
 //!
 //! With `f64` a simulator is the scalar engine; with SIMD lanes it is the lane engine, the
@@ -87,6 +87,17 @@ pub trait Lanes:
             Self::splat(0.0)
         }
     }
+    /// `sin` in every lane: `f64::sin` lane by lane (no SIMD instruction computes it; a
+    /// per-lane call is what keeps each lane equal to the scalar engine bit for bit).
+    #[inline(always)]
+    fn sin(self) -> Self {
+        Self::from_fn(|k| self.lane(k).sin())
+    }
+    /// `cos` in every lane, as [`Lanes::sin`].
+    #[inline(always)]
+    fn cos(self) -> Self {
+        Self::from_fn(|k| self.lane(k).cos())
+    }
     /// 1 where `m` holds, 0 elsewhere (for counting).
     #[inline(always)]
     fn indicator(m: Self::Mask) -> Self {
@@ -94,16 +105,11 @@ pub trait Lanes:
     }
 }
 
-/// One lane that is a real number (`Mask = bool`): its real part decides the branches, and it
-/// has the functions the robot's construction needs. `f64`, the dual numbers and the rigid
-/// model's taped `Var`.
+/// One lane that is a real number (`Mask = bool`), whose real part can be read: `f64`, the
+/// dual numbers and the rigid model's taped `Var`.
 pub trait Real: Lanes<Mask = bool> {
     /// The real (primal) part.
     fn value(&self) -> f64;
-    /// `sin(x)`.
-    fn sin(self) -> Self;
-    /// `cos(x)`.
-    fn cos(self) -> Self;
 }
 
 /// A real number that forward-mode differentiation can run on: `f64`, or a [`num_dual`] dual
@@ -178,13 +184,6 @@ impl<T: DualNum<Primitive = f64> + Copy> Lanes for T {
     fn any(m: bool) -> bool {
         m
     }
-}
-
-impl<T: DualNum<Primitive = f64> + Copy> Real for T {
-    #[inline(always)]
-    fn value(&self) -> f64 {
-        self.re()
-    }
     #[inline(always)]
     fn sin(self) -> Self {
         DualNum::sin(&self)
@@ -192,6 +191,13 @@ impl<T: DualNum<Primitive = f64> + Copy> Real for T {
     #[inline(always)]
     fn cos(self) -> Self {
         DualNum::cos(&self)
+    }
+}
+
+impl<T: DualNum<Primitive = f64> + Copy> Real for T {
+    #[inline(always)]
+    fn value(&self) -> f64 {
+        self.re()
     }
 }
 

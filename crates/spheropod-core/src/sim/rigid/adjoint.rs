@@ -1,8 +1,13 @@
 //! The rigid model's hand-written reverse pass (docs/RIGID.md §9): the exact gradient
 //! `dL/dtheta` through all `S` substeps, without a tape.
 //!
+//! Like the forward pass, it is written once over [`Lanes`]: with `f64` it is the scalar
+//! engine's reverse pass, with SIMD lanes that of `W` designs in lockstep, each branch a mask
+//! (a sum the scalar code makes inside a branch is kept by a select where the mask holds), so
+//! every lane's gradient equals the scalar engine's bit for bit.
+//!
 //! The forward pass keeps only the states `q_0..q_S`. Walking back from `q_S`, each substep
-//! `s` is replayed in `f64` from `q_s` by the forward pass's own code
+//! `s` is replayed from `q_s` by the forward pass's own code
 //! (`substep_traced` in the parent module: the same operations, so the same bits and the same branches),
 //! which hands back the intermediates below; then its vector–Jacobian product is applied by
 //! hand. `x̄` is `dL/dx`; `a × b` is the cross product, whose adjoint is
@@ -66,67 +71,130 @@
 //! phases.
 
 use super::{
-    cross, solve3, substep_traced, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord, RigidRobot, RigidState, RigidWorld, SubstepTrace,
-    PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
+    add_vec_where, add_where, cross, solve3, substep_traced, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord, RigidRobot, RigidState,
+    RigidWorld, SubstepTrace, PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
 };
-use crate::math::{Vec3, Vec3f};
+use crate::math::{Lanes, Vec3};
 use crate::model::constants::*;
 use crate::model::design::{BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::mass_jacobian;
 use crate::sim::spec::substep::cpg_clock;
 
+/// `x - v` where `m` holds, `x` elsewhere.
+#[inline(always)]
+fn sub_where<L: Lanes>(m: L::Mask, x: &mut L, v: L) {
+    *x = L::select(m, *x - v, *x);
+}
+
+/// [`sub_where`] for a vector.
+#[inline(always)]
+fn sub_vec_where<L: Lanes>(m: L::Mask, x: &mut Vec3<L>, v: Vec3<L>) {
+    *x = (*x - v).select(m, *x);
+}
+
 /// Adjoints of the robot's parameters ([`RigidRobot`]'s fields), summed over the trajectory.
-#[derive(Debug, Clone, Copy, Default)]
-struct RobotAdjoint {
-    radius: [f64; N_SPHERES],
-    mass: [f64; N_SPHERES],
-    inv_mass: [f64; N_SPHERES],
-    inertia: f64,
-    inv_inertia: f64,
-    beta: [f64; N_LEGS],
-    stance_half_length: f64,
-    stance_half_width: f64,
-    amplitude: f64,
-    sin_phase: [f64; N_LEGS],
-    cos_phase: [f64; N_LEGS],
+#[derive(Debug, Clone, Copy)]
+struct RobotAdjoint<L> {
+    radius: [L; N_SPHERES],
+    mass: [L; N_SPHERES],
+    inv_mass: [L; N_SPHERES],
+    inertia: L,
+    inv_inertia: L,
+    beta: [L; N_LEGS],
+    stance_half_length: L,
+    stance_half_width: L,
+    amplitude: L,
+    sin_phase: [L; N_LEGS],
+    cos_phase: [L; N_LEGS],
+}
+
+impl<L: Lanes> RobotAdjoint<L> {
+    fn zero() -> Self {
+        let z = L::splat(0.0);
+        Self {
+            radius: [z; N_SPHERES],
+            mass: [z; N_SPHERES],
+            inv_mass: [z; N_SPHERES],
+            inertia: z,
+            inv_inertia: z,
+            beta: [z; N_LEGS],
+            stance_half_length: z,
+            stance_half_width: z,
+            amplitude: z,
+            sin_phase: [z; N_LEGS],
+            cos_phase: [z; N_LEGS],
+        }
+    }
+    /// Lane `k`.
+    fn lane(&self, k: usize) -> RobotAdjoint<f64> {
+        RobotAdjoint {
+            radius: self.radius.map(|x| x.lane(k)),
+            mass: self.mass.map(|x| x.lane(k)),
+            inv_mass: self.inv_mass.map(|x| x.lane(k)),
+            inertia: self.inertia.lane(k),
+            inv_inertia: self.inv_inertia.lane(k),
+            beta: self.beta.map(|x| x.lane(k)),
+            stance_half_length: self.stance_half_length.lane(k),
+            stance_half_width: self.stance_half_width.lane(k),
+            amplitude: self.amplitude.lane(k),
+            sin_phase: self.sin_phase.map(|x| x.lane(k)),
+            cos_phase: self.cos_phase.map(|x| x.lane(k)),
+        }
+    }
 }
 
 /// Adjoint of a [`RigidState`].
 #[derive(Debug, Clone, Copy)]
-struct StateAdjoint {
-    pos: [Vec3f; N_SPHERES],
-    vel: [Vec3f; N_SPHERES],
-    quat: Quat<f64>,
-    omega: Vec3f,
+struct StateAdjoint<L> {
+    pos: [Vec3<L>; N_SPHERES],
+    vel: [Vec3<L>; N_SPHERES],
+    quat: Quat<L>,
+    omega: Vec3<L>,
 }
 
-impl StateAdjoint {
+impl<L: Lanes> StateAdjoint<L> {
     fn zero() -> Self {
-        Self { pos: [Vec3::zero(); N_SPHERES], vel: [Vec3::zero(); N_SPHERES], quat: [0.0; 4], omega: Vec3::zero() }
+        Self { pos: [Vec3::zero(); N_SPHERES], vel: [Vec3::zero(); N_SPHERES], quat: [L::splat(0.0); 4], omega: Vec3::zero() }
     }
 }
 
 /// `dL/dtheta` from the stored states `q_0..q_S` of a forward pass of the physical design
 /// `theta` in `world` (the same meaning as the taped [`super::gradient::reverse`], which is
-/// this function's test oracle), by the hand-written adjoint of every substep.
+/// this function's test oracle), by the hand-written adjoint of every substep: the scalar
+/// engine's reverse pass.
 pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState<f64>]) -> [f64; N_PARAMS] {
     let robot = RigidRobot::<f64>::from_theta(theta);
+    reverse_lanes(&robot, world, states, &[*theta]).remove(0)
+}
+
+/// `dL/dtheta` of every lane: `robot` is [`RigidRobot::from_theta`] of the lanes' designs
+/// `thetas`, and `states` the lanes' states `q_0..q_S` of its forward pass in `world`.
+#[inline(always)]
+pub(crate) fn reverse_lanes<L: Lanes>(
+    robot: &RigidRobot<L>,
+    world: &RigidWorld<L>,
+    states: &[RigidState<L>],
+    thetas: &[[f64; N_PARAMS]],
+) -> Vec<[f64; N_PARAMS]> {
+    assert_eq!(thetas.len(), L::WIDTH, "one design per lane");
     let substeps = states.len() - 1;
     let w = 1.0 / substeps as f64;
-    let mut bar = RobotAdjoint::default();
+    let mut bar = RobotAdjoint::zero();
     let mut next_bar = StateAdjoint::zero();
     // L contains -d_x = -x_CoM(q_S) + x_CoM(q_0).
-    centre_of_mass_x_adjoint(&robot, &states[substeps], -1.0, &mut next_bar, &mut bar);
+    centre_of_mass_x_adjoint(robot, &states[substeps], -1.0, &mut next_bar, &mut bar);
     for s in (0..substeps).rev() {
         let q = &states[s];
-        let (next, record, trace) = substep_traced(&robot, world, s, q);
-        debug_assert!(next.to_array().iter().zip(states[s + 1].to_array().iter()).all(|(a, b)| a.to_bits() == b.to_bits()));
+        let (next, record, trace) = substep_traced(robot, world, s, q);
+        debug_assert!(
+            (0..L::WIDTH).all(|k| next.lane(k).to_array().map(f64::to_bits) == states[s + 1].lane(k).to_array().map(f64::to_bits))
+        );
         // The terms of this substep's loss at q_(s+1).
-        step_loss_adjoint(&robot, &next, w, &mut next_bar, &mut bar);
-        next_bar = substep_adjoint(&robot, world, s, q, &next, &record, &trace, &next_bar, w * WEIGHT_ENERGY, &mut bar);
+        step_loss_adjoint(robot, &next, w, &mut next_bar, &mut bar);
+        next_bar = substep_adjoint(robot, world, s, q, &next, &record, &trace, &next_bar, w * WEIGHT_ENERGY, &mut bar);
     }
     let q0 = &states[0];
-    centre_of_mass_x_adjoint(&robot, q0, 1.0, &mut next_bar, &mut bar);
+    centre_of_mass_x_adjoint(robot, q0, 1.0, &mut next_bar, &mut bar);
     // q_0(theta): the legs start at (sx_i·s_x, sy_i·s_y, r_i); everything else is constant.
     for i in 0..N_LEGS {
         let p = next_bar.pos[1 + i];
@@ -134,11 +202,19 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
         bar.stance_half_width += p.y * LEG_SIGN_Y[i];
         bar.radius[1 + i] += p.z;
     }
-    theta_adjoint(&robot, &mut bar)
+    // The robot's construction, per lane in f64.
+    thetas.iter().enumerate().map(|(k, theta)| theta_adjoint(&RigidRobot::<f64>::from_theta(theta), &mut bar.lane(k))).collect()
 }
 
 /// `weight · x_CoM(q)`, `x_CoM = sum_j m_j·x_j / M`.
-fn centre_of_mass_x_adjoint(robot: &RigidRobot<f64>, q: &RigidState<f64>, weight: f64, q_bar: &mut StateAdjoint, bar: &mut RobotAdjoint) {
+#[inline(always)]
+fn centre_of_mass_x_adjoint<L: Lanes>(
+    robot: &RigidRobot<L>,
+    q: &RigidState<L>,
+    weight: f64,
+    q_bar: &mut StateAdjoint<L>,
+    bar: &mut RobotAdjoint<L>,
+) {
     let k = weight / TOTAL_MASS;
     for j in 0..N_SPHERES {
         q_bar.pos[j].x += robot.mass[j] * k;
@@ -148,19 +224,26 @@ fn centre_of_mass_x_adjoint(robot: &RigidRobot<f64>, q: &RigidState<f64>, weight
 
 /// The terms of [`super::step_loss`] that depend on the new state `q' = next` (the power's
 /// part is in [`substep_adjoint`]), `w = 1/S`.
-fn step_loss_adjoint(robot: &RigidRobot<f64>, next: &RigidState<f64>, w: f64, q_bar: &mut StateAdjoint, bar: &mut RobotAdjoint) {
+#[inline(always)]
+fn step_loss_adjoint<L: Lanes>(
+    robot: &RigidRobot<L>,
+    next: &RigidState<L>,
+    w: f64,
+    q_bar: &mut StateAdjoint<L>,
+    bar: &mut RobotAdjoint<L>,
+) {
     let height = -WEIGHT_HEIGHT * w / TOTAL_MASS;
     for j in 0..N_SPHERES {
         q_bar.pos[j].z += robot.mass[j] * height;
         bar.mass[j] += next.pos[j].z * height;
     }
     let posture = WEIGHT_POSTURE * w;
-    q_bar.pos[BODY].z += posture * 2.0 * (next.pos[BODY].z - H_REF);
+    q_bar.pos[BODY].z += (next.pos[BODY].z - H_REF) * (posture * 2.0);
     // tilt = 1 - R_zz = 2·(x² + y²)
     let tilt = posture * TILT_LENGTH * TILT_LENGTH * 4.0;
-    q_bar.quat[1] += tilt * next.quat[1];
-    q_bar.quat[2] += tilt * next.quat[2];
-    q_bar.vel[BODY].z += WEIGHT_BOUNCE * w * 2.0 * next.vel[BODY].z;
+    q_bar.quat[1] += next.quat[1] * tilt;
+    q_bar.quat[2] += next.quat[2] * tilt;
+    q_bar.vel[BODY].z += next.vel[BODY].z * (WEIGHT_BOUNCE * w * 2.0);
 }
 
 /// The vector–Jacobian product of substep `s` from `q` (its replay gave `next`, `record` and
@@ -169,29 +252,32 @@ fn step_loss_adjoint(robot: &RigidRobot<f64>, next: &RigidState<f64>, w: f64, q_
 /// substep's power `sum_i |F_i|·|v_i|`.
 // The arguments are the replay's outputs and the adjoints, as in the equations.
 #[allow(clippy::too_many_arguments)]
-fn substep_adjoint(
-    robot: &RigidRobot<f64>,
-    world: &RigidWorld,
+#[inline(always)]
+fn substep_adjoint<L: Lanes>(
+    robot: &RigidRobot<L>,
+    world: &RigidWorld<L>,
     s: usize,
-    q: &RigidState<f64>,
-    next: &RigidState<f64>,
-    record: &RigidRecord<f64>,
-    trace: &SubstepTrace<f64>,
-    next_bar: &StateAdjoint,
+    q: &RigidState<L>,
+    next: &RigidState<L>,
+    record: &RigidRecord<L>,
+    trace: &SubstepTrace<L>,
+    next_bar: &StateAdjoint<L>,
     energy_weight: f64,
-    bar: &mut RobotAdjoint,
-) -> StateAdjoint {
+    bar: &mut RobotAdjoint<L>,
+) -> StateAdjoint<L> {
+    let zero = L::splat(0.0);
     let mut qb = StateAdjoint::zero();
     let g = world.gravity;
 
     // The power sum_i |F_i|·|v_i|: |F_i| after the second cap, |v_i| at the start.
-    let mut norm_bar = [0.0; N_LEGS];
+    let mut norm_bar = [zero; N_LEGS];
     for i in 0..N_LEGS {
         let j = 1 + i;
-        norm_bar[i] = energy_weight * record.leg_speed[i];
+        norm_bar[i] = record.leg_speed[i] * energy_weight;
         let speed = record.leg_speed[i];
-        if speed > 0.0 {
-            qb.vel[j] += q.vel[j] * (energy_weight * record.actuator_norm[i] / speed);
+        let moving = speed.gt(zero);
+        if L::any(moving) {
+            add_vec_where(moving, &mut qb.vel[j], q.vel[j] * (record.actuator_norm[i] * energy_weight / speed));
         }
     }
 
@@ -202,10 +288,10 @@ fn substep_adjoint(
     let omega_next_bar = next_bar.omega + omega_exp_bar;
     qb.omega += omega_next_bar;
     bar.inv_inertia += omega_next_bar.dot(record.torque) * H;
-    let torque_bar = omega_next_bar.scale(robot.inv_inertia * H);
+    let torque_bar = omega_next_bar * (robot.inv_inertia * H);
 
     // Semi-implicit Euler: v' = v + (F·(1/m))·h, p' = p + v'·h.
-    let mut force_bar = [Vec3f::zero(); N_SPHERES];
+    let mut force_bar = [Vec3::<L>::zero(); N_SPHERES];
     for j in 0..N_SPHERES {
         let vb = next_bar.vel[j] + next_bar.pos[j].scale(H);
         qb.pos[j] += next_bar.pos[j];
@@ -213,24 +299,25 @@ fn substep_adjoint(
         let force =
             if j == BODY { trace.body_force0 + record.ground_friction[BODY] } else { record.actuator[j - 1] + trace.legs[j - 1].other };
         bar.inv_mass[j] += vb.dot(force) * H;
-        force_bar[j] = vb.scale(robot.inv_mass[j] * H);
+        force_bar[j] = vb * (robot.inv_mass[j] * H);
     }
 
-    let mut normal_bar = [0.0; N_SPHERES];
-    let mut pair_bar = [Vec3f::zero(); N_SPHERES];
+    let mut normal_bar = [zero; N_SPHERES];
+    let mut pair_bar = [Vec3::<L>::zero(); N_SPHERES];
 
     // The body's friction: F_b = F_b^0 + f_b, push = F_b^0·(1/m_b), mobility 1/m_b.
     let mut body_force0_bar = force_bar[BODY];
-    if record.in_contact[BODY] {
+    let touching = record.in_contact[BODY];
+    if L::any(touching) {
         let inv_m = robot.inv_mass[BODY];
         let push = trace.body_force0 * inv_m;
         let fa = friction_adjoint(world, &trace.body_friction, q.vel[BODY], push, inv_m, force_bar[BODY]);
-        normal_bar[BODY] += fa.normal;
-        qb.vel[BODY].x += fa.vt.0;
-        qb.vel[BODY].y += fa.vt.1;
-        body_force0_bar.x += fa.push.0 * inv_m;
-        body_force0_bar.y += fa.push.1 * inv_m;
-        bar.inv_mass[BODY] += fa.push.0 * trace.body_force0.x + fa.push.1 * trace.body_force0.y + fa.mobility;
+        add_where(touching, &mut normal_bar[BODY], fa.normal);
+        add_where(touching, &mut qb.vel[BODY].x, fa.vt.0);
+        add_where(touching, &mut qb.vel[BODY].y, fa.vt.1);
+        add_where(touching, &mut body_force0_bar.x, fa.push.0 * inv_m);
+        add_where(touching, &mut body_force0_bar.y, fa.push.1 * inv_m);
+        add_where(touching, &mut bar.inv_mass[BODY], fa.push.0 * trace.body_force0.x + fa.push.1 * trace.body_force0.y + fa.mobility);
     }
     // F_b^0 = m_b·g + P_b + N_b·z - sum_i F_i.
     bar.mass[BODY] += body_force0_bar.dot(g);
@@ -238,11 +325,11 @@ fn substep_adjoint(
     normal_bar[BODY] += body_force0_bar.z;
 
     // Per leg: F_i into Euler, the body's force and the torque; then the second cap.
-    let mut delta_omega_bar = Vec3f::zero();
-    let mut actuator0_bar = [Vec3f::zero(); N_LEGS];
-    let mut arm_bar = [Vec3f::zero(); N_LEGS];
-    let mut lever_bar = [Vec3f::zero(); N_LEGS];
-    let mut kappa_bar = [0.0; N_LEGS];
+    let mut delta_omega_bar = Vec3::<L>::zero();
+    let mut actuator0_bar = [Vec3::<L>::zero(); N_LEGS];
+    let mut arm_bar = [Vec3::<L>::zero(); N_LEGS];
+    let mut lever_bar = [Vec3::<L>::zero(); N_LEGS];
+    let mut kappa_bar = [zero; N_LEGS];
     for i in 0..N_LEGS {
         let j = 1 + i;
         let leg = &trace.legs[i];
@@ -267,7 +354,7 @@ fn substep_adjoint(
     let b_bar = solve3(&transpose, solved_bar);
     let (bb, xs) = ([b_bar.x, b_bar.y, b_bar.z], [trace.solved.x, trace.solved.y, trace.solved.z]);
     // M = D·h + I_b·1
-    let mut damping_bar = [[0.0; 3]; 3];
+    let mut damping_bar = [[zero; 3]; 3];
     for r in 0..3 {
         for k in 0..3 {
             let m_bar = -bb[r] * xs[k];
@@ -293,12 +380,12 @@ fn substep_adjoint(
         // D += ((l·a)·1 - a·lᵀ)·kappa
         let la = l.dot(a);
         let (ar, lr) = ([a.x, a.y, a.z], [l.x, l.y, l.z]);
-        let mut a_bar = [0.0; 3];
-        let mut l_bar = [0.0; 3];
+        let mut a_bar = [zero; 3];
+        let mut l_bar = [zero; 3];
         for r in 0..3 {
             for k in 0..3 {
                 let db = damping_bar[r][k];
-                let diag = if r == k { la } else { 0.0 };
+                let diag = if r == k { la } else { zero };
                 kappa_bar[i] += db * (diag - ar[r] * lr[k]);
                 a_bar[r] -= leg.kappa * db * lr[k];
                 l_bar[k] -= leg.kappa * db * ar[r];
@@ -315,7 +402,7 @@ fn substep_adjoint(
         qb.pos[j] += lever_bar[i];
         qb.pos[BODY] -= lever_bar[i];
         // F_i^0 = cap(X/(1 + beta)), X = N_i - G_i·beta
-        let fu_bar = cap_adjoint(robot, world, j, &leg.cap0, actuator0_bar[i], 0.0, bar);
+        let fu_bar = cap_adjoint(robot, world, j, &leg.cap0, actuator0_bar[i], zero, bar);
         let x_bar = fu_bar / one_plus_beta;
         opb_bar -= fu_bar.dot(leg.cap0.uncapped) / one_plus_beta;
         let mut numerator_bar = x_bar;
@@ -323,18 +410,19 @@ fn substep_adjoint(
         let mut beta_bar = -x_bar.dot(leg.other);
         // G_i = G0_i + f_i
         let mut other0_bar = other_bar;
-        if record.in_contact[j] {
+        let touching = record.in_contact[j];
+        if L::any(touching) {
             let fa = friction_adjoint(world, &leg.friction, q.vel[j], leg.push, leg.mobility, other_bar);
-            normal_bar[j] += fa.normal;
-            qb.vel[j].x += fa.vt.0;
-            qb.vel[j].y += fa.vt.1;
+            add_where(touching, &mut normal_bar[j], fa.normal);
+            add_where(touching, &mut qb.vel[j].x, fa.vt.0);
+            add_where(touching, &mut qb.vel[j].y, fa.vt.1);
             // push = (N_i + G0_i)·mobility, mobility = (1/m_i)/(1 + beta)
-            let push_bar = Vec3::new(fa.push.0, fa.push.1, 0.0);
-            numerator_bar += push_bar * leg.mobility;
-            other0_bar += push_bar * leg.mobility;
+            let push_bar = Vec3::new(fa.push.0, fa.push.1, zero);
+            add_vec_where(touching, &mut numerator_bar, push_bar * leg.mobility);
+            add_vec_where(touching, &mut other0_bar, push_bar * leg.mobility);
             let mobility_bar = push_bar.dot(leg.numerator + leg.other0) + fa.mobility;
-            bar.inv_mass[j] += mobility_bar / one_plus_beta;
-            opb_bar -= mobility_bar * leg.mobility / one_plus_beta;
+            add_where(touching, &mut bar.inv_mass[j], mobility_bar / one_plus_beta);
+            sub_where(touching, &mut opb_bar, mobility_bar * leg.mobility / one_plus_beta);
         }
         // G0_i = m_i·g + P_i + N_i·z
         bar.mass[j] += other0_bar.dot(g);
@@ -374,23 +462,25 @@ fn substep_adjoint(
 
     // Ground normals: N_j = m_j·pen·(K_c - vz·D_c), pen = r_j - z_j, where in contact.
     for j in 0..N_SPHERES {
-        if !record.in_contact[j] {
+        let touching = record.in_contact[j];
+        if !L::any(touching) {
             continue;
         }
         let nb = normal_bar[j];
         let pen = robot.radius[j] - q.pos[j].z;
-        let stiffness = CONTACT_STIFFNESS - q.vel[j].z * world.contact_damping;
-        bar.mass[j] += nb * pen * stiffness;
+        let stiffness = L::splat(CONTACT_STIFFNESS) - q.vel[j].z * world.contact_damping;
+        add_where(touching, &mut bar.mass[j], nb * pen * stiffness);
         let pen_bar = nb * robot.mass[j] * stiffness;
-        qb.vel[j].z -= nb * robot.mass[j] * pen * world.contact_damping;
-        bar.radius[j] += pen_bar;
-        qb.pos[j].z -= pen_bar;
+        sub_where(touching, &mut qb.vel[j].z, nb * robot.mass[j] * pen * world.contact_damping);
+        add_where(touching, &mut bar.radius[j], pen_bar);
+        sub_where(touching, &mut qb.pos[j].z, pen_bar);
     }
 
     // Sphere pairs: +f·n on a, -f·n on b, where the pair acted.
     for (pair, &(a, b)) in PAIRS.iter().enumerate() {
         let t = &trace.pairs[pair];
-        if !t.active {
+        let acted = t.active;
+        if !L::any(acted) {
             continue;
         }
         let gap_bar = pair_bar[a] - pair_bar[b];
@@ -404,24 +494,24 @@ fn substep_adjoint(
         let damping_bar = -inner_bar * t.vn;
         let vn_bar = -inner_bar * t.damping;
         // c = pen·D_c/(pen/delta + 1)
-        pen_bar += damping_bar * (world.contact_damping - t.damping / PAIR_DAMPING_DEPTH) / t.den;
+        pen_bar += damping_bar * (L::splat(world.contact_damping) - t.damping / PAIR_DAMPING_DEPTH) / t.den;
         // m_ab = m_a·m_b/(m_a + m_b)
         let sum = robot.mass[a] + robot.mass[b];
-        bar.mass[a] += reduced_bar * (robot.mass[b] - t.reduced) / sum;
-        bar.mass[b] += reduced_bar * (robot.mass[a] - t.reduced) / sum;
+        add_where(acted, &mut bar.mass[a], reduced_bar * (robot.mass[b] - t.reduced) / sum);
+        add_where(acted, &mut bar.mass[b], reduced_bar * (robot.mass[a] - t.reduced) / sum);
         // vn = (v_a - v_b)·n
         let dv = q.vel[a] - q.vel[b];
-        qb.vel[a] += t.n * vn_bar;
-        qb.vel[b] -= t.n * vn_bar;
+        add_vec_where(acted, &mut qb.vel[a], t.n * vn_bar);
+        sub_vec_where(acted, &mut qb.vel[b], t.n * vn_bar);
         n_bar += dv * vn_bar;
         // n = d/dist, pen = r_a + r_b - dist, dist = |d|
         let mut d_bar = n_bar / t.dist;
         let dist_bar = -(n_bar.dot(t.n)) / t.dist - pen_bar;
-        bar.radius[a] += pen_bar;
-        bar.radius[b] += pen_bar;
+        add_where(acted, &mut bar.radius[a], pen_bar);
+        add_where(acted, &mut bar.radius[b], pen_bar);
         d_bar += t.n * dist_bar;
-        qb.pos[a] += d_bar;
-        qb.pos[b] -= d_bar;
+        add_vec_where(acted, &mut qb.pos[a], d_bar);
+        sub_vec_where(acted, &mut qb.pos[b], d_bar);
     }
     qb
 }
@@ -429,53 +519,65 @@ fn substep_adjoint(
 /// The adjoint of a [`super::cap_force`] call on sphere `j`, from the adjoints of the capped
 /// force and of its length: the adjoint of the uncapped force (the cap's `a_max·m_j` passes its
 /// adjoint to `m_j` in `bar`).
-fn cap_adjoint(
-    robot: &RigidRobot<f64>,
-    world: &RigidWorld,
+#[inline(always)]
+fn cap_adjoint<L: Lanes>(
+    robot: &RigidRobot<L>,
+    world: &RigidWorld<L>,
     j: usize,
-    t: &CapTrace<f64>,
-    f_bar: Vec3f,
-    norm_bar: f64,
-    bar: &mut RobotAdjoint,
-) -> Vec3f {
+    t: &CapTrace<L>,
+    f_bar: Vec3<L>,
+    norm_bar: L,
+    bar: &mut RobotAdjoint<L>,
+) -> Vec3<L> {
     let u = t.uncapped;
-    if t.capped {
+    let mut out = f_bar;
+    // Below the cap: F = U, |F| = |U| (whose gradient at U = 0 is zero).
+    let free = L::and(L::not(t.capped), t.norm.gt(L::splat(0.0)));
+    if L::any(free) {
+        out = (f_bar + u * (norm_bar / t.norm)).select(free, out);
+    }
+    if L::any(t.capped) {
         // F = U·(c/|U|), |F| = c, c = m_j·a_max
         let cap = robot.mass[j] * world.force_cap;
         let ratio = cap / t.norm;
         let ratio_bar = f_bar.dot(u);
         let cap_bar = norm_bar + ratio_bar / t.norm;
-        bar.mass[j] += cap_bar * world.force_cap;
+        add_where(t.capped, &mut bar.mass[j], cap_bar * world.force_cap);
         let n_bar = -ratio_bar * ratio / t.norm;
-        f_bar * ratio + u * (n_bar / t.norm)
-    } else if t.norm > 0.0 {
-        f_bar + u * (norm_bar / t.norm)
-    } else {
-        f_bar
+        out = (f_bar * ratio + u * (n_bar / t.norm)).select(t.capped, out);
     }
+    out
 }
 
 /// The adjoints of a [`super::friction`] call's inputs.
-struct FrictionAdjoint {
-    normal: f64,
-    vt: (f64, f64),
-    push: (f64, f64),
-    mobility: f64,
+struct FrictionAdjoint<L> {
+    normal: L,
+    vt: (L, L),
+    push: (L, L),
+    mobility: L,
 }
 
 /// The adjoint of a [`super::friction`] call (inputs `vt`, `push`, `mobility` and the trace
 /// of its normal force), from the adjoint `f_bar` of the friction force (its `x`, `y`).
-fn friction_adjoint(world: &RigidWorld, t: &FrictionTrace<f64>, vt: Vec3f, push: Vec3f, mobility: f64, f_bar: Vec3f) -> FrictionAdjoint {
+#[inline(always)]
+fn friction_adjoint<L: Lanes>(
+    world: &RigidWorld<L>,
+    t: &FrictionTrace<L>,
+    vt: Vec3<L>,
+    push: Vec3<L>,
+    mobility: L,
+    f_bar: Vec3<L>,
+) -> FrictionAdjoint<L> {
     let (mut fx_bar, mut fy_bar) = (f_bar.x, f_bar.y);
-    let mut limit_bar = 0.0;
-    if t.clamped {
+    let mut limit_bar = L::splat(0.0);
+    if L::any(t.clamped) {
         // f = f_u·(limit/|f_u|)
         let s = t.limit / t.length;
         let (ux, uy) = (t.fx / t.length, t.fy / t.length);
         let along = ux * f_bar.x + uy * f_bar.y;
-        fx_bar = s * (f_bar.x - ux * along);
-        fy_bar = s * (f_bar.y - uy * along);
-        limit_bar += along;
+        fx_bar = L::select(t.clamped, s * (f_bar.x - ux * along), fx_bar);
+        fy_bar = L::select(t.clamped, s * (f_bar.y - uy * along), fy_bar);
+        add_where(t.clamped, &mut limit_bar, along);
     }
     // f_u = -(k·(vt + push·h))/denom
     let (ax, ay) = (vt.x + push.x * H, vt.y + push.y * H);
@@ -498,14 +600,15 @@ fn friction_adjoint(world: &RigidWorld, t: &FrictionTrace<f64>, vt: Vec3f, push:
 
 /// The adjoint of `R(q)·v` ([`super::rotate`]): adds the quaternion's to `quat_bar`, returns
 /// `v`'s.
-fn rotate_adjoint(q: &Quat<f64>, v: Vec3f, out_bar: Vec3f, quat_bar: &mut Quat<f64>) -> Vec3f {
+#[inline(always)]
+fn rotate_adjoint<L: Lanes>(q: &Quat<L>, v: Vec3<L>, out_bar: Vec3<L>, quat_bar: &mut Quat<L>) -> Vec3<L> {
     // out = v + t·w + e × t, t = (e × v)·2
     let e = Vec3::new(q[1], q[2], q[3]);
-    let t = cross(e, v) * 2.0;
+    let t = cross(e, v).scale(2.0);
     quat_bar[0] += t.dot(out_bar);
     let t_bar = out_bar * q[0] + cross(out_bar, e);
     let mut e_bar = cross(t, out_bar);
-    let c_bar = t_bar * 2.0;
+    let c_bar = t_bar.scale(2.0);
     e_bar += cross(v, c_bar);
     quat_bar[1] += e_bar.x;
     quat_bar[2] += e_bar.y;
@@ -515,12 +618,13 @@ fn rotate_adjoint(q: &Quat<f64>, v: Vec3f, out_bar: Vec3f, quat_bar: &mut Quat<f
 
 /// The adjoint of [`super::exp_step`] (`q' = normalise(exp(omega·h/2) ⊗ q)`): the adjoints of
 /// `q` and `omega` from that of `q'`.
-fn exp_step_adjoint(q: &Quat<f64>, omega: Vec3f, t: &ExpTrace<f64>, out_bar: &Quat<f64>) -> (Quat<f64>, Vec3f) {
+#[inline(always)]
+fn exp_step_adjoint<L: Lanes>(q: &Quat<L>, omega: Vec3<L>, t: &ExpTrace<L>, out_bar: &Quat<L>) -> (Quat<L>, Vec3<L>) {
     let half = 0.5 * H;
     // q' = p/|p|
-    let out: Quat<f64> = std::array::from_fn(|k| t.p[k] / t.n);
+    let out: Quat<L> = std::array::from_fn(|k| t.p[k] / t.n);
     let along = out[0] * out_bar[0] + out[1] * out_bar[1] + out[2] * out_bar[2] + out[3] * out_bar[3];
-    let pb: Quat<f64> = std::array::from_fn(|k| (out_bar[k] - out[k] * along) / t.n);
+    let pb: Quat<L> = std::array::from_fn(|k| (out_bar[k] - out[k] * along) / t.n);
     // p = (w, x, y, z) ⊗ q
     let k = t.sinc * half;
     let (w, x, y, z) = (t.cos_t, omega.x * k, omega.y * k, omega.z * k);
@@ -539,18 +643,22 @@ fn exp_step_adjoint(q: &Quat<f64>, omega: Vec3f, t: &ExpTrace<f64>, out_bar: &Qu
     let sinc_bar = (x_bar * omega.x + y_bar * omega.y + z_bar * omega.z) * half;
     // cos_t and sinc of y = |omega|²·(h/2)²
     let yv = t.y;
-    let (dcos, dsinc) = if t.series {
-        (-0.5 + yv * (1.0 / 12.0) - yv * yv * (1.0 / 240.0), -1.0 / 6.0 + yv * (1.0 / 60.0) - yv * yv * (1.0 / 1680.0))
-    } else {
-        (-0.5 * t.sinc, (t.cos_t - t.sinc) / (2.0 * yv))
-    };
+    let (mut dcos, mut dsinc) = (L::splat(0.0), L::splat(0.0));
+    if L::any(t.series) {
+        dcos = L::splat(-0.5) + yv * (1.0 / 12.0) - yv * yv * (1.0 / 240.0);
+        dsinc = L::splat(-1.0 / 6.0) + yv * (1.0 / 60.0) - yv * yv * (1.0 / 1680.0);
+    }
+    if L::any(L::not(t.series)) {
+        dcos = L::select(t.series, dcos, t.sinc * -0.5);
+        dsinc = L::select(t.series, dsinc, (t.cos_t - t.sinc) / (yv * 2.0));
+    }
     let y_bar = w_bar * dcos + sinc_bar * dsinc;
-    omega_bar += omega * (2.0 * y_bar * half * half);
+    omega_bar += omega * (y_bar * 2.0 * half * half);
     (q_bar, omega_bar)
 }
 
 /// From the adjoints of the robot's fields to `dL/dtheta`: reverse [`RigidRobot::from_theta`].
-fn theta_adjoint(robot: &RigidRobot<f64>, bar: &mut RobotAdjoint) -> [f64; N_PARAMS] {
+fn theta_adjoint(robot: &RigidRobot<f64>, bar: &mut RobotAdjoint<f64>) -> [f64; N_PARAMS] {
     // 1/I_b, I_b = m_b·r_b·r_b·0.4
     bar.inertia -= bar.inv_inertia * robot.inv_inertia * robot.inv_inertia;
     let r_b = robot.radius[BODY];
@@ -775,7 +883,7 @@ mod tests {
                 let nb_arr: [f64; STATE_LEN] = std::array::from_fn(|k| r[k % N_PARAMS] + 0.01 * k as f64);
                 let nbs = RigidState::<f64>::from_array(&nb_arr);
                 let next_bar = StateAdjoint { pos: nbs.pos, vel: nbs.vel, quat: nbs.quat, omega: nbs.omega };
-                let mut bar = RobotAdjoint::default();
+                let mut bar = RobotAdjoint::<f64>::zero();
                 let q = &states[s];
                 let (next, record, trace) = substep_traced(&robot, &world, s, q);
                 let qb = substep_adjoint(&robot, &world, s, q, &next, &record, &trace, &next_bar, 0.01, &mut bar);
@@ -784,7 +892,7 @@ mod tests {
                 let th: [Var; N_PARAMS] = std::array::from_fn(|k| Var::constant(theta[k]));
                 let qv: [Var; STATE_LEN] = q.to_array().map(Var::leaf);
                 let rv = RigidRobot::from_theta(&th);
-                let (nv, rec) = super::super::substep(&rv, &world, s, &RigidState::from_array(&qv));
+                let (nv, rec) = super::super::substep(&rv, &world.splat(), s, &RigidState::from_array(&qv));
                 let mut seeds: Vec<(Var, f64)> = nv.to_array().iter().zip(nb_arr.iter()).map(|(v, a)| (*v, *a)).collect();
                 seeds.push((rec.power(), 0.01));
                 let mut adj = [0.0; STATE_LEN];

@@ -1,68 +1,32 @@
-//! The rigid model's gradient (docs/RIGID.md §9): the exact gradient `dL/du`, and the taped
-//! reverse pass that is the test oracle of the hand-written one.
+//! The taped reverse pass of the rigid model (docs/RIGID.md §9): the test oracle of the
+//! hand-written one ([`super::adjoint`]), which the engines run.
 //!
-//! `evaluate_with_gradient` runs the forward pass (in `f64`), keeping every state
-//! `q_0..q_S` (37 numbers each, 2.4 MB at the full horizon), and hands them to the
-//! hand-written adjoint [`super::adjoint::reverse`]; then `dL/du = dL/dtheta ∘ dtheta/du`
-//! (SPEC 3).
-//!
-//! [`reverse`] is the same gradient by reverse-mode AD of the same forward code: it walks back
-//! from `q_S`; for each substep it re-runs the *generic forward code* ([`super::substep`],
-//! [`super::step_loss`]) over the taped scalar [`Var`], with the design `theta` and the start
-//! state `q_s` as the tape's leaves, seeds the outputs with the adjoint of `q_(s+1)` and with
-//! 1 for the substep's share of the loss, and sweeps the tape once backwards. That gives the
-//! adjoint of `q_s` (carried to the previous substep) and this substep's contribution to
-//! `dL/dtheta` (summed). The `d_x` term is taped at both ends: `-x_CoM(q_S)` first, and
-//! `x_CoM(q_0)` with `q_0 = initial(theta)` last. It costs about 25–30 forward passes (the
-//! hand-written adjoint a few), and is kept as the oracle the tests compare the hand-written
-//! adjoint with (and both with forward-mode dual numbers).
+//! [`reverse`] is the gradient `dL/dtheta` by reverse-mode AD of the same forward code: it
+//! walks back from `q_S`; for each substep it re-runs the *generic forward code*
+//! ([`super::substep`], [`super::step_loss`]) over the taped scalar [`Var`], with the design
+//! `theta` and the start state `q_s` as the tape's leaves, seeds the outputs with the adjoint of
+//! `q_(s+1)` and with 1 for the substep's share of the loss, and sweeps the tape once
+//! backwards. That gives the adjoint of `q_s` (carried to the previous substep) and this
+//! substep's contribution to `dL/dtheta` (summed). The `d_x` term is taped at both ends:
+//! `-x_CoM(q_S)` first, and `x_CoM(q_0)` with `q_0 = initial(theta)` last. It costs about
+//! 25–30 forward passes (the hand-written adjoint a few).
 //!
 //! Branches (contact or not, friction at the cone or not, cap bound or not, the quaternion
 //! step's series or closed form) are those the forward pass took, as with forward-mode dual
 //! numbers over the same code; tests check all three agree to 1e-9.
 
 use super::tape::{self, Var};
-use super::{rollout_with, step_loss, substep, RigidMetrics, RigidRobot, RigidState, RigidWorld, STATE_LEN};
-use crate::model::design::{dtheta_du, N_PARAMS};
-use crate::model::Design;
-use crate::sim::loss::LossTerms;
-use crate::sim::output::{Evaluation, Gradient};
-use crate::sim::Scenario;
+use super::{step_loss, substep, RigidRobot, RigidState, RigidWorld, STATE_LEN};
+use crate::model::design::N_PARAMS;
 
 fn leaves<const N: usize>(values: &[f64; N]) -> [Var; N] {
     std::array::from_fn(|k| Var::leaf(values[k]))
 }
 
-/// Loss terms, metrics and the gradient of a design under the rigid model.
-pub(super) fn evaluate_with_gradient(design: &Design, scenario: &Scenario) -> (Evaluation, Gradient) {
-    let theta = design.theta();
-    let world = RigidWorld::of(scenario);
-    let substeps = scenario.substeps();
-    let robot = RigidRobot::<f64>::from_theta(&theta);
-    let q0 = RigidState::initial(&robot);
-    let mut states = Vec::with_capacity(substeps + 1);
-    states.push(q0);
-    let mut metrics = RigidMetrics::new(&robot, &q0);
-    let t = rollout_with(&robot, &world, q0, substeps, |_, _, rec, next| {
-        metrics.observe(rec, next);
-        states.push(*next);
-    });
-    let evaluation = Evaluation::of(robot.mass, t.terms, metrics.finish());
-    let theta_adj = super::adjoint::reverse(&theta, &world, &states);
-    let d = dtheta_du(&design.raw);
-    let raw = std::array::from_fn(|j| theta_adj[j] * d[j]);
-    (evaluation, Gradient { raw, theta: theta_adj })
-}
-
-/// Loss terms and gradient under the rigid model.
-pub(super) fn loss_and_gradient(design: &Design, scenario: &Scenario) -> (LossTerms<f64>, Gradient) {
-    let (e, g) = evaluate_with_gradient(design, scenario);
-    (e.terms, g)
-}
-
 /// `dL/dtheta` from the stored states `q_0..q_S`, by the tape: the test oracle of the
 /// hand-written [`super::adjoint::reverse`] (same arguments, same meaning).
 pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState<f64>]) -> [f64; N_PARAMS] {
+    let world = &world.splat::<Var>();
     let substeps = states.len() - 1;
     let mut theta_adj = [0.0; N_PARAMS];
     let mut add = |adj: &[f64]| {

@@ -11,21 +11,24 @@
 //!   linearly implicitly together with the actuator's damping, so it holds (RIGID 5).
 //! - The loss is SPEC's, with the posture term extended by the body's tilt (RIGID 7).
 //!
-//! The forward model is written once, generic over [`Real`]: with `f64` it is the forward
-//! pass (and, through `substep_traced`, the replay of the hand-written reverse pass
-//! [`adjoint`], RIGID 9), with `num_dual` dual numbers the forward-mode oracle, and with the
-//! taped [`tape::Var`] the taped reverse pass ([`gradient::reverse`]), the hand-written one's
-//! test oracle. It shares with SPEC's model (`sim::spec`) the mass
-//! model, the initial positions, the loss and the metrics; it runs only in the scalar engine
-//! (RIGID 10).
+//! The forward model is written once, generic over [`Lanes`] (RIGID 10): with `f64` it is the
+//! scalar engine (and, through `substep_traced`, the replay of the hand-written reverse pass
+//! [`adjoint`], RIGID 9), with SIMD lanes the lane engine, `W` designs in lockstep with a mask
+//! and a select in place of each branch, bit-identical to the scalar engine; with `num_dual`
+//! dual numbers it is the forward-mode oracle, and with the taped [`tape::Var`] the taped
+//! reverse pass ([`gradient::reverse`]), the hand-written one's test oracle. The reverse pass
+//! is written once over the lanes as well. It shares with SPEC's model (`sim::spec`) the mass
+//! model, the initial positions, the loss and the metrics.
 
 pub mod adjoint;
 pub mod gradient;
 pub mod tape;
 
-use crate::math::{Real, Scalar, Vec3, Vec3f};
+use crate::math::{Lanes, Real, Scalar, Vec3, Vec3f};
 use crate::model::constants::*;
-use crate::model::design::{theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
+use crate::model::design::{
+    dtheta_du, theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE,
+};
 use crate::model::mass::masses;
 use crate::model::Design;
 use crate::sim::batch::{Case, Engine, Simulator};
@@ -35,6 +38,7 @@ use crate::sim::output::{Evaluation, Gradient};
 use crate::sim::spec::substep::{cpg_angle, cpg_clock, initial_positions};
 use crate::sim::trajectory::Trajectory;
 use crate::sim::{Model, Scenario};
+use crate::simd::{dispatch, WithLanes};
 
 /// Regularisation speed `v_eps` of the ground friction, m/s (RIGID 5).
 pub const FRICTION_SPEED: f64 = 1e-4;
@@ -52,13 +56,32 @@ pub const EXP_SERIES_BELOW: f64 = 1e-6;
 pub const PAIRS: [(usize, usize); 10] = [(1, 2), (1, 3), (1, 4), (2, 3), (2, 4), (3, 4), (0, 1), (0, 2), (0, 3), (0, 4)];
 
 #[inline(always)]
-fn c<T: Real>(x: f64) -> T {
+fn c<T: Lanes>(x: f64) -> T {
     T::splat(x)
+}
+
+/// A mask that holds in no lane.
+#[inline(always)]
+pub(crate) fn never<T: Lanes>() -> T::Mask {
+    let zero = T::splat(0.0);
+    zero.gt(zero)
+}
+
+/// `x + v` where `m` holds, `x` elsewhere: a sum the scalar code makes inside a branch.
+#[inline(always)]
+pub(crate) fn add_where<T: Lanes>(m: T::Mask, x: &mut T, v: T) {
+    *x = T::select(m, *x + v, *x);
+}
+
+/// [`add_where`] for a vector.
+#[inline(always)]
+pub(crate) fn add_vec_where<T: Lanes>(m: T::Mask, x: &mut Vec3<T>, v: Vec3<T>) {
+    *x = (*x + v).select(m, *x);
 }
 
 /// `a × b`.
 #[inline(always)]
-pub fn cross<T: Real>(a: Vec3<T>, b: Vec3<T>) -> Vec3<T> {
+pub fn cross<T: Lanes>(a: Vec3<T>, b: Vec3<T>) -> Vec3<T> {
     Vec3::new(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x)
 }
 
@@ -67,7 +90,7 @@ pub type Quat<T> = [T; 4];
 
 /// `R(q)·v` for a unit quaternion `q` (RIGID 2).
 #[inline(always)]
-pub fn rotate<T: Real>(q: &Quat<T>, v: Vec3<T>) -> Vec3<T> {
+pub fn rotate<T: Lanes>(q: &Quat<T>, v: Vec3<T>) -> Vec3<T> {
     // v + 2·w·(u × v) + 2·u × (u × v), u = (x, y, z)
     let u = Vec3::new(q[1], q[2], q[3]);
     let t = cross(u, v) * c::<T>(2.0);
@@ -76,7 +99,7 @@ pub fn rotate<T: Real>(q: &Quat<T>, v: Vec3<T>) -> Vec3<T> {
 
 /// `R_zz = 1 - 2·(x² + y²)`, the world `z` component of the body's `z` axis.
 #[inline(always)]
-pub fn upright<T: Real>(q: &Quat<T>) -> T {
+pub fn upright<T: Lanes>(q: &Quat<T>) -> T {
     c::<T>(1.0) - (q[1] * q[1] + q[2] * q[2]) * 2.0
 }
 
@@ -107,8 +130,9 @@ pub struct RigidRobot<T> {
     pub cos_phase: [T; N_LEGS],
 }
 
-impl<T: Real> RigidRobot<T> {
-    /// The robot of a physical design `theta` (any values: tests use `A = 0` or `s_y = 0`).
+impl<T: Lanes> RigidRobot<T> {
+    /// The robot of a physical design `theta` (any values: tests use `A = 0` or `s_y = 0`);
+    /// in lanes, each lane's design.
     pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
         let radius: [T; N_SPHERES] = std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
         // SPEC 2, the mass model.
@@ -130,7 +154,9 @@ impl<T: Real> RigidRobot<T> {
             cos_phase: std::array::from_fn(|i| phase[i].cos()),
         }
     }
+}
 
+impl<T: Real> RigidRobot<T> {
     /// Real parts of the masses.
     pub fn mass_values(&self) -> [f64; N_SPHERES] {
         self.mass.map(|m| m.value())
@@ -154,7 +180,7 @@ pub struct RigidState<T> {
 /// The number of reals in a [`RigidState`].
 pub const STATE_LEN: usize = 6 * N_SPHERES + 7;
 
-impl<T: Real> RigidState<T> {
+impl<T: Lanes> RigidState<T> {
     /// The initial state (RIGID 8): SPEC 7's positions, every velocity zero, `q = (1, 0, 0, 0)`.
     pub fn initial(robot: &RigidRobot<T>) -> Self {
         let zero = c::<T>(0.0);
@@ -199,6 +225,13 @@ impl<T: Real> RigidState<T> {
         }
     }
 
+    /// The state of lane `k`.
+    pub fn lane(&self, k: usize) -> RigidState<f64> {
+        RigidState::from_array(&self.to_array().map(|x| x.lane(k)))
+    }
+}
+
+impl<T: Real> RigidState<T> {
     /// Real parts.
     pub fn value(&self) -> RigidState<f64> {
         RigidState {
@@ -211,13 +244,14 @@ impl<T: Real> RigidState<T> {
 }
 
 /// The world and the switches of the rigid model. [`RigidWorld::of`] gives the model of
-/// docs/RIGID.md; tests switch parts off to show that each one matters.
+/// docs/RIGID.md; tests switch parts off to show that each one matters. In lanes, each lane
+/// has its own gravity and force cap ([`RigidWorld::gather`]); the rest is shared.
 #[derive(Debug, Clone, Copy)]
-pub struct RigidWorld {
+pub struct RigidWorld<L = f64> {
     /// Gravity vector in the slope frame.
-    pub gravity: Vec3f,
+    pub gravity: Vec3<L>,
     /// Force cap `a_max`, N/kg.
-    pub force_cap: f64,
+    pub force_cap: L,
     /// Actuator stiffness `Kp`, N/m.
     pub kp: f64,
     /// Actuator damping `Kd`, N·s/m (also in `beta_i`, which the robot holds: a test that sets
@@ -233,7 +267,7 @@ pub struct RigidWorld {
     pub sphere_contact: bool,
 }
 
-impl RigidWorld {
+impl RigidWorld<f64> {
     /// The rigid model of a scenario (its gravity and force cap; `friction_time` is SPEC's
     /// friction and does not apply).
     pub fn of(scenario: &Scenario) -> Self {
@@ -252,9 +286,43 @@ impl RigidWorld {
             sphere_contact: true,
         }
     }
+
+    /// The same world in every lane of `L`.
+    pub fn splat<L: Lanes>(&self) -> RigidWorld<L> {
+        RigidWorld::gather(&vec![*self; L::WIDTH])
+    }
 }
 
-impl<T: Real> RigidRobot<T> {
+impl<L: Lanes> RigidWorld<L> {
+    /// Lane `k` holds `worlds[k]`'s gravity and force cap (`L::WIDTH` worlds, which agree in
+    /// everything else).
+    ///
+    /// # Panics
+    /// If the worlds differ in anything but gravity and force cap.
+    pub fn gather(worlds: &[RigidWorld<f64>]) -> Self {
+        assert_eq!(worlds.len(), L::WIDTH, "one world per lane");
+        let w = worlds[0];
+        for o in worlds {
+            assert!(
+                (o.kp, o.kd, o.contact_damping, o.friction, o.ground, o.sphere_contact)
+                    == (w.kp, w.kd, w.contact_damping, w.friction, w.ground, w.sphere_contact),
+                "the lanes of one batch share everything but gravity and force cap"
+            );
+        }
+        Self {
+            gravity: Vec3::from_fn(|k| worlds[k].gravity),
+            force_cap: L::from_fn(|k| worlds[k].force_cap),
+            kp: w.kp,
+            kd: w.kd,
+            contact_damping: w.contact_damping,
+            friction: w.friction,
+            ground: w.ground,
+            sphere_contact: w.sphere_contact,
+        }
+    }
+}
+
+impl<T: Lanes> RigidRobot<T> {
     /// The same robot with `beta_i = 0` (for a world with `kd = 0`, energy tests).
     pub fn without_damping(mut self) -> Self {
         self.beta = [c(0.0); N_LEGS];
@@ -264,13 +332,13 @@ impl<T: Real> RigidRobot<T> {
 
 /// What one substep computed besides the new state (for the loss, metrics and tests).
 #[derive(Debug, Clone, Copy)]
-pub struct RigidRecord<T> {
+pub struct RigidRecord<T: Lanes> {
     /// Ground normal force of each sphere (0 when not in contact), N.
     pub ground_normal: [T; N_SPHERES],
     /// Ground friction force of each sphere (tangential), N.
     pub ground_friction: [Vec3<T>; N_SPHERES],
     /// Whether each sphere touched the ground (normal force > 0).
-    pub in_contact: [bool; N_SPHERES],
+    pub in_contact: [T::Mask; N_SPHERES],
     /// The sum of the sphere–sphere contact forces on each sphere, N.
     pub pair_force: [Vec3<T>; N_SPHERES],
     /// The actuator force `F_i` on each leg (after the cap), N.
@@ -283,7 +351,7 @@ pub struct RigidRecord<T> {
     pub torque: Vec3<T>,
 }
 
-impl<T: Real> RigidRecord<T> {
+impl<T: Lanes> RigidRecord<T> {
     /// `sum_i |F_i|·|v_i|` (SPEC 8's `E` integrand).
     pub fn power(&self) -> T {
         let mut p = c::<T>(0.0);
@@ -295,19 +363,21 @@ impl<T: Real> RigidRecord<T> {
 }
 
 /// SPEC 6's normal force `fn = m·pen·(K_c - D_c·vz)` of a sphere on the ground (0 unless
-/// `pen > 0` and `fn > 0`).
+/// `pen > 0` and `fn > 0`), and where it touches.
 #[inline(always)]
-fn ground_normal<T: Real>(world: &RigidWorld, m: T, r: T, p: Vec3<T>, v: Vec3<T>) -> (T, bool) {
+fn ground_normal<T: Lanes>(world: &RigidWorld<T>, m: T, r: T, p: Vec3<T>, v: Vec3<T>) -> (T, T::Mask) {
+    let zero = c::<T>(0.0);
+    if !world.ground {
+        return (zero, never::<T>());
+    }
     let pen = r - p.z;
-    if !world.ground || pen.value() <= 0.0 {
-        return (c(0.0), false);
+    let below = T::not(pen.le(zero));
+    if !T::any(below) {
+        return (zero, below);
     }
     let f = m * pen * (c::<T>(CONTACT_STIFFNESS) - v.z * world.contact_damping);
-    if f.value() <= 0.0 {
-        (c(0.0), false)
-    } else {
-        (f, true)
-    }
+    let touching = T::and(below, T::not(f.le(zero)));
+    (T::select(touching, f, zero), touching)
 }
 
 /// Linearly implicit regularised Coulomb friction (RIGID 5). `vt` is the contact point's
@@ -316,7 +386,8 @@ fn ground_normal<T: Real>(world: &RigidWorld, m: T, r: T, p: Vec3<T>, v: Vec3<T>
 /// friction force `f = -k·vt'` with `k = mu·fn/sqrt(|vt|² + v_eps²)` and
 /// `vt' = (vt + h·push)/(1 + h·k·mobility)`, limited to `|f| <= mu·fn`.
 #[inline(always)]
-fn friction<T: Real>(world: &RigidWorld, normal: T, vt: Vec3<T>, push: Vec3<T>, mobility: T) -> (Vec3<T>, FrictionTrace<T>) {
+fn friction<T: Lanes>(world: &RigidWorld<T>, normal: T, vt: Vec3<T>, push: Vec3<T>, mobility: T) -> (Vec3<T>, FrictionTrace<T>) {
+    let zero = c::<T>(0.0);
     let limit = normal * world.friction;
     let root = (vt.x * vt.x + vt.y * vt.y + c::<T>(FRICTION_SPEED * FRICTION_SPEED)).sqrt();
     let k = limit / root;
@@ -324,21 +395,20 @@ fn friction<T: Real>(world: &RigidWorld, normal: T, vt: Vec3<T>, push: Vec3<T>, 
     let fx = -(k * (vt.x + push.x * H)) / denom;
     let fy = -(k * (vt.y + push.y * H)) / denom;
     let f2 = fx * fx + fy * fy;
-    let mut trace = FrictionTrace { limit, root, k, denom, fx, fy, clamped: false, length: c(0.0) };
-    if f2.value() > limit.value() * limit.value() {
-        let length = f2.sqrt();
-        let s = limit / length;
-        trace.clamped = true;
-        trace.length = length;
-        (Vec3::new(fx * s, fy * s, c(0.0)), trace)
-    } else {
-        (Vec3::new(fx, fy, c(0.0)), trace)
+    let clamped = f2.gt(limit * limit);
+    let mut trace = FrictionTrace { limit, root, k, denom, fx, fy, clamped, length: zero };
+    if !T::any(clamped) {
+        return (Vec3::new(fx, fy, zero), trace);
     }
+    let length = f2.sqrt();
+    let s = limit / length;
+    trace.length = T::select(clamped, length, zero);
+    (Vec3::new(T::select(clamped, fx * s, fx), T::select(clamped, fy * s, fy), zero), trace)
 }
 
 /// The intermediates of one [`friction`] call that its adjoint needs (RIGID 9).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct FrictionTrace<T> {
+pub(crate) struct FrictionTrace<T: Lanes> {
     /// `mu·fn`.
     pub(crate) limit: T,
     /// `sqrt(|vt|² + v_eps²)`.
@@ -352,35 +422,35 @@ pub(crate) struct FrictionTrace<T> {
     /// Its `y` component.
     pub(crate) fy: T,
     /// Whether the cone clamp bound.
-    pub(crate) clamped: bool,
+    pub(crate) clamped: T::Mask,
     /// `|(fx, fy)|` where clamped (0 elsewhere).
     pub(crate) length: T,
 }
 
-impl<T: Real> FrictionTrace<T> {
+impl<T: Lanes> FrictionTrace<T> {
     fn none() -> Self {
         let z = c::<T>(0.0);
-        Self { limit: z, root: z, k: z, denom: z, fx: z, fy: z, clamped: false, length: z }
+        Self { limit: z, root: z, k: z, denom: z, fx: z, fy: z, clamped: never::<T>(), length: z }
     }
 }
 
 /// The intermediates of one [`cap_force`] call: the uncapped force, its length, the cap and
 /// whether it bound.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct CapTrace<T> {
+pub(crate) struct CapTrace<T: Lanes> {
     /// The force before the cap.
     pub(crate) uncapped: Vec3<T>,
     /// Its length (SPEC's guarded norm).
     pub(crate) norm: T,
     /// Whether `|F| > a_max·m` (then the force is scaled to length `a_max·m`).
-    pub(crate) capped: bool,
+    pub(crate) capped: T::Mask,
 }
 
 /// One sphere pair's contact in one substep (RIGID 4), for the adjoint.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct PairTrace<T> {
+pub(crate) struct PairTrace<T: Lanes> {
     /// Whether the pair exerted a force (distance above eps, penetrating, force positive).
-    pub(crate) active: bool,
+    pub(crate) active: T::Mask,
     /// `n = d/dist`.
     pub(crate) n: Vec3<T>,
     /// `dist = |p_a - p_b|`.
@@ -401,7 +471,7 @@ pub(crate) struct PairTrace<T> {
 
 /// One leg's intermediates in one substep (RIGID 3, 5, 6), for the adjoint.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct LegTrace<T> {
+pub(crate) struct LegTrace<T: Lanes> {
     /// `sin(psi_i)`.
     pub(crate) sin_psi: T,
     /// `cos(psi_i)`.
@@ -438,11 +508,11 @@ pub(crate) struct LegTrace<T> {
 
 /// The quaternion step's intermediates ([`exp_step`]), for the adjoint.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct ExpTrace<T> {
+pub(crate) struct ExpTrace<T: Lanes> {
     /// `y = (|omega|·h/2)²`.
     pub(crate) y: T,
     /// Whether the Taylor series was taken (`y < EXP_SERIES_BELOW`).
-    pub(crate) series: bool,
+    pub(crate) series: T::Mask,
     /// `cos(sqrt y)`.
     pub(crate) cos_t: T,
     /// `sin(sqrt y)/sqrt y`.
@@ -456,7 +526,7 @@ pub(crate) struct ExpTrace<T> {
 /// Everything one substep computed that its hand-written adjoint needs ([`adjoint`]); the
 /// forward pass fills it and drops it.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct SubstepTrace<T> {
+pub(crate) struct SubstepTrace<T: Lanes> {
     /// The ten pair contacts, in [`PAIRS`] order.
     pub(crate) pairs: [PairTrace<T>; 10],
     /// The four legs.
@@ -477,24 +547,37 @@ pub(crate) struct SubstepTrace<T> {
 
 /// One substep `q_s -> q_(s+1)` of the rigid model (RIGID 3–6): every force from the start
 /// state, then semi-implicit Euler and the quaternion's exponential step.
-pub fn substep<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, s: usize, q: &RigidState<T>) -> (RigidState<T>, RigidRecord<T>) {
+pub fn substep<T: Lanes>(robot: &RigidRobot<T>, world: &RigidWorld<T>, s: usize, q: &RigidState<T>) -> (RigidState<T>, RigidRecord<T>) {
     let (next, record, _) = substep_traced(robot, world, s, q);
     (next, record)
 }
 
 /// [`substep`], with the intermediates its adjoint needs (the same operations: the same bits).
+///
+/// Each branch of the model is a mask (RIGID 10): its work is done where any lane needs it
+/// (with one lane: where the branch is taken) and kept by a select where the mask holds, so a
+/// lane's numbers are those of the scalar engine whatever its neighbours hold.
 #[inline(always)]
-pub(crate) fn substep_traced<T: Real>(
+pub(crate) fn substep_traced<T: Lanes>(
     robot: &RigidRobot<T>,
-    world: &RigidWorld,
+    world: &RigidWorld<T>,
     s: usize,
     q: &RigidState<T>,
 ) -> (RigidState<T>, RigidRecord<T>, SubstepTrace<T>) {
     let zero = c::<T>(0.0);
-    let no_pair =
-        PairTrace { active: false, n: Vec3::zero(), dist: zero, pen: zero, vn: zero, reduced: zero, den: zero, damping: zero, f: zero };
+    let no_pair = PairTrace {
+        active: never::<T>(),
+        n: Vec3::zero(),
+        dist: zero,
+        pen: zero,
+        vn: zero,
+        reduced: zero,
+        den: zero,
+        damping: zero,
+        f: zero,
+    };
     let mut pairs = [no_pair; 10];
-    let g = Vec3::<T>::constant(world.gravity);
+    let g = world.gravity;
     // RIGID 4: sphere–sphere contact.
     let mut pair_force = [Vec3::<T>::zero(); N_SPHERES];
     if world.sphere_contact {
@@ -503,12 +586,14 @@ pub(crate) fn substep_traced<T: Real>(
             let d2 = d.dot(d);
             // Coincident centres have no contact normal: no force, and no derivative (never
             // sqrt(0) or 0/0). Any other distance gives the smooth penalty below.
-            if d2.value() <= PAIR_DISTANCE_EPS * PAIR_DISTANCE_EPS {
+            let apart = T::not(d2.le(c::<T>(PAIR_DISTANCE_EPS * PAIR_DISTANCE_EPS)));
+            if !T::any(apart) {
                 continue;
             }
             let dist = d2.sqrt();
             let pen = robot.radius[a] + robot.radius[b] - dist;
-            if pen.value() <= 0.0 {
+            let touching = T::and(apart, T::not(pen.le(zero)));
+            if !T::any(touching) {
                 continue;
             }
             let n = d / dist;
@@ -517,17 +602,18 @@ pub(crate) fn substep_traced<T: Real>(
             let den = pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0);
             let damping = pen * world.contact_damping / den;
             let f = reduced * (pen * CONTACT_STIFFNESS - damping * vn);
-            if f.value() <= 0.0 {
+            let active = T::and(touching, T::not(f.le(zero)));
+            if !T::any(active) {
                 continue;
             }
-            pairs[pair] = PairTrace { active: true, n, dist, pen, vn, reduced, den, damping, f };
-            pair_force[a] += n * f;
-            pair_force[b] -= n * f;
+            pairs[pair] = PairTrace { active, n, dist, pen, vn, reduced, den, damping, f };
+            pair_force[a] = (pair_force[a] + n * f).select(active, pair_force[a]);
+            pair_force[b] = (pair_force[b] - n * f).select(active, pair_force[b]);
         }
     }
     // RIGID 5: ground normal forces (SPEC 6's law, at the lowest point of each sphere).
     let mut ground_n = [zero; N_SPHERES];
-    let mut in_contact = [false; N_SPHERES];
+    let mut in_contact = [never::<T>(); N_SPHERES];
     for j in 0..N_SPHERES {
         let (f, touching) = ground_normal(world, robot.mass[j], robot.radius[j], q.pos[j], q.vel[j]);
         ground_n[j] = f;
@@ -546,7 +632,7 @@ pub(crate) fn substep_traced<T: Real>(
     let mut kappa = [zero; N_LEGS];
     let mut explicit_torque = Vec3::<T>::zero();
     let mut damping = [[zero; 3]; 3];
-    let no_cap = CapTrace { uncapped: Vec3::zero(), norm: zero, capped: false };
+    let no_cap = CapTrace { uncapped: Vec3::zero(), norm: zero, capped: never::<T>() };
     let no_leg = LegTrace {
         sin_psi: zero,
         cos_psi: zero,
@@ -583,11 +669,12 @@ pub(crate) fn substep_traced<T: Real>(
         let one_plus_beta = beta + c::<T>(1.0);
         let other0 = g * robot.mass[j] + pair_force[j] + Vec3::new(zero, zero, ground_n[j]);
         let leg = &mut legs[i];
-        if in_contact[j] {
+        let touching = in_contact[j];
+        if T::any(touching) {
             let mobility = robot.inv_mass[j] / one_plus_beta;
             let push = (numerator + other0) * mobility;
             let (f, trace) = friction(world, ground_n[j], q.vel[j], push, mobility);
-            ground_f[j] = f;
+            ground_f[j] = f.select(touching, Vec3::zero());
             (leg.mobility, leg.push, leg.friction) = (mobility, push, trace);
         }
         other[i] = other0 + ground_f[j];
@@ -639,12 +726,13 @@ pub(crate) fn substep_traced<T: Real>(
     // RIGID 5: the body's friction, at its centre (the body skids, it does not roll).
     let body_force0 = body_force;
     let mut body_friction = FrictionTrace::none();
-    if in_contact[BODY] {
+    let touching = in_contact[BODY];
+    if T::any(touching) {
         let push = body_force * robot.inv_mass[BODY];
         let (f, trace) = friction(world, ground_n[BODY], q.vel[BODY], push, robot.inv_mass[BODY]);
         body_friction = trace;
-        ground_f[BODY] = f;
-        body_force += f;
+        ground_f[BODY] = f.select(touching, Vec3::zero());
+        add_vec_where(touching, &mut body_force, f);
     }
     // RIGID 6: semi-implicit Euler, then the exponential map for the orientation.
     let mut next = *q;
@@ -675,19 +763,20 @@ pub(crate) fn substep_traced<T: Real>(
 /// SPEC 5.3's cap on leg sphere `j`: `F <- F·(a_max·m/|F|)` when `|F| > a_max·m`; with `|F|`
 /// (after the cap) and the trace of the call.
 #[inline(always)]
-fn cap_force<T: Real>(robot: &RigidRobot<T>, world: &RigidWorld, j: usize, f: Vec3<T>) -> (Vec3<T>, T, CapTrace<T>) {
+fn cap_force<T: Lanes>(robot: &RigidRobot<T>, world: &RigidWorld<T>, j: usize, f: Vec3<T>) -> (Vec3<T>, T, CapTrace<T>) {
     let norm = f.norm();
     let cap = robot.mass[j] * world.force_cap;
-    if norm.value() > cap.value() {
-        (f * (cap / norm), cap, CapTrace { uncapped: f, norm, capped: true })
-    } else {
-        (f, norm, CapTrace { uncapped: f, norm, capped: false })
+    let capped = norm.gt(cap);
+    let trace = CapTrace { uncapped: f, norm, capped };
+    if !T::any(capped) {
+        return (f, norm, trace);
     }
+    ((f * (cap / norm)).select(capped, f), T::select(capped, cap, norm), trace)
 }
 
 /// `m⁻¹·b` for a 3×3 matrix `m` (rows), by cofactors (Cramer's rule).
 #[inline(always)]
-pub fn solve3<T: Real>(m: &[[T; 3]; 3], b: Vec3<T>) -> Vec3<T> {
+pub fn solve3<T: Lanes>(m: &[[T; 3]; 3], b: Vec3<T>) -> Vec3<T> {
     let c00 = m[1][1] * m[2][2] - m[1][2] * m[2][1];
     let c01 = m[1][2] * m[2][0] - m[1][0] * m[2][2];
     let c02 = m[1][0] * m[2][1] - m[1][1] * m[2][0];
@@ -711,27 +800,28 @@ pub fn solve3<T: Real>(m: &[[T; 3]; 3], b: Vec3<T>) -> Vec3<T> {
 /// `omega`, applied in the world frame; `sin(|omega|h/2)/|omega|` by its series near zero, so
 /// the derivative never takes `sqrt(0)`.
 #[inline(always)]
-pub fn exp_step<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> Quat<T> {
+pub fn exp_step<T: Lanes>(q: &Quat<T>, omega: Vec3<T>) -> Quat<T> {
     exp_step_traced(q, omega).0
 }
 
 /// [`exp_step`] with its intermediates.
 #[inline(always)]
-pub(crate) fn exp_step_traced<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> (Quat<T>, ExpTrace<T>) {
+pub(crate) fn exp_step_traced<T: Lanes>(q: &Quat<T>, omega: Vec3<T>) -> (Quat<T>, ExpTrace<T>) {
     let half = 0.5 * H;
     let y = omega.dot(omega) * (half * half);
-    let series = y.value() < EXP_SERIES_BELOW;
-    let (cos_t, sinc) = if series {
+    let series = c::<T>(EXP_SERIES_BELOW).gt(y);
+    let (mut cos_t, mut sinc) = (c::<T>(0.0), c::<T>(0.0));
+    if T::any(series) {
         let y2 = y * y;
         let y3 = y2 * y;
-        (
-            c::<T>(1.0) - y * 0.5 + y2 * (1.0 / 24.0) - y3 * (1.0 / 720.0),
-            c::<T>(1.0) - y * (1.0 / 6.0) + y2 * (1.0 / 120.0) - y3 * (1.0 / 5040.0),
-        )
-    } else {
+        cos_t = c::<T>(1.0) - y * 0.5 + y2 * (1.0 / 24.0) - y3 * (1.0 / 720.0);
+        sinc = c::<T>(1.0) - y * (1.0 / 6.0) + y2 * (1.0 / 120.0) - y3 * (1.0 / 5040.0);
+    }
+    if T::any(T::not(series)) {
         let t = y.sqrt();
-        (t.cos(), t.sin() / t)
-    };
+        cos_t = T::select(series, cos_t, t.cos());
+        sinc = T::select(series, sinc, t.sin() / t);
+    }
     let k = sinc * half;
     let (w, x, yy, z) = (cos_t, omega.x * k, omega.y * k, omega.z * k);
     let p = [
@@ -748,7 +838,7 @@ pub(crate) fn exp_step_traced<T: Real>(q: &Quat<T>, omega: Vec3<T>) -> (Quat<T>,
 /// `(-0.3·z_CoM' + 0.4·((z_b' - h_ref)² + l_tilt²·(1 - R_zz')) + 0.1·vz_b'² + 0.005·P)/S`
 /// with `'` the state after the substep and `P` the power of the record.
 #[inline(always)]
-pub fn step_loss<T: Real>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next: &RigidState<T>, substeps: usize) -> (T, [T; 5]) {
+pub fn step_loss<T: Lanes>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next: &RigidState<T>, substeps: usize) -> (T, [T; 5]) {
     let terms = step_terms(robot, record, next);
     let loss = (-(terms[0] * WEIGHT_HEIGHT) + terms[1] * WEIGHT_POSTURE + terms[2] * WEIGHT_BOUNCE + terms[3] * WEIGHT_ENERGY)
         * (1.0 / substeps as f64);
@@ -757,7 +847,7 @@ pub fn step_loss<T: Real>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next: 
 
 /// `[z_CoM', e² + l_tilt²·(1 - R_zz'), vz_b'², P, 1 - R_zz']` of one substep.
 #[inline(always)]
-fn step_terms<T: Real>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next: &RigidState<T>) -> [T; 5] {
+fn step_terms<T: Lanes>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next: &RigidState<T>) -> [T; 5] {
     let z = next.centre_of_mass(robot).z;
     let e = next.pos[BODY].z - c::<T>(H_REF);
     let tilt = c::<T>(1.0) - upright(&next.quat);
@@ -773,19 +863,38 @@ pub struct RigidTerms<T> {
     pub terms: LossTerms<T>,
     /// Mean of `1 - R_zz` over `q_1..q_S` (already inside `e_b2`, times `l_tilt²`).
     pub tilt: T,
+    /// The final state `q_S`.
+    pub last: RigidState<T>,
 }
 
-/// Run the rigid forward pass, calling `observe(s, q_s, record_s, q_(s+1))` after every substep.
-pub fn rollout_with<T: Real, F>(
+/// What watches a rigid rollout: called after every substep with its index `s`, its start
+/// state `q_s`, its record and the state `q_(s+1)` it reached. A trait rather than a closure,
+/// so that the lane engine's observers inline into the code compiled for its instruction set.
+pub trait RigidObserver<T: Lanes> {
+    /// Take in substep `s`.
+    fn observe(&mut self, s: usize, q: &RigidState<T>, record: &RigidRecord<T>, next: &RigidState<T>);
+}
+
+/// A closure as an observer ([`rollout_with`]).
+struct Closure<F>(F);
+
+impl<T: Lanes, F: FnMut(usize, &RigidState<T>, &RigidRecord<T>, &RigidState<T>)> RigidObserver<T> for Closure<F> {
+    #[inline(always)]
+    fn observe(&mut self, s: usize, q: &RigidState<T>, record: &RigidRecord<T>, next: &RigidState<T>) {
+        (self.0)(s, q, record, next)
+    }
+}
+
+/// Run the rigid forward pass from `q0` over `substeps`, telling `observer` every substep;
+/// the loss terms (RIGID 7).
+#[inline(always)]
+pub fn rollout<T: Lanes, O: RigidObserver<T>>(
     robot: &RigidRobot<T>,
-    world: &RigidWorld,
+    world: &RigidWorld<T>,
     q0: RigidState<T>,
     substeps: usize,
-    mut observe: F,
-) -> RigidTerms<T>
-where
-    F: FnMut(usize, &RigidState<T>, &RigidRecord<T>, &RigidState<T>),
-{
+    observer: &mut O,
+) -> RigidTerms<T> {
     let zero = c::<T>(0.0);
     let mut sums = [zero; 5];
     let mut q = q0;
@@ -795,7 +904,7 @@ where
         for k in 0..5 {
             sums[k] += t[k];
         }
-        observe(s, &q, &record, &next);
+        observer.observe(s, &q, &record, &next);
         q = next;
     }
     let n = 1.0 / substeps as f64;
@@ -808,7 +917,23 @@ where
             energy: sums[3] * n,
         },
         tilt: sums[4] * n,
+        last: q,
     }
+}
+
+/// [`rollout`], calling `observe(s, q_s, record_s, q_(s+1))` after every substep (for tests
+/// and tools).
+pub fn rollout_with<T: Lanes, F>(
+    robot: &RigidRobot<T>,
+    world: &RigidWorld<T>,
+    q0: RigidState<T>,
+    substeps: usize,
+    observe: F,
+) -> RigidTerms<T>
+where
+    F: FnMut(usize, &RigidState<T>, &RigidRecord<T>, &RigidState<T>),
+{
+    rollout(robot, world, q0, substeps, &mut Closure(observe))
 }
 
 /// The rigid loss of a physical design over any [`Real`], from SPEC's initial state: the
@@ -820,7 +945,7 @@ pub fn loss_of_theta<T: Real>(theta: &[T; N_PARAMS], scenario: &Scenario) -> T {
     assert_rigid(scenario);
     let robot = RigidRobot::from_theta(theta);
     let q0 = RigidState::initial(&robot);
-    rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
+    rollout_with(&robot, &RigidWorld::of(scenario).splat(), q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
 }
 
 /// The rigid loss of a raw design over any `num_dual` scalar (the reparameterisation of SPEC 3
@@ -834,21 +959,13 @@ pub fn loss_of_raw<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> T {
 
 /// SPEC 10's metrics of a rigid rollout (the same definitions and accumulator as SPEC's
 /// model; the contact of substep `s` is the ground contact computed from `q_s`).
-pub(crate) struct RigidMetrics(MetricsAccumulator<f64>);
+struct RigidMetrics<L: Lanes>(MetricsAccumulator<L>);
 
-impl RigidMetrics {
-    /// Start from the initial state.
-    pub(crate) fn new(robot: &RigidRobot<f64>, q0: &RigidState<f64>) -> Self {
-        Self(MetricsAccumulator::new(&robot.radius, &q0.pos))
-    }
-    /// Take in one substep.
-    pub(crate) fn observe(&mut self, record: &RigidRecord<f64>, next: &RigidState<f64>) {
+impl<L: Lanes> RigidObserver<L> for RigidMetrics<L> {
+    #[inline(always)]
+    fn observe(&mut self, _: usize, _: &RigidState<L>, record: &RigidRecord<L>, next: &RigidState<L>) {
         let n = &record.ground_normal;
         self.0.observe(&record.in_contact, &[n[1], n[2], n[3], n[4]], &next.pos);
-    }
-    /// The metrics.
-    pub(crate) fn finish(&self) -> crate::sim::Metrics {
-        self.0.finish(0)
     }
 }
 
@@ -863,61 +980,14 @@ pub struct RigidEvaluation {
     pub last: RigidState<f64>,
 }
 
-/// Evaluate a design under the rigid model: loss, terms, metrics and the mean tilt, no
-/// gradient.
+/// Evaluate a design under the rigid model (the scalar engine): loss, terms, metrics and the
+/// mean tilt, no gradient.
 ///
 /// # Panics
 /// If the scenario is not the rigid model's.
 pub fn evaluate_rigid(design: &Design, scenario: &Scenario) -> RigidEvaluation {
-    assert_rigid(scenario);
-    let robot = RigidRobot::<f64>::from_theta(&design.theta());
-    let q0 = RigidState::initial(&robot);
-    let mut metrics = RigidMetrics::new(&robot, &q0);
-    let mut last = q0;
-    let t = rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |_, _, rec, next| {
-        metrics.observe(rec, next);
-        last = *next;
-    });
-    RigidEvaluation { evaluation: Evaluation::of(robot.mass, t.terms, metrics.finish()), tilt: t.tilt, last }
-}
-
-/// [`evaluate_rigid`]'s [`Evaluation`].
-fn evaluate(design: &Design, scenario: &Scenario) -> Evaluation {
-    evaluate_rigid(design, scenario).evaluation
-}
-
-/// The rigid loss terms of a design (no metrics).
-fn loss_terms(design: &Design, scenario: &Scenario) -> LossTerms<f64> {
-    let robot = RigidRobot::<f64>::from_theta(&design.theta());
-    let q0 = RigidState::initial(&robot);
-    rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |_, _, _, _| {}).terms
-}
-
-/// Simulate a design under the rigid model and record every `stride`-th substep, in SPEC's
-/// trajectory format (the body's orientation is not in it; the actuator column holds `F_i`,
-/// the contact column the ground force).
-fn record(design: &Design, scenario: &Scenario, stride: usize) -> (Evaluation, Trajectory) {
-    use crate::sim::trajectory::Frame;
-    let stride = stride.max(1);
-    let robot = RigidRobot::<f64>::from_theta(&design.theta());
-    let q0 = RigidState::initial(&robot);
-    let mut metrics = RigidMetrics::new(&robot, &q0);
-    let mut frames = Vec::new();
-    let t = rollout_with(&robot, &RigidWorld::of(scenario), q0, scenario.substeps(), |s, q, rec, next| {
-        metrics.observe(rec, next);
-        if s % stride == 0 {
-            frames.push(Frame {
-                substep: s,
-                time: s as f64 * H,
-                pos: q.pos,
-                vel: q.vel,
-                actuator_force: rec.actuator,
-                contact_force: std::array::from_fn(|j| rec.ground_friction[j] + Vec3::new(0.0, 0.0, rec.ground_normal[j])),
-            });
-        }
-    });
-    let evaluation = Evaluation::of(robot.mass, t.terms, metrics.finish());
-    (evaluation, Trajectory { radius: robot.radius, masses: robot.mass, frames })
+    let out = run(Engine::Scalar, &[(*design, *scenario)], Want::EVALUATION).remove(0);
+    RigidEvaluation { evaluation: out.evaluation(), tilt: out.tilt, last: out.last }
 }
 
 /// Panics unless the scenario is the rigid model's.
@@ -925,40 +995,380 @@ fn assert_rigid(scenario: &Scenario) {
     assert_eq!(scenario.model, Model::Rigid, "the rigid simulator was given a case of the {} model", scenario.model);
 }
 
-/// The rigid model as a [`Simulator`]. It has one engine, the scalar one: with
-/// [`Engine::Lanes`] it runs the same scalar code one case at a time (docs/RIGID.md §10).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Rigid;
+/// What a lane batch computes besides the loss terms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Want {
+    /// The SPEC 10 metrics.
+    metrics: bool,
+    /// The exact gradient (the states kept, then the hand-written reverse pass).
+    gradient: bool,
+    /// Record every `n`-th substep as a trajectory frame.
+    frames: Option<usize>,
+}
 
-impl Rigid {
-    fn each<T>(cases: &[Case], f: impl Fn(&Design, &Scenario) -> T) -> Vec<T> {
-        cases
-            .iter()
-            .map(|(d, s)| {
-                assert_rigid(s);
-                f(d, s)
-            })
-            .collect()
+impl Want {
+    const LOSS: Want = Want { metrics: false, gradient: false, frames: None };
+    const EVALUATION: Want = Want { metrics: true, ..Want::LOSS };
+    const GRADIENT: Want = Want { gradient: true, ..Want::LOSS };
+    const BOTH: Want = Want { metrics: true, gradient: true, frames: None };
+}
+
+/// One case's results.
+#[derive(Debug, Clone)]
+struct Output {
+    terms: LossTerms<f64>,
+    tilt: f64,
+    last: RigidState<f64>,
+    metrics: Option<crate::sim::Metrics>,
+    gradient: Option<Gradient>,
+    radius: [f64; N_SPHERES],
+    mass: [f64; N_SPHERES],
+    frames: Vec<crate::sim::trajectory::Frame>,
+}
+
+impl Output {
+    /// The evaluation (needs the metrics).
+    fn evaluation(&self) -> Evaluation {
+        Evaluation::of(self.mass, self.terms, self.metrics.expect("metrics were computed"))
+    }
+    fn gradient(&self) -> Gradient {
+        self.gradient.expect("the gradient was computed")
     }
 }
+
+/// What a lane batch watches in its forward pass: the metrics, the states for the reverse
+/// pass and trajectory frames, each where asked for.
+struct Watch<L: Lanes> {
+    metrics: Option<RigidMetrics<L>>,
+    states: Option<Vec<RigidState<L>>>,
+    frames: Option<(usize, Vec<Vec<crate::sim::trajectory::Frame>>)>,
+}
+
+impl<L: Lanes> RigidObserver<L> for Watch<L> {
+    #[inline(always)]
+    fn observe(&mut self, s: usize, q: &RigidState<L>, record: &RigidRecord<L>, next: &RigidState<L>) {
+        if let Some(m) = &mut self.metrics {
+            m.observe(s, q, record, next);
+        }
+        if let Some(states) = &mut self.states {
+            states.push(*next);
+        }
+        if let Some((stride, lanes)) = &mut self.frames {
+            if s.is_multiple_of(*stride) {
+                let zero = c::<L>(0.0);
+                let contact: [Vec3<L>; N_SPHERES] =
+                    std::array::from_fn(|j| record.ground_friction[j] + Vec3::new(zero, zero, record.ground_normal[j]));
+                for (k, frames) in lanes.iter_mut().enumerate() {
+                    frames.push(crate::sim::trajectory::Frame {
+                        substep: s,
+                        time: s as f64 * H,
+                        pos: q.pos.map(|p| p.lane(k)),
+                        vel: q.vel.map(|v| v.lane(k)),
+                        actuator_force: record.actuator.map(|a| a.lane(k)),
+                        contact_force: contact.map(|f| f.lane(k)),
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// Run up to `L::WIDTH` rigid cases that share the horizon in lockstep (a short chunk is
+/// padded with copies of its first case, whose outputs are dropped): each lane has its own
+/// design, gravity and force cap.
+#[inline(always)]
+fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
+    assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
+    let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
+    let steps = chunk[0].1.steps;
+    for (_, s) in chunk {
+        assert_rigid(s);
+        assert_eq!(s.steps, steps, "the lanes of one batch share the horizon");
+    }
+    let thetas: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.theta()).collect();
+    let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
+    let robot = RigidRobot::<L>::from_theta(&theta);
+    let worlds: Vec<RigidWorld<f64>> = (0..L::WIDTH).map(|k| RigidWorld::of(&case(k).1)).collect();
+    let world = RigidWorld::<L>::gather(&worlds);
+    let substeps = chunk[0].1.substeps();
+    let q0 = RigidState::initial(&robot);
+    // `if`s, not `Option::then` or `map`, around lane code: a closure would be compiled
+    // outside this function, for the baseline CPU rather than the lanes' instruction set.
+    let mut watch = Watch {
+        metrics: if want.metrics { Some(RigidMetrics(MetricsAccumulator::new(&robot.radius, &q0.pos))) } else { None },
+        states: if want.gradient {
+            let mut states = Vec::with_capacity(substeps + 1);
+            states.push(q0);
+            Some(states)
+        } else {
+            None
+        },
+        frames: want.frames.map(|stride| (stride.max(1), vec![Vec::new(); L::WIDTH])),
+    };
+    let t = rollout(&robot, &world, q0, substeps, &mut watch);
+    let mut gradients = None;
+    if let Some(states) = &watch.states {
+        gradients = Some(adjoint::reverse_lanes(&robot, &world, states, &thetas));
+    }
+    let mut frames = watch.frames.map(|f| f.1).unwrap_or_default().into_iter();
+    (0..chunk.len())
+        .map(|k| Output {
+            terms: t.terms.lane(k),
+            tilt: t.tilt.lane(k),
+            last: t.last.lane(k),
+            metrics: watch.metrics.as_ref().map(|m| m.0.finish(k)),
+            gradient: gradients.as_ref().map(|g| {
+                let d = dtheta_du(&case(k).0.raw);
+                Gradient { raw: std::array::from_fn(|j| g[k][j] * d[j]), theta: g[k] }
+            }),
+            radius: robot.radius.map(|r| r.lane(k)),
+            mass: robot.mass.map(|m| m.lane(k)),
+            frames: frames.next().unwrap_or_default(),
+        })
+        .collect()
+}
+
+/// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of
+/// consecutive cases that share the horizon.
+struct RunAll<'a> {
+    cases: &'a [Case],
+    want: Want,
+}
+
+impl WithLanes for RunAll<'_> {
+    type Output = Vec<Output>;
+    #[inline(always)]
+    fn with_lanes<L: Lanes>(self) -> Vec<Output> {
+        let cases = self.cases;
+        let mut out = Vec::with_capacity(cases.len());
+        let mut start = 0;
+        while start < cases.len() {
+            let steps = cases[start].1.steps;
+            let end = cases[start..].iter().position(|c| c.1.steps != steps).map_or(cases.len(), |n| start + n);
+            for chunk in cases[start..end].chunks(L::WIDTH) {
+                out.extend(run_chunk::<L>(chunk, self.want));
+            }
+            start = end;
+        }
+        out
+    }
+}
+
+/// Run `cases` on `engine`: `f64` one at a time, or the widest lanes of this CPU.
+fn run(engine: Engine, cases: &[Case], want: Want) -> Vec<Output> {
+    let op = RunAll { cases, want };
+    match engine {
+        Engine::Scalar => op.with_lanes::<f64>(),
+        Engine::Lanes => dispatch(op),
+    }
+}
+
+/// The rigid model as a [`Simulator`], on either engine (the same bits).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rigid;
 
 impl Simulator for Rigid {
     fn model(&self) -> Model {
         Model::Rigid
     }
-    fn evaluate(&self, _: Engine, cases: &[Case]) -> Vec<Evaluation> {
-        Self::each(cases, evaluate)
+    fn evaluate(&self, engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
+        run(engine, cases, Want::EVALUATION).iter().map(Output::evaluation).collect()
     }
-    fn loss(&self, _: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
-        Self::each(cases, loss_terms)
+    fn loss(&self, engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
+        run(engine, cases, Want::LOSS).iter().map(|o| o.terms).collect()
     }
-    fn loss_and_gradient(&self, _: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
-        Self::each(cases, gradient::loss_and_gradient)
+    fn loss_and_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
+        run(engine, cases, Want::GRADIENT).iter().map(|o| (o.terms, o.gradient())).collect()
     }
-    fn evaluate_with_gradient(&self, _: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
-        Self::each(cases, gradient::evaluate_with_gradient)
+    fn evaluate_with_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
+        run(engine, cases, Want::BOTH).iter().map(|o| (o.evaluation(), o.gradient())).collect()
     }
-    fn record(&self, _: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
-        Self::each(cases, |d, s| record(d, s, stride))
+    fn record(&self, engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
+        run(engine, cases, Want { frames: Some(stride.max(1)), ..Want::EVALUATION })
+            .into_iter()
+            .map(|o| {
+                let evaluation = o.evaluation();
+                (evaluation, Trajectory { radius: o.radius, masses: o.mass, frames: o.frames })
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simd::{at_width, WIDTHS};
+
+    /// Every number a run gives, as bits.
+    fn bits(o: &Output) -> Vec<u64> {
+        let t = &o.terms;
+        let mut v = vec![t.d_x, t.z_bar, t.e_b2, t.vz2, t.energy, o.tilt];
+        v.extend(o.last.to_array());
+        v.extend(o.mass);
+        if let Some(m) = &o.metrics {
+            v.extend([m.body_contact_frac, m.body_pen_max, m.leg_overlap_max, m.flight_frac]);
+            v.extend(m.leg_contact_frac);
+            v.extend(m.leg_normal_force_mean);
+        }
+        if let Some(g) = &o.gradient {
+            v.extend(g.raw);
+            v.extend(g.theta);
+        }
+        for f in &o.frames {
+            v.extend(f.pos.iter().chain(&f.vel).chain(&f.actuator_force).chain(&f.contact_force).flat_map(|p| [p.x, p.y, p.z]));
+        }
+        v.into_iter().map(f64::to_bits).collect()
+    }
+
+    /// Designs that take every branch: spread, saturated at the bounds, the smallest stride
+    /// (a body nearly at rest, the quaternion step's series), big legs that touch one another
+    /// and the body, a heavy body on tiny legs that falls and tumbles (the closed form), in
+    /// several gravities and caps (a tight cap binds both caps and the friction clamp).
+    fn cases(steps: usize) -> Vec<Case> {
+        let mut raw = [[0.3, -0.8, 1.2, -1.4, 0.5, -0.2, 0.9, 0.4, 1.0, 2.0, 4.0]; 9];
+        raw[1] = [25.0, -25.0, 25.0, -25.0, 25.0, -25.0, 25.0, 25.0, 0.0, 0.0, 0.0];
+        raw[2][7] = -25.0;
+        raw[3] = [25.0, 25.0, 25.0, 25.0, -1.0, -25.0, -25.0, 0.5, 3.1, 0.2, 5.0];
+        raw[4] = [-25.0, -25.0, -25.0, -25.0, 25.0, 0.0, 0.0, 1.0, 1.5, 3.0, 4.5];
+        raw[5] = [-1.5; N_PARAMS];
+        raw[6] = [1.5; N_PARAMS];
+        raw[7] = Design::centre().raw;
+        raw[8][3] = -2.0;
+        let worlds = [(9.81, 60.0), (1.62, 120.0), (3.71, 30.0), (9.81, 3.0), (1.35, 1e9), (25.0, 60.0)];
+        raw.iter()
+            .enumerate()
+            .map(|(k, r)| {
+                let (g, cap) = worlds[k % worlds.len()];
+                (Design { raw: *r }, Scenario::with_steps(g, cap, steps).with_model(Model::Rigid))
+            })
+            .collect()
+    }
+
+    /// The designs of [`cases`] take every branch of the model, each in some substep and not in
+    /// others (so lanes of one batch disagree on it).
+    #[test]
+    fn the_cases_take_every_branch() {
+        let mut count = [0usize; 8];
+        let mut substeps = 0;
+        for (d, s) in cases(90) {
+            let robot = RigidRobot::<f64>::from_theta(&d.theta());
+            let world = RigidWorld::of(&s);
+            let mut q = RigidState::initial(&robot);
+            for k in 0..s.substeps() {
+                let (next, record, t) = substep_traced(&robot, &world, k, &q);
+                let hits = [
+                    t.pairs.iter().any(|p| p.active),
+                    t.pairs[6..].iter().any(|p| p.active),
+                    record.in_contact[BODY],
+                    t.legs.iter().any(|l| l.friction.clamped) || t.body_friction.clamped,
+                    t.legs.iter().any(|l| l.cap0.capped),
+                    t.legs.iter().any(|l| l.cap1.capped),
+                    t.exp.series,
+                    !t.exp.series,
+                ];
+                for (c, h) in count.iter_mut().zip(hits) {
+                    *c += h as usize;
+                }
+                substeps += 1;
+                q = next;
+            }
+        }
+        // leg pairs, leg-body pairs, body on the ground, friction clamp, both caps, both
+        // forms of the quaternion step
+        assert!(count.iter().all(|&c| c > 0 && c < substeps), "{count:?} of {substeps}");
+    }
+
+    /// Every lane width (8, 4, 2 and 1; a width the CPU lacks is emulated by the array lanes)
+    /// gives the scalar engine's numbers bit for bit: loss, terms, tilt, final state, metrics,
+    /// gradient and frames, in full and partial batches.
+    #[test]
+    fn every_lane_width_equals_the_scalar_engine() {
+        struct Run<'a>(&'a [Case], Want);
+        impl WithLanes for Run<'_> {
+            type Output = Vec<Output>;
+            fn with_lanes<L: Lanes>(self) -> Vec<Output> {
+                RunAll { cases: self.0, want: self.1 }.with_lanes::<L>()
+            }
+        }
+        for steps in [1, 90] {
+            let cases = cases(steps);
+            for want in [Want::LOSS, Want::BOTH, Want { frames: Some(7), ..Want::EVALUATION }] {
+                let scalar: Vec<Vec<u64>> = Run(&cases, want).with_lanes::<f64>().iter().map(bits).collect();
+                for width in WIDTHS {
+                    for n in [1, 3, cases.len()] {
+                        let lanes = at_width(width, Run(&cases[..n], want)).unwrap();
+                        assert_eq!(lanes.len(), n);
+                        for (k, o) in lanes.iter().enumerate() {
+                            assert_eq!(bits(o), scalar[k], "width {width}, case {k}, {want:?}, {steps} steps");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Physical designs no raw design reaches, in lanes beside ordinary ones: coincident legs
+    /// (`s_y = 0`, no contact normal), a robot at rest (`A = 0`, the body at `q = 1`), zero
+    /// and negative sizes, NaN and huge entries. Each lane's loss, states and gradient are
+    /// those of the scalar engine, whatever its neighbours hold, at every width.
+    #[test]
+    fn odd_physical_designs_change_no_other_lane() {
+        let centre = Design::centre().theta();
+        let mut thetas = vec![centre; 8];
+        thetas[1][STANCE_HALF_WIDTH] = 0.0;
+        thetas[2][STRIDE_AMPLITUDE] = 0.0;
+        thetas[2][STANCE_HALF_WIDTH] = 0.0;
+        thetas[3][BODY_RADIUS] = f64::NAN;
+        thetas[4][LEG_RADIUS] = 1e300;
+        thetas[5][STRIDE_AMPLITUDE] = -0.3;
+        thetas[6][PHASE] = f64::INFINITY;
+        thetas[7][..4].copy_from_slice(&[0.2; 4]);
+        thetas[7][STANCE_HALF_LENGTH] = 0.16;
+        let world = RigidWorld::new(gravity_vector(9.81), 60.0);
+        let substeps = 160;
+        struct Run<'a>(&'a [[f64; N_PARAMS]], RigidWorld, usize);
+        impl WithLanes for Run<'_> {
+            type Output = Vec<(Vec<u64>, [u64; N_PARAMS])>;
+            fn with_lanes<L: Lanes>(self) -> Self::Output {
+                let Run(all, world, substeps) = self;
+                let mut out = Vec::new();
+                for chunk in all.chunks(L::WIDTH) {
+                    let thetas: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| chunk[k.min(chunk.len() - 1)]).collect();
+                    let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
+                    let robot = RigidRobot::<L>::from_theta(&theta);
+                    let world = world.splat::<L>();
+                    let q0 = RigidState::initial(&robot);
+                    let mut states = vec![q0];
+                    let t = rollout_with(&robot, &world, q0, substeps, |_, _, _, next| states.push(*next));
+                    let g = adjoint::reverse_lanes(&robot, &world, &states, &thetas);
+                    for k in 0..chunk.len() {
+                        let mut v: Vec<u64> = states.iter().flat_map(|q| q.lane(k).to_array()).map(f64::to_bits).collect();
+                        v.push(t.terms.lane(k).loss().to_bits());
+                        out.push((v, g[k].map(f64::to_bits)));
+                    }
+                }
+                out
+            }
+        }
+        let scalar = Run(&thetas, world, substeps).with_lanes::<f64>();
+        // The ordinary lanes are finite, the odd ones are what the scalar engine makes of them.
+        assert!(scalar[0].1.iter().chain(&scalar[1].1).chain(&scalar[2].1).all(|b| f64::from_bits(*b).is_finite()));
+        // Bit for bit, a NaN equal to any NaN (the payload of a NaN is not part of IEEE's result).
+        let same = |a: &[u64], b: &[u64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x == y || (f64::from_bits(*x).is_nan() && f64::from_bits(*y).is_nan()))
+        };
+        assert!(scalar[3].0.iter().any(|b| f64::from_bits(*b).is_nan()), "the NaN lane is NaN");
+        for width in WIDTHS {
+            let lanes = at_width(width, Run(&thetas, world, substeps)).unwrap();
+            for (k, (a, b)) in scalar.iter().zip(&lanes).enumerate() {
+                assert!(same(&a.0, &b.0) && same(&a.1, &b.1), "width {width}: lane {k} differs from the scalar engine");
+            }
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "the rigid simulator was given a case of the spec model")]
+    fn a_spec_case_is_refused() {
+        Rigid.loss(Engine::Lanes, &[(Design::centre(), Scenario::with_steps(9.81, 60.0, 2))]);
     }
 }

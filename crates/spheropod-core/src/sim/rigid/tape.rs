@@ -300,13 +300,6 @@ impl Lanes for Var {
     fn any(m: bool) -> bool {
         m
     }
-}
-
-impl Real for Var {
-    #[inline]
-    fn value(&self) -> f64 {
-        self.v
-    }
     #[inline]
     fn sin(self) -> Self {
         Var::sin(self)
@@ -314,6 +307,13 @@ impl Real for Var {
     #[inline]
     fn cos(self) -> Self {
         Var::cos(self)
+    }
+}
+
+impl Real for Var {
+    #[inline]
+    fn value(&self) -> f64 {
+        self.v
     }
 }
 

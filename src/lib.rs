@@ -5,7 +5,7 @@
 //! Variable Gravity", made exact by the specification stated in docs/MODEL.md (whose
 //! section numbers the "SPEC n" references below follow).
 //!
-//! The modules follow the pipeline; the first three (and [`files`], [`limits`], [`parse`],
+//! The modules follow the pipeline; the first three (and [`files`], [`limits`], [`parse`], [`number`],
 //! [`math`], [`simd`]) are the crate `spheropod-core`, re-exported:
 //!
 //! - [`model`]: constants, the design vector and its reparameterisation, the mass model,
@@ -23,6 +23,7 @@
 //! - [`files`]: inputs read with a size limit, outputs written atomically.
 //! - [`limits`]: the bounds on every count, size and physical input, and their checks.
 //! - [`parse`]: the text of every setting, read and checked (the command line's value parsers).
+//! - [`number`]: how a message writes a number: short and exact.
 #![warn(missing_docs)]
 
 pub mod analysis;
@@ -34,7 +35,7 @@ pub mod study;
 
 /// The numbers live in the core crate ([`spheropod_core`]); they are re-exported here so that
 /// `spheropod::sim::...` and `spheropod::model::...` name the same items.
-pub use spheropod_core::{files, limits, math, model, optimize, parse, sim, simd};
+pub use spheropod_core::{files, limits, math, model, number, optimize, parse, sim, simd};
 
 pub use report::{write_report, ReportError, ReportInput};
 pub use spheropod_core::{Design, Engine, Evaluation, OptimizerKind, Scenario, SurvivorCriteria, TrialRecord, TrialSettings, TrialSpec};

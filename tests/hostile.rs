@@ -658,3 +658,49 @@ fn a_store_being_created_reads_as_incomplete() {
         assert_eq!(snapshot(dir.path()), before, "a reader changes nothing");
     }
 }
+
+/// Issue 21: the binary's messages write a number short and exact (`1e-300`), not in the
+/// hundreds of digits that Rust's `{}` gives for a tiny or huge `f64` (the `--friction-time
+/// 1e-300` line was 504 characters).
+#[test]
+fn the_binarys_messages_write_tiny_and_huge_numbers_short() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let centre = d.join("centre.json");
+    std::fs::write(&centre, r#"{"raw": [0,0,0,0,0,0,0,0,3.14,3.14,0]}"#).unwrap();
+    let theta = d.join("theta.json");
+    std::fs::write(&theta, r#"{"theta": [1e-300,0.1,0.1,0.1,0.2,0.2,0.2,0.1,1,2,3]}"#).unwrap();
+    let config = d.join("c.toml");
+    std::fs::write(&config, "noise_sigma_0 = -1e-300\n").unwrap();
+    let db = d.join("never.sqlite");
+    let (c, t, toml, db) = (centre.to_str().unwrap(), theta.to_str().unwrap(), config.to_str().unwrap(), db.to_str().unwrap());
+    // The command with `flag` set to `value`, the other flags at plain values.
+    let with = |command: &[&str], flag: &str, value: &str| {
+        let mut args = command.to_vec();
+        for (f, v) in [("--gravity", "moon"), ("--force-cap", "60")] {
+            args.extend([f, if f == flag { value } else { v }]);
+        }
+        if !["--gravity", "--force-cap"].contains(&flag) {
+            args.extend([flag, value]);
+        }
+        run_err(&args)
+    };
+    let simulate = |flag: &str, value: &str| with(&["simulate", "--design", c], flag, value);
+    let optimize = |flag: &str, value: &str| with(&["optimize", "--seed", "0"], flag, value);
+    for (line, number) in [
+        (simulate("--friction-time", "1e-300"), "got 1e-300"),
+        (simulate("--gravity", "-1e-300"), "got -1e-300"),
+        (simulate("--force-cap", "-5e-324"), "got -5e-324"),
+        (simulate("--force-cap", "1.7976931348623157e308"), "got 1.7976931348623157e308"),
+        (optimize("--budget", "1e-300"), "got 1e-300"),
+        (optimize("--budget", "1e300"), "got 1e300"),
+        (optimize("--friction-time", "-1e-300"), "got -1e-300"),
+        (run_err(&["simulate", "--design", t, "--gravity", "moon", "--force-cap", "60"]), "theta[0] (r_FL) = 1e-300 is outside"),
+        (run_err(&["study", "--config", toml, "--db", db, "--print-config"]), "noise_sigma_0 must be a finite number >= 0, got -1e-300"),
+    ] {
+        assert!(line.contains(number), "{line}");
+        let longest_run = line.split(|ch: char| !ch.is_ascii_digit()).map(str::len).max().unwrap_or(0);
+        assert!(longest_run <= 25 && line.len() < 300, "{} characters: {line}", line.len());
+    }
+    assert!(!Path::new(db).exists());
+}

@@ -14,6 +14,7 @@
 //! - [`files`]: inputs read with a size limit, outputs written atomically.
 //! - [`limits`]: the bounds on every count, size and physical input, and their checks.
 //! - [`parse`]: the text of every setting, read and checked (the command line's value parsers).
+//! - [`number`]: how a message writes a number (short and exact) and a user's text.
 //! - [`math`]: the small vector algebra the simulator is written in.
 //!
 //! The few types a caller needs are re-exported here:
@@ -34,6 +35,7 @@ pub mod files;
 pub mod limits;
 pub mod math;
 pub mod model;
+pub mod number;
 pub mod optimize;
 pub mod parse;
 pub mod sim;

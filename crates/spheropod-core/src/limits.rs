@@ -113,13 +113,13 @@ pub fn check_force_cap(a: f64) -> Result<f64, ForceCapError> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ForceCapError {
     /// Zero, negative or NaN.
-    #[error("must be a positive finite number of N/kg, got {value}")]
+    #[error("must be a positive finite number of N/kg, got {}", crate::number::short(*.value))]
     NotPositive {
         /// The value given.
         value: f64,
     },
     /// Above [`MAX_FORCE_CAP`] (infinity included).
-    #[error("must be at most {max} N/kg, got {value:?}")]
+    #[error("must be at most {} N/kg, got {}", crate::number::short(*.max), crate::number::short(*.value))]
     TooHigh {
         /// The value given.
         value: f64,
@@ -147,7 +147,7 @@ pub fn check_budget(b: f64) -> Result<f64, BudgetError> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BudgetError {
     /// Below 1, above the bound, or not finite.
-    #[error("must be a number of forward passes from 1 to {max:.0}, got {value}")]
+    #[error("must be a number of forward passes from 1 to {max:.0}, got {}", crate::number::short(*.value))]
     OutOfRange {
         /// The value given.
         value: f64,
@@ -177,7 +177,7 @@ pub fn check_grad_clip(c: f64) -> Result<f64, PositiveError> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PositiveError {
     /// Zero, negative or not finite.
-    #[error("must be a positive finite number, got {value}")]
+    #[error("must be a positive finite number, got {}", crate::number::short(*.value))]
     NotPositive {
         /// The value given.
         value: f64,

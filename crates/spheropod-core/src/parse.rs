@@ -178,4 +178,21 @@ mod tests {
         assert!(friction_time("0.000001").unwrap_err().to_string().starts_with("friction time must be at least h/2"));
         assert_eq!(seconds("-1").unwrap_err().to_string(), "must be a time in seconds, at least 0, got '-1'");
     }
+
+    #[test]
+    fn tiny_and_huge_numbers_are_written_short_and_exact() {
+        let message = |r: Result<f64, ParseError>| r.unwrap_err().to_string();
+        assert_eq!(
+            message(friction_time("1e-300")),
+            "friction time must be at least h/2 = 0.00026041666666666666 s (below it the explicit friction step is unstable), got 1e-300"
+        );
+        assert_eq!(message(budget("1e-300")), "budget must be a number of forward passes from 1 to 1000000, got 1e-300");
+        assert_eq!(message(force_cap("-5e-324")), "force cap must be a positive finite number of N/kg, got -5e-324");
+        assert_eq!(message(force_cap("20000")), "force cap must be at most 10000 N/kg, got 20000");
+        assert_eq!(message(grad_clip("-1e-310")), "gradient-norm clip must be a positive finite number, got -1e-310");
+        assert_eq!(
+            message(gravity("-1.7976931348623157e308")),
+            "gravity must be a positive finite number of m/s², got -1.7976931348623157e308"
+        );
+    }
 }

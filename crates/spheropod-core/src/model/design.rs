@@ -72,7 +72,7 @@ pub fn dtheta_du(raw: &[f64; N_PARAMS]) -> [f64; N_PARAMS] {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DesignError {
     /// An entry is NaN or infinite.
-    #[error("{field} = {value} is not a finite number")]
+    #[error("{field} = {} is not a finite number", crate::number::short(*.value))]
     NotFinite {
         /// Field name, e.g. `raw[3]`.
         field: String,
@@ -80,7 +80,7 @@ pub enum DesignError {
         value: f64,
     },
     /// A physical value lies on or outside its bounds.
-    #[error("{field} ({name}) = {value} is outside the open interval ({lo}, {hi})")]
+    #[error("{field} ({name}) = {} is outside the open interval ({}, {})", crate::number::short(*.value), crate::number::short(*.lo), crate::number::short(*.hi))]
     OutOfBounds {
         /// Field name, e.g. `theta[2]`.
         field: String,

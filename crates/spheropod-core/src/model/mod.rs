@@ -26,7 +26,7 @@ pub enum ModelError {
         name: String,
     },
     /// A gravity above [`crate::limits::MAX_GRAVITY`].
-    #[error("gravity must be at most {max} m/s² (the simulator has no finite result far beyond), got {text}")]
+    #[error("gravity must be at most {} m/s² (the simulator has no finite result far beyond), got {text}", crate::number::short(*.max))]
     GravityTooHigh {
         /// The text given (trimmed).
         text: String,
@@ -34,7 +34,7 @@ pub enum ModelError {
         max: f64,
     },
     /// A gravity that is not a positive finite number.
-    #[error("gravity must be a positive finite number of m/s², got {value}")]
+    #[error("gravity must be a positive finite number of m/s², got {}", crate::number::short(*.value))]
     GravityNotPositive {
         /// The value given.
         value: f64,

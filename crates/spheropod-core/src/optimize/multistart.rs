@@ -65,7 +65,7 @@ impl Default for MultiStartParams {
 /// A constant of multi-start Adam outside its range: which one, the rule it breaks and the
 /// value it has.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{field} must be {rule}, got {value}")]
+#[error("{field} must be {rule}, got {}", crate::number::short(*.value))]
 pub struct MultiStartParamError {
     /// The constant's name, as in `[multistart]`.
     pub field: &'static str,

@@ -102,13 +102,13 @@ pub enum SettingError {
     #[error("steps {0}")]
     Steps(crate::limits::CountError),
     /// `gradient_cost` not positive and finite.
-    #[error("gradient_cost must be a positive number of forward passes, got {0}")]
+    #[error("gradient_cost must be a positive number of forward passes, got {}", crate::number::short(*.0))]
     GradientCost(f64),
     /// `budget` out of its bounds.
     #[error("budget {0}")]
     Budget(crate::limits::BudgetError),
     /// A budget below the price of Adam's or SGD's one iteration.
-    #[error("budget {budget} pays for no {optimizer} iteration (one costs gradient_cost = {gradient_cost})")]
+    #[error("budget {} pays for no {optimizer} iteration (one costs gradient_cost = {})", crate::number::short(*.budget), crate::number::short(*.gradient_cost))]
     NoIteration {
         /// The budget.
         budget: f64,
@@ -120,7 +120,10 @@ pub enum SettingError {
     /// A budget that buys Adam or SGD more iterations than [`crate::limits::MAX_ITERS`]
     /// (`K = floor(budget / gradient_cost)`): the store's readers would refuse its rows.
     #[error(
-        "budget {budget} buys {optimizer} {iters} iterations (budget / gradient_cost = {budget} / {gradient_cost}), more than the iters limit of {max}"
+        "budget {} buys {optimizer} {iters} iterations (budget / gradient_cost = {} / {}), more than the iters limit of {max}",
+        crate::number::short(*.budget),
+        crate::number::short(*.budget),
+        crate::number::short(*.gradient_cost)
     )]
     TooManyIterations {
         /// The budget.
@@ -135,10 +138,10 @@ pub enum SettingError {
         max: usize,
     },
     /// `noise_sigma_0` negative or not finite.
-    #[error("noise_sigma_0 must be a finite number >= 0, got {0}")]
+    #[error("noise_sigma_0 must be a finite number >= 0, got {}", crate::number::short(*.0))]
     NoiseSigma(f64),
     /// `noise_decay_fraction` not positive.
-    #[error("noise_decay_fraction must be positive, got {0}")]
+    #[error("noise_decay_fraction must be positive, got {}", crate::number::short(*.0))]
     NoiseDecay(f64),
     /// `grad_clip` not positive.
     #[error("grad_clip {0}")]
@@ -150,7 +153,7 @@ pub enum SettingError {
     #[error("friction_time {0}")]
     FrictionTime(#[from] crate::sim::FrictionTimeError),
     /// A survivor threshold that is not finite.
-    #[error("{field} must be finite, got {value}")]
+    #[error("{field} must be finite, got {}", crate::number::short(*.value))]
     Survivor {
         /// The threshold, `survivor.min_d_x` say.
         field: &'static str,

@@ -110,7 +110,7 @@ pub fn check_friction_time(friction_time: f64) -> Result<(), FrictionTimeError> 
 /// A friction regularisation time below `h/2` (or not finite). The message reads after the
 /// name of the field that holds it ("friction_time must be at least ...").
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error("must be at least h/2 = {min} s (below it the explicit friction step is unstable), got {value}")]
+#[error("must be at least h/2 = {} s (below it the explicit friction step is unstable), got {}", crate::number::short(*.min), crate::number::short(*.value))]
 pub struct FrictionTimeError {
     /// The value given, s.
     pub value: f64,
@@ -122,10 +122,10 @@ pub struct FrictionTimeError {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
     /// Gravity not positive and finite.
-    #[error("gravity must be positive and finite, got {0}")]
+    #[error("gravity must be positive and finite, got {}", crate::number::short(*.0))]
     Gravity(f64),
     /// Force cap not positive and finite.
-    #[error("force cap must be positive and finite, got {0}")]
+    #[error("force cap must be positive and finite, got {}", crate::number::short(*.0))]
     ForceCap(f64),
     /// An empty horizon.
     #[error("steps must be at least 1")]

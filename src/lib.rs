@@ -20,6 +20,7 @@
 //! - [`league`]: every optimisation method on the same starts and budget, a table and a figure.
 //! - [`parallel`]: many designs over all cores, in lane batches.
 //! - [`cli`]: the command line, which the binary and the Python package run.
+//! - [`arguments`]: the Python package's arguments, read by the command line's parsers and checked.
 //! - [`files`]: inputs read with a size limit, outputs written atomically.
 //! - [`limits`]: the bounds on every count, size and physical input, and their checks.
 //! - [`parse`]: the text of every setting, read and checked (the command line's value parsers).
@@ -27,6 +28,7 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod arguments;
 pub mod cli;
 pub mod league;
 pub mod parallel;

@@ -1,146 +1,92 @@
 //! `spheropod._spheropod`: the PyO3 extension behind the Python package `spheropod`.
 //!
 //! The Python layer (`python/spheropod/__init__.py`) converts its inputs to contiguous float64
-//! arrays and calls the functions here, which read every setting with the command line's own
-//! parsers (`spheropod::parse`: the same bounds, the same messages), release the GIL and evaluate the designs in parallel over all cores (rayon, in chunks of
-//! the lane width) through the chosen engine, exactly as `spheropod simulate` / `grad` do.
+//! arrays and calls the functions here, which give every argument as text to the library's
+//! checks of the Python boundary (`spheropod::arguments`: the command line's parsers, bounds
+//! and messages), release the GIL and evaluate the designs in parallel over all cores (rayon,
+//! in chunks of the lane width) through the chosen engine, exactly as `spheropod simulate` /
+//! `grad` do.
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt, PyList, PyString};
+use spheropod::arguments::{self, ArgumentError, TrialArguments, Vectors};
 use spheropod::parallel::in_lane_batches;
-use spheropod::parse;
 use spheropod::study::store::Store;
-use spheropod_core::limits::MAX_DESIGNS;
 use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
 use spheropod_core::model::environment::{ENVIRONMENTS, FORCE_CAPS};
-use spheropod_core::model::{Design, DesignFileProblem};
-use spheropod_core::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSettings, TrialSpec, Unobserved};
+use spheropod_core::model::Design;
+use spheropod_core::optimize::{SimProblem, Unobserved};
 use spheropod_core::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
-use spheropod_core::sim::{lane_width, Engine, Model, Scenario, SurvivorCriteria};
+use spheropod_core::sim::{lane_width, Engine, Scenario, SurvivorCriteria};
 
-/// A `ValueError` with `message` as the command line prints it: control characters escaped
-/// (the text of a setting may hold any), and every number written out in more than 24
-/// characters (`1e-300` in full) in its short exponent form, so the message stays one short line.
-fn value_error(message: impl Into<String>) -> PyErr {
-    PyValueError::new_err(short_numbers(&spheropod::cli::printable(&message.into())))
+/// A `ValueError` with `message` as the command line prints it (control characters escaped:
+/// the text of a setting may hold any).
+fn value_error(message: impl std::fmt::Display) -> PyErr {
+    refused(ArgumentError::new(message))
 }
 
-/// `message` with each run of digits and points longer than 24 characters that reads as a
-/// number written in its exponent form (`0.000…01` as `1e-300`).
-fn short_numbers(message: &str) -> String {
-    let mut out = String::with_capacity(message.len());
-    let mut run = String::new();
-    let flush = |run: &mut String, out: &mut String| {
-        match run.parse::<f64>() {
-            Ok(x) if run.len() > 24 => out.push_str(&format!("{x:e}")),
-            _ => out.push_str(run),
-        }
-        run.clear();
-    };
-    for c in message.chars() {
-        if c.is_ascii_digit() || c == '.' {
-            run.push(c);
-        } else {
-            flush(&mut run, &mut out);
-            out.push(c);
-        }
-    }
-    flush(&mut run, &mut out);
-    out
+/// A refused argument as a `ValueError`.
+fn refused(e: ArgumentError) -> PyErr {
+    PyValueError::new_err(e.to_string())
 }
 
-/// The message the command line prints for a bad value of `flag` (without its `error: `
-/// prefix and its `(see 'spheropod --help')` hint).
-fn invalid(text: &str, flag: &str, why: &str) -> PyErr {
-    value_error(format!("invalid value '{text}' for '{flag}': {why}"))
-}
-
-/// A setting given as a number or a name, read by the command line's parser for `flag` from
-/// its text, with the command line's message.
-fn setting<T, E: std::fmt::Display>(text: String, flag: &str, parser: impl Fn(&str) -> Result<T, E>) -> PyResult<T> {
-    parser(&text).map_err(|why| invalid(&text, flag, &why.to_string()))
-}
-
-/// A gravity: an environment name or a number of m/s², read as `--gravity` is.
-fn gravity_of(value: &Bound<'_, PyAny>) -> PyResult<f64> {
-    let text = if value.is_instance_of::<PyString>() { value.extract::<String>()? } else { format!("{}", value.extract::<f64>()?) };
-    setting(text, "--gravity <G>", parse::gravity)
-}
-
-/// A friction time, read as `--friction-time` is; `None`: SPEC's.
-fn friction_time_of(t: Option<f64>) -> PyResult<f64> {
-    match t {
-        None => Ok(spheropod_core::model::constants::FRICTION_TIME),
-        Some(t) => setting(format!("{t}"), "--friction-time <TAU>", parse::friction_time),
+/// The text a number given from Python is read from by its flag's parser: an int's decimal
+/// digits, exactly (an int beyond every integer type still gets the flag's message), a float's
+/// short and exact text ([`arguments::number_text`]).
+fn number_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
+    if value.is_instance_of::<PyInt>() {
+        Ok(value.str()?.to_string())
+    } else {
+        Ok(arguments::number_text(value.extract::<f64>()?))
     }
 }
 
-fn engine_of(name: &str) -> PyResult<Engine> {
-    setting(name.to_string(), "--engine <ENGINE>", str::parse::<Engine>)
-}
-
-fn model_of(name: &str) -> PyResult<Model> {
-    setting(name.to_string(), "--model <MODEL>", str::parse::<Model>)
-}
-
-/// A whole number's text, to be read by its flag's parser (so that one beyond every integer
-/// type gets the flag's message); `None`: `default`.
-fn int_text(value: Option<&Bound<'_, PyInt>>, default: u64) -> String {
-    value.map_or_else(|| default.to_string(), |v| v.to_string())
-}
-
-fn scenario_of(gravity: &Bound<'_, PyAny>, force_cap: f64, steps: String, friction_time: Option<f64>, model: &str) -> PyResult<Scenario> {
-    let gravity = gravity_of(gravity)?;
-    let force_cap = setting(format!("{force_cap}"), "--force-cap <A>", parse::force_cap)?;
-    let steps = setting(steps, "--steps <T>", parse::steps)?;
-    let scenario =
-        Scenario::with_steps(gravity, force_cap, steps).with_friction_time(friction_time_of(friction_time)?).with_model(model_of(model)?);
-    scenario.validate().map_err(|e| value_error(e.to_string()))?;
-    Ok(scenario)
-}
-
-/// The rows of a float64 array of shape (n, 11) or (11,), with the design file's messages
-/// (a 1-D array is one design, as a file with one object; rows are "design k" as in an array).
-fn rows_of(designs: &PyReadonlyArrayDyn<'_, f64>, field: &str) -> PyResult<(Vec<[f64; N_PARAMS]>, bool)> {
-    let shape = designs.shape().to_vec();
-    let single = shape.len() == 1;
-    let (n, m) = match shape.as_slice() {
-        [m] => (1, *m),
-        [n, m] => (*n, *m),
-        _ => {
-            return Err(value_error(format!(
-                "expected an array of shape (n, {N_PARAMS}) or ({N_PARAMS},) of {field} vectors, found shape {shape:?}"
-            )))
-        }
-    };
-    if m != N_PARAMS {
-        let e = format!("field {field}: expected {N_PARAMS} numbers, found {m}");
-        return Err(value_error(if single || n == 0 { e } else { format!("design 0: {e}") }));
+/// A gravity's text: an environment name, or a number's text.
+fn gravity_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
+    if value.is_instance_of::<PyString>() {
+        value.extract::<String>()
+    } else {
+        number_text(value)
     }
-    if n == 0 {
-        return Err(value_error("the design array is empty"));
-    }
-    // The design files' limit, before any copy: a batch beyond it is refused, not allocated.
-    if n > MAX_DESIGNS {
-        return Err(value_error(DesignFileProblem::TooMany { count: n, limit: MAX_DESIGNS }.to_string()));
-    }
-    let flat: Vec<f64> = match designs.as_slice() {
-        Ok(s) => s.to_vec(),
-        Err(_) => designs.as_array().iter().copied().collect(),
-    };
-    let rows = flat.chunks_exact(N_PARAMS).map(|c| <[f64; N_PARAMS]>::try_from(c).expect("11")).collect();
-    Ok((rows, single))
 }
 
-fn prefixed(single: bool, k: usize, e: impl std::fmt::Display) -> PyErr {
-    value_error(if single { e.to_string() } else { format!("design {k}: {e}") })
+fn optional_text(value: Option<&Bound<'_, PyAny>>) -> PyResult<Option<String>> {
+    value.map(number_text).transpose()
 }
 
-fn designs_of(designs: &PyReadonlyArrayDyn<'_, f64>) -> PyResult<Vec<Design>> {
-    let (rows, single) = rows_of(designs, "raw")?;
-    rows.into_iter().enumerate().map(|(k, r)| Design::from_raw(r).map_err(|e| prefixed(single, k, e))).collect()
+/// A whole number's text; `None`: `default`.
+fn int_text(value: Option<&Bound<'_, PyInt>>, default: u64) -> PyResult<String> {
+    value.map_or_else(|| Ok(default.to_string()), |v| Ok(v.str()?.to_string()))
+}
+
+fn scenario_of(
+    gravity: &Bound<'_, PyAny>,
+    force_cap: &Bound<'_, PyAny>,
+    steps: Option<&Bound<'_, PyInt>>,
+    friction_time: Option<&Bound<'_, PyAny>>,
+    model: &str,
+) -> PyResult<Scenario> {
+    let friction_time = optional_text(friction_time)?;
+    arguments::scenario(&gravity_text(gravity)?, &number_text(force_cap)?, &int_text(steps, 2000)?, friction_time.as_deref(), model)
+        .map_err(refused)
+}
+
+/// The numbers of a float64 array, row-major (no copy when it is contiguous).
+fn numbers<'a>(array: &'a PyReadonlyArrayDyn<'_, f64>) -> std::borrow::Cow<'a, [f64]> {
+    match array.as_slice() {
+        Ok(s) => std::borrow::Cow::Borrowed(s),
+        Err(_) => std::borrow::Cow::Owned(array.as_array().iter().copied().collect()),
+    }
+}
+
+/// The designs of a float64 array of shape (n, 11) or (11,), with the design files' messages
+/// (a 1-D array is one design, as a file with one object; rows are "design k" as in an array);
+/// the shape is checked before any number is copied.
+fn designs_of(array: &PyReadonlyArrayDyn<'_, f64>, vectors: Vectors) -> PyResult<Vec<Design>> {
+    let batch = arguments::batch(array.shape(), vectors).map_err(refused)?;
+    arguments::designs(batch, &numbers(array), vectors).map_err(refused)
 }
 
 /// Designs a batch evaluates between two looks at Python's signals: a few hundred (a
@@ -176,15 +122,15 @@ fn loss_and_grad<'py>(
     py: Python<'py>,
     designs: PyReadonlyArrayDyn<'py, f64>,
     gravity: &Bound<'py, PyAny>,
-    force_cap: f64,
+    force_cap: &Bound<'py, PyAny>,
     steps: Option<&Bound<'py, PyInt>>,
-    friction_time: Option<f64>,
+    friction_time: Option<&Bound<'py, PyAny>>,
     engine: &str,
     model: &str,
 ) -> PyResult<LossAndGrad<'py>> {
-    let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), friction_time, model)?;
-    let engine = engine_of(engine)?;
-    let designs = designs_of(&designs)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model)?;
+    let engine = arguments::engine(engine).map_err(refused)?;
+    let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
     let results = in_interruptible_chunks(py, &designs, |chunk| {
         let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
@@ -205,15 +151,15 @@ fn simulate<'py>(
     py: Python<'py>,
     designs: PyReadonlyArrayDyn<'py, f64>,
     gravity: &Bound<'py, PyAny>,
-    force_cap: f64,
+    force_cap: &Bound<'py, PyAny>,
     steps: Option<&Bound<'py, PyInt>>,
-    friction_time: Option<f64>,
+    friction_time: Option<&Bound<'py, PyAny>>,
     engine: &str,
     model: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), friction_time, model)?;
-    let engine = engine_of(engine)?;
-    let designs = designs_of(&designs)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model)?;
+    let engine = arguments::engine(engine).map_err(refused)?;
+    let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
     let evaluations = in_interruptible_chunks(py, &designs, |chunk| {
         let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
@@ -259,12 +205,12 @@ fn rust_batch_seconds(
     py: Python<'_>,
     designs: PyReadonlyArrayDyn<'_, f64>,
     gravity: &Bound<'_, PyAny>,
-    force_cap: f64,
+    force_cap: &Bound<'_, PyAny>,
     steps: Option<&Bound<'_, PyInt>>,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
-    let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), None, "spec")?;
-    let designs = designs_of(&designs)?;
+    let scenario = scenario_of(gravity, force_cap, steps, None, "spec")?;
+    let designs = designs_of(&designs, Vectors::Raw)?;
     Ok(py.detach(|| {
         (0..repeats)
             .map(|_| {
@@ -283,7 +229,8 @@ fn rust_batch_seconds(
 /// Physical values `theta` of raw vectors (same shape).
 #[pyfunction]
 fn to_theta<'py>(py: Python<'py>, raw: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let (rows, _) = rows_of(&raw, "raw")?;
+    let batch = arguments::batch(raw.shape(), Vectors::Raw).map_err(refused)?;
+    let rows = arguments::rows(batch, &numbers(&raw)).map_err(refused)?;
     let n = rows.len();
     let flat: Vec<f64> = rows.iter().flat_map(theta_of).collect();
     PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
@@ -292,12 +239,9 @@ fn to_theta<'py>(py: Python<'py>, raw: PyReadonlyArrayDyn<'py, f64>) -> PyResult
 /// Raw vectors of physical values `theta`; each bounded entry must lie strictly inside its bounds.
 #[pyfunction]
 fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let (rows, single) = rows_of(&theta, "theta")?;
-    let n = rows.len();
-    let mut flat = Vec::with_capacity(n * N_PARAMS);
-    for (k, r) in rows.into_iter().enumerate() {
-        flat.extend(Design::from_theta(r).map_err(|e| prefixed(single, k, e))?.raw);
-    }
+    let designs = designs_of(&theta, Vectors::Theta)?;
+    let n = designs.len();
+    let flat: Vec<f64> = designs.iter().flat_map(|d| d.raw).collect();
     PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
 }
 
@@ -311,45 +255,45 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult
 fn optimize_json(
     py: Python<'_>,
     gravity: &Bound<'_, PyAny>,
-    force_cap: f64,
+    force_cap: &Bound<'_, PyAny>,
     seed: &Bound<'_, PyInt>,
     method: &str,
     iters: Option<&Bound<'_, PyInt>>,
     steps: Option<&Bound<'_, PyInt>>,
-    budget: Option<f64>,
+    budget: Option<&Bound<'_, PyAny>>,
     final_design: &str,
-    grad_clip: Option<f64>,
+    grad_clip: Option<&Bound<'_, PyAny>>,
     study_seed: Option<&Bound<'_, PyInt>>,
-    friction_time: Option<f64>,
+    friction_time: Option<&Bound<'_, PyAny>>,
     engine: &str,
     model: &str,
 ) -> PyResult<String> {
-    let gravity = gravity_of(gravity)?;
-    let force_cap = setting(format!("{force_cap}"), "--force-cap <A>", parse::force_cap)?;
-    let seed = setting(seed.to_string(), "--seed <N>", parse::seed)?;
-    let optimizer = setting(method.to_string(), "--optimizer <NAME>", str::parse::<OptimizerKind>)?;
-    let budget = budget.map(|b| setting(format!("{b}"), "--budget <FPE>", parse::budget)).transpose()?;
-    let final_design = setting(final_design.to_string(), "--final-design <WHICH>", str::parse::<FinalDesign>)?;
-    let iters = match iters {
-        Some(k) => setting(k.to_string(), "--iters <K>", parse::iters)?,
-        None => optimizer.default_iters(),
-    };
-    let steps = setting(int_text(steps, 2000), "--steps <T>", parse::steps)?;
-    let grad_clip = grad_clip.map(|c| setting(format!("{c}"), "--grad-clip <C>", parse::grad_clip)).transpose()?;
-    let study_seed = setting(int_text(study_seed, 0), "--study-seed <S>", parse::study_seed)?;
-    let friction_time = friction_time_of(friction_time)?;
-    let engine = engine_of(engine)?;
-    let model = model_of(model)?;
-    let settings =
-        TrialSettings { iters, steps, grad_clip, study_seed, friction_time, budget, final_design, model, ..TrialSettings::spec(optimizer) };
-    settings.validate().map_err(|e| value_error(e.to_string()))?;
-    let spec = TrialSpec { environment: spheropod::study::config::environment_name_for(gravity), gravity, force_cap, seed };
-    spec.scenario(&settings).validate().map_err(|e| value_error(e.to_string()))?;
+    let (gravity, force_cap, seed) = (gravity_text(gravity)?, number_text(force_cap)?, seed.str()?.to_string());
+    let iters = iters.map(|k| k.str().map(|t| t.to_string())).transpose()?;
+    let (steps, study_seed) = (int_text(steps, 2000)?, int_text(study_seed, 0)?);
+    let (budget, grad_clip, friction_time) = (optional_text(budget)?, optional_text(grad_clip)?, optional_text(friction_time)?);
+    let trial = arguments::trial(&TrialArguments {
+        gravity: &gravity,
+        force_cap: &force_cap,
+        seed: &seed,
+        method,
+        iters: iters.as_deref(),
+        steps: &steps,
+        budget: budget.as_deref(),
+        final_design,
+        grad_clip: grad_clip.as_deref(),
+        study_seed: &study_seed,
+        friction_time: friction_time.as_deref(),
+        engine,
+        model,
+    })
+    .map_err(refused)?;
+    let (spec, settings) = (trial.spec, trial.settings);
     let record = py.detach(|| {
-        let mut problem = SimProblem::with_engine(spec.scenario(&settings), engine);
+        let mut problem = SimProblem::with_engine(spec.scenario(&settings), trial.engine);
         spheropod_core::optimize::trial::run_trial_on(&spec, &settings, &mut Unobserved, &mut problem)
     });
-    let record = record.map_err(|e| value_error(e.to_string()))?;
+    let record = record.map_err(value_error)?;
     let reasons = record.verdict(&settings.survivor).reasons;
     let doc = serde_json::json!({ "record": record, "survivor_reasons": reasons, "budget": settings.budget_fpe() });
     Ok(doc.to_string())

@@ -51,9 +51,17 @@ pub fn number_text(x: f64) -> String {
     crate::number::short(x).to_string()
 }
 
-/// The message the command line prints for a bad value `text` of `flag`.
+/// The message the command line prints for a bad value `text` of `flag` (the text shown up to
+/// [`crate::number::MAX_SHOWN`] characters, as the core's messages show a user's text).
 fn invalid(text: &str, flag: &str, why: impl fmt::Display) -> ArgumentError {
-    ArgumentError::new(format!("invalid value '{text}' for '{flag}': {why}"))
+    ArgumentError::new(format!("invalid value '{}' for '{flag}': {why}", crate::number::shown(text)))
+}
+
+/// `name` read by `parse`, a name no longer than [`crate::number::MAX_SHOWN`] characters given
+/// as it is, a longer one (no name of anything) as it is shown: the engine's and the model's
+/// messages write the name they were given in full.
+fn name_parser<T, E>(parse: impl Fn(&str) -> Result<T, E>) -> impl Fn(&str) -> Result<T, E> {
+    move |name| parse(&crate::number::shown(name).to_string())
 }
 
 /// `text` read by `flag`'s parser, with the command line's message.
@@ -111,12 +119,12 @@ pub fn grad_clip(text: &str) -> Result<f64, ArgumentError> {
 
 /// An engine's name, as `--engine` reads it.
 pub fn engine(name: &str) -> Result<Engine, ArgumentError> {
-    setting(name, "--engine <ENGINE>", str::parse::<Engine>)
+    setting(name, "--engine <ENGINE>", name_parser(str::parse::<Engine>))
 }
 
 /// A model's name, as `--model` reads it.
 pub fn model(name: &str) -> Result<Model, ArgumentError> {
-    setting(name, "--model <MODEL>", str::parse::<Model>)
+    setting(name, "--model <MODEL>", name_parser(str::parse::<Model>))
 }
 
 /// An optimisation method's name, as `--optimizer` reads it.
@@ -322,6 +330,16 @@ mod tests {
         );
         assert!(gravity("\u{1b}[2J").unwrap_err().message().starts_with("invalid value '\\u{1b}[2J' for '--gravity <G>'"));
         assert_eq!(friction_time(None), Ok(crate::model::constants::FRICTION_TIME));
+    }
+
+    #[test]
+    fn a_long_text_is_shown_by_its_beginning_and_length() {
+        let long = "x".repeat(100_000);
+        let shown = format!("{}… (100000 characters)", "x".repeat(64));
+        for e in [model(&long).unwrap_err(), engine(&long).unwrap_err(), optimizer(&long).unwrap_err(), gravity(&long).unwrap_err()] {
+            assert!(e.message().starts_with(&format!("invalid value '{shown}' for '--")) && e.message().len() < 300, "{e}");
+        }
+        assert_eq!(model("rigid"), Ok(Model::Rigid));
     }
 
     #[test]

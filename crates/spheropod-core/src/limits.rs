@@ -77,13 +77,13 @@ pub fn check_count(n: usize, max: usize) -> Result<usize, CountError> {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CountError {
     /// Below 1.
-    #[error("must be at least 1, got {value}")]
+    #[error("must be at least 1, got {}", crate::number::shown(.value))]
     TooSmall {
         /// The value given.
         value: String,
     },
     /// Above the bound.
-    #[error("must be at most {max}, got {value}")]
+    #[error("must be at most {max}, got {}", crate::number::shown(.value))]
     TooLarge {
         /// The bound.
         max: usize,
@@ -91,7 +91,7 @@ pub enum CountError {
         value: String,
     },
     /// Not a whole number.
-    #[error("must be a whole number, got '{text}'")]
+    #[error("must be a whole number, got '{}'", crate::number::shown(.text))]
     NotWhole {
         /// The text given.
         text: String,
@@ -127,7 +127,7 @@ pub enum ForceCapError {
         max: f64,
     },
     /// Not a number.
-    #[error("must be a number of N/kg, got '{text}'")]
+    #[error("must be a number of N/kg, got '{}'", crate::number::shown(.text))]
     NotANumber {
         /// The text given.
         text: String,
@@ -155,7 +155,7 @@ pub enum BudgetError {
         max: f64,
     },
     /// Not a number.
-    #[error("must be a number of forward passes from 1 to {max:.0}, got '{text}'")]
+    #[error("must be a number of forward passes from 1 to {max:.0}, got '{}'", crate::number::shown(.text))]
     NotANumber {
         /// The text given.
         text: String,
@@ -183,7 +183,7 @@ pub enum PositiveError {
         value: f64,
     },
     /// Not a number.
-    #[error("must be a positive finite number, got '{text}'")]
+    #[error("must be a positive finite number, got '{}'", crate::number::shown(.text))]
     NotANumber {
         /// The text given.
         text: String,
@@ -211,7 +211,7 @@ pub enum SeedError {
         max: u64,
     },
     /// Not a whole number >= 0.
-    #[error("must be a whole number >= 0, got '{text}'")]
+    #[error("must be a whole number >= 0, got '{}'", crate::number::shown(.text))]
     NotWhole {
         /// The text given.
         text: String,

@@ -38,13 +38,13 @@ pub enum ParseError {
     #[error("friction time {0}")]
     FrictionTime(#[from] FrictionTimeError),
     /// A friction time that is not a number.
-    #[error("friction time must be a number of seconds, got '{text}'")]
+    #[error("friction time must be a number of seconds, got '{}'", crate::number::shown(.text))]
     FrictionTimeText {
         /// The text given.
         text: String,
     },
     /// A time that is not a number of seconds >= 0.
-    #[error("must be a time in seconds, at least 0, got '{text}'")]
+    #[error("must be a time in seconds, at least 0, got '{}'", crate::number::shown(.text))]
     Time {
         /// The text given.
         text: String,
@@ -194,5 +194,20 @@ mod tests {
             message(gravity("-1.7976931348623157e308")),
             "gravity must be a positive finite number of m/s², got -1.7976931348623157e308"
         );
+    }
+
+    #[test]
+    fn a_long_text_is_shown_by_its_beginning_and_length() {
+        let nines = "9".repeat(400);
+        let shown = format!("{}… (400 characters)", "9".repeat(64));
+        assert_eq!(steps(&nines).unwrap_err().to_string(), format!("must be at most 100000, got {shown}"));
+        assert_eq!(
+            steps(&format!("-{nines}")).unwrap_err().to_string(),
+            format!("must be at least 1, got -{}… (401 characters)", "9".repeat(63))
+        );
+        assert!(gravity(&nines).unwrap_err().to_string().ends_with(&format!("got {shown}")));
+        assert!(gravity(&"x".repeat(100_000)).unwrap_err().to_string().len() < 300);
+        assert!(force_cap(&"x".repeat(100_000)).unwrap_err().to_string().len() < 300);
+        assert!(study_seed(&"y".repeat(100_000)).unwrap_err().to_string().len() < 300);
     }
 }

@@ -20,13 +20,13 @@ use std::path::PathBuf;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
     /// A gravity given by name that is no environment of SPEC 10 and no number.
-    #[error("unknown environment '{}' (use a number in m/s² or one of: {})", .name.escape_debug(), environment::environment_list())]
+    #[error("unknown environment '{}' (use a number in m/s² or one of: {})", crate::number::shown(&.name.escape_debug().to_string()), environment::environment_list())]
     UnknownEnvironment {
         /// The text given.
         name: String,
     },
     /// A gravity above [`crate::limits::MAX_GRAVITY`].
-    #[error("gravity must be at most {} m/s² (the simulator has no finite result far beyond), got {text}", crate::number::short(*.max))]
+    #[error("gravity must be at most {} m/s² (the simulator has no finite result far beyond), got {}", crate::number::short(*.max), crate::number::shown(.text))]
     GravityTooHigh {
         /// The text given (trimmed).
         text: String,

@@ -193,10 +193,10 @@ impl fmt::Display for OptimizerKind {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum UnknownName {
     /// Not `adam`, `sgd`, `random`, `cmaes` or `multistart`.
-    #[error("unknown optimizer '{0}' (use adam, sgd, random, cmaes or multistart)")]
+    #[error("unknown optimizer '{}' (use adam, sgd, random, cmaes or multistart)", crate::number::shown(.0))]
     Optimizer(String),
     /// Not `last` or `best`.
-    #[error("unknown final design '{0}' (use last or best)")]
+    #[error("unknown final design '{}' (use last or best)", crate::number::shown(.0))]
     FinalDesign(String),
 }
 

@@ -139,8 +139,40 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
 }
 
 /// The error line as it is printed: every control character (a file name's or a flag's text
-/// may hold any) shown as an escape, so the message stays one line and cannot move the cursor.
+/// may hold any) shown as an escape, so the message stays one line and cannot move the cursor;
+/// and so are the line and paragraph separators, at which Python's `str.splitlines` and many
+/// editors break a line, and the bidirectional controls, which reorder it on screen.
 /// The Python package escapes its `ValueError` messages with it too.
 pub fn printable(message: &str) -> String {
-    message.chars().flat_map(|c| if c.is_control() { c.escape_debug().collect::<Vec<_>>() } else { vec![c] }).collect()
+    message
+        .chars()
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_debug().collect::<Vec<_>>()
+            } else if is_line_or_direction_control(c) {
+                c.escape_unicode().collect()
+            } else {
+                vec![c]
+            }
+        })
+        .collect()
+}
+
+/// U+2028 and U+2029, and Unicode's bidirectional controls (Bidi_Control: ALM, LRM, RLM, the
+/// embeddings and overrides, the isolates).
+fn is_line_or_direction_control(c: char) -> bool {
+    matches!(c, '\u{2028}' | '\u{2029}' | '\u{061c}' | '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}')
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn printable_escapes_controls_line_separators_and_direction_controls() {
+        assert_eq!(printable("a\nb\u{1b}[2J\u{85}"), "a\\nb\\u{1b}[2J\\u{85}");
+        assert_eq!(printable("mo\u{2028}on \u{2029} \u{202e}drow\u{2066}"), "mo\\u{2028}on \\u{2029} \\u{202e}drow\\u{2066}");
+        assert_eq!(printable("Mars, 3.71 m/s² \u{a0}é 火星"), "Mars, 3.71 m/s² \u{a0}é 火星");
+        assert_eq!("x\u{2028}y".lines().count(), 1, "Rust's lines() does not break there; Python's splitlines() does");
+    }
 }

@@ -195,18 +195,18 @@ pub fn check_study_seed(s: u64) -> Result<u64, SeedError> {
     if s <= MAX_STUDY_SEED {
         Ok(s)
     } else {
-        Err(SeedError::TooLarge { value: s, max: MAX_STUDY_SEED })
+        Err(SeedError::TooLarge { value: s.to_string(), max: MAX_STUDY_SEED })
     }
 }
 
 /// A seed above its bound, or text that is not a whole number >= 0.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SeedError {
-    /// Above the bound.
-    #[error("must be at most {max}, got {value}")]
+    /// Above the bound (a seed index beyond every `u64`, a study seed beyond `i64`).
+    #[error("must be at most {max}, got {}", crate::number::shown(.value))]
     TooLarge {
-        /// The value given.
-        value: u64,
+        /// The value given, as text: it may be beyond every integer type.
+        value: String,
         /// The bound.
         max: u64,
     },

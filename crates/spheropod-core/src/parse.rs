@@ -8,7 +8,7 @@
 
 use crate::limits::{
     check_budget, check_count, check_force_cap, check_grad_clip, check_study_seed, BudgetError, CountError, ForceCapError, PositiveError,
-    SeedError, MAX_BUDGET, MAX_ITERS, MAX_JOBS, MAX_SEEDS, MAX_STEPS,
+    SeedError, MAX_BUDGET, MAX_ITERS, MAX_JOBS, MAX_SEEDS, MAX_STEPS, MAX_STUDY_SEED,
 };
 use crate::model::ModelError;
 use crate::sim::FrictionTimeError;
@@ -92,14 +92,27 @@ pub fn stride(text: &str) -> Result<usize, ParseError> {
     Ok(count_at_most(text, 4 * MAX_STEPS)?)
 }
 
-/// A seed index: a whole number >= 0.
+/// A seed index: a whole number from 0 to `u64::MAX`. Digits beyond it are "at most
+/// `u64::MAX`", not "not a whole number".
 pub fn seed(text: &str) -> Result<u64, ParseError> {
-    text.trim().parse::<u64>().map_err(|_| SeedError::NotWhole { text: text.to_string() }.into())
+    let t = text.trim();
+    let digits = t.strip_prefix('+').unwrap_or(t);
+    match t.parse::<u64>() {
+        Ok(n) => Ok(n),
+        Err(_) if !digits.is_empty() && digits.chars().all(|c| c.is_ascii_digit()) => {
+            Err(SeedError::TooLarge { value: digits.to_string(), max: u64::MAX }.into())
+        }
+        Err(_) => Err(SeedError::NotWhole { text: text.to_string() }.into()),
+    }
 }
 
 /// A study seed: a whole number from 0 to [`crate::limits::MAX_STUDY_SEED`].
 pub fn study_seed(text: &str) -> Result<u64, ParseError> {
-    Ok(check_study_seed(seed(text)?)?)
+    match seed(text) {
+        Ok(s) => Ok(check_study_seed(s)?),
+        Err(ParseError::Seed(SeedError::TooLarge { value, .. })) => Err(SeedError::TooLarge { value, max: MAX_STUDY_SEED }.into()),
+        Err(e) => Err(e),
+    }
 }
 
 /// A gravity: a positive finite number in m/s², at most [`crate::limits::MAX_GRAVITY`], or
@@ -173,6 +186,12 @@ mod tests {
         assert_eq!(budget("lots").unwrap_err().to_string(), "budget must be a number of forward passes from 1 to 1000000, got 'lots'");
         assert_eq!(grad_clip("0").unwrap_err().to_string(), "gradient-norm clip must be a positive finite number, got 0");
         assert_eq!(seed("-1").unwrap_err().to_string(), "must be a whole number >= 0, got '-1'");
+        assert_eq!(seed("18446744073709551615"), Ok(u64::MAX));
+        assert_eq!(seed("18446744073709551616").unwrap_err().to_string(), "must be at most 18446744073709551615, got 18446744073709551616");
+        assert_eq!(
+            study_seed("99999999999999999999").unwrap_err().to_string(),
+            "must be at most 9223372036854775807, got 99999999999999999999"
+        );
         assert!(study_seed("9223372036854775808").unwrap_err().to_string().starts_with("must be at most 9223372036854775807"));
         assert_eq!(gravity("Mars"), Ok(3.71));
         assert!(friction_time("0.000001").unwrap_err().to_string().starts_with("friction time must be at least h/2"));

@@ -60,26 +60,71 @@ Gravity = Union[float, str]
 
 
 def _matrix(x: Any, name: str = "designs") -> np.ndarray:
-    """``x`` as a C-contiguous float64 array (no copy when it already is one); an array of
-    booleans, complex numbers, dates, times, bytes or strings is a TypeError naming ``name``."""
-    a = np.asarray(x)
+    """``x`` as a C-contiguous float64 array (no copy when it already is one). An array of
+    booleans, complex numbers, dates, times, bytes or strings, and an object array or a list
+    holding anything but real numbers (a bool among numbers, None, a str), is a TypeError
+    naming ``name``; rows of different lengths and a number beyond the range of a float are a
+    ValueError naming it."""
+    try:
+        a = np.asarray(x)
+    except ValueError as e:  # rows of different lengths
+        raise ValueError(f"{name} must be an array of shape (n, 11) or (11,), got {_one_line(e)}") from None
     if a.dtype.kind not in "fiuO":
         raise TypeError(f"{name} must be an array of real numbers, got an array of {_KINDS.get(a.dtype.kind, a.dtype.name)}")
-    return np.ascontiguousarray(a, dtype=np.float64)
+    if a.dtype.kind == "O" or isinstance(x, (list, tuple)):
+        # numpy takes a bool among numbers as 0 or 1, None as NaN, and "1.5" in an object array as 1.5.
+        for t in set(map(type, (a if a.dtype.kind == "O" else np.array(x, dtype=object)).flat)):
+            if issubclass(t, (bool, np.bool_)) or not issubclass(t, numbers.Real):
+                raise TypeError(f"{name} must be an array of real numbers, got an element of type {t.__name__}")
+    try:
+        return np.ascontiguousarray(a, dtype=np.float64)
+    except OverflowError:
+        raise ValueError(f"{name} holds a number beyond the range of a float (about ±1.8e308)") from None
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split())
 
 
 _KINDS = {"b": "bool", "c": "complex", "M": "datetime64", "m": "timedelta64", "S": "bytes", "U": "str", "V": "void"}
 
 
-def _real(x: Any, name: str) -> float:
-    """A real number (int, float, numpy scalar, Fraction, ...) as a float; a bool, a complex
-    number, a string or anything else is a TypeError naming ``name``."""
+def _real(x: Any, name: str) -> Union[int, float]:
+    """A real number: an int (or numpy integer) as an int of any size, which the extension
+    reads from its digits; any other (float, numpy float, Fraction, ...) as a float. A bool, a
+    complex number, a string or anything else is a TypeError naming ``name``; a number beyond
+    the range of a float, or an int of more than ``_MAX_INT_BITS`` bits, a ValueError naming it."""
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(x).__name__}")
-    return float(x)
+    if isinstance(x, numbers.Integral):
+        return _whole(operator.index(x), name)
+    try:
+        return float(x)
+    except OverflowError:
+        raise ValueError(f"{name} is beyond the range of a float (about ±1.8e308)") from None
 
 
-def _friction(friction_time: Optional[float]) -> Optional[float]:
+#: Bits of the largest int read from its digits. Every bound of a setting is below 2**64, and
+#: Python writes the digits of an int of more than 4300 of them (about 14 000 bits) only after
+#: ``sys.set_int_max_str_digits``.
+_MAX_INT_BITS = 4096
+
+
+def _whole(n: int, name: str) -> int:
+    if n.bit_length() > _MAX_INT_BITS:
+        raise ValueError(f"{name} is an integer of {n.bit_length()} bits, beyond the bounds of every setting")
+    return n
+
+
+def _name(x: Any, name: str) -> str:
+    """A name (a str); a lone surrogate in it (an undecodable file name's byte) is written as
+    its escape, ``\\udc80``; anything else is a TypeError naming ``name``."""
+    if not isinstance(x, str):
+        raise TypeError(f"{name} must be a str, got {type(x).__name__}")
+    return x.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+def _friction(friction_time: Optional[float]) -> Optional[Union[int, float]]:
     return None if friction_time is None else _real(friction_time, "friction_time")
 
 
@@ -89,13 +134,14 @@ def _int(n: Any, name: str) -> int:
     if isinstance(n, (bool, np.bool_)):
         raise TypeError(f"{name} must be an integer, got bool")
     try:
-        return operator.index(n)
+        n = operator.index(n)
     except TypeError:
         raise TypeError(f"{name} must be an integer, got {type(n).__name__}") from None
+    return _whole(n, name)
 
 
-def _gravity(gravity: Gravity) -> Gravity:
-    return gravity if isinstance(gravity, str) else _real(gravity, "gravity")
+def _gravity(gravity: Gravity) -> Union[str, int, float]:
+    return _name(gravity, "gravity") if isinstance(gravity, str) else _real(gravity, "gravity")
 
 
 def loss_and_grad(
@@ -121,7 +167,13 @@ def loss_and_grad(
     Releases the GIL and runs over all cores.
     """
     return _spheropod.loss_and_grad(
-        _matrix(designs), _gravity(gravity), _real(force_cap, "force_cap"), _int(steps, "steps"), _friction(friction_time), engine, model
+        _matrix(designs),
+        _gravity(gravity),
+        _real(force_cap, "force_cap"),
+        _int(steps, "steps"),
+        _friction(friction_time),
+        _name(engine, "engine"),
+        _name(model, "model"),
     )
 
 
@@ -145,12 +197,19 @@ def simulate(
     Arguments as for :func:`loss_and_grad`.
     """
     return _spheropod.simulate(
-        _matrix(designs), _gravity(gravity), _real(force_cap, "force_cap"), _int(steps, "steps"), _friction(friction_time), engine, model
+        _matrix(designs),
+        _gravity(gravity),
+        _real(force_cap, "force_cap"),
+        _int(steps, "steps"),
+        _friction(friction_time),
+        _name(engine, "engine"),
+        _name(model, "model"),
     )
 
 
 def to_theta(raw: Any) -> np.ndarray:
-    """Physical values ``theta`` of raw vectors: shape (n, 11) for (n, 11), (11,) for (11,)."""
+    """Physical values ``theta`` of raw vectors: shape (n, 11) for (n, 11), (11,) for (11,).
+    Every entry must be finite, as for a design, else ``ValueError``."""
     a = _matrix(raw, "raw")
     out = _spheropod.to_theta(a)
     return out[0] if a.ndim == 1 else out
@@ -237,16 +296,16 @@ def optimize(
         _gravity(gravity),
         _real(force_cap, "force_cap"),
         _int(seed, "seed"),
-        method,
+        _name(method, "method"),
         None if iters is None else _int(iters, "iters"),
         _int(steps, "steps"),
         None if budget is None else _real(budget, "budget"),
-        final_design,
+        _name(final_design, "final_design"),
         None if grad_clip is None else _real(grad_clip, "grad_clip"),
         _int(study_seed, "study_seed"),
         _friction(friction_time),
-        engine,
-        model,
+        _name(engine, "engine"),
+        _name(model, "model"),
     )
     doc = json.loads(text)
     out = _flat(doc, arrays=True)

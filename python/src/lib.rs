@@ -226,13 +226,13 @@ fn rust_batch_seconds(
     }))
 }
 
-/// Physical values `theta` of raw vectors (same shape).
+/// Physical values `theta` of raw vectors (same shape); every entry must be finite, as a
+/// design's.
 #[pyfunction]
 fn to_theta<'py>(py: Python<'py>, raw: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let batch = arguments::batch(raw.shape(), Vectors::Raw).map_err(refused)?;
-    let rows = arguments::rows(batch, &numbers(&raw)).map_err(refused)?;
-    let n = rows.len();
-    let flat: Vec<f64> = rows.iter().flat_map(theta_of).collect();
+    let designs = designs_of(&raw, Vectors::Raw)?;
+    let n = designs.len();
+    let flat: Vec<f64> = designs.iter().flat_map(|d| theta_of(&d.raw)).collect();
     PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
 }
 

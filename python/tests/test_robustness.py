@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -291,3 +292,93 @@ def test_an_empty_store_has_the_columns(tmp_path, study_store):
     full = spheropod.read_store(study_store)
     assert len(empty) == 0
     assert list(empty.columns) == list(full.columns)
+
+
+# Found by the fuzz target of the Python boundary (test_fuzz.py, tests/fuzz.rs).
+
+
+def test_an_int_beyond_the_float_range_is_read_from_its_digits(centre):
+    big = 10**400
+    for kwargs, flag in [(dict(force_cap=big), "--force-cap <A>"), (dict(gravity=big), "--gravity <G>"), (dict(friction_time=big), "--friction-time <TAU>")]:
+        call = dict(gravity="mars", force_cap=60, steps=5)
+        call.update(kwargs)
+        with pytest.raises(ValueError) as e:  # was OverflowError: int too large to convert to float
+            spheropod.loss_and_grad(centre, **call)
+        assert f"invalid value '1{'0' * 63}… (401 characters)' for '{flag}'" in str(e.value), e.value
+    with pytest.raises(ValueError, match="'--budget <FPE>'"):
+        spheropod.optimize("moon", 30, 0, "random", steps=1, budget=big)
+    with pytest.raises(ValueError, match="^force_cap is beyond the range of a float"):
+        spheropod.loss_and_grad(centre, "mars", Fraction(big, 3), steps=5)
+    # An int the command line would take is taken the same: force_cap=60 is --force-cap 60.
+    assert spheropod.loss_and_grad(centre, "mars", 60, steps=5)[0] == spheropod.loss_and_grad(centre, "mars", 60.0, steps=5)[0]
+
+
+def test_an_int_too_long_to_write_is_refused_by_name_without_noise(centre, capfd):
+    with pytest.raises(ValueError, match="^steps is an integer of 16610 bits, beyond the bounds of every setting$"):
+        spheropod.loss_and_grad(centre, "mars", 60, steps=10**5000)  # was "must be a whole number, got '<unprintable int object>'"
+    assert capfd.readouterr().err == ""  # and an "Exception ignored" traceback on stderr
+    with pytest.raises(ValueError, match="^seed is an integer"):
+        spheropod.optimize("mars", 60, -(2**20000))
+
+
+def test_a_long_number_is_shown_by_its_beginning_and_length_not_rewritten(centre):
+    with pytest.raises(ValueError) as e:
+        spheropod.loss_and_grad(centre, "mars", 60, steps=10**400)  # was "invalid value 'inf' ... got inf"
+    assert str(e.value) == f"invalid value '1{'0' * 63}… (401 characters)' for '--steps <T>': must be at most 100000, got 1{'0' * 63}… (401 characters)"
+    with pytest.raises(ValueError) as e:
+        spheropod.loss_and_grad(centre, "1234567890123456789012345x", 60, steps=5)  # was rewritten as 1.2345678901234568e24x
+    assert str(e.value).startswith("invalid value '1234567890123456789012345x' for '--gravity <G>': unknown environment '1234567890123456789012345x'")
+    with pytest.raises(ValueError) as e:
+        spheropod.loss_and_grad(centre, "mars", 60, steps=5, model="x" * 100_000)  # was 200 081 characters
+    assert len(str(e.value)) < 300, len(str(e.value))
+
+
+def test_a_seed_beyond_every_seed_says_so():
+    with pytest.raises(ValueError, match="'--seed <N>': must be at most 18446744073709551615, got 18446744073709551616$"):
+        spheropod.optimize("mars", 60, 2**64)  # was "must be a whole number >= 0"
+
+
+@pytest.mark.parametrize("text", ["mo\u2028on", "mo\u2029on", "mo\u202eon", "mo\u2066on", "mo\u200eon"])
+def test_line_separators_and_bidirectional_controls_are_escaped(centre, text):
+    with pytest.raises(ValueError) as e:
+        spheropod.loss_and_grad(centre, text, 60, steps=5)
+    message = str(e.value)
+    assert len(message.splitlines()) == 1 and text not in message, repr(message)
+    assert message.startswith(f"invalid value 'mo\\u{{{ord(text[2]):x}}}on' for '--gravity <G>'"), repr(message)
+
+
+def test_names_must_be_strings_and_lone_surrogates_are_escaped(centre):
+    for kwargs, name in [(dict(engine=None), "engine"), (dict(model=b"spec"), "model")]:
+        with pytest.raises(TypeError, match=f"^{name} must be a str, got "):  # was "'None' is not an instance of 'str'"
+            spheropod.loss_and_grad(centre, "mars", 60, steps=5, **kwargs)
+    with pytest.raises(TypeError, match="^method must be a str, got int"):
+        spheropod.optimize("mars", 60, 0, 5)
+    with pytest.raises(ValueError, match=r"^invalid value 'mo\\udc80on' for '--gravity <G>'"):  # was UnicodeEncodeError
+        spheropod.loss_and_grad(centre, "mo\udc80on", 60, steps=5)
+
+
+@pytest.mark.parametrize(
+    "designs,error,message",
+    [
+        ([[0.0] * 11, [0.0] * 10], ValueError, "^designs must be an array of shape \\(n, 11\\) or \\(11,\\), got setting an array element"),
+        ([[0.0] * 10 + [True]], TypeError, "^designs must be an array of real numbers, got an element of type bool$"),
+        ([[0] * 10 + [True]], TypeError, "element of type bool$"),
+        ([[0.0] * 10 + [None]], TypeError, "element of type NoneType$"),
+        (np.array([["1.5"] * 11], dtype=object), TypeError, "element of type str$"),
+        (np.array([[1j] * 11], dtype=object), TypeError, "element of type complex$"),
+        ({"raw": [0.0] * 11}, TypeError, "element of type dict$"),
+        ([[0.0] * 10 + [10**400]], ValueError, "^designs holds a number beyond the range of a float"),
+    ],
+)
+def test_design_lists_and_object_arrays_are_checked_element_by_element(designs, error, message):
+    # Before: numpy's own errors naming no argument, or the value silently taken (True as 1,
+    # None as NaN, "1.5" as 1.5).
+    with pytest.raises(error, match=message):
+        spheropod.loss_and_grad(designs, "mars", 60, steps=5)
+
+
+def test_to_theta_refuses_what_a_design_refuses():
+    with pytest.raises(ValueError, match=r"^raw\[0\] = NaN is not a finite number$"):  # was an array of NaN
+        spheropod.to_theta(np.full(11, np.nan))
+    with pytest.raises(ValueError, match=r"^design 1: raw\[2\] = inf is not a finite number$"):
+        spheropod.to_theta(np.array([np.zeros(11), [0, 0, np.inf] + [0] * 8]))

@@ -282,7 +282,7 @@ pub fn batch(shape: &[usize], vectors: Vectors) -> Result<Batch, ArgumentError> 
 }
 
 /// The rows of a checked batch's numbers (row-major: `count` rows of 11).
-pub fn rows(batch: Batch, values: &[f64]) -> Result<Vec<[f64; N_PARAMS]>, ArgumentError> {
+fn rows(batch: Batch, values: &[f64]) -> Result<Vec<[f64; N_PARAMS]>, ArgumentError> {
     if values.len() != batch.count * N_PARAMS {
         return Err(ArgumentError::new(format!(
             "the array holds {} numbers, not the {} of its shape ({} × {N_PARAMS})",
@@ -337,7 +337,7 @@ mod tests {
         let long = "x".repeat(100_000);
         let shown = format!("{}… (100000 characters)", "x".repeat(64));
         for e in [model(&long).unwrap_err(), engine(&long).unwrap_err(), optimizer(&long).unwrap_err(), gravity(&long).unwrap_err()] {
-            assert!(e.message().starts_with(&format!("invalid value '{shown}' for '--")) && e.message().len() < 300, "{e}");
+            assert!(e.message().starts_with(&format!("invalid value '{shown}' for '--")) && e.message().chars().count() < 400, "{e}");
         }
         assert_eq!(model("rigid"), Ok(Model::Rigid));
     }

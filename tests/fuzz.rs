@@ -1,7 +1,8 @@
 //! Issue 11, point 9: property tests (proptest) over hostile design files, study
 //! configurations and store files. Nothing panics; every error is one line; a configuration
 //! that is accepted is within every bound and round-trips; a store file that is refused keeps
-//! every byte and gets nothing beside it.
+//! every byte and gets nothing beside it. Issue 21: the same over the Python boundary's checks
+//! (`spheropod::arguments`, at the end of this file).
 //!
 //! CI runs a brief pass (`PROPTEST_CASES` unset: 64 cases per property); a longer run is
 //! `PROPTEST_CASES=5000 cargo test --release --test fuzz` (docs/RELIABILITY.md has its counts).

@@ -77,13 +77,13 @@ pub fn check_count(n: usize, max: usize) -> Result<usize, CountError> {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum CountError {
     /// Below 1.
-    #[error("must be at least 1, got {value}")]
+    #[error("must be at least 1, got {}", crate::number::shown(.value))]
     TooSmall {
         /// The value given.
         value: String,
     },
     /// Above the bound.
-    #[error("must be at most {max}, got {value}")]
+    #[error("must be at most {max}, got {}", crate::number::shown(.value))]
     TooLarge {
         /// The bound.
         max: usize,
@@ -91,7 +91,7 @@ pub enum CountError {
         value: String,
     },
     /// Not a whole number.
-    #[error("must be a whole number, got '{text}'")]
+    #[error("must be a whole number, got '{}'", crate::number::shown(.text))]
     NotWhole {
         /// The text given.
         text: String,
@@ -113,13 +113,13 @@ pub fn check_force_cap(a: f64) -> Result<f64, ForceCapError> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ForceCapError {
     /// Zero, negative or NaN.
-    #[error("must be a positive finite number of N/kg, got {value}")]
+    #[error("must be a positive finite number of N/kg, got {}", crate::number::short(*.value))]
     NotPositive {
         /// The value given.
         value: f64,
     },
     /// Above [`MAX_FORCE_CAP`] (infinity included).
-    #[error("must be at most {max} N/kg, got {value:?}")]
+    #[error("must be at most {} N/kg, got {}", crate::number::short(*.max), crate::number::short(*.value))]
     TooHigh {
         /// The value given.
         value: f64,
@@ -127,7 +127,7 @@ pub enum ForceCapError {
         max: f64,
     },
     /// Not a number.
-    #[error("must be a number of N/kg, got '{text}'")]
+    #[error("must be a number of N/kg, got '{}'", crate::number::shown(.text))]
     NotANumber {
         /// The text given.
         text: String,
@@ -147,7 +147,7 @@ pub fn check_budget(b: f64) -> Result<f64, BudgetError> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BudgetError {
     /// Below 1, above the bound, or not finite.
-    #[error("must be a number of forward passes from 1 to {max:.0}, got {value}")]
+    #[error("must be a number of forward passes from 1 to {max:.0}, got {}", crate::number::short(*.value))]
     OutOfRange {
         /// The value given.
         value: f64,
@@ -155,7 +155,7 @@ pub enum BudgetError {
         max: f64,
     },
     /// Not a number.
-    #[error("must be a number of forward passes from 1 to {max:.0}, got '{text}'")]
+    #[error("must be a number of forward passes from 1 to {max:.0}, got '{}'", crate::number::shown(.text))]
     NotANumber {
         /// The text given.
         text: String,
@@ -177,13 +177,13 @@ pub fn check_grad_clip(c: f64) -> Result<f64, PositiveError> {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PositiveError {
     /// Zero, negative or not finite.
-    #[error("must be a positive finite number, got {value}")]
+    #[error("must be a positive finite number, got {}", crate::number::short(*.value))]
     NotPositive {
         /// The value given.
         value: f64,
     },
     /// Not a number.
-    #[error("must be a positive finite number, got '{text}'")]
+    #[error("must be a positive finite number, got '{}'", crate::number::shown(.text))]
     NotANumber {
         /// The text given.
         text: String,
@@ -195,23 +195,23 @@ pub fn check_study_seed(s: u64) -> Result<u64, SeedError> {
     if s <= MAX_STUDY_SEED {
         Ok(s)
     } else {
-        Err(SeedError::TooLarge { value: s, max: MAX_STUDY_SEED })
+        Err(SeedError::TooLarge { value: s.to_string(), max: MAX_STUDY_SEED })
     }
 }
 
 /// A seed above its bound, or text that is not a whole number >= 0.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SeedError {
-    /// Above the bound.
-    #[error("must be at most {max}, got {value}")]
+    /// Above the bound (a seed index beyond every `u64`, a study seed beyond `i64`).
+    #[error("must be at most {max}, got {}", crate::number::shown(.value))]
     TooLarge {
-        /// The value given.
-        value: u64,
+        /// The value given, as text: it may be beyond every integer type.
+        value: String,
         /// The bound.
         max: u64,
     },
     /// Not a whole number >= 0.
-    #[error("must be a whole number >= 0, got '{text}'")]
+    #[error("must be a whole number >= 0, got '{}'", crate::number::shown(.text))]
     NotWhole {
         /// The text given.
         text: String,

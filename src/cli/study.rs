@@ -28,8 +28,11 @@ fn parse_final_design(text: &str) -> Result<FinalDesign, crate::optimize::Unknow
     text.parse()
 }
 
-/// Arguments of `spheropod optimize`.
+/// Arguments of `spheropod optimize`: the trial's conditions, then the trial settings of
+/// [`TrialFlags`], each with [`TrialSettings::default`]'s value as its default where it has a
+/// plain one ([`show_trial_default`]).
 #[derive(Args, Debug)]
+#[command(mut_args = show_trial_default)]
 pub struct OptimizeArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
@@ -44,40 +47,30 @@ pub struct OptimizeArgs {
     /// Seed index; with the same study seed, K and T this is trial (environment, cap, N) of the study.
     #[arg(long, value_name = "N", value_parser = parse::seed)]
     pub seed: u64,
-    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's
-    /// protocol, K = 1000), random or cmaes; every method but sgd gets the budget of 300 Adam
-    /// iterations unless --budget or --iters says otherwise.
-    #[arg(long, value_name = "NAME", default_value = "multistart", value_parser = parse_optimizer)]
-    pub optimizer: OptimizerKind,
-    /// Budget in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5); default K x 4.5.
-    #[arg(long, value_name = "FPE", value_parser = parse::budget)]
-    pub budget: Option<f64>,
-    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best (evaluated).
-    #[arg(long, value_name = "WHICH", default_value = "last", value_parser = parse_final_design)]
-    pub final_design: FinalDesign,
-    /// Iterations K (default: the optimiser's own).
-    #[arg(long, value_name = "K", value_parser = parse::iters)]
-    pub iters: Option<usize>,
-    /// Control steps T (4 substeps each).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse::steps)]
-    pub steps: usize,
-    /// Clip the gradient's Euclidean norm to C before each update (off by default).
-    #[arg(long, value_name = "C", value_parser = parse::grad_clip)]
-    pub grad_clip: Option<f64>,
-    /// The study seed that, with (environment, force cap, seed), seeds the trial's generator.
-    #[arg(long, value_name = "S", default_value = "0", value_parser = parse::study_seed)]
-    pub study_seed: u64,
-    /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
-    /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
-    /// mass); 0.000520833 (= h) is the smallest value without overshoot.
-    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = parse::friction_time, allow_hyphen_values = true)]
-    pub friction_time: f64,
-    /// The model: spec (the default) or rigid (docs/RIGID.md; scalar engine only).
-    #[arg(long, value_name = "MODEL", default_value = "spec")]
-    pub model: crate::sim::Model,
+    /// The trial settings given as flags (the study's own).
+    #[command(flatten)]
+    pub trial: TrialFlags,
     /// Write the run as JSON to this file (otherwise the JSON goes to stdout).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+}
+
+/// `spheropod optimize`'s default of a trial flag: [`TrialSettings::default`]'s value, for
+/// the flags whose default is one value (`--iters` is the optimiser's own, `--budget` and
+/// `--grad-clip` have none). The run would take the same value without it; it is given so
+/// that `--help` shows it.
+fn show_trial_default(arg: clap::Arg) -> clap::Arg {
+    let d = TrialSettings::default();
+    let shown = match arg.get_id().as_str() {
+        "optimizer" => d.optimizer.name().to_string(),
+        "final_design" => d.final_design.name().to_string(),
+        "steps" => d.steps.to_string(),
+        "study_seed" => d.study_seed.to_string(),
+        "friction_time" => d.friction_time.to_string(),
+        "model" => d.model.name().to_string(),
+        _ => return arg,
+    };
+    arg.default_value(shown)
 }
 
 /// Arguments of `spheropod study`.
@@ -116,28 +109,32 @@ pub struct StudyArgs {
     pub shard: Option<Shard>,
 }
 
-/// The trial settings `spheropod study` takes as flags, under their keys in the configuration
-/// (a serde view of [`TrialSettings`]): the overrides of the configuration file.
-#[derive(Args, Debug, Serialize)]
+/// The flags of the trial settings, declared once for `spheropod optimize` and `spheropod
+/// study`, under their keys in the configuration (a serde view of [`TrialSettings`]): the
+/// overrides of the study's file, or of [`TrialSettings::default`] for one trial
+/// ([`TrialFlags::settings`]). Each value is read by its parser in [`crate::parse`].
+#[derive(Args, Debug, Clone, Default, PartialEq, Serialize)]
 pub struct TrialFlags {
-    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's,
-    /// K = 1000), random or cmaes.
+    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's
+    /// protocol, K = 1000), random or cmaes; every method but sgd gets the budget of 300 Adam
+    /// iterations unless --budget or --iters says otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
     pub optimizer: Option<OptimizerKind>,
-    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5).
+    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost =
+    /// 4.5); default K x 4.5.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "FPE", value_parser = parse::budget)]
     pub budget: Option<f64>,
-    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best.
+    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best (evaluated).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "WHICH", value_parser = parse_final_design)]
     pub final_design: Option<FinalDesign>,
-    /// Iterations K per trial.
+    /// Iterations K per trial (default: the optimiser's own).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "K", value_parser = parse::iters)]
     pub iters: Option<usize>,
-    /// Control steps T per rollout.
+    /// Control steps T per rollout (4 substeps each).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "T", value_parser = parse::steps)]
     pub steps: Option<usize>,
@@ -145,7 +142,7 @@ pub struct TrialFlags {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "C", value_parser = parse::grad_clip)]
     pub grad_clip: Option<f64>,
-    /// The study seed (default 0).
+    /// The study seed that, with (environment, force cap, seed), seeds each trial's generator.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "S", value_parser = parse::study_seed)]
     pub study_seed: Option<u64>,
@@ -155,11 +152,24 @@ pub struct TrialFlags {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "TAU", value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: Option<f64>,
-    /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md; scalar engine only),
-    /// recorded in the store's configuration as `model`.
+    /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md; scalar engine only).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "MODEL")]
     pub model: Option<crate::sim::Model>,
+}
+
+impl TrialFlags {
+    /// The settings given, under their keys in the study's TOML: the trial part of
+    /// [`Overrides`].
+    pub fn overrides(&self) -> Result<toml::Table, Failure> {
+        toml::Table::try_from(self).map_err(|e| Failure(e.to_string()))
+    }
+
+    /// One trial's settings: [`TrialSettings::default`] under these flags, read as a study
+    /// reads them over its file ([`crate::study::config::trial_settings`]), and checked.
+    pub fn settings(&self) -> Result<TrialSettings, Failure> {
+        Ok(crate::study::config::trial_settings(&self.overrides()?)?)
+    }
 }
 
 /// Arguments of `spheropod merge`.
@@ -228,19 +238,7 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
 
 /// `spheropod optimize`: one trial of SPEC 9 with a progress bar over iterations.
 pub fn optimize(args: OptimizeArgs) -> CliResult {
-    let iters = args.iters.unwrap_or(args.optimizer.default_iters());
-    let settings = TrialSettings {
-        iters,
-        steps: args.steps,
-        grad_clip: args.grad_clip,
-        study_seed: args.study_seed,
-        friction_time: args.friction_time,
-        budget: args.budget,
-        final_design: args.final_design,
-        model: args.model,
-        ..TrialSettings::spec(args.optimizer)
-    };
-    settings.validate().map_err(|e| Failure(e.to_string()))?;
+    let settings = args.trial.settings()?;
     let spec =
         TrialSpec { environment: environment_name_for(args.gravity), gravity: args.gravity, force_cap: args.force_cap, seed: args.seed };
     spec.scenario(&settings).validate()?;
@@ -374,8 +372,7 @@ fn study_config(args: &StudyArgs) -> Result<StudyConfig, Failure> {
         Some(p) => Some(crate::files::read_text_limited(p, "the configuration", crate::files::MAX_INPUT_BYTES)?),
         None => None,
     };
-    let trial = toml::Table::try_from(&args.trial).map_err(|e| Failure(e.to_string()))?;
-    let overrides = Overrides { envs: args.envs.clone(), caps: args.caps.clone(), seeds: args.seeds, trial };
+    let overrides = Overrides { envs: args.envs.clone(), caps: args.caps.clone(), seeds: args.seeds, trial: args.trial.overrides()? };
     StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
         Some(p) => Failure(format!("{}: {e}", p.display())),
         None => Failure::from(e),

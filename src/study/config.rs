@@ -100,6 +100,26 @@ impl Overrides {
     }
 }
 
+/// One trial's settings (`spheropod optimize`, Python's `optimize`): the study's default
+/// [`TrialSettings`] under `trial` (keys as in the TOML), read as [`StudyConfig::resolve`]
+/// reads a study's overrides (unknown keys refused; `K` the optimiser's own unless `iters` is
+/// given), then checked; the error names the field.
+///
+/// ```
+/// use spheropod::optimize::OptimizerKind;
+/// use spheropod::study::config::trial_settings;
+///
+/// let sgd = toml::toml! { optimizer = "sgd" };
+/// assert_eq!(trial_settings(&sgd).unwrap().iters, OptimizerKind::Sgd.default_iters());
+/// let e = trial_settings(&toml::toml! { steps = 0 }).unwrap_err();
+/// assert_eq!(e.to_string(), "steps must be at least 1, got 0");
+/// ```
+pub fn trial_settings(trial: &toml::Table) -> Result<TrialSettings, ConfigError> {
+    let settings = StudyConfig::default().with_trial(trial, false)?.trial;
+    settings.validate().map_err(|e| invalid(e.field(), e.to_string()))?;
+    Ok(settings)
+}
+
 /// The canonical name of an environment given by gravity: SPEC's name if `g` is one of SPEC 10's,
 /// else `g` followed by the number (`g4.2`).
 pub fn environment_name_for(gravity: f64) -> String {
@@ -117,19 +137,7 @@ impl StudyConfig {
             Some(text) => StudyConfig::read(text)?,
             None => (StudyConfig::default(), false),
         };
-        if !overrides.trial.is_empty() {
-            let mut table = toml::Table::try_from(&c).expect("a study configuration is a TOML table");
-            table.extend(overrides.trial.clone());
-            c = table.try_into().map_err(|e: toml::de::Error| ConfigError::Toml {
-                key: None,
-                place: None,
-                detail: one_line(e.message()),
-            })?;
-        }
-        // K is the optimiser's own unless it was given.
-        if !(iters_in_file || overrides.trial.contains_key("iters")) {
-            c.trial.iters = c.trial.optimizer.default_iters();
-        }
+        c = c.with_trial(&overrides.trial, iters_in_file)?;
         if let Some(v) = &overrides.caps {
             c.force_caps = v.clone();
         }
@@ -146,6 +154,26 @@ impl StudyConfig {
             }
         }
         c.validate()?;
+        Ok(c)
+    }
+
+    /// This configuration under the trial settings `trial` (keys as in the TOML, over this
+    /// configuration's as a file's keys are over the default; unknown keys refused). `K` is
+    /// the optimiser's own unless `trial` or, with `iters_given`, the file gives it.
+    fn with_trial(self, trial: &toml::Table, iters_given: bool) -> Result<StudyConfig, ConfigError> {
+        let mut c = self;
+        if !trial.is_empty() {
+            let mut table = toml::Table::try_from(&c).expect("a study configuration is a TOML table");
+            table.extend(trial.clone());
+            c = table.try_into().map_err(|e: toml::de::Error| ConfigError::Toml {
+                key: None,
+                place: None,
+                detail: one_line(e.message()),
+            })?;
+        }
+        if !(iters_given || trial.contains_key("iters")) {
+            c.trial.iters = c.trial.optimizer.default_iters();
+        }
         Ok(c)
     }
 

@@ -476,3 +476,124 @@ pub fn merge(args: MergeArgs) -> CliResult {
     );
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{CommandFactory, FromArgMatches};
+
+    /// The field names of `TrialSettings`, as its serde derive declares them (the keys of the
+    /// study's TOML): a deserializer that asks for a struct and records its fields.
+    fn trial_settings_fields() -> &'static [&'static str] {
+        struct Fields(std::cell::Cell<&'static [&'static str]>);
+        impl<'de> serde::Deserializer<'de> for &Fields {
+            type Error = serde::de::value::Error;
+            fn deserialize_any<V: serde::de::Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+                Err(serde::de::Error::custom("not a struct"))
+            }
+            fn deserialize_struct<V: serde::de::Visitor<'de>>(
+                self,
+                _: &'static str,
+                fields: &'static [&'static str],
+                _: V,
+            ) -> Result<V::Value, Self::Error> {
+                self.0.set(fields);
+                Err(serde::de::Error::custom("fields recorded"))
+            }
+            serde::forward_to_deserialize_any! {
+                bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf option unit
+                unit_struct newtype_struct seq tuple tuple_struct map enum identifier ignored_any
+            }
+        }
+        let fields = Fields(std::cell::Cell::new(&[]));
+        let _ = <TrialSettings as serde::Deserialize>::deserialize(&fields);
+        assert!(!fields.0.get().is_empty(), "TrialSettings is read as a struct");
+        fields.0.get()
+    }
+
+    /// The settings a configuration file gives but no flag: adding a field to `TrialSettings`
+    /// means adding a flag to `TrialFlags` or naming it here.
+    const FILE_ONLY: [&str; 5] = ["gradient_cost", "multistart", "noise_sigma_0", "noise_decay_fraction", "survivor"];
+
+    /// A value of each trial flag other than its default, as typed on the command line.
+    fn sample(key: &str) -> &'static str {
+        match key {
+            "optimizer" => "sgd",
+            "budget" => "45",
+            "final_design" => "best",
+            "iters" => "7",
+            "steps" => "17",
+            "grad_clip" => "2.5",
+            "study_seed" => "5",
+            "friction_time" => "0.003",
+            "model" => "rigid",
+            other => panic!("no sample value for the trial flag {other}: add one here"),
+        }
+    }
+
+    fn subcommand(name: &str) -> clap::Command {
+        super::super::Cli::command().find_subcommand(name).unwrap_or_else(|| panic!("no {name} command")).clone()
+    }
+
+    /// The trial settings `spheropod optimize ARGS` runs with.
+    fn optimize_settings(args: &[&str]) -> TrialSettings {
+        let base = ["optimize", "--gravity", "moon", "--force-cap", "60", "--seed", "0"];
+        let matches = subcommand("optimize").try_get_matches_from(base.iter().chain(args)).expect("optimize's flags");
+        OptimizeArgs::from_arg_matches(&matches).expect("optimize's arguments").trial.settings().expect("valid settings")
+    }
+
+    /// The trial settings `spheropod study ARGS` runs with.
+    fn study_settings(args: &[&str]) -> TrialSettings {
+        let matches = subcommand("study").try_get_matches_from(["study"].iter().chain(args)).expect("study's flags");
+        study_config(&StudyArgs::from_arg_matches(&matches).expect("study's arguments")).expect("a valid study").trial
+    }
+
+    /// `settings` under the TOML key `key` (absent: the key is skipped at its default).
+    fn value_of(settings: &TrialSettings, key: &str) -> Option<toml::Value> {
+        toml::Table::try_from(settings).expect("a table").get(key).cloned()
+    }
+
+    #[test]
+    fn every_trial_setting_is_a_flag_of_optimize_and_of_study_or_a_file_only_key() {
+        let flags = TrialFlags::augment_args(clap::Command::new("flags"));
+        let keys: Vec<&str> = flags.get_arguments().map(|a| a.get_id().as_str()).collect();
+        let fields = trial_settings_fields();
+        for key in &keys {
+            assert!(fields.contains(key), "the flag of {key} is not a TrialSettings field");
+            assert!(!FILE_ONLY.contains(key), "{key} is a flag and listed as a file-only setting");
+        }
+        for field in fields {
+            assert!(keys.contains(field) || FILE_ONLY.contains(field), "TrialSettings::{field} has no flag and is not listed as file-only");
+        }
+        let (optimize, study) = (subcommand("optimize"), subcommand("study"));
+        for flag in flags.get_arguments() {
+            let key = flag.get_id().as_str();
+            for command in [&optimize, &study] {
+                let arg =
+                    command.get_arguments().find(|a| a.get_id() == key).unwrap_or_else(|| panic!("{} has no {key}", command.get_name()));
+                let name = command.get_name();
+                assert_eq!(arg.get_long(), Some(key.replace('_', "-").as_str()), "{name}'s flag of {key}");
+                assert_eq!(arg.get_long(), flag.get_long(), "{name} --{key}");
+                assert_eq!(arg.get_value_names(), flag.get_value_names(), "{name} --{key}'s value name");
+                assert_eq!(arg.get_help().map(|h| h.to_string()), flag.get_help().map(|h| h.to_string()), "{name} --{key}'s help");
+            }
+        }
+    }
+
+    #[test]
+    fn each_trial_flag_sets_the_same_setting_in_optimize_and_in_study() {
+        // Without flags: the study's default settings, and for one trial the same.
+        assert_eq!(optimize_settings(&[]), TrialSettings::default());
+        assert_eq!(study_settings(&[]), crate::study::StudyConfig::default().trial);
+        let flags = TrialFlags::augment_args(clap::Command::new("flags"));
+        for flag in flags.get_arguments() {
+            let key = flag.get_id().as_str();
+            let args = [format!("--{}", key.replace('_', "-")), sample(key).to_string()];
+            let args: Vec<&str> = args.iter().map(String::as_str).collect();
+            let (one, many) = (optimize_settings(&args), study_settings(&args));
+            assert_ne!(value_of(&one, key), value_of(&TrialSettings::default(), key), "optimize {args:?} changed nothing");
+            assert_eq!(value_of(&one, key), value_of(&many, key), "optimize and study read {args:?} differently");
+            assert_eq!(one, many, "optimize and study differ after {args:?}");
+        }
+    }
+}

@@ -16,7 +16,7 @@ use std::sync::atomic::AtomicBool;
 pub struct LeagueArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
     /// Methods, comma-separated (default: adam,sgd,random,cmaes,multistart).
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = |s: &str| s.parse::<OptimizerKind>())]

@@ -19,10 +19,10 @@ use std::path::PathBuf;
 pub struct ReportArgs {
     /// The engine that re-simulates runs for animation: lanes or scalar (the same frames, bit
     /// for bit).
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
     /// The study store to report on.
-    #[arg(long, value_name = "PATH", default_value = "results/spheropod.sqlite")]
+    #[arg(long, value_name = "PATH", default_value = super::study::DEFAULT_DB)]
     pub db: PathBuf,
     /// The output directory (index.html, summary.md, figures/, tables/, motion/).
     #[arg(long, value_name = "DIR", default_value = "results/report")]
@@ -42,7 +42,7 @@ pub struct ReportArgs {
 pub struct AnimateArgs {
     /// The engine that re-simulates runs for animation: lanes or scalar (the same frames, bit
     /// for bit).
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
     /// The study store holding the trial.
     #[arg(long, value_name = "PATH", conflicts_with_all = ["design", "gravity", "force_cap"])]
@@ -60,16 +60,16 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: Option<f64>,
     /// Control steps T (with --design; a stored trial uses its own).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse::steps)]
+    #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps)]
     pub steps: usize,
     /// Friction regularisation time tau_f in s (with --design; default SPEC's 0.002; a stored
     /// trial uses its study's).
-    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = parse::friction_time, allow_hyphen_values = true)]
+    #[arg(long, value_name = "TAU", default_value_t = crate::model::constants::FRICTION_TIME, value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: f64,
     /// The model (with --design; a stored trial uses its study's): spec (SPEC's, the default)
     /// or rigid (docs/RIGID.md). A rigid body is drawn as a sphere, so its orientation does not
     /// show.
-    #[arg(long, value_name = "MODEL", default_value = "spec")]
+    #[arg(long, value_name = "MODEL", default_value_t)]
     pub model: crate::sim::Model,
     /// The GIF to write (a name ending in .png writes one still frame instead, at --at).
     #[arg(long, value_name = "FILE.gif")]

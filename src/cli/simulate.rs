@@ -24,7 +24,7 @@ pub struct ScenarioArgs {
     #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: f64,
     /// Control steps T (4 substeps each).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse::steps, allow_hyphen_values = true)]
+    #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps, allow_hyphen_values = true)]
     pub steps: usize,
     /// One JSON object per design, one per line, instead of a table.
     #[arg(long)]
@@ -32,16 +32,16 @@ pub struct ScenarioArgs {
     /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
     /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
     /// mass); 0.000520833 (= h) is the smallest value without overshoot.
-    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = parse::friction_time, allow_hyphen_values = true)]
+    #[arg(long, value_name = "TAU", default_value_t = crate::model::constants::FRICTION_TIME, value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: f64,
     /// The engine: lanes (several designs per core in SIMD lockstep) or scalar (one at a
     /// time); both give the same numbers bit for bit.
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: Engine,
     /// The model: spec (SPEC's point masses, the default) or rigid (docs/RIGID.md: rotating
     /// body, sphere–sphere contact, friction that holds). The rigid model has no lanes: it
     /// always runs one design at a time in the scalar engine, whatever --engine says.
-    #[arg(long, value_name = "MODEL", default_value = "spec")]
+    #[arg(long, value_name = "MODEL", default_value_t)]
     pub model: Model,
 }
 

@@ -36,7 +36,7 @@ fn parse_final_design(text: &str) -> Result<FinalDesign, crate::optimize::Unknow
 pub struct OptimizeArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
     /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
     #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
@@ -78,7 +78,7 @@ fn show_trial_default(arg: clap::Arg) -> clap::Arg {
 pub struct StudyArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
     /// A TOML configuration (see --print-config); flags override it.
     #[arg(long, value_name = "FILE")]
@@ -317,10 +317,13 @@ fn message(s: &Summary) -> String {
     m
 }
 
+/// The study's store when `--db` is not given (and the store `spheropod report` reads).
+pub const DEFAULT_DB: &str = "results/spheropod.sqlite";
+
 fn default_db(shard: Option<Shard>) -> PathBuf {
     match shard {
         Some(s) => PathBuf::from(format!("results/spheropod-shard-{}-of-{}.sqlite", s.index, s.count)),
-        None => PathBuf::from("results/spheropod.sqlite"),
+        None => PathBuf::from(DEFAULT_DB),
     }
 }
 

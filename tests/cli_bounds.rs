@@ -73,6 +73,15 @@ fn counts_past_their_bounds_name_the_flag() {
         &["optimize", "--gravity", "moon", "--force-cap", "60", "--seed", "0", "--iters", "100001"],
         &["--iters", "at most 100000"],
     );
+    // A study seed beyond TOML's integers: refused by its parser in every command (the
+    // league's once panicked building its configuration).
+    for command in
+        [&["optimize", "--gravity", "moon", "--force-cap", "60", "--seed", "0"][..], &["study", "--db", db], &["league", "--dir", db]]
+    {
+        let mut args = command.to_vec();
+        args.extend(["--study-seed", "18446744073709551615"]);
+        assert_fails(&args, &["--study-seed", "at most 9223372036854775807"]);
+    }
     assert_fails(
         &["animate", "--design", d, "--gravity", "moon", "--force-cap", "60", "--steps", "1000000", "--out", "x.gif"],
         &["--steps", "at most 100000"],

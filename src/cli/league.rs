@@ -34,7 +34,7 @@ pub struct LeagueArgs {
     #[arg(long, value_name = "FPE", value_parser = parse::budget)]
     pub budget: Option<f64>,
     /// The study seed of the league's starts (default 1; the multi-start constants were tuned on 2).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = parse::study_seed)]
     pub study_seed: Option<u64>,
     /// Control steps per rollout (default SPEC's 2000).
     #[arg(long, value_name = "T", value_parser = parse::steps)]

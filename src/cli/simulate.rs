@@ -11,18 +11,27 @@ use clap::Args;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
-/// Where and how to simulate.
-#[derive(Args, Debug, Clone)]
-pub struct ScenarioArgs {
-    /// Design file: {"raw": [11 numbers]}, {"theta": [11 numbers]}, or a JSON array of them.
-    #[arg(long, value_name = "FILE")]
-    pub design: PathBuf,
+/// The conditions of a run, `--gravity` and `--force-cap`: `simulate`'s, `grad`'s and
+/// `optimize`'s.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct Conditions {
     /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
     #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
     pub gravity: f64,
     /// Force cap a_max, N/kg.
     #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: f64,
+}
+
+/// Where and how to simulate.
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Design file: {"raw": [11 numbers]}, {"theta": [11 numbers]}, or a JSON array of them.
+    #[arg(long, value_name = "FILE")]
+    pub design: PathBuf,
+    /// The gravity and the force cap.
+    #[command(flatten)]
+    pub conditions: Conditions,
     /// Control steps T (4 substeps each).
     #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps, allow_hyphen_values = true)]
     pub steps: usize,
@@ -70,8 +79,8 @@ pub struct GradArgs {
 
 fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
     let designs = load_designs(&args.design)?;
-    let scenario =
-        Scenario::with_steps(args.gravity, args.force_cap, args.steps).with_friction_time(args.friction_time).with_model(args.model);
+    let Conditions { gravity, force_cap } = args.conditions;
+    let scenario = Scenario::with_steps(gravity, force_cap, args.steps).with_friction_time(args.friction_time).with_model(args.model);
     scenario.validate()?;
     Ok((designs, scenario))
 }

@@ -38,12 +38,9 @@ pub struct OptimizeArgs {
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
     #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
-    /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
-    #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
-    pub gravity: f64,
-    /// Force cap a_max, N/kg.
-    #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
-    pub force_cap: f64,
+    /// The gravity and the force cap.
+    #[command(flatten)]
+    pub conditions: super::simulate::Conditions,
     /// Seed index; with the same study seed, K and T this is trial (environment, cap, N) of the study.
     #[arg(long, value_name = "N", value_parser = parse::seed)]
     pub seed: u64,
@@ -239,8 +236,8 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
 /// `spheropod optimize`: one trial of SPEC 9 with a progress bar over iterations.
 pub fn optimize(args: OptimizeArgs) -> CliResult {
     let settings = args.trial.settings()?;
-    let spec =
-        TrialSpec { environment: environment_name_for(args.gravity), gravity: args.gravity, force_cap: args.force_cap, seed: args.seed };
+    let super::simulate::Conditions { gravity, force_cap } = args.conditions;
+    let spec = TrialSpec { environment: environment_name_for(gravity), gravity, force_cap, seed: args.seed };
     spec.scenario(&settings).validate()?;
     if let Some(out) = &args.out {
         // Fail before the run, not after it, and leave no empty file behind.

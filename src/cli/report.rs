@@ -204,9 +204,7 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let design = Design::from_raw(r.design_raw).map_err(|e| Failure(format!("trial {trial}: {e}")))?;
             // The store's numbers meet the same bounds as a command line's (another program may
             // have written them): no simulation without a finite result.
-            if !(r.gravity > 0.0 && r.gravity <= crate::limits::MAX_GRAVITY)
-                || !(r.force_cap > 0.0 && r.force_cap <= crate::limits::MAX_FORCE_CAP)
-            {
+            if crate::limits::check_gravity(r.gravity).is_err() || crate::limits::check_force_cap(r.force_cap).is_err() {
                 return Err(Failure(format!(
                     "{}: trial {trial} has gravity {:?} and force cap {:?}, outside (0, {}] m/s² and (0, {}] N/kg",
                     db.display(),

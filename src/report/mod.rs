@@ -165,11 +165,9 @@ fn best_motions<'a>(
         .filter_map(|(id, r, survivor)| {
             // A run whose physics is out of bounds (a store written by something else) has no
             // finite motion to show.
-            let physical = r.gravity > 0.0
-                && r.gravity <= crate::limits::MAX_GRAVITY
-                && r.force_cap > 0.0
-                && r.force_cap <= crate::limits::MAX_FORCE_CAP
-                && (1..=crate::limits::MAX_STEPS).contains(&r.steps);
+            let physical = crate::limits::check_gravity(r.gravity).is_ok()
+                && crate::limits::check_force_cap(r.force_cap).is_ok()
+                && crate::limits::check_count(r.steps, crate::limits::MAX_STEPS).is_ok();
             if !physical {
                 return None;
             }

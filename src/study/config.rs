@@ -220,7 +220,6 @@ impl StudyConfig {
 
     fn check(&self) -> Result<(), ConfigError> {
         use crate::limits::*;
-        let positive = |x: f64| x.is_finite() && x > 0.0;
         self.trial.validate().map_err(|e| invalid(e.field(), e.to_string()))?;
         if self.force_caps.is_empty() {
             return Err(invalid("force_caps", "force_caps must not be empty"));
@@ -254,17 +253,20 @@ impl StudyConfig {
             if e.name.trim() != e.name {
                 return Err(invalid(format!("environments[{i}].name"), format!("environments[{i}].name has leading or trailing spaces")));
             }
-            if !positive(e.gravity) {
-                return Err(invalid(
-                    format!("environments[{i}].gravity"),
-                    format!("environment {} must have a positive gravity, got {}", e.name, e.gravity),
-                ));
-            }
-            if e.gravity > MAX_GRAVITY {
-                return Err(invalid(format!("environments[{i}].gravity"), format!(
-                    "environment {} must have a gravity of at most {MAX_GRAVITY} m/s² (the simulator has no finite result far beyond), got {:?}",
-                    e.name, e.gravity
-                )));
+            match check_gravity(e.gravity) {
+                Ok(_) => {}
+                Err(GravityError::NotPositive { value }) => {
+                    return Err(invalid(
+                        format!("environments[{i}].gravity"),
+                        format!("environment {} must have a positive gravity, got {value}", e.name),
+                    ))
+                }
+                Err(GravityError::TooHigh { value, max }) => {
+                    return Err(invalid(format!("environments[{i}].gravity"), format!(
+                        "environment {} must have a gravity of at most {max} m/s² (the simulator has no finite result far beyond), got {value:?}",
+                        e.name
+                    )))
+                }
             }
             if e.seeds == 0 {
                 return Err(invalid(format!("environments[{i}].seeds"), format!("environment {} must have at least 1 seed", e.name)));
@@ -568,6 +570,19 @@ mod tests {
         assert!(e.contains("iterations"), "{e}");
         let e = StudyConfig::resolve(Some("[survivor]\nmin_dx = 1.0\n"), &Overrides::default()).unwrap_err().to_string();
         assert!(e.contains("min_dx"), "{e}");
+    }
+
+    #[test]
+    fn an_environments_gravity_is_held_to_the_bound_of_a_typed_one() {
+        let file = |g: &str| format!("[[environments]]\nname = \"X\"\ngravity = {g}\nseeds = 1\n");
+        let e = |g: &str| StudyConfig::resolve(Some(&file(g)), &Overrides::default()).unwrap_err().to_string();
+        assert_eq!(e("0.0"), "environment X must have a positive gravity, got 0");
+        assert_eq!(e("nan"), "environment X must have a positive gravity, got NaN");
+        // Infinity is too high, as `--gravity inf` is.
+        for g in ["inf", "100.5"] {
+            assert!(e(g).starts_with("environment X must have a gravity of at most 100 m/s²"), "{}", e(g));
+        }
+        assert!(StudyConfig::resolve(Some(&file("100.0")), &Overrides::default()).is_ok());
     }
 
     #[test]

@@ -98,6 +98,38 @@ pub enum CountError {
     },
 }
 
+/// Check a gravity in m/s²: positive, finite, at most [`MAX_GRAVITY`] (infinity is too high).
+/// A gravity typed by a user ([`crate::model::environment::parse_gravity`]), a study's
+/// environment and a stored trial are held to it.
+pub fn check_gravity(g: f64) -> Result<f64, GravityError> {
+    if g.is_finite() && g > 0.0 && g <= MAX_GRAVITY {
+        Ok(g)
+    } else if g > MAX_GRAVITY {
+        Err(GravityError::TooHigh { value: g, max: MAX_GRAVITY })
+    } else {
+        Err(GravityError::NotPositive { value: g })
+    }
+}
+
+/// A gravity out of its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GravityError {
+    /// Zero, negative or NaN.
+    #[error("must be a positive finite number of m/s², got {value}")]
+    NotPositive {
+        /// The value given.
+        value: f64,
+    },
+    /// Above [`MAX_GRAVITY`] (infinity included).
+    #[error("must be at most {max} m/s² (the simulator has no finite result far beyond), got {value:?}")]
+    TooHigh {
+        /// The value given.
+        value: f64,
+        /// The bound.
+        max: f64,
+    },
+}
+
 /// Check a force cap: positive, finite, at most [`MAX_FORCE_CAP`].
 pub fn check_force_cap(a: f64) -> Result<f64, ForceCapError> {
     if a.is_finite() && a > 0.0 && a <= MAX_FORCE_CAP {
@@ -271,6 +303,16 @@ mod tests {
 
     #[test]
     fn physical_values_name_their_unit_and_bound() {
+        assert_eq!(check_gravity(9.81), Ok(9.81));
+        assert_eq!(check_gravity(MAX_GRAVITY), Ok(MAX_GRAVITY));
+        assert!(matches!(check_gravity(0.0), Err(GravityError::NotPositive { .. })));
+        assert!(matches!(check_gravity(f64::NAN), Err(GravityError::NotPositive { .. })));
+        assert!(matches!(check_gravity(f64::NEG_INFINITY), Err(GravityError::NotPositive { .. })));
+        assert!(matches!(check_gravity(f64::INFINITY), Err(GravityError::TooHigh { .. })));
+        assert_eq!(
+            check_gravity(1e300).unwrap_err().to_string(),
+            "must be at most 100 m/s² (the simulator has no finite result far beyond), got 1e300"
+        );
         assert_eq!(check_force_cap(60.0), Ok(60.0));
         assert_eq!(check_force_cap(0.0).unwrap_err().to_string(), "must be a positive finite number of N/kg, got 0");
         assert_eq!(check_force_cap(f64::INFINITY).unwrap_err().to_string(), "must be at most 10000 N/kg, got inf");

@@ -47,12 +47,12 @@ pub fn parse_gravity(text: &str) -> Result<f64, ModelError> {
     if let Some(env) = environment_named(text) {
         return Ok(env.gravity);
     }
+    use crate::limits::{check_gravity, GravityError};
     match text.trim().parse::<f64>() {
-        Ok(g) if g.is_finite() && g > 0.0 && g <= crate::limits::MAX_GRAVITY => Ok(g),
-        Ok(g) if g > crate::limits::MAX_GRAVITY => {
-            Err(ModelError::GravityTooHigh { text: text.trim().to_string(), max: crate::limits::MAX_GRAVITY })
-        }
-        Ok(g) => Err(ModelError::GravityNotPositive { value: g }),
+        Ok(g) => check_gravity(g).map_err(|e| match e {
+            GravityError::TooHigh { max, .. } => ModelError::GravityTooHigh { text: text.trim().to_string(), max },
+            GravityError::NotPositive { value } => ModelError::GravityNotPositive { value },
+        }),
         Err(_) => Err(ModelError::UnknownEnvironment { name: text.to_string() }),
     }
 }

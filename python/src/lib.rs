@@ -9,14 +9,16 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArr
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt, PyList, PyString};
+use spheropod::cli::study::TrialFlags;
 use spheropod::parallel::in_lane_batches;
 use spheropod::parse;
 use spheropod::study::store::Store;
 use spheropod_core::limits::MAX_DESIGNS;
+use spheropod_core::model::constants::STEPS;
 use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
 use spheropod_core::model::environment::{ENVIRONMENTS, FORCE_CAPS};
 use spheropod_core::model::{Design, DesignFileProblem};
-use spheropod_core::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSettings, TrialSpec, Unobserved};
+use spheropod_core::optimize::{FinalDesign, OptimizerKind, SimProblem, TrialSpec, Unobserved};
 use spheropod_core::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
 use spheropod_core::sim::{lane_width, Engine, Model, Scenario, SurvivorCriteria};
 
@@ -87,7 +89,7 @@ fn model_of(name: &str) -> PyResult<Model> {
 
 /// A whole number's text, to be read by its flag's parser (so that one beyond every integer
 /// type gets the flag's message); `None`: `default`.
-fn int_text(value: Option<&Bound<'_, PyInt>>, default: u64) -> String {
+fn int_text(value: Option<&Bound<'_, PyInt>>, default: usize) -> String {
     value.map_or_else(|| default.to_string(), |v| v.to_string())
 }
 
@@ -182,7 +184,7 @@ fn loss_and_grad<'py>(
     engine: &str,
     model: &str,
 ) -> PyResult<LossAndGrad<'py>> {
-    let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), friction_time, model)?;
+    let scenario = scenario_of(gravity, force_cap, int_text(steps, STEPS), friction_time, model)?;
     let engine = engine_of(engine)?;
     let designs = designs_of(&designs)?;
     let n = designs.len();
@@ -211,7 +213,7 @@ fn simulate<'py>(
     engine: &str,
     model: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), friction_time, model)?;
+    let scenario = scenario_of(gravity, force_cap, int_text(steps, STEPS), friction_time, model)?;
     let engine = engine_of(engine)?;
     let designs = designs_of(&designs)?;
     let n = designs.len();
@@ -263,7 +265,7 @@ fn rust_batch_seconds(
     steps: Option<&Bound<'_, PyInt>>,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
-    let scenario = scenario_of(gravity, force_cap, int_text(steps, 2000), None, "spec")?;
+    let scenario = scenario_of(gravity, force_cap, int_text(steps, STEPS), None, "spec")?;
     let designs = designs_of(&designs)?;
     Ok(py.detach(|| {
         (0..repeats)
@@ -330,19 +332,27 @@ fn optimize_json(
     let optimizer = setting(method.to_string(), "--optimizer <NAME>", str::parse::<OptimizerKind>)?;
     let budget = budget.map(|b| setting(format!("{b}"), "--budget <FPE>", parse::budget)).transpose()?;
     let final_design = setting(final_design.to_string(), "--final-design <WHICH>", str::parse::<FinalDesign>)?;
-    let iters = match iters {
-        Some(k) => setting(k.to_string(), "--iters <K>", parse::iters)?,
-        None => optimizer.default_iters(),
-    };
-    let steps = setting(int_text(steps, 2000), "--steps <T>", parse::steps)?;
+    let iters = iters.map(|k| setting(k.to_string(), "--iters <K>", parse::iters)).transpose()?;
+    let steps = steps.map(|t| setting(t.to_string(), "--steps <T>", parse::steps)).transpose()?;
     let grad_clip = grad_clip.map(|c| setting(format!("{c}"), "--grad-clip <C>", parse::grad_clip)).transpose()?;
-    let study_seed = setting(int_text(study_seed, 0), "--study-seed <S>", parse::study_seed)?;
+    let study_seed = study_seed.map(|s| setting(s.to_string(), "--study-seed <S>", parse::study_seed)).transpose()?;
     let friction_time = friction_time_of(friction_time)?;
     let engine = engine_of(engine)?;
     let model = model_of(model)?;
-    let settings =
-        TrialSettings { iters, steps, grad_clip, study_seed, friction_time, budget, final_design, model, ..TrialSettings::spec(optimizer) };
-    settings.validate().map_err(|e| value_error(e.to_string()))?;
+    // The trial settings as `spheropod optimize` makes them from its flags (a setting left
+    // out keeps its default, `K` the method's own).
+    let flags = TrialFlags {
+        optimizer: Some(optimizer),
+        budget,
+        final_design: Some(final_design),
+        iters,
+        steps,
+        grad_clip,
+        study_seed,
+        friction_time: Some(friction_time),
+        model: Some(model),
+    };
+    let settings = flags.settings().map_err(|e| value_error(e.to_string()))?;
     let spec = TrialSpec { environment: spheropod::study::config::environment_name_for(gravity), gravity, force_cap, seed };
     spec.scenario(&settings).validate().map_err(|e| value_error(e.to_string()))?;
     let record = py.detach(|| {

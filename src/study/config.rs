@@ -9,7 +9,7 @@
 
 use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
 use crate::model::ModelError;
-use crate::optimize::{OptimizerKind, TrialSettings, TrialSpec};
+use crate::optimize::{OptimizerKind, SettingError, TrialSettings, TrialSpec};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::fmt;
@@ -116,7 +116,7 @@ impl Overrides {
 /// ```
 pub fn trial_settings(trial: &toml::Table) -> Result<TrialSettings, ConfigError> {
     let settings = StudyConfig::default().with_trial(trial, false)?.trial;
-    settings.validate().map_err(|e| invalid(e.field(), e.to_string()))?;
+    settings.validate()?;
     Ok(settings)
 }
 
@@ -220,7 +220,7 @@ impl StudyConfig {
 
     fn check(&self) -> Result<(), ConfigError> {
         use crate::limits::*;
-        self.trial.validate().map_err(|e| invalid(e.field(), e.to_string()))?;
+        self.trial.validate()?;
         if self.force_caps.is_empty() {
             return Err(invalid("force_caps", "force_caps must not be empty"));
         }
@@ -394,6 +394,13 @@ pub enum ConfigError {
         /// The limit.
         max: usize,
     },
+}
+
+impl From<SettingError> for ConfigError {
+    /// A trial setting out of its range, under its field (`iters`, `multistart.chains`).
+    fn from(e: SettingError) -> Self {
+        invalid(e.field(), e.to_string())
+    }
 }
 
 /// A value out of its range, `field` naming it and `message` saying what is wrong.

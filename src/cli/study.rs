@@ -30,7 +30,7 @@ fn parse_final_design(text: &str) -> Result<FinalDesign, crate::optimize::Unknow
 
 /// Arguments of `spheropod optimize`: the trial's conditions, then the trial settings of
 /// [`TrialFlags`], each with [`TrialSettings::default`]'s value as its default where it has a
-/// plain one ([`show_trial_default`]).
+/// plain one (`show_trial_default`).
 #[derive(Args, Debug)]
 #[command(mut_args = show_trial_default)]
 pub struct OptimizeArgs {
@@ -577,6 +577,31 @@ mod tests {
                 assert_eq!(arg.get_value_names(), flag.get_value_names(), "{name} --{key}'s value name");
                 assert_eq!(arg.get_help().map(|h| h.to_string()), flag.get_help().map(|h| h.to_string()), "{name} --{key}'s help");
             }
+        }
+    }
+
+    #[test]
+    fn the_numbers_the_trial_flags_help_quotes_are_their_owners() {
+        use crate::model::constants::{FRICTION_TIME, H};
+        let flags = TrialFlags::augment_args(clap::Command::new("flags"));
+        let help = |key: &str| {
+            let arg = flags.get_arguments().find(|a| a.get_id() == key).unwrap_or_else(|| panic!("no flag {key}"));
+            arg.get_help().map(|h| h.to_string()).unwrap_or_default()
+        };
+        let (adam, sgd) = (OptimizerKind::Adam.default_iters(), OptimizerKind::Sgd.default_iters());
+        let gradient_cost = crate::optimize::Cost::GRADIENT;
+        for (key, quoted) in [
+            ("optimizer", format!("{} (default", TrialSettings::default().optimizer.name())),
+            ("optimizer", format!("adam (SPEC 9's, K = {adam})")),
+            ("optimizer", format!("sgd (the paper's protocol, K = {sgd})")),
+            ("optimizer", format!("the budget of {adam} Adam iterations")),
+            ("budget", format!("gradient_cost = {gradient_cost}); default K x {gradient_cost}")),
+            ("final_design", format!("{} (iterate, the paper's protocol; default)", TrialSettings::default().final_design.name())),
+            ("friction_time", format!("(default SPEC's {FRICTION_TIME})")),
+            ("friction_time", format!("{H:.9} (= h)")),
+            ("model", format!("{} (SPEC's, the default)", TrialSettings::default().model.name())),
+        ] {
+            assert!(help(key).contains(&quoted), "--{key}'s help does not say {quoted:?}: {}", help(key));
         }
     }
 

@@ -16,7 +16,7 @@ use std::sync::atomic::AtomicBool;
 pub struct LeagueArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
     /// Methods, comma-separated (default: adam,sgd,random,cmaes,multistart).
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = |s: &str| s.parse::<OptimizerKind>())]
@@ -34,7 +34,7 @@ pub struct LeagueArgs {
     #[arg(long, value_name = "FPE", value_parser = parse::budget)]
     pub budget: Option<f64>,
     /// The study seed of the league's starts (default 1; the multi-start constants were tuned on 2).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = parse::study_seed)]
     pub study_seed: Option<u64>,
     /// Control steps per rollout (default SPEC's 2000).
     #[arg(long, value_name = "T", value_parser = parse::steps)]

@@ -11,20 +11,29 @@ use clap::Args;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
-/// Where and how to simulate.
-#[derive(Args, Debug, Clone)]
-pub struct ScenarioArgs {
-    /// Design file: {"raw": [11 numbers]}, {"theta": [11 numbers]}, or a JSON array of them.
-    #[arg(long, value_name = "FILE")]
-    pub design: PathBuf,
+/// The conditions of a run, `--gravity` and `--force-cap`: `simulate`'s, `grad`'s and
+/// `optimize`'s.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct Conditions {
     /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
     #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
     pub gravity: f64,
     /// Force cap a_max, N/kg.
     #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: f64,
+}
+
+/// Where and how to simulate.
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Design file: {"raw": [11 numbers]}, {"theta": [11 numbers]}, or a JSON array of them.
+    #[arg(long, value_name = "FILE")]
+    pub design: PathBuf,
+    /// The gravity and the force cap.
+    #[command(flatten)]
+    pub conditions: Conditions,
     /// Control steps T (4 substeps each).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse::steps, allow_hyphen_values = true)]
+    #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps, allow_hyphen_values = true)]
     pub steps: usize,
     /// One JSON object per design, one per line, instead of a table.
     #[arg(long)]
@@ -32,15 +41,15 @@ pub struct ScenarioArgs {
     /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
     /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
     /// mass); 0.000520833 (= h) is the smallest value without overshoot.
-    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = parse::friction_time, allow_hyphen_values = true)]
+    #[arg(long, value_name = "TAU", default_value_t = crate::model::constants::FRICTION_TIME, value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: f64,
     /// The engine: lanes (several designs per core in SIMD lockstep) or scalar (one at a
     /// time); both give the same numbers bit for bit.
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: Engine,
     /// The model: spec (SPEC's point masses, the default) or rigid (docs/RIGID.md: rotating
     /// body, sphere–sphere contact, friction that holds). Both models run on both engines.
-    #[arg(long, value_name = "MODEL", default_value = "spec")]
+    #[arg(long, value_name = "MODEL", default_value_t)]
     pub model: Model,
 }
 
@@ -69,8 +78,8 @@ pub struct GradArgs {
 
 fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
     let designs = load_designs(&args.design)?;
-    let scenario =
-        Scenario::with_steps(args.gravity, args.force_cap, args.steps).with_friction_time(args.friction_time).with_model(args.model);
+    let Conditions { gravity, force_cap } = args.conditions;
+    let scenario = Scenario::with_steps(gravity, force_cap, args.steps).with_friction_time(args.friction_time).with_model(args.model);
     scenario.validate()?;
     Ok((designs, scenario))
 }

@@ -28,56 +28,46 @@ fn parse_final_design(text: &str) -> Result<FinalDesign, crate::optimize::Unknow
     text.parse()
 }
 
-/// Arguments of `spheropod optimize`.
+/// Arguments of `spheropod optimize`: the trial's conditions, then the trial settings of
+/// [`TrialFlags`], each with [`TrialSettings::default`]'s value as its default where it has a
+/// plain one (`show_trial_default`).
 #[derive(Args, Debug)]
+#[command(mut_args = show_trial_default)]
 pub struct OptimizeArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
-    /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
-    #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
-    pub gravity: f64,
-    /// Force cap a_max, N/kg.
-    #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
-    pub force_cap: f64,
+    /// The gravity and the force cap.
+    #[command(flatten)]
+    pub conditions: super::simulate::Conditions,
     /// Seed index; with the same study seed, K and T this is trial (environment, cap, N) of the study.
     #[arg(long, value_name = "N", value_parser = parse::seed)]
     pub seed: u64,
-    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's
-    /// protocol, K = 1000), random or cmaes; every method but sgd gets the budget of 300 Adam
-    /// iterations unless --budget or --iters says otherwise.
-    #[arg(long, value_name = "NAME", default_value = "multistart", value_parser = parse_optimizer)]
-    pub optimizer: OptimizerKind,
-    /// Budget in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5); default K x 4.5.
-    #[arg(long, value_name = "FPE", value_parser = parse::budget)]
-    pub budget: Option<f64>,
-    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best (evaluated).
-    #[arg(long, value_name = "WHICH", default_value = "last", value_parser = parse_final_design)]
-    pub final_design: FinalDesign,
-    /// Iterations K (default: the optimiser's own).
-    #[arg(long, value_name = "K", value_parser = parse::iters)]
-    pub iters: Option<usize>,
-    /// Control steps T (4 substeps each).
-    #[arg(long, value_name = "T", default_value = "2000", value_parser = parse::steps)]
-    pub steps: usize,
-    /// Clip the gradient's Euclidean norm to C before each update (off by default).
-    #[arg(long, value_name = "C", value_parser = parse::grad_clip)]
-    pub grad_clip: Option<f64>,
-    /// The study seed that, with (environment, force cap, seed), seeds the trial's generator.
-    #[arg(long, value_name = "S", default_value = "0", value_parser = parse::study_seed)]
-    pub study_seed: u64,
-    /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
-    /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
-    /// mass); 0.000520833 (= h) is the smallest value without overshoot.
-    #[arg(long, value_name = "TAU", default_value = "0.002", value_parser = parse::friction_time, allow_hyphen_values = true)]
-    pub friction_time: f64,
-    /// The model: spec (the default) or rigid (docs/RIGID.md; scalar engine only).
-    #[arg(long, value_name = "MODEL", default_value = "spec")]
-    pub model: crate::sim::Model,
+    /// The trial settings given as flags (the study's own).
+    #[command(flatten)]
+    pub trial: TrialFlags,
     /// Write the run as JSON to this file (otherwise the JSON goes to stdout).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+}
+
+/// `spheropod optimize`'s default of a trial flag: [`TrialSettings::default`]'s value, for
+/// the flags whose default is one value (`--iters` is the optimiser's own, `--budget` and
+/// `--grad-clip` have none). The run would take the same value without it; it is given so
+/// that `--help` shows it.
+fn show_trial_default(arg: clap::Arg) -> clap::Arg {
+    let d = TrialSettings::default();
+    let shown = match arg.get_id().as_str() {
+        "optimizer" => d.optimizer.name().to_string(),
+        "final_design" => d.final_design.name().to_string(),
+        "steps" => d.steps.to_string(),
+        "study_seed" => d.study_seed.to_string(),
+        "friction_time" => d.friction_time.to_string(),
+        "model" => d.model.name().to_string(),
+        _ => return arg,
+    };
+    arg.default_value(shown)
 }
 
 /// Arguments of `spheropod study`.
@@ -85,7 +75,7 @@ pub struct OptimizeArgs {
 pub struct StudyArgs {
     /// The engine: lanes (trials in lockstep groups of the SIMD width, several designs per
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
-    #[arg(long, value_name = "ENGINE", default_value = "lanes")]
+    #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
     /// A TOML configuration (see --print-config); flags override it.
     #[arg(long, value_name = "FILE")]
@@ -116,28 +106,32 @@ pub struct StudyArgs {
     pub shard: Option<Shard>,
 }
 
-/// The trial settings `spheropod study` takes as flags, under their keys in the configuration
-/// (a serde view of [`TrialSettings`]): the overrides of the configuration file.
-#[derive(Args, Debug, Serialize)]
+/// The flags of the trial settings, declared once for `spheropod optimize` and `spheropod
+/// study`, under their keys in the configuration (a serde view of [`TrialSettings`]): the
+/// overrides of the study's file, or of [`TrialSettings::default`] for one trial
+/// ([`TrialFlags::settings`]). Each value is read by its parser in [`crate::parse`].
+#[derive(Args, Debug, Clone, Default, PartialEq, Serialize)]
 pub struct TrialFlags {
-    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's,
-    /// K = 1000), random or cmaes.
+    /// multistart (default, the league's winner), adam (SPEC 9's, K = 300), sgd (the paper's
+    /// protocol, K = 1000), random or cmaes; every method but sgd gets the budget of 300 Adam
+    /// iterations unless --budget or --iters says otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
     pub optimizer: Option<OptimizerKind>,
-    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost = 4.5).
+    /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost =
+    /// 4.5); default K x 4.5.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "FPE", value_parser = parse::budget)]
     pub budget: Option<f64>,
-    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best.
+    /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best (evaluated).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "WHICH", value_parser = parse_final_design)]
     pub final_design: Option<FinalDesign>,
-    /// Iterations K per trial.
+    /// Iterations K per trial (default: the optimiser's own).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "K", value_parser = parse::iters)]
     pub iters: Option<usize>,
-    /// Control steps T per rollout.
+    /// Control steps T per rollout (4 substeps each).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "T", value_parser = parse::steps)]
     pub steps: Option<usize>,
@@ -145,7 +139,7 @@ pub struct TrialFlags {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "C", value_parser = parse::grad_clip)]
     pub grad_clip: Option<f64>,
-    /// The study seed (default 0).
+    /// The study seed that, with (environment, force cap, seed), seeds each trial's generator.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "S", value_parser = parse::study_seed)]
     pub study_seed: Option<u64>,
@@ -155,11 +149,24 @@ pub struct TrialFlags {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "TAU", value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: Option<f64>,
-    /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md; scalar engine only),
-    /// recorded in the store's configuration as `model`.
+    /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md; scalar engine only).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "MODEL")]
     pub model: Option<crate::sim::Model>,
+}
+
+impl TrialFlags {
+    /// The settings given, under their keys in the study's TOML: the trial part of
+    /// [`Overrides`].
+    pub fn overrides(&self) -> Result<toml::Table, Failure> {
+        toml::Table::try_from(self).map_err(|e| Failure(e.to_string()))
+    }
+
+    /// One trial's settings: [`TrialSettings::default`] under these flags, read as a study
+    /// reads them over its file ([`crate::study::config::trial_settings`]), and checked.
+    pub fn settings(&self) -> Result<TrialSettings, Failure> {
+        Ok(crate::study::config::trial_settings(&self.overrides()?)?)
+    }
 }
 
 /// Arguments of `spheropod merge`.
@@ -228,21 +235,9 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
 
 /// `spheropod optimize`: one trial of SPEC 9 with a progress bar over iterations.
 pub fn optimize(args: OptimizeArgs) -> CliResult {
-    let iters = args.iters.unwrap_or(args.optimizer.default_iters());
-    let settings = TrialSettings {
-        iters,
-        steps: args.steps,
-        grad_clip: args.grad_clip,
-        study_seed: args.study_seed,
-        friction_time: args.friction_time,
-        budget: args.budget,
-        final_design: args.final_design,
-        model: args.model,
-        ..TrialSettings::spec(args.optimizer)
-    };
-    settings.validate().map_err(|e| Failure(e.to_string()))?;
-    let spec =
-        TrialSpec { environment: environment_name_for(args.gravity), gravity: args.gravity, force_cap: args.force_cap, seed: args.seed };
+    let settings = args.trial.settings()?;
+    let super::simulate::Conditions { gravity, force_cap } = args.conditions;
+    let spec = TrialSpec { environment: environment_name_for(gravity), gravity, force_cap, seed: args.seed };
     spec.scenario(&settings).validate()?;
     if let Some(out) = &args.out {
         // Fail before the run, not after it, and leave no empty file behind.
@@ -319,10 +314,13 @@ fn message(s: &Summary) -> String {
     m
 }
 
+/// The study's store when `--db` is not given (and the store `spheropod report` reads).
+pub const DEFAULT_DB: &str = "results/spheropod.sqlite";
+
 fn default_db(shard: Option<Shard>) -> PathBuf {
     match shard {
         Some(s) => PathBuf::from(format!("results/spheropod-shard-{}-of-{}.sqlite", s.index, s.count)),
-        None => PathBuf::from("results/spheropod.sqlite"),
+        None => PathBuf::from(DEFAULT_DB),
     }
 }
 
@@ -374,8 +372,7 @@ fn study_config(args: &StudyArgs) -> Result<StudyConfig, Failure> {
         Some(p) => Some(crate::files::read_text_limited(p, "the configuration", crate::files::MAX_INPUT_BYTES)?),
         None => None,
     };
-    let trial = toml::Table::try_from(&args.trial).map_err(|e| Failure(e.to_string()))?;
-    let overrides = Overrides { envs: args.envs.clone(), caps: args.caps.clone(), seeds: args.seeds, trial };
+    let overrides = Overrides { envs: args.envs.clone(), caps: args.caps.clone(), seeds: args.seeds, trial: args.trial.overrides()? };
     StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
         Some(p) => Failure(format!("{}: {e}", p.display())),
         None => Failure::from(e),
@@ -478,4 +475,150 @@ pub fn merge(args: MergeArgs) -> CliResult {
         if summary.total < summary.planned { " (run `spheropod study` on it with the same configuration to finish it)" } else { "" }
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{CommandFactory, FromArgMatches};
+
+    /// The field names of `TrialSettings`, as its serde derive declares them (the keys of the
+    /// study's TOML): a deserializer that asks for a struct and records its fields.
+    fn trial_settings_fields() -> &'static [&'static str] {
+        struct Fields(std::cell::Cell<&'static [&'static str]>);
+        impl<'de> serde::Deserializer<'de> for &Fields {
+            type Error = serde::de::value::Error;
+            fn deserialize_any<V: serde::de::Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+                Err(serde::de::Error::custom("not a struct"))
+            }
+            fn deserialize_struct<V: serde::de::Visitor<'de>>(
+                self,
+                _: &'static str,
+                fields: &'static [&'static str],
+                _: V,
+            ) -> Result<V::Value, Self::Error> {
+                self.0.set(fields);
+                Err(serde::de::Error::custom("fields recorded"))
+            }
+            serde::forward_to_deserialize_any! {
+                bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf option unit
+                unit_struct newtype_struct seq tuple tuple_struct map enum identifier ignored_any
+            }
+        }
+        let fields = Fields(std::cell::Cell::new(&[]));
+        let _ = <TrialSettings as serde::Deserialize>::deserialize(&fields);
+        assert!(!fields.0.get().is_empty(), "TrialSettings is read as a struct");
+        fields.0.get()
+    }
+
+    /// The settings a configuration file gives but no flag: adding a field to `TrialSettings`
+    /// means adding a flag to `TrialFlags` or naming it here.
+    const FILE_ONLY: [&str; 5] = ["gradient_cost", "multistart", "noise_sigma_0", "noise_decay_fraction", "survivor"];
+
+    /// A value of each trial flag other than its default, as typed on the command line.
+    fn sample(key: &str) -> &'static str {
+        match key {
+            "optimizer" => "sgd",
+            "budget" => "45",
+            "final_design" => "best",
+            "iters" => "7",
+            "steps" => "17",
+            "grad_clip" => "2.5",
+            "study_seed" => "5",
+            "friction_time" => "0.003",
+            "model" => "rigid",
+            other => panic!("no sample value for the trial flag {other}: add one here"),
+        }
+    }
+
+    fn subcommand(name: &str) -> clap::Command {
+        super::super::Cli::command().find_subcommand(name).unwrap_or_else(|| panic!("no {name} command")).clone()
+    }
+
+    /// The trial settings `spheropod optimize ARGS` runs with.
+    fn optimize_settings(args: &[&str]) -> TrialSettings {
+        let base = ["optimize", "--gravity", "moon", "--force-cap", "60", "--seed", "0"];
+        let matches = subcommand("optimize").try_get_matches_from(base.iter().chain(args)).expect("optimize's flags");
+        OptimizeArgs::from_arg_matches(&matches).expect("optimize's arguments").trial.settings().expect("valid settings")
+    }
+
+    /// The trial settings `spheropod study ARGS` runs with.
+    fn study_settings(args: &[&str]) -> TrialSettings {
+        let matches = subcommand("study").try_get_matches_from(["study"].iter().chain(args)).expect("study's flags");
+        study_config(&StudyArgs::from_arg_matches(&matches).expect("study's arguments")).expect("a valid study").trial
+    }
+
+    /// `settings` under the TOML key `key` (absent: the key is skipped at its default).
+    fn value_of(settings: &TrialSettings, key: &str) -> Option<toml::Value> {
+        toml::Table::try_from(settings).expect("a table").get(key).cloned()
+    }
+
+    #[test]
+    fn every_trial_setting_is_a_flag_of_optimize_and_of_study_or_a_file_only_key() {
+        let flags = TrialFlags::augment_args(clap::Command::new("flags"));
+        let keys: Vec<&str> = flags.get_arguments().map(|a| a.get_id().as_str()).collect();
+        let fields = trial_settings_fields();
+        for key in &keys {
+            assert!(fields.contains(key), "the flag of {key} is not a TrialSettings field");
+            assert!(!FILE_ONLY.contains(key), "{key} is a flag and listed as a file-only setting");
+        }
+        for field in fields {
+            assert!(keys.contains(field) || FILE_ONLY.contains(field), "TrialSettings::{field} has no flag and is not listed as file-only");
+        }
+        let (optimize, study) = (subcommand("optimize"), subcommand("study"));
+        for flag in flags.get_arguments() {
+            let key = flag.get_id().as_str();
+            for command in [&optimize, &study] {
+                let arg =
+                    command.get_arguments().find(|a| a.get_id() == key).unwrap_or_else(|| panic!("{} has no {key}", command.get_name()));
+                let name = command.get_name();
+                assert_eq!(arg.get_long(), Some(key.replace('_', "-").as_str()), "{name}'s flag of {key}");
+                assert_eq!(arg.get_long(), flag.get_long(), "{name} --{key}");
+                assert_eq!(arg.get_value_names(), flag.get_value_names(), "{name} --{key}'s value name");
+                assert_eq!(arg.get_help().map(|h| h.to_string()), flag.get_help().map(|h| h.to_string()), "{name} --{key}'s help");
+            }
+        }
+    }
+
+    #[test]
+    fn the_numbers_the_trial_flags_help_quotes_are_their_owners() {
+        use crate::model::constants::{FRICTION_TIME, H};
+        let flags = TrialFlags::augment_args(clap::Command::new("flags"));
+        let help = |key: &str| {
+            let arg = flags.get_arguments().find(|a| a.get_id() == key).unwrap_or_else(|| panic!("no flag {key}"));
+            arg.get_help().map(|h| h.to_string()).unwrap_or_default()
+        };
+        let (adam, sgd) = (OptimizerKind::Adam.default_iters(), OptimizerKind::Sgd.default_iters());
+        let gradient_cost = crate::optimize::Cost::GRADIENT;
+        for (key, quoted) in [
+            ("optimizer", format!("{} (default", TrialSettings::default().optimizer.name())),
+            ("optimizer", format!("adam (SPEC 9's, K = {adam})")),
+            ("optimizer", format!("sgd (the paper's protocol, K = {sgd})")),
+            ("optimizer", format!("the budget of {adam} Adam iterations")),
+            ("budget", format!("gradient_cost = {gradient_cost}); default K x {gradient_cost}")),
+            ("final_design", format!("{} (iterate, the paper's protocol; default)", TrialSettings::default().final_design.name())),
+            ("friction_time", format!("(default SPEC's {FRICTION_TIME})")),
+            ("friction_time", format!("{H:.9} (= h)")),
+            ("model", format!("{} (SPEC's, the default)", TrialSettings::default().model.name())),
+        ] {
+            assert!(help(key).contains(&quoted), "--{key}'s help does not say {quoted:?}: {}", help(key));
+        }
+    }
+
+    #[test]
+    fn each_trial_flag_sets_the_same_setting_in_optimize_and_in_study() {
+        // Without flags: the study's default settings, and for one trial the same.
+        assert_eq!(optimize_settings(&[]), TrialSettings::default());
+        assert_eq!(study_settings(&[]), crate::study::StudyConfig::default().trial);
+        let flags = TrialFlags::augment_args(clap::Command::new("flags"));
+        for flag in flags.get_arguments() {
+            let key = flag.get_id().as_str();
+            let args = [format!("--{}", key.replace('_', "-")), sample(key).to_string()];
+            let args: Vec<&str> = args.iter().map(String::as_str).collect();
+            let (one, many) = (optimize_settings(&args), study_settings(&args));
+            assert_ne!(value_of(&one, key), value_of(&TrialSettings::default(), key), "optimize {args:?} changed nothing");
+            assert_eq!(value_of(&one, key), value_of(&many, key), "optimize and study read {args:?} differently");
+            assert_eq!(one, many, "optimize and study differ after {args:?}");
+        }
+    }
 }

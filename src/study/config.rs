@@ -9,7 +9,7 @@
 
 use crate::model::environment::{environment_named, environment_with_gravity, ENVIRONMENTS, FORCE_CAPS};
 use crate::model::ModelError;
-use crate::optimize::{OptimizerKind, TrialSettings, TrialSpec};
+use crate::optimize::{OptimizerKind, SettingError, TrialSettings, TrialSpec};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::fmt;
@@ -100,6 +100,26 @@ impl Overrides {
     }
 }
 
+/// One trial's settings (`spheropod optimize`, Python's `optimize`): the study's default
+/// [`TrialSettings`] under `trial` (keys as in the TOML), read as [`StudyConfig::resolve`]
+/// reads a study's overrides (unknown keys refused; `K` the optimiser's own unless `iters` is
+/// given), then checked; the error names the field.
+///
+/// ```
+/// use spheropod::optimize::OptimizerKind;
+/// use spheropod::study::config::trial_settings;
+///
+/// let sgd = toml::toml! { optimizer = "sgd" };
+/// assert_eq!(trial_settings(&sgd).unwrap().iters, OptimizerKind::Sgd.default_iters());
+/// let e = trial_settings(&toml::toml! { steps = 0 }).unwrap_err();
+/// assert_eq!(e.to_string(), "steps must be at least 1, got 0");
+/// ```
+pub fn trial_settings(trial: &toml::Table) -> Result<TrialSettings, ConfigError> {
+    let settings = StudyConfig::default().with_trial(trial, false)?.trial;
+    settings.validate()?;
+    Ok(settings)
+}
+
 /// The canonical name of an environment given by gravity: SPEC's name if `g` is one of SPEC 10's,
 /// else `g` followed by the number (`g4.2`).
 pub fn environment_name_for(gravity: f64) -> String {
@@ -117,19 +137,7 @@ impl StudyConfig {
             Some(text) => StudyConfig::read(text)?,
             None => (StudyConfig::default(), false),
         };
-        if !overrides.trial.is_empty() {
-            let mut table = toml::Table::try_from(&c).expect("a study configuration is a TOML table");
-            table.extend(overrides.trial.clone());
-            c = table.try_into().map_err(|e: toml::de::Error| ConfigError::Toml {
-                key: None,
-                place: None,
-                detail: one_line(e.message()),
-            })?;
-        }
-        // K is the optimiser's own unless it was given.
-        if !(iters_in_file || overrides.trial.contains_key("iters")) {
-            c.trial.iters = c.trial.optimizer.default_iters();
-        }
+        c = c.with_trial(&overrides.trial, iters_in_file)?;
         if let Some(v) = &overrides.caps {
             c.force_caps = v.clone();
         }
@@ -146,6 +154,26 @@ impl StudyConfig {
             }
         }
         c.validate()?;
+        Ok(c)
+    }
+
+    /// This configuration under the trial settings `trial` (keys as in the TOML, over this
+    /// configuration's as a file's keys are over the default; unknown keys refused). `K` is
+    /// the optimiser's own unless `trial` or, with `iters_given`, the file gives it.
+    fn with_trial(self, trial: &toml::Table, iters_given: bool) -> Result<StudyConfig, ConfigError> {
+        let mut c = self;
+        if !trial.is_empty() {
+            let mut table = toml::Table::try_from(&c).expect("a study configuration is a TOML table");
+            table.extend(trial.clone());
+            c = table.try_into().map_err(|e: toml::de::Error| ConfigError::Toml {
+                key: None,
+                place: None,
+                detail: one_line(e.message()),
+            })?;
+        }
+        if !(iters_given || trial.contains_key("iters")) {
+            c.trial.iters = c.trial.optimizer.default_iters();
+        }
         Ok(c)
     }
 
@@ -192,8 +220,7 @@ impl StudyConfig {
 
     fn check(&self) -> Result<(), ConfigError> {
         use crate::limits::*;
-        let positive = |x: f64| x.is_finite() && x > 0.0;
-        self.trial.validate().map_err(|e| invalid(e.field(), e.to_string()))?;
+        self.trial.validate()?;
         if self.force_caps.is_empty() {
             return Err(invalid("force_caps", "force_caps must not be empty"));
         }
@@ -226,17 +253,20 @@ impl StudyConfig {
             if e.name.trim() != e.name {
                 return Err(invalid(format!("environments[{i}].name"), format!("environments[{i}].name has leading or trailing spaces")));
             }
-            if !positive(e.gravity) {
-                return Err(invalid(
-                    format!("environments[{i}].gravity"),
-                    format!("environment {} must have a positive gravity, got {}", e.name, e.gravity),
-                ));
-            }
-            if e.gravity > MAX_GRAVITY {
-                return Err(invalid(format!("environments[{i}].gravity"), format!(
-                    "environment {} must have a gravity of at most {MAX_GRAVITY} m/s² (the simulator has no finite result far beyond), got {:?}",
-                    e.name, e.gravity
-                )));
+            match check_gravity(e.gravity) {
+                Ok(_) => {}
+                Err(GravityError::NotPositive { value }) => {
+                    return Err(invalid(
+                        format!("environments[{i}].gravity"),
+                        format!("environment {} must have a positive gravity, got {value}", e.name),
+                    ))
+                }
+                Err(GravityError::TooHigh { value, max }) => {
+                    return Err(invalid(format!("environments[{i}].gravity"), format!(
+                        "environment {} must have a gravity of at most {max} m/s² (the simulator has no finite result far beyond), got {value:?}",
+                        e.name
+                    )))
+                }
             }
             if e.seeds == 0 {
                 return Err(invalid(format!("environments[{i}].seeds"), format!("environment {} must have at least 1 seed", e.name)));
@@ -364,6 +394,13 @@ pub enum ConfigError {
         /// The limit.
         max: usize,
     },
+}
+
+impl From<SettingError> for ConfigError {
+    /// A trial setting out of its range, under its field (`iters`, `multistart.chains`).
+    fn from(e: SettingError) -> Self {
+        invalid(e.field(), e.to_string())
+    }
 }
 
 /// A value out of its range, `field` naming it and `message` saying what is wrong.
@@ -540,6 +577,19 @@ mod tests {
         assert!(e.contains("iterations"), "{e}");
         let e = StudyConfig::resolve(Some("[survivor]\nmin_dx = 1.0\n"), &Overrides::default()).unwrap_err().to_string();
         assert!(e.contains("min_dx"), "{e}");
+    }
+
+    #[test]
+    fn an_environments_gravity_is_held_to_the_bound_of_a_typed_one() {
+        let file = |g: &str| format!("[[environments]]\nname = \"X\"\ngravity = {g}\nseeds = 1\n");
+        let e = |g: &str| StudyConfig::resolve(Some(&file(g)), &Overrides::default()).unwrap_err().to_string();
+        assert_eq!(e("0.0"), "environment X must have a positive gravity, got 0");
+        assert_eq!(e("nan"), "environment X must have a positive gravity, got NaN");
+        // Infinity is too high, as `--gravity inf` is.
+        for g in ["inf", "100.5"] {
+            assert!(e(g).starts_with("environment X must have a gravity of at most 100 m/s²"), "{}", e(g));
+        }
+        assert!(StudyConfig::resolve(Some(&file("100.0")), &Overrides::default()).is_ok());
     }
 
     #[test]

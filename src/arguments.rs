@@ -212,8 +212,16 @@ pub fn trial(a: &TrialArguments<'_>) -> Result<Trial, ArgumentError> {
     let friction_time = self::friction_time(a.friction_time)?;
     let engine = self::engine(a.engine)?;
     let model = self::model(a.model)?;
-    let settings =
-        TrialSettings { iters, steps, grad_clip, study_seed, friction_time, budget, final_design, model, ..TrialSettings::spec(optimizer) };
+    let settings = TrialSettings {
+        iters,
+        steps,
+        grad_clip,
+        study_seed,
+        friction_time,
+        budget,
+        final_design,
+        ..TrialSettings::for_model(optimizer, model)
+    };
     settings.validate().map_err(ArgumentError::new)?;
     let spec = TrialSpec { environment: crate::study::config::environment_name_for(gravity), gravity, force_cap, seed };
     spec.scenario(&settings).validate().map_err(ArgumentError::new)?;

@@ -34,6 +34,8 @@ pub struct League {
     pub study_seed: u64,
     /// Horizon, control steps.
     pub steps: Option<usize>,
+    /// The model every trial simulates (its gradient at that model's price).
+    pub model: crate::sim::Model,
 }
 
 impl League {
@@ -49,6 +51,7 @@ impl League {
             budget: 1350.0,
             study_seed: 1,
             steps: None,
+            model: crate::sim::Model::Spec,
         }
     }
 
@@ -61,6 +64,9 @@ impl League {
                 .with("study_seed", self.study_seed);
         if let Some(steps) = self.steps {
             o = o.with("steps", steps);
+        }
+        if self.model != crate::sim::Model::Spec {
+            o = o.with("model", self.model);
         }
         StudyConfig::resolve(None, &o)
     }

@@ -30,7 +30,8 @@ pub struct LeagueArgs {
     /// Seeds per environment and force cap (default 16).
     #[arg(long, value_name = "N", value_parser = parse::seeds)]
     pub seeds: Option<usize>,
-    /// Budget per trial, forward-pass equivalents (default 1350 = 300 Adam iterations at 4.5).
+    /// Budget per trial, forward-pass equivalents of the model (default 1350 = 300 Adam
+    /// iterations at SPEC's 4.5).
     #[arg(long, value_name = "FPE", value_parser = parse::budget)]
     pub budget: Option<f64>,
     /// The study seed of the league's starts (default 1; the multi-start constants were tuned on 2).
@@ -39,6 +40,10 @@ pub struct LeagueArgs {
     /// Control steps per rollout (default SPEC's 2000).
     #[arg(long, value_name = "T", value_parser = parse::steps)]
     pub steps: Option<usize>,
+    /// The model: spec (SPEC's point masses, the default) or rigid (docs/RIGID.md), each
+    /// method's gradient at the model's measured price.
+    #[arg(long, value_name = "MODEL", default_value = "spec")]
+    pub model: crate::sim::Model,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "J", value_parser = parse::jobs)]
     pub jobs: Option<usize>,
@@ -72,6 +77,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
         l.study_seed = s;
     }
     l.steps = args.steps;
+    l.model = args.model;
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let stop = AtomicBool::new(false);
     let mut all = Vec::new();
@@ -92,15 +98,16 @@ pub fn league(args: LeagueArgs) -> CliResult {
     let out = args.out.unwrap_or(args.dir.clone());
     let header = format!(
         "League: {} on {} at {} N/kg, {} seeds, study seed {}, budget {} forward-pass equivalents per trial \
-         (a loss + gradient counts {} of them), horizon T = {}.",
+         (a loss + gradient counts {} of them), horizon T = {}{}.",
         l.methods.iter().map(|m| m.name()).collect::<Vec<_>>().join(", "),
         l.envs.join(", "),
         l.caps.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(" and "),
         l.seeds,
         l.study_seed,
         l.budget,
-        crate::optimize::Cost::GRADIENT,
+        crate::optimize::Cost::of(l.model).gradient,
         l.steps.unwrap_or(crate::model::constants::STEPS),
+        if l.model == crate::sim::Model::Spec { String::new() } else { format!(", {} model", l.model) },
     );
     let files = write_outputs(&out, &all, l.budget, &header).map_err(|e| Failure(e.to_string()))?;
     for f in files {

@@ -119,7 +119,7 @@ pub struct TrialFlags {
     #[arg(long, value_name = "NAME", value_parser = parse_optimizer)]
     pub optimizer: Option<OptimizerKind>,
     /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost =
-    /// 4.5); default K x 4.5.
+    /// 4.5); default K x 4.5 (under the rigid model a gradient costs 3.5).
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "FPE", value_parser = parse::budget)]
     pub budget: Option<f64>,
@@ -149,7 +149,7 @@ pub struct TrialFlags {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "TAU", value_parser = parse::friction_time, allow_hyphen_values = true)]
     pub friction_time: Option<f64>,
-    /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md; scalar engine only).
+    /// The model: spec (SPEC's, the default) or rigid (docs/RIGID.md), on either engine.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "MODEL")]
     pub model: Option<crate::sim::Model>,
@@ -589,13 +589,14 @@ mod tests {
             arg.get_help().map(|h| h.to_string()).unwrap_or_default()
         };
         let (adam, sgd) = (OptimizerKind::Adam.default_iters(), OptimizerKind::Sgd.default_iters());
-        let gradient_cost = crate::optimize::Cost::GRADIENT;
+        let (gradient_cost, rigid_cost) = (crate::optimize::Cost::GRADIENT, crate::optimize::Cost::RIGID_GRADIENT);
         for (key, quoted) in [
             ("optimizer", format!("{} (default", TrialSettings::default().optimizer.name())),
             ("optimizer", format!("adam (SPEC 9's, K = {adam})")),
             ("optimizer", format!("sgd (the paper's protocol, K = {sgd})")),
             ("optimizer", format!("the budget of {adam} Adam iterations")),
             ("budget", format!("gradient_cost = {gradient_cost}); default K x {gradient_cost}")),
+            ("budget", format!("(under the rigid model a gradient costs {rigid_cost})")),
             ("final_design", format!("{} (iterate, the paper's protocol; default)", TrialSettings::default().final_design.name())),
             ("friction_time", format!("(default SPEC's {FRICTION_TIME})")),
             ("friction_time", format!("{H:.9} (= h)")),

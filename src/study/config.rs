@@ -115,7 +115,7 @@ impl Overrides {
 /// assert_eq!(e.to_string(), "steps must be at least 1, got 0");
 /// ```
 pub fn trial_settings(trial: &toml::Table) -> Result<TrialSettings, ConfigError> {
-    let settings = StudyConfig::default().with_trial(trial, false)?.trial;
+    let settings = StudyConfig::default().with_trial(trial, &toml::Table::new())?.trial;
     settings.validate()?;
     Ok(settings)
 }
@@ -133,11 +133,11 @@ impl StudyConfig {
     /// Build a configuration: the built-in default, then the TOML file `toml_text` if given,
     /// then the command-line overrides; then validate it.
     pub fn resolve(toml_text: Option<&str>, overrides: &Overrides) -> Result<StudyConfig, ConfigError> {
-        let (mut c, iters_in_file) = match toml_text {
+        let (mut c, given) = match toml_text {
             Some(text) => StudyConfig::read(text)?,
-            None => (StudyConfig::default(), false),
+            None => (StudyConfig::default(), toml::Table::new()),
         };
-        c = c.with_trial(&overrides.trial, iters_in_file)?;
+        c = c.with_trial(&overrides.trial, &given)?;
         if let Some(v) = &overrides.caps {
             c.force_caps = v.clone();
         }
@@ -159,8 +159,9 @@ impl StudyConfig {
 
     /// This configuration under the trial settings `trial` (keys as in the TOML, over this
     /// configuration's as a file's keys are over the default; unknown keys refused). `K` is
-    /// the optimiser's own unless `trial` or, with `iters_given`, the file gives it.
-    fn with_trial(self, trial: &toml::Table, iters_given: bool) -> Result<StudyConfig, ConfigError> {
+    /// the optimiser's own, and the gradient's price the model's measured one
+    /// ([`crate::optimize::Cost::of`]), unless `trial` or the file's keys `given` give them.
+    fn with_trial(self, trial: &toml::Table, given: &toml::Table) -> Result<StudyConfig, ConfigError> {
         let mut c = self;
         if !trial.is_empty() {
             let mut table = toml::Table::try_from(&c).expect("a study configuration is a TOML table");
@@ -171,16 +172,19 @@ impl StudyConfig {
                 detail: one_line(e.message()),
             })?;
         }
-        if !(iters_given || trial.contains_key("iters")) {
+        if !(given.contains_key("iters") || trial.contains_key("iters")) {
             c.trial.iters = c.trial.optimizer.default_iters();
+        }
+        if !(given.contains_key("gradient_cost") || trial.contains_key("gradient_cost")) {
+            c.trial.gradient_cost = crate::optimize::Cost::of(c.trial.model).gradient;
         }
         Ok(c)
     }
 
-    /// A configuration file: the built-in default under the file's keys, and whether it gives
-    /// `iters`. Every key left out keeps its default ([`StudyConfig`] and [`TrialSettings`]
+    /// A configuration file: the built-in default under the file's keys, and the keys it
+    /// gives. Every key left out keeps its default ([`StudyConfig`] and [`TrialSettings`]
     /// are read with serde's defaults); unknown keys are refused.
-    fn read(text: &str) -> Result<(StudyConfig, bool), ConfigError> {
+    fn read(text: &str) -> Result<(StudyConfig, toml::Table), ConfigError> {
         let fail = |e: toml::de::Error| toml_error(text, &e);
         let keys: toml::Table = toml::from_str(text).map_err(fail)?;
         // Within a StudyConfig the trial's keys are flattened, and serde reads them from a
@@ -192,7 +196,7 @@ impl StudyConfig {
         for e in &mut c.environments {
             e.name = e.name.trim().to_string();
         }
-        Ok((c, keys.contains_key("iters")))
+        Ok((c, keys))
     }
 
     /// An environment named by a user: a name or a gravity, looked up first in this
@@ -342,7 +346,12 @@ impl StudyConfig {
 
     /// The first field in which `other` differs from `self`, as `(field, self's value,
     /// other's value)`, or `None` if they are equal.
+    /// The model is compared first: another model also changes the price of a gradient, and
+    /// the model is the difference to name.
     pub fn first_difference(&self, other: &StudyConfig) -> Option<(String, String, String)> {
+        if self.trial.model != other.trial.model {
+            return Some(("model".into(), self.trial.model.name().into(), other.trial.model.name().into()));
+        }
         let a = serde_json::to_value(self).expect("serialisable");
         let b = serde_json::to_value(other).expect("serialisable");
         diff(&a, &b, String::new())
@@ -569,6 +578,21 @@ mod tests {
         assert_eq!(back, c);
         let clipped = StudyConfig { trial: TrialSettings { grad_clip: Some(2.0), ..c.trial }, ..c };
         assert_eq!(StudyConfig::resolve(Some(&clipped.to_toml()), &Overrides::default()).unwrap(), clipped);
+    }
+
+    /// A gradient costs what the study's model measured, unless the configuration says
+    /// otherwise: from the file, a flag or neither.
+    #[test]
+    fn the_gradient_costs_the_models_price_unless_given() {
+        use crate::optimize::Cost;
+        let rigid = |text: Option<&str>, o: Overrides| StudyConfig::resolve(text, &o).unwrap().trial.gradient_cost;
+        assert_eq!(rigid(None, Overrides::default()), Cost::GRADIENT);
+        assert_eq!(rigid(Some("model = \"rigid\"\n"), Overrides::default()), Cost::RIGID_GRADIENT);
+        assert_eq!(rigid(None, Overrides::default().with("model", "rigid")), Cost::RIGID_GRADIENT);
+        assert_eq!(rigid(Some("model = \"rigid\"\ngradient_cost = 7.0\n"), Overrides::default()), 7.0);
+        assert_eq!(rigid(None, Overrides::default().with("model", "rigid").with("gradient_cost", 2.5)), 2.5);
+        assert_eq!(rigid(Some("gradient_cost = 2.5\n"), Overrides::default().with("model", "rigid")), 2.5);
+        assert_ne!(Cost::RIGID_GRADIENT, Cost::GRADIENT);
     }
 
     #[test]

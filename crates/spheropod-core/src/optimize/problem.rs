@@ -69,9 +69,20 @@ impl Cost {
     /// `loss_and_gradient_64_parallel`). Stores keep the price they were made with in their
     /// configuration (`gradient_cost`; before the lanes it was 2.24).
     pub const GRADIENT: f64 = 4.5;
-    /// The measured price list.
+    /// The measured cost of a loss + gradient under the rigid model (docs/RIGID.md), in the
+    /// rigid model's own forward passes, on the lanes with both cores busy, measured the same
+    /// way as SPEC's (docs/RIGID.md §11, "The gradient's price").
+    pub const RIGID_GRADIENT: f64 = 3.5;
+    /// SPEC's measured price list.
     pub fn measured() -> Self {
-        Self { gradient: Self::GRADIENT }
+        Self::of(crate::sim::Model::Spec)
+    }
+    /// The measured price list of a model: equal compute means equal CPU time under each.
+    pub fn of(model: crate::sim::Model) -> Self {
+        match model {
+            crate::sim::Model::Spec => Self { gradient: Self::GRADIENT },
+            crate::sim::Model::Rigid => Self { gradient: Self::RIGID_GRADIENT },
+        }
     }
 }
 

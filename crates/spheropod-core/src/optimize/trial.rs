@@ -58,7 +58,8 @@ pub struct TrialSettings {
     /// sets `K = floor(budget / gradient_cost)`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub budget: Option<f64>,
-    /// What one loss + gradient costs in forward passes (measured: 4.5, `Cost::GRADIENT`).
+    /// What one loss + gradient costs in forward passes of the trial's model (measured: 4.5
+    /// under SPEC's, `Cost::GRADIENT`; `Cost::RIGID_GRADIENT` under the rigid model).
     pub gradient_cost: f64,
     /// Adam's and SGD's final design: their last iterate (the paper's protocol, the default)
     /// or the best design they evaluated. The other methods always end at their best.
@@ -219,6 +220,10 @@ impl TrialSettings {
             multistart: MultiStartParams::default(),
             model: crate::sim::Model::Spec,
         }
+    }
+    /// [`TrialSettings::spec`] under `model`, with that model's price of a gradient.
+    pub fn for_model(optimizer: OptimizerKind, model: crate::sim::Model) -> Self {
+        Self { model, gradient_cost: Cost::of(model).gradient, ..Self::spec(optimizer) }
     }
     /// The exploration schedule (over the descent's iterations).
     pub fn noise(&self) -> NoiseSchedule {

@@ -32,3 +32,22 @@ fn both_engines_store_identical_rows_for_every_method() {
         assert_eq!(a, b, "{method:?}: the engines stored different rows");
     }
 }
+
+/// The same under the rigid model, whose lanes hold one design each as SPEC's do.
+#[test]
+fn both_engines_store_identical_rigid_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    let methods: [&[&str]; 3] = [
+        &["--optimizer", "adam", "--iters", "3", "--model", "rigid"],
+        &["--optimizer", "cmaes", "--budget", "30", "--model", "rigid"],
+        &["--optimizer", "multistart", "--budget", "45", "--model", "rigid"],
+    ];
+    for (m, method) in methods.iter().enumerate() {
+        let (scalar, lanes) = (dir.path().join(format!("s{m}.sqlite")), dir.path().join(format!("l{m}.sqlite")));
+        study(&scalar, "scalar", method);
+        study(&lanes, "lanes", method);
+        let (a, b) = (rows(&scalar), rows(&lanes));
+        assert_eq!(a.len(), 18, "every environment, one cap, two seeds");
+        assert_eq!(a, b, "{method:?}: the engines stored different rigid rows");
+    }
+}

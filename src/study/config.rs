@@ -237,7 +237,7 @@ impl StudyConfig {
         for (i, &a) in self.force_caps.iter().enumerate() {
             check_force_cap(a).map_err(|e| invalid(format!("force_caps[{i}]"), format!("force_caps[{i}] {e}")))?;
             if self.force_caps[..i].contains(&a) {
-                return Err(invalid("force_caps", format!("force cap {a} is listed twice")));
+                return Err(invalid("force_caps", format!("force cap {} is listed twice", crate::number::short(a))));
             }
         }
         if self.environments.is_empty() {
@@ -262,14 +262,19 @@ impl StudyConfig {
                 Err(GravityError::NotPositive { value }) => {
                     return Err(invalid(
                         format!("environments[{i}].gravity"),
-                        format!("environment {} must have a positive gravity, got {value}", e.name),
+                        format!("environment {} must have a positive gravity, got {}", e.name, crate::number::short(value)),
                     ))
                 }
                 Err(GravityError::TooHigh { value, max }) => {
-                    return Err(invalid(format!("environments[{i}].gravity"), format!(
-                        "environment {} must have a gravity of at most {max} m/s² (the simulator has no finite result far beyond), got {value:?}",
-                        e.name
-                    )))
+                    return Err(invalid(
+                        format!("environments[{i}].gravity"),
+                        format!(
+                            "environment {} must have a gravity of at most {} m/s² (the simulator has no finite result far beyond), got {}",
+                            e.name,
+                            crate::number::short(max),
+                            crate::number::short(value)
+                        ),
+                    ))
                 }
             }
             if e.seeds == 0 {
@@ -578,6 +583,17 @@ mod tests {
         assert_eq!(back, c);
         let clipped = StudyConfig { trial: TrialSettings { grad_clip: Some(2.0), ..c.trial }, ..c };
         assert_eq!(StudyConfig::resolve(Some(&clipped.to_toml()), &Overrides::default()).unwrap(), clipped);
+    }
+
+    /// A tiny gravity or force cap is written short, not in its hundreds of digits.
+    #[test]
+    fn messages_write_numbers_short() {
+        let gravity = "[[environments]]\nname = \"X\"\ngravity = -1e-300\nseeds = 1\n";
+        let e = StudyConfig::resolve(Some(gravity), &Overrides::default()).unwrap_err().to_string();
+        assert!(e.ends_with("got -1e-300") && e.len() < 120, "{e}");
+        let e =
+            StudyConfig::resolve(None, &Overrides { caps: Some(vec![1e-300, 1e-300]), ..Overrides::default() }).unwrap_err().to_string();
+        assert!(e.len() < 120, "{e}");
     }
 
     /// A gradient costs what the study's model measured, unless the configuration says

@@ -45,7 +45,7 @@ impl fmt::Display for Engine {
 
 /// An engine name that is neither `scalar` nor `lanes`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown engine {0:?} (expected scalar or lanes)")]
+#[error("unknown engine \"{}\" (expected scalar or lanes)", crate::number::shown(&.0.escape_debug().to_string()))]
 pub struct UnknownEngine(pub String);
 
 impl FromStr for Engine {
@@ -192,6 +192,17 @@ impl Scenario {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An unknown engine or model is named in a short line, escaped.
+    #[test]
+    fn unknown_names_are_shown_short_and_escaped() {
+        assert_eq!("lane".parse::<Engine>().unwrap_err().to_string(), "unknown engine \"lane\" (expected scalar or lanes)");
+        assert_eq!("point".parse::<Model>().unwrap_err(), "unknown model \"point\" (expected spec or rigid)");
+        let long = format!("{}\n", "x".repeat(500));
+        for e in [long.parse::<Engine>().unwrap_err().to_string(), long.parse::<Model>().unwrap_err()] {
+            assert!(e.len() < 160 && !e.contains('\n') && e.contains("characters"), "{e}");
+        }
+    }
 
     /// A batch mixing models is split by model, each part on the engine asked for, and the
     /// outputs come back in order, equal to each case alone.

@@ -81,7 +81,7 @@ impl std::str::FromStr for Model {
         match s {
             "spec" => Ok(Model::Spec),
             "rigid" => Ok(Model::Rigid),
-            _ => Err(format!("unknown model {s:?} (expected spec or rigid)")),
+            _ => Err(format!("unknown model \"{}\" (expected spec or rigid)", crate::number::shown(&s.escape_debug().to_string()))),
         }
     }
 }

@@ -217,7 +217,7 @@ pub type Vec3f = Vec3<f64>;
 
 impl<T> Vec3<T> {
     /// A vector from its components.
-    #[inline]
+    #[inline(always)]
     pub const fn new(x: T, y: T, z: T) -> Self {
         Self { x, y, z }
     }
@@ -225,44 +225,44 @@ impl<T> Vec3<T> {
 
 impl<T: Lanes> Vec3<T> {
     /// The zero vector.
-    #[inline]
+    #[inline(always)]
     pub fn zero() -> Self {
         let z = T::splat(0.0);
         Self::new(z, z, z)
     }
     /// A vector of constants.
-    #[inline]
+    #[inline(always)]
     pub fn constant(v: Vec3f) -> Self {
         Self::new(T::splat(v.x), T::splat(v.y), T::splat(v.z))
     }
     /// The dot product `a·b`.
-    #[inline]
+    #[inline(always)]
     pub fn dot(self, other: Self) -> T {
         self.x * other.x + self.y * other.y + self.z * other.z
     }
     /// Scaling by a plain number.
-    #[inline]
+    #[inline(always)]
     pub fn scale(self, k: f64) -> Self {
         Self::new(self.x * k, self.y * k, self.z * k)
     }
     /// The Euclidean length `|a|`, whose derivative at the zero vector is taken as zero
     /// (SPEC 8: "the length of a zero vector has gradient zero, never NaN").
-    #[inline]
+    #[inline(always)]
     pub fn norm(self) -> T {
         T::sqrt_or_zero(self.dot(self))
     }
     /// Per lane, `self` where `mask` holds and `otherwise` elsewhere.
-    #[inline]
+    #[inline(always)]
     pub fn select(self, mask: T::Mask, otherwise: Self) -> Self {
         Self::new(T::select(mask, self.x, otherwise.x), T::select(mask, self.y, otherwise.y), T::select(mask, self.z, otherwise.z))
     }
     /// The vector in lane `k`.
-    #[inline]
+    #[inline(always)]
     pub fn lane(self, k: usize) -> Vec3f {
         Vec3::new(self.x.lane(k), self.y.lane(k), self.z.lane(k))
     }
     /// Lanes from one vector per lane.
-    #[inline]
+    #[inline(always)]
     pub fn from_fn(f: impl Fn(usize) -> Vec3f) -> Self {
         Self::new(T::from_fn(|k| f(k).x), T::from_fn(|k| f(k).y), T::from_fn(|k| f(k).z))
     }
@@ -270,7 +270,7 @@ impl<T: Lanes> Vec3<T> {
 
 impl<T: Real> Vec3<T> {
     /// The real parts.
-    #[inline]
+    #[inline(always)]
     pub fn value(self) -> Vec3f {
         Vec3::new(self.x.value(), self.y.value(), self.z.value())
     }
@@ -278,47 +278,47 @@ impl<T: Real> Vec3<T> {
 
 impl<T: Lanes> Add for Vec3<T> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn add(self, o: Self) -> Self {
         Self::new(self.x + o.x, self.y + o.y, self.z + o.z)
     }
 }
 impl<T: Lanes> Sub for Vec3<T> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn sub(self, o: Self) -> Self {
         Self::new(self.x - o.x, self.y - o.y, self.z - o.z)
     }
 }
 impl<T: Lanes> Neg for Vec3<T> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn neg(self) -> Self {
         Self::new(-self.x, -self.y, -self.z)
     }
 }
 impl<T: Lanes> AddAssign for Vec3<T> {
-    #[inline]
+    #[inline(always)]
     fn add_assign(&mut self, o: Self) {
         *self = *self + o;
     }
 }
 impl<T: Lanes> SubAssign for Vec3<T> {
-    #[inline]
+    #[inline(always)]
     fn sub_assign(&mut self, o: Self) {
         *self = *self - o;
     }
 }
 impl<T: Lanes> Mul<T> for Vec3<T> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn mul(self, k: T) -> Self {
         Self::new(self.x * k, self.y * k, self.z * k)
     }
 }
 impl<T: Lanes> Div<T> for Vec3<T> {
     type Output = Self;
-    #[inline]
+    #[inline(always)]
     fn div(self, k: T) -> Self {
         Self::new(self.x / k, self.y / k, self.z / k)
     }

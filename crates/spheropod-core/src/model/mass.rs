@@ -15,7 +15,7 @@ use crate::model::constants::{DENSITY_RATIO, N_SPHERES, TOTAL_MASS};
 use std::f64::consts::PI;
 
 /// Sphere volume `V(r) = 4/3·pi·r³`.
-#[inline]
+#[inline(always)]
 pub(crate) fn sphere_volume<T: Lanes>(r: T) -> T {
     r * r * r * (4.0 / 3.0 * PI)
 }

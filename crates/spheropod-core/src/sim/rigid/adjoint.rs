@@ -109,6 +109,7 @@ struct RobotAdjoint<L> {
 }
 
 impl<L: Lanes> RobotAdjoint<L> {
+    #[inline(always)]
     fn zero() -> Self {
         let z = L::splat(0.0);
         Self {
@@ -153,6 +154,7 @@ struct StateAdjoint<L> {
 }
 
 impl<L: Lanes> StateAdjoint<L> {
+    #[inline(always)]
     fn zero() -> Self {
         Self { pos: [Vec3::zero(); N_SPHERES], vel: [Vec3::zero(); N_SPHERES], quat: [L::splat(0.0); 4], omega: Vec3::zero() }
     }

@@ -182,6 +182,7 @@ pub const STATE_LEN: usize = 6 * N_SPHERES + 7;
 
 impl<T: Lanes> RigidState<T> {
     /// The initial state (RIGID 8): SPEC 7's positions, every velocity zero, `q = (1, 0, 0, 0)`.
+    #[inline(always)]
     pub fn initial(robot: &RigidRobot<T>) -> Self {
         let zero = c::<T>(0.0);
         let pos = initial_positions(robot.stance_half_length, robot.stance_half_width, &robot.radius);
@@ -189,6 +190,7 @@ impl<T: Lanes> RigidState<T> {
     }
 
     /// The centre of mass `sum_j m_j·p_j / M`.
+    #[inline(always)]
     pub fn centre_of_mass(&self, robot: &RigidRobot<T>) -> Vec3<T> {
         let mut s = Vec3::zero();
         for j in 0..N_SPHERES {
@@ -353,6 +355,7 @@ pub struct RigidRecord<T: Lanes> {
 
 impl<T: Lanes> RigidRecord<T> {
     /// `sum_i |F_i|·|v_i|` (SPEC 8's `E` integrand).
+    #[inline(always)]
     pub fn power(&self) -> T {
         let mut p = c::<T>(0.0);
         for i in 0..N_LEGS {
@@ -428,6 +431,7 @@ pub(crate) struct FrictionTrace<T: Lanes> {
 }
 
 impl<T: Lanes> FrictionTrace<T> {
+    #[inline(always)]
     fn none() -> Self {
         let z = c::<T>(0.0);
         Self { limit: z, root: z, k: z, denom: z, fx: z, fy: z, clamped: never::<T>(), length: z }

@@ -17,7 +17,7 @@ use crate::model::design::{Design, N_PARAMS};
 use crate::model::DesignFileProblem;
 use crate::optimize::{FinalDesign, OptimizerKind, TrialSettings, TrialSpec};
 use crate::parse;
-use crate::sim::{Engine, Model, Scenario};
+use crate::sim::{Controller, Engine, Model, Scenario};
 use std::fmt;
 
 /// A refused argument (or any failure of a call): its one line, control characters escaped.
@@ -127,6 +127,11 @@ pub fn model(name: &str) -> Result<Model, ArgumentError> {
     setting(name, "--model <MODEL>", name_parser(str::parse::<Model>))
 }
 
+/// A controller's name, as `--controller` reads it.
+pub fn controller(name: &str) -> Result<Controller, ArgumentError> {
+    setting(name, "--controller <CONTROLLER>", name_parser(str::parse::<Controller>))
+}
+
 /// An optimisation method's name, as `--optimizer` reads it.
 pub fn optimizer(name: &str) -> Result<OptimizerKind, ArgumentError> {
     setting(name, "--optimizer <NAME>", str::parse::<OptimizerKind>)
@@ -139,13 +144,22 @@ pub fn final_design(name: &str) -> Result<FinalDesign, ArgumentError> {
 
 /// The scenario of `simulate` and `loss_and_grad`: each setting read as its flag is, in this
 /// order, then checked as `spheropod simulate` checks it.
-pub fn scenario(gravity: &str, force_cap: &str, steps: &str, friction_time: Option<&str>, model: &str) -> Result<Scenario, ArgumentError> {
+pub fn scenario(
+    gravity: &str,
+    force_cap: &str,
+    steps: &str,
+    friction_time: Option<&str>,
+    model: &str,
+    controller: &str,
+) -> Result<Scenario, ArgumentError> {
     let gravity = self::gravity(gravity)?;
     let force_cap = self::force_cap(force_cap)?;
     let steps = self::steps(steps)?;
     let friction_time = self::friction_time(friction_time)?;
     let model = self::model(model)?;
-    let scenario = Scenario::with_steps(gravity, force_cap, steps).with_friction_time(friction_time).with_model(model);
+    let controller = self::controller(controller)?;
+    let scenario =
+        Scenario::with_steps(gravity, force_cap, steps).with_friction_time(friction_time).with_model(model).with_controller(controller);
     scenario.validate().map_err(ArgumentError::new)?;
     Ok(scenario)
 }
@@ -180,6 +194,8 @@ pub struct TrialArguments<'a> {
     pub engine: &'a str,
     /// `--model`.
     pub model: &'a str,
+    /// `--controller`.
+    pub controller: &'a str,
 }
 
 /// A trial ready to run: what [`trial`] makes of its arguments.
@@ -212,7 +228,9 @@ pub fn trial(a: &TrialArguments<'_>) -> Result<Trial, ArgumentError> {
     let friction_time = self::friction_time(a.friction_time)?;
     let engine = self::engine(a.engine)?;
     let model = self::model(a.model)?;
+    let controller = self::controller(a.controller)?;
     let settings = TrialSettings {
+        controller,
         iters,
         steps,
         grad_clip,
@@ -378,6 +396,7 @@ mod tests {
             friction_time: None,
             engine: "lanes",
             model: "spec",
+            controller: "cpg",
         };
         let e = trial(&a).unwrap_err();
         assert!(e.message().starts_with("budget 455000 buys adam 101111 iterations"), "{e}");

@@ -36,6 +36,8 @@ pub struct League {
     pub steps: Option<usize>,
     /// The model every trial simulates (its gradient at that model's price).
     pub model: crate::sim::Model,
+    /// What drives the legs (SPEC's CPG unless the posture controller, docs/RIGID.md §14).
+    pub controller: crate::sim::Controller,
 }
 
 impl League {
@@ -52,6 +54,7 @@ impl League {
             study_seed: 1,
             steps: None,
             model: crate::sim::Model::Spec,
+            controller: crate::sim::Controller::Cpg,
         }
     }
 
@@ -67,6 +70,9 @@ impl League {
         }
         if self.model != crate::sim::Model::Spec {
             o = o.with("model", self.model);
+        }
+        if !self.controller.is_cpg() {
+            o = o.with("controller", self.controller);
         }
         StudyConfig::resolve(None, &o)
     }

@@ -354,6 +354,7 @@ struct Call {
     friction_time: Option<String>,
     engine: String,
     model: String,
+    controller: String,
 }
 
 impl Call {
@@ -372,6 +373,7 @@ impl Call {
             friction_time: self.friction_time.as_deref(),
             engine: &self.engine,
             model: &self.model,
+            controller: &self.controller,
         }
     }
 }
@@ -393,11 +395,12 @@ fn call() -> impl Strategy<Value = Call> {
         optional_argument(&["0.002", "1", "0.0002604166666666667"]),
         argument(&["lanes", "scalar"]),
         argument(&["spec", "rigid"]),
+        argument(&["cpg", "posture"]),
     );
     (first, second).prop_map(
         |(
             (gravity, force_cap, seed, method, iters, steps, budget),
-            (final_design, grad_clip, study_seed, friction_time, engine, model),
+            (final_design, grad_clip, study_seed, friction_time, engine, model, controller),
         )| {
             Call {
                 gravity,
@@ -413,6 +416,7 @@ fn call() -> impl Strategy<Value = Call> {
                 friction_time,
                 engine,
                 model,
+                controller,
             }
         },
     )
@@ -443,7 +447,7 @@ fn python_arguments_never_panic_refusals_are_one_clean_short_line_and_accepted_o
                 }
                 Err(e) => one_clean_short_line(e.message())?,
             }
-            match arguments::scenario(&c.gravity, &c.force_cap, &c.steps, c.friction_time.as_deref(), &c.model) {
+            match arguments::scenario(&c.gravity, &c.force_cap, &c.steps, c.friction_time.as_deref(), &c.model, &c.controller) {
                 Ok(s) => {
                     prop_assert!(s.validate().is_ok() && s.gravity <= MAX_GRAVITY && s.force_cap <= MAX_FORCE_CAP && s.steps <= MAX_STEPS)
                 }
@@ -456,7 +460,7 @@ fn python_arguments_never_panic_refusals_are_one_clean_short_line_and_accepted_o
 
 /// The argument of a trial that a test changes, and the words that name it in a refusal (its
 /// flag, or the setting's name in the library's check after the parsers).
-const NAMED: [(&str, &[&str]); 13] = [
+const NAMED: [(&str, &[&str]); 14] = [
     ("gravity", &["'--gravity <G>'"]),
     ("force_cap", &["'--force-cap <A>'"]),
     ("seed", &["'--seed <N>'"]),
@@ -470,6 +474,7 @@ const NAMED: [(&str, &[&str]); 13] = [
     ("friction_time", &["'--friction-time <TAU>'"]),
     ("engine", &["'--engine <ENGINE>'"]),
     ("model", &["'--model <MODEL>'"]),
+    ("controller", &["'--controller <CONTROLLER>'"]),
 ];
 
 #[test]
@@ -488,6 +493,7 @@ fn a_refused_python_argument_is_named() {
         friction_time: None,
         engine: "lanes".into(),
         model: "spec".into(),
+        controller: "cpg".into(),
     };
     assert!(arguments::trial(&valid.arguments()).is_ok());
     runner(cases() * 4)
@@ -506,7 +512,8 @@ fn a_refused_python_argument_is_named() {
                 9 => &mut c.study_seed,
                 10 => c.friction_time.insert(String::new()),
                 11 => &mut c.engine,
-                _ => &mut c.model,
+                12 => &mut c.model,
+                _ => &mut c.controller,
             };
             *slot = text;
             if let Err(e) = arguments::trial(&c.arguments()) {

@@ -53,6 +53,7 @@ fn hostile_environment_names_are_escaped_in_every_output() {
         motion: true,
         friction_time: spheropod::model::constants::FRICTION_TIME,
         model: spheropod::sim::Model::Spec,
+        controller: spheropod::sim::Controller::Cpg,
         engine: spheropod::sim::Engine::default(),
     };
     let dir = tempfile::tempdir().unwrap();
@@ -129,6 +130,7 @@ fn an_unwritable_report_directory_names_the_file_and_leaves_no_partial_file() {
         motion: false,
         friction_time: spheropod::model::constants::FRICTION_TIME,
         model: spheropod::sim::Model::Spec,
+        controller: spheropod::sim::Controller::Cpg,
         engine: spheropod::sim::Engine::default(),
     };
     let dir = tempfile::tempdir().unwrap();

@@ -80,6 +80,7 @@ fn write_report_on_synthetic_records_with_partial_coverage() {
         motion: true,
         friction_time: spheropod::model::constants::FRICTION_TIME,
         model: spheropod::sim::Model::Spec,
+        controller: spheropod::sim::Controller::Cpg,
         engine: spheropod::sim::Engine::default(),
     };
     let (_keep, dir) = out_dir("report");

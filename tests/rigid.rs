@@ -532,3 +532,97 @@ fn a_rigid_trial_judges_its_final_design_by_the_rigid_model() {
         "Scenario::evaluate follows the model"
     );
 }
+
+/// The posture controller (docs/RIGID.md §14) moves only the actuators' targets, so the
+/// actuators stay an internal action–reaction pair: a tumbling robot in free flight keeps its
+/// momenta under it too, while the reflex changes how the body turns.
+#[test]
+fn the_posture_controller_conserves_momentum_in_free_flight_and_changes_the_motion() {
+    let robot = RigidRobot::from_theta(&centre_theta(0.135));
+    let mut world = RigidWorld::new(no_gravity(), 60.0);
+    world.ground = false;
+    let open_loop = run(&robot, &world, tumbling_start(&robot), 4000);
+    world.posture = Some(rigid::PostureGains { stiffness: 8.0, damping: 0.2 });
+    let states = run(&robot, &world, tumbling_start(&robot), 4000);
+    let (l0, p0) = (angular_momentum(&robot, &states[0]), momentum(&robot, &states[0]));
+    for q in &states {
+        let (l, p) = (angular_momentum(&robot, q), momentum(&robot, q));
+        assert!((l - l0).norm() < 1e-11 * (1.0 + l0.norm()), "angular momentum {l0:?} -> {l:?}");
+        assert!((p - p0).norm() < 1e-11 * (1.0 + p0.norm()), "momentum {p0:?} -> {p:?}");
+    }
+    let (a, b) = (open_loop.last().unwrap().omega, states.last().unwrap().omega);
+    assert!((a - b).norm() > 1e-3, "the reflex changes the motion: {a:?} and {b:?}");
+}
+
+/// The rule of docs/RIGID.md §14: with the default gains the centre design at 60 N/kg tips past
+/// 60° at none of the nine gravities; under SPEC's open-loop CPG it tips at eight.
+#[test]
+fn the_posture_controller_keeps_the_centre_design_upright_at_every_gravity() {
+    use spheropod::sim::{Controller, Model};
+    let design = Design::centre();
+    let robot = RigidRobot::<f64>::from_theta(&design.theta());
+    let mut tipped = [0usize; 2];
+    for env in ENVIRONMENTS.iter() {
+        for (k, controller) in [Controller::Cpg, Controller::Posture].into_iter().enumerate() {
+            let scenario = Scenario::new(env.gravity, 60.0).with_model(Model::Rigid).with_controller(controller);
+            let world = RigidWorld::of(&scenario);
+            let mut largest: f64 = 0.0;
+            rollout_with(&robot, &world, RigidState::initial(&robot), scenario.substeps(), |_, _, _, next| {
+                largest = largest.max(1.0 - upright(&next.quat));
+            });
+            tipped[k] += (largest > 0.5) as usize;
+        }
+    }
+    assert_eq!(tipped, [8, 0], "gravities where the centre design tips, under cpg and posture");
+}
+
+/// `--controller posture` on the command line: `grad --json` gives the library's numbers and
+/// says `"controller": "posture"`; under SPEC's model it is refused with one line; a study
+/// configuration records it, reads back, and names it as the difference from `cpg`.
+#[test]
+fn the_posture_controller_is_reachable_and_recorded() {
+    use spheropod::sim::{Controller, Model};
+    use spheropod::study::config::{Overrides, StudyConfig};
+    use std::process::Command;
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("d.json");
+    std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#).unwrap();
+    let grad = |extra: &[&str]| {
+        let mut args =
+            vec!["grad", "--design", file.to_str().unwrap(), "--gravity", "earth", "--force-cap", "60", "--steps", "120", "--json"];
+        args.extend_from_slice(extra);
+        Command::new(env!("CARGO_BIN_EXE_spheropod")).args(&args).output().unwrap()
+    };
+    let scenario = Scenario::with_steps(9.81, 60.0, 120).with_model(Model::Rigid);
+    let (want, g) = scenario.with_controller(Controller::Posture).evaluate_with_gradient(&Design::centre());
+    let cpg = scenario.evaluate(&Design::centre());
+    assert_ne!(want.loss.to_bits(), cpg.loss.to_bits(), "the controller changes the loss");
+    for engine in ["lanes", "scalar"] {
+        let out = grad(&["--model", "rigid", "--controller", "posture", "--engine", engine]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["controller"], "posture");
+        assert_eq!(v["loss"].as_f64().unwrap().to_bits(), want.loss.to_bits());
+        assert_eq!(v["grad_raw"][6].as_f64().unwrap().to_bits(), g.raw[6].to_bits());
+    }
+    let out = grad(&["--model", "rigid"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v.get("controller").is_none(), "cpg is the default and stays out of the JSON");
+    let refused = grad(&["--controller", "posture"]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("posture controller needs the rigid model"), "{err}");
+    // The study configuration.
+    let toml = "model = \"rigid\"\ncontroller = \"posture\"\n";
+    let posture = StudyConfig::resolve(Some(toml), &Overrides::default()).unwrap();
+    assert_eq!(posture.trial.controller, Controller::Posture);
+    assert_eq!(StudyConfig::resolve(Some(&posture.to_toml()), &Overrides::default()).unwrap(), posture);
+    let cpg = StudyConfig::resolve(None, &Overrides::default().with("model", "rigid")).unwrap();
+    assert_eq!(cpg.trial.controller, Controller::Cpg);
+    assert!(!cpg.to_toml().contains("controller"), "{}", cpg.to_toml());
+    let (field, ..) = posture.first_difference(&cpg).unwrap();
+    assert_eq!(field, "controller");
+    let e = StudyConfig::resolve(Some("controller = \"posture\"\n"), &Overrides::default()).unwrap_err().to_string();
+    assert!(e.contains("controller posture needs model = \"rigid\""), "{e}");
+}

@@ -153,6 +153,7 @@ def loss_and_grad(
     *,
     engine: str = "lanes",
     model: str = "spec",
+    controller: str = "cpg",
 ) -> "tuple[np.ndarray, np.ndarray]":
     """Loss and exact gradient ``dL/du`` (raw space) of every design.
 
@@ -161,7 +162,9 @@ def loss_and_grad(
     ``force_cap``: a_max in N/kg. ``steps``: control steps T (4 substeps each).
     ``friction_time``: tau_f in s (``None``: SPEC's 0.002). ``engine``: ``"lanes"`` or ``"scalar"``
     (same numbers bit for bit). ``model``: ``"spec"`` (SPEC's point masses) or ``"rigid"``
-    (docs/RIGID.md), as ``--model``; both models run on both engines.
+    (docs/RIGID.md), as ``--model``; both models run on both engines. ``controller``:
+    ``"cpg"`` (SPEC's open-loop CPG) or ``"posture"`` (the rigid model's levelling reflex,
+    docs/RIGID.md §14; needs ``model="rigid"``), as ``--controller``.
 
     Returns ``(loss, grad)`` of shapes (n,) and (n, 11), also for a single (11,) design.
     Releases the GIL and runs over all cores.
@@ -174,6 +177,7 @@ def loss_and_grad(
         _friction(friction_time),
         _name(engine, "engine"),
         _name(model, "model"),
+        _name(controller, "controller"),
     )
 
 
@@ -186,6 +190,7 @@ def simulate(
     *,
     engine: str = "lanes",
     model: str = "spec",
+    controller: str = "cpg",
 ) -> Dict[str, Any]:
     """Simulate every design: a dict of numpy arrays, one entry per design.
 
@@ -204,6 +209,7 @@ def simulate(
         _friction(friction_time),
         _name(engine, "engine"),
         _name(model, "model"),
+        _name(controller, "controller"),
     )
 
 
@@ -276,6 +282,7 @@ def optimize(
     friction_time: Optional[float] = None,
     engine: str = "lanes",
     model: str = "spec",
+    controller: str = "cpg",
 ) -> Dict[str, Any]:
     """Run one trial of co-optimisation (SPEC 9), as ``spheropod optimize`` does.
 
@@ -283,7 +290,7 @@ def optimize(
     (K = 1000), ``random`` or ``cmaes``.
     The settings are the command line's flags: ``iters`` (K, default the method's),
     ``steps`` (T), ``budget`` (forward-pass equivalents), ``final_design`` (``last``/``best``),
-    ``grad_clip``, ``study_seed``, ``friction_time``, ``engine``, ``model``, read and bounded
+    ``grad_clip``, ``study_seed``, ``friction_time``, ``engine``, ``model``, ``controller``, read and bounded
     as the flags are (a ``budget`` above 1e6 is refused before any work). With the same study
     seed, K and T, ``(gravity, force_cap, seed)`` is that trial of the study.
 
@@ -306,6 +313,7 @@ def optimize(
         _friction(friction_time),
         _name(engine, "engine"),
         _name(model, "model"),
+        _name(controller, "controller"),
     )
     doc = json.loads(text)
     out = _flat(doc, arrays=True)

@@ -67,10 +67,18 @@ fn scenario_of(
     steps: Option<&Bound<'_, PyInt>>,
     friction_time: Option<&Bound<'_, PyAny>>,
     model: &str,
+    controller: &str,
 ) -> PyResult<Scenario> {
     let friction_time = optional_text(friction_time)?;
-    arguments::scenario(&gravity_text(gravity)?, &number_text(force_cap)?, &int_text(steps, 2000)?, friction_time.as_deref(), model)
-        .map_err(refused)
+    arguments::scenario(
+        &gravity_text(gravity)?,
+        &number_text(force_cap)?,
+        &int_text(steps, 2000)?,
+        friction_time.as_deref(),
+        model,
+        controller,
+    )
+    .map_err(refused)
 }
 
 /// The numbers of a float64 array, row-major (no copy when it is contiguous).
@@ -116,7 +124,7 @@ type LossAndGrad<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
 /// Loss and `dL/du` of each row of `designs` (float64, (n, 11)), without the GIL, over all
 /// cores and lanes.
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec"))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg"))]
 #[allow(clippy::too_many_arguments)]
 fn loss_and_grad<'py>(
     py: Python<'py>,
@@ -127,8 +135,9 @@ fn loss_and_grad<'py>(
     friction_time: Option<&Bound<'py, PyAny>>,
     engine: &str,
     model: &str,
+    controller: &str,
 ) -> PyResult<LossAndGrad<'py>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model, controller)?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -145,7 +154,7 @@ fn loss_and_grad<'py>(
 /// Loss, its terms, the masses, the SPEC 10 metrics and the survivor verdict of each row of
 /// `designs`, as a dict of numpy arrays.
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec"))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg"))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -156,8 +165,9 @@ fn simulate<'py>(
     friction_time: Option<&Bound<'py, PyAny>>,
     engine: &str,
     model: &str,
+    controller: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model, controller)?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -250,7 +260,7 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult
 /// work. The record (and the survivor reasons) as JSON.
 #[pyfunction]
 #[pyo3(signature = (gravity, force_cap, seed, method="multistart", iters=None, steps=None, budget=None,
-    final_design="last", grad_clip=None, study_seed=None, friction_time=None, engine="lanes", model="spec"))]
+    final_design="last", grad_clip=None, study_seed=None, friction_time=None, engine="lanes", model="spec", controller="cpg"))]
 #[allow(clippy::too_many_arguments)]
 fn optimize_json(
     py: Python<'_>,
@@ -267,6 +277,7 @@ fn optimize_json(
     friction_time: Option<&Bound<'_, PyAny>>,
     engine: &str,
     model: &str,
+    controller: &str,
 ) -> PyResult<String> {
     let (gravity, force_cap, seed) = (gravity_text(gravity)?, number_text(force_cap)?, seed.str()?.to_string());
     let iters = iters.map(|k| k.str().map(|t| t.to_string())).transpose()?;
@@ -286,6 +297,7 @@ fn optimize_json(
         friction_time: friction_time.as_deref(),
         engine,
         model,
+        controller,
     })
     .map_err(refused)?;
     let (spec, settings) = (trial.spec, trial.settings);

@@ -110,6 +110,7 @@ SCENARIO = {
     "friction_time": (None, hostile_number, ["friction_time", "--friction-time"]),
     "engine": ("lanes", hostile_text, ["engine"]),
     "model": ("spec", hostile_text, ["model"]),
+    "controller": ("cpg", hostile_text, ["controller"]),
 }
 
 
@@ -148,6 +149,7 @@ OPTIMIZE = {
     "friction_time": (None, hostile_number, ["friction_time", "--friction-time"]),
     "engine": ("lanes", hostile_text, ["engine"]),
     "model": ("spec", hostile_text, ["model"]),
+    "controller": ("cpg", hostile_text, ["controller"]),
 }
 
 

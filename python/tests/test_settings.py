@@ -78,3 +78,33 @@ def test_the_budget_bound_is_checked_before_any_work():
     with pytest.raises(ValueError, match="budget must be a number of forward passes from 1 to 1000000"):
         spheropod.optimize("mars", 60, 0, budget=1e6 + 1)
     assert time.perf_counter() - started < 0.5
+
+
+def test_controller_is_the_clis_and_needs_the_rigid_model(tmp_path, centre):
+    """controller= wherever the command line takes --controller (docs/RIGID.md §14)."""
+    path = write_designs(tmp_path / "centre.json", centre)
+    args = ["--design", path, "--gravity", "earth", "--force-cap", 60, "--steps", STEPS, "--json"]
+    grad = json.loads(run_cli("grad", *args, "--model", "rigid", "--controller", "posture").stdout)
+    assert grad["controller"] == "posture"
+    loss, g = spheropod.loss_and_grad(centre, "earth", 60, steps=STEPS, model="rigid", controller="posture")
+    s = spheropod.simulate(centre, "earth", 60, steps=STEPS, model="rigid", controller="posture")
+    assert loss[0] == grad["loss"] == s["loss"][0]
+    assert list(g[0]) == grad["grad_raw"]
+    cpg = spheropod.loss_and_grad(centre, "earth", 60, steps=STEPS, model="rigid")[0][0]
+    assert cpg != loss[0]
+    out = spheropod.optimize("moon", 60, 0, "adam", iters=2, steps=STEPS, model="rigid", controller="posture")
+    doc = json.loads(
+        run_cli(
+            "optimize", "--gravity", "moon", "--force-cap", 60, "--seed", 0, "--optimizer", "adam", "--iters", 2,
+            "--steps", STEPS, "--model", "rigid", "--controller", "posture",
+        ).stdout
+    )
+    assert doc["controller"] == "posture" and out["final_loss"] == doc["final_loss"]
+    for call in (
+        lambda: spheropod.loss_and_grad(centre, "earth", 60, steps=STEPS, controller="posture"),
+        lambda: spheropod.optimize("moon", 60, 0, "adam", iters=2, steps=STEPS, controller="posture"),
+    ):
+        with pytest.raises(ValueError, match="posture"):
+            call()
+    with pytest.raises(ValueError, match="controller"):
+        spheropod.simulate(centre, "earth", 60, steps=STEPS, model="rigid", controller="reflex")

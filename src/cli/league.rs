@@ -44,6 +44,10 @@ pub struct LeagueArgs {
     /// method's gradient at the model's measured price.
     #[arg(long, value_name = "MODEL", default_value = "spec")]
     pub model: crate::sim::Model,
+    /// What drives the legs: cpg (SPEC's open-loop CPG, the default) or posture (the rigid
+    /// model's levelling reflex, docs/RIGID.md §14; needs --model rigid).
+    #[arg(long, value_name = "CONTROLLER", default_value = "cpg")]
+    pub controller: crate::sim::Controller,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "J", value_parser = parse::jobs)]
     pub jobs: Option<usize>,
@@ -78,6 +82,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
     }
     l.steps = args.steps;
     l.model = args.model;
+    l.controller = args.controller;
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let stop = AtomicBool::new(false);
     let mut all = Vec::new();
@@ -107,7 +112,8 @@ pub fn league(args: LeagueArgs) -> CliResult {
         l.budget,
         crate::optimize::Cost::of(l.model).gradient,
         l.steps.unwrap_or(crate::model::constants::STEPS),
-        if l.model == crate::sim::Model::Spec { String::new() } else { format!(", {} model", l.model) },
+        if l.model == crate::sim::Model::Spec { String::new() } else { format!(", {} model", l.model) }
+            + &if l.controller.is_cpg() { String::new() } else { format!(", {} controller", l.controller) },
     );
     let files = write_outputs(&out, &all, l.budget, &header).map_err(|e| Failure(e.to_string()))?;
     for f in files {

@@ -71,6 +71,10 @@ pub struct AnimateArgs {
     /// show.
     #[arg(long, value_name = "MODEL", default_value_t)]
     pub model: crate::sim::Model,
+    /// What drives the legs (with --design; a stored trial uses its study's): cpg (SPEC's
+    /// open-loop CPG, the default) or posture (docs/RIGID.md §14; needs --model rigid).
+    #[arg(long, value_name = "CONTROLLER", default_value_t)]
+    pub controller: crate::sim::Controller,
     /// The GIF to write (a name ending in .png writes one still frame instead, at --at).
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
@@ -145,10 +149,10 @@ pub fn report(args: ReportArgs) -> CliResult {
             }
             // Only the stored records are compared, so a baseline of any model will do.
             let c = base_store.config();
-            let label = if c.trial.model == crate::sim::Model::Spec {
-                c.trial.optimizer.to_string()
-            } else {
-                format!("{}, {} model", c.trial.optimizer, c.trial.model)
+            let label = match (c.trial.model, c.trial.controller) {
+                (crate::sim::Model::Spec, _) => c.trial.optimizer.to_string(),
+                (model, crate::sim::Controller::Cpg) => format!("{}, {model} model", c.trial.optimizer),
+                (model, controller) => format!("{}, {model} model, {controller} controller", c.trial.optimizer),
             };
             provenance.push(("baseline".to_string(), format!("{} ({label})", path.display())));
             Some(crate::report::baseline::Baseline { label, records: base_records, criteria: base_store.config().trial.survivor })
@@ -164,6 +168,7 @@ pub fn report(args: ReportArgs) -> CliResult {
         motion: !args.no_motion,
         friction_time: config.trial.friction_time,
         model: config.trial.model,
+        controller: config.trial.controller,
         engine: args.engine,
     };
     let outcome = write_report(&input, &args.out)?;
@@ -196,7 +201,7 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let (env, cap, seed) = parse_trial(trial)?;
             let (store, records) = open(db)?;
             let friction_time = store.config().trial.friction_time;
-            let model = store.config().trial.model;
+            let (model, controller) = (store.config().trial.model, store.config().trial.controller);
             let r = records
                 .iter()
                 .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)
@@ -214,7 +219,10 @@ pub fn animate(args: AnimateArgs) -> CliResult {
                     crate::limits::MAX_FORCE_CAP
                 )));
             }
-            let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps).with_friction_time(friction_time).with_model(model);
+            let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps)
+                .with_friction_time(friction_time)
+                .with_model(model)
+                .with_controller(controller);
             (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
         }
         (None, Some(file)) => {
@@ -225,8 +233,10 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let (Some(gravity), Some(force_cap)) = (args.gravity, args.force_cap) else {
                 return Err("--design needs --gravity and --force-cap".into());
             };
-            let scenario =
-                Scenario::with_steps(gravity, force_cap, args.steps).with_friction_time(args.friction_time).with_model(args.model);
+            let scenario = Scenario::with_steps(gravity, force_cap, args.steps)
+                .with_friction_time(args.friction_time)
+                .with_model(args.model)
+                .with_controller(args.controller);
             scenario.validate()?;
             let name = file.file_stem().and_then(|s| s.to_str()).unwrap_or("design").to_string();
             (designs[0], scenario, format!("{name} · g {gravity} m/s² · {force_cap} N/kg"))

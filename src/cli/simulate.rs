@@ -6,7 +6,7 @@ use crate::model::{Design, PARAM_NAMES};
 use crate::parallel::in_lane_batches;
 use crate::parse;
 use crate::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
-use crate::sim::{Engine, Evaluation, Gradient, Model, Scenario};
+use crate::sim::{Controller, Engine, Evaluation, Gradient, Model, Scenario};
 use clap::Args;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -51,6 +51,10 @@ pub struct ScenarioArgs {
     /// body, sphere–sphere contact, friction that holds). Both models run on both engines.
     #[arg(long, value_name = "MODEL", default_value_t)]
     pub model: Model,
+    /// What drives the legs: cpg (SPEC's open-loop CPG, the default) or posture (the rigid
+    /// model's levelling reflex over it, docs/RIGID.md §14; needs --model rigid).
+    #[arg(long, value_name = "CONTROLLER", default_value_t)]
+    pub controller: Controller,
 }
 
 /// Arguments of `spheropod simulate`.
@@ -79,7 +83,10 @@ pub struct GradArgs {
 fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
     let designs = load_designs(&args.design)?;
     let Conditions { gravity, force_cap } = args.conditions;
-    let scenario = Scenario::with_steps(gravity, force_cap, args.steps).with_friction_time(args.friction_time).with_model(args.model);
+    let scenario = Scenario::with_steps(gravity, force_cap, args.steps)
+        .with_friction_time(args.friction_time)
+        .with_model(args.model)
+        .with_controller(args.controller);
     scenario.validate()?;
     Ok((designs, scenario))
 }
@@ -115,6 +122,9 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
     if scenario.model != Model::Spec {
         v["model"] = json!(scenario.model.name());
     }
+    if !scenario.controller.is_cpg() {
+        v["controller"] = json!(scenario.controller.name());
+    }
     if let Some(g) = g {
         v["grad_raw"] = json!(g.raw);
         v["grad_theta"] = json!(g.theta);
@@ -124,13 +134,14 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
 
 fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
     println!(
-        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}",
+        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}{}",
         scenario.gravity,
         scenario.force_cap,
         scenario.steps,
         scenario.substeps(),
         if scenario.has_spec_friction() { String::new() } else { format!(", friction time {} s (not SPEC's)", scenario.friction_time) },
-        if scenario.model == Model::Spec { String::new() } else { format!(", model {} (docs/RIGID.md; not SPEC's)", scenario.model) }
+        if scenario.model == Model::Spec { String::new() } else { format!(", model {} (docs/RIGID.md; not SPEC's)", scenario.model) },
+        if scenario.controller.is_cpg() { String::new() } else { format!(", controller {}", scenario.controller) }
     );
     println!(
         "{:>6} {:>12} {:>9} {:>8} {:>10} {:>9} {:>9} {:>8} {:>8} {:>9}",

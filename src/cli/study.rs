@@ -65,6 +65,7 @@ fn show_trial_default(arg: clap::Arg) -> clap::Arg {
         "study_seed" => d.study_seed.to_string(),
         "friction_time" => d.friction_time.to_string(),
         "model" => d.model.name().to_string(),
+        "controller" => d.controller.name().to_string(),
         _ => return arg,
     };
     arg.default_value(shown)
@@ -153,6 +154,11 @@ pub struct TrialFlags {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "MODEL")]
     pub model: Option<crate::sim::Model>,
+    /// What drives the legs: cpg (SPEC's open-loop CPG, the default) or posture (the rigid
+    /// model's levelling reflex over it, docs/RIGID.md §14; needs --model rigid).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[arg(long, value_name = "CONTROLLER")]
+    pub controller: Option<crate::sim::Controller>,
 }
 
 impl TrialFlags {
@@ -229,6 +235,9 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
     });
     if settings.model != crate::sim::Model::Spec {
         v["model"] = json!(settings.model.name());
+    }
+    if !settings.controller.is_cpg() {
+        v["controller"] = json!(settings.controller.name());
     }
     v
 }

@@ -87,6 +87,10 @@ pub struct TrialSettings {
     /// The model every trial simulates: SPEC's (the default) or the rigid model (docs/RIGID.md).
     #[serde(skip_serializing_if = "crate::sim::Model::is_spec")]
     pub model: crate::sim::Model,
+    /// What drives the legs: SPEC's open-loop CPG (the default, then absent from the
+    /// serialised text) or the rigid model's posture controller (docs/RIGID.md §14).
+    #[serde(skip_serializing_if = "crate::sim::Controller::is_cpg")]
+    pub controller: crate::sim::Controller,
 }
 
 /// A trial setting out of its range. The message begins with the field's name, as in the
@@ -161,6 +165,9 @@ pub enum SettingError {
         /// Its value.
         value: f64,
     },
+    /// The posture controller under SPEC's model.
+    #[error("controller posture needs model = \"rigid\": SPEC's point-mass body has no orientation to level")]
+    PostureNeedsRigid,
 }
 
 impl SettingError {
@@ -178,6 +185,7 @@ impl SettingError {
             SettingError::MultiStart(e) => format!("multistart.{}", e.field),
             SettingError::FrictionTime(_) => "friction_time".into(),
             SettingError::Survivor { field, .. } => field.to_string(),
+            SettingError::PostureNeedsRigid => "controller".into(),
         }
     }
 }
@@ -219,6 +227,7 @@ impl TrialSettings {
             final_design: FinalDesign::Last,
             multistart: MultiStartParams::default(),
             model: crate::sim::Model::Spec,
+            controller: crate::sim::Controller::Cpg,
         }
     }
     /// [`TrialSettings::spec`] under `model`, with that model's price of a gradient.
@@ -293,6 +302,9 @@ impl TrialSettings {
         }
         self.multistart.validate()?;
         crate::sim::check_friction_time(self.friction_time)?;
+        if self.controller == crate::sim::Controller::Posture && self.model != crate::sim::Model::Rigid {
+            return Err(SettingError::PostureNeedsRigid);
+        }
         let s = &self.survivor;
         for (field, value) in [
             ("survivor.min_d_x", s.min_d_x),
@@ -334,6 +346,7 @@ impl TrialSpec {
         Scenario::with_steps(self.gravity, self.force_cap, settings.steps)
             .with_friction_time(settings.friction_time)
             .with_model(settings.model)
+            .with_controller(settings.controller)
     }
     /// The trial's own generator (SPEC 9), from (study seed, environment, force cap, seed) alone.
     pub fn rng(&self, settings: &TrialSettings) -> ChaCha8Rng {

@@ -41,6 +41,54 @@ pub struct Scenario {
     /// the rigid model of docs/RIGID.md.
     #[serde(default, skip_serializing_if = "Model::is_spec")]
     pub model: Model,
+    /// What drives the legs: SPEC's open-loop CPG (the default, absent from the JSON) or, under
+    /// the rigid model, the CPG with posture control (docs/RIGID.md §14).
+    #[serde(default, skip_serializing_if = "Controller::is_cpg")]
+    pub controller: Controller,
+}
+
+/// What drives the legs of a [`Scenario`]: SPEC's open-loop CPG (the default everywhere) or the
+/// rigid model's posture controller (docs/RIGID.md §14), which adds a levelling reflex to it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Controller {
+    /// SPEC 5.1's open-loop CPG: body-frame foot paths, nothing fed back.
+    #[default]
+    Cpg,
+    /// The CPG plus a levelling reflex that raises the foot targets of the hips that rose
+    /// (docs/RIGID.md §14); the rigid model's only.
+    Posture,
+}
+
+impl Controller {
+    /// Whether this is SPEC's open-loop CPG (for `skip_serializing_if`).
+    pub fn is_cpg(&self) -> bool {
+        *self == Controller::Cpg
+    }
+    /// The controller's name on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Controller::Cpg => "cpg",
+            Controller::Posture => "posture",
+        }
+    }
+}
+
+impl std::fmt::Display for Controller {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Controller {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "cpg" => Ok(Controller::Cpg),
+            "posture" => Ok(Controller::Posture),
+            _ => Err(format!("unknown controller \"{}\" (expected cpg or posture)", crate::number::shown(&s.escape_debug().to_string()))),
+        }
+    }
 }
 
 /// Which simulator a [`Scenario`] runs: SPEC's point-mass model or the rigid model
@@ -133,6 +181,9 @@ pub enum ScenarioError {
     /// A friction time the explicit step cannot take.
     #[error("friction time {0}")]
     FrictionTime(#[from] FrictionTimeError),
+    /// The posture controller under SPEC's model, whose point-mass body has no posture.
+    #[error("the posture controller needs the rigid model (--model rigid): SPEC's point-mass body has no orientation to level")]
+    PostureNeedsRigid,
 }
 
 impl Scenario {
@@ -142,11 +193,15 @@ impl Scenario {
     }
     /// A scenario of `steps` control steps, with SPEC's friction.
     pub fn with_steps(gravity: f64, force_cap: f64, steps: usize) -> Self {
-        Self { gravity, force_cap, steps, friction_time: spec_friction_time(), model: Model::Spec }
+        Self { gravity, force_cap, steps, friction_time: spec_friction_time(), model: Model::Spec, controller: Controller::Cpg }
     }
     /// The same scenario under another model.
     pub fn with_model(self, model: Model) -> Self {
         Self { model, ..self }
+    }
+    /// The same scenario with another controller.
+    pub fn with_controller(self, controller: Controller) -> Self {
+        Self { controller, ..self }
     }
     /// The same scenario with another friction regularisation time.
     ///
@@ -179,6 +234,9 @@ impl Scenario {
         }
         if self.steps == 0 {
             return Err(ScenarioError::NoSteps);
+        }
+        if self.controller == Controller::Posture && self.model != Model::Rigid {
+            return Err(ScenarioError::PostureNeedsRigid);
         }
         Ok(check_friction_time(self.friction_time)?)
     }

@@ -71,8 +71,8 @@
 //! phases.
 
 use super::{
-    add_vec_where, add_where, cross, solve3, substep_traced, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord, RigidRobot, RigidState,
-    RigidWorld, SubstepTrace, PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
+    add_vec_where, add_where, cross, hip, rotate, solve3, substep_traced, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord, RigidRobot,
+    RigidState, RigidWorld, SubstepTrace, PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
 };
 use crate::math::{Lanes, Vec3};
 use crate::model::constants::*;
@@ -446,6 +446,20 @@ fn substep_adjoint<L: Lanes>(
         let rate_bar = rotate_adjoint(&q.quat, leg.offset_rate, target_vel_bar, &mut qb.quat);
         // a_i = R(q)·o_i
         let offset_bar = rotate_adjoint(&q.quat, leg.offset, arm_bar[i], &mut qb.quat);
+        if let Some(gains) = world.posture {
+            // RIGID 14: o_i.z += k_h·h_i + k_d·dh_i/dt, with u = R(q)·hip_i, h_i = u_z and
+            // dh_i/dt = omega_x·u_y - omega_y·u_x
+            let hip_i = hip(robot, i);
+            let u = rotate(&q.quat, hip_i);
+            let rise_bar = offset_bar.z * gains.stiffness;
+            let rate_bar = offset_bar.z * gains.damping;
+            qb.omega.x += rate_bar * u.y;
+            qb.omega.y -= rate_bar * u.x;
+            let u_bar = Vec3::new(-(rate_bar * q.omega.y), rate_bar * q.omega.x, rise_bar);
+            let hip_bar = rotate_adjoint(&q.quat, hip_i, u_bar, &mut qb.quat);
+            bar.stance_half_length += hip_bar.x * LEG_SIGN_X[i];
+            bar.stance_half_width += hip_bar.y * LEG_SIGN_Y[i];
+        }
         // o_i = (s_x·sx_i + A·sin(alpha)·sin psi, s_y·sy_i, r_i - h_ref + A·cos(alpha)·cos psi)
         // do_i = (A·(omega·sin(alpha))·cos psi, 0, -A·(omega·cos(alpha))·sin psi)
         let (sin_psi, cos_psi) = (leg.sin_psi, leg.cos_psi);
@@ -701,7 +715,7 @@ mod tests {
     use super::*;
     use crate::model::constants::gravity_vector;
     use crate::model::Design;
-    use crate::sim::{Model, Scenario};
+    use crate::sim::{Controller, Model, Scenario};
     use num_dual::Dual64;
 
     /// Which branches a trajectory took, summed over its substeps.
@@ -748,7 +762,12 @@ mod tests {
     /// The hand-written gradient against the taped one and dual numbers, to 1e-9 of the
     /// largest entry; returns the branches taken.
     fn check(theta: &[f64; N_PARAMS], gravity: f64, cap: f64, steps: usize) -> Branches {
-        let scenario = Scenario::with_steps(gravity, cap, steps).with_model(Model::Rigid);
+        check_under(theta, gravity, cap, steps, Controller::Cpg)
+    }
+
+    /// [`check`] under a controller.
+    fn check_under(theta: &[f64; N_PARAMS], gravity: f64, cap: f64, steps: usize, controller: Controller) -> Branches {
+        let scenario = Scenario::with_steps(gravity, cap, steps).with_model(Model::Rigid).with_controller(controller);
         let world = RigidWorld::of(&scenario);
         let (states, branches) = states_of(theta, &world, scenario.substeps());
         let hand = reverse(theta, &world, &states);
@@ -803,6 +822,38 @@ mod tests {
         }
         // the quaternion step's closed form (a body turning faster than 3.8 rad/s)
         assert!(closed > 0);
+    }
+
+    /// The posture controller's reflex (RIGID 14) has its own adjoint terms: in the body's
+    /// orientation, its angular velocity and the hip's position. Checked where the body tilts
+    /// and turns fast (random designs at Earth), at rest and on saturated bounds.
+    #[test]
+    fn the_posture_controllers_adjoint_equals_the_tape_and_dual_numbers() {
+        let b = check_under(&Design::centre().theta(), 9.81, 60.0, 80, Controller::Posture);
+        assert!(b.legs_ground > 0 && b.clamped > 0, "{b:?}");
+        let mut seed = 11;
+        for k in 0..4 {
+            let g = [9.81, 1.62, 3.71, 6.5][k];
+            let cap = [120.0, 30.0, 60.0, 120.0][k];
+            check_under(&theta(random_raw(&mut seed)), g, cap, 70 + 10 * k, Controller::Posture);
+        }
+        check_under(&theta([25.0, -25.0, 25.0, -25.0, 25.0, -25.0, 25.0, 25.0, 0.0, 0.0, 0.0]), 9.81, 30.0, 60, Controller::Posture);
+        let mut t = Design::centre().theta();
+        t[STRIDE_AMPLITUDE] = 0.0;
+        check_under(&t, 9.81, 60.0, 60, Controller::Posture);
+        // The reflex's damping (0 in the default gains): against the tape, with other gains.
+        for (k, gains) in [(2.0, 0.2), (8.0, 0.05), (0.0, 1.0)].into_iter().enumerate() {
+            let mut world = RigidWorld::of(&Scenario::with_steps([9.81, 6.5, 1.62][k], 60.0, 80).with_model(Model::Rigid));
+            world.posture = Some(super::super::PostureGains { stiffness: gains.0, damping: gains.1 });
+            let theta = theta(random_raw(&mut seed));
+            let (states, _) = states_of(&theta, &world, 320);
+            let hand = reverse(&theta, &world, &states);
+            let taped = gradient::reverse(&theta, &world, &states);
+            let scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for j in 0..N_PARAMS {
+                assert!((hand[j] - taped[j]).abs() <= 1e-9 * scale, "gains {gains:?}, theta {j}: hand {} taped {}", hand[j], taped[j]);
+            }
+        }
     }
 
     #[test]
@@ -870,14 +921,20 @@ mod tests {
         use super::super::tape::{self, Var};
         use super::super::STATE_LEN;
         let mut seed = 3;
-        for (theta, g, cap, steps) in [
-            (Design::centre().theta(), 0.0, 1e9, 60),
-            (Design::centre().theta(), 3.71, 60.0, 60),
-            (theta(random_raw(&mut seed)), 1.35, 30.0, 60),
-            (Design::centre().theta(), 9.81, 3.0, 80),
+        let (cpg, posture) = (Controller::Cpg, Controller::Posture);
+        for (theta, g, cap, steps, controller) in [
+            (Design::centre().theta(), 0.0, 1e9, 60, cpg),
+            (Design::centre().theta(), 3.71, 60.0, 60, cpg),
+            (theta(random_raw(&mut seed)), 1.35, 30.0, 60, cpg),
+            (Design::centre().theta(), 9.81, 3.0, 80, cpg),
+            (Design::centre().theta(), 9.81, 60.0, 80, posture),
+            (theta(random_raw(&mut seed)), 6.5, 120.0, 80, posture),
         ] {
-            let scenario = Scenario::with_steps(g, cap, steps).with_model(Model::Rigid);
-            let world = RigidWorld::of(&scenario);
+            let scenario = Scenario::with_steps(g, cap, steps).with_model(Model::Rigid).with_controller(controller);
+            let mut world = RigidWorld::of(&scenario);
+            if let Some(gains) = &mut world.posture {
+                gains.damping = 0.1; // the default's is 0: the damping's terms too
+            }
             let (states, _) = states_of(&theta, &world, scenario.substeps());
             let robot = RigidRobot::<f64>::from_theta(&theta);
             for s in (0..scenario.substeps()).step_by(7) {

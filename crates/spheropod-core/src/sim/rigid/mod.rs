@@ -37,7 +37,7 @@ use crate::sim::metrics::MetricsAccumulator;
 use crate::sim::output::{Evaluation, Gradient};
 use crate::sim::spec::substep::{cpg_angle, cpg_clock, initial_positions};
 use crate::sim::trajectory::Trajectory;
-use crate::sim::{Model, Scenario};
+use crate::sim::{Controller, Model, Scenario};
 use crate::simd::{dispatch, WithLanes};
 
 /// Regularisation speed `v_eps` of the ground friction, m/s (RIGID 5).
@@ -49,6 +49,14 @@ pub const PAIR_DISTANCE_EPS: f64 = 1e-6;
 /// Length `l_tilt` that turns the body's tilt into a posture error: the rigid `e_b2` adds
 /// `l_tilt²·(1 - R_zz)` (RIGID 7), m.
 pub const TILT_LENGTH: f64 = 1.0;
+/// The posture controller's stiffness `k_h` (RIGID 14): a leg's foot target rises by `k_h`
+/// times its hip's rise above the body centre, so a tilted body is pushed back with
+/// `1 + k_h` times the open-loop CPG's rotational stiffness.
+pub const POSTURE_STIFFNESS: f64 = 8.0;
+/// The posture controller's damping time `k_d`, s (RIGID 14): the foot target also rises by
+/// `k_d` times the hip's rising speed (0 by RIGID 14's rule: the sweep's least tilt at
+/// `k_h = 8`; the damping stays in the law for sweeps, `examples/posture_sweep.rs`).
+pub const POSTURE_DAMPING: f64 = 0.0;
 /// Below this `y = (|omega|·h/2)²` the quaternion step uses its Taylor series (RIGID 6).
 pub const EXP_SERIES_BELOW: f64 = 1e-6;
 
@@ -267,13 +275,35 @@ pub struct RigidWorld<L = f64> {
     pub ground: bool,
     /// Whether the spheres touch one another.
     pub sphere_contact: bool,
+    /// The posture controller's gains (RIGID 14), or `None` for SPEC's open-loop CPG.
+    pub posture: Option<PostureGains>,
+}
+
+/// The gains of the posture controller (RIGID 14): leg `i`'s body-frame foot target rises by
+/// `stiffness·h_i + damping·dh_i/dt`, with `h_i` its hip's height above the body centre
+/// along the slope normal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PostureGains {
+    /// `k_h`, dimensionless ([`POSTURE_STIFFNESS`]).
+    pub stiffness: f64,
+    /// `k_d`, s ([`POSTURE_DAMPING`]).
+    pub damping: f64,
+}
+
+impl PostureGains {
+    /// The gains of docs/RIGID.md §14.
+    pub const DEFAULT: PostureGains = PostureGains { stiffness: POSTURE_STIFFNESS, damping: POSTURE_DAMPING };
 }
 
 impl RigidWorld<f64> {
     /// The rigid model of a scenario (its gravity and force cap; `friction_time` is SPEC's
     /// friction and does not apply).
     pub fn of(scenario: &Scenario) -> Self {
-        Self::new(gravity_vector(scenario.gravity), scenario.force_cap)
+        let mut world = Self::new(gravity_vector(scenario.gravity), scenario.force_cap);
+        if scenario.controller == Controller::Posture {
+            world.posture = Some(PostureGains::DEFAULT);
+        }
+        world
     }
     /// The rigid model with any gravity vector.
     pub fn new(gravity: Vec3f, force_cap: f64) -> Self {
@@ -286,6 +316,7 @@ impl RigidWorld<f64> {
             friction: FRICTION_COEFFICIENT,
             ground: true,
             sphere_contact: true,
+            posture: None,
         }
     }
 
@@ -306,8 +337,8 @@ impl<L: Lanes> RigidWorld<L> {
         let w = worlds[0];
         for o in worlds {
             assert!(
-                (o.kp, o.kd, o.contact_damping, o.friction, o.ground, o.sphere_contact)
-                    == (w.kp, w.kd, w.contact_damping, w.friction, w.ground, w.sphere_contact),
+                (o.kp, o.kd, o.contact_damping, o.friction, o.ground, o.sphere_contact, o.posture)
+                    == (w.kp, w.kd, w.contact_damping, w.friction, w.ground, w.sphere_contact, w.posture),
                 "the lanes of one batch share everything but gravity and force cap"
             );
         }
@@ -320,6 +351,7 @@ impl<L: Lanes> RigidWorld<L> {
             friction: w.friction,
             ground: w.ground,
             sphere_contact: w.sphere_contact,
+            posture: w.posture,
         }
     }
 }
@@ -659,11 +691,16 @@ pub(crate) fn substep_traced<T: Lanes>(
     for i in 0..N_LEGS {
         let j = 1 + i;
         let (sin_psi, cos_psi) = cpg_angle(robot.sin_phase[i], robot.cos_phase[i], clock);
-        let offset = Vec3::new(
+        let mut offset = Vec3::new(
             robot.stance_half_length * LEG_SIGN_X[i] + a_amp * sin_a * sin_psi,
             robot.stance_half_width * LEG_SIGN_Y[i],
             robot.radius[j] - c::<T>(H_REF) + a_amp * cos_a * cos_psi,
         );
+        if let Some(gains) = world.posture {
+            // RIGID 14: the levelling reflex, from the hip's rise h_i and its rate
+            let (rise, rise_rate) = hip_rise(robot, i, &q.quat, q.omega);
+            offset.z = offset.z + (rise * gains.stiffness + rise_rate * gains.damping);
+        }
         let offset_rate = Vec3::new(a_amp * (OMEGA * sin_a) * cos_psi, zero, -(a_amp * (OMEGA * cos_a) * sin_psi));
         let arm = rotate(&q.quat, offset);
         let target = q.pos[BODY] + arm;
@@ -762,6 +799,21 @@ pub(crate) fn substep_traced<T: Lanes>(
     };
     let trace = SubstepTrace { pairs, legs, matrix: m, solved, delta_omega, body_force0, body_friction, exp };
     (next, record, trace)
+}
+
+/// The posture controller's input for leg `i` (RIGID 14): its hip's height `h_i = (R(q)·hip_i)_z`
+/// above the body centre along the slope normal, and its rate `dh_i/dt = (omega × R(q)·hip_i)_z`,
+/// with `hip_i = (sx_i·s_x, sy_i·s_y, 0)`.
+#[inline(always)]
+pub(crate) fn hip_rise<T: Lanes>(robot: &RigidRobot<T>, i: usize, quat: &Quat<T>, omega: Vec3<T>) -> (T, T) {
+    let u = rotate(quat, hip(robot, i));
+    (u.z, omega.x * u.y - omega.y * u.x)
+}
+
+/// Hip `i` in the body frame, `(sx_i·s_x, sy_i·s_y, 0)` (RIGID 3).
+#[inline(always)]
+pub(crate) fn hip<T: Lanes>(robot: &RigidRobot<T>, i: usize) -> Vec3<T> {
+    Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], c::<T>(0.0))
 }
 
 /// SPEC 5.3's cap on leg sphere `j`: `F <- F·(a_max·m/|F|)` when `|F| > a_max·m`; with `|F|`
@@ -1133,7 +1185,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
 }
 
 /// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of
-/// consecutive cases that share the horizon.
+/// consecutive cases that share the horizon and the controller.
 struct RunAll<'a> {
     cases: &'a [Case],
     want: Want,
@@ -1147,8 +1199,9 @@ impl WithLanes for RunAll<'_> {
         let mut out = Vec::with_capacity(cases.len());
         let mut start = 0;
         while start < cases.len() {
-            let steps = cases[start].1.steps;
-            let end = cases[start..].iter().position(|c| c.1.steps != steps).map_or(cases.len(), |n| start + n);
+            let shared = |c: &Case| (c.1.steps, c.1.controller);
+            let first = shared(&cases[start]);
+            let end = cases[start..].iter().position(|c| shared(c) != first).map_or(cases.len(), |n| start + n);
             for chunk in cases[start..end].chunks(L::WIDTH) {
                 out.extend(run_chunk::<L>(chunk, self.want));
             }
@@ -1239,13 +1292,21 @@ mod tests {
         raw[7] = Design::centre().raw;
         raw[8][3] = -2.0;
         let worlds = [(9.81, 60.0), (1.62, 120.0), (3.71, 30.0), (9.81, 3.0), (1.35, 1e9), (25.0, 60.0)];
-        raw.iter()
+        let mut cases: Vec<Case> = raw
+            .iter()
             .enumerate()
             .map(|(k, r)| {
                 let (g, cap) = worlds[k % worlds.len()];
                 (Design { raw: *r }, Scenario::with_steps(g, cap, steps).with_model(Model::Rigid))
             })
-            .collect()
+            .collect();
+        // The posture controller (RIGID 14) on three of them, between the others: a batch
+        // is split where the controller changes.
+        for k in [7, 3, 0] {
+            let (d, s) = cases[k].clone();
+            cases.insert(k + 1, (d, s.with_controller(Controller::Posture)));
+        }
+        cases
     }
 
     /// The designs of [`cases`] take every branch of the model, each in some substep and not in

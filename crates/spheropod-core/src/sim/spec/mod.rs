@@ -126,6 +126,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
     let (steps, friction_time) = (chunk[0].1.steps, chunk[0].1.friction_time);
     for (_, s) in chunk {
         assert_eq!(s.model, Model::Spec, "SPEC's simulator was given a case of the {} model", s.model);
+        assert!(s.controller.is_cpg(), "SPEC's simulator was given a case of the {} controller", s.controller);
         assert!(
             s.steps == steps && s.friction_time.to_bits() == friction_time.to_bits(),
             "the lanes of one batch share the horizon and the friction time"

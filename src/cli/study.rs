@@ -536,6 +536,7 @@ mod tests {
             "study_seed" => "5",
             "friction_time" => "0.003",
             "model" => "rigid",
+            "controller" => "posture",
             other => panic!("no sample value for the trial flag {other}: add one here"),
         }
     }
@@ -623,7 +624,11 @@ mod tests {
         let flags = TrialFlags::augment_args(clap::Command::new("flags"));
         for flag in flags.get_arguments() {
             let key = flag.get_id().as_str();
-            let args = [format!("--{}", key.replace('_', "-")), sample(key).to_string()];
+            let mut args = vec![format!("--{}", key.replace('_', "-")), sample(key).to_string()];
+            if key == "controller" {
+                // the posture controller is the rigid model's
+                args.extend(["--model".to_string(), "rigid".to_string()]);
+            }
             let args: Vec<&str> = args.iter().map(String::as_str).collect();
             let (one, many) = (optimize_settings(&args), study_settings(&args));
             assert_ne!(value_of(&one, key), value_of(&TrialSettings::default(), key), "optimize {args:?} changed nothing");

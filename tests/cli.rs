@@ -140,7 +140,7 @@ fn bad_conditions_name_the_option() {
     let cases: &[(&[&str], &[&str])] = &[
         (&["--gravity", "0", "--force-cap", "60"], &["--gravity"]),
         (&["--gravity", "-9.81", "--force-cap", "60"], &["--gravity"]),
-        (&["--gravity", "pluto", "--force-cap", "60"], &["--gravity", "pluto"]),
+        (&["--gravity", "vulcan", "--force-cap", "60"], &["--gravity", "vulcan"]),
         (&["--gravity", "nan", "--force-cap", "60"], &["--gravity"]),
         (&["--gravity", "earth", "--force-cap", "0"], &["--force-cap"]),
         (&["--gravity", "earth", "--force-cap", "-30"], &["--force-cap"]),

@@ -22,7 +22,7 @@ def args(design_file, gravity="mars", force_cap="60", steps="10", tau=None):
 @pytest.mark.parametrize(
     "kwargs,flags",
     [
-        (dict(gravity="pluto"), dict(gravity="pluto")),
+        (dict(gravity="vulcan"), dict(gravity="vulcan")),
         (dict(gravity=-1.0), dict(gravity="-1")),
         (dict(gravity=0), dict(gravity="0")),
         (dict(gravity=float("nan")), dict(gravity="NaN")),
@@ -105,8 +105,8 @@ def test_not_convertible():
 def test_optimize_arguments():
     with pytest.raises(ValueError, match="unknown optimizer 'lbfgs'"):
         spheropod.optimize("mars", 60, 0, "lbfgs")
-    with pytest.raises(ValueError, match="unknown environment 'pluto'"):
-        spheropod.optimize("pluto", 60, 0)
+    with pytest.raises(ValueError, match="unknown environment 'vulcan'"):
+        spheropod.optimize("vulcan", 60, 0)
     with pytest.raises(ValueError, match="must be at least 1"):
         spheropod.optimize("mars", 60, 0, steps=0)
     with pytest.raises(ValueError, match="force cap must be"):

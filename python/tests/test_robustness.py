@@ -118,14 +118,14 @@ def test_main_returns_the_exit_code_and_atexit_handlers_run(design_file):
         print("version", spheropod.main(["--version"]))
         print("help", spheropod.main(["--help"]) == 0)
         print("nothing", spheropod.main([]))
-        print("failed", spheropod.main(["grad", "--design", {str(design_file)!r}, "--gravity", "pluto", "--force-cap", "60"]))
+        print("failed", spheropod.main(["grad", "--design", {str(design_file)!r}, "--gravity", "vulcan", "--force-cap", "60"]))
         print("succeeded", spheropod.main(["grad", "--design", {str(design_file)!r}, "--gravity", "mars", "--force-cap", "60", "--steps", "5"]))
         """
     )
     assert p.returncode == 0, p.stderr
     lines = [line for line in p.stdout.splitlines() if line.split(" ")[0] in ("version", "help", "nothing", "failed", "succeeded", "atexit")]
     assert lines == ["version 0", "help True", "nothing 2", "failed 2", "succeeded 0", "atexit ran"], p.stdout
-    assert "unknown environment 'pluto'" in p.stderr
+    assert "unknown environment 'vulcan'" in p.stderr
 
 
 def test_python_m_spheropod_exits_with_the_clis_code():

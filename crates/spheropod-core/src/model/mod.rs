@@ -19,7 +19,8 @@ use std::path::PathBuf;
 /// error type. Every message is one line.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
-    /// A gravity given by name that is no environment of SPEC 10 and no number.
+    /// A gravity given by name that is no named environment (SPEC 10's nine, the destinations)
+    /// and no number.
     #[error("unknown environment '{}' (use a number in m/s² or one of: {})", crate::number::shown(&.name.escape_debug().to_string()), environment::environment_list())]
     UnknownEnvironment {
         /// The text given.
@@ -57,4 +58,4 @@ pub enum ModelError {
         problem: DesignFileProblem,
     },
 }
-pub use environment::{Environment, ENVIRONMENTS, FORCE_CAPS};
+pub use environment::{Environment, DESTINATIONS, ENVIRONMENTS, FORCE_CAPS};

@@ -16,16 +16,59 @@ use std::fmt;
 use std::str::FromStr;
 
 /// One environment of a study.
+///
+/// In a file, an entry that gives only a name (`name = "europa"`, any case) is that named
+/// environment of docs/MODEL.md §10.1, under its own name, gravity and seed count; `seeds`
+/// may be given with it. An entry with any other name gives its gravity; its seeds are then
+/// 20 unless given, as `--envs` gives a custom gravity. An entry with a gravity keeps its name
+/// as written.
+///
+/// ```
+/// use spheropod::study::{Overrides, StudyConfig};
+///
+/// let c = StudyConfig::resolve(Some("[[environments]]\nname = \"europa\"\n"), &Overrides::default()).unwrap();
+/// assert_eq!((c.environments[0].name.as_str(), c.environments[0].gravity, c.environments[0].seeds), ("Europa", 1.315, 20));
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "EnvironmentEntry")]
 pub struct EnvironmentConfig {
-    /// Name (`Titan`, ..., `Earth`, or a custom name).
+    /// Name (`Titan`, ..., `Earth`, a destination such as `Europa`, or a custom name).
     pub name: String,
     /// Gravity `g`, m/s².
     pub gravity: f64,
     /// Seeds per force cap.
     pub seeds: usize,
 }
+
+/// An environment as a file gives it: the name, and the gravity and seeds if given.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EnvironmentEntry {
+    name: String,
+    gravity: Option<f64>,
+    seeds: Option<usize>,
+}
+
+impl TryFrom<EnvironmentEntry> for EnvironmentConfig {
+    type Error = String;
+
+    fn try_from(e: EnvironmentEntry) -> Result<Self, String> {
+        match (e.gravity, environment_named(&e.name)) {
+            (Some(gravity), _) => Ok(EnvironmentConfig { name: e.name, gravity, seeds: e.seeds.unwrap_or(CUSTOM_SEEDS) }),
+            (None, Some(named)) => {
+                Ok(EnvironmentConfig { name: named.name.to_string(), gravity: named.gravity, seeds: e.seeds.unwrap_or(named.seeds) })
+            }
+            (None, None) => Err(format!(
+                "environment '{}' has no gravity and is no named environment (give its gravity in m/s², or name one of: {})",
+                crate::number::shown(&e.name.escape_debug().to_string()),
+                crate::model::environment::environment_list()
+            )),
+        }
+    }
+}
+
+/// Seeds per force cap of an environment given by a gravity that is no named environment's.
+const CUSTOM_SEEDS: usize = 20;
 
 /// Everything that determines a study's numbers. Two runs into one store must agree on all of
 /// it; `--jobs` and `--shard` are not part of it.
@@ -120,8 +163,9 @@ pub fn trial_settings(trial: &toml::Table) -> Result<TrialSettings, ConfigError>
     Ok(settings)
 }
 
-/// The canonical name of an environment given by gravity: SPEC's name if `g` is one of SPEC 10's,
-/// else `g` followed by the number (`g4.2`).
+/// The canonical name of an environment given by gravity: the name of the named environment
+/// with gravity `g` (SPEC 10's nine, the destinations: `Europa` for 1.315), else `g` followed by
+/// the number (`g4.2`).
 pub fn environment_name_for(gravity: f64) -> String {
     match environment_with_gravity(gravity) {
         Some(e) => e.name.to_string(),
@@ -200,8 +244,8 @@ impl StudyConfig {
     }
 
     /// An environment named by a user: a name or a gravity, looked up first in this
-    /// configuration, then among SPEC 10's; any other positive gravity is a custom environment
-    /// with 20 seeds.
+    /// configuration, then among the named environments (SPEC 10's nine with their seeds, the
+    /// destinations with 20); any other positive gravity is a custom environment with 20 seeds.
     fn environment_for(&self, text: &str) -> Result<EnvironmentConfig, ModelError> {
         let t = text.trim();
         if let Some(e) = self.environments.iter().find(|e| e.name.eq_ignore_ascii_case(t)) {
@@ -214,7 +258,7 @@ impl StudyConfig {
         if let Some(e) = self.environments.iter().find(|e| e.gravity == g) {
             return Ok(e.clone());
         }
-        Ok(EnvironmentConfig { name: environment_name_for(g), gravity: g, seeds: 20 })
+        Ok(EnvironmentConfig { name: environment_name_for(g), gravity: g, seeds: CUSTOM_SEEDS })
     }
 
     /// Check every value; the error names the field.
@@ -693,5 +737,47 @@ mod tests {
         assert!("0/3".parse::<Shard>().is_err());
         assert!("4/3".parse::<Shard>().is_err());
         assert_eq!("2/3".parse::<Shard>().unwrap(), Shard { index: 2, count: 3 });
+    }
+
+    #[test]
+    fn the_default_study_is_the_nine_and_destinations_are_named_gravities() {
+        let nine: Vec<EnvironmentConfig> =
+            ENVIRONMENTS.iter().map(|e| EnvironmentConfig { name: e.name.to_string(), gravity: e.gravity, seeds: e.seeds }).collect();
+        assert_eq!(StudyConfig::default().environments, nine);
+        let o =
+            Overrides { envs: Some(["europa", "Moon", "1.796", " PLUTO ", "0.113"].map(String::from).to_vec()), ..Overrides::default() };
+        let c = StudyConfig::resolve(None, &o).unwrap();
+        let got: Vec<(&str, f64, usize)> = c.environments.iter().map(|e| (e.name.as_str(), e.gravity, e.seeds)).collect();
+        assert_eq!(got, [("Europa", 1.315, 20), ("Moon", 1.62, 20), ("Io", 1.796, 20), ("Pluto", 0.62, 20), ("Enceladus", 0.113, 20)]);
+        assert_eq!(environment_name_for(3.70), "Mercury");
+        assert_eq!(environment_name_for(3.71), "Mars");
+        assert_eq!(environment_name_for(4.2), "g4.2");
+        let e = StudyConfig::resolve(None, &Overrides { envs: Some(vec!["vulcan".into()]), ..Overrides::default() }).unwrap_err();
+        assert!(
+            e.to_string().starts_with("--envs vulcan: unknown environment 'vulcan'") && e.to_string().contains("europa, io, mercury)"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_files_environment_may_be_given_by_name() {
+        let one = |text: &str| {
+            StudyConfig::resolve(Some(text), &Overrides::default()).map(|c| {
+                let e = &c.environments[0];
+                (e.name.clone(), e.gravity, e.seeds)
+            })
+        };
+        assert_eq!(one("[[environments]]\nname = \"callisto\"\n").unwrap(), ("Callisto".into(), 1.235, 20));
+        assert_eq!(one("[[environments]]\nname = \" Earth \"\n").unwrap(), ("Earth".into(), 9.81, 50));
+        assert_eq!(one("[[environments]]\nname = \"ceres\"\nseeds = 3\n").unwrap(), ("Ceres".into(), 0.28, 3));
+        // With a gravity, an entry is as written, as before.
+        assert_eq!(one("[[environments]]\nname = \"europa\"\ngravity = 1.3\nseeds = 2\n").unwrap(), ("europa".into(), 1.3, 2));
+        assert_eq!(one("[[environments]]\nname = \"lab\"\ngravity = 4.0\n").unwrap(), ("lab".into(), 4.0, 20));
+        let e = one("[[environments]]\nname = \"vulcan\"\n").unwrap_err().to_string();
+        assert!(e.contains("environment 'vulcan' has no gravity") && e.contains("europa, io, mercury") && !e.contains('\n'), "{e}");
+        // A printed configuration of destinations reads back equal.
+        let o = Overrides { envs: Some(vec!["io".into(), "mercury".into()]), ..Overrides::default() };
+        let c = StudyConfig::resolve(None, &o).unwrap();
+        assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
     }
 }

@@ -111,7 +111,7 @@ pub fn parse_gravity(text: &str) -> Result<f64, ModelError> {
 
 /// The names of the environments and destinations in lower case, comma-separated (for
 /// messages).
-pub(crate) fn environment_list() -> String {
+pub fn environment_list() -> String {
     named_environments().map(|e| e.name.to_lowercase()).collect::<Vec<_>>().join(", ")
 }
 

@@ -98,7 +98,7 @@ fn cells_table(ours: &Analysis, theirs: &Analysis, label: &str) -> Table {
         let (m_ours, m_theirs) = (morph(ours), morph(theirs));
         rows.push(vec![
             text(&cell.environment),
-            Value::Num(cell.gravity, 2),
+            Value::gravity(cell.gravity),
             Value::Num(cell.force_cap, 0),
             count(s_ours, |v| v.0),
             count(s_ours, |v| v.1),

@@ -69,6 +69,16 @@ fn t(s: impl Into<String>) -> Value {
     Value::Text(s.into())
 }
 
+impl Value {
+    /// A gravity, m/s², with two decimals as the paper writes its nine (`2.50`), or as many as
+    /// it has, up to six (a destination's `1.315`, `0.113`): a table never rounds a named
+    /// gravity into another.
+    pub fn gravity(g: f64) -> Value {
+        let decimals = if g.is_finite() { format!("{g}").split('.').nth(1).map_or(0, str::len) } else { 0 };
+        Value::Num(g, decimals.clamp(2, 6))
+    }
+}
+
 /// A table with a file name, a title and a note on how to read it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table {
@@ -132,7 +142,7 @@ fn spread_vals(s: &Spread, frac: bool, decimals: usize) -> Vec<Value> {
 }
 
 fn cell_vals(c: &crate::analysis::Cell) -> Vec<Value> {
-    vec![t(&c.environment), Value::Num(c.gravity, 2), Value::Num(c.force_cap, 0)]
+    vec![t(&c.environment), Value::gravity(c.gravity), Value::Num(c.force_cap, 0)]
 }
 
 fn cell_cols() -> Vec<String> {
@@ -427,7 +437,7 @@ fn gradient_table(a: &Analysis) -> Table {
             let mut v = vec![
                 Value::Num(map.force_cap, 0),
                 t(&r.environment),
-                Value::Num(r.gravity, 2),
+                Value::gravity(r.gravity),
                 Value::Count(r.seeds),
                 Value::Num(r.scale, 3),
             ];
@@ -479,7 +489,7 @@ fn trials_table(records: &[TrialRecord], a: &Analysis) -> Table {
             let g = gait_of(r);
             let mut v = vec![
                 t(&r.environment),
-                Value::Num(r.gravity, 2),
+                Value::gravity(r.gravity),
                 Value::Num(r.force_cap, 0),
                 Value::Count(r.seed as usize),
                 t(&r.optimizer),
@@ -555,5 +565,15 @@ mod tests {
         let md = table.to_markdown();
         assert!(md.contains("| a\\|b\u{FFFD}c | 1 |"), "{md}");
         assert_eq!(md.lines().count(), 5);
+    }
+
+    #[test]
+    fn a_gravity_shows_the_nine_as_before_and_a_destination_unrounded() {
+        let shown = |g: f64| Value::gravity(g).display();
+        let nine: Vec<String> = crate::model::ENVIRONMENTS.iter().map(|e| shown(e.gravity)).collect();
+        assert_eq!(nine, ["1.35", "1.62", "2.50", "3.71", "5.00", "6.50", "8.00", "8.87", "9.81"]);
+        let seven: Vec<String> = crate::model::DESTINATIONS.iter().map(|e| shown(e.gravity)).collect();
+        assert_eq!(seven, ["0.113", "0.28", "0.62", "1.235", "1.315", "1.796", "3.70"]);
+        assert_eq!((shown(4.2), shown(1.0 / 3.0), shown(f64::NAN)), ("4.20".into(), "0.333333".into(), "–".into()));
     }
 }

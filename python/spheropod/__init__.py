@@ -30,6 +30,7 @@ from . import _spheropod
 
 __all__ = [
     "BOUNDS",
+    "DESTINATIONS",
     "ENVIRONMENTS",
     "FORCE_CAPS",
     "LANE_WIDTH",
@@ -51,6 +52,9 @@ PARAM_NAMES: "tuple[str, ...]" = tuple(_spheropod.PARAM_NAMES)
 BOUNDS: Dict[str, "tuple[float, float]"] = dict(_spheropod.BOUNDS)
 #: The nine environments of SPEC 10, name -> gravity in m/s², in increasing gravity.
 ENVIRONMENTS: Dict[str, float] = dict(_spheropod.ENVIRONMENTS)
+#: The named destinations beyond them (Enceladus ... Mercury), name -> gravity in m/s², in
+#: increasing gravity; ``gravity`` takes their names too (docs/MODEL.md §10.1 gives the sources).
+DESTINATIONS: Dict[str, float] = dict(_spheropod.DESTINATIONS)
 #: The force caps of the study, N/kg.
 FORCE_CAPS: "tuple[float, ...]" = tuple(_spheropod.FORCE_CAPS)
 #: Designs evaluated together in SIMD lanes on this machine (batches are split in chunks of it).
@@ -157,7 +161,7 @@ def loss_and_grad(
     """Loss and exact gradient ``dL/du`` (raw space) of every design.
 
     ``designs``: an array of shape (n, 11) or (11,) of raw vectors, anything float64-convertible.
-    ``gravity``: m/s², or an environment name (``"mars"``, ``"Earth"``, ``"g2.5"``, ...).
+    ``gravity``: m/s², or an environment name (``"mars"``, ``"Earth"``, ``"g2.5"``, a destination such as ``"europa"``, ...).
     ``force_cap``: a_max in N/kg. ``steps``: control steps T (4 substeps each).
     ``friction_time``: tau_f in s (``None``: SPEC's 0.002). ``engine``: ``"lanes"`` or ``"scalar"``
     (same numbers bit for bit). ``model``: ``"spec"`` (SPEC's point masses) or ``"rigid"``

@@ -10,6 +10,7 @@ __version__: str
 PARAM_NAMES: Tuple[str, ...]
 BOUNDS: Dict[str, Tuple[float, float]]
 ENVIRONMENTS: Dict[str, float]
+DESTINATIONS: Dict[str, float]
 FORCE_CAPS: Tuple[float, ...]
 LANE_WIDTH: int
 

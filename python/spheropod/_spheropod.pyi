@@ -8,6 +8,7 @@ import numpy.typing as npt
 PARAM_NAMES: List[str]
 BOUNDS: Dict[str, Tuple[float, float]]
 ENVIRONMENTS: Dict[str, float]
+DESTINATIONS: Dict[str, float]
 FORCE_CAPS: List[float]
 LANE_WIDTH: int
 VERSION: str

@@ -15,7 +15,7 @@ use spheropod::arguments::{self, ArgumentError, TrialArguments, Vectors};
 use spheropod::parallel::in_lane_batches;
 use spheropod::study::store::Store;
 use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
-use spheropod_core::model::environment::{ENVIRONMENTS, FORCE_CAPS};
+use spheropod_core::model::environment::{DESTINATIONS, ENVIRONMENTS, FORCE_CAPS};
 use spheropod_core::model::Design;
 use spheropod_core::optimize::{SimProblem, Unobserved};
 use spheropod_core::sim::batch::{evaluate_batch, loss_and_gradient_batch, Case};
@@ -350,6 +350,11 @@ fn _spheropod(m: &Bound<'_, PyModule>) -> PyResult<()> {
         envs.set_item(e.name, e.gravity)?;
     }
     m.add("ENVIRONMENTS", envs)?;
+    let destinations = PyDict::new(py);
+    for e in DESTINATIONS {
+        destinations.set_item(e.name, e.gravity)?;
+    }
+    m.add("DESTINATIONS", destinations)?;
     m.add("FORCE_CAPS", FORCE_CAPS.to_vec())?;
     m.add("LANE_WIDTH", lane_width())?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;

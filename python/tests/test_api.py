@@ -10,6 +10,8 @@ def test_constants():
     assert spheropod.PARAM_NAMES[0] == "r_FL" and len(spheropod.PARAM_NAMES) == 11
     assert spheropod.BOUNDS["r_b"] == (0.10, 0.30) and len(spheropod.BOUNDS) == 8
     assert spheropod.ENVIRONMENTS["Mars"] == 3.71 and len(spheropod.ENVIRONMENTS) == 9
+    assert spheropod.DESTINATIONS["Europa"] == 1.315 and len(spheropod.DESTINATIONS) == 7
+    assert not set(spheropod.DESTINATIONS) & set(spheropod.ENVIRONMENTS)
     assert spheropod.LANE_WIDTH >= 4
 
 
@@ -38,6 +40,14 @@ def test_shapes_and_input_kinds(centre):
     s = spheropod.simulate(np.array([centre] * 3), "mars", 60, steps=50)
     assert s["loss"].shape == (3,) and s["leg_contact_frac"].shape == (3, 4)
     assert s["survivor"].dtype == bool and len(s["survivor_reasons"]) == 3
+
+
+def test_destinations_by_name(centre):
+    loss, grad = spheropod.loss_and_grad(centre, "Europa", 60, steps=50)
+    by_number = spheropod.loss_and_grad(centre, 1.315, 60, steps=50)
+    assert loss[0] == by_number[0][0] and np.array_equal(grad, by_number[1])
+    named, numbered = (spheropod.optimize(g, 60, 0, budget=12, steps=60) for g in ("IO", 1.796))
+    assert named["final_loss"] == numbered["final_loss"]
 
 
 @pytest.mark.parametrize("method", ["adam", "sgd", "random", "cmaes", "multistart"])

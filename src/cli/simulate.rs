@@ -15,7 +15,8 @@ use std::path::{Path, PathBuf};
 /// `optimize`'s.
 #[derive(Args, Debug, Clone, Copy)]
 pub struct Conditions {
-    /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth.
+    /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth;
+    /// or a destination: enceladus, ceres, pluto, callisto, europa, io, mercury.
     #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
     pub gravity: f64,
     /// Force cap a_max, N/kg.

@@ -33,7 +33,7 @@ pub const ENVIRONMENTS: [Environment; 9] = [
 ];
 
 /// Seeds per force cap of a destination in a study that names it (`--envs europa`): 20, as
-/// the paper gives its environments below 5 m/s² (all seven destinations are below 4 m/s²)
+/// the paper gives its environments up to 5 m/s² (all seven destinations are below 4 m/s²)
 /// and as a study gives a custom gravity.
 pub const DESTINATION_SEEDS: usize = 20;
 

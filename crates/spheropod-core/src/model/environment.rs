@@ -94,7 +94,8 @@ pub fn environment_with_gravity(g: f64) -> Option<&'static Environment> {
     named_environments().find(|e| e.gravity == g)
 }
 
-/// A gravity given by a user: a positive finite number in m/s², or an environment name.
+/// A gravity given by a user: a positive finite number in m/s², or the name (any case) of an
+/// environment or a destination.
 pub fn parse_gravity(text: &str) -> Result<f64, ModelError> {
     if let Some(env) = environment_named(text) {
         return Ok(env.gravity);

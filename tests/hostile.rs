@@ -704,3 +704,56 @@ fn the_binarys_messages_write_tiny_and_huge_numbers_short() {
     }
     assert!(!Path::new(db).exists());
 }
+
+/// Issue 21 ("Not covered"): a flag's text that clap or a command quotes back (a value, an
+/// unknown flag or subcommand, a shard, an environment, a trial) is shown as every other
+/// message shows a user's text: escaped, and by its beginning and length when long. clap wrote
+/// a value of 10 000 characters whole (twice over with the parser's message), and dropped an
+/// escape sequence's `ESC` while keeping the rest of it.
+#[test]
+fn a_long_or_control_character_flag_value_is_quoted_short_and_escaped() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let centre = d.join("centre.json");
+    std::fs::write(&centre, r#"{"raw": [0,0,0,0,0,0,0,0,3.14,3.14,0]}"#).unwrap();
+    let db = d.join("never.sqlite");
+    let (c, db, gif) = (centre.to_str().unwrap(), db.to_str().unwrap(), d.join("x.gif"));
+    let gif = gif.to_str().unwrap();
+    let long = "9".repeat(10_000);
+    let simulate = |extra: &[&str]| {
+        let mut a = vec!["simulate", "--design", c, "--gravity", "moon", "--force-cap", "60"];
+        a.extend_from_slice(extra);
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let owned = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let cases: Vec<(Vec<String>, usize)> = vec![
+        (simulate(&["--steps", &long]), 10_000),
+        (simulate(&["--engine", &long]), 10_000),
+        (simulate(&[&format!("--json={long}")]), 10_000),
+        (simulate(&[&format!("--x{long}")]), 10_003),
+        (owned(&[&format!("x{long}")]), 10_001),
+        (owned(&["study", "--db", db, "--caps", &format!("30,{long}"), "--print-config"]), 10_000),
+        (owned(&["study", "--db", db, "--shard", &format!("1/{long}"), "--print-config"]), 10_002),
+        (owned(&["study", "--db", db, "--envs", &format!("moon,x{long}"), "--print-config"]), 10_001),
+        (owned(&["league", "--dir", db, "--methods", &format!("adam,x{long}")]), 10_001),
+        (owned(&["animate", "--db", db, "--trial", &format!("x{long}"), "--out", gif]), 10_001),
+    ];
+    for (args, chars) in &cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let line = run_err(&args);
+        assert!(line.contains(&format!("… ({chars} characters)")), "{}", &line[..line.len().min(400)]);
+        assert!(line.chars().count() < 600, "{} characters: {}", line.chars().count(), &line[..400]);
+    }
+    // An escape sequence in a value is shown escaped, whole, wherever it is quoted.
+    for (args, quoted) in [
+        (simulate(&["--engine", "a\u{1b}[2Jb"]), "'a\\u{1b}[2Jb'"),
+        (simulate(&["--steps", "\u{1b}[31m5"]), "'\\u{1b}[31m5'"),
+        (simulate(&["--x\u{1b}[2J"]), "'--x\\u{1b}[2J'"),
+        (owned(&["study", "--db", db, "--envs", "moon,\u{1b}[2J", "--print-config"]), "--envs \\u{1b}[2J"),
+    ] {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let line = run_err(&args);
+        assert!(line.contains(quoted) && !line.contains('\u{1b}'), "{line}");
+    }
+    assert!(!Path::new(db).exists() && !Path::new(gif).exists());
+}

@@ -57,13 +57,29 @@ macro_rules! failure_from {
     )*};
 }
 
-failure_from!(
-    crate::files::FileError,
-    crate::model::ModelError,
-    crate::sim::ScenarioError,
-    crate::study::config::ConfigError,
-    crate::report::ReportError
-);
+failure_from!(crate::files::FileError, crate::model::ModelError, crate::sim::ScenarioError, crate::report::ReportError);
+
+impl From<crate::study::config::ConfigError> for Failure {
+    /// The configuration's one-line message, an environment or shard given on the command line
+    /// shown as every message shows a user's text ([`short_config_error`]).
+    fn from(e: crate::study::config::ConfigError) -> Self {
+        Failure(short_config_error(e).to_string().replace('\n', " "))
+    }
+}
+
+/// `e` with the text the user gave for an environment (`--envs`) or a shard (`--shard`) shown
+/// up to [`crate::number::MAX_SHOWN`] characters ([`crate::number::shown`]), as the messages
+/// of the library show every other text: a name of a megabyte was written whole.
+fn short_config_error(e: crate::study::config::ConfigError) -> crate::study::config::ConfigError {
+    use crate::number::shown;
+    use crate::study::config::ConfigError;
+    match e {
+        ConfigError::Environment { name, source } => ConfigError::Environment { name: shown(&name).to_string(), source },
+        ConfigError::Shard { text } => ConfigError::Shard { text: shown(&text).to_string() },
+        ConfigError::ShardCount { text, max } => ConfigError::ShardCount { text: shown(&text).to_string(), max },
+        e => e,
+    }
+}
 
 /// The result of a command handler.
 pub type CliResult = Result<(), Failure>;
@@ -110,8 +126,9 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
                 let _ = e.print();
                 return e.exit_code();
             }
-            // clap's message up to its first blank line (the usage and hints follow), on one line.
-            let text = e.to_string();
+            // clap's message up to its first blank line (the usage and hints follow), on one line,
+            // with the user's texts it quotes shown short.
+            let text = with_texts_shown(e).to_string();
             let message: Vec<&str> = text.lines().take_while(|l| !l.trim().is_empty()).map(|l| l.trim()).collect();
             let message = message.join(" ");
             let message = message.trim_start_matches("error: ");
@@ -136,6 +153,29 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
             2
         }
     }
+}
+
+/// clap's error with every text it quotes (a flag's value, an unknown argument or
+/// subcommand, as typed) shown as the library's messages show a user's text: escaped
+/// ([`printable`]: clap itself drops an escape sequence's `ESC` and keeps the rest), and up to
+/// [`crate::number::MAX_SHOWN`] characters, a longer one by its beginning and length
+/// ([`crate::number::shown`]). clap wrote a value of a megabyte whole, twice over with the
+/// parser's message.
+fn with_texts_shown(mut e: clap::Error) -> clap::Error {
+    use clap::error::ContextValue;
+    let show = |text: &String| printable(&crate::number::shown(text).to_string());
+    let shown: Vec<_> = e
+        .context()
+        .filter_map(|(kind, value)| match value {
+            ContextValue::String(s) => Some((kind, ContextValue::String(show(s)))),
+            ContextValue::Strings(v) => Some((kind, ContextValue::Strings(v.iter().map(show).collect()))),
+            _ => None,
+        })
+        .collect();
+    for (kind, value) in shown {
+        e.insert(kind, value);
+    }
+    e
 }
 
 /// The error line as it is printed: every control character (a file name's or a flag's text

@@ -179,7 +179,7 @@ pub fn report(args: ReportArgs) -> CliResult {
 /// Parse `ENV/CAP/SEED`.
 fn parse_trial(id: &str) -> Result<(String, f64, u64), Failure> {
     let parts: Vec<&str> = id.split('/').map(str::trim).collect();
-    let bad = || Failure(format!("--trial must be ENVIRONMENT/FORCE_CAP/SEED (e.g. Earth/60/3), got '{id}'"));
+    let bad = || Failure(format!("--trial must be ENVIRONMENT/FORCE_CAP/SEED (e.g. Earth/60/3), got '{}'", crate::number::shown(id)));
     if parts.len() != 3 {
         return Err(bad());
     }

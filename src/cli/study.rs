@@ -24,6 +24,11 @@ fn parse_optimizer(text: &str) -> Result<OptimizerKind, crate::optimize::Unknown
     text.parse()
 }
 
+/// A shard `K/N`, its text shown short in the message ([`super::short_config_error`]).
+fn parse_shard(text: &str) -> Result<Shard, crate::study::config::ConfigError> {
+    text.parse().map_err(super::short_config_error)
+}
+
 fn parse_final_design(text: &str) -> Result<FinalDesign, crate::optimize::UnknownName> {
     text.parse()
 }
@@ -102,7 +107,7 @@ pub struct StudyArgs {
     #[arg(long, value_name = "J", value_parser = parse::jobs)]
     pub jobs: Option<usize>,
     /// Run only the K-th of N deterministic parts of the study (K from 1), into its own store.
-    #[arg(long, value_name = "K/N", value_parser = |s: &str| s.parse::<Shard>())]
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
     pub shard: Option<Shard>,
 }
 
@@ -374,7 +379,7 @@ fn study_config(args: &StudyArgs) -> Result<StudyConfig, Failure> {
     };
     let overrides = Overrides { envs: args.envs.clone(), caps: args.caps.clone(), seeds: args.seeds, trial: args.trial.overrides()? };
     StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
-        Some(p) => Failure(format!("{}: {e}", p.display())),
+        Some(p) => Failure(format!("{}: {}", p.display(), super::short_config_error(e))),
         None => Failure::from(e),
     })
 }

@@ -89,31 +89,68 @@ def _one_line(e: BaseException) -> str:
 _KINDS = {"b": "bool", "c": "complex", "M": "datetime64", "m": "timedelta64", "S": "bytes", "U": "str", "V": "void"}
 
 
-def _real(x: Any, name: str) -> Union[int, float]:
+def _real(x: Any, name: str) -> Union[int, float, str]:
     """A real number: an int (or numpy integer) as an int of any size, which the extension
-    reads from its digits; any other (float, numpy float, Fraction, ...) as a float. A bool, a
-    complex number, a string or anything else is a TypeError naming ``name``; a number beyond
-    the range of a float, or an int of more than ``_MAX_INT_BITS`` bits, a ValueError naming it."""
+    reads from its digits (:func:`_whole`); any other (float, numpy float, Fraction, ...) as a
+    float. A bool, a complex number, a string or anything else is a TypeError naming ``name``;
+    a Fraction beyond the range of a float a ValueError naming it."""
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(x).__name__}")
     if isinstance(x, numbers.Integral):
-        return _whole(operator.index(x), name)
+        return _whole(operator.index(x))
     try:
         return float(x)
     except OverflowError:
         raise ValueError(f"{name} is beyond the range of a float (about ±1.8e308)") from None
 
 
-#: Bits of the largest int read from its digits. Every bound of a setting is below 2**64, and
-#: Python writes the digits of an int of more than 4300 of them (about 14 000 bits) only after
-#: ``sys.set_int_max_str_digits``.
+#: Bits of the largest int given to the extension as an int, which writes its digits. Every
+#: bound of a setting is below 2**64, and Python writes the digits of an int of more than 4300
+#: of them (about 14 000 bits) only after ``sys.set_int_max_str_digits``, in quadratic time.
 _MAX_INT_BITS = 4096
 
 
-def _whole(n: int, name: str) -> int:
-    if n.bit_length() > _MAX_INT_BITS:
-        raise ValueError(f"{name} is an integer of {n.bit_length()} bits, beyond the bounds of every setting")
-    return n
+def _whole(n: int) -> Union[int, str]:
+    """``n`` for the extension to read from its digits, as the command line reads a flag. An
+    int of more than ``_MAX_INT_BITS`` bits (beyond every bound) is given as a text in its
+    place: its sign and first ``MAX_SHOWN`` digits, then zeros to its length. A message shows
+    a text that long by its first ``MAX_SHOWN`` characters and its length, and the digits after
+    them change no verdict, so the refusal is the command line's for its digits, word for word
+    (``invalid value '1000…0… (5001 characters)' for '--steps <T>': must be at most 100000, ...``)."""
+    if n.bit_length() <= _MAX_INT_BITS:
+        return n
+    digits, count = _leading_digits(abs(n), _spheropod.MAX_SHOWN)
+    return ("-" if n < 0 else "") + digits + "0" * (count - len(digits))
+
+
+def _leading_digits(n: int, k: int) -> "tuple[str, int]":
+    """The first ``k`` decimal digits of an int ``n`` of more than ``k`` digits, and how many
+    it has, exactly and in time about linear in its size: from the logarithm of its top bits,
+    bracketed; when the bracket leaves them in doubt (a run of zeros or nines after the k-th
+    digit, as in 10**5000), from a power of ten."""
+    import decimal
+
+    shift = max(0, n.bit_length() - 4 * k - 64)  # the top 4k + 64 bits, k digits and more
+    top = n >> shift
+    with decimal.localcontext() as ctx:
+        ctx.prec = 2 * k + 40
+        log2 = decimal.Decimal(2).log10()
+        margin = decimal.Decimal(10) ** -(k + 20)  # far above the rounding of these steps
+        found = set()
+        # log10(n) lies in [log10(top), log10(top + 1)] + shift·log10(2); the digit count and
+        # the first k digits are monotone in it: the same at both ends, they are n's.
+        for end, side in ((top, -margin), (top + 1, margin)):
+            log = decimal.Decimal(end).log10() + shift * log2 + side
+            count = int(log.to_integral_value(rounding=decimal.ROUND_FLOOR)) + 1
+            first = int((decimal.Decimal(10) ** (log - count + k)).to_integral_value(rounding=decimal.ROUND_FLOOR))
+            found.add((first, count))
+    if len(found) == 1:
+        first, count = found.pop()
+    else:
+        counts = sorted(c for _, c in found)
+        count = counts[-1] if n >= 10 ** (counts[-1] - 1) else counts[0]
+        first = n // 10 ** (count - k)
+    return str(first), count
 
 
 def _name(x: Any, name: str) -> str:
@@ -124,11 +161,11 @@ def _name(x: Any, name: str) -> str:
     return x.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
-def _friction(friction_time: Optional[float]) -> Optional[Union[int, float]]:
+def _friction(friction_time: Optional[float]) -> Optional[Union[int, float, str]]:
     return None if friction_time is None else _real(friction_time, "friction_time")
 
 
-def _int(n: Any, name: str) -> int:
+def _int(n: Any, name: str) -> Union[int, str]:
     """A whole number (an int, a numpy integer); a bool or a float such as 200.5 is a
     TypeError naming ``name``."""
     if isinstance(n, (bool, np.bool_)):
@@ -137,7 +174,7 @@ def _int(n: Any, name: str) -> int:
         n = operator.index(n)
     except TypeError:
         raise TypeError(f"{name} must be an integer, got {type(n).__name__}") from None
-    return _whole(n, name)
+    return _whole(n)
 
 
 def _gravity(gravity: Gravity) -> Union[str, int, float]:

@@ -11,22 +11,23 @@ ENVIRONMENTS: Dict[str, float]
 FORCE_CAPS: List[float]
 LANE_WIDTH: int
 VERSION: str
+MAX_SHOWN: int
 
 def loss_and_grad(
     designs: npt.NDArray[np.float64],
     gravity: Union[float, str],
-    force_cap: float,
-    steps: Optional[int] = None,
-    friction_time: Optional[float] = None,
+    force_cap: Union[float, str],
+    steps: Optional[Union[int, str]] = None,
+    friction_time: Optional[Union[float, str]] = None,
     engine: str = "lanes",
     model: str = "spec",
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.NDArray[np.float64],
     gravity: Union[float, str],
-    force_cap: float,
-    steps: Optional[int] = None,
-    friction_time: Optional[float] = None,
+    force_cap: Union[float, str],
+    steps: Optional[Union[int, str]] = None,
+    friction_time: Optional[Union[float, str]] = None,
     engine: str = "lanes",
     model: str = "spec",
 ) -> Dict[str, Any]: ...
@@ -34,16 +35,16 @@ def to_theta(raw: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def to_raw(theta: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def optimize_json(
     gravity: Union[float, str],
-    force_cap: float,
-    seed: int,
+    force_cap: Union[float, str],
+    seed: Union[int, str],
     method: str = "multistart",
-    iters: Optional[int] = None,
-    steps: Optional[int] = None,
-    budget: Optional[float] = None,
+    iters: Optional[Union[int, str]] = None,
+    steps: Optional[Union[int, str]] = None,
+    budget: Optional[Union[float, str]] = None,
     final_design: str = "last",
-    grad_clip: Optional[float] = None,
-    study_seed: Optional[int] = None,
-    friction_time: Optional[float] = None,
+    grad_clip: Optional[Union[float, str]] = None,
+    study_seed: Optional[Union[int, str]] = None,
+    friction_time: Optional[Union[float, str]] = None,
     engine: str = "lanes",
     model: str = "spec",
 ) -> str: ...
@@ -52,7 +53,7 @@ def main(argv: List[str]) -> int: ...
 def rust_batch_seconds(
     designs: npt.NDArray[np.float64],
     gravity: Union[float, str],
-    force_cap: float,
-    steps: Optional[int] = None,
+    force_cap: Union[float, str],
+    steps: Optional[Union[int, str]] = None,
     repeats: int = 5,
 ) -> List[float]: ...

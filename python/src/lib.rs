@@ -8,7 +8,7 @@
 //! `grad` do.
 
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt, PyList, PyString};
 use spheropod::arguments::{self, ArgumentError, TrialArguments, Vectors};
@@ -33,10 +33,12 @@ fn refused(e: ArgumentError) -> PyErr {
 }
 
 /// The text a number given from Python is read from by its flag's parser: an int's decimal
-/// digits, exactly (an int beyond every integer type still gets the flag's message), a float's
-/// short and exact text ([`arguments::number_text`]).
+/// digits, exactly (an int beyond every integer type still gets the flag's message); a str as
+/// it is: the package gives an int of more than 4096 bits as the text of its sign, first
+/// digits and length (`spheropod._whole`); a float's short and exact text
+/// ([`arguments::number_text`]).
 fn number_text(value: &Bound<'_, PyAny>) -> PyResult<String> {
-    if value.is_instance_of::<PyInt>() {
+    if value.is_instance_of::<PyInt>() || value.is_instance_of::<PyString>() {
         Ok(value.str()?.to_string())
     } else {
         Ok(arguments::number_text(value.extract::<f64>()?))
@@ -56,21 +58,37 @@ fn optional_text(value: Option<&Bound<'_, PyAny>>) -> PyResult<Option<String>> {
     value.map(number_text).transpose()
 }
 
-/// A whole number's text; `None`: `default`.
-fn int_text(value: Option<&Bound<'_, PyInt>>, default: u64) -> PyResult<String> {
-    value.map_or_else(|| Ok(default.to_string()), |v| Ok(v.str()?.to_string()))
+/// A whole number's text: an int's digits, or a str as the package gives a long int
+/// ([`number_text`]); anything else is a `TypeError` naming `name`.
+fn whole_text(value: &Bound<'_, PyAny>, name: &str) -> PyResult<String> {
+    if value.is_instance_of::<PyInt>() || value.is_instance_of::<PyString>() {
+        Ok(value.str()?.to_string())
+    } else {
+        Err(PyTypeError::new_err(format!("{name} must be an integer, got {}", value.get_type().name()?)))
+    }
+}
+
+/// A whole number's text ([`whole_text`]); `None`: `default`.
+fn int_text(value: Option<&Bound<'_, PyAny>>, name: &str, default: u64) -> PyResult<String> {
+    value.map_or_else(|| Ok(default.to_string()), |v| whole_text(v, name))
 }
 
 fn scenario_of(
     gravity: &Bound<'_, PyAny>,
     force_cap: &Bound<'_, PyAny>,
-    steps: Option<&Bound<'_, PyInt>>,
+    steps: Option<&Bound<'_, PyAny>>,
     friction_time: Option<&Bound<'_, PyAny>>,
     model: &str,
 ) -> PyResult<Scenario> {
     let friction_time = optional_text(friction_time)?;
-    arguments::scenario(&gravity_text(gravity)?, &number_text(force_cap)?, &int_text(steps, 2000)?, friction_time.as_deref(), model)
-        .map_err(refused)
+    arguments::scenario(
+        &gravity_text(gravity)?,
+        &number_text(force_cap)?,
+        &int_text(steps, "steps", 2000)?,
+        friction_time.as_deref(),
+        model,
+    )
+    .map_err(refused)
 }
 
 /// The numbers of a float64 array, row-major (no copy when it is contiguous).
@@ -123,7 +141,7 @@ fn loss_and_grad<'py>(
     designs: PyReadonlyArrayDyn<'py, f64>,
     gravity: &Bound<'py, PyAny>,
     force_cap: &Bound<'py, PyAny>,
-    steps: Option<&Bound<'py, PyInt>>,
+    steps: Option<&Bound<'py, PyAny>>,
     friction_time: Option<&Bound<'py, PyAny>>,
     engine: &str,
     model: &str,
@@ -152,7 +170,7 @@ fn simulate<'py>(
     designs: PyReadonlyArrayDyn<'py, f64>,
     gravity: &Bound<'py, PyAny>,
     force_cap: &Bound<'py, PyAny>,
-    steps: Option<&Bound<'py, PyInt>>,
+    steps: Option<&Bound<'py, PyAny>>,
     friction_time: Option<&Bound<'py, PyAny>>,
     engine: &str,
     model: &str,
@@ -206,7 +224,7 @@ fn rust_batch_seconds(
     designs: PyReadonlyArrayDyn<'_, f64>,
     gravity: &Bound<'_, PyAny>,
     force_cap: &Bound<'_, PyAny>,
-    steps: Option<&Bound<'_, PyInt>>,
+    steps: Option<&Bound<'_, PyAny>>,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
     let scenario = scenario_of(gravity, force_cap, steps, None, "spec")?;
@@ -256,21 +274,21 @@ fn optimize_json(
     py: Python<'_>,
     gravity: &Bound<'_, PyAny>,
     force_cap: &Bound<'_, PyAny>,
-    seed: &Bound<'_, PyInt>,
+    seed: &Bound<'_, PyAny>,
     method: &str,
-    iters: Option<&Bound<'_, PyInt>>,
-    steps: Option<&Bound<'_, PyInt>>,
+    iters: Option<&Bound<'_, PyAny>>,
+    steps: Option<&Bound<'_, PyAny>>,
     budget: Option<&Bound<'_, PyAny>>,
     final_design: &str,
     grad_clip: Option<&Bound<'_, PyAny>>,
-    study_seed: Option<&Bound<'_, PyInt>>,
+    study_seed: Option<&Bound<'_, PyAny>>,
     friction_time: Option<&Bound<'_, PyAny>>,
     engine: &str,
     model: &str,
 ) -> PyResult<String> {
-    let (gravity, force_cap, seed) = (gravity_text(gravity)?, number_text(force_cap)?, seed.str()?.to_string());
-    let iters = iters.map(|k| k.str().map(|t| t.to_string())).transpose()?;
-    let (steps, study_seed) = (int_text(steps, 2000)?, int_text(study_seed, 0)?);
+    let (gravity, force_cap, seed) = (gravity_text(gravity)?, number_text(force_cap)?, whole_text(seed, "seed")?);
+    let iters = iters.map(|k| whole_text(k, "iters")).transpose()?;
+    let (steps, study_seed) = (int_text(steps, "steps", 2000)?, int_text(study_seed, "study_seed", 0)?);
     let (budget, grad_clip, friction_time) = (optional_text(budget)?, optional_text(grad_clip)?, optional_text(friction_time)?);
     let trial = arguments::trial(&TrialArguments {
         gravity: &gravity,
@@ -353,5 +371,6 @@ fn _spheropod(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FORCE_CAPS", FORCE_CAPS.to_vec())?;
     m.add("LANE_WIDTH", lane_width())?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_SHOWN", spheropod::number::MAX_SHOWN)?;
     Ok(())
 }

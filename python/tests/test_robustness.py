@@ -1,6 +1,9 @@
 """Issue 21: bounds, types, interrupts and the command line run from Python."""
 
+import contextlib
+import decimal
 import os
+import random
 import shutil
 import signal
 import sqlite3
@@ -313,12 +316,71 @@ def test_an_int_beyond_the_float_range_is_read_from_its_digits(centre):
     assert spheropod.loss_and_grad(centre, "mars", 60, steps=5)[0] == spheropod.loss_and_grad(centre, "mars", 60.0, steps=5)[0]
 
 
-def test_an_int_too_long_to_write_is_refused_by_name_without_noise(centre, capfd):
-    with pytest.raises(ValueError, match="^steps is an integer of 16610 bits, beyond the bounds of every setting$"):
-        spheropod.loss_and_grad(centre, "mars", 60, steps=10**5000)  # was "must be a whole number, got '<unprintable int object>'"
-    assert capfd.readouterr().err == ""  # and an "Exception ignored" traceback on stderr
-    with pytest.raises(ValueError, match="^seed is an integer"):
-        spheropod.optimize("mars", 60, -(2**20000))
+@contextlib.contextmanager
+def any_int_digits():
+    """Python converts ints of more than 4300 digits to and from text only when asked to."""
+    limit = getattr(sys, "get_int_max_str_digits", lambda: 0)()
+    if limit:
+        sys.set_int_max_str_digits(0)
+    try:
+        yield
+    finally:
+        if limit:
+            sys.set_int_max_str_digits(limit)
+
+
+def digits(n):
+    """The decimal digits of any int."""
+    with any_int_digits():
+        return str(n)
+
+
+def test_an_int_too_long_to_write_gets_the_command_lines_message(centre, design_file, capfd):
+    # Was "steps is an integer of 16610 bits, beyond the bounds of every setting", the package's
+    # own words; before that "must be a whole number, got '<unprintable int object>'".
+    for n, call, flag in [
+        (10**5000, lambda n: spheropod.loss_and_grad(centre, "mars", 60, steps=n), "--steps"),
+        (10**5000 - 1, lambda n: spheropod.simulate(centre, "mars", 60, steps=n), "--steps"),
+        (7 * 10**4999 + 1, lambda n: spheropod.loss_and_grad(centre, "mars", n, steps=5), "--force-cap"),
+        (-(2**20000), lambda n: spheropod.loss_and_grad(centre, n, 60, steps=5), "--gravity"),
+        (3**9000, lambda n: spheropod.loss_and_grad(centre, "mars", 60, steps=5, friction_time=n), "--friction-time"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            call(n)
+        flags = {"--gravity": "mars", "--force-cap": "60", "--steps": "5", flag: digits(n)}
+        line = cli_error("simulate", "--design", design_file, *(f"{f}={v}" for f, v in flags.items()))
+        assert str(e.value) == line, (str(e.value), line)
+        assert f"… ({len(digits(n))} characters)" in line, line
+    for n, kwargs, flag in [(-(2**20000), {}, "--seed"), (2**5000, {"iters": 2**5000}, "--iters"), (10**4000, {"study_seed": 10**4000}, "--study-seed")]:
+        with pytest.raises(ValueError) as e:
+            spheropod.optimize("mars", 60, n if flag == "--seed" else 0, "adam", steps=1, **kwargs)
+        flags = {"--gravity": "mars", "--force-cap": "60", "--seed": "0", "--optimizer": "adam", "--steps": "1", flag: digits(n)}
+        line = cli_error("optimize", *(f"{f}={v}" for f, v in flags.items()))
+        assert str(e.value) == line, (str(e.value), line)
+    assert capfd.readouterr().err == ""  # no "Exception ignored" traceback on stderr
+
+
+def test_a_huge_int_is_refused_at_once():
+    started = time.perf_counter()
+    with pytest.raises(ValueError) as e:
+        spheropod.optimize("mars", 60, 2**(10**8))  # 30 103 000 digits
+    assert time.perf_counter() - started < 10
+    with decimal.localcontext() as c:  # its first digits another way
+        c.prec, c.Emax = 100, 10**12
+        first = str(decimal.Decimal(2) ** (10**8)).replace(".", "")[:64]
+    assert str(e.value).startswith(f"invalid value '{first}… (30103000 characters)' for '--seed <N>'"), str(e.value)[:300]
+
+
+def test_the_first_digits_of_a_long_int_are_exact():
+    rng = random.Random(21)
+    cases = [10**e + d for e in (1300, 5000) for d in (-1, 0, 1)] + [123 * 10**2000, (10**3000 - 1) // 9, 2**30000, 3**20000]
+    for _ in range(40):
+        text = str(rng.randrange(1, 10)) + "".join(rng.choice("0123456789") for _ in range(rng.randrange(1300, 6000)))
+        cut = rng.randrange(60, 90)
+        with any_int_digits():
+            cases.append(int(text[:cut] + rng.choice("09") * (len(text) - cut)))
+    for n in cases:
+        assert spheropod._leading_digits(n, 64) == (digits(n)[:64], len(digits(n)))
 
 
 def test_a_long_number_is_shown_by_its_beginning_and_length_not_rewritten(centre):

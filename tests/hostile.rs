@@ -757,3 +757,505 @@ fn a_long_or_control_character_flag_value_is_quoted_short_and_escaped() {
     }
     assert!(!Path::new(db).exists() && !Path::new(gif).exists());
 }
+
+// Issue 21's matrix: the surfaces of the second round (the league, merge, report --baseline,
+// the rigid model at extremes; the Python package's row is python/tests/test_hostile_matrix.py),
+// each under a set of hostile inputs, every run checked for each class of defect. Each test
+// prints its row of docs/RELIABILITY.md's matrix (`--nocapture`) and fails unless every defect
+// column is zero.
+
+/// A class of defect, a column of the matrix.
+#[derive(Debug, Clone, Copy)]
+enum Defect {
+    /// Killed by a signal, or a panic (exit code 101, `panicked`, a backtrace).
+    Abort,
+    /// Not finished within [`MATRIX_TIMEOUT`].
+    Hang,
+    /// A finished run whose numbers are not finite where a number is due, or differ from what
+    /// they must equal (the other engine's, the inputs' rows, the same store's), or an input
+    /// taken that must be refused.
+    WrongNumber,
+    /// A store, or an earlier output, changed or left unusable; a file left behind.
+    DataLost,
+    /// A refusal that is not exit code 2 with exactly one `error:` line of at most 600
+    /// characters, without raw control characters, naming the flag or file at fault and no flag
+    /// the command does not have.
+    Unclear,
+}
+
+/// A run over this long is a hang.
+const MATRIX_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// One surface's row: inputs tried and defects by class.
+#[derive(Default, Debug)]
+struct Row {
+    inputs: usize,
+    /// Runs that finished (the rest were refused, or defects).
+    taken: usize,
+    /// Clear refusals.
+    refused: usize,
+    counts: [usize; 5],
+    examples: Vec<String>,
+}
+
+impl Row {
+    fn defect(&mut self, d: Defect, what: String) {
+        self.counts[d as usize] += 1;
+        if self.examples.len() < 100 {
+            self.examples.push(format!("{d:?}: {}", what.chars().take(600).collect::<String>()));
+        }
+    }
+
+    /// Run the binary with `args` (one input tried) and classify the run: an abort, a hang, or
+    /// a refusal that is not one clear line naming one of `names`. Returns the stdout of a
+    /// success, the error line of a clear refusal, and `None` after a defect (counted).
+    fn run(&mut self, args: &[String], names: &[&str]) -> Option<Result<String, String>> {
+        self.inputs += 1;
+        let outcome = self.again(args, names);
+        match outcome {
+            Some(Ok(_)) => self.taken += 1,
+            Some(Err(_)) => self.refused += 1,
+            None => {}
+        }
+        outcome
+    }
+
+    /// [`Row::run`] of an input already counted (a second run of it).
+    fn again(&mut self, args: &[String], names: &[&str]) -> Option<Result<String, String>> {
+        let shown = |args: &[String]| format!("{:?}", args.iter().map(|a| a.chars().take(80).collect::<String>()).collect::<Vec<_>>());
+        let mut child = Command::new(bin()).args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        // Drained while it runs (a table or JSON may pass a pipe's buffer).
+        let (mut out, mut err) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
+        let out = std::thread::spawn(move || {
+            let mut s = Vec::new();
+            std::io::Read::read_to_end(&mut out, &mut s).unwrap();
+            s
+        });
+        let err = std::thread::spawn(move || {
+            let mut s = Vec::new();
+            std::io::Read::read_to_end(&mut err, &mut s).unwrap();
+            s
+        });
+        let started = Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break Some(s);
+            }
+            if started.elapsed() > MATRIX_TIMEOUT {
+                child.kill().unwrap();
+                child.wait().unwrap();
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        };
+        let stdout = String::from_utf8_lossy(&out.join().unwrap()).to_string();
+        let stderr = String::from_utf8_lossy(&err.join().unwrap()).to_string();
+        let Some(status) = status else {
+            self.defect(Defect::Hang, shown(args));
+            return None;
+        };
+        if status.signal().is_some() || status.code() == Some(101) || stderr.contains("panicked") || stderr.contains("backtrace") {
+            self.defect(Defect::Abort, format!("{}: {status}: {stderr}", shown(args)));
+            return None;
+        }
+        if status.success() {
+            return Some(Ok(stdout));
+        }
+        let errors: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error: ")).collect();
+        let command = args.first().map(String::as_str).unwrap_or("");
+        let clear = status.code() == Some(2)
+            && errors.len() == 1
+            && errors[0].chars().count() <= 600
+            && !errors[0].chars().any(|c| c.is_control())
+            && names.iter().any(|n| errors[0].contains(n))
+            && flags_named(errors[0]).iter().all(|f| flags_of(command).contains(f) || args.iter().any(|a| a.starts_with(f.as_str())));
+        if !clear {
+            self.defect(Defect::Unclear, format!("{}: {status}: {stderr}", shown(args)));
+            return None;
+        }
+        Some(Err(errors[0].to_string()))
+    }
+
+    fn print(&self, surface: &str, test: &str) {
+        let c = &self.counts;
+        println!(
+            "| {surface} | `{test}` | {} ({} runs finished, {} refused) | {} | {} | {} | {} | – | {} |",
+            self.inputs, self.taken, self.refused, c[0], c[1], c[2], c[3], c[4]
+        );
+    }
+
+    fn assert_clean(&self) {
+        assert_eq!(self.counts, [0; 5], "{:#?}", self.examples);
+    }
+}
+
+/// The flags (`--name`) a message names.
+fn flags_named(line: &str) -> Vec<String> {
+    let mut flags = Vec::new();
+    let mut rest = line;
+    while let Some(at) = rest.find("--") {
+        let name: String = rest[at + 2..].chars().take_while(|c| c.is_ascii_lowercase() || *c == '-').collect();
+        if name.chars().next().is_some_and(|c| c.is_ascii_lowercase()) {
+            flags.push(format!("--{name}"));
+        }
+        rest = &rest[at + 2 + name.len()..];
+    }
+    flags
+}
+
+/// The flags a command takes, from its `--help`.
+fn flags_of(command: &str) -> Vec<String> {
+    let help = Command::new(bin()).args([command, "--help"]).output().unwrap();
+    let mut flags = flags_named(&String::from_utf8_lossy(&help.stdout));
+    flags.push("--help".into());
+    flags
+}
+
+fn strings(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+/// Every file under `dir` (recursively) with its bytes, `.lock` files aside (a lock file is
+/// empty and stays by design).
+fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut files = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else { continue };
+        for e in entries {
+            let p = e.unwrap().path();
+            let kind = p.symlink_metadata().unwrap().file_type();
+            if kind.is_dir() {
+                stack.push(p);
+            } else if kind.is_file() && !p.to_string_lossy().ends_with(".lock") {
+                files.insert(p.clone(), std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    files
+}
+
+/// The files two trees differ in.
+fn differences(before: &BTreeMap<PathBuf, Vec<u8>>, after: &BTreeMap<PathBuf, Vec<u8>>) -> Vec<String> {
+    let mut d: Vec<String> =
+        before.iter().filter(|(p, b)| after.get(*p) != Some(b)).map(|(p, _)| format!("changed {}", p.display())).collect();
+    d.extend(after.keys().filter(|p| !before.contains_key(*p)).map(|p| format!("created {}", p.display())));
+    d
+}
+
+/// Hostile values of a count flag.
+const HOSTILE_COUNTS: [&str; 8] = ["0", "-1", "", "x", "1e3", "100001", "18446744073709551616", "\u{1b}[2J"];
+/// Hostile values of a physical flag (gravity, force cap, budget).
+const HOSTILE_REALS: [&str; 12] = ["0", "-0", "-30", "nan", "inf", "-inf", "1e300", "1e-300", "5e-324", "", "x", "1e400"];
+
+/// The matrix's league row: `spheropod league` with every flag made hostile in turn, against
+/// a directory holding a finished league (whose stores must not change) and against a new one
+/// (a league that runs is run again: the same table, the stores unchanged; every number of its
+/// table finite).
+#[test]
+fn matrix_league() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let done = d.join("done");
+    let base = |dir: &Path| {
+        strings(&[
+            "league",
+            "--methods",
+            "random,adam",
+            "--envs",
+            "moon",
+            "--caps",
+            "30",
+            "--seeds",
+            "1",
+            "--steps",
+            "2",
+            "--budget",
+            "9",
+            "--jobs",
+            "1",
+        ])
+        .into_iter()
+        .chain(["--dir".to_string(), dir.to_str().unwrap().to_string()])
+        .collect::<Vec<_>>()
+    };
+    run_ok(&base(&done).iter().map(String::as_str).collect::<Vec<_>>());
+    let stores = |dir: &Path| {
+        tree(dir)
+            .into_iter()
+            .filter(|(p, _)| p.extension().is_none_or(|e| e != "md" && e != "csv" && e != "png" && e != "svg"))
+            .collect::<BTreeMap<_, _>>()
+    };
+    let finished = stores(&done);
+
+    let long = "x".repeat(10_000);
+    let file = d.join("a-file");
+    std::fs::write(&file, "not a directory").unwrap();
+    let foreign = d.join("foreign");
+    std::fs::create_dir(&foreign).unwrap();
+    std::fs::write(foreign.join("random.sqlite"), b"not a database\n".repeat(100)).unwrap();
+    let dangling = d.join("dangling");
+    std::os::unix::fs::symlink(d.join("nowhere"), &dangling).unwrap();
+    let odd = d.join("odd\u{1b}[2J\nname");
+    let (file_s, foreign_s, dangling_s, odd_s) =
+        (file.to_str().unwrap(), foreign.to_str().unwrap(), dangling.to_str().unwrap(), odd.to_str().unwrap());
+    let mut variants: Vec<(&str, String)> = Vec::new();
+    for v in ["", "adam,adam", "nope", "ADAM", " adam ", "adam,", ",", &long, "ad\u{1b}[2Jam", "random,cmaes,multistart,sgd"] {
+        variants.push(("--methods", v.to_string()));
+    }
+    for v in HOSTILE_REALS.iter().copied().chain(["moon,moon", "moon,MOON", "pluto", "100", "100.0000001", &long, "moon,earth"]) {
+        variants.push(("--envs", v.to_string()));
+    }
+    for v in HOSTILE_REALS.iter().copied().chain(["1e5", "10000", "30,30", "30,60"]) {
+        variants.push(("--caps", v.to_string()));
+    }
+    for v in HOSTILE_COUNTS.iter().copied().chain(["2"]) {
+        variants.push(("--seeds", v.to_string()));
+    }
+    for v in HOSTILE_REALS.iter().copied().chain(["0.5", "1", "1e6", "1e7", "1000001"]) {
+        variants.push(("--budget", v.to_string()));
+    }
+    for v in ["-1", "9223372036854775807", "9223372036854775808", "18446744073709551616", "x", "2"] {
+        variants.push(("--study-seed", v.to_string()));
+    }
+    for v in HOSTILE_COUNTS.iter().copied().chain(["1"]) {
+        variants.push(("--steps", v.to_string()));
+    }
+    for v in ["x", "", "RIGID", "rigid", &long] {
+        variants.push(("--model", v.to_string()));
+    }
+    for v in ["0", "4097", "x", "64"] {
+        variants.push(("--jobs", v.to_string()));
+    }
+    for v in ["x", "scalar", ""] {
+        variants.push(("--engine", v.to_string()));
+    }
+    for v in [file_s, "/dev/null", foreign_s, dangling_s, odd_s] {
+        variants.push(("--dir", v.to_string()));
+    }
+    for v in [file_s, "/dev/null"] {
+        variants.push(("--out", v.to_string()));
+    }
+    variants.push(("--bogus", "1".into()));
+
+    let mut row = Row::default();
+    for (i, (flag, value)) in variants.iter().enumerate() {
+        let with = |dir: &Path| {
+            let mut a = base(dir);
+            match a.iter().position(|x| x == flag) {
+                Some(at) => a[at + 1] = value.clone(),
+                None => a.extend([flag.to_string(), value.clone()]),
+            }
+            a
+        };
+        // What names the fault: the flag, its field (`environment Moon is listed twice`), or
+        // the file.
+        let field = match *flag {
+            "--envs" => "environment",
+            "--caps" => "force cap",
+            "--methods" => "method",
+            _ => flag.trim_start_matches("--"),
+        };
+        let names = [*flag, field, "odd", "nowhere", "a-file", "foreign", "random.sqlite", "/dev/null"];
+        // Against the finished league: its stores stay as they were (a league that runs may
+        // add the store of a method it lacks; a refused one creates nothing).
+        let ran = matches!(row.run(&with(&done), &names), Some(Ok(_)));
+        let changed: Vec<String> =
+            differences(&finished, &stores(&done)).into_iter().filter(|c| !ran || !c.starts_with("created")).collect();
+        if !changed.is_empty() {
+            row.defect(Defect::DataLost, format!("{flag} {value:?}: {changed:?}"));
+        }
+        for (p, _) in stores(&done) {
+            if !finished.contains_key(&p) {
+                let _ = std::fs::remove_file(p);
+            }
+        }
+        // In a new directory: a league that runs gives finite numbers, and the same table again.
+        let fresh = d.join(format!("fresh{i}"));
+        let args = with(&fresh);
+        if let Some(Ok(_)) = row.run(&args, &names) {
+            let out = match args.iter().position(|x| x == "--out") {
+                Some(at) => PathBuf::from(&args[at + 1]),
+                None => PathBuf::from(&args[args.iter().position(|x| x == "--dir").unwrap() + 1]),
+            };
+            let table = std::fs::read_to_string(out.join("league.csv")).unwrap_or_default();
+            let cells: Vec<&str> = table.lines().skip(1).flat_map(|l| l.split(',')).collect();
+            if table.lines().count() < 2 || cells.iter().any(|c| c.parse::<f64>().is_ok_and(|x| !x.is_finite()) || c.is_empty()) {
+                row.defect(Defect::WrongNumber, format!("{flag} {value:?}: league.csv {table:?}"));
+            }
+            let stored = stores(&fresh);
+            if let Some(Ok(_)) = row.again(&args, &names) {
+                if std::fs::read_to_string(out.join("league.csv")).unwrap_or_default() != table || stores(&fresh) != stored {
+                    row.defect(Defect::DataLost, format!("{flag} {value:?}: a second run changed the table or the stores"));
+                }
+            }
+        }
+    }
+    row.print("`spheropod league`", "hostile::matrix_league");
+    row.assert_clean();
+}
+
+/// The matrix's merge row: `spheropod merge` of good, foreign, damaged and odd stores, into
+/// new, existing, foreign and odd outputs. No input ever changes; a refused merge leaves its
+/// output's directory as it was; a merge that runs leaves the output alone beside it, holding
+/// exactly the rows of its inputs (those of one process running the whole study).
+#[test]
+fn matrix_merge() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ins = d.join("in");
+    std::fs::create_dir(&ins).unwrap();
+    let p = |name: &str| ins.join(name);
+    let small = |db: &Path, extra: &[&str]| {
+        let mut a = vec!["study", "--db", db.to_str().unwrap()];
+        a.extend_from_slice(&study_support::SMALL);
+        a.extend_from_slice(extra);
+        run_ok(&a);
+    };
+    small(&p("a.sqlite"), &["--shard", "1/2"]);
+    small(&p("b.sqlite"), &["--shard", "2/2"]);
+    small(&p("whole.sqlite"), &[]);
+    small(&p("other.sqlite"), &["--study-seed", "7"]);
+    let whole = study_support::rows(&p("whole.sqlite"));
+    let shard_a = study_support::rows(&p("a.sqlite"));
+    let a_bytes = std::fs::read(p("a.sqlite")).unwrap();
+    let mut bad: Vec<PathBuf> = Vec::new();
+    for (name, bytes) in [
+        ("text.sqlite", b"not a database\n".repeat(300)),
+        ("empty.sqlite", Vec::new()),
+        ("header.sqlite", b"SQLite format 3\0".to_vec()),
+        ("truncated.sqlite", a_bytes[..a_bytes.len() / 2].to_vec()),
+        ("zeros.sqlite", vec![0; 8192]),
+        ("flipped.sqlite", {
+            let mut b = a_bytes.clone();
+            b[4096..4160].fill(0xA5);
+            b
+        }),
+    ] {
+        std::fs::write(p(name), bytes).unwrap();
+        bad.push(p(name));
+    }
+    {
+        let c = rusqlite::Connection::open(p("foreign.sqlite")).unwrap();
+        c.execute_batch("CREATE TABLE notes (t TEXT); INSERT INTO notes VALUES ('keep');").unwrap();
+        let c = rusqlite::Connection::open(p("bare.sqlite")).unwrap();
+        c.query_row("PRAGMA journal_mode = WAL", [], |r| r.get::<_, String>(0)).unwrap();
+        bad.extend([p("foreign.sqlite"), p("bare.sqlite")]);
+    }
+    assert!(Command::new("mkfifo").arg(p("fifo")).status().unwrap().success());
+    std::os::unix::fs::symlink(p("nowhere.sqlite"), p("dangling.sqlite")).unwrap();
+    std::fs::create_dir(p("dir.sqlite")).unwrap();
+    bad.extend([p("fifo"), p("dangling.sqlite"), p("dir.sqlite"), p("missing.sqlite"), "/dev/null".into(), "/dev/zero".into()]);
+    let inputs = tree(&ins);
+
+    /// Where a case's output is: a new path, a copy of a store, or a path as it is.
+    enum Out {
+        New(&'static str),
+        Copy(PathBuf),
+        At(PathBuf),
+    }
+    let (a, b, w, other) = (p("a.sqlite"), p("b.sqlite"), p("whole.sqlite"), p("other.sqlite"));
+    /// What a case must do: merge into exactly these rows, refuse or merge into them, refuse.
+    enum Then<'a> {
+        Merges(&'a Vec<Vec<String>>),
+        MayMerge(&'a Vec<Vec<String>>),
+        Refuses,
+    }
+    use Then::*;
+    let mut cases: Vec<(Out, Vec<PathBuf>, Then)> = vec![
+        (Out::New("out.sqlite"), vec![a.clone(), b.clone()], Merges(&whole)),
+        (Out::New("out.sqlite"), vec![b.clone(), a.clone()], Merges(&whole)),
+        (Out::New("out.sqlite"), vec![a.clone()], Merges(&shard_a)),
+        (Out::New("sub/dir/out.sqlite"), vec![a.clone(), b.clone()], Merges(&whole)),
+        (Out::New("o\u{1b}[2J\nut.sqlite"), vec![a.clone(), b.clone()], Merges(&whole)),
+        (Out::New("out.sqlite"), vec![a.clone(), a.clone()], Refuses),
+        (Out::New("out.sqlite"), vec![a.clone(), w.clone()], Refuses),
+        (Out::New("out.sqlite"), vec![a.clone(), other.clone()], Refuses),
+        (Out::New("out.sqlite"), vec![other.clone(), a.clone()], Refuses),
+        (Out::New("out.sqlite"), vec![], Refuses),
+        (Out::New(""), vec![a.clone()], Refuses),
+        (Out::New("out.sqlite"), vec!["".into()], Refuses),
+        (Out::Copy(a.clone()), vec![b.clone()], MayMerge(&whole)),
+        (Out::Copy(w.clone()), vec![a.clone()], Refuses),
+        (Out::Copy(other.clone()), vec![a.clone()], Refuses),
+        (Out::At(a.clone()), vec![a.clone()], Refuses),
+        (Out::At(ins.join(".").join("a.sqlite")), vec![a.clone()], Refuses),
+        (Out::At(d.join("in-link").join("a.sqlite")), vec![a.clone()], Refuses),
+        (Out::At(ins.join("a-file").join("out.sqlite")), vec![a.clone()], Refuses),
+    ];
+    std::os::unix::fs::symlink(&ins, d.join("in-link")).unwrap();
+    std::fs::write(ins.join("a-file"), "a file").unwrap();
+    for x in &bad {
+        cases.push((Out::New("out.sqlite"), vec![x.clone()], Refuses));
+        cases.push((Out::New("out.sqlite"), vec![a.clone(), x.clone()], Refuses));
+        // Into it: an empty file or a database without tables (a creation that was
+        // interrupted) may be filled; nothing else.
+        let fillable = ["empty.sqlite", "bare.sqlite"].iter().any(|n| x.ends_with(n));
+        let then = if fillable { MayMerge(&shard_a) } else { Refuses };
+        if x.starts_with(&ins) && x.symlink_metadata().is_ok_and(|m| m.is_file()) {
+            cases.push((Out::Copy(x.clone()), vec![a.clone()], then));
+        } else if x.symlink_metadata().is_ok() || !x.starts_with(&ins) {
+            cases.push((Out::At(x.clone()), vec![a.clone()], then));
+        }
+    }
+    let inputs = {
+        let mut t = tree(&ins);
+        t.retain(|p, _| inputs.contains_key(p) || p.ends_with("a-file"));
+        t
+    };
+
+    let mut row = Row::default();
+    for (i, (out, from, expected)) in cases.iter().enumerate() {
+        let case = d.join(format!("case{i}"));
+        std::fs::create_dir(&case).unwrap();
+        let out = match out {
+            Out::New("") => PathBuf::new(),
+            Out::New(name) => case.join(name),
+            Out::Copy(from) => {
+                let to = case.join(from.file_name().unwrap());
+                std::fs::copy(from, &to).unwrap();
+                to
+            }
+            Out::At(p) => p.clone(),
+        };
+        let mut args = vec!["merge".to_string(), out.to_str().unwrap().to_string()];
+        args.extend(from.iter().map(|p| p.to_str().unwrap().to_string()));
+        let names: Vec<String> = from
+            .iter()
+            .chain([&out])
+            .filter_map(|p| p.file_name())
+            .map(|n| n.to_string_lossy().to_string())
+            .chain(["IN".into(), "OUT".into(), "''".into()])
+            .collect();
+        let names: Vec<&str> = names.iter().map(|n| n.split(['\u{1b}', '\n']).next().unwrap()).filter(|n| !n.is_empty()).collect();
+        let before = tree(&case);
+        let outcome = row.run(&args, &names);
+        let what = format!("merge {out:?} {from:?}");
+        if tree(&ins) != inputs {
+            row.defect(Defect::DataLost, format!("{what}: {:?}", differences(&inputs, &tree(&ins))));
+        }
+        match outcome {
+            Some(Ok(_)) => {
+                let left: Vec<PathBuf> = tree(&case).into_keys().filter(|p| *p != out).collect();
+                if !left.is_empty() {
+                    row.defect(Defect::DataLost, format!("{what}: left {left:?} beside the output"));
+                }
+                match expected {
+                    Merges(rows) | MayMerge(rows) if study_support::rows(&out) == **rows => {}
+                    _ => row.defect(Defect::WrongNumber, format!("{what}: merged, but its rows are not the inputs'")),
+                }
+            }
+            Some(Err(line)) => {
+                if let Merges(_) = expected {
+                    row.defect(Defect::DataLost, format!("{what}: good stores that do not merge: {line}"));
+                }
+                if tree(&case) != before {
+                    row.defect(Defect::DataLost, format!("{what}: refused, but {:?}", differences(&before, &tree(&case))));
+                }
+            }
+            None => {}
+        }
+    }
+    row.print("`spheropod merge`", "hostile::matrix_merge");
+    row.assert_clean();
+}

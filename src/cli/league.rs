@@ -1,7 +1,7 @@
 //! `spheropod league`: every method on the same starts and budget (one study store per
 //! method, resumable), then the table and the figure.
 
-use super::{CliResult, Failure};
+use super::{CliResult, Failure, StoreCommand};
 use crate::league::{write_outputs, League};
 use crate::optimize::OptimizerKind;
 use crate::parse;
@@ -19,33 +19,33 @@ pub struct LeagueArgs {
     #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
     /// Methods, comma-separated (default: adam,sgd,random,cmaes,multistart).
-    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = |s: &str| s.parse::<OptimizerKind>())]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = |s: &str| s.parse::<OptimizerKind>(), allow_hyphen_values = true)]
     pub methods: Option<Vec<OptimizerKind>>,
     /// Environments (default: the reduced study, moon,mars,g6.5,earth).
-    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', allow_hyphen_values = true)]
     pub envs: Option<Vec<String>>,
     /// Force caps (default: 30,60).
-    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse::force_cap)]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub caps: Option<Vec<f64>>,
     /// Seeds per environment and force cap (default 16).
-    #[arg(long, value_name = "N", value_parser = parse::seeds)]
+    #[arg(long, value_name = "N", value_parser = parse::seeds, allow_hyphen_values = true)]
     pub seeds: Option<usize>,
     /// Budget per trial, forward-pass equivalents of the model (default 1350 = 300 Adam
     /// iterations at SPEC's 4.5).
-    #[arg(long, value_name = "FPE", value_parser = parse::budget)]
+    #[arg(long, value_name = "FPE", value_parser = parse::budget, allow_hyphen_values = true)]
     pub budget: Option<f64>,
     /// The study seed of the league's starts (default 1; the multi-start constants were tuned on 2).
-    #[arg(long, value_name = "S", value_parser = parse::study_seed)]
+    #[arg(long, value_name = "S", value_parser = parse::study_seed, allow_hyphen_values = true)]
     pub study_seed: Option<u64>,
     /// Control steps per rollout (default SPEC's 2000).
-    #[arg(long, value_name = "T", value_parser = parse::steps)]
+    #[arg(long, value_name = "T", value_parser = parse::steps, allow_hyphen_values = true)]
     pub steps: Option<usize>,
     /// The model: spec (SPEC's point masses, the default) or rigid (docs/RIGID.md), each
     /// method's gradient at the model's measured price.
     #[arg(long, value_name = "MODEL", default_value = "spec")]
     pub model: crate::sim::Model,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "J", value_parser = parse::jobs)]
+    #[arg(long, value_name = "J", value_parser = parse::jobs, allow_hyphen_values = true)]
     pub jobs: Option<usize>,
     /// Directory of the stores, one per method, `<method>.sqlite` (default results/league).
     #[arg(long, value_name = "DIR", default_value = "results/league")]
@@ -83,8 +83,10 @@ pub fn league(args: LeagueArgs) -> CliResult {
     let mut all = Vec::new();
     for (m, config) in l.configs()? {
         let path = League::store_path(&args.dir, m);
-        let mut store = Store::open_for_study(&path, &config, None)?;
-        let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet)?;
+        let in_league = |e| Failure::of_store(e, StoreCommand::League);
+        let mut store = Store::open_for_study(&path, &config, None).map_err(in_league)?;
+        let r =
+            run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet).map_err(in_league)?;
         eprintln!(
             "league: {m}: {} trials ({} run now, {} already there) in {:.1} s -> {}",
             r.planned,

@@ -32,17 +32,44 @@ impl From<&str> for Failure {
     }
 }
 
-impl From<crate::study::StoreError> for Failure {
-    /// The store's one-line message, with the hint of the flag to change where there is one.
-    fn from(e: crate::study::StoreError) -> Self {
+/// The command whose flags a store's refusal hints at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StoreCommand {
+    /// `study` (and the readers, `report` and `animate`): `--db`, `--shard`.
+    Study,
+    /// `league`: `--dir`.
+    League,
+    /// `merge`: no flag; its output.
+    Merge,
+}
+
+impl Failure {
+    /// The store's one-line message, with the hint of the flag of `command` to change where
+    /// there is one (a league's or a merge's refusal named `study`'s `--db` and `--shard`).
+    pub fn of_store(e: crate::study::StoreError, command: StoreCommand) -> Self {
         use crate::study::StoreError::*;
-        let hint = match &e {
-            Locked(_) => "; wait for it to finish or use another --db",
-            ConfigMismatch { .. } => " (use another --db, or the store's configuration)",
-            ShardMismatch { .. } => " (use the same --shard, or another --db)",
+        use StoreCommand as C;
+        let hint = match (&e, command) {
+            (Locked(_), C::Study) => "; wait for it to finish or use another --db",
+            (Locked(_), C::League) => "; wait for it to finish or use another --dir",
+            (Locked(_), C::Merge) => "; wait for it to finish",
+            (ConfigMismatch { .. }, C::Study) => " (use another --db, or the store's configuration)",
+            (ConfigMismatch { .. }, C::League) => " (use another --dir, or the settings of the league that made it)",
+            (ConfigMismatch { .. }, C::Merge) => " (merge into a new store, or into one of the same study)",
+            (ShardMismatch { .. }, C::Study) => " (use the same --shard, or another --db)",
+            (ShardMismatch { .. }, C::League) => " (use another --dir)",
+            (ShardMismatch { .. }, C::Merge) => " (merge into a new store, or into the whole study's)",
             _ => "",
         };
         Failure(format!("{e}{hint}").replace('\n', " "))
+    }
+}
+
+impl From<crate::study::StoreError> for Failure {
+    /// The store's one-line message, with the hint of `study`'s flag to change where there is
+    /// one ([`Failure::of_store`]).
+    fn from(e: crate::study::StoreError) -> Self {
+        Failure::of_store(e, StoreCommand::Study)
     }
 }
 

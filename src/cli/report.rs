@@ -60,7 +60,7 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: Option<f64>,
     /// Control steps T (with --design; a stored trial uses its own).
-    #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps)]
+    #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps, allow_hyphen_values = true)]
     pub steps: usize,
     /// Friction regularisation time tau_f in s (with --design; default SPEC's 0.002; a stored
     /// trial uses its study's).
@@ -75,7 +75,7 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
     /// With --out FILE.png: the time of the still frame, s.
-    #[arg(long, value_name = "SECONDS", default_value = "2.0", value_parser = parse::seconds)]
+    #[arg(long, value_name = "SECONDS", default_value = "2.0", value_parser = parse::seconds, allow_hyphen_values = true)]
     pub at: f64,
 }
 

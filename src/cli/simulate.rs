@@ -64,7 +64,7 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "OUT")]
     pub trajectory: Option<PathBuf>,
     /// Record every N-th substep in the trajectory (4 = once per control step).
-    #[arg(long, value_name = "N", default_value = "4", value_parser = parse::stride)]
+    #[arg(long, value_name = "N", default_value = "4", value_parser = parse::stride, allow_hyphen_values = true)]
     pub stride: usize,
 }
 

@@ -47,7 +47,7 @@ pub struct OptimizeArgs {
     #[command(flatten)]
     pub conditions: super::simulate::Conditions,
     /// Seed index; with the same study seed, K and T this is trial (environment, cap, N) of the study.
-    #[arg(long, value_name = "N", value_parser = parse::seed)]
+    #[arg(long, value_name = "N", value_parser = parse::seed, allow_hyphen_values = true)]
     pub seed: u64,
     /// The trial settings given as flags (the study's own).
     #[command(flatten)]
@@ -92,22 +92,22 @@ pub struct StudyArgs {
     #[arg(long, value_name = "PATH")]
     pub db: Option<PathBuf>,
     /// Environments, comma-separated names or gravities (e.g. moon,mars,9.81).
-    #[arg(long, value_name = "LIST", value_delimiter = ',')]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', allow_hyphen_values = true)]
     pub envs: Option<Vec<String>>,
     /// Force caps, comma-separated N/kg (e.g. 30,120).
-    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse::force_cap)]
+    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub caps: Option<Vec<f64>>,
     /// Seeds per environment and force cap (overrides every environment's count).
-    #[arg(long, value_name = "N", value_parser = parse::seeds)]
+    #[arg(long, value_name = "N", value_parser = parse::seeds, allow_hyphen_values = true)]
     pub seeds: Option<usize>,
     /// The trial settings given as flags.
     #[command(flatten)]
     pub trial: TrialFlags,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "J", value_parser = parse::jobs)]
+    #[arg(long, value_name = "J", value_parser = parse::jobs, allow_hyphen_values = true)]
     pub jobs: Option<usize>,
     /// Run only the K-th of N deterministic parts of the study (K from 1), into its own store.
-    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    #[arg(long, value_name = "K/N", value_parser = parse_shard, allow_hyphen_values = true)]
     pub shard: Option<Shard>,
 }
 
@@ -126,7 +126,7 @@ pub struct TrialFlags {
     /// Budget per trial in forward-pass equivalents (a loss + gradient costs gradient_cost =
     /// 4.5); default K x 4.5 (under the rigid model a gradient costs 3.5).
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[arg(long, value_name = "FPE", value_parser = parse::budget)]
+    #[arg(long, value_name = "FPE", value_parser = parse::budget, allow_hyphen_values = true)]
     pub budget: Option<f64>,
     /// Adam's and SGD's final design: last (iterate, the paper's protocol; default) or best (evaluated).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -134,19 +134,19 @@ pub struct TrialFlags {
     pub final_design: Option<FinalDesign>,
     /// Iterations K per trial (default: the optimiser's own).
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[arg(long, value_name = "K", value_parser = parse::iters)]
+    #[arg(long, value_name = "K", value_parser = parse::iters, allow_hyphen_values = true)]
     pub iters: Option<usize>,
     /// Control steps T per rollout (4 substeps each).
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[arg(long, value_name = "T", value_parser = parse::steps)]
+    #[arg(long, value_name = "T", value_parser = parse::steps, allow_hyphen_values = true)]
     pub steps: Option<usize>,
     /// Clip the gradient's Euclidean norm to C before each update (off by default).
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[arg(long, value_name = "C", value_parser = parse::grad_clip)]
+    #[arg(long, value_name = "C", value_parser = parse::grad_clip, allow_hyphen_values = true)]
     pub grad_clip: Option<f64>,
     /// The study seed that, with (environment, force cap, seed), seeds each trial's generator.
     #[serde(skip_serializing_if = "Option::is_none")]
-    #[arg(long, value_name = "S", value_parser = parse::study_seed)]
+    #[arg(long, value_name = "S", value_parser = parse::study_seed, allow_hyphen_values = true)]
     pub study_seed: Option<u64>,
     /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
     /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
@@ -469,7 +469,7 @@ fn outcome_line(report: &crate::study::RunReport, db: &Path) -> String {
 
 /// `spheropod merge OUT IN...`: combine stores of one configuration.
 pub fn merge(args: MergeArgs) -> CliResult {
-    let summary = merge_stores(Path::new(&args.out), &args.inputs)?;
+    let summary = merge_stores(Path::new(&args.out), &args.inputs).map_err(|e| Failure::of_store(e, super::StoreCommand::Merge))?;
     println!(
         "merged {} stores into {}: {} trials copied; it holds {} of the study's {} trials{}",
         args.inputs.len(),

@@ -1259,3 +1259,366 @@ fn matrix_merge() {
     row.print("`spheropod merge`", "hostile::matrix_merge");
     row.assert_clean();
 }
+
+/// The cells of a CSV line (quoted cells may hold commas; `""` is a quote).
+fn csv_cells(line: &str) -> Vec<String> {
+    let (mut cells, mut cell, mut quoted, mut chars) = (Vec::new(), String::new(), false, line.chars().peekable());
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cell.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => cells.push(std::mem::take(&mut cell)),
+            _ => cell.push(c),
+        }
+    }
+    cells.push(cell);
+    cells
+}
+
+/// The matrix's `report --baseline` row: a report beside good, foreign, damaged and odd
+/// baselines (and a good baseline beside odd stores). No store changes; a refused report leaves
+/// the report directory as it was; a report that is written has every number of its baseline
+/// tables finite, and beside the same study (the store itself or a copy) the two sides of every
+/// column are equal.
+#[test]
+fn matrix_report_baseline() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let st = d.join("stores");
+    std::fs::create_dir(&st).unwrap();
+    let p = |name: &str| st.join(name);
+    let small = |db: &Path, extra: &[&str]| {
+        study_support::small_study(db, extra);
+    };
+    small(&p("s.sqlite"), &[]);
+    std::fs::copy(p("s.sqlite"), p("copy.sqlite")).unwrap();
+    small(&p("sgd.sqlite"), &["--optimizer", "sgd"]);
+    small(&p("rigid.sqlite"), &["--model", "rigid"]);
+    small(&p("shard.sqlite"), &["--shard", "1/2"]);
+    run_ok(&[
+        "study",
+        "--db",
+        p("other-envs.sqlite").to_str().unwrap(),
+        "--envs",
+        "mars,venus",
+        "--caps",
+        "60",
+        "--seeds",
+        "2",
+        "--iters",
+        "3",
+        "--steps",
+        "40",
+    ]);
+    let s_bytes = std::fs::read(p("s.sqlite")).unwrap();
+    for (name, bytes) in [
+        ("text.sqlite", b"not a database\n".repeat(300)),
+        ("empty.sqlite", Vec::new()),
+        ("header.sqlite", b"SQLite format 3\0".to_vec()),
+        ("truncated.sqlite", s_bytes[..s_bytes.len() / 2].to_vec()),
+        ("zeros.sqlite", vec![0; 8192]),
+        ("flipped.sqlite", {
+            let mut b = s_bytes.clone();
+            b[4096..4160].fill(0xA5);
+            b
+        }),
+    ] {
+        std::fs::write(p(name), bytes).unwrap();
+    }
+    rusqlite::Connection::open(p("foreign.sqlite")).unwrap().execute_batch("CREATE TABLE notes (t TEXT);").unwrap();
+    rusqlite::Connection::open(p("bare.sqlite")).unwrap().query_row("PRAGMA journal_mode = WAL", [], |r| r.get::<_, String>(0)).unwrap();
+    assert!(Command::new("mkfifo").arg(p("fifo")).status().unwrap().success());
+    std::os::unix::fs::symlink(p("nowhere.sqlite"), p("dangling.sqlite")).unwrap();
+    std::fs::create_dir(p("dir.sqlite")).unwrap();
+    std::fs::copy(p("s.sqlite"), p("od\u{1b}[2J\nd.sqlite")).unwrap();
+    let stores = tree(&st);
+    let earlier = d.join("earlier");
+    run_ok(&["report", "--db", p("s.sqlite").to_str().unwrap(), "--out", earlier.to_str().unwrap(), "--no-motion"]);
+
+    let good = ["s.sqlite", "copy.sqlite", "sgd.sqlite", "rigid.sqlite", "shard.sqlite", "other-envs.sqlite", "od\u{1b}[2J\nd.sqlite"];
+    let odd = [
+        "text.sqlite",
+        "empty.sqlite",
+        "header.sqlite",
+        "truncated.sqlite",
+        "zeros.sqlite",
+        "flipped.sqlite",
+        "foreign.sqlite",
+        "bare.sqlite",
+        "fifo",
+        "dangling.sqlite",
+        "dir.sqlite",
+        "missing.sqlite",
+    ];
+    let mut cases: Vec<(PathBuf, PathBuf)> = Vec::new();
+    for b in good.iter().chain(&odd) {
+        cases.push((p("s.sqlite"), p(b)));
+    }
+    for x in ["/dev/null", "/dev/zero"] {
+        cases.push((p("s.sqlite"), x.into()));
+    }
+    for db in odd.iter().take(4).map(|n| p(n)).chain(["/dev/null".into()]) {
+        cases.push((db, p("s.sqlite")));
+    }
+    cases.push((p("shard.sqlite"), p("sgd.sqlite")));
+    cases.push((p("rigid.sqlite"), p("s.sqlite")));
+
+    let mut row = Row::default();
+    for (i, (db, baseline)) in cases.iter().enumerate() {
+        let out = d.join(format!("report{i}"));
+        for (from, _) in tree(&earlier) {
+            let to = out.join(from.strip_prefix(&earlier).unwrap());
+            std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+            std::fs::copy(&from, &to).unwrap();
+        }
+        let before = tree(&out);
+        let args: Vec<String> = [
+            "report",
+            "--db",
+            db.to_str().unwrap(),
+            "--baseline",
+            baseline.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--no-motion",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let names: Vec<String> = [db, baseline]
+            .iter()
+            .filter_map(|p| p.file_name())
+            .map(|n| n.to_string_lossy().split(['\u{1b}', '\n']).next().unwrap().to_string())
+            .collect();
+        let names: Vec<&str> = names.iter().map(String::as_str).chain(["--baseline"]).collect();
+        let what = format!("report --db {db:?} --baseline {baseline:?}");
+        let outcome = row.run(&args, &names);
+        if tree(&st) != stores {
+            row.defect(Defect::DataLost, format!("{what}: {:?}", differences(&stores, &tree(&st))));
+        }
+        match outcome {
+            Some(Ok(_)) => {
+                let mut wrong = Vec::new();
+                for table in ["baseline_cells.csv", "baseline_findings.csv", "baseline_gaits.csv"] {
+                    let text = std::fs::read_to_string(out.join("tables").join(table)).unwrap_or_default();
+                    let lines: Vec<Vec<String>> = text.lines().map(csv_cells).collect();
+                    let Some((header, rows)) = lines.split_first() else {
+                        wrong.push(format!("{table} missing or empty"));
+                        continue;
+                    };
+                    for r in rows {
+                        if r.len() != header.len() || r.iter().any(|c| c.parse::<f64>().is_ok_and(|x| !x.is_finite()) || c.contains("NaN"))
+                        {
+                            wrong.push(format!("{table}: {r:?}"));
+                        }
+                    }
+                    // Beside the same study, each column equals its counterpart.
+                    if db == &p("s.sqlite") && (baseline == &p("s.sqlite") || baseline == &p("copy.sqlite")) {
+                        for (j, h) in header.iter().enumerate() {
+                            let twin = header.iter().position(|t| *t == format!("{h}, adam") || (h == "ours" && t == "adam's"));
+                            if let Some(k) = twin {
+                                if rows.iter().any(|r| r[j] != r[k]) {
+                                    wrong.push(format!("{table}: {h} differs from its baseline's"));
+                                }
+                            }
+                        }
+                    }
+                }
+                if !wrong.is_empty() {
+                    row.defect(Defect::WrongNumber, format!("{what}: {wrong:?}"));
+                }
+            }
+            Some(Err(_)) if tree(&out) != before => {
+                row.defect(Defect::DataLost, format!("{what}: refused, but {:?}", differences(&before, &tree(&out))));
+            }
+            Some(Err(_)) | None => {}
+        }
+    }
+    row.print("`spheropod report --baseline`", "hostile::matrix_report_baseline");
+    row.assert_clean();
+}
+
+/// Every `null` (a number that was not finite) in `v`, by path, outside the `allowed` keys.
+fn nulls(v: &serde_json::Value, path: &str, allowed: &[&str], out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Null => out.push(path.to_string()),
+        serde_json::Value::Array(a) => a.iter().enumerate().for_each(|(i, x)| nulls(x, &format!("{path}[{i}]"), allowed, out)),
+        serde_json::Value::Object(o) => {
+            for (k, x) in o {
+                if !allowed.contains(&k.as_str()) {
+                    nulls(x, &format!("{path}.{k}"), allowed, out);
+                }
+            }
+        }
+        _ => {}
+    }
+}
+
+/// The matrix's row of the rigid model at extremes: `simulate`, `grad` and `optimize` with
+/// `--model rigid` at extreme gravities and force caps (the smallest positive numbers, the
+/// bounds), horizons of 1 to 100 000 steps, friction times at and beyond their bounds, NaN and
+/// infinities, designs at their bounds (raw entries of ±1e300, theta a hair inside its
+/// interval, phases of ±1e15). Each runs on both engines: a run that finishes gives only finite
+/// numbers, the same bit for bit on `scalar` and `lanes` (an optimisation's record but its
+/// times); a refusal is one clear line, the same on both.
+#[test]
+fn matrix_rigid_at_extremes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let file = |name: &str, text: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let extremes = file(
+        "extremes.json",
+        r#"[{"raw": [1e300, -1e300, 700, -700, 1e300, -1e300, 1e300, -1e300, 1e300, -1e300, 1e300]},
+            {"raw": [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]},
+            {"raw": [20, 20, 20, 20, 20, 20, 20, 20, 1e15, -1e15, 0]},
+            {"raw": [-20, -20, -20, -20, -20, -20, -20, -20, 5e-324, -5e-324, 1e-300]},
+            {"theta": [0.0300001, 0.2199999, 0.0300001, 0.2199999, 0.1000001, 0.3999999, 0.1000001, 0.2499999, -1e15, 1e15, 0]},
+            {"theta": [0.2199999, 0.0300001, 0.2199999, 0.0300001, 0.2999999, 0.1500001, 0.3499999, 0.0200001, 3.14159, 3.14159, 0]}]"#,
+    );
+    let centre = file("centre.json", r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#);
+    let odd_designs = [
+        file("at-bound.json", r#"{"theta": [0.03, 0.1, 0.1, 0.1, 0.2, 0.2, 0.2, 0.1, 0, 0, 0]}"#),
+        file("beyond.json", r#"{"raw": [1e400, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]}"#),
+        file("nan.json", r#"{"raw": [NaN, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]}"#),
+        file("inf.json", r#"{"raw": [Infinity, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]}"#),
+        file("phases.json", r#"{"raw": [0, 0, 0, 0, 0, 0, 0, 0, 1e300, -1e300, 1.7976931348623157e308]}"#),
+    ];
+    let base = [("--gravity", "earth"), ("--force-cap", "60"), ("--steps", "50")];
+    let mut scenarios: Vec<Vec<(&str, &str)>> = Vec::new();
+    let with = |changes: &[(&'static str, &'static str)]| {
+        let mut s: Vec<(&str, &str)> = base.to_vec();
+        for (f, v) in changes {
+            match s.iter_mut().find(|(g, _)| g == f) {
+                Some(x) => x.1 = v,
+                None => s.push((f, v)),
+            }
+        }
+        s
+    };
+    for g in ["5e-324", "1e-300", "1e-3", "moon", "100", "0", "-0", "-1", "nan", "inf", "-inf", "100.0000001", "1e300"] {
+        scenarios.push(with(&[("--gravity", g)]));
+    }
+    for a in ["5e-324", "1e-300", "1e-3", "10000", "0", "-60", "nan", "inf", "10000.000001", "1e300"] {
+        scenarios.push(with(&[("--force-cap", a)]));
+    }
+    for t in ["1", "2", "2000", "0", "100001"] {
+        scenarios.push(with(&[("--steps", t)]));
+    }
+    for tau in ["0.00026041666666666666", "1e300", "0.0002604", "nan", "inf", "-1"] {
+        scenarios.push(with(&[("--friction-time", tau)]));
+    }
+    for (g, a) in [("100", "10000"), ("5e-324", "5e-324"), ("100", "5e-324"), ("5e-324", "10000"), ("1e-300", "1e-300")] {
+        scenarios.push(with(&[("--gravity", g), ("--force-cap", a)]));
+    }
+    scenarios.push(with(&[("--gravity", "100"), ("--force-cap", "10000"), ("--steps", "2000")]));
+
+    let mut row = Row::default();
+    // `args` on the scalar engine, then on lanes: the same output, or the same refusal.
+    let both = |row: &mut Row, args: Vec<String>, names: &[&str]| -> Option<String> {
+        let on = |engine: &str| args.iter().cloned().chain(["--engine".to_string(), engine.to_string()]).collect::<Vec<_>>();
+        let scalar = row.run(&on("scalar"), names)?;
+        let lanes = row.again(&on("lanes"), names)?;
+        match (&scalar, &lanes) {
+            (Ok(a), Ok(b)) if a == b => Some(a.clone()),
+            (Err(a), Err(b)) if a == b => None,
+            (Ok(a), Ok(b)) if args[0] == "optimize" => {
+                let strip = |t: &str| {
+                    let mut v: serde_json::Value = serde_json::from_str(t).unwrap_or_default();
+                    if let Some(o) = v.as_object_mut() {
+                        o.remove("seconds");
+                        o.remove("cpu_seconds");
+                    }
+                    v
+                };
+                if strip(a) == strip(b) {
+                    Some(a.clone())
+                } else {
+                    row.defect(Defect::WrongNumber, format!("{args:?}: the engines' records differ"));
+                    None
+                }
+            }
+            _ => {
+                row.defect(Defect::WrongNumber, format!("{args:?}: scalar {scalar:?}, lanes {lanes:?}"));
+                None
+            }
+        }
+    };
+    let names = ["--gravity", "--force-cap", "--steps", "--friction-time", "gravity", "force cap", "friction time", "steps"];
+    for command in ["simulate", "grad"] {
+        let runs =
+            scenarios.iter().map(|s| (extremes.clone(), s.clone())).chain(odd_designs.iter().map(|f| (f.clone(), base.to_vec()))).chain(
+                (command == "simulate")
+                    .then(|| (centre.clone(), with(&[("--gravity", "100"), ("--force-cap", "10000"), ("--steps", "100000")]))),
+            );
+        for (design, scenario) in runs {
+            let mut args = strings(&[command, "--model", "rigid", "--json", "--design", &design]);
+            args.extend(scenario.iter().flat_map(|(f, v)| [f.to_string(), v.to_string()]));
+            let file_name = Path::new(&design).file_name().unwrap().to_string_lossy().to_string();
+            let names: Vec<&str> = names.iter().copied().chain([file_name.as_str()]).collect();
+            if let Some(out) = both(&mut row, args.clone(), &names) {
+                let mut found = Vec::new();
+                for line in out.lines() {
+                    match serde_json::from_str::<serde_json::Value>(line) {
+                        Ok(v) => nulls(&v, "", &[], &mut found),
+                        Err(e) => found.push(format!("not JSON: {e}")),
+                    }
+                }
+                if found.is_empty() && out.lines().count() == 0 {
+                    found.push("no output".into());
+                }
+                if !found.is_empty() {
+                    row.defect(Defect::WrongNumber, format!("{args:?}: not finite at {found:?}"));
+                }
+            }
+        }
+    }
+    let mut trials: Vec<Vec<&str>> = Vec::new();
+    for method in ["adam", "sgd", "random", "cmaes", "multistart"] {
+        for (g, a) in [("100", "10000"), ("5e-324", "5e-324"), ("moon", "60"), ("1e-300", "10000")] {
+            trials.push(vec!["--optimizer", method, "--gravity", g, "--force-cap", a, "--budget", "30"]);
+        }
+    }
+    trials.push(vec!["--optimizer", "adam", "--gravity", "100", "--force-cap", "10000", "--grad-clip", "1e-300"]);
+    trials.push(vec!["--optimizer", "sgd", "--gravity", "100", "--force-cap", "10000", "--grad-clip", "1e300", "--final-design", "best"]);
+    trials.push(vec![
+        "--optimizer",
+        "adam",
+        "--gravity",
+        "5e-324",
+        "--force-cap",
+        "10000",
+        "--study-seed",
+        "9223372036854775807",
+        "--seed",
+        "18446744073709551615",
+    ]);
+    trials.push(vec!["--optimizer", "cmaes", "--gravity", "100", "--force-cap", "5e-324", "--budget", "1"]);
+    trials.push(vec!["--optimizer", "adam", "--gravity", "100", "--force-cap", "10000", "--steps", "1", "--iters", "40"]);
+    for t in trials {
+        let mut args = strings(&["optimize", "--model", "rigid"]);
+        args.extend(strings(&t));
+        for (f, v) in [("--seed", "0"), ("--iters", "2"), ("--steps", "5")] {
+            if !args.iter().any(|a| a == f) {
+                args.extend([f.to_string(), v.to_string()]);
+            }
+        }
+        if let Some(out) = both(&mut row, args.clone(), &names) {
+            let v: serde_json::Value = serde_json::from_str(&out).unwrap_or_default();
+            let mut found = Vec::new();
+            nulls(&v, "", &["failure", "grad_clip", "first_gradient"], &mut found);
+            let failed_clearly = v["status"] == "failed" && v["failure"].as_str().is_some_and(|f| !f.is_empty());
+            if !(v["status"] == "done" && found.is_empty() || failed_clearly) {
+                row.defect(Defect::WrongNumber, format!("{args:?}: status {}, not finite at {found:?}", v["status"]));
+            }
+        }
+    }
+    row.print("the rigid model at extremes", "hostile::matrix_rigid_at_extremes");
+    row.assert_clean();
+}

@@ -76,6 +76,8 @@ def _matrix(x: Any, name: str = "designs") -> np.ndarray:
         for t in set(map(type, (a if a.dtype.kind == "O" else np.array(x, dtype=object)).flat)):
             if issubclass(t, (bool, np.bool_)) or not issubclass(t, numbers.Real):
                 raise TypeError(f"{name} must be an array of real numbers, got an element of type {t.__name__}")
+    # The shape before any copy (a broadcast view of 10**7 rows is 880 MB once converted).
+    _spheropod.check_shape(a.shape, "theta" if name == "theta" else "raw")
     try:
         return np.ascontiguousarray(a, dtype=np.float64)
     except OverflowError:
@@ -426,12 +428,18 @@ def main(argv: Optional[List[Union[str, bytes]]] = None) -> int:
     passed to the command line as the OS's bytes (``os.fsencode``). Returns the command's exit
     code: 0, or 2 after it has printed ``error: ...`` (101 after a panic); it never ends the
     interpreter. During the command Ctrl-C and a closed pipe act as for the binary; the signal
-    handlers are restored on return.
+    handlers are restored on return. A str instead of a list, or an argument that is not a str,
+    bytes or path, is a TypeError naming it.
     """
     import signal
     import sys
 
+    if isinstance(argv, (str, bytes)):  # list("simulate") ran "s": "unrecognized subcommand 's'"
+        raise TypeError(f"argv must be a list of arguments, not one {type(argv).__name__} (main(['simulate', ...]))")
     args = sys.argv[1:] if argv is None else list(argv)
+    for i, a in enumerate(args):  # os.fsdecode's own TypeError named no argument
+        if not isinstance(a, (str, bytes, os.PathLike)):
+            raise TypeError(f"argv[{i}] must be a str or bytes, got {type(a).__name__}")
     sys.stdout.flush()
     sys.stderr.flush()
     # Ctrl-C as for the binary (Python's handler would only run once the command returned),

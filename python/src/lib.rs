@@ -107,6 +107,15 @@ fn designs_of(array: &PyReadonlyArrayDyn<'_, f64>, vectors: Vectors) -> PyResult
     arguments::designs(batch, &numbers(array), vectors).map_err(refused)
 }
 
+/// The shape of a design array, checked as [`designs_of`] checks it ([`arguments::batch`]),
+/// before the package converts the array to float64: a broadcast or strided view of 10⁷ rows
+/// was copied (880 MB) before it was refused. `field`: `raw` or `theta`.
+#[pyfunction]
+fn check_shape(shape: Vec<usize>, field: &str) -> PyResult<()> {
+    let vectors = if field == "theta" { Vectors::Theta } else { Vectors::Raw };
+    arguments::batch(&shape, vectors).map(|_| ()).map_err(refused)
+}
+
 /// Designs a batch evaluates between two looks at Python's signals: a few hundred (a
 /// multiple of every lane width), under a second of SPEC's horizon on two cores, so Ctrl-C
 /// interrupts a long batch at once.
@@ -357,6 +366,7 @@ fn _spheropod(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_store_json, m)?)?;
     m.add_function(wrap_pyfunction!(main, m)?)?;
     m.add_function(wrap_pyfunction!(rust_batch_seconds, m)?)?;
+    m.add_function(wrap_pyfunction!(check_shape, m)?)?;
     m.add("PARAM_NAMES", PARAM_NAMES.to_vec())?;
     let bounds = PyDict::new(py);
     for j in 0..N_MORPHOLOGY {

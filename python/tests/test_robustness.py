@@ -49,6 +49,37 @@ def test_a_batch_above_the_design_limit_is_refused(fn):
         fn(np.zeros((100_001, 11)), "moon", 30, steps=1)
 
 
+@pytest.mark.parametrize("fn", [spheropod.loss_and_grad, spheropod.to_theta])
+def test_a_view_above_the_design_limit_is_refused_before_it_is_copied(fn):
+    # A broadcast view of 10**7 rows takes no memory; converted to float64 it took 880 MB and
+    # two seconds before the limit refused it (found by test_hostile_matrix.py).
+    p = python(
+        f"""
+        import resource, time
+        import numpy as np
+        import spheropod
+
+        view = np.broadcast_to(np.zeros(11), (10**7, 11))
+        before, started = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, time.perf_counter()
+        try:
+            spheropod.{fn.__name__}(view, *(("moon", 30) if "{fn.__name__}" == "loss_and_grad" else ()))
+        except ValueError as e:
+            print(e)
+        grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before
+        print(grown < 100_000, time.perf_counter() - started < 0.5)
+        """
+    )
+    assert p.stdout.splitlines() == ["10000000 designs, more than the limit of 100000", "True True"], p
+
+
+def test_main_takes_a_list_of_arguments_and_names_a_bad_one():
+    with pytest.raises(TypeError, match=r"^argv must be a list of arguments, not one str"):
+        spheropod.main("simulate")  # was: error: unrecognized subcommand 's'
+    with pytest.raises(TypeError, match=r"^argv\[1\] must be a str or bytes, got NoneType$"):
+        spheropod.main(["simulate", None])  # was: expected str, bytes or os.PathLike object, not NoneType
+    assert spheropod.main(["--version"]) == 0
+
+
 def test_ten_million_designs_under_a_memory_limit_raise_instead_of_aborting():
     p = python(
         """

@@ -1622,3 +1622,33 @@ fn matrix_rigid_at_extremes() {
     row.print("the rigid model at extremes", "hostile::matrix_rigid_at_extremes");
     row.assert_clean();
 }
+
+/// Found by the matrix: a negative number after a flag of `study`, `optimize` or `league` was
+/// taken for flags of its own (`unexpected argument '-3' found`), naming neither the flag nor
+/// what is wrong; `simulate`'s flags took it. Each is now its flag's refusal.
+#[test]
+fn a_negative_number_after_a_flag_is_that_flags_refusal() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("never.sqlite");
+    let db = db.to_str().unwrap();
+    let optimize = ["optimize", "--gravity", "moon", "--force-cap", "30", "--steps", "2", "--iters", "1"];
+    for (args, flag) in [
+        (vec!["study", "--db", db, "--caps", "-30", "--print-config"], "--caps"),
+        (vec!["study", "--db", db, "--envs", "-1.62,moon", "--print-config"], "--envs"),
+        (vec!["study", "--db", db, "--seeds", "-2", "--print-config"], "--seeds"),
+        (vec!["study", "--db", db, "--jobs", "-1", "--print-config"], "--jobs"),
+        (vec!["study", "--db", db, "--shard", "-1/2", "--print-config"], "--shard"),
+        (vec!["study", "--db", db, "--study-seed", "-1", "--print-config"], "--study-seed"),
+        (vec!["study", "--db", db, "--grad-clip", "-1e-300", "--print-config"], "--grad-clip"),
+        (optimize.iter().copied().chain(["--seed", "-1"]).collect(), "--seed"),
+        (optimize.iter().copied().chain(["--seed", "0", "--budget", "-5"]).collect(), "--budget"),
+        (["optimize", "--gravity", "moon", "--force-cap", "30", "--seed", "0", "--iters", "-1"].to_vec(), "--iters"),
+        (vec!["league", "--dir", db, "--budget", "-1"], "--budget"),
+        (vec!["league", "--dir", db, "--caps", "-60,30"], "--caps"),
+    ] {
+        let line = run_err(&args);
+        assert!(line.contains(&format!("'{flag} <")) || line.contains(&format!("{flag} ")), "{flag}: {line}");
+        assert!(!line.contains("unexpected argument"), "{line}");
+    }
+    assert!(!Path::new(db).exists());
+}

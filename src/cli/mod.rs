@@ -88,7 +88,7 @@ failure_from!(crate::files::FileError, crate::model::ModelError, crate::sim::Sce
 
 impl From<crate::study::config::ConfigError> for Failure {
     /// The configuration's one-line message, an environment or shard given on the command line
-    /// shown as every message shows a user's text ([`short_config_error`]).
+    /// shown as every message shows a user's text (`short_config_error`).
     fn from(e: crate::study::config::ConfigError) -> Self {
         Failure(short_config_error(e).to_string().replace('\n', " "))
     }
@@ -186,8 +186,8 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
 /// subcommand, as typed) shown as the library's messages show a user's text: escaped
 /// ([`printable`]: clap itself drops an escape sequence's `ESC` and keeps the rest), and up to
 /// [`crate::number::MAX_SHOWN`] characters, a longer one by its beginning and length
-/// ([`crate::number::shown`]). clap wrote a value of a megabyte whole, twice over with the
-/// parser's message.
+/// ([`crate::number::shown`]). clap wrote a value of 10 000 characters whole, twice over with
+/// the parser's message.
 fn with_texts_shown(mut e: clap::Error) -> clap::Error {
     use clap::error::ContextValue;
     let show = |text: &String| printable(&crate::number::shown(text).to_string());

@@ -60,7 +60,7 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: Option<f64>,
     /// Control steps T (with --design; a stored trial uses its own).
-    #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps)]
+    #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps, allow_hyphen_values = true)]
     pub steps: usize,
     /// Friction regularisation time tau_f in s (with --design; default SPEC's 0.002; a stored
     /// trial uses its study's).
@@ -79,7 +79,7 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
     /// With --out FILE.png: the time of the still frame, s.
-    #[arg(long, value_name = "SECONDS", default_value = "2.0", value_parser = parse::seconds)]
+    #[arg(long, value_name = "SECONDS", default_value = "2.0", value_parser = parse::seconds, allow_hyphen_values = true)]
     pub at: f64,
 }
 
@@ -184,7 +184,7 @@ pub fn report(args: ReportArgs) -> CliResult {
 /// Parse `ENV/CAP/SEED`.
 fn parse_trial(id: &str) -> Result<(String, f64, u64), Failure> {
     let parts: Vec<&str> = id.split('/').map(str::trim).collect();
-    let bad = || Failure(format!("--trial must be ENVIRONMENT/FORCE_CAP/SEED (e.g. Earth/60/3), got '{id}'"));
+    let bad = || Failure(format!("--trial must be ENVIRONMENT/FORCE_CAP/SEED (e.g. Earth/60/3), got '{}'", crate::number::shown(id)));
     if parts.len() != 3 {
         return Err(bad());
     }

@@ -699,7 +699,7 @@ pub(crate) fn substep_traced<T: Lanes>(
         if let Some(gains) = world.posture {
             // RIGID 14: the levelling reflex, from the hip's rise h_i and its rate
             let (rise, rise_rate) = hip_rise(robot, i, &q.quat, q.omega);
-            offset.z = offset.z + (rise * gains.stiffness + rise_rate * gains.damping);
+            offset.z += rise * gains.stiffness + rise_rate * gains.damping;
         }
         let offset_rate = Vec3::new(a_amp * (OMEGA * sin_a) * cos_psi, zero, -(a_amp * (OMEGA * cos_a) * sin_psi));
         let arm = rotate(&q.quat, offset);
@@ -1303,7 +1303,7 @@ mod tests {
         // The posture controller (RIGID 14) on three of them, between the others: a batch
         // is split where the controller changes.
         for k in [7, 3, 0] {
-            let (d, s) = cases[k].clone();
+            let (d, s) = cases[k];
             cases.insert(k + 1, (d, s.with_controller(Controller::Posture)));
         }
         cases

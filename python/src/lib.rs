@@ -240,7 +240,7 @@ fn rust_batch_seconds(
     steps: Option<&Bound<'_, PyAny>>,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
-    let scenario = scenario_of(gravity, force_cap, steps, None, "spec")?;
+    let scenario = scenario_of(gravity, force_cap, steps, None, "spec", "cpg")?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     Ok(py.detach(|| {
         (0..repeats)

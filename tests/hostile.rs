@@ -154,7 +154,7 @@ const PHYSICAL: [&str; 20] = [
     "1.7976931348623157e308",
     "moon ",
     "MOON",
-    "pluto",
+    "vulcan",
     "g2.5",
     "",
     "\u{1b}[2J",
@@ -1003,7 +1003,7 @@ fn matrix_league() {
     for v in ["", "adam,adam", "nope", "ADAM", " adam ", "adam,", ",", &long, "ad\u{1b}[2Jam", "random,cmaes,multistart,sgd"] {
         variants.push(("--methods", v.to_string()));
     }
-    for v in HOSTILE_REALS.iter().copied().chain(["moon,moon", "moon,MOON", "pluto", "100", "100.0000001", &long, "moon,earth"]) {
+    for v in HOSTILE_REALS.iter().copied().chain(["moon,moon", "moon,MOON", "vulcan", "100", "100.0000001", &long, "moon,earth"]) {
         variants.push(("--envs", v.to_string()));
     }
     for v in HOSTILE_REALS.iter().copied().chain(["1e5", "10000", "30,30", "30,60"]) {

@@ -82,7 +82,7 @@ def cases(ctx):
         for name, values, names in [
             (
                 "gravity",
-                [True, 1j, None, "", " ", "pluto", "\x1b[2J", "mo\u2028on", "mo\udc80on", long, 0, -0.0, -1, math.nan, math.inf, -math.inf,
+                [True, 1j, None, "", " ", "vulcan", "\x1b[2J", "mo\u2028on", "mo\udc80on", long, 0, -0.0, -1, math.nan, math.inf, -math.inf,
                  100.0000001, 1e300, 10**400, -(10**5000), 2**20000, b"mars", decimal.Decimal("3.71"), [3.71]],
                 ["gravity"],
             ),
@@ -143,7 +143,7 @@ def cases(ctx):
         ("grad_clip", [0, -1, math.nan, True, "1"], ["grad_clip", "grad-clip"]),
         ("study_seed", [-1, 2**63, 2**64, 10**5000, 1.0], ["study_seed", "study-seed"]),
         ("seed", [-1, 2**64, 1.0, True, 10**5000, None], ["seed"]),
-        ("gravity", [0, math.nan, "pluto", 1e300, None], ["gravity"]),
+        ("gravity", [0, math.nan, "vulcan", 1e300, None], ["gravity"]),
         ("force_cap", [0, -1, math.inf, "30"], ["force_cap", "force-cap"]),
         ("steps", [0, 100_001, 1.5], ["steps"]),
         ("friction_time", [1e-300, math.nan], ["friction_time", "friction-time"]),

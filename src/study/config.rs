@@ -463,13 +463,18 @@ impl From<SettingError> for ConfigError {
 
 /// A value out of its range, `field` naming it and `message` saying what is wrong.
 pub(crate) fn invalid(field: impl Into<String>, message: impl Into<String>) -> ConfigError {
-    ConfigError::Invalid { field: field.into(), message: message.into() }
+    let (field, message) = (field.into(), message.into());
+    // Never an empty line: a message without words names its field.
+    let message = if message.trim().is_empty() { format!("{field} is out of range") } else { message };
+    ConfigError::Invalid { field, message }
 }
 
 fn toml_message(key: Option<&str>, place: Option<(usize, usize)>, detail: &str) -> String {
     match (key, place) {
         (Some(key), Some((line, column))) => format!("field {key} (line {line}, column {column}): {detail}"),
         (None, Some((line, column))) => format!("line {line}, column {column}: {detail}"),
+        // Never an empty line: a parser error without a message still says what failed.
+        _ if detail.trim().is_empty() => "the text is not a valid TOML configuration".to_string(),
         _ => detail.to_string(),
     }
 }

@@ -7,18 +7,16 @@
 //!
 //! `cargo run --release --example posture_effect -- STORE...`
 
+#[path = "common/footing.rs"]
+mod footing;
+
+use footing::{footing, Footing};
 use spheropod::model::Design;
-use spheropod::sim::rigid::{rollout_with, upright, RigidRobot, RigidState, RigidWorld, FRICTION_SPEED};
+use spheropod::sim::rigid::RigidWorld;
 use spheropod::study::{Store, TrialRecord};
 
-/// What one final design does under its store's model and controller.
-struct Motion {
-    tilt_max: f64,
-    body_on_ground: f64,
-    loaded_slipping: f64,
-}
-
-fn motion(r: &TrialRecord, store: &Store) -> Motion {
+/// What one trial's final design does under its store's model and controller.
+fn motion(r: &TrialRecord, store: &Store) -> Footing {
     let trial = spheropod::optimize::trial::TrialSpec {
         environment: r.environment.clone(),
         gravity: r.gravity,
@@ -26,22 +24,8 @@ fn motion(r: &TrialRecord, store: &Store) -> Motion {
         seed: r.seed,
     };
     let scenario = trial.scenario(&store.config().trial);
-    let world = RigidWorld::of(&scenario);
-    let robot = RigidRobot::<f64>::from_theta(&Design::from_raw(r.design_raw).expect("a stored design").theta());
-    let (mut loaded, mut slipping, mut body, mut tilt_max) = (0usize, 0usize, 0usize, 0.0f64);
-    rollout_with(&robot, &world, RigidState::initial(&robot), scenario.substeps(), |_, q, rec, next| {
-        for j in 1..5 {
-            if rec.in_contact[j] {
-                loaded += 1;
-                let v = q.vel[j];
-                slipping += ((v.x * v.x + v.y * v.y).sqrt() > 10.0 * FRICTION_SPEED) as usize;
-            }
-        }
-        body += rec.in_contact[0] as usize;
-        tilt_max = tilt_max.max(1.0 - upright(&next.quat));
-    });
-    let share = |k: usize, of: usize| if of == 0 { 0.0 } else { k as f64 / of as f64 };
-    Motion { tilt_max, body_on_ground: share(body, scenario.substeps()), loaded_slipping: share(slipping, loaded) }
+    let theta = Design::from_raw(r.design_raw).expect("a stored design").theta();
+    footing(&theta, &RigidWorld::of(&scenario), scenario.substeps())
 }
 
 fn main() {
@@ -66,9 +50,9 @@ fn main() {
             if rs.is_empty() {
                 continue;
             }
-            let m: Vec<Motion> = rs.iter().map(|r| motion(r, store)).collect();
+            let m: Vec<Footing> = rs.iter().map(|r| motion(r, store)).collect();
             let n = rs.len() as f64;
-            let mean = |f: &dyn Fn(&Motion) -> f64| m.iter().map(f).sum::<f64>() / n;
+            let mean = |f: &dyn Fn(&Footing) -> f64| m.iter().map(f).sum::<f64>() / n;
             println!(
                 "| {env} | {cap} | {} | {} | {} | {} | {:.3} | {:.0}% | {:.0}% | {:.0}% |",
                 k + 1,
@@ -76,7 +60,7 @@ fn main() {
                 rs.len(),
                 rs.iter().filter(|r| r.survivor).count(),
                 mean(&|x| x.tilt_max),
-                100.0 * mean(&|x| (x.tilt_max > 0.5) as u8 as f64),
+                100.0 * mean(&|x| x.tipped_at.is_some() as u8 as f64),
                 100.0 * mean(&|x| x.body_on_ground),
                 100.0 * mean(&|x| x.loaded_slipping)
             );

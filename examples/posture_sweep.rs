@@ -6,45 +6,14 @@
 //! `cargo run --release --example posture_sweep -- [force_cap] [raw JSON array]`
 //! (default: 60 N/kg, the centre design).
 
+#[path = "common/footing.rs"]
+mod footing;
+
+use footing::footing;
 use spheropod::model::environment::ENVIRONMENTS;
 use spheropod::model::Design;
-use spheropod::sim::rigid::{rollout_with, upright, PostureGains, RigidRobot, RigidState, RigidWorld, FRICTION_SPEED};
+use spheropod::sim::rigid::{PostureGains, RigidWorld};
 use spheropod::sim::{Model, Scenario};
-
-/// What one rollout showed.
-struct Outcome {
-    d_x: f64,
-    tilt_max: f64,
-    tipped_at: Option<f64>,
-    body_on_ground: f64,
-    loaded_slipping: f64,
-}
-
-fn run(theta: &[f64; 11], scenario: &Scenario, posture: Option<PostureGains>) -> Outcome {
-    let mut world = RigidWorld::of(scenario);
-    world.posture = posture;
-    let robot = RigidRobot::<f64>::from_theta(theta);
-    let n = scenario.substeps();
-    let (mut loaded, mut slipping, mut body) = (0usize, 0usize, 0usize);
-    let (mut tilt_max, mut tipped_at) = (0.0f64, None);
-    let t = rollout_with(&robot, &world, RigidState::initial(&robot), n, |s, q, rec, next| {
-        for j in 1..5 {
-            if rec.in_contact[j] {
-                loaded += 1;
-                let v = q.vel[j];
-                slipping += ((v.x * v.x + v.y * v.y).sqrt() > 10.0 * FRICTION_SPEED) as usize;
-            }
-        }
-        body += rec.in_contact[0] as usize;
-        let tilt = 1.0 - upright(&next.quat);
-        tilt_max = tilt_max.max(tilt);
-        if tipped_at.is_none() && tilt > 0.5 {
-            tipped_at = Some(s as f64 * spheropod::model::constants::H);
-        }
-    });
-    let share = |k: usize, of: usize| if of == 0 { 0.0 } else { k as f64 / of as f64 };
-    Outcome { d_x: t.terms.d_x, tilt_max, tipped_at, body_on_ground: share(body, n), loaded_slipping: share(slipping, loaded) }
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -67,7 +36,9 @@ fn main() {
         println!("{name}");
         for env in &ENVIRONMENTS {
             let scenario = Scenario::new(env.gravity, cap).with_model(Model::Rigid);
-            let o = run(&theta, &scenario, *gains);
+            let mut world = RigidWorld::of(&scenario);
+            world.posture = *gains;
+            let o = footing(&theta, &world, scenario.substeps());
             println!(
                 "  {:<6} d_x {:+.3}  tilt {:.3}  tipped {:>5}  body {:>3.0}%  slip {:>3.0}%",
                 env.name,

@@ -13,9 +13,21 @@ fn study(db: &std::path::Path, engine: &str, method: &[&str]) {
     run_ok(&args);
 }
 
+/// Each method's reduced study, once per engine: the stores hold the same `what`.
+fn each_method_stores_the_same_rows_on_both_engines(methods: &[&[&str]], what: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    for (m, method) in methods.iter().enumerate() {
+        let (scalar, lanes) = (dir.path().join(format!("s{m}.sqlite")), dir.path().join(format!("l{m}.sqlite")));
+        study(&scalar, "scalar", method);
+        study(&lanes, "lanes", method);
+        let (a, b) = (rows(&scalar), rows(&lanes));
+        assert_eq!(a.len(), 18, "every environment, one cap, two seeds");
+        assert_eq!(a, b, "{method:?}: the engines stored different {what}");
+    }
+}
+
 #[test]
 fn both_engines_store_identical_rows_for_every_method() {
-    let dir = tempfile::tempdir().unwrap();
     let methods: [&[&str]; 5] = [
         &["--optimizer", "adam", "--iters", "3"],
         &["--optimizer", "sgd", "--iters", "3"],
@@ -23,31 +35,16 @@ fn both_engines_store_identical_rows_for_every_method() {
         &["--optimizer", "cmaes", "--budget", "40"],
         &["--optimizer", "multistart", "--budget", "60"],
     ];
-    for (m, method) in methods.iter().enumerate() {
-        let (scalar, lanes) = (dir.path().join(format!("s{m}.sqlite")), dir.path().join(format!("l{m}.sqlite")));
-        study(&scalar, "scalar", method);
-        study(&lanes, "lanes", method);
-        let (a, b) = (rows(&scalar), rows(&lanes));
-        assert_eq!(a.len(), 18, "every environment, one cap, two seeds");
-        assert_eq!(a, b, "{method:?}: the engines stored different rows");
-    }
+    each_method_stores_the_same_rows_on_both_engines(&methods, "rows");
 }
 
 /// The same under the rigid model, whose lanes hold one design each as SPEC's do.
 #[test]
 fn both_engines_store_identical_rigid_rows() {
-    let dir = tempfile::tempdir().unwrap();
     let methods: [&[&str]; 3] = [
         &["--optimizer", "adam", "--iters", "3", "--model", "rigid"],
         &["--optimizer", "cmaes", "--budget", "30", "--model", "rigid"],
         &["--optimizer", "multistart", "--budget", "45", "--model", "rigid"],
     ];
-    for (m, method) in methods.iter().enumerate() {
-        let (scalar, lanes) = (dir.path().join(format!("s{m}.sqlite")), dir.path().join(format!("l{m}.sqlite")));
-        study(&scalar, "scalar", method);
-        study(&lanes, "lanes", method);
-        let (a, b) = (rows(&scalar), rows(&lanes));
-        assert_eq!(a.len(), 18, "every environment, one cap, two seeds");
-        assert_eq!(a, b, "{method:?}: the engines stored different rigid rows");
-    }
+    each_method_stores_the_same_rows_on_both_engines(&methods, "rigid rows");
 }

@@ -302,7 +302,7 @@ impl TrialSettings {
         }
         self.multistart.validate()?;
         crate::sim::check_friction_time(self.friction_time)?;
-        if self.controller == crate::sim::Controller::Posture && self.model != crate::sim::Model::Rigid {
+        if !self.controller.drives(self.model) {
             return Err(SettingError::PostureNeedsRigid);
         }
         let s = &self.survivor;

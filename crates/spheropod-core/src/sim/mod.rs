@@ -65,6 +65,12 @@ impl Controller {
     pub fn is_cpg(&self) -> bool {
         *self == Controller::Cpg
     }
+    /// Whether it can drive `model`'s robot: the CPG any, the posture controller only the
+    /// rigid model's (SPEC's point-mass body has no orientation to level). The one owner of
+    /// the rule that a scenario's and a trial's checks apply.
+    pub fn drives(self, model: Model) -> bool {
+        self == Controller::Cpg || model == Model::Rigid
+    }
     /// The controller's name on the command line and in files.
     pub fn name(self) -> &'static str {
         match self {
@@ -235,7 +241,7 @@ impl Scenario {
         if self.steps == 0 {
             return Err(ScenarioError::NoSteps);
         }
-        if self.controller == Controller::Posture && self.model != Model::Rigid {
+        if !self.controller.drives(self.model) {
             return Err(ScenarioError::PostureNeedsRigid);
         }
         Ok(check_friction_time(self.friction_time)?)

@@ -84,22 +84,67 @@ pub struct Finding {
     pub rule: String,
     /// The verdict.
     pub verdict: Verdict,
+    /// The numbers the rule read, by name (an environment's, or the rule's statistic's), so
+    /// that a resampled study's finding can be set beside this one
+    /// ([`crate::analysis::bootstrap`]). A number the store cannot give (no survivors) is absent.
+    pub numbers: Vec<Number>,
+}
+
+/// One number a finding's rule read.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Number {
+    /// What it is: an environment's name for a per-environment value, else the statistic's
+    /// name (`ρ`, `spread at g ≥ 8`, `vestigial share`, `least ratio`, `largest |s|`).
+    pub name: String,
+    /// Its value.
+    pub value: f64,
+    /// How it is shown.
+    pub unit: Unit,
+    /// The trials or survivors a per-environment number is over (`None` for a statistic over
+    /// environments).
+    pub support: Option<usize>,
+}
+
+/// How a [`Number`] is shown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Unit {
+    /// A fraction, shown as a percentage.
+    Fraction,
+    /// A length in metres, shown in centimetres.
+    Length,
+    /// A plain number (a correlation, a ratio), two decimals.
+    Plain,
+}
+
+impl Unit {
+    /// `x` as the report shows it (`84%`, `26.8 cm`, `0.62`; `–` if not finite).
+    pub fn show(self, x: f64) -> String {
+        if !x.is_finite() {
+            return "–".into();
+        }
+        match self {
+            Unit::Fraction => format!("{:.0}%", 100.0 * x),
+            Unit::Length => format!("{:.1} cm", 100.0 * x),
+            Unit::Plain => format!("{x:.2}"),
+        }
+    }
+}
+
+impl Number {
+    fn new(name: impl Into<String>, value: f64, unit: Unit) -> Number {
+        Number { name: name.into(), value, unit, support: None }
+    }
+    fn over(self, n: usize) -> Number {
+        Number { support: Some(n), ..self }
+    }
 }
 
 fn pct(x: f64) -> String {
-    if x.is_finite() {
-        format!("{:.0}%", 100.0 * x)
-    } else {
-        "–".into()
-    }
+    Unit::Fraction.show(x)
 }
 
 fn cm(x: f64) -> String {
-    if x.is_finite() {
-        format!("{:.1} cm", 100.0 * x)
-    } else {
-        "–".into()
-    }
+    Unit::Length.show(x)
 }
 
 /// Compare several of our values `(mean, n)` with the paper's within `tol`: any value outside
@@ -167,6 +212,13 @@ impl Quantity {
             (_, Some((_, 0))) | (true, None) => Lookup::NoSurvivors,
             (_, Some((v, n))) => Lookup::Value(v, n),
             (false, None) => Lookup::Missing,
+        }
+    }
+    /// How its numbers are shown.
+    fn unit(self) -> Unit {
+        match self {
+            Quantity::BodyRadius => Unit::Length,
+            _ => Unit::Fraction,
         }
     }
     /// The value as the report shows it.
@@ -368,12 +420,13 @@ pub const CLAIMS: &[Claim] = &[
 ];
 
 impl Claim {
-    fn finding(&self, cap: Option<f64>, paper: String, ours: String, rule: String, ok: Option<bool>) -> Finding {
+    fn finding(&self, cap: Option<f64>, paper: String, ours: String, rule: String, ok: Option<bool>, numbers: Vec<Number>) -> Finding {
         let claim = match cap {
             Some(cap) => self.claim.replace("{cap}", &format!("{cap}")),
             None => self.claim.to_string(),
         };
-        Finding { topic: self.topic.into(), claim, paper, ours, rule, verdict: Verdict::of(ok) }
+        let numbers = numbers.into_iter().filter(|n| n.value.is_finite()).collect();
+        Finding { topic: self.topic.into(), claim, paper, ours, rule, verdict: Verdict::of(ok), numbers }
     }
 }
 
@@ -426,6 +479,14 @@ fn check_within(c: &Claim, a: &Analysis, q: Quantity, cap: f64, paper: &[(&str, 
     let ours: Vec<Lookup> = paper.iter().map(|(env, _)| q.lookup(a, env, cap)).collect();
     let parts: Vec<(Option<(f64, usize)>, f64)> = ours.iter().zip(paper).map(|(o, (_, p))| (o.pair(), *p)).collect();
     let ok = all_within(&parts, tol);
+    let numbers = paper
+        .iter()
+        .zip(&ours)
+        .filter_map(|((env, _), o)| match o {
+            Lookup::Value(v, n) => Some(Number::new(*env, *v, q.unit()).over(*n)),
+            _ => None,
+        })
+        .collect();
     let join = |f: &dyn Fn(usize) -> String| {
         paper.iter().enumerate().map(|(k, (env, _))| format!("{} ({env})", f(k))).collect::<Vec<_>>().join(" → ")
     };
@@ -435,34 +496,38 @@ fn check_within(c: &Claim, a: &Analysis, q: Quantity, cap: f64, paper: &[(&str, 
         join(&|k| q.show(&ours[k])),
         format!("both within {} of the paper's (either outside: differs)", q.show_tolerance(tol)),
         ok,
+        numbers,
     )
 }
 
 fn check_above(c: &Claim, a: &Analysis, q: Quantity, env: &str, cap: f64, threshold: f64) -> Finding {
     let ours = q.lookup(a, env, cap);
-    let ok = match ours {
-        Lookup::Value(f, _) => Some(f > threshold),
-        _ => None,
+    let (ok, numbers) = match ours {
+        Lookup::Value(f, n) => (Some(f > threshold), vec![Number::new(env, f, q.unit()).over(n)]),
+        _ => (None, Vec::new()),
     };
-    c.finding(None, c.paper.into(), format!("{} ({env})", q.show(&ours)), format!("our {env} fraction above {}", pct(threshold)), ok)
+    c.finding(
+        None,
+        c.paper.into(),
+        format!("{} ({env})", q.show(&ours)),
+        format!("our {env} fraction above {}", pct(threshold)),
+        ok,
+        numbers,
+    )
 }
 
 fn check_monotonic(c: &Claim, a: &Analysis) -> Vec<Finding> {
     caps(a)
         .into_iter()
         .map(|cap| {
-            let series: Vec<(String, f64)> = a
-                .morphology
-                .iter()
-                .filter(|r| r.cell.force_cap == cap && r.survivors > 0)
-                .map(|r| (r.cell.environment.clone(), r.body_mass_fraction.mean))
-                .collect();
+            let rows: Vec<_> = a.morphology.iter().filter(|r| r.cell.force_cap == cap && r.survivors > 0).collect();
+            let series: Vec<(String, f64)> = rows.iter().map(|r| (r.cell.environment.clone(), r.body_mass_fraction.mean)).collect();
             let rises: Vec<String> = series
                 .windows(2)
                 .filter(|w| w[1].1 > w[0].1)
                 .map(|w| format!("{} {} → {} {}", w[0].0, pct(w[0].1), w[1].0, pct(w[1].1)))
                 .collect();
-            let gs: Vec<f64> = a.morphology.iter().filter(|r| r.cell.force_cap == cap && r.survivors > 0).map(|r| r.cell.gravity).collect();
+            let gs: Vec<f64> = rows.iter().map(|r| r.cell.gravity).collect();
             let rho = spearman(&gs, &series.iter().map(|s| s.1).collect::<Vec<_>>());
             let ok = if series.len() >= 2 { Some(rises.is_empty()) } else { None };
             let ours = if series.len() < 2 {
@@ -478,6 +543,9 @@ fn check_monotonic(c: &Claim, a: &Analysis) -> Vec<Finding> {
                 ours,
                 "the survivor mean never rises from one environment to the next heavier one".into(),
                 ok,
+                rows.iter()
+                    .map(|r| Number::new(r.cell.environment.clone(), r.body_mass_fraction.mean, Unit::Fraction).over(r.survivors))
+                    .collect(),
             )
         })
         .collect()
@@ -510,7 +578,13 @@ fn check_plateau(c: &Claim, a: &Analysis, min_spearman: f64, from_g: f64, max_sp
                 "Spearman ρ(g, fraction of runs) ≥ {min_spearman} and fractions at g ≥ {from_g} within {:.0} points",
                 100.0 * max_spread
             );
-            c.finding(Some(cap), c.paper.into(), ours, rule, ok)
+            let mut numbers: Vec<Number> =
+                rows.iter().map(|r| Number::new(r.cell.environment.clone(), r.fraction_runs, Unit::Fraction).over(r.runs)).collect();
+            numbers.push(Number::new("ρ", rho, Unit::Plain));
+            if high.len() >= 2 {
+                numbers.push(Number::new(format!("spread at g ≥ {from_g}"), spread, Unit::Fraction));
+            }
+            c.finding(Some(cap), c.paper.into(), ours, rule, ok, numbers)
         })
         .collect()
 }
@@ -529,7 +603,12 @@ fn check_negligible_load(c: &Claim, a: &Analysis) -> Option<Finding> {
         )
     };
     let rule = format!("mean share below {:.0}%", 100.0 * crate::analysis::contact::NEGLIGIBLE_LOAD_SHARE);
-    Some(c.finding(None, c.paper.into(), ours, rule, s.negligible))
+    let numbers = if s.vestigial_legs == 0 {
+        Vec::new()
+    } else {
+        vec![Number::new("vestigial share", s.vestigial_share.mean, Unit::Fraction).over(s.vestigial_legs)]
+    };
+    Some(c.finding(None, c.paper.into(), ours, rule, s.negligible, numbers))
 }
 
 fn check_gradients(c: &Claim, map: &crate::analysis::gradient::GradientMap) -> Finding {
@@ -555,7 +634,8 @@ fn check_gradients(c: &Claim, map: &crate::analysis::gradient::GradientMap) -> F
                 format!("ratio below {ratio} in {} of {}: {}", failing.len(), rows.len(), failing.join(", "))
             };
             let rule = format!("in every environment, max |normalised morphology entry| ≥ {ratio} × max |normalised control entry|");
-            c.finding(cap, c.paper.into(), ours, rule, if rows.is_empty() { None } else { Some(failing.is_empty()) })
+            let numbers = if rows.is_empty() { Vec::new() } else { vec![Number::new("least ratio", min_ratio, Unit::Plain)] };
+            c.finding(cap, c.paper.into(), ours, rule, if rows.is_empty() { None } else { Some(failing.is_empty()) }, numbers)
         }
         Rule::NearZeroStance { limit } => {
             let stance: Vec<(String, f64)> = rows
@@ -572,7 +652,8 @@ fn check_gradients(c: &Claim, map: &crate::analysis::gradient::GradientMap) -> F
                 format!("above {limit} in {} of {}: {}", big.len(), rows.len(), big.join(", "))
             };
             let rule = format!("|normalised s_x| and |s_y| ≤ {limit} in every environment");
-            c.finding(cap, c.paper.into(), ours, rule, if rows.is_empty() { None } else { Some(big.is_empty()) })
+            let numbers = if rows.is_empty() { Vec::new() } else { vec![Number::new("largest |s|", worst, Unit::Plain)] };
+            c.finding(cap, c.paper.into(), ours, rule, if rows.is_empty() { None } else { Some(big.is_empty()) }, numbers)
         }
         _ => unreachable!("only the gradient rules are checked per map"),
     }

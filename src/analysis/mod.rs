@@ -8,10 +8,12 @@
 //! - [`gradient`]: the first-iteration gradient map (paper Fig. 5).
 //! - [`coverage`]: what a (partial) store holds compared with the study's configuration.
 //! - [`findings`]: the paper's findings (SPEC 12) beside ours, judged from the numbers.
+//! - [`bootstrap`]: 90% intervals over seeds for those numbers, and the findings judged by them.
 //!
 //! Every table is keyed by a [`Cell`] (environment and force cap), sorted by force cap and
 //! then gravity. [`Analysis::compute`] runs them all.
 
+pub mod bootstrap;
 pub mod contact;
 pub mod coverage;
 pub mod findings;

@@ -135,6 +135,8 @@ enum Command {
     League(league::LeagueArgs),
     /// Analyse a study store: figures (PNG, SVG), tables (CSV, summary.md) and one self-contained index.html.
     Report(report::ReportArgs),
+    /// Set several study stores side by side: the paper's findings, survival and body mass under each, with bootstrap intervals over seeds.
+    Compare(report::CompareArgs),
     /// Animate one run as a GIF: a stored trial (--db, --trial) or a design (--design, --gravity, --force-cap).
     Animate(report::AnimateArgs),
 }
@@ -171,6 +173,7 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
         Command::Merge(args) => study::merge(args),
         Command::League(args) => league::league(args),
         Command::Report(args) => report::report(args),
+        Command::Compare(args) => report::compare(args),
         Command::Animate(args) => report::animate(args),
     };
     match result {

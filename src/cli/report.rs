@@ -36,6 +36,28 @@ pub struct ReportArgs {
     pub baseline: Option<PathBuf>,
 }
 
+/// Arguments of `spheropod compare`.
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// The study stores, in the order the tables show them (e.g. SPEC's, the rigid model's with
+    /// SPEC's CPG, the rigid model's with posture control).
+    #[arg(value_name = "STORE", required = true, num_args = 1..)]
+    pub stores: Vec<PathBuf>,
+    /// The studies' names in the tables, one per store, in order (default: from each store's
+    /// configuration: its model, controller and optimiser).
+    #[arg(long = "label", value_name = "NAME")]
+    pub labels: Vec<String>,
+    /// The output directory (index.html, compare.md, figures/, tables/).
+    #[arg(long, value_name = "DIR", default_value = "results/compare")]
+    pub out: PathBuf,
+    /// Bootstrap replicates per study.
+    #[arg(long, value_name = "N", default_value_t = crate::analysis::bootstrap::RESAMPLES, value_parser = parse::resamples, allow_hyphen_values = true)]
+    pub resamples: usize,
+    /// The bootstrap's random seed.
+    #[arg(long, value_name = "SEED", default_value_t = crate::analysis::bootstrap::SEED, value_parser = parse::seed, allow_hyphen_values = true)]
+    pub seed: u64,
+}
+
 /// Arguments of `spheropod animate`: a stored trial (`--db`, `--trial`) or a design
 /// (`--design`, `--gravity`, `--force-cap`).
 #[derive(Args, Debug)]
@@ -148,12 +170,7 @@ pub fn report(args: ReportArgs) -> CliResult {
                 return Err(Failure(format!("{}: the baseline store holds no trials yet; nothing to compare with", path.display())));
             }
             // Only the stored records are compared, so a baseline of any model will do.
-            let c = base_store.config();
-            let label = match (c.trial.model, c.trial.controller) {
-                (crate::sim::Model::Spec, _) => c.trial.optimizer.to_string(),
-                (model, crate::sim::Controller::Cpg) => format!("{}, {model} model", c.trial.optimizer),
-                (model, controller) => format!("{}, {model} model, {controller} controller", c.trial.optimizer),
-            };
+            let label = store_label(base_store.config());
             provenance.push(("baseline".to_string(), format!("{} ({label})", path.display())));
             Some(crate::report::baseline::Baseline { label, records: base_records, criteria: base_store.config().trial.survivor })
         }
@@ -178,6 +195,71 @@ pub fn report(args: ReportArgs) -> CliResult {
     }
     let agrees = outcome.findings.iter().filter(|f| f.verdict == crate::analysis::findings::Verdict::Agrees).count();
     println!("  findings: {agrees} of {} agree with the paper", outcome.findings.len());
+    Ok(())
+}
+
+/// How a store's study is named beside another: its optimiser, and its model and controller
+/// where they are not SPEC's (`adam`, `adam, rigid model, posture controller`).
+fn store_label(c: &crate::study::config::StudyConfig) -> String {
+    match (c.trial.model, c.trial.controller) {
+        (crate::sim::Model::Spec, _) => c.trial.optimizer.to_string(),
+        (model, crate::sim::Controller::Cpg) => format!("{}, {model} model", c.trial.optimizer),
+        (model, controller) => format!("{}, {model} model, {controller} controller", c.trial.optimizer),
+    }
+}
+
+/// `spheropod compare`.
+pub fn compare(args: CompareArgs) -> CliResult {
+    if !args.labels.is_empty() && args.labels.len() != args.stores.len() {
+        return Err(Failure(format!("--label: {} names for {} stores; give one per store, or none", args.labels.len(), args.stores.len())));
+    }
+    let mut studies = Vec::new();
+    for (k, path) in args.stores.iter().enumerate() {
+        let (store, records) = open(path)?;
+        if records.is_empty() {
+            return Err(Failure(format!("{}: the store holds no trials yet; nothing to compare", path.display())));
+        }
+        let label = match args.labels.get(k) {
+            Some(l) if l.trim().is_empty() => return Err(Failure(format!("--label {}: a name must not be empty", k + 1))),
+            Some(l) => l.clone(),
+            None => store_label(store.config()),
+        };
+        studies.push(crate::report::compare::Study {
+            label,
+            source: path.display().to_string(),
+            records,
+            criteria: store.config().trial.survivor,
+        });
+    }
+    // Two studies of one name would share a column name: the later ones get their file's.
+    for k in 1..studies.len() {
+        if studies[..k].iter().any(|s| s.label == studies[k].label) {
+            let name =
+                args.stores[k].file_name().map_or_else(|| args.stores[k].display().to_string(), |n| n.to_string_lossy().into_owned());
+            studies[k].label = format!("{} ({name})", studies[k].label);
+        }
+    }
+    let settings = crate::analysis::bootstrap::Settings { resamples: args.resamples, seed: args.seed };
+    let bar = indicatif::ProgressBar::new((settings.resamples * studies.len()) as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("bootstrap [{bar:30}] {pos}/{len} replicates (ETA {eta})")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let outcome = crate::report::compare::write_comparison(&studies, settings, &args.out, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    println!("comparison of {} studies written to {}", studies.len(), outcome.index.display());
+    for (label, r) in &outcome.studies {
+        let n = |j: crate::analysis::bootstrap::Judgement| r.findings.iter().filter(|f| f.judgement == j).count();
+        use crate::analysis::bootstrap::Judgement as J;
+        println!(
+            "  {label}: {} of {} findings agree, {} differ, {} inconclusive",
+            n(J::Agrees),
+            r.findings.len(),
+            n(J::Differs),
+            n(J::Inconclusive)
+        );
+    }
     Ok(())
 }
 

@@ -373,8 +373,8 @@ struct Series {
     label: String,
     color: RGBColor,
     points: Vec<(f64, f64)>,
-    /// Half-heights of error bars (same length as points), if any.
-    err: Option<Vec<f64>>,
+    /// Error bars `(low, high)` in the y unit (same length as points), if any.
+    err: Option<Vec<(f64, f64)>>,
     dashed: bool,
 }
 
@@ -456,28 +456,32 @@ fn gravity_chart<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, c: &GravityC
         }
         let color = s.color;
         let style = color.stroke_width(3);
-        if s.dashed {
-            chart.draw_series(DashedLineSeries::new(s.points.clone(), 10, 6, style)).map_err(err)?;
-        } else {
-            chart.draw_series(LineSeries::new(s.points.clone(), style)).map_err(err)?;
+        // A point whose value is not finite (a cell without survivors) breaks the line.
+        for run in s.points.split(|p| !p.1.is_finite()).filter(|run| !run.is_empty()) {
+            if s.dashed {
+                chart.draw_series(DashedLineSeries::new(run.to_vec(), 10, 6, style)).map_err(err)?;
+            } else {
+                chart.draw_series(LineSeries::new(run.to_vec(), style)).map_err(err)?;
+            }
         }
         if let Some(errs) = &s.err {
-            for (&(x, y), &e) in s.points.iter().zip(errs) {
-                if e.is_finite() && e > 0.0 {
+            for (&(x, _), &(lo, hi)) in s.points.iter().zip(errs) {
+                if lo.is_finite() && hi.is_finite() && hi > lo {
                     let cap = 0.07;
                     chart
                         .draw_series([
-                            PathElement::new(vec![(x, y - e), (x, y + e)], color.stroke_width(2)),
-                            PathElement::new(vec![(x - cap, y - e), (x + cap, y - e)], color.stroke_width(2)),
-                            PathElement::new(vec![(x - cap, y + e), (x + cap, y + e)], color.stroke_width(2)),
+                            PathElement::new(vec![(x, lo), (x, hi)], color.stroke_width(2)),
+                            PathElement::new(vec![(x - cap, lo), (x + cap, lo)], color.stroke_width(2)),
+                            PathElement::new(vec![(x - cap, hi), (x + cap, hi)], color.stroke_width(2)),
                         ])
                         .map_err(err)?;
                 }
             }
         }
         let marker_fill = if s.dashed { WHITE.filled() } else { color.filled() };
-        chart.draw_series(s.points.iter().map(|&p| Circle::new(p, 5, marker_fill))).map_err(err)?;
-        chart.draw_series(s.points.iter().map(|&p| Circle::new(p, 5, color.stroke_width(2)))).map_err(err)?;
+        let shown = || s.points.iter().filter(|p| p.1.is_finite());
+        chart.draw_series(shown().map(|&p| Circle::new(p, 5, marker_fill))).map_err(err)?;
+        chart.draw_series(shown().map(|&p| Circle::new(p, 5, color.stroke_width(2)))).map_err(err)?;
     }
     for (label, color, pts) in &c.references {
         legend.push((label.clone(), *color, 2));
@@ -733,11 +737,84 @@ fn morph_series(data: &FigureData, f: impl Fn(&crate::analysis::morphology::Morp
                 label: format!("{} · mean ± sd", cap_label(cap)),
                 color: cap_color(cap),
                 points: rows.iter().map(|r| (r.cell.gravity + dodge(data, cap), f(r).0)).collect(),
-                err: Some(rows.iter().map(|r| f(r).1).collect()),
+                err: Some(rows.iter().map(|r| (f(r).0 - f(r).1, f(r).0 + f(r).1)).collect()),
                 dashed: false,
             }
         })
         .collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Several studies side by side (`spheropod compare`)
+
+/// One study's estimates for a comparison figure: `(force cap, g, value, low, high)` per cell.
+#[derive(Debug, Clone)]
+pub struct ComparedSeries {
+    /// The study's label.
+    pub label: String,
+    /// Its cells.
+    pub points: Vec<(f64, f64, f64, f64, f64)>,
+}
+
+/// The colours of the compared studies, in order (Okabe–Ito: dark grey, vermilion, blue,
+/// bluish green, reddish purple).
+const STUDY_COLORS: [RGBColor; 5] =
+    [RGBColor(60, 60, 60), RGBColor(213, 94, 0), RGBColor(0, 114, 178), RGBColor(0, 158, 115), RGBColor(204, 121, 167)];
+
+/// A figure of one quantity of several studies against gravity, one panel per force cap, one
+/// line per study with its 90% interval bars (studies a little apart in g for legibility; a
+/// cell whose value is not finite breaks its study's line),
+/// written as `DIR/STEM.png` and `DIR/STEM.svg`; the quantity is a fraction.
+pub fn write_comparison_figure(
+    dir: &Path,
+    stem: &str,
+    title: &str,
+    y_desc: &str,
+    series: &[ComparedSeries],
+    environments: &[(String, f64)],
+) -> Result<(PathBuf, PathBuf), super::ReportError> {
+    font::register();
+    let mut caps: Vec<f64> = series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).collect();
+    caps.sort_by(f64::total_cmp);
+    caps.dedup();
+    let panels = caps.len().max(1) as u32;
+    let files = save_both!(dir, stem, (1100, 440 * panels), |root: &DrawingArea<_, Shift>| {
+        let areas = root.split_evenly((panels as usize, 1));
+        for (area, &cap) in areas.iter().zip(&caps) {
+            let n = series.len().max(1) as f64;
+            let chart_series = series
+                .iter()
+                .enumerate()
+                .map(|(k, s)| {
+                    let dodge = 0.12 * (k as f64 - (n - 1.0) / 2.0);
+                    let mut pts: Vec<_> = s.points.iter().filter(|p| p.0 == cap).collect();
+                    pts.sort_by(|a, b| a.1.total_cmp(&b.1));
+                    Series {
+                        label: s.label.clone(),
+                        color: STUDY_COLORS[k % STUDY_COLORS.len()],
+                        points: pts.iter().map(|p| (p.1 + dodge, p.2)).collect(),
+                        err: Some(pts.iter().map(|p| (p.3, p.4)).collect()),
+                        dashed: false,
+                    }
+                })
+                .collect();
+            gravity_chart(
+                area,
+                &GravityChart {
+                    title: format!("{title}, {}", cap_label(cap)),
+                    y_desc: y_desc.into(),
+                    y_range: (0.0, 1.2),
+                    percent: true,
+                    series: chart_series,
+                    references: vec![],
+                    environments,
+                    annotations: vec![],
+                },
+            )?;
+        }
+        Ok::<(), String>(())
+    });
+    Ok(files)
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -47,7 +47,7 @@ pub fn base64(bytes: &[u8]) -> String {
     base64::engine::general_purpose::STANDARD.encode(bytes)
 }
 
-const STYLE: &str = r##"
+pub(crate) const STYLE: &str = r##"
 body { font-family: "DejaVu Sans", Verdana, sans-serif; margin: 0 auto; max-width: 1240px; padding: 0 18px 60px; color: #1a1a1a; line-height: 1.45; }
 h1 { margin: 22px 0 4px; } h2 { margin-top: 38px; border-bottom: 2px solid #ddd; padding-bottom: 4px; }
 nav a { margin-right: 14px; }
@@ -234,7 +234,7 @@ const PLAYER_JS: &str = r##"
 })();
 "##;
 
-fn table_html(t: &Table, csv_href: &str) -> Markup {
+pub(crate) fn table_html(t: &Table, csv_href: &str) -> Markup {
     html! {
         h3 id=(format!("t-{}", t.file.trim_end_matches(".csv"))) { (t.title) }
         p.note { (t.note) " " a href=(csv_href) { "CSV" } }

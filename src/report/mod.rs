@@ -7,6 +7,7 @@
 //! - [`motion`]: re-simulated runs as animated GIFs and as data for the page's player.
 //! - [`html`]: the page.
 //! - [`baseline`]: another study's survival, body mass, gaits and findings beside this one's.
+//! - [`compare`]: several studies side by side, with bootstrap intervals over seeds.
 //!
 //! [`write_report`] takes plain data ([`ReportInput`]: records, thresholds, the configured
 //! cells, the configuration text and code version), so it works on any set of records; the
@@ -23,6 +24,7 @@
 //! ```
 
 pub mod baseline;
+pub mod compare;
 pub mod figures;
 pub mod font;
 pub mod html;
@@ -139,11 +141,11 @@ fn file_id(env: &str, cap: f64) -> String {
     text::file_stem(env, cap)
 }
 
-fn mkdir(p: &Path) -> Result<(), ReportError> {
+pub(crate) fn mkdir(p: &Path) -> Result<(), ReportError> {
     std::fs::create_dir_all(p).map_err(|e| ReportError::Directory { path: p.to_path_buf(), detail: e.to_string() })
 }
 
-fn write(p: &Path, text: &str) -> Result<(), ReportError> {
+pub(crate) fn write(p: &Path, text: &str) -> Result<(), ReportError> {
     Ok(crate::files::write_atomic(p, text.as_bytes())?)
 }
 

@@ -24,6 +24,9 @@ pub const MAX_ITERS: usize = 100_000;
 /// Seeds per environment and force cap (SPEC: 20 or 50).
 pub const MAX_SEEDS: usize = 100_000;
 
+/// Bootstrap replicates of `spheropod compare` (1000 by default).
+pub const MAX_RESAMPLES: usize = 1_000_000;
+
 /// Environments in a study (SPEC: 9).
 pub const MAX_ENVIRONMENTS: usize = 1_000;
 

@@ -8,7 +8,7 @@
 
 use crate::limits::{
     check_budget, check_count, check_force_cap, check_grad_clip, check_study_seed, BudgetError, CountError, ForceCapError, PositiveError,
-    SeedError, MAX_BUDGET, MAX_ITERS, MAX_JOBS, MAX_SEEDS, MAX_STEPS, MAX_STUDY_SEED,
+    SeedError, MAX_BUDGET, MAX_ITERS, MAX_JOBS, MAX_RESAMPLES, MAX_SEEDS, MAX_STEPS, MAX_STUDY_SEED,
 };
 use crate::model::ModelError;
 use crate::sim::FrictionTimeError;
@@ -80,6 +80,11 @@ pub fn iters(text: &str) -> Result<usize, ParseError> {
 /// Seeds per environment and force cap: 1 to [`MAX_SEEDS`].
 pub fn seeds(text: &str) -> Result<usize, ParseError> {
     Ok(count_at_most(text, MAX_SEEDS)?)
+}
+
+/// Bootstrap replicates: 1 to [`MAX_RESAMPLES`].
+pub fn resamples(text: &str) -> Result<usize, ParseError> {
+    Ok(count_at_most(text, MAX_RESAMPLES)?)
 }
 
 /// Worker threads: 1 to [`MAX_JOBS`].

@@ -321,6 +321,9 @@ fn check(kind: Kind, dir: &Path) -> (usize, Vec<String>, Vec<String>) {
         let words: Vec<&str> = c.source.split_whitespace().collect();
         let stores: Vec<&str> = if words[0] == "sql" {
             words.get(1).into_iter().copied().collect()
+        } else if words.get(1) == Some(&"compare") {
+            // `spheropod compare STORE... --flags`: the stores are its positional arguments.
+            words[2..].iter().copied().filter(|w| w.ends_with(".sqlite")).collect()
         } else {
             words.windows(2).filter(|w| w[0] == "--db" || w[0] == "--baseline").map(|w| w[1]).collect()
         };

@@ -271,3 +271,65 @@ fn both_engines_animate_the_same_frames() {
     }
     assert!(pages[0] == pages[1], "the engines animate different frames");
 }
+
+#[test]
+fn compare_sets_studies_side_by_side_and_refuses_bad_input_in_one_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tiny_study(tmp.path(), &[]);
+    let b = tmp.path().join("other.sqlite");
+    ok(&[
+        "study",
+        "--envs",
+        "moon,earth",
+        "--caps",
+        "60",
+        "--seeds",
+        "2",
+        "--iters",
+        "3",
+        "--steps",
+        "50",
+        "--study-seed",
+        "1",
+        "--db",
+        b.to_str().unwrap(),
+    ]);
+    let (a_s, b_s) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let out = tmp.path().join("cmp");
+    let out_s = out.to_str().unwrap();
+    let stdout = ok(&["compare", a_s, b_s, "--label", "one", "--label", "two", "--resamples", "50", "--out", out_s]);
+    assert!(stdout.contains("comparison of 2 studies"), "{stdout}");
+    assert!(stdout.contains("  one: ") && stdout.contains("  two: "), "{stdout}");
+    for f in ["index.html", "compare.md", "tables/compare_verdicts.csv", "tables/compare_findings.csv", "tables/compare_survival.csv"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    for stem in ["compare_survival", "compare_body_mass"] {
+        assert!(out.join(format!("figures/{stem}.png")).is_file() && out.join(format!("figures/{stem}.svg")).is_file(), "{stem}");
+    }
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(relative_links_resolve(&out, &html) >= 5, "the CSVs and SVGs are linked");
+    // The same seed gives the same intervals; unnamed studies of one kind get their file's name.
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    let again = tmp.path().join("again");
+    ok(&["compare", a_s, b_s, "--label", "one", "--label", "two", "--resamples", "50", "--out", again.to_str().unwrap()]);
+    let md_again = std::fs::read_to_string(again.join("compare.md")).unwrap();
+    let body = |m: &str| m.lines().filter(|l| !l.starts_with("- ")).collect::<Vec<_>>().join("\n");
+    assert_eq!(body(&md), body(&md_again));
+    let named = tmp.path().join("named");
+    ok(&["compare", a_s, b_s, "--resamples", "20", "--out", named.to_str().unwrap()]);
+    assert!(std::fs::read_to_string(named.join("compare.md")).unwrap().contains("multistart (other.sqlite)"));
+
+    let e = one_line_error(&["compare", a_s, b_s, "--label", "one", "--out", out_s]);
+    assert!(e.contains("--label") && e.contains("1 names for 2 stores"), "{e}");
+    let e = one_line_error(&["compare", a_s, tmp.path().join("nope.sqlite").to_str().unwrap(), "--out", out_s]);
+    assert!(e.contains("nope.sqlite"), "{e}");
+    let e = one_line_error(&["compare", a_s, "--resamples", "0", "--out", out_s]);
+    assert!(e.contains("--resamples"), "{e}");
+    let e = one_line_error(&["compare", a_s, "--resamples", "NaN", "--out", out_s]);
+    assert!(e.contains("--resamples"), "{e}");
+    let empty = tmp.path().join("empty.sqlite");
+    std::fs::write(&empty, b"").unwrap();
+    let e = one_line_error(&["compare", a_s, empty.to_str().unwrap(), "--out", tmp.path().join("none").to_str().unwrap()]);
+    assert!(e.contains("empty.sqlite"), "{e}");
+    assert!(!tmp.path().join("none").exists(), "nothing written on error");
+}

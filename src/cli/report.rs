@@ -253,11 +253,12 @@ pub fn compare(args: CompareArgs) -> CliResult {
         let n = |j: crate::analysis::bootstrap::Judgement| r.findings.iter().filter(|f| f.judgement == j).count();
         use crate::analysis::bootstrap::Judgement as J;
         println!(
-            "  {label}: {} of {} findings agree, {} differ, {} inconclusive",
+            "  {label}: {} of {} findings agree, {} differ, {} inconclusive, {} without data",
             n(J::Agrees),
             r.findings.len(),
             n(J::Differs),
-            n(J::Inconclusive)
+            n(J::Inconclusive),
+            n(J::NoData)
         );
     }
     Ok(())

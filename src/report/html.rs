@@ -60,6 +60,7 @@ td.text { text-align: left; }
 .agrees { background: #d9f2e1; font-weight: bold; color: #14532d; text-align: center; }
 .differs { background: #fbdcdc; font-weight: bold; color: #7f1d1d; text-align: center; }
 .nodata { background: #eee; color: #555; text-align: center; }
+.inconclusive { background: #fdf0c8; font-weight: bold; color: #6b4e00; text-align: center; }
 figure { margin: 24px 0; } figure img { max-width: 100%; border: 1px solid #e4e4e4; }
 figcaption { font-size: 14px; color: #333; max-width: 980px; }
 .warn { background: #fff4d6; border: 1px solid #e0c060; padding: 8px 12px; }
@@ -234,6 +235,20 @@ const PLAYER_JS: &str = r##"
 })();
 "##;
 
+/// The style of a cell that is a verdict (`agrees`, `differs`, `inconclusive`, `no data`).
+fn verdict_class(v: &crate::report::tables::Value) -> Option<&'static str> {
+    match v {
+        crate::report::tables::Value::Text(t) => match t.as_str() {
+            "agrees" => Some("agrees"),
+            "differs" => Some("differs"),
+            "inconclusive" => Some("inconclusive"),
+            "no data" => Some("nodata"),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
 pub(crate) fn table_html(t: &Table, csv_href: &str) -> Markup {
     html! {
         h3 id=(format!("t-{}", t.file.trim_end_matches(".csv"))) { (t.title) }
@@ -244,7 +259,9 @@ pub(crate) fn table_html(t: &Table, csv_href: &str) -> Markup {
                 @for row in &t.rows {
                     tr {
                         @for v in row {
-                            @if matches!(v, crate::report::tables::Value::Text(_)) {
+                            @if let Some(class) = verdict_class(v) {
+                                td class=(class) { (v.display()) }
+                            } @else if matches!(v, crate::report::tables::Value::Text(_)) {
                                 td.text { (v.display()) }
                             } @else {
                                 td { (v.display()) }

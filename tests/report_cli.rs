@@ -276,24 +276,10 @@ fn both_engines_animate_the_same_frames() {
 fn compare_sets_studies_side_by_side_and_refuses_bad_input_in_one_line() {
     let tmp = tempfile::tempdir().unwrap();
     let a = tiny_study(tmp.path(), &[]);
-    let b = tmp.path().join("other.sqlite");
-    ok(&[
-        "study",
-        "--envs",
-        "moon,earth",
-        "--caps",
-        "60",
-        "--seeds",
-        "2",
-        "--iters",
-        "3",
-        "--steps",
-        "50",
-        "--study-seed",
-        "1",
-        "--db",
-        b.to_str().unwrap(),
-    ]);
+    // A second study of the same cells at another study seed, in a directory of its own.
+    let other = tmp.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    let b = tiny_study(&other, &["--study-seed", "1"]);
     let (a_s, b_s) = (a.to_str().unwrap(), b.to_str().unwrap());
     let out = tmp.path().join("cmp");
     let out_s = out.to_str().unwrap();
@@ -317,7 +303,7 @@ fn compare_sets_studies_side_by_side_and_refuses_bad_input_in_one_line() {
     assert_eq!(body(&md), body(&md_again));
     let named = tmp.path().join("named");
     ok(&["compare", a_s, b_s, "--resamples", "20", "--out", named.to_str().unwrap()]);
-    assert!(std::fs::read_to_string(named.join("compare.md")).unwrap().contains("multistart (other.sqlite)"));
+    assert!(std::fs::read_to_string(named.join("compare.md")).unwrap().contains("multistart (tiny.sqlite)"));
 
     let e = one_line_error(&["compare", a_s, b_s, "--label", "one", "--out", out_s]);
     assert!(e.contains("--label") && e.contains("1 names for 2 stores"), "{e}");

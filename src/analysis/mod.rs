@@ -128,9 +128,10 @@ pub mod synthetic {
     pub fn record(environment: &str, gravity: f64, force_cap: f64, seed: u64, theta: [f64; N_PARAMS]) -> TrialRecord {
         let design = Design::from_theta(theta).expect("synthetic design inside the bounds");
         let radii = [theta[4], theta[0], theta[1], theta[2], theta[3]];
-        let m = masses(&radii);
+        let m = masses(&radii, &crate::model::mass::MassBudget::SPEC);
         let leg_force: [f64; 4] = std::array::from_fn(|i| m[1 + i] * gravity * 3.0);
         TrialRecord {
+            total_mass: crate::model::constants::TOTAL_MASS,
             environment: environment.to_string(),
             gravity,
             force_cap,

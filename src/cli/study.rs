@@ -2,7 +2,6 @@
 //! SQLite store, resumable and shardable) and `spheropod merge` (combine shard stores).
 
 use super::{CliResult, Failure};
-use crate::model::constants::TOTAL_MASS;
 use crate::model::design::theta_of;
 use crate::optimize::{FinalDesign, Iteration, OptimizerKind, TrialSettings, TrialSpec};
 use crate::parse;
@@ -231,7 +230,7 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
         "terms": record.terms,
         "metrics": record.metrics,
         "masses": record.masses,
-        "body_mass_fraction": record.masses[0] / TOTAL_MASS,
+        "body_mass_fraction": record.body_mass_fraction(),
         "survivor": record.survivor,
         "survivor_criteria": settings.survivor,
         "survivor_reasons": reasons,

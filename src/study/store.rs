@@ -38,7 +38,7 @@
 //! gets nothing beside it. Readers ([`Store::open_read_only`]) need no lock, may read while a
 //! study runs, and create nothing beside the store (they work on a read-only file or mount).
 
-use crate::model::constants::{N_LEGS, N_SPHERES, TOTAL_MASS};
+use crate::model::constants::{N_LEGS, N_SPHERES};
 use crate::model::design::{theta_of, N_PARAMS};
 use crate::optimize::record::{TrialRecord, TrialStatus};
 use crate::sim::{LossTerms, Metrics};
@@ -483,7 +483,7 @@ fn row_values(r: &TrialRecord, config: &StudyConfig, code: &str) -> Vec<SqlValue
         real(r.terms.energy),
         SqlValue::Integer(r.survivor as i64),
         text(serde_json::to_string(&reasons).expect("strings serialise")),
-        real(r.masses[0] / TOTAL_MASS),
+        real(r.body_mass_fraction()),
         text(encode_floats(&r.masses)),
         text(encode_floats(&r.initial_raw)),
         text(encode_floats(&theta_of(&r.initial_raw))),
@@ -552,6 +552,8 @@ fn record_of(row: &rusqlite::Row<'_>) -> Result<TrialRecord, String> {
         design_raw: arr("design_raw")?,
         design_theta: arr("design_theta")?,
         masses,
+        // The study's budget, set by the reader from its configuration ([`Store::records`]).
+        total_mass: crate::sim::spec_total_mass(),
         final_loss: f("final_loss")?,
         terms: LossTerms { d_x: f("d_x")?, z_bar: f("z_bar")?, e_b2: f("e_b2")?, vz2: f("vz2")?, energy: f("energy")? },
         metrics: Metrics {
@@ -1142,6 +1144,8 @@ impl Store {
             let mut out = Vec::new();
             while let Some(row) = rows.next().map_err(|e| classify(&self.path, e))? {
                 let mut r = record_of(row).map_err(|detail| StoreError::NotAStore { path: self.path.clone(), detail })?;
+                // Every trial of a store shares its configuration's world, recorded there.
+                r.total_mass = self.info.config.trial.total_mass;
                 if self.schema == 1 {
                     let cost = self.info.config.trial.gradient_cost;
                     r.budget_spent = r.gradient_calls as f64 * cost;

@@ -60,6 +60,112 @@ pub const MAX_GRAVITY: f64 = 100.0;
 /// Force cap `a_max`, N/kg (SPEC: 30 to 120).
 pub const MAX_FORCE_CAP: f64 = 10_000.0;
 
+/// Friction coefficient `mu` of the ground (SPEC: 0.9): from 0 (ice) to this. Rubber on rock is
+/// about 1; 10 is far beyond any ground.
+pub const MAX_MU: f64 = 10.0;
+
+/// Total robot mass `M`, kg (SPEC: 12).
+pub const MAX_TOTAL_MASS: f64 = 1000.0;
+
+/// Body-to-leg density ratio `rho_b / rho_l` (SPEC: 4.5).
+pub const MAX_DENSITY_RATIO: f64 = 1000.0;
+
+/// The slope angle's bound in degrees, excluded on both sides: at ±90° the ground is a wall
+/// and the slope frame's gravity has no normal component to stand on.
+pub const MAX_SLOPE_DEG: f64 = 90.0;
+
+/// A quantity of the world or of the robot that a scenario carries besides gravity and the
+/// force cap (issue 20): the slope, the ground's friction coefficient and the mass model's
+/// budget and density ratio. SPEC's values are the defaults ([`WorldField::spec`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum WorldField {
+    /// Slope angle `alpha`, degrees (SPEC 1: 25).
+    Slope,
+    /// Friction coefficient `mu` (SPEC 6: 0.9).
+    Mu,
+    /// Total robot mass `M`, kg (SPEC 2: 12).
+    TotalMass,
+    /// Body-to-leg density ratio `rho_b / rho_l` (SPEC 2: 4.5).
+    DensityRatio,
+}
+
+impl WorldField {
+    /// Every field, in the order of the files and the flags.
+    pub const ALL: [WorldField; 4] = [WorldField::Slope, WorldField::Mu, WorldField::TotalMass, WorldField::DensityRatio];
+
+    /// The field's key in files (the scenario's JSON, the study configuration, Python's keyword
+    /// without its unit: `slope`).
+    pub fn key(self) -> &'static str {
+        match self {
+            WorldField::Slope => "slope_deg",
+            WorldField::Mu => "mu",
+            WorldField::TotalMass => "total_mass",
+            WorldField::DensityRatio => "density_ratio",
+        }
+    }
+    /// The field in words, as a message begins (`slope must be ...`).
+    pub fn words(self) -> &'static str {
+        match self {
+            WorldField::Slope => "slope",
+            WorldField::Mu => "friction coefficient mu",
+            WorldField::TotalMass => "total mass",
+            WorldField::DensityRatio => "density ratio",
+        }
+    }
+    /// SPEC's value, the default.
+    pub fn spec(self) -> f64 {
+        use crate::model::constants::{DENSITY_RATIO, FRICTION_COEFFICIENT, SLOPE_ANGLE_DEG, TOTAL_MASS};
+        match self {
+            WorldField::Slope => SLOPE_ANGLE_DEG,
+            WorldField::Mu => FRICTION_COEFFICIENT,
+            WorldField::TotalMass => TOTAL_MASS,
+            WorldField::DensityRatio => DENSITY_RATIO,
+        }
+    }
+    /// The range a value must be in, in words.
+    fn range(self) -> String {
+        match self {
+            WorldField::Slope => format!("a finite angle in degrees strictly between -{MAX_SLOPE_DEG} and {MAX_SLOPE_DEG}"),
+            WorldField::Mu => format!("a finite number from 0 to {MAX_MU}"),
+            WorldField::TotalMass => format!("a positive finite number of kg, at most {MAX_TOTAL_MASS}"),
+            WorldField::DensityRatio => format!("a positive finite number, at most {MAX_DENSITY_RATIO}"),
+        }
+    }
+    /// Check a value of this field: the one check the scenario, the trial settings, the
+    /// command line's parsers, the study configuration and the Python package apply.
+    pub fn check(self, value: f64) -> Result<f64, WorldError> {
+        let ok = value.is_finite()
+            && match self {
+                WorldField::Slope => value.abs() < MAX_SLOPE_DEG,
+                WorldField::Mu => (0.0..=MAX_MU).contains(&value),
+                WorldField::TotalMass => value > 0.0 && value <= MAX_TOTAL_MASS,
+                WorldField::DensityRatio => value > 0.0 && value <= MAX_DENSITY_RATIO,
+            };
+        if ok {
+            Ok(value)
+        } else {
+            Err(WorldError { field: self, value })
+        }
+    }
+}
+
+impl std::fmt::Display for WorldField {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.key())
+    }
+}
+
+/// A value of a [`WorldField`] out of its range. The message reads after the field's name or
+/// words (`slope_deg must be a finite angle in degrees strictly between -90 and 90, got 90`).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("must be {}, got {}", .field.range(), crate::number::short(*.value))]
+pub struct WorldError {
+    /// The field.
+    pub field: WorldField,
+    /// The value given.
+    pub value: f64,
+}
+
 /// The study seed: the store keeps it as a signed 64-bit integer.
 pub const MAX_STUDY_SEED: u64 = i64::MAX as u64;
 
@@ -322,6 +428,27 @@ mod tests {
         assert!(check_budget(0.5).is_err() && check_budget(f64::NAN).is_err());
         assert!(check_grad_clip(1.0).is_ok() && check_grad_clip(0.0).is_err() && check_grad_clip(f64::INFINITY).is_err());
         assert_eq!(check_study_seed(MAX_STUDY_SEED), Ok(MAX_STUDY_SEED));
+    }
+
+    #[test]
+    fn world_fields_take_their_range_and_refuse_the_rest() {
+        for f in WorldField::ALL {
+            assert_eq!(f.check(f.spec()), Ok(f.spec()), "SPEC's {f} is in range");
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1.0e6, 1.0e6] {
+                let e = f.check(bad).unwrap_err();
+                assert_eq!(e.field, f);
+                assert!(!e.to_string().contains('\n'));
+            }
+        }
+        use WorldField::*;
+        assert!(Slope.check(0.0).is_ok() && Slope.check(-89.9).is_ok() && Slope.check(89.9).is_ok());
+        assert_eq!(Slope.check(90.0).unwrap_err().to_string(), "must be a finite angle in degrees strictly between -90 and 90, got 90");
+        assert!(Slope.check(-90.0).is_err());
+        assert!(Mu.check(0.0).is_ok() && Mu.check(MAX_MU).is_ok() && Mu.check(-1e-300).is_err() && Mu.check(10.5).is_err());
+        assert_eq!(Mu.check(-0.1).unwrap_err().to_string(), "must be a finite number from 0 to 10, got -0.1");
+        assert!(TotalMass.check(0.0).is_err() && TotalMass.check(1e-3).is_ok() && TotalMass.check(1000.0).is_ok());
+        assert_eq!(TotalMass.check(0.0).unwrap_err().to_string(), "must be a positive finite number of kg, at most 1000, got 0");
+        assert!(DensityRatio.check(-4.5).is_err() && DensityRatio.check(1.0).is_ok() && DensityRatio.check(1000.5).is_err());
         assert!(check_study_seed(MAX_STUDY_SEED + 1).is_err());
     }
 }

@@ -10,6 +10,7 @@ use crate::limits::{
     check_budget, check_count, check_force_cap, check_grad_clip, check_study_seed, BudgetError, CountError, ForceCapError, PositiveError,
     SeedError, MAX_BUDGET, MAX_ITERS, MAX_JOBS, MAX_SEEDS, MAX_STEPS, MAX_STUDY_SEED,
 };
+use crate::limits::{WorldError, WorldField};
 use crate::model::ModelError;
 use crate::sim::FrictionTimeError;
 
@@ -40,6 +41,17 @@ pub enum ParseError {
     /// A friction time that is not a number.
     #[error("friction time must be a number of seconds, got '{}'", crate::number::shown(.text))]
     FrictionTimeText {
+        /// The text given.
+        text: String,
+    },
+    /// A slope, friction coefficient, total mass or density ratio out of its range.
+    #[error("{} {}", .0.field.words(), .0)]
+    World(#[from] WorldError),
+    /// A slope, friction coefficient, total mass or density ratio that is not a number.
+    #[error("{} must be a number, got '{}'", .field.words(), crate::number::shown(.text))]
+    WorldText {
+        /// The field.
+        field: WorldField,
         /// The text given.
         text: String,
     },
@@ -146,6 +158,33 @@ pub fn friction_time(text: &str) -> Result<f64, ParseError> {
     Ok(t)
 }
 
+/// A value of one of the world's fields, checked by [`WorldField::check`].
+pub fn world(field: WorldField, text: &str) -> Result<f64, ParseError> {
+    let x = text.trim().parse::<f64>().map_err(|_| ParseError::WorldText { field, text: text.to_string() })?;
+    Ok(field.check(x)?)
+}
+
+/// A slope angle in degrees, strictly between -90 and 90 (`--slope`).
+pub fn slope(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::Slope, text)
+}
+
+/// A friction coefficient `mu` from 0 to [`crate::limits::MAX_MU`] (`--mu`).
+pub fn mu(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::Mu, text)
+}
+
+/// A total robot mass, kg: positive, at most [`crate::limits::MAX_TOTAL_MASS`] (`--total-mass`).
+pub fn total_mass(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::TotalMass, text)
+}
+
+/// A body-to-leg density ratio: positive, at most [`crate::limits::MAX_DENSITY_RATIO`]
+/// (`--density-ratio`).
+pub fn density_ratio(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::DensityRatio, text)
+}
+
 /// A time, s: a finite number >= 0.
 pub fn seconds(text: &str) -> Result<f64, ParseError> {
     match text.trim().parse::<f64>() {
@@ -196,6 +235,14 @@ mod tests {
         assert_eq!(gravity("Mars"), Ok(3.71));
         assert!(friction_time("0.000001").unwrap_err().to_string().starts_with("friction time must be at least h/2"));
         assert_eq!(seconds("-1").unwrap_err().to_string(), "must be a time in seconds, at least 0, got '-1'");
+        assert_eq!(slope(" -12.5 "), Ok(-12.5));
+        assert_eq!(slope("90").unwrap_err().to_string(), "slope must be a finite angle in degrees strictly between -90 and 90, got 90");
+        assert_eq!(slope("NaN").unwrap_err().to_string(), "slope must be a finite angle in degrees strictly between -90 and 90, got NaN");
+        assert_eq!(mu("steep").unwrap_err().to_string(), "friction coefficient mu must be a number, got 'steep'");
+        assert_eq!(mu("-0.1").unwrap_err().to_string(), "friction coefficient mu must be a finite number from 0 to 10, got -0.1");
+        assert_eq!(total_mass("0").unwrap_err().to_string(), "total mass must be a positive finite number of kg, at most 1000, got 0");
+        assert_eq!(density_ratio("inf").unwrap_err().to_string(), "density ratio must be a positive finite number, at most 1000, got inf");
+        assert_eq!((mu("0"), total_mass("20"), density_ratio("1")), (Ok(0.0), Ok(20.0), Ok(1.0)));
     }
 
     #[test]

@@ -24,14 +24,20 @@ use crate::model::design::{LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STAN
 /// `A·omega·8·h ≈ 0.01 m` between two samples).
 pub const CLEARANCE_SAMPLES: usize = CPG_PERIOD_SUBSTEPS / 8;
 
-/// The leg clearance of the physical design `theta` (m): the smallest gap between two legs'
-/// spheres placed at their foot targets, over [`CLEARANCE_SAMPLES`] instants of one period.
-/// Negative when two targets overlap; NaN if `theta` holds a NaN.
+/// The leg clearance of the physical design `theta` (m) on SPEC's slope: the smallest gap
+/// between two legs' spheres placed at their foot targets, over [`CLEARANCE_SAMPLES`] instants
+/// of one period. Negative when two targets overlap; NaN if `theta` holds a NaN.
 pub fn leg_clearance(theta: &[f64; N_PARAMS]) -> f64 {
+    leg_clearance_on(theta, SLOPE_ANGLE)
+}
+
+/// [`leg_clearance`] on a slope of `alpha` radians, which tilts the foot paths (§5.1's
+/// `A·sin(alpha)`, `A·cos(alpha)`).
+pub fn leg_clearance_on(theta: &[f64; N_PARAMS], alpha: f64) -> f64 {
     let r: [f64; N_LEGS] = std::array::from_fn(|i| theta[LEG_RADIUS + i]);
     let (s_x, s_y, a) = (theta[STANCE_HALF_LENGTH], theta[STANCE_HALF_WIDTH], theta[STRIDE_AMPLITUDE]);
     let phases = [0.0, theta[PHASE], theta[PHASE + 1], theta[PHASE + 2]];
-    let (ax, az) = (a * SLOPE_ANGLE.sin(), a * SLOPE_ANGLE.cos());
+    let (ax, az) = (a * alpha.sin(), a * alpha.cos());
     // psi_i = t_k + phi_i by the angle-addition formulas over one table of sin/cos t_k, so a
     // design costs 8 sin/cos and 6 square roots (an optimiser checks thousands of draws).
     let (sin_phi, cos_phi): ([f64; N_LEGS], [f64; N_LEGS]) =
@@ -117,10 +123,12 @@ mod tests {
 
     #[test]
     fn equals_the_direct_formula() {
-        // sin/cos of t_k + phi_i evaluated directly, for random designs.
+        // sin/cos of t_k + phi_i evaluated directly, for random designs, on SPEC's slope and
+        // on others.
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        for _ in 0..200 {
+        for n in 0..200 {
+            let alpha = [SLOPE_ANGLE, 0.0, -0.3, 1.2][n % 4];
             let raw: [f64; N_PARAMS] =
                 std::array::from_fn(|j| if j < 8 { rng.random_range(-2.0..2.0) } else { rng.random_range(-7.0..7.0) });
             let t = Design { raw }.theta();
@@ -132,9 +140,9 @@ mod tests {
                     .map(|i| {
                         let psi = tk + ph[i];
                         [
-                            LEG_SIGN_X[i] * t[5] + t[7] * SLOPE_ANGLE.sin() * psi.sin(),
+                            LEG_SIGN_X[i] * t[5] + t[7] * alpha.sin() * psi.sin(),
                             LEG_SIGN_Y[i] * t[6],
-                            t[i] - H_REF + t[7] * SLOPE_ANGLE.cos() * psi.cos(),
+                            t[i] - H_REF + t[7] * alpha.cos() * psi.cos(),
                         ]
                     })
                     .collect();
@@ -145,7 +153,10 @@ mod tests {
                     }
                 }
             }
-            assert!((leg_clearance(&t) - worst).abs() < 1e-12, "{} {worst}", leg_clearance(&t));
+            assert!((leg_clearance_on(&t, alpha) - worst).abs() < 1e-12, "{} {worst}", leg_clearance_on(&t, alpha));
+            if alpha == SLOPE_ANGLE {
+                assert_eq!(leg_clearance(&t).to_bits(), leg_clearance_on(&t, alpha).to_bits());
+            }
         }
     }
 

@@ -12,8 +12,14 @@ pub const DENSITY_RATIO: f64 = 4.5;
 
 /// Slope angle `alpha` in degrees (SPEC 1).
 pub const SLOPE_ANGLE_DEG: f64 = 25.0;
-/// Slope angle `alpha` in radians.
+/// Slope angle `alpha` in radians ([`slope_angle`] of [`SLOPE_ANGLE_DEG`]).
 pub const SLOPE_ANGLE: f64 = SLOPE_ANGLE_DEG * (PI / 180.0);
+
+/// A slope angle in radians from degrees, `alpha = deg·(pi/180)` (the operations of
+/// [`SLOPE_ANGLE`], so SPEC's 25° gives its bits).
+pub fn slope_angle(slope_deg: f64) -> f64 {
+    slope_deg * (PI / 180.0)
+}
 
 /// Control steps `T` of the full horizon (SPEC 4).
 pub const STEPS: usize = 2000;
@@ -71,9 +77,16 @@ pub const WEIGHT_ENERGY: f64 = 0.005;
 /// A leg with a radius below this is vestigial, m (SPEC 10).
 pub const VESTIGIAL_RADIUS: f64 = 0.07;
 
-/// Gravity vector `g_vec = (-g·sin(alpha), 0, -g·cos(alpha))` in the slope frame (SPEC 1).
+/// Gravity vector `g_vec = (-g·sin(alpha), 0, -g·cos(alpha))` in the slope frame (SPEC 1), on
+/// SPEC's slope.
 pub fn gravity_vector(g: f64) -> Vec3f {
-    Vec3f::new(-g * SLOPE_ANGLE.sin(), 0.0, -g * SLOPE_ANGLE.cos())
+    gravity_on_slope(g, SLOPE_ANGLE)
+}
+
+/// Gravity vector `g_vec = (-g·sin(alpha), 0, -g·cos(alpha))` in the frame of a slope of
+/// `alpha` radians (positive: the `+x` direction is uphill).
+pub fn gravity_on_slope(g: f64, alpha: f64) -> Vec3f {
+    Vec3f::new(-g * alpha.sin(), 0.0, -g * alpha.cos())
 }
 
 #[cfg(test)]
@@ -85,6 +98,12 @@ mod tests {
         assert_eq!(H, 1.0 / 1920.0);
         let period = 2.0 * PI / (OMEGA * H);
         assert!((period - CPG_PERIOD_SUBSTEPS as f64).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_slope_in_degrees_is_specs_angle() {
+        assert_eq!(slope_angle(SLOPE_ANGLE_DEG).to_bits(), SLOPE_ANGLE.to_bits());
+        assert_eq!(gravity_on_slope(3.71, slope_angle(0.0)), Vec3f::new(-0.0, 0.0, -3.71));
     }
 
     #[test]

@@ -22,7 +22,7 @@
 //! [`MultiStartParams::default`] were chosen from measurements on study seeds other than the
 //! league's (docs/LEAGUE.md).
 
-use crate::model::clearance::leg_clearance;
+use crate::model::clearance::leg_clearance_on;
 use crate::model::design::{theta_of, N_MORPHOLOGY};
 use crate::optimize::method::{improves, Ask, Method, Tell};
 use crate::optimize::optimizer::{Adam, Optimizer};
@@ -128,6 +128,8 @@ pub struct MultiStart {
     best_clear: bool,
     fallback: Point,
     planned: usize,
+    /// The slope angle, radians, that tilts the foot paths the clearance measures.
+    slope: f64,
 }
 
 impl MultiStart {
@@ -165,7 +167,13 @@ impl MultiStart {
             best_clear: false,
             fallback: start,
             planned,
+            slope: crate::model::constants::SLOPE_ANGLE,
         }
+    }
+    /// The same method measuring the clearance on a slope of `alpha` radians (the trial's;
+    /// SPEC's unless told).
+    pub fn on_slope(self, alpha: f64) -> Self {
+        Self { slope: alpha, ..self }
     }
 
     fn adam(&self) -> Adam {
@@ -182,7 +190,7 @@ impl MultiStart {
 
     /// Whether `u` has the clearance (always, when it is off).
     fn clear(&self, u: &Point) -> bool {
-        self.params.clearance <= -1.0 || leg_clearance(&theta_of(u)) >= self.params.clearance
+        self.params.clearance <= -1.0 || leg_clearance_on(&theta_of(u), self.slope) >= self.params.clearance
     }
 
     /// A draw from the start distribution with the clearance (the last of

@@ -46,6 +46,10 @@ pub struct TrialRecord {
     pub design_theta: [f64; N_PARAMS],
     /// Masses of the final design (body, FL, FR, BL, BR), kg.
     pub masses: [f64; N_SPHERES],
+    /// The mass budget `M` the masses share out, kg (the trial's `total_mass`: SPEC's 12 in a
+    /// record written before it was a setting).
+    #[serde(default = "crate::sim::spec_total_mass")]
+    pub total_mass: f64,
     /// The final design's loss.
     pub final_loss: f64,
     /// The final design's loss terms.
@@ -103,8 +107,8 @@ impl TrialRecord {
     pub fn d_x(&self) -> f64 {
         self.terms.d_x
     }
-    /// Body mass fraction `m_b / M`.
+    /// Body mass fraction `m_b / M`, of the trial's budget `M`.
     pub fn body_mass_fraction(&self) -> f64 {
-        self.masses[0] / crate::model::constants::TOTAL_MASS
+        self.masses[0] / self.total_mass
     }
 }

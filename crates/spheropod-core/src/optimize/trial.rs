@@ -91,6 +91,19 @@ pub struct TrialSettings {
     /// serialised text) or the rigid model's posture controller (docs/RIGID.md §14).
     #[serde(skip_serializing_if = "crate::sim::Controller::is_cpg")]
     pub controller: crate::sim::Controller,
+    /// Slope angle `alpha` of every trial, degrees: SPEC's 25, and then absent from the
+    /// serialised text (so a study of SPEC's world reads and writes as before).
+    #[serde(skip_serializing_if = "crate::sim::is_spec_slope_deg")]
+    pub slope_deg: f64,
+    /// Friction coefficient `mu` of the ground: SPEC's 0.9, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_mu")]
+    pub mu: f64,
+    /// Total robot mass `M`, kg: SPEC's 12, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_total_mass")]
+    pub total_mass: f64,
+    /// Body-to-leg density ratio: SPEC's 4.5, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_density_ratio")]
+    pub density_ratio: f64,
 }
 
 /// A trial setting out of its range. The message begins with the field's name, as in the
@@ -168,6 +181,9 @@ pub enum SettingError {
     /// The posture controller under SPEC's model.
     #[error("controller posture needs model = \"rigid\": SPEC's point-mass body has no orientation to level")]
     PostureNeedsRigid,
+    /// `slope_deg`, `mu`, `total_mass` or `density_ratio` out of its range.
+    #[error("{} {}", .0.field.key(), .0)]
+    World(#[from] crate::limits::WorldError),
 }
 
 impl SettingError {
@@ -186,6 +202,7 @@ impl SettingError {
             SettingError::FrictionTime(_) => "friction_time".into(),
             SettingError::Survivor { field, .. } => field.to_string(),
             SettingError::PostureNeedsRigid => "controller".into(),
+            SettingError::World(e) => e.field.key().into(),
         }
     }
 }
@@ -228,6 +245,10 @@ impl TrialSettings {
             multistart: MultiStartParams::default(),
             model: crate::sim::Model::Spec,
             controller: crate::sim::Controller::Cpg,
+            slope_deg: crate::sim::spec_slope_deg(),
+            mu: crate::sim::spec_mu(),
+            total_mass: crate::sim::spec_total_mass(),
+            density_ratio: crate::sim::spec_density_ratio(),
         }
     }
     /// [`TrialSettings::spec`] under `model`, with that model's price of a gradient.
@@ -305,6 +326,9 @@ impl TrialSettings {
         if !self.controller.drives(self.model) {
             return Err(SettingError::PostureNeedsRigid);
         }
+        for field in crate::limits::WorldField::ALL {
+            field.check(self.world(field))?;
+        }
         let s = &self.survivor;
         for (field, value) in [
             ("survivor.min_d_x", s.min_d_x),
@@ -317,6 +341,27 @@ impl TrialSettings {
             }
         }
         Ok(())
+    }
+    /// The value of one of the world's fields (slope, friction coefficient, mass budget).
+    pub fn world(&self, field: crate::limits::WorldField) -> f64 {
+        use crate::limits::WorldField;
+        match field {
+            WorldField::Slope => self.slope_deg,
+            WorldField::Mu => self.mu,
+            WorldField::TotalMass => self.total_mass,
+            WorldField::DensityRatio => self.density_ratio,
+        }
+    }
+    /// The same settings with one of the world's fields changed (not checked: see
+    /// [`TrialSettings::validate`]).
+    pub fn with_world(self, field: crate::limits::WorldField, value: f64) -> Self {
+        use crate::limits::WorldField;
+        match field {
+            WorldField::Slope => Self { slope_deg: value, ..self },
+            WorldField::Mu => Self { mu: value, ..self },
+            WorldField::TotalMass => Self { total_mass: value, ..self },
+            WorldField::DensityRatio => Self { density_ratio: value, ..self },
+        }
     }
     /// The trial's method, from its start and its generator (after the start was drawn).
     pub fn method(&self, start: Point, rng: ChaCha8Rng) -> Box<dyn Method> {
@@ -335,7 +380,10 @@ impl TrialSettings {
                 let sd = std::array::from_fn(|j| if j < N_MORPHOLOGY { 0.3 * 3.0 } else { 0.3 * std::f64::consts::TAU });
                 Box::new(Cmaes::new(start, sd, Cmaes::generations_for((budget + 1e-9).floor() as usize), rng))
             }
-            OptimizerKind::Multistart => Box::new(MultiStart::new(start, budget, &self.cost(), self.multistart, rng)),
+            OptimizerKind::Multistart => Box::new(
+                MultiStart::new(start, budget, &self.cost(), self.multistart, rng)
+                    .on_slope(crate::model::constants::slope_angle(self.slope_deg)),
+            ),
         }
     }
 }
@@ -343,10 +391,11 @@ impl TrialSettings {
 impl TrialSpec {
     /// The trial's scenario under `settings`.
     pub fn scenario(&self, settings: &TrialSettings) -> Scenario {
-        Scenario::with_steps(self.gravity, self.force_cap, settings.steps)
+        let scenario = Scenario::with_steps(self.gravity, self.force_cap, settings.steps)
             .with_friction_time(settings.friction_time)
             .with_model(settings.model)
-            .with_controller(settings.controller)
+            .with_controller(settings.controller);
+        crate::limits::WorldField::ALL.into_iter().fold(scenario, |s, f| s.with_world(f, settings.world(f)))
     }
     /// The trial's own generator (SPEC 9), from (study seed, environment, force cap, seed) alone.
     pub fn rng(&self, settings: &TrialSettings) -> ChaCha8Rng {
@@ -454,6 +503,7 @@ impl Progress {
             design_raw: self.raw,
             design_theta: theta_of(&self.raw),
             masses: last.masses,
+            total_mass: settings.total_mass,
             final_loss: last.loss,
             terms: last.terms,
             metrics: last.metrics,

@@ -23,8 +23,10 @@ pub use output::{Evaluation, Gradient};
 
 use serde::{Deserialize, Serialize};
 
-/// The conditions a design is simulated in: gravity, force cap and horizon, and the friction
-/// regularisation time (SPEC's `tau_f` unless changed on purpose).
+/// The conditions a design is simulated in: gravity, force cap and horizon, the friction
+/// regularisation time (SPEC's `tau_f` unless changed on purpose), and the world and the
+/// robot's mass budget (slope, friction coefficient, total mass, density ratio: SPEC's unless
+/// changed, and then absent from the JSON).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Scenario {
     /// Gravity magnitude `g`, m/s².
@@ -45,7 +47,38 @@ pub struct Scenario {
     /// the rigid model, the CPG with posture control (docs/RIGID.md §14).
     #[serde(default, skip_serializing_if = "Controller::is_cpg")]
     pub controller: Controller,
+    /// Slope angle `alpha`, degrees: SPEC's 25 by default (0 is flat ground, a negative angle
+    /// a descent), strictly between -90 and 90.
+    #[serde(default = "spec_slope_deg", skip_serializing_if = "is_spec_slope_deg")]
+    pub slope_deg: f64,
+    /// Friction coefficient `mu` of the ground: SPEC's 0.9 by default.
+    #[serde(default = "spec_mu", skip_serializing_if = "is_spec_mu")]
+    pub mu: f64,
+    /// Total robot mass `M`, kg, the mass model's budget: SPEC's 12 by default.
+    #[serde(default = "spec_total_mass", skip_serializing_if = "is_spec_total_mass")]
+    pub total_mass: f64,
+    /// Body-to-leg density ratio `rho_b / rho_l` of the mass model: SPEC's 4.5 by default.
+    #[serde(default = "spec_density_ratio", skip_serializing_if = "is_spec_density_ratio")]
+    pub density_ratio: f64,
 }
+
+macro_rules! spec_field {
+    ($default:ident, $is:ident, $field:ident, $what:literal) => {
+        #[doc = concat!("SPEC's ", $what, ": the serde default of the field of a scenario and of the trial settings.")]
+        pub fn $default() -> f64 {
+            crate::limits::WorldField::$field.spec()
+        }
+        #[doc = concat!("Whether `x` is SPEC's ", $what, " (for `skip_serializing_if`).")]
+        pub fn $is(x: &f64) -> bool {
+            *x == $default()
+        }
+    };
+}
+
+spec_field!(spec_slope_deg, is_spec_slope_deg, Slope, "slope angle in degrees");
+spec_field!(spec_mu, is_spec_mu, Mu, "friction coefficient");
+spec_field!(spec_total_mass, is_spec_total_mass, TotalMass, "total mass");
+spec_field!(spec_density_ratio, is_spec_density_ratio, DensityRatio, "density ratio");
 
 /// What drives the legs of a [`Scenario`]: SPEC's open-loop CPG (the default everywhere) or the
 /// rigid model's posture controller (docs/RIGID.md §14), which adds a levelling reflex to it.
@@ -190,6 +223,9 @@ pub enum ScenarioError {
     /// The posture controller under SPEC's model, whose point-mass body has no posture.
     #[error("the posture controller needs the rigid model (--model rigid): SPEC's point-mass body has no orientation to level")]
     PostureNeedsRigid,
+    /// A slope, friction coefficient, total mass or density ratio out of its range.
+    #[error("{} {}", .0.field.words(), .0)]
+    World(#[from] crate::limits::WorldError),
 }
 
 impl Scenario {
@@ -199,7 +235,18 @@ impl Scenario {
     }
     /// A scenario of `steps` control steps, with SPEC's friction.
     pub fn with_steps(gravity: f64, force_cap: f64, steps: usize) -> Self {
-        Self { gravity, force_cap, steps, friction_time: spec_friction_time(), model: Model::Spec, controller: Controller::Cpg }
+        Self {
+            gravity,
+            force_cap,
+            steps,
+            friction_time: spec_friction_time(),
+            model: Model::Spec,
+            controller: Controller::Cpg,
+            slope_deg: spec_slope_deg(),
+            mu: spec_mu(),
+            total_mass: spec_total_mass(),
+            density_ratio: spec_density_ratio(),
+        }
     }
     /// The same scenario under another model.
     pub fn with_model(self, model: Model) -> Self {
@@ -222,6 +269,45 @@ impl Scenario {
     pub fn with_friction_time(self, friction_time: f64) -> Self {
         Self { friction_time, ..self }
     }
+    /// The same scenario with one of the world's fields changed (not checked: see
+    /// [`Scenario::validate`]).
+    pub fn with_world(self, field: crate::limits::WorldField, value: f64) -> Self {
+        use crate::limits::WorldField;
+        match field {
+            WorldField::Slope => Self { slope_deg: value, ..self },
+            WorldField::Mu => Self { mu: value, ..self },
+            WorldField::TotalMass => Self { total_mass: value, ..self },
+            WorldField::DensityRatio => Self { density_ratio: value, ..self },
+        }
+    }
+    /// The value of one of the world's fields.
+    pub fn world(&self, field: crate::limits::WorldField) -> f64 {
+        use crate::limits::WorldField;
+        match field {
+            WorldField::Slope => self.slope_deg,
+            WorldField::Mu => self.mu,
+            WorldField::TotalMass => self.total_mass,
+            WorldField::DensityRatio => self.density_ratio,
+        }
+    }
+    /// Whether every field of the world is SPEC's (slope, friction coefficient, total mass,
+    /// density ratio; the friction time is [`Scenario::has_spec_friction`]).
+    pub fn has_spec_world(&self) -> bool {
+        crate::limits::WorldField::ALL.iter().all(|&f| self.world(f) == f.spec())
+    }
+    /// The slope angle `alpha` in radians.
+    pub fn slope_angle(&self) -> f64 {
+        crate::model::constants::slope_angle(self.slope_deg)
+    }
+    /// The mass model's budget: total mass and density ratio.
+    pub fn budget(&self) -> crate::model::mass::MassBudget {
+        crate::model::mass::MassBudget { total_mass: self.total_mass, density_ratio: self.density_ratio }
+    }
+    /// The world's fields as bits, equal for two scenarios whose worlds are the same: the
+    /// lanes of one batch share their world, so the engines split a batch where this changes.
+    pub(crate) fn world_bits(&self) -> [u64; 4] {
+        crate::limits::WorldField::ALL.map(|f| self.world(f).to_bits())
+    }
     /// Whether this is SPEC's friction.
     pub fn has_spec_friction(&self) -> bool {
         is_spec_friction_time(&self.friction_time)
@@ -230,7 +316,9 @@ impl Scenario {
     pub fn substeps(&self) -> usize {
         self.steps * crate::model::constants::SUBSTEPS_PER_STEP
     }
-    /// Check that gravity and force cap are positive and finite and the horizon is non-empty.
+    /// Check that gravity and force cap are positive and finite, the horizon is non-empty, the
+    /// controller can drive the model, the friction time is stable and each of the world's
+    /// fields is in its range ([`crate::limits::WorldField::check`]).
     pub fn validate(&self) -> Result<(), ScenarioError> {
         if !(self.gravity.is_finite() && self.gravity > 0.0) {
             return Err(ScenarioError::Gravity(self.gravity));
@@ -244,6 +332,10 @@ impl Scenario {
         if !self.controller.drives(self.model) {
             return Err(ScenarioError::PostureNeedsRigid);
         }
-        Ok(check_friction_time(self.friction_time)?)
+        check_friction_time(self.friction_time)?;
+        for field in crate::limits::WorldField::ALL {
+            field.check(self.world(field))?;
+        }
+        Ok(())
     }
 }

@@ -165,11 +165,11 @@ impl<L: Lanes> StateAdjoint<L> {
 /// this function's test oracle), by the hand-written adjoint of every substep: the scalar
 /// engine's reverse pass.
 pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState<f64>]) -> [f64; N_PARAMS] {
-    let robot = RigidRobot::<f64>::from_theta(theta);
+    let robot = RigidRobot::<f64>::from_theta_with(theta, &world.budget);
     reverse_lanes(&robot, world, states, &[*theta]).remove(0)
 }
 
-/// `dL/dtheta` of every lane: `robot` is [`RigidRobot::from_theta`] of the lanes' designs
+/// `dL/dtheta` of every lane: `robot` is [`RigidRobot::from_theta_with`] of the lanes' designs
 /// `thetas`, and `states` the lanes' states `q_0..q_S` of its forward pass in `world`.
 #[inline(always)]
 pub(crate) fn reverse_lanes<L: Lanes>(
@@ -205,7 +205,11 @@ pub(crate) fn reverse_lanes<L: Lanes>(
         bar.radius[1 + i] += p.z;
     }
     // The robot's construction, per lane in f64.
-    thetas.iter().enumerate().map(|(k, theta)| theta_adjoint(&RigidRobot::<f64>::from_theta(theta), &mut bar.lane(k))).collect()
+    thetas
+        .iter()
+        .enumerate()
+        .map(|(k, theta)| theta_adjoint(&RigidRobot::<f64>::from_theta_with(theta, &world.budget), &mut bar.lane(k)))
+        .collect()
 }
 
 /// `weight · x_CoM(q)`, `x_CoM = sum_j m_j·x_j / M`.
@@ -217,7 +221,7 @@ fn centre_of_mass_x_adjoint<L: Lanes>(
     q_bar: &mut StateAdjoint<L>,
     bar: &mut RobotAdjoint<L>,
 ) {
-    let k = weight / TOTAL_MASS;
+    let k = weight / robot.budget.total_mass;
     for j in 0..N_SPHERES {
         q_bar.pos[j].x += robot.mass[j] * k;
         bar.mass[j] += q.pos[j].x * k;
@@ -234,7 +238,7 @@ fn step_loss_adjoint<L: Lanes>(
     q_bar: &mut StateAdjoint<L>,
     bar: &mut RobotAdjoint<L>,
 ) {
-    let height = -WEIGHT_HEIGHT * w / TOTAL_MASS;
+    let height = -WEIGHT_HEIGHT * w / robot.budget.total_mass;
     for j in 0..N_SPHERES {
         q_bar.pos[j].z += robot.mass[j] * height;
         bar.mass[j] += next.pos[j].z * height;
@@ -370,7 +374,7 @@ fn substep_adjoint<L: Lanes>(
     let damping_trace = damping_bar[0][0] + damping_bar[1][1] + damping_bar[2][2];
 
     let clock = cpg_clock(s);
-    let (sin_a, cos_a) = (SLOPE_ANGLE.sin(), SLOPE_ANGLE.cos());
+    let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
     let amp = robot.stride_amplitude;
     for i in 0..N_LEGS {
         let j = 1 + i;
@@ -689,7 +693,7 @@ fn theta_adjoint(robot: &RigidRobot<f64>, bar: &mut RobotAdjoint<f64>) -> [f64; 
         bar.mass[j] -= bar.inv_mass[j] * robot.inv_mass[j] * robot.inv_mass[j];
     }
     // the mass model m(r)
-    let jac = mass_jacobian(&robot.radius);
+    let jac = mass_jacobian(&robot.radius, &robot.budget);
     let mut radius_bar = bar.radius;
     for (k, r) in radius_bar.iter_mut().enumerate() {
         for j in 0..N_SPHERES {

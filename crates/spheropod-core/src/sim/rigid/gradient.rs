@@ -26,6 +26,7 @@ fn leaves<const N: usize>(values: &[f64; N]) -> [Var; N] {
 /// `dL/dtheta` from the stored states `q_0..q_S`, by the tape: the test oracle of the
 /// hand-written [`super::adjoint::reverse`] (same arguments, same meaning).
 pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState<f64>]) -> [f64; N_PARAMS] {
+    let budget = world.budget;
     let world = &world.splat::<Var>();
     let substeps = states.len() - 1;
     let mut theta_adj = [0.0; N_PARAMS];
@@ -38,7 +39,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
     tape::reset();
     let th = leaves(theta);
     let qs = leaves(&states[substeps].to_array());
-    let robot = RigidRobot::from_theta(&th);
+    let robot = RigidRobot::from_theta_with(&th, &budget);
     let x = RigidState::from_array(&qs).centre_of_mass(&robot).x;
     let mut all = [Var::constant(0.0); N_PARAMS + STATE_LEN];
     let mut adj = [0.0; N_PARAMS + STATE_LEN];
@@ -55,7 +56,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
         tape::reset();
         let th = leaves(theta);
         let qv = leaves(&states[s].to_array());
-        let robot = RigidRobot::from_theta(&th);
+        let robot = RigidRobot::from_theta_with(&th, &budget);
         let (next, record) = substep(&robot, world, s, &RigidState::from_array(&qv));
         let (loss, _) = step_loss(&robot, &record, &next, substeps);
         let out = next.to_array();
@@ -69,7 +70,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
     }
     tape::reset();
     let th = leaves(theta);
-    let robot = RigidRobot::from_theta(&th);
+    let robot = RigidRobot::from_theta_with(&th, &budget);
     let q0 = RigidState::initial(&robot);
     let x0 = q0.centre_of_mass(&robot).x;
     seeds.clear();

@@ -29,7 +29,7 @@ use crate::model::constants::*;
 use crate::model::design::{
     dtheta_du, theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE,
 };
-use crate::model::mass::masses;
+use crate::model::mass::{masses, MassBudget};
 use crate::model::Design;
 use crate::sim::batch::{Case, Engine, Simulator};
 use crate::sim::loss::LossTerms;
@@ -118,6 +118,8 @@ pub struct RigidRobot<T> {
     pub radius: [T; N_SPHERES],
     /// Masses (SPEC 2), kg.
     pub mass: [T; N_SPHERES],
+    /// The mass model's budget the masses share out (one for all the lanes).
+    pub budget: MassBudget,
     /// `1/m_j`.
     pub inv_mass: [T; N_SPHERES],
     /// The body's moment of inertia `I_b = 2/5·m_b·r_b²` (solid sphere), kg·m².
@@ -139,18 +141,24 @@ pub struct RigidRobot<T> {
 }
 
 impl<T: Lanes> RigidRobot<T> {
-    /// The robot of a physical design `theta` (any values: tests use `A = 0` or `s_y = 0`);
-    /// in lanes, each lane's design.
+    /// The robot of a physical design `theta` (any values: tests use `A = 0` or `s_y = 0`)
+    /// with SPEC's mass budget; in lanes, each lane's design.
     pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
+        Self::from_theta_with(theta, &MassBudget::SPEC)
+    }
+    /// The robot of a physical design `theta` with the mass budget `budget` (a world's:
+    /// [`RigidWorld::budget`]).
+    pub fn from_theta_with(theta: &[T; N_PARAMS], budget: &MassBudget) -> Self {
         let radius: [T; N_SPHERES] = std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
         // SPEC 2, the mass model.
-        let mass = masses(&radius);
+        let mass = masses(&radius, budget);
         let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| c::<T>(1.0) / mass[j]);
         let inertia = mass[0] * radius[0] * radius[0] * 0.4;
         let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { c::<T>(0.0) } else { theta[PHASE + i - 1] });
         Self {
             radius,
             mass,
+            budget: *budget,
             inv_mass,
             inertia,
             inv_inertia: c::<T>(1.0) / inertia,
@@ -204,7 +212,7 @@ impl<T: Lanes> RigidState<T> {
         for j in 0..N_SPHERES {
             s += self.pos[j] * robot.mass[j];
         }
-        s.scale(1.0 / TOTAL_MASS)
+        s.scale(1.0 / robot.budget.total_mass)
     }
 
     /// The state as `STATE_LEN` reals: positions, velocities, quaternion, angular velocity.
@@ -262,6 +270,13 @@ pub struct RigidWorld<L = f64> {
     pub gravity: Vec3<L>,
     /// Force cap `a_max`, N/kg.
     pub force_cap: L,
+    /// `sin(alpha)` of the slope, which tilts the CPG's foot paths (RIGID 3).
+    pub sin_slope: f64,
+    /// `cos(alpha)`.
+    pub cos_slope: f64,
+    /// The mass model's budget, with which the world's robots are built
+    /// ([`RigidRobot::from_theta_with`]).
+    pub budget: MassBudget,
     /// Actuator stiffness `Kp`, N/m.
     pub kp: f64,
     /// Actuator damping `Kd`, N·s/m (also in `beta_i`, which the robot holds: a test that sets
@@ -296,20 +311,28 @@ impl PostureGains {
 }
 
 impl RigidWorld<f64> {
-    /// The rigid model of a scenario (its gravity and force cap; `friction_time` is SPEC's
-    /// friction and does not apply).
+    /// The rigid model of a scenario: its gravity on its slope, its force cap, friction
+    /// coefficient and mass budget (`friction_time` is SPEC's friction and does not apply).
     pub fn of(scenario: &Scenario) -> Self {
-        let mut world = Self::new(gravity_vector(scenario.gravity), scenario.force_cap);
+        let alpha = scenario.slope_angle();
+        let mut world = Self::new(gravity_on_slope(scenario.gravity, alpha), scenario.force_cap);
+        (world.sin_slope, world.cos_slope) = (alpha.sin(), alpha.cos());
+        world.friction = scenario.mu;
+        world.budget = scenario.budget();
         if scenario.controller == Controller::Posture {
             world.posture = Some(PostureGains::DEFAULT);
         }
         world
     }
-    /// The rigid model with any gravity vector.
+    /// The rigid model with any gravity vector, on SPEC's slope (for the foot paths) with
+    /// SPEC's friction coefficient and mass budget.
     pub fn new(gravity: Vec3f, force_cap: f64) -> Self {
         Self {
             gravity,
             force_cap,
+            sin_slope: SLOPE_ANGLE.sin(),
+            cos_slope: SLOPE_ANGLE.cos(),
+            budget: MassBudget::SPEC,
             kp: KP,
             kd: KD,
             contact_damping: CONTACT_DAMPING,
@@ -338,13 +361,17 @@ impl<L: Lanes> RigidWorld<L> {
         for o in worlds {
             assert!(
                 (o.kp, o.kd, o.contact_damping, o.friction, o.ground, o.sphere_contact, o.posture)
-                    == (w.kp, w.kd, w.contact_damping, w.friction, w.ground, w.sphere_contact, w.posture),
+                    == (w.kp, w.kd, w.contact_damping, w.friction, w.ground, w.sphere_contact, w.posture)
+                    && (o.sin_slope, o.cos_slope, o.budget) == (w.sin_slope, w.cos_slope, w.budget),
                 "the lanes of one batch share everything but gravity and force cap"
             );
         }
         Self {
             gravity: Vec3::from_fn(|k| worlds[k].gravity),
             force_cap: L::from_fn(|k| worlds[k].force_cap),
+            sin_slope: w.sin_slope,
+            cos_slope: w.cos_slope,
+            budget: w.budget,
             kp: w.kp,
             kd: w.kd,
             contact_damping: w.contact_damping,
@@ -658,7 +685,7 @@ pub(crate) fn substep_traced<T: Lanes>(
     let mut ground_f = [Vec3::<T>::zero(); N_SPHERES];
     // RIGID 3: actuators, body-frame CPG targets.
     let clock = cpg_clock(s);
-    let (sin_a, cos_a) = (SLOPE_ANGLE.sin(), SLOPE_ANGLE.cos());
+    let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
     let a_amp = robot.stride_amplitude;
     let mut actuator = [Vec3::<T>::zero(); N_LEGS];
     let mut actuator_norm = [zero; N_LEGS];
@@ -999,9 +1026,10 @@ where
 /// If the scenario is not the rigid model's.
 pub fn loss_of_theta<T: Real>(theta: &[T; N_PARAMS], scenario: &Scenario) -> T {
     assert_rigid(scenario);
-    let robot = RigidRobot::from_theta(theta);
+    let world = RigidWorld::of(scenario);
+    let robot = RigidRobot::from_theta_with(theta, &world.budget);
     let q0 = RigidState::initial(&robot);
-    rollout_with(&robot, &RigidWorld::of(scenario).splat(), q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
+    rollout_with(&robot, &world.splat(), q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
 }
 
 /// The rigid loss of a raw design over any `num_dual` scalar (the reparameterisation of SPEC 3
@@ -1129,23 +1157,22 @@ impl<L: Lanes> RigidObserver<L> for Watch<L> {
     }
 }
 
-/// Run up to `L::WIDTH` rigid cases that share the horizon in lockstep (a short chunk is
-/// padded with copies of its first case, whose outputs are dropped): each lane has its own
-/// design, gravity and force cap.
+/// Run up to `L::WIDTH` rigid cases that share the horizon, the controller and the world in
+/// lockstep (a short chunk is padded with copies of its first case, whose outputs are
+/// dropped): each lane has its own design, gravity and force cap.
 #[inline(always)]
 fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
     assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
     let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
-    let steps = chunk[0].1.steps;
     for (_, s) in chunk {
         assert_rigid(s);
-        assert_eq!(s.steps, steps, "the lanes of one batch share the horizon");
     }
+    assert!(chunk.iter().all(|c| shared(c) == shared(&chunk[0])), "the lanes of one batch share the horizon, the controller and the world");
     let thetas: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.theta()).collect();
     let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
-    let robot = RigidRobot::<L>::from_theta(&theta);
     let worlds: Vec<RigidWorld<f64>> = (0..L::WIDTH).map(|k| RigidWorld::of(&case(k).1)).collect();
     let world = RigidWorld::<L>::gather(&worlds);
+    let robot = RigidRobot::<L>::from_theta_with(&theta, &world.budget);
     let substeps = chunk[0].1.substeps();
     let q0 = RigidState::initial(&robot);
     // `if`s, not `Option::then` or `map`, around lane code: a closure would be compiled
@@ -1184,8 +1211,14 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
         .collect()
 }
 
+/// What the lanes of one batch share: the horizon, the controller and the world (slope,
+/// friction coefficient, mass budget); gravity and force cap are per lane.
+fn shared(case: &Case) -> (usize, Controller, [u64; 4]) {
+    (case.1.steps, case.1.controller, case.1.world_bits())
+}
+
 /// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of
-/// consecutive cases that share the horizon and the controller.
+/// consecutive cases that share the horizon, the controller and the world ([`shared`]).
 struct RunAll<'a> {
     cases: &'a [Case],
     want: Want,
@@ -1199,7 +1232,6 @@ impl WithLanes for RunAll<'_> {
         let mut out = Vec::with_capacity(cases.len());
         let mut start = 0;
         while start < cases.len() {
-            let shared = |c: &Case| (c.1.steps, c.1.controller);
             let first = shared(&cases[start]);
             let end = cases[start..].iter().position(|c| shared(c) != first).map_or(cases.len(), |n| start + n);
             for chunk in cases[start..end].chunks(L::WIDTH) {

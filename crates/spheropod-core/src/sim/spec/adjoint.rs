@@ -160,7 +160,7 @@ pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tap
     let substeps = states.len() - 1;
     let inv_substeps = 1.0 / substeps as f64;
     // The weights of the terms at q_(s+1), each a mean over S.
-    let w_height = -WEIGHT_HEIGHT * inv_substeps / TOTAL_MASS;
+    let w_height = -WEIGHT_HEIGHT * inv_substeps / robot.budget.total_mass;
     let w_posture = WEIGHT_POSTURE * inv_substeps * 2.0;
     let w_bounce = WEIGHT_BOUNCE * inv_substeps * 2.0;
     let w_energy = WEIGHT_ENERGY * inv_substeps;
@@ -233,7 +233,7 @@ fn finish_reverse_pass(
 /// Accumulate the adjoint of `weight · x_CoM(q)` with `x_CoM = sum_j m_j·x_j / M`.
 #[inline(always)]
 fn centre_of_mass_x_adjoint<L: Lanes>(robot: &Robot<L>, q: &State<L>, weight: f64, q_bar: &mut StateAdjoint<L>, bar: &mut RobotAdjoint<L>) {
-    let w = weight / TOTAL_MASS;
+    let w = weight / robot.budget.total_mass;
     for j in 0..N_SPHERES {
         q_bar.pos[j].x += robot.mass[j] * w;
         bar.mass[j] += q.pos[j].x * w;
@@ -242,7 +242,7 @@ fn centre_of_mass_x_adjoint<L: Lanes>(robot: &Robot<L>, q: &State<L>, weight: f6
 
 /// From the parameter adjoints to `dL/dtheta` (through the mass model) and `dL/du`.
 fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint<f64>, amplitude: f64, phase: &[f64; N_LEGS]) -> Gradient {
-    let jac = mass_jacobian(&robot.radius);
+    let jac = mass_jacobian(&robot.radius, &robot.budget);
     let mut radius_bar = bar.radius;
     for (k, r) in radius_bar.iter_mut().enumerate() {
         for j in 0..N_SPHERES {
@@ -399,7 +399,7 @@ fn contact_adjoint<L: Lanes>(
         let inv_speed = contact.inv_slip_speed;
         let (tx, ty) = (v.x * inv_speed, v.y * inv_speed);
         let along = force_bar.x * tx + force_bar.y * ty;
-        normal_bar = L::select(sliding, force_bar.z - along * FRICTION_COEFFICIENT, force_bar.z);
+        normal_bar = L::select(sliding, force_bar.z - along * world.friction, force_bar.z);
         vel_bar.x = L::select(sliding, vel_bar.x - k * (force_bar.x - tx * along), vel_bar.x);
         vel_bar.y = L::select(sliding, vel_bar.y - k * (force_bar.y - ty * along), vel_bar.y);
     }

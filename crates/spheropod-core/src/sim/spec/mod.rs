@@ -123,16 +123,16 @@ impl<L: Lanes> Observer<L> for Frames {
 fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
     assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
     let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
-    let (steps, friction_time) = (chunk[0].1.steps, chunk[0].1.friction_time);
+    let steps = chunk[0].1.steps;
     for (_, s) in chunk {
         assert_eq!(s.model, Model::Spec, "SPEC's simulator was given a case of the {} model", s.model);
         assert!(s.controller.is_cpg(), "SPEC's simulator was given a case of the {} controller", s.controller);
-        assert!(
-            s.steps == steps && s.friction_time.to_bits() == friction_time.to_bits(),
-            "the lanes of one batch share the horizon and the friction time"
-        );
     }
-    let robots: Vec<Robot<f64>> = (0..L::WIDTH).map(|k| Robot::from_raw(&case(k).0.raw)).collect();
+    assert!(
+        chunk.iter().all(|c| shared(c) == shared(&chunk[0])),
+        "the lanes of one batch share the horizon, the friction time and the world"
+    );
+    let robots: Vec<Robot<f64>> = (0..L::WIDTH).map(|k| Robot::from_raw_with(&case(k).0.raw, &case(k).1.budget())).collect();
     let worlds: Vec<World<f64>> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
     let sys = System::new(Robot::<L>::gather(&robots), World::<L>::gather(&worlds));
     let robot = &sys.robot;
@@ -170,8 +170,14 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
         .collect()
 }
 
+/// What the lanes of one batch share: the horizon, the friction time and the world (slope,
+/// friction coefficient, mass budget); gravity and force cap are per lane.
+fn shared(case: &Case) -> (usize, u64, [u64; 4]) {
+    (case.1.steps, case.1.friction_time.to_bits(), case.1.world_bits())
+}
+
 /// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of
-/// consecutive cases that share the horizon and the friction time.
+/// consecutive cases that share the horizon, the friction time and the world ([`shared`]).
 struct RunAll<'a> {
     cases: &'a [Case],
     want: Want,
@@ -185,9 +191,8 @@ impl WithLanes for RunAll<'_> {
         let mut out = Vec::with_capacity(cases.len());
         let mut start = 0;
         while start < cases.len() {
-            let key = |c: &Case| (c.1.steps, c.1.friction_time.to_bits());
-            let first = key(&cases[start]);
-            let end = cases[start..].iter().position(|c| key(c) != first).map_or(cases.len(), |n| start + n);
+            let first = shared(&cases[start]);
+            let end = cases[start..].iter().position(|c| shared(c) != first).map_or(cases.len(), |n| start + n);
             for chunk in cases[start..end].chunks(L::WIDTH) {
                 out.extend(run_chunk::<L>(chunk, self.want));
             }

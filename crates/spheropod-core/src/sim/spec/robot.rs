@@ -3,7 +3,7 @@
 use crate::math::{Lanes, Real, Scalar};
 use crate::model::constants::{H, KD, N_LEGS, N_SPHERES};
 use crate::model::design::{theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
-use crate::model::mass::masses;
+use crate::model::mass::{masses, MassBudget};
 
 /// The robot a design describes, in sphere order (body, FL, FR, BL, BR) where indexed by sphere;
 /// `Robot<L>` of lanes holds one robot per lane.
@@ -11,8 +11,10 @@ use crate::model::mass::masses;
 pub struct Robot<T> {
     /// Radii `r_b, r_FL, r_FR, r_BL, r_BR`, m.
     pub radius: [T; N_SPHERES],
-    /// Masses `m_b, m_FL, m_FR, m_BL, m_BR`, kg (summing to 12).
+    /// Masses `m_b, m_FL, m_FR, m_BL, m_BR`, kg (summing to the budget's total mass).
     pub mass: [T; N_SPHERES],
+    /// The mass model's budget the masses share out (one for all the lanes).
+    pub budget: MassBudget,
     /// Stance half-length `s_x`, m.
     pub stance_half_length: T,
     /// Stance half-width `s_y`, m.
@@ -34,24 +36,33 @@ pub struct Robot<T> {
 }
 
 impl<T: Scalar> Robot<T> {
-    /// The robot of a raw design vector `u`.
+    /// The robot of a raw design vector `u`, with SPEC's mass budget.
     pub fn from_raw(raw: &[T; N_PARAMS]) -> Self {
-        Self::from_theta(&theta_of(raw))
+        Self::from_raw_with(raw, &MassBudget::SPEC)
+    }
+    /// The robot of a raw design vector `u` with the mass budget `budget`.
+    pub fn from_raw_with(raw: &[T; N_PARAMS], budget: &MassBudget) -> Self {
+        Self::from_theta_with(&theta_of(raw), budget)
     }
 }
 
 impl<T: Real> Robot<T> {
-    /// The robot of a physical design `theta`.
+    /// The robot of a physical design `theta`, with SPEC's mass budget.
     pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
+        Self::from_theta_with(theta, &MassBudget::SPEC)
+    }
+    /// The robot of a physical design `theta` with the mass budget `budget`.
+    pub fn from_theta_with(theta: &[T; N_PARAMS], budget: &MassBudget) -> Self {
         let radius: [T; N_SPHERES] = std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
         let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { T::splat(0.0) } else { theta[PHASE + i - 1] });
-        let mass = masses(&radius);
+        let mass = masses(&radius, budget);
         let one = T::splat(1.0);
         let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| one / mass[j]);
         let beta: [T; N_LEGS] = std::array::from_fn(|i| inv_mass[1 + i] * (H * KD));
         Self {
             radius,
             mass,
+            budget: *budget,
             inv_mass,
             beta,
             inv_one_plus_beta: std::array::from_fn(|i| one / (beta[i] + 1.0)),
@@ -67,12 +78,17 @@ impl<T: Real> Robot<T> {
 
 impl<L: Lanes> Robot<L> {
     /// The robots of the lanes, one per lane (`robots.len() == L::WIDTH`), field by field.
+    ///
+    /// # Panics
+    /// If the robots' mass budgets differ (the lanes of a batch share one).
     pub fn gather(robots: &[Robot<f64>]) -> Self {
         debug_assert_eq!(robots.len(), L::WIDTH);
+        assert!(robots.iter().all(|r| r.budget == robots[0].budget), "the lanes of one batch share the mass budget");
         let lanes = |f: &dyn Fn(&Robot<f64>) -> f64| L::from_fn(|k| f(&robots[k]));
         Self {
             radius: std::array::from_fn(|j| lanes(&|r| r.radius[j])),
             mass: std::array::from_fn(|j| lanes(&|r| r.mass[j])),
+            budget: robots[0].budget,
             inv_mass: std::array::from_fn(|j| lanes(&|r| r.inv_mass[j])),
             beta: std::array::from_fn(|i| lanes(&|r| r.beta[i])),
             inv_one_plus_beta: std::array::from_fn(|i| lanes(&|r| r.inv_one_plus_beta[i])),

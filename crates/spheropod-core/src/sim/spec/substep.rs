@@ -74,7 +74,7 @@ impl<L: Lanes> State<L> {
         for j in 0..N_SPHERES {
             z += self.pos[j].z * robot.mass[j];
         }
-        z * (1.0 / TOTAL_MASS)
+        z * (1.0 / robot.budget.total_mass)
     }
 
     /// The centre of mass, `sum_j m_j·p_j / M`.
@@ -84,7 +84,7 @@ impl<L: Lanes> State<L> {
         for j in 0..N_SPHERES {
             c += self.pos[j] * robot.mass[j];
         }
-        c.scale(1.0 / TOTAL_MASS)
+        c.scale(1.0 / robot.budget.total_mass)
     }
 
     /// Lane `k` as a scalar state.
@@ -100,8 +100,8 @@ impl<T: Real> State<T> {
     }
 }
 
-/// The world a substep runs in: the gravity vector and the force cap per lane; the slope and
-/// the friction time are shared by the lanes of a batch.
+/// The world a substep runs in: the gravity vector and the force cap per lane; the slope, the
+/// friction coefficient and the friction time are shared by the lanes of a batch.
 #[derive(Debug, Clone, Copy)]
 pub struct World<L = f64> {
     /// `g_vec` in the slope frame.
@@ -112,36 +112,64 @@ pub struct World<L = f64> {
     pub sin_slope: f64,
     /// `cos(alpha)`.
     pub cos_slope: f64,
+    /// Friction coefficient `mu`.
+    pub friction: f64,
     /// `1/tau_f`, 1/s, of the friction regularisation time `tau_f`: sphere `j`'s viscous
     /// friction coefficient is `m_j·(1/tau_f)` (SPEC 6's `m/tau_f`, by a multiplication).
     pub inv_friction_time: f64,
 }
 
 impl World<f64> {
-    /// The world of a gravity magnitude and force cap, with SPEC's friction.
+    /// The world of a gravity magnitude and force cap, with SPEC's slope and friction.
     pub fn new(gravity: f64, force_cap: f64) -> Self {
         Self::with_gravity_vector(gravity_vector(gravity), force_cap)
     }
-    /// The world of a scenario.
+    /// The world of a scenario: its gravity on its slope, its force cap, its friction
+    /// coefficient and friction time.
     pub fn of(scenario: &crate::sim::Scenario) -> Self {
-        Self { inv_friction_time: 1.0 / scenario.friction_time, ..Self::new(scenario.gravity, scenario.force_cap) }
+        let alpha = scenario.slope_angle();
+        Self {
+            gravity: gravity_on_slope(scenario.gravity, alpha),
+            force_cap: scenario.force_cap,
+            sin_slope: alpha.sin(),
+            cos_slope: alpha.cos(),
+            friction: scenario.mu,
+            inv_friction_time: 1.0 / scenario.friction_time,
+        }
     }
-    /// A world with any gravity vector (tests use zero gravity), with SPEC's friction.
+    /// A world with any gravity vector (tests use zero gravity), with SPEC's slope (for the
+    /// foot paths) and friction.
     pub fn with_gravity_vector(gravity: Vec3f, force_cap: f64) -> Self {
-        Self { gravity, force_cap, sin_slope: SLOPE_ANGLE.sin(), cos_slope: SLOPE_ANGLE.cos(), inv_friction_time: 1.0 / FRICTION_TIME }
+        Self {
+            gravity,
+            force_cap,
+            sin_slope: SLOPE_ANGLE.sin(),
+            cos_slope: SLOPE_ANGLE.cos(),
+            friction: FRICTION_COEFFICIENT,
+            inv_friction_time: 1.0 / FRICTION_TIME,
+        }
     }
 }
 
 impl<L: Lanes> World<L> {
-    /// One world per lane (`worlds.len() == L::WIDTH`); they must share the slope and the
-    /// friction time (the first lane's are taken).
+    /// One world per lane (`worlds.len() == L::WIDTH`); they must share the slope, the friction
+    /// coefficient and the friction time.
+    ///
+    /// # Panics
+    /// If they do not.
     pub fn gather(worlds: &[World<f64>]) -> Self {
         debug_assert_eq!(worlds.len(), L::WIDTH);
+        let shared = |w: &World<f64>| [w.sin_slope, w.cos_slope, w.friction, w.inv_friction_time].map(f64::to_bits);
+        assert!(
+            worlds.iter().all(|w| shared(w) == shared(&worlds[0])),
+            "the lanes of one batch share the slope, the friction coefficient and the friction time"
+        );
         Self {
             gravity: Vec3::from_fn(|k| worlds[k].gravity),
             force_cap: L::from_fn(|k| worlds[k].force_cap),
             sin_slope: worlds[0].sin_slope,
             cos_slope: worlds[0].cos_slope,
+            friction: worlds[0].friction,
             inv_friction_time: worlds[0].inv_friction_time,
         }
     }
@@ -187,7 +215,7 @@ pub struct Contact<L: Lanes> {
 /// mu·fn/|vt| = mu·fn · (1/sqrt(|vt|²))
 /// ```
 #[inline(always)]
-pub fn ground_contact<L: Lanes>(mass: L, radius: L, inv_friction_time: f64, pos: Vec3<L>, vel: Vec3<L>) -> Contact<L> {
+pub fn ground_contact<L: Lanes>(mass: L, radius: L, (mu, inv_friction_time): (f64, f64), pos: Vec3<L>, vel: Vec3<L>) -> Contact<L> {
     let zero = L::splat(0.0);
     let penetration = radius - pos.z;
     let touching = L::not(penetration.le(zero));
@@ -199,7 +227,7 @@ pub fn ground_contact<L: Lanes>(mass: L, radius: L, inv_friction_time: f64, pos:
     let active = L::and(touching, L::not(normal.le(zero)));
     let viscous = mass * inv_friction_time;
     let slip_sq = vel.x * vel.x + vel.y * vel.y;
-    let limit = normal * FRICTION_COEFFICIENT;
+    let limit = normal * mu;
     // Never at |vt| = 0, where the left side is 0.
     let sliding = L::and(active, L::not((viscous * viscous * slip_sq).le(limit * limit)));
     let (friction, inv_slip_speed) = if L::any(sliding) {
@@ -216,7 +244,7 @@ pub fn ground_contact<L: Lanes>(mass: L, radius: L, inv_friction_time: f64, pos:
 /// The ground contact of sphere `j` of a system in state `q` ([`ground_contact`]).
 #[inline(always)]
 pub fn sphere_contact<L: Lanes>(sys: &System<L>, q: &State<L>, j: usize) -> Contact<L> {
-    ground_contact(sys.robot.mass[j], sys.robot.radius[j], sys.world.inv_friction_time, q.pos[j], q.vel[j])
+    ground_contact(sys.robot.mass[j], sys.robot.radius[j], (sys.world.friction, sys.world.inv_friction_time), q.pos[j], q.vel[j])
 }
 
 /// `(sin, cos)` of the CPG clock `omega·t_s` for one period of substeps (`t_s = s·h`).
@@ -479,16 +507,28 @@ mod tests {
 
     #[test]
     fn contact_is_continuous_at_touch_down() {
-        let c = ground_contact(1.0, 0.1, 1.0 / FRICTION_TIME, Vec3::new(0.0, 0.0, 0.1 - 1e-12), Vec3::new(0.0, 0.0, -0.5));
+        let c = ground_contact(
+            1.0,
+            0.1,
+            (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME),
+            Vec3::new(0.0, 0.0, 0.1 - 1e-12),
+            Vec3::new(0.0, 0.0, -0.5),
+        );
         assert!(c.force.z > 0.0 && c.force.z < 1e-6);
-        let c = ground_contact(1.0, 0.1, 1.0 / FRICTION_TIME, Vec3::new(0.0, 0.0, 0.1), Vec3::new(0.0, 0.0, -0.5));
+        let c = ground_contact(1.0, 0.1, (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME), Vec3::new(0.0, 0.0, 0.1), Vec3::new(0.0, 0.0, -0.5));
         assert!(!c.active && c.force.z == 0.0);
     }
 
     #[test]
     fn friction_never_exceeds_the_coulomb_cone() {
         for vx in [1e-6, 1e-3, 0.01, 0.1, 1.0, 10.0] {
-            let c = ground_contact(2.0f64, 0.1, 1.0 / FRICTION_TIME, Vec3::new(0.0, 0.0, 0.09), Vec3::new(vx, -0.3 * vx, 0.0));
+            let c = ground_contact(
+                2.0f64,
+                0.1,
+                (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME),
+                Vec3::new(0.0, 0.0, 0.09),
+                Vec3::new(vx, -0.3 * vx, 0.0),
+            );
             let ft = (c.force.x * c.force.x + c.force.y * c.force.y).sqrt();
             assert!(ft <= FRICTION_COEFFICIENT * c.force.z * (1.0 + 1e-14), "{vx}: {ft}");
             assert!(c.force.x < 0.0 && c.force.y > 0.0, "friction opposes sliding");

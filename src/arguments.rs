@@ -12,7 +12,7 @@
 //! files' limit and [`Design::from_raw`] / [`Design::from_theta`].
 
 use crate::cli::printable;
-use crate::limits::MAX_DESIGNS;
+use crate::limits::{WorldField, MAX_DESIGNS};
 use crate::model::design::{Design, N_PARAMS};
 use crate::model::DesignFileProblem;
 use crate::optimize::{FinalDesign, OptimizerKind, TrialSettings, TrialSpec};
@@ -142,8 +142,36 @@ pub fn final_design(name: &str) -> Result<FinalDesign, ArgumentError> {
     setting(name, "--final-design <WHICH>", str::parse::<FinalDesign>)
 }
 
-/// The scenario of `simulate` and `loss_and_grad`: each setting read as its flag is, in this
-/// order, then checked as `spheropod simulate` checks it.
+/// The world's fields of a call, as texts (`slope`, `mu`, `total_mass`, `density_ratio`);
+/// `None`: SPEC's value.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct WorldArguments<'a> {
+    /// `--slope`, degrees.
+    pub slope: Option<&'a str>,
+    /// `--mu`.
+    pub mu: Option<&'a str>,
+    /// `--total-mass`, kg.
+    pub total_mass: Option<&'a str>,
+    /// `--density-ratio`.
+    pub density_ratio: Option<&'a str>,
+}
+
+impl WorldArguments<'_> {
+    /// The fields given, each read as its flag reads it, in the flags' order.
+    pub fn read(&self) -> Result<Vec<(WorldField, f64)>, ArgumentError> {
+        let texts = [self.slope, self.mu, self.total_mass, self.density_ratio];
+        let flags = ["--slope <DEG>", "--mu <MU>", "--total-mass <KG>", "--density-ratio <R>"];
+        let mut out = Vec::new();
+        for ((field, text), flag) in WorldField::ALL.into_iter().zip(texts).zip(flags) {
+            if let Some(text) = text {
+                out.push((field, setting(text, flag, |t| parse::world(field, t))?));
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// The scenario of `simulate` and `loss_and_grad` in SPEC's world ([`scenario_in`]).
 pub fn scenario(
     gravity: &str,
     force_cap: &str,
@@ -152,14 +180,30 @@ pub fn scenario(
     model: &str,
     controller: &str,
 ) -> Result<Scenario, ArgumentError> {
+    scenario_in(gravity, force_cap, steps, friction_time, model, controller, &WorldArguments::default())
+}
+
+/// The scenario of `simulate` and `loss_and_grad`: each setting read as its flag is, in this
+/// order, the world's last, then checked as `spheropod simulate` checks it.
+pub fn scenario_in(
+    gravity: &str,
+    force_cap: &str,
+    steps: &str,
+    friction_time: Option<&str>,
+    model: &str,
+    controller: &str,
+    world: &WorldArguments<'_>,
+) -> Result<Scenario, ArgumentError> {
     let gravity = self::gravity(gravity)?;
     let force_cap = self::force_cap(force_cap)?;
     let steps = self::steps(steps)?;
     let friction_time = self::friction_time(friction_time)?;
     let model = self::model(model)?;
     let controller = self::controller(controller)?;
+    let world = world.read()?;
     let scenario =
         Scenario::with_steps(gravity, force_cap, steps).with_friction_time(friction_time).with_model(model).with_controller(controller);
+    let scenario = world.into_iter().fold(scenario, |s, (f, v)| s.with_world(f, v));
     scenario.validate().map_err(ArgumentError::new)?;
     Ok(scenario)
 }
@@ -209,9 +253,14 @@ pub struct Trial {
     pub engine: Engine,
 }
 
-/// A trial from its arguments: each read as its flag is, then the settings and the scenario
-/// checked as `spheropod optimize` checks them, before any work.
+/// A trial from its arguments in SPEC's world ([`trial_in`]).
 pub fn trial(a: &TrialArguments<'_>) -> Result<Trial, ArgumentError> {
+    trial_in(a, &WorldArguments::default())
+}
+
+/// A trial from its arguments: each read as its flag is, the world's last, then the settings
+/// and the scenario checked as `spheropod optimize` checks them, before any work.
+pub fn trial_in(a: &TrialArguments<'_>, world: &WorldArguments<'_>) -> Result<Trial, ArgumentError> {
     let gravity = self::gravity(a.gravity)?;
     let force_cap = self::force_cap(a.force_cap)?;
     let seed = self::seed(a.seed)?;
@@ -229,6 +278,7 @@ pub fn trial(a: &TrialArguments<'_>) -> Result<Trial, ArgumentError> {
     let engine = self::engine(a.engine)?;
     let model = self::model(a.model)?;
     let controller = self::controller(a.controller)?;
+    let world = world.read()?;
     let settings = TrialSettings {
         controller,
         iters,
@@ -240,6 +290,7 @@ pub fn trial(a: &TrialArguments<'_>) -> Result<Trial, ArgumentError> {
         final_design,
         ..TrialSettings::for_model(optimizer, model)
     };
+    let settings = world.into_iter().fold(settings, |s, (f, v)| s.with_world(f, v));
     settings.validate().map_err(ArgumentError::new)?;
     let spec = TrialSpec { environment: crate::study::config::environment_name_for(gravity), gravity, force_cap, seed };
     spec.scenario(&settings).validate().map_err(ArgumentError::new)?;
@@ -402,6 +453,46 @@ mod tests {
         assert!(e.message().starts_with("budget 455000 buys adam 101111 iterations"), "{e}");
         let t = trial(&TrialArguments { budget: None, ..a }).unwrap();
         assert_eq!((t.spec.environment.as_str(), t.settings.iters, t.settings.steps, t.engine), ("Moon", 300, 1, Engine::Lanes));
+    }
+
+    #[test]
+    fn the_world_is_read_as_its_flags_and_checked() {
+        let at = |world: WorldArguments<'_>| scenario_in("mars", "60", "5", None, "spec", "cpg", &world);
+        let s = at(WorldArguments { slope: Some("0"), mu: Some("0.6"), total_mass: Some("20"), density_ratio: Some("2") }).unwrap();
+        assert_eq!((s.slope_deg, s.mu, s.total_mass, s.density_ratio), (0.0, 0.6, 20.0, 2.0));
+        assert!(at(WorldArguments::default()).unwrap().has_spec_world());
+        assert_eq!(
+            at(WorldArguments { slope: Some("90"), ..Default::default() }).unwrap_err().message(),
+            "invalid value '90' for '--slope <DEG>': slope must be a finite angle in degrees strictly between -90 and 90, got 90"
+        );
+        assert_eq!(
+            at(WorldArguments { mu: Some("NaN"), ..Default::default() }).unwrap_err().message(),
+            "invalid value 'NaN' for '--mu <MU>': friction coefficient mu must be a finite number from 0 to 10, got NaN"
+        );
+        assert!(at(WorldArguments { total_mass: Some("-1"), ..Default::default() }).unwrap_err().message().contains("'--total-mass <KG>'"));
+        assert!(at(WorldArguments { density_ratio: Some("x"), ..Default::default() })
+            .unwrap_err()
+            .message()
+            .ends_with("density ratio must be a number, got 'x'"));
+        let a = TrialArguments {
+            gravity: "moon",
+            force_cap: "30",
+            seed: "0",
+            method: "adam",
+            iters: Some("1"),
+            steps: "1",
+            budget: None,
+            final_design: "last",
+            grad_clip: None,
+            study_seed: "0",
+            friction_time: None,
+            engine: "lanes",
+            model: "rigid",
+            controller: "cpg",
+        };
+        let t = trial_in(&a, &WorldArguments { slope: Some("-10"), mu: Some("1.5"), ..Default::default() }).unwrap();
+        assert_eq!((t.settings.slope_deg, t.settings.mu, t.settings.total_mass), (-10.0, 1.5, 12.0));
+        assert_eq!(t.spec.scenario(&t.settings).slope_deg, -10.0);
     }
 
     #[test]

@@ -38,6 +38,8 @@ pub struct League {
     pub model: crate::sim::Model,
     /// What drives the legs (SPEC's CPG unless the posture controller, docs/RIGID.md §14).
     pub controller: crate::sim::Controller,
+    /// The world's fields other than SPEC's (slope, friction coefficient, mass budget).
+    pub world: Vec<(crate::limits::WorldField, f64)>,
 }
 
 impl League {
@@ -55,6 +57,7 @@ impl League {
             steps: None,
             model: crate::sim::Model::Spec,
             controller: crate::sim::Controller::Cpg,
+            world: Vec::new(),
         }
     }
 
@@ -73,6 +76,9 @@ impl League {
         }
         if !self.controller.is_cpg() {
             o = o.with("controller", self.controller);
+        }
+        for &(field, value) in &self.world {
+            o = o.with(field.key(), value);
         }
         StudyConfig::resolve(None, &o)
     }

@@ -171,6 +171,15 @@ def _friction(friction_time: Optional[float]) -> Optional[Union[int, float, str]
     return None if friction_time is None else _real(friction_time, "friction_time")
 
 
+def _world(
+    slope: Optional[float], mu: Optional[float], total_mass: Optional[float], density_ratio: Optional[float]
+) -> "tuple[Optional[Union[int, float, str]], ...]":
+    """The world's keyword arguments for the extension: each ``None`` (SPEC's) or a real number,
+    read and bounded there as ``--slope``, ``--mu``, ``--total-mass`` and ``--density-ratio``."""
+    given = (("slope", slope), ("mu", mu), ("total_mass", total_mass), ("density_ratio", density_ratio))
+    return tuple(None if x is None else _real(x, name) for name, x in given)
+
+
 def _int(n: Any, name: str) -> Union[int, str]:
     """A whole number (an int, a numpy integer); a bool or a float such as 200.5 is a
     TypeError naming ``name``."""
@@ -197,6 +206,10 @@ def loss_and_grad(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
+    slope: Optional[float] = None,
+    mu: Optional[float] = None,
+    total_mass: Optional[float] = None,
+    density_ratio: Optional[float] = None,
 ) -> "tuple[np.ndarray, np.ndarray]":
     """Loss and exact gradient ``dL/du`` (raw space) of every design.
 
@@ -207,7 +220,11 @@ def loss_and_grad(
     (same numbers bit for bit). ``model``: ``"spec"`` (SPEC's point masses) or ``"rigid"``
     (docs/RIGID.md), as ``--model``; both models run on both engines. ``controller``:
     ``"cpg"`` (SPEC's open-loop CPG) or ``"posture"`` (the rigid model's levelling reflex,
-    docs/RIGID.md §14; needs ``model="rigid"``), as ``--controller``.
+    docs/RIGID.md §14; needs ``model="rigid"``), as ``--controller``. The world and the mass
+    budget, each ``None`` for SPEC's value: ``slope`` (degrees, strictly between -90 and 90;
+    SPEC's 25), ``mu`` (the ground's friction coefficient, 0 to 10; 0.9), ``total_mass`` (kg,
+    up to 1000; 12) and ``density_ratio`` (body to legs, up to 1000; 4.5), bounded as
+    ``--slope``, ``--mu``, ``--total-mass`` and ``--density-ratio``.
 
     Returns ``(loss, grad)`` of shapes (n,) and (n, 11), also for a single (11,) design.
     Releases the GIL and runs over all cores.
@@ -221,6 +238,7 @@ def loss_and_grad(
         _name(engine, "engine"),
         _name(model, "model"),
         _name(controller, "controller"),
+        *_world(slope, mu, total_mass, density_ratio),
     )
 
 
@@ -234,6 +252,10 @@ def simulate(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
+    slope: Optional[float] = None,
+    mu: Optional[float] = None,
+    total_mass: Optional[float] = None,
+    density_ratio: Optional[float] = None,
 ) -> Dict[str, Any]:
     """Simulate every design: a dict of numpy arrays, one entry per design.
 
@@ -253,6 +275,7 @@ def simulate(
         _name(engine, "engine"),
         _name(model, "model"),
         _name(controller, "controller"),
+        *_world(slope, mu, total_mass, density_ratio),
     )
 
 
@@ -326,6 +349,10 @@ def optimize(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
+    slope: Optional[float] = None,
+    mu: Optional[float] = None,
+    total_mass: Optional[float] = None,
+    density_ratio: Optional[float] = None,
 ) -> Dict[str, Any]:
     """Run one trial of co-optimisation (SPEC 9), as ``spheropod optimize`` does.
 
@@ -333,7 +360,8 @@ def optimize(
     (K = 1000), ``random`` or ``cmaes``.
     The settings are the command line's flags: ``iters`` (K, default the method's),
     ``steps`` (T), ``budget`` (forward-pass equivalents), ``final_design`` (``last``/``best``),
-    ``grad_clip``, ``study_seed``, ``friction_time``, ``engine``, ``model``, ``controller``, read and bounded
+    ``grad_clip``, ``study_seed``, ``friction_time``, ``engine``, ``model``, ``controller``, and the
+    world's ``slope``, ``mu``, ``total_mass``, ``density_ratio`` (as for :func:`loss_and_grad`), read and bounded
     as the flags are (a ``budget`` above 1e6 is refused before any work). With the same study
     seed, K and T, ``(gravity, force_cap, seed)`` is that trial of the study.
 
@@ -357,6 +385,7 @@ def optimize(
         _name(engine, "engine"),
         _name(model, "model"),
         _name(controller, "controller"),
+        *_world(slope, mu, total_mass, density_ratio),
     )
     doc = json.loads(text)
     out = _flat(doc, arrays=True)

@@ -25,6 +25,11 @@ def loss_and_grad(
     *,
     engine: str = "lanes",
     model: str = "spec",
+    controller: str = "cpg",
+    slope: Optional[float] = None,
+    mu: Optional[float] = None,
+    total_mass: Optional[float] = None,
+    density_ratio: Optional[float] = None,
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.ArrayLike,
@@ -35,6 +40,11 @@ def simulate(
     *,
     engine: str = "lanes",
     model: str = "spec",
+    controller: str = "cpg",
+    slope: Optional[float] = None,
+    mu: Optional[float] = None,
+    total_mass: Optional[float] = None,
+    density_ratio: Optional[float] = None,
 ) -> Dict[str, Any]: ...
 def to_theta(raw: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 def to_raw(theta: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
@@ -53,6 +63,11 @@ def optimize(
     friction_time: Optional[float] = None,
     engine: str = "lanes",
     model: str = "spec",
+    controller: str = "cpg",
+    slope: Optional[float] = None,
+    mu: Optional[float] = None,
+    total_mass: Optional[float] = None,
+    density_ratio: Optional[float] = None,
 ) -> Dict[str, Any]: ...
 def read_store(path: Union[str, bytes, "PathLike[str]", "PathLike[bytes]"]) -> Any: ...
 def main(argv: Optional[List[Union[str, bytes]]] = None) -> int: ...

@@ -22,6 +22,11 @@ def loss_and_grad(
     friction_time: Optional[Union[float, str]] = None,
     engine: str = "lanes",
     model: str = "spec",
+    controller: str = "cpg",
+    slope: Optional[Union[float, str]] = None,
+    mu: Optional[Union[float, str]] = None,
+    total_mass: Optional[Union[float, str]] = None,
+    density_ratio: Optional[Union[float, str]] = None,
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.NDArray[np.float64],
@@ -31,6 +36,11 @@ def simulate(
     friction_time: Optional[Union[float, str]] = None,
     engine: str = "lanes",
     model: str = "spec",
+    controller: str = "cpg",
+    slope: Optional[Union[float, str]] = None,
+    mu: Optional[Union[float, str]] = None,
+    total_mass: Optional[Union[float, str]] = None,
+    density_ratio: Optional[Union[float, str]] = None,
 ) -> Dict[str, Any]: ...
 def check_shape(shape: Tuple[int, ...], field: str) -> None: ...
 def to_theta(raw: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
@@ -49,6 +59,11 @@ def optimize_json(
     friction_time: Optional[Union[float, str]] = None,
     engine: str = "lanes",
     model: str = "spec",
+    controller: str = "cpg",
+    slope: Optional[Union[float, str]] = None,
+    mu: Optional[Union[float, str]] = None,
+    total_mass: Optional[Union[float, str]] = None,
+    density_ratio: Optional[Union[float, str]] = None,
 ) -> str: ...
 def read_store_json(path: str) -> str: ...
 def main(argv: List[str]) -> int: ...

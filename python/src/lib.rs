@@ -11,7 +11,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArr
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt, PyList, PyString};
-use spheropod::arguments::{self, ArgumentError, TrialArguments, Vectors};
+use spheropod::arguments::{self, ArgumentError, TrialArguments, Vectors, WorldArguments};
 use spheropod::parallel::in_lane_batches;
 use spheropod::study::store::Store;
 use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
@@ -73,22 +73,44 @@ fn int_text(value: Option<&Bound<'_, PyAny>>, name: &str, default: u64) -> PyRes
     value.map_or_else(|| Ok(default.to_string()), |v| whole_text(v, name))
 }
 
+/// The world's keyword arguments (`slope`, `mu`, `total_mass`, `density_ratio`), each `None`
+/// (SPEC's) or a number.
+type World<'a, 'py> = [Option<&'a Bound<'py, PyAny>>; 4];
+
+/// The texts of the world's keyword arguments ([`optional_text`] each).
+fn world_texts(world: World<'_, '_>) -> PyResult<[Option<String>; 4]> {
+    let [a, b, c, d] = world.map(optional_text);
+    Ok([a?, b?, c?, d?])
+}
+
+/// The world's texts as the arguments' reader takes them.
+fn world_arguments(texts: &[Option<String>; 4]) -> WorldArguments<'_> {
+    WorldArguments {
+        slope: texts[0].as_deref(),
+        mu: texts[1].as_deref(),
+        total_mass: texts[2].as_deref(),
+        density_ratio: texts[3].as_deref(),
+    }
+}
+
 fn scenario_of(
     gravity: &Bound<'_, PyAny>,
     force_cap: &Bound<'_, PyAny>,
     steps: Option<&Bound<'_, PyAny>>,
     friction_time: Option<&Bound<'_, PyAny>>,
-    model: &str,
-    controller: &str,
+    (model, controller): (&str, &str),
+    world: World<'_, '_>,
 ) -> PyResult<Scenario> {
     let friction_time = optional_text(friction_time)?;
-    arguments::scenario(
+    let world = world_texts(world)?;
+    arguments::scenario_in(
         &gravity_text(gravity)?,
         &number_text(force_cap)?,
         &int_text(steps, "steps", 2000)?,
         friction_time.as_deref(),
         model,
         controller,
+        &world_arguments(&world),
     )
     .map_err(refused)
 }
@@ -145,7 +167,8 @@ type LossAndGrad<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
 /// Loss and `dL/du` of each row of `designs` (float64, (n, 11)), without the GIL, over all
 /// cores and lanes.
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg"))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
+    slope=None, mu=None, total_mass=None, density_ratio=None))]
 #[allow(clippy::too_many_arguments)]
 fn loss_and_grad<'py>(
     py: Python<'py>,
@@ -157,8 +180,12 @@ fn loss_and_grad<'py>(
     engine: &str,
     model: &str,
     controller: &str,
+    slope: Option<&Bound<'py, PyAny>>,
+    mu: Option<&Bound<'py, PyAny>>,
+    total_mass: Option<&Bound<'py, PyAny>>,
+    density_ratio: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<LossAndGrad<'py>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model, controller)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio])?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -175,7 +202,8 @@ fn loss_and_grad<'py>(
 /// Loss, its terms, the masses, the SPEC 10 metrics and the survivor verdict of each row of
 /// `designs`, as a dict of numpy arrays.
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg"))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
+    slope=None, mu=None, total_mass=None, density_ratio=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -187,8 +215,12 @@ fn simulate<'py>(
     engine: &str,
     model: &str,
     controller: &str,
+    slope: Option<&Bound<'py, PyAny>>,
+    mu: Option<&Bound<'py, PyAny>>,
+    total_mass: Option<&Bound<'py, PyAny>>,
+    density_ratio: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, model, controller)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio])?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -240,7 +272,7 @@ fn rust_batch_seconds(
     steps: Option<&Bound<'_, PyAny>>,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
-    let scenario = scenario_of(gravity, force_cap, steps, None, "spec", "cpg")?;
+    let scenario = scenario_of(gravity, force_cap, steps, None, ("spec", "cpg"), [None; 4])?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     Ok(py.detach(|| {
         (0..repeats)
@@ -281,7 +313,8 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult
 /// work. The record (and the survivor reasons) as JSON.
 #[pyfunction]
 #[pyo3(signature = (gravity, force_cap, seed, method="multistart", iters=None, steps=None, budget=None,
-    final_design="last", grad_clip=None, study_seed=None, friction_time=None, engine="lanes", model="spec", controller="cpg"))]
+    final_design="last", grad_clip=None, study_seed=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
+    slope=None, mu=None, total_mass=None, density_ratio=None))]
 #[allow(clippy::too_many_arguments)]
 fn optimize_json(
     py: Python<'_>,
@@ -299,27 +332,35 @@ fn optimize_json(
     engine: &str,
     model: &str,
     controller: &str,
+    slope: Option<&Bound<'_, PyAny>>,
+    mu: Option<&Bound<'_, PyAny>>,
+    total_mass: Option<&Bound<'_, PyAny>>,
+    density_ratio: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<String> {
     let (gravity, force_cap, seed) = (gravity_text(gravity)?, number_text(force_cap)?, whole_text(seed, "seed")?);
     let iters = iters.map(|k| whole_text(k, "iters")).transpose()?;
     let (steps, study_seed) = (int_text(steps, "steps", 2000)?, int_text(study_seed, "study_seed", 0)?);
     let (budget, grad_clip, friction_time) = (optional_text(budget)?, optional_text(grad_clip)?, optional_text(friction_time)?);
-    let trial = arguments::trial(&TrialArguments {
-        gravity: &gravity,
-        force_cap: &force_cap,
-        seed: &seed,
-        method,
-        iters: iters.as_deref(),
-        steps: &steps,
-        budget: budget.as_deref(),
-        final_design,
-        grad_clip: grad_clip.as_deref(),
-        study_seed: &study_seed,
-        friction_time: friction_time.as_deref(),
-        engine,
-        model,
-        controller,
-    })
+    let world = world_texts([slope, mu, total_mass, density_ratio])?;
+    let trial = arguments::trial_in(
+        &TrialArguments {
+            gravity: &gravity,
+            force_cap: &force_cap,
+            seed: &seed,
+            method,
+            iters: iters.as_deref(),
+            steps: &steps,
+            budget: budget.as_deref(),
+            final_design,
+            grad_clip: grad_clip.as_deref(),
+            study_seed: &study_seed,
+            friction_time: friction_time.as_deref(),
+            engine,
+            model,
+            controller,
+        },
+        &world_arguments(&world),
+    )
     .map_err(refused)?;
     let (spec, settings) = (trial.spec, trial.settings);
     let record = py.detach(|| {

@@ -108,3 +108,56 @@ def test_controller_is_the_clis_and_needs_the_rigid_model(tmp_path, centre):
             call()
     with pytest.raises(ValueError, match="controller"):
         spheropod.simulate(centre, "earth", 60, steps=STEPS, model="rigid", controller="reflex")
+
+
+WORLD = dict(slope=12.0, mu=0.6, total_mass=20.0, density_ratio=2.0)
+WORLD_FLAGS = ["--slope", 12, "--mu", 0.6, "--total-mass", 20, "--density-ratio", 2]
+
+
+@pytest.mark.parametrize("model", ["spec", "rigid"])
+def test_the_world_is_the_clis(tmp_path, centre, model):
+    """slope=, mu=, total_mass=, density_ratio= wherever the command line takes --slope, --mu,
+    --total-mass and --density-ratio: the same numbers, and not SPEC's world's."""
+    path = write_designs(tmp_path / "centre.json", centre)
+    args = ["--design", path, "--gravity", "europa", "--force-cap", 60, "--steps", STEPS, "--json", "--model", model]
+    grad = json.loads(run_cli("grad", *args, *WORLD_FLAGS).stdout)
+    assert (grad["slope_deg"], grad["mu"], grad["total_mass"], grad["density_ratio"]) == (12.0, 0.6, 20.0, 2.0)
+    loss, g = spheropod.loss_and_grad(centre, "europa", 60, steps=STEPS, model=model, **WORLD)
+    s = spheropod.simulate(centre, "europa", 60, steps=STEPS, model=model, **WORLD)
+    assert loss[0] == grad["loss"] == s["loss"][0]
+    assert list(g[0]) == grad["grad_raw"]
+    assert abs(s["masses"][0].sum() - 20.0) < 1e-12
+    assert spheropod.loss_and_grad(centre, "europa", 60, steps=STEPS, model=model)[0][0] != loss[0]
+    out = spheropod.optimize("moon", 60, 0, "adam", iters=2, steps=STEPS, model=model, **WORLD)
+    doc = json.loads(
+        run_cli(
+            "optimize", "--gravity", "moon", "--force-cap", 60, "--seed", 0, "--optimizer", "adam", "--iters", 2,
+            "--steps", STEPS, "--model", model, *WORLD_FLAGS,
+        ).stdout
+    )
+    assert doc["slope_deg"] == 12.0 and out["final_loss"] == doc["final_loss"]
+
+
+@pytest.mark.parametrize(
+    "kwargs,flags",
+    [
+        (dict(slope=90), ["--slope", "90"]),
+        (dict(slope=float("nan")), ["--slope", "NaN"]),
+        (dict(mu=-0.1), ["--mu", "-0.1"]),
+        (dict(total_mass=0), ["--total-mass", "0"]),
+        (dict(density_ratio=1e9), ["--density-ratio", "1000000000"]),
+    ],
+)
+def test_the_world_has_the_clis_bounds(tmp_path, centre, kwargs, flags):
+    path = write_designs(tmp_path / "centre.json", centre)
+    line = cli_error("simulate", "--design", path, "--gravity", "mars", "--force-cap", 60, "--steps", STEPS, *flags)
+    for call in (
+        lambda: spheropod.simulate(centre, "mars", 60, steps=STEPS, **kwargs),
+        lambda: spheropod.loss_and_grad(centre, "mars", 60, steps=STEPS, **kwargs),
+        lambda: spheropod.optimize("mars", 60, 0, "adam", iters=1, steps=STEPS, **kwargs),
+    ):
+        with pytest.raises(ValueError) as e:
+            call()
+        assert str(e.value) == line
+    with pytest.raises(TypeError, match="slope"):
+        spheropod.simulate(centre, "mars", 60, steps=STEPS, slope="steep")

@@ -48,6 +48,9 @@ pub struct LeagueArgs {
     /// model's levelling reflex, docs/RIGID.md §14; needs --model rigid).
     #[arg(long, value_name = "CONTROLLER", default_value = "cpg")]
     pub controller: crate::sim::Controller,
+    /// The world and the mass budget of every trial.
+    #[command(flatten)]
+    pub world: super::simulate::WorldFlags,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "J", value_parser = parse::jobs, allow_hyphen_values = true)]
     pub jobs: Option<usize>,
@@ -83,6 +86,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
     l.steps = args.steps;
     l.model = args.model;
     l.controller = args.controller;
+    l.world = args.world.given();
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let stop = AtomicBool::new(false);
     let mut all = Vec::new();
@@ -115,7 +119,8 @@ pub fn league(args: LeagueArgs) -> CliResult {
         crate::optimize::Cost::of(l.model).gradient,
         l.steps.unwrap_or(crate::model::constants::STEPS),
         if l.model == crate::sim::Model::Spec { String::new() } else { format!(", {} model", l.model) }
-            + &if l.controller.is_cpg() { String::new() } else { format!(", {} controller", l.controller) },
+            + &if l.controller.is_cpg() { String::new() } else { format!(", {} controller", l.controller) }
+            + &l.world.iter().map(|(f, v)| format!(", {f} {v}")).collect::<String>(),
     );
     let files = write_outputs(&out, &all, l.budget, &header).map_err(|e| Failure(e.to_string()))?;
     for f in files {

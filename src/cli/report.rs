@@ -75,6 +75,9 @@ pub struct AnimateArgs {
     /// open-loop CPG, the default) or posture (docs/RIGID.md §14; needs --model rigid).
     #[arg(long, value_name = "CONTROLLER", default_value_t)]
     pub controller: crate::sim::Controller,
+    /// The world and the mass budget (with --design; a stored trial uses its study's).
+    #[command(flatten)]
+    pub world: super::simulate::WorldFlags,
     /// The GIF to write (a name ending in .png writes one still frame instead, at --at).
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
@@ -219,10 +222,12 @@ pub fn animate(args: AnimateArgs) -> CliResult {
                     crate::limits::MAX_FORCE_CAP
                 )));
             }
-            let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps)
-                .with_friction_time(friction_time)
-                .with_model(model)
-                .with_controller(controller);
+            let scenario = store.config().trial.world_onto(
+                Scenario::with_steps(r.gravity, r.force_cap, r.steps)
+                    .with_friction_time(friction_time)
+                    .with_model(model)
+                    .with_controller(controller),
+            );
             (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
         }
         (None, Some(file)) => {
@@ -233,10 +238,10 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let (Some(gravity), Some(force_cap)) = (args.gravity, args.force_cap) else {
                 return Err("--design needs --gravity and --force-cap".into());
             };
-            let scenario = Scenario::with_steps(gravity, force_cap, args.steps)
+            let scenario = args.world.on(Scenario::with_steps(gravity, force_cap, args.steps)
                 .with_friction_time(args.friction_time)
                 .with_model(args.model)
-                .with_controller(args.controller);
+                .with_controller(args.controller));
             scenario.validate()?;
             let name = file.file_stem().and_then(|s| s.to_str()).unwrap_or("design").to_string();
             (designs[0], scenario, format!("{name} · g {gravity} m/s² · {force_cap} N/kg"))

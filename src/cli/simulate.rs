@@ -1,6 +1,7 @@
 //! `spheropod simulate` and `spheropod grad`: evaluate designs from a file, in parallel.
 
 use super::{CliResult, Failure};
+use crate::limits::WorldField;
 use crate::model::design_file::load_designs;
 use crate::model::{Design, PARAM_NAMES};
 use crate::parallel::in_lane_batches;
@@ -22,6 +23,48 @@ pub struct Conditions {
     /// Force cap a_max, N/kg.
     #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
     pub force_cap: f64,
+}
+
+/// The world and the robot's mass budget (issue 20), each SPEC's unless given: `simulate`'s,
+/// `grad`'s, `animate`'s and `league`'s (`optimize` and `study` take the same flags among
+/// their trial settings).
+#[derive(Args, Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct WorldFlags {
+    /// Slope angle in degrees, strictly between -90 and 90 (default SPEC's 25; 0 is flat
+    /// ground, a negative angle a descent).
+    #[arg(long = "slope", value_name = "DEG", value_parser = parse::slope, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub slope_deg: Option<f64>,
+    /// Friction coefficient mu of the ground, 0 to 10 (default SPEC's 0.9).
+    #[arg(long, value_name = "MU", value_parser = parse::mu, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mu: Option<f64>,
+    /// Total robot mass in kg, the mass model's budget (default SPEC's 12).
+    #[arg(long, value_name = "KG", value_parser = parse::total_mass, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_mass: Option<f64>,
+    /// Body-to-leg density ratio of the mass model (default SPEC's 4.5).
+    #[arg(long, value_name = "R", value_parser = parse::density_ratio, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub density_ratio: Option<f64>,
+}
+
+impl WorldFlags {
+    /// The fields given, each with its value.
+    pub fn given(&self) -> Vec<(WorldField, f64)> {
+        let values = [self.slope_deg, self.mu, self.total_mass, self.density_ratio];
+        WorldField::ALL.into_iter().zip(values).filter_map(|(f, v)| v.map(|v| (f, v))).collect()
+    }
+    /// `scenario` in the world given (SPEC's fields where none is given).
+    pub fn on(&self, scenario: Scenario) -> Scenario {
+        self.given().into_iter().fold(scenario, |s, (f, v)| s.with_world(f, v))
+    }
+}
+
+/// The world's fields of a scenario other than SPEC's, as `(key, value)`: what the JSON
+/// outputs add, and the table's header names.
+pub fn world_changes(scenario: &Scenario) -> Vec<(&'static str, f64)> {
+    WorldField::ALL.into_iter().filter(|&f| scenario.world(f) != f.spec()).map(|f| (f.key(), scenario.world(f))).collect()
 }
 
 /// Where and how to simulate.
@@ -56,6 +99,9 @@ pub struct ScenarioArgs {
     /// model's levelling reflex over it, docs/RIGID.md §14; needs --model rigid).
     #[arg(long, value_name = "CONTROLLER", default_value_t)]
     pub controller: Controller,
+    /// The world and the mass budget.
+    #[command(flatten)]
+    pub world: WorldFlags,
 }
 
 /// Arguments of `spheropod simulate`.
@@ -84,10 +130,10 @@ pub struct GradArgs {
 fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
     let designs = load_designs(&args.design)?;
     let Conditions { gravity, force_cap } = args.conditions;
-    let scenario = Scenario::with_steps(gravity, force_cap, args.steps)
+    let scenario = args.world.on(Scenario::with_steps(gravity, force_cap, args.steps)
         .with_friction_time(args.friction_time)
         .with_model(args.model)
-        .with_controller(args.controller);
+        .with_controller(args.controller));
     scenario.validate()?;
     Ok((designs, scenario))
 }
@@ -126,6 +172,9 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
     if !scenario.controller.is_cpg() {
         v["controller"] = json!(scenario.controller.name());
     }
+    for (key, value) in world_changes(scenario) {
+        v[key] = json!(value);
+    }
     if let Some(g) = g {
         v["grad_raw"] = json!(g.raw);
         v["grad_theta"] = json!(g.theta);
@@ -135,14 +184,15 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
 
 fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
     println!(
-        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}{}",
+        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}{}{}",
         scenario.gravity,
         scenario.force_cap,
         scenario.steps,
         scenario.substeps(),
         if scenario.has_spec_friction() { String::new() } else { format!(", friction time {} s (not SPEC's)", scenario.friction_time) },
         if scenario.model == Model::Spec { String::new() } else { format!(", model {} (docs/RIGID.md; not SPEC's)", scenario.model) },
-        if scenario.controller.is_cpg() { String::new() } else { format!(", controller {}", scenario.controller) }
+        if scenario.controller.is_cpg() { String::new() } else { format!(", controller {}", scenario.controller) },
+        world_changes(scenario).iter().map(|(k, v)| format!(", {k} {v} (not SPEC's)")).collect::<String>()
     );
     println!(
         "{:>6} {:>12} {:>9} {:>8} {:>10} {:>9} {:>9} {:>8} {:>8} {:>9}",

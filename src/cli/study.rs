@@ -70,6 +70,10 @@ fn show_trial_default(arg: clap::Arg) -> clap::Arg {
         "friction_time" => d.friction_time.to_string(),
         "model" => d.model.name().to_string(),
         "controller" => d.controller.name().to_string(),
+        "slope_deg" => d.slope_deg.to_string(),
+        "mu" => d.mu.to_string(),
+        "total_mass" => d.total_mass.to_string(),
+        "density_ratio" => d.density_ratio.to_string(),
         _ => return arg,
     };
     arg.default_value(shown)
@@ -163,6 +167,10 @@ pub struct TrialFlags {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "CONTROLLER")]
     pub controller: Option<crate::sim::Controller>,
+    /// The world and the mass budget (`slope_deg`, `mu`, `total_mass`, `density_ratio`).
+    #[serde(flatten)]
+    #[command(flatten)]
+    pub world: super::simulate::WorldFlags,
 }
 
 impl TrialFlags {
@@ -242,6 +250,11 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
     }
     if !settings.controller.is_cpg() {
         v["controller"] = json!(settings.controller.name());
+    }
+    for field in crate::limits::WorldField::ALL {
+        if settings.world(field) != field.spec() {
+            v[field.key()] = json!(settings.world(field));
+        }
     }
     v
 }
@@ -528,6 +541,15 @@ mod tests {
     /// means adding a flag to `TrialFlags` or naming it here.
     const FILE_ONLY: [&str; 5] = ["gradient_cost", "multistart", "noise_sigma_0", "noise_decay_fraction", "survivor"];
 
+    /// The flag of a trial setting: its key with dashes, but `--slope` for `slope_deg` (the key
+    /// names its unit, the flag's value name does: `--slope DEG`).
+    fn long_flag(key: &str) -> String {
+        match key {
+            "slope_deg" => "slope".to_string(),
+            key => key.replace('_', "-"),
+        }
+    }
+
     /// A value of each trial flag other than its default, as typed on the command line.
     fn sample(key: &str) -> &'static str {
         match key {
@@ -541,6 +563,10 @@ mod tests {
             "friction_time" => "0.003",
             "model" => "rigid",
             "controller" => "posture",
+            "slope_deg" => "12",
+            "mu" => "0.6",
+            "total_mass" => "20",
+            "density_ratio" => "2",
             other => panic!("no sample value for the trial flag {other}: add one here"),
         }
     }
@@ -586,7 +612,7 @@ mod tests {
                 let arg =
                     command.get_arguments().find(|a| a.get_id() == key).unwrap_or_else(|| panic!("{} has no {key}", command.get_name()));
                 let name = command.get_name();
-                assert_eq!(arg.get_long(), Some(key.replace('_', "-").as_str()), "{name}'s flag of {key}");
+                assert_eq!(arg.get_long(), Some(long_flag(key).as_str()), "{name}'s flag of {key}");
                 assert_eq!(arg.get_long(), flag.get_long(), "{name} --{key}");
                 assert_eq!(arg.get_value_names(), flag.get_value_names(), "{name} --{key}'s value name");
                 assert_eq!(arg.get_help().map(|h| h.to_string()), flag.get_help().map(|h| h.to_string()), "{name} --{key}'s help");
@@ -628,7 +654,7 @@ mod tests {
         let flags = TrialFlags::augment_args(clap::Command::new("flags"));
         for flag in flags.get_arguments() {
             let key = flag.get_id().as_str();
-            let mut args = vec![format!("--{}", key.replace('_', "-")), sample(key).to_string()];
+            let mut args = vec![format!("--{}", long_flag(key)), sample(key).to_string()];
             if key == "controller" {
                 // the posture controller is the rigid model's
                 args.extend(["--model".to_string(), "rigid".to_string()]);

@@ -363,6 +363,10 @@ impl TrialSettings {
             WorldField::DensityRatio => Self { density_ratio: value, ..self },
         }
     }
+    /// `scenario` in these settings' world (slope, friction coefficient, mass budget).
+    pub fn world_onto(&self, scenario: Scenario) -> Scenario {
+        crate::limits::WorldField::ALL.into_iter().fold(scenario, |s, f| s.with_world(f, self.world(f)))
+    }
     /// The trial's method, from its start and its generator (after the start was drawn).
     pub fn method(&self, start: Point, rng: ChaCha8Rng) -> Box<dyn Method> {
         let budget = self.budget_fpe();
@@ -391,11 +395,12 @@ impl TrialSettings {
 impl TrialSpec {
     /// The trial's scenario under `settings`.
     pub fn scenario(&self, settings: &TrialSettings) -> Scenario {
-        let scenario = Scenario::with_steps(self.gravity, self.force_cap, settings.steps)
-            .with_friction_time(settings.friction_time)
-            .with_model(settings.model)
-            .with_controller(settings.controller);
-        crate::limits::WorldField::ALL.into_iter().fold(scenario, |s, f| s.with_world(f, settings.world(f)))
+        settings.world_onto(
+            Scenario::with_steps(self.gravity, self.force_cap, settings.steps)
+                .with_friction_time(settings.friction_time)
+                .with_model(settings.model)
+                .with_controller(settings.controller),
+        )
     }
     /// The trial's own generator (SPEC 9), from (study seed, environment, force cap, seed) alone.
     pub fn rng(&self, settings: &TrialSettings) -> ChaCha8Rng {

@@ -1,0 +1,545 @@
+//! Worlds and robots as data (issue 20): the slope, the ground's friction coefficient, the
+//! mass budget and the density ratio of a scenario. Their physics (flat ground, the rigid
+//! model's friction cone, SPEC's creep, the mass budget), the exact gradient in worlds other
+//! than SPEC's, the lanes against the scalar engine, and the bounds, the command line, the
+//! study configuration and the store.
+
+use num_dual::{Dual64, DualSVec64};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use spheropod::limits::WorldField;
+use spheropod::math::Vec3f;
+use spheropod::model::constants::*;
+use spheropod::model::design::N_PARAMS;
+use spheropod::model::mass::MassBudget;
+use spheropod::model::Design;
+use spheropod::sim::batch::{evaluate_with_gradient_batch, record_batch, Case};
+use spheropod::sim::rigid::{self, rollout_with, RigidRobot, RigidState, RigidWorld};
+use spheropod::sim::spec::robot::Robot;
+use spheropod::sim::spec::substep::{substep, State, System, World};
+use spheropod::sim::{Controller, Engine, Model, Scenario};
+use std::process::Command;
+
+fn random_design(rng: &mut ChaCha8Rng) -> Design {
+    let raw = std::array::from_fn(|j| if j < 8 { rng.random_range(-2.0..2.0) } else { rng.random_range(0.0..6.3) });
+    Design::from_raw(raw).unwrap()
+}
+
+/// A scenario in a world: slope (degrees), mu, total mass, density ratio.
+fn in_world(s: Scenario, (slope, mu, total_mass, density_ratio): (f64, f64, f64, f64)) -> Scenario {
+    s.with_world(WorldField::Slope, slope)
+        .with_world(WorldField::Mu, mu)
+        .with_world(WorldField::TotalMass, total_mass)
+        .with_world(WorldField::DensityRatio, density_ratio)
+}
+
+/// Worlds other than SPEC's, each field changed in one of them at least; the last is SPEC's.
+const WORLDS: [(f64, f64, f64, f64); 6] = [
+    (12.0, 0.6, 20.0, 4.5),
+    (0.0, 0.9, 12.0, 4.5),
+    (-10.0, 1.5, 5.0, 2.0),
+    (35.0, 0.0, 12.0, 9.0),
+    (25.0, 0.9, 800.0, 0.5),
+    (25.0, 0.9, 12.0, 4.5),
+];
+
+/// Every number of a batch's outputs, as bits (NaN as one).
+fn bits(out: &[(spheropod::sim::Evaluation, spheropod::sim::Gradient)]) -> Vec<Vec<u64>> {
+    out.iter()
+        .map(|(e, g)| {
+            let m = &e.metrics;
+            let mut v = vec![e.loss, e.terms.d_x, e.terms.z_bar, e.terms.e_b2, e.terms.vz2, e.terms.energy];
+            v.extend([m.body_contact_frac, m.body_pen_max, m.leg_overlap_max, m.flight_frac]);
+            v.extend(m.leg_contact_frac.iter().chain(&m.leg_normal_force_mean).chain(&e.masses).chain(&g.raw).chain(&g.theta));
+            v.into_iter().map(|x| if x.is_nan() { f64::NAN.to_bits() } else { x.to_bits() }).collect()
+        })
+        .collect()
+}
+
+/// A batch mixing worlds, gravities, caps, models and controllers: the lanes give the scalar
+/// engine's bits for every output and every case (the batch splits where the world changes),
+/// each case equal to itself alone; and every world changes the numbers.
+#[test]
+fn the_lanes_equal_the_scalar_engine_in_every_world() {
+    let mut rng = ChaCha8Rng::seed_from_u64(20);
+    let mut cases: Vec<Case> = Vec::new();
+    for (k, world) in WORLDS.iter().enumerate() {
+        for n in 0..5 {
+            let s = in_world(Scenario::with_steps([9.81, 1.62, 3.71][n % 3], [60.0, 30.0, 120.0][(n + k) % 3], 60), *world);
+            let s = match n % 3 {
+                0 => s,
+                1 => s.with_model(Model::Rigid),
+                _ => s.with_model(Model::Rigid).with_controller(Controller::Posture),
+            };
+            s.validate().unwrap();
+            cases.push((random_design(&mut rng), s));
+        }
+    }
+    // Interleave the worlds, so that no two neighbours share one.
+    let n = cases.len();
+    let cases: Vec<Case> = (0..n).map(|i| cases[(i * 7) % n]).collect();
+    let scalar = bits(&evaluate_with_gradient_batch(Engine::Scalar, &cases));
+    let lanes = bits(&evaluate_with_gradient_batch(Engine::Lanes, &cases));
+    for (k, c) in cases.iter().enumerate() {
+        assert_eq!(lanes[k], scalar[k], "case {k}: {:?}", c.1);
+        assert_eq!(bits(&evaluate_with_gradient_batch(Engine::Lanes, &[*c]))[0], scalar[k], "case {k} alone");
+    }
+    // Trajectories too.
+    let (a, b) = (record_batch(Engine::Scalar, &cases[..9], 5), record_batch(Engine::Lanes, &cases[..9], 5));
+    for ((_, ta), (_, tb)) in a.iter().zip(&b) {
+        for (fa, fb) in ta.frames.iter().zip(&tb.frames) {
+            let flat = |f: &spheropod::sim::trajectory::Frame| -> Vec<u64> {
+                f.pos.iter().chain(&f.vel).chain(&f.contact_force).flat_map(|p| [p.x, p.y, p.z]).map(f64::to_bits).collect()
+            };
+            assert_eq!(flat(fa), flat(fb));
+        }
+    }
+    // Each field matters: one design in SPEC's world and in each world that changes one field.
+    let d = Design::centre();
+    for model in [Model::Spec, Model::Rigid] {
+        let spec = Scenario::with_steps(3.71, 60.0, 60).with_model(model);
+        let loss = spec.evaluate(&d).loss;
+        for (field, value) in
+            [(WorldField::Slope, 10.0), (WorldField::Mu, 0.3), (WorldField::TotalMass, 15.0), (WorldField::DensityRatio, 3.0)]
+        {
+            assert_ne!(spec.with_world(field, value).evaluate(&d).loss, loss, "{model}: {field} changes nothing");
+        }
+    }
+}
+
+/// The JSON of a scenario in SPEC's world has none of the world's keys, and an old one reads
+/// as SPEC's world; another world is written and read back.
+#[test]
+fn specs_world_is_the_default_and_stays_out_of_the_json() {
+    let spec = Scenario::with_steps(9.81, 60.0, 100);
+    assert!(spec.has_spec_world());
+    assert_eq!(
+        (spec.slope_deg, spec.mu, spec.total_mass, spec.density_ratio),
+        (SLOPE_ANGLE_DEG, FRICTION_COEFFICIENT, TOTAL_MASS, DENSITY_RATIO)
+    );
+    assert_eq!(spec.slope_angle().to_bits(), SLOPE_ANGLE.to_bits());
+    let text = serde_json::to_string(&spec).unwrap();
+    for field in WorldField::ALL {
+        assert!(!text.contains(field.key()), "{text}");
+    }
+    let old: Scenario = serde_json::from_str(r#"{"gravity":9.81,"force_cap":60.0,"steps":100,"friction_time":0.002}"#).unwrap();
+    assert_eq!(old, spec);
+    let other = in_world(spec, WORLDS[2]);
+    let text = serde_json::to_string(&other).unwrap();
+    assert!(text.contains(r#""slope_deg":-10.0"#) && text.contains(r#""total_mass":5.0"#), "{text}");
+    assert_eq!(serde_json::from_str::<Scenario>(&text).unwrap(), other);
+}
+
+/// Every field is bounded, with one line naming it; the bounds' edges are taken or refused.
+#[test]
+fn a_world_out_of_range_is_refused_with_one_line_naming_the_field() {
+    let s = Scenario::with_steps(3.71, 60.0, 10);
+    for (field, value, words) in [
+        (WorldField::Slope, 90.0, "slope must be a finite angle in degrees strictly between -90 and 90, got 90"),
+        (WorldField::Slope, -90.0, "slope must be a finite angle in degrees strictly between -90 and 90, got -90"),
+        (WorldField::Slope, f64::NAN, "slope must be a finite angle in degrees strictly between -90 and 90, got NaN"),
+        (WorldField::Mu, -1e-9, "friction coefficient mu must be a finite number from 0 to 10, got -1e-9"),
+        (WorldField::Mu, f64::INFINITY, "friction coefficient mu must be a finite number from 0 to 10, got inf"),
+        (WorldField::TotalMass, 0.0, "total mass must be a positive finite number of kg, at most 1000, got 0"),
+        (WorldField::TotalMass, 1000.5, "total mass must be a positive finite number of kg, at most 1000, got 1000.5"),
+        (WorldField::DensityRatio, -4.5, "density ratio must be a positive finite number, at most 1000, got -4.5"),
+        (WorldField::DensityRatio, f64::NAN, "density ratio must be a positive finite number, at most 1000, got NaN"),
+    ] {
+        assert_eq!(s.with_world(field, value).validate().unwrap_err().to_string(), words);
+        let settings = spheropod::optimize::TrialSettings::default().with_world(field, value);
+        let e = settings.validate().unwrap_err();
+        assert_eq!(e.field(), field.key());
+        assert!(e.to_string().starts_with(&format!("{} must be", field.key())), "{e}");
+    }
+    for (field, value) in [
+        (WorldField::Slope, 89.999),
+        (WorldField::Slope, -89.999),
+        (WorldField::Mu, 0.0),
+        (WorldField::Mu, 10.0),
+        (WorldField::TotalMass, 1e-3),
+        (WorldField::TotalMass, 1000.0),
+        (WorldField::DensityRatio, 1e-3),
+        (WorldField::DensityRatio, 1000.0),
+    ] {
+        let scenario = s.with_world(field, value);
+        scenario.validate().unwrap();
+        for model in [Model::Spec, Model::Rigid] {
+            let (e, g) = scenario.with_model(model).evaluate_with_gradient(&Design::centre());
+            assert!(e.loss.is_finite() && g.raw.iter().all(|x| x.is_finite()), "{model} {field} = {value}: {} {:?}", e.loss, g.raw);
+        }
+    }
+}
+
+/// The masses share out any budget at any ratio, for any design, in both models' robots and
+/// in every evaluation.
+#[test]
+fn the_masses_sum_to_any_budget() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for _ in 0..200 {
+        let design = random_design(&mut rng);
+        let budget = MassBudget { total_mass: rng.random_range(0.01..1000.0), density_ratio: rng.random_range(0.01..1000.0) };
+        let theta = design.theta();
+        for mass in [Robot::<f64>::from_raw_with(&design.raw, &budget).mass, RigidRobot::<f64>::from_theta_with(&theta, &budget).mass] {
+            let sum: f64 = mass.iter().sum();
+            assert!((sum - budget.total_mass).abs() <= 1e-12 * budget.total_mass, "{budget:?}: {sum}");
+            assert!(mass.iter().all(|&m| m > 0.0 && m.is_finite()));
+            let density = |j: usize, r: f64| mass[j] / (4.0 / 3.0 * std::f64::consts::PI * r * r * r);
+            let ratio = density(0, theta[4]) / density(1, theta[0]);
+            assert!((ratio / budget.density_ratio - 1.0).abs() < 1e-12, "{ratio} vs {}", budget.density_ratio);
+        }
+    }
+    let s = in_world(Scenario::with_steps(1.62, 60.0, 20), (25.0, 0.9, 20.0, 4.5));
+    for model in [Model::Spec, Model::Rigid] {
+        let e = s.with_model(model).evaluate(&Design::centre());
+        assert!((e.masses.iter().sum::<f64>() - 20.0).abs() < 1e-12, "{model}: {:?}", e.masses);
+    }
+}
+
+/// A design whose legs are equal, front and back in phase: mirror-symmetric front to back.
+fn symmetric_design(stride: f64) -> Design {
+    Design::from_theta([0.12, 0.12, 0.12, 0.12, 0.2, 0.25, 0.2, stride, std::f64::consts::PI, 0.0, std::f64::consts::PI]).unwrap()
+}
+
+/// On flat ground (slope 0) nothing pulls a robot along the ground: gravity is normal to it,
+/// and the foot paths (`A·sin(alpha)` along x) move only up and down. SPEC's robots keep their
+/// place to rounding whatever the design; the rigid model's mirror-symmetric designs too
+/// (asymmetric ones may pitch and walk on their own, which is not drift). On the 25° slope
+/// the same robots go downhill.
+#[test]
+fn a_robot_on_flat_ground_has_no_downhill_drift() {
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    let flat = Scenario::with_steps(9.81, 60.0, 2000).with_world(WorldField::Slope, 0.0);
+    let sloped = flat.with_world(WorldField::Slope, SLOPE_ANGLE_DEG);
+    let mut worst: f64 = 0.0;
+    for k in 0..6 {
+        let design = if k < 2 { symmetric_design([0.03, 0.2][k]) } else { random_design(&mut rng) };
+        let d_x = flat.evaluate(&design).terms.d_x;
+        worst = worst.max(d_x.abs());
+        assert!(d_x.abs() < 1e-9, "SPEC's model, design {k}: drift {d_x} m on flat ground");
+    }
+    for k in 0..2 {
+        let design = symmetric_design([0.03, 0.2][k]);
+        let d_x = flat.with_model(Model::Rigid).evaluate(&design).terms.d_x;
+        worst = worst.max(d_x.abs());
+        assert!(d_x.abs() < 1e-9, "the rigid model, design {k}: drift {d_x} m on flat ground");
+        // On SPEC's slope the standing design goes downhill under SPEC's friction.
+        if k == 0 {
+            let down = sloped.evaluate(&design).terms.d_x;
+            assert!(down < -0.01, "SPEC's model on the slope: {down}");
+        }
+    }
+    println!("largest |d_x| on flat ground: {worst:.1e} m");
+}
+
+/// The rigid robot's feet held still (A = 0) in a world of slope `slope_deg` and friction
+/// coefficient `mu` (gravity 9.81, cap 120 N/kg), over 4 s: the centre of mass's displacement
+/// along the slope over the last 2 s, its velocity along the slope at 3 s and at 4 s, and the
+/// final tilt `1 - R_zz`.
+fn rigid_stand(slope_deg: f64, mu: f64) -> (f64, f64, f64, f64) {
+    let scenario = Scenario::with_steps(9.81, 120.0, 1920)
+        .with_model(Model::Rigid)
+        .with_world(WorldField::Slope, slope_deg)
+        .with_world(WorldField::Mu, mu);
+    scenario.validate().unwrap();
+    let mut theta = symmetric_design(0.03).theta();
+    theta[7] = 0.0;
+    let world = RigidWorld::of(&scenario);
+    let robot = RigidRobot::from_theta_with(&theta, &world.budget);
+    let mut states = vec![RigidState::initial(&robot)];
+    rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
+    let com = |s: usize| states[s].centre_of_mass(&robot);
+    let velocity = |s: usize| {
+        let mut p = Vec3f::new(0.0, 0.0, 0.0);
+        for j in 0..N_SPHERES {
+            p += states[s].vel[j].scale(robot.mass[j]);
+        }
+        p.x / TOTAL_MASS
+    };
+    (com(7680).x - com(3840).x, velocity(5760), velocity(7680), 1.0 - rigid::upright(&states[7680].quat))
+}
+
+/// The rigid model's ground friction is Coulomb's, regularised at `v_eps = 1e-4 m/s`
+/// (docs/RIGID.md §5): a standing robot holds on a slope below `atan(mu)` and slides above it.
+/// Holding (`r = tan(alpha)/mu` of 0.6 and 0.8), it creeps at the regularisation's
+/// `v_eps·r/sqrt(1 - r²)` at most, about 0.1 mm/s; sliding (`r` of 1.2 and 1.5), every foot
+/// is at the cone and the robot accelerates at `g·(sin(alpha) - mu·cos(alpha))` (measured:
+/// to 3 digits). The margins are 0.2 in `r` on either side of the cone. What is not tested:
+/// beyond about 50° (`mu = 1.2`, 55°) the robot held by its feet tumbles instead of sliding.
+#[test]
+fn the_steepest_slope_a_rigid_robot_holds_is_atan_mu() {
+    for mu in [0.5, 0.9, 1.2] {
+        let limit = f64::atan(mu).to_degrees();
+        for r in [0.6, 0.8] {
+            let slope = (r * mu).atan().to_degrees();
+            let (moved, _, _, tilt) = rigid_stand(slope, mu);
+            println!("mu {mu} (limit {limit:.1}°), slope {slope:.1}° (r = {r}): held, moved {moved:.2e} m in 2 s, tilt {tilt:.1e}");
+            let creep = 1e-4 * r / (1.0 - r * r).sqrt();
+            assert!(moved.abs() < 2.0 * (2.0 * creep), "mu {mu}, slope {slope:.1}°: moved {moved} m");
+            assert!(tilt < 1e-2, "mu {mu}, slope {slope:.1}°: tilt {tilt}");
+        }
+        if mu > 1.0 {
+            continue;
+        }
+        for r in [1.2, 1.5] {
+            let slope = (r * mu).atan().to_degrees();
+            let (moved, v3, v4, tilt) = rigid_stand(slope, mu);
+            let alpha = slope.to_radians();
+            let expected = -9.81 * (alpha.sin() - mu * alpha.cos());
+            let acceleration = v4 - v3;
+            println!("mu {mu} (limit {limit:.1}°), slope {slope:.1}° (r = {r}): slid {moved:.3} m in 2 s, {acceleration:.3} m/s² (Coulomb: {expected:.3}), tilt {tilt:.1e}");
+            assert!(moved < -0.1, "mu {mu}, slope {slope:.1}°: slid only {moved} m");
+            assert!((acceleration - expected).abs() < 0.01 * expected.abs(), "mu {mu}, slope {slope:.1}°: {acceleration} vs {expected}");
+            assert!(tilt < 1e-2, "mu {mu}, slope {slope:.1}°: tilt {tilt}");
+        }
+    }
+    // Without friction it slides at g·sin(alpha) on any slope.
+    let (_, v3, v4, _) = rigid_stand(10.0, 0.0);
+    let expected = -9.81 * 10f64.to_radians().sin();
+    assert!(((v4 - v3) - expected).abs() < 0.01 * expected.abs(), "{} vs {expected}", v4 - v3);
+}
+
+/// SPEC's friction is viscous below the Coulomb limit (`ft = -vt·m/tau_f`): its robots never
+/// hold, they creep at `v = M·g·sin(alpha)·tau_f / sum m_legs` on any slope below the cone
+/// (what is true of SPEC's model, tests/physics.rs at SPEC's world) — now at other slopes and
+/// budgets; and above the cone (`mu` small) every foot slides and the robot accelerates.
+#[test]
+fn specs_robots_creep_below_the_cone_as_its_friction_law_allows() {
+    for (slope_deg, mu, total_mass, density_ratio) in [(10.0, 0.9, 12.0, 4.5), (25.0, 0.9, 20.0, 2.0), (-15.0, 0.6, 8.0, 4.5)] {
+        let scenario = in_world(Scenario::new(3.71, 120.0), (slope_deg, mu, total_mass, density_ratio));
+        let mut robot = Robot::<f64>::from_raw_with(&Design::centre().raw, &scenario.budget());
+        robot.stride_amplitude = 0.0;
+        let sys = System::new(robot, World::of(&scenario));
+        let mut q = State::initial(&robot);
+        for s in 0..8000 {
+            q = substep(&sys, s, &q).0;
+        }
+        let mut p = 0.0;
+        for j in 0..N_SPHERES {
+            p += q.vel[j].x * robot.mass[j];
+        }
+        let leg_mass: f64 = robot.mass[1..].iter().sum();
+        let creep = -total_mass * 3.71 * slope_deg.to_radians().sin() * FRICTION_TIME / leg_mass;
+        let v = p / total_mass;
+        assert!((v - creep).abs() < 1e-3 * creep.abs(), "slope {slope_deg}: {v} vs {creep}");
+    }
+    // mu = 0.1 < tan(25°): the feet slide at the cone, faster and faster.
+    let slide = in_world(Scenario::new(3.71, 120.0), (25.0, 0.1, 12.0, 4.5));
+    let e = slide.evaluate(&symmetric_design(0.03));
+    let creep = Scenario::new(3.71, 120.0).evaluate(&symmetric_design(0.03));
+    assert!(e.terms.d_x < 5.0 * creep.terms.d_x && e.terms.d_x < -1.0, "{} vs {}", e.terms.d_x, creep.terms.d_x);
+}
+
+type D11 = DualSVec64<11>;
+
+/// SPEC's model: the hand-written gradient against dual numbers over the same forward code
+/// (exact to rounding) in worlds other than SPEC's, and against central differences on a
+/// smooth case.
+#[test]
+fn specs_gradient_is_exact_in_other_worlds() {
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    for (k, world) in WORLDS[..5].iter().enumerate() {
+        for steps in [150, 600] {
+            let design = random_design(&mut rng);
+            let scenario =
+                in_world(Scenario::with_steps([9.81, 1.62, 3.71, 24.8, 1.35][k], [60.0, 30.0, 120.0, 60.0, 30.0][k], steps), *world);
+            let (eval, grad) = scenario.evaluate_with_gradient(&design);
+            let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
+            let loss = spheropod::sim::spec::loss_terms(&raw, &scenario).loss();
+            let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
+            assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
+            let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
+            for j in 0..N_PARAMS {
+                assert!((grad.raw[j] - eps[j]).abs() <= 1e-9 * scale, "world {k}, param {j}: {} vs dual {}", grad.raw[j], eps[j]);
+            }
+        }
+    }
+    // Central differences: a short horizon from the initial state on a gentle slope with a
+    // light robot.
+    let scenario = in_world(Scenario::with_steps(3.71, 120.0, 40), (10.0, 0.6, 8.0, 3.0));
+    let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
+    central_differences(&scenario, &design);
+}
+
+fn central_differences(scenario: &Scenario, design: &Design) {
+    let (_, g) = scenario.loss_and_gradient(design);
+    for j in 0..N_PARAMS {
+        let e = 1e-6;
+        let (mut a, mut b) = (design.raw, design.raw);
+        a[j] += e;
+        b[j] -= e;
+        let la = scenario.evaluate(&Design::from_raw(a).unwrap()).loss;
+        let lb = scenario.evaluate(&Design::from_raw(b).unwrap()).loss;
+        let fd = (la - lb) / (2.0 * e);
+        assert!((fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()), "{}: param {j}: fd {fd} vs reverse {}", scenario.model, g.raw[j]);
+    }
+}
+
+/// The rigid model: the hand-written adjoint against dual numbers and against the taped
+/// reverse pass on the same states, in worlds other than SPEC's (both controllers), and
+/// against central differences on a smooth case.
+#[test]
+fn the_rigid_gradient_is_exact_in_other_worlds() {
+    let mut rng = ChaCha8Rng::seed_from_u64(24);
+    for (k, world) in WORLDS[..5].iter().enumerate() {
+        let design = random_design(&mut rng);
+        let mut scenario =
+            in_world(Scenario::with_steps([9.81, 1.62, 3.71, 6.5, 1.35][k], [60.0, 30.0, 120.0, 60.0, 30.0][k], 200), *world)
+                .with_model(Model::Rigid);
+        if k % 2 == 1 {
+            scenario = scenario.with_controller(Controller::Posture);
+        }
+        let (terms, g) = scenario.loss_and_gradient(&design);
+        assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss().to_bits(), "same loss");
+        let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
+            let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
+            rigid::loss_of_raw(&raw, &scenario).eps
+        });
+        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let theta = design.theta();
+        let world = RigidWorld::of(&scenario);
+        let robot = RigidRobot::from_theta_with(&theta, &world.budget);
+        let mut states = vec![RigidState::initial(&robot)];
+        rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
+        let hand = rigid::adjoint::reverse(&theta, &world, &states);
+        let taped = rigid::gradient::reverse(&theta, &world, &states);
+        let theta_scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for j in 0..N_PARAMS {
+            assert!((g.raw[j] - dual[j]).abs() <= 1e-9 * scale, "world {k}, param {j}: {} vs dual {}", g.raw[j], dual[j]);
+            assert_eq!(g.theta[j].to_bits(), hand[j].to_bits());
+            assert!((hand[j] - taped[j]).abs() <= 1e-9 * theta_scale, "world {k}, theta {j}: {} vs taped {}", hand[j], taped[j]);
+        }
+    }
+    let scenario = in_world(Scenario::with_steps(3.71, 120.0, 60), (10.0, 0.6, 8.0, 3.0)).with_model(Model::Rigid);
+    let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
+    central_differences(&scenario, &design);
+}
+
+fn spheropod(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_spheropod")).args(args).output().unwrap()
+}
+
+/// `simulate` and `grad` take the world's flags and give the library's numbers; SPEC's world
+/// leaves the JSON as it was; a value out of range is one line naming the flag, exit code 2.
+#[test]
+fn the_command_line_takes_the_world() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("d.json");
+    std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#).unwrap();
+    let file = file.to_str().unwrap();
+    let base = ["--design", file, "--gravity", "europa", "--force-cap", "60", "--steps", "50", "--json"];
+    let world = ["--slope", "12", "--mu", "0.6", "--total-mass", "20", "--density-ratio", "2"];
+    for model in ["spec", "rigid"] {
+        let scenario = in_world(Scenario::with_steps(1.315, 60.0, 50), (12.0, 0.6, 20.0, 2.0)).with_model(model.parse().unwrap());
+        let (want, grad) = scenario.evaluate_with_gradient(&Design::centre());
+        for engine in ["lanes", "scalar"] {
+            let out = spheropod(&[&["grad"], &base[..], &world[..], &["--model", model, "--engine", engine]].concat());
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            assert_eq!(
+                (v["slope_deg"].as_f64(), v["mu"].as_f64(), v["total_mass"].as_f64(), v["density_ratio"].as_f64()),
+                (Some(12.0), Some(0.6), Some(20.0), Some(2.0))
+            );
+            assert_eq!(v["loss"].as_f64().unwrap().to_bits(), want.loss.to_bits(), "{model} {engine}");
+            assert_eq!(v["grad_raw"][3].as_f64().unwrap().to_bits(), grad.raw[3].to_bits());
+        }
+        let out = spheropod(&[&["simulate"], &base[..], &["--model", model, "--slope", "25", "--mu", "0.9"]].concat());
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        for field in WorldField::ALL {
+            assert!(v.get(field.key()).is_none(), "SPEC's {field} given explicitly stays out of the JSON");
+        }
+    }
+    let table = spheropod(&["simulate", "--design", file, "--gravity", "moon", "--force-cap", "60", "--steps", "5", "--slope", "0"]);
+    assert!(String::from_utf8_lossy(&table.stdout).lines().next().unwrap().contains("slope_deg 0 (not SPEC's)"));
+    for (flag, value, words) in [
+        ("--slope", "90", "slope must be a finite angle in degrees strictly between -90 and 90, got 90"),
+        ("--slope", "NaN", "slope must be a finite angle"),
+        ("--mu", "-0.5", "friction coefficient mu must be a finite number from 0 to 10, got -0.5"),
+        ("--total-mass", "0", "total mass must be a positive finite number of kg"),
+        ("--density-ratio", "lots", "density ratio must be a number, got 'lots'"),
+    ] {
+        for command in ["simulate", "grad", "optimize", "study", "league", "animate"] {
+            let mut args = vec![command, flag, value];
+            if command != "study" && command != "league" {
+                args.extend(["--gravity", "moon", "--force-cap", "60"]);
+            }
+            let out = spheropod(&args);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{command} {flag} {value}: {err}");
+            assert_eq!(err.trim().lines().count(), 1, "{err}");
+            assert!(err.contains(&format!("'{value}' for '{flag} <")) && err.contains(words), "{command}: {err}");
+        }
+    }
+}
+
+/// A study configuration records the world (absent at SPEC's, so an old one reads as SPEC's
+/// world), a trial runs in it, and a store of one world refuses to resume as another.
+#[test]
+fn a_study_records_its_world_and_refuses_to_resume_in_another() {
+    use spheropod::optimize::trial::TrialSpec;
+    use spheropod::study::store::Store;
+    use spheropod::study::{Overrides, StudyConfig};
+    let spec = StudyConfig::resolve(None, &Overrides::default()).unwrap();
+    let text = spec.to_toml();
+    for field in WorldField::ALL {
+        assert_eq!(spec.trial.world(field), field.spec());
+        assert!(!text.lines().any(|l| l.starts_with(&format!("{} =", field.key()))), "SPEC's {field} stays out of the text");
+    }
+    let toml = "slope_deg = 12.0\nmu = 0.6\ntotal_mass = 20.0\ndensity_ratio = 2.0\n";
+    let c = StudyConfig::resolve(Some(toml), &Overrides::default()).unwrap();
+    assert_eq!((c.trial.slope_deg, c.trial.mu, c.trial.total_mass, c.trial.density_ratio), (12.0, 0.6, 20.0, 2.0));
+    assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
+    assert_eq!(spec.first_difference(&c).unwrap().0, "density_ratio");
+    let trial = TrialSpec { environment: "Mars".into(), gravity: 3.71, force_cap: 60.0, seed: 0 };
+    let s = trial.scenario(&c.trial_settings());
+    assert_eq!((s.slope_deg, s.mu, s.total_mass, s.density_ratio), (12.0, 0.6, 20.0, 2.0));
+    assert!(trial.scenario(&spec.trial_settings()).has_spec_world());
+    let e = StudyConfig::resolve(Some("slope_deg = 95.0\n"), &Overrides::default()).unwrap_err().to_string();
+    assert!(e.contains("slope_deg must be a finite angle") && !e.contains('\n'), "{e}");
+    let e = StudyConfig::resolve(None, &Overrides::default().with("mu", -1.0)).unwrap_err().to_string();
+    assert!(e.contains("mu must be a finite number from 0 to 10"), "{e}");
+
+    // A small study in a world of 20 kg on 12°, then resumed.
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("w.sqlite");
+    let db = db.to_str().unwrap();
+    let study = |extra: &[&str]| {
+        let base = [
+            "study",
+            "--db",
+            db,
+            "--envs",
+            "moon",
+            "--caps",
+            "60",
+            "--seeds",
+            "1",
+            "--optimizer",
+            "adam",
+            "--iters",
+            "2",
+            "--steps",
+            "20",
+            "--jobs",
+            "1",
+        ];
+        spheropod(&[&base[..], extra].concat())
+    };
+    let out = study(&["--slope", "12", "--total-mass", "20"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let store = Store::open_read_only(std::path::Path::new(db)).unwrap();
+    assert_eq!((store.config().trial.slope_deg, store.config().trial.total_mass), (12.0, 20.0));
+    let records = store.records().unwrap();
+    assert_eq!(records.len(), 1);
+    let r = &records[0];
+    assert!((r.masses.iter().sum::<f64>() - 20.0).abs() < 1e-12);
+    assert_eq!(r.body_mass_fraction(), r.masses[0] / 20.0);
+    let scenario = in_world(Scenario::with_steps(1.62, 60.0, 20), (12.0, 0.9, 20.0, 4.5));
+    assert_eq!(scenario.evaluate(&Design::from_raw(r.design_raw).unwrap()).loss.to_bits(), r.final_loss.to_bits());
+    drop(store);
+    assert!(study(&["--slope", "12", "--total-mass", "20"]).status.success(), "the same world resumes");
+    let out = study(&[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("slope_deg") || err.contains("total_mass"), "{err}");
+}

@@ -18,6 +18,7 @@
 //! - [`analysis`]: survivors, mass fractions, vestigial legs, contact loads, gaits, gradient map.
 //! - [`report`]: figures, tables, the HTML page and animations (SPEC 11–12).
 //! - [`league`]: every optimisation method on the same starts and budget, a table and a figure.
+//! - [`terrain`]: one study per slope and ground, compared in heat maps.
 //! - [`parallel`]: many designs over all cores, in lane batches.
 //! - [`cli`]: the command line, which the binary and the Python package run.
 //! - [`arguments`]: the Python package's arguments, read by the command line's parsers and checked.
@@ -34,6 +35,7 @@ pub mod league;
 pub mod parallel;
 pub mod report;
 pub mod study;
+pub mod terrain;
 
 /// The numbers live in the core crate ([`spheropod_core`]); they are re-exported here so that
 /// `spheropod::sim::...` and `spheropod::model::...` name the same items.

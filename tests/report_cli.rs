@@ -319,3 +319,76 @@ fn compare_sets_studies_side_by_side_and_refuses_bad_input_in_one_line() {
     assert!(e.contains("empty.sqlite"), "{e}");
     assert!(!tmp.path().join("none").exists(), "nothing written on error");
 }
+
+#[test]
+fn terrain_runs_one_study_per_world_resumes_and_refuses_bad_input_in_one_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("terrain");
+    let dir_s = dir.to_str().unwrap();
+    let args = [
+        "terrain",
+        "--slopes",
+        "0,25",
+        "--mus",
+        "0.9,0.5",
+        "--envs",
+        "moon,earth",
+        "--caps",
+        "60",
+        "--seeds",
+        "2",
+        "--iters",
+        "3",
+        "--steps",
+        "50",
+        "--optimizer",
+        "adam",
+        "--dir",
+        dir_s,
+    ];
+    let stdout = ok(&args);
+    assert!(stdout.contains("terrain study of 4 worlds"), "{stdout}");
+    // One line per environment, force cap and ground.
+    assert_eq!(stdout.lines().filter(|l| l.starts_with("  ")).count(), 4, "{stdout}");
+    for world in ["slope-0-mu-0.9", "slope-25-mu-0.9", "slope-0-mu-0.5", "slope-25-mu-0.5"] {
+        let store = spheropod::Store::open_read_only(dir.join(format!("{world}.sqlite"))).unwrap();
+        assert_eq!(store.records().unwrap().len(), 4, "{world}");
+    }
+    let store = spheropod::Store::open_read_only(dir.join("slope-25-mu-0.5.sqlite")).unwrap();
+    assert_eq!((store.config().trial.slope_deg, store.config().trial.mu), (25.0, 0.5), "each store records its world");
+    for f in ["report/index.html", "report/terrain.md", "report/tables/terrain_limits.csv", "report/tables/terrain_cells.csv"] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    for stem in ["terrain_survival", "terrain_body_mass", "terrain_body_radius", "terrain_leg_radius"] {
+        assert!(dir.join(format!("report/figures/{stem}.png")).is_file(), "{stem}");
+    }
+    let html = std::fs::read_to_string(dir.join("report/index.html")).unwrap();
+    assert!(relative_links_resolve(&dir.join("report"), &html) >= 5, "the limits CSV and the four SVGs");
+    // On flat ground nothing climbs (no stride along the ground).
+    let cells = std::fs::read_to_string(dir.join("report/tables/terrain_cells.csv")).unwrap();
+    assert!(cells.lines().filter(|l| l.starts_with("0,")).all(|l| l.split(',').nth(6) == Some("0")), "{cells}");
+    // Run again: every store resumes with nothing to run, and the same tables.
+    let again = ok(&args);
+    assert_eq!(again, stdout);
+
+    let e = one_line_error(&["terrain", "--slope", "10", "--dir", dir_s]);
+    assert!(e.contains("--slopes"), "{e}");
+    let e = one_line_error(&["terrain", "--mu", "0.5", "--dir", dir_s]);
+    assert!(e.contains("--mus"), "{e}");
+    let e = one_line_error(&["terrain", "--slopes", "10,10", "--dir", dir_s]);
+    assert!(e.contains("listed twice"), "{e}");
+    let e = one_line_error(&["terrain", "--slopes", "90", "--dir", dir_s]);
+    assert!(e.contains("slope"), "{e}");
+    let e = one_line_error(&["terrain", "--mus", "NaN", "--dir", dir_s]);
+    assert!(e.contains("mu"), "{e}");
+    // A store of another study in the world's place is refused, and left as it was.
+    let other = tmp.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    let tiny = tiny_study(&other, &[]);
+    std::fs::copy(&tiny, other.join("slope-0-mu-0.9.sqlite")).unwrap();
+    let before = std::fs::read(other.join("slope-0-mu-0.9.sqlite")).unwrap();
+    let e =
+        one_line_error(&["terrain", "--slopes", "0", "--envs", "moon", "--caps", "60", "--seeds", "1", "--dir", other.to_str().unwrap()]);
+    assert!(e.contains("slope-0-mu-0.9.sqlite"), "{e}");
+    assert_eq!(std::fs::read(other.join("slope-0-mu-0.9.sqlite")).unwrap(), before);
+}

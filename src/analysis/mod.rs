@@ -9,6 +9,7 @@
 //! - [`coverage`]: what a (partial) store holds compared with the study's configuration.
 //! - [`findings`]: the paper's findings (SPEC 12) beside ours, judged from the numbers.
 //! - [`bootstrap`]: 90% intervals over seeds for those numbers, and the findings judged by them.
+//! - [`terrain`]: a terrain study's cells across worlds and the steepest slope anything climbs.
 //!
 //! Every table is keyed by a [`Cell`] (environment and force cap), sorted by force cap and
 //! then gravity. [`Analysis::compute`] runs them all.
@@ -22,6 +23,7 @@ pub mod gradient;
 pub mod morphology;
 pub mod stats;
 pub mod survivors;
+pub mod terrain;
 pub mod vestigial;
 
 use crate::sim::SurvivorCriteria;

@@ -6,6 +6,7 @@ pub mod league;
 pub mod report;
 pub mod simulate;
 pub mod study;
+pub mod terrain;
 
 use clap::{Parser, Subcommand};
 use std::fmt;
@@ -133,6 +134,8 @@ enum Command {
     Merge(study::MergeArgs),
     /// Run every optimisation method on the same starts and budget; write a table and a figure.
     League(league::LeagueArgs),
+    /// Run one study per slope and ground (--slopes, --mus), then heat maps of survival and morphology against slope and gravity.
+    Terrain(terrain::TerrainArgs),
     /// Analyse a study store: figures (PNG, SVG), tables (CSV, summary.md) and one self-contained index.html.
     Report(report::ReportArgs),
     /// Set several study stores side by side: the paper's findings, survival and body mass under each, with bootstrap intervals over seeds.
@@ -172,6 +175,7 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
         Command::Study(args) => study::study(args),
         Command::Merge(args) => study::merge(args),
         Command::League(args) => league::league(args),
+        Command::Terrain(args) => terrain::terrain(args),
         Command::Report(args) => report::report(args),
         Command::Compare(args) => report::compare(args),
         Command::Animate(args) => report::animate(args),

@@ -17,12 +17,11 @@ use crate::analysis::bootstrap::{resample, Interval, Judgement, Resampled, Setti
 use crate::analysis::environments;
 use crate::analysis::findings::Unit;
 use crate::report::figures::{write_comparison_figure, ComparedSeries, FigureFile};
-use crate::report::html::{base64, table_html, STYLE};
+use crate::report::html::tables_page;
 use crate::report::tables::{Table, Value};
 use crate::report::{mkdir, write, ReportError};
 use crate::sim::SurvivorCriteria;
 use crate::study::TrialRecord;
-use maud::{html, PreEscaped, DOCTYPE};
 use std::path::{Path, PathBuf};
 
 /// One study to compare.
@@ -332,47 +331,16 @@ pub fn write_comparison(
         ])
         .collect();
 
-    let mut md = String::from("# Studies side by side\n\n");
-    for (k, v) in &provenance {
-        md.push_str(&format!("- {}: {}\n", crate::report::text::markdown(k), crate::report::text::markdown(v)));
-    }
-    for t in tables.iter().filter(|t| t.shown) {
-        md.push_str(&format!("\n## {}\n\n{}\n\n{}", t.title, t.note, t.to_markdown()));
-    }
-    for f in &figures {
-        md.push_str(&format!("\n## {}\n\n![{}](figures/{}.png)\n\n{}\n", f.title, f.title, f.stem, f.caption));
-    }
-    write(&out.join("compare.md"), &md)?;
-
-    let images: Vec<(&FigureFile, String)> = figures
-        .iter()
-        .map(|f| std::fs::read(&f.png).map(|b| (f, base64(&b))).map_err(|e| ReportError::Render(format!("{}: {e}", f.png.display()))))
-        .collect::<Result<_, _>>()?;
-    let page = html! {
-        (DOCTYPE)
-        html lang="en" {
-            head {
-                meta charset="utf-8";
-                meta name="viewport" content="width=device-width, initial-scale=1";
-                title { "spheropod — studies side by side" }
-                style { (PreEscaped(STYLE)) }
-            }
-            body {
-                h1 { "Studies side by side" }
-                p.note { "The paper's findings, survival and body mass under each study, with " (level) " bootstrap intervals over seeds." }
-                table { @for (k, v) in &provenance { tr { th { (k) } td.text { (v) } } } }
-                @for t in tables.iter().filter(|t| t.shown) { (table_html(t, &format!("tables/{}", t.file))) }
-                @for (f, b64) in &images {
-                    figure {
-                        img src=(format!("data:image/png;base64,{b64}")) alt=(f.title);
-                        figcaption { b { (f.title) } " — " (f.caption) " " a href=(format!("figures/{}.svg", f.stem)) { "SVG" } }
-                    }
-                }
-            }
-        }
-    };
+    write(&out.join("compare.md"), &crate::report::tables_markdown("Studies side by side", &provenance, &tables, &figures))?;
+    let page = tables_page(
+        "spheropod — studies side by side",
+        &format!("The paper's findings, survival and body mass under each study, with {level} bootstrap intervals over seeds."),
+        &provenance,
+        &tables,
+        &figures,
+    )?;
     let index = out.join("index.html");
-    write(&index, &page.into_string())?;
+    write(&index, &page)?;
     Ok(ComparisonOutcome { index, studies: resampled })
 }
 

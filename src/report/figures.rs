@@ -818,6 +818,115 @@ pub fn write_comparison_figure(
 }
 
 // ---------------------------------------------------------------------------------------------
+// Terrain studies (`spheropod terrain`)
+
+/// A sequential colour: white at 0, dark blue at 1 (clipped); light grey for NaN.
+fn sequential(t: f64) -> RGBColor {
+    if !t.is_finite() {
+        return RGBColor(225, 225, 225);
+    }
+    let t = t.clamp(0.0, 1.0);
+    let mix = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
+    RGBColor(mix(255.0, 8.0), mix(255.0, 48.0), mix(255.0, 107.0))
+}
+
+/// A quantity of a terrain study drawn as heat maps.
+pub struct TerrainQuantity {
+    /// The figure's title.
+    pub title: &'static str,
+    /// The cell's value.
+    pub value: fn(&crate::analysis::terrain::TerrainCell) -> f64,
+    /// The value in a cell's text.
+    pub show: fn(&crate::analysis::terrain::TerrainCell) -> String,
+    /// The values of the colour scale's ends (white, dark blue).
+    pub range: (f64, f64),
+    /// The colour bar's labels at its ends.
+    pub range_labels: (&'static str, &'static str),
+}
+
+/// Heat maps of one quantity of a terrain study: one panel per ground and force cap, slopes in
+/// rows (steepest at the top) and environments in columns (by gravity); a cell without a value
+/// (no survivor to average) is grey with `–`. Written as `DIR/STEM.png` and `DIR/STEM.svg`.
+pub fn write_terrain_figure(
+    dir: &Path,
+    stem: &str,
+    q: &TerrainQuantity,
+    cells: &[crate::analysis::terrain::TerrainCell],
+) -> Result<(PathBuf, PathBuf), super::ReportError> {
+    font::register();
+    let mut panels: Vec<(f64, f64)> = cells.iter().map(|c| (c.mu, c.force_cap)).collect();
+    panels.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    panels.dedup();
+    let mut slopes: Vec<f64> = cells.iter().map(|c| c.slope_deg).collect();
+    slopes.sort_by(|a, b| b.total_cmp(a));
+    slopes.dedup();
+    let mut envs: Vec<(String, f64)> = cells.iter().map(|c| (c.environment.clone(), c.gravity)).collect();
+    envs.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    envs.dedup();
+    let (cw, ch, left, top) = (84i32, 40i32, 110i32, 64i32);
+    let panel_h = top + ch * slopes.len() as i32 + 40;
+    let width = (left + cw * envs.len() as i32 + 150).max(640) as u32;
+    let height = (70 + panel_h * panels.len().max(1) as i32) as u32;
+    let files = save_both!(dir, stem, (width, height), |root: &DrawingArea<_, Shift>| {
+        let (title_area, body) = root.split_vertically(70);
+        title_area.draw(&Text::new(q.title, (20, 20), bold(24))).map_err(err)?;
+        let areas = body.split_evenly((panels.len().max(1), 1));
+        let center =
+            plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Center, plotters::style::text_anchor::VPos::Center);
+        let right =
+            plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Right, plotters::style::text_anchor::VPos::Center);
+        let left_mid =
+            plotters::style::text_anchor::Pos::new(plotters::style::text_anchor::HPos::Left, plotters::style::text_anchor::VPos::Center);
+        for (area, &(mu, cap)) in areas.iter().zip(&panels) {
+            area.draw(&Text::new(format!("{} · mu = {mu}", cap_label(cap)), (20, 8), bold(18))).map_err(err)?;
+            for (k, (env, g)) in envs.iter().enumerate() {
+                let x = left + k as i32 * cw + cw / 2;
+                area.draw(&Text::new(env.clone(), (x, top - 26), font(15).pos(center))).map_err(err)?;
+                area.draw(&Text::new(format!("{g}"), (x, top - 10), font(12).color(&RGBColor(100, 100, 100)).pos(center))).map_err(err)?;
+            }
+            for (r, &slope) in slopes.iter().enumerate() {
+                let y = top + r as i32 * ch;
+                area.draw(&Text::new(format!("{slope}°"), (left - 10, y + ch / 2), font(15).pos(right))).map_err(err)?;
+                for (k, (env, g)) in envs.iter().enumerate() {
+                    let x = left + k as i32 * cw;
+                    let cell = cells
+                        .iter()
+                        .find(|c| c.mu == mu && c.force_cap == cap && c.slope_deg == slope && &c.environment == env && c.gravity == *g);
+                    let v = cell.map_or(f64::NAN, |c| (q.value)(c));
+                    let t = (v - q.range.0) / (q.range.1 - q.range.0);
+                    area.draw(&Rectangle::new([(x, y), (x + cw, y + ch)], sequential(t).filled())).map_err(err)?;
+                    area.draw(&Rectangle::new([(x, y), (x + cw, y + ch)], WHITE.stroke_width(1))).map_err(err)?;
+                    let text = match cell {
+                        Some(c) if v.is_finite() => (q.show)(c),
+                        Some(_) => "–".into(),
+                        None => "".into(),
+                    };
+                    let color = if v.is_finite() && t > 0.55 { WHITE } else { BLACK };
+                    area.draw(&Text::new(text, (x + cw / 2, y + ch / 2), font(13).color(&color).pos(center))).map_err(err)?;
+                }
+            }
+            let y_label = top + ch * slopes.len() as i32 + 16;
+            area.draw(&Text::new("slope", (left - 10, top - 26), font(13).color(&RGBColor(90, 90, 90)).pos(right))).map_err(err)?;
+            area.draw(&Text::new("environment, g (m/s²)", (left, y_label), font(13).color(&RGBColor(90, 90, 90)).pos(left_mid)))
+                .map_err(err)?;
+            // Colour bar.
+            let bx = left + cw * envs.len() as i32 + 24;
+            let bh = (ch * slopes.len() as i32).max(60);
+            for s in 0..30 {
+                let y0 = top + s * bh / 30;
+                let y1 = top + (s + 1) * bh / 30;
+                area.draw(&Rectangle::new([(bx, y0), (bx + 18, y1)], sequential(1.0 - s as f64 / 29.0).filled())).map_err(err)?;
+            }
+            area.draw(&Rectangle::new([(bx, top), (bx + 18, top + bh)], BLACK.stroke_width(1))).map_err(err)?;
+            area.draw(&Text::new(q.range_labels.1, (bx + 24, top + 6), font(13).pos(left_mid))).map_err(err)?;
+            area.draw(&Text::new(q.range_labels.0, (bx + 24, top + bh - 6), font(13).pos(left_mid))).map_err(err)?;
+        }
+        Ok::<(), String>(())
+    });
+    Ok(files)
+}
+
+// ---------------------------------------------------------------------------------------------
 // Fig. 5
 
 /// The diverging colour of a normalised gradient: white at 0, red towards -1, blue towards +1

@@ -235,6 +235,46 @@ const PLAYER_JS: &str = r##"
 })();
 "##;
 
+/// A page of tables and figures without the study report's player (`spheropod compare`,
+/// `spheropod terrain`): the title, a line on what it shows, the provenance, every shown table
+/// (each linking its CSV under `tables/`) and every figure, its PNG embedded.
+pub(crate) fn tables_page(
+    title: &str,
+    intro: &str,
+    provenance: &[(String, String)],
+    tables: &[Table],
+    figures: &[FigureFile],
+) -> Result<String, ReportError> {
+    let images: Vec<(&FigureFile, String)> = figures
+        .iter()
+        .map(|f| std::fs::read(&f.png).map(|b| (f, base64(&b))).map_err(|e| ReportError::Render(format!("{}: {e}", f.png.display()))))
+        .collect::<Result<_, _>>()?;
+    let page = html! {
+        (DOCTYPE)
+        html lang="en" {
+            head {
+                meta charset="utf-8";
+                meta name="viewport" content="width=device-width, initial-scale=1";
+                title { (title) }
+                style { (PreEscaped(STYLE)) }
+            }
+            body {
+                h1 { (title) }
+                p.note { (intro) }
+                table { @for (k, v) in provenance { tr { th { (k) } td.text { (v) } } } }
+                @for t in tables.iter().filter(|t| t.shown) { (table_html(t, &format!("tables/{}", t.file))) }
+                @for (f, b64) in &images {
+                    figure {
+                        img src=(format!("data:image/png;base64,{b64}")) alt=(f.title);
+                        figcaption { b { (f.title) } " — " (f.caption) " " a href=(format!("figures/{}.svg", f.stem)) { "SVG" } }
+                    }
+                }
+            }
+        }
+    };
+    Ok(page.into_string())
+}
+
 /// The style of a cell that is a verdict (`agrees`, `differs`, `inconclusive`, `no data`).
 fn verdict_class(v: &crate::report::tables::Value) -> Option<&'static str> {
     match v {

@@ -8,6 +8,7 @@
 //! - [`html`]: the page.
 //! - [`baseline`]: another study's survival, body mass, gaits and findings beside this one's.
 //! - [`compare`]: several studies side by side, with bootstrap intervals over seeds.
+//! - [`terrain`]: a terrain study's heat maps and climb limits.
 //!
 //! [`write_report`] takes plain data ([`ReportInput`]: records, thresholds, the configured
 //! cells, the configuration text and code version), so it works on any set of records; the
@@ -30,6 +31,7 @@ pub mod font;
 pub mod html;
 pub mod motion;
 pub mod tables;
+pub mod terrain;
 pub mod text;
 
 use crate::analysis::coverage::{coverage, Coverage, ExpectedCell};
@@ -147,6 +149,22 @@ pub(crate) fn mkdir(p: &Path) -> Result<(), ReportError> {
 
 pub(crate) fn write(p: &Path, text: &str) -> Result<(), ReportError> {
     Ok(crate::files::write_atomic(p, text.as_bytes())?)
+}
+
+/// The Markdown of a page of tables and figures ([`html::tables_page`]'s): the title, the
+/// provenance as a list, every shown table under its title and note, every figure.
+pub(crate) fn tables_markdown(title: &str, provenance: &[(String, String)], tables: &[tables::Table], figures: &[FigureFile]) -> String {
+    let mut md = format!("# {}\n\n", text::markdown(title));
+    for (k, v) in provenance {
+        md.push_str(&format!("- {}: {}\n", text::markdown(k), text::markdown(v)));
+    }
+    for t in tables.iter().filter(|t| t.shown) {
+        md.push_str(&format!("\n## {}\n\n{}\n\n{}", text::markdown(&t.title), text::markdown(&t.note), t.to_markdown()));
+    }
+    for f in figures {
+        md.push_str(&format!("\n## {}\n\n![{}](figures/{}.png)\n\n{}\n", f.title, f.title, f.stem, f.caption));
+    }
+    md
 }
 
 /// A Markdown code fence longer than any run of backticks in `body`, so the body cannot close it.

@@ -543,3 +543,78 @@ fn a_study_records_its_world_and_refuses_to_resume_in_another() {
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(err.contains("slope_deg") || err.contains("total_mass"), "{err}");
 }
+
+/// `grad_world` (`dL/dg`, `dL/d(slope_deg)`, `dL/dmu`) by dual numbers over the forward code,
+/// against central differences of the engines' loss, under both models, in SPEC's world and
+/// others; its loss is the engines' to rounding.
+#[test]
+fn the_world_gradient_matches_central_differences() {
+    use spheropod::sim::world_gradient;
+    let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
+    // Short horizons from the initial state, where the loss is smooth in the world; a low mu
+    // so that feet reach the Coulomb limit and the loss depends on mu.
+    let mut nonzero_mu = 0;
+    for (model, steps) in [(Model::Spec, 60), (Model::Rigid, 60)] {
+        for world in [(25.0, 0.9, 12.0, 4.5), (10.0, 0.15, 8.0, 3.0), (-5.0, 0.3, 20.0, 4.5)] {
+            let scenario = in_world(Scenario::with_steps(3.71, 120.0, steps), world).with_model(model);
+            let (loss, w) = world_gradient(&design, &scenario);
+            let engines = scenario.evaluate(&design).loss;
+            assert!((loss - engines).abs() <= 1e-12 * engines.abs().max(1.0), "{model}: {loss} vs {engines}");
+            let fd = |field: WorldField, e: f64| {
+                let at = |x: f64| scenario.with_world(field, x).evaluate(&design).loss;
+                (at(scenario.world(field) + e) - at(scenario.world(field) - e)) / (2.0 * e)
+            };
+            let fd_g = {
+                let at = |g: f64| Scenario { gravity: g, ..scenario }.evaluate(&design).loss;
+                (at(scenario.gravity + 1e-6) - at(scenario.gravity - 1e-6)) / 2e-6
+            };
+            for (name, exact, approx) in [
+                ("gravity", w.gravity, fd_g),
+                ("slope_deg", w.slope_deg, fd(WorldField::Slope, 1e-5)),
+                ("mu", w.mu, fd(WorldField::Mu, 1e-6)),
+            ] {
+                println!("{model} {world:?}: dL/d{name} {exact:.6e} (central differences {approx:.6e})");
+                assert!((exact - approx).abs() <= 1e-5 * approx.abs() + 1e-9, "{model} {world:?}: dL/d{name} {exact} vs {approx}");
+            }
+            nonzero_mu += usize::from(w.mu.abs() > 1e-6);
+            assert!(w.gravity != 0.0 && w.slope_deg != 0.0);
+        }
+    }
+    assert!(nonzero_mu >= 2, "the friction coefficient matters in some of the cases");
+}
+
+/// `grad --json` reports `grad_world` beside `grad_raw`: the library's numbers, bit for bit.
+#[test]
+fn grad_json_reports_the_world_gradient() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("d.json");
+    std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#).unwrap();
+    for (model, extra) in [("spec", &[][..]), ("rigid", &["--slope", "12", "--mu", "0.6"][..])] {
+        let args = [
+            "grad",
+            "--design",
+            file.to_str().unwrap(),
+            "--gravity",
+            "mars",
+            "--force-cap",
+            "60",
+            "--steps",
+            "80",
+            "--json",
+            "--model",
+            model,
+        ];
+        let out = spheropod(&[&args[..], extra].concat());
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let mut scenario = Scenario::with_steps(3.71, 60.0, 80).with_model(model.parse().unwrap());
+        if model == "rigid" {
+            scenario = scenario.with_world(WorldField::Slope, 12.0).with_world(WorldField::Mu, 0.6);
+        }
+        let (_, w) = spheropod::sim::world_gradient(&Design::centre(), &scenario);
+        for (key, want) in [("gravity", w.gravity), ("slope_deg", w.slope_deg), ("mu", w.mu)] {
+            assert_eq!(v["grad_world"][key].as_f64().unwrap().to_bits(), want.to_bits(), "{model}: {key}");
+        }
+        assert!(v["grad_raw"].is_array());
+    }
+}

@@ -421,6 +421,7 @@ _STORE_COLUMNS = (
     "skipped_updates",
     "steps",
     "survivor",
+    "total_mass",
     "status",
     "failure",
     "E",
@@ -445,8 +446,8 @@ def read_store(path: Any) -> Any:
     One row per finished trial with the store's columns: environment, gravity, force_cap, seed,
     optimizer, iters, steps, status, failure, final_loss, the loss terms (d_x, z_bar, e_b2,
     vz2, E), the metrics, survivor (bool) and survivor_reasons, the designs (initial_raw,
-    design_raw, design_theta), masses, loss_curve, first_grad_raw/theta, best_curve, the
-    budget spent and the times. Returns a pandas DataFrame when pandas is installed (with
+    design_raw, design_theta), masses and total_mass (the trial's mass budget), loss_curve,
+    first_grad_raw/theta, best_curve, the budget spent and the times. Returns a pandas DataFrame when pandas is installed (with
     these columns also when the store holds no trial), else a list of dicts. ``path``: a str,
     bytes or os.PathLike.
     """

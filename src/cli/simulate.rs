@@ -7,7 +7,7 @@ use crate::model::{Design, PARAM_NAMES};
 use crate::parallel::in_lane_batches;
 use crate::parse;
 use crate::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
-use crate::sim::{Controller, Engine, Evaluation, Gradient, Model, Scenario};
+use crate::sim::{Controller, Engine, Evaluation, Gradient, Model, Scenario, WorldGradient};
 use clap::Args;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -295,6 +295,17 @@ pub fn grad(args: GradArgs) -> CliResult {
         let results = evaluate_with_gradient_batch(args.scenario.engine, &cases);
         chunk.iter().zip(results).map(|(d, (e, g))| (*d, e, Some(g))).collect()
     });
-    emit(&args.scenario, &scenario, &rows);
+    if !args.scenario.json {
+        emit(&args.scenario, &scenario, &rows);
+        return Ok(());
+    }
+    // The JSON adds the gradient with respect to the world, one dual-number pass per design.
+    let world: Vec<WorldGradient> =
+        in_lane_batches(&designs, |chunk| chunk.iter().map(|d| crate::sim::world_gradient(d, &scenario).1).collect::<Vec<_>>());
+    for (k, ((d, e, g), w)) in rows.iter().zip(&world).enumerate() {
+        let mut v = evaluation_json(k, d, &scenario, e, g.as_ref());
+        v["grad_world"] = json!(w);
+        println!("{v}");
+    }
     Ok(())
 }

@@ -7,6 +7,7 @@
 //! - [`batch`]: the [`Simulator`] interface, the [`Engine`]s, and batches split by model.
 //! - [`loss`], [`metrics`], [`output`], [`trajectory`]: what a rollout of either model
 //!   reports.
+//! - [`mod@world`]: the gradient with respect to the world (gravity, slope, `mu`).
 
 pub mod batch;
 pub mod loss;
@@ -15,11 +16,13 @@ pub mod output;
 pub mod rigid;
 pub mod spec;
 pub mod trajectory;
+pub mod world;
 
 pub use batch::{lane_width, Case, Engine, Simulator};
 pub use loss::LossTerms;
 pub use metrics::{Metrics, SurvivorCriteria, Verdict};
 pub use output::{Evaluation, Gradient};
+pub use world::{world_gradient, WorldGradient};
 
 use serde::{Deserialize, Serialize};
 

@@ -470,10 +470,10 @@ fn substep_adjoint<L: Lanes>(
         bar.stance_half_length += offset_bar.x * LEG_SIGN_X[i];
         bar.stance_half_width += offset_bar.y * LEG_SIGN_Y[i];
         bar.radius[j] += offset_bar.z;
-        bar.amplitude += offset_bar.x * sin_a * sin_psi + offset_bar.z * cos_a * cos_psi + rate_bar.x * (OMEGA * sin_a) * cos_psi
-            - rate_bar.z * (OMEGA * cos_a) * sin_psi;
-        let sin_psi_bar = offset_bar.x * amp * sin_a - rate_bar.z * amp * (OMEGA * cos_a);
-        let cos_psi_bar = offset_bar.z * amp * cos_a + rate_bar.x * amp * (OMEGA * sin_a);
+        bar.amplitude += offset_bar.x * sin_a * sin_psi + offset_bar.z * cos_a * cos_psi + rate_bar.x * (sin_a * OMEGA) * cos_psi
+            - rate_bar.z * (cos_a * OMEGA) * sin_psi;
+        let sin_psi_bar = offset_bar.x * amp * sin_a - rate_bar.z * amp * (cos_a * OMEGA);
+        let cos_psi_bar = offset_bar.z * amp * cos_a + rate_bar.x * amp * (sin_a * OMEGA);
         // (sin psi, cos psi) = (sp·cos wt + cp·sin wt, cp·cos wt - sp·sin wt)
         let (sin_wt, cos_wt) = clock;
         bar.sin_phase[i] += sin_psi_bar * cos_wt - cos_psi_bar * sin_wt;

@@ -270,10 +270,11 @@ pub struct RigidWorld<L = f64> {
     pub gravity: Vec3<L>,
     /// Force cap `a_max`, N/kg.
     pub force_cap: L,
-    /// `sin(alpha)` of the slope, which tilts the CPG's foot paths (RIGID 3).
-    pub sin_slope: f64,
+    /// `sin(alpha)` of the slope, which tilts the CPG's foot paths (RIGID 3); in lanes the same
+    /// in every lane (a type of its own so that dual numbers differentiate it).
+    pub sin_slope: L,
     /// `cos(alpha)`.
-    pub cos_slope: f64,
+    pub cos_slope: L,
     /// The mass model's budget, with which the world's robots are built
     /// ([`RigidRobot::from_theta_with`]).
     pub budget: MassBudget,
@@ -284,8 +285,8 @@ pub struct RigidWorld<L = f64> {
     pub kd: f64,
     /// Hunt–Crossley damping per unit mass and depth `D_c` of every contact, 1/(m·s).
     pub contact_damping: f64,
-    /// Friction coefficient `mu`.
-    pub friction: f64,
+    /// Friction coefficient `mu` (the same in every lane).
+    pub friction: L,
     /// Whether the ground is there.
     pub ground: bool,
     /// Whether the spheres touch one another.
@@ -369,13 +370,13 @@ impl<L: Lanes> RigidWorld<L> {
         Self {
             gravity: Vec3::from_fn(|k| worlds[k].gravity),
             force_cap: L::from_fn(|k| worlds[k].force_cap),
-            sin_slope: w.sin_slope,
-            cos_slope: w.cos_slope,
+            sin_slope: L::splat(w.sin_slope),
+            cos_slope: L::splat(w.cos_slope),
             budget: w.budget,
             kp: w.kp,
             kd: w.kd,
             contact_damping: w.contact_damping,
-            friction: w.friction,
+            friction: L::splat(w.friction),
             ground: w.ground,
             sphere_contact: w.sphere_contact,
             posture: w.posture,
@@ -728,7 +729,7 @@ pub(crate) fn substep_traced<T: Lanes>(
             let (rise, rise_rate) = hip_rise(robot, i, &q.quat, q.omega);
             offset.z += rise * gains.stiffness + rise_rate * gains.damping;
         }
-        let offset_rate = Vec3::new(a_amp * (OMEGA * sin_a) * cos_psi, zero, -(a_amp * (OMEGA * cos_a) * sin_psi));
+        let offset_rate = Vec3::new(a_amp * (sin_a * OMEGA) * cos_psi, zero, -(a_amp * (cos_a * OMEGA) * sin_psi));
         let arm = rotate(&q.quat, offset);
         let target = q.pos[BODY] + arm;
         let target_vel = q.vel[BODY] + cross(q.omega, arm) + rotate(&q.quat, offset_rate);

@@ -187,7 +187,7 @@ pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tap
             finish_reverse_pass(
                 &raw[k],
                 &robots[k],
-                (world.sin_slope, world.cos_slope),
+                (world.sin_slope.lane(k), world.cos_slope.lane(k)),
                 &states[0].lane(k),
                 &mut lane_q_bar,
                 &mut bar.lane(k),

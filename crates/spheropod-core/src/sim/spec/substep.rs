@@ -108,12 +108,13 @@ pub struct World<L = f64> {
     pub gravity: Vec3<L>,
     /// Force cap `a_max`, N/kg.
     pub force_cap: L,
-    /// `sin(alpha)`.
-    pub sin_slope: f64,
+    /// `sin(alpha)` (in lanes, the same in every lane; a type of its own so that dual numbers
+    /// differentiate it: [`crate::sim::world_gradient`]).
+    pub sin_slope: L,
     /// `cos(alpha)`.
-    pub cos_slope: f64,
-    /// Friction coefficient `mu`.
-    pub friction: f64,
+    pub cos_slope: L,
+    /// Friction coefficient `mu` (the same in every lane).
+    pub friction: L,
     /// `1/tau_f`, 1/s, of the friction regularisation time `tau_f`: sphere `j`'s viscous
     /// friction coefficient is `m_j·(1/tau_f)` (SPEC 6's `m/tau_f`, by a multiplication).
     pub inv_friction_time: f64,
@@ -167,9 +168,9 @@ impl<L: Lanes> World<L> {
         Self {
             gravity: Vec3::from_fn(|k| worlds[k].gravity),
             force_cap: L::from_fn(|k| worlds[k].force_cap),
-            sin_slope: worlds[0].sin_slope,
-            cos_slope: worlds[0].cos_slope,
-            friction: worlds[0].friction,
+            sin_slope: L::splat(worlds[0].sin_slope),
+            cos_slope: L::splat(worlds[0].cos_slope),
+            friction: L::splat(worlds[0].friction),
             inv_friction_time: worlds[0].inv_friction_time,
         }
     }
@@ -215,7 +216,7 @@ pub struct Contact<L: Lanes> {
 /// mu·fn/|vt| = mu·fn · (1/sqrt(|vt|²))
 /// ```
 #[inline(always)]
-pub fn ground_contact<L: Lanes>(mass: L, radius: L, (mu, inv_friction_time): (f64, f64), pos: Vec3<L>, vel: Vec3<L>) -> Contact<L> {
+pub fn ground_contact<L: Lanes>(mass: L, radius: L, (mu, inv_friction_time): (L, f64), pos: Vec3<L>, vel: Vec3<L>) -> Contact<L> {
     let zero = L::splat(0.0);
     let penetration = radius - pos.z;
     let touching = L::not(penetration.le(zero));

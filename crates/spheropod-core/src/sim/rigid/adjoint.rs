@@ -71,7 +71,7 @@
 //! phases.
 
 use super::{
-    add_vec_where, add_where, cross, hip, rotate, solve3, substep_traced, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord, RigidRobot,
+    add_vec_where, add_where, cross, hip, rotate, solve3, substep_into, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord, RigidRobot,
     RigidState, RigidWorld, SubstepTrace, PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
 };
 use crate::math::{Lanes, Vec3};
@@ -185,9 +185,10 @@ pub(crate) fn reverse_lanes<L: Lanes>(
     let mut next_bar = StateAdjoint::zero();
     // L contains -d_x = -x_CoM(q_S) + x_CoM(q_0).
     centre_of_mass_x_adjoint(robot, &states[substeps], -1.0, &mut next_bar, &mut bar);
+    let mut trace = SubstepTrace::empty();
     for s in (0..substeps).rev() {
         let q = &states[s];
-        let (next, record, trace) = substep_traced(robot, world, s, q);
+        let (next, record) = substep_into(robot, world, s, q, &mut trace);
         debug_assert!(
             (0..L::WIDTH).all(|k| next.lane(k).to_array().map(f64::to_bits) == states[s + 1].lane(k).to_array().map(f64::to_bits))
         );
@@ -715,7 +716,7 @@ fn theta_adjoint(robot: &RigidRobot<f64>, bar: &mut RobotAdjoint<f64>) -> [f64; 
 
 #[cfg(test)]
 mod tests {
-    use super::super::{gradient, loss_of_theta, rollout_with, RigidState, RigidWorld};
+    use super::super::{gradient, loss_of_theta, rollout_with, substep_traced, RigidState, RigidWorld};
     use super::*;
     use crate::model::constants::gravity_vector;
     use crate::model::Design;

@@ -510,6 +510,67 @@ pub(crate) struct CapTrace<T: Lanes> {
     pub(crate) capped: T::Mask,
 }
 
+impl<T: Lanes> PairTrace<T> {
+    /// No contact.
+    #[inline(always)]
+    fn none() -> Self {
+        let z = c::<T>(0.0);
+        Self { active: never::<T>(), n: Vec3::zero(), dist: z, pen: z, vn: z, reduced: z, den: z, damping: z, f: z }
+    }
+}
+
+impl<T: Lanes> CapTrace<T> {
+    /// A cap not reached.
+    #[inline(always)]
+    fn none() -> Self {
+        Self { uncapped: Vec3::zero(), norm: c::<T>(0.0), capped: never::<T>() }
+    }
+}
+
+impl<T: Lanes> LegTrace<T> {
+    /// A leg before its substep.
+    #[inline(always)]
+    fn none() -> Self {
+        let z = c::<T>(0.0);
+        Self {
+            sin_psi: z,
+            cos_psi: z,
+            offset: Vec3::zero(),
+            offset_rate: Vec3::zero(),
+            arm: Vec3::zero(),
+            numerator: Vec3::zero(),
+            other0: Vec3::zero(),
+            other: Vec3::zero(),
+            mobility: z,
+            push: Vec3::zero(),
+            friction: FrictionTrace::none(),
+            cap0: CapTrace::none(),
+            actuator0: Vec3::zero(),
+            lever: Vec3::zero(),
+            kappa: z,
+            cap1: CapTrace::none(),
+        }
+    }
+}
+
+impl<T: Lanes> SubstepTrace<T> {
+    /// A trace before its substep (every intermediate zero, no branch taken).
+    #[inline(always)]
+    pub(crate) fn empty() -> Self {
+        let z = c::<T>(0.0);
+        Self {
+            pairs: [PairTrace::none(); 10],
+            legs: [LegTrace::none(); N_LEGS],
+            matrix: [[z; 3]; 3],
+            solved: Vec3::zero(),
+            delta_omega: Vec3::zero(),
+            body_force0: Vec3::zero(),
+            body_friction: FrictionTrace::none(),
+            exp: ExpTrace { y: z, series: never::<T>(), cos_t: z, sinc: z, p: [z; 4], n: z },
+        }
+    }
+}
+
 /// One sphere pair's contact in one substep (RIGID 4), for the adjoint.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PairTrace<T: Lanes> {
@@ -588,7 +649,7 @@ pub(crate) struct ExpTrace<T: Lanes> {
 }
 
 /// Everything one substep computed that its hand-written adjoint needs ([`adjoint`]); the
-/// forward pass fills it and drops it.
+/// forward pass fills it and drops it, the reverse pass replays each substep into one.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct SubstepTrace<T: Lanes> {
     /// The ten pair contacts, in [`PAIRS`] order.
@@ -610,17 +671,17 @@ pub(crate) struct SubstepTrace<T: Lanes> {
 }
 
 /// One substep `q_s -> q_(s+1)` of the rigid model (RIGID 3–6): every force from the start
-/// state, then semi-implicit Euler and the quaternion's exponential step.
+/// state, then semi-implicit Euler and the quaternion's exponential step. Always inlined: the
+/// lanes' caller is compiled with the CPU's vector instructions, and a substep compiled apart
+/// from it would call each of them as a function (docs/PERFORMANCE.md, "Both models").
+#[inline(always)]
 pub fn substep<T: Lanes>(robot: &RigidRobot<T>, world: &RigidWorld<T>, s: usize, q: &RigidState<T>) -> (RigidState<T>, RigidRecord<T>) {
     let (next, record, _) = substep_traced(robot, world, s, q);
     (next, record)
 }
 
-/// [`substep`], with the intermediates its adjoint needs (the same operations: the same bits).
-///
-/// Each branch of the model is a mask (RIGID 10): its work is done where any lane needs it
-/// (with one lane: where the branch is taken) and kept by a select where the mask holds, so a
-/// lane's numbers are those of the scalar engine whatever its neighbours hold.
+/// [`substep`], with the intermediates its adjoint needs (the same operations: the same bits),
+/// in a trace of its own.
 #[inline(always)]
 pub(crate) fn substep_traced<T: Lanes>(
     robot: &RigidRobot<T>,
@@ -628,19 +689,33 @@ pub(crate) fn substep_traced<T: Lanes>(
     s: usize,
     q: &RigidState<T>,
 ) -> (RigidState<T>, RigidRecord<T>, SubstepTrace<T>) {
+    let mut trace = SubstepTrace::empty();
+    let (next, record) = substep_into(robot, world, s, q, &mut trace);
+    (next, record, trace)
+}
+
+/// [`substep`], writing the intermediates its adjoint needs into `trace` in place (every field
+/// of it, so a trace reused from substep to substep holds this substep's alone). The reverse
+/// pass replays each substep into one trace: a trace built apart and moved into place was
+/// copied twice a substep (about 10% of the gradient's instructions, callgrind).
+///
+/// Each branch of the model is a mask (RIGID 10): its work is done where any lane needs it
+/// (with one lane: where the branch is taken) and kept by a select where the mask holds, so a
+/// lane's numbers are those of the scalar engine whatever its neighbours hold.
+#[inline(always)]
+pub(crate) fn substep_into<T: Lanes>(
+    robot: &RigidRobot<T>,
+    world: &RigidWorld<T>,
+    s: usize,
+    q: &RigidState<T>,
+    trace: &mut SubstepTrace<T>,
+) -> (RigidState<T>, RigidRecord<T>) {
     let zero = c::<T>(0.0);
-    let no_pair = PairTrace {
-        active: never::<T>(),
-        n: Vec3::zero(),
-        dist: zero,
-        pen: zero,
-        vn: zero,
-        reduced: zero,
-        den: zero,
-        damping: zero,
-        f: zero,
-    };
-    let mut pairs = [no_pair; 10];
+    let pairs = &mut trace.pairs;
+    // Element by element: an array expression would be built apart and copied in.
+    for p in pairs.iter_mut() {
+        *p = PairTrace::none();
+    }
     let g = world.gravity;
     // RIGID 4: sphere–sphere contact.
     let mut pair_force = [Vec3::<T>::zero(); N_SPHERES];
@@ -696,26 +771,10 @@ pub(crate) fn substep_traced<T: Lanes>(
     let mut kappa = [zero; N_LEGS];
     let mut explicit_torque = Vec3::<T>::zero();
     let mut damping = [[zero; 3]; 3];
-    let no_cap = CapTrace { uncapped: Vec3::zero(), norm: zero, capped: never::<T>() };
-    let no_leg = LegTrace {
-        sin_psi: zero,
-        cos_psi: zero,
-        offset: Vec3::zero(),
-        offset_rate: Vec3::zero(),
-        arm: Vec3::zero(),
-        numerator: Vec3::zero(),
-        other0: Vec3::zero(),
-        other: Vec3::zero(),
-        mobility: zero,
-        push: Vec3::zero(),
-        friction: FrictionTrace::none(),
-        cap0: no_cap,
-        actuator0: Vec3::zero(),
-        lever: Vec3::zero(),
-        kappa: zero,
-        cap1: no_cap,
-    };
-    let mut legs = [no_leg; N_LEGS];
+    let legs = &mut trace.legs;
+    for leg in legs.iter_mut() {
+        *leg = LegTrace::none();
+    }
     for i in 0..N_LEGS {
         let j = 1 + i;
         let (sin_psi, cos_psi) = cpg_angle(robot.sin_phase[i], robot.cos_phase[i], clock);
@@ -794,12 +853,13 @@ pub(crate) fn substep_traced<T: Lanes>(
     }
     // RIGID 5: the body's friction, at its centre (the body skids, it does not roll).
     let body_force0 = body_force;
-    let mut body_friction = FrictionTrace::none();
+    let body_friction = &mut trace.body_friction;
+    *body_friction = FrictionTrace::none();
     let touching = in_contact[BODY];
     if T::any(touching) {
         let push = body_force * robot.inv_mass[BODY];
         let (f, trace) = friction(world, ground_n[BODY], q.vel[BODY], push, robot.inv_mass[BODY]);
-        body_friction = trace;
+        *body_friction = trace;
         ground_f[BODY] = f.select(touching, Vec3::zero());
         add_vec_where(touching, &mut body_force, f);
     }
@@ -825,8 +885,8 @@ pub(crate) fn substep_traced<T: Lanes>(
         leg_speed,
         torque,
     };
-    let trace = SubstepTrace { pairs, legs, matrix: m, solved, delta_omega, body_force0, body_friction, exp };
-    (next, record, trace)
+    (trace.matrix, trace.solved, trace.delta_omega, trace.body_force0, trace.exp) = (m, solved, delta_omega, body_force0, exp);
+    (next, record)
 }
 
 /// The posture controller's input for leg `i` (RIGID 14): its hip's height `h_i = (R(q)·hip_i)_z`

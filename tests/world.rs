@@ -559,6 +559,7 @@ fn the_world_gradient_matches_central_differences() {
             let scenario = in_world(Scenario::with_steps(3.71, 120.0, steps), world).with_model(model);
             let (loss, w) = world_gradient(&design, &scenario);
             let engines = scenario.evaluate(&design).loss;
+            // num-dual divides by a reciprocal: the real parts may differ in the last bits.
             assert!((loss - engines).abs() <= 1e-12 * engines.abs().max(1.0), "{model}: {loss} vs {engines}");
             let fd = |field: WorldField, e: f64| {
                 let at = |x: f64| scenario.with_world(field, x).evaluate(&design).loss;

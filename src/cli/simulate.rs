@@ -25,9 +25,9 @@ pub struct Conditions {
     pub force_cap: f64,
 }
 
-/// The world and the robot's mass budget (issue 20), each SPEC's unless given: `simulate`'s,
-/// `grad`'s, `animate`'s and `league`'s (`optimize` and `study` take the same flags among
-/// their trial settings).
+/// The world and the robot's mass budget (issue 20), each SPEC's unless given, declared once:
+/// the flags of `simulate`, `grad`, `animate` and `league`, and among the trial settings of
+/// `optimize` and `study` ([`super::study::TrialFlags`], under the keys of the study's TOML).
 #[derive(Args, Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct WorldFlags {
     /// Slope angle in degrees, strictly between -90 and 90 (default SPEC's 25; 0 is flat

@@ -8,7 +8,7 @@
 //! to rounding, as the dual numbers differentiate every operation of the forward pass; the
 //! tests check them against central differences of the loss (tests/world.rs).
 
-use crate::model::design::{theta_of, N_PARAMS};
+use crate::model::design::N_PARAMS;
 use crate::model::Design;
 use crate::sim::rigid::{rollout_with, RigidRobot, RigidState, RigidWorld};
 use crate::sim::spec::robot::Robot;
@@ -63,7 +63,9 @@ impl DualWorld {
 pub fn world_gradient(design: &Design, scenario: &Scenario) -> (f64, WorldGradient) {
     scenario.validate().expect("a valid scenario");
     let w = DualWorld::of(scenario);
-    let raw: [D3; N_PARAMS] = design.raw.map(D3::from_re);
+    // The design is a constant here: its physical values are the engines' (`Design::theta`,
+    // in `f64`; num-dual's `tanh` of a huge raw entry is NaN where `f64`'s is 1).
+    let theta: [D3; N_PARAMS] = design.theta().map(D3::from_re);
     let loss = match scenario.model {
         Model::Spec => {
             let world = World::<D3> {
@@ -74,13 +76,13 @@ pub fn world_gradient(design: &Design, scenario: &Scenario) -> (f64, WorldGradie
                 friction: w.mu,
                 inv_friction_time: 1.0 / scenario.friction_time,
             };
-            let robot = Robot::<D3>::from_raw_with(&raw, &scenario.budget());
+            let robot = Robot::<D3>::from_theta_with(&theta, &scenario.budget());
             rollout(&System::new(robot, world), scenario.substeps(), &mut ()).loss()
         }
         Model::Rigid => {
             let mut world = RigidWorld::of(scenario).splat::<D3>();
             (world.gravity, world.sin_slope, world.cos_slope, world.friction) = (w.gravity, w.sin_slope, w.cos_slope, w.mu);
-            let robot = RigidRobot::from_theta_with(&theta_of(&raw), &world.budget);
+            let robot = RigidRobot::from_theta_with(&theta, &world.budget);
             let q0 = RigidState::initial(&robot);
             rollout_with(&robot, &world, q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
         }

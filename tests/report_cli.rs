@@ -392,3 +392,22 @@ fn terrain_runs_one_study_per_world_resumes_and_refuses_bad_input_in_one_line() 
     assert!(e.contains("slope-0-mu-0.9.sqlite"), "{e}");
     assert_eq!(std::fs::read(other.join("slope-0-mu-0.9.sqlite")).unwrap(), before);
 }
+
+#[test]
+fn a_study_in_another_world_is_reported_and_animated_in_its_world() {
+    let tmp = tempfile::tempdir().unwrap();
+    let db = tiny_study(tmp.path(), &["--slope", "10", "--mu", "0.6", "--total-mass", "20"]);
+    let db_s = db.to_str().unwrap();
+    let store = spheropod::Store::open_read_only(&db).unwrap();
+    let record = store.records().unwrap().into_iter().find(|r| r.environment == "Moon").unwrap();
+    // The animation re-simulates under the stored world: its d_x is the stored one.
+    let png = tmp.path().join("still.png");
+    let stdout = ok(&["animate", "--db", db_s, "--trial", &format!("Moon/60/{}", record.seed), "--out", png.to_str().unwrap()]);
+    assert!(stdout.contains(&format!("d_x = {:.3} m", record.d_x())), "{stdout} against the stored d_x {}", record.d_x());
+    // The report's player draws the run on its slope.
+    let out = tmp.path().join("r");
+    ok(&["report", "--db", db_s, "--out", out.to_str().unwrap()]);
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("\"slope_deg\":10.0"), "the player's runs carry their slope");
+    assert!(!html.contains("\"slope_deg\":25.0"));
+}

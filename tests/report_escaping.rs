@@ -51,9 +51,7 @@ fn hostile_environment_names_are_escaped_in_every_output() {
         configuration: "# a configuration with ``` and \u{1b} in it\n".into(),
         provenance: vec![("store".into(), "</td><b>x</b> | *y*".into())],
         motion: true,
-        friction_time: spheropod::model::constants::FRICTION_TIME,
-        model: spheropod::sim::Model::Spec,
-        controller: spheropod::sim::Controller::Cpg,
+        settings: spheropod::optimize::trial::TrialSettings::default(),
         engine: spheropod::sim::Engine::default(),
     };
     let dir = tempfile::tempdir().unwrap();
@@ -128,9 +126,7 @@ fn an_unwritable_report_directory_names_the_file_and_leaves_no_partial_file() {
         configuration: String::new(),
         provenance: vec![],
         motion: false,
-        friction_time: spheropod::model::constants::FRICTION_TIME,
-        model: spheropod::sim::Model::Spec,
-        controller: spheropod::sim::Controller::Cpg,
+        settings: spheropod::optimize::trial::TrialSettings::default(),
         engine: spheropod::sim::Engine::default(),
     };
     let dir = tempfile::tempdir().unwrap();

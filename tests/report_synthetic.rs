@@ -78,9 +78,7 @@ fn write_report_on_synthetic_records_with_partial_coverage() {
         configuration: "# synthetic\n".into(),
         provenance: vec![("store".into(), "synthetic records".into())],
         motion: true,
-        friction_time: spheropod::model::constants::FRICTION_TIME,
-        model: spheropod::sim::Model::Spec,
-        controller: spheropod::sim::Controller::Cpg,
+        settings: spheropod::optimize::trial::TrialSettings::default(),
         engine: spheropod::sim::Engine::default(),
     };
     let (_keep, dir) = out_dir("report");

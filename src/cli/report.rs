@@ -186,9 +186,7 @@ pub fn report(args: ReportArgs) -> CliResult {
         configuration: config.to_toml(),
         provenance,
         motion: !args.no_motion,
-        friction_time: config.trial.friction_time,
-        model: config.trial.model,
-        controller: config.trial.controller,
+        settings: config.trial_settings(),
         engine: args.engine,
     };
     let outcome = write_report(&input, &args.out)?;
@@ -286,8 +284,6 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             let trial = args.trial.as_deref().ok_or("--db needs --trial ENVIRONMENT/FORCE_CAP/SEED")?;
             let (env, cap, seed) = parse_trial(trial)?;
             let (store, records) = open(db)?;
-            let friction_time = store.config().trial.friction_time;
-            let (model, controller) = (store.config().trial.model, store.config().trial.controller);
             let r = records
                 .iter()
                 .find(|r| r.environment.eq_ignore_ascii_case(&env) && r.force_cap == cap && r.seed == seed)
@@ -305,12 +301,7 @@ pub fn animate(args: AnimateArgs) -> CliResult {
                     crate::limits::MAX_FORCE_CAP
                 )));
             }
-            let scenario = store.config().trial.world_onto(
-                Scenario::with_steps(r.gravity, r.force_cap, r.steps)
-                    .with_friction_time(friction_time)
-                    .with_model(model)
-                    .with_controller(controller),
-            );
+            let scenario = store.config().trial_settings().scenario_for(r.gravity, r.force_cap, r.steps);
             (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
         }
         (None, Some(file)) => {

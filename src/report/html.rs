@@ -90,7 +90,7 @@ const PLAYER_JS: &str = r##"
   var clock = document.getElementById("clock");
   var LEG = ["FL", "FR", "BL", "BR"];
   var COLORS = ["rgb(96,96,120)", "rgb(213,94,0)", "rgb(230,159,0)", "rgb(0,114,178)", "rgb(86,180,233)"];
-  var SLOPE = 25 * Math.PI / 180, SCALE = 165;
+  var SCALE = 165;
   var player = { run: null, index: 0, frame: 0, playing: false, t: 0, last: null, camera: [] };
   window.spheropodPlayer = player;
 
@@ -118,7 +118,7 @@ const PLAYER_JS: &str = r##"
   function drawSide(run, k, x0, y0, w, h) {
     ctx.save(); ctx.beginPath(); ctx.rect(x0, y0, w, h); ctx.clip();
     ctx.fillStyle = "#fff"; ctx.fillRect(x0, y0, w, h);
-    var s = Math.sin(SLOPE), c = Math.cos(SLOPE);
+    var slope = run.slope_deg * Math.PI / 180, s = Math.sin(slope), c = Math.cos(slope);
     var b = pos(run, k, 0), cam = [player.camera[k], Math.max(0.32, player.cameraZ[k])];
     var cx = cam[0] * c - cam[1] * s, cz = cam[0] * s + cam[1] * c;
     function px(x, z) { var wx = x * c - z * s, wz = x * s + z * c; return [x0 + w / 2 + SCALE * (wx - cx), y0 + h * 0.5 - SCALE * (wz - cz)]; }

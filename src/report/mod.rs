@@ -93,15 +93,9 @@ pub struct ReportInput {
     pub provenance: Vec<(String, String)>,
     /// Animate the best runs (GIFs and the page's player).
     pub motion: bool,
-    /// The study's friction regularisation time `tau_f`, s (SPEC's 0.002 unless the study
-    /// departed from it), with which the best runs are re-simulated.
-    pub friction_time: f64,
-    /// The study's model (SPEC's unless it ran the rigid one), with which the best runs are
-    /// re-simulated.
-    pub model: crate::sim::Model,
-    /// The study's controller (SPEC's CPG unless it ran the posture controller), with which
-    /// the best runs are re-simulated.
-    pub controller: crate::sim::Controller,
+    /// The study's trial settings, with whose model, controller, friction time and world the
+    /// best runs are re-simulated ([`crate::optimize::trial::TrialSettings::scenario_for`]).
+    pub settings: crate::optimize::trial::TrialSettings,
     /// The engine that re-simulates the best runs (the same frames either way).
     pub engine: crate::sim::Engine,
     /// Another study to show beside this one ([`baseline`]), if any.
@@ -179,7 +173,7 @@ fn best_motions<'a>(
     records: &'a [TrialRecord],
     cells: &[(String, f64)],
     criteria: &SurvivorCriteria,
-    (friction_time, model, controller): (f64, crate::sim::Model, crate::sim::Controller),
+    settings: &crate::optimize::trial::TrialSettings,
     engine: crate::sim::Engine,
 ) -> Vec<(String, &'a TrialRecord, bool, motion::Motion)> {
     let picks: Vec<(String, &TrialRecord, bool, Design, Scenario, String)> = cells
@@ -195,10 +189,7 @@ fn best_motions<'a>(
                 return None;
             }
             let design = Design::from_raw(r.design_raw).ok()?;
-            let scenario = Scenario::with_steps(r.gravity, r.force_cap, r.steps)
-                .with_friction_time(friction_time)
-                .with_model(model)
-                .with_controller(controller);
+            let scenario = settings.scenario_for(r.gravity, r.force_cap, r.steps);
             let title = format!(
                 "{} · {} N/kg · seed {} ({}, d_x {:.2} m)",
                 r.environment,
@@ -341,7 +332,7 @@ fn write_motions(
 ) -> Result<(Gifs, Vec<motion::PlayerRun>), ReportError> {
     mkdir(dir)?;
     let cells: Vec<(String, f64)> = force_caps.iter().flat_map(|&cap| environments.iter().map(move |(e, _)| (e.clone(), cap))).collect();
-    let motions = best_motions(&input.records, &cells, &input.criteria, (input.friction_time, input.model, input.controller), input.engine);
+    let motions = best_motions(&input.records, &cells, &input.criteria, &input.settings, input.engine);
     let written: Vec<Result<(String, PathBuf), ReportError>> = motions
         .par_iter()
         .map(|(id, _, _, m)| {

@@ -1,5 +1,5 @@
-//! Motion: a design re-simulated and drawn from the side (the slope tilted at 25°, as it is in
-//! the world) and from above, as an animated GIF (tiny-skia shapes, the embedded font for
+//! Motion: a design re-simulated and drawn from the side (the ground tilted at the run's slope,
+//! as it is in the world) and from above, as an animated GIF (tiny-skia shapes, the embedded font for
 //! text, the `gif` crate with a fixed palette) and as compact JSON for the page's canvas
 //! player.
 //!
@@ -7,7 +7,7 @@
 //! climb. A foot drawn with a dark outline is on the ground; thin grey lines are the virtual
 //! legs (actuators) from the body to each foot.
 
-use crate::model::constants::{H, LEG_NAMES, N_SPHERES, SLOPE_ANGLE};
+use crate::model::constants::{H, LEG_NAMES, N_SPHERES};
 use crate::model::Design;
 use crate::report::figures::{BODY_COLOR, LEG_COLORS};
 use crate::report::font::{self, FAMILY};
@@ -28,6 +28,8 @@ pub struct Motion {
     pub gravity: f64,
     /// Force cap, N/kg.
     pub force_cap: f64,
+    /// The slope it climbs, degrees (the side view tilts the ground by it).
+    pub slope_deg: f64,
     /// Radii (body, FL, FR, BL, BR), m.
     pub radius: [f64; N_SPHERES],
     /// Time between stored frames, s.
@@ -59,6 +61,7 @@ pub fn motion_of(eval: &Evaluation, traj: &Trajectory, scenario: &Scenario, stri
         title,
         gravity: scenario.gravity,
         force_cap: scenario.force_cap,
+        slope_deg: scenario.world(crate::limits::WorldField::Slope),
         radius: traj.radius,
         dt: stride as f64 * H,
         pos,
@@ -160,8 +163,8 @@ fn line(pm: &mut Pixmap, a: (f32, f32), b: (f32, f32), c: (u8, u8, u8), w: f32) 
 
 /// World (x along the slope, z normal to it) to a side-view pixel, camera on `(cx, cz)` in the
 /// slope frame drawn at `(px, py)`.
-fn side_px(x: f32, z: f32, cam: (f32, f32), centre: (f32, f32)) -> (f32, f32) {
-    let (s, c) = (SLOPE_ANGLE as f32).sin_cos();
+fn side_px(slope: (f32, f32), x: f32, z: f32, cam: (f32, f32), centre: (f32, f32)) -> (f32, f32) {
+    let (s, c) = slope;
     let world = |x: f32, z: f32| (x * c - z * s, x * s + z * c);
     let (wx, wz) = world(x, z);
     let (cx, cz) = world(cam.0, cam.1);
@@ -171,6 +174,7 @@ fn side_px(x: f32, z: f32, cam: (f32, f32), centre: (f32, f32)) -> (f32, f32) {
 fn draw_side(pm: &mut Pixmap, m: &Motion, k: usize) {
     let (w, h) = (pm.width() as f32, pm.height() as f32);
     let p = &m.pos[k];
+    let slope = (m.slope_deg.to_radians() as f32).sin_cos();
     // Height: the body's, averaged over a period, but never below h_ref (a hopping robot
     // stays in view, a resting one keeps the ground in place).
     let cam = (camera_x(m, k), smoothed(m, k, 2).max(0.32));
@@ -178,8 +182,8 @@ fn draw_side(pm: &mut Pixmap, m: &Motion, k: usize) {
     // Ground: the slope line and the region below it.
     let (x0, x1) = (cam.0 - 3.0, cam.0 + 3.0);
     let mut pb = PathBuilder::new();
-    let a = side_px(x0, 0.0, cam, centre);
-    let b = side_px(x1, 0.0, cam, centre);
+    let a = side_px(slope, x0, 0.0, cam, centre);
+    let b = side_px(slope, x1, 0.0, cam, centre);
     pb.move_to(a.0, a.1);
     pb.line_to(b.0, b.1);
     pb.line_to(b.0, h + 400.0);
@@ -193,7 +197,7 @@ fn draw_side(pm: &mut Pixmap, m: &Motion, k: usize) {
     for t in first..=(x1 / 0.25).floor() as i32 {
         let x = t as f32 * 0.25;
         let len = if t % 4 == 0 { 0.05 } else { 0.025 };
-        line(pm, side_px(x, 0.0, cam, centre), side_px(x, -len, cam, centre), (102, 102, 102), 1.5);
+        line(pm, side_px(slope, x, 0.0, cam, centre), side_px(slope, x, -len, cam, centre), (102, 102, 102), 1.5);
     }
     // Far legs (left, y > 0) first, then the body, then the near legs.
     let order: Vec<usize> = {
@@ -204,12 +208,12 @@ fn draw_side(pm: &mut Pixmap, m: &Motion, k: usize) {
         o.extend(legs.iter().copied().filter(|&i| p[i][1] <= p[0][1]));
         o
     };
-    let body_px = side_px(p[0][0], p[0][2], cam, centre);
+    let body_px = side_px(slope, p[0][0], p[0][2], cam, centre);
     for i in 1..N_SPHERES {
-        line(pm, body_px, side_px(p[i][0], p[i][2], cam, centre), (153, 153, 153), 1.5);
+        line(pm, body_px, side_px(slope, p[i][0], p[i][2], cam, centre), (153, 153, 153), 1.5);
     }
     for &i in &order {
-        let (x, y) = side_px(p[i][0], p[i][2], cam, centre);
+        let (x, y) = side_px(slope, p[i][0], p[i][2], cam, centre);
         let r = SCALE * m.radius[i] as f32;
         let in_contact = m.contact[k] & (1 << i) != 0;
         let color = if i == 0 { BODY_COLOR } else { LEG_COLORS[i - 1] };
@@ -372,6 +376,8 @@ pub struct PlayerRun {
     pub radius: [f64; N_SPHERES],
     /// Seconds between frames.
     pub dt: f64,
+    /// The slope, degrees (the side view tilts the ground by it).
+    pub slope_deg: f64,
     /// Per frame, 15 numbers: x, y, z of body, FL, FR, BL, BR, in mm.
     pub frames: Vec<[i32; 15]>,
     /// Per frame, contact bits (bit 0 body, bits 1..4 legs).
@@ -400,6 +406,7 @@ pub fn player_run(id: String, m: &Motion, every: usize) -> PlayerRun {
         title: m.title.clone(),
         radius: m.radius,
         dt: m.dt * every as f64,
+        slope_deg: m.slope_deg,
         frames,
         contact: m.contact.iter().step_by(every).copied().collect(),
     }

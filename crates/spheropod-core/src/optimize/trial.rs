@@ -363,6 +363,17 @@ impl TrialSettings {
             WorldField::DensityRatio => Self { density_ratio: value, ..self },
         }
     }
+    /// The scenario these settings simulate at one gravity, force cap and horizon: the model,
+    /// the controller, the friction time and the world (one owner for a trial's scenario and
+    /// for a stored trial's re-simulation).
+    pub fn scenario_for(&self, gravity: f64, force_cap: f64, steps: usize) -> Scenario {
+        self.world_onto(
+            Scenario::with_steps(gravity, force_cap, steps)
+                .with_friction_time(self.friction_time)
+                .with_model(self.model)
+                .with_controller(self.controller),
+        )
+    }
     /// `scenario` in these settings' world (slope, friction coefficient, mass budget).
     pub fn world_onto(&self, scenario: Scenario) -> Scenario {
         crate::limits::WorldField::ALL.into_iter().fold(scenario, |s, f| s.with_world(f, self.world(f)))
@@ -395,12 +406,7 @@ impl TrialSettings {
 impl TrialSpec {
     /// The trial's scenario under `settings`.
     pub fn scenario(&self, settings: &TrialSettings) -> Scenario {
-        settings.world_onto(
-            Scenario::with_steps(self.gravity, self.force_cap, settings.steps)
-                .with_friction_time(settings.friction_time)
-                .with_model(settings.model)
-                .with_controller(settings.controller),
-        )
+        settings.scenario_for(self.gravity, self.force_cap, settings.steps)
     }
     /// The trial's own generator (SPEC 9), from (study seed, environment, force cap, seed) alone.
     pub fn rng(&self, settings: &TrialSettings) -> ChaCha8Rng {

@@ -513,6 +513,7 @@ mod tests {
             title: evil.into(),
             radius: [0.1; 5],
             dt: 0.1,
+            slope_deg: 25.0,
             frames: vec![[0; 15]],
             contact: vec![0],
         }];

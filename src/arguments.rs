@@ -142,7 +142,8 @@ pub fn final_design(name: &str) -> Result<FinalDesign, ArgumentError> {
     setting(name, "--final-design <WHICH>", str::parse::<FinalDesign>)
 }
 
-/// The world's fields of a call, as texts (`slope`, `mu`, `total_mass`, `density_ratio`);
+/// The world's fields of a call, as texts (`slope`, `mu`, `total_mass`, `density_ratio`, `kp`,
+/// `kd`, `h_ref`);
 /// `None`: SPEC's value.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct WorldArguments<'a> {
@@ -154,13 +155,20 @@ pub struct WorldArguments<'a> {
     pub total_mass: Option<&'a str>,
     /// `--density-ratio`.
     pub density_ratio: Option<&'a str>,
+    /// `--kp`, N/m.
+    pub kp: Option<&'a str>,
+    /// `--kd`, N·s/m.
+    pub kd: Option<&'a str>,
+    /// `--h-ref`, m.
+    pub h_ref: Option<&'a str>,
 }
 
 impl WorldArguments<'_> {
     /// The fields given, each read as its flag reads it, in the flags' order.
     pub fn read(&self) -> Result<Vec<(WorldField, f64)>, ArgumentError> {
-        let texts = [self.slope, self.mu, self.total_mass, self.density_ratio];
-        let flags = ["--slope <DEG>", "--mu <MU>", "--total-mass <KG>", "--density-ratio <R>"];
+        let texts = [self.slope, self.mu, self.total_mass, self.density_ratio, self.kp, self.kd, self.h_ref];
+        let flags =
+            ["--slope <DEG>", "--mu <MU>", "--total-mass <KG>", "--density-ratio <R>", "--kp <N_PER_M>", "--kd <NS_PER_M>", "--h-ref <M>"];
         let mut out = Vec::new();
         for ((field, text), flag) in WorldField::ALL.into_iter().zip(texts).zip(flags) {
             if let Some(text) = text {

@@ -179,7 +179,10 @@ fn the_masses_sum_to_any_budget() {
         let design = random_design(&mut rng);
         let budget = MassBudget { total_mass: rng.random_range(0.01..1000.0), density_ratio: rng.random_range(0.01..1000.0) };
         let theta = design.theta();
-        for mass in [Robot::<f64>::from_raw_with(&design.raw, &budget).mass, RigidRobot::<f64>::from_theta_with(&theta, &budget).mass] {
+        for mass in [
+            Robot::<f64>::from_raw_with(&design.raw, &budget, &Gains::SPEC).mass,
+            RigidRobot::<f64>::from_theta_with(&theta, &budget, &Gains::SPEC).mass,
+        ] {
             let sum: f64 = mass.iter().sum();
             assert!((sum - budget.total_mass).abs() <= 1e-12 * budget.total_mass, "{budget:?}: {sum}");
             assert!(mass.iter().all(|&m| m > 0.0 && m.is_finite()));
@@ -244,7 +247,7 @@ fn rigid_stand(slope_deg: f64, mu: f64) -> (f64, f64, f64, f64) {
     let mut theta = symmetric_design(0.03).theta();
     theta[7] = 0.0;
     let world = RigidWorld::of(&scenario);
-    let robot = RigidRobot::from_theta_with(&theta, &world.budget);
+    let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
     let mut states = vec![RigidState::initial(&robot)];
     rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
     let com = |s: usize| states[s].centre_of_mass(&robot);
@@ -306,7 +309,7 @@ fn the_steepest_slope_a_rigid_robot_holds_is_atan_mu() {
 fn specs_robots_creep_below_the_cone_as_its_friction_law_allows() {
     for (slope_deg, mu, total_mass, density_ratio) in [(10.0, 0.9, 12.0, 4.5), (25.0, 0.9, 20.0, 2.0), (-15.0, 0.6, 8.0, 4.5)] {
         let scenario = in_world(Scenario::new(3.71, 120.0), (slope_deg, mu, total_mass, density_ratio));
-        let mut robot = Robot::<f64>::from_raw_with(&Design::centre().raw, &scenario.budget());
+        let mut robot = Robot::<f64>::from_raw_with(&Design::centre().raw, &scenario.budget(), &scenario.gains());
         robot.stride_amplitude = 0.0;
         let sys = System::new(robot, World::of(&scenario));
         let mut q = State::initial(&robot);
@@ -397,7 +400,7 @@ fn the_rigid_gradient_is_exact_in_other_worlds() {
         let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let theta = design.theta();
         let world = RigidWorld::of(&scenario);
-        let robot = RigidRobot::from_theta_with(&theta, &world.budget);
+        let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
         let mut states = vec![RigidState::initial(&robot)];
         rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
         let hand = rigid::adjoint::reverse(&theta, &world, &states);

@@ -172,11 +172,26 @@ def _friction(friction_time: Optional[float]) -> Optional[Union[int, float, str]
 
 
 def _world(
-    slope: Optional[float], mu: Optional[float], total_mass: Optional[float], density_ratio: Optional[float]
+    slope: Optional[float],
+    mu: Optional[float],
+    total_mass: Optional[float],
+    density_ratio: Optional[float],
+    kp: Optional[float] = None,
+    kd: Optional[float] = None,
+    h_ref: Optional[float] = None,
 ) -> "tuple[Optional[Union[int, float, str]], ...]":
     """The world's keyword arguments for the extension: each ``None`` (SPEC's) or a real number,
-    read and bounded there as ``--slope``, ``--mu``, ``--total-mass`` and ``--density-ratio``."""
-    given = (("slope", slope), ("mu", mu), ("total_mass", total_mass), ("density_ratio", density_ratio))
+    read and bounded there as ``--slope``, ``--mu``, ``--total-mass``, ``--density-ratio``,
+    ``--kp``, ``--kd`` and ``--h-ref``."""
+    given = (
+        ("slope", slope),
+        ("mu", mu),
+        ("total_mass", total_mass),
+        ("density_ratio", density_ratio),
+        ("kp", kp),
+        ("kd", kd),
+        ("h_ref", h_ref),
+    )
     return tuple(None if x is None else _real(x, name) for name, x in given)
 
 
@@ -210,6 +225,9 @@ def loss_and_grad(
     mu: Optional[float] = None,
     total_mass: Optional[float] = None,
     density_ratio: Optional[float] = None,
+    kp: Optional[float] = None,
+    kd: Optional[float] = None,
+    h_ref: Optional[float] = None,
 ) -> "tuple[np.ndarray, np.ndarray]":
     """Loss and exact gradient ``dL/du`` (raw space) of every design.
 
@@ -223,8 +241,10 @@ def loss_and_grad(
     docs/RIGID.md §14; needs ``model="rigid"``), as ``--controller``. The world and the mass
     budget, each ``None`` for SPEC's value: ``slope`` (degrees, strictly between -90 and 90;
     SPEC's 25), ``mu`` (the ground's friction coefficient, 0 to 10; 0.9), ``total_mass`` (kg,
-    up to 1000; 12) and ``density_ratio`` (body to legs, up to 1000; 4.5), bounded as
-    ``--slope``, ``--mu``, ``--total-mass`` and ``--density-ratio``.
+    up to 1000; 12) and ``density_ratio`` (body to legs, up to 1000; 4.5); the robot's gains
+    ``kp`` (N/m; 1500), ``kd`` (N·s/m; 120) and reference height ``h_ref`` (m; 0.34), bounded
+    as ``--slope``, ``--mu``, ``--total-mass``, ``--density-ratio``, ``--kp``, ``--kd`` and
+    ``--h-ref``.
 
     Returns ``(loss, grad)`` of shapes (n,) and (n, 11), also for a single (11,) design.
     Releases the GIL and runs over all cores.
@@ -238,7 +258,7 @@ def loss_and_grad(
         _name(engine, "engine"),
         _name(model, "model"),
         _name(controller, "controller"),
-        *_world(slope, mu, total_mass, density_ratio),
+        *_world(slope, mu, total_mass, density_ratio, kp, kd, h_ref),
     )
 
 
@@ -256,6 +276,9 @@ def simulate(
     mu: Optional[float] = None,
     total_mass: Optional[float] = None,
     density_ratio: Optional[float] = None,
+    kp: Optional[float] = None,
+    kd: Optional[float] = None,
+    h_ref: Optional[float] = None,
 ) -> Dict[str, Any]:
     """Simulate every design: a dict of numpy arrays, one entry per design.
 
@@ -275,7 +298,7 @@ def simulate(
         _name(engine, "engine"),
         _name(model, "model"),
         _name(controller, "controller"),
-        *_world(slope, mu, total_mass, density_ratio),
+        *_world(slope, mu, total_mass, density_ratio, kp, kd, h_ref),
     )
 
 
@@ -353,6 +376,9 @@ def optimize(
     mu: Optional[float] = None,
     total_mass: Optional[float] = None,
     density_ratio: Optional[float] = None,
+    kp: Optional[float] = None,
+    kd: Optional[float] = None,
+    h_ref: Optional[float] = None,
 ) -> Dict[str, Any]:
     """Run one trial of co-optimisation (SPEC 9), as ``spheropod optimize`` does.
 
@@ -385,7 +411,7 @@ def optimize(
         _name(engine, "engine"),
         _name(model, "model"),
         _name(controller, "controller"),
-        *_world(slope, mu, total_mass, density_ratio),
+        *_world(slope, mu, total_mass, density_ratio, kp, kd, h_ref),
     )
     doc = json.loads(text)
     out = _flat(doc, arrays=True)

@@ -30,6 +30,9 @@ def loss_and_grad(
     mu: Optional[float] = None,
     total_mass: Optional[float] = None,
     density_ratio: Optional[float] = None,
+    kp: Optional[float] = None,
+    kd: Optional[float] = None,
+    h_ref: Optional[float] = None,
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.ArrayLike,
@@ -45,6 +48,9 @@ def simulate(
     mu: Optional[float] = None,
     total_mass: Optional[float] = None,
     density_ratio: Optional[float] = None,
+    kp: Optional[float] = None,
+    kd: Optional[float] = None,
+    h_ref: Optional[float] = None,
 ) -> Dict[str, Any]: ...
 def to_theta(raw: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 def to_raw(theta: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
@@ -68,6 +74,9 @@ def optimize(
     mu: Optional[float] = None,
     total_mass: Optional[float] = None,
     density_ratio: Optional[float] = None,
+    kp: Optional[float] = None,
+    kd: Optional[float] = None,
+    h_ref: Optional[float] = None,
 ) -> Dict[str, Any]: ...
 def read_store(path: Union[str, bytes, "PathLike[str]", "PathLike[bytes]"]) -> Any: ...
 def main(argv: Optional[List[Union[str, bytes]]] = None) -> int: ...

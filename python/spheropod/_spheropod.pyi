@@ -27,6 +27,9 @@ def loss_and_grad(
     mu: Optional[Union[float, str]] = None,
     total_mass: Optional[Union[float, str]] = None,
     density_ratio: Optional[Union[float, str]] = None,
+    kp: Optional[Union[float, str]] = None,
+    kd: Optional[Union[float, str]] = None,
+    h_ref: Optional[Union[float, str]] = None,
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.NDArray[np.float64],
@@ -41,6 +44,9 @@ def simulate(
     mu: Optional[Union[float, str]] = None,
     total_mass: Optional[Union[float, str]] = None,
     density_ratio: Optional[Union[float, str]] = None,
+    kp: Optional[Union[float, str]] = None,
+    kd: Optional[Union[float, str]] = None,
+    h_ref: Optional[Union[float, str]] = None,
 ) -> Dict[str, Any]: ...
 def check_shape(shape: Tuple[int, ...], field: str) -> None: ...
 def to_theta(raw: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
@@ -64,6 +70,9 @@ def optimize_json(
     mu: Optional[Union[float, str]] = None,
     total_mass: Optional[Union[float, str]] = None,
     density_ratio: Optional[Union[float, str]] = None,
+    kp: Optional[Union[float, str]] = None,
+    kd: Optional[Union[float, str]] = None,
+    h_ref: Optional[Union[float, str]] = None,
 ) -> str: ...
 def read_store_json(path: str) -> str: ...
 def main(argv: List[str]) -> int: ...

@@ -73,23 +73,26 @@ fn int_text(value: Option<&Bound<'_, PyAny>>, name: &str, default: u64) -> PyRes
     value.map_or_else(|| Ok(default.to_string()), |v| whole_text(v, name))
 }
 
-/// The world's keyword arguments (`slope`, `mu`, `total_mass`, `density_ratio`), each `None`
-/// (SPEC's) or a number.
-type World<'a, 'py> = [Option<&'a Bound<'py, PyAny>>; 4];
+/// The world's keyword arguments (`slope`, `mu`, `total_mass`, `density_ratio`, `kp`, `kd`,
+/// `h_ref`), each `None` (SPEC's) or a number.
+type World<'a, 'py> = [Option<&'a Bound<'py, PyAny>>; 7];
 
 /// The texts of the world's keyword arguments ([`optional_text`] each).
-fn world_texts(world: World<'_, '_>) -> PyResult<[Option<String>; 4]> {
-    let [a, b, c, d] = world.map(optional_text);
-    Ok([a?, b?, c?, d?])
+fn world_texts(world: World<'_, '_>) -> PyResult<[Option<String>; 7]> {
+    let [a, b, c, d, e, f, g] = world.map(optional_text);
+    Ok([a?, b?, c?, d?, e?, f?, g?])
 }
 
 /// The world's texts as the arguments' reader takes them.
-fn world_arguments(texts: &[Option<String>; 4]) -> WorldArguments<'_> {
+fn world_arguments(texts: &[Option<String>; 7]) -> WorldArguments<'_> {
     WorldArguments {
         slope: texts[0].as_deref(),
         mu: texts[1].as_deref(),
         total_mass: texts[2].as_deref(),
         density_ratio: texts[3].as_deref(),
+        kp: texts[4].as_deref(),
+        kd: texts[5].as_deref(),
+        h_ref: texts[6].as_deref(),
     }
 }
 
@@ -168,7 +171,7 @@ type LossAndGrad<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
 /// cores and lanes.
 #[pyfunction]
 #[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
-    slope=None, mu=None, total_mass=None, density_ratio=None))]
+    slope=None, mu=None, total_mass=None, density_ratio=None, kp=None, kd=None, h_ref=None))]
 #[allow(clippy::too_many_arguments)]
 fn loss_and_grad<'py>(
     py: Python<'py>,
@@ -184,8 +187,11 @@ fn loss_and_grad<'py>(
     mu: Option<&Bound<'py, PyAny>>,
     total_mass: Option<&Bound<'py, PyAny>>,
     density_ratio: Option<&Bound<'py, PyAny>>,
+    kp: Option<&Bound<'py, PyAny>>,
+    kd: Option<&Bound<'py, PyAny>>,
+    h_ref: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<LossAndGrad<'py>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio])?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -203,7 +209,7 @@ fn loss_and_grad<'py>(
 /// `designs`, as a dict of numpy arrays.
 #[pyfunction]
 #[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
-    slope=None, mu=None, total_mass=None, density_ratio=None))]
+    slope=None, mu=None, total_mass=None, density_ratio=None, kp=None, kd=None, h_ref=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -219,8 +225,11 @@ fn simulate<'py>(
     mu: Option<&Bound<'py, PyAny>>,
     total_mass: Option<&Bound<'py, PyAny>>,
     density_ratio: Option<&Bound<'py, PyAny>>,
+    kp: Option<&Bound<'py, PyAny>>,
+    kd: Option<&Bound<'py, PyAny>>,
+    h_ref: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio])?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -314,7 +323,7 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult
 #[pyfunction]
 #[pyo3(signature = (gravity, force_cap, seed, method="multistart", iters=None, steps=None, budget=None,
     final_design="last", grad_clip=None, study_seed=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
-    slope=None, mu=None, total_mass=None, density_ratio=None))]
+    slope=None, mu=None, total_mass=None, density_ratio=None, kp=None, kd=None, h_ref=None))]
 #[allow(clippy::too_many_arguments)]
 fn optimize_json(
     py: Python<'_>,
@@ -336,12 +345,15 @@ fn optimize_json(
     mu: Option<&Bound<'_, PyAny>>,
     total_mass: Option<&Bound<'_, PyAny>>,
     density_ratio: Option<&Bound<'_, PyAny>>,
+    kp: Option<&Bound<'_, PyAny>>,
+    kd: Option<&Bound<'_, PyAny>>,
+    h_ref: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<String> {
     let (gravity, force_cap, seed) = (gravity_text(gravity)?, number_text(force_cap)?, whole_text(seed, "seed")?);
     let iters = iters.map(|k| whole_text(k, "iters")).transpose()?;
     let (steps, study_seed) = (int_text(steps, "steps", 2000)?, int_text(study_seed, "study_seed", 0)?);
     let (budget, grad_clip, friction_time) = (optional_text(budget)?, optional_text(grad_clip)?, optional_text(friction_time)?);
-    let world = world_texts([slope, mu, total_mass, density_ratio])?;
+    let world = world_texts([slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
     let trial = arguments::trial_in(
         &TrialArguments {
             gravity: &gravity,

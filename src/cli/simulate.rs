@@ -47,12 +47,25 @@ pub struct WorldFlags {
     #[arg(long, value_name = "R", value_parser = parse::density_ratio, allow_hyphen_values = true)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub density_ratio: Option<f64>,
+    /// The legs' PD position gain Kp in N/m (default SPEC's 1500).
+    #[arg(long, value_name = "N_PER_M", value_parser = parse::kp, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kp: Option<f64>,
+    /// The legs' PD velocity gain Kd in N·s/m (default SPEC's 120).
+    #[arg(long, value_name = "NS_PER_M", value_parser = parse::kd, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kd: Option<f64>,
+    /// Reference height h_ref in m: the body's start height, the foot targets' depth below it
+    /// and the posture term's target (default SPEC's 0.34).
+    #[arg(long, value_name = "M", value_parser = parse::h_ref, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub h_ref: Option<f64>,
 }
 
 impl WorldFlags {
     /// The fields given, each with its value.
     pub fn given(&self) -> Vec<(WorldField, f64)> {
-        let values = [self.slope_deg, self.mu, self.total_mass, self.density_ratio];
+        let values = [self.slope_deg, self.mu, self.total_mass, self.density_ratio, self.kp, self.kd, self.h_ref];
         WorldField::ALL.into_iter().zip(values).filter_map(|(f, v)| v.map(|v| (f, v))).collect()
     }
     /// `scenario` in the world given (SPEC's fields where none is given).

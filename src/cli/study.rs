@@ -74,6 +74,9 @@ fn show_trial_default(arg: clap::Arg) -> clap::Arg {
         "mu" => d.mu.to_string(),
         "total_mass" => d.total_mass.to_string(),
         "density_ratio" => d.density_ratio.to_string(),
+        "kp" => d.kp.to_string(),
+        "kd" => d.kd.to_string(),
+        "h_ref" => d.h_ref.to_string(),
         _ => return arg,
     };
     arg.default_value(shown)
@@ -567,6 +570,9 @@ mod tests {
             "mu" => "0.6",
             "total_mass" => "20",
             "density_ratio" => "2",
+            "kp" => "2000",
+            "kd" => "80",
+            "h_ref" => "0.3",
             other => panic!("no sample value for the trial flag {other}: add one here"),
         }
     }

@@ -77,6 +77,15 @@ pub const MAX_DENSITY_RATIO: f64 = 1000.0;
 /// and the slope frame's gravity has no normal component to stand on.
 pub const MAX_SLOPE_DEG: f64 = 90.0;
 
+/// The legs' position gain `Kp`, N/m (SPEC 5: 1500): positive, at most this.
+pub const MAX_KP: f64 = 1.0e6;
+
+/// The legs' velocity gain `Kd`, N·s/m (SPEC 5: 120): from 0, at most this.
+pub const MAX_KD: f64 = 1.0e5;
+
+/// The reference height `h_ref`, m (SPEC 5: 0.34): positive, at most this.
+pub const MAX_H_REF: f64 = 10.0;
+
 /// A quantity of the world or of the robot that a scenario carries besides gravity and the
 /// force cap (issue 20): the slope, the ground's friction coefficient and the mass model's
 /// budget and density ratio. SPEC's values are the defaults ([`WorldField::spec`]).
@@ -90,11 +99,26 @@ pub enum WorldField {
     TotalMass,
     /// Body-to-leg density ratio `rho_b / rho_l` (SPEC 2: 4.5).
     DensityRatio,
+    /// The legs' PD position gain `Kp`, N/m (SPEC 5: 1500).
+    Kp,
+    /// The legs' PD velocity gain `Kd`, N·s/m (SPEC 5: 120).
+    Kd,
+    /// The reference height `h_ref`, m (SPEC 5: 0.34): the body's start height, the foot
+    /// targets' depth below the hip and the posture loss's target.
+    HRef,
 }
 
 impl WorldField {
     /// Every field, in the order of the files and the flags.
-    pub const ALL: [WorldField; 4] = [WorldField::Slope, WorldField::Mu, WorldField::TotalMass, WorldField::DensityRatio];
+    pub const ALL: [WorldField; 7] = [
+        WorldField::Slope,
+        WorldField::Mu,
+        WorldField::TotalMass,
+        WorldField::DensityRatio,
+        WorldField::Kp,
+        WorldField::Kd,
+        WorldField::HRef,
+    ];
 
     /// The field's key in files (the scenario's JSON, the study configuration, Python's keyword
     /// without its unit: `slope`).
@@ -104,6 +128,9 @@ impl WorldField {
             WorldField::Mu => "mu",
             WorldField::TotalMass => "total_mass",
             WorldField::DensityRatio => "density_ratio",
+            WorldField::Kp => "kp",
+            WorldField::Kd => "kd",
+            WorldField::HRef => "h_ref",
         }
     }
     /// The field in words, as a message begins (`slope must be ...`).
@@ -113,16 +140,22 @@ impl WorldField {
             WorldField::Mu => "friction coefficient mu",
             WorldField::TotalMass => "total mass",
             WorldField::DensityRatio => "density ratio",
+            WorldField::Kp => "position gain kp",
+            WorldField::Kd => "velocity gain kd",
+            WorldField::HRef => "reference height h_ref",
         }
     }
     /// SPEC's value, the default.
     pub fn spec(self) -> f64 {
-        use crate::model::constants::{DENSITY_RATIO, FRICTION_COEFFICIENT, SLOPE_ANGLE_DEG, TOTAL_MASS};
+        use crate::model::constants::{DENSITY_RATIO, FRICTION_COEFFICIENT, H_REF, KD, KP, SLOPE_ANGLE_DEG, TOTAL_MASS};
         match self {
             WorldField::Slope => SLOPE_ANGLE_DEG,
             WorldField::Mu => FRICTION_COEFFICIENT,
             WorldField::TotalMass => TOTAL_MASS,
             WorldField::DensityRatio => DENSITY_RATIO,
+            WorldField::Kp => KP,
+            WorldField::Kd => KD,
+            WorldField::HRef => H_REF,
         }
     }
     /// The range a value must be in, in words.
@@ -132,6 +165,9 @@ impl WorldField {
             WorldField::Mu => format!("a finite number from 0 to {MAX_MU}"),
             WorldField::TotalMass => format!("a positive finite number of kg, at most {MAX_TOTAL_MASS}"),
             WorldField::DensityRatio => format!("a positive finite number, at most {MAX_DENSITY_RATIO}"),
+            WorldField::Kp => format!("a positive finite number of N/m, at most {}", crate::number::short(MAX_KP)),
+            WorldField::Kd => format!("a finite number of N·s/m from 0 to {}", crate::number::short(MAX_KD)),
+            WorldField::HRef => format!("a positive finite number of m, at most {MAX_H_REF}"),
         }
     }
     /// Check a value of this field: the one check the scenario, the trial settings, the
@@ -143,6 +179,9 @@ impl WorldField {
                 WorldField::Mu => (0.0..=MAX_MU).contains(&value),
                 WorldField::TotalMass => value > 0.0 && value <= MAX_TOTAL_MASS,
                 WorldField::DensityRatio => value > 0.0 && value <= MAX_DENSITY_RATIO,
+                WorldField::Kp => value > 0.0 && value <= MAX_KP,
+                WorldField::Kd => (0.0..=MAX_KD).contains(&value),
+                WorldField::HRef => value > 0.0 && value <= MAX_H_REF,
             };
         if ok {
             Ok(value)

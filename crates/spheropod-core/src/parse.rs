@@ -190,6 +190,21 @@ pub fn density_ratio(text: &str) -> Result<f64, ParseError> {
     world(WorldField::DensityRatio, text)
 }
 
+/// The legs' PD position gain `Kp`, N/m: positive, at most [`crate::limits::MAX_KP`] (`--kp`).
+pub fn kp(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::Kp, text)
+}
+
+/// The legs' PD velocity gain `Kd`, N·s/m: from 0 to [`crate::limits::MAX_KD`] (`--kd`).
+pub fn kd(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::Kd, text)
+}
+
+/// The reference height `h_ref`, m: positive, at most [`crate::limits::MAX_H_REF`] (`--h-ref`).
+pub fn h_ref(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::HRef, text)
+}
+
 /// A time, s: a finite number >= 0.
 pub fn seconds(text: &str) -> Result<f64, ParseError> {
     match text.trim().parse::<f64>() {

@@ -49,6 +49,7 @@ pub fn leg_clearance_on(theta: &[f64; N_PARAMS], alpha: f64) -> f64 {
         let o: [[f64; 2]; N_LEGS] = std::array::from_fn(|i| {
             let sin_psi = sin_t * cos_phi[i] + cos_t * sin_phi[i];
             let cos_psi = cos_t * cos_phi[i] - sin_t * sin_phi[i];
+            // h_ref is the same for every leg and cancels in each pair's dz: SPEC's serves any.
             [LEG_SIGN_X[i] * s_x + ax * sin_psi, r[i] - H_REF + az * cos_psi]
         });
         for i in 0..N_LEGS {

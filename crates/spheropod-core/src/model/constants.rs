@@ -41,6 +41,29 @@ pub const KD: f64 = 120.0;
 /// Reference body height `h_ref`, m.
 pub const H_REF: f64 = 0.34;
 
+/// The legs' PD gains and the reference height a robot is built with: SPEC's [`KP`], [`KD`]
+/// and [`H_REF`] unless a scenario changes them (`Scenario::gains`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    /// Position gain `Kp`, N/m.
+    pub kp: f64,
+    /// Velocity gain `Kd`, N·s/m.
+    pub kd: f64,
+    /// Reference height `h_ref`, m.
+    pub h_ref: f64,
+}
+
+impl Gains {
+    /// SPEC 5's gains and reference height.
+    pub const SPEC: Gains = Gains { kp: KP, kd: KD, h_ref: H_REF };
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Self::SPEC
+    }
+}
+
 /// Contact natural frequency `omega_c = 2·pi·30` rad/s (SPEC 6).
 pub const CONTACT_OMEGA: f64 = 2.0 * PI * 30.0;
 /// Contact stiffness per unit mass `K_c = omega_c²`, 1/s².

@@ -104,6 +104,15 @@ pub struct TrialSettings {
     /// Body-to-leg density ratio: SPEC's 4.5, and then absent.
     #[serde(skip_serializing_if = "crate::sim::is_spec_density_ratio")]
     pub density_ratio: f64,
+    /// The legs' PD position gain `Kp`, N/m: SPEC's 1500, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_kp")]
+    pub kp: f64,
+    /// The legs' PD velocity gain `Kd`, N·s/m: SPEC's 120, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_kd")]
+    pub kd: f64,
+    /// The reference height `h_ref`, m: SPEC's 0.34, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_h_ref")]
+    pub h_ref: f64,
 }
 
 /// A trial setting out of its range. The message begins with the field's name, as in the
@@ -249,6 +258,9 @@ impl TrialSettings {
             mu: crate::sim::spec_mu(),
             total_mass: crate::sim::spec_total_mass(),
             density_ratio: crate::sim::spec_density_ratio(),
+            kp: crate::sim::spec_kp(),
+            kd: crate::sim::spec_kd(),
+            h_ref: crate::sim::spec_h_ref(),
         }
     }
     /// [`TrialSettings::spec`] under `model`, with that model's price of a gradient.
@@ -350,6 +362,9 @@ impl TrialSettings {
             WorldField::Mu => self.mu,
             WorldField::TotalMass => self.total_mass,
             WorldField::DensityRatio => self.density_ratio,
+            WorldField::Kp => self.kp,
+            WorldField::Kd => self.kd,
+            WorldField::HRef => self.h_ref,
         }
     }
     /// The same settings with one of the world's fields changed (not checked: see
@@ -361,6 +376,9 @@ impl TrialSettings {
             WorldField::Mu => Self { mu: value, ..self },
             WorldField::TotalMass => Self { total_mass: value, ..self },
             WorldField::DensityRatio => Self { density_ratio: value, ..self },
+            WorldField::Kp => Self { kp: value, ..self },
+            WorldField::Kd => Self { kd: value, ..self },
+            WorldField::HRef => Self { h_ref: value, ..self },
         }
     }
     /// The scenario these settings simulate at one gravity, force cap and horizon: the model,

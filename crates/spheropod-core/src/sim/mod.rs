@@ -63,6 +63,15 @@ pub struct Scenario {
     /// Body-to-leg density ratio `rho_b / rho_l` of the mass model: SPEC's 4.5 by default.
     #[serde(default = "spec_density_ratio", skip_serializing_if = "is_spec_density_ratio")]
     pub density_ratio: f64,
+    /// The legs' PD position gain `Kp`, N/m: SPEC's 1500 by default.
+    #[serde(default = "spec_kp", skip_serializing_if = "is_spec_kp")]
+    pub kp: f64,
+    /// The legs' PD velocity gain `Kd`, N·s/m: SPEC's 120 by default.
+    #[serde(default = "spec_kd", skip_serializing_if = "is_spec_kd")]
+    pub kd: f64,
+    /// The reference height `h_ref`, m: SPEC's 0.34 by default.
+    #[serde(default = "spec_h_ref", skip_serializing_if = "is_spec_h_ref")]
+    pub h_ref: f64,
 }
 
 macro_rules! spec_field {
@@ -82,6 +91,9 @@ spec_field!(spec_slope_deg, is_spec_slope_deg, Slope, "slope angle in degrees");
 spec_field!(spec_mu, is_spec_mu, Mu, "friction coefficient");
 spec_field!(spec_total_mass, is_spec_total_mass, TotalMass, "total mass");
 spec_field!(spec_density_ratio, is_spec_density_ratio, DensityRatio, "density ratio");
+spec_field!(spec_kp, is_spec_kp, Kp, "position gain");
+spec_field!(spec_kd, is_spec_kd, Kd, "velocity gain");
+spec_field!(spec_h_ref, is_spec_h_ref, HRef, "reference height");
 
 /// What drives the legs of a [`Scenario`]: SPEC's open-loop CPG (the default everywhere) or the
 /// rigid model's posture controller (docs/RIGID.md §14), which adds a levelling reflex to it.
@@ -249,6 +261,9 @@ impl Scenario {
             mu: spec_mu(),
             total_mass: spec_total_mass(),
             density_ratio: spec_density_ratio(),
+            kp: spec_kp(),
+            kd: spec_kd(),
+            h_ref: spec_h_ref(),
         }
     }
     /// The same scenario under another model.
@@ -281,6 +296,9 @@ impl Scenario {
             WorldField::Mu => Self { mu: value, ..self },
             WorldField::TotalMass => Self { total_mass: value, ..self },
             WorldField::DensityRatio => Self { density_ratio: value, ..self },
+            WorldField::Kp => Self { kp: value, ..self },
+            WorldField::Kd => Self { kd: value, ..self },
+            WorldField::HRef => Self { h_ref: value, ..self },
         }
     }
     /// The value of one of the world's fields.
@@ -291,6 +309,9 @@ impl Scenario {
             WorldField::Mu => self.mu,
             WorldField::TotalMass => self.total_mass,
             WorldField::DensityRatio => self.density_ratio,
+            WorldField::Kp => self.kp,
+            WorldField::Kd => self.kd,
+            WorldField::HRef => self.h_ref,
         }
     }
     /// Whether every field of the world is SPEC's (slope, friction coefficient, total mass,
@@ -306,9 +327,13 @@ impl Scenario {
     pub fn budget(&self) -> crate::model::mass::MassBudget {
         crate::model::mass::MassBudget { total_mass: self.total_mass, density_ratio: self.density_ratio }
     }
+    /// The robot's PD gains and reference height.
+    pub fn gains(&self) -> crate::model::constants::Gains {
+        crate::model::constants::Gains { kp: self.kp, kd: self.kd, h_ref: self.h_ref }
+    }
     /// The world's fields as bits, equal for two scenarios whose worlds are the same: the
     /// lanes of one batch share their world, so the engines split a batch where this changes.
-    pub(crate) fn world_bits(&self) -> [u64; 4] {
+    pub(crate) fn world_bits(&self) -> [u64; crate::limits::WorldField::ALL.len()] {
         crate::limits::WorldField::ALL.map(|f| self.world(f).to_bits())
     }
     /// Whether this is SPEC's friction.

@@ -76,13 +76,13 @@ pub fn world_gradient(design: &Design, scenario: &Scenario) -> (f64, WorldGradie
                 friction: w.mu,
                 inv_friction_time: 1.0 / scenario.friction_time,
             };
-            let robot = Robot::<D3>::from_theta_with(&theta, &scenario.budget());
+            let robot = Robot::<D3>::from_theta_with(&theta, &scenario.budget(), &scenario.gains());
             rollout(&System::new(robot, world), scenario.substeps(), &mut ()).loss()
         }
         Model::Rigid => {
             let mut world = RigidWorld::of(scenario).splat::<D3>();
             (world.gravity, world.sin_slope, world.cos_slope, world.friction) = (w.gravity, w.sin_slope, w.cos_slope, w.mu);
-            let robot = RigidRobot::from_theta_with(&theta, &world.budget);
+            let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
             let q0 = RigidState::initial(&robot);
             rollout_with(&robot, &world, q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
         }

@@ -165,7 +165,7 @@ impl<L: Lanes> StateAdjoint<L> {
 /// this function's test oracle), by the hand-written adjoint of every substep: the scalar
 /// engine's reverse pass.
 pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState<f64>]) -> [f64; N_PARAMS] {
-    let robot = RigidRobot::<f64>::from_theta_with(theta, &world.budget);
+    let robot = RigidRobot::<f64>::from_theta_with(theta, &world.budget, &world.gains());
     reverse_lanes(&robot, world, states, &[*theta]).remove(0)
 }
 
@@ -209,7 +209,7 @@ pub(crate) fn reverse_lanes<L: Lanes>(
     thetas
         .iter()
         .enumerate()
-        .map(|(k, theta)| theta_adjoint(&RigidRobot::<f64>::from_theta_with(theta, &world.budget), &mut bar.lane(k)))
+        .map(|(k, theta)| theta_adjoint(&RigidRobot::<f64>::from_theta_with(theta, &world.budget, &world.gains()), &mut bar.lane(k)))
         .collect()
 }
 
@@ -245,7 +245,7 @@ fn step_loss_adjoint<L: Lanes>(
         bar.mass[j] += next.pos[j].z * height;
     }
     let posture = WEIGHT_POSTURE * w;
-    q_bar.pos[BODY].z += (next.pos[BODY].z - H_REF) * (posture * 2.0);
+    q_bar.pos[BODY].z += (next.pos[BODY].z - robot.gains.h_ref) * (posture * 2.0);
     // tilt = 1 - R_zz = 2·(x² + y²)
     let tilt = posture * TILT_LENGTH * TILT_LENGTH * 4.0;
     q_bar.quat[1] += next.quat[1] * tilt;
@@ -687,7 +687,7 @@ fn theta_adjoint(robot: &RigidRobot<f64>, bar: &mut RobotAdjoint<f64>) -> [f64; 
     bar.radius[BODY] += bar.inertia * robot.mass[BODY] * r_b * 0.8;
     // beta_i = (1/m_i)·h·Kd
     for i in 0..N_LEGS {
-        bar.inv_mass[1 + i] += bar.beta[i] * (H * KD);
+        bar.inv_mass[1 + i] += bar.beta[i] * (H * robot.gains.kd);
     }
     // 1/m_j
     for j in 0..N_SPHERES {

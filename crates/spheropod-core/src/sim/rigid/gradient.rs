@@ -39,7 +39,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
     tape::reset();
     let th = leaves(theta);
     let qs = leaves(&states[substeps].to_array());
-    let robot = RigidRobot::from_theta_with(&th, &budget);
+    let robot = RigidRobot::from_theta_with(&th, &budget, &world.gains());
     let x = RigidState::from_array(&qs).centre_of_mass(&robot).x;
     let mut all = [Var::constant(0.0); N_PARAMS + STATE_LEN];
     let mut adj = [0.0; N_PARAMS + STATE_LEN];
@@ -56,7 +56,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
         tape::reset();
         let th = leaves(theta);
         let qv = leaves(&states[s].to_array());
-        let robot = RigidRobot::from_theta_with(&th, &budget);
+        let robot = RigidRobot::from_theta_with(&th, &budget, &world.gains());
         let (next, record) = substep(&robot, world, s, &RigidState::from_array(&qv));
         let (loss, _) = step_loss(&robot, &record, &next, substeps);
         let out = next.to_array();
@@ -70,7 +70,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
     }
     tape::reset();
     let th = leaves(theta);
-    let robot = RigidRobot::from_theta_with(&th, &budget);
+    let robot = RigidRobot::from_theta_with(&th, &budget, &world.gains());
     let q0 = RigidState::initial(&robot);
     let x0 = q0.centre_of_mass(&robot).x;
     seeds.clear();

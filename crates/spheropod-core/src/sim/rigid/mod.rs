@@ -120,6 +120,9 @@ pub struct RigidRobot<T> {
     pub mass: [T; N_SPHERES],
     /// The mass model's budget the masses share out (one for all the lanes).
     pub budget: MassBudget,
+    /// The legs' PD gains and the reference height (one for all the lanes; a world's:
+    /// [`RigidWorld::gains`]).
+    pub gains: Gains,
     /// `1/m_j`.
     pub inv_mass: [T; N_SPHERES],
     /// The body's moment of inertia `I_b = 2/5·m_b·r_b²` (solid sphere), kg·m².
@@ -144,11 +147,11 @@ impl<T: Lanes> RigidRobot<T> {
     /// The robot of a physical design `theta` (any values: tests use `A = 0` or `s_y = 0`)
     /// with SPEC's mass budget; in lanes, each lane's design.
     pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
-        Self::from_theta_with(theta, &MassBudget::SPEC)
+        Self::from_theta_with(theta, &MassBudget::SPEC, &Gains::SPEC)
     }
-    /// The robot of a physical design `theta` with the mass budget `budget` (a world's:
-    /// [`RigidWorld::budget`]).
-    pub fn from_theta_with(theta: &[T; N_PARAMS], budget: &MassBudget) -> Self {
+    /// The robot of a physical design `theta` with the mass budget `budget` and the gains
+    /// `gains` (a world's: [`RigidWorld::budget`], [`RigidWorld::gains`]).
+    pub fn from_theta_with(theta: &[T; N_PARAMS], budget: &MassBudget, gains: &Gains) -> Self {
         let radius: [T; N_SPHERES] = std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
         // SPEC 2, the mass model.
         let mass = masses(&radius, budget);
@@ -159,10 +162,11 @@ impl<T: Lanes> RigidRobot<T> {
             radius,
             mass,
             budget: *budget,
+            gains: *gains,
             inv_mass,
             inertia,
             inv_inertia: c::<T>(1.0) / inertia,
-            beta: std::array::from_fn(|i| inv_mass[1 + i] * (H * KD)),
+            beta: std::array::from_fn(|i| inv_mass[1 + i] * (H * gains.kd)),
             stance_half_length: theta[STANCE_HALF_LENGTH],
             stance_half_width: theta[STANCE_HALF_WIDTH],
             stride_amplitude: theta[STRIDE_AMPLITUDE],
@@ -201,7 +205,7 @@ impl<T: Lanes> RigidState<T> {
     #[inline(always)]
     pub fn initial(robot: &RigidRobot<T>) -> Self {
         let zero = c::<T>(0.0);
-        let pos = initial_positions(robot.stance_half_length, robot.stance_half_width, &robot.radius);
+        let pos = initial_positions(robot.stance_half_length, robot.stance_half_width, &robot.radius, robot.gains.h_ref);
         Self { pos, vel: [Vec3::zero(); N_SPHERES], quat: [c(1.0), zero, zero, zero], omega: Vec3::zero() }
     }
 
@@ -283,6 +287,9 @@ pub struct RigidWorld<L = f64> {
     /// Actuator damping `Kd`, N·s/m (also in `beta_i`, which the robot holds: a test that sets
     /// it to zero builds its robot accordingly, see [`RigidRobot::without_damping`]).
     pub kd: f64,
+    /// Reference height `h_ref`, m: the body's start height, the foot targets' depth and the
+    /// posture loss's target (the robot holds it too: [`RigidWorld::gains`]).
+    pub h_ref: f64,
     /// Hunt–Crossley damping per unit mass and depth `D_c` of every contact, 1/(m·s).
     pub contact_damping: f64,
     /// Friction coefficient `mu` (the same in every lane).
@@ -320,6 +327,7 @@ impl RigidWorld<f64> {
         (world.sin_slope, world.cos_slope) = (alpha.sin(), alpha.cos());
         world.friction = scenario.mu;
         world.budget = scenario.budget();
+        (world.kp, world.kd, world.h_ref) = (scenario.kp, scenario.kd, scenario.h_ref);
         if scenario.controller == Controller::Posture {
             world.posture = Some(PostureGains::DEFAULT);
         }
@@ -336,6 +344,7 @@ impl RigidWorld<f64> {
             budget: MassBudget::SPEC,
             kp: KP,
             kd: KD,
+            h_ref: H_REF,
             contact_damping: CONTACT_DAMPING,
             friction: FRICTION_COEFFICIENT,
             ground: true,
@@ -351,6 +360,10 @@ impl RigidWorld<f64> {
 }
 
 impl<L: Lanes> RigidWorld<L> {
+    /// The gains and reference height its robots are built with: its `kp`, `kd` and `h_ref`.
+    pub fn gains(&self) -> Gains {
+        Gains { kp: self.kp, kd: self.kd, h_ref: self.h_ref }
+    }
     /// Lane `k` holds `worlds[k]`'s gravity and force cap (`L::WIDTH` worlds, which agree in
     /// everything else).
     ///
@@ -361,8 +374,8 @@ impl<L: Lanes> RigidWorld<L> {
         let w = worlds[0];
         for o in worlds {
             assert!(
-                (o.kp, o.kd, o.contact_damping, o.friction, o.ground, o.sphere_contact, o.posture)
-                    == (w.kp, w.kd, w.contact_damping, w.friction, w.ground, w.sphere_contact, w.posture)
+                (o.kp, o.kd, o.h_ref, o.contact_damping, o.friction, o.ground, o.sphere_contact, o.posture)
+                    == (w.kp, w.kd, w.h_ref, w.contact_damping, w.friction, w.ground, w.sphere_contact, w.posture)
                     && (o.sin_slope, o.cos_slope, o.budget) == (w.sin_slope, w.cos_slope, w.budget),
                 "the lanes of one batch share everything but gravity and force cap"
             );
@@ -375,6 +388,7 @@ impl<L: Lanes> RigidWorld<L> {
             budget: w.budget,
             kp: w.kp,
             kd: w.kd,
+            h_ref: w.h_ref,
             contact_damping: w.contact_damping,
             friction: L::splat(w.friction),
             ground: w.ground,
@@ -781,7 +795,7 @@ pub(crate) fn substep_into<T: Lanes>(
         let mut offset = Vec3::new(
             robot.stance_half_length * LEG_SIGN_X[i] + a_amp * sin_a * sin_psi,
             robot.stance_half_width * LEG_SIGN_Y[i],
-            robot.radius[j] - c::<T>(H_REF) + a_amp * cos_a * cos_psi,
+            robot.radius[j] - c::<T>(robot.gains.h_ref) + a_amp * cos_a * cos_psi,
         );
         if let Some(gains) = world.posture {
             // RIGID 14: the levelling reflex, from the hip's rise h_i and its rate
@@ -993,7 +1007,7 @@ pub fn step_loss<T: Lanes>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next:
 #[inline(always)]
 fn step_terms<T: Lanes>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next: &RigidState<T>) -> [T; 5] {
     let z = next.centre_of_mass(robot).z;
-    let e = next.pos[BODY].z - c::<T>(H_REF);
+    let e = next.pos[BODY].z - c::<T>(robot.gains.h_ref);
     let tilt = c::<T>(1.0) - upright(&next.quat);
     let vz = next.vel[BODY].z;
     [z, e * e + tilt * (TILT_LENGTH * TILT_LENGTH), vz * vz, record.power(), tilt]
@@ -1088,7 +1102,7 @@ where
 pub fn loss_of_theta<T: Real>(theta: &[T; N_PARAMS], scenario: &Scenario) -> T {
     assert_rigid(scenario);
     let world = RigidWorld::of(scenario);
-    let robot = RigidRobot::from_theta_with(theta, &world.budget);
+    let robot = RigidRobot::from_theta_with(theta, &world.budget, &world.gains());
     let q0 = RigidState::initial(&robot);
     rollout_with(&robot, &world.splat(), q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
 }
@@ -1233,7 +1247,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
     let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
     let worlds: Vec<RigidWorld<f64>> = (0..L::WIDTH).map(|k| RigidWorld::of(&case(k).1)).collect();
     let world = RigidWorld::<L>::gather(&worlds);
-    let robot = RigidRobot::<L>::from_theta_with(&theta, &world.budget);
+    let robot = RigidRobot::<L>::from_theta_with(&theta, &world.budget, &world.gains());
     let substeps = chunk[0].1.substeps();
     let q0 = RigidState::initial(&robot);
     // `if`s, not `Option::then` or `map`, around lane code: a closure would be compiled
@@ -1274,7 +1288,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
 
 /// What the lanes of one batch share: the horizon, the controller and the world (slope,
 /// friction coefficient, mass budget); gravity and force cap are per lane.
-fn shared(case: &Case) -> (usize, Controller, [u64; 4]) {
+fn shared(case: &Case) -> (usize, Controller, [u64; crate::limits::WorldField::ALL.len()]) {
     (case.1.steps, case.1.controller, case.1.world_bits())
 }
 

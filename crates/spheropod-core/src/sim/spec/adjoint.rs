@@ -176,7 +176,7 @@ pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tap
             q_bar.pos[j].z += robot.mass[j] * w_height;
             bar.mass[j] += next.pos[j].z * w_height;
         }
-        q_bar.pos[BODY].z += (next.pos[BODY].z - H_REF) * w_posture;
+        q_bar.pos[BODY].z += (next.pos[BODY].z - robot.gains.h_ref) * w_posture;
         q_bar.vel[BODY].z += next.vel[BODY].z * w_bounce;
 
         substep_adjoint(sys, s, &states[s], w_energy, &mut q_bar, &mut bar);
@@ -212,7 +212,7 @@ fn finish_reverse_pass(
     let mut phase = [0.0; N_LEGS];
     for i in 0..N_LEGS {
         let c = &bar.numerator_clock[i];
-        let (p0, q0) = phase_gains(robot.sin_phase[i], robot.cos_phase[i]);
+        let (p0, q0) = phase_gains(robot.sin_phase[i], robot.cos_phase[i], &robot.gains);
         let u = c.x_cos * sin_slope - c.z_sin * cos_slope;
         let v = c.x_sin * sin_slope + c.z_cos * cos_slope;
         amplitude += p0 * u + q0 * v;
@@ -220,9 +220,10 @@ fn finish_reverse_pass(
     }
     for i in 0..N_LEGS {
         let n = bar.numerator_sum[i];
-        bar.stance_half_length += KP * LEG_SIGN_X[i] * n.x;
-        bar.stance_half_width += KP * LEG_SIGN_Y[i] * n.y;
-        bar.radius[1 + i] += KP * n.z;
+        let kp = robot.gains.kp;
+        bar.stance_half_length += kp * LEG_SIGN_X[i] * n.x;
+        bar.stance_half_width += kp * LEG_SIGN_Y[i] * n.y;
+        bar.radius[1 + i] += kp * n.z;
         bar.stance_half_length += LEG_SIGN_X[i] * q_bar.pos[1 + i].x;
         bar.stance_half_width += LEG_SIGN_Y[i] * q_bar.pos[1 + i].y;
         bar.radius[1 + i] += q_bar.pos[1 + i].z;
@@ -327,8 +328,8 @@ fn substep_adjoint<L: Lanes>(
         let numerator_bar = uncapped_bar * inv_d;
         let other_forces = contact.force + g * m;
         let beta_bar = -(uncapped_bar.dot(act.uncapped) * inv_d) - numerator_bar.dot(other_forces);
-        let offset_bar = numerator_bar.scale(KP);
-        let rate_bar = numerator_bar.scale(KD);
+        let offset_bar = numerator_bar.scale(robot.gains.kp);
+        let rate_bar = numerator_bar.scale(robot.gains.kd);
         q_bar.pos[BODY] += offset_bar;
         q_bar.pos[j] -= offset_bar;
         q_bar.vel[BODY] += rate_bar;

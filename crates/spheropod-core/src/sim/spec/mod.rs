@@ -132,7 +132,8 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
         chunk.iter().all(|c| shared(c) == shared(&chunk[0])),
         "the lanes of one batch share the horizon, the friction time and the world"
     );
-    let robots: Vec<Robot<f64>> = (0..L::WIDTH).map(|k| Robot::from_raw_with(&case(k).0.raw, &case(k).1.budget())).collect();
+    let robots: Vec<Robot<f64>> =
+        (0..L::WIDTH).map(|k| Robot::from_raw_with(&case(k).0.raw, &case(k).1.budget(), &case(k).1.gains())).collect();
     let worlds: Vec<World<f64>> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
     let sys = System::new(Robot::<L>::gather(&robots), World::<L>::gather(&worlds));
     let robot = &sys.robot;
@@ -172,7 +173,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
 
 /// What the lanes of one batch share: the horizon, the friction time and the world (slope,
 /// friction coefficient, mass budget); gravity and force cap are per lane.
-fn shared(case: &Case) -> (usize, u64, [u64; 4]) {
+fn shared(case: &Case) -> (usize, u64, [u64; crate::limits::WorldField::ALL.len()]) {
     (case.1.steps, case.1.friction_time.to_bits(), case.1.world_bits())
 }
 

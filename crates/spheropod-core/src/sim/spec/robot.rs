@@ -1,7 +1,7 @@
 //! The physical robot of a design: what SPEC's simulator reads from `theta` (SPEC 2–3, 5).
 
 use crate::math::{Lanes, Real, Scalar};
-use crate::model::constants::{H, KD, N_LEGS, N_SPHERES};
+use crate::model::constants::{Gains, H, N_LEGS, N_SPHERES};
 use crate::model::design::{theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::{masses, MassBudget};
 
@@ -15,6 +15,8 @@ pub struct Robot<T> {
     pub mass: [T; N_SPHERES],
     /// The mass model's budget the masses share out (one for all the lanes).
     pub budget: MassBudget,
+    /// The legs' PD gains and the reference height (one for all the lanes).
+    pub gains: Gains,
     /// Stance half-length `s_x`, m.
     pub stance_half_length: T,
     /// Stance half-width `s_y`, m.
@@ -38,31 +40,32 @@ pub struct Robot<T> {
 impl<T: Scalar> Robot<T> {
     /// The robot of a raw design vector `u`, with SPEC's mass budget.
     pub fn from_raw(raw: &[T; N_PARAMS]) -> Self {
-        Self::from_raw_with(raw, &MassBudget::SPEC)
+        Self::from_raw_with(raw, &MassBudget::SPEC, &Gains::SPEC)
     }
-    /// The robot of a raw design vector `u` with the mass budget `budget`.
-    pub fn from_raw_with(raw: &[T; N_PARAMS], budget: &MassBudget) -> Self {
-        Self::from_theta_with(&theta_of(raw), budget)
+    /// The robot of a raw design vector `u` with the mass budget `budget` and the gains `gains`.
+    pub fn from_raw_with(raw: &[T; N_PARAMS], budget: &MassBudget, gains: &Gains) -> Self {
+        Self::from_theta_with(&theta_of(raw), budget, gains)
     }
 }
 
 impl<T: Real> Robot<T> {
     /// The robot of a physical design `theta`, with SPEC's mass budget.
     pub fn from_theta(theta: &[T; N_PARAMS]) -> Self {
-        Self::from_theta_with(theta, &MassBudget::SPEC)
+        Self::from_theta_with(theta, &MassBudget::SPEC, &Gains::SPEC)
     }
-    /// The robot of a physical design `theta` with the mass budget `budget`.
-    pub fn from_theta_with(theta: &[T; N_PARAMS], budget: &MassBudget) -> Self {
+    /// The robot of a physical design `theta` with the mass budget `budget` and the gains `gains`.
+    pub fn from_theta_with(theta: &[T; N_PARAMS], budget: &MassBudget, gains: &Gains) -> Self {
         let radius: [T; N_SPHERES] = std::array::from_fn(|j| if j == 0 { theta[BODY_RADIUS] } else { theta[LEG_RADIUS + j - 1] });
         let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { T::splat(0.0) } else { theta[PHASE + i - 1] });
         let mass = masses(&radius, budget);
         let one = T::splat(1.0);
         let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| one / mass[j]);
-        let beta: [T; N_LEGS] = std::array::from_fn(|i| inv_mass[1 + i] * (H * KD));
+        let beta: [T; N_LEGS] = std::array::from_fn(|i| inv_mass[1 + i] * (H * gains.kd));
         Self {
             radius,
             mass,
             budget: *budget,
+            gains: *gains,
             inv_mass,
             beta,
             inv_one_plus_beta: std::array::from_fn(|i| one / (beta[i] + 1.0)),
@@ -83,12 +86,16 @@ impl<L: Lanes> Robot<L> {
     /// If the robots' mass budgets differ (the lanes of a batch share one).
     pub fn gather(robots: &[Robot<f64>]) -> Self {
         debug_assert_eq!(robots.len(), L::WIDTH);
-        assert!(robots.iter().all(|r| r.budget == robots[0].budget), "the lanes of one batch share the mass budget");
+        assert!(
+            robots.iter().all(|r| (r.budget, r.gains) == (robots[0].budget, robots[0].gains)),
+            "the lanes of one batch share the mass budget and the gains"
+        );
         let lanes = |f: &dyn Fn(&Robot<f64>) -> f64| L::from_fn(|k| f(&robots[k]));
         Self {
             radius: std::array::from_fn(|j| lanes(&|r| r.radius[j])),
             mass: std::array::from_fn(|j| lanes(&|r| r.mass[j])),
             budget: robots[0].budget,
+            gains: robots[0].gains,
             inv_mass: std::array::from_fn(|j| lanes(&|r| r.inv_mass[j])),
             beta: std::array::from_fn(|i| lanes(&|r| r.beta[i])),
             inv_one_plus_beta: std::array::from_fn(|i| lanes(&|r| r.inv_one_plus_beta[i])),

@@ -5,7 +5,7 @@
 //! See docs/MODEL.md §7, §8 and §10.2.
 
 use crate::math::{Lanes, Scalar};
-use crate::model::constants::{BODY, H_REF};
+use crate::model::constants::BODY;
 use crate::model::design::N_PARAMS;
 use crate::sim::loss::LossTerms;
 use crate::sim::spec::robot::Robot;
@@ -78,7 +78,7 @@ pub fn rollout<L: Lanes, O: Observer<L>>(sys: &System<L>, substeps: usize, obser
         integrate_into(sys, q, &record, next);
         power_sum += record.power();
         z_sum += next.centre_of_mass_height(robot);
-        let e = next.pos[BODY].z - H_REF;
+        let e = next.pos[BODY].z - robot.gains.h_ref;
         e_sum += e * e;
         vz_sum += next.vel[BODY].z * next.vel[BODY].z;
         observer.observe(s, q, &record, next);
@@ -102,5 +102,5 @@ pub fn rollout<L: Lanes, O: Observer<L>>(sys: &System<L>, substeps: usize, obser
 pub fn loss_terms<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> LossTerms<T> {
     assert_eq!(scenario.model, Model::Spec, "spec::loss_terms simulates SPEC's model only");
     let world = World::<T>::gather(&[World::of(scenario)]);
-    rollout(&System::new(Robot::from_raw_with(raw, &scenario.budget()), world), scenario.substeps(), &mut ())
+    rollout(&System::new(Robot::from_raw_with(raw, &scenario.budget(), &scenario.gains()), world), scenario.substeps(), &mut ())
 }

@@ -50,10 +50,15 @@ pub struct State<L> {
 /// SPEC 7's initial positions, shared by both models: body at `(0, 0, h_ref)`, leg `i` at
 /// `(sx_i·s_x, sy_i·s_y, r_i)` resting on the ground.
 #[inline(always)]
-pub fn initial_positions<L: Lanes>(stance_half_length: L, stance_half_width: L, radius: &[L; N_SPHERES]) -> [Vec3<L>; N_SPHERES] {
+pub fn initial_positions<L: Lanes>(
+    stance_half_length: L,
+    stance_half_width: L,
+    radius: &[L; N_SPHERES],
+    h_ref: f64,
+) -> [Vec3<L>; N_SPHERES] {
     let zero = L::splat(0.0);
     let mut pos = [Vec3::zero(); N_SPHERES];
-    pos[BODY] = Vec3::new(zero, zero, L::splat(H_REF));
+    pos[BODY] = Vec3::new(zero, zero, L::splat(h_ref));
     for i in 0..N_LEGS {
         pos[1 + i] = Vec3::new(stance_half_length * LEG_SIGN_X[i], stance_half_width * LEG_SIGN_Y[i], radius[1 + i]);
     }
@@ -64,7 +69,10 @@ impl<L: Lanes> State<L> {
     /// The initial state of SPEC 7: [`initial_positions`], every velocity zero.
     #[inline(always)]
     pub fn initial(robot: &Robot<L>) -> Self {
-        Self { pos: initial_positions(robot.stance_half_length, robot.stance_half_width, &robot.radius), vel: [Vec3::zero(); N_SPHERES] }
+        Self {
+            pos: initial_positions(robot.stance_half_length, robot.stance_half_width, &robot.radius, robot.gains.h_ref),
+            vel: [Vec3::zero(); N_SPHERES],
+        }
     }
 
     /// The height of the centre of mass, `sum_j m_j·z_j / M`.
@@ -281,9 +289,9 @@ pub struct Actuator<L: Lanes> {
 /// Kp·cos(phi_i) - omega·Kd·sin(phi_i))`, through which its amplitude and phase enter the PD
 /// law ([`LegDrive`]; the reverse pass's `ClockSums`).
 #[inline(always)]
-pub fn phase_gains<L: Lanes>(sin_phase: L, cos_phase: L) -> (L, L) {
-    let omega_kd = OMEGA * KD;
-    (sin_phase * KP + cos_phase * omega_kd, cos_phase * KP - sin_phase * omega_kd)
+pub fn phase_gains<L: Lanes>(sin_phase: L, cos_phase: L, gains: &Gains) -> (L, L) {
+    let omega_kd = OMEGA * gains.kd;
+    (sin_phase * gains.kp + cos_phase * omega_kd, cos_phase * gains.kp - sin_phase * omega_kd)
 }
 
 /// Everything one substep computed besides the new state.
@@ -402,16 +410,17 @@ impl<L: Lanes> System<L> {
         let drive = std::array::from_fn(|i| {
             let j = 1 + i;
             let inv_d = robot.inv_one_plus_beta[i];
-            let (p, q) = phase_gains(robot.sin_phase[i], robot.cos_phase[i]);
+            let (p, q) = phase_gains(robot.sin_phase[i], robot.cos_phase[i], &robot.gains);
+            let (kp, kd, h_ref) = (robot.gains.kp, robot.gains.kd, robot.gains.h_ref);
             let a = robot.stride_amplitude * inv_d;
             let stance =
-                Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], robot.radius[j] - H_REF);
+                Vec3::new(robot.stance_half_length * LEG_SIGN_X[i], robot.stance_half_width * LEG_SIGN_Y[i], robot.radius[j] - h_ref);
             let zero = L::splat(0.0);
             LegDrive {
-                position_gain: inv_d * KP,
-                velocity_gain: inv_d * KD,
+                position_gain: inv_d * kp,
+                velocity_gain: inv_d * kd,
                 contact_gain: robot.beta[i] * inv_d,
-                target: (stance.scale(KP) - world.gravity * (robot.beta[i] * robot.mass[j])) * inv_d,
+                target: (stance.scale(kp) - world.gravity * (robot.beta[i] * robot.mass[j])) * inv_d,
                 target_cos: Vec3::new(a * p * sin_a, zero, a * q * cos_a),
                 target_sin: Vec3::new(a * q * sin_a, zero, -(a * p * cos_a)),
             }

@@ -622,3 +622,155 @@ fn grad_json_reports_the_world_gradient() {
         assert!(v["grad_raw"].is_array());
     }
 }
+
+/// A scenario with the robot's gains: `Kp` (N/m), `Kd` (N·s/m), `h_ref` (m).
+fn with_gains(s: Scenario, (kp, kd, h_ref): (f64, f64, f64)) -> Scenario {
+    s.with_world(WorldField::Kp, kp).with_world(WorldField::Kd, kd).with_world(WorldField::HRef, h_ref)
+}
+
+/// Gains other than SPEC's, each field changed in one of them at least; the last is SPEC's.
+const GAINS: [(f64, f64, f64); 5] =
+    [(2000.0, 80.0, 0.3), (800.0, 200.0, 0.4), (1500.0, 0.0, 0.34), (1500.0, 120.0, 0.25), (1500.0, 120.0, 0.34)];
+
+/// The lanes give the scalar engine's bits with any gains (batches mixing them, with other
+/// worlds, both models, both controllers); each of `kp`, `kd`, `h_ref` changes the loss.
+#[test]
+fn the_lanes_equal_the_scalar_engine_with_any_gains() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut cases: Vec<Case> = Vec::new();
+    for (k, gains) in GAINS.iter().enumerate() {
+        for n in 0..5 {
+            let s = with_gains(in_world(Scenario::with_steps([9.81, 1.62, 3.71][n % 3], 60.0, 60), WORLDS[(k + n) % 6]), *gains);
+            let s = match n % 3 {
+                0 => s,
+                1 => s.with_model(Model::Rigid),
+                _ => s.with_model(Model::Rigid).with_controller(Controller::Posture),
+            };
+            s.validate().unwrap();
+            cases.push((random_design(&mut rng), s));
+        }
+    }
+    let n = cases.len();
+    let cases: Vec<Case> = (0..n).map(|i| cases[(i * 7) % n]).collect();
+    let scalar = bits(&evaluate_with_gradient_batch(Engine::Scalar, &cases));
+    let lanes = bits(&evaluate_with_gradient_batch(Engine::Lanes, &cases));
+    for (k, c) in cases.iter().enumerate() {
+        assert_eq!(lanes[k], scalar[k], "case {k}: {:?}", c.1);
+        assert_eq!(bits(&evaluate_with_gradient_batch(Engine::Lanes, &[*c]))[0], scalar[k], "case {k} alone");
+    }
+    let d = Design::centre();
+    for model in [Model::Spec, Model::Rigid] {
+        let spec = Scenario::with_steps(3.71, 60.0, 60).with_model(model);
+        let (loss, grad) = spec.loss_and_gradient(&d);
+        for (field, value) in [(WorldField::Kp, 2000.0), (WorldField::Kd, 80.0), (WorldField::HRef, 0.3)] {
+            let (l, g) = spec.with_world(field, value).loss_and_gradient(&d);
+            assert_ne!(l.loss(), loss.loss(), "{model}: {field} changes nothing");
+            assert_ne!(g.raw, grad.raw, "{model}: {field} leaves the gradient");
+        }
+    }
+}
+
+/// The hand-written gradient with other gains: SPEC's against dual numbers, the rigid model's
+/// against dual numbers and the taped reverse pass; both against central differences.
+#[test]
+fn the_gradient_is_exact_with_any_gains() {
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    for (k, gains) in GAINS[..4].iter().enumerate() {
+        let design = random_design(&mut rng);
+        let spec = with_gains(in_world(Scenario::with_steps([9.81, 1.62, 3.71, 1.35][k], 60.0, 300), WORLDS[k]), *gains);
+        let (eval, grad) = spec.evaluate_with_gradient(&design);
+        let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
+        let loss = spheropod::sim::spec::loss_terms(&raw, &spec).loss();
+        let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
+        assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
+        let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
+        for j in 0..N_PARAMS {
+            assert!((grad.raw[j] - eps[j]).abs() <= 1e-9 * scale, "spec gains {k}, param {j}: {} vs dual {}", grad.raw[j], eps[j]);
+        }
+        let mut scenario = Scenario { steps: 200, ..spec.with_model(Model::Rigid) };
+        if k % 2 == 1 {
+            scenario = scenario.with_controller(Controller::Posture);
+        }
+        let (_, g) = scenario.loss_and_gradient(&design);
+        let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
+            let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
+            rigid::loss_of_raw(&raw, &scenario).eps
+        });
+        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let theta = design.theta();
+        let world = RigidWorld::of(&scenario);
+        assert_eq!((world.kp, world.kd, world.h_ref), *gains);
+        let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
+        let mut states = vec![RigidState::initial(&robot)];
+        rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
+        let hand = rigid::adjoint::reverse(&theta, &world, &states);
+        let taped = rigid::gradient::reverse(&theta, &world, &states);
+        let theta_scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for j in 0..N_PARAMS {
+            assert!((g.raw[j] - dual[j]).abs() <= 1e-9 * scale, "rigid gains {k}, param {j}: {} vs dual {}", g.raw[j], dual[j]);
+            assert_eq!(g.theta[j].to_bits(), hand[j].to_bits());
+            assert!((hand[j] - taped[j]).abs() <= 1e-9 * theta_scale, "rigid gains {k}, theta {j}: {} vs taped {}", hand[j], taped[j]);
+        }
+    }
+    let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
+    let s = with_gains(Scenario::with_steps(3.71, 120.0, 40), (2000.0, 80.0, 0.3));
+    central_differences(&s, &design);
+    central_differences(&Scenario { steps: 60, ..s.with_model(Model::Rigid) }, &design);
+}
+
+/// `kp`, `kd`, `h_ref` are bounded with one line naming each, on the command line, in the
+/// scenario and in the trial settings; they reach the JSON and a study's configuration.
+#[test]
+fn the_gains_are_bounded_and_reach_the_command_line_and_the_study() {
+    let s = Scenario::with_steps(3.71, 60.0, 10);
+    for (field, value, words) in [
+        (WorldField::Kp, 0.0, "position gain kp must be a positive finite number of N/m, at most 1000000, got 0"),
+        (WorldField::Kp, f64::NAN, "position gain kp must be a positive finite number of N/m, at most 1000000, got NaN"),
+        (WorldField::Kd, -1.0, "velocity gain kd must be a finite number of N·s/m from 0 to 100000, got -1"),
+        (WorldField::HRef, 0.0, "reference height h_ref must be a positive finite number of m, at most 10, got 0"),
+        (WorldField::HRef, 11.0, "reference height h_ref must be a positive finite number of m, at most 10, got 11"),
+    ] {
+        assert_eq!(s.with_world(field, value).validate().unwrap_err().to_string(), words);
+        let e = spheropod::optimize::TrialSettings::default().with_world(field, value).validate().unwrap_err();
+        assert_eq!(e.field(), field.key());
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("d.json");
+    std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#).unwrap();
+    let file = file.to_str().unwrap();
+    let base = ["--design", file, "--gravity", "moon", "--force-cap", "60", "--steps", "50", "--json"];
+    for model in ["spec", "rigid"] {
+        let scenario = with_gains(Scenario::with_steps(1.62, 60.0, 50), (2000.0, 80.0, 0.3)).with_model(model.parse().unwrap());
+        let want = scenario.evaluate(&Design::centre()).loss;
+        for engine in ["lanes", "scalar"] {
+            let out = spheropod(
+                &[&["grad"], &base[..], &["--kp", "2000", "--kd", "80", "--h-ref", "0.3", "--model", model, "--engine", engine]].concat(),
+            );
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            assert_eq!((v["kp"].as_f64(), v["kd"].as_f64(), v["h_ref"].as_f64()), (Some(2000.0), Some(80.0), Some(0.3)));
+            assert_eq!(v["loss"].as_f64().unwrap().to_bits(), want.to_bits(), "{model} {engine}");
+        }
+    }
+    for (flag, value) in [("--kp", "-5"), ("--kd", "nan"), ("--h-ref", "0")] {
+        for command in ["simulate", "grad", "optimize", "study", "league", "animate"] {
+            let mut args = vec![command, flag, value];
+            if command != "study" && command != "league" {
+                args.extend(["--gravity", "moon", "--force-cap", "60"]);
+            }
+            let out = spheropod(&args);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{command} {flag} {value}: {err}");
+            assert_eq!(err.trim().lines().count(), 1, "{err}");
+            assert!(err.contains(&format!("'{value}' for '{flag} <")), "{command}: {err}");
+        }
+    }
+    use spheropod::study::{Overrides, StudyConfig};
+    let c = StudyConfig::resolve(Some("kp = 2000.0\nkd = 80.0\nh_ref = 0.3\n"), &Overrides::default()).unwrap();
+    assert_eq!((c.trial.kp, c.trial.kd, c.trial.h_ref), (2000.0, 80.0, 0.3));
+    assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
+    let spec = StudyConfig::resolve(None, &Overrides::default()).unwrap();
+    assert_eq!((spec.trial.kp, spec.trial.kd, spec.trial.h_ref), (KP, KD, H_REF), "an old configuration reads as SPEC's gains");
+    let e = StudyConfig::resolve(Some("kd = -1.0\n"), &Overrides::default()).unwrap_err().to_string();
+    assert!(e.contains("kd must be a finite number") && !e.contains('\n'), "{e}");
+}

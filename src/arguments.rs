@@ -466,7 +466,14 @@ mod tests {
     #[test]
     fn the_world_is_read_as_its_flags_and_checked() {
         let at = |world: WorldArguments<'_>| scenario_in("mars", "60", "5", None, "spec", "cpg", &world);
-        let s = at(WorldArguments { slope: Some("0"), mu: Some("0.6"), total_mass: Some("20"), density_ratio: Some("2") }).unwrap();
+        let s = at(WorldArguments {
+            slope: Some("0"),
+            mu: Some("0.6"),
+            total_mass: Some("20"),
+            density_ratio: Some("2"),
+            ..Default::default()
+        })
+        .unwrap();
         assert_eq!((s.slope_deg, s.mu, s.total_mass, s.density_ratio), (0.0, 0.6, 20.0, 2.0));
         assert!(at(WorldArguments::default()).unwrap().has_spec_world());
         assert_eq!(

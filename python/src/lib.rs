@@ -191,7 +191,8 @@ fn loss_and_grad<'py>(
     kd: Option<&Bound<'py, PyAny>>,
     h_ref: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<LossAndGrad<'py>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
+    let scenario =
+        scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -229,7 +230,8 @@ fn simulate<'py>(
     kd: Option<&Bound<'py, PyAny>>,
     h_ref: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
+    let scenario =
+        scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -281,7 +283,7 @@ fn rust_batch_seconds(
     steps: Option<&Bound<'_, PyAny>>,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
-    let scenario = scenario_of(gravity, force_cap, steps, None, ("spec", "cpg"), [None; 4])?;
+    let scenario = scenario_of(gravity, force_cap, steps, None, ("spec", "cpg"), [None; 7])?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     Ok(py.detach(|| {
         (0..repeats)

@@ -87,8 +87,9 @@ pub const MAX_KD: f64 = 1.0e5;
 pub const MAX_H_REF: f64 = 10.0;
 
 /// A quantity of the world or of the robot that a scenario carries besides gravity and the
-/// force cap (issue 20): the slope, the ground's friction coefficient and the mass model's
-/// budget and density ratio. SPEC's values are the defaults ([`WorldField::spec`]).
+/// force cap (issue 20): the slope, the ground's friction coefficient, the mass model's
+/// budget and density ratio, and the legs' PD gains and reference height. SPEC's values are
+/// the defaults ([`WorldField::spec`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum WorldField {
     /// Slope angle `alpha`, degrees (SPEC 1: 25).
@@ -476,7 +477,7 @@ mod tests {
     fn world_fields_take_their_range_and_refuse_the_rest() {
         for f in WorldField::ALL {
             assert_eq!(f.check(f.spec()), Ok(f.spec()), "SPEC's {f} is in range");
-            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1.0e6, 1.0e6] {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1.0e6, 1.0e7] {
                 let e = f.check(bad).unwrap_err();
                 assert_eq!(e.field, f);
                 assert!(!e.to_string().contains('\n'));

@@ -27,9 +27,9 @@ pub use world::{world_gradient, WorldGradient};
 use serde::{Deserialize, Serialize};
 
 /// The conditions a design is simulated in: gravity, force cap and horizon, the friction
-/// regularisation time (SPEC's `tau_f` unless changed on purpose), and the world and the
-/// robot's mass budget (slope, friction coefficient, total mass, density ratio: SPEC's unless
-/// changed, and then absent from the JSON).
+/// regularisation time (SPEC's `tau_f` unless changed on purpose), and the world, the robot's
+/// mass budget and its gains (slope, friction coefficient, total mass, density ratio, `Kp`,
+/// `Kd`, `h_ref`: SPEC's unless changed, and then absent from the JSON).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Scenario {
     /// Gravity magnitude `g`, m/s².

@@ -142,7 +142,8 @@ pub fn final_design(name: &str) -> Result<FinalDesign, ArgumentError> {
     setting(name, "--final-design <WHICH>", str::parse::<FinalDesign>)
 }
 
-/// The world's fields of a call, as texts (`slope`, `mu`, `total_mass`, `density_ratio`);
+/// The world's fields of a call, as texts (`slope`, `mu`, `total_mass`, `density_ratio`, `kp`,
+/// `kd`, `h_ref`);
 /// `None`: SPEC's value.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct WorldArguments<'a> {
@@ -154,13 +155,20 @@ pub struct WorldArguments<'a> {
     pub total_mass: Option<&'a str>,
     /// `--density-ratio`.
     pub density_ratio: Option<&'a str>,
+    /// `--kp`, N/m.
+    pub kp: Option<&'a str>,
+    /// `--kd`, N·s/m.
+    pub kd: Option<&'a str>,
+    /// `--h-ref`, m.
+    pub h_ref: Option<&'a str>,
 }
 
 impl WorldArguments<'_> {
     /// The fields given, each read as its flag reads it, in the flags' order.
     pub fn read(&self) -> Result<Vec<(WorldField, f64)>, ArgumentError> {
-        let texts = [self.slope, self.mu, self.total_mass, self.density_ratio];
-        let flags = ["--slope <DEG>", "--mu <MU>", "--total-mass <KG>", "--density-ratio <R>"];
+        let texts = [self.slope, self.mu, self.total_mass, self.density_ratio, self.kp, self.kd, self.h_ref];
+        let flags =
+            ["--slope <DEG>", "--mu <MU>", "--total-mass <KG>", "--density-ratio <R>", "--kp <N_PER_M>", "--kd <NS_PER_M>", "--h-ref <M>"];
         let mut out = Vec::new();
         for ((field, text), flag) in WorldField::ALL.into_iter().zip(texts).zip(flags) {
             if let Some(text) = text {
@@ -458,7 +466,14 @@ mod tests {
     #[test]
     fn the_world_is_read_as_its_flags_and_checked() {
         let at = |world: WorldArguments<'_>| scenario_in("mars", "60", "5", None, "spec", "cpg", &world);
-        let s = at(WorldArguments { slope: Some("0"), mu: Some("0.6"), total_mass: Some("20"), density_ratio: Some("2") }).unwrap();
+        let s = at(WorldArguments {
+            slope: Some("0"),
+            mu: Some("0.6"),
+            total_mass: Some("20"),
+            density_ratio: Some("2"),
+            ..Default::default()
+        })
+        .unwrap();
         assert_eq!((s.slope_deg, s.mu, s.total_mass, s.density_ratio), (0.0, 0.6, 20.0, 2.0));
         assert!(at(WorldArguments::default()).unwrap().has_spec_world());
         assert_eq!(

@@ -206,8 +206,7 @@ struct Replicate {
     cells: Vec<(f64, f64)>,
 }
 
-fn replicate(records: &[TrialRecord], criteria: &SurvivorCriteria) -> Replicate {
-    let a = Analysis::compute(records, criteria);
+fn replicate(a: &Analysis) -> Replicate {
     let cells = a
         .survival
         .iter()
@@ -216,7 +215,7 @@ fn replicate(records: &[TrialRecord], criteria: &SurvivorCriteria) -> Replicate 
             (s.rate, m)
         })
         .collect();
-    Replicate { findings: findings(&a), cells }
+    Replicate { findings: findings(a), cells }
 }
 
 /// Resample `records` (one study, analysed with `criteria`) and judge its findings.
@@ -226,7 +225,8 @@ pub fn resample(records: &[TrialRecord], criteria: &SurvivorCriteria, settings: 
     let lean: Vec<TrialRecord> =
         records.iter().map(|r| TrialRecord { loss_curve: Vec::new(), best_curve: Vec::new(), ..r.clone() }).collect();
     let groups: Vec<Vec<&TrialRecord>> = cells(&lean).into_iter().map(|(_, g)| g).collect();
-    let study = replicate(&lean, criteria);
+    let analysis = Analysis::compute(&lean, criteria);
+    let study = replicate(&analysis);
     let replicates: Vec<Replicate> = (0..settings.resamples)
         .into_par_iter()
         .map(|k| {
@@ -234,7 +234,7 @@ pub fn resample(records: &[TrialRecord], criteria: &SurvivorCriteria, settings: 
             rng.set_stream(k as u64);
             let drawn: Vec<TrialRecord> =
                 groups.iter().flat_map(|g| (0..g.len()).map(|_| g[rng.random_range(0..g.len())].clone()).collect::<Vec<_>>()).collect();
-            let r = replicate(&drawn, criteria);
+            let r = replicate(&Analysis::compute(&drawn, criteria));
             tick();
             r
         })
@@ -259,8 +259,9 @@ pub fn resample(records: &[TrialRecord], criteria: &SurvivorCriteria, settings: 
             JudgedFinding { finding: f.clone(), numbers, agreeing, differing, judgement: Judgement::of(f.verdict, agreeing, differing) }
         })
         .collect();
-    let survival = crate::analysis::survivors::survival_table(&lean, criteria);
-    let cells = survival
+    // The study's own survival table, computed once above.
+    let cells = analysis
+        .survival
         .iter()
         .enumerate()
         .map(|(c, s)| {

@@ -89,15 +89,30 @@ pub struct StudyArgs {
     /// core) or scalar (one design at a time); both give the same numbers bit for bit.
     #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
-    /// A TOML configuration (see --print-config); flags override it.
-    #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
     /// Print the configuration (built-in default, file and flags applied) as TOML and exit.
     #[arg(long)]
     pub print_config: bool,
     /// The store (default results/spheropod.sqlite; with --shard K/N, results/spheropod-shard-K-of-N.sqlite).
     #[arg(long, value_name = "PATH")]
     pub db: Option<PathBuf>,
+    /// The study's configuration: its file and the flags over it.
+    #[command(flatten)]
+    pub study: StudyFlags,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "J", value_parser = parse::jobs, allow_hyphen_values = true)]
+    pub jobs: Option<usize>,
+    /// Run only the K-th of N deterministic parts of the study (K from 1), into its own store.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard, allow_hyphen_values = true)]
+    pub shard: Option<Shard>,
+}
+
+/// What a study is, as flags: a configuration file and the flags over it (its cells and its
+/// trial settings), declared once for `spheropod study` and `spheropod terrain`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct StudyFlags {
+    /// A TOML configuration (see study --print-config); flags override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
     /// Environments, comma-separated names or gravities (e.g. moon,mars,9.81).
     #[arg(long, value_name = "LIST", value_delimiter = ',', allow_hyphen_values = true)]
     pub envs: Option<Vec<String>>,
@@ -110,12 +125,27 @@ pub struct StudyArgs {
     /// The trial settings given as flags.
     #[command(flatten)]
     pub trial: TrialFlags,
-    /// Worker threads (default: all cores).
-    #[arg(long, value_name = "J", value_parser = parse::jobs, allow_hyphen_values = true)]
-    pub jobs: Option<usize>,
-    /// Run only the K-th of N deterministic parts of the study (K from 1), into its own store.
-    #[arg(long, value_name = "K/N", value_parser = parse_shard, allow_hyphen_values = true)]
-    pub shard: Option<Shard>,
+}
+
+impl StudyFlags {
+    /// The configuration file's text (if one is given) and the flags' overrides, for
+    /// [`StudyConfig::resolve`].
+    pub fn source(&self) -> Result<(Option<String>, Overrides), Failure> {
+        let toml_text = match &self.config {
+            Some(p) => Some(crate::files::read_text_limited(p, "the configuration", crate::files::MAX_INPUT_BYTES)?),
+            None => None,
+        };
+        let overrides = Overrides { envs: self.envs.clone(), caps: self.caps.clone(), seeds: self.seeds, trial: self.trial.overrides()? };
+        Ok((toml_text, overrides))
+    }
+
+    /// A configuration's refusal as one line, naming the file where one was given.
+    pub fn failure(&self, e: crate::study::config::ConfigError) -> Failure {
+        match &self.config {
+            Some(p) => Failure(format!("{}: {}", p.display(), super::short_config_error(e))),
+            None => Failure::from(e),
+        }
+    }
 }
 
 /// The flags of the trial settings, declared once for `spheropod optimize` and `spheropod
@@ -397,15 +427,8 @@ pub fn study(args: StudyArgs) -> CliResult {
 
 /// The study's configuration: the default, then `--config`'s file, then the flags.
 fn study_config(args: &StudyArgs) -> Result<StudyConfig, Failure> {
-    let toml_text = match &args.config {
-        Some(p) => Some(crate::files::read_text_limited(p, "the configuration", crate::files::MAX_INPUT_BYTES)?),
-        None => None,
-    };
-    let overrides = Overrides { envs: args.envs.clone(), caps: args.caps.clone(), seeds: args.seeds, trial: args.trial.overrides()? };
-    StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
-        Some(p) => Failure(format!("{}: {}", p.display(), super::short_config_error(e))),
-        None => Failure::from(e),
-    })
+    let (toml_text, overrides) = args.study.source()?;
+    StudyConfig::resolve(toml_text.as_deref(), &overrides).map_err(|e| args.study.failure(e))
 }
 
 /// Warn when the store was started by another version of the code and holds trials.

@@ -1,12 +1,11 @@
 //! `spheropod terrain`: one study per slope and ground (one store each, resumable), then the
 //! heat maps, the climb limits and the page.
 
-use super::study::TrialFlags;
+use super::study::StudyFlags;
 use super::{CliResult, Failure};
 use crate::analysis::terrain::World;
 use crate::parse;
 use crate::report::terrain::write_terrain;
-use crate::study::config::Overrides;
 use crate::study::runner::{run_study, Quiet, RunOptions};
 use crate::study::store::Store;
 use crate::terrain::Terrain;
@@ -26,22 +25,10 @@ pub struct TerrainArgs {
     /// Friction coefficients mu of the ground, comma-separated (default SPEC's 0.9).
     #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse::mu, allow_hyphen_values = true)]
     pub mus: Option<Vec<f64>>,
-    /// A study configuration (TOML) every world starts from; flags override it, and each world
-    /// its slope_deg and mu.
-    #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
-    /// Environments, comma-separated names or gravities (default: the study's nine).
-    #[arg(long, value_name = "LIST", value_delimiter = ',', allow_hyphen_values = true)]
-    pub envs: Option<Vec<String>>,
-    /// Force caps, comma-separated N/kg (default: the study's three).
-    #[arg(long, value_name = "LIST", value_delimiter = ',', value_parser = parse::force_cap, allow_hyphen_values = true)]
-    pub caps: Option<Vec<f64>>,
-    /// Seeds per environment and force cap.
-    #[arg(long, value_name = "N", value_parser = parse::seeds, allow_hyphen_values = true)]
-    pub seeds: Option<usize>,
-    /// The trial settings given as flags (but the slope and the ground: --slopes, --mus).
+    /// The study every world runs, as `spheropod study` takes it (but the slope and the
+    /// ground: --slopes, --mus; each world sets its slope_deg and mu over the file and flags).
     #[command(flatten)]
-    pub trial: TrialFlags,
+    pub study: StudyFlags,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "J", value_parser = parse::jobs, allow_hyphen_values = true)]
     pub jobs: Option<usize>,
@@ -55,24 +42,17 @@ pub struct TerrainArgs {
 
 /// `spheropod terrain`.
 pub fn terrain(args: TerrainArgs) -> CliResult {
-    if args.trial.world.slope_deg.is_some() {
+    if args.study.trial.world.slope_deg.is_some() {
         return Err("--slope: a terrain study sweeps the slope; give its slopes with --slopes".into());
     }
-    if args.trial.world.mu.is_some() {
+    if args.study.trial.world.mu.is_some() {
         return Err("--mu: a terrain study sweeps the ground; give its friction coefficients with --mus".into());
     }
     let defaults = Terrain::default();
     let terrain = Terrain { slopes: args.slopes.clone().unwrap_or(defaults.slopes), mus: args.mus.clone().unwrap_or(defaults.mus) };
-    let toml_text = match &args.config {
-        Some(p) => Some(crate::files::read_text_limited(p, "the configuration", crate::files::MAX_INPUT_BYTES)?),
-        None => None,
-    };
-    let overrides = Overrides { envs: args.envs.clone(), caps: args.caps.clone(), seeds: args.seeds, trial: args.trial.overrides()? };
+    let (toml_text, overrides) = args.study.source()?;
     // Every world's configuration is checked before any runs.
-    let configs = terrain.configs(toml_text.as_deref(), &overrides).map_err(|e| match &args.config {
-        Some(p) => Failure(format!("{}: {}", p.display(), super::short_config_error(e))),
-        None => Failure::from(e),
-    })?;
+    let configs = terrain.configs(toml_text.as_deref(), &overrides).map_err(|e| args.study.failure(e))?;
     std::fs::create_dir_all(&args.dir).map_err(|e| Failure(format!("{}: cannot create directory: {e}", args.dir.display())))?;
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let stop = AtomicBool::new(false);

@@ -38,8 +38,9 @@ pub struct League {
     pub model: crate::sim::Model,
     /// What drives the legs (SPEC's CPG unless the posture controller, docs/RIGID.md §14).
     pub controller: crate::sim::Controller,
-    /// The world's fields other than SPEC's (slope, friction coefficient, mass budget).
-    pub world: Vec<(crate::limits::WorldField, f64)>,
+    /// Further trial settings of every method's study (the world, the robot and the task: a
+    /// world file's and the world's flags), under the study configuration's keys.
+    pub trial: toml::Table,
 }
 
 impl League {
@@ -57,7 +58,7 @@ impl League {
             steps: None,
             model: crate::sim::Model::Spec,
             controller: crate::sim::Controller::Cpg,
-            world: Vec::new(),
+            trial: toml::Table::new(),
         }
     }
 
@@ -77,8 +78,8 @@ impl League {
         if !self.controller.is_cpg() {
             o = o.with("controller", self.controller);
         }
-        for &(field, value) in &self.world {
-            o = o.with(field.key(), value);
+        for (key, value) in &self.trial {
+            o = o.with(key, value);
         }
         StudyConfig::resolve(None, &o)
     }

@@ -68,6 +68,16 @@ pub fn league(args: LeagueArgs) -> CliResult {
     if let Some(m) = args.methods {
         l.methods = m;
     }
+    // A world file's gravity and force cap are the league's one environment and cap, unless
+    // the flags name theirs (which follow).
+    let (world, trial) = args.world.overrides()?;
+    l.trial = trial;
+    if let Some(g) = world.as_ref().and_then(|w| w.gravity) {
+        l.envs = vec![crate::number::short(g).to_string()];
+    }
+    if let Some(a) = world.as_ref().and_then(|w| w.force_cap) {
+        l.caps = vec![a];
+    }
     if let Some(e) = args.envs {
         l.envs = e;
     }
@@ -86,7 +96,6 @@ pub fn league(args: LeagueArgs) -> CliResult {
     l.steps = args.steps;
     l.model = args.model;
     l.controller = args.controller;
-    l.world = args.world.given();
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let stop = AtomicBool::new(false);
     let mut all = Vec::new();
@@ -120,7 +129,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
         l.steps.unwrap_or(crate::model::constants::STEPS),
         if l.model == crate::sim::Model::Spec { String::new() } else { format!(", {} model", l.model) }
             + &if l.controller.is_cpg() { String::new() } else { format!(", {} controller", l.controller) }
-            + &l.world.iter().map(|(f, v)| format!(", {f} {v}")).collect::<String>(),
+            + &l.trial.iter().map(|(k, v)| format!(", {k} {v}")).collect::<String>(),
     );
     let files = write_outputs(&out, &all, l.budget, &header).map_err(|e| Failure(e.to_string()))?;
     for f in files {

@@ -142,6 +142,8 @@ enum Command {
     Compare(report::CompareArgs),
     /// Animate one run as a GIF: a stored trial (--db, --trial) or a design (--design, --gravity, --force-cap).
     Animate(report::AnimateArgs),
+    /// Print the world, the robot and the task (SPEC's, or --world FILE's with the flags over it) as a world file for --world.
+    World(simulate::WorldArgs),
 }
 
 /// Run the command line with its arguments (the first names the program) and return the
@@ -179,6 +181,7 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
         Command::Report(args) => report::report(args),
         Command::Compare(args) => report::compare(args),
         Command::Animate(args) => report::animate(args),
+        Command::World(args) => simulate::world(args),
     };
     match result {
         Ok(()) => 0,

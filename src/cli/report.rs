@@ -8,7 +8,6 @@ use crate::model::Design;
 use crate::parse;
 use crate::report::motion::{simulate, write_frame_png, write_gif};
 use crate::report::{write_report, ReportInput};
-use crate::sim::Scenario;
 use crate::study::store::{code_version, Store};
 use crate::study::TrialRecord;
 use clap::Args;
@@ -67,7 +66,7 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "ENGINE", default_value_t)]
     pub engine: crate::sim::Engine,
     /// The study store holding the trial.
-    #[arg(long, value_name = "PATH", conflicts_with_all = ["design", "gravity", "force_cap"])]
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["design", "gravity", "force_cap", "world_file"])]
     pub db: Option<PathBuf>,
     /// The trial, as ENVIRONMENT/FORCE_CAP/SEED (e.g. Earth/60/3).
     #[arg(long, value_name = "ID")]
@@ -75,19 +74,17 @@ pub struct AnimateArgs {
     /// A design file holding one design ({"raw": [...]} or {"theta": [...]}).
     #[arg(long, value_name = "FILE")]
     pub design: Option<PathBuf>,
-    /// Gravity in m/s², or an environment name (with --design).
-    #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
-    pub gravity: Option<f64>,
-    /// Force cap a_max, N/kg (with --design).
-    #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
-    pub force_cap: Option<f64>,
-    /// Control steps T (with --design; a stored trial uses its own).
-    #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps, allow_hyphen_values = true)]
-    pub steps: usize,
-    /// Friction regularisation time tau_f in s (with --design; default SPEC's 0.002; a stored
-    /// trial uses its study's).
-    #[arg(long, value_name = "TAU", default_value_t = crate::model::constants::FRICTION_TIME, value_parser = parse::friction_time, allow_hyphen_values = true)]
-    pub friction_time: f64,
+    /// The gravity and the force cap (with --design).
+    #[command(flatten)]
+    pub conditions: super::simulate::Conditions,
+    /// Control steps T (with --design, default SPEC's 2000 or the world file's; a stored trial
+    /// uses its own).
+    #[arg(long, value_name = "T", value_parser = parse::steps, allow_hyphen_values = true)]
+    pub steps: Option<usize>,
+    /// Friction regularisation time tau_f in s (with --design; default SPEC's 0.002 or the
+    /// world file's; a stored trial uses its study's).
+    #[arg(long, value_name = "TAU", value_parser = parse::friction_time, allow_hyphen_values = true)]
+    pub friction_time: Option<f64>,
     /// The model (with --design; a stored trial uses its study's): spec (SPEC's, the default)
     /// or rigid (docs/RIGID.md). A rigid body is drawn as a sphere, so its orientation does not
     /// show.
@@ -309,16 +306,16 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             if designs.len() != 1 {
                 return Err(Failure(format!("{}: holds {} designs; animate takes one", file.display(), designs.len())));
             }
-            let (Some(gravity), Some(force_cap)) = (args.gravity, args.force_cap) else {
-                return Err("--design needs --gravity and --force-cap".into());
+            let run = super::simulate::OneRun {
+                conditions: args.conditions,
+                steps: args.steps,
+                friction_time: args.friction_time,
+                model: args.model,
+                controller: args.controller,
             };
-            let scenario = args.world.on(Scenario::with_steps(gravity, force_cap, args.steps)
-                .with_friction_time(args.friction_time)
-                .with_model(args.model)
-                .with_controller(args.controller));
-            scenario.validate()?;
+            let scenario = super::simulate::scenario_of(&run, &args.world)?;
             let name = file.file_stem().and_then(|s| s.to_str()).unwrap_or("design").to_string();
-            (designs[0], scenario, format!("{name} · g {gravity} m/s² · {force_cap} N/kg"))
+            (designs[0], scenario, format!("{name} · g {} m/s² · {} N/kg", scenario.gravity, scenario.force_cap))
         }
         _ if args.trial.is_some() => return Err("--trial needs --db PATH".into()),
         _ => return Err("give either --db PATH --trial ID or --design FILE --gravity G --force-cap A".into()),

@@ -8,28 +8,47 @@ use crate::parallel::in_lane_batches;
 use crate::parse;
 use crate::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
 use crate::sim::{Controller, Engine, Evaluation, Gradient, Model, Scenario, WorldGradient};
+use crate::study::world_file::WorldFile;
 use clap::Args;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
 /// The conditions of a run, `--gravity` and `--force-cap`: `simulate`'s, `grad`'s and
-/// `optimize`'s.
+/// `optimize`'s. Each may come instead from a world file (`[world] gravity`, `[robot]
+/// force_cap`); a flag wins over the file.
 #[derive(Args, Debug, Clone, Copy)]
 pub struct Conditions {
     /// Gravity in m/s², or an environment: titan, moon, g2.5, mars, g5.0, g6.5, g8.0, venus, earth;
-    /// or a destination: enceladus, ceres, pluto, callisto, europa, io, mercury.
+    /// or a destination: enceladus, ceres, pluto, callisto, europa, io, mercury (required unless
+    /// a world file gives it).
     #[arg(long, value_name = "G", value_parser = parse::gravity, allow_hyphen_values = true)]
-    pub gravity: f64,
-    /// Force cap a_max, N/kg.
+    pub gravity: Option<f64>,
+    /// Force cap a_max, N/kg (required unless a world file gives it).
     #[arg(long, value_name = "A", value_parser = parse::force_cap, allow_hyphen_values = true)]
-    pub force_cap: f64,
+    pub force_cap: Option<f64>,
+}
+
+impl Conditions {
+    /// The gravity and the force cap: each flag's, else the world file's; one line saying what
+    /// to give when neither has it.
+    pub fn resolve(&self, file: Option<&WorldFile>) -> Result<(f64, f64), Failure> {
+        let missing = |flag: &str, key: &str| Failure(format!("{flag} is missing: give it, or {key} in a world file (--world FILE)"));
+        let gravity = self.gravity.or(file.and_then(|f| f.gravity)).ok_or_else(|| missing("--gravity <G>", "[world] gravity"))?;
+        let force_cap = self.force_cap.or(file.and_then(|f| f.force_cap)).ok_or_else(|| missing("--force-cap <A>", "[robot] force_cap"))?;
+        Ok((gravity, force_cap))
+    }
 }
 
 /// The world and the robot's mass budget (issue 20), each SPEC's unless given, declared once:
 /// the flags of `simulate`, `grad`, `animate` and `league`, and among the trial settings of
 /// `optimize` and `study` ([`super::study::TrialFlags`], under the keys of the study's TOML).
-#[derive(Args, Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Args, Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct WorldFlags {
+    /// A world file: TOML tables [world], [robot] and [task] with the study configuration's keys
+    /// (print one with `spheropod world`); the flags override it.
+    #[arg(long = "world", value_name = "FILE")]
+    #[serde(skip)]
+    pub world_file: Option<PathBuf>,
     /// Slope angle in degrees, strictly between -90 and 90 (default SPEC's 25; 0 is flat
     /// ground, a negative angle a descent).
     #[arg(long = "slope", value_name = "DEG", value_parser = parse::slope, allow_hyphen_values = true)]
@@ -68,9 +87,19 @@ impl WorldFlags {
         let values = [self.slope_deg, self.mu, self.total_mass, self.density_ratio, self.kp, self.kd, self.h_ref];
         WorldField::ALL.into_iter().zip(values).filter_map(|(f, v)| v.map(|v| (f, v))).collect()
     }
-    /// `scenario` in the world given (SPEC's fields where none is given).
-    pub fn on(&self, scenario: Scenario) -> Scenario {
-        self.given().into_iter().fold(scenario, |s, (f, v)| s.with_world(f, v))
+    /// The world file given, read and checked; its refusal names it.
+    pub fn read_file(&self) -> Result<Option<WorldFile>, Failure> {
+        let Some(path) = &self.world_file else { return Ok(None) };
+        let text = crate::files::read_text_limited(path, "the world file", crate::files::MAX_INPUT_BYTES)?;
+        WorldFile::parse(&text).map(Some).map_err(|e| Failure(format!("{}: {e}", path.display())))
+    }
+    /// The world file (if one is given) and the trial settings it and these flags give, under
+    /// the study configuration's keys: the file's, then the flags' over them.
+    pub fn overrides(&self) -> Result<(Option<WorldFile>, toml::Table), Failure> {
+        let file = self.read_file()?;
+        let mut table = file.as_ref().map(|f| f.settings.clone()).unwrap_or_default();
+        table.extend(toml::Table::try_from(self).map_err(|e| Failure(e.to_string()))?);
+        Ok((file, table))
     }
 }
 
@@ -89,17 +118,17 @@ pub struct ScenarioArgs {
     /// The gravity and the force cap.
     #[command(flatten)]
     pub conditions: Conditions,
-    /// Control steps T (4 substeps each).
-    #[arg(long, value_name = "T", default_value_t = crate::model::constants::STEPS, value_parser = parse::steps, allow_hyphen_values = true)]
-    pub steps: usize,
+    /// Control steps T, 4 substeps each (default SPEC's 2000, or the world file's [task] steps).
+    #[arg(long, value_name = "T", value_parser = parse::steps, allow_hyphen_values = true)]
+    pub steps: Option<usize>,
     /// One JSON object per design, one per line, instead of a table.
     #[arg(long)]
     pub json: bool,
     /// Friction regularisation time tau_f in s (default SPEC's 0.002). Not SPEC's model when
     /// changed: SPEC's friction lets every robot creep down the slope at M·g·sin(25°)·tau_f/(leg
     /// mass); 0.000520833 (= h) is the smallest value without overshoot.
-    #[arg(long, value_name = "TAU", default_value_t = crate::model::constants::FRICTION_TIME, value_parser = parse::friction_time, allow_hyphen_values = true)]
-    pub friction_time: f64,
+    #[arg(long, value_name = "TAU", value_parser = parse::friction_time, allow_hyphen_values = true)]
+    pub friction_time: Option<f64>,
     /// The engine: lanes (several designs per core in SIMD lockstep) or scalar (one at a
     /// time); both give the same numbers bit for bit.
     #[arg(long, value_name = "ENGINE", default_value_t)]
@@ -142,13 +171,85 @@ pub struct GradArgs {
 
 fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
     let designs = load_designs(&args.design)?;
-    let Conditions { gravity, force_cap } = args.conditions;
-    let scenario = args.world.on(Scenario::with_steps(gravity, force_cap, args.steps)
-        .with_friction_time(args.friction_time)
-        .with_model(args.model)
-        .with_controller(args.controller));
-    scenario.validate()?;
+    let scenario = scenario_of(
+        &OneRun {
+            conditions: args.conditions,
+            steps: args.steps,
+            friction_time: args.friction_time,
+            model: args.model,
+            controller: args.controller,
+        },
+        &args.world,
+    )?;
     Ok((designs, scenario))
+}
+
+/// Arguments of `spheropod world`.
+#[derive(Args, Debug)]
+pub struct WorldArgs {
+    /// The gravity and the force cap, printed if given (or given by the world file).
+    #[command(flatten)]
+    pub conditions: Conditions,
+    /// Control steps T, 4 substeps each.
+    #[arg(long, value_name = "T", value_parser = parse::steps, allow_hyphen_values = true)]
+    pub steps: Option<usize>,
+    /// Friction regularisation time tau_f in s.
+    #[arg(long, value_name = "TAU", value_parser = parse::friction_time, allow_hyphen_values = true)]
+    pub friction_time: Option<f64>,
+    /// The world file and the world's flags over it.
+    #[command(flatten)]
+    pub world: WorldFlags,
+}
+
+/// `spheropod world`: print the world, the robot and the task (SPEC's, or a world file's with
+/// the flags over it) as a world file, every key with its value.
+pub fn world(args: WorldArgs) -> CliResult {
+    let (file, mut table) = args.world.overrides()?;
+    if let Some(steps) = args.steps {
+        table.insert("steps".into(), toml::Value::Integer(steps as i64));
+    }
+    if let Some(t) = args.friction_time {
+        table.insert("friction_time".into(), toml::Value::Float(t));
+    }
+    let settings = crate::study::config::trial_settings(&table)?;
+    let gravity = args.conditions.gravity.or(file.as_ref().and_then(|f| f.gravity));
+    let force_cap = args.conditions.force_cap.or(file.as_ref().and_then(|f| f.force_cap));
+    print!("{}", WorldFile::to_toml(&settings, gravity, force_cap));
+    Ok(())
+}
+
+/// The flags of one run besides the world's: what [`scenario_of`] reads.
+#[derive(Debug, Clone, Copy)]
+pub struct OneRun {
+    /// `--gravity` and `--force-cap`.
+    pub conditions: Conditions,
+    /// `--steps`.
+    pub steps: Option<usize>,
+    /// `--friction-time`.
+    pub friction_time: Option<f64>,
+    /// `--model`.
+    pub model: Model,
+    /// `--controller`.
+    pub controller: Controller,
+}
+
+/// The scenario of a run of designs (`simulate`, `grad`, `animate --design`): the world file's
+/// world, robot and task, the flags over them, read as a study reads its trial settings (one
+/// owner of the scenario of settings, [`crate::optimize::TrialSettings::scenario_for`]), and
+/// checked.
+pub fn scenario_of(run: &OneRun, world: &WorldFlags) -> Result<Scenario, Failure> {
+    let (file, mut table) = world.overrides()?;
+    let (gravity, force_cap) = run.conditions.resolve(file.as_ref())?;
+    if let Some(steps) = run.steps {
+        table.insert("steps".into(), toml::Value::Integer(steps as i64));
+    }
+    if let Some(t) = run.friction_time {
+        table.insert("friction_time".into(), toml::Value::Float(t));
+    }
+    let settings = crate::study::config::trial_settings(&table)?;
+    let scenario = settings.scenario_for(gravity, force_cap, settings.steps).with_model(run.model).with_controller(run.controller);
+    scenario.validate()?;
+    Ok(scenario)
 }
 
 fn trajectory_path(out: &Path, k: usize, n: usize) -> PathBuf {

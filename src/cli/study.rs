@@ -58,8 +58,7 @@ pub struct OptimizeArgs {
 
 /// `spheropod optimize`'s default of a trial flag: [`TrialSettings::default`]'s value, for
 /// the flags whose default is one value (`--iters` is the optimiser's own, `--budget` and
-/// `--grad-clip` have none). The run would take the same value without it; it is given so
-/// that `--help` shows it.
+/// `--grad-clip` have none), shown in `--help`. The run takes the same value without it.
 fn show_trial_default(arg: clap::Arg) -> clap::Arg {
     let d = TrialSettings::default();
     let shown = match arg.get_id().as_str() {
@@ -79,7 +78,10 @@ fn show_trial_default(arg: clap::Arg) -> clap::Arg {
         "h_ref" => d.h_ref.to_string(),
         _ => return arg,
     };
-    arg.default_value(shown)
+    // Shown in the help, not set as the flag's value: a flag not given is absent, so that a
+    // world file's key is not overridden by a default.
+    let help = arg.get_help().map(|h| h.to_string()).unwrap_or_default();
+    arg.help(format!("{help} [default: {shown}]"))
 }
 
 /// Arguments of `spheropod study`.
@@ -135,7 +137,13 @@ impl StudyFlags {
             Some(p) => Some(crate::files::read_text_limited(p, "the configuration", crate::files::MAX_INPUT_BYTES)?),
             None => None,
         };
-        let overrides = Overrides { envs: self.envs.clone(), caps: self.caps.clone(), seeds: self.seeds, trial: self.trial.overrides()? };
+        let (world, trial) = self.trial.with_world_file()?;
+        // A world file's gravity and force cap are the study's one environment and cap unless
+        // the flags name theirs.
+        let world = world.unwrap_or_default();
+        let envs = self.envs.clone().or(world.gravity.map(|g| vec![crate::number::short(g).to_string()]));
+        let caps = self.caps.clone().or(world.force_cap.map(|a| vec![a]));
+        let overrides = Overrides { envs, caps, seeds: self.seeds, trial };
         Ok((toml_text, overrides))
     }
 
@@ -210,7 +218,15 @@ impl TrialFlags {
     /// The settings given, under their keys in the study's TOML: the trial part of
     /// [`Overrides`].
     pub fn overrides(&self) -> Result<toml::Table, Failure> {
-        toml::Table::try_from(self).map_err(|e| Failure(e.to_string()))
+        Ok(self.with_world_file()?.1)
+    }
+
+    /// The world file (if given) and the settings given: the world file's, then the flags'
+    /// over them.
+    pub fn with_world_file(&self) -> Result<(Option<crate::study::world_file::WorldFile>, toml::Table), Failure> {
+        let (file, mut table) = self.world.overrides()?;
+        table.extend(toml::Table::try_from(self).map_err(|e| Failure(e.to_string()))?);
+        Ok((file, table))
     }
 
     /// One trial's settings: [`TrialSettings::default`] under these flags, read as a study
@@ -295,7 +311,7 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
 /// `spheropod optimize`: one trial of SPEC 9 with a progress bar over iterations.
 pub fn optimize(args: OptimizeArgs) -> CliResult {
     let settings = args.trial.settings()?;
-    let super::simulate::Conditions { gravity, force_cap } = args.conditions;
+    let (gravity, force_cap) = args.conditions.resolve(args.trial.world.read_file()?.as_ref())?;
     let spec = TrialSpec { environment: environment_name_for(gravity), gravity, force_cap, seed: args.seed };
     spec.scenario(&settings).validate()?;
     if let Some(out) = &args.out {

@@ -480,7 +480,7 @@ fn toml_message(key: Option<&str>, place: Option<(usize, usize)>, detail: &str) 
 }
 
 /// A TOML error as data: the key, line and column, and the parser's message on one line.
-fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
+pub(crate) fn toml_error(text: &str, e: &toml::de::Error) -> ConfigError {
     match e.span() {
         // An error of the flattened keys (an unknown key) spans the whole text: no place.
         Some(span) if !(span.start == 0 && span.end >= text.trim_end().len()) => {

@@ -142,37 +142,38 @@ pub fn final_design(name: &str) -> Result<FinalDesign, ArgumentError> {
     setting(name, "--final-design <WHICH>", str::parse::<FinalDesign>)
 }
 
-/// The world's fields of a call, as texts (`slope`, `mu`, `total_mass`, `density_ratio`, `kp`,
-/// `kd`, `h_ref`);
-/// `None`: SPEC's value.
-#[derive(Debug, Clone, Copy, Default)]
+/// The world's fields of a call, as texts, each given under its Python keyword
+/// ([`WorldField::keyword`]: `slope`, `mu`, `total_mass`, ...); a field not given is SPEC's.
+#[derive(Debug, Clone, Default)]
 pub struct WorldArguments<'a> {
-    /// `--slope`, degrees.
-    pub slope: Option<&'a str>,
-    /// `--mu`.
-    pub mu: Option<&'a str>,
-    /// `--total-mass`, kg.
-    pub total_mass: Option<&'a str>,
-    /// `--density-ratio`.
-    pub density_ratio: Option<&'a str>,
-    /// `--kp`, N/m.
-    pub kp: Option<&'a str>,
-    /// `--kd`, N·s/m.
-    pub kd: Option<&'a str>,
-    /// `--h-ref`, m.
-    pub h_ref: Option<&'a str>,
+    given: Vec<(WorldField, &'a str)>,
 }
 
-impl WorldArguments<'_> {
-    /// The fields given, each read as its flag reads it, in the flags' order.
+impl<'a> WorldArguments<'a> {
+    /// The fields given as `(keyword, text)`; an unknown keyword is refused with the keywords
+    /// there are.
+    pub fn by_keyword(pairs: impl IntoIterator<Item = (&'a str, &'a str)>) -> Result<Self, ArgumentError> {
+        let mut given = Vec::new();
+        for (keyword, text) in pairs {
+            let Some(field) = WorldField::of_keyword(keyword) else {
+                let known: Vec<&str> = WorldField::ALL.iter().map(|f| f.keyword()).collect();
+                return Err(ArgumentError::new(format!(
+                    "unknown world keyword '{}' (the world's keywords are {})",
+                    crate::number::shown(keyword),
+                    known.join(", ")
+                )));
+            };
+            given.push((field, text));
+        }
+        Ok(Self { given })
+    }
+
+    /// The fields given, each read as its flag reads it, in the order of [`WorldField::ALL`].
     pub fn read(&self) -> Result<Vec<(WorldField, f64)>, ArgumentError> {
-        let texts = [self.slope, self.mu, self.total_mass, self.density_ratio, self.kp, self.kd, self.h_ref];
-        let flags =
-            ["--slope <DEG>", "--mu <MU>", "--total-mass <KG>", "--density-ratio <R>", "--kp <N_PER_M>", "--kd <NS_PER_M>", "--h-ref <M>"];
         let mut out = Vec::new();
-        for ((field, text), flag) in WorldField::ALL.into_iter().zip(texts).zip(flags) {
-            if let Some(text) = text {
-                out.push((field, setting(text, flag, |t| parse::world(field, t))?));
+        for field in WorldField::ALL {
+            for &(_, text) in self.given.iter().filter(|(f, _)| *f == field) {
+                out.push((field, setting(text, field.flag(), |t| parse::world(field, t))?));
             }
         }
         Ok(out)
@@ -465,30 +466,26 @@ mod tests {
 
     #[test]
     fn the_world_is_read_as_its_flags_and_checked() {
-        let at = |world: WorldArguments<'_>| scenario_in("mars", "60", "5", None, "spec", "cpg", &world);
-        let s = at(WorldArguments {
-            slope: Some("0"),
-            mu: Some("0.6"),
-            total_mass: Some("20"),
-            density_ratio: Some("2"),
-            ..Default::default()
-        })
-        .unwrap();
+        let at = |pairs: &[(&str, &str)]| {
+            scenario_in("mars", "60", "5", None, "spec", "cpg", &WorldArguments::by_keyword(pairs.iter().copied())?)
+        };
+        let s = at(&[("slope", "0"), ("mu", "0.6"), ("total_mass", "20"), ("density_ratio", "2")]).unwrap();
         assert_eq!((s.slope_deg, s.mu, s.total_mass, s.density_ratio), (0.0, 0.6, 20.0, 2.0));
-        assert!(at(WorldArguments::default()).unwrap().has_spec_world());
+        assert!(at(&[]).unwrap().has_spec_world());
         assert_eq!(
-            at(WorldArguments { slope: Some("90"), ..Default::default() }).unwrap_err().message(),
+            at(&[("slope", "90")]).unwrap_err().message(),
             "invalid value '90' for '--slope <DEG>': slope must be a finite angle in degrees strictly between -90 and 90, got 90"
         );
         assert_eq!(
-            at(WorldArguments { mu: Some("NaN"), ..Default::default() }).unwrap_err().message(),
+            at(&[("mu", "NaN")]).unwrap_err().message(),
             "invalid value 'NaN' for '--mu <MU>': friction coefficient mu must be a finite number from 0 to 10, got NaN"
         );
-        assert!(at(WorldArguments { total_mass: Some("-1"), ..Default::default() }).unwrap_err().message().contains("'--total-mass <KG>'"));
-        assert!(at(WorldArguments { density_ratio: Some("x"), ..Default::default() })
+        assert!(at(&[("total_mass", "-1")]).unwrap_err().message().contains("'--total-mass <KG>'"));
+        assert!(at(&[("density_ratio", "x")]).unwrap_err().message().ends_with("density ratio must be a number, got 'x'"));
+        assert!(at(&[("slope_deg", "10")])
             .unwrap_err()
             .message()
-            .ends_with("density ratio must be a number, got 'x'"));
+            .starts_with("unknown world keyword 'slope_deg' (the world's keywords are slope, mu,"));
         let a = TrialArguments {
             gravity: "moon",
             force_cap: "30",
@@ -505,7 +502,7 @@ mod tests {
             model: "rigid",
             controller: "cpg",
         };
-        let t = trial_in(&a, &WorldArguments { slope: Some("-10"), mu: Some("1.5"), ..Default::default() }).unwrap();
+        let t = trial_in(&a, &WorldArguments::by_keyword([("slope", "-10"), ("mu", "1.5")]).unwrap()).unwrap();
         assert_eq!((t.settings.slope_deg, t.settings.mu, t.settings.total_mass), (-10.0, 1.5, 12.0));
         assert_eq!(t.spec.scenario(&t.settings).slope_deg, -10.0);
     }

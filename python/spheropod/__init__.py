@@ -35,6 +35,8 @@ __all__ = [
     "FORCE_CAPS",
     "LANE_WIDTH",
     "PARAM_NAMES",
+    "WORLD_FIELDS",
+    "grad_world",
     "loss_and_grad",
     "main",
     "optimize",
@@ -59,6 +61,11 @@ DESTINATIONS: Dict[str, float] = dict(_spheropod.DESTINATIONS)
 FORCE_CAPS: "tuple[float, ...]" = tuple(_spheropod.FORCE_CAPS)
 #: Designs evaluated together in SIMD lanes on this machine (batches are split in chunks of it).
 LANE_WIDTH: int = _spheropod.LANE_WIDTH
+
+#: The world's keyword arguments (the world, the robot and the task beyond gravity and the
+#: force cap), keyword -> SPEC's value, in the order of the flags: ``slope`` (degrees), ``mu``,
+#: ``total_mass`` (kg), ``density_ratio``, ``kp`` (N/m), ``kd`` (N·s/m), ``h_ref`` (m), ...
+WORLD_FIELDS: Dict[str, float] = dict(_spheropod.WORLD_FIELDS)
 
 Gravity = Union[float, str]
 
@@ -171,28 +178,16 @@ def _friction(friction_time: Optional[float]) -> Optional[Union[int, float, str]
     return None if friction_time is None else _real(friction_time, "friction_time")
 
 
-def _world(
-    slope: Optional[float],
-    mu: Optional[float],
-    total_mass: Optional[float],
-    density_ratio: Optional[float],
-    kp: Optional[float] = None,
-    kd: Optional[float] = None,
-    h_ref: Optional[float] = None,
-) -> "tuple[Optional[Union[int, float, str]], ...]":
-    """The world's keyword arguments for the extension: each ``None`` (SPEC's) or a real number,
-    read and bounded there as ``--slope``, ``--mu``, ``--total-mass``, ``--density-ratio``,
-    ``--kp``, ``--kd`` and ``--h-ref``."""
-    given = (
-        ("slope", slope),
-        ("mu", mu),
-        ("total_mass", total_mass),
-        ("density_ratio", density_ratio),
-        ("kp", kp),
-        ("kd", kd),
-        ("h_ref", h_ref),
-    )
-    return tuple(None if x is None else _real(x, name) for name, x in given)
+def _world(function: str, world: Dict[str, Any]) -> Dict[str, Union[int, float, str]]:
+    """The world's keyword arguments for the extension: each a real number (``None``: SPEC's
+    value, left out), read and bounded there as its flag is (``slope`` as ``--slope``, ``mu`` as
+    ``--mu``, ...). A keyword that is not one of :data:`WORLD_FIELDS` is a TypeError, as Python
+    gives for an unknown keyword argument."""
+    for name in world:
+        if name not in WORLD_FIELDS:
+            known = ", ".join(WORLD_FIELDS)
+            raise TypeError(f"{function}() got an unexpected keyword argument '{name}' (the world's keywords are {known})")
+    return {name: _real(x, name) for name, x in world.items() if x is not None}
 
 
 def _int(n: Any, name: str) -> Union[int, str]:
@@ -221,13 +216,7 @@ def loss_and_grad(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
-    slope: Optional[float] = None,
-    mu: Optional[float] = None,
-    total_mass: Optional[float] = None,
-    density_ratio: Optional[float] = None,
-    kp: Optional[float] = None,
-    kd: Optional[float] = None,
-    h_ref: Optional[float] = None,
+    **world: Optional[float],
 ) -> "tuple[np.ndarray, np.ndarray]":
     """Loss and exact gradient ``dL/du`` (raw space) of every design.
 
@@ -238,13 +227,11 @@ def loss_and_grad(
     (same numbers bit for bit). ``model``: ``"spec"`` (SPEC's point masses) or ``"rigid"``
     (docs/RIGID.md), as ``--model``; both models run on both engines. ``controller``:
     ``"cpg"`` (SPEC's open-loop CPG) or ``"posture"`` (the rigid model's levelling reflex,
-    docs/RIGID.md §14; needs ``model="rigid"``), as ``--controller``. The world and the mass
-    budget, each ``None`` for SPEC's value: ``slope`` (degrees, strictly between -90 and 90;
-    SPEC's 25), ``mu`` (the ground's friction coefficient, 0 to 10; 0.9), ``total_mass`` (kg,
-    up to 1000; 12) and ``density_ratio`` (body to legs, up to 1000; 4.5); the robot's gains
-    ``kp`` (N/m; 1500), ``kd`` (N·s/m; 120) and reference height ``h_ref`` (m; 0.34), bounded
-    as ``--slope``, ``--mu``, ``--total-mass``, ``--density-ratio``, ``--kp``, ``--kd`` and
-    ``--h-ref``.
+    docs/RIGID.md §14; needs ``model="rigid"``), as ``--controller``. The world, the robot and
+    the task as keyword arguments ``**world``, each ``None`` or left out for SPEC's value: the
+    keywords of :data:`WORLD_FIELDS` (``slope`` in degrees, ``mu``, ``total_mass`` in kg,
+    ``density_ratio``, ``kp``, ``kd``, ``h_ref``, ...), each read and bounded as its flag is
+    (``--slope``, ``--mu``, ...; docs/CLI.md).
 
     Returns ``(loss, grad)`` of shapes (n,) and (n, 11), also for a single (11,) design.
     Releases the GIL and runs over all cores.
@@ -258,7 +245,7 @@ def loss_and_grad(
         _name(engine, "engine"),
         _name(model, "model"),
         _name(controller, "controller"),
-        *_world(slope, mu, total_mass, density_ratio, kp, kd, h_ref),
+        _world("loss_and_grad", world),
     )
 
 
@@ -272,13 +259,7 @@ def simulate(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
-    slope: Optional[float] = None,
-    mu: Optional[float] = None,
-    total_mass: Optional[float] = None,
-    density_ratio: Optional[float] = None,
-    kp: Optional[float] = None,
-    kd: Optional[float] = None,
-    h_ref: Optional[float] = None,
+    **world: Optional[float],
 ) -> Dict[str, Any]:
     """Simulate every design: a dict of numpy arrays, one entry per design.
 
@@ -298,7 +279,36 @@ def simulate(
         _name(engine, "engine"),
         _name(model, "model"),
         _name(controller, "controller"),
-        *_world(slope, mu, total_mass, density_ratio, kp, kd, h_ref),
+        _world("simulate", world),
+    )
+
+
+def grad_world(
+    designs: Any,
+    gravity: Gravity,
+    force_cap: float,
+    steps: int = 2000,
+    friction_time: Optional[float] = None,
+    *,
+    model: str = "spec",
+    controller: str = "cpg",
+    **world: Optional[float],
+) -> Dict[str, np.ndarray]:
+    """The gradient of every design's loss with respect to the world, as ``spheropod grad
+    --json``'s ``grad_world``: a dict of arrays of shape (n,), ``loss``, ``gravity``
+    (``dL/dg``, per m/s²), ``slope_deg`` (``dL/d(slope in degrees)``) and ``mu`` (``dL/dmu``).
+    Exact to rounding (dual numbers over the model's forward code). Arguments as for
+    :func:`loss_and_grad` (no ``engine``: one path serves both).
+    """
+    return _spheropod.grad_world(
+        _matrix(designs),
+        _gravity(gravity),
+        _real(force_cap, "force_cap"),
+        _int(steps, "steps"),
+        _friction(friction_time),
+        _name(model, "model"),
+        _name(controller, "controller"),
+        _world("grad_world", world),
     )
 
 
@@ -372,13 +382,7 @@ def optimize(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
-    slope: Optional[float] = None,
-    mu: Optional[float] = None,
-    total_mass: Optional[float] = None,
-    density_ratio: Optional[float] = None,
-    kp: Optional[float] = None,
-    kd: Optional[float] = None,
-    h_ref: Optional[float] = None,
+    **world: Optional[float],
 ) -> Dict[str, Any]:
     """Run one trial of co-optimisation (SPEC 9), as ``spheropod optimize`` does.
 
@@ -387,7 +391,7 @@ def optimize(
     The settings are the command line's flags: ``iters`` (K, default the method's),
     ``steps`` (T), ``budget`` (forward-pass equivalents), ``final_design`` (``last``/``best``),
     ``grad_clip``, ``study_seed``, ``friction_time``, ``engine``, ``model``, ``controller``, and the
-    world's ``slope``, ``mu``, ``total_mass``, ``density_ratio`` (as for :func:`loss_and_grad`), read and bounded
+    world's keywords ``**world`` (as for :func:`loss_and_grad`), read and bounded
     as the flags are (a ``budget`` above 1e6 is refused before any work). With the same study
     seed, K and T, ``(gravity, force_cap, seed)`` is that trial of the study.
 
@@ -411,7 +415,7 @@ def optimize(
         _name(engine, "engine"),
         _name(model, "model"),
         _name(controller, "controller"),
-        *_world(slope, mu, total_mass, density_ratio, kp, kd, h_ref),
+        _world("optimize", world),
     )
     doc = json.loads(text)
     out = _flat(doc, arrays=True)

@@ -1,7 +1,9 @@
 """Type stubs of spheropod (see __init__.py for the docstrings)."""
 
 from os import PathLike
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any, Dict, List, Optional, Tuple, TypedDict, Union
+
+from typing_extensions import Unpack
 
 import numpy as np
 import numpy.typing as npt
@@ -13,6 +15,18 @@ ENVIRONMENTS: Dict[str, float]
 DESTINATIONS: Dict[str, float]
 FORCE_CAPS: Tuple[float, ...]
 LANE_WIDTH: int
+WORLD_FIELDS: Dict[str, float]
+
+class World(TypedDict, total=False):
+    """The world's keyword arguments (WORLD_FIELDS): each None or left out for SPEC's value."""
+
+    slope: Optional[float]
+    mu: Optional[float]
+    total_mass: Optional[float]
+    density_ratio: Optional[float]
+    kp: Optional[float]
+    kd: Optional[float]
+    h_ref: Optional[float]
 
 Gravity = Union[float, str]
 
@@ -26,13 +40,7 @@ def loss_and_grad(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
-    slope: Optional[float] = None,
-    mu: Optional[float] = None,
-    total_mass: Optional[float] = None,
-    density_ratio: Optional[float] = None,
-    kp: Optional[float] = None,
-    kd: Optional[float] = None,
-    h_ref: Optional[float] = None,
+    **world: Unpack[World],
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.ArrayLike,
@@ -44,14 +52,19 @@ def simulate(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
-    slope: Optional[float] = None,
-    mu: Optional[float] = None,
-    total_mass: Optional[float] = None,
-    density_ratio: Optional[float] = None,
-    kp: Optional[float] = None,
-    kd: Optional[float] = None,
-    h_ref: Optional[float] = None,
+    **world: Unpack[World],
 ) -> Dict[str, Any]: ...
+def grad_world(
+    designs: npt.ArrayLike,
+    gravity: Gravity,
+    force_cap: float,
+    steps: int = 2000,
+    friction_time: Optional[float] = None,
+    *,
+    model: str = "spec",
+    controller: str = "cpg",
+    **world: Unpack[World],
+) -> Dict[str, npt.NDArray[np.float64]]: ...
 def to_theta(raw: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 def to_raw(theta: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
 def optimize(
@@ -70,13 +83,7 @@ def optimize(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
-    slope: Optional[float] = None,
-    mu: Optional[float] = None,
-    total_mass: Optional[float] = None,
-    density_ratio: Optional[float] = None,
-    kp: Optional[float] = None,
-    kd: Optional[float] = None,
-    h_ref: Optional[float] = None,
+    **world: Unpack[World],
 ) -> Dict[str, Any]: ...
 def read_store(path: Union[str, bytes, "PathLike[str]", "PathLike[bytes]"]) -> Any: ...
 def main(argv: Optional[List[Union[str, bytes]]] = None) -> int: ...

@@ -13,6 +13,7 @@ FORCE_CAPS: List[float]
 LANE_WIDTH: int
 VERSION: str
 MAX_SHOWN: int
+WORLD_FIELDS: Dict[str, float]
 
 def loss_and_grad(
     designs: npt.NDArray[np.float64],
@@ -23,13 +24,7 @@ def loss_and_grad(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
-    slope: Optional[Union[float, str]] = None,
-    mu: Optional[Union[float, str]] = None,
-    total_mass: Optional[Union[float, str]] = None,
-    density_ratio: Optional[Union[float, str]] = None,
-    kp: Optional[Union[float, str]] = None,
-    kd: Optional[Union[float, str]] = None,
-    h_ref: Optional[Union[float, str]] = None,
+    world: Optional[Dict[str, Union[float, str]]] = None,
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.NDArray[np.float64],
@@ -40,14 +35,18 @@ def simulate(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
-    slope: Optional[Union[float, str]] = None,
-    mu: Optional[Union[float, str]] = None,
-    total_mass: Optional[Union[float, str]] = None,
-    density_ratio: Optional[Union[float, str]] = None,
-    kp: Optional[Union[float, str]] = None,
-    kd: Optional[Union[float, str]] = None,
-    h_ref: Optional[Union[float, str]] = None,
+    world: Optional[Dict[str, Union[float, str]]] = None,
 ) -> Dict[str, Any]: ...
+def grad_world(
+    designs: npt.NDArray[np.float64],
+    gravity: Union[float, str],
+    force_cap: Union[float, str],
+    steps: Optional[Union[int, str]] = None,
+    friction_time: Optional[Union[float, str]] = None,
+    model: str = "spec",
+    controller: str = "cpg",
+    world: Optional[Dict[str, Union[float, str]]] = None,
+) -> Dict[str, npt.NDArray[np.float64]]: ...
 def check_shape(shape: Tuple[int, ...], field: str) -> None: ...
 def to_theta(raw: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 def to_raw(theta: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
@@ -66,13 +65,7 @@ def optimize_json(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
-    slope: Optional[Union[float, str]] = None,
-    mu: Optional[Union[float, str]] = None,
-    total_mass: Optional[Union[float, str]] = None,
-    density_ratio: Optional[Union[float, str]] = None,
-    kp: Optional[Union[float, str]] = None,
-    kd: Optional[Union[float, str]] = None,
-    h_ref: Optional[Union[float, str]] = None,
+    world: Optional[Dict[str, Union[float, str]]] = None,
 ) -> str: ...
 def read_store_json(path: str) -> str: ...
 def main(argv: List[str]) -> int: ...

@@ -73,27 +73,20 @@ fn int_text(value: Option<&Bound<'_, PyAny>>, name: &str, default: u64) -> PyRes
     value.map_or_else(|| Ok(default.to_string()), |v| whole_text(v, name))
 }
 
-/// The world's keyword arguments (`slope`, `mu`, `total_mass`, `density_ratio`, `kp`, `kd`,
-/// `h_ref`), each `None` (SPEC's) or a number.
-type World<'a, 'py> = [Option<&'a Bound<'py, PyAny>>; 7];
+/// The world's keyword arguments as the package gives them: a dict of Python keywords
+/// ([`spheropod_core::limits::WorldField::keyword`]: `slope`, `mu`, `total_mass`, ...) to
+/// numbers; `None` or a keyword left out is SPEC's value.
+type World<'a, 'py> = Option<&'a Bound<'py, PyDict>>;
 
-/// The texts of the world's keyword arguments ([`optional_text`] each).
-fn world_texts(world: World<'_, '_>) -> PyResult<[Option<String>; 7]> {
-    let [a, b, c, d, e, f, g] = world.map(optional_text);
-    Ok([a?, b?, c?, d?, e?, f?, g?])
+/// The world's keywords and their values' texts ([`number_text`] each), in the dict's order.
+fn world_texts(world: World<'_, '_>) -> PyResult<Vec<(String, String)>> {
+    let Some(world) = world else { return Ok(Vec::new()) };
+    world.iter().map(|(k, v)| Ok((k.extract::<String>()?, number_text(&v)?))).collect()
 }
 
-/// The world's texts as the arguments' reader takes them.
-fn world_arguments(texts: &[Option<String>; 7]) -> WorldArguments<'_> {
-    WorldArguments {
-        slope: texts[0].as_deref(),
-        mu: texts[1].as_deref(),
-        total_mass: texts[2].as_deref(),
-        density_ratio: texts[3].as_deref(),
-        kp: texts[4].as_deref(),
-        kd: texts[5].as_deref(),
-        h_ref: texts[6].as_deref(),
-    }
+/// The world's texts as the arguments' reader takes them (an unknown keyword refused there).
+fn world_arguments(texts: &[(String, String)]) -> PyResult<WorldArguments<'_>> {
+    WorldArguments::by_keyword(texts.iter().map(|(k, v)| (k.as_str(), v.as_str()))).map_err(refused)
 }
 
 fn scenario_of(
@@ -113,7 +106,7 @@ fn scenario_of(
         friction_time.as_deref(),
         model,
         controller,
-        &world_arguments(&world),
+        &world_arguments(&world)?,
     )
     .map_err(refused)
 }
@@ -171,7 +164,7 @@ type LossAndGrad<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
 /// cores and lanes.
 #[pyfunction]
 #[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
-    slope=None, mu=None, total_mass=None, density_ratio=None, kp=None, kd=None, h_ref=None))]
+    world=None))]
 #[allow(clippy::too_many_arguments)]
 fn loss_and_grad<'py>(
     py: Python<'py>,
@@ -183,16 +176,10 @@ fn loss_and_grad<'py>(
     engine: &str,
     model: &str,
     controller: &str,
-    slope: Option<&Bound<'py, PyAny>>,
-    mu: Option<&Bound<'py, PyAny>>,
-    total_mass: Option<&Bound<'py, PyAny>>,
-    density_ratio: Option<&Bound<'py, PyAny>>,
-    kp: Option<&Bound<'py, PyAny>>,
-    kd: Option<&Bound<'py, PyAny>>,
-    h_ref: Option<&Bound<'py, PyAny>>,
+    world: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<LossAndGrad<'py>> {
     let scenario =
-        scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
+        scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -210,7 +197,7 @@ fn loss_and_grad<'py>(
 /// `designs`, as a dict of numpy arrays.
 #[pyfunction]
 #[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
-    slope=None, mu=None, total_mass=None, density_ratio=None, kp=None, kd=None, h_ref=None))]
+    world=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -222,16 +209,10 @@ fn simulate<'py>(
     engine: &str,
     model: &str,
     controller: &str,
-    slope: Option<&Bound<'py, PyAny>>,
-    mu: Option<&Bound<'py, PyAny>>,
-    total_mass: Option<&Bound<'py, PyAny>>,
-    density_ratio: Option<&Bound<'py, PyAny>>,
-    kp: Option<&Bound<'py, PyAny>>,
-    kd: Option<&Bound<'py, PyAny>>,
-    h_ref: Option<&Bound<'py, PyAny>>,
+    world: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let scenario =
-        scenario_of(gravity, force_cap, steps, friction_time, (model, controller), [slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
+        scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -271,6 +252,37 @@ fn simulate<'py>(
     Ok(out)
 }
 
+/// The loss of each row of `designs` and its gradient with respect to the world, `dL/dg`,
+/// `dL/d(slope in degrees)` and `dL/dmu`, as `grad --json`'s `grad_world` gives them (dual
+/// numbers over the model's forward code, [`spheropod_core::sim::world_gradient`]): a dict of
+/// arrays (n,) `loss`, `gravity`, `slope_deg`, `mu`.
+#[pyfunction]
+#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, model="spec", controller="cpg", world=None))]
+#[allow(clippy::too_many_arguments)]
+fn grad_world<'py>(
+    py: Python<'py>,
+    designs: PyReadonlyArrayDyn<'py, f64>,
+    gravity: &Bound<'py, PyAny>,
+    force_cap: &Bound<'py, PyAny>,
+    steps: Option<&Bound<'py, PyAny>>,
+    friction_time: Option<&Bound<'py, PyAny>>,
+    model: &str,
+    controller: &str,
+    world: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
+    let designs = designs_of(&designs, Vectors::Raw)?;
+    let results =
+        in_interruptible_chunks(py, &designs, |chunk| chunk.iter().map(|d| spheropod_core::sim::world_gradient(d, &scenario)).collect())?;
+    let out = PyDict::new(py);
+    let column = |f: &dyn Fn(&(f64, spheropod_core::sim::WorldGradient)) -> f64| PyArray1::from_vec(py, results.iter().map(f).collect());
+    out.set_item("loss", column(&|r| r.0))?;
+    out.set_item("gravity", column(&|r| r.1.gravity))?;
+    out.set_item("slope_deg", column(&|r| r.1.slope_deg))?;
+    out.set_item("mu", column(&|r| r.1.mu))?;
+    Ok(out)
+}
+
 /// The batch of [`loss_and_grad`] evaluated `repeats` times from Rust alone (no Python between
 /// the runs): the seconds of each run. For measuring what the Python layer adds (docs/PYTHON.md).
 #[pyfunction]
@@ -283,7 +295,7 @@ fn rust_batch_seconds(
     steps: Option<&Bound<'_, PyAny>>,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
-    let scenario = scenario_of(gravity, force_cap, steps, None, ("spec", "cpg"), [None; 7])?;
+    let scenario = scenario_of(gravity, force_cap, steps, None, ("spec", "cpg"), None)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     Ok(py.detach(|| {
         (0..repeats)
@@ -325,7 +337,7 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult
 #[pyfunction]
 #[pyo3(signature = (gravity, force_cap, seed, method="multistart", iters=None, steps=None, budget=None,
     final_design="last", grad_clip=None, study_seed=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
-    slope=None, mu=None, total_mass=None, density_ratio=None, kp=None, kd=None, h_ref=None))]
+    world=None))]
 #[allow(clippy::too_many_arguments)]
 fn optimize_json(
     py: Python<'_>,
@@ -343,19 +355,13 @@ fn optimize_json(
     engine: &str,
     model: &str,
     controller: &str,
-    slope: Option<&Bound<'_, PyAny>>,
-    mu: Option<&Bound<'_, PyAny>>,
-    total_mass: Option<&Bound<'_, PyAny>>,
-    density_ratio: Option<&Bound<'_, PyAny>>,
-    kp: Option<&Bound<'_, PyAny>>,
-    kd: Option<&Bound<'_, PyAny>>,
-    h_ref: Option<&Bound<'_, PyAny>>,
+    world: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
     let (gravity, force_cap, seed) = (gravity_text(gravity)?, number_text(force_cap)?, whole_text(seed, "seed")?);
     let iters = iters.map(|k| whole_text(k, "iters")).transpose()?;
     let (steps, study_seed) = (int_text(steps, "steps", 2000)?, int_text(study_seed, "study_seed", 0)?);
     let (budget, grad_clip, friction_time) = (optional_text(budget)?, optional_text(grad_clip)?, optional_text(friction_time)?);
-    let world = world_texts([slope, mu, total_mass, density_ratio, kp, kd, h_ref])?;
+    let world = world_texts(world)?;
     let trial = arguments::trial_in(
         &TrialArguments {
             gravity: &gravity,
@@ -373,7 +379,7 @@ fn optimize_json(
             model,
             controller,
         },
-        &world_arguments(&world),
+        &world_arguments(&world)?,
     )
     .map_err(refused)?;
     let (spec, settings) = (trial.spec, trial.settings);
@@ -428,6 +434,12 @@ fn _spheropod(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(main, m)?)?;
     m.add_function(wrap_pyfunction!(rust_batch_seconds, m)?)?;
     m.add_function(wrap_pyfunction!(check_shape, m)?)?;
+    m.add_function(wrap_pyfunction!(grad_world, m)?)?;
+    let world = PyDict::new(py);
+    for field in spheropod_core::limits::WorldField::ALL {
+        world.set_item(field.keyword(), field.spec())?;
+    }
+    m.add("WORLD_FIELDS", world)?;
     m.add("PARAM_NAMES", PARAM_NAMES.to_vec())?;
     let bounds = PyDict::new(py);
     for j in 0..N_MORPHOLOGY {

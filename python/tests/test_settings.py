@@ -161,3 +161,50 @@ def test_the_world_has_the_clis_bounds(tmp_path, centre, kwargs, flags):
         assert str(e.value) == line
     with pytest.raises(TypeError, match="slope"):
         spheropod.simulate(centre, "mars", 60, steps=STEPS, slope="steep")
+
+
+def test_every_world_keyword_at_specs_value_is_specs_world(centre):
+    """Each keyword of WORLD_FIELDS is taken by every function, and at its SPEC value gives
+    SPEC's numbers bit for bit (None too)."""
+    base = spheropod.loss_and_grad(centre, "mars", 60, steps=STEPS)
+    for keyword, spec in spheropod.WORLD_FIELDS.items():
+        for value in (spec, None):
+            loss, grad = spheropod.loss_and_grad(centre, "mars", 60, steps=STEPS, **{keyword: value})
+            assert loss[0] == base[0][0] and list(grad[0]) == list(base[1][0]), keyword
+
+
+def test_an_unknown_world_keyword_is_a_type_error(centre):
+    for call in (
+        lambda: spheropod.simulate(centre, "mars", 60, steps=STEPS, slope_deg=10),
+        lambda: spheropod.loss_and_grad(centre, "mars", 60, steps=STEPS, slope_deg=10),
+        lambda: spheropod.grad_world(centre, "mars", 60, steps=STEPS, slope_deg=10),
+        lambda: spheropod.optimize("mars", 60, 0, "adam", iters=1, steps=STEPS, slope_deg=10),
+    ):
+        with pytest.raises(TypeError, match="unexpected keyword argument 'slope_deg' \\(the world's keywords are slope, mu"):
+            call()
+
+
+def test_the_world_stub_names_every_world_keyword():
+    """The stub's World (the keywords' types) lists exactly WORLD_FIELDS, in its order."""
+    import ast
+    from pathlib import Path
+
+    stub = ast.parse(Path(spheropod.__file__).with_name("__init__.pyi").read_text())
+    world = next(n for n in stub.body if isinstance(n, ast.ClassDef) and n.name == "World")
+    keys = [n.target.id for n in world.body if isinstance(n, ast.AnnAssign)]
+    assert keys == list(spheropod.WORLD_FIELDS)
+
+
+@pytest.mark.parametrize("model", ["spec", "rigid"])
+def test_grad_world_is_the_clis(tmp_path, centre, model):
+    """grad_world gives grad --json's grad_world and loss, in SPEC's world and another."""
+    path = write_designs(tmp_path / "centre.json", centre)
+    for world, flags in ((dict(), []), (WORLD, WORLD_FLAGS)):
+        doc = json.loads(
+            run_cli("grad", "--design", path, "--gravity", "mars", "--force-cap", 60, "--steps", STEPS, "--json", "--model", model, *flags).stdout
+        )
+        w = spheropod.grad_world(centre, "mars", 60, steps=STEPS, model=model, **world)
+        assert set(w) == {"loss", "gravity", "slope_deg", "mu"}
+        for key in ("gravity", "slope_deg", "mu"):
+            assert w[key].shape == (1,) and w[key][0] == doc["grad_world"][key], key
+        assert abs(w["loss"][0] - doc["loss"]) <= 1e-12 * max(1.0, abs(doc["loss"]))

@@ -423,3 +423,20 @@ pub fn grad(args: GradArgs) -> CliResult {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_world_flag_is_the_one_its_field_names() {
+        // `WorldField::flag` names the flags in the library's messages (Python's, too): they
+        // are these flags, and every field has one.
+        let command = <WorldFlags as clap::Args>::augment_args(clap::Command::new("world"));
+        for field in WorldField::ALL {
+            let arg = command.get_arguments().find(|a| a.get_id() == field.key()).unwrap_or_else(|| panic!("no flag for {field}"));
+            let value = arg.get_value_names().expect("a value name")[0].to_string();
+            assert_eq!(format!("--{} <{value}>", arg.get_long().unwrap()), field.flag());
+        }
+    }
+}

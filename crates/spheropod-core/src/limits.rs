@@ -121,8 +121,7 @@ impl WorldField {
         WorldField::HRef,
     ];
 
-    /// The field's key in files (the scenario's JSON, the study configuration, Python's keyword
-    /// without its unit: `slope`).
+    /// The field's key in files (the scenario's JSON, the study configuration, a world file).
     pub fn key(self) -> &'static str {
         match self {
             WorldField::Slope => "slope_deg",
@@ -133,6 +132,31 @@ impl WorldField {
             WorldField::Kd => "kd",
             WorldField::HRef => "h_ref",
         }
+    }
+    /// The field's flag as the command line's messages name it (`--slope <DEG>`): the flags of
+    /// `WorldFlags` in the binary, which a test there holds to this.
+    pub fn flag(self) -> &'static str {
+        match self {
+            WorldField::Slope => "--slope <DEG>",
+            WorldField::Mu => "--mu <MU>",
+            WorldField::TotalMass => "--total-mass <KG>",
+            WorldField::DensityRatio => "--density-ratio <R>",
+            WorldField::Kp => "--kp <N_PER_M>",
+            WorldField::Kd => "--kd <NS_PER_M>",
+            WorldField::HRef => "--h-ref <M>",
+        }
+    }
+    /// The field's keyword argument in Python: its key, without the unit for the slope
+    /// (`slope`).
+    pub fn keyword(self) -> &'static str {
+        match self {
+            WorldField::Slope => "slope",
+            other => other.key(),
+        }
+    }
+    /// The field named by its Python keyword ([`WorldField::keyword`]).
+    pub fn of_keyword(keyword: &str) -> Option<WorldField> {
+        WorldField::ALL.into_iter().find(|f| f.keyword() == keyword)
     }
     /// The field in words, as a message begins (`slope must be ...`).
     pub fn words(self) -> &'static str {

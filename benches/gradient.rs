@@ -148,7 +148,7 @@ mod models {
                 let q0 = RigidState::initial(&robot);
                 let mut states = vec![q0];
                 let t = rollout_with(&robot, &world, q0, s.substeps(), |_, _, _, next| states.push(*next));
-                sink += t.terms.loss() + gradient::reverse(&theta, &world, &states)[0];
+                sink += t.terms.loss(&world.weights) + gradient::reverse(&theta, &world, &states)[0];
             }
             sink
         });

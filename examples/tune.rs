@@ -28,9 +28,9 @@ fn main() {
         let mut ratios = Vec::new();
         for round in 0..5 {
             let t0 = thread_cpu_seconds();
-            let a: f64 = loss_batch(Engine::Lanes, &cases).iter().map(|t| t.loss()).sum();
+            let a: f64 = loss_batch(Engine::Lanes, &cases).iter().map(|t| t.loss(&sc.loss_weights())).sum();
             let t1 = thread_cpu_seconds();
-            let b: f64 = loss_and_gradient_batch(Engine::Lanes, &cases).iter().map(|r| r.0.loss()).sum();
+            let b: f64 = loss_and_gradient_batch(Engine::Lanes, &cases).iter().map(|r| r.0.loss(&sc.loss_weights())).sum();
             let t2 = thread_cpu_seconds();
             let c: f64 = (0..100).flat_map(|_| cases.iter()).map(|(d, _)| leg_clearance(&d.theta())).sum();
             let t3 = thread_cpu_seconds();

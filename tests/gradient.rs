@@ -15,7 +15,7 @@ type D11 = DualSVec64<11>;
 /// dL/du by forward mode: all 11 directions at once.
 fn dual_gradient(design: &Design, scenario: &Scenario) -> (f64, [f64; N_PARAMS]) {
     let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
-    let loss = loss_terms(&raw, scenario).loss();
+    let loss = loss_terms(&raw, scenario).loss(&scenario.loss_weights());
     let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
     (loss.re, std::array::from_fn(|j| eps[j]))
 }

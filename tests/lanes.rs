@@ -25,7 +25,7 @@ fn numbers(e: &Evaluation) -> Vec<f64> {
 }
 
 fn terms(t: &LossTerms<f64>) -> Vec<f64> {
-    vec![t.loss(), t.d_x, t.z_bar, t.e_b2, t.vz2, t.energy]
+    vec![t.loss(&spheropod::sim::LossWeights::SPEC), t.d_x, t.z_bar, t.e_b2, t.vz2, t.energy]
 }
 
 fn grad(g: &Gradient) -> Vec<f64> {

@@ -200,7 +200,7 @@ fn loss_terms_match_a_hand_computation_on_a_short_trajectory() {
         assert!(close(terms.d_x, d_x) && close(terms.z_bar, z_bar) && close(terms.e_b2, e_b2));
         assert!(close(terms.vz2, vz2) && close(terms.energy, energy), "{terms:?}");
         let loss = -d_x - 0.3 * z_bar + 0.4 * e_b2 + 0.10 * vz2 + 0.005 * energy;
-        assert!(close(terms.loss(), loss));
+        assert!(close(terms.loss(&spheropod::sim::LossWeights::SPEC), loss));
         for i in 0..N_LEGS {
             assert!(close(metrics.leg_contact_frac[i], contacts[i] as f64 / s as f64));
             assert!(close(metrics.leg_normal_force_mean[i], normal[i] / s as f64));

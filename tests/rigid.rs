@@ -93,7 +93,7 @@ fn energy_is_conserved_without_damping() {
     let mut world = RigidWorld::new(no_gravity(), 1e9);
     world.ground = false;
     world.kd = 0.0;
-    world.contact_damping = 0.0;
+    (world.ground_damping, world.pair_damping) = (0.0, 0.0);
     let q0 = tumbling_start(&robot);
     let states = run(&robot, &world, q0, 8000);
     let energy = |q: &RigidState<f64>| {
@@ -282,7 +282,7 @@ fn the_reverse_pass_equals_dual_numbers_over_the_same_forward_code() {
     for (design, scenario) in &cases {
         let (terms, g) = scenario.with_model(Model::Rigid).loss_and_gradient(design);
         let loss = rigid::loss_of_raw(&design.raw, &scenario.with_model(Model::Rigid));
-        assert_eq!(loss.to_bits(), terms.loss().to_bits(), "same loss");
+        assert_eq!(loss.to_bits(), terms.loss(&scenario.loss_weights()).to_bits(), "same loss");
         let dual = dual_gradient(design, scenario);
         let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         for j in 0..N_PARAMS {
@@ -314,7 +314,7 @@ fn the_hand_written_adjoint_equals_the_tape_and_dual_numbers_at_600_steps() {
     for (design, scenario) in &cases {
         let scenario = scenario.with_model(Model::Rigid);
         let (terms, g) = scenario.loss_and_gradient(design);
-        assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss().to_bits(), "same loss");
+        assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss(&scenario.loss_weights()).to_bits(), "same loss");
         let dual = dual_gradient(design, &scenario);
         let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let theta = design.theta();

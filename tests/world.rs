@@ -17,7 +17,7 @@ use spheropod::sim::batch::{evaluate_with_gradient_batch, record_batch, Case};
 use spheropod::sim::rigid::{self, rollout_with, RigidRobot, RigidState, RigidWorld};
 use spheropod::sim::spec::robot::Robot;
 use spheropod::sim::spec::substep::{substep, State, System, World};
-use spheropod::sim::{Controller, Engine, Model, Scenario};
+use spheropod::sim::{Controller, Engine, LossWeights, Model, Scenario};
 use std::process::Command;
 
 fn random_design(rng: &mut ChaCha8Rng) -> Design {
@@ -347,7 +347,7 @@ fn specs_gradient_is_exact_in_other_worlds() {
                 in_world(Scenario::with_steps([9.81, 1.62, 3.71, 24.8, 1.35][k], [60.0, 30.0, 120.0, 60.0, 30.0][k], steps), *world);
             let (eval, grad) = scenario.evaluate_with_gradient(&design);
             let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
-            let loss = spheropod::sim::spec::loss_terms(&raw, &scenario).loss();
+            let loss = spheropod::sim::spec::loss_terms(&raw, &scenario).loss(&scenario.loss_weights());
             let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
             assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
             let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
@@ -392,7 +392,7 @@ fn the_rigid_gradient_is_exact_in_other_worlds() {
             scenario = scenario.with_controller(Controller::Posture);
         }
         let (terms, g) = scenario.loss_and_gradient(&design);
-        assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss().to_bits(), "same loss");
+        assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss(&scenario.loss_weights()).to_bits(), "same loss");
         let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
             let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
             rigid::loss_of_raw(&raw, &scenario).eps
@@ -664,7 +664,7 @@ fn the_lanes_equal_the_scalar_engine_with_any_gains() {
         let (loss, grad) = spec.loss_and_gradient(&d);
         for (field, value) in [(WorldField::Kp, 2000.0), (WorldField::Kd, 80.0), (WorldField::HRef, 0.3)] {
             let (l, g) = spec.with_world(field, value).loss_and_gradient(&d);
-            assert_ne!(l.loss(), loss.loss(), "{model}: {field} changes nothing");
+            assert_ne!(l.loss(&LossWeights::SPEC), loss.loss(&LossWeights::SPEC), "{model}: {field} changes nothing");
             assert_ne!(g.raw, grad.raw, "{model}: {field} leaves the gradient");
         }
     }
@@ -680,7 +680,7 @@ fn the_gradient_is_exact_with_any_gains() {
         let spec = with_gains(in_world(Scenario::with_steps([9.81, 1.62, 3.71, 1.35][k], 60.0, 300), WORLDS[k]), *gains);
         let (eval, grad) = spec.evaluate_with_gradient(&design);
         let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
-        let loss = spheropod::sim::spec::loss_terms(&raw, &spec).loss();
+        let loss = spheropod::sim::spec::loss_terms(&raw, &spec).loss(&spec.loss_weights());
         let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
         assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
         let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
@@ -773,4 +773,234 @@ fn the_gains_are_bounded_and_reach_the_command_line_and_the_study() {
     assert_eq!((spec.trial.kp, spec.trial.kd, spec.trial.h_ref), (KP, KD, H_REF), "an old configuration reads as SPEC's gains");
     let e = StudyConfig::resolve(Some("kd = -1.0\n"), &Overrides::default()).unwrap_err().to_string();
     assert!(e.contains("kd must be a finite number") && !e.contains('\n'), "{e}");
+}
+
+/// A scenario with the ground's contact stiffness `K_c` (1/s²) and damping `D_c` (1/(s·m)),
+/// the CPG's frequency (Hz) and the loss's four weights.
+fn with_phys(s: Scenario, p: [f64; 7]) -> Scenario {
+    const FIELDS: [WorldField; 7] = [
+        WorldField::ContactStiffness,
+        WorldField::ContactDamping,
+        WorldField::CpgFrequency,
+        WorldField::WeightHeight,
+        WorldField::WeightPosture,
+        WorldField::WeightBounce,
+        WorldField::WeightEnergy,
+    ];
+    FIELDS.into_iter().zip(p).fold(s, |s, (f, v)| s.with_world(f, v))
+}
+
+/// Grounds, clocks and weights other than SPEC's, each field changed in one of them at least;
+/// the last is SPEC's.
+const PHYS: [[f64; 7]; 5] = [
+    [60_000.0, 100_000.0, 2.0, 0.5, 0.2, 0.05, 0.01],
+    [20_000.0, 300_000.0, 1.5, 0.3, 0.4, 0.10, 0.005],
+    [CONTACT_STIFFNESS, 0.0, 1.1, 0.0, 1.0, 0.3, 0.0],
+    [CONTACT_STIFFNESS, CONTACT_DAMPING, 3.0, 0.3, 0.4, 0.10, 0.005],
+    [CONTACT_STIFFNESS, CONTACT_DAMPING, 1.5, 0.3, 0.4, 0.10, 0.005],
+];
+
+/// The lanes give the scalar engine's bits with any ground, CPG frequency and loss weights
+/// (batches mixing them, with other worlds and gains, both models, both controllers); each of
+/// the seven fields changes the loss and the gradient under both models.
+#[test]
+fn the_lanes_equal_the_scalar_engine_with_any_ground_clock_and_weights() {
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let mut cases: Vec<Case> = Vec::new();
+    for (k, phys) in PHYS.iter().enumerate() {
+        for n in 0..5 {
+            let s = in_world(Scenario::with_steps([9.81, 1.62, 3.71][n % 3], 60.0, 60), WORLDS[(k + n) % 6]);
+            let s = with_phys(with_gains(s, GAINS[(k + 2 * n) % 5]), *phys);
+            let s = match n % 3 {
+                0 => s,
+                1 => s.with_model(Model::Rigid),
+                _ => s.with_model(Model::Rigid).with_controller(Controller::Posture),
+            };
+            s.validate().unwrap();
+            cases.push((random_design(&mut rng), s));
+        }
+    }
+    let n = cases.len();
+    let cases: Vec<Case> = (0..n).map(|i| cases[(i * 7) % n]).collect();
+    let scalar = bits(&evaluate_with_gradient_batch(Engine::Scalar, &cases));
+    let lanes = bits(&evaluate_with_gradient_batch(Engine::Lanes, &cases));
+    for (k, c) in cases.iter().enumerate() {
+        assert_eq!(lanes[k], scalar[k], "case {k}: {:?}", c.1);
+        assert_eq!(bits(&evaluate_with_gradient_batch(Engine::Lanes, &[*c]))[0], scalar[k], "case {k} alone");
+    }
+    let d = Design::centre();
+    for model in [Model::Spec, Model::Rigid] {
+        let spec = Scenario::with_steps(3.71, 60.0, 60).with_model(model);
+        let (terms, grad) = spec.loss_and_gradient(&d);
+        let loss = terms.loss(&LossWeights::SPEC);
+        assert_eq!(loss.to_bits(), spec.evaluate(&d).loss.to_bits());
+        for (field, value) in [
+            (WorldField::ContactStiffness, 60_000.0),
+            (WorldField::ContactDamping, 100_000.0),
+            (WorldField::CpgFrequency, 2.0),
+            (WorldField::WeightHeight, 0.5),
+            (WorldField::WeightPosture, 0.2),
+            (WorldField::WeightBounce, 0.05),
+            (WorldField::WeightEnergy, 0.01),
+        ] {
+            let s = spec.with_world(field, value);
+            let (t, g) = s.loss_and_gradient(&d);
+            let l = t.loss(&s.loss_weights());
+            assert_eq!(l.to_bits(), s.evaluate(&d).loss.to_bits(), "{model}: {field}: the evaluation weighs with the scenario's weights");
+            assert_ne!(l, loss, "{model}: {field} changes nothing");
+            assert_ne!(g.raw, grad.raw, "{model}: {field} leaves the gradient");
+        }
+    }
+}
+
+/// The hand-written gradient with another ground, CPG frequency and loss weights: SPEC's
+/// against dual numbers, the rigid model's against dual numbers and the taped reverse pass;
+/// both against central differences.
+#[test]
+fn the_gradient_is_exact_with_any_ground_clock_and_weights() {
+    let mut rng = ChaCha8Rng::seed_from_u64(32);
+    for (k, phys) in PHYS[..4].iter().enumerate() {
+        let design = random_design(&mut rng);
+        let spec = with_phys(in_world(Scenario::with_steps([9.81, 1.62, 3.71, 1.35][k], 60.0, 300), WORLDS[k]), *phys);
+        let (eval, grad) = spec.evaluate_with_gradient(&design);
+        let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
+        let loss = spheropod::sim::spec::loss_terms(&raw, &spec).loss(&spec.loss_weights());
+        let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
+        assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
+        let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
+        for j in 0..N_PARAMS {
+            assert!((grad.raw[j] - eps[j]).abs() <= 1e-9 * scale, "spec phys {k}, param {j}: {} vs dual {}", grad.raw[j], eps[j]);
+        }
+        let mut scenario = Scenario { steps: 200, ..spec.with_model(Model::Rigid) };
+        if k % 2 == 1 {
+            scenario = scenario.with_controller(Controller::Posture);
+        }
+        let (terms, g) = scenario.loss_and_gradient(&design);
+        assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss(&scenario.loss_weights()).to_bits());
+        let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
+            let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
+            rigid::loss_of_raw(&raw, &scenario).eps
+        });
+        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let theta = design.theta();
+        let world = RigidWorld::of(&scenario);
+        assert_eq!((world.ground_stiffness, world.ground_damping, world.cpg_frequency), (phys[0], phys[1], phys[2]));
+        assert_eq!(world.weights, scenario.loss_weights());
+        assert_eq!(world.pair_damping, CONTACT_DAMPING, "the sphere–sphere contacts keep SPEC's damping");
+        let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
+        let mut states = vec![RigidState::initial(&robot)];
+        rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
+        let hand = rigid::adjoint::reverse(&theta, &world, &states);
+        let taped = rigid::gradient::reverse(&theta, &world, &states);
+        let theta_scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for j in 0..N_PARAMS {
+            assert!((g.raw[j] - dual[j]).abs() <= 1e-9 * scale, "rigid phys {k}, param {j}: {} vs dual {}", g.raw[j], dual[j]);
+            assert_eq!(g.theta[j].to_bits(), hand[j].to_bits());
+            assert!((hand[j] - taped[j]).abs() <= 1e-9 * theta_scale, "rigid phys {k}, theta {j}: {} vs taped {}", hand[j], taped[j]);
+        }
+    }
+    let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
+    let s = with_phys(Scenario::with_steps(3.71, 120.0, 40), PHYS[0]);
+    central_differences(&s, &design);
+    central_differences(&Scenario { steps: 60, ..s.with_model(Model::Rigid) }, &design);
+    let s = with_phys(Scenario::with_steps(3.71, 120.0, 40), PHYS[2]);
+    central_differences(&s, &design);
+    central_differences(&Scenario { steps: 60, ..s.with_model(Model::Rigid) }, &design);
+}
+
+/// The seven fields are bounded with one line naming each, in the scenario and in the trial
+/// settings and on every simulating command; they reach the JSON and a study's configuration.
+#[test]
+fn the_ground_clock_and_weights_are_bounded_and_reach_the_command_line_and_the_study() {
+    let s = Scenario::with_steps(3.71, 60.0, 10);
+    for (field, value, words) in [
+        (WorldField::ContactStiffness, 0.0, "contact stiffness must be a positive finite number of 1/s², at most 1000000, got 0"),
+        (WorldField::ContactStiffness, 1.5e6, "contact stiffness must be a positive finite number of 1/s², at most 1000000, got 1500000"),
+        (WorldField::ContactDamping, -1.0, "contact damping must be a finite number of 1/(s·m) from 0 to 1000000, got -1"),
+        (WorldField::CpgFrequency, 0.0, "CPG frequency must be a positive finite number of Hz, at most 50, got 0"),
+        (WorldField::CpgFrequency, f64::NAN, "CPG frequency must be a positive finite number of Hz, at most 50, got NaN"),
+        (WorldField::WeightHeight, -0.1, "height weight must be a finite number from 0 to 1000, got -0.1"),
+        (WorldField::WeightPosture, f64::INFINITY, "posture weight must be a finite number from 0 to 1000, got inf"),
+        (WorldField::WeightBounce, 1001.0, "bounce weight must be a finite number from 0 to 1000, got 1001"),
+        (WorldField::WeightEnergy, -1.0, "energy weight must be a finite number from 0 to 1000, got -1"),
+    ] {
+        assert_eq!(s.with_world(field, value).validate().unwrap_err().to_string(), words);
+        let e = spheropod::optimize::TrialSettings::default().with_world(field, value).validate().unwrap_err();
+        assert_eq!(e.field(), field.key());
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("d.json");
+    std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#).unwrap();
+    let file = file.to_str().unwrap();
+    let base = ["--design", file, "--gravity", "moon", "--force-cap", "60", "--steps", "50", "--json"];
+    let flags = [
+        "--contact-stiffness",
+        "60000",
+        "--contact-damping",
+        "100000",
+        "--cpg-frequency",
+        "2",
+        "--weight-height",
+        "0.5",
+        "--weight-posture",
+        "0.2",
+        "--weight-bounce",
+        "0.05",
+        "--weight-energy",
+        "0.01",
+    ];
+    let keys = ["contact_stiffness", "contact_damping", "cpg_frequency", "weight_height", "weight_posture", "weight_bounce", "weight_energy"];
+    for model in ["spec", "rigid"] {
+        let scenario = with_phys(Scenario::with_steps(1.62, 60.0, 50), PHYS[0]).with_model(model.parse().unwrap());
+        let want = scenario.evaluate(&Design::centre()).loss;
+        for engine in ["lanes", "scalar"] {
+            let out = spheropod(&[&["grad"], &base[..], &flags[..], &["--model", model, "--engine", engine]].concat());
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            for (key, value) in keys.iter().zip(PHYS[0]) {
+                assert_eq!(v[key].as_f64(), Some(value), "{key}");
+            }
+            assert_eq!(v["loss"].as_f64().unwrap().to_bits(), want.to_bits(), "{model} {engine}");
+        }
+    }
+    for (flag, value) in [
+        ("--contact-stiffness", "0"),
+        ("--contact-damping", "-5"),
+        ("--cpg-frequency", "51"),
+        ("--weight-height", "nan"),
+        ("--weight-posture", "-1"),
+        ("--weight-bounce", "1e9"),
+        ("--weight-energy", "-0.5"),
+    ] {
+        for command in ["simulate", "grad", "optimize", "study", "league", "animate"] {
+            let mut args = vec![command, flag, value];
+            if command != "study" && command != "league" {
+                args.extend(["--gravity", "moon", "--force-cap", "60"]);
+            }
+            let out = spheropod(&args);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{command} {flag} {value}: {err}");
+            assert_eq!(err.trim().lines().count(), 1, "{err}");
+            assert!(err.contains(&format!("'{value}' for '{flag} <")), "{command}: {err}");
+        }
+    }
+    use spheropod::study::{Overrides, StudyConfig};
+    let text: String = keys.iter().zip(PHYS[0]).map(|(k, v)| format!("{k} = {v:?}\n")).collect();
+    let c = StudyConfig::resolve(Some(&text), &Overrides::default()).unwrap();
+    let t = &c.trial;
+    assert_eq!(
+        [t.contact_stiffness, t.contact_damping, t.cpg_frequency, t.weight_height, t.weight_posture, t.weight_bounce, t.weight_energy],
+        PHYS[0]
+    );
+    assert_eq!(StudyConfig::resolve(Some(&c.to_toml()), &Overrides::default()).unwrap(), c);
+    let spec = StudyConfig::resolve(None, &Overrides::default()).unwrap();
+    let t = &spec.trial;
+    assert_eq!(
+        [t.contact_stiffness, t.contact_damping, t.cpg_frequency, t.weight_height, t.weight_posture, t.weight_bounce, t.weight_energy],
+        PHYS[4],
+        "an old configuration reads as SPEC's"
+    );
+    assert!(!spec.to_toml().contains("cpg_frequency") && !spec.to_toml().contains("weight_"));
+    let e = StudyConfig::resolve(Some("cpg_frequency = 0.0\n"), &Overrides::default()).unwrap_err().to_string();
+    assert!(e.contains("cpg_frequency must be a positive finite number") && !e.contains('\n'), "{e}");
 }

@@ -200,7 +200,7 @@ fn loss_and_grad<'py>(
         let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
         loss_and_gradient_batch(engine, &cases)
     })?;
-    let loss: Vec<f64> = results.iter().map(|(t, _)| t.loss()).collect();
+    let loss: Vec<f64> = results.iter().map(|(t, _)| t.loss(&scenario.loss_weights())).collect();
     let grad: Vec<f64> = results.iter().flat_map(|(_, g)| g.raw).collect();
     let grad = PyArray1::from_vec(py, grad).reshape([n, N_PARAMS])?;
     Ok((PyArray1::from_vec(py, loss), grad))

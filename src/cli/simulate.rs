@@ -60,12 +60,57 @@ pub struct WorldFlags {
     #[arg(long, value_name = "M", value_parser = parse::h_ref, allow_hyphen_values = true)]
     #[serde(skip_serializing_if = "Option::is_none")]
     pub h_ref: Option<f64>,
+    /// The ground's contact stiffness per unit mass K_c in 1/s² (default SPEC's omega_c² =
+    /// (2·pi·30)², about 35531).
+    #[arg(long, value_name = "PER_S2", value_parser = parse::contact_stiffness, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contact_stiffness: Option<f64>,
+    /// The ground's contact damping per unit mass and depth D_c in 1/(s·m) (default SPEC's
+    /// 2·omega_c / 0.002 m, about 188496).
+    #[arg(long, value_name = "PER_S_M", value_parser = parse::contact_damping, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contact_damping: Option<f64>,
+    /// The CPG's frequency in Hz (default SPEC's 1.5).
+    #[arg(long, value_name = "HZ", value_parser = parse::cpg_frequency, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpg_frequency: Option<f64>,
+    /// The loss's weight of the mean centre-of-mass height (default SPEC's 0.3).
+    #[arg(long, value_name = "W", value_parser = parse::weight_height, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weight_height: Option<f64>,
+    /// The loss's weight of the posture term (default SPEC's 0.4).
+    #[arg(long, value_name = "W", value_parser = parse::weight_posture, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weight_posture: Option<f64>,
+    /// The loss's weight of the mean squared vertical body speed (default SPEC's 0.1).
+    #[arg(long, value_name = "W", value_parser = parse::weight_bounce, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weight_bounce: Option<f64>,
+    /// The loss's weight of the actuator power proxy (default SPEC's 0.005).
+    #[arg(long, value_name = "W", value_parser = parse::weight_energy, allow_hyphen_values = true)]
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weight_energy: Option<f64>,
 }
 
 impl WorldFlags {
     /// The fields given, each with its value.
     pub fn given(&self) -> Vec<(WorldField, f64)> {
-        let values = [self.slope_deg, self.mu, self.total_mass, self.density_ratio, self.kp, self.kd, self.h_ref];
+        let values = [
+            self.slope_deg,
+            self.mu,
+            self.total_mass,
+            self.density_ratio,
+            self.kp,
+            self.kd,
+            self.h_ref,
+            self.contact_stiffness,
+            self.contact_damping,
+            self.cpg_frequency,
+            self.weight_height,
+            self.weight_posture,
+            self.weight_bounce,
+            self.weight_energy,
+        ];
         WorldField::ALL.into_iter().zip(values).filter_map(|(f, v)| v.map(|v| (f, v))).collect()
     }
     /// `scenario` in the world given (SPEC's fields where none is given).

@@ -77,6 +77,13 @@ fn show_trial_default(arg: clap::Arg) -> clap::Arg {
         "kp" => d.kp.to_string(),
         "kd" => d.kd.to_string(),
         "h_ref" => d.h_ref.to_string(),
+        "contact_stiffness" => d.contact_stiffness.to_string(),
+        "contact_damping" => d.contact_damping.to_string(),
+        "cpg_frequency" => d.cpg_frequency.to_string(),
+        "weight_height" => d.weight_height.to_string(),
+        "weight_posture" => d.weight_posture.to_string(),
+        "weight_bounce" => d.weight_bounce.to_string(),
+        "weight_energy" => d.weight_energy.to_string(),
         _ => return arg,
     };
     arg.default_value(shown)
@@ -596,6 +603,13 @@ mod tests {
             "kp" => "2000",
             "kd" => "80",
             "h_ref" => "0.3",
+            "contact_stiffness" => "50000",
+            "contact_damping" => "100000",
+            "cpg_frequency" => "2",
+            "weight_height" => "0.5",
+            "weight_posture" => "0.2",
+            "weight_bounce" => "0.05",
+            "weight_energy" => "0.01",
             other => panic!("no sample value for the trial flag {other}: add one here"),
         }
     }

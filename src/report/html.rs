@@ -94,10 +94,11 @@ const PLAYER_JS: &str = r##"
   var player = { run: null, index: 0, frame: 0, playing: false, t: 0, last: null, camera: [] };
   window.spheropodPlayer = player;
 
-  // The camera: the body's x averaged over one CPG period (1/1.5 s) centred on the frame.
-  // Its height likewise, never below h_ref.
+  // The camera: the body's x averaged over one CPG period (the run's period, SPEC's 1/1.5 s
+  // when absent) centred on the frame. Its height likewise, never below h_ref.
   function cameraTrack(run, c) {
-    var n = run.frames.length, half = Math.max(1, Math.round(0.5 / 1.5 / run.dt)), out = new Array(n);
+    var period = run.period || 1 / 1.5;
+    var n = run.frames.length, half = Math.max(1, Math.round(0.5 * period / run.dt)), out = new Array(n);
     for (var k = 0; k < n; k++) {
       var lo = Math.max(0, k - half), hi = Math.min(n - 1, k + half), s = 0;
       for (var j = lo; j <= hi; j++) s += run.frames[j][c] / 1000;
@@ -514,6 +515,7 @@ mod tests {
             radius: [0.1; 5],
             dt: 0.1,
             slope_deg: 25.0,
+            period: None,
             frames: vec![[0; 15]],
             contact: vec![0],
         }];

@@ -30,6 +30,8 @@ pub struct Motion {
     pub force_cap: f64,
     /// The slope it climbs, degrees (the side view tilts the ground by it).
     pub slope_deg: f64,
+    /// The period of its CPG, s (`1/f`; SPEC's 1280 substeps): the cameras average over it.
+    pub cpg_period: f64,
     /// Radii (body, FL, FR, BL, BR), m.
     pub radius: [f64; N_SPHERES],
     /// Time between stored frames, s.
@@ -62,6 +64,7 @@ pub fn motion_of(eval: &Evaluation, traj: &Trajectory, scenario: &Scenario, stri
         gravity: scenario.gravity,
         force_cap: scenario.force_cap,
         slope_deg: scenario.world(crate::limits::WorldField::Slope),
+        cpg_period: cpg_period(scenario.cpg_frequency),
         radius: traj.radius,
         dt: stride as f64 * H,
         pos,
@@ -83,9 +86,19 @@ fn camera_x(m: &Motion, k: usize) -> f32 {
     smoothed(m, k, 0)
 }
 
+/// The period `1/f` in seconds of a CPG of frequency `f` in Hz: SPEC's 1280 substeps·h at
+/// SPEC's frequency (its bits as before), `1/f` at any other.
+pub fn cpg_period(frequency: f64) -> f64 {
+    if frequency == crate::model::constants::CPG_FREQUENCY {
+        crate::model::constants::CPG_PERIOD_SUBSTEPS as f64 * H
+    } else {
+        1.0 / frequency
+    }
+}
+
 /// The body's coordinate `c` averaged over one CPG period centred on frame `k`.
 fn smoothed(m: &Motion, k: usize, c: usize) -> f32 {
-    let half = ((0.5 * crate::model::constants::CPG_PERIOD_SUBSTEPS as f64 * H / m.dt).round() as usize).max(1);
+    let half = ((0.5 * m.cpg_period / m.dt).round() as usize).max(1);
     let lo = k.saturating_sub(half);
     let hi = (k + half).min(m.pos.len() - 1);
     let sum: f32 = m.pos[lo..=hi].iter().map(|p| p[0][c]).sum();
@@ -378,6 +391,10 @@ pub struct PlayerRun {
     pub dt: f64,
     /// The slope, degrees (the side view tilts the ground by it).
     pub slope_deg: f64,
+    /// The CPG's period, s, over which the camera averages: absent at SPEC's (1/1.5 s), which
+    /// the page takes then.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub period: Option<f64>,
     /// Per frame, 15 numbers: x, y, z of body, FL, FR, BL, BR, in mm.
     pub frames: Vec<[i32; 15]>,
     /// Per frame, contact bits (bit 0 body, bits 1..4 legs).
@@ -407,6 +424,7 @@ pub fn player_run(id: String, m: &Motion, every: usize) -> PlayerRun {
         radius: m.radius,
         dt: m.dt * every as f64,
         slope_deg: m.slope_deg,
+        period: (m.cpg_period != cpg_period(crate::model::constants::CPG_FREQUENCY)).then_some(m.cpg_period),
         frames,
         contact: m.contact.iter().step_by(every).copied().collect(),
     }

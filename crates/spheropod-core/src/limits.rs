@@ -86,10 +86,34 @@ pub const MAX_KD: f64 = 1.0e5;
 /// The reference height `h_ref`, m (SPEC 5: 0.34): positive, at most this.
 pub const MAX_H_REF: f64 = 10.0;
 
+/// The ground's contact stiffness per unit mass `K_c`, 1/s² (SPEC 6: `omega_c² = (2·pi·30)²`,
+/// about 35 531): positive, at most this. A sphere pressed into the ground oscillates at
+/// `omega_c = sqrt(K_c)`, and the semi-implicit Euler step at `h = 1/1920 s` is stable only
+/// for `omega_c·h < 2`; at this bound `omega_c·h = 1000/1920 ≈ 0.52`, well below (SPEC's is
+/// 0.098), so a contact still takes a dozen substeps per oscillation.
+pub const MAX_CONTACT_STIFFNESS: f64 = 1.0e6;
+
+/// The ground's Hunt–Crossley damping per unit mass and depth `D_c`, 1/(s·m) (SPEC 6:
+/// `2·omega_c / 0.002 m`, about 188 496): from 0 (a purely elastic ground), at most this.
+/// At a depth `pen` the damping rate is `pen·D_c`, and the explicit step needs
+/// `pen·D_c·h < 2`; at this bound a sphere 2 mm deep (SPEC's reference depth, ten times the
+/// depth at rest on Earth) has `pen·D_c·h ≈ 1.0`, still below.
+pub const MAX_CONTACT_DAMPING: f64 = 1.0e6;
+
+/// The CPG's frequency `f`, Hz (SPEC 5: 1.5): positive, at most this. At 50 Hz a period is
+/// 38.4 substeps (9.6 control steps), still resolved by the step; SPEC's is 1280.
+pub const MAX_CPG_FREQUENCY: f64 = 50.0;
+
+/// A weight of the loss (SPEC 8: `lambda_h = 0.3`, `lambda_u = 0.4`, `lambda_v = 0.10`,
+/// `lambda_E = 0.005`): from 0 (the term left out) to this, a thousand times the distance's
+/// weight of 1: beyond, the distance no longer counts.
+pub const MAX_LOSS_WEIGHT: f64 = 1000.0;
+
 /// A quantity of the world or of the robot that a scenario carries besides gravity and the
 /// force cap (issue 20): the slope, the ground's friction coefficient, the mass model's
-/// budget and density ratio, and the legs' PD gains and reference height. SPEC's values are
-/// the defaults ([`WorldField::spec`]).
+/// budget and density ratio, the legs' PD gains and reference height, the ground's contact
+/// stiffness and damping, the CPG's frequency and the loss's weights. SPEC's values are the
+/// defaults ([`WorldField::spec`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum WorldField {
     /// Slope angle `alpha`, degrees (SPEC 1: 25).
@@ -107,11 +131,26 @@ pub enum WorldField {
     /// The reference height `h_ref`, m (SPEC 5: 0.34): the body's start height, the foot
     /// targets' depth below the hip and the posture loss's target.
     HRef,
+    /// The ground's contact stiffness per unit mass `K_c`, 1/s² (SPEC 6: `omega_c²`).
+    ContactStiffness,
+    /// The ground's contact damping per unit mass and depth `D_c`, 1/(s·m) (SPEC 6:
+    /// `2·omega_c / 0.002 m`).
+    ContactDamping,
+    /// The CPG's frequency `f`, Hz (SPEC 5: 1.5; `omega = 2·pi·f`).
+    CpgFrequency,
+    /// The loss's weight `lambda_h` of the mean centre-of-mass height (SPEC 8: 0.3).
+    WeightHeight,
+    /// The loss's weight `lambda_u` of the posture term (SPEC 8: 0.4).
+    WeightPosture,
+    /// The loss's weight `lambda_v` of the mean squared vertical body speed (SPEC 8: 0.10).
+    WeightBounce,
+    /// The loss's weight `lambda_E` of the actuator power proxy (SPEC 8: 0.005).
+    WeightEnergy,
 }
 
 impl WorldField {
     /// Every field, in the order of the files and the flags.
-    pub const ALL: [WorldField; 7] = [
+    pub const ALL: [WorldField; 14] = [
         WorldField::Slope,
         WorldField::Mu,
         WorldField::TotalMass,
@@ -119,6 +158,13 @@ impl WorldField {
         WorldField::Kp,
         WorldField::Kd,
         WorldField::HRef,
+        WorldField::ContactStiffness,
+        WorldField::ContactDamping,
+        WorldField::CpgFrequency,
+        WorldField::WeightHeight,
+        WorldField::WeightPosture,
+        WorldField::WeightBounce,
+        WorldField::WeightEnergy,
     ];
 
     /// The field's key in files (the scenario's JSON, the study configuration, Python's keyword
@@ -132,6 +178,13 @@ impl WorldField {
             WorldField::Kp => "kp",
             WorldField::Kd => "kd",
             WorldField::HRef => "h_ref",
+            WorldField::ContactStiffness => "contact_stiffness",
+            WorldField::ContactDamping => "contact_damping",
+            WorldField::CpgFrequency => "cpg_frequency",
+            WorldField::WeightHeight => "weight_height",
+            WorldField::WeightPosture => "weight_posture",
+            WorldField::WeightBounce => "weight_bounce",
+            WorldField::WeightEnergy => "weight_energy",
         }
     }
     /// The field in words, as a message begins (`slope must be ...`).
@@ -144,11 +197,21 @@ impl WorldField {
             WorldField::Kp => "position gain kp",
             WorldField::Kd => "velocity gain kd",
             WorldField::HRef => "reference height h_ref",
+            WorldField::ContactStiffness => "contact stiffness",
+            WorldField::ContactDamping => "contact damping",
+            WorldField::CpgFrequency => "CPG frequency",
+            WorldField::WeightHeight => "height weight",
+            WorldField::WeightPosture => "posture weight",
+            WorldField::WeightBounce => "bounce weight",
+            WorldField::WeightEnergy => "energy weight",
         }
     }
     /// SPEC's value, the default.
     pub fn spec(self) -> f64 {
-        use crate::model::constants::{DENSITY_RATIO, FRICTION_COEFFICIENT, H_REF, KD, KP, SLOPE_ANGLE_DEG, TOTAL_MASS};
+        use crate::model::constants::{
+            CONTACT_DAMPING, CONTACT_STIFFNESS, CPG_FREQUENCY, DENSITY_RATIO, FRICTION_COEFFICIENT, H_REF, KD, KP, SLOPE_ANGLE_DEG,
+            TOTAL_MASS, WEIGHT_BOUNCE, WEIGHT_ENERGY, WEIGHT_HEIGHT, WEIGHT_POSTURE,
+        };
         match self {
             WorldField::Slope => SLOPE_ANGLE_DEG,
             WorldField::Mu => FRICTION_COEFFICIENT,
@@ -157,6 +220,13 @@ impl WorldField {
             WorldField::Kp => KP,
             WorldField::Kd => KD,
             WorldField::HRef => H_REF,
+            WorldField::ContactStiffness => CONTACT_STIFFNESS,
+            WorldField::ContactDamping => CONTACT_DAMPING,
+            WorldField::CpgFrequency => CPG_FREQUENCY,
+            WorldField::WeightHeight => WEIGHT_HEIGHT,
+            WorldField::WeightPosture => WEIGHT_POSTURE,
+            WorldField::WeightBounce => WEIGHT_BOUNCE,
+            WorldField::WeightEnergy => WEIGHT_ENERGY,
         }
     }
     /// The range a value must be in, in words.
@@ -169,6 +239,16 @@ impl WorldField {
             WorldField::Kp => format!("a positive finite number of N/m, at most {}", crate::number::short(MAX_KP)),
             WorldField::Kd => format!("a finite number of N·s/m from 0 to {}", crate::number::short(MAX_KD)),
             WorldField::HRef => format!("a positive finite number of m, at most {MAX_H_REF}"),
+            WorldField::ContactStiffness => {
+                format!("a positive finite number of 1/s², at most {}", crate::number::short(MAX_CONTACT_STIFFNESS))
+            }
+            WorldField::ContactDamping => {
+                format!("a finite number of 1/(s·m) from 0 to {}", crate::number::short(MAX_CONTACT_DAMPING))
+            }
+            WorldField::CpgFrequency => format!("a positive finite number of Hz, at most {MAX_CPG_FREQUENCY}"),
+            WorldField::WeightHeight | WorldField::WeightPosture | WorldField::WeightBounce | WorldField::WeightEnergy => {
+                format!("a finite number from 0 to {MAX_LOSS_WEIGHT}")
+            }
         }
     }
     /// Check a value of this field: the one check the scenario, the trial settings, the
@@ -183,6 +263,12 @@ impl WorldField {
                 WorldField::Kp => value > 0.0 && value <= MAX_KP,
                 WorldField::Kd => (0.0..=MAX_KD).contains(&value),
                 WorldField::HRef => value > 0.0 && value <= MAX_H_REF,
+                WorldField::ContactStiffness => value > 0.0 && value <= MAX_CONTACT_STIFFNESS,
+                WorldField::ContactDamping => (0.0..=MAX_CONTACT_DAMPING).contains(&value),
+                WorldField::CpgFrequency => value > 0.0 && value <= MAX_CPG_FREQUENCY,
+                WorldField::WeightHeight | WorldField::WeightPosture | WorldField::WeightBounce | WorldField::WeightEnergy => {
+                    (0.0..=MAX_LOSS_WEIGHT).contains(&value)
+                }
             };
         if ok {
             Ok(value)
@@ -492,6 +578,21 @@ mod tests {
         assert!(TotalMass.check(0.0).is_err() && TotalMass.check(1e-3).is_ok() && TotalMass.check(1000.0).is_ok());
         assert_eq!(TotalMass.check(0.0).unwrap_err().to_string(), "must be a positive finite number of kg, at most 1000, got 0");
         assert!(DensityRatio.check(-4.5).is_err() && DensityRatio.check(1.0).is_ok() && DensityRatio.check(1000.5).is_err());
+        assert!(ContactStiffness.check(0.0).is_err() && ContactStiffness.check(1.0).is_ok() && ContactStiffness.check(1e6).is_ok());
+        assert_eq!(
+            ContactStiffness.check(2e6).unwrap_err().to_string(),
+            "must be a positive finite number of 1/s², at most 1000000, got 2000000"
+        );
+        assert!(ContactDamping.check(0.0).is_ok() && ContactDamping.check(1e6).is_ok() && ContactDamping.check(-1.0).is_err());
+        assert!(CpgFrequency.check(0.0).is_err() && CpgFrequency.check(50.0).is_ok() && CpgFrequency.check(50.5).is_err());
+        assert_eq!(CpgFrequency.check(0.0).unwrap_err().to_string(), "must be a positive finite number of Hz, at most 50, got 0");
+        for w in [WeightHeight, WeightPosture, WeightBounce, WeightEnergy] {
+            assert!(w.check(0.0).is_ok() && w.check(1000.0).is_ok() && w.check(-1e-9).is_err() && w.check(1000.5).is_err());
+        }
+        assert_eq!(WeightEnergy.check(-1.0).unwrap_err().to_string(), "must be a finite number from 0 to 1000, got -1");
+        // omega_c·h at the bounds (the reasons above).
+        let h = crate::model::constants::H;
+        assert!(MAX_CONTACT_STIFFNESS.sqrt() * h < 0.53 && 0.002 * MAX_CONTACT_DAMPING * h < 1.05);
         assert!(check_study_seed(MAX_STUDY_SEED + 1).is_err());
     }
 }

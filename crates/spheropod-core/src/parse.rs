@@ -205,6 +205,44 @@ pub fn h_ref(text: &str) -> Result<f64, ParseError> {
     world(WorldField::HRef, text)
 }
 
+/// The ground's contact stiffness per unit mass `K_c`, 1/s²: positive, at most
+/// [`crate::limits::MAX_CONTACT_STIFFNESS`] (`--contact-stiffness`).
+pub fn contact_stiffness(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::ContactStiffness, text)
+}
+
+/// The ground's contact damping per unit mass and depth `D_c`, 1/(s·m): from 0 to
+/// [`crate::limits::MAX_CONTACT_DAMPING`] (`--contact-damping`).
+pub fn contact_damping(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::ContactDamping, text)
+}
+
+/// The CPG's frequency `f`, Hz: positive, at most [`crate::limits::MAX_CPG_FREQUENCY`]
+/// (`--cpg-frequency`).
+pub fn cpg_frequency(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::CpgFrequency, text)
+}
+
+/// The loss's weight `lambda_h`: from 0 to [`crate::limits::MAX_LOSS_WEIGHT`] (`--weight-height`).
+pub fn weight_height(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::WeightHeight, text)
+}
+
+/// The loss's weight `lambda_u`: from 0 to [`crate::limits::MAX_LOSS_WEIGHT`] (`--weight-posture`).
+pub fn weight_posture(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::WeightPosture, text)
+}
+
+/// The loss's weight `lambda_v`: from 0 to [`crate::limits::MAX_LOSS_WEIGHT`] (`--weight-bounce`).
+pub fn weight_bounce(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::WeightBounce, text)
+}
+
+/// The loss's weight `lambda_E`: from 0 to [`crate::limits::MAX_LOSS_WEIGHT`] (`--weight-energy`).
+pub fn weight_energy(text: &str) -> Result<f64, ParseError> {
+    world(WorldField::WeightEnergy, text)
+}
+
 /// A time, s: a finite number >= 0.
 pub fn seconds(text: &str) -> Result<f64, ParseError> {
     match text.trim().parse::<f64>() {

@@ -30,9 +30,16 @@ pub const SUBSTEPS_PER_STEP: usize = 4;
 /// Substep `h = dt / 4`, s.
 pub const H: f64 = DT / SUBSTEPS_PER_STEP as f64;
 
-/// CPG angular frequency `omega = 2·pi·1.5` rad/s (SPEC 5).
-pub const OMEGA: f64 = 2.0 * PI * 1.5;
-/// Number of substeps in one CPG period (`2·pi / (omega·h)` = 1280 exactly).
+/// CPG frequency `f`, Hz (SPEC 5).
+pub const CPG_FREQUENCY: f64 = 1.5;
+/// CPG angular frequency `omega = 2·pi·f` rad/s (SPEC 5; [`cpg_omega`] of [`CPG_FREQUENCY`]).
+pub const OMEGA: f64 = 2.0 * PI * CPG_FREQUENCY;
+/// The CPG's angular frequency `omega = 2·pi·f` in rad/s of a frequency `f` in Hz (the
+/// operations of [`OMEGA`], so SPEC's 1.5 Hz gives its bits).
+pub fn cpg_omega(frequency: f64) -> f64 {
+    2.0 * PI * frequency
+}
+/// Number of substeps in one CPG period at SPEC's frequency (`2·pi / (omega·h)` = 1280 exactly).
 pub const CPG_PERIOD_SUBSTEPS: usize = 1280;
 /// Actuator stiffness `Kp`, N/m.
 pub const KP: f64 = 1500.0;
@@ -41,8 +48,9 @@ pub const KD: f64 = 120.0;
 /// Reference body height `h_ref`, m.
 pub const H_REF: f64 = 0.34;
 
-/// The legs' PD gains and the reference height a robot is built with: SPEC's [`KP`], [`KD`]
-/// and [`H_REF`] unless a scenario changes them (`Scenario::gains`).
+/// The legs' PD gains, the reference height and the CPG's frequency a robot is built with:
+/// SPEC's [`KP`], [`KD`], [`H_REF`] and [`CPG_FREQUENCY`] unless a scenario changes them
+/// (`Scenario::gains`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gains {
     /// Position gain `Kp`, N/m.
@@ -51,11 +59,18 @@ pub struct Gains {
     pub kd: f64,
     /// Reference height `h_ref`, m.
     pub h_ref: f64,
+    /// The CPG's frequency `f`, Hz.
+    pub cpg_frequency: f64,
 }
 
 impl Gains {
-    /// SPEC 5's gains and reference height.
-    pub const SPEC: Gains = Gains { kp: KP, kd: KD, h_ref: H_REF };
+    /// SPEC 5's gains, reference height and frequency.
+    pub const SPEC: Gains = Gains { kp: KP, kd: KD, h_ref: H_REF, cpg_frequency: CPG_FREQUENCY };
+    /// The CPG's angular frequency `omega = 2·pi·f`, rad/s ([`cpg_omega`]).
+    #[inline(always)]
+    pub fn omega(&self) -> f64 {
+        cpg_omega(self.cpg_frequency)
+    }
 }
 
 impl Default for Gains {
@@ -121,6 +136,13 @@ mod tests {
         assert_eq!(H, 1.0 / 1920.0);
         let period = 2.0 * PI / (OMEGA * H);
         assert!((period - CPG_PERIOD_SUBSTEPS as f64).abs() < 1e-9);
+    }
+
+    #[test]
+    fn specs_frequency_gives_specs_omega() {
+        assert_eq!(cpg_omega(CPG_FREQUENCY).to_bits(), OMEGA.to_bits());
+        assert_eq!(Gains::SPEC.omega().to_bits(), OMEGA.to_bits());
+        assert_eq!(cpg_omega(2.0), 4.0 * PI);
     }
 
     #[test]

@@ -85,9 +85,10 @@ fn evaluate(engine: Engine, waiting: Vec<(Vec<Case>, bool, Sender<Answer>)>) {
         let cases: Vec<Case> = asks.iter().flat_map(|(c, _, _)| c.iter().copied()).collect();
         let started = thread_cpu_seconds();
         let (mut losses, mut gradients): (Vec<f64>, Vec<Gradient>) = if want_gradient {
-            loss_and_gradient_batch(engine, &cases).into_iter().map(|(t, g)| (t.loss(), g)).unzip()
+            let out = loss_and_gradient_batch(engine, &cases);
+            out.into_iter().zip(&cases).map(|((t, g), c)| (t.loss(&c.1.loss_weights()), g)).unzip()
         } else {
-            (loss_batch(engine, &cases).into_iter().map(|t| t.loss()).collect(), Vec::new())
+            (loss_batch(engine, &cases).into_iter().zip(&cases).map(|(t, c)| t.loss(&c.1.loss_weights())).collect(), Vec::new())
         };
         let per_case = (thread_cpu_seconds() - started).max(0.0) / cases.len().max(1) as f64;
         for (c, _, reply) in asks.into_iter().rev() {
@@ -176,9 +177,10 @@ mod tests {
         });
         for (k, (g, f, calls)) in results.iter().enumerate() {
             let (terms, grad) = scenarios[k].loss_and_gradient(&Design { raw: points[k] });
-            assert_eq!(g[0].0.to_bits(), terms.loss().to_bits());
+            let w = scenarios[k].loss_weights();
+            assert_eq!(g[0].0.to_bits(), terms.loss(&w).to_bits());
             assert_eq!(g[0].1, grad);
-            assert_eq!(f[0].to_bits(), terms.loss().to_bits());
+            assert_eq!(f[0].to_bits(), terms.loss(&w).to_bits());
             assert_eq!(f.len(), 2);
             assert_eq!(*calls, Calls { forward: 2, gradient: 1 });
         }

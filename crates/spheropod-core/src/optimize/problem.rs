@@ -112,11 +112,13 @@ impl SimProblem {
 impl Problem for SimProblem {
     fn loss_batch(&mut self, points: &[Point]) -> Vec<f64> {
         self.calls.forward += points.len();
-        loss_batch(self.engine, &self.cases(points)).into_iter().map(|t| t.loss()).collect()
+        let w = self.scenario.loss_weights();
+        loss_batch(self.engine, &self.cases(points)).into_iter().map(|t| t.loss(&w)).collect()
     }
     fn loss_and_gradient_batch(&mut self, points: &[Point]) -> Vec<(f64, Gradient)> {
         self.calls.gradient += points.len();
-        loss_and_gradient_batch(self.engine, &self.cases(points)).into_iter().map(|(t, g)| (t.loss(), g)).collect()
+        let w = self.scenario.loss_weights();
+        loss_and_gradient_batch(self.engine, &self.cases(points)).into_iter().map(|(t, g)| (t.loss(&w), g)).collect()
     }
     fn calls(&self) -> Calls {
         self.calls

@@ -113,6 +113,29 @@ pub struct TrialSettings {
     /// The reference height `h_ref`, m: SPEC's 0.34, and then absent.
     #[serde(skip_serializing_if = "crate::sim::is_spec_h_ref")]
     pub h_ref: f64,
+    /// The ground's contact stiffness per unit mass `K_c`, 1/s²: SPEC's `omega_c²`, and then
+    /// absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_contact_stiffness")]
+    pub contact_stiffness: f64,
+    /// The ground's contact damping per unit mass and depth `D_c`, 1/(s·m): SPEC's
+    /// `2·omega_c / 0.002 m`, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_contact_damping")]
+    pub contact_damping: f64,
+    /// The CPG's frequency `f`, Hz: SPEC's 1.5, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_cpg_frequency")]
+    pub cpg_frequency: f64,
+    /// The loss's weight `lambda_h` of the mean centre-of-mass height: SPEC's 0.3, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_weight_height")]
+    pub weight_height: f64,
+    /// The loss's weight `lambda_u` of the posture term: SPEC's 0.4, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_weight_posture")]
+    pub weight_posture: f64,
+    /// The loss's weight `lambda_v` of the vertical body speed: SPEC's 0.10, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_weight_bounce")]
+    pub weight_bounce: f64,
+    /// The loss's weight `lambda_E` of the actuator power proxy: SPEC's 0.005, and then absent.
+    #[serde(skip_serializing_if = "crate::sim::is_spec_weight_energy")]
+    pub weight_energy: f64,
 }
 
 /// A trial setting out of its range. The message begins with the field's name, as in the
@@ -261,6 +284,13 @@ impl TrialSettings {
             kp: crate::sim::spec_kp(),
             kd: crate::sim::spec_kd(),
             h_ref: crate::sim::spec_h_ref(),
+            contact_stiffness: crate::sim::spec_contact_stiffness(),
+            contact_damping: crate::sim::spec_contact_damping(),
+            cpg_frequency: crate::sim::spec_cpg_frequency(),
+            weight_height: crate::sim::spec_weight_height(),
+            weight_posture: crate::sim::spec_weight_posture(),
+            weight_bounce: crate::sim::spec_weight_bounce(),
+            weight_energy: crate::sim::spec_weight_energy(),
         }
     }
     /// [`TrialSettings::spec`] under `model`, with that model's price of a gradient.
@@ -365,6 +395,13 @@ impl TrialSettings {
             WorldField::Kp => self.kp,
             WorldField::Kd => self.kd,
             WorldField::HRef => self.h_ref,
+            WorldField::ContactStiffness => self.contact_stiffness,
+            WorldField::ContactDamping => self.contact_damping,
+            WorldField::CpgFrequency => self.cpg_frequency,
+            WorldField::WeightHeight => self.weight_height,
+            WorldField::WeightPosture => self.weight_posture,
+            WorldField::WeightBounce => self.weight_bounce,
+            WorldField::WeightEnergy => self.weight_energy,
         }
     }
     /// The same settings with one of the world's fields changed (not checked: see
@@ -379,6 +416,13 @@ impl TrialSettings {
             WorldField::Kp => Self { kp: value, ..self },
             WorldField::Kd => Self { kd: value, ..self },
             WorldField::HRef => Self { h_ref: value, ..self },
+            WorldField::ContactStiffness => Self { contact_stiffness: value, ..self },
+            WorldField::ContactDamping => Self { contact_damping: value, ..self },
+            WorldField::CpgFrequency => Self { cpg_frequency: value, ..self },
+            WorldField::WeightHeight => Self { weight_height: value, ..self },
+            WorldField::WeightPosture => Self { weight_posture: value, ..self },
+            WorldField::WeightBounce => Self { weight_bounce: value, ..self },
+            WorldField::WeightEnergy => Self { weight_energy: value, ..self },
         }
     }
     /// The scenario these settings simulate at one gravity, force cap and horizon: the model,

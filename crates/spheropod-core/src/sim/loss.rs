@@ -4,6 +4,10 @@
 //! L = -d_x - 0.3·z_bar + 0.4·e_b2 + 0.10·vz2 + 0.005·E
 //! ```
 //!
+//! with SPEC's weights ([`LossWeights::SPEC`]); a scenario may give others
+//! (`Scenario::loss_weights`), `L = -d_x - lambda_h·z_bar + lambda_u·e_b2 + lambda_v·vz2 +
+//! lambda_E·E`.
+//!
 //! with `d_x = x_CoM(q_S) - x_CoM(q_0)`, and `z_bar`, `e_b2 = mean (z_b - h_ref)²`,
 //! `vz2 = mean vz_b²` over the states `q_1..q_S` after each substep, and
 //! `E = mean sum_i |F_i|·|v_i|` over the substeps' start states `q_0..q_(S-1)`.
@@ -13,6 +17,30 @@
 use crate::math::{Lanes, Real};
 use crate::model::constants::{WEIGHT_BOUNCE, WEIGHT_ENERGY, WEIGHT_HEIGHT, WEIGHT_POSTURE};
 use serde::{Deserialize, Serialize};
+
+/// The weights of the loss's terms besides the distance's (whose weight is 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LossWeights {
+    /// `lambda_h`, of the mean centre-of-mass height `z_bar`.
+    pub height: f64,
+    /// `lambda_u`, of the posture term `e_b2`.
+    pub posture: f64,
+    /// `lambda_v`, of the mean squared vertical body speed `vz2`.
+    pub bounce: f64,
+    /// `lambda_E`, of the actuator power proxy `E`.
+    pub energy: f64,
+}
+
+impl LossWeights {
+    /// SPEC 8's weights: 0.3, 0.4, 0.10, 0.005.
+    pub const SPEC: LossWeights = LossWeights { height: WEIGHT_HEIGHT, posture: WEIGHT_POSTURE, bounce: WEIGHT_BOUNCE, energy: WEIGHT_ENERGY };
+}
+
+impl Default for LossWeights {
+    fn default() -> Self {
+        Self::SPEC
+    }
+}
 
 /// The five terms of the loss.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -31,10 +59,11 @@ pub struct LossTerms<T> {
 }
 
 impl<T: Lanes> LossTerms<T> {
-    /// `L = -d_x - 0.3·z_bar + 0.4·e_b2 + 0.10·vz2 + 0.005·E` (both models).
+    /// `L = -d_x - lambda_h·z_bar + lambda_u·e_b2 + lambda_v·vz2 + lambda_E·E` with the
+    /// weights `w` (both models; SPEC's: `-d_x - 0.3·z_bar + 0.4·e_b2 + 0.10·vz2 + 0.005·E`).
     #[inline(always)]
-    pub fn loss(&self) -> T {
-        -self.d_x - self.z_bar * WEIGHT_HEIGHT + self.e_b2 * WEIGHT_POSTURE + self.vz2 * WEIGHT_BOUNCE + self.energy * WEIGHT_ENERGY
+    pub fn loss(&self, w: &LossWeights) -> T {
+        -self.d_x - self.z_bar * w.height + self.e_b2 * w.posture + self.vz2 * w.bounce + self.energy * w.energy
     }
 
     /// The terms of lane `k`.
@@ -59,5 +88,18 @@ impl<T: Real> LossTerms<T> {
             vz2: self.vz2.value(),
             energy: self.energy.value(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_weights_weigh_each_term() {
+        let t = LossTerms { d_x: 1.0, z_bar: 2.0, e_b2: 3.0, vz2: 4.0, energy: 5.0 };
+        assert_eq!(t.loss(&LossWeights::SPEC), -1.0 - 2.0 * 0.3 + 3.0 * 0.4 + 4.0 * 0.10 + 5.0 * 0.005);
+        assert_eq!(t.loss(&LossWeights { height: 0.0, posture: 0.0, bounce: 0.0, energy: 0.0 }), -1.0);
+        assert_eq!(t.loss(&LossWeights { height: 1.0, posture: 2.0, bounce: 3.0, energy: 4.0 }), -1.0 - 2.0 + 6.0 + 12.0 + 20.0);
     }
 }

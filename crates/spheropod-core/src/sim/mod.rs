@@ -19,7 +19,7 @@ pub mod trajectory;
 pub mod world;
 
 pub use batch::{lane_width, Case, Engine, Simulator};
-pub use loss::LossTerms;
+pub use loss::{LossTerms, LossWeights};
 pub use metrics::{Metrics, SurvivorCriteria, Verdict};
 pub use output::{Evaluation, Gradient};
 pub use world::{world_gradient, WorldGradient};
@@ -28,8 +28,9 @@ use serde::{Deserialize, Serialize};
 
 /// The conditions a design is simulated in: gravity, force cap and horizon, the friction
 /// regularisation time (SPEC's `tau_f` unless changed on purpose), and the world, the robot's
-/// mass budget and its gains (slope, friction coefficient, total mass, density ratio, `Kp`,
-/// `Kd`, `h_ref`: SPEC's unless changed, and then absent from the JSON).
+/// mass budget, its gains and the loss's weights (slope, friction coefficient, total mass,
+/// density ratio, `Kp`, `Kd`, `h_ref`, the ground's contact stiffness and damping, the CPG's
+/// frequency, the four weights: SPEC's unless changed, and then absent from the JSON).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Scenario {
     /// Gravity magnitude `g`, m/s².
@@ -72,6 +73,28 @@ pub struct Scenario {
     /// The reference height `h_ref`, m: SPEC's 0.34 by default.
     #[serde(default = "spec_h_ref", skip_serializing_if = "is_spec_h_ref")]
     pub h_ref: f64,
+    /// The ground's contact stiffness per unit mass `K_c`, 1/s²: SPEC's `omega_c²` by default.
+    #[serde(default = "spec_contact_stiffness", skip_serializing_if = "is_spec_contact_stiffness")]
+    pub contact_stiffness: f64,
+    /// The ground's contact damping per unit mass and depth `D_c`, 1/(s·m): SPEC's
+    /// `2·omega_c / 0.002 m` by default.
+    #[serde(default = "spec_contact_damping", skip_serializing_if = "is_spec_contact_damping")]
+    pub contact_damping: f64,
+    /// The CPG's frequency `f`, Hz: SPEC's 1.5 by default.
+    #[serde(default = "spec_cpg_frequency", skip_serializing_if = "is_spec_cpg_frequency")]
+    pub cpg_frequency: f64,
+    /// The loss's weight `lambda_h` of the mean centre-of-mass height: SPEC's 0.3 by default.
+    #[serde(default = "spec_weight_height", skip_serializing_if = "is_spec_weight_height")]
+    pub weight_height: f64,
+    /// The loss's weight `lambda_u` of the posture term: SPEC's 0.4 by default.
+    #[serde(default = "spec_weight_posture", skip_serializing_if = "is_spec_weight_posture")]
+    pub weight_posture: f64,
+    /// The loss's weight `lambda_v` of the vertical body speed: SPEC's 0.10 by default.
+    #[serde(default = "spec_weight_bounce", skip_serializing_if = "is_spec_weight_bounce")]
+    pub weight_bounce: f64,
+    /// The loss's weight `lambda_E` of the actuator power proxy: SPEC's 0.005 by default.
+    #[serde(default = "spec_weight_energy", skip_serializing_if = "is_spec_weight_energy")]
+    pub weight_energy: f64,
 }
 
 macro_rules! spec_field {
@@ -94,6 +117,13 @@ spec_field!(spec_density_ratio, is_spec_density_ratio, DensityRatio, "density ra
 spec_field!(spec_kp, is_spec_kp, Kp, "position gain");
 spec_field!(spec_kd, is_spec_kd, Kd, "velocity gain");
 spec_field!(spec_h_ref, is_spec_h_ref, HRef, "reference height");
+spec_field!(spec_contact_stiffness, is_spec_contact_stiffness, ContactStiffness, "contact stiffness");
+spec_field!(spec_contact_damping, is_spec_contact_damping, ContactDamping, "contact damping");
+spec_field!(spec_cpg_frequency, is_spec_cpg_frequency, CpgFrequency, "CPG frequency");
+spec_field!(spec_weight_height, is_spec_weight_height, WeightHeight, "height weight");
+spec_field!(spec_weight_posture, is_spec_weight_posture, WeightPosture, "posture weight");
+spec_field!(spec_weight_bounce, is_spec_weight_bounce, WeightBounce, "bounce weight");
+spec_field!(spec_weight_energy, is_spec_weight_energy, WeightEnergy, "energy weight");
 
 /// What drives the legs of a [`Scenario`]: SPEC's open-loop CPG (the default everywhere) or the
 /// rigid model's posture controller (docs/RIGID.md §14), which adds a levelling reflex to it.
@@ -264,6 +294,13 @@ impl Scenario {
             kp: spec_kp(),
             kd: spec_kd(),
             h_ref: spec_h_ref(),
+            contact_stiffness: spec_contact_stiffness(),
+            contact_damping: spec_contact_damping(),
+            cpg_frequency: spec_cpg_frequency(),
+            weight_height: spec_weight_height(),
+            weight_posture: spec_weight_posture(),
+            weight_bounce: spec_weight_bounce(),
+            weight_energy: spec_weight_energy(),
         }
     }
     /// The same scenario under another model.
@@ -299,6 +336,13 @@ impl Scenario {
             WorldField::Kp => Self { kp: value, ..self },
             WorldField::Kd => Self { kd: value, ..self },
             WorldField::HRef => Self { h_ref: value, ..self },
+            WorldField::ContactStiffness => Self { contact_stiffness: value, ..self },
+            WorldField::ContactDamping => Self { contact_damping: value, ..self },
+            WorldField::CpgFrequency => Self { cpg_frequency: value, ..self },
+            WorldField::WeightHeight => Self { weight_height: value, ..self },
+            WorldField::WeightPosture => Self { weight_posture: value, ..self },
+            WorldField::WeightBounce => Self { weight_bounce: value, ..self },
+            WorldField::WeightEnergy => Self { weight_energy: value, ..self },
         }
     }
     /// The value of one of the world's fields.
@@ -312,10 +356,17 @@ impl Scenario {
             WorldField::Kp => self.kp,
             WorldField::Kd => self.kd,
             WorldField::HRef => self.h_ref,
+            WorldField::ContactStiffness => self.contact_stiffness,
+            WorldField::ContactDamping => self.contact_damping,
+            WorldField::CpgFrequency => self.cpg_frequency,
+            WorldField::WeightHeight => self.weight_height,
+            WorldField::WeightPosture => self.weight_posture,
+            WorldField::WeightBounce => self.weight_bounce,
+            WorldField::WeightEnergy => self.weight_energy,
         }
     }
-    /// Whether every field of the world is SPEC's (slope, friction coefficient, total mass,
-    /// density ratio; the friction time is [`Scenario::has_spec_friction`]).
+    /// Whether every field of the world is SPEC's (every [`crate::limits::WorldField`]; the
+    /// friction time is [`Scenario::has_spec_friction`]).
     pub fn has_spec_world(&self) -> bool {
         crate::limits::WorldField::ALL.iter().all(|&f| self.world(f) == f.spec())
     }
@@ -327,9 +378,13 @@ impl Scenario {
     pub fn budget(&self) -> crate::model::mass::MassBudget {
         crate::model::mass::MassBudget { total_mass: self.total_mass, density_ratio: self.density_ratio }
     }
-    /// The robot's PD gains and reference height.
+    /// The robot's PD gains, reference height and CPG frequency.
     pub fn gains(&self) -> crate::model::constants::Gains {
-        crate::model::constants::Gains { kp: self.kp, kd: self.kd, h_ref: self.h_ref }
+        crate::model::constants::Gains { kp: self.kp, kd: self.kd, h_ref: self.h_ref, cpg_frequency: self.cpg_frequency }
+    }
+    /// The loss's weights.
+    pub fn loss_weights(&self) -> LossWeights {
+        LossWeights { height: self.weight_height, posture: self.weight_posture, bounce: self.weight_bounce, energy: self.weight_energy }
     }
     /// The world's fields as bits, equal for two scenarios whose worlds are the same: the
     /// lanes of one batch share their world, so the engines split a batch where this changes.

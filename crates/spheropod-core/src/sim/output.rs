@@ -3,7 +3,7 @@
 
 use crate::model::constants::N_SPHERES;
 use crate::model::design::N_PARAMS;
-use crate::sim::loss::LossTerms;
+use crate::sim::loss::{LossTerms, LossWeights};
 use crate::sim::metrics::Metrics;
 use serde::{Deserialize, Serialize};
 
@@ -21,9 +21,10 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    /// The evaluation of a robot of these masses from its rollout's loss terms and metrics.
-    pub fn of(masses: [f64; N_SPHERES], terms: LossTerms<f64>, metrics: Metrics) -> Self {
-        Self { loss: terms.loss(), terms, metrics, masses }
+    /// The evaluation of a robot of these masses from its rollout's loss terms and metrics,
+    /// its loss weighed by `weights` (its scenario's, `Scenario::loss_weights`).
+    pub fn of(masses: [f64; N_SPHERES], terms: LossTerms<f64>, metrics: Metrics, weights: &LossWeights) -> Self {
+        Self { loss: terms.loss(weights), terms, metrics, masses }
     }
 }
 

@@ -75,16 +75,19 @@ pub fn world_gradient(design: &Design, scenario: &Scenario) -> (f64, WorldGradie
                 cos_slope: w.cos_slope,
                 friction: w.mu,
                 inv_friction_time: 1.0 / scenario.friction_time,
+                contact_stiffness: scenario.contact_stiffness,
+                contact_damping: scenario.contact_damping,
+                weights: scenario.loss_weights(),
             };
             let robot = Robot::<D3>::from_theta_with(&theta, &scenario.budget(), &scenario.gains());
-            rollout(&System::new(robot, world), scenario.substeps(), &mut ()).loss()
+            rollout(&System::new(robot, world), scenario.substeps(), &mut ()).loss(&scenario.loss_weights())
         }
         Model::Rigid => {
             let mut world = RigidWorld::of(scenario).splat::<D3>();
             (world.gravity, world.sin_slope, world.cos_slope, world.friction) = (w.gravity, w.sin_slope, w.cos_slope, w.mu);
             let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
             let q0 = RigidState::initial(&robot);
-            rollout_with(&robot, &world, q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
+            rollout_with(&robot, &world, q0, scenario.substeps(), |_, _, _, _| {}).terms.loss(&scenario.loss_weights())
         }
     };
     // No derivative at all (`None`) is a zero one.

@@ -78,6 +78,7 @@ use crate::math::{Lanes, Vec3};
 use crate::model::constants::*;
 use crate::model::design::{BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::mass_jacobian;
+use crate::sim::loss::LossWeights;
 use crate::sim::spec::substep::cpg_clock;
 
 /// `x - v` where `m` holds, `x` elsewhere.
@@ -193,8 +194,8 @@ pub(crate) fn reverse_lanes<L: Lanes>(
             (0..L::WIDTH).all(|k| next.lane(k).to_array().map(f64::to_bits) == states[s + 1].lane(k).to_array().map(f64::to_bits))
         );
         // The terms of this substep's loss at q_(s+1).
-        step_loss_adjoint(robot, &next, w, &mut next_bar, &mut bar);
-        next_bar = substep_adjoint(robot, world, s, q, &next, &record, &trace, &next_bar, w * WEIGHT_ENERGY, &mut bar);
+        step_loss_adjoint(robot, &world.weights, &next, w, &mut next_bar, &mut bar);
+        next_bar = substep_adjoint(robot, world, s, q, &next, &record, &trace, &next_bar, w * world.weights.energy, &mut bar);
     }
     let q0 = &states[0];
     centre_of_mass_x_adjoint(robot, q0, 1.0, &mut next_bar, &mut bar);
@@ -234,23 +235,24 @@ fn centre_of_mass_x_adjoint<L: Lanes>(
 #[inline(always)]
 fn step_loss_adjoint<L: Lanes>(
     robot: &RigidRobot<L>,
+    weights: &LossWeights,
     next: &RigidState<L>,
     w: f64,
     q_bar: &mut StateAdjoint<L>,
     bar: &mut RobotAdjoint<L>,
 ) {
-    let height = -WEIGHT_HEIGHT * w / robot.budget.total_mass;
+    let height = -weights.height * w / robot.budget.total_mass;
     for j in 0..N_SPHERES {
         q_bar.pos[j].z += robot.mass[j] * height;
         bar.mass[j] += next.pos[j].z * height;
     }
-    let posture = WEIGHT_POSTURE * w;
+    let posture = weights.posture * w;
     q_bar.pos[BODY].z += (next.pos[BODY].z - robot.gains.h_ref) * (posture * 2.0);
     // tilt = 1 - R_zz = 2·(x² + y²)
     let tilt = posture * TILT_LENGTH * TILT_LENGTH * 4.0;
     q_bar.quat[1] += next.quat[1] * tilt;
     q_bar.quat[2] += next.quat[2] * tilt;
-    q_bar.vel[BODY].z += next.vel[BODY].z * (WEIGHT_BOUNCE * w * 2.0);
+    q_bar.vel[BODY].z += next.vel[BODY].z * (weights.bounce * w * 2.0);
 }
 
 /// The vector–Jacobian product of substep `s` from `q` (its replay gave `next`, `record` and
@@ -374,7 +376,8 @@ fn substep_adjoint<L: Lanes>(
     let torque0_bar = b_bar;
     let damping_trace = damping_bar[0][0] + damping_bar[1][1] + damping_bar[2][2];
 
-    let clock = cpg_clock(s);
+    let omega = robot.gains.omega();
+    let clock = cpg_clock(s, omega);
     let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
     let amp = robot.stride_amplitude;
     for i in 0..N_LEGS {
@@ -471,17 +474,18 @@ fn substep_adjoint<L: Lanes>(
         bar.stance_half_length += offset_bar.x * LEG_SIGN_X[i];
         bar.stance_half_width += offset_bar.y * LEG_SIGN_Y[i];
         bar.radius[j] += offset_bar.z;
-        bar.amplitude += offset_bar.x * sin_a * sin_psi + offset_bar.z * cos_a * cos_psi + rate_bar.x * (sin_a * OMEGA) * cos_psi
-            - rate_bar.z * (cos_a * OMEGA) * sin_psi;
-        let sin_psi_bar = offset_bar.x * amp * sin_a - rate_bar.z * amp * (cos_a * OMEGA);
-        let cos_psi_bar = offset_bar.z * amp * cos_a + rate_bar.x * amp * (sin_a * OMEGA);
+        bar.amplitude += offset_bar.x * sin_a * sin_psi + offset_bar.z * cos_a * cos_psi + rate_bar.x * (sin_a * omega) * cos_psi
+            - rate_bar.z * (cos_a * omega) * sin_psi;
+        let sin_psi_bar = offset_bar.x * amp * sin_a - rate_bar.z * amp * (cos_a * omega);
+        let cos_psi_bar = offset_bar.z * amp * cos_a + rate_bar.x * amp * (sin_a * omega);
         // (sin psi, cos psi) = (sp·cos wt + cp·sin wt, cp·cos wt - sp·sin wt)
         let (sin_wt, cos_wt) = clock;
         bar.sin_phase[i] += sin_psi_bar * cos_wt - cos_psi_bar * sin_wt;
         bar.cos_phase[i] += sin_psi_bar * sin_wt + cos_psi_bar * cos_wt;
     }
 
-    // Ground normals: N_j = m_j·pen·(K_c - vz·D_c), pen = r_j - z_j, where in contact.
+    // Ground normals: N_j = m_j·pen·(K_c - vz·D_c), pen = r_j - z_j, where in contact (the
+    // ground's K_c and D_c).
     for j in 0..N_SPHERES {
         let touching = record.in_contact[j];
         if !L::any(touching) {
@@ -489,10 +493,10 @@ fn substep_adjoint<L: Lanes>(
         }
         let nb = normal_bar[j];
         let pen = robot.radius[j] - q.pos[j].z;
-        let stiffness = L::splat(CONTACT_STIFFNESS) - q.vel[j].z * world.contact_damping;
+        let stiffness = L::splat(world.ground_stiffness) - q.vel[j].z * world.ground_damping;
         add_where(touching, &mut bar.mass[j], nb * pen * stiffness);
         let pen_bar = nb * robot.mass[j] * stiffness;
-        sub_where(touching, &mut qb.vel[j].z, nb * robot.mass[j] * pen * world.contact_damping);
+        sub_where(touching, &mut qb.vel[j].z, nb * robot.mass[j] * pen * world.ground_damping);
         add_where(touching, &mut bar.radius[j], pen_bar);
         sub_where(touching, &mut qb.pos[j].z, pen_bar);
     }
@@ -515,7 +519,7 @@ fn substep_adjoint<L: Lanes>(
         let damping_bar = -inner_bar * t.vn;
         let vn_bar = -inner_bar * t.damping;
         // c = pen·D_c/(pen/delta + 1)
-        pen_bar += damping_bar * (L::splat(world.contact_damping) - t.damping / PAIR_DAMPING_DEPTH) / t.den;
+        pen_bar += damping_bar * (L::splat(world.pair_damping) - t.damping / PAIR_DAMPING_DEPTH) / t.den;
         // m_ab = m_a·m_b/(m_a + m_b)
         let sum = robot.mass[a] + robot.mass[b];
         add_where(acted, &mut bar.mass[a], reduced_bar * (robot.mass[b] - t.reduced) / sum);

@@ -58,7 +58,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
         let qv = leaves(&states[s].to_array());
         let robot = RigidRobot::from_theta_with(&th, &budget, &world.gains());
         let (next, record) = substep(&robot, world, s, &RigidState::from_array(&qv));
-        let (loss, _) = step_loss(&robot, &record, &next, substeps);
+        let (loss, _) = step_loss(&robot, world, &record, &next, substeps);
         let out = next.to_array();
         seeds.clear();
         seeds.push((loss, 1.0));

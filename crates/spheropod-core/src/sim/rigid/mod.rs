@@ -32,7 +32,7 @@ use crate::model::design::{
 use crate::model::mass::{masses, MassBudget};
 use crate::model::Design;
 use crate::sim::batch::{Case, Engine, Simulator};
-use crate::sim::loss::LossTerms;
+use crate::sim::loss::{LossTerms, LossWeights};
 use crate::sim::metrics::MetricsAccumulator;
 use crate::sim::output::{Evaluation, Gradient};
 use crate::sim::spec::substep::{cpg_angle, cpg_clock, initial_positions};
@@ -290,8 +290,20 @@ pub struct RigidWorld<L = f64> {
     /// Reference height `h_ref`, m: the body's start height, the foot targets' depth and the
     /// posture loss's target (the robot holds it too: [`RigidWorld::gains`]).
     pub h_ref: f64,
-    /// Hunt–Crossley damping per unit mass and depth `D_c` of every contact, 1/(m·s).
-    pub contact_damping: f64,
+    /// The CPG's frequency `f`, Hz (the robot holds it too: [`RigidWorld::gains`]).
+    pub cpg_frequency: f64,
+    /// The ground's contact stiffness per unit mass `K_c`, 1/s² (SPEC's [`CONTACT_STIFFNESS`]
+    /// unless a scenario changes it).
+    pub ground_stiffness: f64,
+    /// The ground's Hunt–Crossley damping per unit mass and depth `D_c`, 1/(m·s) (SPEC's
+    /// [`CONTACT_DAMPING`] unless a scenario changes it).
+    pub ground_damping: f64,
+    /// The Hunt–Crossley damping per unit mass and depth `D_c` of the sphere–sphere contacts,
+    /// 1/(m·s): SPEC's [`CONTACT_DAMPING`] (their stiffness is SPEC's [`CONTACT_STIFFNESS`];
+    /// no scenario changes either).
+    pub pair_damping: f64,
+    /// The loss's weights.
+    pub weights: LossWeights,
     /// Friction coefficient `mu` (the same in every lane).
     pub friction: L,
     /// Whether the ground is there.
@@ -327,7 +339,9 @@ impl RigidWorld<f64> {
         (world.sin_slope, world.cos_slope) = (alpha.sin(), alpha.cos());
         world.friction = scenario.mu;
         world.budget = scenario.budget();
-        (world.kp, world.kd, world.h_ref) = (scenario.kp, scenario.kd, scenario.h_ref);
+        (world.kp, world.kd, world.h_ref, world.cpg_frequency) = (scenario.kp, scenario.kd, scenario.h_ref, scenario.cpg_frequency);
+        (world.ground_stiffness, world.ground_damping) = (scenario.contact_stiffness, scenario.contact_damping);
+        world.weights = scenario.loss_weights();
         if scenario.controller == Controller::Posture {
             world.posture = Some(PostureGains::DEFAULT);
         }
@@ -345,7 +359,11 @@ impl RigidWorld<f64> {
             kp: KP,
             kd: KD,
             h_ref: H_REF,
-            contact_damping: CONTACT_DAMPING,
+            cpg_frequency: CPG_FREQUENCY,
+            ground_stiffness: CONTACT_STIFFNESS,
+            ground_damping: CONTACT_DAMPING,
+            pair_damping: CONTACT_DAMPING,
+            weights: LossWeights::SPEC,
             friction: FRICTION_COEFFICIENT,
             ground: true,
             sphere_contact: true,
@@ -360,9 +378,10 @@ impl RigidWorld<f64> {
 }
 
 impl<L: Lanes> RigidWorld<L> {
-    /// The gains and reference height its robots are built with: its `kp`, `kd` and `h_ref`.
+    /// The gains, reference height and CPG frequency its robots are built with: its `kp`,
+    /// `kd`, `h_ref` and `cpg_frequency`.
     pub fn gains(&self) -> Gains {
-        Gains { kp: self.kp, kd: self.kd, h_ref: self.h_ref }
+        Gains { kp: self.kp, kd: self.kd, h_ref: self.h_ref, cpg_frequency: self.cpg_frequency }
     }
     /// Lane `k` holds `worlds[k]`'s gravity and force cap (`L::WIDTH` worlds, which agree in
     /// everything else).
@@ -374,8 +393,9 @@ impl<L: Lanes> RigidWorld<L> {
         let w = worlds[0];
         for o in worlds {
             assert!(
-                (o.kp, o.kd, o.h_ref, o.contact_damping, o.friction, o.ground, o.sphere_contact, o.posture)
-                    == (w.kp, w.kd, w.h_ref, w.contact_damping, w.friction, w.ground, w.sphere_contact, w.posture)
+                (o.kp, o.kd, o.h_ref, o.cpg_frequency, o.pair_damping, o.friction, o.ground, o.sphere_contact, o.posture)
+                    == (w.kp, w.kd, w.h_ref, w.cpg_frequency, w.pair_damping, w.friction, w.ground, w.sphere_contact, w.posture)
+                    && (o.ground_stiffness, o.ground_damping, o.weights) == (w.ground_stiffness, w.ground_damping, w.weights)
                     && (o.sin_slope, o.cos_slope, o.budget) == (w.sin_slope, w.cos_slope, w.budget),
                 "the lanes of one batch share everything but gravity and force cap"
             );
@@ -389,7 +409,11 @@ impl<L: Lanes> RigidWorld<L> {
             kp: w.kp,
             kd: w.kd,
             h_ref: w.h_ref,
-            contact_damping: w.contact_damping,
+            cpg_frequency: w.cpg_frequency,
+            ground_stiffness: w.ground_stiffness,
+            ground_damping: w.ground_damping,
+            pair_damping: w.pair_damping,
+            weights: w.weights,
             friction: L::splat(w.friction),
             ground: w.ground,
             sphere_contact: w.sphere_contact,
@@ -452,7 +476,7 @@ fn ground_normal<T: Lanes>(world: &RigidWorld<T>, m: T, r: T, p: Vec3<T>, v: Vec
     if !T::any(below) {
         return (zero, below);
     }
-    let f = m * pen * (c::<T>(CONTACT_STIFFNESS) - v.z * world.contact_damping);
+    let f = m * pen * (c::<T>(world.ground_stiffness) - v.z * world.ground_damping);
     let touching = T::and(below, T::not(f.le(zero)));
     (T::select(touching, f, zero), touching)
 }
@@ -753,7 +777,7 @@ pub(crate) fn substep_into<T: Lanes>(
             let vn = (q.vel[a] - q.vel[b]).dot(n);
             let reduced = robot.mass[a] * robot.mass[b] / (robot.mass[a] + robot.mass[b]);
             let den = pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0);
-            let damping = pen * world.contact_damping / den;
+            let damping = pen * world.pair_damping / den;
             let f = reduced * (pen * CONTACT_STIFFNESS - damping * vn);
             let active = T::and(touching, T::not(f.le(zero)));
             if !T::any(active) {
@@ -774,7 +798,8 @@ pub(crate) fn substep_into<T: Lanes>(
     }
     let mut ground_f = [Vec3::<T>::zero(); N_SPHERES];
     // RIGID 3: actuators, body-frame CPG targets.
-    let clock = cpg_clock(s);
+    let omega = robot.gains.omega();
+    let clock = cpg_clock(s, omega);
     let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
     let a_amp = robot.stride_amplitude;
     let mut actuator = [Vec3::<T>::zero(); N_LEGS];
@@ -802,7 +827,7 @@ pub(crate) fn substep_into<T: Lanes>(
             let (rise, rise_rate) = hip_rise(robot, i, &q.quat, q.omega);
             offset.z += rise * gains.stiffness + rise_rate * gains.damping;
         }
-        let offset_rate = Vec3::new(a_amp * (sin_a * OMEGA) * cos_psi, zero, -(a_amp * (cos_a * OMEGA) * sin_psi));
+        let offset_rate = Vec3::new(a_amp * (sin_a * omega) * cos_psi, zero, -(a_amp * (cos_a * omega) * sin_psi));
         let arm = rotate(&q.quat, offset);
         let target = q.pos[BODY] + arm;
         let target_vel = q.vel[BODY] + cross(q.omega, arm) + rotate(&q.quat, offset_rate);
@@ -993,13 +1018,20 @@ pub(crate) fn exp_step_traced<T: Lanes>(q: &Quat<T>, omega: Vec3<T>) -> (Quat<T>
 }
 
 /// The per-substep part of the loss (RIGID 7), already divided by `S`:
-/// `(-0.3·z_CoM' + 0.4·((z_b' - h_ref)² + l_tilt²·(1 - R_zz')) + 0.1·vz_b'² + 0.005·P)/S`
-/// with `'` the state after the substep and `P` the power of the record.
+/// `(-lambda_h·z_CoM' + lambda_u·((z_b' - h_ref)² + l_tilt²·(1 - R_zz')) + lambda_v·vz_b'² +
+/// lambda_E·P)/S` with the world's weights (SPEC's 0.3, 0.4, 0.1, 0.005), `'` the state after
+/// the substep and `P` the power of the record.
 #[inline(always)]
-pub fn step_loss<T: Lanes>(robot: &RigidRobot<T>, record: &RigidRecord<T>, next: &RigidState<T>, substeps: usize) -> (T, [T; 5]) {
+pub fn step_loss<T: Lanes>(
+    robot: &RigidRobot<T>,
+    world: &RigidWorld<T>,
+    record: &RigidRecord<T>,
+    next: &RigidState<T>,
+    substeps: usize,
+) -> (T, [T; 5]) {
     let terms = step_terms(robot, record, next);
-    let loss = (-(terms[0] * WEIGHT_HEIGHT) + terms[1] * WEIGHT_POSTURE + terms[2] * WEIGHT_BOUNCE + terms[3] * WEIGHT_ENERGY)
-        * (1.0 / substeps as f64);
+    let w = world.weights;
+    let loss = (-(terms[0] * w.height) + terms[1] * w.posture + terms[2] * w.bounce + terms[3] * w.energy) * (1.0 / substeps as f64);
     (loss, terms)
 }
 
@@ -1104,7 +1136,7 @@ pub fn loss_of_theta<T: Real>(theta: &[T; N_PARAMS], scenario: &Scenario) -> T {
     let world = RigidWorld::of(scenario);
     let robot = RigidRobot::from_theta_with(theta, &world.budget, &world.gains());
     let q0 = RigidState::initial(&robot);
-    rollout_with(&robot, &world.splat(), q0, scenario.substeps(), |_, _, _, _| {}).terms.loss()
+    rollout_with(&robot, &world.splat(), q0, scenario.substeps(), |_, _, _, _| {}).terms.loss(&world.weights)
 }
 
 /// The rigid loss of a raw design over any `num_dual` scalar (the reparameterisation of SPEC 3
@@ -1183,12 +1215,13 @@ struct Output {
     radius: [f64; N_SPHERES],
     mass: [f64; N_SPHERES],
     frames: Vec<crate::sim::trajectory::Frame>,
+    weights: LossWeights,
 }
 
 impl Output {
     /// The evaluation (needs the metrics).
     fn evaluation(&self) -> Evaluation {
-        Evaluation::of(self.mass, self.terms, self.metrics.expect("metrics were computed"))
+        Evaluation::of(self.mass, self.terms, self.metrics.expect("metrics were computed"), &self.weights)
     }
     fn gradient(&self) -> Gradient {
         self.gradient.expect("the gradient was computed")
@@ -1282,6 +1315,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
             radius: robot.radius.map(|r| r.lane(k)),
             mass: robot.mass.map(|m| m.lane(k)),
             frames: frames.next().unwrap_or_default(),
+            weights: case(k).1.loss_weights(),
         })
         .collect()
 }
@@ -1515,7 +1549,7 @@ mod tests {
                     let g = adjoint::reverse_lanes(&robot, &world, &states, &thetas);
                     for k in 0..chunk.len() {
                         let mut v: Vec<u64> = states.iter().flat_map(|q| q.lane(k).to_array()).map(f64::to_bits).collect();
-                        v.push(t.terms.lane(k).loss().to_bits());
+                        v.push(t.terms.lane(k).loss(&world.weights).to_bits());
                         out.push((v, g[k].map(f64::to_bits)));
                     }
                 }

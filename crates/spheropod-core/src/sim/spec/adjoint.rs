@@ -160,10 +160,11 @@ pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tap
     let substeps = states.len() - 1;
     let inv_substeps = 1.0 / substeps as f64;
     // The weights of the terms at q_(s+1), each a mean over S.
-    let w_height = -WEIGHT_HEIGHT * inv_substeps / robot.budget.total_mass;
-    let w_posture = WEIGHT_POSTURE * inv_substeps * 2.0;
-    let w_bounce = WEIGHT_BOUNCE * inv_substeps * 2.0;
-    let w_energy = WEIGHT_ENERGY * inv_substeps;
+    let weights = world.weights;
+    let w_height = -weights.height * inv_substeps / robot.budget.total_mass;
+    let w_posture = weights.posture * inv_substeps * 2.0;
+    let w_bounce = weights.bounce * inv_substeps * 2.0;
+    let w_energy = weights.energy * inv_substeps;
     let mut bar = RobotAdjoint::<L>::zero();
     let mut q_bar = StateAdjoint { pos: [Vec3::zero(); N_SPHERES], vel: [Vec3::zero(); N_SPHERES] };
 
@@ -171,7 +172,7 @@ pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tap
     centre_of_mass_x_adjoint(robot, &states[substeps], -1.0, &mut q_bar, &mut bar);
     for s in (0..substeps).rev() {
         let next = &states[s + 1];
-        // Terms at q_(s+1): -0.3·z_CoM, 0.4·(z_b - h_ref)², 0.1·vz_b².
+        // Terms at q_(s+1): -lambda_h·z_CoM, lambda_u·(z_b - h_ref)², lambda_v·vz_b².
         for j in 0..N_SPHERES {
             q_bar.pos[j].z += robot.mass[j] * w_height;
             bar.mass[j] += next.pos[j].z * w_height;
@@ -277,7 +278,7 @@ fn substep_adjoint<L: Lanes>(
     bar: &mut RobotAdjoint<L>,
 ) {
     let (robot, world) = (&sys.robot, &sys.world);
-    let clock = cpg_clock(s);
+    let clock = cpg_clock(s, robot.gains.omega());
     let zero = L::splat(0.0);
     // p' = p + h·v',  v' = v + F·(h/m) + h·g_vec: the adjoint of the net force F is
     // v̄'·(h/m), and d(F·(h/m))/dm = -(F/m)·(h/m).
@@ -407,10 +408,10 @@ fn contact_adjoint<L: Lanes>(
 
     // fn = m·pen·(K_c - D_c·vz),  pen = r - z.
     let penetration = robot.radius[j] - p.z;
-    let stiffness = L::splat(CONTACT_STIFFNESS) - v.z * CONTACT_DAMPING;
+    let stiffness = L::splat(world.contact_stiffness) - v.z * world.contact_damping;
     bar.mass[j] = L::select(active, bar.mass[j] + normal_bar * penetration * stiffness, bar.mass[j]);
     let penetration_bar = normal_bar * m * stiffness;
-    vel_bar.z = L::select(active, vel_bar.z - normal_bar * m * penetration * CONTACT_DAMPING, vel_bar.z);
+    vel_bar.z = L::select(active, vel_bar.z - normal_bar * m * penetration * world.contact_damping, vel_bar.z);
     bar.radius[j] = L::select(active, bar.radius[j] + penetration_bar, bar.radius[j]);
     q_bar.pos[j].z = L::select(active, q_bar.pos[j].z - penetration_bar, q_bar.pos[j].z);
     q_bar.vel[j] = vel_bar;

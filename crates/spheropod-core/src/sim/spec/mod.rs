@@ -28,7 +28,7 @@ use crate::math::Lanes;
 use crate::model::constants::{H, N_LEGS, SUBSTEPS_PER_STEP};
 use crate::model::design::N_PARAMS;
 use crate::sim::batch::{Case, Engine, Simulator};
-use crate::sim::loss::LossTerms;
+use crate::sim::loss::{LossTerms, LossWeights};
 use crate::sim::metrics::{Metrics, MetricsAccumulator};
 use crate::sim::output::{Evaluation, Gradient};
 use crate::sim::trajectory::{Frame, Trajectory};
@@ -67,12 +67,13 @@ struct Output {
     gradient: Option<Gradient>,
     robot: Robot<f64>,
     frames: Vec<Frame>,
+    weights: LossWeights,
 }
 
 impl Output {
     /// The evaluation (needs the metrics).
     fn evaluation(&self) -> Evaluation {
-        Evaluation::of(self.robot.mass, self.terms, self.metrics.expect("metrics were computed"))
+        Evaluation::of(self.robot.mass, self.terms, self.metrics.expect("metrics were computed"), &self.weights)
     }
     fn gradient(&self) -> Gradient {
         self.gradient.expect("the gradient was computed")
@@ -167,6 +168,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
             gradient: gradients.as_ref().map(|g| g[k]),
             robot: robots[k],
             frames: frames.next().unwrap_or_default(),
+            weights: case(k).1.loss_weights(),
         })
         .collect()
 }

@@ -35,6 +35,7 @@
 
 use crate::math::{Lanes, Real, Vec3, Vec3f};
 use crate::model::constants::*;
+use crate::sim::loss::LossWeights;
 use crate::sim::spec::robot::Robot;
 use std::sync::LazyLock;
 
@@ -109,7 +110,8 @@ impl<T: Real> State<T> {
 }
 
 /// The world a substep runs in: the gravity vector and the force cap per lane; the slope, the
-/// friction coefficient and the friction time are shared by the lanes of a batch.
+/// friction coefficient, the friction time, the ground's contact stiffness and damping and the
+/// loss's weights are shared by the lanes of a batch.
 #[derive(Debug, Clone, Copy)]
 pub struct World<L = f64> {
     /// `g_vec` in the slope frame.
@@ -126,6 +128,13 @@ pub struct World<L = f64> {
     /// `1/tau_f`, 1/s, of the friction regularisation time `tau_f`: sphere `j`'s viscous
     /// friction coefficient is `m_j·(1/tau_f)` (SPEC 6's `m/tau_f`, by a multiplication).
     pub inv_friction_time: f64,
+    /// The ground's contact stiffness per unit mass `K_c`, 1/s² (SPEC's [`CONTACT_STIFFNESS`]).
+    pub contact_stiffness: f64,
+    /// The ground's contact damping per unit mass and depth `D_c`, 1/(s·m) (SPEC's
+    /// [`CONTACT_DAMPING`]).
+    pub contact_damping: f64,
+    /// The loss's weights, which the reverse pass reads (SPEC's [`LossWeights::SPEC`]).
+    pub weights: LossWeights,
 }
 
 impl World<f64> {
@@ -134,7 +143,7 @@ impl World<f64> {
         Self::with_gravity_vector(gravity_vector(gravity), force_cap)
     }
     /// The world of a scenario: its gravity on its slope, its force cap, its friction
-    /// coefficient and friction time.
+    /// coefficient and friction time, its ground's stiffness and damping and its loss's weights.
     pub fn of(scenario: &crate::sim::Scenario) -> Self {
         let alpha = scenario.slope_angle();
         Self {
@@ -144,10 +153,13 @@ impl World<f64> {
             cos_slope: alpha.cos(),
             friction: scenario.mu,
             inv_friction_time: 1.0 / scenario.friction_time,
+            contact_stiffness: scenario.contact_stiffness,
+            contact_damping: scenario.contact_damping,
+            weights: scenario.loss_weights(),
         }
     }
     /// A world with any gravity vector (tests use zero gravity), with SPEC's slope (for the
-    /// foot paths) and friction.
+    /// foot paths), friction, ground and weights.
     pub fn with_gravity_vector(gravity: Vec3f, force_cap: f64) -> Self {
         Self {
             gravity,
@@ -156,22 +168,32 @@ impl World<f64> {
             cos_slope: SLOPE_ANGLE.cos(),
             friction: FRICTION_COEFFICIENT,
             inv_friction_time: 1.0 / FRICTION_TIME,
+            contact_stiffness: CONTACT_STIFFNESS,
+            contact_damping: CONTACT_DAMPING,
+            weights: LossWeights::SPEC,
         }
     }
 }
 
 impl<L: Lanes> World<L> {
     /// One world per lane (`worlds.len() == L::WIDTH`); they must share the slope, the friction
-    /// coefficient and the friction time.
+    /// coefficient, the friction time, the ground and the weights.
     ///
     /// # Panics
     /// If they do not.
     pub fn gather(worlds: &[World<f64>]) -> Self {
         debug_assert_eq!(worlds.len(), L::WIDTH);
-        let shared = |w: &World<f64>| [w.sin_slope, w.cos_slope, w.friction, w.inv_friction_time].map(f64::to_bits);
+        let shared = |w: &World<f64>| {
+            let x = w.weights;
+            [w.sin_slope, w.cos_slope, w.friction, w.inv_friction_time, w.contact_stiffness, w.contact_damping]
+                .into_iter()
+                .chain([x.height, x.posture, x.bounce, x.energy])
+                .map(f64::to_bits)
+                .collect::<Vec<u64>>()
+        };
         assert!(
             worlds.iter().all(|w| shared(w) == shared(&worlds[0])),
-            "the lanes of one batch share the slope, the friction coefficient and the friction time"
+            "the lanes of one batch share the slope, the friction, the ground and the loss's weights"
         );
         Self {
             gravity: Vec3::from_fn(|k| worlds[k].gravity),
@@ -180,6 +202,9 @@ impl<L: Lanes> World<L> {
             cos_slope: L::splat(worlds[0].cos_slope),
             friction: L::splat(worlds[0].friction),
             inv_friction_time: worlds[0].inv_friction_time,
+            contact_stiffness: worlds[0].contact_stiffness,
+            contact_damping: worlds[0].contact_damping,
+            weights: worlds[0].weights,
         }
     }
 }
@@ -204,7 +229,8 @@ pub struct Contact<L: Lanes> {
 }
 
 /// Ground contact of one sphere (SPEC 6): a per-unit-mass Hunt–Crossley penalty with
-/// regularised Coulomb friction.
+/// regularised Coulomb friction, of the ground's stiffness `K_c` and damping `D_c` (SPEC's
+/// [`CONTACT_STIFFNESS`] and [`CONTACT_DAMPING`] unless a scenario changes them).
 ///
 /// ```text
 /// pen = r - z
@@ -224,7 +250,13 @@ pub struct Contact<L: Lanes> {
 /// mu·fn/|vt| = mu·fn · (1/sqrt(|vt|²))
 /// ```
 #[inline(always)]
-pub fn ground_contact<L: Lanes>(mass: L, radius: L, (mu, inv_friction_time): (L, f64), pos: Vec3<L>, vel: Vec3<L>) -> Contact<L> {
+pub fn ground_contact<L: Lanes>(
+    mass: L,
+    radius: L,
+    (mu, inv_friction_time, stiffness, damping): (L, f64, f64, f64),
+    pos: Vec3<L>,
+    vel: Vec3<L>,
+) -> Contact<L> {
     let zero = L::splat(0.0);
     let penetration = radius - pos.z;
     let touching = L::not(penetration.le(zero));
@@ -232,7 +264,7 @@ pub fn ground_contact<L: Lanes>(mass: L, radius: L, (mu, inv_friction_time): (L,
         // Every lane is free of the ground (the common case in flight).
         return Contact { force: Vec3::zero(), active: touching, sliding: touching, friction: zero, inv_slip_speed: zero };
     }
-    let normal = mass * penetration * (-vel.z * CONTACT_DAMPING + CONTACT_STIFFNESS);
+    let normal = mass * penetration * (-vel.z * damping + stiffness);
     let active = L::and(touching, L::not(normal.le(zero)));
     let viscous = mass * inv_friction_time;
     let slip_sq = vel.x * vel.x + vel.y * vel.y;
@@ -253,17 +285,25 @@ pub fn ground_contact<L: Lanes>(mass: L, radius: L, (mu, inv_friction_time): (L,
 /// The ground contact of sphere `j` of a system in state `q` ([`ground_contact`]).
 #[inline(always)]
 pub fn sphere_contact<L: Lanes>(sys: &System<L>, q: &State<L>, j: usize) -> Contact<L> {
-    ground_contact(sys.robot.mass[j], sys.robot.radius[j], (sys.world.friction, sys.world.inv_friction_time), q.pos[j], q.vel[j])
+    let w = &sys.world;
+    ground_contact(sys.robot.mass[j], sys.robot.radius[j], (w.friction, w.inv_friction_time, w.contact_stiffness, w.contact_damping), q.pos[j], q.vel[j])
 }
 
-/// `(sin, cos)` of the CPG clock `omega·t_s` for one period of substeps (`t_s = s·h`).
+/// `(sin, cos)` of the CPG clock `omega·t_s` at SPEC's `omega` for one period of substeps
+/// (`t_s = s·h`).
 static CPG_CLOCK: LazyLock<Vec<(f64, f64)>> =
     LazyLock::new(|| (0..CPG_PERIOD_SUBSTEPS).map(|s| (OMEGA * (s as f64 * H)).sin_cos()).collect());
 
-/// `(sin(omega·t_s), cos(omega·t_s))` at substep `s`.
+/// `(sin(omega·t_s), cos(omega·t_s))` at substep `s` for the angular frequency `omega`: at
+/// SPEC's [`OMEGA`] from the table of one period (`s mod 1280`), at any other
+/// `(omega·(s·h)).sin_cos()`, directly (no period of a whole number of substeps to tabulate).
 #[inline]
-pub fn cpg_clock(s: usize) -> (f64, f64) {
-    CPG_CLOCK[s % CPG_PERIOD_SUBSTEPS]
+pub fn cpg_clock(s: usize, omega: f64) -> (f64, f64) {
+    if omega.to_bits() == OMEGA.to_bits() {
+        CPG_CLOCK[s % CPG_PERIOD_SUBSTEPS]
+    } else {
+        (omega * (s as f64 * H)).sin_cos()
+    }
 }
 
 /// The actuator of one leg in one substep (SPEC 5).
@@ -290,7 +330,7 @@ pub struct Actuator<L: Lanes> {
 /// law ([`LegDrive`]; the reverse pass's `ClockSums`).
 #[inline(always)]
 pub fn phase_gains<L: Lanes>(sin_phase: L, cos_phase: L, gains: &Gains) -> (L, L) {
-    let omega_kd = OMEGA * gains.kd;
+    let omega_kd = gains.omega() * gains.kd;
     (sin_phase * gains.kp + cos_phase * omega_kd, cos_phase * gains.kp - sin_phase * omega_kd)
 }
 
@@ -463,7 +503,7 @@ pub fn leg_actuator<L: Lanes>(sys: &System<L>, clock: (f64, f64), q: &State<L>, 
 /// pass replays its parts, [`sphere_contact`] and [`leg_actuator`], from the stored state.
 #[inline(always)]
 pub fn forces<L: Lanes>(sys: &System<L>, s: usize, q: &State<L>) -> SubstepRecord<L> {
-    let clock = cpg_clock(s);
+    let clock = cpg_clock(s, sys.robot.gains.omega());
     // Spelled out rather than `array::from_fn`, which does not inline here.
     let c = |j: usize| sphere_contact(sys, q, j);
     let contact = [c(0), c(1), c(2), c(3), c(4)];
@@ -516,16 +556,29 @@ mod tests {
     }
 
     #[test]
+    fn the_clock_is_specs_table_at_specs_frequency_and_the_formula_elsewhere() {
+        for s in [0, 1, 639, 1280, 1281, 7999] {
+            let t = s as f64 * H;
+            let (a, b) = cpg_clock(s, OMEGA);
+            assert!((a - (OMEGA * t).sin()).abs() < 1e-9 && (b - (OMEGA * t).cos()).abs() < 1e-9, "{s}");
+            let omega = cpg_omega(2.5);
+            assert_eq!(cpg_clock(s, omega), (omega * t).sin_cos(), "{s}");
+        }
+        assert_eq!(cpg_clock(1280 + 17, OMEGA), cpg_clock(17, OMEGA));
+        assert_ne!(cpg_clock(1280 + 17, cpg_omega(2.5)), cpg_clock(17, cpg_omega(2.5)));
+    }
+
+    #[test]
     fn contact_is_continuous_at_touch_down() {
         let c = ground_contact(
             1.0,
             0.1,
-            (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME),
+            (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME, CONTACT_STIFFNESS, CONTACT_DAMPING),
             Vec3::new(0.0, 0.0, 0.1 - 1e-12),
             Vec3::new(0.0, 0.0, -0.5),
         );
         assert!(c.force.z > 0.0 && c.force.z < 1e-6);
-        let c = ground_contact(1.0, 0.1, (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME), Vec3::new(0.0, 0.0, 0.1), Vec3::new(0.0, 0.0, -0.5));
+        let c = ground_contact(1.0, 0.1, (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME, CONTACT_STIFFNESS, CONTACT_DAMPING), Vec3::new(0.0, 0.0, 0.1), Vec3::new(0.0, 0.0, -0.5));
         assert!(!c.active && c.force.z == 0.0);
     }
 
@@ -535,7 +588,7 @@ mod tests {
             let c = ground_contact(
                 2.0f64,
                 0.1,
-                (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME),
+                (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME, CONTACT_STIFFNESS, CONTACT_DAMPING),
                 Vec3::new(0.0, 0.0, 0.09),
                 Vec3::new(vx, -0.3 * vx, 0.0),
             );

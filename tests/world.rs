@@ -949,7 +949,8 @@ fn the_ground_clock_and_weights_are_bounded_and_reach_the_command_line_and_the_s
         "--weight-energy",
         "0.01",
     ];
-    let keys = ["contact_stiffness", "contact_damping", "cpg_frequency", "weight_height", "weight_posture", "weight_bounce", "weight_energy"];
+    let keys =
+        ["contact_stiffness", "contact_damping", "cpg_frequency", "weight_height", "weight_posture", "weight_bounce", "weight_energy"];
     for model in ["spec", "rigid"] {
         let scenario = with_phys(Scenario::with_steps(1.62, 60.0, 50), PHYS[0]).with_model(model.parse().unwrap());
         let want = scenario.evaluate(&Design::centre()).loss;

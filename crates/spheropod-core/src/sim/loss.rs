@@ -33,7 +33,8 @@ pub struct LossWeights {
 
 impl LossWeights {
     /// SPEC 8's weights: 0.3, 0.4, 0.10, 0.005.
-    pub const SPEC: LossWeights = LossWeights { height: WEIGHT_HEIGHT, posture: WEIGHT_POSTURE, bounce: WEIGHT_BOUNCE, energy: WEIGHT_ENERGY };
+    pub const SPEC: LossWeights =
+        LossWeights { height: WEIGHT_HEIGHT, posture: WEIGHT_POSTURE, bounce: WEIGHT_BOUNCE, energy: WEIGHT_ENERGY };
 }
 
 impl Default for LossWeights {

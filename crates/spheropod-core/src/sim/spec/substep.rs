@@ -286,7 +286,13 @@ pub fn ground_contact<L: Lanes>(
 #[inline(always)]
 pub fn sphere_contact<L: Lanes>(sys: &System<L>, q: &State<L>, j: usize) -> Contact<L> {
     let w = &sys.world;
-    ground_contact(sys.robot.mass[j], sys.robot.radius[j], (w.friction, w.inv_friction_time, w.contact_stiffness, w.contact_damping), q.pos[j], q.vel[j])
+    ground_contact(
+        sys.robot.mass[j],
+        sys.robot.radius[j],
+        (w.friction, w.inv_friction_time, w.contact_stiffness, w.contact_damping),
+        q.pos[j],
+        q.vel[j],
+    )
 }
 
 /// `(sin, cos)` of the CPG clock `omega·t_s` at SPEC's `omega` for one period of substeps
@@ -578,7 +584,13 @@ mod tests {
             Vec3::new(0.0, 0.0, -0.5),
         );
         assert!(c.force.z > 0.0 && c.force.z < 1e-6);
-        let c = ground_contact(1.0, 0.1, (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME, CONTACT_STIFFNESS, CONTACT_DAMPING), Vec3::new(0.0, 0.0, 0.1), Vec3::new(0.0, 0.0, -0.5));
+        let c = ground_contact(
+            1.0,
+            0.1,
+            (FRICTION_COEFFICIENT, 1.0 / FRICTION_TIME, CONTACT_STIFFNESS, CONTACT_DAMPING),
+            Vec3::new(0.0, 0.0, 0.1),
+            Vec3::new(0.0, 0.0, -0.5),
+        );
         assert!(!c.active && c.force.z == 0.0);
     }
 

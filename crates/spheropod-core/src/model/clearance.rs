@@ -79,6 +79,9 @@ pub fn leg_clearance_on(theta: &[f64; N_PARAMS], alpha: f64) -> f64 {
 fn sample_angles() -> &'static [(f64, f64); CLEARANCE_SAMPLES] {
     static TABLE: std::sync::OnceLock<[(f64, f64); CLEARANCE_SAMPLES]> = std::sync::OnceLock::new();
     TABLE.get_or_init(|| {
+        // 8·omega·h = 2·pi/160 of SPEC's omega: samples of the phase over one period. The
+        // foot paths as functions of the phase do not depend on the CPG's frequency (only
+        // their speed does, which the clearance does not see): SPEC's serves any frequency.
         let step = (CPG_PERIOD_SUBSTEPS / CLEARANCE_SAMPLES) as f64 * OMEGA * H;
         std::array::from_fn(|k| ((k as f64 * step).sin(), (k as f64 * step).cos()))
     })

@@ -27,6 +27,13 @@ class World(TypedDict, total=False):
     kp: Optional[float]
     kd: Optional[float]
     h_ref: Optional[float]
+    contact_stiffness: Optional[float]
+    contact_damping: Optional[float]
+    cpg_frequency: Optional[float]
+    weight_height: Optional[float]
+    weight_posture: Optional[float]
+    weight_bounce: Optional[float]
+    weight_energy: Optional[float]
 
 Gravity = Union[float, str]
 

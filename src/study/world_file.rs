@@ -31,11 +31,12 @@ use crate::study::config::{trial_settings, ConfigError};
 /// The three tables of a world file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Section {
-    /// `[world]`: where the robot is (gravity, slope, ground).
+    /// `[world]`: where the robot is (gravity, slope, the ground's friction and contact).
     World,
     /// `[robot]`: what the robot is (mass budget, gains, clock, force cap).
     Robot,
-    /// `[task]`: what it is asked and how it is judged (horizon, survivor thresholds).
+    /// `[task]`: what it is asked and how it is judged (horizon, loss weights, survivor
+    /// thresholds).
     Task,
 }
 
@@ -55,8 +56,14 @@ impl Section {
     /// The table a trial setting of the world sits in: the one owner of that fact.
     fn of(field: WorldField) -> Section {
         match field {
-            WorldField::Slope | WorldField::Mu => Section::World,
-            WorldField::TotalMass | WorldField::DensityRatio | WorldField::Kp | WorldField::Kd | WorldField::HRef => Section::Robot,
+            WorldField::Slope | WorldField::Mu | WorldField::ContactStiffness | WorldField::ContactDamping => Section::World,
+            WorldField::TotalMass
+            | WorldField::DensityRatio
+            | WorldField::Kp
+            | WorldField::Kd
+            | WorldField::CpgFrequency
+            | WorldField::HRef => Section::Robot,
+            WorldField::WeightHeight | WorldField::WeightPosture | WorldField::WeightBounce | WorldField::WeightEnergy => Section::Task,
         }
     }
 
@@ -301,7 +308,7 @@ mod tests {
             ("mu = 1\n", "mu must sit in a table: put it under [world]"),
             ("x = 1\n", "x must sit in a table: a world file has the tables [world], [robot] and [task]"),
             ("[task]\nslope_deg = 10\n", "[task] slope_deg: this key belongs under [world]"),
-            ("[world]\nslop = 10\n", "[world] slop: unknown key (the keys of [world] are gravity, slope_deg, mu, friction_time)"),
+            ("[world]\nslop = 10\n", "[world] slop: unknown key (the keys of [world] are gravity, slope_deg, mu, contact_stiffness, contact_damping, friction_time)"),
             ("[world]\nslope_deg = 90\n", "[world] slope_deg must be a finite angle in degrees strictly between -90 and 90, got 90"),
             ("[robot]\ntotal_mass = -1\n", "[robot] total_mass must be a positive finite number of kg, at most 1000, got -1"),
             ("[world]\ngravity = \"vulcan\"\n", "[world] gravity: unknown environment 'vulcan'"),

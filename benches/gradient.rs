@@ -142,7 +142,7 @@ mod models {
         b.counter(divan::counter::ItemsCount::new(cases.len())).bench(|| {
             let mut sink = 0.0;
             for (d, s) in divan::black_box(&cases) {
-                let theta = d.theta();
+                let theta = d.theta_spec();
                 let robot = RigidRobot::<f64>::from_theta(&theta);
                 let world = RigidWorld::of(s);
                 let q0 = RigidState::initial(&robot);

@@ -24,7 +24,7 @@ fn motion(r: &TrialRecord, store: &Store) -> Footing {
         seed: r.seed,
     };
     let scenario = trial.scenario(&store.config().trial);
-    let theta = Design::from_raw(r.design_raw).expect("a stored design").theta();
+    let theta = Design::from_raw(r.design_raw).expect("a stored design").theta_spec();
     footing(&theta, &RigidWorld::of(&scenario), scenario.substeps())
 }
 

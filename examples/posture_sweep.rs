@@ -22,7 +22,7 @@ fn main() {
         Some(json) => Design::from_raw(serde_json::from_str(json).expect("a JSON array of 11 raw parameters")).unwrap(),
         None => Design::centre(),
     };
-    let theta = design.theta();
+    let theta = design.theta_spec();
     let mut controllers: Vec<(String, Option<PostureGains>)> = vec![("cpg".into(), None)];
     for stiffness in [1.0, 2.0, 4.0, 8.0] {
         for damping in [0.0, 0.05, 0.2] {

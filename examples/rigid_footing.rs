@@ -18,7 +18,7 @@ fn main() {
         None => Design::centre(),
     };
     let scenario = Scenario::new(g, cap);
-    let theta = design.theta();
+    let theta = design.theta_spec();
     let reference = spheropod::sim::rigid::evaluate_rigid(&design, &scenario);
     println!("g = {g}, cap = {cap}, theta = {theta:?}, evaluate_rigid d_x = {:+.3} m", reference.evaluation.terms.d_x);
     for amplitude in [theta[7], 0.0] {

@@ -32,7 +32,7 @@ fn main() {
             let t1 = thread_cpu_seconds();
             let b: f64 = loss_and_gradient_batch(Engine::Lanes, &cases).iter().map(|r| r.0.loss()).sum();
             let t2 = thread_cpu_seconds();
-            let c: f64 = (0..100).flat_map(|_| cases.iter()).map(|(d, _)| leg_clearance(&d.theta())).sum();
+            let c: f64 = (0..100).flat_map(|_| cases.iter()).map(|(d, _)| leg_clearance(&d.theta_spec())).sum();
             let t3 = thread_cpu_seconds();
             ratios.push((t2 - t1) / (t1 - t0));
             println!(

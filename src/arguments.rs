@@ -380,15 +380,16 @@ fn rows(batch: Batch, values: &[f64]) -> Result<Vec<[f64; N_PARAMS]>, ArgumentEr
 }
 
 /// The designs of a checked batch's numbers, each checked as a design file's (`design k: ` before
-/// the problem of row `k`, unless the array is one design alone).
-pub fn designs(batch: Batch, values: &[f64], vectors: Vectors) -> Result<Vec<Design>, ArgumentError> {
+/// the problem of row `k`, unless the array is one design alone); physical rows are within
+/// `bounds`.
+pub fn designs(batch: Batch, values: &[f64], vectors: Vectors, bounds: &crate::model::Bounds) -> Result<Vec<Design>, ArgumentError> {
     rows(batch, values)?
         .into_iter()
         .enumerate()
         .map(|(index, row)| {
             let design = match vectors {
                 Vectors::Raw => Design::from_raw(row),
-                Vectors::Theta => Design::from_theta(row),
+                Vectors::Theta => Design::from_theta(row, bounds),
             };
             design.map_err(|e| {
                 let problem = DesignFileProblem::Invalid(e);
@@ -526,10 +527,13 @@ mod tests {
         let two = batch(&[2, 11], Vectors::Raw).unwrap();
         let mut values = vec![0.0; 22];
         values[14] = f64::NAN;
-        assert_eq!(designs(two, &values, Vectors::Raw).unwrap_err().message(), "design 1: raw[3] = NaN is not a finite number");
-        assert_eq!(designs(one, &values[..11], Vectors::Raw).unwrap().len(), 1);
         assert_eq!(
-            designs(one, &[0.5; 11], Vectors::Theta).unwrap_err().message(),
+            designs(two, &values, Vectors::Raw, &crate::model::Bounds::SPEC).unwrap_err().message(),
+            "design 1: raw[3] = NaN is not a finite number"
+        );
+        assert_eq!(designs(one, &values[..11], Vectors::Raw, &crate::model::Bounds::SPEC).unwrap().len(), 1);
+        assert_eq!(
+            designs(one, &[0.5; 11], Vectors::Theta, &crate::model::Bounds::SPEC).unwrap_err().message(),
             "theta[0] (r_FL) = 0.5 is outside the open interval (0.03, 0.22)"
         );
         assert!(rows(two, &values[..11]).is_err());

@@ -38,6 +38,8 @@ pub struct League {
     pub model: crate::sim::Model,
     /// What drives the legs (SPEC's CPG unless the posture controller, docs/RIGID.md §14).
     pub controller: crate::sim::Controller,
+    /// The bounds of the morphology parameters (SPEC's unless given).
+    pub bounds: crate::model::Bounds,
     /// The world's fields other than SPEC's (slope, friction coefficient, mass budget).
     pub world: Vec<(crate::limits::WorldField, f64)>,
 }
@@ -57,6 +59,7 @@ impl League {
             steps: None,
             model: crate::sim::Model::Spec,
             controller: crate::sim::Controller::Cpg,
+            bounds: crate::model::Bounds::SPEC,
             world: Vec::new(),
         }
     }
@@ -76,6 +79,9 @@ impl League {
         }
         if !self.controller.is_cpg() {
             o = o.with("controller", self.controller);
+        }
+        if !self.bounds.is_spec() {
+            o = o.with("bounds", self.bounds);
         }
         for &(field, value) in &self.world {
             o = o.with(field.key(), value);

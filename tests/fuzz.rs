@@ -117,12 +117,12 @@ fn design_files_never_panic_and_errors_are_one_line() {
     let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig { cases: cases(), ..ProptestConfig::default() });
     runner
         .run(&design_text(), |text| {
-            match parse_designs(&text) {
+            match parse_designs(&text, &spheropod::model::Bounds::SPEC) {
                 Ok(designs) => {
                     prop_assert!(!designs.is_empty());
                     for d in designs {
                         prop_assert!(d.raw.iter().all(|x| x.is_finite()), "{:?}", d.raw);
-                        prop_assert!(d.theta().iter().all(|x| x.is_finite()));
+                        prop_assert!(d.theta_spec().iter().all(|x| x.is_finite()));
                     }
                 }
                 Err(e) => one_line(&e.to_string()),
@@ -557,12 +557,12 @@ fn design_arrays_never_panic_and_accepted_designs_are_finite_and_in_bounds() {
                 return Ok(());
             }
             let values = &pool[..batch.count * N_PARAMS];
-            match arguments::designs(batch, values, vectors) {
+            match arguments::designs(batch, values, vectors, &spheropod::model::Bounds::SPEC) {
                 Ok(designs) => {
                     prop_assert_eq!(designs.len(), batch.count);
                     for d in designs {
                         prop_assert!(d.raw.iter().all(|u| u.is_finite()), "{:?}", d.raw);
-                        let t = d.theta();
+                        let t = d.theta_spec();
                         for j in 0..N_MORPHOLOGY {
                             prop_assert!(t[j] >= BOUNDS[j].0 && t[j] <= BOUNDS[j].1, "theta[{}] = {}", j, t[j]);
                         }

@@ -38,7 +38,7 @@ fn golden_cases_match_the_independent_implementation() {
         let grad_tol = case["grad_rel_tol"].as_f64().unwrap();
 
         let theta = arr(&case["theta"]);
-        assert!(rel_l2(&design.theta(), &theta) < 1e-14, "case {k}: theta");
+        assert!(rel_l2(&design.theta_spec(), &theta) < 1e-14, "case {k}: theta");
         assert!(rel_l2(&eval.masses, &arr(&case["masses"])) < 1e-13, "case {k}: masses");
 
         let loss = case["loss"].as_f64().unwrap();

@@ -106,7 +106,7 @@ fn physical_gradient_is_the_raw_gradient_over_the_chain_factor() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let design = random_design(&mut rng);
     let (_, grad) = (Scenario::with_steps(3.71, 60.0, 100)).evaluate_with_gradient(&design);
-    let chain = spheropod::model::design::dtheta_du(&design.raw);
+    let chain = spheropod::model::Bounds::SPEC.dtheta_du(&design.raw);
     for j in 0..N_PARAMS {
         assert!((grad.theta[j] * chain[j] - grad.raw[j]).abs() <= 1e-15 * grad.raw[j].abs().max(1e-300) * 4.0);
     }

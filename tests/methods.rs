@@ -111,7 +111,7 @@ fn multistart_keeps_its_clearance() {
     // Bigger legs and a narrower stance lower the loss.
     let f = |x: &Point| -x[0] - x[1] - x[2] - x[3] + x[5] + x[6];
     let grad = |_: &Point| -> Point { std::array::from_fn(|j| [-1.0, -1.0, -1.0, -1.0, 0.0, 1.0, 1.0][..].get(j).copied().unwrap_or(0.0)) };
-    let clearance = |u: &Point| leg_clearance(&Design { raw: *u }.theta());
+    let clearance = |u: &Point| leg_clearance(&Design { raw: *u }.theta_spec());
     let go = |c: f64| {
         let seen = RefCell::new(Vec::new());
         let mut p = FnProblem::new(

@@ -104,7 +104,7 @@ fn a_robot_with_legs_held_still_creeps_down_the_slope_as_the_friction_law_allows
     // viscous below the Coulomb limit, ft = -vt·m_i/tau_f, so on a 25° slope (tan 25° < mu)
     // the robot does not stick but creeps at the speed where the legs' friction balances the
     // whole robot's weight along the slope:  v = M·g·sin(alpha)·tau_f / sum_i m_i.
-    let light_legs = Design::from_theta([0.08, 0.15, 0.12, 0.2, 0.25, 0.3, 0.2, 0.1, 0.0, 0.0, 0.0]).unwrap();
+    let light_legs = Design::from_theta_spec([0.08, 0.15, 0.12, 0.2, 0.25, 0.3, 0.2, 0.1, 0.0, 0.0, 0.0]).unwrap();
     let cases = [
         (9.81, Design::centre(), FRICTION_TIME),
         (1.62, Design::centre(), FRICTION_TIME),

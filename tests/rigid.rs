@@ -16,7 +16,7 @@ use spheropod::sim::Scenario;
 
 /// The centre design's physical values, with the stride amplitude `A` replaced.
 fn centre_theta(amplitude: f64) -> [f64; N_PARAMS] {
-    let mut t = Design::centre().theta();
+    let mut t = Design::centre().theta_spec();
     t[7] = amplitude;
     t
 }
@@ -317,7 +317,7 @@ fn the_hand_written_adjoint_equals_the_tape_and_dual_numbers_at_600_steps() {
         assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss().to_bits(), "same loss");
         let dual = dual_gradient(design, &scenario);
         let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let theta = design.theta();
+        let theta = design.theta_spec();
         let world = RigidWorld::of(&scenario);
         let robot = RigidRobot::from_theta(&theta);
         let states = run(&robot, &world, RigidState::initial(&robot), scenario.substeps());
@@ -355,7 +355,7 @@ fn the_gradient_matches_central_differences_on_a_smooth_case() {
 fn the_gradient_is_never_nan_at_rest_at_identity_and_with_zero_length_normals() {
     // s_y = 0: the left and right legs start at the same point (a zero-length contact normal);
     // the body starts at rest with q = (1, 0, 0, 0) (the quaternion step's series branch).
-    let mut theta = Design::centre().theta();
+    let mut theta = Design::centre().theta_spec();
     theta[7] = 0.0;
     theta[6] = 0.0;
     let robot = RigidRobot::from_theta(&theta);
@@ -560,7 +560,7 @@ fn the_posture_controller_conserves_momentum_in_free_flight_and_changes_the_moti
 fn the_posture_controller_keeps_the_centre_design_upright_at_every_gravity() {
     use spheropod::sim::{Controller, Model};
     let design = Design::centre();
-    let robot = RigidRobot::<f64>::from_theta(&design.theta());
+    let robot = RigidRobot::<f64>::from_theta(&design.theta_spec());
     let mut tipped = [0usize; 2];
     for env in ENVIRONMENTS.iter() {
         for (k, controller) in [Controller::Cpg, Controller::Posture].into_iter().enumerate() {

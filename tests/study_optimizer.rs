@@ -149,7 +149,7 @@ fn the_binary_runs_specs_sgd_step_with_noise() {
         assert!(doc.get(key).is_some(), "{key} missing");
     }
     let theta = arr(&doc["final"]["theta"]);
-    close(theta, spheropod::model::design::theta_of(&u));
+    close(theta, spheropod::model::Bounds::SPEC.theta_of(&u));
     assert_eq!(arr(&doc["first_gradient"]["theta"]).len(), N);
 }
 

@@ -178,9 +178,9 @@ fn the_masses_sum_to_any_budget() {
     for _ in 0..200 {
         let design = random_design(&mut rng);
         let budget = MassBudget { total_mass: rng.random_range(0.01..1000.0), density_ratio: rng.random_range(0.01..1000.0) };
-        let theta = design.theta();
+        let theta = design.theta_spec();
         for mass in [
-            Robot::<f64>::from_raw_with(&design.raw, &budget, &Gains::SPEC).mass,
+            Robot::<f64>::from_raw_with(&design.raw, &spheropod::model::Bounds::SPEC, &budget, &Gains::SPEC).mass,
             RigidRobot::<f64>::from_theta_with(&theta, &budget, &Gains::SPEC).mass,
         ] {
             let sum: f64 = mass.iter().sum();
@@ -200,7 +200,7 @@ fn the_masses_sum_to_any_budget() {
 
 /// A design whose legs are equal, front and back in phase: mirror-symmetric front to back.
 fn symmetric_design(stride: f64) -> Design {
-    Design::from_theta([0.12, 0.12, 0.12, 0.12, 0.2, 0.25, 0.2, stride, std::f64::consts::PI, 0.0, std::f64::consts::PI]).unwrap()
+    Design::from_theta_spec([0.12, 0.12, 0.12, 0.12, 0.2, 0.25, 0.2, stride, std::f64::consts::PI, 0.0, std::f64::consts::PI]).unwrap()
 }
 
 /// On flat ground (slope 0) nothing pulls a robot along the ground: gravity is normal to it,
@@ -244,7 +244,7 @@ fn rigid_stand(slope_deg: f64, mu: f64) -> (f64, f64, f64, f64) {
         .with_world(WorldField::Slope, slope_deg)
         .with_world(WorldField::Mu, mu);
     scenario.validate().unwrap();
-    let mut theta = symmetric_design(0.03).theta();
+    let mut theta = symmetric_design(0.03).theta_spec();
     theta[7] = 0.0;
     let world = RigidWorld::of(&scenario);
     let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
@@ -309,7 +309,7 @@ fn the_steepest_slope_a_rigid_robot_holds_is_atan_mu() {
 fn specs_robots_creep_below_the_cone_as_its_friction_law_allows() {
     for (slope_deg, mu, total_mass, density_ratio) in [(10.0, 0.9, 12.0, 4.5), (25.0, 0.9, 20.0, 2.0), (-15.0, 0.6, 8.0, 4.5)] {
         let scenario = in_world(Scenario::new(3.71, 120.0), (slope_deg, mu, total_mass, density_ratio));
-        let mut robot = Robot::<f64>::from_raw_with(&Design::centre().raw, &scenario.budget(), &scenario.gains());
+        let mut robot = Robot::<f64>::from_raw_with(&Design::centre().raw, &scenario.bounds, &scenario.budget(), &scenario.gains());
         robot.stride_amplitude = 0.0;
         let sys = System::new(robot, World::of(&scenario));
         let mut q = State::initial(&robot);
@@ -398,7 +398,7 @@ fn the_rigid_gradient_is_exact_in_other_worlds() {
             rigid::loss_of_raw(&raw, &scenario).eps
         });
         let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let theta = design.theta();
+        let theta = design.theta_spec();
         let world = RigidWorld::of(&scenario);
         let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
         let mut states = vec![RigidState::initial(&robot)];
@@ -697,7 +697,7 @@ fn the_gradient_is_exact_with_any_gains() {
             rigid::loss_of_raw(&raw, &scenario).eps
         });
         let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let theta = design.theta();
+        let theta = design.theta_spec();
         let world = RigidWorld::of(&scenario);
         assert_eq!((world.kp, world.kd, world.h_ref), *gains);
         let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());

@@ -130,7 +130,7 @@ pub mod synthetic {
 
     /// A finished, surviving record at (environment, g, cap, seed) with physical design `theta`.
     pub fn record(environment: &str, gravity: f64, force_cap: f64, seed: u64, theta: [f64; N_PARAMS]) -> TrialRecord {
-        let design = Design::from_theta(theta).expect("synthetic design inside the bounds");
+        let design = Design::from_theta_spec(theta).expect("synthetic design inside the bounds");
         let radii = [theta[4], theta[0], theta[1], theta[2], theta[3]];
         let m = masses(&radii, &crate::model::mass::MassBudget::SPEC);
         let leg_force: [f64; 4] = std::array::from_fn(|i| m[1 + i] * gravity * 3.0);
@@ -146,7 +146,7 @@ pub mod synthetic {
             status: TrialStatus::Done,
             initial_raw: [0.0; N_PARAMS],
             design_raw: design.raw,
-            design_theta: design.theta(),
+            design_theta: design.theta_spec(),
             masses: m,
             final_loss: -1.0,
             terms: LossTerms { d_x: 1.0, z_bar: 0.3, e_b2: 0.001, vz2: 0.01, energy: 10.0 },

@@ -51,6 +51,9 @@ pub struct LeagueArgs {
     /// The world and the mass budget of every trial.
     #[command(flatten)]
     pub world: super::simulate::WorldFlags,
+    /// The bounds of the morphology parameters of every trial.
+    #[command(flatten)]
+    pub bounds: super::simulate::BoundFlags,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "J", value_parser = parse::jobs, allow_hyphen_values = true)]
     pub jobs: Option<usize>,
@@ -86,6 +89,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
     l.steps = args.steps;
     l.model = args.model;
     l.controller = args.controller;
+    l.bounds = args.bounds.over(crate::model::Bounds::SPEC);
     l.world = args.world.given();
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let stop = AtomicBool::new(false);
@@ -120,6 +124,7 @@ pub fn league(args: LeagueArgs) -> CliResult {
         l.steps.unwrap_or(crate::model::constants::STEPS),
         if l.model == crate::sim::Model::Spec { String::new() } else { format!(", {} model", l.model) }
             + &if l.controller.is_cpg() { String::new() } else { format!(", {} controller", l.controller) }
+            + &if l.bounds.is_spec() { String::new() } else { format!(", bounds {}", serde_json::json!(l.bounds)) }
             + &l.world.iter().map(|(f, v)| format!(", {f} {v}")).collect::<String>(),
     );
     let files = write_outputs(&out, &all, l.budget, &header).map_err(|e| Failure(e.to_string()))?;

@@ -100,6 +100,9 @@ pub struct AnimateArgs {
     /// The world and the mass budget (with --design; a stored trial uses its study's).
     #[command(flatten)]
     pub world: super::simulate::WorldFlags,
+    /// The bounds of the morphology parameters (with --design; a stored trial uses its study's).
+    #[command(flatten)]
+    pub bounds: super::simulate::BoundFlags,
     /// The GIF to write (a name ending in .png writes one still frame instead, at --at).
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
@@ -305,18 +308,19 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
         }
         (None, Some(file)) => {
-            let designs = load_designs(file)?;
-            if designs.len() != 1 {
-                return Err(Failure(format!("{}: holds {} designs; animate takes one", file.display(), designs.len())));
-            }
             let (Some(gravity), Some(force_cap)) = (args.gravity, args.force_cap) else {
                 return Err("--design needs --gravity and --force-cap".into());
             };
-            let scenario = args.world.on(Scenario::with_steps(gravity, force_cap, args.steps)
+            let scenario = args.bounds.on(args.world.on(Scenario::with_steps(gravity, force_cap, args.steps)
                 .with_friction_time(args.friction_time)
                 .with_model(args.model)
-                .with_controller(args.controller));
+                .with_controller(args.controller)));
             scenario.validate()?;
+            // A design given as `theta` is converted within the run's bounds.
+            let designs = load_designs(file, &scenario.bounds)?;
+            if designs.len() != 1 {
+                return Err(Failure(format!("{}: holds {} designs; animate takes one", file.display(), designs.len())));
+            }
             let name = file.file_stem().and_then(|s| s.to_str()).unwrap_or("design").to_string();
             (designs[0], scenario, format!("{name} · g {gravity} m/s² · {force_cap} N/kg"))
         }

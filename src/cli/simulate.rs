@@ -74,6 +74,44 @@ impl WorldFlags {
     }
 }
 
+/// The bounds of the morphology parameters (issue 20), SPEC's unless given: `--bound
+/// NAME=LO,HI`, repeatable, on every simulating command (and among the trial settings of
+/// `optimize`, `study`, `terrain` and `league`, as the study TOML's `[bounds]` table).
+#[derive(Args, Debug, Clone, Default, PartialEq)]
+pub struct BoundFlags {
+    /// The bounds (lo, hi) in m of one morphology parameter, r_FL, r_FR, r_BL, r_BR, r_b, s_x,
+    /// s_y or A, through which a raw design maps to its physical one (repeatable; default
+    /// SPEC's: 0.03,0.22 for the leg radii, 0.10,0.30 for r_b, 0.15,0.40 for s_x, 0.10,0.35
+    /// for s_y, 0.02,0.25 for A).
+    #[arg(long = "bound", value_name = "NAME=LO,HI", value_parser = parse::bound, allow_hyphen_values = true)]
+    pub bound: Vec<(usize, crate::model::Interval)>,
+}
+
+impl BoundFlags {
+    /// `bounds` with the parameters given changed (the last of a parameter given twice).
+    pub fn over(&self, bounds: crate::model::Bounds) -> crate::model::Bounds {
+        self.bound.iter().fold(bounds, |b, &(j, interval)| b.with(j, interval))
+    }
+    /// `scenario` with the bounds given (SPEC's where none is given).
+    pub fn on(&self, scenario: Scenario) -> Scenario {
+        let bounds = self.over(scenario.bounds);
+        scenario.with_bounds(bounds)
+    }
+    /// Whether no bound is given.
+    pub fn is_empty(&self) -> bool {
+        self.bound.is_empty()
+    }
+}
+
+impl serde::Serialize for BoundFlags {
+    /// The parameters given, as the study TOML's `[bounds]` table: `name = [lo, hi]`.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let given: std::collections::BTreeMap<&str, [f64; 2]> =
+            self.bound.iter().map(|&(j, interval)| (PARAM_NAMES[j], interval.into())).collect();
+        serde::Serialize::serialize(&given, s)
+    }
+}
+
 /// The world's fields of a scenario other than SPEC's, as `(key, value)`: what the JSON
 /// outputs add, and the table's header names.
 pub fn world_changes(scenario: &Scenario) -> Vec<(&'static str, f64)> {
@@ -115,6 +153,9 @@ pub struct ScenarioArgs {
     /// The world and the mass budget.
     #[command(flatten)]
     pub world: WorldFlags,
+    /// The bounds of the morphology parameters.
+    #[command(flatten)]
+    pub bounds: BoundFlags,
 }
 
 /// Arguments of `spheropod simulate`.
@@ -141,13 +182,14 @@ pub struct GradArgs {
 }
 
 fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
-    let designs = load_designs(&args.design)?;
     let Conditions { gravity, force_cap } = args.conditions;
-    let scenario = args.world.on(Scenario::with_steps(gravity, force_cap, args.steps)
+    let scenario = args.bounds.on(args.world.on(Scenario::with_steps(gravity, force_cap, args.steps)
         .with_friction_time(args.friction_time)
         .with_model(args.model)
-        .with_controller(args.controller));
+        .with_controller(args.controller)));
     scenario.validate()?;
+    // A design given as `theta` is converted within the run's bounds.
+    let designs = load_designs(&args.design, &scenario.bounds)?;
     Ok((designs, scenario))
 }
 
@@ -172,7 +214,7 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
         "steps": scenario.steps,
         "friction_time": scenario.friction_time,
         "raw": design.raw,
-        "theta": design.theta(),
+        "theta": design.theta(&scenario.bounds),
         "masses": e.masses,
         "loss": e.loss,
         "dx": e.terms.d_x,
@@ -185,6 +227,9 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
     if !scenario.controller.is_cpg() {
         v["controller"] = json!(scenario.controller.name());
     }
+    if !scenario.bounds.is_spec() {
+        v["bounds"] = json!(scenario.bounds);
+    }
     for (key, value) in world_changes(scenario) {
         v[key] = json!(value);
     }
@@ -195,9 +240,19 @@ pub fn evaluation_json(k: usize, design: &Design, scenario: &Scenario, e: &Evalu
     v
 }
 
+/// The parameters of `bounds` other than SPEC's, as `r_b 0.1..0.5` (the table's header).
+fn bounds_text(bounds: &crate::model::Bounds) -> String {
+    let spec = crate::model::Bounds::SPEC;
+    (0..bounds.0.len())
+        .filter(|&j| bounds.0[j] != spec.0[j])
+        .map(|j| format!("{} {}..{}", PARAM_NAMES[j], bounds.0[j].lo, bounds.0[j].hi))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
     println!(
-        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}{}{}",
+        "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}{}{}{}",
         scenario.gravity,
         scenario.force_cap,
         scenario.steps,
@@ -205,6 +260,7 @@ fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient
         if scenario.has_spec_friction() { String::new() } else { format!(", friction time {} s (not SPEC's)", scenario.friction_time) },
         if scenario.model == Model::Spec { String::new() } else { format!(", model {} (docs/RIGID.md; not SPEC's)", scenario.model) },
         if scenario.controller.is_cpg() { String::new() } else { format!(", controller {}", scenario.controller) },
+        if scenario.bounds.is_spec() { String::new() } else { format!(", bounds {} (not SPEC's)", bounds_text(&scenario.bounds)) },
         world_changes(scenario).iter().map(|(k, v)| format!(", {k} {v} (not SPEC's)")).collect::<String>()
     );
     println!(

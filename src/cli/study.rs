@@ -2,7 +2,6 @@
 //! SQLite store, resumable and shardable) and `spheropod merge` (combine shard stores).
 
 use super::{CliResult, Failure};
-use crate::model::design::theta_of;
 use crate::optimize::{FinalDesign, Iteration, OptimizerKind, TrialSettings, TrialSpec};
 use crate::parse;
 use crate::study::config::{environment_name_for, Overrides, Shard, StudyConfig};
@@ -204,6 +203,10 @@ pub struct TrialFlags {
     #[serde(flatten)]
     #[command(flatten)]
     pub world: super::simulate::WorldFlags,
+    /// The bounds of the morphology parameters (`[bounds]`, the parameters given).
+    #[serde(skip_serializing_if = "super::simulate::BoundFlags::is_empty")]
+    #[command(flatten)]
+    pub bounds: super::simulate::BoundFlags,
 }
 
 impl TrialFlags {
@@ -263,7 +266,7 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
         "code_version": code_version(),
         "status": status,
         "failure": failure,
-        "initial": { "raw": record.initial_raw, "theta": theta_of(&record.initial_raw) },
+        "initial": { "raw": record.initial_raw, "theta": settings.bounds.theta_of(&record.initial_raw) },
         "final": { "raw": record.design_raw, "theta": record.design_theta },
         "loss_curve": record.loss_curve,
         "first_gradient": { "raw": record.first_grad_raw, "theta": record.first_grad_theta },
@@ -283,6 +286,9 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
     }
     if !settings.controller.is_cpg() {
         v["controller"] = json!(settings.controller.name());
+    }
+    if !settings.bounds.is_spec() {
+        v["bounds"] = json!(settings.bounds);
     }
     for field in crate::limits::WorldField::ALL {
         if settings.world(field) != field.spec() {

@@ -141,7 +141,8 @@ fn cells_table(ours: &Analysis, theirs: &Analysis, label: &str) -> Table {
 pub fn median_phase_change(records: &[TrialRecord]) -> f64 {
     let mut d: Vec<f64> = Vec::new();
     for r in records.iter().filter(|r| r.status == TrialStatus::Done) {
-        let start = Design { raw: r.initial_raw }.theta();
+        // Only the phases are read, and they are their raw entries whatever the bounds.
+        let start = Design { raw: r.initial_raw }.theta_spec();
         d.extend((PHASE..PHASE + 3).map(|j| circular_distance(r.design_theta[j], start[j])));
     }
     d.retain(|x| x.is_finite());
@@ -209,7 +210,7 @@ mod tests {
     #[test]
     fn phase_change_is_circular_and_median() {
         let mut r = record("Moon", 1.62, 60.0, 0, THETA);
-        r.initial_raw = Design::from_theta(THETA).unwrap().raw;
+        r.initial_raw = Design::from_theta_spec(THETA).unwrap().raw;
         // Moved by 0.5, by 2π - 0.25 (0.25 away) and by 3.0.
         r.design_theta[PHASE] = THETA[PHASE] + 0.5;
         r.design_theta[PHASE + 1] = THETA[PHASE + 1] + std::f64::consts::TAU - 0.25;

@@ -209,7 +209,15 @@ impl StudyConfig {
         let mut c = self;
         if !trial.is_empty() {
             let mut table = toml::Table::try_from(&c).expect("a study configuration is a TOML table");
-            table.extend(trial.clone());
+            // `[bounds]` given in part keeps the configuration's other parameters: its entries
+            // go over the configuration's table, not in its place.
+            let mut trial = trial.clone();
+            if let (Some(toml::Value::Table(over)), Some(toml::Value::Table(under))) = (trial.get("bounds"), table.get("bounds")) {
+                let mut merged = under.clone();
+                merged.extend(over.clone());
+                trial.insert("bounds".into(), toml::Value::Table(merged));
+            }
+            table.extend(trial);
             c = table.try_into().map_err(|e: toml::de::Error| ConfigError::Toml {
                 key: None,
                 place: None,

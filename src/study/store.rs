@@ -39,7 +39,7 @@
 //! study runs, and create nothing beside the store (they work on a read-only file or mount).
 
 use crate::model::constants::{N_LEGS, N_SPHERES};
-use crate::model::design::{theta_of, N_PARAMS};
+use crate::model::design::N_PARAMS;
 use crate::optimize::record::{TrialRecord, TrialStatus};
 use crate::sim::{LossTerms, Metrics};
 use crate::study::config::{Shard, StudyConfig};
@@ -486,7 +486,7 @@ fn row_values(r: &TrialRecord, config: &StudyConfig, code: &str) -> Vec<SqlValue
         real(r.body_mass_fraction()),
         text(encode_floats(&r.masses)),
         text(encode_floats(&r.initial_raw)),
-        text(encode_floats(&theta_of(&r.initial_raw))),
+        text(encode_floats(&config.trial.bounds.theta_of(&r.initial_raw))),
         text(encode_floats(&r.design_raw)),
         text(encode_floats(&r.design_theta)),
     ];

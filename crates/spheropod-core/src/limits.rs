@@ -86,6 +86,13 @@ pub const MAX_KD: f64 = 1.0e5;
 /// The reference height `h_ref`, m (SPEC 5: 0.34): positive, at most this.
 pub const MAX_H_REF: f64 = 10.0;
 
+/// The upper end of every morphology bound, m (SPEC 3: at most 0.40): a design's radii,
+/// stance half-widths and stride amplitude are bounded by `[bounds]` intervals whose ends lie
+/// within `(0, MAX_BOUND]` (the amplitude's lower end may be 0). Ten metres is far beyond any
+/// robot of the study, the same bound as `h_ref`'s, and keeps the mass model's volumes `r³`
+/// and the contact forces far from overflow.
+pub const MAX_BOUND: f64 = 10.0;
+
 /// A quantity of the world or of the robot that a scenario carries besides gravity and the
 /// force cap (issue 20): the slope, the ground's friction coefficient, the mass model's
 /// budget and density ratio, and the legs' PD gains and reference height. SPEC's values are

@@ -55,6 +55,19 @@ pub enum ParseError {
         /// The text given.
         text: String,
     },
+    /// A parameter's bounds that are refused ([`crate::model::Bounds::check`]).
+    #[error("{0}")]
+    Bounds(#[from] crate::model::BoundsError),
+    /// A `--bound` that does not read as `NAME=LO,HI`.
+    #[error(
+        "expected NAME=LO,HI with NAME one of {} and LO, HI numbers of m, got '{}'",
+        crate::model::PARAM_NAMES[..crate::model::design::N_MORPHOLOGY].join(", "),
+        crate::number::shown(.text)
+    )]
+    BoundText {
+        /// The text given.
+        text: String,
+    },
     /// A time that is not a number of seconds >= 0.
     #[error("must be a time in seconds, at least 0, got '{}'", crate::number::shown(.text))]
     Time {
@@ -205,6 +218,20 @@ pub fn h_ref(text: &str) -> Result<f64, ParseError> {
     world(WorldField::HRef, text)
 }
 
+/// One parameter's bounds, `NAME=LO,HI` (`--bound r_b=0.10,0.30`): the parameter's index in
+/// the design vector and its interval, checked as [`crate::model::Bounds::check`] checks it.
+pub fn bound(text: &str) -> Result<(usize, crate::model::Interval), ParseError> {
+    use crate::model::{Bounds, Interval};
+    let bad = || ParseError::BoundText { text: text.to_string() };
+    let (name, ends) = text.split_once('=').ok_or_else(bad)?;
+    let j = Bounds::index(name.trim()).ok_or_else(bad)?;
+    let (lo, hi) = ends.split_once(',').ok_or_else(bad)?;
+    let number = |t: &str| t.trim().parse::<f64>().map_err(|_| bad());
+    let interval = Interval { lo: number(lo)?, hi: number(hi)? };
+    Bounds::SPEC.with(j, interval).check()?;
+    Ok((j, interval))
+}
+
 /// A time, s: a finite number >= 0.
 pub fn seconds(text: &str) -> Result<f64, ParseError> {
     match text.trim().parse::<f64>() {
@@ -295,5 +322,19 @@ mod tests {
         assert!(gravity(&"x".repeat(100_000)).unwrap_err().to_string().len() < 300);
         assert!(force_cap(&"x".repeat(100_000)).unwrap_err().to_string().len() < 300);
         assert!(study_seed(&"y".repeat(100_000)).unwrap_err().to_string().len() < 300);
+    }
+
+    #[test]
+    fn bounds_read_by_name_and_are_checked() {
+        use crate::model::Interval;
+        assert_eq!(bound("r_b=0.10,0.30").unwrap(), (4, Interval { lo: 0.1, hi: 0.3 }));
+        assert_eq!(bound(" A = 0, 0.5").unwrap(), (7, Interval { lo: 0.0, hi: 0.5 }));
+        assert_eq!(bound("r_b=0.3,0.2").unwrap_err().to_string(), "bounds.r_b: lo must be below hi, got 0.3 and 0.2");
+        assert_eq!(bound("s_y=0.1,20").unwrap_err().to_string(), "bounds.s_y: hi must be at most 10 m, got 20");
+        for text in ["r_b", "r_b=0.1", "phi_FR=0,1", "r_b=a,0.3", "=0.1,0.2", "r_b=0.1;0.2"] {
+            let e = bound(text).unwrap_err().to_string();
+            assert!(e.starts_with("expected NAME=LO,HI with NAME one of r_FL, r_FR, r_BL, r_BR, r_b, s_x, s_y, A"), "{text}: {e}");
+        }
+        assert!(!bound("r_b\n=1").unwrap_err().to_string().contains('\n'), "one line");
     }
 }

@@ -132,7 +132,7 @@ mod tests {
             let alpha = [SLOPE_ANGLE, 0.0, -0.3, 1.2][n % 4];
             let raw: [f64; N_PARAMS] =
                 std::array::from_fn(|j| if j < 8 { rng.random_range(-2.0..2.0) } else { rng.random_range(-7.0..7.0) });
-            let t = Design { raw }.theta();
+            let t = Design { raw }.theta_spec();
             let mut worst = f64::INFINITY;
             for k in 0..CLEARANCE_SAMPLES {
                 let tk = (k * 8) as f64 * OMEGA * H;
@@ -163,7 +163,7 @@ mod tests {
 
     #[test]
     fn nan_is_never_clear() {
-        let mut t = Design { raw: [0.0; N_PARAMS] }.theta();
+        let mut t = Design { raw: [0.0; N_PARAMS] }.theta_spec();
         t[PHASE + 1] = f64::NAN;
         assert!(leg_clearance(&t).is_nan());
     }

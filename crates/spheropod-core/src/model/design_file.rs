@@ -3,7 +3,7 @@
 //!
 //! See docs/CLI.md (design files).
 
-use crate::model::design::{Design, DesignError, N_PARAMS};
+use crate::model::design::{Bounds, Design, DesignError, N_PARAMS};
 use crate::model::ModelError;
 use serde_json::Value;
 use std::path::Path;
@@ -83,18 +83,19 @@ pub enum DesignFileProblem {
     },
 }
 
-/// Read every design in a design file, in file order.
-pub fn load_designs(path: &Path) -> Result<Vec<Design>, ModelError> {
+/// Read every design in a design file, in file order; a design given as `theta` is converted
+/// to its raw vector within `bounds` (the run's).
+pub fn load_designs(path: &Path, bounds: &Bounds) -> Result<Vec<Design>, ModelError> {
     let text = crate::files::read_text_limited(path, "the design file", crate::files::MAX_INPUT_BYTES)?;
-    parse_design_text(&text).map_err(|problem| ModelError::DesignFile { path: path.to_path_buf(), problem })
+    parse_design_text(&text, bounds).map_err(|problem| ModelError::DesignFile { path: path.to_path_buf(), problem })
 }
 
-/// Parse the text of a design file.
-pub fn parse_designs(text: &str) -> Result<Vec<Design>, ModelError> {
-    Ok(parse_design_text(text)?)
+/// Parse the text of a design file (`theta` within `bounds`).
+pub fn parse_designs(text: &str, bounds: &Bounds) -> Result<Vec<Design>, ModelError> {
+    Ok(parse_design_text(text, bounds)?)
 }
 
-fn parse_design_text(text: &str) -> Result<Vec<Design>, DesignFileProblem> {
+fn parse_design_text(text: &str, bounds: &Bounds) -> Result<Vec<Design>, DesignFileProblem> {
     let value: Value = serde_json::from_str(text).map_err(|e| DesignFileProblem::NotJson { detail: e.to_string() })?;
     match value {
         Value::Array(items) => {
@@ -107,15 +108,15 @@ fn parse_design_text(text: &str) -> Result<Vec<Design>, DesignFileProblem> {
             items
                 .iter()
                 .enumerate()
-                .map(|(index, item)| parse_one(item).map_err(|e| DesignFileProblem::InDesign { index, problem: Box::new(e) }))
+                .map(|(index, item)| parse_one(item, bounds).map_err(|e| DesignFileProblem::InDesign { index, problem: Box::new(e) }))
                 .collect()
         }
-        Value::Object(_) => Ok(vec![parse_one(&value)?]),
+        Value::Object(_) => Ok(vec![parse_one(&value, bounds)?]),
         _ => Err(DesignFileProblem::NotDesigns),
     }
 }
 
-fn parse_one(value: &Value) -> Result<Design, DesignFileProblem> {
+fn parse_one(value: &Value, bounds: &Bounds) -> Result<Design, DesignFileProblem> {
     let obj = value.as_object().ok_or(DesignFileProblem::NotAnObject)?;
     if let Some(key) = obj.keys().find(|k| *k != "raw" && *k != "theta") {
         return Err(DesignFileProblem::UnknownField { key: key.clone() });
@@ -123,7 +124,7 @@ fn parse_one(value: &Value) -> Result<Design, DesignFileProblem> {
     match (obj.get("raw"), obj.get("theta")) {
         (Some(_), Some(_)) => Err(DesignFileProblem::Both),
         (Some(raw), None) => Ok(Design::from_raw(numbers(raw, "raw")?)?),
-        (None, Some(theta)) => Ok(Design::from_theta(numbers(theta, "theta")?)?),
+        (None, Some(theta)) => Ok(Design::from_theta(numbers(theta, "theta")?, bounds)?),
         (None, None) => Err(DesignFileProblem::Missing),
     }
 }
@@ -146,26 +147,35 @@ mod tests {
 
     #[test]
     fn accepts_raw_theta_and_arrays() {
-        let one = parse_designs(r#"{"raw": [0,0,0,0,0,0,0,0,3.14,3.14,0]}"#).unwrap();
+        let one = parse_designs(r#"{"raw": [0,0,0,0,0,0,0,0,3.14,3.14,0]}"#, &Bounds::SPEC).unwrap();
         assert_eq!(one.len(), 1);
-        let two = parse_designs(r#"[{"raw": [0,0,0,0,0,0,0,0,1,2,3]}, {"theta": [0.1,0.1,0.1,0.1,0.2,0.2,0.2,0.1,1,2,3]}]"#).unwrap();
+        let two = parse_designs(r#"[{"raw": [0,0,0,0,0,0,0,0,1,2,3]}, {"theta": [0.1,0.1,0.1,0.1,0.2,0.2,0.2,0.1,1,2,3]}]"#, &Bounds::SPEC)
+            .unwrap();
         assert_eq!(two.len(), 2);
-        assert!((two[1].theta()[4] - 0.2).abs() < 1e-14);
+        assert!((two[1].theta_spec()[4] - 0.2).abs() < 1e-14);
+        // theta within other bounds is converted with them.
+        let wide = Bounds::SPEC.with(crate::model::design::BODY_RADIUS, crate::model::Interval { lo: 0.15, hi: 0.6 });
+        let t = r#"{"theta": [0.1,0.1,0.1,0.1,0.5,0.2,0.2,0.1,1,2,3]}"#;
+        let d = parse_designs(t, &wide).unwrap();
+        assert!((d[0].theta(&wide)[4] - 0.5).abs() < 1e-14);
+        assert!(parse_designs(t, &Bounds::SPEC).unwrap_err().to_string().contains("r_b"));
     }
 
     #[test]
     fn errors_name_the_field() {
-        let e = parse_designs(r#"{"raw": [0,0,0]}"#).unwrap_err().to_string();
+        let e = parse_designs(r#"{"raw": [0,0,0]}"#, &Bounds::SPEC).unwrap_err().to_string();
         assert!(e.contains("field raw") && e.contains("found 3"), "{e}");
-        let e = parse_designs(r#"[{"raw": [0,0,0,0,0,0,0,0,1,2,3]}, {"raw": [0,0,"x",0,0,0,0,0,1,2,3]}]"#).unwrap_err().to_string();
+        let e = parse_designs(r#"[{"raw": [0,0,0,0,0,0,0,0,1,2,3]}, {"raw": [0,0,"x",0,0,0,0,0,1,2,3]}]"#, &Bounds::SPEC)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("design 1") && e.contains("raw[2]"), "{e}");
-        let e = parse_designs(r#"{"theta": [0.5,0.1,0.1,0.1,0.2,0.2,0.2,0.1,1,2,3]}"#).unwrap_err().to_string();
+        let e = parse_designs(r#"{"theta": [0.5,0.1,0.1,0.1,0.2,0.2,0.2,0.1,1,2,3]}"#, &Bounds::SPEC).unwrap_err().to_string();
         assert!(e.contains("theta[0]") && e.contains("r_FL"), "{e}");
-        let e = parse_designs(r#"{"raw": [NaN,0,0,0,0,0,0,0,1,2,3]}"#).unwrap_err().to_string();
+        let e = parse_designs(r#"{"raw": [NaN,0,0,0,0,0,0,0,1,2,3]}"#, &Bounds::SPEC).unwrap_err().to_string();
         assert!(e.contains("not valid JSON"), "{e}");
-        assert!(parse_designs("[]").is_err());
-        assert!(parse_designs(r#"{"rwa": []}"#).unwrap_err().to_string().contains("unknown field \"rwa\""));
-        assert!(!parse_designs(r#"{"a\nb": []}"#).unwrap_err().to_string().contains('\n'), "one line");
-        assert!(parse_designs(r#"{"raw": [1e999,0,0,0,0,0,0,0,1,2,3]}"#).is_err());
+        assert!(parse_designs("[]", &Bounds::SPEC).is_err());
+        assert!(parse_designs(r#"{"rwa": []}"#, &Bounds::SPEC).unwrap_err().to_string().contains("unknown field \"rwa\""));
+        assert!(!parse_designs(r#"{"a\nb": []}"#, &Bounds::SPEC).unwrap_err().to_string().contains('\n'), "one line");
+        assert!(parse_designs(r#"{"raw": [1e999,0,0,0,0,0,0,0,1,2,3]}"#, &Bounds::SPEC).is_err());
     }
 }

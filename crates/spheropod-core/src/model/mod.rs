@@ -10,7 +10,7 @@ pub mod design_file;
 pub mod environment;
 pub mod mass;
 
-pub use design::{Design, DesignError, N_PARAMS, PARAM_NAMES};
+pub use design::{Bounds, BoundsError, Design, DesignError, Interval, N_PARAMS, PARAM_NAMES};
 pub use design_file::DesignFileProblem;
 
 use std::path::PathBuf;

@@ -23,7 +23,7 @@
 //! league's (docs/LEAGUE.md).
 
 use crate::model::clearance::leg_clearance_on;
-use crate::model::design::{theta_of, N_MORPHOLOGY};
+use crate::model::design::{Bounds, N_MORPHOLOGY};
 use crate::optimize::method::{improves, Ask, Method, Tell};
 use crate::optimize::optimizer::{Adam, Optimizer};
 use crate::optimize::problem::{Cost, Point};
@@ -130,6 +130,8 @@ pub struct MultiStart {
     planned: usize,
     /// The slope angle, radians, that tilts the foot paths the clearance measures.
     slope: f64,
+    /// The bounds through which the clearance maps a raw point to its physical design.
+    bounds: Bounds,
 }
 
 impl MultiStart {
@@ -168,12 +170,18 @@ impl MultiStart {
             fallback: start,
             planned,
             slope: crate::model::constants::SLOPE_ANGLE,
+            bounds: Bounds::SPEC,
         }
     }
     /// The same method measuring the clearance on a slope of `alpha` radians (the trial's;
     /// SPEC's unless told).
     pub fn on_slope(self, alpha: f64) -> Self {
         Self { slope: alpha, ..self }
+    }
+    /// The same method measuring the clearance of the designs within `bounds` (the trial's;
+    /// SPEC's unless told).
+    pub fn within(self, bounds: Bounds) -> Self {
+        Self { bounds, ..self }
     }
 
     fn adam(&self) -> Adam {
@@ -190,7 +198,7 @@ impl MultiStart {
 
     /// Whether `u` has the clearance (always, when it is off).
     fn clear(&self, u: &Point) -> bool {
-        self.params.clearance <= -1.0 || leg_clearance_on(&theta_of(u), self.slope) >= self.params.clearance
+        self.params.clearance <= -1.0 || leg_clearance_on(&self.bounds.theta_of(u), self.slope) >= self.params.clearance
     }
 
     /// A draw from the start distribution with the clearance (the last of

@@ -7,7 +7,7 @@
 //! inside the trial is caught and the trial is returned as failed with its reason.
 
 use crate::model::constants::N_SPHERES;
-use crate::model::design::{theta_of, N_MORPHOLOGY, N_PARAMS};
+use crate::model::design::{N_MORPHOLOGY, N_PARAMS};
 use crate::model::Design;
 use crate::optimize::cmaes::Cmaes;
 use crate::optimize::cpu::thread_cpu_seconds;
@@ -91,6 +91,11 @@ pub struct TrialSettings {
     /// serialised text) or the rigid model's posture controller (docs/RIGID.md §14).
     #[serde(skip_serializing_if = "crate::sim::Controller::is_cpg")]
     pub controller: crate::sim::Controller,
+    /// The bounds of the morphology parameters of every trial: SPEC 3's, and then absent from
+    /// the serialised text; in the study's TOML a table `[bounds]` of `name = [lo, hi]`, any of
+    /// them (the others SPEC's).
+    #[serde(skip_serializing_if = "crate::model::Bounds::is_spec")]
+    pub bounds: crate::model::Bounds,
     /// Slope angle `alpha` of every trial, degrees: SPEC's 25, and then absent from the
     /// serialised text (so a study of SPEC's world reads and writes as before).
     #[serde(skip_serializing_if = "crate::sim::is_spec_slope_deg")]
@@ -193,6 +198,9 @@ pub enum SettingError {
     /// `slope_deg`, `mu`, `total_mass` or `density_ratio` out of its range.
     #[error("{} {}", .0.field.key(), .0)]
     World(#[from] crate::limits::WorldError),
+    /// `bounds` refused (the message names `bounds.r_b` say).
+    #[error("{0}")]
+    Bounds(#[from] crate::model::BoundsError),
 }
 
 impl SettingError {
@@ -212,6 +220,7 @@ impl SettingError {
             SettingError::Survivor { field, .. } => field.to_string(),
             SettingError::PostureNeedsRigid => "controller".into(),
             SettingError::World(e) => e.field.key().into(),
+            SettingError::Bounds(e) => format!("bounds.{}", e.name),
         }
     }
 }
@@ -254,6 +263,7 @@ impl TrialSettings {
             multistart: MultiStartParams::default(),
             model: crate::sim::Model::Spec,
             controller: crate::sim::Controller::Cpg,
+            bounds: crate::model::Bounds::SPEC,
             slope_deg: crate::sim::spec_slope_deg(),
             mu: crate::sim::spec_mu(),
             total_mass: crate::sim::spec_total_mass(),
@@ -338,6 +348,7 @@ impl TrialSettings {
         if !self.controller.drives(self.model) {
             return Err(SettingError::PostureNeedsRigid);
         }
+        self.bounds.check()?;
         for field in crate::limits::WorldField::ALL {
             field.check(self.world(field))?;
         }
@@ -382,14 +393,15 @@ impl TrialSettings {
         }
     }
     /// The scenario these settings simulate at one gravity, force cap and horizon: the model,
-    /// the controller, the friction time and the world (one owner for a trial's scenario and
-    /// for a stored trial's re-simulation).
+    /// the controller, the bounds, the friction time and the world (one owner for a trial's
+    /// scenario and for a stored trial's re-simulation).
     pub fn scenario_for(&self, gravity: f64, force_cap: f64, steps: usize) -> Scenario {
         self.world_onto(
             Scenario::with_steps(gravity, force_cap, steps)
                 .with_friction_time(self.friction_time)
                 .with_model(self.model)
-                .with_controller(self.controller),
+                .with_controller(self.controller)
+                .with_bounds(self.bounds),
         )
     }
     /// `scenario` in these settings' world (slope, friction coefficient, mass budget).
@@ -415,7 +427,8 @@ impl TrialSettings {
             }
             OptimizerKind::Multistart => Box::new(
                 MultiStart::new(start, budget, &self.cost(), self.multistart, rng)
-                    .on_slope(crate::model::constants::slope_angle(self.slope_deg)),
+                    .on_slope(crate::model::constants::slope_angle(self.slope_deg))
+                    .within(self.bounds),
             ),
         }
     }
@@ -530,7 +543,7 @@ impl Progress {
             status,
             initial_raw: self.initial,
             design_raw: self.raw,
-            design_theta: theta_of(&self.raw),
+            design_theta: settings.bounds.theta_of(&self.raw),
             masses: last.masses,
             total_mass: settings.total_mass,
             final_loss: last.loss,

@@ -50,6 +50,10 @@ pub struct Scenario {
     /// the rigid model, the CPG with posture control (docs/RIGID.md §14).
     #[serde(default, skip_serializing_if = "Controller::is_cpg")]
     pub controller: Controller,
+    /// The bounds of the morphology parameters, through which a raw design `u` maps to its
+    /// physical `theta` (SPEC 3's by default, and then absent from the JSON).
+    #[serde(default, skip_serializing_if = "crate::model::Bounds::is_spec")]
+    pub bounds: crate::model::Bounds,
     /// Slope angle `alpha`, degrees: SPEC's 25 by default (0 is flat ground, a negative angle
     /// a descent), strictly between -90 and 90.
     #[serde(default = "spec_slope_deg", skip_serializing_if = "is_spec_slope_deg")]
@@ -241,6 +245,9 @@ pub enum ScenarioError {
     /// A slope, friction coefficient, total mass or density ratio out of its range.
     #[error("{} {}", .0.field.words(), .0)]
     World(#[from] crate::limits::WorldError),
+    /// Bounds of the morphology parameters that are refused.
+    #[error("{0}")]
+    Bounds(#[from] crate::model::BoundsError),
 }
 
 impl Scenario {
@@ -257,6 +264,7 @@ impl Scenario {
             friction_time: spec_friction_time(),
             model: Model::Spec,
             controller: Controller::Cpg,
+            bounds: crate::model::Bounds::SPEC,
             slope_deg: spec_slope_deg(),
             mu: spec_mu(),
             total_mass: spec_total_mass(),
@@ -273,6 +281,11 @@ impl Scenario {
     /// The same scenario with another controller.
     pub fn with_controller(self, controller: Controller) -> Self {
         Self { controller, ..self }
+    }
+    /// The same scenario with other bounds of the morphology parameters (not checked: see
+    /// [`Scenario::validate`]).
+    pub fn with_bounds(self, bounds: crate::model::Bounds) -> Self {
+        Self { bounds, ..self }
     }
     /// The same scenario with another friction regularisation time.
     ///
@@ -336,6 +349,15 @@ impl Scenario {
     pub(crate) fn world_bits(&self) -> [u64; crate::limits::WorldField::ALL.len()] {
         crate::limits::WorldField::ALL.map(|f| self.world(f).to_bits())
     }
+    /// The bounds as bits, `lo` then `hi` of each parameter, equal for two scenarios whose
+    /// bounds are the same: the engines split a batch where this changes, as at
+    /// [`Scenario::world_bits`].
+    pub(crate) fn bounds_bits(&self) -> [u64; 2 * crate::model::design::N_MORPHOLOGY] {
+        std::array::from_fn(|i| {
+            let interval = self.bounds.0[i / 2];
+            if i % 2 == 0 { interval.lo } else { interval.hi }.to_bits()
+        })
+    }
     /// Whether this is SPEC's friction.
     pub fn has_spec_friction(&self) -> bool {
         is_spec_friction_time(&self.friction_time)
@@ -345,8 +367,9 @@ impl Scenario {
         self.steps * crate::model::constants::SUBSTEPS_PER_STEP
     }
     /// Check that gravity and force cap are positive and finite, the horizon is non-empty, the
-    /// controller can drive the model, the friction time is stable and each of the world's
-    /// fields is in its range ([`crate::limits::WorldField::check`]).
+    /// controller can drive the model, the friction time is stable, the bounds are
+    /// ([`crate::model::Bounds::check`]) and each of the world's fields is in its range
+    /// ([`crate::limits::WorldField::check`]).
     pub fn validate(&self) -> Result<(), ScenarioError> {
         if !(self.gravity.is_finite() && self.gravity > 0.0) {
             return Err(ScenarioError::Gravity(self.gravity));
@@ -361,6 +384,7 @@ impl Scenario {
             return Err(ScenarioError::PostureNeedsRigid);
         }
         check_friction_time(self.friction_time)?;
+        self.bounds.check()?;
         for field in crate::limits::WorldField::ALL {
             field.check(self.world(field))?;
         }

@@ -63,9 +63,10 @@ impl DualWorld {
 pub fn world_gradient(design: &Design, scenario: &Scenario) -> (f64, WorldGradient) {
     scenario.validate().expect("a valid scenario");
     let w = DualWorld::of(scenario);
-    // The design is a constant here: its physical values are the engines' (`Design::theta`,
-    // in `f64`; num-dual's `tanh` of a huge raw entry is NaN where `f64`'s is 1).
-    let theta: [D3; N_PARAMS] = design.theta().map(D3::from_re);
+    // The design is a constant here: its physical values are the engines' (`Design::theta`
+    // in the scenario's bounds, in `f64`; num-dual's `tanh` of a huge raw entry is NaN where
+    // `f64`'s is 1).
+    let theta: [D3; N_PARAMS] = design.theta(&scenario.bounds).map(D3::from_re);
     let loss = match scenario.model {
         Model::Spec => {
             let world = World::<D3> {

@@ -795,7 +795,7 @@ mod tests {
     }
 
     fn theta(raw: [f64; N_PARAMS]) -> [f64; N_PARAMS] {
-        Design::from_raw(raw).unwrap().theta()
+        Design::from_raw(raw).unwrap().theta_spec()
     }
 
     /// A small deterministic generator (no dev-dependency): raw designs in [-1.5, 1.5] and
@@ -810,7 +810,7 @@ mod tests {
 
     #[test]
     fn the_hand_written_adjoint_equals_the_tape_and_dual_numbers_on_the_centre_design() {
-        let b = check(&Design::centre().theta(), 3.71, 60.0, 60);
+        let b = check(&Design::centre().theta_spec(), 3.71, 60.0, 60);
         assert!(b.legs_ground > 0 && b.clamped > 0 && b.cap0 > 0 && b.cap1 > 0 && b.series > 0, "{b:?}");
     }
 
@@ -834,7 +834,7 @@ mod tests {
     /// and turns fast (random designs at Earth), at rest and on saturated bounds.
     #[test]
     fn the_posture_controllers_adjoint_equals_the_tape_and_dual_numbers() {
-        let b = check_under(&Design::centre().theta(), 9.81, 60.0, 80, Controller::Posture);
+        let b = check_under(&Design::centre().theta_spec(), 9.81, 60.0, 80, Controller::Posture);
         assert!(b.legs_ground > 0 && b.clamped > 0, "{b:?}");
         let mut seed = 11;
         for k in 0..4 {
@@ -843,7 +843,7 @@ mod tests {
             check_under(&theta(random_raw(&mut seed)), g, cap, 70 + 10 * k, Controller::Posture);
         }
         check_under(&theta([25.0, -25.0, 25.0, -25.0, 25.0, -25.0, 25.0, 25.0, 0.0, 0.0, 0.0]), 9.81, 30.0, 60, Controller::Posture);
-        let mut t = Design::centre().theta();
+        let mut t = Design::centre().theta_spec();
         t[STRIDE_AMPLITUDE] = 0.0;
         check_under(&t, 9.81, 60.0, 60, Controller::Posture);
         // The reflex's damping (0 in the default gains): against the tape, with other gains.
@@ -863,7 +863,7 @@ mod tests {
 
     #[test]
     fn both_caps_and_the_friction_clamp_bind_under_a_tight_cap_and_none_under_a_huge_one() {
-        let t = Design::centre().theta();
+        let t = Design::centre().theta_spec();
         let tight = check(&t, 9.81, 3.0, 80);
         assert!(tight.cap0 > 0 && tight.cap1 > 0 && tight.clamped > 0, "{tight:?}");
         let huge = check(&t, 9.81, 1e9, 80);
@@ -876,7 +876,7 @@ mod tests {
         check(&theta([-25.0, 25.0, -25.0, 25.0, -25.0, 25.0, -25.0, -25.0, 1.0, 2.0, 3.0]), 9.81, 30.0, 60);
         check(&theta([-25.0; N_PARAMS]), 1.62, 120.0, 60);
         check(&theta([25.0; N_PARAMS]), 1.62, 120.0, 60);
-        let mut t = Design::centre().theta();
+        let mut t = Design::centre().theta_spec();
         t[STRIDE_AMPLITUDE] = 0.0;
         check(&t, 9.81, 60.0, 60);
     }
@@ -884,14 +884,14 @@ mod tests {
     #[test]
     fn legs_touching_each_other_and_the_body_on_the_ground() {
         // Big legs close together: the leg pairs and leg–body pairs touch.
-        let mut t = Design::centre().theta();
+        let mut t = Design::centre().theta_spec();
         t[..4].copy_from_slice(&[0.2; 4]);
         t[STANCE_HALF_LENGTH] = 0.16;
         t[STANCE_HALF_WIDTH] = 0.12;
         let b = check(&t, 3.71, 60.0, 60);
         assert!(b.pairs > 0, "{b:?}");
         // Tiny legs that cannot carry the body: it drops onto the slope and rests there.
-        let mut t = Design::centre().theta();
+        let mut t = Design::centre().theta_spec();
         t[..4].copy_from_slice(&[0.03; 4]);
         t[BODY_RADIUS] = 0.3;
         let b = check(&t, 9.81, 30.0, 150);
@@ -902,7 +902,7 @@ mod tests {
     fn a_resting_body_at_identity_and_coincident_legs_give_no_nan() {
         // s_y = 0: left and right legs start at the same point (no contact normal); A = 0:
         // the body starts at rest at q = 1 (the quaternion step's series).
-        let mut t = Design::centre().theta();
+        let mut t = Design::centre().theta_spec();
         t[STRIDE_AMPLITUDE] = 0.0;
         t[STANCE_HALF_WIDTH] = 0.0;
         let b = check(&t, 9.81, 60.0, 40);
@@ -928,11 +928,11 @@ mod tests {
         let mut seed = 3;
         let (cpg, posture) = (Controller::Cpg, Controller::Posture);
         for (theta, g, cap, steps, controller) in [
-            (Design::centre().theta(), 0.0, 1e9, 60, cpg),
-            (Design::centre().theta(), 3.71, 60.0, 60, cpg),
+            (Design::centre().theta_spec(), 0.0, 1e9, 60, cpg),
+            (Design::centre().theta_spec(), 3.71, 60.0, 60, cpg),
             (theta(random_raw(&mut seed)), 1.35, 30.0, 60, cpg),
-            (Design::centre().theta(), 9.81, 3.0, 80, cpg),
-            (Design::centre().theta(), 9.81, 60.0, 80, posture),
+            (Design::centre().theta_spec(), 9.81, 3.0, 80, cpg),
+            (Design::centre().theta_spec(), 9.81, 60.0, 80, posture),
             (theta(random_raw(&mut seed)), 6.5, 120.0, 80, posture),
         ] {
             let scenario = Scenario::with_steps(g, cap, steps).with_model(Model::Rigid).with_controller(controller);

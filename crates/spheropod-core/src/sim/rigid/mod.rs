@@ -26,9 +26,7 @@ pub mod tape;
 
 use crate::math::{Lanes, Real, Scalar, Vec3, Vec3f};
 use crate::model::constants::*;
-use crate::model::design::{
-    dtheta_du, theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE,
-};
+use crate::model::design::{BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::{masses, MassBudget};
 use crate::model::Design;
 use crate::sim::batch::{Case, Engine, Simulator};
@@ -1108,12 +1106,12 @@ pub fn loss_of_theta<T: Real>(theta: &[T; N_PARAMS], scenario: &Scenario) -> T {
 }
 
 /// The rigid loss of a raw design over any `num_dual` scalar (the reparameterisation of SPEC 3
-/// in front of [`loss_of_theta`]).
+/// in the scenario's bounds in front of [`loss_of_theta`]).
 ///
 /// # Panics
 /// If the scenario is not the rigid model's.
 pub fn loss_of_raw<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> T {
-    loss_of_theta(&theta_of(raw), scenario)
+    loss_of_theta(&scenario.bounds.theta_of(raw), scenario)
 }
 
 /// SPEC 10's metrics of a rigid rollout (the same definitions and accumulator as SPEC's
@@ -1243,7 +1241,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
         assert_rigid(s);
     }
     assert!(chunk.iter().all(|c| shared(c) == shared(&chunk[0])), "the lanes of one batch share the horizon, the controller and the world");
-    let thetas: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.theta()).collect();
+    let thetas: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.theta(&case(k).1.bounds)).collect();
     let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
     let worlds: Vec<RigidWorld<f64>> = (0..L::WIDTH).map(|k| RigidWorld::of(&case(k).1)).collect();
     let world = RigidWorld::<L>::gather(&worlds);
@@ -1276,7 +1274,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
             last: t.last.lane(k),
             metrics: watch.metrics.as_ref().map(|m| m.0.finish(k)),
             gradient: gradients.as_ref().map(|g| {
-                let d = dtheta_du(&case(k).0.raw);
+                let d = case(k).1.bounds.dtheta_du(&case(k).0.raw);
                 Gradient { raw: std::array::from_fn(|j| g[k][j] * d[j]), theta: g[k] }
             }),
             radius: robot.radius.map(|r| r.lane(k)),
@@ -1286,10 +1284,13 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
         .collect()
 }
 
-/// What the lanes of one batch share: the horizon, the controller and the world (slope,
-/// friction coefficient, mass budget); gravity and force cap are per lane.
-fn shared(case: &Case) -> (usize, Controller, [u64; crate::limits::WorldField::ALL.len()]) {
-    (case.1.steps, case.1.controller, case.1.world_bits())
+/// What the lanes of one batch share: the horizon, the controller, the world (slope,
+/// friction coefficient, mass budget, gains) and the bounds; gravity and force cap are per lane.
+type Shared = (usize, Controller, [u64; crate::limits::WorldField::ALL.len()], [u64; 2 * crate::model::design::N_MORPHOLOGY]);
+
+/// The key of [`Shared`] of one case.
+fn shared(case: &Case) -> Shared {
+    (case.1.steps, case.1.controller, case.1.world_bits(), case.1.bounds_bits())
 }
 
 /// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of
@@ -1423,7 +1424,7 @@ mod tests {
         let mut count = [0usize; 8];
         let mut substeps = 0;
         for (d, s) in cases(90) {
-            let robot = RigidRobot::<f64>::from_theta(&d.theta());
+            let robot = RigidRobot::<f64>::from_theta(&d.theta_spec());
             let world = RigidWorld::of(&s);
             let mut q = RigidState::initial(&robot);
             for k in 0..s.substeps() {
@@ -1485,7 +1486,7 @@ mod tests {
     /// those of the scalar engine, whatever its neighbours hold, at every width.
     #[test]
     fn odd_physical_designs_change_no_other_lane() {
-        let centre = Design::centre().theta();
+        let centre = Design::centre().theta_spec();
         let mut thetas = vec![centre; 8];
         thetas[1][STANCE_HALF_WIDTH] = 0.0;
         thetas[2][STRIDE_AMPLITUDE] = 0.0;

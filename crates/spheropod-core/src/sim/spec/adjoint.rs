@@ -27,7 +27,7 @@
 
 use crate::math::{Lanes, Vec3};
 use crate::model::constants::*;
-use crate::model::design::{dtheta_du, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
+use crate::model::design::{BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::mass_jacobian;
 use crate::sim::output::Gradient;
 use crate::sim::spec::robot::Robot;
@@ -152,9 +152,10 @@ impl<L: Lanes> Observer<L> for Tape<L> {
 
 /// The reverse pass over the tape of a forward pass of the lanes' robots (`robots`, one per
 /// lane, and their lanes `robot`), ending per lane in [`finish_reverse_pass`]: one gradient
-/// per lane.
+/// per lane. `chain` is each lane's `dtheta/du` in its scenario's bounds
+/// ([`crate::model::Bounds::dtheta_du`]).
 #[inline(always)]
-pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tape: &Tape<L>, raw: &[[f64; N_PARAMS]]) -> Vec<Gradient> {
+pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tape: &Tape<L>, chain: &[[f64; N_PARAMS]]) -> Vec<Gradient> {
     let (robot, world) = (&sys.robot, &sys.world);
     let states = &tape.states;
     let substeps = states.len() - 1;
@@ -185,7 +186,7 @@ pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tap
         .map(|k| {
             let mut lane_q_bar = StateAdjoint { pos: q_bar.pos.map(|v| v.lane(k)), vel: q_bar.vel.map(|v| v.lane(k)) };
             finish_reverse_pass(
-                &raw[k],
+                &chain[k],
                 &robots[k],
                 (world.sin_slope.lane(k), world.cos_slope.lane(k)),
                 &states[0].lane(k),
@@ -200,7 +201,7 @@ pub(crate) fn reverse_pass<L: Lanes>(robots: &[Robot<f64>], sys: &System<L>, tap
 /// `-x_CoM(q_0)` half of `d_x`, the initial state's and the summed PD numerators' dependence
 /// on the design, then [`gradient_of`].
 fn finish_reverse_pass(
-    raw: &[f64; N_PARAMS],
+    chain: &[f64; N_PARAMS],
     robot: &Robot<f64>,
     (sin_slope, cos_slope): (f64, f64),
     q0: &State<f64>,
@@ -228,7 +229,7 @@ fn finish_reverse_pass(
         bar.stance_half_width += LEG_SIGN_Y[i] * q_bar.pos[1 + i].y;
         bar.radius[1 + i] += q_bar.pos[1 + i].z;
     }
-    gradient_of(raw, robot, bar, amplitude, &phase)
+    gradient_of(chain, robot, bar, amplitude, &phase)
 }
 
 /// Accumulate the adjoint of `weight · x_CoM(q)` with `x_CoM = sum_j m_j·x_j / M`.
@@ -241,8 +242,9 @@ fn centre_of_mass_x_adjoint<L: Lanes>(robot: &Robot<L>, q: &State<L>, weight: f6
     }
 }
 
-/// From the parameter adjoints to `dL/dtheta` (through the mass model) and `dL/du`.
-fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint<f64>, amplitude: f64, phase: &[f64; N_LEGS]) -> Gradient {
+/// From the parameter adjoints to `dL/dtheta` (through the mass model) and `dL/du`
+/// (`dL/du_j = dL/dtheta_j · chain_j`, `chain = dtheta/du`).
+fn gradient_of(chain: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint<f64>, amplitude: f64, phase: &[f64; N_LEGS]) -> Gradient {
     let jac = mass_jacobian(&robot.radius, &robot.budget);
     let mut radius_bar = bar.radius;
     for (k, r) in radius_bar.iter_mut().enumerate() {
@@ -257,8 +259,7 @@ fn gradient_of(raw: &[f64; N_PARAMS], robot: &Robot<f64>, bar: &RobotAdjoint<f64
     theta[STANCE_HALF_WIDTH] = bar.stance_half_width;
     theta[STRIDE_AMPLITUDE] = amplitude;
     theta[PHASE..PHASE + N_LEGS - 1].copy_from_slice(&phase[1..]);
-    let scale = dtheta_du(raw);
-    Gradient { raw: std::array::from_fn(|j| theta[j] * scale[j]), theta }
+    Gradient { raw: std::array::from_fn(|j| theta[j] * chain[j]), theta }
 }
 
 /// The vector–Jacobian product of substep `s` from state `q`: on entry `q_bar` is the

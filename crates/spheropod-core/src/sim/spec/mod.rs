@@ -133,7 +133,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
         "the lanes of one batch share the horizon, the friction time and the world"
     );
     let robots: Vec<Robot<f64>> =
-        (0..L::WIDTH).map(|k| Robot::from_raw_with(&case(k).0.raw, &case(k).1.budget(), &case(k).1.gains())).collect();
+        (0..L::WIDTH).map(|k| Robot::from_raw_with(&case(k).0.raw, &case(k).1.bounds, &case(k).1.budget(), &case(k).1.gains())).collect();
     let worlds: Vec<World<f64>> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
     let sys = System::new(Robot::<L>::gather(&robots), World::<L>::gather(&worlds));
     let robot = &sys.robot;
@@ -150,10 +150,10 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
     let mut observer = (metrics, (tape, frames));
     let terms = rollout(&sys, substeps, &mut observer);
     let (metrics, (tape, frames)) = observer;
-    let raw: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.raw).collect();
+    let chain: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).1.bounds.dtheta_du(&case(k).0.raw)).collect();
     let gradients = match tape {
         Some(t) => {
-            let gradients = reverse_pass(&robots, &sys, &t, &raw);
+            let gradients = reverse_pass(&robots, &sys, &t, &chain);
             t.give_back();
             Some(gradients)
         }
@@ -171,10 +171,13 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
         .collect()
 }
 
-/// What the lanes of one batch share: the horizon, the friction time and the world (slope,
-/// friction coefficient, mass budget); gravity and force cap are per lane.
-fn shared(case: &Case) -> (usize, u64, [u64; crate::limits::WorldField::ALL.len()]) {
-    (case.1.steps, case.1.friction_time.to_bits(), case.1.world_bits())
+/// What the lanes of one batch share: the horizon, the friction time, the world (slope,
+/// friction coefficient, mass budget, gains) and the bounds; gravity and force cap are per lane.
+type Shared = (usize, u64, [u64; crate::limits::WorldField::ALL.len()], [u64; 2 * crate::model::design::N_MORPHOLOGY]);
+
+/// The key of [`Shared`] of one case.
+fn shared(case: &Case) -> Shared {
+    (case.1.steps, case.1.friction_time.to_bits(), case.1.world_bits(), case.1.bounds_bits())
 }
 
 /// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of

@@ -2,7 +2,7 @@
 
 use crate::math::{Lanes, Real, Scalar};
 use crate::model::constants::{Gains, H, N_LEGS, N_SPHERES};
-use crate::model::design::{theta_of, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
+use crate::model::design::{Bounds, BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::{masses, MassBudget};
 
 /// The robot a design describes, in sphere order (body, FL, FR, BL, BR) where indexed by sphere;
@@ -38,13 +38,14 @@ pub struct Robot<T> {
 }
 
 impl<T: Scalar> Robot<T> {
-    /// The robot of a raw design vector `u`, with SPEC's mass budget.
+    /// The robot of a raw design vector `u`, with SPEC's bounds, mass budget and gains.
     pub fn from_raw(raw: &[T; N_PARAMS]) -> Self {
-        Self::from_raw_with(raw, &MassBudget::SPEC, &Gains::SPEC)
+        Self::from_raw_with(raw, &Bounds::SPEC, &MassBudget::SPEC, &Gains::SPEC)
     }
-    /// The robot of a raw design vector `u` with the mass budget `budget` and the gains `gains`.
-    pub fn from_raw_with(raw: &[T; N_PARAMS], budget: &MassBudget, gains: &Gains) -> Self {
-        Self::from_theta_with(&theta_of(raw), budget, gains)
+    /// The robot of a raw design vector `u` mapped through `bounds`, with the mass budget
+    /// `budget` and the gains `gains`.
+    pub fn from_raw_with(raw: &[T; N_PARAMS], bounds: &Bounds, budget: &MassBudget, gains: &Gains) -> Self {
+        Self::from_theta_with(&bounds.theta_of(raw), budget, gains)
     }
 }
 

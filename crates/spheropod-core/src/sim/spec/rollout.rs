@@ -102,5 +102,9 @@ pub fn rollout<L: Lanes, O: Observer<L>>(sys: &System<L>, substeps: usize, obser
 pub fn loss_terms<T: Scalar>(raw: &[T; N_PARAMS], scenario: &Scenario) -> LossTerms<T> {
     assert_eq!(scenario.model, Model::Spec, "spec::loss_terms simulates SPEC's model only");
     let world = World::<T>::gather(&[World::of(scenario)]);
-    rollout(&System::new(Robot::from_raw_with(raw, &scenario.budget(), &scenario.gains()), world), scenario.substeps(), &mut ())
+    rollout(
+        &System::new(Robot::from_raw_with(raw, &scenario.bounds, &scenario.budget(), &scenario.gains()), world),
+        scenario.substeps(),
+        &mut (),
+    )
 }

@@ -222,7 +222,7 @@ pub fn h_ref(text: &str) -> Result<f64, ParseError> {
 /// the design vector and its interval, checked as [`crate::model::Bounds::check`] checks it.
 pub fn bound(text: &str) -> Result<(usize, crate::model::Interval), ParseError> {
     use crate::model::{Bounds, Interval};
-    let bad = || ParseError::BoundText { text: text.to_string() };
+    let bad = || ParseError::BoundText { text: text.escape_debug().to_string() };
     let (name, ends) = text.split_once('=').ok_or_else(bad)?;
     let j = Bounds::index(name.trim()).ok_or_else(bad)?;
     let (lo, hi) = ends.split_once(',').ok_or_else(bad)?;

@@ -14,7 +14,7 @@ use pyo3::types::{PyDict, PyInt, PyList, PyString};
 use spheropod::arguments::{self, ArgumentError, TrialArguments, Vectors, WorldArguments};
 use spheropod::parallel::in_lane_batches;
 use spheropod::study::store::Store;
-use spheropod_core::model::design::{theta_of, BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
+use spheropod_core::model::design::{BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
 use spheropod_core::model::environment::{DESTINATIONS, ENVIRONMENTS, FORCE_CAPS};
 use spheropod_core::model::Design;
 use spheropod_core::optimize::{SimProblem, Unobserved};
@@ -124,7 +124,8 @@ fn numbers<'a>(array: &'a PyReadonlyArrayDyn<'_, f64>) -> std::borrow::Cow<'a, [
 /// the shape is checked before any number is copied.
 fn designs_of(array: &PyReadonlyArrayDyn<'_, f64>, vectors: Vectors) -> PyResult<Vec<Design>> {
     let batch = arguments::batch(array.shape(), vectors).map_err(refused)?;
-    arguments::designs(batch, &numbers(array), vectors).map_err(refused)
+    // SPEC's bounds: the package's raw <-> theta conversions and designs are SPEC's.
+    arguments::designs(batch, &numbers(array), vectors, &spheropod_core::model::Bounds::SPEC).map_err(refused)
 }
 
 /// The shape of a design array, checked as [`designs_of`] checks it ([`arguments::batch`]),
@@ -178,8 +179,7 @@ fn loss_and_grad<'py>(
     controller: &str,
     world: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<LossAndGrad<'py>> {
-    let scenario =
-        scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -211,8 +211,7 @@ fn simulate<'py>(
     controller: &str,
     world: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario =
-        scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw)?;
     let n = designs.len();
@@ -318,7 +317,7 @@ fn rust_batch_seconds(
 fn to_theta<'py>(py: Python<'py>, raw: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let designs = designs_of(&raw, Vectors::Raw)?;
     let n = designs.len();
-    let flat: Vec<f64> = designs.iter().flat_map(|d| theta_of(&d.raw)).collect();
+    let flat: Vec<f64> = designs.iter().flat_map(|d| d.theta_spec()).collect();
     PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
 }
 

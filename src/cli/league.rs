@@ -51,6 +51,9 @@ pub struct LeagueArgs {
     /// The world and the mass budget of every trial.
     #[command(flatten)]
     pub world: super::simulate::WorldFlags,
+    /// The bounds of the morphology parameters of every trial.
+    #[command(flatten)]
+    pub bounds: super::simulate::BoundFlags,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "J", value_parser = parse::jobs, allow_hyphen_values = true)]
     pub jobs: Option<usize>,
@@ -96,6 +99,10 @@ pub fn league(args: LeagueArgs) -> CliResult {
     l.steps = args.steps;
     l.model = args.model;
     l.controller = args.controller;
+    if !args.bounds.is_empty() {
+        let bounds = toml::Value::try_from(&args.bounds).map_err(|e| Failure(e.to_string()))?;
+        crate::study::config::merge_over(&mut l.trial, toml::Table::from_iter([("bounds".to_string(), bounds)]));
+    }
     let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let stop = AtomicBool::new(false);
     let mut all = Vec::new();

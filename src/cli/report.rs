@@ -97,6 +97,9 @@ pub struct AnimateArgs {
     /// The world and the mass budget (with --design; a stored trial uses its study's).
     #[command(flatten)]
     pub world: super::simulate::WorldFlags,
+    /// The bounds of the morphology parameters (with --design; a stored trial uses its study's).
+    #[command(flatten)]
+    pub bounds: super::simulate::BoundFlags,
     /// The GIF to write (a name ending in .png writes one still frame instead, at --at).
     #[arg(long, value_name = "FILE.gif")]
     pub out: PathBuf,
@@ -302,10 +305,6 @@ pub fn animate(args: AnimateArgs) -> CliResult {
             (design, scenario, format!("{} · {} N/kg · seed {}", r.environment, r.force_cap, r.seed))
         }
         (None, Some(file)) => {
-            let designs = load_designs(file)?;
-            if designs.len() != 1 {
-                return Err(Failure(format!("{}: holds {} designs; animate takes one", file.display(), designs.len())));
-            }
             let run = super::simulate::OneRun {
                 conditions: args.conditions,
                 steps: args.steps,
@@ -313,7 +312,13 @@ pub fn animate(args: AnimateArgs) -> CliResult {
                 model: args.model,
                 controller: args.controller,
             };
-            let scenario = super::simulate::scenario_of(&run, &args.world)?;
+            let scenario = args.bounds.on(super::simulate::scenario_of(&run, &args.world)?);
+            scenario.validate()?;
+            // A design given as `theta` is converted within the run's bounds.
+            let designs = load_designs(file, &scenario.bounds)?;
+            if designs.len() != 1 {
+                return Err(Failure(format!("{}: holds {} designs; animate takes one", file.display(), designs.len())));
+            }
             let name = file.file_stem().and_then(|s| s.to_str()).unwrap_or("design").to_string();
             (designs[0], scenario, format!("{name} · g {} m/s² · {} N/kg", scenario.gravity, scenario.force_cap))
         }

@@ -163,6 +163,20 @@ pub fn trial_settings(trial: &toml::Table) -> Result<TrialSettings, ConfigError>
     Ok(settings)
 }
 
+/// `over`'s keys over `base`'s: a table given in both is merged key by key (so that a
+/// `[bounds]` or `survivor` table given in part keeps the other entries), any other value
+/// replaces `base`'s.
+pub(crate) fn merge_over(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(under)), toml::Value::Table(over)) => merge_over(under, over),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
+}
+
 /// The canonical name of an environment given by gravity: the name of the named environment
 /// with gravity `g` (SPEC 10's nine, the destinations: `Europa` for 1.315), else `g` followed by
 /// the number (`g4.2`).
@@ -209,7 +223,8 @@ impl StudyConfig {
         let mut c = self;
         if !trial.is_empty() {
             let mut table = toml::Table::try_from(&c).expect("a study configuration is a TOML table");
-            table.extend(trial.clone());
+            // `[bounds]` (or `survivor`) given in part keeps the configuration's other entries.
+            merge_over(&mut table, trial.clone());
             c = table.try_into().map_err(|e: toml::de::Error| ConfigError::Toml {
                 key: None,
                 place: None,

@@ -11,6 +11,9 @@
 //! total_mass = 20.0
 //! force_cap = 60.0        # N/kg; a study's force cap when it names none
 //!
+//! [robot.bounds]
+//! r_b = [0.15, 0.35]      # a parameter's (lo, hi), m; the others SPEC's
+//!
 //! [task]
 //! steps = 2000
 //! [task.survivor]
@@ -91,7 +94,7 @@ const FORCE_CAP: &str = "force_cap";
 fn keys() -> Vec<(&'static str, Section)> {
     let mut keys = vec![(GRAVITY, Section::World), (FORCE_CAP, Section::Robot)];
     keys.extend(WorldField::ALL.map(|f| (f.key(), Section::of(f))));
-    keys.extend([("friction_time", Section::World), ("steps", Section::Task), ("survivor", Section::Task)]);
+    keys.extend([("friction_time", Section::World), ("bounds", Section::Robot), ("steps", Section::Task), ("survivor", Section::Task)]);
     keys
 }
 
@@ -214,6 +217,7 @@ impl WorldFile {
                 GRAVITY => gravity.map(toml::Value::Float),
                 FORCE_CAP => force_cap.map(toml::Value::Float),
                 "friction_time" => Some(toml::Value::Float(settings.friction_time)),
+                "bounds" => Some(toml::Value::try_from(settings.bounds).expect("bounds are a TOML table")),
                 _ => match WorldField::ALL.into_iter().find(|f| f.key() == key) {
                     Some(field) => Some(toml::Value::Float(settings.world(field))),
                     None => given.get(key).cloned(),

@@ -146,7 +146,7 @@ fn specs_gradient_is_exact_in_other_bounds() {
         let scenario = Scenario::with_steps([9.81, 1.62, 3.71][k], [60.0, 30.0, 120.0][k], 300).with_bounds(*bounds);
         let (eval, grad) = scenario.evaluate_with_gradient(&design);
         let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
-        let loss = spheropod::sim::spec::loss_terms(&raw, &scenario).loss();
+        let loss = spheropod::sim::spec::loss_terms(&raw, &scenario).loss(&scenario.loss_weights());
         let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
         assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
         let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
@@ -174,7 +174,7 @@ fn the_rigid_gradient_is_exact_in_other_bounds() {
             scenario = scenario.with_controller(Controller::Posture);
         }
         let (terms, g) = scenario.loss_and_gradient(&design);
-        assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss().to_bits(), "same loss");
+        assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss(&scenario.loss_weights()).to_bits(), "same loss");
         let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
             let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
             rigid::loss_of_raw(&raw, &scenario).eps

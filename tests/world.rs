@@ -882,7 +882,7 @@ fn the_gradient_is_exact_with_any_ground_clock_and_weights() {
             rigid::loss_of_raw(&raw, &scenario).eps
         });
         let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let theta = design.theta();
+        let theta = design.theta(&scenario.bounds);
         let world = RigidWorld::of(&scenario);
         assert_eq!((world.ground_stiffness, world.ground_damping, world.cpg_frequency), (phys[0], phys[1], phys[2]));
         assert_eq!(world.weights, scenario.loss_weights());

@@ -605,6 +605,15 @@ mod tests {
         }
     }
 
+    /// The setting a trial flag sets: its id, but `bounds` for `--bound`.
+    fn setting_of(id: &str) -> &str {
+        if id == "bound" {
+            "bounds"
+        } else {
+            id
+        }
+    }
+
     /// A value of each trial flag other than its default, as typed on the command line.
     fn sample(key: &str) -> &'static str {
         match key {
@@ -632,6 +641,7 @@ mod tests {
             "weight_posture" => "0.2",
             "weight_bounce" => "0.05",
             "weight_energy" => "0.01",
+            "bounds" => "r_b=0.12,0.28",
             other => panic!("no sample value for the trial flag {other}: add one here"),
         }
     }
@@ -661,7 +671,9 @@ mod tests {
     #[test]
     fn every_trial_setting_is_a_flag_of_optimize_and_of_study_or_a_file_only_key() {
         let flags = TrialFlags::augment_args(clap::Command::new("flags"));
-        let keys: Vec<&str> = flags.get_arguments().map(|a| a.get_id().as_str()).collect();
+        // `--world FILE` is no setting but a file of them (tests/world_file.rs).
+        // `--bound` (repeatable) sets entries of the setting `bounds`.
+        let keys: Vec<&str> = flags.get_arguments().map(|a| a.get_id().as_str()).filter(|&k| k != "world_file").map(setting_of).collect();
         let fields = trial_settings_fields();
         for key in &keys {
             assert!(fields.contains(key), "the flag of {key} is not a TrialSettings field");
@@ -671,16 +683,20 @@ mod tests {
             assert!(keys.contains(field) || FILE_ONLY.contains(field), "TrialSettings::{field} has no flag and is not listed as file-only");
         }
         let (optimize, study) = (subcommand("optimize"), subcommand("study"));
-        for flag in flags.get_arguments() {
+        for flag in flags.get_arguments().filter(|a| a.get_id() != "world_file") {
             let key = flag.get_id().as_str();
+            let long = if key == "bound" { "bound".to_string() } else { long_flag(key) };
             for command in [&optimize, &study] {
                 let arg =
                     command.get_arguments().find(|a| a.get_id() == key).unwrap_or_else(|| panic!("{} has no {key}", command.get_name()));
                 let name = command.get_name();
-                assert_eq!(arg.get_long(), Some(long_flag(key).as_str()), "{name}'s flag of {key}");
+                assert_eq!(arg.get_long(), Some(long.as_str()), "{name}'s flag of {key}");
                 assert_eq!(arg.get_long(), flag.get_long(), "{name} --{key}");
                 assert_eq!(arg.get_value_names(), flag.get_value_names(), "{name} --{key}'s value name");
-                assert_eq!(arg.get_help().map(|h| h.to_string()), flag.get_help().map(|h| h.to_string()), "{name} --{key}'s help");
+                // optimize's help adds the default it shows (`show_trial_default`).
+                let (help, own) =
+                    (arg.get_help().map(|h| h.to_string()).unwrap_or_default(), flag.get_help().map(|h| h.to_string()).unwrap_or_default());
+                assert!(help == own || help.starts_with(&format!("{own} [default: ")), "{name} --{key}'s help: {help}");
             }
         }
     }
@@ -717,9 +733,10 @@ mod tests {
         assert_eq!(optimize_settings(&[]), TrialSettings::default());
         assert_eq!(study_settings(&[]), crate::study::StudyConfig::default().trial);
         let flags = TrialFlags::augment_args(clap::Command::new("flags"));
-        for flag in flags.get_arguments() {
-            let key = flag.get_id().as_str();
-            let mut args = vec![format!("--{}", long_flag(key)), sample(key).to_string()];
+        for flag in flags.get_arguments().filter(|a| a.get_id() != "world_file") {
+            let (flag_id, key) = (flag.get_id().as_str(), setting_of(flag.get_id().as_str()));
+            let long = if flag_id == "bound" { "bound".to_string() } else { long_flag(key) };
+            let mut args = vec![format!("--{long}"), sample(key).to_string()];
             if key == "controller" {
                 // the posture controller is the rigid model's
                 args.extend(["--model".to_string(), "rigid".to_string()]);

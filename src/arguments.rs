@@ -147,6 +147,7 @@ pub fn final_design(name: &str) -> Result<FinalDesign, ArgumentError> {
 #[derive(Debug, Clone, Default)]
 pub struct WorldArguments<'a> {
     given: Vec<(WorldField, &'a str)>,
+    bounds: Vec<&'a str>,
 }
 
 impl<'a> WorldArguments<'a> {
@@ -165,7 +166,24 @@ impl<'a> WorldArguments<'a> {
             };
             given.push((field, text));
         }
-        Ok(Self { given })
+        Ok(Self { given, bounds: Vec::new() })
+    }
+
+    /// These arguments with the bounds of parameters given too, each as `--bound` reads it
+    /// (`r_b=0.1,0.3`).
+    pub fn with_bounds(self, bounds: impl IntoIterator<Item = &'a str>) -> Self {
+        Self { bounds: bounds.into_iter().collect(), ..self }
+    }
+
+    /// The bounds given over SPEC's, each read as `--bound` reads it (the last of a parameter
+    /// given twice).
+    pub fn bounds(&self) -> Result<crate::model::Bounds, ArgumentError> {
+        let mut bounds = crate::model::Bounds::SPEC;
+        for &text in &self.bounds {
+            let (j, interval) = setting(text, "--bound <NAME=LO,HI>", parse::bound)?;
+            bounds = bounds.with(j, interval);
+        }
+        Ok(bounds)
     }
 
     /// The fields given, each read as its flag reads it, in the order of [`WorldField::ALL`].
@@ -209,10 +227,10 @@ pub fn scenario_in(
     let friction_time = self::friction_time(friction_time)?;
     let model = self::model(model)?;
     let controller = self::controller(controller)?;
-    let world = world.read()?;
+    let (bounds, world) = (world.bounds()?, world.read()?);
     let scenario =
         Scenario::with_steps(gravity, force_cap, steps).with_friction_time(friction_time).with_model(model).with_controller(controller);
-    let scenario = world.into_iter().fold(scenario, |s, (f, v)| s.with_world(f, v));
+    let scenario = world.into_iter().fold(scenario, |s, (f, v)| s.with_world(f, v)).with_bounds(bounds);
     scenario.validate().map_err(ArgumentError::new)?;
     Ok(scenario)
 }
@@ -287,7 +305,7 @@ pub fn trial_in(a: &TrialArguments<'_>, world: &WorldArguments<'_>) -> Result<Tr
     let engine = self::engine(a.engine)?;
     let model = self::model(a.model)?;
     let controller = self::controller(a.controller)?;
-    let world = world.read()?;
+    let (bounds, world) = (world.bounds()?, world.read()?);
     let settings = TrialSettings {
         controller,
         iters,
@@ -299,7 +317,7 @@ pub fn trial_in(a: &TrialArguments<'_>, world: &WorldArguments<'_>) -> Result<Tr
         final_design,
         ..TrialSettings::for_model(optimizer, model)
     };
-    let settings = world.into_iter().fold(settings, |s, (f, v)| s.with_world(f, v));
+    let settings = TrialSettings { bounds, ..world.into_iter().fold(settings, |s, (f, v)| s.with_world(f, v)) };
     settings.validate().map_err(ArgumentError::new)?;
     let spec = TrialSpec { environment: crate::study::config::environment_name_for(gravity), gravity, force_cap, seed };
     spec.scenario(&settings).validate().map_err(ArgumentError::new)?;

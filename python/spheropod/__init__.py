@@ -190,6 +190,23 @@ def _world(function: str, world: Dict[str, Any]) -> Dict[str, Union[int, float, 
     return {name: _real(x, name) for name, x in world.items() if x is not None}
 
 
+def _bounds(bounds: Any) -> Optional[Dict[str, "tuple[Union[int, float, str], Union[int, float, str]]"]]:
+    """The ``bounds`` keyword for the extension: ``None`` (SPEC's) or a dict of parameter names
+    (``PARAM_NAMES``' eight bounded ones) to ``(lo, hi)``, each end a real number, read and
+    checked there as ``--bound NAME=LO,HI`` is."""
+    if bounds is None:
+        return None
+    if not isinstance(bounds, dict):
+        raise TypeError(f"bounds must be a dict of parameter names to (lo, hi), got {type(bounds).__name__}")
+    out = {}
+    for name, pair in bounds.items():
+        _name(name, "bounds' parameter name")
+        if isinstance(pair, (str, bytes)) or not hasattr(pair, "__len__") or len(pair) != 2:
+            raise TypeError(f"bounds[{name!r}] must be a pair (lo, hi), got {type(pair).__name__}")
+        out[name] = (_real(pair[0], f"bounds[{name!r}] lo"), _real(pair[1], f"bounds[{name!r}] hi"))
+    return out
+
+
 def _int(n: Any, name: str) -> Union[int, str]:
     """A whole number (an int, a numpy integer); a bool or a float such as 200.5 is a
     TypeError naming ``name``."""
@@ -216,6 +233,7 @@ def loss_and_grad(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
+    bounds: Optional[Dict[str, "tuple[float, float]"]] = None,
     **world: Optional[float],
 ) -> "tuple[np.ndarray, np.ndarray]":
     """Loss and exact gradient ``dL/du`` (raw space) of every design.
@@ -231,7 +249,8 @@ def loss_and_grad(
     the task as keyword arguments ``**world``, each ``None`` or left out for SPEC's value: the
     keywords of :data:`WORLD_FIELDS` (``slope`` in degrees, ``mu``, ``total_mass`` in kg,
     ``density_ratio``, ``kp``, ``kd``, ``h_ref``, ...), each read and bounded as its flag is
-    (``--slope``, ``--mu``, ...; docs/CLI.md).
+    (``--slope``, ``--mu``, ...; docs/CLI.md). ``bounds``: the morphology parameters' bounds
+    over SPEC's ``BOUNDS``, a dict such as ``{"r_b": (0.15, 0.35)}``, as ``--bound r_b=0.15,0.35``.
 
     Returns ``(loss, grad)`` of shapes (n,) and (n, 11), also for a single (11,) design.
     Releases the GIL and runs over all cores.
@@ -246,6 +265,7 @@ def loss_and_grad(
         _name(model, "model"),
         _name(controller, "controller"),
         _world("loss_and_grad", world),
+        _bounds(bounds),
     )
 
 
@@ -259,6 +279,7 @@ def simulate(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
+    bounds: Optional[Dict[str, "tuple[float, float]"]] = None,
     **world: Optional[float],
 ) -> Dict[str, Any]:
     """Simulate every design: a dict of numpy arrays, one entry per design.
@@ -280,6 +301,7 @@ def simulate(
         _name(model, "model"),
         _name(controller, "controller"),
         _world("simulate", world),
+        _bounds(bounds),
     )
 
 
@@ -292,6 +314,7 @@ def grad_world(
     *,
     model: str = "spec",
     controller: str = "cpg",
+    bounds: Optional[Dict[str, "tuple[float, float]"]] = None,
     **world: Optional[float],
 ) -> Dict[str, np.ndarray]:
     """The gradient of every design's loss with respect to the world, as ``spheropod grad
@@ -309,22 +332,24 @@ def grad_world(
         _name(model, "model"),
         _name(controller, "controller"),
         _world("grad_world", world),
+        _bounds(bounds),
     )
 
 
-def to_theta(raw: Any) -> np.ndarray:
-    """Physical values ``theta`` of raw vectors: shape (n, 11) for (n, 11), (11,) for (11,).
+def to_theta(raw: Any, bounds: Optional[Dict[str, "tuple[float, float]"]] = None) -> np.ndarray:
+    """Physical values ``theta`` of raw vectors: shape (n, 11) for (n, 11), (11,) for (11,),
+    within ``bounds`` (SPEC's ``BOUNDS`` where not given, as for :func:`simulate`).
     Every entry must be finite, as for a design, else ``ValueError``."""
     a = _matrix(raw, "raw")
-    out = _spheropod.to_theta(a)
+    out = _spheropod.to_theta(a, _bounds(bounds))
     return out[0] if a.ndim == 1 else out
 
 
-def to_raw(theta: Any) -> np.ndarray:
+def to_raw(theta: Any, bounds: Optional[Dict[str, "tuple[float, float]"]] = None) -> np.ndarray:
     """Raw vectors of physical values (the inverse of :func:`to_theta`); every bounded entry
-    must lie strictly inside its bounds, else ``ValueError``."""
+    must lie strictly inside its bounds (``bounds`` over SPEC's), else ``ValueError``."""
     a = _matrix(theta, "theta")
-    out = _spheropod.to_raw(a)
+    out = _spheropod.to_raw(a, _bounds(bounds))
     return out[0] if a.ndim == 1 else out
 
 
@@ -382,6 +407,7 @@ def optimize(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
+    bounds: Optional[Dict[str, "tuple[float, float]"]] = None,
     **world: Optional[float],
 ) -> Dict[str, Any]:
     """Run one trial of co-optimisation (SPEC 9), as ``spheropod optimize`` does.
@@ -416,6 +442,7 @@ def optimize(
         _name(model, "model"),
         _name(controller, "controller"),
         _world("optimize", world),
+        _bounds(bounds),
     )
     doc = json.loads(text)
     out = _flat(doc, arrays=True)

@@ -47,6 +47,7 @@ def loss_and_grad(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
+    bounds: Optional[Dict[str, Tuple[float, float]]] = None,
     **world: Unpack[World],
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
@@ -59,6 +60,7 @@ def simulate(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
+    bounds: Optional[Dict[str, Tuple[float, float]]] = None,
     **world: Unpack[World],
 ) -> Dict[str, Any]: ...
 def grad_world(
@@ -70,10 +72,11 @@ def grad_world(
     *,
     model: str = "spec",
     controller: str = "cpg",
+    bounds: Optional[Dict[str, Tuple[float, float]]] = None,
     **world: Unpack[World],
 ) -> Dict[str, npt.NDArray[np.float64]]: ...
-def to_theta(raw: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
-def to_raw(theta: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
+def to_theta(raw: npt.ArrayLike, bounds: Optional[Dict[str, Tuple[float, float]]] = None) -> npt.NDArray[np.float64]: ...
+def to_raw(theta: npt.ArrayLike, bounds: Optional[Dict[str, Tuple[float, float]]] = None) -> npt.NDArray[np.float64]: ...
 def optimize(
     gravity: Gravity,
     force_cap: float,
@@ -90,6 +93,7 @@ def optimize(
     engine: str = "lanes",
     model: str = "spec",
     controller: str = "cpg",
+    bounds: Optional[Dict[str, Tuple[float, float]]] = None,
     **world: Unpack[World],
 ) -> Dict[str, Any]: ...
 def read_store(path: Union[str, bytes, "PathLike[str]", "PathLike[bytes]"]) -> Any: ...

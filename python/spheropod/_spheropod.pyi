@@ -25,6 +25,7 @@ def loss_and_grad(
     model: str = "spec",
     controller: str = "cpg",
     world: Optional[Dict[str, Union[float, str]]] = None,
+    bounds: Optional[Dict[str, Tuple[Union[float, str], Union[float, str]]]] = None,
 ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 def simulate(
     designs: npt.NDArray[np.float64],
@@ -36,6 +37,7 @@ def simulate(
     model: str = "spec",
     controller: str = "cpg",
     world: Optional[Dict[str, Union[float, str]]] = None,
+    bounds: Optional[Dict[str, Tuple[Union[float, str], Union[float, str]]]] = None,
 ) -> Dict[str, Any]: ...
 def grad_world(
     designs: npt.NDArray[np.float64],
@@ -46,10 +48,11 @@ def grad_world(
     model: str = "spec",
     controller: str = "cpg",
     world: Optional[Dict[str, Union[float, str]]] = None,
+    bounds: Optional[Dict[str, Tuple[Union[float, str], Union[float, str]]]] = None,
 ) -> Dict[str, npt.NDArray[np.float64]]: ...
 def check_shape(shape: Tuple[int, ...], field: str) -> None: ...
-def to_theta(raw: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
-def to_raw(theta: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+def to_theta(raw: npt.NDArray[np.float64], bounds: Optional[Dict[str, Tuple[Union[float, str], Union[float, str]]]] = None) -> npt.NDArray[np.float64]: ...
+def to_raw(theta: npt.NDArray[np.float64], bounds: Optional[Dict[str, Tuple[Union[float, str], Union[float, str]]]] = None) -> npt.NDArray[np.float64]: ...
 def optimize_json(
     gravity: Union[float, str],
     force_cap: Union[float, str],
@@ -66,6 +69,7 @@ def optimize_json(
     model: str = "spec",
     controller: str = "cpg",
     world: Optional[Dict[str, Union[float, str]]] = None,
+    bounds: Optional[Dict[str, Tuple[Union[float, str], Union[float, str]]]] = None,
 ) -> str: ...
 def read_store_json(path: str) -> str: ...
 def main(argv: List[str]) -> int: ...

@@ -84,9 +84,33 @@ fn world_texts(world: World<'_, '_>) -> PyResult<Vec<(String, String)>> {
     world.iter().map(|(k, v)| Ok((k.extract::<String>()?, number_text(&v)?))).collect()
 }
 
-/// The world's texts as the arguments' reader takes them (an unknown keyword refused there).
-fn world_arguments(texts: &[(String, String)]) -> PyResult<WorldArguments<'_>> {
-    WorldArguments::by_keyword(texts.iter().map(|(k, v)| (k.as_str(), v.as_str()))).map_err(refused)
+/// The bounds keyword as the package gives it: a dict of parameter names to `(lo, hi)`;
+/// `None`: SPEC's bounds.
+type BoundsArg<'a, 'py> = Option<&'a Bound<'py, PyDict>>;
+
+/// The bounds given as `--bound` texts, `NAME=LO,HI` ([`number_text`] each end).
+fn bound_texts(bounds: BoundsArg<'_, '_>) -> PyResult<Vec<String>> {
+    let Some(bounds) = bounds else { return Ok(Vec::new()) };
+    bounds
+        .iter()
+        .map(|(k, v)| {
+            let (lo, hi): (Bound<'_, PyAny>, Bound<'_, PyAny>) = v.extract()?;
+            Ok(format!("{}={},{}", k.extract::<String>()?, number_text(&lo)?, number_text(&hi)?))
+        })
+        .collect()
+}
+
+/// The world's and the bounds' texts as the arguments' reader takes them (an unknown keyword
+/// refused there).
+fn world_arguments<'a>(texts: &'a [(String, String)], bounds: &'a [String]) -> PyResult<WorldArguments<'a>> {
+    let world = WorldArguments::by_keyword(texts.iter().map(|(k, v)| (k.as_str(), v.as_str()))).map_err(refused)?;
+    Ok(world.with_bounds(bounds.iter().map(String::as_str)))
+}
+
+/// The bounds given (SPEC's where none is), read as `--bound` reads them.
+fn bounds_of(bounds: BoundsArg<'_, '_>) -> PyResult<spheropod_core::model::Bounds> {
+    let texts = bound_texts(bounds)?;
+    world_arguments(&[], &texts)?.bounds().map_err(refused)
 }
 
 fn scenario_of(
@@ -95,10 +119,10 @@ fn scenario_of(
     steps: Option<&Bound<'_, PyAny>>,
     friction_time: Option<&Bound<'_, PyAny>>,
     (model, controller): (&str, &str),
-    world: World<'_, '_>,
+    (world, bounds): (World<'_, '_>, BoundsArg<'_, '_>),
 ) -> PyResult<Scenario> {
     let friction_time = optional_text(friction_time)?;
-    let world = world_texts(world)?;
+    let (world, bounds) = (world_texts(world)?, bound_texts(bounds)?);
     arguments::scenario_in(
         &gravity_text(gravity)?,
         &number_text(force_cap)?,
@@ -106,7 +130,7 @@ fn scenario_of(
         friction_time.as_deref(),
         model,
         controller,
-        &world_arguments(&world)?,
+        &world_arguments(&world, &bounds)?,
     )
     .map_err(refused)
 }
@@ -122,10 +146,9 @@ fn numbers<'a>(array: &'a PyReadonlyArrayDyn<'_, f64>) -> std::borrow::Cow<'a, [
 /// The designs of a float64 array of shape (n, 11) or (11,), with the design files' messages
 /// (a 1-D array is one design, as a file with one object; rows are "design k" as in an array);
 /// the shape is checked before any number is copied.
-fn designs_of(array: &PyReadonlyArrayDyn<'_, f64>, vectors: Vectors) -> PyResult<Vec<Design>> {
+fn designs_of(array: &PyReadonlyArrayDyn<'_, f64>, vectors: Vectors, bounds: &spheropod_core::model::Bounds) -> PyResult<Vec<Design>> {
     let batch = arguments::batch(array.shape(), vectors).map_err(refused)?;
-    // SPEC's bounds: the package's raw <-> theta conversions and designs are SPEC's.
-    arguments::designs(batch, &numbers(array), vectors, &spheropod_core::model::Bounds::SPEC).map_err(refused)
+    arguments::designs(batch, &numbers(array), vectors, bounds).map_err(refused)
 }
 
 /// The shape of a design array, checked as [`designs_of`] checks it ([`arguments::batch`]),
@@ -165,7 +188,7 @@ type LossAndGrad<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
 /// cores and lanes.
 #[pyfunction]
 #[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
-    world=None))]
+    world=None, bounds=None))]
 #[allow(clippy::too_many_arguments)]
 fn loss_and_grad<'py>(
     py: Python<'py>,
@@ -178,10 +201,11 @@ fn loss_and_grad<'py>(
     model: &str,
     controller: &str,
     world: Option<&Bound<'py, PyDict>>,
+    bounds: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<LossAndGrad<'py>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), (world, bounds))?;
     let engine = arguments::engine(engine).map_err(refused)?;
-    let designs = designs_of(&designs, Vectors::Raw)?;
+    let designs = designs_of(&designs, Vectors::Raw, &scenario.bounds)?;
     let n = designs.len();
     let results = in_interruptible_chunks(py, &designs, |chunk| {
         let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
@@ -197,7 +221,7 @@ fn loss_and_grad<'py>(
 /// `designs`, as a dict of numpy arrays.
 #[pyfunction]
 #[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
-    world=None))]
+    world=None, bounds=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -210,10 +234,11 @@ fn simulate<'py>(
     model: &str,
     controller: &str,
     world: Option<&Bound<'py, PyDict>>,
+    bounds: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), (world, bounds))?;
     let engine = arguments::engine(engine).map_err(refused)?;
-    let designs = designs_of(&designs, Vectors::Raw)?;
+    let designs = designs_of(&designs, Vectors::Raw, &scenario.bounds)?;
     let n = designs.len();
     let evaluations = in_interruptible_chunks(py, &designs, |chunk| {
         let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
@@ -256,7 +281,7 @@ fn simulate<'py>(
 /// numbers over the model's forward code, [`spheropod_core::sim::world_gradient`]): a dict of
 /// arrays (n,) `loss`, `gravity`, `slope_deg`, `mu`.
 #[pyfunction]
-#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, model="spec", controller="cpg", world=None))]
+#[pyo3(signature = (designs, gravity, force_cap, steps=None, friction_time=None, model="spec", controller="cpg", world=None, bounds=None))]
 #[allow(clippy::too_many_arguments)]
 fn grad_world<'py>(
     py: Python<'py>,
@@ -268,9 +293,10 @@ fn grad_world<'py>(
     model: &str,
     controller: &str,
     world: Option<&Bound<'py, PyDict>>,
+    bounds: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), world)?;
-    let designs = designs_of(&designs, Vectors::Raw)?;
+    let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), (world, bounds))?;
+    let designs = designs_of(&designs, Vectors::Raw, &scenario.bounds)?;
     let results =
         in_interruptible_chunks(py, &designs, |chunk| chunk.iter().map(|d| spheropod_core::sim::world_gradient(d, &scenario)).collect())?;
     let out = PyDict::new(py);
@@ -294,8 +320,8 @@ fn rust_batch_seconds(
     steps: Option<&Bound<'_, PyAny>>,
     repeats: usize,
 ) -> PyResult<Vec<f64>> {
-    let scenario = scenario_of(gravity, force_cap, steps, None, ("spec", "cpg"), None)?;
-    let designs = designs_of(&designs, Vectors::Raw)?;
+    let scenario = scenario_of(gravity, force_cap, steps, None, ("spec", "cpg"), (None, None))?;
+    let designs = designs_of(&designs, Vectors::Raw, &scenario.bounds)?;
     Ok(py.detach(|| {
         (0..repeats)
             .map(|_| {
@@ -314,17 +340,20 @@ fn rust_batch_seconds(
 /// Physical values `theta` of raw vectors (same shape); every entry must be finite, as a
 /// design's.
 #[pyfunction]
-fn to_theta<'py>(py: Python<'py>, raw: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let designs = designs_of(&raw, Vectors::Raw)?;
+#[pyo3(signature = (raw, bounds=None))]
+fn to_theta<'py>(py: Python<'py>, raw: PyReadonlyArrayDyn<'py, f64>, bounds: BoundsArg<'_, 'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let bounds = bounds_of(bounds)?;
+    let designs = designs_of(&raw, Vectors::Raw, &bounds)?;
     let n = designs.len();
-    let flat: Vec<f64> = designs.iter().flat_map(|d| d.theta_spec()).collect();
+    let flat: Vec<f64> = designs.iter().flat_map(|d| d.theta(&bounds)).collect();
     PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
 }
 
 /// Raw vectors of physical values `theta`; each bounded entry must lie strictly inside its bounds.
 #[pyfunction]
-fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let designs = designs_of(&theta, Vectors::Theta)?;
+#[pyo3(signature = (theta, bounds=None))]
+fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>, bounds: BoundsArg<'_, 'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let designs = designs_of(&theta, Vectors::Theta, &bounds_of(bounds)?)?;
     let n = designs.len();
     let flat: Vec<f64> = designs.iter().flat_map(|d| d.raw).collect();
     PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
@@ -336,7 +365,7 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>) -> PyResult
 #[pyfunction]
 #[pyo3(signature = (gravity, force_cap, seed, method="multistart", iters=None, steps=None, budget=None,
     final_design="last", grad_clip=None, study_seed=None, friction_time=None, engine="lanes", model="spec", controller="cpg",
-    world=None))]
+    world=None, bounds=None))]
 #[allow(clippy::too_many_arguments)]
 fn optimize_json(
     py: Python<'_>,
@@ -355,12 +384,13 @@ fn optimize_json(
     model: &str,
     controller: &str,
     world: Option<&Bound<'_, PyDict>>,
+    bounds: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
     let (gravity, force_cap, seed) = (gravity_text(gravity)?, number_text(force_cap)?, whole_text(seed, "seed")?);
     let iters = iters.map(|k| whole_text(k, "iters")).transpose()?;
     let (steps, study_seed) = (int_text(steps, "steps", 2000)?, int_text(study_seed, "study_seed", 0)?);
     let (budget, grad_clip, friction_time) = (optional_text(budget)?, optional_text(grad_clip)?, optional_text(friction_time)?);
-    let world = world_texts(world)?;
+    let (world, bounds) = (world_texts(world)?, bound_texts(bounds)?);
     let trial = arguments::trial_in(
         &TrialArguments {
             gravity: &gravity,
@@ -378,7 +408,7 @@ fn optimize_json(
             model,
             controller,
         },
-        &world_arguments(&world)?,
+        &world_arguments(&world, &bounds)?,
     )
     .map_err(refused)?;
     let (spec, settings) = (trial.spec, trial.settings);

@@ -208,3 +208,27 @@ def test_grad_world_is_the_clis(tmp_path, centre, model):
         for key in ("gravity", "slope_deg", "mu"):
             assert w[key].shape == (1,) and w[key][0] == doc["grad_world"][key], key
         assert abs(w["loss"][0] - doc["loss"]) <= 1e-12 * max(1.0, abs(doc["loss"]))
+
+
+@pytest.mark.parametrize("model", ["spec", "rigid"])
+def test_bounds_are_the_clis(tmp_path, centre, model):
+    """bounds= wherever the command line takes --bound: the same numbers; to_theta and to_raw
+    map within them; a bad interval has the command line's message."""
+    path = write_designs(tmp_path / "centre.json", centre)
+    bounds = {"r_b": (0.15, 0.35), "A": (0.0, 0.3)}
+    flags = ["--bound", "r_b=0.15,0.35", "--bound", "A=0,0.3"]
+    doc = json.loads(
+        run_cli("grad", "--design", path, "--gravity", "mars", "--force-cap", 60, "--steps", STEPS, "--json", "--model", model, *flags).stdout
+    )
+    loss, g = spheropod.loss_and_grad(centre, "mars", 60, steps=STEPS, model=model, bounds=bounds)
+    assert loss[0] == doc["loss"] and list(g[0]) == doc["grad_raw"]
+    assert spheropod.simulate(centre, "mars", 60, steps=STEPS, model=model, bounds=bounds)["loss"][0] == doc["loss"]
+    theta = spheropod.to_theta(centre, bounds=bounds)
+    assert list(theta) == doc["theta"] and abs(theta[4] - 0.25) < 1e-15
+    assert np.allclose(spheropod.to_raw(theta, bounds=bounds), centre, rtol=0, atol=1e-12)
+    line = cli_error("simulate", "--design", path, "--gravity", "mars", "--force-cap", 60, "--steps", STEPS, "--bound", "r_b=0.3,0.2")
+    with pytest.raises(ValueError) as e:
+        spheropod.simulate(centre, "mars", 60, steps=STEPS, bounds={"r_b": (0.3, 0.2)})
+    assert str(e.value) == line
+    with pytest.raises(TypeError, match="pair"):
+        spheropod.simulate(centre, "mars", 60, steps=STEPS, bounds={"r_b": 0.3})

@@ -44,7 +44,7 @@ impl Conditions {
 /// `optimize` and `study` ([`super::study::TrialFlags`], under the keys of the study's TOML).
 #[derive(Args, Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct WorldFlags {
-    /// A world file: TOML tables [world], [robot] and [task] with the study configuration's keys
+    /// A world file: TOML with the tables world, robot and task, keyed as the study configuration
     /// (print one with `spheropod world`); the flags override it.
     #[arg(long = "world", value_name = "FILE")]
     #[serde(skip)]
@@ -201,7 +201,7 @@ pub struct ScenarioArgs {
     /// The gravity and the force cap.
     #[command(flatten)]
     pub conditions: Conditions,
-    /// Control steps T, 4 substeps each (default SPEC's 2000, or the world file's [task] steps).
+    /// Control steps T, 4 substeps each (default SPEC's 2000, or the world file's steps).
     #[arg(long, value_name = "T", value_parser = parse::steps, allow_hyphen_values = true)]
     pub steps: Option<usize>,
     /// One JSON object per design, one per line, instead of a table.

@@ -3,22 +3,18 @@
 //! `u` to physical `theta` and its derivative in other bounds under both models and both
 //! engines, the exact gradient, the checks, the command line and the study configuration.
 
+mod world_support;
+use world_support::*;
+
 use num_dual::{Dual64, DualSVec64};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use spheropod::model::design::{BODY_RADIUS, LEG_RADIUS, N_MORPHOLOGY, N_PARAMS, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use spheropod::model::{Bounds, Design, Interval};
-use spheropod::sim::batch::{evaluate_with_gradient_batch, Case};
 use spheropod::sim::rigid::{self, rollout_with, RigidRobot, RigidState, RigidWorld};
-use spheropod::sim::{Controller, Engine, Model, Scenario};
-use std::process::Command;
+use spheropod::sim::{Controller, Model, Scenario};
 
 type D11 = DualSVec64<11>;
-
-fn random_design(rng: &mut ChaCha8Rng) -> Design {
-    let raw = std::array::from_fn(|j| if j < 8 { rng.random_range(-2.0..2.0) } else { rng.random_range(0.0..6.3) });
-    Design::from_raw(raw).unwrap()
-}
 
 /// Bounds other than SPEC's, each parameter changed in one of them at least; the last is SPEC's.
 fn all_bounds() -> [Bounds; 4] {
@@ -35,47 +31,15 @@ fn all_bounds() -> [Bounds; 4] {
     ]
 }
 
-/// Every number of a batch's outputs, as bits (NaN as one).
-fn bits(out: &[(spheropod::sim::Evaluation, spheropod::sim::Gradient)]) -> Vec<Vec<u64>> {
-    out.iter()
-        .map(|(e, g)| {
-            let m = &e.metrics;
-            let mut v = vec![e.loss, e.terms.d_x, e.terms.z_bar, e.terms.e_b2, e.terms.vz2, e.terms.energy];
-            v.extend([m.body_contact_frac, m.body_pen_max, m.leg_overlap_max, m.flight_frac]);
-            v.extend(m.leg_contact_frac.iter().chain(&m.leg_normal_force_mean).chain(&e.masses).chain(&g.raw).chain(&g.theta));
-            v.into_iter().map(|x| if x.is_nan() { f64::NAN.to_bits() } else { x.to_bits() }).collect()
-        })
-        .collect()
-}
-
 /// A batch whose neighbours have different bounds, under both models and both controllers:
 /// the lanes give the scalar engine's bits; each case alone gives them too; the bounds change
 /// the loss and the masses (the radii are theta's).
 #[test]
 fn the_lanes_equal_the_scalar_engine_in_any_bounds() {
-    let mut rng = ChaCha8Rng::seed_from_u64(30);
-    let mut cases: Vec<Case> = Vec::new();
-    for (k, bounds) in all_bounds().into_iter().enumerate() {
-        for n in 0..6 {
-            let s = Scenario::with_steps([9.81, 1.62, 3.71][n % 3], [60.0, 30.0, 120.0][(n + k) % 3], 60).with_bounds(bounds);
-            let s = match n % 3 {
-                0 => s,
-                1 => s.with_model(Model::Rigid),
-                _ => s.with_model(Model::Rigid).with_controller(Controller::Posture),
-            };
-            s.validate().unwrap();
-            cases.push((random_design(&mut rng), s));
-        }
-    }
-    let n = cases.len();
-    let cases: Vec<Case> = (0..n).map(|i| cases[(i * 7) % n]).collect();
+    let bounds = all_bounds();
+    let cases = mixed_cases(30, bounds.len(), 6, |k, _, s| s.with_bounds(bounds[k]));
     assert!(cases.windows(2).any(|w| w[0].1.bounds != w[1].1.bounds && w[0].1.model == w[1].1.model));
-    let scalar = bits(&evaluate_with_gradient_batch(Engine::Scalar, &cases));
-    let lanes = bits(&evaluate_with_gradient_batch(Engine::Lanes, &cases));
-    for (k, c) in cases.iter().enumerate() {
-        assert_eq!(lanes[k], scalar[k], "case {k}: {:?}", c.1);
-        assert_eq!(bits(&evaluate_with_gradient_batch(Engine::Lanes, &[*c]))[0], scalar[k], "case {k} alone");
-    }
+    assert_lanes_equal_scalar(&cases);
     let d = Design::centre();
     for model in [Model::Spec, Model::Rigid] {
         let spec = Scenario::with_steps(3.71, 60.0, 60).with_model(model);
@@ -120,20 +84,6 @@ fn every_theta_lies_within_its_bounds() {
     let r = run_trial(&spec, &settings, &mut spheropod::optimize::Unobserved).unwrap();
     assert_eq!(r.design_theta, bounds.theta_of(&r.design_raw));
     assert!(r.design_theta[BODY_RADIUS] > 0.15 && r.design_theta[STRIDE_AMPLITUDE] < 0.1);
-}
-
-fn central_differences(scenario: &Scenario, design: &Design) {
-    let (_, g) = scenario.loss_and_gradient(design);
-    for j in 0..N_PARAMS {
-        let e = 1e-6;
-        let (mut a, mut b) = (design.raw, design.raw);
-        a[j] += e;
-        b[j] -= e;
-        let la = scenario.evaluate(&Design::from_raw(a).unwrap()).loss;
-        let lb = scenario.evaluate(&Design::from_raw(b).unwrap()).loss;
-        let fd = (la - lb) / (2.0 * e);
-        assert!((fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()), "{}: param {j}: fd {fd} vs reverse {}", scenario.model, g.raw[j]);
-    }
 }
 
 /// SPEC's model: the hand-written reverse pass against dual numbers over the same forward code
@@ -229,10 +179,6 @@ fn the_bounds_are_checked_and_serialised() {
         assert_eq!(e.to_string(), words);
         assert_eq!(e.field(), format!("bounds.{}", spheropod::model::PARAM_NAMES[j]));
     }
-}
-
-fn spheropod(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_spheropod")).args(args).output().unwrap()
 }
 
 /// `--bound` on `simulate` and `grad` gives the library's numbers under both models and both

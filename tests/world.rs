@@ -4,6 +4,9 @@
 //! than SPEC's, the lanes against the scalar engine, and the bounds, the command line, the
 //! study configuration and the store.
 
+mod world_support;
+use world_support::*;
+
 use num_dual::{Dual64, DualSVec64};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -13,17 +16,11 @@ use spheropod::model::constants::*;
 use spheropod::model::design::N_PARAMS;
 use spheropod::model::mass::MassBudget;
 use spheropod::model::Design;
-use spheropod::sim::batch::{evaluate_with_gradient_batch, record_batch, Case};
+use spheropod::sim::batch::record_batch;
 use spheropod::sim::rigid::{self, rollout_with, RigidRobot, RigidState, RigidWorld};
 use spheropod::sim::spec::robot::Robot;
 use spheropod::sim::spec::substep::{substep, State, System, World};
 use spheropod::sim::{Controller, Engine, LossWeights, Model, Scenario};
-use std::process::Command;
-
-fn random_design(rng: &mut ChaCha8Rng) -> Design {
-    let raw = std::array::from_fn(|j| if j < 8 { rng.random_range(-2.0..2.0) } else { rng.random_range(0.0..6.3) });
-    Design::from_raw(raw).unwrap()
-}
 
 /// A scenario in a world: slope (degrees), mu, total mass, density ratio.
 fn in_world(s: Scenario, (slope, mu, total_mass, density_ratio): (f64, f64, f64, f64)) -> Scenario {
@@ -43,47 +40,13 @@ const WORLDS: [(f64, f64, f64, f64); 6] = [
     (25.0, 0.9, 12.0, 4.5),
 ];
 
-/// Every number of a batch's outputs, as bits (NaN as one).
-fn bits(out: &[(spheropod::sim::Evaluation, spheropod::sim::Gradient)]) -> Vec<Vec<u64>> {
-    out.iter()
-        .map(|(e, g)| {
-            let m = &e.metrics;
-            let mut v = vec![e.loss, e.terms.d_x, e.terms.z_bar, e.terms.e_b2, e.terms.vz2, e.terms.energy];
-            v.extend([m.body_contact_frac, m.body_pen_max, m.leg_overlap_max, m.flight_frac]);
-            v.extend(m.leg_contact_frac.iter().chain(&m.leg_normal_force_mean).chain(&e.masses).chain(&g.raw).chain(&g.theta));
-            v.into_iter().map(|x| if x.is_nan() { f64::NAN.to_bits() } else { x.to_bits() }).collect()
-        })
-        .collect()
-}
-
 /// A batch mixing worlds, gravities, caps, models and controllers: the lanes give the scalar
 /// engine's bits for every output and every case (the batch splits where the world changes),
 /// each case equal to itself alone; and every world changes the numbers.
 #[test]
 fn the_lanes_equal_the_scalar_engine_in_every_world() {
-    let mut rng = ChaCha8Rng::seed_from_u64(20);
-    let mut cases: Vec<Case> = Vec::new();
-    for (k, world) in WORLDS.iter().enumerate() {
-        for n in 0..5 {
-            let s = in_world(Scenario::with_steps([9.81, 1.62, 3.71][n % 3], [60.0, 30.0, 120.0][(n + k) % 3], 60), *world);
-            let s = match n % 3 {
-                0 => s,
-                1 => s.with_model(Model::Rigid),
-                _ => s.with_model(Model::Rigid).with_controller(Controller::Posture),
-            };
-            s.validate().unwrap();
-            cases.push((random_design(&mut rng), s));
-        }
-    }
-    // Interleave the worlds, so that no two neighbours share one.
-    let n = cases.len();
-    let cases: Vec<Case> = (0..n).map(|i| cases[(i * 7) % n]).collect();
-    let scalar = bits(&evaluate_with_gradient_batch(Engine::Scalar, &cases));
-    let lanes = bits(&evaluate_with_gradient_batch(Engine::Lanes, &cases));
-    for (k, c) in cases.iter().enumerate() {
-        assert_eq!(lanes[k], scalar[k], "case {k}: {:?}", c.1);
-        assert_eq!(bits(&evaluate_with_gradient_batch(Engine::Lanes, &[*c]))[0], scalar[k], "case {k} alone");
-    }
+    let cases = mixed_cases(20, WORLDS.len(), 5, |k, _, s| in_world(s, WORLDS[k]));
+    assert_lanes_equal_scalar(&cases);
     // Trajectories too.
     let (a, b) = (record_batch(Engine::Scalar, &cases[..9], 5), record_batch(Engine::Lanes, &cases[..9], 5));
     for ((_, ta), (_, tb)) in a.iter().zip(&b) {
@@ -363,20 +326,6 @@ fn specs_gradient_is_exact_in_other_worlds() {
     central_differences(&scenario, &design);
 }
 
-fn central_differences(scenario: &Scenario, design: &Design) {
-    let (_, g) = scenario.loss_and_gradient(design);
-    for j in 0..N_PARAMS {
-        let e = 1e-6;
-        let (mut a, mut b) = (design.raw, design.raw);
-        a[j] += e;
-        b[j] -= e;
-        let la = scenario.evaluate(&Design::from_raw(a).unwrap()).loss;
-        let lb = scenario.evaluate(&Design::from_raw(b).unwrap()).loss;
-        let fd = (la - lb) / (2.0 * e);
-        assert!((fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()), "{}: param {j}: fd {fd} vs reverse {}", scenario.model, g.raw[j]);
-    }
-}
-
 /// The rigid model: the hand-written adjoint against dual numbers and against the taped
 /// reverse pass on the same states, in worlds other than SPEC's (both controllers), and
 /// against central differences on a smooth case.
@@ -415,10 +364,6 @@ fn the_rigid_gradient_is_exact_in_other_worlds() {
     let scenario = in_world(Scenario::with_steps(3.71, 120.0, 60), (10.0, 0.6, 8.0, 3.0)).with_model(Model::Rigid);
     let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
     central_differences(&scenario, &design);
-}
-
-fn spheropod(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_spheropod")).args(args).output().unwrap()
 }
 
 /// `simulate` and `grad` take the world's flags and give the library's numbers; SPEC's world
@@ -636,28 +581,8 @@ const GAINS: [(f64, f64, f64); 5] =
 /// worlds, both models, both controllers); each of `kp`, `kd`, `h_ref` changes the loss.
 #[test]
 fn the_lanes_equal_the_scalar_engine_with_any_gains() {
-    let mut rng = ChaCha8Rng::seed_from_u64(21);
-    let mut cases: Vec<Case> = Vec::new();
-    for (k, gains) in GAINS.iter().enumerate() {
-        for n in 0..5 {
-            let s = with_gains(in_world(Scenario::with_steps([9.81, 1.62, 3.71][n % 3], 60.0, 60), WORLDS[(k + n) % 6]), *gains);
-            let s = match n % 3 {
-                0 => s,
-                1 => s.with_model(Model::Rigid),
-                _ => s.with_model(Model::Rigid).with_controller(Controller::Posture),
-            };
-            s.validate().unwrap();
-            cases.push((random_design(&mut rng), s));
-        }
-    }
-    let n = cases.len();
-    let cases: Vec<Case> = (0..n).map(|i| cases[(i * 7) % n]).collect();
-    let scalar = bits(&evaluate_with_gradient_batch(Engine::Scalar, &cases));
-    let lanes = bits(&evaluate_with_gradient_batch(Engine::Lanes, &cases));
-    for (k, c) in cases.iter().enumerate() {
-        assert_eq!(lanes[k], scalar[k], "case {k}: {:?}", c.1);
-        assert_eq!(bits(&evaluate_with_gradient_batch(Engine::Lanes, &[*c]))[0], scalar[k], "case {k} alone");
-    }
+    let cases = mixed_cases(21, GAINS.len(), 5, |k, n, s| with_gains(in_world(s, WORLDS[(k + n) % 6]), GAINS[k]));
+    assert_lanes_equal_scalar(&cases);
     let d = Design::centre();
     for model in [Model::Spec, Model::Rigid] {
         let spec = Scenario::with_steps(3.71, 60.0, 60).with_model(model);
@@ -805,29 +730,9 @@ const PHYS: [[f64; 7]; 5] = [
 /// the seven fields changes the loss and the gradient under both models.
 #[test]
 fn the_lanes_equal_the_scalar_engine_with_any_ground_clock_and_weights() {
-    let mut rng = ChaCha8Rng::seed_from_u64(31);
-    let mut cases: Vec<Case> = Vec::new();
-    for (k, phys) in PHYS.iter().enumerate() {
-        for n in 0..5 {
-            let s = in_world(Scenario::with_steps([9.81, 1.62, 3.71][n % 3], 60.0, 60), WORLDS[(k + n) % 6]);
-            let s = with_phys(with_gains(s, GAINS[(k + 2 * n) % 5]), *phys);
-            let s = match n % 3 {
-                0 => s,
-                1 => s.with_model(Model::Rigid),
-                _ => s.with_model(Model::Rigid).with_controller(Controller::Posture),
-            };
-            s.validate().unwrap();
-            cases.push((random_design(&mut rng), s));
-        }
-    }
-    let n = cases.len();
-    let cases: Vec<Case> = (0..n).map(|i| cases[(i * 7) % n]).collect();
-    let scalar = bits(&evaluate_with_gradient_batch(Engine::Scalar, &cases));
-    let lanes = bits(&evaluate_with_gradient_batch(Engine::Lanes, &cases));
-    for (k, c) in cases.iter().enumerate() {
-        assert_eq!(lanes[k], scalar[k], "case {k}: {:?}", c.1);
-        assert_eq!(bits(&evaluate_with_gradient_batch(Engine::Lanes, &[*c]))[0], scalar[k], "case {k} alone");
-    }
+    let cases =
+        mixed_cases(31, PHYS.len(), 5, |k, n, s| with_phys(with_gains(in_world(s, WORLDS[(k + n) % 6]), GAINS[(k + 2 * n) % 5]), PHYS[k]));
+    assert_lanes_equal_scalar(&cases);
     let d = Design::centre();
     for model in [Model::Spec, Model::Rigid] {
         let spec = Scenario::with_steps(3.71, 60.0, 60).with_model(model);

@@ -6,15 +6,12 @@
 mod world_support;
 use world_support::*;
 
-use num_dual::{Dual64, DualSVec64};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use spheropod::model::design::{BODY_RADIUS, LEG_RADIUS, N_MORPHOLOGY, N_PARAMS, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
+use spheropod::model::design::{BODY_RADIUS, LEG_RADIUS, N_MORPHOLOGY, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use spheropod::model::{Bounds, Design, Interval};
-use spheropod::sim::rigid::{self, rollout_with, RigidRobot, RigidState, RigidWorld};
+use spheropod::sim::rigid;
 use spheropod::sim::{Controller, Model, Scenario};
-
-type D11 = DualSVec64<11>;
 
 /// Bounds other than SPEC's, each parameter changed in one of them at least; the last is SPEC's.
 fn all_bounds() -> [Bounds; 4] {
@@ -94,15 +91,7 @@ fn specs_gradient_is_exact_in_other_bounds() {
     for (k, bounds) in all_bounds()[..3].iter().enumerate() {
         let design = random_design(&mut rng);
         let scenario = Scenario::with_steps([9.81, 1.62, 3.71][k], [60.0, 30.0, 120.0][k], 300).with_bounds(*bounds);
-        let (eval, grad) = scenario.evaluate_with_gradient(&design);
-        let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
-        let loss = spheropod::sim::spec::loss_terms(&raw, &scenario).loss(&scenario.loss_weights());
-        let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
-        assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
-        let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
-        for j in 0..N_PARAMS {
-            assert!((grad.raw[j] - eps[j]).abs() <= 1e-9 * scale, "bounds {k}, param {j}: {} vs dual {}", grad.raw[j], eps[j]);
-        }
+        assert_spec_gradient_is_dual(&scenario, &design, &format!("bounds {k}"));
     }
     let scenario =
         Scenario::with_steps(3.71, 120.0, 40).with_world(spheropod::limits::WorldField::Slope, 10.0).with_bounds(all_bounds()[0]);
@@ -123,26 +112,9 @@ fn the_rigid_gradient_is_exact_in_other_bounds() {
         if k % 2 == 1 {
             scenario = scenario.with_controller(Controller::Posture);
         }
-        let (terms, g) = scenario.loss_and_gradient(&design);
+        let (terms, _) = scenario.loss_and_gradient(&design);
         assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss(&scenario.loss_weights()).to_bits(), "same loss");
-        let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
-            let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
-            rigid::loss_of_raw(&raw, &scenario).eps
-        });
-        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let theta = design.theta(bounds);
-        let world = RigidWorld::of(&scenario);
-        let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
-        let mut states = vec![RigidState::initial(&robot)];
-        rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
-        let hand = rigid::adjoint::reverse(&theta, &world, &states);
-        let taped = rigid::gradient::reverse(&theta, &world, &states);
-        let theta_scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        for j in 0..N_PARAMS {
-            assert!((g.raw[j] - dual[j]).abs() <= 1e-9 * scale, "bounds {k}, param {j}: {} vs dual {}", g.raw[j], dual[j]);
-            assert_eq!(g.theta[j].to_bits(), hand[j].to_bits());
-            assert!((hand[j] - taped[j]).abs() <= 1e-9 * theta_scale, "bounds {k}, theta {j}: {} vs taped {}", hand[j], taped[j]);
-        }
+        assert_rigid_gradient_is_dual_and_tape(&scenario, &design, &format!("bounds {k}"));
     }
     let scenario = Scenario::with_steps(3.71, 120.0, 60)
         .with_world(spheropod::limits::WorldField::Slope, 10.0)

@@ -7,13 +7,11 @@
 mod world_support;
 use world_support::*;
 
-use num_dual::{Dual64, DualSVec64};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use spheropod::limits::WorldField;
 use spheropod::math::Vec3f;
 use spheropod::model::constants::*;
-use spheropod::model::design::N_PARAMS;
 use spheropod::model::mass::MassBudget;
 use spheropod::model::Design;
 use spheropod::sim::batch::record_batch;
@@ -295,8 +293,6 @@ fn specs_robots_creep_below_the_cone_as_its_friction_law_allows() {
     assert!(e.terms.d_x < 5.0 * creep.terms.d_x && e.terms.d_x < -1.0, "{} vs {}", e.terms.d_x, creep.terms.d_x);
 }
 
-type D11 = DualSVec64<11>;
-
 /// SPEC's model: the hand-written gradient against dual numbers over the same forward code
 /// (exact to rounding) in worlds other than SPEC's, and against central differences on a
 /// smooth case.
@@ -308,15 +304,7 @@ fn specs_gradient_is_exact_in_other_worlds() {
             let design = random_design(&mut rng);
             let scenario =
                 in_world(Scenario::with_steps([9.81, 1.62, 3.71, 24.8, 1.35][k], [60.0, 30.0, 120.0, 60.0, 30.0][k], steps), *world);
-            let (eval, grad) = scenario.evaluate_with_gradient(&design);
-            let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
-            let loss = spheropod::sim::spec::loss_terms(&raw, &scenario).loss(&scenario.loss_weights());
-            let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
-            assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
-            let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
-            for j in 0..N_PARAMS {
-                assert!((grad.raw[j] - eps[j]).abs() <= 1e-9 * scale, "world {k}, param {j}: {} vs dual {}", grad.raw[j], eps[j]);
-            }
+            assert_spec_gradient_is_dual(&scenario, &design, &format!("world {k}"));
         }
     }
     // Central differences: a short horizon from the initial state on a gentle slope with a
@@ -340,26 +328,9 @@ fn the_rigid_gradient_is_exact_in_other_worlds() {
         if k % 2 == 1 {
             scenario = scenario.with_controller(Controller::Posture);
         }
-        let (terms, g) = scenario.loss_and_gradient(&design);
+        let (terms, _) = scenario.loss_and_gradient(&design);
         assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss(&scenario.loss_weights()).to_bits(), "same loss");
-        let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
-            let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
-            rigid::loss_of_raw(&raw, &scenario).eps
-        });
-        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let theta = design.theta_spec();
-        let world = RigidWorld::of(&scenario);
-        let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
-        let mut states = vec![RigidState::initial(&robot)];
-        rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
-        let hand = rigid::adjoint::reverse(&theta, &world, &states);
-        let taped = rigid::gradient::reverse(&theta, &world, &states);
-        let theta_scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        for j in 0..N_PARAMS {
-            assert!((g.raw[j] - dual[j]).abs() <= 1e-9 * scale, "world {k}, param {j}: {} vs dual {}", g.raw[j], dual[j]);
-            assert_eq!(g.theta[j].to_bits(), hand[j].to_bits());
-            assert!((hand[j] - taped[j]).abs() <= 1e-9 * theta_scale, "world {k}, theta {j}: {} vs taped {}", hand[j], taped[j]);
-        }
+        assert_rigid_gradient_is_dual_and_tape(&scenario, &design, &format!("world {k}"));
     }
     let scenario = in_world(Scenario::with_steps(3.71, 120.0, 60), (10.0, 0.6, 8.0, 3.0)).with_model(Model::Rigid);
     let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
@@ -603,39 +574,14 @@ fn the_gradient_is_exact_with_any_gains() {
     for (k, gains) in GAINS[..4].iter().enumerate() {
         let design = random_design(&mut rng);
         let spec = with_gains(in_world(Scenario::with_steps([9.81, 1.62, 3.71, 1.35][k], 60.0, 300), WORLDS[k]), *gains);
-        let (eval, grad) = spec.evaluate_with_gradient(&design);
-        let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
-        let loss = spheropod::sim::spec::loss_terms(&raw, &spec).loss(&spec.loss_weights());
-        let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
-        assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
-        let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
-        for j in 0..N_PARAMS {
-            assert!((grad.raw[j] - eps[j]).abs() <= 1e-9 * scale, "spec gains {k}, param {j}: {} vs dual {}", grad.raw[j], eps[j]);
-        }
+        assert_spec_gradient_is_dual(&spec, &design, &format!("spec gains {k}"));
         let mut scenario = Scenario { steps: 200, ..spec.with_model(Model::Rigid) };
         if k % 2 == 1 {
             scenario = scenario.with_controller(Controller::Posture);
         }
-        let (_, g) = scenario.loss_and_gradient(&design);
-        let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
-            let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
-            rigid::loss_of_raw(&raw, &scenario).eps
-        });
-        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let theta = design.theta_spec();
         let world = RigidWorld::of(&scenario);
         assert_eq!((world.kp, world.kd, world.h_ref), *gains);
-        let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
-        let mut states = vec![RigidState::initial(&robot)];
-        rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
-        let hand = rigid::adjoint::reverse(&theta, &world, &states);
-        let taped = rigid::gradient::reverse(&theta, &world, &states);
-        let theta_scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        for j in 0..N_PARAMS {
-            assert!((g.raw[j] - dual[j]).abs() <= 1e-9 * scale, "rigid gains {k}, param {j}: {} vs dual {}", g.raw[j], dual[j]);
-            assert_eq!(g.theta[j].to_bits(), hand[j].to_bits());
-            assert!((hand[j] - taped[j]).abs() <= 1e-9 * theta_scale, "rigid gains {k}, theta {j}: {} vs taped {}", hand[j], taped[j]);
-        }
+        assert_rigid_gradient_is_dual_and_tape(&scenario, &design, &format!("rigid gains {k}"));
     }
     let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
     let s = with_gains(Scenario::with_steps(3.71, 120.0, 40), (2000.0, 80.0, 0.3));
@@ -767,42 +713,18 @@ fn the_gradient_is_exact_with_any_ground_clock_and_weights() {
     for (k, phys) in PHYS[..4].iter().enumerate() {
         let design = random_design(&mut rng);
         let spec = with_phys(in_world(Scenario::with_steps([9.81, 1.62, 3.71, 1.35][k], 60.0, 300), WORLDS[k]), *phys);
-        let (eval, grad) = spec.evaluate_with_gradient(&design);
-        let raw: [D11; N_PARAMS] = std::array::from_fn(|j| D11::from_re(design.raw[j]).derivative(j));
-        let loss = spheropod::sim::spec::loss_terms(&raw, &spec).loss(&spec.loss_weights());
-        let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
-        assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0));
-        let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
-        for j in 0..N_PARAMS {
-            assert!((grad.raw[j] - eps[j]).abs() <= 1e-9 * scale, "spec phys {k}, param {j}: {} vs dual {}", grad.raw[j], eps[j]);
-        }
+        assert_spec_gradient_is_dual(&spec, &design, &format!("spec phys {k}"));
         let mut scenario = Scenario { steps: 200, ..spec.with_model(Model::Rigid) };
         if k % 2 == 1 {
             scenario = scenario.with_controller(Controller::Posture);
         }
-        let (terms, g) = scenario.loss_and_gradient(&design);
+        let (terms, _) = scenario.loss_and_gradient(&design);
         assert_eq!(rigid::loss_of_raw(&design.raw, &scenario).to_bits(), terms.loss(&scenario.loss_weights()).to_bits());
-        let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
-            let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
-            rigid::loss_of_raw(&raw, &scenario).eps
-        });
-        let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        let theta = design.theta(&scenario.bounds);
         let world = RigidWorld::of(&scenario);
         assert_eq!((world.ground_stiffness, world.ground_damping, world.cpg_frequency), (phys[0], phys[1], phys[2]));
         assert_eq!(world.weights, scenario.loss_weights());
         assert_eq!(world.pair_damping, CONTACT_DAMPING, "the sphere–sphere contacts keep SPEC's damping");
-        let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
-        let mut states = vec![RigidState::initial(&robot)];
-        rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
-        let hand = rigid::adjoint::reverse(&theta, &world, &states);
-        let taped = rigid::gradient::reverse(&theta, &world, &states);
-        let theta_scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        for j in 0..N_PARAMS {
-            assert!((g.raw[j] - dual[j]).abs() <= 1e-9 * scale, "rigid phys {k}, param {j}: {} vs dual {}", g.raw[j], dual[j]);
-            assert_eq!(g.theta[j].to_bits(), hand[j].to_bits());
-            assert!((hand[j] - taped[j]).abs() <= 1e-9 * theta_scale, "rigid phys {k}, theta {j}: {} vs taped {}", hand[j], taped[j]);
-        }
+        assert_rigid_gradient_is_dual_and_tape(&scenario, &design, &format!("rigid phys {k}"));
     }
     let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
     let s = with_phys(Scenario::with_steps(3.71, 120.0, 40), PHYS[0]);

@@ -85,3 +85,47 @@ pub fn central_differences(scenario: &Scenario, design: &Design) {
 pub fn spheropod(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_spheropod")).args(args).output().unwrap()
 }
+
+/// SPEC's model: the hand-written reverse pass (`evaluate_with_gradient`) against dual numbers
+/// over the same forward code (11 directions, to 1e-9 of the largest entry), and the loss to
+/// 1e-12. `what` names the case in a failure.
+pub fn assert_spec_gradient_is_dual(spec: &Scenario, design: &Design, what: &str) {
+    use num_dual::DualSVec64;
+    let (eval, grad) = spec.evaluate_with_gradient(design);
+    let raw: [DualSVec64<11>; N_PARAMS] = std::array::from_fn(|j| DualSVec64::<11>::from_re(design.raw[j]).derivative(j));
+    let loss = spheropod::sim::spec::loss_terms(&raw, spec).loss(&spec.loss_weights());
+    let eps = loss.eps.unwrap_generic(nalgebra::Const::<11>, nalgebra::U1);
+    assert!((eval.loss - loss.re).abs() <= 1e-12 * loss.re.abs().max(1.0), "{what}: loss");
+    let scale = (0..N_PARAMS).map(|j| eps[j].abs()).fold(0.0f64, f64::max);
+    for j in 0..N_PARAMS {
+        assert!((grad.raw[j] - eps[j]).abs() <= 1e-9 * scale, "{what}, param {j}: {} vs dual {}", grad.raw[j], eps[j]);
+    }
+}
+
+/// The rigid model: the library's gradient `dL/du` against dual numbers over the same forward
+/// code (`rigid::loss_of_raw`, to 1e-9 of the largest entry); its `dL/dtheta` bit for bit the
+/// hand-written adjoint's on the rollout's states, and that against the taped reverse pass
+/// (to 1e-9). `what` names the case in a failure.
+pub fn assert_rigid_gradient_is_dual_and_tape(scenario: &Scenario, design: &Design, what: &str) {
+    use num_dual::Dual64;
+    use spheropod::sim::rigid::{self, rollout_with, RigidRobot, RigidState, RigidWorld};
+    let (_, g) = scenario.loss_and_gradient(design);
+    let dual: [f64; N_PARAMS] = std::array::from_fn(|i| {
+        let raw: [Dual64; N_PARAMS] = std::array::from_fn(|j| Dual64::new(design.raw[j], if i == j { 1.0 } else { 0.0 }));
+        rigid::loss_of_raw(&raw, scenario).eps
+    });
+    let scale = dual.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let theta = design.theta(&scenario.bounds);
+    let world = RigidWorld::of(scenario);
+    let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
+    let mut states = vec![RigidState::initial(&robot)];
+    rollout_with(&robot, &world, states[0], scenario.substeps(), |_, _, _, next| states.push(*next));
+    let hand = rigid::adjoint::reverse(&theta, &world, &states);
+    let taped = rigid::gradient::reverse(&theta, &world, &states);
+    let theta_scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for j in 0..N_PARAMS {
+        assert!((g.raw[j] - dual[j]).abs() <= 1e-9 * scale, "{what}, param {j}: {} vs dual {}", g.raw[j], dual[j]);
+        assert_eq!(g.theta[j].to_bits(), hand[j].to_bits(), "{what}, theta {j}: the library's is the hand-written adjoint's");
+        assert!((hand[j] - taped[j]).abs() <= 1e-9 * theta_scale, "{what}, theta {j}: {} vs taped {}", hand[j], taped[j]);
+    }
+}

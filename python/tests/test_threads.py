@@ -59,8 +59,10 @@ def test_the_gil_is_released_during_a_batch(centre):
 def test_two_threads_beat_sequential(centre):
     u = batch(centre)
 
+    # Long enough (about 40 ms of one core a thread) that the machine's noise does not decide:
+    # four calls, about 10 ms, once lost to it.
     def work():
-        for _ in range(4):
+        for _ in range(16):
             spheropod.loss_and_grad(u, "mars", 60, steps=2000)
 
     seq, par = speedup(work, rounds=5)

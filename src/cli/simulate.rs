@@ -4,6 +4,7 @@ use super::{CliResult, Failure};
 use crate::limits::WorldField;
 use crate::model::design_file::load_designs;
 use crate::model::{Design, PARAM_NAMES};
+use crate::optimize::TrialSettings;
 use crate::parallel::in_lane_batches;
 use crate::parse;
 use crate::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
@@ -145,6 +146,19 @@ impl WorldFlags {
         let mut table = file.as_ref().map(|f| f.settings.clone()).unwrap_or_default();
         crate::study::config::merge_over(&mut table, toml::Table::try_from(self).map_err(|e| Failure(e.to_string()))?);
         Ok((file, table))
+    }
+    /// The world file (if one is given) and the trial settings of one run (`simulate`, `grad`,
+    /// `animate --design`, `world`): the file's, these flags' and `--steps` and
+    /// `--friction-time` over the default, read and checked as a study reads its settings.
+    pub fn settings(&self, steps: Option<usize>, friction_time: Option<f64>) -> Result<(Option<WorldFile>, TrialSettings), Failure> {
+        let (file, mut table) = self.overrides()?;
+        if let Some(steps) = steps {
+            table.insert("steps".into(), toml::Value::Integer(steps as i64));
+        }
+        if let Some(t) = friction_time {
+            table.insert("friction_time".into(), toml::Value::Float(t));
+        }
+        Ok((file, crate::study::config::trial_settings(&table)?))
     }
 }
 
@@ -292,14 +306,7 @@ pub struct WorldArgs {
 /// `spheropod world`: print the world, the robot and the task (SPEC's, or a world file's with
 /// the flags over it) as a world file, every key with its value.
 pub fn world(args: WorldArgs) -> CliResult {
-    let (file, mut table) = args.world.overrides()?;
-    if let Some(steps) = args.steps {
-        table.insert("steps".into(), toml::Value::Integer(steps as i64));
-    }
-    if let Some(t) = args.friction_time {
-        table.insert("friction_time".into(), toml::Value::Float(t));
-    }
-    let settings = crate::study::config::trial_settings(&table)?;
+    let (file, settings) = args.world.settings(args.steps, args.friction_time)?;
     let gravity = args.conditions.gravity.or(file.as_ref().and_then(|f| f.gravity));
     let force_cap = args.conditions.force_cap.or(file.as_ref().and_then(|f| f.force_cap));
     print!("{}", WorldFile::to_toml(&settings, gravity, force_cap));
@@ -326,15 +333,8 @@ pub struct OneRun {
 /// owner of the scenario of settings, [`crate::optimize::TrialSettings::scenario_for`]), and
 /// checked.
 pub fn scenario_of(run: &OneRun, world: &WorldFlags) -> Result<Scenario, Failure> {
-    let (file, mut table) = world.overrides()?;
+    let (file, settings) = world.settings(run.steps, run.friction_time)?;
     let (gravity, force_cap) = run.conditions.resolve(file.as_ref())?;
-    if let Some(steps) = run.steps {
-        table.insert("steps".into(), toml::Value::Integer(steps as i64));
-    }
-    if let Some(t) = run.friction_time {
-        table.insert("friction_time".into(), toml::Value::Float(t));
-    }
-    let settings = crate::study::config::trial_settings(&table)?;
     let scenario = settings.scenario_for(gravity, force_cap, settings.steps).with_model(run.model).with_controller(run.controller);
     scenario.validate()?;
     Ok(scenario)

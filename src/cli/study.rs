@@ -323,8 +323,10 @@ pub fn trial_json(record: &TrialRecord, settings: &TrialSettings) -> serde_json:
 
 /// `spheropod optimize`: one trial of SPEC 9 with a progress bar over iterations.
 pub fn optimize(args: OptimizeArgs) -> CliResult {
-    let settings = args.trial.settings()?;
-    let (gravity, force_cap) = args.conditions.resolve(args.trial.world.read_file()?.as_ref())?;
+    // The world file read once: its settings and its gravity and force cap.
+    let (world, trial) = args.trial.with_world_file()?;
+    let settings = crate::study::config::trial_settings(&trial)?;
+    let (gravity, force_cap) = args.conditions.resolve(world.as_ref())?;
     let spec = TrialSpec { environment: environment_name_for(gravity), gravity, force_cap, seed: args.seed };
     spec.scenario(&settings).validate()?;
     if let Some(out) = &args.out {

@@ -48,17 +48,17 @@ pub fn terrain(args: TerrainArgs) -> CliResult {
     if args.study.trial.world.mu.is_some() {
         return Err("--mu: a terrain study sweeps the ground; give its friction coefficients with --mus".into());
     }
-    if let Some(file) = args.study.trial.world.read_file()? {
-        for (key, flag) in [("slope_deg", "--slopes"), ("mu", "--mus")] {
-            if file.settings.contains_key(key) {
-                let path = args.study.trial.world.world_file.as_deref().unwrap_or(std::path::Path::new("")).display().to_string();
-                return Err(Failure(format!("{path}: [world] {key}: a terrain study sweeps it; give its values with {flag}")));
-            }
-        }
-    }
     let defaults = Terrain::default();
     let terrain = Terrain { slopes: args.slopes.clone().unwrap_or(defaults.slopes), mus: args.mus.clone().unwrap_or(defaults.mus) };
     let (toml_text, overrides) = args.study.source()?;
+    // The flags were refused above, so a slope or a ground among the overrides is the world
+    // file's.
+    for (key, flag) in [("slope_deg", "--slopes"), ("mu", "--mus")] {
+        if overrides.trial.contains_key(key) {
+            let path = args.study.trial.world.world_file.as_deref().unwrap_or(std::path::Path::new("")).display().to_string();
+            return Err(Failure(format!("{path}: [world] {key}: a terrain study sweeps it; give its values with {flag}")));
+        }
+    }
     // Every world's configuration is checked before any runs.
     let configs = terrain.configs(toml_text.as_deref(), &overrides).map_err(|e| args.study.failure(e))?;
     std::fs::create_dir_all(&args.dir).map_err(|e| Failure(format!("{}: cannot create directory: {e}", args.dir.display())))?;

@@ -418,7 +418,17 @@ impl<S: Simd> Lanes for Wide<S> {
     }
     #[inline(always)]
     fn any(m: S::m64s) -> bool {
-        Self::simd().first_true_m64s(m) < Self::WIDTH
+        // An OR of the mask's bytes (a `vptest` with AVX2, a test of the mask register with
+        // AVX-512): pulp's `first_true_m64s` finds the first true lane word by word, a loop
+        // through memory (6% of the rigid lanes' time, `perf record`).
+        match std::mem::size_of::<S::m64s>() {
+            32 => {
+                let w: [u64; 4] = bytemuck::cast(m);
+                (w[0] | w[1]) | (w[2] | w[3]) != 0
+            }
+            1 => bytemuck::cast::<S::m64s, u8>(m) != 0,
+            _ => Self::simd().first_true_m64s(m) < Self::WIDTH,
+        }
     }
     #[inline(always)]
     fn not(m: S::m64s) -> S::m64s {

@@ -446,3 +446,24 @@ impl Scenario {
         Ok(())
     }
 }
+
+/// Ask the CPU to bring `value` into its cache: the reverse pass reads the stored states
+/// backwards, beyond the caches, and without this its first load of each state waited for
+/// memory (`perf annotate`: 5% of the rigid gradient's time on that one load), so the rigid
+/// reverse pass fetches the state before the one it works on. (SPEC's states, a fifth of the
+/// size and read by a shorter substep, showed no gain.) A hint only: it changes no number.
+#[inline(always)]
+pub(crate) fn prefetch<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let start = (value as *const T).cast::<i8>();
+        for offset in (0..std::mem::size_of::<T>()).step_by(64) {
+            // SAFETY: a prefetch never faults and reads nothing into the program; the address
+            // is inside `value`. SSE, which the instruction needs, is part of x86_64.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.wrapping_add(offset)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
+}

@@ -71,8 +71,8 @@
 //! phases.
 
 use super::{
-    add_vec_where, add_where, cross, hip, rotate, solve3, substep_into, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord, RigidRobot,
-    RigidState, RigidWorld, SubstepTrace, PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
+    add_vec_where, add_where, cross, hip, rotate, solve3, substep_in_place, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord,
+    RigidRobot, RigidState, RigidWorld, SubstepTrace, PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
 };
 use crate::math::{Lanes, Vec3};
 use crate::model::constants::*;
@@ -187,18 +187,26 @@ pub(crate) fn reverse_lanes<L: Lanes>(
     // L contains -d_x = -x_CoM(q_S) + x_CoM(q_0).
     centre_of_mass_x_adjoint(robot, &states[substeps], -1.0, &mut next_bar, &mut bar);
     let mut trace = SubstepTrace::empty();
+    let (mut next, mut record) = (states[substeps], RigidRecord::empty());
+    // The adjoints of q_(s+1) and of q_s, in turn: written in place, never copied.
+    let mut q_bar_buffer = StateAdjoint::zero();
+    let (mut next_bar, mut q_bar) = (&mut next_bar, &mut q_bar_buffer);
     for s in (0..substeps).rev() {
+        if s > 0 {
+            crate::sim::prefetch(&states[s - 1]);
+        }
         let q = &states[s];
-        let (next, record) = substep_into(robot, world, s, q, &mut trace);
+        substep_in_place(robot, world, s, q, &mut next, &mut record, &mut trace);
         debug_assert!(
             (0..L::WIDTH).all(|k| next.lane(k).to_array().map(f64::to_bits) == states[s + 1].lane(k).to_array().map(f64::to_bits))
         );
         // The terms of this substep's loss at q_(s+1).
-        step_loss_adjoint(robot, &world.weights, &next, w, &mut next_bar, &mut bar);
-        next_bar = substep_adjoint(robot, world, s, q, &next, &record, &trace, &next_bar, w * world.weights.energy, &mut bar);
+        step_loss_adjoint(robot, &world.weights, &next, w, next_bar, &mut bar);
+        substep_adjoint(robot, world, s, q, &next, &record, &trace, next_bar, w * world.weights.energy, &mut bar, q_bar);
+        std::mem::swap(&mut next_bar, &mut q_bar);
     }
     let q0 = &states[0];
-    centre_of_mass_x_adjoint(robot, q0, 1.0, &mut next_bar, &mut bar);
+    centre_of_mass_x_adjoint(robot, q0, 1.0, next_bar, &mut bar);
     // q_0(theta): the legs start at (sx_i·s_x, sy_i·s_y, r_i); everything else is constant.
     for i in 0..N_LEGS {
         let p = next_bar.pos[1 + i];
@@ -273,9 +281,10 @@ fn substep_adjoint<L: Lanes>(
     next_bar: &StateAdjoint<L>,
     energy_weight: f64,
     bar: &mut RobotAdjoint<L>,
-) -> StateAdjoint<L> {
+    qb: &mut StateAdjoint<L>,
+) {
     let zero = L::splat(0.0);
-    let mut qb = StateAdjoint::zero();
+    *qb = StateAdjoint::zero();
     let g = world.gravity;
 
     // The power sum_i |F_i|·|v_i|: |F_i| after the second cap, |v_i| at the start.
@@ -538,7 +547,6 @@ fn substep_adjoint<L: Lanes>(
         add_vec_where(acted, &mut qb.pos[a], d_bar);
         sub_vec_where(acted, &mut qb.pos[b], d_bar);
     }
-    qb
 }
 
 /// The adjoint of a [`super::cap_force`] call on sphere `j`, from the adjoints of the capped
@@ -954,7 +962,8 @@ mod tests {
                 let mut bar = RobotAdjoint::<f64>::zero();
                 let q = &states[s];
                 let (next, record, trace) = substep_traced(&robot, &world, s, q);
-                let qb = substep_adjoint(&robot, &world, s, q, &next, &record, &trace, &next_bar, 0.01, &mut bar);
+                let mut qb = StateAdjoint::zero();
+                substep_adjoint(&robot, &world, s, q, &next, &record, &trace, &next_bar, 0.01, &mut bar, &mut qb);
                 let mine = RigidState { pos: qb.pos, vel: qb.vel, quat: qb.quat, omega: qb.omega }.to_array();
                 tape::reset();
                 let th: [Var; N_PARAMS] = std::array::from_fn(|k| Var::constant(theta[k]));

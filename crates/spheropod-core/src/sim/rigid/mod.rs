@@ -139,6 +139,21 @@ pub struct RigidRobot<T> {
     pub sin_phase: [T; N_LEGS],
     /// `cos(phi_i)`.
     pub cos_phase: [T; N_LEGS],
+    /// Per pair of [`PAIRS`], the distance `r_a + r_b` within which it touches.
+    pub reach: [T; 10],
+    /// Per pair of [`PAIRS`], a squared distance beyond which it cannot touch:
+    /// `(r_a + r_b)²·(1 + 1e-9)`, rounded. With `R = r_a + r_b`, rounding leaves it above
+    /// `R²·(1 + 5e-10)`, so `d2` at or beyond it has `sqrt(d2) > R·(1 + 2e-10)`, whose rounded
+    /// root is at least `R`: the contact's `pen = R - dist` is not positive.
+    pub reach_clear: [T; 10],
+    /// Per pair of [`PAIRS`], the reduced mass `m_a·m_b/(m_a + m_b)`.
+    pub reduced: [T; 10],
+    /// Per leg, `1 + beta_i`.
+    pub one_plus_beta: [T; N_LEGS],
+    /// Per leg, the friction's mobility `(1/m_i)/(1 + beta_i)` (RIGID 5).
+    pub mobility: [T; N_LEGS],
+    /// Per leg, `kappa_i = Kd/(1 + beta_i)` (RIGID 6).
+    pub kappa: [T; N_LEGS],
 }
 
 impl<T: Lanes> RigidRobot<T> {
@@ -155,6 +170,7 @@ impl<T: Lanes> RigidRobot<T> {
         let mass = masses(&radius, budget);
         let inv_mass: [T; N_SPHERES] = std::array::from_fn(|j| c::<T>(1.0) / mass[j]);
         let inertia = mass[0] * radius[0] * radius[0] * 0.4;
+        let zero = c::<T>(0.0);
         let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { c::<T>(0.0) } else { theta[PHASE + i - 1] });
         Self {
             radius,
@@ -170,7 +186,32 @@ impl<T: Lanes> RigidRobot<T> {
             stride_amplitude: theta[STRIDE_AMPLITUDE],
             sin_phase: std::array::from_fn(|i| phase[i].sin()),
             cos_phase: std::array::from_fn(|i| phase[i].cos()),
+            reach: std::array::from_fn(|p| radius[PAIRS[p].0] + radius[PAIRS[p].1]),
+            reach_clear: std::array::from_fn(|p| {
+                let reach = radius[PAIRS[p].0] + radius[PAIRS[p].1];
+                reach * reach * (1.0 + 1e-9)
+            }),
+            reduced: std::array::from_fn(|p| {
+                let (a, b) = PAIRS[p];
+                mass[a] * mass[b] / (mass[a] + mass[b])
+            }),
+            one_plus_beta: [zero; N_LEGS],
+            mobility: [zero; N_LEGS],
+            kappa: [zero; N_LEGS],
         }
+        .with_damping_terms()
+    }
+
+    /// The per-leg constants that follow from `beta_i` and `Kd`: `1 + beta_i`, the mobility and
+    /// `kappa_i`. Constant over a rollout, so computed once rather than every substep: the same
+    /// operations on the same operands, so the same bits as the substep's own would be.
+    fn with_damping_terms(mut self) -> Self {
+        for i in 0..N_LEGS {
+            self.one_plus_beta[i] = self.beta[i] + c::<T>(1.0);
+            self.mobility[i] = self.inv_mass[1 + i] / self.one_plus_beta[i];
+            self.kappa[i] = c::<T>(self.gains.kd) / self.one_plus_beta[i];
+        }
+        self
     }
 }
 
@@ -424,7 +465,8 @@ impl<T: Lanes> RigidRobot<T> {
     /// The same robot with `beta_i = 0` (for a world with `kd = 0`, energy tests).
     pub fn without_damping(mut self) -> Self {
         self.beta = [c(0.0); N_LEGS];
-        self
+        self.gains.kd = 0.0;
+        self.with_damping_terms()
     }
 }
 
@@ -450,6 +492,21 @@ pub struct RigidRecord<T: Lanes> {
 }
 
 impl<T: Lanes> RigidRecord<T> {
+    /// A record before its substep (no force, no contact).
+    #[inline(always)]
+    pub(crate) fn empty() -> Self {
+        let z = c::<T>(0.0);
+        Self {
+            ground_normal: [z; N_SPHERES],
+            ground_friction: [Vec3::zero(); N_SPHERES],
+            in_contact: [never::<T>(); N_SPHERES],
+            pair_force: [Vec3::zero(); N_SPHERES],
+            actuator: [Vec3::zero(); N_LEGS],
+            actuator_norm: [z; N_LEGS],
+            leg_speed: [z; N_LEGS],
+            torque: Vec3::zero(),
+        }
+    }
     /// `sum_i |F_i|·|v_i|` (SPEC 8's `E` integrand).
     #[inline(always)]
     pub fn power(&self) -> T {
@@ -746,15 +803,48 @@ pub(crate) fn substep_into<T: Lanes>(
     q: &RigidState<T>,
     trace: &mut SubstepTrace<T>,
 ) -> (RigidState<T>, RigidRecord<T>) {
+    let mut next = *q;
+    let mut record = RigidRecord::empty();
+    substep_in_place(robot, world, s, q, &mut next, &mut record, trace);
+    (next, record)
+}
+
+/// [`substep_into`], writing the new state into `next` and the record into `record` in place
+/// (every field of each): the rollouts' form. Built by value and returned, the record (about
+/// 2 KB in lanes) was copied in up to three `memcpy` calls a substep (callgrind: 12% of the
+/// rigid lanes' forward instructions).
+#[inline(always)]
+pub(crate) fn substep_in_place<T: Lanes>(
+    robot: &RigidRobot<T>,
+    world: &RigidWorld<T>,
+    s: usize,
+    q: &RigidState<T>,
+    next: &mut RigidState<T>,
+    record: &mut RigidRecord<T>,
+    trace: &mut SubstepTrace<T>,
+) {
+    debug_assert_eq!(world.kd, robot.gains.kd, "the robot's damping terms are the world's");
     let zero = c::<T>(0.0);
     let pairs = &mut trace.pairs;
     // Element by element: an array expression would be built apart and copied in.
     for p in pairs.iter_mut() {
         *p = PairTrace::none();
     }
+    let RigidRecord {
+        ground_normal: ground_n,
+        ground_friction: ground_f,
+        in_contact,
+        pair_force,
+        actuator,
+        actuator_norm,
+        leg_speed,
+        torque,
+    } = record;
     let g = world.gravity;
     // RIGID 4: sphere–sphere contact.
-    let mut pair_force = [Vec3::<T>::zero(); N_SPHERES];
+    for f in pair_force.iter_mut() {
+        *f = Vec3::zero();
+    }
     if world.sphere_contact {
         for (pair, &(a, b)) in PAIRS.iter().enumerate() {
             let d = q.pos[a] - q.pos[b];
@@ -762,18 +852,22 @@ pub(crate) fn substep_into<T: Lanes>(
             // Coincident centres have no contact normal: no force, and no derivative (never
             // sqrt(0) or 0/0). Any other distance gives the smooth penalty below.
             let apart = T::not(d2.le(c::<T>(PAIR_DISTANCE_EPS * PAIR_DISTANCE_EPS)));
-            if !T::any(apart) {
+            // Where `d2 >= reach_clear` the pair is apart (`pen <= 0` below), so a batch with
+            // no lane nearer skips the root: the same bits, one root fewer (most pairs, most
+            // substeps). A NaN anywhere counts as near.
+            let near = T::not(robot.reach_clear[pair].le(d2));
+            if !T::any(T::and(apart, near)) {
                 continue;
             }
             let dist = d2.sqrt();
-            let pen = robot.radius[a] + robot.radius[b] - dist;
+            let pen = robot.reach[pair] - dist;
             let touching = T::and(apart, T::not(pen.le(zero)));
             if !T::any(touching) {
                 continue;
             }
             let n = d / dist;
             let vn = (q.vel[a] - q.vel[b]).dot(n);
-            let reduced = robot.mass[a] * robot.mass[b] / (robot.mass[a] + robot.mass[b]);
+            let reduced = robot.reduced[pair];
             let den = pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0);
             let damping = pen * world.pair_damping / den;
             let f = reduced * (pen * CONTACT_STIFFNESS - damping * vn);
@@ -787,30 +881,28 @@ pub(crate) fn substep_into<T: Lanes>(
         }
     }
     // RIGID 5: ground normal forces (SPEC 6's law, at the lowest point of each sphere).
-    let mut ground_n = [zero; N_SPHERES];
-    let mut in_contact = [never::<T>(); N_SPHERES];
     for j in 0..N_SPHERES {
         let (f, touching) = ground_normal(world, robot.mass[j], robot.radius[j], q.pos[j], q.vel[j]);
         ground_n[j] = f;
         in_contact[j] = touching;
+        ground_f[j] = Vec3::zero();
     }
-    let mut ground_f = [Vec3::<T>::zero(); N_SPHERES];
     // RIGID 3: actuators, body-frame CPG targets.
     let omega = robot.gains.omega();
     let clock = cpg_clock(s, omega);
     let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
     let a_amp = robot.stride_amplitude;
-    let mut actuator = [Vec3::<T>::zero(); N_LEGS];
-    let mut actuator_norm = [zero; N_LEGS];
-    let mut leg_speed = [zero; N_LEGS];
     let mut other = [Vec3::<T>::zero(); N_LEGS];
     let mut arms = [Vec3::<T>::zero(); N_LEGS];
     let mut kappa = [zero; N_LEGS];
     let mut explicit_torque = Vec3::<T>::zero();
     let mut damping = [[zero; 3]; 3];
     let legs = &mut trace.legs;
+    // The loop below writes every field of each leg's trace but those of its friction solve,
+    // which it writes only where some lane touches: those are reset here (the whole trace
+    // reset was a `memset` a leg, 6% of the gradient's instructions).
     for leg in legs.iter_mut() {
-        *leg = LegTrace::none();
+        (leg.mobility, leg.push, leg.friction) = (zero, Vec3::zero(), FrictionTrace::none());
     }
     for i in 0..N_LEGS {
         let j = 1 + i;
@@ -831,12 +923,12 @@ pub(crate) fn substep_into<T: Lanes>(
         let target_vel = q.vel[BODY] + cross(q.omega, arm) + rotate(&q.quat, offset_rate);
         let numerator = (target - q.pos[j]).scale(world.kp) + (target_vel - q.vel[j]).scale(world.kd);
         let beta = robot.beta[i];
-        let one_plus_beta = beta + c::<T>(1.0);
+        let one_plus_beta = robot.one_plus_beta[i];
         let other0 = g * robot.mass[j] + pair_force[j] + Vec3::new(zero, zero, ground_n[j]);
         let leg = &mut legs[i];
         let touching = in_contact[j];
         if T::any(touching) {
-            let mobility = robot.inv_mass[j] / one_plus_beta;
+            let mobility = robot.mobility[i];
             let push = (numerator + other0) * mobility;
             let (f, trace) = friction(world, ground_n[j], q.vel[j], push, mobility);
             ground_f[j] = f.select(touching, Vec3::zero());
@@ -852,7 +944,7 @@ pub(crate) fn substep_into<T: Lanes>(
         let lever = q.pos[j] - q.pos[BODY];
         explicit_torque += cross(lever, -actuator[i]);
         // D += kappa·((l·a)·1 - a·lᵀ): the torque's derivative in omega is -D (RIGID 6)
-        kappa[i] = c::<T>(world.kd) / one_plus_beta;
+        kappa[i] = robot.kappa[i];
         (leg.lever, leg.kappa) = (lever, kappa[i]);
         let la = lever.dot(arm);
         let (ar, lr) = ([arm.x, arm.y, arm.z], [lever.x, lever.y, lever.z]);
@@ -876,7 +968,7 @@ pub(crate) fn substep_into<T: Lanes>(
     let solved = solve3(&m, explicit_torque);
     let delta_omega = solved.scale(H);
     let mut body_force = g * robot.mass[BODY] + pair_force[BODY] + Vec3::new(zero, zero, ground_n[BODY]);
-    let mut torque = Vec3::<T>::zero();
+    *torque = Vec3::zero();
     let mut leg_total = [Vec3::<T>::zero(); N_LEGS];
     for i in 0..N_LEGS {
         let j = 1 + i;
@@ -886,7 +978,7 @@ pub(crate) fn substep_into<T: Lanes>(
         actuator_norm[i] = norm;
         leg_total[i] = f + other[i];
         body_force -= f;
-        torque += cross(q.pos[j] - q.pos[BODY], -f);
+        *torque += cross(q.pos[j] - q.pos[BODY], -f);
     }
     // RIGID 5: the body's friction, at its centre (the body skids, it does not roll).
     let body_force0 = body_force;
@@ -901,7 +993,6 @@ pub(crate) fn substep_into<T: Lanes>(
         add_vec_where(touching, &mut body_force, f);
     }
     // RIGID 6: semi-implicit Euler, then the exponential map for the orientation.
-    let mut next = *q;
     for i in 0..N_LEGS {
         let j = 1 + i;
         next.vel[j] = q.vel[j] + (leg_total[i] * robot.inv_mass[j]).scale(H);
@@ -909,21 +1000,10 @@ pub(crate) fn substep_into<T: Lanes>(
     }
     next.vel[BODY] = q.vel[BODY] + (body_force * robot.inv_mass[BODY]).scale(H);
     next.pos[BODY] = q.pos[BODY] + next.vel[BODY].scale(H);
-    next.omega = q.omega + (torque * robot.inv_inertia).scale(H);
+    next.omega = q.omega + (*torque * robot.inv_inertia).scale(H);
     let exp;
     (next.quat, exp) = exp_step_traced(&q.quat, next.omega);
-    let record = RigidRecord {
-        ground_normal: ground_n,
-        ground_friction: ground_f,
-        in_contact,
-        pair_force,
-        actuator,
-        actuator_norm,
-        leg_speed,
-        torque,
-    };
     (trace.matrix, trace.solved, trace.delta_omega, trace.body_force0, trace.exp) = (m, solved, delta_omega, body_force0, exp);
-    (next, record)
 }
 
 /// The posture controller's input for leg `i` (RIGID 14): its hip's height `h_i = (R(q)·hip_i)_z`
@@ -1085,16 +1165,22 @@ pub fn rollout<T: Lanes, O: RigidObserver<T>>(
 ) -> RigidTerms<T> {
     let zero = c::<T>(0.0);
     let mut sums = [zero; 5];
-    let mut q = q0;
+    // Two states in turn, one record and one trace, each written in place: nothing is copied
+    // from substep to substep.
+    let (mut first, mut second) = (q0, q0);
+    let (mut q, mut next) = (&mut first, &mut second);
+    let mut record = RigidRecord::empty();
+    let mut trace = SubstepTrace::empty();
     for s in 0..substeps {
-        let (next, record) = substep(robot, world, s, &q);
-        let t = step_terms(robot, &record, &next);
+        substep_in_place(robot, world, s, q, next, &mut record, &mut trace);
+        let t = step_terms(robot, &record, next);
         for k in 0..5 {
             sums[k] += t[k];
         }
-        observer.observe(s, &q, &record, &next);
-        q = next;
+        observer.observe(s, q, &record, next);
+        std::mem::swap(&mut q, &mut next);
     }
+    let q = *q;
     let n = 1.0 / substeps as f64;
     RigidTerms {
         terms: LossTerms {

@@ -510,43 +510,67 @@ fn substep_adjoint<L: Lanes>(
         sub_where(touching, &mut qb.pos[j].z, pen_bar);
     }
 
-    // Sphere pairs: +f·n on a, -f·n on b, where the pair acted.
-    for (pair, &(a, b)) in PAIRS.iter().enumerate() {
-        let t = &trace.pairs[pair];
-        let acted = t.active;
-        if !L::any(acted) {
-            continue;
-        }
-        let gap_bar = pair_bar[a] - pair_bar[b];
-        let mut n_bar = gap_bar * t.f;
-        let f_bar = gap_bar.dot(t.n);
-        // f = m_ab·(pen·K_c - c·vn)
-        let inner = t.pen * CONTACT_STIFFNESS - t.damping * t.vn;
-        let reduced_bar = f_bar * inner;
-        let inner_bar = f_bar * t.reduced;
-        let mut pen_bar = inner_bar * CONTACT_STIFFNESS;
-        let damping_bar = -inner_bar * t.vn;
-        let vn_bar = -inner_bar * t.damping;
-        // c = pen·D_c/(pen/delta + 1)
-        pen_bar += damping_bar * (L::splat(world.pair_damping) - t.damping / PAIR_DAMPING_DEPTH) / t.den;
-        // m_ab = m_a·m_b/(m_a + m_b)
-        let sum = robot.mass[a] + robot.mass[b];
-        add_where(acted, &mut bar.mass[a], reduced_bar * (robot.mass[b] - t.reduced) / sum);
-        add_where(acted, &mut bar.mass[b], reduced_bar * (robot.mass[a] - t.reduced) / sum);
-        // vn = (v_a - v_b)·n
-        let dv = q.vel[a] - q.vel[b];
-        add_vec_where(acted, &mut qb.vel[a], t.n * vn_bar);
-        sub_vec_where(acted, &mut qb.vel[b], t.n * vn_bar);
-        n_bar += dv * vn_bar;
-        // n = d/dist, pen = r_a + r_b - dist, dist = |d|
-        let mut d_bar = n_bar / t.dist;
-        let dist_bar = -(n_bar.dot(t.n)) / t.dist - pen_bar;
-        add_where(acted, &mut bar.radius[a], pen_bar);
-        add_where(acted, &mut bar.radius[b], pen_bar);
-        d_bar += t.n * dist_bar;
-        add_vec_where(acted, &mut qb.pos[a], d_bar);
-        sub_vec_where(acted, &mut qb.pos[b], d_bar);
+    // Sphere pairs: +f·n on a, -f·n on b, where the pair acted; one call a pair with its
+    // spheres known at compile time, as in the forward pass (`super::pair_contact`).
+    pair_adjoint::<0, L>(robot, world, q, trace, &pair_bar, qb, bar);
+    pair_adjoint::<1, L>(robot, world, q, trace, &pair_bar, qb, bar);
+    pair_adjoint::<2, L>(robot, world, q, trace, &pair_bar, qb, bar);
+    pair_adjoint::<3, L>(robot, world, q, trace, &pair_bar, qb, bar);
+    pair_adjoint::<4, L>(robot, world, q, trace, &pair_bar, qb, bar);
+    pair_adjoint::<5, L>(robot, world, q, trace, &pair_bar, qb, bar);
+    pair_adjoint::<6, L>(robot, world, q, trace, &pair_bar, qb, bar);
+    pair_adjoint::<7, L>(robot, world, q, trace, &pair_bar, qb, bar);
+    pair_adjoint::<8, L>(robot, world, q, trace, &pair_bar, qb, bar);
+    pair_adjoint::<9, L>(robot, world, q, trace, &pair_bar, qb, bar);
+}
+
+/// The adjoint of pair `PAIR`'s contact ([`super::pair_contact`]), from the adjoint
+/// `pair_bar` of the pair forces' sums, where the pair acted.
+#[inline(always)]
+fn pair_adjoint<const PAIR: usize, L: Lanes>(
+    robot: &RigidRobot<L>,
+    world: &RigidWorld<L>,
+    q: &RigidState<L>,
+    trace: &SubstepTrace<L>,
+    pair_bar: &[Vec3<L>; N_SPHERES],
+    qb: &mut StateAdjoint<L>,
+    bar: &mut RobotAdjoint<L>,
+) {
+    let (a, b) = PAIRS[PAIR];
+    let t = &trace.pairs[PAIR];
+    let acted = t.active;
+    if !L::any(acted) {
+        return;
     }
+    let gap_bar = pair_bar[a] - pair_bar[b];
+    let mut n_bar = gap_bar * t.f;
+    let f_bar = gap_bar.dot(t.n);
+    // f = m_ab·(pen·K_c - c·vn)
+    let inner = t.pen * CONTACT_STIFFNESS - t.damping * t.vn;
+    let reduced_bar = f_bar * inner;
+    let inner_bar = f_bar * t.reduced;
+    let mut pen_bar = inner_bar * CONTACT_STIFFNESS;
+    let damping_bar = -inner_bar * t.vn;
+    let vn_bar = -inner_bar * t.damping;
+    // c = pen·D_c/(pen/delta + 1)
+    pen_bar += damping_bar * (L::splat(world.pair_damping) - t.damping / PAIR_DAMPING_DEPTH) / t.den;
+    // m_ab = m_a·m_b/(m_a + m_b)
+    let sum = robot.mass[a] + robot.mass[b];
+    add_where(acted, &mut bar.mass[a], reduced_bar * (robot.mass[b] - t.reduced) / sum);
+    add_where(acted, &mut bar.mass[b], reduced_bar * (robot.mass[a] - t.reduced) / sum);
+    // vn = (v_a - v_b)·n
+    let dv = q.vel[a] - q.vel[b];
+    add_vec_where(acted, &mut qb.vel[a], t.n * vn_bar);
+    sub_vec_where(acted, &mut qb.vel[b], t.n * vn_bar);
+    n_bar += dv * vn_bar;
+    // n = d/dist, pen = r_a + r_b - dist, dist = |d|
+    let mut d_bar = n_bar / t.dist;
+    let dist_bar = -(n_bar.dot(t.n)) / t.dist - pen_bar;
+    add_where(acted, &mut bar.radius[a], pen_bar);
+    add_where(acted, &mut bar.radius[b], pen_bar);
+    d_bar += t.n * dist_bar;
+    add_vec_where(acted, &mut qb.pos[a], d_bar);
+    sub_vec_where(acted, &mut qb.pos[b], d_bar);
 }
 
 /// The adjoint of a [`super::cap_force`] call on sphere `j`, from the adjoints of the capped

@@ -846,39 +846,19 @@ pub(crate) fn substep_in_place<T: Lanes>(
         *f = Vec3::zero();
     }
     if world.sphere_contact {
-        for (pair, &(a, b)) in PAIRS.iter().enumerate() {
-            let d = q.pos[a] - q.pos[b];
-            let d2 = d.dot(d);
-            // Coincident centres have no contact normal: no force, and no derivative (never
-            // sqrt(0) or 0/0). Any other distance gives the smooth penalty below.
-            let apart = T::not(d2.le(c::<T>(PAIR_DISTANCE_EPS * PAIR_DISTANCE_EPS)));
-            // Where `d2 >= reach_clear` the pair is apart (`pen <= 0` below), so a batch with
-            // no lane nearer skips the root: the same bits, one root fewer (most pairs, most
-            // substeps). A NaN anywhere counts as near.
-            let near = T::not(robot.reach_clear[pair].le(d2));
-            if !T::any(T::and(apart, near)) {
-                continue;
-            }
-            let dist = d2.sqrt();
-            let pen = robot.reach[pair] - dist;
-            let touching = T::and(apart, T::not(pen.le(zero)));
-            if !T::any(touching) {
-                continue;
-            }
-            let n = d / dist;
-            let vn = (q.vel[a] - q.vel[b]).dot(n);
-            let reduced = robot.reduced[pair];
-            let den = pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0);
-            let damping = pen * world.pair_damping / den;
-            let f = reduced * (pen * CONTACT_STIFFNESS - damping * vn);
-            let active = T::and(touching, T::not(f.le(zero)));
-            if !T::any(active) {
-                continue;
-            }
-            pairs[pair] = PairTrace { active, n, dist, pen, vn, reduced, den, damping, f };
-            pair_force[a] = (pair_force[a] + n * f).select(active, pair_force[a]);
-            pair_force[b] = (pair_force[b] - n * f).select(active, pair_force[b]);
-        }
+        // One call a pair, each with its spheres known at compile time: a loop over the pairs
+        // indexed the state at run time and was not unrolled (callgrind: 11 instructions a
+        // pair on the differences alone).
+        pair_contact::<0, T>(robot, world, q, pairs, pair_force);
+        pair_contact::<1, T>(robot, world, q, pairs, pair_force);
+        pair_contact::<2, T>(robot, world, q, pairs, pair_force);
+        pair_contact::<3, T>(robot, world, q, pairs, pair_force);
+        pair_contact::<4, T>(robot, world, q, pairs, pair_force);
+        pair_contact::<5, T>(robot, world, q, pairs, pair_force);
+        pair_contact::<6, T>(robot, world, q, pairs, pair_force);
+        pair_contact::<7, T>(robot, world, q, pairs, pair_force);
+        pair_contact::<8, T>(robot, world, q, pairs, pair_force);
+        pair_contact::<9, T>(robot, world, q, pairs, pair_force);
     }
     // RIGID 5: ground normal forces (SPEC 6's law, at the lowest point of each sphere).
     for j in 0..N_SPHERES {
@@ -1004,6 +984,51 @@ pub(crate) fn substep_in_place<T: Lanes>(
     let exp;
     (next.quat, exp) = exp_step_traced(&q.quat, next.omega);
     (trace.matrix, trace.solved, trace.delta_omega, trace.body_force0, trace.exp) = (m, solved, delta_omega, body_force0, exp);
+}
+
+/// RIGID 4: the contact of pair `PAIR` of [`PAIRS`], added to `pair_force` of its spheres where
+/// it acts, its trace written to `pairs[PAIR]` (left as no contact where no lane touches).
+#[inline(always)]
+fn pair_contact<const PAIR: usize, T: Lanes>(
+    robot: &RigidRobot<T>,
+    world: &RigidWorld<T>,
+    q: &RigidState<T>,
+    pairs: &mut [PairTrace<T>; 10],
+    pair_force: &mut [Vec3<T>; N_SPHERES],
+) {
+    let zero = c::<T>(0.0);
+    let (a, b) = PAIRS[PAIR];
+    let d = q.pos[a] - q.pos[b];
+    let d2 = d.dot(d);
+    // Coincident centres have no contact normal: no force, and no derivative (never
+    // sqrt(0) or 0/0). Any other distance gives the smooth penalty below.
+    let apart = T::not(d2.le(c::<T>(PAIR_DISTANCE_EPS * PAIR_DISTANCE_EPS)));
+    // Where `d2 >= reach_clear` the pair is apart (`pen <= 0` below), so a batch with no lane
+    // nearer skips the root: the same bits, one root fewer (most pairs, most substeps). A NaN
+    // anywhere counts as near.
+    let near = T::not(robot.reach_clear[PAIR].le(d2));
+    if !T::any(T::and(apart, near)) {
+        return;
+    }
+    let dist = d2.sqrt();
+    let pen = robot.reach[PAIR] - dist;
+    let touching = T::and(apart, T::not(pen.le(zero)));
+    if !T::any(touching) {
+        return;
+    }
+    let n = d / dist;
+    let vn = (q.vel[a] - q.vel[b]).dot(n);
+    let reduced = robot.reduced[PAIR];
+    let den = pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0);
+    let damping = pen * world.pair_damping / den;
+    let f = reduced * (pen * CONTACT_STIFFNESS - damping * vn);
+    let active = T::and(touching, T::not(f.le(zero)));
+    if !T::any(active) {
+        return;
+    }
+    pairs[PAIR] = PairTrace { active, n, dist, pen, vn, reduced, den, damping, f };
+    pair_force[a] = (pair_force[a] + n * f).select(active, pair_force[a]);
+    pair_force[b] = (pair_force[b] - n * f).select(active, pair_force[b]);
 }
 
 /// The posture controller's input for leg `i` (RIGID 14): its hip's height `h_i = (R(q)·hip_i)_z`

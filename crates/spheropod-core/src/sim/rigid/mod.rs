@@ -1689,4 +1689,41 @@ mod tests {
     fn a_spec_case_is_refused() {
         Rigid.loss(Engine::Lanes, &[(Design::centre(), Scenario::with_steps(9.81, 60.0, 2))]);
     }
+
+    /// The pairs' shortcut (`RigidRobot::reach_clear`) never skips a pair that touches: at and
+    /// around the bound, for reaches over six decades, every squared distance `d2` the shortcut
+    /// skips (`d2 >= reach_clear`) has `pen = R - sqrt(d2) <= 0`, and squared distances of pairs
+    /// that touch lie below the bound. Counts both, so the test sees both sides.
+    #[test]
+    fn a_pair_the_shortcut_skips_does_not_touch() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(18);
+        let (mut skipped, mut touching) = (0, 0);
+        for _ in 0..200_000 {
+            let mut log_uniform = || 10f64.powf(rng.random_range(-4.0..2.0));
+            let radius = [log_uniform(), log_uniform()];
+            let theta: [f64; N_PARAMS] = std::array::from_fn(|k| match k {
+                BODY_RADIUS => radius[0],
+                k if k == LEG_RADIUS => radius[1],
+                _ => Design::centre().theta_spec()[k],
+            });
+            let robot = RigidRobot::<f64>::from_theta(&theta);
+            let pair = PAIRS.iter().position(|&p| p == (0, 1)).expect("the body and the first leg");
+            let reach = robot.reach[pair];
+            // d2 within a few units of 1e-9 of R² (where rounding decides), or exactly the bound
+            let d2 = match rng.random_range(0..3) {
+                0 => robot.reach_clear[pair],
+                1 => f64::from_bits(robot.reach_clear[pair].to_bits() - rng.random_range(0..4)),
+                _ => reach * reach * (1.0 + rng.random_range(-3e-9..3e-9)),
+            };
+            let pen = reach - d2.sqrt();
+            if !robot.reach_clear[pair].le(d2) {
+                touching += (pen > 0.0) as usize;
+                continue;
+            }
+            skipped += 1;
+            assert!(pen <= 0.0, "skipped a touching pair: R = {reach:e}, d2 = {d2:e}, pen = {pen:e}");
+        }
+        assert!(skipped > 50_000 && touching > 20_000, "both sides seen: {skipped} skipped, {touching} touching");
+    }
 }

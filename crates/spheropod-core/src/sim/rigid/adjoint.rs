@@ -8,8 +8,8 @@
 //!
 //! The forward pass keeps only the states `q_0..q_S`. Walking back from `q_S`, each substep
 //! `s` is replayed from `q_s` by the forward pass's own code
-//! (`substep_traced` in the parent module: the same operations, so the same bits and the same branches),
-//! which hands back the intermediates below; then its vector–Jacobian product is applied by
+//! (`substep_in_place` in the parent module: the same operations, so the same bits and the same branches),
+//! which writes the intermediates below into a trace; then its vector–Jacobian product is applied by
 //! hand. `x̄` is `dL/dx`; `a × b` is the cross product, whose adjoint is
 //! `ā += b × c̄`, `b̄ += c̄ × a` for `c = a × b`. The adjoint of the state `q_(s+1)` enters,
 //! that of `q_s` leaves; the robot's parameters (radii, masses, `1/m_j`, `I_b`, `1/I_b`,
@@ -415,7 +415,7 @@ fn substep_adjoint<L: Lanes>(
         lever_bar[i] += Vec3::new(l_bar[0], l_bar[1], l_bar[2]) + a * la_bar;
         // kappa = Kd/(1 + beta)
         let beta = robot.beta[i];
-        let one_plus_beta = beta + 1.0;
+        let one_plus_beta = robot.one_plus_beta[i];
         let mut opb_bar = -kappa_bar[i] * leg.kappa / one_plus_beta;
         // l_i = p_i - p_b
         qb.pos[j] += lever_bar[i];

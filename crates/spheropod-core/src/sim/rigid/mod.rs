@@ -172,6 +172,7 @@ impl<T: Lanes> RigidRobot<T> {
         let inertia = mass[0] * radius[0] * radius[0] * 0.4;
         let zero = c::<T>(0.0);
         let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { c::<T>(0.0) } else { theta[PHASE + i - 1] });
+        let reach: [T; 10] = std::array::from_fn(|p| radius[PAIRS[p].0] + radius[PAIRS[p].1]);
         Self {
             radius,
             mass,
@@ -186,11 +187,8 @@ impl<T: Lanes> RigidRobot<T> {
             stride_amplitude: theta[STRIDE_AMPLITUDE],
             sin_phase: std::array::from_fn(|i| phase[i].sin()),
             cos_phase: std::array::from_fn(|i| phase[i].cos()),
-            reach: std::array::from_fn(|p| radius[PAIRS[p].0] + radius[PAIRS[p].1]),
-            reach_clear: std::array::from_fn(|p| {
-                let reach = radius[PAIRS[p].0] + radius[PAIRS[p].1];
-                reach * reach * (1.0 + 1e-9)
-            }),
+            reach,
+            reach_clear: reach.map(|r| r * r * (1.0 + 1e-9)),
             reduced: std::array::from_fn(|p| {
                 let (a, b) = PAIRS[p];
                 mass[a] * mass[b] / (mass[a] + mass[b])
@@ -782,37 +780,22 @@ pub(crate) fn substep_traced<T: Lanes>(
     s: usize,
     q: &RigidState<T>,
 ) -> (RigidState<T>, RigidRecord<T>, SubstepTrace<T>) {
-    let mut trace = SubstepTrace::empty();
-    let (next, record) = substep_into(robot, world, s, q, &mut trace);
+    let (mut next, mut record, mut trace) = (*q, RigidRecord::empty(), SubstepTrace::empty());
+    substep_in_place(robot, world, s, q, &mut next, &mut record, &mut trace);
     (next, record, trace)
 }
 
-/// [`substep`], writing the intermediates its adjoint needs into `trace` in place (every field
-/// of it, so a trace reused from substep to substep holds this substep's alone). The reverse
-/// pass replays each substep into one trace: a trace built apart and moved into place was
-/// copied twice a substep (about 10% of the gradient's instructions, callgrind).
+/// [`substep`], writing the new state into `next`, the record into `record` and the
+/// intermediates its adjoint needs into `trace`, each in place (every field of each, so buffers
+/// reused from substep to substep hold this substep's alone): the rollouts' and the reverse
+/// pass's form. Built apart and moved into place, the trace was copied twice a substep (about
+/// 10% of the gradient's instructions, callgrind); built by value and returned, the record
+/// (about 2 KB in lanes) was copied in up to three `memcpy` calls a substep (12% of the rigid
+/// lanes' forward instructions).
 ///
 /// Each branch of the model is a mask (RIGID 10): its work is done where any lane needs it
 /// (with one lane: where the branch is taken) and kept by a select where the mask holds, so a
 /// lane's numbers are those of the scalar engine whatever its neighbours hold.
-#[inline(always)]
-pub(crate) fn substep_into<T: Lanes>(
-    robot: &RigidRobot<T>,
-    world: &RigidWorld<T>,
-    s: usize,
-    q: &RigidState<T>,
-    trace: &mut SubstepTrace<T>,
-) -> (RigidState<T>, RigidRecord<T>) {
-    let mut next = *q;
-    let mut record = RigidRecord::empty();
-    substep_in_place(robot, world, s, q, &mut next, &mut record, trace);
-    (next, record)
-}
-
-/// [`substep_into`], writing the new state into `next` and the record into `record` in place
-/// (every field of each): the rollouts' form. Built by value and returned, the record (about
-/// 2 KB in lanes) was copied in up to three `memcpy` calls a substep (callgrind: 12% of the
-/// rigid lanes' forward instructions).
 #[inline(always)]
 pub(crate) fn substep_in_place<T: Lanes>(
     robot: &RigidRobot<T>,
@@ -1710,7 +1693,7 @@ mod tests {
             let robot = RigidRobot::<f64>::from_theta(&theta);
             let pair = PAIRS.iter().position(|&p| p == (0, 1)).expect("the body and the first leg");
             let reach = robot.reach[pair];
-            // d2 within a few units of 1e-9 of R² (where rounding decides), or exactly the bound
+            // d2 at the bound, a few units in the last place below it, or within 3e-9 of R²
             let d2 = match rng.random_range(0..3) {
                 0 => robot.reach_clear[pair],
                 1 => f64::from_bits(robot.reach_clear[pair].to_bits() - rng.random_range(0..4)),

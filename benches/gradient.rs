@@ -3,21 +3,13 @@
 //!
 //! Run with `cargo bench --bench gradient`.
 
+mod common;
+
+use common::{designs, scenario};
 use rayon::prelude::*;
-use spheropod::model::Design;
-use spheropod::sim::Scenario;
 
 fn main() {
     divan::main();
-}
-
-/// The benchmarks' batch: [`Design::spread`] (no RNG dependency in the benchmark).
-fn designs(n: usize) -> Vec<Design> {
-    Design::spread(n)
-}
-
-fn scenario() -> Scenario {
-    Scenario::new(9.81, 60.0)
 }
 
 /// Forward pass only, with the SPEC 10 metrics.
@@ -93,9 +85,9 @@ mod engines {
 /// rigid model's taped reverse pass (the engine before its hand-written adjoint, now the
 /// tests' oracle) beside them.
 mod models {
-    use super::*;
-    use spheropod::sim::batch::{loss_and_gradient_batch, loss_batch, Case, Engine};
-    use spheropod::sim::{lane_width, Model};
+    use super::common::cases;
+    use spheropod::sim::batch::{loss_and_gradient_batch, loss_batch, Engine};
+    use spheropod::sim::Model;
     use std::fmt;
 
     /// A model on an engine, as divan's argument.
@@ -115,10 +107,6 @@ mod models {
         Run(Model::Rigid, Engine::Lanes),
     ];
 
-    fn cases(model: Model) -> Vec<Case> {
-        designs(lane_width()).into_iter().map(|d| (d, scenario().with_model(model))).collect()
-    }
-
     #[divan::bench(args = RUNS, sample_count = 20)]
     fn forward_loss_only(b: divan::Bencher, run: Run) {
         let cases = cases(run.0);
@@ -137,21 +125,9 @@ mod models {
     /// before the hand-written adjoint, the baseline of issue 18's targets.
     #[divan::bench(sample_count = 3)]
     fn rigid_taped_loss_and_gradient(b: divan::Bencher) {
-        use spheropod::sim::rigid::{gradient, rollout_with, RigidRobot, RigidState, RigidWorld};
         let cases = cases(Model::Rigid);
-        b.counter(divan::counter::ItemsCount::new(cases.len())).bench(|| {
-            let mut sink = 0.0;
-            for (d, s) in divan::black_box(&cases) {
-                let theta = d.theta_spec();
-                let robot = RigidRobot::<f64>::from_theta(&theta);
-                let world = RigidWorld::of(s);
-                let q0 = RigidState::initial(&robot);
-                let mut states = vec![q0];
-                let t = rollout_with(&robot, &world, q0, s.substeps(), |_, _, _, next| states.push(*next));
-                sink += t.terms.loss(&world.weights) + gradient::reverse(&theta, &world, &states)[0];
-            }
-            sink
-        });
+        b.counter(divan::counter::ItemsCount::new(cases.len()))
+            .bench(|| super::common::rigid_taped_loss_and_gradient(divan::black_box(&cases)));
     }
 }
 

@@ -65,7 +65,9 @@ def test_two_threads_beat_sequential(centre):
         for _ in range(16):
             spheropod.loss_and_grad(u, "mars", 60, steps=2000)
 
-    seq, par = speedup(work, rounds=5)
+    # Each round stops the search once two threads win; up to 10, since a neighbour on the host
+    # can take the second core for seconds (a CI run once saw 0.76 over 5 rounds).
+    seq, par = speedup(work, rounds=10)
     print(f"spheropod: sequential {seq:.3f} s, two threads {par:.3f} s")
     if par >= 0.75 * seq:
         # Is there a second core to be had at all? hashlib also runs without the GIL.
@@ -74,5 +76,5 @@ def test_two_threads_beat_sequential(centre):
         print(f"hashlib: sequential {hseq:.3f} s, two threads {hpar:.3f} s")
         if hpar >= 0.75 * hseq:
             pytest.skip(f"no second core free on this machine now (hashlib: {hseq:.3f} s vs {hpar:.3f} s)")
-        seq, par = speedup(work, rounds=5)
+        seq, par = speedup(work, rounds=10)
     assert par < 0.75 * seq, (seq, par)

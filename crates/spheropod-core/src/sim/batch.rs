@@ -7,6 +7,7 @@
 //! each part runs on the engine asked for; the outputs come back in the order of the cases.
 
 use crate::model::Design;
+use crate::sim::lane_batch::Simulated;
 use crate::sim::output::{Evaluation, Gradient};
 use crate::sim::trajectory::Trajectory;
 use crate::sim::{LossTerms, Model, Scenario};
@@ -85,8 +86,8 @@ impl Model {
     /// This model's simulator.
     pub fn simulator(self) -> &'static dyn Simulator {
         match self {
-            Model::Spec => &crate::sim::spec::Spec,
-            Model::Rigid => &crate::sim::rigid::Rigid,
+            Model::Spec => &Simulated::<crate::sim::spec::Spec>::NEW,
+            Model::Rigid => &Simulated::<crate::sim::rigid::Rigid>::NEW,
         }
     }
 }

@@ -10,6 +10,7 @@
 //! - [`mod@world`]: the gradient with respect to the world (gravity, slope, `mu`).
 
 pub mod batch;
+mod lane_batch;
 pub mod loss;
 pub mod metrics;
 pub mod output;

@@ -29,14 +29,13 @@ use crate::model::constants::*;
 use crate::model::design::{BODY_RADIUS, LEG_RADIUS, N_PARAMS, PHASE, STANCE_HALF_LENGTH, STANCE_HALF_WIDTH, STRIDE_AMPLITUDE};
 use crate::model::mass::{masses, MassBudget};
 use crate::model::Design;
-use crate::sim::batch::{Case, Engine, Simulator};
+use crate::sim::batch::{Case, Engine};
+use crate::sim::lane_batch::{run, LaneBatch, Output, Want};
 use crate::sim::loss::{LossTerms, LossWeights};
 use crate::sim::metrics::MetricsAccumulator;
 use crate::sim::output::{Evaluation, Gradient};
 use crate::sim::spec::substep::{cpg_angle, cpg_clock, initial_positions};
-use crate::sim::trajectory::Trajectory;
 use crate::sim::{Controller, Model, Scenario};
-use crate::simd::{dispatch, WithLanes};
 
 /// Regularisation speed `v_eps` of the ground friction, m/s (RIGID 5).
 pub const FRICTION_SPEED: f64 = 1e-4;
@@ -1269,8 +1268,8 @@ pub struct RigidEvaluation {
 /// # Panics
 /// If the scenario is not the rigid model's.
 pub fn evaluate_rigid(design: &Design, scenario: &Scenario) -> RigidEvaluation {
-    let out = run(Engine::Scalar, &[(*design, *scenario)], Want::EVALUATION).remove(0);
-    RigidEvaluation { evaluation: out.evaluation(), tilt: out.tilt, last: out.last }
+    let out = run::<Rigid>(Engine::Scalar, &[(*design, *scenario)], Want::EVALUATION).remove(0);
+    RigidEvaluation { evaluation: out.evaluation(), tilt: out.extra.tilt, last: out.extra.last }
 }
 
 /// Panics unless the scenario is the rigid model's.
@@ -1278,46 +1277,13 @@ fn assert_rigid(scenario: &Scenario) {
     assert_eq!(scenario.model, Model::Rigid, "the rigid simulator was given a case of the {} model", scenario.model);
 }
 
-/// What a lane batch computes besides the loss terms.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Want {
-    /// The SPEC 10 metrics.
-    metrics: bool,
-    /// The exact gradient (the states kept, then the hand-written reverse pass).
-    gradient: bool,
-    /// Record every `n`-th substep as a trajectory frame.
-    frames: Option<usize>,
-}
-
-impl Want {
-    const LOSS: Want = Want { metrics: false, gradient: false, frames: None };
-    const EVALUATION: Want = Want { metrics: true, ..Want::LOSS };
-    const GRADIENT: Want = Want { gradient: true, ..Want::LOSS };
-    const BOTH: Want = Want { metrics: true, gradient: true, frames: None };
-}
-
-/// One case's results.
-#[derive(Debug, Clone)]
-struct Output {
-    terms: LossTerms<f64>,
+/// What only the rigid model computes for a case, besides [`Output`]'s common fields.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RigidExtra {
+    /// Mean `1 - R_zz` over the substeps.
     tilt: f64,
+    /// The final state.
     last: RigidState<f64>,
-    metrics: Option<crate::sim::Metrics>,
-    gradient: Option<Gradient>,
-    radius: [f64; N_SPHERES],
-    mass: [f64; N_SPHERES],
-    frames: Vec<crate::sim::trajectory::Frame>,
-    weights: LossWeights,
-}
-
-impl Output {
-    /// The evaluation (needs the metrics).
-    fn evaluation(&self) -> Evaluation {
-        Evaluation::of(self.mass, self.terms, self.metrics.expect("metrics were computed"), &self.weights)
-    }
-    fn gradient(&self) -> Gradient {
-        self.gradient.expect("the gradient was computed")
-    }
 }
 
 /// What a lane batch watches in its forward pass: the metrics, the states for the reverse
@@ -1361,7 +1327,7 @@ impl<L: Lanes> RigidObserver<L> for Watch<L> {
 /// lockstep (a short chunk is padded with copies of its first case, whose outputs are
 /// dropped): each lane has its own design, gravity and force cap.
 #[inline(always)]
-fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
+fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<RigidExtra>> {
     assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
     let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
     for (_, s) in chunk {
@@ -1397,8 +1363,6 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
     (0..chunk.len())
         .map(|k| Output {
             terms: t.terms.lane(k),
-            tilt: t.tilt.lane(k),
-            last: t.last.lane(k),
             metrics: watch.metrics.as_ref().map(|m| m.0.finish(k)),
             gradient: gradients.as_ref().map(|g| {
                 let d = case(k).1.bounds.dtheta_du(&case(k).0.raw);
@@ -1408,6 +1372,7 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
             mass: robot.mass.map(|m| m.lane(k)),
             frames: frames.next().unwrap_or_default(),
             weights: case(k).1.loss_weights(),
+            extra: RigidExtra { tilt: t.tilt.lane(k), last: t.last.lane(k) },
         })
         .collect()
 }
@@ -1421,82 +1386,35 @@ fn shared(case: &Case) -> Shared {
     (case.1.steps, case.1.controller, case.1.world_bits(), case.1.bounds_bits())
 }
 
-/// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of
-/// consecutive cases that share the horizon, the controller and the world ([`shared`]).
-struct RunAll<'a> {
-    cases: &'a [Case],
-    want: Want,
-}
-
-impl WithLanes for RunAll<'_> {
-    type Output = Vec<Output>;
-    #[inline(always)]
-    fn with_lanes<L: Lanes>(self) -> Vec<Output> {
-        let cases = self.cases;
-        let mut out = Vec::with_capacity(cases.len());
-        let mut start = 0;
-        while start < cases.len() {
-            let first = shared(&cases[start]);
-            let end = cases[start..].iter().position(|c| shared(c) != first).map_or(cases.len(), |n| start + n);
-            for chunk in cases[start..end].chunks(L::WIDTH) {
-                out.extend(run_chunk::<L>(chunk, self.want));
-            }
-            start = end;
-        }
-        out
-    }
-}
-
-/// Run `cases` on `engine`: `f64` one at a time, or the widest lanes of this CPU.
-fn run(engine: Engine, cases: &[Case], want: Want) -> Vec<Output> {
-    let op = RunAll { cases, want };
-    match engine {
-        Engine::Scalar => op.with_lanes::<f64>(),
-        Engine::Lanes => dispatch(op),
-    }
-}
-
-/// The rigid model as a [`Simulator`], on either engine (the same bits).
+/// The rigid model, as the lane batch its [`Simulator`](crate::sim::Simulator) runs
+/// ([`Model::simulator`]; the same bits on either engine).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Rigid;
 
-impl Simulator for Rigid {
-    fn model(&self) -> Model {
-        Model::Rigid
+impl LaneBatch for Rigid {
+    const MODEL: Model = Model::Rigid;
+    type Extra = RigidExtra;
+    type Shared = Shared;
+    fn shared(case: &Case) -> Shared {
+        shared(case)
     }
-    fn evaluate(&self, engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
-        run(engine, cases, Want::EVALUATION).iter().map(Output::evaluation).collect()
-    }
-    fn loss(&self, engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
-        run(engine, cases, Want::LOSS).iter().map(|o| o.terms).collect()
-    }
-    fn loss_and_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
-        run(engine, cases, Want::GRADIENT).iter().map(|o| (o.terms, o.gradient())).collect()
-    }
-    fn evaluate_with_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
-        run(engine, cases, Want::BOTH).iter().map(|o| (o.evaluation(), o.gradient())).collect()
-    }
-    fn record(&self, engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
-        run(engine, cases, Want { frames: Some(stride.max(1)), ..Want::EVALUATION })
-            .into_iter()
-            .map(|o| {
-                let evaluation = o.evaluation();
-                (evaluation, Trajectory { radius: o.radius, masses: o.mass, frames: o.frames })
-            })
-            .collect()
+    #[inline(always)]
+    fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<RigidExtra>> {
+        run_chunk::<L>(chunk, want)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::simd::{at_width, WIDTHS};
+    use crate::sim::lane_batch::RunAll;
+    use crate::simd::{at_width, WithLanes, WIDTHS};
 
     /// Every number a run gives, as bits.
-    fn bits(o: &Output) -> Vec<u64> {
+    fn bits(o: &Output<RigidExtra>) -> Vec<u64> {
         let t = &o.terms;
-        let mut v = vec![t.d_x, t.z_bar, t.e_b2, t.vz2, t.energy, o.tilt];
-        v.extend(o.last.to_array());
+        let mut v = vec![t.d_x, t.z_bar, t.e_b2, t.vz2, t.energy, o.extra.tilt];
+        v.extend(o.extra.last.to_array());
         v.extend(o.mass);
         if let Some(m) = &o.metrics {
             v.extend([m.body_contact_frac, m.body_pen_max, m.leg_overlap_max, m.flight_frac]);
@@ -1586,9 +1504,9 @@ mod tests {
     fn every_lane_width_equals_the_scalar_engine() {
         struct Run<'a>(&'a [Case], Want);
         impl WithLanes for Run<'_> {
-            type Output = Vec<Output>;
-            fn with_lanes<L: Lanes>(self) -> Vec<Output> {
-                RunAll { cases: self.0, want: self.1 }.with_lanes::<L>()
+            type Output = Vec<Output<RigidExtra>>;
+            fn with_lanes<L: Lanes>(self) -> Vec<Output<RigidExtra>> {
+                RunAll::<Rigid>::new(self.0, self.1).with_lanes::<L>()
             }
         }
         for steps in [1, 90] {
@@ -1670,7 +1588,7 @@ mod tests {
     #[test]
     #[should_panic(expected = "the rigid simulator was given a case of the spec model")]
     fn a_spec_case_is_refused() {
-        Rigid.loss(Engine::Lanes, &[(Design::centre(), Scenario::with_steps(9.81, 60.0, 2))]);
+        Model::Rigid.simulator().loss(Engine::Lanes, &[(Design::centre(), Scenario::with_steps(9.81, 60.0, 2))]);
     }
 
     /// The pairs' shortcut (`RigidRobot::reach_clear`) never skips a pair that touches: at and

@@ -7,8 +7,8 @@
 //! - [`mod@rollout`]: the forward pass over all substeps and the loss terms (SPEC 8).
 //! - [`mod@adjoint`]: the hand-written reverse pass, giving the exact gradient `dL/du`.
 //!
-//! The engines are instances of that one source: [`Engine::Scalar`] runs it on `f64`, one
-//! design at a time; [`Engine::Lanes`] on the widest SIMD lanes of the CPU (8 with AVX-512, 4
+//! The engines are instances of that one source: [`Engine::Scalar`](crate::sim::Engine::Scalar) runs it on `f64`, one
+//! design at a time; [`Engine::Lanes`](crate::sim::Engine::Lanes) on the widest SIMD lanes of the CPU (8 with AVX-512, 4
 //! with AVX2, else a two-entry array), `W` designs at a time in lockstep. Each lane holds one
 //! design with its own gravity and force cap; the lanes of one batch share the horizon and the
 //! friction time (the batch is split where they change). The start (the robot from the
@@ -16,7 +16,8 @@
 //! and the reparameterisation of the gradient) run per lane in `f64`. A lane's numbers equal
 //! the scalar engine's bit for bit, whatever its neighbours hold.
 //!
-//! Only `Spec`, the model's [`Simulator`] (reached through [`Model::simulator`]), evaluates
+//! Only the model's [`Simulator`](crate::sim::Simulator) (reached through
+//! [`Model::simulator`], built from this module's lane batch by `sim::lane_batch`) evaluates
 //! cases from outside this module, and it refuses cases of another model.
 
 pub mod adjoint;
@@ -27,58 +28,17 @@ pub mod substep;
 use crate::math::Lanes;
 use crate::model::constants::{H, N_LEGS, SUBSTEPS_PER_STEP};
 use crate::model::design::N_PARAMS;
-use crate::sim::batch::{Case, Engine, Simulator};
-use crate::sim::loss::{LossTerms, LossWeights};
-use crate::sim::metrics::{Metrics, MetricsAccumulator};
-use crate::sim::output::{Evaluation, Gradient};
-use crate::sim::trajectory::{Frame, Trajectory};
+use crate::sim::batch::Case;
+use crate::sim::lane_batch::{LaneBatch, Output, Want};
+use crate::sim::metrics::MetricsAccumulator;
+use crate::sim::trajectory::Frame;
 use crate::sim::Model;
-use crate::simd::{dispatch, WithLanes};
 use adjoint::{reverse_pass, Tape};
 use robot::Robot;
 use rollout::{rollout, Observer};
 use substep::{State, SubstepRecord, System, World};
 
 pub use rollout::loss_terms;
-
-/// What a lane batch computes besides the loss terms.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Want {
-    /// The SPEC 10 metrics (a forward pass's bookkeeping).
-    metrics: bool,
-    /// The exact gradient (a tape and the reverse pass).
-    gradient: bool,
-    /// Record every `n`-th substep as a trajectory frame.
-    frames: Option<usize>,
-}
-
-impl Want {
-    const LOSS: Want = Want { metrics: false, gradient: false, frames: None };
-    const EVALUATION: Want = Want { metrics: true, ..Want::LOSS };
-    const GRADIENT: Want = Want { gradient: true, ..Want::LOSS };
-    const BOTH: Want = Want { metrics: true, gradient: true, frames: None };
-}
-
-/// One case's results.
-#[derive(Debug, Clone)]
-struct Output {
-    terms: LossTerms<f64>,
-    metrics: Option<Metrics>,
-    gradient: Option<Gradient>,
-    robot: Robot<f64>,
-    frames: Vec<Frame>,
-    weights: LossWeights,
-}
-
-impl Output {
-    /// The evaluation (needs the metrics).
-    fn evaluation(&self) -> Evaluation {
-        Evaluation::of(self.robot.mass, self.terms, self.metrics.expect("metrics were computed"), &self.weights)
-    }
-    fn gradient(&self) -> Gradient {
-        self.gradient.expect("the gradient was computed")
-    }
-}
 
 /// SPEC 10's metrics, from each substep's ground contacts.
 struct SpecMetrics<L: Lanes>(MetricsAccumulator<L>);
@@ -121,7 +81,7 @@ impl<L: Lanes> Observer<L> for Frames {
 /// Run up to `L::WIDTH` cases that share the horizon and the friction time in lockstep (a
 /// short chunk is padded with copies of its first case, whose outputs are dropped).
 #[inline(always)]
-fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
+fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<()>> {
     assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
     let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
     let steps = chunk[0].1.steps;
@@ -166,9 +126,11 @@ fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output> {
             terms: terms.lane(k),
             metrics: metrics.as_ref().map(|m| m.0.finish(k)),
             gradient: gradients.as_ref().map(|g| g[k]),
-            robot: robots[k],
+            radius: robots[k].radius,
+            mass: robots[k].mass,
             frames: frames.next().unwrap_or_default(),
             weights: case(k).1.loss_weights(),
+            extra: (),
         })
         .collect()
 }
@@ -182,69 +144,21 @@ fn shared(case: &Case) -> Shared {
     (case.1.steps, case.1.friction_time.to_bits(), case.1.world_bits(), case.1.bounds_bits())
 }
 
-/// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of
-/// consecutive cases that share the horizon, the friction time and the world ([`shared`]).
-struct RunAll<'a> {
-    cases: &'a [Case],
-    want: Want,
-}
-
-impl WithLanes for RunAll<'_> {
-    type Output = Vec<Output>;
-    #[inline(always)]
-    fn with_lanes<L: Lanes>(self) -> Vec<Output> {
-        let cases = self.cases;
-        let mut out = Vec::with_capacity(cases.len());
-        let mut start = 0;
-        while start < cases.len() {
-            let first = shared(&cases[start]);
-            let end = cases[start..].iter().position(|c| shared(c) != first).map_or(cases.len(), |n| start + n);
-            for chunk in cases[start..end].chunks(L::WIDTH) {
-                out.extend(run_chunk::<L>(chunk, self.want));
-            }
-            start = end;
-        }
-        out
-    }
-}
-
-/// Run `cases` on `engine`: `f64` one at a time, or the widest lanes of this CPU.
-fn run(engine: Engine, cases: &[Case], want: Want) -> Vec<Output> {
-    let op = RunAll { cases, want };
-    match engine {
-        Engine::Scalar => op.with_lanes::<f64>(),
-        Engine::Lanes => dispatch(op),
-    }
-}
-
-/// SPEC's model as a [`Simulator`].
+/// SPEC's model, as the lane batch its [`Simulator`](crate::sim::Simulator) runs
+/// ([`Model::simulator`]).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Spec;
 
-impl Simulator for Spec {
-    fn model(&self) -> Model {
-        Model::Spec
+impl LaneBatch for Spec {
+    const MODEL: Model = Model::Spec;
+    type Extra = ();
+    type Shared = Shared;
+    fn shared(case: &Case) -> Shared {
+        shared(case)
     }
-    fn evaluate(&self, engine: Engine, cases: &[Case]) -> Vec<Evaluation> {
-        run(engine, cases, Want::EVALUATION).iter().map(Output::evaluation).collect()
-    }
-    fn loss(&self, engine: Engine, cases: &[Case]) -> Vec<LossTerms<f64>> {
-        run(engine, cases, Want::LOSS).iter().map(|o| o.terms).collect()
-    }
-    fn loss_and_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(LossTerms<f64>, Gradient)> {
-        run(engine, cases, Want::GRADIENT).iter().map(|o| (o.terms, o.gradient())).collect()
-    }
-    fn evaluate_with_gradient(&self, engine: Engine, cases: &[Case]) -> Vec<(Evaluation, Gradient)> {
-        run(engine, cases, Want::BOTH).iter().map(|o| (o.evaluation(), o.gradient())).collect()
-    }
-    fn record(&self, engine: Engine, cases: &[Case], stride: usize) -> Vec<(Evaluation, Trajectory)> {
-        run(engine, cases, Want { frames: Some(stride.max(1)), ..Want::EVALUATION })
-            .into_iter()
-            .map(|o| {
-                let evaluation = o.evaluation();
-                (evaluation, Trajectory { radius: o.robot.radius, masses: o.robot.mass, frames: o.frames })
-            })
-            .collect()
+    #[inline(always)]
+    fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<()>> {
+        run_chunk::<L>(chunk, want)
     }
 }
 
@@ -252,11 +166,13 @@ impl Simulator for Spec {
 mod tests {
     use super::*;
     use crate::model::Design;
+    use crate::sim::batch::Engine;
+    use crate::sim::lane_batch::RunAll;
     use crate::sim::Scenario;
-    use crate::simd::{at_width, divider_count, F64s, WIDTHS};
+    use crate::simd::{at_width, divider_count, F64s, WithLanes, WIDTHS};
 
     /// Every number a run gives, as bits (every NaN as one: its payload is not specified).
-    fn bits(o: &Output) -> Vec<u64> {
+    fn bits(o: &Output<()>) -> Vec<u64> {
         let t = &o.terms;
         let mut v = vec![t.d_x, t.z_bar, t.e_b2, t.vz2, t.energy];
         if let Some(m) = &o.metrics {
@@ -294,9 +210,9 @@ mod tests {
     fn every_lane_width_equals_the_scalar_engine() {
         struct Run<'a>(&'a [Case], Want);
         impl WithLanes for Run<'_> {
-            type Output = Vec<Output>;
-            fn with_lanes<L: Lanes>(self) -> Vec<Output> {
-                RunAll { cases: self.0, want: self.1 }.with_lanes::<L>()
+            type Output = Vec<Output<()>>;
+            fn with_lanes<L: Lanes>(self) -> Vec<Output<()>> {
+                RunAll::<Spec>::new(self.0, self.1).with_lanes::<L>()
             }
         }
         for steps in [1, 37] {
@@ -353,6 +269,6 @@ mod tests {
     #[should_panic(expected = "SPEC's simulator was given a case of the rigid model")]
     fn a_rigid_case_is_refused() {
         let case = (Design::centre(), Scenario::with_steps(9.81, 60.0, 3).with_model(Model::Rigid));
-        Spec.evaluate(Engine::Scalar, &[case]);
+        Model::Spec.simulator().evaluate(Engine::Scalar, &[case]);
     }
 }

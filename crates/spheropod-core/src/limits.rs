@@ -155,6 +155,44 @@ pub enum WorldField {
     WeightEnergy,
 }
 
+/// The one list that pairs each [`WorldField`] with its key, which is also the name of its
+/// `f64` member in the structs that keep a world (the scenario and the trial settings), so a
+/// new field is paired once. `world_field_accessors!()` makes such a struct's `world(field)`
+/// and `with_world(field, value)`; `world_field_accessors!(key)` makes [`WorldField::key`].
+macro_rules! world_field_accessors {
+    ($($mode:ident)?) => {
+        $crate::limits::world_field_accessors! { @ [$($mode)?]
+            Slope slope_deg, Mu mu, TotalMass total_mass, DensityRatio density_ratio, Kp kp, Kd kd, HRef h_ref,
+            ContactStiffness contact_stiffness, ContactDamping contact_damping, CpgFrequency cpg_frequency,
+            WeightHeight weight_height, WeightPosture weight_posture, WeightBounce weight_bounce, WeightEnergy weight_energy
+        }
+    };
+    (@ [key] $($variant:ident $member:ident),* $(,)?) => {
+        /// The field's key in files (the scenario's JSON, the study configuration, a world
+        /// file), which is also its member's name in the scenario and the trial settings.
+        pub fn key(self) -> &'static str {
+            match self {
+                $(WorldField::$variant => stringify!($member),)*
+            }
+        }
+    };
+    (@ [] $($variant:ident $member:ident),* $(,)?) => {
+        /// The value of one of the world's fields.
+        pub fn world(&self, field: $crate::limits::WorldField) -> f64 {
+            match field {
+                $($crate::limits::WorldField::$variant => self.$member,)*
+            }
+        }
+        /// The same with one of the world's fields changed (not checked: see `validate`).
+        pub fn with_world(self, field: $crate::limits::WorldField, value: f64) -> Self {
+            match field {
+                $($crate::limits::WorldField::$variant => Self { $member: value, ..self },)*
+            }
+        }
+    };
+}
+pub(crate) use world_field_accessors;
+
 impl WorldField {
     /// Every field, in the order of the files and the flags.
     pub const ALL: [WorldField; 14] = [
@@ -174,25 +212,7 @@ impl WorldField {
         WorldField::WeightEnergy,
     ];
 
-    /// The field's key in files (the scenario's JSON, the study configuration, a world file).
-    pub fn key(self) -> &'static str {
-        match self {
-            WorldField::Slope => "slope_deg",
-            WorldField::Mu => "mu",
-            WorldField::TotalMass => "total_mass",
-            WorldField::DensityRatio => "density_ratio",
-            WorldField::Kp => "kp",
-            WorldField::Kd => "kd",
-            WorldField::HRef => "h_ref",
-            WorldField::ContactStiffness => "contact_stiffness",
-            WorldField::ContactDamping => "contact_damping",
-            WorldField::CpgFrequency => "cpg_frequency",
-            WorldField::WeightHeight => "weight_height",
-            WorldField::WeightPosture => "weight_posture",
-            WorldField::WeightBounce => "weight_bounce",
-            WorldField::WeightEnergy => "weight_energy",
-        }
-    }
+    world_field_accessors!(key);
     /// The field's flag as the command line's messages name it (`--slope <DEG>`): the flags of
     /// `WorldFlags` in the binary, which a test there holds to this.
     pub fn flag(self) -> &'static str {

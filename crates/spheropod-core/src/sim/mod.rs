@@ -338,47 +338,7 @@ impl Scenario {
     pub fn with_friction_time(self, friction_time: f64) -> Self {
         Self { friction_time, ..self }
     }
-    /// The same scenario with one of the world's fields changed (not checked: see
-    /// [`Scenario::validate`]).
-    pub fn with_world(self, field: crate::limits::WorldField, value: f64) -> Self {
-        use crate::limits::WorldField;
-        match field {
-            WorldField::Slope => Self { slope_deg: value, ..self },
-            WorldField::Mu => Self { mu: value, ..self },
-            WorldField::TotalMass => Self { total_mass: value, ..self },
-            WorldField::DensityRatio => Self { density_ratio: value, ..self },
-            WorldField::Kp => Self { kp: value, ..self },
-            WorldField::Kd => Self { kd: value, ..self },
-            WorldField::HRef => Self { h_ref: value, ..self },
-            WorldField::ContactStiffness => Self { contact_stiffness: value, ..self },
-            WorldField::ContactDamping => Self { contact_damping: value, ..self },
-            WorldField::CpgFrequency => Self { cpg_frequency: value, ..self },
-            WorldField::WeightHeight => Self { weight_height: value, ..self },
-            WorldField::WeightPosture => Self { weight_posture: value, ..self },
-            WorldField::WeightBounce => Self { weight_bounce: value, ..self },
-            WorldField::WeightEnergy => Self { weight_energy: value, ..self },
-        }
-    }
-    /// The value of one of the world's fields.
-    pub fn world(&self, field: crate::limits::WorldField) -> f64 {
-        use crate::limits::WorldField;
-        match field {
-            WorldField::Slope => self.slope_deg,
-            WorldField::Mu => self.mu,
-            WorldField::TotalMass => self.total_mass,
-            WorldField::DensityRatio => self.density_ratio,
-            WorldField::Kp => self.kp,
-            WorldField::Kd => self.kd,
-            WorldField::HRef => self.h_ref,
-            WorldField::ContactStiffness => self.contact_stiffness,
-            WorldField::ContactDamping => self.contact_damping,
-            WorldField::CpgFrequency => self.cpg_frequency,
-            WorldField::WeightHeight => self.weight_height,
-            WorldField::WeightPosture => self.weight_posture,
-            WorldField::WeightBounce => self.weight_bounce,
-            WorldField::WeightEnergy => self.weight_energy,
-        }
-    }
+    crate::limits::world_field_accessors!();
     /// Whether every field of the world is SPEC's (every [`crate::limits::WorldField`]; the
     /// friction time is [`Scenario::has_spec_friction`]).
     pub fn has_spec_world(&self) -> bool {

@@ -360,7 +360,7 @@ fn substep_adjoint<L: Lanes>(
         actuator0_bar[i] += u_bar;
         let turn = cross(trace.delta_omega, leg.arm);
         kappa_bar[i] += u_bar.dot(turn);
-        let turn_bar = u_bar * leg.kappa;
+        let turn_bar = u_bar * robot.kappa[i];
         delta_omega_bar += cross(leg.arm, turn_bar);
         arm_bar[i] += cross(turn_bar, trace.delta_omega);
     }
@@ -392,7 +392,7 @@ fn substep_adjoint<L: Lanes>(
     for i in 0..N_LEGS {
         let j = 1 + i;
         let leg = &trace.legs[i];
-        let (l, a) = (leg.lever, leg.arm);
+        let (l, a, kappa) = (leg.lever, leg.arm, robot.kappa[i]);
         // tau^0 = sum l_i × (-F_i^0)
         lever_bar[i] += cross(-leg.actuator0, torque0_bar);
         actuator0_bar[i] += cross(l, torque0_bar);
@@ -406,17 +406,17 @@ fn substep_adjoint<L: Lanes>(
                 let db = damping_bar[r][k];
                 let diag = if r == k { la } else { zero };
                 kappa_bar[i] += db * (diag - ar[r] * lr[k]);
-                a_bar[r] -= leg.kappa * db * lr[k];
-                l_bar[k] -= leg.kappa * db * ar[r];
+                a_bar[r] -= kappa * db * lr[k];
+                l_bar[k] -= kappa * db * ar[r];
             }
         }
-        let la_bar = leg.kappa * damping_trace;
+        let la_bar = kappa * damping_trace;
         arm_bar[i] += Vec3::new(a_bar[0], a_bar[1], a_bar[2]) + l * la_bar;
         lever_bar[i] += Vec3::new(l_bar[0], l_bar[1], l_bar[2]) + a * la_bar;
         // kappa = Kd/(1 + beta)
         let beta = robot.beta[i];
         let one_plus_beta = robot.one_plus_beta[i];
-        let mut opb_bar = -kappa_bar[i] * leg.kappa / one_plus_beta;
+        let mut opb_bar = -kappa_bar[i] * kappa / one_plus_beta;
         // l_i = p_i - p_b
         qb.pos[j] += lever_bar[i];
         qb.pos[BODY] -= lever_bar[i];
@@ -548,7 +548,8 @@ fn pair_adjoint<const PAIR: usize, L: Lanes>(
     // f = m_ab·(pen·K_c - c·vn)
     let inner = t.pen * CONTACT_STIFFNESS - t.damping * t.vn;
     let reduced_bar = f_bar * inner;
-    let inner_bar = f_bar * t.reduced;
+    let reduced = robot.reduced[PAIR];
+    let inner_bar = f_bar * reduced;
     let mut pen_bar = inner_bar * CONTACT_STIFFNESS;
     let damping_bar = -inner_bar * t.vn;
     let vn_bar = -inner_bar * t.damping;
@@ -556,8 +557,8 @@ fn pair_adjoint<const PAIR: usize, L: Lanes>(
     pen_bar += damping_bar * (L::splat(world.pair_damping) - t.damping / PAIR_DAMPING_DEPTH) / t.den;
     // m_ab = m_a·m_b/(m_a + m_b)
     let sum = robot.mass[a] + robot.mass[b];
-    add_where(acted, &mut bar.mass[a], reduced_bar * (robot.mass[b] - t.reduced) / sum);
-    add_where(acted, &mut bar.mass[b], reduced_bar * (robot.mass[a] - t.reduced) / sum);
+    add_where(acted, &mut bar.mass[a], reduced_bar * (robot.mass[b] - reduced) / sum);
+    add_where(acted, &mut bar.mass[b], reduced_bar * (robot.mass[a] - reduced) / sum);
     // vn = (v_a - v_b)·n
     let dv = q.vel[a] - q.vel[b];
     add_vec_where(acted, &mut qb.vel[a], t.n * vn_bar);

@@ -605,7 +605,7 @@ impl<T: Lanes> PairTrace<T> {
     #[inline(always)]
     fn none() -> Self {
         let z = c::<T>(0.0);
-        Self { active: never::<T>(), n: Vec3::zero(), dist: z, pen: z, vn: z, reduced: z, den: z, damping: z, f: z }
+        Self { active: never::<T>(), n: Vec3::zero(), dist: z, pen: z, vn: z, den: z, damping: z, f: z }
     }
 }
 
@@ -637,7 +637,6 @@ impl<T: Lanes> LegTrace<T> {
             cap0: CapTrace::none(),
             actuator0: Vec3::zero(),
             lever: Vec3::zero(),
-            kappa: z,
             cap1: CapTrace::none(),
         }
     }
@@ -674,8 +673,6 @@ pub(crate) struct PairTrace<T: Lanes> {
     pub(crate) pen: T,
     /// `vn = (v_a - v_b)·n`.
     pub(crate) vn: T,
-    /// `m_a·m_b/(m_a + m_b)`.
-    pub(crate) reduced: T,
     /// `pen/delta + 1`.
     pub(crate) den: T,
     /// `c = D_c·pen/den`.
@@ -715,8 +712,6 @@ pub(crate) struct LegTrace<T: Lanes> {
     pub(crate) actuator0: Vec3<T>,
     /// `l_i = p_i - p_b`.
     pub(crate) lever: Vec3<T>,
-    /// `kappa_i = Kd/(1 + beta_i)`.
-    pub(crate) kappa: T,
     /// The second cap, of `F_i^0 + kappa_i·(delta_omega × a_i)`.
     pub(crate) cap1: CapTrace<T>,
 }
@@ -856,7 +851,6 @@ pub(crate) fn substep_in_place<T: Lanes>(
     let a_amp = robot.stride_amplitude;
     let mut other = [Vec3::<T>::zero(); N_LEGS];
     let mut arms = [Vec3::<T>::zero(); N_LEGS];
-    let mut kappa = [zero; N_LEGS];
     let mut explicit_torque = Vec3::<T>::zero();
     let mut damping = [[zero; 3]; 3];
     let legs = &mut trace.legs;
@@ -906,14 +900,13 @@ pub(crate) fn substep_in_place<T: Lanes>(
         let lever = q.pos[j] - q.pos[BODY];
         explicit_torque += cross(lever, -actuator[i]);
         // D += kappa·((l·a)·1 - a·lᵀ): the torque's derivative in omega is -D (RIGID 6)
-        kappa[i] = robot.kappa[i];
-        (leg.lever, leg.kappa) = (lever, kappa[i]);
+        leg.lever = lever;
         let la = lever.dot(arm);
         let (ar, lr) = ([arm.x, arm.y, arm.z], [lever.x, lever.y, lever.z]);
         for r in 0..3 {
             for k in 0..3 {
                 let diag = if r == k { la } else { zero };
-                damping[r][k] += (diag - ar[r] * lr[k]) * kappa[i];
+                damping[r][k] += (diag - ar[r] * lr[k]) * robot.kappa[i];
             }
         }
     }
@@ -934,7 +927,7 @@ pub(crate) fn substep_in_place<T: Lanes>(
     let mut leg_total = [Vec3::<T>::zero(); N_LEGS];
     for i in 0..N_LEGS {
         let j = 1 + i;
-        let (f, norm, cap1) = cap_force(robot, world, j, actuator[i] + cross(delta_omega, arms[i]) * kappa[i]);
+        let (f, norm, cap1) = cap_force(robot, world, j, actuator[i] + cross(delta_omega, arms[i]) * robot.kappa[i]);
         legs[i].cap1 = cap1;
         actuator[i] = f;
         actuator_norm[i] = norm;
@@ -1000,15 +993,14 @@ fn pair_contact<const PAIR: usize, T: Lanes>(
     }
     let n = d / dist;
     let vn = (q.vel[a] - q.vel[b]).dot(n);
-    let reduced = robot.reduced[PAIR];
     let den = pen * (1.0 / PAIR_DAMPING_DEPTH) + c::<T>(1.0);
     let damping = pen * world.pair_damping / den;
-    let f = reduced * (pen * CONTACT_STIFFNESS - damping * vn);
+    let f = robot.reduced[PAIR] * (pen * CONTACT_STIFFNESS - damping * vn);
     let active = T::and(touching, T::not(f.le(zero)));
     if !T::any(active) {
         return;
     }
-    pairs[PAIR] = PairTrace { active, n, dist, pen, vn, reduced, den, damping, f };
+    pairs[PAIR] = PairTrace { active, n, dist, pen, vn, den, damping, f };
     pair_force[a] = (pair_force[a] + n * f).select(active, pair_force[a]);
     pair_force[b] = (pair_force[b] - n * f).select(active, pair_force[b]);
 }

@@ -360,3 +360,31 @@ fn a_reader_that_read_without_locks_reads_again_when_a_study_changed_the_file() 
         assert_eq!(records, Store::open_read_only(&db).unwrap().records().unwrap());
     }
 }
+
+#[test]
+fn a_writer_reopens_at_once_while_another_thread_starts_processes() {
+    // A child process holds copies of its parent's descriptors from fork until exec, the
+    // writer's lock file and its lock on the store among them, so for that moment a lock its
+    // owner has closed is still held. A writer that closes a store and opens it again while
+    // another thread of the process starts programs (as a test harness, or Python's
+    // subprocess, does) must not be told that another study holds it.
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("s.sqlite");
+    let config = StudyConfig { force_caps: vec![60.0], ..StudyConfig::default() };
+    drop(Store::open_for_study(&db, &config, None).unwrap());
+    let stop = AtomicBool::new(false);
+    std::thread::scope(|s| {
+        for _ in 0..2 {
+            s.spawn(|| {
+                while !stop.load(Ordering::Relaxed) {
+                    Command::new("true").status().unwrap();
+                }
+            });
+        }
+        let opened = (0..400).map(|_| Store::open_for_study(&db, &config, None).map(drop)).collect::<Vec<_>>();
+        stop.store(true, Ordering::Relaxed);
+        let refused = opened.iter().filter(|r| r.is_err()).count();
+        assert_eq!(refused, 0, "{refused} of 400 reopenings refused, the first: {:?}", opened.iter().find(|r| r.is_err()));
+    });
+}

@@ -856,12 +856,46 @@ fn canonical_target(path: &Path) -> Result<PathBuf, String> {
     }
 }
 
+/// How long a writer waits for a lock that is held before it reports the store as in use.
+///
+/// Both of a writer's locks (the lock file's and the one on the store, `lock_inode`) belong to
+/// an open file description, and a child process shares its parent's descriptions from `fork`
+/// until `exec` closes them (they are all close-on-exec). A lock its owner has just closed is
+/// therefore still held for that moment if another thread of the process is starting a
+/// program, as a test harness or Python's `subprocess` does: a writer that closes a store and
+/// opens it again would be told another study holds it. No flag keeps a descriptor out of a
+/// child (`O_CLOEXEC` acts only at `exec`), and a per-process POSIX lock would not keep out a
+/// second writer of the same process, so the writer waits instead, in steps that double from
+/// 1 ms. A real second study holds its locks for as long as it runs, and is refused after this.
+const LOCK_WAIT: std::time::Duration = std::time::Duration::from_millis(1000);
+
+/// Call `try_once` until it does not report the lock as held (`Err(None)`) or [`LOCK_WAIT`] has
+/// passed, sleeping 1, 2, 4, … ms in between.
+fn waiting_for_lock<T>(mut try_once: impl FnMut() -> Result<T, Option<String>>) -> Result<T, Option<String>> {
+    let start = std::time::Instant::now();
+    let mut pause = std::time::Duration::from_millis(1);
+    loop {
+        match try_once() {
+            Err(None) if start.elapsed() < LOCK_WAIT => {
+                std::thread::sleep(pause.min(LOCK_WAIT.saturating_sub(start.elapsed())));
+                pause *= 2;
+            }
+            result => return result,
+        }
+    }
+}
+
 /// Take the exclusive OS lock on `lock_name`, creating the file if needed; returns the held
-/// file and whether this call created it. `Err(None)`: another process holds it; `Err(Some(_))`:
-/// the reason it could not be taken. After locking, the path must still name the locked file
-/// (a refused writer removes a lock file it created); otherwise the lock protects nothing and
-/// this tries again.
+/// file and whether this call created it. `Err(None)`: another process holds it (still, after
+/// [`LOCK_WAIT`]); `Err(Some(_))`: the reason it could not be taken.
 fn take_lock(lock_name: &Path) -> Result<(File, bool), Option<String>> {
+    waiting_for_lock(|| try_take_lock(lock_name))
+}
+
+/// One try of [`take_lock`]. After locking, the path must still name the locked file (a refused
+/// writer removes a lock file it created); otherwise the lock protects nothing and this tries
+/// again.
+fn try_take_lock(lock_name: &Path) -> Result<(File, bool), Option<String>> {
     use std::os::unix::fs::MetadataExt;
     let io = |e: std::io::Error| Some(format!("cannot create or lock its lock file {}: {e}", lock_name.display()));
     for _ in 0..100 {
@@ -895,10 +929,17 @@ const INODE_LOCK_OFFSET: i64 = 0x7000_0000_0000_0000;
 /// Take an open-file-description write lock (`F_OFD_SETLK`) on one byte of the store file, at
 /// [`INODE_LOCK_OFFSET`]. It belongs to the file, not to a name, so every hard link of the store
 /// meets it; being an OFD lock, SQLite closing its own descriptors does not release it, and
-/// being a byte-range lock it works over NFS like SQLite's. `Err(None)`: another writer holds it.
+/// being a byte-range lock it works over NFS like SQLite's. `Err(None)`: another writer holds it
+/// (still, after [`LOCK_WAIT`]).
 fn lock_inode(real: &Path) -> Result<File, Option<String>> {
-    use std::os::fd::AsRawFd;
     let file = OpenOptions::new().read(true).write(true).open(real).map_err(|e| Some(format!("cannot lock it: {e}")))?;
+    waiting_for_lock(|| lock_byte(&file))?;
+    Ok(file)
+}
+
+/// One try of [`lock_inode`]'s lock on `file`.
+fn lock_byte(file: &File) -> Result<(), Option<String>> {
+    use std::os::fd::AsRawFd;
     // SAFETY: a zeroed `flock` is a valid value of this plain C struct; its fields are set below.
     let mut lock: libc::flock = unsafe { std::mem::zeroed() };
     lock.l_type = libc::F_WRLCK as libc::c_short;
@@ -907,7 +948,7 @@ fn lock_inode(real: &Path) -> Result<File, Option<String>> {
     lock.l_len = 1;
     // SAFETY: `file` is an open descriptor and `lock` a valid flock for F_OFD_SETLK.
     if unsafe { libc::fcntl(file.as_raw_fd(), libc::F_OFD_SETLK, &lock) } == 0 {
-        return Ok(file);
+        return Ok(());
     }
     let e = std::io::Error::last_os_error();
     match e.raw_os_error() {

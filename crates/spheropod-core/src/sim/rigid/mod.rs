@@ -1315,84 +1315,78 @@ impl<L: Lanes> RigidObserver<L> for Watch<L> {
     }
 }
 
-/// Run up to `L::WIDTH` rigid cases that share the horizon, the controller and the world in
-/// lockstep (a short chunk is padded with copies of its first case, whose outputs are
-/// dropped): each lane has its own design, gravity and force cap.
-#[inline(always)]
-fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<RigidExtra>> {
-    assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
-    let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
-    for (_, s) in chunk {
-        assert_rigid(s);
-    }
-    assert!(chunk.iter().all(|c| shared(c) == shared(&chunk[0])), "the lanes of one batch share the horizon, the controller and the world");
-    let thetas: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.theta(&case(k).1.bounds)).collect();
-    let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
-    let worlds: Vec<RigidWorld<f64>> = (0..L::WIDTH).map(|k| RigidWorld::of(&case(k).1)).collect();
-    let world = RigidWorld::<L>::gather(&worlds);
-    let robot = RigidRobot::<L>::from_theta_with(&theta, &world.budget, &world.gains());
-    let substeps = chunk[0].1.substeps();
-    let q0 = RigidState::initial(&robot);
-    // `if`s, not `Option::then` or `map`, around lane code: a closure would be compiled
-    // outside this function, for the baseline CPU rather than the lanes' instruction set.
-    let mut watch = Watch {
-        metrics: if want.metrics { Some(RigidMetrics(MetricsAccumulator::new(&robot.radius, &q0.pos))) } else { None },
-        states: if want.gradient {
-            let mut states = Vec::with_capacity(substeps + 1);
-            states.push(q0);
-            Some(states)
-        } else {
-            None
-        },
-        frames: want.frames.map(|stride| (stride.max(1), vec![Vec::new(); L::WIDTH])),
-    };
-    let t = rollout(&robot, &world, q0, substeps, &mut watch);
-    let mut gradients = None;
-    if let Some(states) = &watch.states {
-        gradients = Some(adjoint::reverse_lanes(&robot, &world, states, &thetas));
-    }
-    let mut frames = watch.frames.map(|f| f.1).unwrap_or_default().into_iter();
-    (0..chunk.len())
-        .map(|k| Output {
-            terms: t.terms.lane(k),
-            metrics: watch.metrics.as_ref().map(|m| m.0.finish(k)),
-            gradient: gradients.as_ref().map(|g| {
-                let d = case(k).1.bounds.dtheta_du(&case(k).0.raw);
-                Gradient { raw: std::array::from_fn(|j| g[k][j] * d[j]), theta: g[k] }
-            }),
-            radius: robot.radius.map(|r| r.lane(k)),
-            mass: robot.mass.map(|m| m.lane(k)),
-            frames: frames.next().unwrap_or_default(),
-            weights: case(k).1.loss_weights(),
-            extra: RigidExtra { tilt: t.tilt.lane(k), last: t.last.lane(k) },
-        })
-        .collect()
-}
-
-/// What the lanes of one batch share: the horizon, the controller, the world (slope,
-/// friction coefficient, mass budget, gains) and the bounds; gravity and force cap are per lane.
-type Shared = (usize, Controller, [u64; crate::limits::WorldField::ALL.len()], [u64; 2 * crate::model::design::N_MORPHOLOGY]);
-
-/// The key of [`Shared`] of one case.
-fn shared(case: &Case) -> Shared {
-    (case.1.steps, case.1.controller, case.1.world_bits(), case.1.bounds_bits())
-}
-
 /// The rigid model, as the lane batch its [`Simulator`](crate::sim::Simulator) runs
 /// ([`Model::simulator`]; the same bits on either engine).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Rigid;
 
+/// What the lanes of one batch share: the horizon, the controller, the world (slope,
+/// friction coefficient, mass budget, gains) and the bounds; gravity and force cap are per lane.
+type Shared = (usize, Controller, [u64; crate::limits::WorldField::ALL.len()], [u64; 2 * crate::model::design::N_MORPHOLOGY]);
+
 impl LaneBatch for Rigid {
     const MODEL: Model = Model::Rigid;
     type Extra = RigidExtra;
     type Shared = Shared;
+    /// The key of [`Shared`] of one case.
     fn shared(case: &Case) -> Shared {
-        shared(case)
+        (case.1.steps, case.1.controller, case.1.world_bits(), case.1.bounds_bits())
     }
+    /// Run up to `L::WIDTH` rigid cases that share the horizon, the controller and the world in
+    /// lockstep (a short chunk is padded with copies of its first case, whose outputs are
+    /// dropped): each lane has its own design, gravity and force cap.
     #[inline(always)]
     fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<RigidExtra>> {
-        run_chunk::<L>(chunk, want)
+        assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
+        let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
+        for (_, s) in chunk {
+            assert_rigid(s);
+        }
+        assert!(
+            chunk.iter().all(|c| Self::shared(c) == Self::shared(&chunk[0])),
+            "the lanes of one batch share the horizon, the controller and the world"
+        );
+        let thetas: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.theta(&case(k).1.bounds)).collect();
+        let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
+        let worlds: Vec<RigidWorld<f64>> = (0..L::WIDTH).map(|k| RigidWorld::of(&case(k).1)).collect();
+        let world = RigidWorld::<L>::gather(&worlds);
+        let robot = RigidRobot::<L>::from_theta_with(&theta, &world.budget, &world.gains());
+        let substeps = chunk[0].1.substeps();
+        let q0 = RigidState::initial(&robot);
+        // `if`s, not `Option::then` or `map`, around lane code: a closure would be compiled
+        // outside this function, for the baseline CPU rather than the lanes' instruction set.
+        let mut watch = Watch {
+            metrics: if want.metrics { Some(RigidMetrics(MetricsAccumulator::new(&robot.radius, &q0.pos))) } else { None },
+            states: if want.gradient {
+                let mut states = Vec::with_capacity(substeps + 1);
+                states.push(q0);
+                Some(states)
+            } else {
+                None
+            },
+            frames: want.frames.map(|stride| (stride.max(1), vec![Vec::new(); L::WIDTH])),
+        };
+        let t = rollout(&robot, &world, q0, substeps, &mut watch);
+        let mut gradients = None;
+        if let Some(states) = &watch.states {
+            gradients = Some(adjoint::reverse_lanes(&robot, &world, states, &thetas));
+        }
+        let mut frames = watch.frames.map(|f| f.1).unwrap_or_default().into_iter();
+        (0..chunk.len())
+            .map(|k| Output {
+                terms: t.terms.lane(k),
+                metrics: watch.metrics.as_ref().map(|m| m.0.finish(k)),
+                gradient: gradients.as_ref().map(|g| {
+                    let d = case(k).1.bounds.dtheta_du(&case(k).0.raw);
+                    Gradient { raw: std::array::from_fn(|j| g[k][j] * d[j]), theta: g[k] }
+                }),
+                radius: robot.radius.map(|r| r.lane(k)),
+                mass: robot.mass.map(|m| m.lane(k)),
+                frames: frames.next().unwrap_or_default(),
+                weights: case(k).1.loss_weights(),
+                extra: RigidExtra { tilt: t.tilt.lane(k), last: t.last.lane(k) },
+            })
+            .collect()
     }
 }
 
@@ -1494,20 +1488,13 @@ mod tests {
     /// gradient and frames, in full and partial batches.
     #[test]
     fn every_lane_width_equals_the_scalar_engine() {
-        struct Run<'a>(&'a [Case], Want);
-        impl WithLanes for Run<'_> {
-            type Output = Vec<Output<RigidExtra>>;
-            fn with_lanes<L: Lanes>(self) -> Vec<Output<RigidExtra>> {
-                RunAll::<Rigid>::new(self.0, self.1).with_lanes::<L>()
-            }
-        }
         for steps in [1, 90] {
             let cases = cases(steps);
             for want in [Want::LOSS, Want::BOTH, Want { frames: Some(7), ..Want::EVALUATION }] {
-                let scalar: Vec<Vec<u64>> = Run(&cases, want).with_lanes::<f64>().iter().map(bits).collect();
+                let scalar: Vec<Vec<u64>> = RunAll::<Rigid>::new(&cases, want).with_lanes::<f64>().iter().map(bits).collect();
                 for width in WIDTHS {
                     for n in [1, 3, cases.len()] {
-                        let lanes = at_width(width, Run(&cases[..n], want)).unwrap();
+                        let lanes = at_width(width, RunAll::<Rigid>::new(&cases[..n], want)).unwrap();
                         assert_eq!(lanes.len(), n);
                         for (k, o) in lanes.iter().enumerate() {
                             assert_eq!(bits(o), scalar[k], "width {width}, case {k}, {want:?}, {steps} steps");

@@ -78,87 +78,79 @@ impl<L: Lanes> Observer<L> for Frames {
     }
 }
 
-/// Run up to `L::WIDTH` cases that share the horizon and the friction time in lockstep (a
-/// short chunk is padded with copies of its first case, whose outputs are dropped).
-#[inline(always)]
-fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<()>> {
-    assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
-    let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
-    let steps = chunk[0].1.steps;
-    for (_, s) in chunk {
-        assert_eq!(s.model, Model::Spec, "SPEC's simulator was given a case of the {} model", s.model);
-        assert!(s.controller.is_cpg(), "SPEC's simulator was given a case of the {} controller", s.controller);
-    }
-    assert!(
-        chunk.iter().all(|c| shared(c) == shared(&chunk[0])),
-        "the lanes of one batch share the horizon, the friction time and the world"
-    );
-    let robots: Vec<Robot<f64>> =
-        (0..L::WIDTH).map(|k| Robot::from_raw_with(&case(k).0.raw, &case(k).1.bounds, &case(k).1.budget(), &case(k).1.gains())).collect();
-    let worlds: Vec<World<f64>> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
-    let sys = System::new(Robot::<L>::gather(&robots), World::<L>::gather(&worlds));
-    let robot = &sys.robot;
-    let substeps = steps * SUBSTEPS_PER_STEP;
-
-    let metrics = want.metrics.then(|| SpecMetrics(MetricsAccumulator::new(&robot.radius, &State::initial(robot).pos)));
-    // A `match`, not `Option::map`: a closure would be compiled outside this function, for
-    // the baseline CPU rather than the lanes' instruction set.
-    let tape = match want.gradient {
-        true => Some(Tape::new(robot, substeps)),
-        false => None,
-    };
-    let frames = want.frames.map(|stride| Frames { stride: stride.max(1), lanes: vec![Vec::new(); L::WIDTH] });
-    let mut observer = (metrics, (tape, frames));
-    let terms = rollout(&sys, substeps, &mut observer);
-    let (metrics, (tape, frames)) = observer;
-    let chain: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).1.bounds.dtheta_du(&case(k).0.raw)).collect();
-    let gradients = match tape {
-        Some(t) => {
-            let gradients = reverse_pass(&robots, &sys, &t, &chain);
-            t.give_back();
-            Some(gradients)
-        }
-        None => None,
-    };
-    let mut frames = frames.map(|f| f.lanes).unwrap_or_default().into_iter();
-    (0..chunk.len())
-        .map(|k| Output {
-            terms: terms.lane(k),
-            metrics: metrics.as_ref().map(|m| m.0.finish(k)),
-            gradient: gradients.as_ref().map(|g| g[k]),
-            radius: robots[k].radius,
-            mass: robots[k].mass,
-            frames: frames.next().unwrap_or_default(),
-            weights: case(k).1.loss_weights(),
-            extra: (),
-        })
-        .collect()
-}
-
-/// What the lanes of one batch share: the horizon, the friction time, the world (slope,
-/// friction coefficient, mass budget, gains) and the bounds; gravity and force cap are per lane.
-type Shared = (usize, u64, [u64; crate::limits::WorldField::ALL.len()], [u64; 2 * crate::model::design::N_MORPHOLOGY]);
-
-/// The key of [`Shared`] of one case.
-fn shared(case: &Case) -> Shared {
-    (case.1.steps, case.1.friction_time.to_bits(), case.1.world_bits(), case.1.bounds_bits())
-}
-
 /// SPEC's model, as the lane batch its [`Simulator`](crate::sim::Simulator) runs
 /// ([`Model::simulator`]).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Spec;
 
+/// What the lanes of one batch share: the horizon, the friction time, the world (slope,
+/// friction coefficient, mass budget, gains) and the bounds; gravity and force cap are per lane.
+type Shared = (usize, u64, [u64; crate::limits::WorldField::ALL.len()], [u64; 2 * crate::model::design::N_MORPHOLOGY]);
+
 impl LaneBatch for Spec {
     const MODEL: Model = Model::Spec;
     type Extra = ();
     type Shared = Shared;
+    /// The key of [`Shared`] of one case.
     fn shared(case: &Case) -> Shared {
-        shared(case)
+        (case.1.steps, case.1.friction_time.to_bits(), case.1.world_bits(), case.1.bounds_bits())
     }
+    /// Run up to `L::WIDTH` cases that share the horizon and the friction time in lockstep (a
+    /// short chunk is padded with copies of its first case, whose outputs are dropped).
     #[inline(always)]
     fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<()>> {
-        run_chunk::<L>(chunk, want)
+        assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
+        let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
+        let steps = chunk[0].1.steps;
+        for (_, s) in chunk {
+            assert_eq!(s.model, Model::Spec, "SPEC's simulator was given a case of the {} model", s.model);
+            assert!(s.controller.is_cpg(), "SPEC's simulator was given a case of the {} controller", s.controller);
+        }
+        assert!(
+            chunk.iter().all(|c| Self::shared(c) == Self::shared(&chunk[0])),
+            "the lanes of one batch share the horizon, the friction time and the world"
+        );
+        let robots: Vec<Robot<f64>> = (0..L::WIDTH)
+            .map(|k| Robot::from_raw_with(&case(k).0.raw, &case(k).1.bounds, &case(k).1.budget(), &case(k).1.gains()))
+            .collect();
+        let worlds: Vec<World<f64>> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
+        let sys = System::new(Robot::<L>::gather(&robots), World::<L>::gather(&worlds));
+        let robot = &sys.robot;
+        let substeps = steps * SUBSTEPS_PER_STEP;
+
+        let metrics = want.metrics.then(|| SpecMetrics(MetricsAccumulator::new(&robot.radius, &State::initial(robot).pos)));
+        // A `match`, not `Option::map`: a closure would be compiled outside this function, for
+        // the baseline CPU rather than the lanes' instruction set.
+        let tape = match want.gradient {
+            true => Some(Tape::new(robot, substeps)),
+            false => None,
+        };
+        let frames = want.frames.map(|stride| Frames { stride: stride.max(1), lanes: vec![Vec::new(); L::WIDTH] });
+        let mut observer = (metrics, (tape, frames));
+        let terms = rollout(&sys, substeps, &mut observer);
+        let (metrics, (tape, frames)) = observer;
+        let chain: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).1.bounds.dtheta_du(&case(k).0.raw)).collect();
+        let gradients = match tape {
+            Some(t) => {
+                let gradients = reverse_pass(&robots, &sys, &t, &chain);
+                t.give_back();
+                Some(gradients)
+            }
+            None => None,
+        };
+        let mut frames = frames.map(|f| f.lanes).unwrap_or_default().into_iter();
+        (0..chunk.len())
+            .map(|k| Output {
+                terms: terms.lane(k),
+                metrics: metrics.as_ref().map(|m| m.0.finish(k)),
+                gradient: gradients.as_ref().map(|g| g[k]),
+                radius: robots[k].radius,
+                mass: robots[k].mass,
+                frames: frames.next().unwrap_or_default(),
+                weights: case(k).1.loss_weights(),
+                extra: (),
+            })
+            .collect()
     }
 }
 
@@ -208,20 +200,13 @@ mod tests {
     /// arrays where not) gives the scalar engine's bits, for every output, on partial batches.
     #[test]
     fn every_lane_width_equals_the_scalar_engine() {
-        struct Run<'a>(&'a [Case], Want);
-        impl WithLanes for Run<'_> {
-            type Output = Vec<Output<()>>;
-            fn with_lanes<L: Lanes>(self) -> Vec<Output<()>> {
-                RunAll::<Spec>::new(self.0, self.1).with_lanes::<L>()
-            }
-        }
         for steps in [1, 37] {
             let cases = cases(steps);
             for want in [Want::LOSS, Want::BOTH, Want { frames: Some(7), ..Want::EVALUATION }] {
-                let scalar: Vec<Vec<u64>> = Run(&cases, want).with_lanes::<f64>().iter().map(bits).collect();
+                let scalar: Vec<Vec<u64>> = RunAll::<Spec>::new(&cases, want).with_lanes::<f64>().iter().map(bits).collect();
                 for width in WIDTHS {
                     for n in [1, 3, cases.len()] {
-                        let lanes = at_width(width, Run(&cases[..n], want)).unwrap();
+                        let lanes = at_width(width, RunAll::<Spec>::new(&cases[..n], want)).unwrap();
                         assert_eq!(lanes.len(), n);
                         for (k, o) in lanes.iter().enumerate() {
                             assert_eq!(bits(o), scalar[k], "width {width}, case {k}, {want:?}, {steps} steps");
@@ -244,7 +229,7 @@ mod tests {
             let substeps = (cases[0].1.steps * SUBSTEPS_PER_STEP) as f64;
             let per_substep = |want| {
                 divider_count::take();
-                run_chunk::<L>(&cases, want);
+                Spec::run_chunk::<L>(&cases, want);
                 let (div, sqrt) = divider_count::take();
                 (div as f64 / substeps, sqrt as f64 / substeps)
             };

@@ -104,7 +104,10 @@ fn a_panicking_trial_is_stored_as_failed_and_the_study_goes_on() {
 fn a_store_in_use_by_another_study_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let db = dir.path().join("busy.sqlite");
-    let long = ["--envs", "moon,earth", "--caps", "60", "--seeds", "20", "--iters", "30", "--steps", "2000", "--jobs", "1"];
+    // Long enough (800 trials, about a minute) that the first study is still running, and so
+    // still holding the store, when the second gives up waiting for it (`LOCK_WAIT`, 1 s): a
+    // study of 40 short trials ended within that wait, and the second then resumed a finished store.
+    let long = ["--envs", "moon,earth", "--caps", "60", "--seeds", "400", "--iters", "30", "--steps", "4000", "--jobs", "1"];
     let mut first = bin()
         .args(["study", "--db", db.to_str().unwrap()])
         .args(long)
@@ -119,6 +122,7 @@ fn a_store_in_use_by_another_study_is_refused() {
     let mut args = vec!["study", "--db", db.to_str().unwrap()];
     args.extend_from_slice(&long);
     let e = run_err(&args);
+    assert!(first.try_wait().unwrap().is_none(), "the first study ended before the second was refused");
     first.kill().unwrap();
     first.wait().unwrap();
     assert!(e.contains("busy.sqlite is in use by another study"), "{e}");

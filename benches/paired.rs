@@ -74,11 +74,21 @@ fn seconds(f: impl FnOnce() -> f64) -> f64 {
     start.elapsed().as_secs_f64()
 }
 
-/// The median of `x` (sorted in place) and its 95% interval ([module doc](self)).
-fn median_with_interval(x: &mut [f64]) -> (f64, f64, f64) {
+/// The median of `x`, sorted in place.
+fn median(x: &mut [f64]) -> f64 {
     x.sort_by(f64::total_cmp);
     let n = x.len();
-    let median = if n % 2 == 1 { x[n / 2] } else { 0.5 * (x[n / 2 - 1] + x[n / 2]) };
+    if n % 2 == 1 {
+        x[n / 2]
+    } else {
+        0.5 * (x[n / 2 - 1] + x[n / 2])
+    }
+}
+
+/// The median of `x` (sorted in place) and its 95% interval ([module doc](self)).
+fn median_with_interval(x: &mut [f64]) -> (f64, f64, f64) {
+    let median = median(x);
+    let n = x.len();
     let half = 0.98 * (n as f64).sqrt();
     let lo = ((n as f64 / 2.0 - half).floor() as usize).clamp(1, n);
     let hi = ((n as f64 / 2.0 + half).ceil() as usize).clamp(1, n);
@@ -127,8 +137,7 @@ fn main() {
             tb.push(b);
         }
         let (r, lo, hi) = median_with_interval(&mut ratio);
-        let (a, _, _) = median_with_interval(&mut ta);
-        let (b, _, _) = median_with_interval(&mut tb);
+        let (a, b) = (median(&mut ta), median(&mut tb));
         println!(
             "{:<52} {:>6.2}× (95%: {:.2}–{:.2}), {n} pairs; medians {:.3} ms and {:.3} ms a batch; target {}",
             c.name,

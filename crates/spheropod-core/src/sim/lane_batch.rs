@@ -164,3 +164,30 @@ impl<M: LaneBatch> Simulator for Simulated<M> {
             .collect()
     }
 }
+
+/// Checks that each model's unit tests run on its own lane batch.
+#[cfg(test)]
+pub(crate) mod check {
+    use super::*;
+    use crate::simd::{at_width, WIDTHS};
+
+    /// Every lane width the code has (8, 4, 2 and 1; a width the CPU lacks is emulated by the
+    /// array lanes) gives the scalar engine's `bits` for every case of `cases`: the loss alone,
+    /// the loss with metrics and gradient, and the metrics with frames, in batches of 1, 3 and
+    /// all the cases (so full and partial chunks).
+    pub(crate) fn every_lane_width_equals_the_scalar_engine<M: LaneBatch>(cases: &[Case], bits: impl Fn(&Output<M::Extra>) -> Vec<u64>) {
+        let steps = cases[0].1.steps;
+        for want in [Want::LOSS, Want::BOTH, Want { frames: Some(7), ..Want::EVALUATION }] {
+            let scalar: Vec<Vec<u64>> = RunAll::<M>::new(cases, want).with_lanes::<f64>().iter().map(&bits).collect();
+            for width in WIDTHS {
+                for n in [1, 3, cases.len()] {
+                    let lanes = at_width(width, RunAll::<M>::new(&cases[..n], want)).unwrap();
+                    assert_eq!(lanes.len(), n);
+                    for (k, o) in lanes.iter().enumerate() {
+                        assert_eq!(bits(o), scalar[k], "{:?}: width {width}, case {k}, {want:?}, {steps} steps", M::MODEL);
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1393,7 +1393,7 @@ impl LaneBatch for Rigid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::lane_batch::RunAll;
+    use crate::sim::lane_batch;
     use crate::simd::{at_width, WithLanes, WIDTHS};
 
     /// Every number a run gives, as bits.
@@ -1489,19 +1489,7 @@ mod tests {
     #[test]
     fn every_lane_width_equals_the_scalar_engine() {
         for steps in [1, 90] {
-            let cases = cases(steps);
-            for want in [Want::LOSS, Want::BOTH, Want { frames: Some(7), ..Want::EVALUATION }] {
-                let scalar: Vec<Vec<u64>> = RunAll::<Rigid>::new(&cases, want).with_lanes::<f64>().iter().map(bits).collect();
-                for width in WIDTHS {
-                    for n in [1, 3, cases.len()] {
-                        let lanes = at_width(width, RunAll::<Rigid>::new(&cases[..n], want)).unwrap();
-                        assert_eq!(lanes.len(), n);
-                        for (k, o) in lanes.iter().enumerate() {
-                            assert_eq!(bits(o), scalar[k], "width {width}, case {k}, {want:?}, {steps} steps");
-                        }
-                    }
-                }
-            }
+            lane_batch::check::every_lane_width_equals_the_scalar_engine::<Rigid>(&cases(steps), bits);
         }
     }
 

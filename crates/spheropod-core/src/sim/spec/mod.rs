@@ -159,9 +159,9 @@ mod tests {
     use super::*;
     use crate::model::Design;
     use crate::sim::batch::Engine;
-    use crate::sim::lane_batch::RunAll;
+    use crate::sim::lane_batch;
     use crate::sim::Scenario;
-    use crate::simd::{at_width, divider_count, F64s, WithLanes, WIDTHS};
+    use crate::simd::{divider_count, F64s};
 
     /// Every number a run gives, as bits (every NaN as one: its payload is not specified).
     fn bits(o: &Output<()>) -> Vec<u64> {
@@ -201,19 +201,7 @@ mod tests {
     #[test]
     fn every_lane_width_equals_the_scalar_engine() {
         for steps in [1, 37] {
-            let cases = cases(steps);
-            for want in [Want::LOSS, Want::BOTH, Want { frames: Some(7), ..Want::EVALUATION }] {
-                let scalar: Vec<Vec<u64>> = RunAll::<Spec>::new(&cases, want).with_lanes::<f64>().iter().map(bits).collect();
-                for width in WIDTHS {
-                    for n in [1, 3, cases.len()] {
-                        let lanes = at_width(width, RunAll::<Spec>::new(&cases[..n], want)).unwrap();
-                        assert_eq!(lanes.len(), n);
-                        for (k, o) in lanes.iter().enumerate() {
-                            assert_eq!(bits(o), scalar[k], "width {width}, case {k}, {want:?}, {steps} steps");
-                        }
-                    }
-                }
-            }
+            lane_batch::check::every_lane_width_equals_the_scalar_engine::<Spec>(&cases(steps), bits);
         }
     }
 

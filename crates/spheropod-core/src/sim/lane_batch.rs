@@ -84,6 +84,16 @@ pub(crate) trait LaneBatch: Sync + 'static {
     /// Run up to `L::WIDTH` cases of one key in lockstep; one output per case, in order. A
     /// short chunk is padded by the model; the padding's outputs are dropped.
     fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<Self::Extra>>;
+    /// Panic unless `chunk` is one lane batch of `L`, as [`RunAll`] cuts them: 1 to `L::WIDTH`
+    /// cases of one key. Each [`LaneBatch::run_chunk`] checks its chunk with it.
+    fn assert_one_batch<L: Lanes>(chunk: &[Case]) {
+        assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH, "a lane batch of {} cases for {} lanes", chunk.len(), L::WIDTH);
+        assert!(
+            chunk.iter().all(|c| Self::shared(c) == Self::shared(&chunk[0])),
+            "the cases of one {} batch differ in what its lanes share (its LaneBatch::shared)",
+            Self::MODEL
+        );
+    }
 }
 
 /// Run `cases` through lanes `L`, in chunks of its width, each chunk within a run of

@@ -1337,15 +1337,11 @@ impl LaneBatch for Rigid {
     /// dropped): each lane has its own design, gravity and force cap.
     #[inline(always)]
     fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<RigidExtra>> {
-        assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
         let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
         for (_, s) in chunk {
             assert_rigid(s);
         }
-        assert!(
-            chunk.iter().all(|c| Self::shared(c) == Self::shared(&chunk[0])),
-            "the lanes of one batch share the horizon, the controller and the world"
-        );
+        Self::assert_one_batch::<L>(chunk);
         let thetas: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| case(k).0.theta(&case(k).1.bounds)).collect();
         let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
         let worlds: Vec<RigidWorld<f64>> = (0..L::WIDTH).map(|k| RigidWorld::of(&case(k).1)).collect();

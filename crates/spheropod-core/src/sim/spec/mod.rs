@@ -26,7 +26,7 @@ pub mod rollout;
 pub mod substep;
 
 use crate::math::Lanes;
-use crate::model::constants::{H, N_LEGS, SUBSTEPS_PER_STEP};
+use crate::model::constants::{H, N_LEGS};
 use crate::model::design::N_PARAMS;
 use crate::sim::batch::Case;
 use crate::sim::lane_batch::{LaneBatch, Output, Want};
@@ -99,24 +99,19 @@ impl LaneBatch for Spec {
     /// short chunk is padded with copies of its first case, whose outputs are dropped).
     #[inline(always)]
     fn run_chunk<L: Lanes>(chunk: &[Case], want: Want) -> Vec<Output<()>> {
-        assert!(!chunk.is_empty() && chunk.len() <= L::WIDTH);
         let case = |k: usize| if k < chunk.len() { &chunk[k] } else { &chunk[0] };
-        let steps = chunk[0].1.steps;
         for (_, s) in chunk {
             assert_eq!(s.model, Model::Spec, "SPEC's simulator was given a case of the {} model", s.model);
             assert!(s.controller.is_cpg(), "SPEC's simulator was given a case of the {} controller", s.controller);
         }
-        assert!(
-            chunk.iter().all(|c| Self::shared(c) == Self::shared(&chunk[0])),
-            "the lanes of one batch share the horizon, the friction time and the world"
-        );
+        Self::assert_one_batch::<L>(chunk);
         let robots: Vec<Robot<f64>> = (0..L::WIDTH)
             .map(|k| Robot::from_raw_with(&case(k).0.raw, &case(k).1.bounds, &case(k).1.budget(), &case(k).1.gains()))
             .collect();
         let worlds: Vec<World<f64>> = (0..L::WIDTH).map(|k| World::of(&case(k).1)).collect();
         let sys = System::new(Robot::<L>::gather(&robots), World::<L>::gather(&worlds));
         let robot = &sys.robot;
-        let substeps = steps * SUBSTEPS_PER_STEP;
+        let substeps = chunk[0].1.substeps();
 
         let metrics = want.metrics.then(|| SpecMetrics(MetricsAccumulator::new(&robot.radius, &State::initial(robot).pos)));
         // A `match`, not `Option::map`: a closure would be compiled outside this function, for
@@ -214,7 +209,7 @@ mod tests {
     fn divider_work_per_substep() {
         fn count<L: Lanes>(g: f64, cap: f64) -> [f64; 4] {
             let cases: Vec<Case> = Design::spread(L::WIDTH).into_iter().map(|d| (d, Scenario::new(g, cap))).collect();
-            let substeps = (cases[0].1.steps * SUBSTEPS_PER_STEP) as f64;
+            let substeps = cases[0].1.substeps() as f64;
             let per_substep = |want| {
                 divider_count::take();
                 Spec::run_chunk::<L>(&cases, want);

@@ -45,6 +45,13 @@ pub trait Lanes:
 {
     /// The number of lanes.
     const WIDTH: usize;
+    /// Whether the model's largest per-substep functions (the traction controller and its
+    /// adjoint) must be inlined into their caller: true where the lanes' operations are
+    /// instructions only the caller's `pulp` context enables (`Wide`). Elsewhere they are
+    /// called, so the compiler optimises one copy of each per lane type instead of one per
+    /// caller, which keeps the release test build's time in bounds. Inlined or called, every
+    /// operation is the same IEEE-754 one: the bits do not depend on it.
+    const INLINE_LARGE: bool = false;
     /// A per-lane condition.
     type Mask: Copy + Debug;
     /// The same number in every lane.

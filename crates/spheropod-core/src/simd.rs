@@ -357,6 +357,7 @@ impl<S: Simd> SubAssign for Wide<S> {
 
 impl<S: Simd> Lanes for Wide<S> {
     const WIDTH: usize = S::F64_LANES;
+    const INLINE_LARGE: bool = true;
     type Mask = S::m64s;
     #[inline(always)]
     fn splat(x: f64) -> Self {

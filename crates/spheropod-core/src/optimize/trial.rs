@@ -215,9 +215,9 @@ pub enum SettingError {
         /// Its value.
         value: f64,
     },
-    /// The posture controller under SPEC's model.
-    #[error("controller posture needs model = \"rigid\": SPEC's point-mass body has no orientation to level")]
-    PostureNeedsRigid,
+    /// A feedback controller (posture, traction) under SPEC's model.
+    #[error("controller {} needs model = \"rigid\": SPEC's point-mass body has no orientation to level", .0.name())]
+    ControllerNeedsRigid(crate::sim::Controller),
     /// `slope_deg`, `mu`, `total_mass` or `density_ratio` out of its range.
     #[error("{} {}", .0.field.key(), .0)]
     World(#[from] crate::limits::WorldError),
@@ -241,7 +241,7 @@ impl SettingError {
             SettingError::MultiStart(e) => format!("multistart.{}", e.field),
             SettingError::FrictionTime(_) => "friction_time".into(),
             SettingError::Survivor { field, .. } => field.to_string(),
-            SettingError::PostureNeedsRigid => "controller".into(),
+            SettingError::ControllerNeedsRigid(_) => "controller".into(),
             SettingError::World(e) => e.field.key().into(),
             SettingError::Bounds(e) => format!("bounds.{}", e.name),
         }
@@ -376,7 +376,7 @@ impl TrialSettings {
         self.multistart.validate()?;
         crate::sim::check_friction_time(self.friction_time)?;
         if !self.controller.drives(self.model) {
-            return Err(SettingError::PostureNeedsRigid);
+            return Err(SettingError::ControllerNeedsRigid(self.controller));
         }
         self.bounds.check()?;
         for field in crate::limits::WorldField::ALL {

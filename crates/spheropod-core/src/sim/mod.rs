@@ -141,6 +141,10 @@ pub enum Controller {
     /// The CPG plus a levelling reflex that raises the foot targets of the hips that rose
     /// (docs/RIGID.md §14); the rigid model's only.
     Posture,
+    /// A traction-aware virtual-model controller: a duty-factor gait clock, a virtual
+    /// spring–damper on the body distributed over the loaded feet, each foot's force kept
+    /// inside the friction cone (docs/RIGID.md §16); the rigid model's only.
+    Traction,
 }
 
 impl Controller {
@@ -159,6 +163,7 @@ impl Controller {
         match self {
             Controller::Cpg => "cpg",
             Controller::Posture => "posture",
+            Controller::Traction => "traction",
         }
     }
 }
@@ -175,7 +180,11 @@ impl std::str::FromStr for Controller {
         match s {
             "cpg" => Ok(Controller::Cpg),
             "posture" => Ok(Controller::Posture),
-            _ => Err(format!("unknown controller \"{}\" (expected cpg or posture)", crate::number::shown(&s.escape_debug().to_string()))),
+            "traction" => Ok(Controller::Traction),
+            _ => Err(format!(
+                "unknown controller \"{}\" (expected cpg, posture or traction)",
+                crate::number::shown(&s.escape_debug().to_string())
+            )),
         }
     }
 }
@@ -270,9 +279,10 @@ pub enum ScenarioError {
     /// A friction time the explicit step cannot take.
     #[error("friction time {0}")]
     FrictionTime(#[from] FrictionTimeError),
-    /// The posture controller under SPEC's model, whose point-mass body has no posture.
-    #[error("the posture controller needs the rigid model (--model rigid): SPEC's point-mass body has no orientation to level")]
-    PostureNeedsRigid,
+    /// A feedback controller (posture, traction) under SPEC's model, whose point-mass body has
+    /// no orientation to feed back.
+    #[error("the {} controller needs the rigid model (--model rigid): SPEC's point-mass body has no orientation to level", .0.name())]
+    ControllerNeedsRigid(Controller),
     /// A slope, friction coefficient, total mass or density ratio out of its range.
     #[error("{} {}", .0.field.words(), .0)]
     World(#[from] crate::limits::WorldError),
@@ -397,7 +407,7 @@ impl Scenario {
             return Err(ScenarioError::NoSteps);
         }
         if !self.controller.drives(self.model) {
-            return Err(ScenarioError::PostureNeedsRigid);
+            return Err(ScenarioError::ControllerNeedsRigid(self.controller));
         }
         check_friction_time(self.friction_time)?;
         self.bounds.check()?;

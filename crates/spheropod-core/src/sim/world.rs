@@ -86,7 +86,7 @@ pub fn world_gradient(design: &Design, scenario: &Scenario) -> (f64, WorldGradie
         Model::Rigid => {
             let mut world = RigidWorld::of(scenario).splat::<D3>();
             (world.gravity, world.sin_slope, world.cos_slope, world.friction) = (w.gravity, w.sin_slope, w.cos_slope, w.mu);
-            let robot = RigidRobot::from_theta_with(&theta, &world.budget, &world.gains());
+            let robot = RigidRobot::in_world(&theta, &world);
             let q0 = RigidState::initial(&robot);
             rollout_with(&robot, &world, q0, scenario.substeps(), |_, _, _, _| {}).terms.loss(&scenario.loss_weights())
         }

@@ -70,6 +70,7 @@
 //! `1/m_j`, the mass model (`model::mass::mass_jacobian`) and `sin`, `cos` of the
 //! phases.
 
+use super::traction::{self, Sinks, TractionAdjoint};
 use super::{
     add_vec_where, add_where, cross, hip, rotate, solve3, substep_in_place, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord,
     RigidRobot, RigidState, RigidWorld, SubstepTrace, PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
@@ -107,6 +108,8 @@ struct RobotAdjoint<L> {
     amplitude: L,
     sin_phase: [L; N_LEGS],
     cos_phase: [L; N_LEGS],
+    /// The traction controller's constants (RIGID 16).
+    traction: TractionAdjoint<L>,
 }
 
 impl<L: Lanes> RobotAdjoint<L> {
@@ -125,6 +128,7 @@ impl<L: Lanes> RobotAdjoint<L> {
             amplitude: z,
             sin_phase: [z; N_LEGS],
             cos_phase: [z; N_LEGS],
+            traction: TractionAdjoint::zero(),
         }
     }
     /// Lane `k`.
@@ -141,6 +145,7 @@ impl<L: Lanes> RobotAdjoint<L> {
             amplitude: self.amplitude.lane(k),
             sin_phase: self.sin_phase.map(|x| x.lane(k)),
             cos_phase: self.cos_phase.map(|x| x.lane(k)),
+            traction: self.traction.lane(k),
         }
     }
 }
@@ -166,7 +171,7 @@ impl<L: Lanes> StateAdjoint<L> {
 /// this function's test oracle), by the hand-written adjoint of every substep: the scalar
 /// engine's reverse pass.
 pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState<f64>]) -> [f64; N_PARAMS] {
-    let robot = RigidRobot::<f64>::from_theta_with(theta, &world.budget, &world.gains());
+    let robot = RigidRobot::<f64>::in_world(theta, world);
     reverse_lanes(&robot, world, states, &[*theta]).remove(0)
 }
 
@@ -215,11 +220,7 @@ pub(crate) fn reverse_lanes<L: Lanes>(
         bar.radius[1 + i] += p.z;
     }
     // The robot's construction, per lane in f64.
-    thetas
-        .iter()
-        .enumerate()
-        .map(|(k, theta)| theta_adjoint(&RigidRobot::<f64>::from_theta_with(theta, &world.budget, &world.gains()), &mut bar.lane(k)))
-        .collect()
+    thetas.iter().enumerate().map(|(k, theta)| theta_adjoint(&RigidRobot::<f64>::in_world(theta, world), &mut bar.lane(k))).collect()
 }
 
 /// `weight · x_CoM(q)`, `x_CoM = sum_j m_j·x_j / M`.
@@ -389,6 +390,7 @@ fn substep_adjoint<L: Lanes>(
     let clock = cpg_clock(s, omega);
     let (sin_a, cos_a) = (world.sin_slope, world.cos_slope);
     let amp = robot.stride_amplitude;
+    let mut traction_bars = [(Vec3::<L>::zero(), Vec3::<L>::zero(), Vec3::<L>::zero()); N_LEGS];
     for i in 0..N_LEGS {
         let j = 1 + i;
         let leg = &trace.legs[i];
@@ -454,6 +456,11 @@ fn substep_adjoint<L: Lanes>(
         let target_vel_bar = numerator_bar.scale(world.kd);
         qb.pos[j] -= target_bar;
         qb.vel[j] -= target_vel_bar;
+        if robot.traction.is_some() {
+            // RIGID 16: the targets are the traction controller's, taken back below
+            traction_bars[i] = (target_bar, target_vel_bar, arm_bar[i]);
+            continue;
+        }
         // target = p_b + a_i;  target_vel = v_b + omega × a_i + R(q)·do_i
         qb.pos[BODY] += target_bar;
         arm_bar[i] += target_bar;
@@ -491,6 +498,21 @@ fn substep_adjoint<L: Lanes>(
         let (sin_wt, cos_wt) = clock;
         bar.sin_phase[i] += sin_psi_bar * cos_wt - cos_psi_bar * sin_wt;
         bar.cos_phase[i] += sin_psi_bar * sin_wt + cos_psi_bar * cos_wt;
+    }
+    if let Some(tr) = &robot.traction {
+        let sinks = Sinks {
+            pos: &mut qb.pos,
+            vel: &mut qb.vel,
+            quat: &mut qb.quat,
+            omega: &mut qb.omega,
+            radius: &mut bar.radius,
+            mass: &mut bar.mass,
+            stance_half_length: &mut bar.stance_half_length,
+            stance_half_width: &mut bar.stance_half_width,
+            amplitude: &mut bar.amplitude,
+            traction: &mut bar.traction,
+        };
+        traction::targets_adjoint(robot, tr, world, q, &trace.traction, &traction_bars, sinks);
     }
 
     // Ground normals: N_j = m_j·pen·(K_c - vz·D_c), pen = r_j - z_j, where in contact (the
@@ -659,7 +681,7 @@ fn friction_adjoint<L: Lanes>(
 /// The adjoint of `R(q)·v` ([`super::rotate`]): adds the quaternion's to `quat_bar`, returns
 /// `v`'s.
 #[inline(always)]
-fn rotate_adjoint<L: Lanes>(q: &Quat<L>, v: Vec3<L>, out_bar: Vec3<L>, quat_bar: &mut Quat<L>) -> Vec3<L> {
+pub(crate) fn rotate_adjoint<L: Lanes>(q: &Quat<L>, v: Vec3<L>, out_bar: Vec3<L>, quat_bar: &mut Quat<L>) -> Vec3<L> {
     // out = v + t·w + e × t, t = (e × v)·2
     let e = Vec3::new(q[1], q[2], q[3]);
     let t = cross(e, v).scale(2.0);
@@ -717,6 +739,18 @@ fn exp_step_adjoint<L: Lanes>(q: &Quat<L>, omega: Vec3<L>, t: &ExpTrace<L>, out_
 
 /// From the adjoints of the robot's fields to `dL/dtheta`: reverse [`RigidRobot::from_theta`].
 fn theta_adjoint(robot: &RigidRobot<f64>, bar: &mut RobotAdjoint<f64>) -> [f64; N_PARAMS] {
+    // RIGID 16.1: the traction controller's J = I_b + (s_x² + s_y²)·sum_i m_i
+    if robot.traction.is_some() {
+        let j_bar = bar.traction.inertia;
+        let (sx, sy) = (robot.stance_half_length, robot.stance_half_width);
+        let legs = robot.mass[1] + robot.mass[2] + robot.mass[3] + robot.mass[4];
+        bar.inertia += j_bar;
+        bar.stance_half_length += j_bar * sx * 2.0 * legs;
+        bar.stance_half_width += j_bar * sy * 2.0 * legs;
+        for i in 0..N_LEGS {
+            bar.mass[1 + i] += j_bar * (sx * sx + sy * sy);
+        }
+    }
     // 1/I_b, I_b = m_b·r_b·r_b·0.4
     bar.inertia -= bar.inv_inertia * robot.inv_inertia * robot.inv_inertia;
     let r_b = robot.radius[BODY];
@@ -747,12 +781,18 @@ fn theta_adjoint(robot: &RigidRobot<f64>, bar: &mut RobotAdjoint<f64>) -> [f64; 
     // sin phi_i, cos phi_i (phi_FL = 0 is not a parameter)
     for i in 1..N_LEGS {
         theta[PHASE + i - 1] = bar.sin_phase[i] * robot.cos_phase[i] - bar.cos_phase[i] * robot.sin_phase[i];
+        // RIGID 16.1: sin(phi_i/2), cos(phi_i/2)
+        if let Some(tr) = &robot.traction {
+            let t = &bar.traction;
+            theta[PHASE + i - 1] += (t.sin_half_phase[i] * tr.cos_half_phase[i] - t.cos_half_phase[i] * tr.sin_half_phase[i]) * 0.5;
+        }
     }
     theta
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::traction::TractionParams;
     use super::super::{gradient, loss_of_theta, rollout_with, substep_traced, RigidState, RigidWorld};
     use super::*;
     use crate::model::constants::gravity_vector;
@@ -774,7 +814,7 @@ mod tests {
     }
 
     fn states_of(theta: &[f64; N_PARAMS], world: &RigidWorld, substeps: usize) -> (Vec<RigidState<f64>>, Branches) {
-        let robot = RigidRobot::<f64>::from_theta(theta);
+        let robot = RigidRobot::<f64>::in_world(theta, world);
         let q0 = RigidState::initial(&robot);
         let mut states = vec![q0];
         rollout_with(&robot, world, q0, substeps, |_, _, _, next| states.push(*next));
@@ -898,6 +938,43 @@ mod tests {
         }
     }
 
+    /// The traction controller (RIGID 16) has its own adjoint: the clock's warp, the stance
+    /// weights, the virtual model, the Schur-complement solve and the friction cone. Checked on
+    /// the centre design and random ones across gravities and caps, and, against the tape, with
+    /// other parameters (a narrow cone that binds, a wide one, short and long duty factors).
+    #[test]
+    fn the_traction_controllers_adjoint_equals_the_tape_and_dual_numbers() {
+        let b = check_under(&Design::centre().theta_spec(), 9.81, 120.0, 120, Controller::Traction);
+        assert!(b.legs_ground > 0, "{b:?}");
+        let mut seed = 23;
+        for k in 0..4 {
+            let g = [6.5, 1.62, 3.71, 9.81][k];
+            let cap = [120.0, 30.0, 60.0, 60.0][k];
+            check_under(&theta(random_raw(&mut seed)), g, cap, 80 + 10 * k, Controller::Traction);
+        }
+        check_under(&theta([25.0, -25.0, 25.0, -25.0, 25.0, -25.0, 25.0, 25.0, 0.0, 0.0, 0.0]), 9.81, 30.0, 60, Controller::Traction);
+        let params = [
+            TractionParams { speed: 0.05, lean: 0.0, height: 0.2, duty: 0.55, cone: 0.2 },
+            TractionParams { speed: 0.5, lean: 0.25, height: 0.4, duty: 0.9, cone: 1.2 },
+            TractionParams { speed: 0.3, lean: -0.1, height: 0.3, duty: 0.65, cone: 0.05 },
+        ];
+        for (k, p) in params.into_iter().enumerate() {
+            let scenario =
+                Scenario::with_steps([9.81, 6.5, 3.71][k], 120.0, 80).with_model(Model::Rigid).with_controller(Controller::Traction);
+            let mut world = RigidWorld::of(&scenario);
+            world.traction = Some(p);
+            let theta = theta(random_raw(&mut seed));
+            let (states, _) = states_of(&theta, &world, 320);
+            let hand = reverse(&theta, &world, &states);
+            let taped = gradient::reverse(&theta, &world, &states);
+            let scale = taped.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            assert!(scale > 0.0);
+            for j in 0..N_PARAMS {
+                assert!((hand[j] - taped[j]).abs() <= 1e-9 * scale, "{p:?}, theta {j}: hand {} taped {}", hand[j], taped[j]);
+            }
+        }
+    }
+
     #[test]
     fn both_caps_and_the_friction_clamp_bind_under_a_tight_cap_and_none_under_a_huge_one() {
         let t = Design::centre().theta_spec();
@@ -963,7 +1040,7 @@ mod tests {
         use super::super::tape::{self, Var};
         use super::super::STATE_LEN;
         let mut seed = 3;
-        let (cpg, posture) = (Controller::Cpg, Controller::Posture);
+        let (cpg, posture, traction) = (Controller::Cpg, Controller::Posture, Controller::Traction);
         for (theta, g, cap, steps, controller) in [
             (Design::centre().theta_spec(), 0.0, 1e9, 60, cpg),
             (Design::centre().theta_spec(), 3.71, 60.0, 60, cpg),
@@ -971,6 +1048,9 @@ mod tests {
             (Design::centre().theta_spec(), 9.81, 3.0, 80, cpg),
             (Design::centre().theta_spec(), 9.81, 60.0, 80, posture),
             (theta(random_raw(&mut seed)), 6.5, 120.0, 80, posture),
+            (Design::centre().theta_spec(), 9.81, 120.0, 80, traction),
+            (theta(random_raw(&mut seed)), 3.71, 60.0, 80, traction),
+            (theta(random_raw(&mut seed)), 1.35, 30.0, 60, traction),
         ] {
             let scenario = Scenario::with_steps(g, cap, steps).with_model(Model::Rigid).with_controller(controller);
             let mut world = RigidWorld::of(&scenario);
@@ -978,7 +1058,7 @@ mod tests {
                 gains.damping = 0.1; // the default's is 0: the damping's terms too
             }
             let (states, _) = states_of(&theta, &world, scenario.substeps());
-            let robot = RigidRobot::<f64>::from_theta(&theta);
+            let robot = RigidRobot::<f64>::in_world(&theta, &world);
             for s in (0..scenario.substeps()).step_by(7) {
                 let r = random_raw(&mut seed);
                 let nb_arr: [f64; STATE_LEN] = std::array::from_fn(|k| r[k % N_PARAMS] + 0.01 * k as f64);
@@ -993,7 +1073,7 @@ mod tests {
                 tape::reset();
                 let th: [Var; N_PARAMS] = std::array::from_fn(|k| Var::constant(theta[k]));
                 let qv: [Var; STATE_LEN] = q.to_array().map(Var::leaf);
-                let rv = RigidRobot::from_theta(&th);
+                let rv = RigidRobot::in_world(&th, &world);
                 let (nv, rec) = super::super::substep(&rv, &world.splat(), s, &RigidState::from_array(&qv));
                 let mut seeds: Vec<(Var, f64)> = nv.to_array().iter().zip(nb_arr.iter()).map(|(v, a)| (*v, *a)).collect();
                 seeds.push((rec.power(), 0.01));

@@ -26,7 +26,6 @@ fn leaves<const N: usize>(values: &[f64; N]) -> [Var; N] {
 /// `dL/dtheta` from the stored states `q_0..q_S`, by the tape: the test oracle of the
 /// hand-written [`super::adjoint::reverse`] (same arguments, same meaning).
 pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState<f64>]) -> [f64; N_PARAMS] {
-    let budget = world.budget;
     let world = &world.splat::<Var>();
     let substeps = states.len() - 1;
     let mut theta_adj = [0.0; N_PARAMS];
@@ -39,7 +38,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
     tape::reset();
     let th = leaves(theta);
     let qs = leaves(&states[substeps].to_array());
-    let robot = RigidRobot::from_theta_with(&th, &budget, &world.gains());
+    let robot = RigidRobot::in_world(&th, world);
     let x = RigidState::from_array(&qs).centre_of_mass(&robot).x;
     let mut all = [Var::constant(0.0); N_PARAMS + STATE_LEN];
     let mut adj = [0.0; N_PARAMS + STATE_LEN];
@@ -56,7 +55,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
         tape::reset();
         let th = leaves(theta);
         let qv = leaves(&states[s].to_array());
-        let robot = RigidRobot::from_theta_with(&th, &budget, &world.gains());
+        let robot = RigidRobot::in_world(&th, world);
         let (next, record) = substep(&robot, world, s, &RigidState::from_array(&qv));
         let (loss, _) = step_loss(&robot, world, &record, &next, substeps);
         let out = next.to_array();
@@ -70,7 +69,7 @@ pub fn reverse(theta: &[f64; N_PARAMS], world: &RigidWorld, states: &[RigidState
     }
     tape::reset();
     let th = leaves(theta);
-    let robot = RigidRobot::from_theta_with(&th, &budget, &world.gains());
+    let robot = RigidRobot::in_world(&th, world);
     let q0 = RigidState::initial(&robot);
     let x0 = q0.centre_of_mass(&robot).x;
     seeds.clear();

@@ -23,6 +23,7 @@
 pub mod adjoint;
 pub mod gradient;
 pub mod tape;
+pub mod traction;
 
 use crate::math::{Lanes, Real, Scalar, Vec3, Vec3f};
 use crate::model::constants::*;
@@ -36,6 +37,7 @@ use crate::sim::metrics::MetricsAccumulator;
 use crate::sim::output::{Evaluation, Gradient};
 use crate::sim::spec::substep::{cpg_angle, cpg_clock, initial_positions};
 use crate::sim::{Controller, Model, Scenario};
+use traction::{TractionParams, TractionRobot, TractionTrace};
 
 /// Regularisation speed `v_eps` of the ground friction, m/s (RIGID 5).
 pub const FRICTION_SPEED: f64 = 1e-4;
@@ -153,6 +155,8 @@ pub struct RigidRobot<T> {
     pub mobility: [T; N_LEGS],
     /// Per leg, `kappa_i = Kd/(1 + beta_i)` (RIGID 6).
     pub kappa: [T; N_LEGS],
+    /// The traction controller's constants (RIGID 16), where it drives the robot.
+    pub traction: Option<TractionRobot<T>>,
 }
 
 impl<T: Lanes> RigidRobot<T> {
@@ -195,8 +199,20 @@ impl<T: Lanes> RigidRobot<T> {
             one_plus_beta: [zero; N_LEGS],
             mobility: [zero; N_LEGS],
             kappa: [zero; N_LEGS],
+            traction: None,
         }
         .with_damping_terms()
+    }
+
+    /// The robot of a physical design `theta` in `world`: its mass budget and gains, and the
+    /// traction controller's constants where the world's controller is that (RIGID 16).
+    pub fn in_world<L: Lanes>(theta: &[T; N_PARAMS], world: &RigidWorld<L>) -> Self {
+        let mut robot = Self::from_theta_with(theta, &world.budget, &world.gains());
+        if let Some(params) = &world.traction {
+            let phase: [T; N_LEGS] = std::array::from_fn(|i| if i == 0 { c::<T>(0.0) } else { theta[PHASE + i - 1] });
+            robot.traction = Some(TractionRobot::new(&robot, params, &phase));
+        }
+        robot
     }
 
     /// The per-leg constants that follow from `beta_i` and `Kd`: `1 + beta_i`, the mobility and
@@ -348,6 +364,9 @@ pub struct RigidWorld<L = f64> {
     pub sphere_contact: bool,
     /// The posture controller's gains (RIGID 14), or `None` for SPEC's open-loop CPG.
     pub posture: Option<PostureGains>,
+    /// The traction controller's parameters (RIGID 16), or `None` for the CPG's foot paths
+    /// (its robots carry its constants: [`RigidRobot::in_world`]).
+    pub traction: Option<TractionParams>,
 }
 
 /// The gains of the posture controller (RIGID 14): leg `i`'s body-frame foot target rises by
@@ -378,8 +397,10 @@ impl RigidWorld<f64> {
         (world.kp, world.kd, world.h_ref, world.cpg_frequency) = (scenario.kp, scenario.kd, scenario.h_ref, scenario.cpg_frequency);
         (world.ground_stiffness, world.ground_damping) = (scenario.contact_stiffness, scenario.contact_damping);
         world.weights = scenario.loss_weights();
-        if scenario.controller == Controller::Posture {
-            world.posture = Some(PostureGains::DEFAULT);
+        match scenario.controller {
+            Controller::Cpg => {}
+            Controller::Posture => world.posture = Some(PostureGains::DEFAULT),
+            Controller::Traction => world.traction = Some(TractionParams::DEFAULT),
         }
         world
     }
@@ -404,6 +425,7 @@ impl RigidWorld<f64> {
             ground: true,
             sphere_contact: true,
             posture: None,
+            traction: None,
         }
     }
 
@@ -429,8 +451,19 @@ impl<L: Lanes> RigidWorld<L> {
         let w = worlds[0];
         for o in worlds {
             assert!(
-                (o.kp, o.kd, o.h_ref, o.cpg_frequency, o.pair_damping, o.friction, o.ground, o.sphere_contact, o.posture)
-                    == (w.kp, w.kd, w.h_ref, w.cpg_frequency, w.pair_damping, w.friction, w.ground, w.sphere_contact, w.posture)
+                (o.kp, o.kd, o.h_ref, o.cpg_frequency, o.pair_damping, o.friction, o.ground, o.sphere_contact, o.posture, o.traction)
+                    == (
+                        w.kp,
+                        w.kd,
+                        w.h_ref,
+                        w.cpg_frequency,
+                        w.pair_damping,
+                        w.friction,
+                        w.ground,
+                        w.sphere_contact,
+                        w.posture,
+                        w.traction
+                    )
                     && (o.ground_stiffness, o.ground_damping, o.weights) == (w.ground_stiffness, w.ground_damping, w.weights)
                     && (o.sin_slope, o.cos_slope, o.budget) == (w.sin_slope, w.cos_slope, w.budget),
                 "the lanes of one batch share everything but gravity and force cap"
@@ -454,6 +487,7 @@ impl<L: Lanes> RigidWorld<L> {
             ground: w.ground,
             sphere_contact: w.sphere_contact,
             posture: w.posture,
+            traction: w.traction,
         }
     }
 }
@@ -656,6 +690,7 @@ impl<T: Lanes> SubstepTrace<T> {
             body_force0: Vec3::zero(),
             body_friction: FrictionTrace::none(),
             exp: ExpTrace { y: z, series: never::<T>(), cos_t: z, sinc: z, p: [z; 4], n: z },
+            traction: TractionTrace::empty(),
         }
     }
 }
@@ -753,6 +788,8 @@ pub(crate) struct SubstepTrace<T: Lanes> {
     pub(crate) body_friction: FrictionTrace<T>,
     /// The quaternion step.
     pub(crate) exp: ExpTrace<T>,
+    /// The traction controller (RIGID 16), where it drives the robot.
+    pub(crate) traction: TractionTrace<T>,
 }
 
 /// One substep `q_s -> q_(s+1)` of the rigid model (RIGID 3–6): every force from the start
@@ -860,23 +897,35 @@ pub(crate) fn substep_in_place<T: Lanes>(
     for leg in legs.iter_mut() {
         (leg.mobility, leg.push, leg.friction) = (zero, Vec3::zero(), FrictionTrace::none());
     }
+    // RIGID 16: the traction controller's targets, from every leg at once.
+    let traction = match &robot.traction {
+        Some(tr) => Some(traction::targets(robot, tr, world, s, q, &mut trace.traction)),
+        None => None,
+    };
     for i in 0..N_LEGS {
         let j = 1 + i;
-        let (sin_psi, cos_psi) = cpg_angle(robot.sin_phase[i], robot.cos_phase[i], clock);
-        let mut offset = Vec3::new(
-            robot.stance_half_length * LEG_SIGN_X[i] + a_amp * sin_a * sin_psi,
-            robot.stance_half_width * LEG_SIGN_Y[i],
-            robot.radius[j] - c::<T>(robot.gains.h_ref) + a_amp * cos_a * cos_psi,
-        );
-        if let Some(gains) = world.posture {
-            // RIGID 14: the levelling reflex, from the hip's rise h_i and its rate
-            let (rise, rise_rate) = hip_rise(robot, i, &q.quat, q.omega);
-            offset.z += rise * gains.stiffness + rise_rate * gains.damping;
+        let (target, target_vel, arm, sin_psi, cos_psi, offset, offset_rate);
+        if let Some(t) = &traction {
+            (target, target_vel, arm) = t[i];
+            (sin_psi, cos_psi, offset, offset_rate) = (zero, zero, Vec3::zero(), Vec3::zero());
+        } else {
+            (sin_psi, cos_psi) = cpg_angle(robot.sin_phase[i], robot.cos_phase[i], clock);
+            let mut o = Vec3::new(
+                robot.stance_half_length * LEG_SIGN_X[i] + a_amp * sin_a * sin_psi,
+                robot.stance_half_width * LEG_SIGN_Y[i],
+                robot.radius[j] - c::<T>(robot.gains.h_ref) + a_amp * cos_a * cos_psi,
+            );
+            if let Some(gains) = world.posture {
+                // RIGID 14: the levelling reflex, from the hip's rise h_i and its rate
+                let (rise, rise_rate) = hip_rise(robot, i, &q.quat, q.omega);
+                o.z += rise * gains.stiffness + rise_rate * gains.damping;
+            }
+            offset = o;
+            offset_rate = Vec3::new(a_amp * (sin_a * omega) * cos_psi, zero, -(a_amp * (cos_a * omega) * sin_psi));
+            arm = rotate(&q.quat, offset);
+            target = q.pos[BODY] + arm;
+            target_vel = q.vel[BODY] + cross(q.omega, arm) + rotate(&q.quat, offset_rate);
         }
-        let offset_rate = Vec3::new(a_amp * (sin_a * omega) * cos_psi, zero, -(a_amp * (cos_a * omega) * sin_psi));
-        let arm = rotate(&q.quat, offset);
-        let target = q.pos[BODY] + arm;
-        let target_vel = q.vel[BODY] + cross(q.omega, arm) + rotate(&q.quat, offset_rate);
         let numerator = (target - q.pos[j]).scale(world.kp) + (target_vel - q.vel[j]).scale(world.kd);
         let beta = robot.beta[i];
         let one_plus_beta = robot.one_plus_beta[i];
@@ -1217,7 +1266,7 @@ where
 pub fn loss_of_theta<T: Real>(theta: &[T; N_PARAMS], scenario: &Scenario) -> T {
     assert_rigid(scenario);
     let world = RigidWorld::of(scenario);
-    let robot = RigidRobot::from_theta_with(theta, &world.budget, &world.gains());
+    let robot = RigidRobot::in_world(theta, &world);
     let q0 = RigidState::initial(&robot);
     rollout_with(&robot, &world.splat(), q0, scenario.substeps(), |_, _, _, _| {}).terms.loss(&world.weights)
 }
@@ -1346,7 +1395,7 @@ impl LaneBatch for Rigid {
         let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
         let worlds: Vec<RigidWorld<f64>> = (0..L::WIDTH).map(|k| RigidWorld::of(&case(k).1)).collect();
         let world = RigidWorld::<L>::gather(&worlds);
-        let robot = RigidRobot::<L>::from_theta_with(&theta, &world.budget, &world.gains());
+        let robot = RigidRobot::<L>::in_world(&theta, &world);
         let substeps = chunk[0].1.substeps();
         let q0 = RigidState::initial(&robot);
         // `if`s, not `Option::then` or `map`, around lane code: a closure would be compiled
@@ -1442,6 +1491,11 @@ mod tests {
             let (d, s) = cases[k];
             cases.insert(k + 1, (d, s.with_controller(Controller::Posture)));
         }
+        // The traction controller (RIGID 16) on three more, the same way.
+        for k in [10, 5, 1] {
+            let (d, s) = cases[k];
+            cases.insert(k + 1, (d, s.with_controller(Controller::Traction)));
+        }
         cases
     }
 
@@ -1452,8 +1506,8 @@ mod tests {
         let mut count = [0usize; 8];
         let mut substeps = 0;
         for (d, s) in cases(90) {
-            let robot = RigidRobot::<f64>::from_theta(&d.theta_spec());
             let world = RigidWorld::of(&s);
+            let robot = RigidRobot::<f64>::in_world(&d.theta_spec(), &world);
             let mut q = RigidState::initial(&robot);
             for k in 0..s.substeps() {
                 let (next, record, t) = substep_traced(&robot, &world, k, &q);
@@ -1506,7 +1560,16 @@ mod tests {
         thetas[6][PHASE] = f64::INFINITY;
         thetas[7][..4].copy_from_slice(&[0.2; 4]);
         thetas[7][STANCE_HALF_LENGTH] = 0.16;
-        let world = RigidWorld::new(gravity_vector(9.81), 60.0);
+        // Under the CPG and under the traction controller (RIGID 16), whose solve and cone see
+        // the odd lanes too.
+        for traction in [None, Some(traction::TractionParams::DEFAULT)] {
+            let mut world = RigidWorld::new(gravity_vector(9.81), 60.0);
+            world.traction = traction;
+            odd_designs_in(&thetas, world);
+        }
+    }
+
+    fn odd_designs_in(thetas: &[[f64; N_PARAMS]], world: RigidWorld) {
         let substeps = 160;
         struct Run<'a>(&'a [[f64; N_PARAMS]], RigidWorld, usize);
         impl WithLanes for Run<'_> {
@@ -1517,8 +1580,8 @@ mod tests {
                 for chunk in all.chunks(L::WIDTH) {
                     let thetas: Vec<[f64; N_PARAMS]> = (0..L::WIDTH).map(|k| chunk[k.min(chunk.len() - 1)]).collect();
                     let theta: [L; N_PARAMS] = std::array::from_fn(|j| L::from_fn(|k| thetas[k][j]));
-                    let robot = RigidRobot::<L>::from_theta(&theta);
                     let world = world.splat::<L>();
+                    let robot = RigidRobot::<L>::in_world(&theta, &world);
                     let q0 = RigidState::initial(&robot);
                     let mut states = vec![q0];
                     let t = rollout_with(&robot, &world, q0, substeps, |_, _, _, next| states.push(*next));
@@ -1532,7 +1595,7 @@ mod tests {
                 out
             }
         }
-        let scalar = Run(&thetas, world, substeps).with_lanes::<f64>();
+        let scalar = Run(thetas, world, substeps).with_lanes::<f64>();
         // The ordinary lanes are finite, the odd ones are what the scalar engine makes of them.
         assert!(scalar[0].1.iter().chain(&scalar[1].1).chain(&scalar[2].1).all(|b| f64::from_bits(*b).is_finite()));
         // Bit for bit, a NaN equal to any NaN (the payload of a NaN is not part of IEEE's result).
@@ -1541,7 +1604,7 @@ mod tests {
         };
         assert!(scalar[3].0.iter().any(|b| f64::from_bits(*b).is_nan()), "the NaN lane is NaN");
         for width in WIDTHS {
-            let lanes = at_width(width, Run(&thetas, world, substeps)).unwrap();
+            let lanes = at_width(width, Run(thetas, world, substeps)).unwrap();
             for (k, (a, b)) in scalar.iter().zip(&lanes).enumerate() {
                 assert!(same(&a.0, &b.0) && same(&a.1, &b.1), "width {width}: lane {k} differs from the scalar engine");
             }

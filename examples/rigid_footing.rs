@@ -30,7 +30,7 @@ fn main() {
 
 fn probe(theta: &[f64; 11], scenario: &Scenario) {
     let world = RigidWorld::of(scenario);
-    let robot = RigidRobot::<f64>::from_theta(theta);
+    let robot = RigidRobot::<f64>::in_world(theta, &world);
     let q0 = RigidState::initial(&robot);
     let mu = world.friction;
     let n = scenario.substeps();

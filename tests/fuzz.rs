@@ -395,7 +395,7 @@ fn call() -> impl Strategy<Value = Call> {
         optional_argument(&["0.002", "1", "0.0002604166666666667"]),
         argument(&["lanes", "scalar"]),
         argument(&["spec", "rigid"]),
-        argument(&["cpg", "posture"]),
+        argument(&["cpg", "posture", "traction"]),
     );
     (first, second).prop_map(
         |(

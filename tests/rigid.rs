@@ -336,18 +336,23 @@ fn the_hand_written_adjoint_equals_the_tape_and_dual_numbers_at_600_steps() {
 fn the_gradient_matches_central_differences_on_a_smooth_case() {
     // Short horizon from SPEC's initial state: the contacts are smooth (continuous forces), no
     // cap binds; the gradient must match central differences of the loss.
-    let scenario = Scenario::with_steps(3.71, 120.0, 60);
+    // Under each controller (RIGID 14, 16): the traction controller's clock, stance weights,
+    // solve and cone are smooth, so its gradient is held to the same tolerance.
+    use spheropod::sim::Controller;
     let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
-    let (_, g) = scenario.with_model(Model::Rigid).loss_and_gradient(&design);
-    for j in 0..N_PARAMS {
-        let e = 1e-6;
-        let (mut a, mut b) = (design.raw, design.raw);
-        a[j] += e;
-        b[j] -= e;
-        let la = scenario.with_model(Model::Rigid).evaluate(&Design::from_raw(a).unwrap()).loss;
-        let lb = scenario.with_model(Model::Rigid).evaluate(&Design::from_raw(b).unwrap()).loss;
-        let fd = (la - lb) / (2.0 * e);
-        assert!((fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()), "param {j}: fd {fd} vs reverse {}", g.raw[j]);
+    for controller in [Controller::Cpg, Controller::Posture, Controller::Traction] {
+        let scenario = Scenario::with_steps(3.71, 120.0, 60).with_model(Model::Rigid).with_controller(controller);
+        let (_, g) = scenario.loss_and_gradient(&design);
+        for j in 0..N_PARAMS {
+            let e = 1e-6;
+            let (mut a, mut b) = (design.raw, design.raw);
+            a[j] += e;
+            b[j] -= e;
+            let la = scenario.evaluate(&Design::from_raw(a).unwrap()).loss;
+            let lb = scenario.evaluate(&Design::from_raw(b).unwrap()).loss;
+            let fd = (la - lb) / (2.0 * e);
+            assert!((fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()), "{controller:?}, param {j}: fd {fd} vs reverse {}", g.raw[j]);
+        }
     }
 }
 
@@ -625,4 +630,81 @@ fn the_posture_controller_is_reachable_and_recorded() {
     assert_eq!(field, "controller");
     let e = StudyConfig::resolve(Some("controller = \"posture\"\n"), &Overrides::default()).unwrap_err().to_string();
     assert!(e.contains("controller posture needs model = \"rigid\""), "{e}");
+}
+
+/// `--controller traction` (RIGID 16) on the command line and in a study configuration, as
+/// `posture` is: `grad --json` gives the library's numbers on both engines and says
+/// `"controller": "traction"`; SPEC's model refuses it with one line; a configuration records
+/// it and reads it back.
+#[test]
+fn the_traction_controller_is_reachable_and_recorded() {
+    use spheropod::sim::{Controller, Model};
+    use spheropod::study::config::{Overrides, StudyConfig};
+    use std::process::Command;
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("d.json");
+    std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,3.141592653589793,3.141592653589793,0]}"#).unwrap();
+    let grad = |extra: &[&str]| {
+        let mut args =
+            vec!["grad", "--design", file.to_str().unwrap(), "--gravity", "earth", "--force-cap", "120", "--steps", "120", "--json"];
+        args.extend_from_slice(extra);
+        Command::new(env!("CARGO_BIN_EXE_spheropod")).args(&args).output().unwrap()
+    };
+    let scenario = Scenario::with_steps(9.81, 120.0, 120).with_model(Model::Rigid);
+    let (want, g) = scenario.with_controller(Controller::Traction).evaluate_with_gradient(&Design::centre());
+    for other in [Controller::Cpg, Controller::Posture] {
+        let theirs = scenario.with_controller(other).evaluate(&Design::centre());
+        assert_ne!(want.loss.to_bits(), theirs.loss.to_bits(), "the controller changes the loss");
+    }
+    for engine in ["lanes", "scalar"] {
+        let out = grad(&["--model", "rigid", "--controller", "traction", "--engine", engine]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["controller"], "traction");
+        assert_eq!(v["loss"].as_f64().unwrap().to_bits(), want.loss.to_bits());
+        for j in 0..N_PARAMS {
+            assert_eq!(v["grad_raw"][j].as_f64().unwrap().to_bits(), g.raw[j].to_bits(), "{engine}: dL/du[{j}]");
+        }
+    }
+    let refused = grad(&["--controller", "traction"]);
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("traction controller needs the rigid model"), "{err}");
+    let toml = "model = \"rigid\"\ncontroller = \"traction\"\n";
+    let traction = StudyConfig::resolve(Some(toml), &Overrides::default()).unwrap();
+    assert_eq!(traction.trial.controller, Controller::Traction);
+    assert_eq!(StudyConfig::resolve(Some(&traction.to_toml()), &Overrides::default()).unwrap(), traction);
+    let posture = StudyConfig::resolve(Some("model = \"rigid\"\ncontroller = \"posture\"\n"), &Overrides::default()).unwrap();
+    assert_eq!(traction.first_difference(&posture).unwrap().0, "controller");
+    let e = StudyConfig::resolve(Some("controller = \"traction\"\n"), &Overrides::default()).unwrap_err().to_string();
+    assert!(e.contains("controller traction needs model = \"rigid\""), "{e}");
+}
+
+/// The rule of docs/RIGID.md §16.4: the optimised design of trial (g6.5, 120 N/kg, seed 3)
+/// climbs more than 0.5 m under the traction controller and survives, where the same body
+/// under `cpg` and `posture` does not climb 0.5 m. (A trial's number, rerun as the docs ask.)
+#[test]
+fn an_optimised_traction_design_climbs_at_g65_where_the_same_body_under_cpg_and_posture_does_not() {
+    use spheropod::sim::{Controller, Model};
+    use std::process::Command;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("trial.json");
+    let run = Command::new(env!("CARGO_BIN_EXE_spheropod"))
+        .args(["optimize", "--gravity", "g6.5", "--force-cap", "120", "--seed", "3", "--model", "rigid", "--controller", "traction"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(v["survivor"], true, "{}", v["survivor_reasons"]);
+    let raw: Vec<f64> = v["final"]["raw"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let design = Design::from_raw(raw.try_into().unwrap()).unwrap();
+    let scenario = Scenario::new(6.5, 120.0).with_model(Model::Rigid);
+    let climbed = |c| scenario.with_controller(c).evaluate(&design).terms.d_x;
+    assert!(climbed(Controller::Traction) > 0.5);
+    for other in [Controller::Cpg, Controller::Posture] {
+        assert!(climbed(other) < 0.5, "{other:?}: {}", climbed(other));
+    }
 }

@@ -20,9 +20,9 @@ pub struct Footing {
     pub loaded_slipping: f64,
 }
 
-/// Roll `theta` out for `substeps` in `world`.
+/// Roll `theta` out for `substeps` in `world` (its mass budget, gains and controller).
 pub fn footing(theta: &[f64; 11], world: &RigidWorld, substeps: usize) -> Footing {
-    let robot = RigidRobot::<f64>::from_theta(theta);
+    let robot = RigidRobot::<f64>::in_world(theta, world);
     let (mut loaded, mut slipping, mut body) = (0usize, 0usize, 0usize);
     let (mut tilt_max, mut tipped_at) = (0.0f64, None);
     let t = rollout_with(&robot, world, RigidState::initial(&robot), substeps, |s, q, rec, next| {

@@ -244,8 +244,9 @@ def loss_and_grad(
     ``friction_time``: tau_f in s (``None``: SPEC's 0.002). ``engine``: ``"lanes"`` or ``"scalar"``
     (same numbers bit for bit). ``model``: ``"spec"`` (SPEC's point masses) or ``"rigid"``
     (docs/RIGID.md), as ``--model``; both models run on both engines. ``controller``:
-    ``"cpg"`` (SPEC's open-loop CPG) or ``"posture"`` (the rigid model's levelling reflex,
-    docs/RIGID.md §14; needs ``model="rigid"``), as ``--controller``. The world, the robot and
+    ``"cpg"`` (SPEC's open-loop CPG), ``"posture"`` (the rigid model's levelling reflex,
+    docs/RIGID.md §14) or ``"traction"`` (the rigid model's traction controller, §16); the last
+    two need ``model="rigid"``, as ``--controller``. The world, the robot and
     the task as keyword arguments ``**world``, each ``None`` or left out for SPEC's value: the
     keywords of :data:`WORLD_FIELDS` (``slope`` in degrees, ``mu``, ``total_mass`` in kg,
     ``density_ratio``, ``kp``, ``kd``, ``h_ref``, ...), each read and bounded as its flag is

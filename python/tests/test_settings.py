@@ -80,31 +80,32 @@ def test_the_budget_bound_is_checked_before_any_work():
     assert time.perf_counter() - started < 0.5
 
 
-def test_controller_is_the_clis_and_needs_the_rigid_model(tmp_path, centre):
-    """controller= wherever the command line takes --controller (docs/RIGID.md §14)."""
+@pytest.mark.parametrize("controller", ["posture", "traction"])
+def test_controller_is_the_clis_and_needs_the_rigid_model(tmp_path, centre, controller):
+    """controller= wherever the command line takes --controller (docs/RIGID.md §14, §16)."""
     path = write_designs(tmp_path / "centre.json", centre)
     args = ["--design", path, "--gravity", "earth", "--force-cap", 60, "--steps", STEPS, "--json"]
-    grad = json.loads(run_cli("grad", *args, "--model", "rigid", "--controller", "posture").stdout)
-    assert grad["controller"] == "posture"
-    loss, g = spheropod.loss_and_grad(centre, "earth", 60, steps=STEPS, model="rigid", controller="posture")
-    s = spheropod.simulate(centre, "earth", 60, steps=STEPS, model="rigid", controller="posture")
+    grad = json.loads(run_cli("grad", *args, "--model", "rigid", "--controller", controller).stdout)
+    assert grad["controller"] == controller
+    loss, g = spheropod.loss_and_grad(centre, "earth", 60, steps=STEPS, model="rigid", controller=controller)
+    s = spheropod.simulate(centre, "earth", 60, steps=STEPS, model="rigid", controller=controller)
     assert loss[0] == grad["loss"] == s["loss"][0]
     assert list(g[0]) == grad["grad_raw"]
     cpg = spheropod.loss_and_grad(centre, "earth", 60, steps=STEPS, model="rigid")[0][0]
     assert cpg != loss[0]
-    out = spheropod.optimize("moon", 60, 0, "adam", iters=2, steps=STEPS, model="rigid", controller="posture")
+    out = spheropod.optimize("moon", 60, 0, "adam", iters=2, steps=STEPS, model="rigid", controller=controller)
     doc = json.loads(
         run_cli(
             "optimize", "--gravity", "moon", "--force-cap", 60, "--seed", 0, "--optimizer", "adam", "--iters", 2,
-            "--steps", STEPS, "--model", "rigid", "--controller", "posture",
+            "--steps", STEPS, "--model", "rigid", "--controller", controller,
         ).stdout
     )
-    assert doc["controller"] == "posture" and out["final_loss"] == doc["final_loss"]
+    assert doc["controller"] == controller and out["final_loss"] == doc["final_loss"]
     for call in (
-        lambda: spheropod.loss_and_grad(centre, "earth", 60, steps=STEPS, controller="posture"),
-        lambda: spheropod.optimize("moon", 60, 0, "adam", iters=2, steps=STEPS, controller="posture"),
+        lambda: spheropod.loss_and_grad(centre, "earth", 60, steps=STEPS, controller=controller),
+        lambda: spheropod.optimize("moon", 60, 0, "adam", iters=2, steps=STEPS, controller=controller),
     ):
-        with pytest.raises(ValueError, match="posture"):
+        with pytest.raises(ValueError, match=controller):
             call()
     with pytest.raises(ValueError, match="controller"):
         spheropod.simulate(centre, "earth", 60, steps=STEPS, model="rigid", controller="reflex")

@@ -44,8 +44,10 @@ pub struct LeagueArgs {
     /// method's gradient at the model's measured price.
     #[arg(long, value_name = "MODEL", default_value = "spec")]
     pub model: crate::sim::Model,
-    /// What drives the legs: cpg (SPEC's open-loop CPG, the default) or posture (the rigid
-    /// model's levelling reflex, docs/RIGID.md §14; needs --model rigid).
+    /// What drives the legs: cpg (SPEC's open-loop CPG, the default), posture (the rigid
+    /// model's levelling reflex, docs/RIGID.md §14) or traction (the rigid model's
+    /// traction-aware virtual-model controller, docs/RIGID.md §16); the last two need
+    /// --model rigid.
     #[arg(long, value_name = "CONTROLLER", default_value = "cpg")]
     pub controller: crate::sim::Controller,
     /// The world and the mass budget of every trial.

@@ -91,7 +91,8 @@ pub struct AnimateArgs {
     #[arg(long, value_name = "MODEL", default_value_t)]
     pub model: crate::sim::Model,
     /// What drives the legs (with --design; a stored trial uses its study's): cpg (SPEC's
-    /// open-loop CPG, the default) or posture (docs/RIGID.md §14; needs --model rigid).
+    /// open-loop CPG, the default), posture (docs/RIGID.md §14) or traction (docs/RIGID.md
+    /// §16); the last two need --model rigid.
     #[arg(long, value_name = "CONTROLLER", default_value_t)]
     pub controller: crate::sim::Controller,
     /// The world and the mass budget (with --design; a stored trial uses its study's).

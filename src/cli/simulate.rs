@@ -234,8 +234,10 @@ pub struct ScenarioArgs {
     /// body, sphere–sphere contact, friction that holds). Both models run on both engines.
     #[arg(long, value_name = "MODEL", default_value_t)]
     pub model: Model,
-    /// What drives the legs: cpg (SPEC's open-loop CPG, the default) or posture (the rigid
-    /// model's levelling reflex over it, docs/RIGID.md §14; needs --model rigid).
+    /// What drives the legs: cpg (SPEC's open-loop CPG, the default), posture (the rigid
+    /// model's levelling reflex over it, docs/RIGID.md §14) or traction (the rigid model's
+    /// traction-aware virtual-model controller, docs/RIGID.md §16); the last two need
+    /// --model rigid.
     #[arg(long, value_name = "CONTROLLER", default_value_t)]
     pub controller: Controller,
     /// The world and the mass budget.

@@ -209,8 +209,10 @@ pub struct TrialFlags {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "MODEL")]
     pub model: Option<crate::sim::Model>,
-    /// What drives the legs: cpg (SPEC's open-loop CPG, the default) or posture (the rigid
-    /// model's levelling reflex over it, docs/RIGID.md §14; needs --model rigid).
+    /// What drives the legs: cpg (SPEC's open-loop CPG, the default), posture (the rigid
+    /// model's levelling reflex over it, docs/RIGID.md §14) or traction (the rigid model's
+    /// traction-aware virtual-model controller, docs/RIGID.md §16); the last two need
+    /// --model rigid.
     #[serde(skip_serializing_if = "Option::is_none")]
     #[arg(long, value_name = "CONTROLLER")]
     pub controller: Option<crate::sim::Controller>,

@@ -22,9 +22,9 @@
 
 mod common;
 
-use common::{cases, rigid_taped_loss_and_gradient};
+use common::{cases, cases_under, rigid_taped_loss_and_gradient};
 use spheropod::sim::batch::{loss_and_gradient_batch, loss_batch, Case, Engine};
-use spheropod::sim::{lane_width, Model};
+use spheropod::sim::{lane_width, Controller, Model};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -37,13 +37,15 @@ struct Comparison {
     b: fn(&Cases) -> f64,
 }
 
-/// The two models' lane batches, made once.
+/// The two models' lane batches, and the rigid model's under its other controllers, made once.
 struct Cases {
     spec: Vec<Case>,
     rigid: Vec<Case>,
+    posture: Vec<Case>,
+    traction: Vec<Case>,
 }
 
-const COMPARISONS: [Comparison; 3] = [
+const COMPARISONS: [Comparison; 4] = [
     Comparison {
         name: "forward pass: rigid lanes / SPEC lanes",
         target: "at most 3 (issue 18)",
@@ -64,6 +66,13 @@ const COMPARISONS: [Comparison; 3] = [
         pairs: 15,
         a: |c| rigid_taped_loss_and_gradient(black_box(&c.rigid)),
         b: |c| loss_and_gradient_batch(Engine::Lanes, black_box(&c.rigid))[0].1.raw[0],
+    },
+    Comparison {
+        name: "loss + gradient: rigid traction / rigid posture",
+        target: "at most 1.5 (issue 32)",
+        pairs: 101,
+        a: |c| loss_and_gradient_batch(Engine::Lanes, black_box(&c.traction))[0].1.raw[0],
+        b: |c| loss_and_gradient_batch(Engine::Lanes, black_box(&c.posture))[0].1.raw[0],
     },
 ];
 
@@ -113,7 +122,12 @@ fn main() {
             a => filters.push(a.to_owned()),
         }
     }
-    let cases = Cases { spec: cases(Model::Spec), rigid: cases(Model::Rigid) };
+    let cases = Cases {
+        spec: cases(Model::Spec),
+        rigid: cases(Model::Rigid),
+        posture: cases_under(Model::Rigid, Controller::Posture),
+        traction: cases_under(Model::Rigid, Controller::Traction),
+    };
     println!(
         "paired timings: one lane batch ({} designs, Design::spread), full horizon, Earth, 60 N/kg; {}",
         lane_width(),

@@ -3,7 +3,7 @@
 
 use spheropod::model::Design;
 use spheropod::sim::batch::Case;
-use spheropod::sim::{lane_width, Model, Scenario};
+use spheropod::sim::{lane_width, Controller, Model, Scenario};
 
 /// The benchmarks' batch: [`Design::spread`] (no RNG dependency in the benchmark).
 pub fn designs(n: usize) -> Vec<Design> {
@@ -17,7 +17,13 @@ pub fn scenario() -> Scenario {
 
 /// One lane batch of [`designs`] in [`scenario`] under `model`.
 pub fn cases(model: Model) -> Vec<Case> {
-    designs(lane_width()).into_iter().map(|d| (d, scenario().with_model(model))).collect()
+    cases_under(model, Controller::Cpg)
+}
+
+/// One lane batch of [`designs`] in [`scenario`] under `model` and `controller`.
+#[allow(dead_code)] // the paired benchmark's
+pub fn cases_under(model: Model, controller: Controller) -> Vec<Case> {
+    designs(lane_width()).into_iter().map(|d| (d, scenario().with_model(model).with_controller(controller))).collect()
 }
 
 /// The rigid model's loss and gradient by its taped reverse pass, one design at a time (the
@@ -28,8 +34,8 @@ pub fn rigid_taped_loss_and_gradient(cases: &[Case]) -> f64 {
     let mut sink = 0.0;
     for (d, s) in cases {
         let theta = d.theta_spec();
-        let robot = RigidRobot::<f64>::from_theta(&theta);
         let world = RigidWorld::of(s);
+        let robot = RigidRobot::<f64>::in_world(&theta, &world);
         let q0 = RigidState::initial(&robot);
         let mut states = vec![q0];
         let t = rollout_with(&robot, &world, q0, s.substeps(), |_, _, _, next| states.push(*next));

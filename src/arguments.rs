@@ -527,6 +527,30 @@ mod tests {
     }
 
     #[test]
+    fn tiny_positive_masses_ratios_and_bounds_are_refused_as_their_flags_are() {
+        // Issue 35: Python's `density_ratio=1e-300`, `total_mass=5e-324` and a bound of
+        // `(1e-300, 1e-299)` passed the checks and gave NaN for every number.
+        let at = |pairs: &[(&str, &str)], bounds: &[&str]| {
+            let world = WorldArguments::by_keyword(pairs.iter().copied())?.with_bounds(bounds.iter().copied());
+            scenario_in("mars", "60", "5", None, "spec", "cpg", &world)
+        };
+        assert_eq!(
+            at(&[("density_ratio", "1e-300")], &[]).unwrap_err().message(),
+            "invalid value '1e-300' for '--density-ratio <R>': density ratio must be a finite number from 0.001 to 1000, got 1e-300"
+        );
+        assert_eq!(
+            at(&[("total_mass", "5e-324")], &[]).unwrap_err().message(),
+            "invalid value '5e-324' for '--total-mass <KG>': total mass must be a finite number of kg from 0.001 to 1000, got 5e-324"
+        );
+        let e = at(&[], &["r_b=1e-300,1e-299"]).unwrap_err().message().to_string();
+        assert!(e.starts_with("invalid value 'r_b=1e-300,1e-299' for '--bound <NAME=LO,HI>'") && e.contains("at least 0.001 m"), "{e}");
+        // At the least values every number is finite.
+        let s = at(&[("density_ratio", "0.001"), ("total_mass", "0.001")], &["r_FL=0.001,0.002"]).unwrap();
+        let e = s.evaluate(&crate::model::Design::centre());
+        assert!(e.loss.is_finite() && e.masses.iter().all(|m| m.is_finite() && *m > 0.0), "{e:?}");
+    }
+
+    #[test]
     fn a_design_array_is_checked_as_a_design_file() {
         let message = |shape: &[usize]| batch(shape, Vectors::Raw).unwrap_err().to_string();
         assert_eq!(message(&[2, 3, 11]), "expected an array of shape (n, 11) or (11,) of raw vectors, found shape [2, 3, 11]");

@@ -140,7 +140,8 @@ fn the_bounds_are_checked_and_serialised() {
     use spheropod::optimize::TrialSettings;
     for (j, lo, hi, words) in [
         (BODY_RADIUS, 0.3, 0.2, "bounds.r_b: lo must be below hi, got 0.3 and 0.2"),
-        (LEG_RADIUS + 3, 0.0, 0.2, "bounds.r_BR: lo must be positive, got 0"),
+        (LEG_RADIUS + 3, 0.0, 0.2, "bounds.r_BR: lo must be at least 0.001 m, got 0"),
+        (BODY_RADIUS, 1e-300, 1e-299, "bounds.r_b: lo must be at least 0.001 m, got 1e-300"),
         (STRIDE_AMPLITUDE, -0.1, 0.2, "bounds.A: lo must be at least 0 m, got -0.1"),
         (STANCE_HALF_LENGTH, 0.1, 1e3, "bounds.s_x: hi must be at most 10 m, got 1000"),
         (STANCE_HALF_WIDTH, f64::NAN, 0.2, "bounds.s_y: lo and hi must be finite numbers of m, got NaN and 0.2"),
@@ -190,7 +191,8 @@ fn the_command_line_takes_the_bounds() {
     // A theta outside SPEC's bounds needs the run's.
     let out = spheropod(&[&["simulate"], &base[..]].concat());
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("theta[4] (r_b) = 0.4"));
-    for value in ["r_b=0.3,0.2", "phi_FR=0,1", "r_b"] {
+    // Issue 35: "r_b=1e-300,1e-299" had passed, and its volume underflowed to NaN.
+    for value in ["r_b=0.3,0.2", "phi_FR=0,1", "r_b", "r_b=1e-300,1e-299"] {
         for command in ["simulate", "grad", "optimize", "study", "league", "animate", "terrain"] {
             let mut args = vec![command, "--bound", value];
             if !["study", "league", "terrain"].contains(&command) {

@@ -101,10 +101,13 @@ fn a_world_out_of_range_is_refused_with_one_line_naming_the_field() {
         (WorldField::Slope, f64::NAN, "slope must be a finite angle in degrees strictly between -90 and 90, got NaN"),
         (WorldField::Mu, -1e-9, "friction coefficient mu must be a finite number from 0 to 10, got -1e-9"),
         (WorldField::Mu, f64::INFINITY, "friction coefficient mu must be a finite number from 0 to 10, got inf"),
-        (WorldField::TotalMass, 0.0, "total mass must be a positive finite number of kg, at most 1000, got 0"),
-        (WorldField::TotalMass, 1000.5, "total mass must be a positive finite number of kg, at most 1000, got 1000.5"),
-        (WorldField::DensityRatio, -4.5, "density ratio must be a positive finite number, at most 1000, got -4.5"),
-        (WorldField::DensityRatio, f64::NAN, "density ratio must be a positive finite number, at most 1000, got NaN"),
+        (WorldField::TotalMass, 0.0, "total mass must be a finite number of kg from 0.001 to 1000, got 0"),
+        (WorldField::TotalMass, 1000.5, "total mass must be a finite number of kg from 0.001 to 1000, got 1000.5"),
+        (WorldField::DensityRatio, -4.5, "density ratio must be a finite number from 0.001 to 1000, got -4.5"),
+        (WorldField::DensityRatio, f64::NAN, "density ratio must be a finite number from 0.001 to 1000, got NaN"),
+        // Issue 35: tiny positive values had passed, and given NaN for every number.
+        (WorldField::TotalMass, 5e-324, "total mass must be a finite number of kg from 0.001 to 1000, got 5e-324"),
+        (WorldField::DensityRatio, 1e-300, "density ratio must be a finite number from 0.001 to 1000, got 1e-300"),
     ] {
         assert_eq!(s.with_world(field, value).validate().unwrap_err().to_string(), words);
         let settings = spheropod::optimize::TrialSettings::default().with_world(field, value);
@@ -373,8 +376,10 @@ fn the_command_line_takes_the_world() {
         ("--slope", "90", "slope must be a finite angle in degrees strictly between -90 and 90, got 90"),
         ("--slope", "NaN", "slope must be a finite angle"),
         ("--mu", "-0.5", "friction coefficient mu must be a finite number from 0 to 10, got -0.5"),
-        ("--total-mass", "0", "total mass must be a positive finite number of kg"),
+        ("--total-mass", "0", "total mass must be a finite number of kg from 0.001 to 1000"),
         ("--density-ratio", "lots", "density ratio must be a number, got 'lots'"),
+        ("--total-mass", "5e-324", "total mass must be a finite number of kg from 0.001 to 1000, got 5e-324"),
+        ("--density-ratio", "1e-300", "density ratio must be a finite number from 0.001 to 1000, got 1e-300"),
     ] {
         for command in ["simulate", "grad", "optimize", "study", "league", "animate"] {
             let mut args = vec![command, flag, value];

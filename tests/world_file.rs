@@ -145,7 +145,7 @@ fn a_bad_world_file_is_refused_with_one_line_naming_the_file_and_key() {
     for (text, says) in [
         ("[world]\nslope_deg = 95\n", "[world] slope_deg must be a finite angle in degrees strictly between -90 and 90, got 95"),
         ("[world]\nmu = -0.1\n", "[world] mu must be a finite number from 0 to 10, got -0.1"),
-        ("[robot]\ntotal_mass = nan\n", "[robot] total_mass must be a positive finite number of kg"),
+        ("[robot]\ntotal_mass = nan\n", "[robot] total_mass must be a finite number of kg from 0.001 to 1000"),
         ("[task]\nmu = 0.5\n", "[task] mu: this key belongs under [world]"),
         ("[world]\ngravity = \"vulcan\"\n", "[world] gravity: unknown environment 'vulcan'"),
         ("[ground]\nmu = 0.5\n", "unknown table [ground]"),

@@ -314,7 +314,7 @@ mod tests {
             ("[task]\nslope_deg = 10\n", "[task] slope_deg: this key belongs under [world]"),
             ("[world]\nslop = 10\n", "[world] slop: unknown key (the keys of [world] are gravity, slope_deg, mu, contact_stiffness, contact_damping, friction_time)"),
             ("[world]\nslope_deg = 90\n", "[world] slope_deg must be a finite angle in degrees strictly between -90 and 90, got 90"),
-            ("[robot]\ntotal_mass = -1\n", "[robot] total_mass must be a positive finite number of kg, at most 1000, got -1"),
+            ("[robot]\ntotal_mass = -1\n", "[robot] total_mass must be a finite number of kg from 0.001 to 1000, got -1"),
             ("[world]\ngravity = \"vulcan\"\n", "[world] gravity: unknown environment 'vulcan'"),
             ("[world]\ngravity = -3\n", "[world] gravity: "),
             ("[robot]\nforce_cap = true\n", "[robot] force_cap: must be a number, got boolean"),

@@ -70,8 +70,20 @@ pub const MAX_MU: f64 = 10.0;
 /// Total robot mass `M`, kg (SPEC: 12).
 pub const MAX_TOTAL_MASS: f64 = 1000.0;
 
+/// The least total robot mass `M`, kg: one gram, a twelve-thousandth of SPEC's robot and far
+/// below any legged robot of the study. A positive value far below it made masses that underflow
+/// (`5e-324` kg gave every sphere a mass of 0 and NaN for every number, issue 35); at this
+/// bound the lightest sphere the morphology bounds allow still weighs about 1e-18 kg, a normal
+/// number.
+pub const MIN_TOTAL_MASS: f64 = 0.001;
+
 /// Body-to-leg density ratio `rho_b / rho_l` (SPEC: 4.5).
 pub const MAX_DENSITY_RATIO: f64 = 1000.0;
+
+/// The least body-to-leg density ratio: the body a thousandth as dense as the legs, the
+/// reciprocal of [`MAX_DENSITY_RATIO`]. A ratio of `1e-300` left the body a mass of about
+/// 1e-300 of the legs' and NaN for every number (issue 35).
+pub const MIN_DENSITY_RATIO: f64 = 1.0 / MAX_DENSITY_RATIO;
 
 /// The slope angle's bound in degrees, excluded on both sides: at ±90° the ground is a wall
 /// and the slope frame's gravity has no normal component to stand on.
@@ -111,10 +123,17 @@ pub const MAX_LOSS_WEIGHT: f64 = 1000.0;
 
 /// The upper end of every morphology bound, m (SPEC 3: at most 0.40): a design's radii,
 /// stance half-widths and stride amplitude are bounded by `[bounds]` intervals whose ends lie
-/// within `(0, MAX_BOUND]` (the amplitude's lower end may be 0). Ten metres is far beyond any
-/// robot of the study, the same bound as `h_ref`'s, and keeps the mass model's volumes `r³`
-/// and the contact forces far from overflow.
+/// within `[MIN_BOUND, MAX_BOUND]` (the amplitude's lower end may be 0). Ten metres is far
+/// beyond any robot of the study, the same bound as `h_ref`'s, and keeps the mass model's
+/// volumes `r³` and the contact forces far from overflow.
 pub const MAX_BOUND: f64 = 10.0;
+
+/// The least lower end of a radius's or a stance half-width's bound, m: one millimetre, a
+/// thirtieth of SPEC's smallest leg radius (0.03 m). A sphere of `1e-300` m has the volume
+/// `r³ = 0` and the mass model divided 0 by 0 (a bound of `1e-300,1e-299` gave NaN for every
+/// number, issue 35); at this bound `r³ = 1e-9` m³ and the lightest sphere beside a body of
+/// [`MAX_BOUND`] still has a normal mass.
+pub const MIN_BOUND: f64 = 0.001;
 
 /// A quantity of the world or of the robot that a scenario carries besides gravity and the
 /// force cap (issue 20): the slope, the ground's friction coefficient, the mass model's
@@ -292,8 +311,8 @@ impl WorldField {
         match self {
             WorldField::Slope => format!("a finite angle in degrees strictly between -{MAX_SLOPE_DEG} and {MAX_SLOPE_DEG}"),
             WorldField::Mu => format!("a finite number from 0 to {MAX_MU}"),
-            WorldField::TotalMass => format!("a positive finite number of kg, at most {MAX_TOTAL_MASS}"),
-            WorldField::DensityRatio => format!("a positive finite number, at most {MAX_DENSITY_RATIO}"),
+            WorldField::TotalMass => format!("a finite number of kg from {MIN_TOTAL_MASS} to {MAX_TOTAL_MASS}"),
+            WorldField::DensityRatio => format!("a finite number from {MIN_DENSITY_RATIO} to {MAX_DENSITY_RATIO}"),
             WorldField::Kp => format!("a positive finite number of N/m, at most {}", crate::number::short(MAX_KP)),
             WorldField::Kd => format!("a finite number of N·s/m from 0 to {}", crate::number::short(MAX_KD)),
             WorldField::HRef => format!("a positive finite number of m, at most {MAX_H_REF}"),
@@ -316,8 +335,8 @@ impl WorldField {
             && match self {
                 WorldField::Slope => value.abs() < MAX_SLOPE_DEG,
                 WorldField::Mu => (0.0..=MAX_MU).contains(&value),
-                WorldField::TotalMass => value > 0.0 && value <= MAX_TOTAL_MASS,
-                WorldField::DensityRatio => value > 0.0 && value <= MAX_DENSITY_RATIO,
+                WorldField::TotalMass => (MIN_TOTAL_MASS..=MAX_TOTAL_MASS).contains(&value),
+                WorldField::DensityRatio => (MIN_DENSITY_RATIO..=MAX_DENSITY_RATIO).contains(&value),
                 WorldField::Kp => value > 0.0 && value <= MAX_KP,
                 WorldField::Kd => (0.0..=MAX_KD).contains(&value),
                 WorldField::HRef => value > 0.0 && value <= MAX_H_REF,
@@ -634,8 +653,12 @@ mod tests {
         assert!(Mu.check(0.0).is_ok() && Mu.check(MAX_MU).is_ok() && Mu.check(-1e-300).is_err() && Mu.check(10.5).is_err());
         assert_eq!(Mu.check(-0.1).unwrap_err().to_string(), "must be a finite number from 0 to 10, got -0.1");
         assert!(TotalMass.check(0.0).is_err() && TotalMass.check(1e-3).is_ok() && TotalMass.check(1000.0).is_ok());
-        assert_eq!(TotalMass.check(0.0).unwrap_err().to_string(), "must be a positive finite number of kg, at most 1000, got 0");
+        assert_eq!(TotalMass.check(0.0).unwrap_err().to_string(), "must be a finite number of kg from 0.001 to 1000, got 0");
         assert!(DensityRatio.check(-4.5).is_err() && DensityRatio.check(1.0).is_ok() && DensityRatio.check(1000.5).is_err());
+        // Issue 35: tiny positive values had passed and given NaN for every number.
+        assert_eq!(TotalMass.check(5e-324).unwrap_err().to_string(), "must be a finite number of kg from 0.001 to 1000, got 5e-324");
+        assert_eq!(DensityRatio.check(1e-300).unwrap_err().to_string(), "must be a finite number from 0.001 to 1000, got 1e-300");
+        assert!(TotalMass.check(MIN_TOTAL_MASS).is_ok() && DensityRatio.check(MIN_DENSITY_RATIO).is_ok());
         assert!(ContactStiffness.check(0.0).is_err() && ContactStiffness.check(1.0).is_ok() && ContactStiffness.check(1e6).is_ok());
         assert_eq!(
             ContactStiffness.check(2e6).unwrap_err().to_string(),

@@ -325,8 +325,8 @@ mod tests {
         assert_eq!(slope("NaN").unwrap_err().to_string(), "slope must be a finite angle in degrees strictly between -90 and 90, got NaN");
         assert_eq!(mu("steep").unwrap_err().to_string(), "friction coefficient mu must be a number, got 'steep'");
         assert_eq!(mu("-0.1").unwrap_err().to_string(), "friction coefficient mu must be a finite number from 0 to 10, got -0.1");
-        assert_eq!(total_mass("0").unwrap_err().to_string(), "total mass must be a positive finite number of kg, at most 1000, got 0");
-        assert_eq!(density_ratio("inf").unwrap_err().to_string(), "density ratio must be a positive finite number, at most 1000, got inf");
+        assert_eq!(total_mass("0").unwrap_err().to_string(), "total mass must be a finite number of kg from 0.001 to 1000, got 0");
+        assert_eq!(density_ratio("inf").unwrap_err().to_string(), "density ratio must be a finite number from 0.001 to 1000, got inf");
         assert_eq!((mu("0"), total_mass("20"), density_ratio("1")), (Ok(0.0), Ok(20.0), Ok(1.0)));
     }
 

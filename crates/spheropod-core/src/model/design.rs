@@ -109,8 +109,9 @@ pub enum BoundsProblem {
     NotFinite,
     /// `lo >= hi`.
     Order,
-    /// A radius's or half-width's `lo <= 0`.
-    LoNotPositive,
+    /// A radius's or half-width's `lo` below [`crate::limits::MIN_BOUND`] (0 and negative
+    /// included).
+    LoTooSmall,
     /// The amplitude's `lo < 0`.
     LoNegative,
     /// `hi > MAX_BOUND`.
@@ -124,7 +125,7 @@ impl BoundsProblem {
         match self {
             BoundsProblem::NotFinite => format!("lo and hi must be finite numbers of m, got {} and {}", short(lo), short(hi)),
             BoundsProblem::Order => format!("lo must be below hi, got {} and {}", short(lo), short(hi)),
-            BoundsProblem::LoNotPositive => format!("lo must be positive, got {}", short(lo)),
+            BoundsProblem::LoTooSmall => format!("lo must be at least {} m, got {}", short(crate::limits::MIN_BOUND), short(lo)),
             BoundsProblem::LoNegative => format!("lo must be at least 0 m, got {}", short(lo)),
             BoundsProblem::HiTooLarge => format!("hi must be at most {} m, got {}", short(crate::limits::MAX_BOUND), short(hi)),
         }
@@ -160,10 +161,11 @@ impl Bounds {
     }
 
     /// Check every interval: both ends finite, `lo < hi`, `hi <= MAX_BOUND` m; the radii and
-    /// the stance half-widths with `lo > 0` (a sphere of radius 0 has no mass and no contact;
-    /// a stance of 0 puts the feet under the body's centre), the amplitude with `lo >= 0`.
+    /// the stance half-widths with `lo >= MIN_BOUND` (a sphere of radius 0 has no mass and no
+    /// contact, and one of `1e-300` m a volume that underflows to 0; a stance of 0 puts the
+    /// feet under the body's centre), the amplitude with `lo >= 0`.
     pub fn check(&self) -> Result<(), BoundsError> {
-        use crate::limits::MAX_BOUND;
+        use crate::limits::{MAX_BOUND, MIN_BOUND};
         for (j, &Interval { lo, hi }) in self.0.iter().enumerate() {
             let problem = if !(lo.is_finite() && hi.is_finite()) {
                 Some(BoundsProblem::NotFinite)
@@ -171,8 +173,8 @@ impl Bounds {
                 Some(BoundsProblem::Order)
             } else if j == STRIDE_AMPLITUDE && lo < 0.0 {
                 Some(BoundsProblem::LoNegative)
-            } else if j != STRIDE_AMPLITUDE && lo <= 0.0 {
-                Some(BoundsProblem::LoNotPositive)
+            } else if j != STRIDE_AMPLITUDE && lo < MIN_BOUND {
+                Some(BoundsProblem::LoTooSmall)
             } else if hi > MAX_BOUND {
                 Some(BoundsProblem::HiTooLarge)
             } else {
@@ -453,8 +455,11 @@ mod tests {
         let bad = |j: usize, lo: f64, hi: f64| Bounds::SPEC.with(j, Interval { lo, hi }).check().unwrap_err().to_string();
         assert_eq!(bad(BODY_RADIUS, 0.3, 0.2), "bounds.r_b: lo must be below hi, got 0.3 and 0.2");
         assert_eq!(bad(BODY_RADIUS, 0.2, 0.2), "bounds.r_b: lo must be below hi, got 0.2 and 0.2");
-        assert_eq!(bad(LEG_RADIUS, 0.0, 0.2), "bounds.r_FL: lo must be positive, got 0");
-        assert_eq!(bad(STANCE_HALF_LENGTH, -0.1, 0.2), "bounds.s_x: lo must be positive, got -0.1");
+        assert_eq!(bad(LEG_RADIUS, 0.0, 0.2), "bounds.r_FL: lo must be at least 0.001 m, got 0");
+        assert_eq!(bad(STANCE_HALF_LENGTH, -0.1, 0.2), "bounds.s_x: lo must be at least 0.001 m, got -0.1");
+        // Issue 35: a tiny positive bound had passed, and its volume r³ underflowed to NaN.
+        assert_eq!(bad(BODY_RADIUS, 1e-300, 1e-299), "bounds.r_b: lo must be at least 0.001 m, got 1e-300");
+        assert!(Bounds::SPEC.with(LEG_RADIUS, Interval { lo: crate::limits::MIN_BOUND, hi: 0.002 }).check().is_ok());
         assert_eq!(bad(STRIDE_AMPLITUDE, -0.01, 0.2), "bounds.A: lo must be at least 0 m, got -0.01");
         assert_eq!(bad(STANCE_HALF_WIDTH, 0.1, 11.0), "bounds.s_y: hi must be at most 10 m, got 11");
         assert!(bad(STANCE_HALF_WIDTH, 0.1, f64::NAN).starts_with("bounds.s_y: lo and hi must be finite"));

@@ -167,3 +167,21 @@ fn a_bad_world_file_is_refused_with_one_line_naming_the_file_and_key() {
     assert!(line.contains("[world] slope_deg: a terrain study sweeps it"), "{line}");
     assert!(!Path::new(&dir.0.join("t")).exists(), "nothing was run");
 }
+
+#[test]
+fn a_world_files_type_error_names_the_file_the_key_and_its_place() {
+    // Issue 35: a value of the wrong type named no key ("invalid type: string "0.5", expected
+    // f64"), where `--config` names field, line and column.
+    let dir = Dir::new("types");
+    let d = designs(&dir);
+    for (text, says) in [
+        ("[world]\nslope_deg = 10\nmu = \"0.5\"\n", "[world] field mu (line 3, column 6): invalid type: string \"0.5\", expected f64"),
+        ("[robot]\nkp = true\n", "[robot] field kp (line 2, column 6): invalid type: boolean `true`, expected f64"),
+        ("[task]\nsteps = 10\n[task.survivor]\nmin_d_x = \"far\"\n", "[task] field survivor.min_d_x (line 4, column 11): invalid type"),
+        ("[robot.bounds]\nr_b = \"wide\"\n", "[robot] field bounds.r_b (line 2, column 7): invalid type"),
+    ] {
+        let world = dir.write("typed.toml", text);
+        let line = refused(&["simulate", "--design", &d, "--gravity", "mars", "--force-cap", "60", "--world", &world]);
+        assert!(line.starts_with(&format!("error: {world}: {says}")), "{text:?}: {line}");
+    }
+}

@@ -196,7 +196,7 @@ impl WorldFile {
                     _ => {
                         // Each key checked on its own, so that its refusal names its table.
                         let one = toml::Table::from_iter([(key.clone(), value.clone())]);
-                        trial_settings(&one).map_err(|error| WorldFileError::Invalid { section, error })?;
+                        trial_settings(&one).map_err(|error| WorldFileError::Invalid { section, error: placed(text, section, &key, &value, error) })?;
                         file.settings.insert(key, value);
                     }
                 }
@@ -237,6 +237,67 @@ impl WorldFile {
         }
         text
     }
+}
+
+/// A key's refusal with the key named, and its line and column, where the value does not read
+/// (a type error: `[world] field mu (line 3, column 6): invalid type: string "0.5", expected
+/// f64`, as `--config` names field, line and column). A key whose value is a table
+/// (`survivor`, `bounds`) is named by the entry that does not read (`survivor.min_d_x`).
+fn placed(text: &str, section: Section, key: &str, value: &toml::Value, error: ConfigError) -> ConfigError {
+    let ConfigError::Toml { detail, .. } = error else { return error };
+    let mut path = vec![key.to_string()];
+    if let toml::Value::Table(entries) = value {
+        let bad = entries.iter().find(|(name, v)| {
+            let one = toml::Table::from_iter([(key.to_string(), toml::Value::Table(toml::Table::from_iter([((*name).clone(), (*v).clone())])))]);
+            matches!(trial_settings(&one), Err(ConfigError::Toml { .. }))
+        });
+        if let Some((name, _)) = bad {
+            path.push(name.clone());
+        }
+    }
+    let shown = path.iter().map(|k| crate::number::shown(&k.escape_debug().to_string()).to_string()).collect::<Vec<_>>().join(".");
+    ConfigError::Toml { key: Some(shown), place: place_of(text, section.name(), &path), detail }
+}
+
+/// The line and column (from 1) of the value of `section`'s key `path` in a world file's
+/// text: under the header `[section]` (or `[section.a]` for `path` `[a, b]`) on the line
+/// `key = value`, a dotted `a.b = value`, or in an inline table `a = { b = value }`. `None`
+/// where the text writes it otherwise (quoted keys): the refusal then names the key alone.
+fn place_of(text: &str, section: &str, path: &[String]) -> Option<(usize, usize)> {
+    let bare = |k: &str| k.split('.').map(|p| p.trim().trim_matches('"').trim_matches('\'').to_string()).collect::<Vec<_>>();
+    let mut header: Vec<String> = Vec::new();
+    let want: Vec<String> = std::iter::once(section.to_string()).chain(path.iter().cloned()).collect();
+    for (n, line) in text.lines().enumerate() {
+        let trimmed = line.trim_start();
+        if let Some(rest) = trimmed.strip_prefix('[') {
+            header = bare(rest.split(']').next().unwrap_or(""));
+            continue;
+        }
+        let Some((k, _)) = line.split_once('=') else { continue };
+        let at: Vec<String> = header.iter().cloned().chain(bare(k)).collect();
+        // The column of the value after the `=` at byte `eq` of the line.
+        let value_column = |eq: usize| {
+            let after = &line[eq + 1..];
+            eq + 1 + (after.len() - after.trim_start().len()) + 1
+        };
+        if at == want {
+            return Some((n + 1, value_column(k.len())));
+        }
+        // An inline table: `survivor = { min_d_x = "far" }`.
+        if want.len() == at.len() + 1 && want.starts_with(&at) {
+            let last = &want[want.len() - 1];
+            let mut from = k.len() + 1;
+            while let Some(i) = line[from..].find(last.as_str()) {
+                let end = from + i + last.len();
+                let tail = &line[end..];
+                if tail.trim_start().starts_with('=') {
+                    return Some((n + 1, value_column(end + (tail.len() - tail.trim_start().len()))));
+                }
+                from = end;
+            }
+        }
+    }
+    None
 }
 
 /// `gravity` or `force_cap`: a number, or for the gravity a name, read by its flag's parser.

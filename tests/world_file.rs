@@ -185,3 +185,24 @@ fn a_world_files_type_error_names_the_file_the_key_and_its_place() {
         assert!(line.starts_with(&format!("error: {world}: {says}")), "{text:?}: {line}");
     }
 }
+
+#[test]
+fn the_world_command_takes_the_bounds_its_file_holds() {
+    // Issue 35: `spheropod world` refused `--bound`, though the file it prints holds bounds.
+    let dir = Dir::new("bounds");
+    let printed = ok(&["world", "--bound", "r_b=0.15,0.35", "--bound", "A=0,0.1"]);
+    let line = printed.lines().find(|l| l.starts_with("bounds = ")).unwrap_or_else(|| panic!("no bounds in\n{printed}"));
+    assert!(line.contains("r_b = [0.15, 0.35]") && line.contains("A = [0.0, 0.1]"), "{line}");
+    // The file printed gives the numbers of the flags.
+    let world = dir.write("bounded.toml", &printed);
+    let d = designs(&dir);
+    let base = ["simulate", "--design", d.as_str(), "--gravity", "mars", "--force-cap", "60", "--steps", "60", "--json"];
+    let with_flags = [&base[..], &["--bound", "r_b=0.15,0.35", "--bound", "A=0,0.1"]].concat();
+    assert_eq!(ok(&[&base[..], &["--world", world.as_str()]].concat()), ok(&with_flags));
+    // Over a file's bounds, entry by entry; a bad one is the flag's refusal.
+    let file = dir.write("r_fl.toml", "[robot.bounds]\nr_FL = [0.05, 0.1]\n");
+    let printed = ok(&["world", "--world", &file, "--bound", "r_b=0.15,0.35"]);
+    assert!(printed.contains("r_FL = [0.05, 0.1]") && printed.contains("r_b = [0.15, 0.35]"), "{printed}");
+    let line = refused(&["world", "--bound", "r_b=0.3,0.2"]);
+    assert!(line.contains("'r_b=0.3,0.2' for '--bound <NAME=LO,HI>'"), "{line}");
+}

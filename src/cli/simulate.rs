@@ -301,12 +301,20 @@ pub struct WorldArgs {
     /// The world file and the world's flags over it.
     #[command(flatten)]
     pub world: WorldFlags,
+    /// The bounds of the morphology parameters, over the file's `[robot.bounds]` (the file
+    /// printed holds them).
+    #[command(flatten)]
+    pub bounds: BoundFlags,
 }
 
 /// `spheropod world`: print the world, the robot and the task (SPEC's, or a world file's with
 /// the flags over it) as a world file, every key with its value.
 pub fn world(args: WorldArgs) -> CliResult {
-    let (file, settings) = args.world.settings(args.steps, args.friction_time)?;
+    let (file, mut settings) = args.world.settings(args.steps, args.friction_time)?;
+    if !args.bounds.is_empty() {
+        settings.bounds = args.bounds.over(settings.bounds);
+        settings.validate().map_err(crate::study::config::ConfigError::from)?;
+    }
     let gravity = args.conditions.gravity.or(file.as_ref().and_then(|f| f.gravity));
     let force_cap = args.conditions.force_cap.or(file.as_ref().and_then(|f| f.force_cap));
     print!("{}", WorldFile::to_toml(&settings, gravity, force_cap));

@@ -206,3 +206,26 @@ fn the_world_command_takes_the_bounds_its_file_holds() {
     let line = refused(&["world", "--bound", "r_b=0.3,0.2"]);
     assert!(line.contains("'r_b=0.3,0.2' for '--bound <NAME=LO,HI>'"), "{line}");
 }
+
+#[test]
+fn simulate_judges_survivors_by_the_world_files_thresholds_as_optimize_does() {
+    // Issue 35: `simulate --world FILE` judged by SPEC's thresholds, ignoring the file's
+    // `[task.survivor]`, while `optimize` with the same file used them.
+    let dir = Dir::new("survivor");
+    let d = designs(&dir);
+    for (thresholds, verdict) in [
+        ("min_d_x = -1000.0\nmax_body_contact_frac = 1.0\nmax_body_penetration = 1000.0\nmax_leg_overlap = 1000.0\n", "yes"),
+        ("min_d_x = 1000.0\n", "no"),
+    ] {
+        let world = dir.write("w.toml", &format!("[world]\ngravity = \"mars\"\n[robot]\nforce_cap = 60\n[task]\nsteps = 40\n[task.survivor]\n{thresholds}"));
+        let table = ok(&["simulate", "--design", &d, "--world", &world]);
+        let rows: Vec<&str> = table.lines().skip(2).collect();
+        assert_eq!(rows.len(), 2, "{table}");
+        for row in rows {
+            assert_eq!(row.split_whitespace().last(), Some(verdict), "{thresholds}: {table}");
+        }
+        let out = ok(&["optimize", "--world", &world, "--seed", "0", "--iters", "1"]);
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v["survivor"].as_bool(), Some(verdict == "yes"), "{out}");
+    }
+}

@@ -8,7 +8,7 @@ use crate::optimize::TrialSettings;
 use crate::parallel::in_lane_batches;
 use crate::parse;
 use crate::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
-use crate::sim::{Controller, Engine, Evaluation, Gradient, Model, Scenario, WorldGradient};
+use crate::sim::{Controller, Engine, Evaluation, Gradient, Model, Scenario, SurvivorCriteria, WorldGradient};
 use crate::study::world_file::WorldFile;
 use clap::Args;
 use serde_json::json;
@@ -269,8 +269,8 @@ pub struct GradArgs {
     pub scenario: ScenarioArgs,
 }
 
-fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
-    let scenario = args.bounds.on(scenario_of(
+fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario, SurvivorCriteria), Failure> {
+    let (scenario, criteria) = run_of(
         &OneRun {
             conditions: args.conditions,
             steps: args.steps,
@@ -279,11 +279,12 @@ fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
             controller: args.controller,
         },
         &args.world,
-    )?);
+    )?;
+    let scenario = args.bounds.on(scenario);
     scenario.validate()?;
     // A design given as `theta` is converted within the run's bounds.
     let designs = load_designs(&args.design, &scenario.bounds)?;
-    Ok((designs, scenario))
+    Ok((designs, scenario, criteria))
 }
 
 /// Arguments of `spheropod world`.
@@ -341,11 +342,18 @@ pub struct OneRun {
 /// owner of the scenario of settings, [`crate::optimize::TrialSettings::scenario_for`]), and
 /// checked.
 pub fn scenario_of(run: &OneRun, world: &WorldFlags) -> Result<Scenario, Failure> {
+    run_of(run, world).map(|(scenario, _)| scenario)
+}
+
+/// The scenario of a run of designs ([`scenario_of`]) and the survivor thresholds that judge
+/// it: the world file's `[task.survivor]` over SPEC 10's, as `optimize` reads them from the
+/// same file (one owner, the trial settings).
+pub fn run_of(run: &OneRun, world: &WorldFlags) -> Result<(Scenario, SurvivorCriteria), Failure> {
     let (file, settings) = world.settings(run.steps, run.friction_time)?;
     let (gravity, force_cap) = run.conditions.resolve(file.as_ref())?;
     let scenario = settings.scenario_for(gravity, force_cap, settings.steps).with_model(run.model).with_controller(run.controller);
     scenario.validate()?;
-    Ok(scenario)
+    Ok((scenario, settings.survivor))
 }
 
 fn trajectory_path(out: &Path, k: usize, n: usize) -> PathBuf {
@@ -405,7 +413,7 @@ fn bounds_text(bounds: &crate::model::Bounds) -> String {
         .join(", ")
 }
 
-fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
+fn print_table(scenario: &Scenario, criteria: &SurvivorCriteria, rows: &[(Design, Evaluation, Option<Gradient>)]) {
     println!(
         "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}{}{}{}",
         scenario.gravity,
@@ -422,7 +430,6 @@ fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient
         "{:>6} {:>12} {:>9} {:>8} {:>10} {:>9} {:>9} {:>8} {:>8} {:>9}",
         "design", "loss", "d_x m", "z_bar m", "e_b2 m²", "vz2", "E W", "m_b kg", "flight", "survivor"
     );
-    let criteria = crate::sim::SurvivorCriteria::default();
     for (k, (_, e, _)) in rows.iter().enumerate() {
         let t = &e.terms;
         println!(
@@ -450,19 +457,19 @@ fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient
     }
 }
 
-fn emit(args: &ScenarioArgs, scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
+fn emit(args: &ScenarioArgs, scenario: &Scenario, criteria: &SurvivorCriteria, rows: &[(Design, Evaluation, Option<Gradient>)]) {
     if args.json {
         for (k, (d, e, g)) in rows.iter().enumerate() {
             println!("{}", evaluation_json(k, d, scenario, e, g.as_ref()));
         }
     } else {
-        print_table(scenario, rows);
+        print_table(scenario, criteria, rows);
     }
 }
 
 /// `spheropod simulate`.
 pub fn simulate(args: SimulateArgs) -> CliResult {
-    let (designs, scenario) = load(&args.scenario)?;
+    let (designs, scenario, criteria) = load(&args.scenario)?;
     let n = designs.len();
     if args.trajectory.is_some() {
         let frames = scenario.substeps() / args.stride + 1;
@@ -507,20 +514,20 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
             results.into_iter().collect::<Result<_, _>>()?
         }
     };
-    emit(&args.scenario, &scenario, &rows);
+    emit(&args.scenario, &scenario, &criteria, &rows);
     Ok(())
 }
 
 /// `spheropod grad`.
 pub fn grad(args: GradArgs) -> CliResult {
-    let (designs, scenario) = load(&args.scenario)?;
+    let (designs, scenario, criteria) = load(&args.scenario)?;
     let rows: Vec<_> = in_lane_batches(&designs, |chunk| {
         let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
         let results = evaluate_with_gradient_batch(args.scenario.engine, &cases);
         chunk.iter().zip(results).map(|(d, (e, g))| (*d, e, Some(g))).collect()
     });
     if !args.scenario.json {
-        emit(&args.scenario, &scenario, &rows);
+        emit(&args.scenario, &scenario, &criteria, &rows);
         return Ok(());
     }
     // The JSON adds the gradient with respect to the world, one dual-number pass per design.

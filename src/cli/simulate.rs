@@ -2,6 +2,7 @@
 
 use super::{CliResult, Failure};
 use crate::limits::WorldField;
+use crate::number::short;
 use crate::model::design_file::load_designs;
 use crate::model::{Design, PARAM_NAMES};
 use crate::optimize::TrialSettings;
@@ -408,24 +409,30 @@ fn bounds_text(bounds: &crate::model::Bounds) -> String {
     let spec = crate::model::Bounds::SPEC;
     (0..bounds.0.len())
         .filter(|&j| bounds.0[j] != spec.0[j])
-        .map(|j| format!("{} {}..{}", PARAM_NAMES[j], bounds.0[j].lo, bounds.0[j].hi))
+        .map(|j| format!("{} {}..{}", PARAM_NAMES[j], short(bounds.0[j].lo), short(bounds.0[j].hi)))
         .collect::<Vec<_>>()
         .join(", ")
 }
 
-fn print_table(scenario: &Scenario, criteria: &SurvivorCriteria, rows: &[(Design, Evaluation, Option<Gradient>)]) {
-    println!(
+/// The table's header: the run's conditions, each number written short (`1e-300`, not 300
+/// zeros: [`crate::number::short`], the same as `{}` from 1e-6 to 1e21).
+fn table_header(scenario: &Scenario) -> String {
+    format!(
         "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}{}{}{}",
-        scenario.gravity,
-        scenario.force_cap,
+        short(scenario.gravity),
+        short(scenario.force_cap),
         scenario.steps,
         scenario.substeps(),
-        if scenario.has_spec_friction() { String::new() } else { format!(", friction time {} s (not SPEC's)", scenario.friction_time) },
+        if scenario.has_spec_friction() { String::new() } else { format!(", friction time {} s (not SPEC's)", short(scenario.friction_time)) },
         if scenario.model == Model::Spec { String::new() } else { format!(", model {} (docs/RIGID.md; not SPEC's)", scenario.model) },
         if scenario.controller.is_cpg() { String::new() } else { format!(", controller {}", scenario.controller) },
         if scenario.bounds.is_spec() { String::new() } else { format!(", bounds {} (not SPEC's)", bounds_text(&scenario.bounds)) },
-        world_changes(scenario).iter().map(|(k, v)| format!(", {k} {v} (not SPEC's)")).collect::<String>()
-    );
+        world_changes(scenario).iter().map(|(k, v)| format!(", {k} {} (not SPEC's)", short(*v))).collect::<String>()
+    )
+}
+
+fn print_table(scenario: &Scenario, criteria: &SurvivorCriteria, rows: &[(Design, Evaluation, Option<Gradient>)]) {
+    println!("{}", table_header(scenario));
     println!(
         "{:>6} {:>12} {:>9} {:>8} {:>10} {:>9} {:>9} {:>8} {:>8} {:>9}",
         "design", "loss", "d_x m", "z_bar m", "e_b2 m²", "vz2", "E W", "m_b kg", "flight", "survivor"
@@ -544,6 +551,25 @@ pub fn grad(args: GradArgs) -> CliResult {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_table_header_writes_tiny_values_short() {
+        // Issue 35: `{}` wrote 5e-324 in 326 characters, and the header of a run with several
+        // tiny values in 1,600.
+        let scenario = Scenario::with_steps(5e-324, 5e-324, 10)
+            .with_world(WorldField::ContactDamping, 5e-324)
+            .with_world(WorldField::Kd, 1e-300)
+            .with_world(WorldField::WeightEnergy, 1e-310)
+            .with_bounds(crate::model::Bounds::SPEC.with(7, crate::model::Interval { lo: 1e-300, hi: 0.25 }));
+        let header = table_header(&scenario);
+        assert!(header.len() < 400, "{} characters: {header}", header.len());
+        for text in ["g = 5e-324 m/s²", "force cap = 5e-324 N/kg", "kd 1e-300 (not SPEC's)", "contact_damping 5e-324", "A 1e-300..0.25"] {
+            assert!(header.contains(text), "{text}: {header}");
+        }
+        // From 1e-6 to 1e21 the numbers are written as before.
+        let spec = table_header(&Scenario::with_steps(3.71, 60.0, 2000).with_world(WorldField::Mu, 0.6));
+        assert_eq!(spec, "g = 3.71 m/s², force cap = 60 N/kg, T = 2000 steps (8000 substeps), mu 0.6 (not SPEC's)");
+    }
 
     #[test]
     fn each_world_flag_is_the_one_its_field_names() {

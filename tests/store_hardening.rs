@@ -388,3 +388,27 @@ fn a_writer_reopens_at_once_while_another_thread_starts_processes() {
         assert_eq!(refused, 0, "{refused} of 400 reopenings refused, the first: {:?}", opened.iter().find(|r| r.is_err()));
     });
 }
+
+#[test]
+fn a_store_of_a_newer_spheropod_says_so() {
+    // Issue 35: a store whose configuration holds a key this version does not know was "not a
+    // spheropod study store" with the TOML parser's quotation and 85 carets.
+    let root = tempfile::tempdir().unwrap();
+    let (dir, db) = finished_store(root.path());
+    for (update, says) in [
+        (
+            "UPDATE studies SET config_toml = config_toml || char(10) || 'tide_model = \"lunar\"' || char(10), code_version = 'spheropod 9.0.0'",
+            "was written by a newer spheropod (spheropod 9.0.0; its configuration has the key 'tide_model', which this version does not know)",
+        ),
+        ("UPDATE studies SET schema_version = 7", "was written by a newer spheropod (spheropod 9.0.0; schema version 7, this code reads versions 1 and 2)"),
+    ] {
+        rusqlite::Connection::open(&db).unwrap().execute_batch(update).unwrap();
+        let before = snapshot(&dir);
+        for args in [vec!["report", "--db", db.to_str().unwrap(), "--no-motion"], vec!["study", "--db", db.to_str().unwrap()]] {
+            let e = run_err(&args);
+            assert!(e.contains(db.to_str().unwrap()) && e.contains(says), "{args:?}: {e}");
+            assert!(!e.contains("not a spheropod study store") && !e.contains('^') && e.len() < 400, "{e}");
+        }
+        assert_eq!(snapshot(&dir), before, "a refused store is not touched");
+    }
+}

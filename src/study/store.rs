@@ -226,6 +226,17 @@ pub enum StoreError {
         /// Why not.
         detail: String,
     },
+    /// A store of a newer spheropod: a schema version above this code's, or a configuration
+    /// with a key this code does not know.
+    #[error("{path} was written by a newer spheropod ({written_by}; {detail}); read it with that version or a later one")]
+    Newer {
+        /// The store.
+        path: PathBuf,
+        /// The code version the store records.
+        written_by: String,
+        /// What this code does not know.
+        detail: String,
+    },
     /// The file holds no study yet (it is empty, or a database without tables): a study or a
     /// merge is creating it, or one was killed while creating it.
     #[error("{path} is an incomplete study store ({detail}): it is being created by a study or merge, or its creation was interrupted")]
@@ -612,11 +623,26 @@ fn read_info(conn: &Connection, path: &Path) -> Result<StudyInfo, StoreError> {
         })?;
     let (schema, toml_text, code_version, shard, planned, created_at) =
         row.ok_or_else(|| not_store("its studies table is empty".into()))?;
+    let newer = |detail: String| StoreError::Newer {
+        path: path.to_path_buf(),
+        written_by: crate::number::shown(&one_line(&code_version)).to_string(),
+        detail,
+    };
+    if schema > SCHEMA_VERSION {
+        return Err(newer(format!("schema version {schema}, this code reads versions 1 and {SCHEMA_VERSION}")));
+    }
     if schema != SCHEMA_VERSION && schema != 1 {
         return Err(not_store(format!("schema version {schema}, this code reads versions 1 and {SCHEMA_VERSION}")));
     }
-    let mut config: StudyConfig =
-        toml::from_str(&toml_text).map_err(|e| not_store(format!("its configuration does not read: {}", one_line(&e.to_string()))))?;
+    let mut config: StudyConfig = toml::from_str(&toml_text).map_err(|e| {
+        // A key this code does not know is a newer version's; the parser's message alone (not
+        // its quotation of the text, with carets under it) says what else is wrong.
+        let message = one_line(e.message());
+        match unknown_key(&message) {
+            Some(key) => newer(format!("its configuration has the key {key}, which this version does not know")),
+            None => not_store(format!("its configuration does not read: {message}")),
+        }
+    })?;
     // A study made before the league (schema 1) records no price of a gradient: it ran on the
     // scalar engine, where the league first measured 2.24 (a configuration file without one
     // gets today's, `Cost::GRADIENT`).
@@ -630,6 +656,14 @@ fn read_info(conn: &Connection, path: &Path) -> Result<StudyInfo, StoreError> {
         None => None,
     };
     Ok(StudyInfo { config, code_version, shard, trials_planned: planned as usize, created_at })
+}
+
+/// The key of serde's `unknown field `key`, expected ...` (shown short and escaped), if that is
+/// the message.
+fn unknown_key(message: &str) -> Option<String> {
+    let rest = message.strip_prefix("unknown field `")?;
+    let key = &rest[..rest.find('`')?];
+    Some(format!("'{}'", crate::number::shown(&key.escape_debug().to_string())))
 }
 
 /// The price of a loss + gradient in the studies before the league (schema 1), on the scalar

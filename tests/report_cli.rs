@@ -411,3 +411,42 @@ fn a_study_in_another_world_is_reported_and_animated_in_its_world() {
     assert!(html.contains("\"slope_deg\":10.0"), "the player's runs carry their slope");
     assert!(!html.contains("\"slope_deg\":25.0"));
 }
+
+/// The bytes of every file under `dir` that hold a control character XML does not allow (all
+/// but tab, line feed and carriage return), by file.
+fn files_with_raw_controls(dir: &Path) -> Vec<String> {
+    let mut bad = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            bad.extend(files_with_raw_controls(&path));
+        } else if ["svg", "html", "md", "csv"].contains(&path.extension().and_then(|e| e.to_str()).unwrap_or("")) {
+            let text = String::from_utf8_lossy(&std::fs::read(&path).unwrap()).into_owned();
+            if text.chars().any(|c| c.is_control() && !matches!(c, '\t' | '\n' | '\r')) {
+                bad.push(path.display().to_string());
+            }
+        }
+    }
+    bad
+}
+
+#[test]
+fn compare_cleans_control_characters_from_labels_and_file_names() {
+    // Issue 35: a raw control character from a label or a store's file name went into the
+    // SVGs (not well-formed XML) and the page, where `report` replaces them.
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tiny_study(tmp.path(), &[]);
+    let odd = tmp.path().join("odd\u{1}name.sqlite");
+    std::fs::copy(&a, &odd).unwrap();
+    let (a_s, odd_s) = (a.to_str().unwrap(), odd.to_str().unwrap());
+    for (k, extra) in [vec![], vec!["--label", "one\u{7}", "--label", "two\u{1b}[2J"]].into_iter().enumerate() {
+        let out = tmp.path().join(format!("cmp{k}"));
+        let mut args = vec!["compare", a_s, odd_s, "--resamples", "20", "--out", out.to_str().unwrap()];
+        args.extend(extra);
+        let stdout = ok(&args);
+        assert!(!stdout.chars().any(|c| c.is_control() && c != '\n'), "{stdout:?}");
+        assert_eq!(files_with_raw_controls(&out), Vec::<String>::new());
+        let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+        assert!(md.contains('\u{FFFD}'), "the control characters are replaced, as report replaces them: {md}");
+    }
+}

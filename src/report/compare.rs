@@ -249,6 +249,18 @@ pub fn comparison_tables(studies: &[(String, Resampled)]) -> Vec<Table> {
     ]
 }
 
+/// A study with the text that came from the user or a store (its label, its source, its
+/// environments' names) cleaned of control characters ([`crate::report::text::clean`]).
+fn cleaned(s: &Study) -> Study {
+    let clean = crate::report::text::clean;
+    Study {
+        label: clean(&s.label),
+        source: clean(&s.source),
+        records: s.records.iter().map(|r| TrialRecord { environment: clean(&r.environment), ..r.clone() }).collect(),
+        criteria: s.criteria,
+    }
+}
+
 /// Resample every study (`tick` once per replicate of any study), then write the page, the
 /// Markdown, the figures and the tables into `out`.
 pub fn write_comparison(
@@ -262,6 +274,10 @@ pub fn write_comparison(
     for d in [out, &fig_dir, &tab_dir] {
         mkdir(d)?;
     }
+    // The labels, sources and environment names cleaned of control characters once, as
+    // `report` cleans its input (for SVG, Markdown, CSV and the terminal).
+    let studies: Vec<Study> = studies.iter().map(cleaned).collect();
+    let studies = &studies[..];
     let resampled: Vec<(String, Resampled)> =
         studies.iter().map(|s| (s.label.clone(), resample(&s.records, &s.criteria, settings, tick))).collect();
     let tables = comparison_tables(&resampled);

@@ -450,3 +450,35 @@ fn compare_cleans_control_characters_from_labels_and_file_names() {
         assert!(md.contains('\u{FFFD}'), "the control characters are replaced, as report replaces them: {md}");
     }
 }
+
+#[test]
+fn compare_gives_every_study_a_column_of_its_own() {
+    // Issue 35: stores of one configuration with one file name in different folders, or one
+    // `--label` given twice, made columns of one name.
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tiny_study(tmp.path(), &[]);
+    let mut stores = vec![a.clone()];
+    for sub in ["b", "c"] {
+        std::fs::create_dir(tmp.path().join(sub)).unwrap();
+        let copy = tmp.path().join(sub).join("tiny.sqlite");
+        std::fs::copy(&a, &copy).unwrap();
+        stores.push(copy);
+    }
+    // And the first store again.
+    stores.push(a.clone());
+    let out = tmp.path().join("cmp");
+    let mut args: Vec<&str> = vec!["compare", "--resamples", "20", "--out", out.to_str().unwrap()];
+    args.extend(stores.iter().map(|p| p.to_str().unwrap()));
+    ok(&args);
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    let header = md.lines().find(|l| l.starts_with("| topic | claim |")).unwrap();
+    let columns: Vec<&str> = header.trim_matches('|').split(" | ").map(str::trim).collect();
+    let studies = &columns[2..columns.len() - 1];
+    assert_eq!(studies.len(), 4, "{header}");
+    for (i, c) in studies.iter().enumerate() {
+        assert!(!studies[..i].contains(c), "two columns named {c}: {header}");
+    }
+    // One name given twice is refused, naming the flag.
+    let e = one_line_error(&["compare", stores[0].to_str().unwrap(), stores[1].to_str().unwrap(), "--label", "x", "--label", "x"]);
+    assert!(e.contains("--label 2") && e.contains("'x'") && e.contains("its own name"), "{e}");
+}

@@ -209,6 +209,35 @@ fn store_label(c: &crate::study::config::StudyConfig) -> String {
     }
 }
 
+/// The text of a name as the page shows it: cleaned of control characters.
+fn clean(name: &str) -> String {
+    crate::report::text::clean(name)
+}
+
+/// The studies' names in the tables, each its own: a store's label, and where a later one's is
+/// an earlier one's (two stores of one configuration), the later with its file's name, else
+/// (the same file name in another folder) its path, else (one store given twice) its place
+/// among the stores. Compared as the page shows them, cleaned of control characters.
+fn distinct_labels(labels: Vec<String>, stores: &[PathBuf]) -> Vec<String> {
+    let mut out: Vec<String> = labels.iter().map(|l| clean(l)).collect();
+    for k in 1..out.len() {
+        if !out[..k].contains(&out[k]) {
+            continue;
+        }
+        let path = &stores[k];
+        let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+        let candidates = [
+            format!("{} ({name})", out[k]),
+            format!("{} ({})", out[k], path.display()),
+            format!("{} (store {})", out[k], k + 1),
+        ]
+        .map(|c| clean(&c));
+        let free = |c: &String| !out.iter().enumerate().any(|(j, l)| j != k && l == c);
+        out[k] = candidates.iter().find(|c| free(c)).unwrap_or(&candidates[2]).clone();
+    }
+    out
+}
+
 /// `spheropod compare`.
 pub fn compare(args: CompareArgs) -> CliResult {
     if !args.labels.is_empty() && args.labels.len() != args.stores.len() {
@@ -222,6 +251,15 @@ pub fn compare(args: CompareArgs) -> CliResult {
         }
         let label = match args.labels.get(k) {
             Some(l) if l.trim().is_empty() => return Err(Failure(format!("--label {}: a name must not be empty", k + 1))),
+            // Two columns of one name could not be told apart (the page shows the names
+            // cleaned of control characters, so names alike once cleaned are alike).
+            Some(l) if args.labels[..k].iter().any(|m| clean(m) == clean(l)) => {
+                return Err(Failure(format!(
+                    "--label {}: '{}' names an earlier store too; give each store its own name",
+                    k + 1,
+                    crate::number::shown(l)
+                )))
+            }
             Some(l) => l.clone(),
             None => store_label(store.config()),
         };
@@ -232,13 +270,9 @@ pub fn compare(args: CompareArgs) -> CliResult {
             criteria: store.config().trial.survivor,
         });
     }
-    // Two studies of one name would share a column name: the later ones get their file's.
-    for k in 1..studies.len() {
-        if studies[..k].iter().any(|s| s.label == studies[k].label) {
-            let name =
-                args.stores[k].file_name().map_or_else(|| args.stores[k].display().to_string(), |n| n.to_string_lossy().into_owned());
-            studies[k].label = format!("{} ({name})", studies[k].label);
-        }
+    let labels = distinct_labels(studies.iter().map(|s| s.label.clone()).collect(), &args.stores);
+    for (study, label) in studies.iter_mut().zip(labels) {
+        study.label = label;
     }
     let settings = crate::analysis::bootstrap::Settings { resamples: args.resamples, seed: args.seed };
     let bar = indicatif::ProgressBar::new((settings.resamples * studies.len()) as u64);

@@ -23,6 +23,10 @@ pub enum Value {
     Count(usize),
     /// A number, shown with this many decimals.
     Num(f64, usize),
+    /// A number the user gave (a slope, a ground's `mu`), shown with at least this many
+    /// decimals and as many as it has, so that two values given never read as one (`0.901`
+    /// and `0.904`, not `0.90` twice); beyond 12 decimals, short in exponent form (`1e-300`).
+    Given(f64, usize),
     /// A fraction, shown as a percentage.
     Frac(f64),
 }
@@ -33,7 +37,7 @@ impl Value {
         match self {
             Value::Text(t) => t.clone(),
             Value::Count(n) => n.to_string(),
-            Value::Num(v, _) | Value::Frac(v) => {
+            Value::Num(v, _) | Value::Given(v, _) | Value::Frac(v) => {
                 if v.is_finite() {
                     format!("{v}")
                 } else {
@@ -52,6 +56,16 @@ impl Value {
                     format!("{v:.d$}", d = *d)
                 } else {
                     "–".into()
+                }
+            }
+            Value::Given(v, least) => {
+                let decimals = format!("{v}").split('.').nth(1).map_or(0, str::len);
+                if !v.is_finite() {
+                    "–".into()
+                } else if decimals <= 12 {
+                    format!("{v:.d$}", d = decimals.max(*least))
+                } else {
+                    crate::number::short(*v).to_string()
                 }
             }
             Value::Frac(v) => {

@@ -34,8 +34,9 @@ fn text(s: impl Into<String>) -> Value {
     Value::Text(s.into())
 }
 
+/// A slope given, with at least one decimal and as many as it has.
 fn opt(v: Option<f64>) -> Value {
-    v.map_or(text("–"), |v| Value::Num(v, 1))
+    v.map_or(text("–"), |v| Value::Given(v, 1))
 }
 
 /// The tables: the climb limits (shown), and every cell in full precision (CSV only).
@@ -43,7 +44,7 @@ pub fn terrain_tables(cells: &[TerrainCell], limits: &[ClimbLimit]) -> Vec<Table
     let mut slopes: Vec<f64> = cells.iter().map(|c| c.slope_deg).collect();
     slopes.sort_by(f64::total_cmp);
     slopes.dedup();
-    let swept = slopes.iter().map(|s| format!("{s}°")).collect::<Vec<_>>().join(", ");
+    let swept = slopes.iter().map(|&s| format!("{}°", crate::number::short(s))).collect::<Vec<_>>().join(", ");
     vec![
         Table {
             file: "terrain_limits.csv".into(),
@@ -72,7 +73,7 @@ pub fn terrain_tables(cells: &[TerrainCell], limits: &[ClimbLimit]) -> Vec<Table
                         text(&l.environment),
                         Value::gravity(l.gravity),
                         Value::Num(l.force_cap, 0),
-                        Value::Num(l.mu, 2),
+                        Value::Given(l.mu, 2),
                         opt(l.gentlest),
                         opt(l.steepest),
                         opt(l.none_from),
@@ -105,8 +106,8 @@ pub fn terrain_tables(cells: &[TerrainCell], limits: &[ClimbLimit]) -> Vec<Table
                 .iter()
                 .map(|c| {
                     vec![
-                        Value::Num(c.slope_deg, 1),
-                        Value::Num(c.mu, 2),
+                        Value::Given(c.slope_deg, 1),
+                        Value::Given(c.mu, 2),
                         text(&c.environment),
                         Value::gravity(c.gravity),
                         Value::Num(c.force_cap, 0),
@@ -244,5 +245,29 @@ mod tests {
         assert!(md.contains("survivors at 0°; none at 25° or steeper"), "{md}");
         assert_eq!(std::fs::read_to_string(dir.join("tables/terrain_cells.csv")).unwrap().lines().count(), 1 + 4);
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn the_climb_limits_show_every_ground_and_slope_given_apart() {
+        // Issue 35: mu to two decimals and slopes to one made the grounds 0.901 and 0.904 (and
+        // the slopes 10.25 and 10.3) read as one.
+        let worlds: Vec<World> = [(10.25, 0.901), (10.3, 0.901), (10.25, 0.904), (10.3, 0.904)]
+            .iter()
+            .map(|&(slope_deg, mu)| {
+                let records = (0..2u64).map(|s| record("Moon", 1.62, 60.0, s, theta([0.1; 4], 0.2, [0.0; 3]))).collect();
+                World { slope_deg, mu, records, criteria: SurvivorCriteria::default() }
+            })
+            .collect();
+        let cells = terrain_cells(&worlds);
+        let tables = terrain_tables(&cells, &climb_limits(&cells));
+        let shown: Vec<Vec<String>> = tables[0].rows.iter().map(|r| r.iter().map(Value::display).collect()).collect();
+        assert_eq!(shown.len(), 2, "{shown:?}");
+        assert_eq!((shown[0][3].as_str(), shown[1][3].as_str()), ("0.901", "0.904"), "{shown:?}");
+        assert_eq!((shown[0][4].as_str(), shown[0][5].as_str()), ("10.25", "10.3"), "{shown:?}");
+        let cells_shown: Vec<String> = tables[1].rows.iter().map(|r| format!("{} {}", r[0].display(), r[1].display())).collect();
+        assert_eq!(cells_shown, ["10.25 0.901", "10.3 0.901", "10.25 0.904", "10.3 0.904"]);
+        // The values of before keep their look: at least one decimal for a slope, two for mu.
+        assert_eq!((Value::Given(25.0, 1).display(), Value::Given(0.9, 2).display()), ("25.0".into(), "0.90".into()));
+        assert_eq!(Value::Given(1e-300, 1).display(), "1e-300");
     }
 }

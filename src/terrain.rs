@@ -9,7 +9,8 @@
 //! study; [`crate::analysis::terrain`] reads the records, and
 //! [`crate::report::terrain::write_terrain`] writes the tables, figures and page.
 
-use crate::limits::WorldField;
+use crate::limits::{WorldField, MAX_WORK};
+use crate::number::short;
 use crate::study::config::{invalid, ConfigError, Overrides, StudyConfig};
 use std::path::{Path, PathBuf};
 
@@ -67,15 +68,40 @@ impl Terrain {
         StudyConfig::resolve(toml, &o)
     }
 
-    /// Every world's configuration, all checked before any runs.
+    /// Every world's configuration, all checked before any runs; and the worlds' work
+    /// together held to the one limit of any study ([`MAX_WORK`]): a terrain study runs its
+    /// worlds one after another, as one study would.
     pub fn configs(&self, toml: Option<&str>, overrides: &Overrides) -> Result<Vec<(Surface, StudyConfig)>, ConfigError> {
-        self.worlds()?.into_iter().map(|w| Ok((w, Self::config(toml, overrides, w)?))).collect()
+        let configs: Vec<(Surface, StudyConfig)> =
+            self.worlds()?.into_iter().map(|w| Ok((w, Self::config(toml, overrides, w)?))).collect::<Result<_, ConfigError>>()?;
+        let work: f64 = configs.iter().map(|(_, c)| c.work()).sum();
+        if work > MAX_WORK {
+            return Err(invalid(
+                "work",
+                format!(
+                    "the terrain study asks for {work:.3e} step-iterations ({} worlds: {} slopes x {} grounds, each {:.3e}), more than \
+                     the limit of {MAX_WORK:.1e} that any study obeys (100 times SPEC's full study); give fewer --slopes or --mus, or \
+                     lower iters, budget, steps or seeds",
+                    configs.len(),
+                    self.slopes.len(),
+                    self.mus.len(),
+                    configs.first().map_or(0.0, |(_, c)| c.work())
+                ),
+            ));
+        }
+        Ok(configs)
     }
 
-    /// The store of one world in `dir`: `slope-25-mu-0.9.sqlite` (the numbers as Rust prints
-    /// them, so two worlds never share a file).
+    /// The store of one world in `dir`: `slope-25-mu-0.9.sqlite`, the numbers written short and
+    /// exact ([`crate::number::short`]: as Rust prints them from 1e-6 to 1e21, `1e-300` below),
+    /// so two worlds never share a file and no name is too long for one.
     pub fn store_path(dir: &Path, surface: Surface) -> PathBuf {
-        dir.join(format!("slope-{}-mu-{}.sqlite", surface.slope_deg, surface.mu))
+        dir.join(format!("slope-{}-mu-{}.sqlite", short(surface.slope_deg), short(surface.mu)))
+    }
+
+    /// How messages and the page name a world: `slope 25°, mu 0.9`, the numbers short.
+    pub fn describe(surface: Surface) -> String {
+        format!("slope {}°, mu {}", short(surface.slope_deg), short(surface.mu))
     }
 }
 
@@ -113,5 +139,31 @@ mod tests {
         assert_eq!((a.trial.study_seed, a.trial.optimizer, &a.environments), (b.trial.study_seed, b.trial.optimizer, &b.environments));
         let (flat, steep) = (Surface { slope_deg: 0.0, mu: 0.6 }, Surface { slope_deg: 35.0, mu: 0.6 });
         assert_ne!(Terrain::store_path(Path::new("d"), flat), Terrain::store_path(Path::new("d"), steep));
+    }
+
+    #[test]
+    fn a_store_name_is_short_for_any_world() {
+        // Issue 35: `--slopes 1e-300` made a name of 300 zeros, too long for a file name.
+        let at = |slope_deg, mu| Terrain::store_path(Path::new(""), Surface { slope_deg, mu }).display().to_string();
+        assert_eq!(at(1e-300, 5e-324), "slope-1e-300-mu-5e-324.sqlite");
+        assert_eq!(at(-89.99999999999999, 0.1 + 0.2), "slope--89.99999999999999-mu-0.30000000000000004.sqlite");
+        // The names of the worlds within 1e-6 to 1e21 are as before, so their stores resume.
+        assert_eq!(at(25.0, 0.9), "slope-25-mu-0.9.sqlite");
+        assert_eq!(at(0.0, 0.0), "slope-0-mu-0.sqlite");
+        assert_eq!(Terrain::describe(Surface { slope_deg: 1e-300, mu: 0.9 }), "slope 1e-300°, mu 0.9");
+    }
+
+    #[test]
+    fn a_terrain_study_is_held_to_the_work_limit_of_any_study() {
+        // Issue 35: 200 slopes of the default study (5.4e8 step-iterations each) were accepted,
+        // twice the limit any single study obeys, and began to run.
+        let slopes = |n: usize| Terrain { slopes: (0..n).map(|k| -45.0 + 0.4 * k as f64).collect(), mus: vec![0.9] };
+        let e = slopes(200).configs(None, &Overrides::default()).unwrap_err();
+        let text = e.to_string();
+        assert!(text.starts_with("the terrain study asks for 1.080e11 step-iterations (200 worlds: 200 slopes x 1 grounds"), "{text}");
+        assert!(text.contains("more than the limit of 5.4e10") && text.contains("--slopes"), "{text}");
+        assert!(matches!(e, ConfigError::Invalid { ref field, .. } if field == "work"));
+        // A hundred worlds of it are the limit itself, and pass.
+        assert_eq!(slopes(100).configs(None, &Overrides::default()).unwrap().len(), 100);
     }
 }

@@ -482,3 +482,31 @@ fn compare_gives_every_study_a_column_of_its_own() {
     let e = one_line_error(&["compare", stores[0].to_str().unwrap(), stores[1].to_str().unwrap(), "--label", "x", "--label", "x"]);
     assert!(e.contains("--label 2") && e.contains("'x'") && e.contains("its own name"), "{e}");
 }
+
+#[test]
+fn terrain_names_its_own_flags_limits_and_store_names() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Issue 35: a store of another study in a world's place was refused with "use another
+    // --db", a flag terrain does not have.
+    let other = tmp.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    let tiny = tiny_study(&other, &[]);
+    std::fs::copy(&tiny, other.join("slope-0-mu-0.9.sqlite")).unwrap();
+    let e =
+        one_line_error(&["terrain", "--slopes", "0", "--envs", "moon", "--caps", "60", "--seeds", "1", "--dir", other.to_str().unwrap()]);
+    assert!(e.contains("slope-0-mu-0.9.sqlite") && e.contains("another --dir") && !e.contains("--db"), "{e}");
+    // 200 slopes of the default study: twice the work limit of any study, refused at once.
+    let dir = tmp.path().join("t");
+    let slopes: Vec<String> = (0..200).map(|k| format!("{}", -45.0 + 0.4 * k as f64)).collect();
+    let started = std::time::Instant::now();
+    let e = one_line_error(&["terrain", "--slopes", &slopes.join(","), "--dir", dir.to_str().unwrap()]);
+    assert!(e.contains("1.080e11 step-iterations") && e.contains("limit of 5.4e10") && e.contains("--slopes"), "{e}");
+    assert!(started.elapsed().as_secs() < 10 && !dir.exists(), "nothing was run");
+    // A tiny slope names its store and its world short.
+    let stdout = ok(&[
+        "terrain", "--slopes", "1e-300", "--envs", "moon", "--caps", "60", "--seeds", "1", "--iters", "1", "--steps", "5", "--dir",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(dir.join("slope-1e-300-mu-0.9.sqlite").is_file(), "{stdout}");
+    assert!(stdout.lines().all(|l| l.len() < 200), "{stdout}");
+}

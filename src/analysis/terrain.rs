@@ -142,9 +142,16 @@ impl ClimbLimit {
     /// In words: `survivors from 10° to 25°; none at 35° or steeper`, `survivors from 10° to
     /// 35°, the steepest swept`, `no survivor on any slope swept`.
     pub fn describe(&self) -> String {
-        let span = |g: f64, s: f64| if g == s { format!("survivors at {s}°") } else { format!("survivors from {g}° to {s}°") };
+        use crate::number::short;
+        let span = |g: f64, s: f64| {
+            if g == s {
+                format!("survivors at {}°", short(s))
+            } else {
+                format!("survivors from {}° to {}°", short(g), short(s))
+            }
+        };
         match (self.gentlest, self.steepest, self.none_from) {
-            (Some(g), Some(s), Some(n)) => format!("{}; none at {n}° or steeper", span(g, s)),
+            (Some(g), Some(s), Some(n)) => format!("{}; none at {}° or steeper", span(g, s), short(n)),
             (Some(g), Some(s), None) => format!("{}, the steepest swept", span(g, s)),
             _ => "no survivor on any slope swept".into(),
         }

@@ -40,6 +40,8 @@ pub enum StoreCommand {
     Study,
     /// `league`: `--dir`.
     League,
+    /// `terrain`: `--dir` (a store per world).
+    Terrain,
     /// `merge`: no flag; its output.
     Merge,
 }
@@ -52,13 +54,14 @@ impl Failure {
         use StoreCommand as C;
         let hint = match (&e, command) {
             (Locked(_), C::Study) => "; wait for it to finish or use another --db",
-            (Locked(_), C::League) => "; wait for it to finish or use another --dir",
+            (Locked(_), C::League | C::Terrain) => "; wait for it to finish or use another --dir",
             (Locked(_), C::Merge) => "; wait for it to finish",
             (ConfigMismatch { .. }, C::Study) => " (use another --db, or the store's configuration)",
             (ConfigMismatch { .. }, C::League) => " (use another --dir, or the settings of the league that made it)",
+            (ConfigMismatch { .. }, C::Terrain) => " (use another --dir, or the settings of the terrain study that made it)",
             (ConfigMismatch { .. }, C::Merge) => " (merge into a new store, or into one of the same study)",
             (ShardMismatch { .. }, C::Study) => " (use the same --shard, or another --db)",
-            (ShardMismatch { .. }, C::League) => " (use another --dir)",
+            (ShardMismatch { .. }, C::League | C::Terrain) => " (use another --dir)",
             (ShardMismatch { .. }, C::Merge) => " (merge into a new store, or into the whole study's)",
             _ => "",
         };

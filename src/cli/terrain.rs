@@ -2,7 +2,7 @@
 //! heat maps, the climb limits and the page.
 
 use super::study::StudyFlags;
-use super::{CliResult, Failure};
+use super::{CliResult, Failure, StoreCommand};
 use crate::analysis::terrain::World;
 use crate::parse;
 use crate::report::terrain::write_terrain;
@@ -75,13 +75,15 @@ pub fn terrain(args: TerrainArgs) -> CliResult {
     for (surface, config) in configs {
         let (slope, mu) = (surface.slope_deg, surface.mu);
         let path = Terrain::store_path(&args.dir, surface);
-        bar.set_message(format!("slope {slope}°, mu {mu}: {} trials", config.trial_count()));
-        let mut store = Store::open_for_study(&path, &config, None)?;
-        let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet)?;
+        let world = Terrain::describe(surface);
+        bar.set_message(format!("{world}: {} trials", config.trial_count()));
+        let in_terrain = |e| Failure::of_store(e, StoreCommand::Terrain);
+        let mut store = Store::open_for_study(&path, &config, None).map_err(in_terrain)?;
+        let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet).map_err(in_terrain)?;
         bar.inc(1);
         bar.suspend(|| {
             eprintln!(
-                "terrain: slope {slope}°, mu {mu}: {} trials ({} run now, {} already there) in {:.1} s -> {}",
+                "terrain: {world}: {} trials ({} run now, {} already there) in {:.1} s -> {}",
                 r.planned,
                 r.ran,
                 r.already,
@@ -89,8 +91,8 @@ pub fn terrain(args: TerrainArgs) -> CliResult {
                 path.display()
             )
         });
-        let records = store.records()?;
-        provenance.push((format!("slope {slope}°, mu {mu}"), format!("{} ({} trials)", path.display(), records.len())));
+        let records = store.records().map_err(in_terrain)?;
+        provenance.push((world, format!("{} ({} trials)", path.display(), records.len())));
         worlds.push(World { slope_deg: slope, mu, records, criteria: config.trial.survivor });
     }
     bar.finish_and_clear();

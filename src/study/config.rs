@@ -354,12 +354,7 @@ impl StudyConfig {
         if trials > MAX_TRIALS {
             return Err(invalid("trials", format!("the study has {trials} trials, more than the limit of {MAX_TRIALS}")));
         }
-        // A trial's work in loss + gradient evaluations: its iterations, or its budget's worth.
-        let per_trial = match self.trial.budget {
-            Some(b) => b / self.trial.gradient_cost,
-            None => self.trial.iters as f64,
-        };
-        let work = trials as f64 * per_trial * self.trial.steps as f64;
+        let work = self.work();
         if work > MAX_WORK {
             return Err(invalid("work", format!(
                 "the study asks for {work:.3e} step-iterations (trials x iters, or budget / gradient_cost, x steps), more than the limit of {MAX_WORK:.1e} \
@@ -367,6 +362,17 @@ impl StudyConfig {
             )));
         }
         Ok(())
+    }
+
+    /// The study's work in step-iterations, what [`MAX_WORK`] bounds: its trials times each
+    /// trial's loss + gradient evaluations (its iterations, or its budget's worth) times the
+    /// control steps.
+    pub fn work(&self) -> f64 {
+        let per_trial = match self.trial.budget {
+            Some(b) => b / self.trial.gradient_cost,
+            None => self.trial.iters as f64,
+        };
+        self.trial_count() as f64 * per_trial * self.trial.steps as f64
     }
 
     /// The configuration as TOML, with a header saying how to use it.

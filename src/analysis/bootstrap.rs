@@ -218,6 +218,56 @@ fn replicate(a: &Analysis) -> Replicate {
     Replicate { findings: findings(a), cells }
 }
 
+/// Replicates drawn at once (in parallel) before they are tallied.
+const CHUNK: usize = 1024;
+
+/// What the judgement reads of the replicates, gathered one replicate at a time in their
+/// order: per finding of the study, the replicates whose rule agrees and differs and the
+/// values of each of its numbers (in the replicates that have the finding and the number);
+/// per cell, the finite survival rates and body mass fractions.
+struct Tally {
+    agreeing: Vec<usize>,
+    differing: Vec<usize>,
+    values: Vec<Vec<Vec<f64>>>,
+    cells: Vec<(Vec<f64>, Vec<f64>)>,
+}
+
+impl Tally {
+    fn new(study: &Replicate, cells: usize) -> Tally {
+        Tally {
+            agreeing: vec![0; study.findings.len()],
+            differing: vec![0; study.findings.len()],
+            values: study.findings.iter().map(|f| vec![Vec::new(); f.numbers.len()]).collect(),
+            cells: vec![(Vec::new(), Vec::new()); cells],
+        }
+    }
+
+    fn add(&mut self, study: &Replicate, r: &Replicate) {
+        for (i, f) in study.findings.iter().enumerate() {
+            let Some(g) = r.findings.iter().find(|g| g.claim == f.claim) else { continue };
+            match g.verdict {
+                Verdict::Agrees => self.agreeing[i] += 1,
+                Verdict::Differs => self.differing[i] += 1,
+                _ => {}
+            }
+            for (num, values) in f.numbers.iter().zip(&mut self.values[i]) {
+                if let Some(m) = g.numbers.iter().find(|m| m.name == num.name) {
+                    values.push(m.value);
+                }
+            }
+        }
+        for (c, (survival, body)) in self.cells.iter_mut().enumerate() {
+            let (s, b) = r.cells[c];
+            if s.is_finite() {
+                survival.push(s);
+            }
+            if b.is_finite() {
+                body.push(b);
+            }
+        }
+    }
+}
+
 /// Resample `records` (one study, analysed with `criteria`) and judge its findings.
 /// `tick` is called once per finished replicate (a progress bar).
 pub fn resample(records: &[TrialRecord], criteria: &SurvivorCriteria, settings: Settings, tick: &(dyn Fn() + Sync)) -> Resampled {
@@ -227,34 +277,38 @@ pub fn resample(records: &[TrialRecord], criteria: &SurvivorCriteria, settings: 
     let groups: Vec<Vec<&TrialRecord>> = cells(&lean).into_iter().map(|(_, g)| g).collect();
     let analysis = Analysis::compute(&lean, criteria);
     let study = replicate(&analysis);
-    let replicates: Vec<Replicate> = (0..settings.resamples)
-        .into_par_iter()
-        .map(|k| {
-            let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
-            rng.set_stream(k as u64);
-            let drawn: Vec<TrialRecord> =
-                groups.iter().flat_map(|g| (0..g.len()).map(|_| g[rng.random_range(0..g.len())].clone()).collect::<Vec<_>>()).collect();
-            let r = replicate(&Analysis::compute(&drawn, criteria));
-            tick();
-            r
-        })
-        .collect();
+    // The replicates are drawn in chunks and each is reduced at once to what the judgement
+    // reads (its verdicts, the values of the study's numbers, its cells' two numbers), in
+    // replicate order: a replicate's findings are kilobytes, and at the bound of
+    // `--resamples` all of them kept had exhausted memory (issue 35).
+    let draw = |k: usize| {
+        let mut rng = ChaCha8Rng::seed_from_u64(settings.seed);
+        rng.set_stream(k as u64);
+        let drawn: Vec<TrialRecord> =
+            groups.iter().flat_map(|g| (0..g.len()).map(|_| g[rng.random_range(0..g.len())].clone()).collect::<Vec<_>>()).collect();
+        let r = replicate(&Analysis::compute(&drawn, criteria));
+        tick();
+        r
+    };
+    let mut tally = Tally::new(&study, analysis.survival.len());
+    for start in (0..settings.resamples).step_by(CHUNK) {
+        let chunk: Vec<Replicate> = (start..(start + CHUNK).min(settings.resamples)).into_par_iter().map(draw).collect();
+        for r in &chunk {
+            tally.add(&study, r);
+        }
+    }
     let n = settings.resamples.max(1) as f64;
     let findings = study
         .findings
         .iter()
-        .map(|f| {
-            let same: Vec<&Finding> = replicates.iter().filter_map(|r| r.findings.iter().find(|g| g.claim == f.claim)).collect();
-            let share = |v: Verdict| same.iter().filter(|g| g.verdict == v).count() as f64 / n;
-            let (agreeing, differing) = (share(Verdict::Agrees), share(Verdict::Differs));
+        .enumerate()
+        .map(|(i, f)| {
+            let (agreeing, differing) = (tally.agreeing[i] as f64 / n, tally.differing[i] as f64 / n);
             let numbers = f
                 .numbers
                 .iter()
-                .map(|num| {
-                    let values: Vec<f64> =
-                        same.iter().filter_map(|g| g.numbers.iter().find(|m| m.name == num.name)).map(|m| m.value).collect();
-                    JudgedNumber { number: num.clone(), interval: Interval::of(&values) }
-                })
+                .zip(&tally.values[i])
+                .map(|(num, values)| JudgedNumber { number: num.clone(), interval: Interval::of(values) })
                 .collect();
             JudgedFinding { finding: f.clone(), numbers, agreeing, differing, judgement: Judgement::of(f.verdict, agreeing, differing) }
         })
@@ -264,19 +318,14 @@ pub fn resample(records: &[TrialRecord], criteria: &SurvivorCriteria, settings: 
         .survival
         .iter()
         .enumerate()
-        .map(|(c, s)| {
-            let column = |pick: fn(&(f64, f64)) -> f64| -> Vec<f64> {
-                replicates.iter().map(|r| pick(&r.cells[c])).filter(|v| v.is_finite()).collect()
-            };
-            JudgedCell {
-                cell: s.cell.clone(),
-                runs: s.runs,
-                survivors: s.survivors,
-                survival: s.rate,
-                survival_interval: Interval::of(&column(|v| v.0)),
-                body_mass_fraction: study.cells[c].1,
-                body_mass_fraction_interval: Interval::of(&column(|v| v.1)),
-            }
+        .map(|(c, s)| JudgedCell {
+            cell: s.cell.clone(),
+            runs: s.runs,
+            survivors: s.survivors,
+            survival: s.rate,
+            survival_interval: Interval::of(&tally.cells[c].0),
+            body_mass_fraction: study.cells[c].1,
+            body_mass_fraction_interval: Interval::of(&tally.cells[c].1),
         })
         .collect();
     Resampled { settings, findings, cells }

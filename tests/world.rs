@@ -837,3 +837,33 @@ fn the_ground_clock_and_weights_are_bounded_and_reach_the_command_line_and_the_s
     let e = StudyConfig::resolve(Some("cpg_frequency = 0.0\n"), &Overrides::default()).unwrap_err().to_string();
     assert!(e.contains("cpg_frequency must be a positive finite number") && !e.contains('\n'), "{e}");
 }
+
+#[test]
+fn a_run_whose_numbers_are_not_finite_is_refused_naming_the_design_and_the_number() {
+    // Issue 35: inside the bounds, Earth at 30 N/kg with `--h-ref 0.1 --contact-stiffness 5228`
+    // makes the explicit step unstable for the centre design: `grad` printed a gradient of
+    // `null`s (NaN) beside a finite loss, with exit 0.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("d.json");
+    std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,0,0,0]}"#).unwrap();
+    let file = file.to_str().unwrap();
+    let world = ["--design", file, "--gravity", "earth", "--force-cap", "30", "--h-ref", "0.1", "--contact-stiffness", "5228"];
+    for engine in ["lanes", "scalar"] {
+        for output in [&["--json"][..], &[]] {
+            let out = spheropod(&[&["grad"], &world[..], &["--engine", engine], output].concat());
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{engine} {output:?}: {stderr}");
+            assert!(out.stdout.is_empty(), "nothing is printed: {}", String::from_utf8_lossy(&out.stdout));
+            assert_eq!(stderr.lines().count(), 1, "{stderr}");
+            assert!(
+                stderr.starts_with("error: design 0: dL/du[0] (r_FL) is NaN: the explicit step is unstable for this design in this world"),
+                "{stderr}"
+            );
+        }
+    }
+    // Its forward pass is finite, and `simulate` prints it; a finite gradient still prints.
+    assert!(spheropod(&[&["simulate"], &world[..]].concat()).status.success());
+    let stable = ["--design", file, "--gravity", "earth", "--force-cap", "30", "--steps", "60", "--json"];
+    let out = spheropod(&[&["grad"], &stable[..]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}

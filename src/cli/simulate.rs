@@ -474,6 +474,41 @@ fn emit(args: &ScenarioArgs, scenario: &Scenario, criteria: &SurvivorCriteria, r
     }
 }
 
+/// The first number of a design's run that is not finite, in words (`the loss is NaN`,
+/// `dL/du[4] (r_b) is -inf`), if any: its loss, its loss's terms, its masses, its gradients
+/// over the design and over the world.
+fn not_finite(e: &Evaluation, g: Option<&Gradient>, w: Option<&WorldGradient>) -> Option<String> {
+    let t = &e.terms;
+    let mut named: Vec<(String, f64)> = vec![("the loss".into(), e.loss)];
+    for (name, v) in [("d_x", t.d_x), ("z_bar", t.z_bar), ("e_b2", t.e_b2), ("vz2", t.vz2), ("E", t.energy)] {
+        named.push((format!("the loss's term {name}"), v));
+    }
+    named.extend(e.masses.iter().enumerate().map(|(j, &m)| (format!("mass {j}"), m)));
+    if let Some(g) = g {
+        named.extend(g.raw.iter().enumerate().map(|(j, &v)| (format!("dL/du[{j}] ({})", PARAM_NAMES[j]), v)));
+        named.extend(g.theta.iter().enumerate().map(|(j, &v)| (format!("dL/dtheta[{j}] ({})", PARAM_NAMES[j]), v)));
+    }
+    if let Some(w) = w {
+        named.extend([("dL/dg".to_string(), w.gravity), ("dL/dslope".into(), w.slope_deg), ("dL/dmu".into(), w.mu)]);
+    }
+    named.into_iter().find(|(_, v)| !v.is_finite()).map(|(name, v)| format!("{name} is {}", short(v)))
+}
+
+/// Refuse a run whose numbers are not all finite, naming the first design and number (issue
+/// 35: a world inside the bounds can make the explicit step unstable, and a NaN or an
+/// infinity had been printed, as `NaN` or JSON's `null`, with exit 0).
+fn refuse_non_finite(rows: &[(Design, Evaluation, Option<Gradient>)], world: Option<&[WorldGradient]>) -> CliResult {
+    for (k, (_, e, g)) in rows.iter().enumerate() {
+        if let Some(what) = not_finite(e, g.as_ref(), world.map(|w| &w[k])) {
+            return Err(Failure(format!(
+                "design {k}: {what}: the explicit step is unstable for this design in this world (docs/MODEL.md §16), so none of \
+                 the run's numbers can be trusted and none is printed"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// `spheropod simulate`.
 pub fn simulate(args: SimulateArgs) -> CliResult {
     let (designs, scenario, criteria) = load(&args.scenario)?;
@@ -521,6 +556,7 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
             results.into_iter().collect::<Result<_, _>>()?
         }
     };
+    refuse_non_finite(&rows, None)?;
     emit(&args.scenario, &scenario, &criteria, &rows);
     Ok(())
 }
@@ -534,12 +570,14 @@ pub fn grad(args: GradArgs) -> CliResult {
         chunk.iter().zip(results).map(|(d, (e, g))| (*d, e, Some(g))).collect()
     });
     if !args.scenario.json {
+        refuse_non_finite(&rows, None)?;
         emit(&args.scenario, &scenario, &criteria, &rows);
         return Ok(());
     }
     // The JSON adds the gradient with respect to the world, one dual-number pass per design.
     let world: Vec<WorldGradient> =
         in_lane_batches(&designs, |chunk| chunk.iter().map(|d| crate::sim::world_gradient(d, &scenario).1).collect::<Vec<_>>());
+    refuse_non_finite(&rows, Some(&world))?;
     for (k, ((d, e, g), w)) in rows.iter().zip(&world).enumerate() {
         let mut v = evaluation_json(k, d, &scenario, e, g.as_ref());
         v["grad_world"] = json!(w);

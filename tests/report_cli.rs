@@ -504,7 +504,20 @@ fn terrain_names_its_own_flags_limits_and_store_names() {
     assert!(started.elapsed().as_secs() < 10 && !dir.exists(), "nothing was run");
     // A tiny slope names its store and its world short.
     let stdout = ok(&[
-        "terrain", "--slopes", "1e-300", "--envs", "moon", "--caps", "60", "--seeds", "1", "--iters", "1", "--steps", "5", "--dir",
+        "terrain",
+        "--slopes",
+        "1e-300",
+        "--envs",
+        "moon",
+        "--caps",
+        "60",
+        "--seeds",
+        "1",
+        "--iters",
+        "1",
+        "--steps",
+        "5",
+        "--dir",
         dir.to_str().unwrap(),
     ]);
     assert!(dir.join("slope-1e-300-mu-0.9.sqlite").is_file(), "{stdout}");

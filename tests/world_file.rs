@@ -217,7 +217,10 @@ fn simulate_judges_survivors_by_the_world_files_thresholds_as_optimize_does() {
         ("min_d_x = -1000.0\nmax_body_contact_frac = 1.0\nmax_body_penetration = 1000.0\nmax_leg_overlap = 1000.0\n", "yes"),
         ("min_d_x = 1000.0\n", "no"),
     ] {
-        let world = dir.write("w.toml", &format!("[world]\ngravity = \"mars\"\n[robot]\nforce_cap = 60\n[task]\nsteps = 40\n[task.survivor]\n{thresholds}"));
+        let world = dir.write(
+            "w.toml",
+            &format!("[world]\ngravity = \"mars\"\n[robot]\nforce_cap = 60\n[task]\nsteps = 40\n[task.survivor]\n{thresholds}"),
+        );
         let table = ok(&["simulate", "--design", &d, "--world", &world]);
         let rows: Vec<&str> = table.lines().skip(2).collect();
         assert_eq!(rows.len(), 2, "{table}");

@@ -226,12 +226,9 @@ fn distinct_labels(labels: Vec<String>, stores: &[PathBuf]) -> Vec<String> {
         }
         let path = &stores[k];
         let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
-        let candidates = [
-            format!("{} ({name})", out[k]),
-            format!("{} ({})", out[k], path.display()),
-            format!("{} (store {})", out[k], k + 1),
-        ]
-        .map(|c| clean(&c));
+        let candidates =
+            [format!("{} ({name})", out[k]), format!("{} ({})", out[k], path.display()), format!("{} (store {})", out[k], k + 1)]
+                .map(|c| clean(&c));
         let free = |c: &String| !out.iter().enumerate().any(|(j, l)| j != k && l == c);
         out[k] = candidates.iter().find(|c| free(c)).unwrap_or(&candidates[2]).clone();
     }

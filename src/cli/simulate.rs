@@ -2,9 +2,9 @@
 
 use super::{CliResult, Failure};
 use crate::limits::WorldField;
-use crate::number::short;
 use crate::model::design_file::load_designs;
 use crate::model::{Design, PARAM_NAMES};
+use crate::number::short;
 use crate::optimize::TrialSettings;
 use crate::parallel::in_lane_batches;
 use crate::parse;
@@ -423,7 +423,11 @@ fn table_header(scenario: &Scenario) -> String {
         short(scenario.force_cap),
         scenario.steps,
         scenario.substeps(),
-        if scenario.has_spec_friction() { String::new() } else { format!(", friction time {} s (not SPEC's)", short(scenario.friction_time)) },
+        if scenario.has_spec_friction() {
+            String::new()
+        } else {
+            format!(", friction time {} s (not SPEC's)", short(scenario.friction_time))
+        },
         if scenario.model == Model::Spec { String::new() } else { format!(", model {} (docs/RIGID.md; not SPEC's)", scenario.model) },
         if scenario.controller.is_cpg() { String::new() } else { format!(", controller {}", scenario.controller) },
         if scenario.bounds.is_spec() { String::new() } else { format!(", bounds {} (not SPEC's)", bounds_text(&scenario.bounds)) },

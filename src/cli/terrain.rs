@@ -79,7 +79,8 @@ pub fn terrain(args: TerrainArgs) -> CliResult {
         bar.set_message(format!("{world}: {} trials", config.trial_count()));
         let in_terrain = |e| Failure::of_store(e, StoreCommand::Terrain);
         let mut store = Store::open_for_study(&path, &config, None).map_err(in_terrain)?;
-        let r = run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet).map_err(in_terrain)?;
+        let r =
+            run_study(&mut store, &RunOptions { jobs, shard: None, stop: &stop, engine: args.engine }, &mut Quiet).map_err(in_terrain)?;
         bar.inc(1);
         bar.suspend(|| {
             eprintln!(

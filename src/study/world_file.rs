@@ -196,7 +196,8 @@ impl WorldFile {
                     _ => {
                         // Each key checked on its own, so that its refusal names its table.
                         let one = toml::Table::from_iter([(key.clone(), value.clone())]);
-                        trial_settings(&one).map_err(|error| WorldFileError::Invalid { section, error: placed(text, section, &key, &value, error) })?;
+                        trial_settings(&one)
+                            .map_err(|error| WorldFileError::Invalid { section, error: placed(text, section, &key, &value, error) })?;
                         file.settings.insert(key, value);
                     }
                 }
@@ -248,7 +249,8 @@ fn placed(text: &str, section: Section, key: &str, value: &toml::Value, error: C
     let mut path = vec![key.to_string()];
     if let toml::Value::Table(entries) = value {
         let bad = entries.iter().find(|(name, v)| {
-            let one = toml::Table::from_iter([(key.to_string(), toml::Value::Table(toml::Table::from_iter([((*name).clone(), (*v).clone())])))]);
+            let one =
+                toml::Table::from_iter([(key.to_string(), toml::Value::Table(toml::Table::from_iter([((*name).clone(), (*v).clone())])))]);
             matches!(trial_settings(&one), Err(ConfigError::Toml { .. }))
         });
         if let Some((name, _)) = bad {

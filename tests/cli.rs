@@ -251,3 +251,45 @@ fn a_reader_that_closes_the_output_early_ends_the_command_quietly() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked") && !stderr.contains("Broken pipe"), "{stderr}");
 }
+
+#[test]
+fn a_value_that_starts_with_a_dash_or_is_not_utf8_is_refused_naming_its_flag() {
+    // Issue 35: clap's `unexpected argument '-x' found` and `invalid UTF-8 was detected in one
+    // or more arguments` named no flag.
+    use std::ffi::OsStr;
+    use std::os::unix::ffi::OsStrExt;
+    let dir = tempfile::tempdir().unwrap();
+    let design = write(dir.path(), "d.json", CENTRE);
+    let design = design.to_str().unwrap();
+    let run = ["--gravity", "moon", "--force-cap", "60", "--steps", "5"];
+    for (flag, value) in [("--design", "-x"), ("--world", "-w.toml"), ("--model", "-r"), ("--engine", "-e"), ("--controller", "-c")] {
+        let args: Vec<&str> = if flag == "--design" {
+            [&["simulate", flag, value][..], &run[..]].concat()
+        } else {
+            [&["simulate", "--design", design][..], &run[..], &[flag, value]].concat()
+        };
+        assert_fails(
+            &spheropod(&args),
+            &[&format!("{flag} takes a value and '{value}' starts with '-'"), &format!("write {flag}={value}")],
+        );
+    }
+    for (args, says) in [
+        (vec!["report", "--db", "-x"], "--db takes a value and '-x' starts with '-'"),
+        (vec!["terrain", "--dir", "-d"], "--dir takes a value and '-d' starts with '-'"),
+    ] {
+        assert_fails(&spheropod(&args), &[says]);
+    }
+    // A genuinely unknown flag keeps clap's words.
+    assert_fails(&spheropod(&["simulate", "--design", design, "--bogus"]), &["unexpected argument '--bogus'"]);
+    // Not UTF-8: the flag is named, given apart or with `=`.
+    let bad = OsStr::from_bytes(b"x\xffy");
+    let mut inline = b"--engine=".to_vec();
+    inline.extend(b"\xff");
+    for args in [
+        vec![OsStr::new("simulate"), OsStr::new("--design"), OsStr::new(design), OsStr::new("--engine"), bad],
+        vec![OsStr::new("simulate"), OsStr::new("--design"), OsStr::new(design), OsStr::from_bytes(&inline)],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_spheropod")).args(&args).output().unwrap();
+        assert_fails(&out, &["--engine: its value is not UTF-8 text ('"]);
+    }
+}

@@ -523,3 +523,16 @@ fn terrain_names_its_own_flags_limits_and_store_names() {
     assert!(dir.join("slope-1e-300-mu-0.9.sqlite").is_file(), "{stdout}");
     assert!(stdout.lines().all(|l| l.len() < 200), "{stdout}");
 }
+
+#[test]
+fn compare_takes_a_label_that_starts_with_a_dash() {
+    // Issue 35: `--label -x` was clap's `unexpected argument '-x' found`, naming no flag.
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tiny_study(tmp.path(), &[]);
+    let out = tmp.path().join("cmp");
+    let a = a.to_str().unwrap();
+    ok(&["compare", a, a, "--label", "-x", "--label", "--y", "--resamples", "20", "--out", out.to_str().unwrap()]);
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    let header = md.lines().find(|l| l.starts_with("| topic | claim |")).unwrap();
+    assert!(header.contains("| -x |") && header.contains("| --y |"), "{header}");
+}

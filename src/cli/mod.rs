@@ -153,7 +153,8 @@ enum Command {
 /// process's exit code: 0, or 2 after one line `error: ...` on stderr. The binary
 /// (`src/main.rs`) exits with it; the Python package runs it for `python -m spheropod`.
 pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
-    let parsed = match Cli::try_parse_from(args) {
+    let args: Vec<std::ffi::OsString> = args.into_iter().collect();
+    let parsed = match Cli::try_parse_from(&args) {
         Ok(c) => c,
         Err(e) => {
             use clap::error::ErrorKind;
@@ -162,6 +163,10 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
                 // Help and version go to stdout; a failure to write them leaves nothing to say.
                 let _ = e.print();
                 return e.exit_code();
+            }
+            if let Some(message) = value_refusal(&args, &e) {
+                eprintln!("error: {} (see 'spheropod --help')", printable(&message));
+                return 2;
             }
             // clap's message up to its first blank line (the usage and hints follow), on one line,
             // with the user's texts it quotes shown short.
@@ -192,6 +197,51 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
             eprintln!("error: {}", printable(&failure.to_string()));
             2
         }
+    }
+}
+
+/// Whether the long flag `flag` (`--label`) of the subcommand `args[1]` takes a value.
+fn takes_value(args: &[std::ffi::OsString], flag: &str) -> bool {
+    use clap::CommandFactory;
+    let (Some(sub), Some(name)) = (args.get(1).and_then(|a| a.to_str()), flag.strip_prefix("--")) else { return false };
+    let cli = Cli::command();
+    let Some(command) = cli.find_subcommand(sub) else { return false };
+    command.get_arguments().any(|a| a.get_long() == Some(name) && a.get_action().takes_values())
+}
+
+/// A line naming the flag for two refusals where clap names none (issue 35): a value that
+/// starts with `-` after a flag that takes one (clap: `unexpected argument '-x' found`), and a
+/// value that is not UTF-8 (clap: `invalid UTF-8 was detected in one or more arguments`).
+fn value_refusal(args: &[std::ffi::OsString], e: &clap::Error) -> Option<String> {
+    use clap::error::{ContextKind, ContextValue, ErrorKind};
+    let show = |text: &str| crate::number::shown(text).to_string();
+    match e.kind() {
+        ErrorKind::UnknownArgument => {
+            let Some(ContextValue::String(found)) = e.get(ContextKind::InvalidArg) else { return None };
+            // clap names the flag it read (`-w` of `-w.toml`, a cluster of short flags).
+            let i = (2..args.len())
+                .find(|&i| args[i].to_str() == Some(found.as_str()))
+                .or_else(|| (2..args.len()).find(|&i| args[i].to_str().is_some_and(|a| a.starts_with(found.as_str()))))?;
+            let (flag, value) = (args[i - 1].to_str()?, args[i].to_str()?);
+            (flag.starts_with("--") && !flag.contains('=') && takes_value(args, flag)).then(|| {
+                format!("{flag} takes a value and '{}' starts with '-', so it reads as a flag: write {flag}={}", show(value), show(value))
+            })
+        }
+        ErrorKind::InvalidUtf8 => {
+            let i = (1..args.len()).find(|&i| args[i].to_str().is_none())?;
+            let text = args[i].to_string_lossy();
+            let given = args
+                .get(i - 1)
+                .and_then(|a| a.to_str())
+                .filter(|f| i > 1 && f.starts_with("--") && !f.contains('=') && takes_value(args, f));
+            let inline = text.split_once('=').filter(|(f, _)| f.starts_with("--") && takes_value(args, f));
+            Some(match (given, inline) {
+                (Some(flag), _) => format!("{flag}: its value is not UTF-8 text ('{}')", show(&text)),
+                (None, Some((flag, value))) => format!("{flag}: its value is not UTF-8 text ('{}')", show(value)),
+                (None, None) => format!("argument {i} is not UTF-8 text ('{}')", show(&text)),
+            })
+        }
+        _ => None,
     }
 }
 

@@ -44,7 +44,7 @@ pub struct CompareArgs {
     pub stores: Vec<PathBuf>,
     /// The studies' names in the tables, one per store, in order (default: from each store's
     /// configuration: its model, controller and optimiser).
-    #[arg(long = "label", value_name = "NAME")]
+    #[arg(long = "label", value_name = "NAME", allow_hyphen_values = true)]
     pub labels: Vec<String>,
     /// The output directory (index.html, compare.md, figures/, tables/).
     #[arg(long, value_name = "DIR", default_value = "results/compare")]

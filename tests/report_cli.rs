@@ -411,3 +411,128 @@ fn a_study_in_another_world_is_reported_and_animated_in_its_world() {
     assert!(html.contains("\"slope_deg\":10.0"), "the player's runs carry their slope");
     assert!(!html.contains("\"slope_deg\":25.0"));
 }
+
+/// The bytes of every file under `dir` that hold a control character XML does not allow (all
+/// but tab, line feed and carriage return), by file.
+fn files_with_raw_controls(dir: &Path) -> Vec<String> {
+    let mut bad = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            bad.extend(files_with_raw_controls(&path));
+        } else if ["svg", "html", "md", "csv"].contains(&path.extension().and_then(|e| e.to_str()).unwrap_or("")) {
+            let text = String::from_utf8_lossy(&std::fs::read(&path).unwrap()).into_owned();
+            if text.chars().any(|c| c.is_control() && !matches!(c, '\t' | '\n' | '\r')) {
+                bad.push(path.display().to_string());
+            }
+        }
+    }
+    bad
+}
+
+#[test]
+fn compare_cleans_control_characters_from_labels_and_file_names() {
+    // Issue 35: a raw control character from a label or a store's file name went into the
+    // SVGs (not well-formed XML) and the page, where `report` replaces them.
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tiny_study(tmp.path(), &[]);
+    let odd = tmp.path().join("odd\u{1}name.sqlite");
+    std::fs::copy(&a, &odd).unwrap();
+    let (a_s, odd_s) = (a.to_str().unwrap(), odd.to_str().unwrap());
+    for (k, extra) in [vec![], vec!["--label", "one\u{7}", "--label", "two\u{1b}[2J"]].into_iter().enumerate() {
+        let out = tmp.path().join(format!("cmp{k}"));
+        let mut args = vec!["compare", a_s, odd_s, "--resamples", "20", "--out", out.to_str().unwrap()];
+        args.extend(extra);
+        let stdout = ok(&args);
+        assert!(!stdout.chars().any(|c| c.is_control() && c != '\n'), "{stdout:?}");
+        assert_eq!(files_with_raw_controls(&out), Vec::<String>::new());
+        let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+        assert!(md.contains('\u{FFFD}'), "the control characters are replaced, as report replaces them: {md}");
+    }
+}
+
+#[test]
+fn compare_gives_every_study_a_column_of_its_own() {
+    // Issue 35: stores of one configuration with one file name in different folders, or one
+    // `--label` given twice, made columns of one name.
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tiny_study(tmp.path(), &[]);
+    let mut stores = vec![a.clone()];
+    for sub in ["b", "c"] {
+        std::fs::create_dir(tmp.path().join(sub)).unwrap();
+        let copy = tmp.path().join(sub).join("tiny.sqlite");
+        std::fs::copy(&a, &copy).unwrap();
+        stores.push(copy);
+    }
+    // And the first store again.
+    stores.push(a.clone());
+    let out = tmp.path().join("cmp");
+    let mut args: Vec<&str> = vec!["compare", "--resamples", "20", "--out", out.to_str().unwrap()];
+    args.extend(stores.iter().map(|p| p.to_str().unwrap()));
+    ok(&args);
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    let header = md.lines().find(|l| l.starts_with("| topic | claim |")).unwrap();
+    let columns: Vec<&str> = header.trim_matches('|').split(" | ").map(str::trim).collect();
+    let studies = &columns[2..columns.len() - 1];
+    assert_eq!(studies.len(), 4, "{header}");
+    for (i, c) in studies.iter().enumerate() {
+        assert!(!studies[..i].contains(c), "two columns named {c}: {header}");
+    }
+    // One name given twice is refused, naming the flag.
+    let e = one_line_error(&["compare", stores[0].to_str().unwrap(), stores[1].to_str().unwrap(), "--label", "x", "--label", "x"]);
+    assert!(e.contains("--label 2") && e.contains("'x'") && e.contains("its own name"), "{e}");
+}
+
+#[test]
+fn terrain_names_its_own_flags_limits_and_store_names() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Issue 35: a store of another study in a world's place was refused with "use another
+    // --db", a flag terrain does not have.
+    let other = tmp.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    let tiny = tiny_study(&other, &[]);
+    std::fs::copy(&tiny, other.join("slope-0-mu-0.9.sqlite")).unwrap();
+    let e =
+        one_line_error(&["terrain", "--slopes", "0", "--envs", "moon", "--caps", "60", "--seeds", "1", "--dir", other.to_str().unwrap()]);
+    assert!(e.contains("slope-0-mu-0.9.sqlite") && e.contains("another --dir") && !e.contains("--db"), "{e}");
+    // 200 slopes of the default study: twice the work limit of any study, refused at once.
+    let dir = tmp.path().join("t");
+    let slopes: Vec<String> = (0..200).map(|k| format!("{}", -45.0 + 0.4 * k as f64)).collect();
+    let started = std::time::Instant::now();
+    let e = one_line_error(&["terrain", "--slopes", &slopes.join(","), "--dir", dir.to_str().unwrap()]);
+    assert!(e.contains("1.080e11 step-iterations") && e.contains("limit of 5.4e10") && e.contains("--slopes"), "{e}");
+    assert!(started.elapsed().as_secs() < 10 && !dir.exists(), "nothing was run");
+    // A tiny slope names its store and its world short.
+    let stdout = ok(&[
+        "terrain",
+        "--slopes",
+        "1e-300",
+        "--envs",
+        "moon",
+        "--caps",
+        "60",
+        "--seeds",
+        "1",
+        "--iters",
+        "1",
+        "--steps",
+        "5",
+        "--dir",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(dir.join("slope-1e-300-mu-0.9.sqlite").is_file(), "{stdout}");
+    assert!(stdout.lines().all(|l| l.len() < 200), "{stdout}");
+}
+
+#[test]
+fn compare_takes_a_label_that_starts_with_a_dash() {
+    // Issue 35: `--label -x` was clap's `unexpected argument '-x' found`, naming no flag.
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tiny_study(tmp.path(), &[]);
+    let out = tmp.path().join("cmp");
+    let a = a.to_str().unwrap();
+    ok(&["compare", a, a, "--label", "-x", "--label", "--y", "--resamples", "20", "--out", out.to_str().unwrap()]);
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    let header = md.lines().find(|l| l.starts_with("| topic | claim |")).unwrap();
+    assert!(header.contains("| -x |") && header.contains("| --y |"), "{header}");
+}

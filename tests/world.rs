@@ -101,10 +101,13 @@ fn a_world_out_of_range_is_refused_with_one_line_naming_the_field() {
         (WorldField::Slope, f64::NAN, "slope must be a finite angle in degrees strictly between -90 and 90, got NaN"),
         (WorldField::Mu, -1e-9, "friction coefficient mu must be a finite number from 0 to 10, got -1e-9"),
         (WorldField::Mu, f64::INFINITY, "friction coefficient mu must be a finite number from 0 to 10, got inf"),
-        (WorldField::TotalMass, 0.0, "total mass must be a positive finite number of kg, at most 1000, got 0"),
-        (WorldField::TotalMass, 1000.5, "total mass must be a positive finite number of kg, at most 1000, got 1000.5"),
-        (WorldField::DensityRatio, -4.5, "density ratio must be a positive finite number, at most 1000, got -4.5"),
-        (WorldField::DensityRatio, f64::NAN, "density ratio must be a positive finite number, at most 1000, got NaN"),
+        (WorldField::TotalMass, 0.0, "total mass must be a finite number of kg from 0.001 to 1000, got 0"),
+        (WorldField::TotalMass, 1000.5, "total mass must be a finite number of kg from 0.001 to 1000, got 1000.5"),
+        (WorldField::DensityRatio, -4.5, "density ratio must be a finite number from 0.001 to 1000, got -4.5"),
+        (WorldField::DensityRatio, f64::NAN, "density ratio must be a finite number from 0.001 to 1000, got NaN"),
+        // Issue 35: tiny positive values had passed, and given NaN for every number.
+        (WorldField::TotalMass, 5e-324, "total mass must be a finite number of kg from 0.001 to 1000, got 5e-324"),
+        (WorldField::DensityRatio, 1e-300, "density ratio must be a finite number from 0.001 to 1000, got 1e-300"),
     ] {
         assert_eq!(s.with_world(field, value).validate().unwrap_err().to_string(), words);
         let settings = spheropod::optimize::TrialSettings::default().with_world(field, value);
@@ -373,8 +376,10 @@ fn the_command_line_takes_the_world() {
         ("--slope", "90", "slope must be a finite angle in degrees strictly between -90 and 90, got 90"),
         ("--slope", "NaN", "slope must be a finite angle"),
         ("--mu", "-0.5", "friction coefficient mu must be a finite number from 0 to 10, got -0.5"),
-        ("--total-mass", "0", "total mass must be a positive finite number of kg"),
+        ("--total-mass", "0", "total mass must be a finite number of kg from 0.001 to 1000"),
         ("--density-ratio", "lots", "density ratio must be a number, got 'lots'"),
+        ("--total-mass", "5e-324", "total mass must be a finite number of kg from 0.001 to 1000, got 5e-324"),
+        ("--density-ratio", "1e-300", "density ratio must be a finite number from 0.001 to 1000, got 1e-300"),
     ] {
         for command in ["simulate", "grad", "optimize", "study", "league", "animate"] {
             let mut args = vec![command, flag, value];
@@ -831,4 +836,34 @@ fn the_ground_clock_and_weights_are_bounded_and_reach_the_command_line_and_the_s
     assert!(!spec.to_toml().contains("cpg_frequency") && !spec.to_toml().contains("weight_"));
     let e = StudyConfig::resolve(Some("cpg_frequency = 0.0\n"), &Overrides::default()).unwrap_err().to_string();
     assert!(e.contains("cpg_frequency must be a positive finite number") && !e.contains('\n'), "{e}");
+}
+
+#[test]
+fn a_run_whose_numbers_are_not_finite_is_refused_naming_the_design_and_the_number() {
+    // Issue 35: inside the bounds, Earth at 30 N/kg with `--h-ref 0.1 --contact-stiffness 5228`
+    // makes the explicit step unstable for the centre design: `grad` printed a gradient of
+    // `null`s (NaN) beside a finite loss, with exit 0.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("d.json");
+    std::fs::write(&file, r#"{"raw": [0,0,0,0,0,0,0,0,0,0,0]}"#).unwrap();
+    let file = file.to_str().unwrap();
+    let world = ["--design", file, "--gravity", "earth", "--force-cap", "30", "--h-ref", "0.1", "--contact-stiffness", "5228"];
+    for engine in ["lanes", "scalar"] {
+        for output in [&["--json"][..], &[]] {
+            let out = spheropod(&[&["grad"], &world[..], &["--engine", engine], output].concat());
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{engine} {output:?}: {stderr}");
+            assert!(out.stdout.is_empty(), "nothing is printed: {}", String::from_utf8_lossy(&out.stdout));
+            assert_eq!(stderr.lines().count(), 1, "{stderr}");
+            assert!(
+                stderr.starts_with("error: design 0: dL/du[0] (r_FL) is NaN: the explicit step is unstable for this design in this world"),
+                "{stderr}"
+            );
+        }
+    }
+    // Its forward pass is finite, and `simulate` prints it; a finite gradient still prints.
+    assert!(spheropod(&[&["simulate"], &world[..]].concat()).status.success());
+    let stable = ["--design", file, "--gravity", "earth", "--force-cap", "30", "--steps", "60", "--json"];
+    let out = spheropod(&[&["grad"], &stable[..]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 }

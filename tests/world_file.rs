@@ -145,7 +145,7 @@ fn a_bad_world_file_is_refused_with_one_line_naming_the_file_and_key() {
     for (text, says) in [
         ("[world]\nslope_deg = 95\n", "[world] slope_deg must be a finite angle in degrees strictly between -90 and 90, got 95"),
         ("[world]\nmu = -0.1\n", "[world] mu must be a finite number from 0 to 10, got -0.1"),
-        ("[robot]\ntotal_mass = nan\n", "[robot] total_mass must be a positive finite number of kg"),
+        ("[robot]\ntotal_mass = nan\n", "[robot] total_mass must be a finite number of kg from 0.001 to 1000"),
         ("[task]\nmu = 0.5\n", "[task] mu: this key belongs under [world]"),
         ("[world]\ngravity = \"vulcan\"\n", "[world] gravity: unknown environment 'vulcan'"),
         ("[ground]\nmu = 0.5\n", "unknown table [ground]"),
@@ -166,4 +166,69 @@ fn a_bad_world_file_is_refused_with_one_line_naming_the_file_and_key() {
     let line = refused(&["terrain", "--world", &sloped, "--dir", dir.0.join("t").to_str().unwrap()]);
     assert!(line.contains("[world] slope_deg: a terrain study sweeps it"), "{line}");
     assert!(!Path::new(&dir.0.join("t")).exists(), "nothing was run");
+}
+
+#[test]
+fn a_world_files_type_error_names_the_file_the_key_and_its_place() {
+    // Issue 35: a value of the wrong type named no key ("invalid type: string "0.5", expected
+    // f64"), where `--config` names field, line and column.
+    let dir = Dir::new("types");
+    let d = designs(&dir);
+    for (text, says) in [
+        ("[world]\nslope_deg = 10\nmu = \"0.5\"\n", "[world] field mu (line 3, column 6): invalid type: string \"0.5\", expected f64"),
+        ("[robot]\nkp = true\n", "[robot] field kp (line 2, column 6): invalid type: boolean `true`, expected f64"),
+        ("[task]\nsteps = 10\n[task.survivor]\nmin_d_x = \"far\"\n", "[task] field survivor.min_d_x (line 4, column 11): invalid type"),
+        ("[robot.bounds]\nr_b = \"wide\"\n", "[robot] field bounds.r_b (line 2, column 7): invalid type"),
+    ] {
+        let world = dir.write("typed.toml", text);
+        let line = refused(&["simulate", "--design", &d, "--gravity", "mars", "--force-cap", "60", "--world", &world]);
+        assert!(line.starts_with(&format!("error: {world}: {says}")), "{text:?}: {line}");
+    }
+}
+
+#[test]
+fn the_world_command_takes_the_bounds_its_file_holds() {
+    // Issue 35: `spheropod world` refused `--bound`, though the file it prints holds bounds.
+    let dir = Dir::new("bounds");
+    let printed = ok(&["world", "--bound", "r_b=0.15,0.35", "--bound", "A=0,0.1"]);
+    let line = printed.lines().find(|l| l.starts_with("bounds = ")).unwrap_or_else(|| panic!("no bounds in\n{printed}"));
+    assert!(line.contains("r_b = [0.15, 0.35]") && line.contains("A = [0.0, 0.1]"), "{line}");
+    // The file printed gives the numbers of the flags.
+    let world = dir.write("bounded.toml", &printed);
+    let d = designs(&dir);
+    let base = ["simulate", "--design", d.as_str(), "--gravity", "mars", "--force-cap", "60", "--steps", "60", "--json"];
+    let with_flags = [&base[..], &["--bound", "r_b=0.15,0.35", "--bound", "A=0,0.1"]].concat();
+    assert_eq!(ok(&[&base[..], &["--world", world.as_str()]].concat()), ok(&with_flags));
+    // Over a file's bounds, entry by entry; a bad one is the flag's refusal.
+    let file = dir.write("r_fl.toml", "[robot.bounds]\nr_FL = [0.05, 0.1]\n");
+    let printed = ok(&["world", "--world", &file, "--bound", "r_b=0.15,0.35"]);
+    assert!(printed.contains("r_FL = [0.05, 0.1]") && printed.contains("r_b = [0.15, 0.35]"), "{printed}");
+    let line = refused(&["world", "--bound", "r_b=0.3,0.2"]);
+    assert!(line.contains("'r_b=0.3,0.2' for '--bound <NAME=LO,HI>'"), "{line}");
+}
+
+#[test]
+fn simulate_judges_survivors_by_the_world_files_thresholds_as_optimize_does() {
+    // Issue 35: `simulate --world FILE` judged by SPEC's thresholds, ignoring the file's
+    // `[task.survivor]`, while `optimize` with the same file used them.
+    let dir = Dir::new("survivor");
+    let d = designs(&dir);
+    for (thresholds, verdict) in [
+        ("min_d_x = -1000.0\nmax_body_contact_frac = 1.0\nmax_body_penetration = 1000.0\nmax_leg_overlap = 1000.0\n", "yes"),
+        ("min_d_x = 1000.0\n", "no"),
+    ] {
+        let world = dir.write(
+            "w.toml",
+            &format!("[world]\ngravity = \"mars\"\n[robot]\nforce_cap = 60\n[task]\nsteps = 40\n[task.survivor]\n{thresholds}"),
+        );
+        let table = ok(&["simulate", "--design", &d, "--world", &world]);
+        let rows: Vec<&str> = table.lines().skip(2).collect();
+        assert_eq!(rows.len(), 2, "{table}");
+        for row in rows {
+            assert_eq!(row.split_whitespace().last(), Some(verdict), "{thresholds}: {table}");
+        }
+        let out = ok(&["optimize", "--world", &world, "--seed", "0", "--iters", "1"]);
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(v["survivor"].as_bool(), Some(verdict == "yes"), "{out}");
+    }
 }

@@ -4,11 +4,12 @@ use super::{CliResult, Failure};
 use crate::limits::WorldField;
 use crate::model::design_file::load_designs;
 use crate::model::{Design, PARAM_NAMES};
+use crate::number::short;
 use crate::optimize::TrialSettings;
 use crate::parallel::in_lane_batches;
 use crate::parse;
 use crate::sim::batch::{evaluate_batch, evaluate_with_gradient_batch, record_batch, Case};
-use crate::sim::{Controller, Engine, Evaluation, Gradient, Model, Scenario, WorldGradient};
+use crate::sim::{Controller, Engine, Evaluation, Gradient, Model, Scenario, SurvivorCriteria, WorldGradient};
 use crate::study::world_file::WorldFile;
 use clap::Args;
 use serde_json::json;
@@ -271,8 +272,8 @@ pub struct GradArgs {
     pub scenario: ScenarioArgs,
 }
 
-fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
-    let scenario = args.bounds.on(scenario_of(
+fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario, SurvivorCriteria), Failure> {
+    let (scenario, criteria) = run_of(
         &OneRun {
             conditions: args.conditions,
             steps: args.steps,
@@ -281,11 +282,12 @@ fn load(args: &ScenarioArgs) -> Result<(Vec<Design>, Scenario), Failure> {
             controller: args.controller,
         },
         &args.world,
-    )?);
+    )?;
+    let scenario = args.bounds.on(scenario);
     scenario.validate()?;
     // A design given as `theta` is converted within the run's bounds.
     let designs = load_designs(&args.design, &scenario.bounds)?;
-    Ok((designs, scenario))
+    Ok((designs, scenario, criteria))
 }
 
 /// Arguments of `spheropod world`.
@@ -303,12 +305,20 @@ pub struct WorldArgs {
     /// The world file and the world's flags over it.
     #[command(flatten)]
     pub world: WorldFlags,
+    /// The bounds of the morphology parameters, over the file's `[robot.bounds]` (the file
+    /// printed holds them).
+    #[command(flatten)]
+    pub bounds: BoundFlags,
 }
 
 /// `spheropod world`: print the world, the robot and the task (SPEC's, or a world file's with
 /// the flags over it) as a world file, every key with its value.
 pub fn world(args: WorldArgs) -> CliResult {
-    let (file, settings) = args.world.settings(args.steps, args.friction_time)?;
+    let (file, mut settings) = args.world.settings(args.steps, args.friction_time)?;
+    if !args.bounds.is_empty() {
+        settings.bounds = args.bounds.over(settings.bounds);
+        settings.validate().map_err(crate::study::config::ConfigError::from)?;
+    }
     let gravity = args.conditions.gravity.or(file.as_ref().and_then(|f| f.gravity));
     let force_cap = args.conditions.force_cap.or(file.as_ref().and_then(|f| f.force_cap));
     print!("{}", WorldFile::to_toml(&settings, gravity, force_cap));
@@ -335,11 +345,18 @@ pub struct OneRun {
 /// owner of the scenario of settings, [`crate::optimize::TrialSettings::scenario_for`]), and
 /// checked.
 pub fn scenario_of(run: &OneRun, world: &WorldFlags) -> Result<Scenario, Failure> {
+    run_of(run, world).map(|(scenario, _)| scenario)
+}
+
+/// The scenario of a run of designs ([`scenario_of`]) and the survivor thresholds that judge
+/// it: the world file's `[task.survivor]` over SPEC 10's, as `optimize` reads them from the
+/// same file (one owner, the trial settings).
+pub fn run_of(run: &OneRun, world: &WorldFlags) -> Result<(Scenario, SurvivorCriteria), Failure> {
     let (file, settings) = world.settings(run.steps, run.friction_time)?;
     let (gravity, force_cap) = run.conditions.resolve(file.as_ref())?;
     let scenario = settings.scenario_for(gravity, force_cap, settings.steps).with_model(run.model).with_controller(run.controller);
     scenario.validate()?;
-    Ok(scenario)
+    Ok((scenario, settings.survivor))
 }
 
 fn trajectory_path(out: &Path, k: usize, n: usize) -> PathBuf {
@@ -394,29 +411,38 @@ fn bounds_text(bounds: &crate::model::Bounds) -> String {
     let spec = crate::model::Bounds::SPEC;
     (0..bounds.0.len())
         .filter(|&j| bounds.0[j] != spec.0[j])
-        .map(|j| format!("{} {}..{}", PARAM_NAMES[j], bounds.0[j].lo, bounds.0[j].hi))
+        .map(|j| format!("{} {}..{}", PARAM_NAMES[j], short(bounds.0[j].lo), short(bounds.0[j].hi)))
         .collect::<Vec<_>>()
         .join(", ")
 }
 
-fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
-    println!(
+/// The table's header: the run's conditions, each number written short (`1e-300`, not 300
+/// zeros: [`crate::number::short`], the same as `{}` from 1e-6 to 1e21).
+fn table_header(scenario: &Scenario) -> String {
+    format!(
         "g = {} m/s², force cap = {} N/kg, T = {} steps ({} substeps){}{}{}{}{}",
-        scenario.gravity,
-        scenario.force_cap,
+        short(scenario.gravity),
+        short(scenario.force_cap),
         scenario.steps,
         scenario.substeps(),
-        if scenario.has_spec_friction() { String::new() } else { format!(", friction time {} s (not SPEC's)", scenario.friction_time) },
+        if scenario.has_spec_friction() {
+            String::new()
+        } else {
+            format!(", friction time {} s (not SPEC's)", short(scenario.friction_time))
+        },
         if scenario.model == Model::Spec { String::new() } else { format!(", model {} (docs/RIGID.md; not SPEC's)", scenario.model) },
         if scenario.controller.is_cpg() { String::new() } else { format!(", controller {}", scenario.controller) },
         if scenario.bounds.is_spec() { String::new() } else { format!(", bounds {} (not SPEC's)", bounds_text(&scenario.bounds)) },
-        world_changes(scenario).iter().map(|(k, v)| format!(", {k} {v} (not SPEC's)")).collect::<String>()
-    );
+        world_changes(scenario).iter().map(|(k, v)| format!(", {k} {} (not SPEC's)", short(*v))).collect::<String>()
+    )
+}
+
+fn print_table(scenario: &Scenario, criteria: &SurvivorCriteria, rows: &[(Design, Evaluation, Option<Gradient>)]) {
+    println!("{}", table_header(scenario));
     println!(
         "{:>6} {:>12} {:>9} {:>8} {:>10} {:>9} {:>9} {:>8} {:>8} {:>9}",
         "design", "loss", "d_x m", "z_bar m", "e_b2 m²", "vz2", "E W", "m_b kg", "flight", "survivor"
     );
-    let criteria = crate::sim::SurvivorCriteria::default();
     for (k, (_, e, _)) in rows.iter().enumerate() {
         let t = &e.terms;
         println!(
@@ -444,19 +470,54 @@ fn print_table(scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient
     }
 }
 
-fn emit(args: &ScenarioArgs, scenario: &Scenario, rows: &[(Design, Evaluation, Option<Gradient>)]) {
+fn emit(args: &ScenarioArgs, scenario: &Scenario, criteria: &SurvivorCriteria, rows: &[(Design, Evaluation, Option<Gradient>)]) {
     if args.json {
         for (k, (d, e, g)) in rows.iter().enumerate() {
             println!("{}", evaluation_json(k, d, scenario, e, g.as_ref()));
         }
     } else {
-        print_table(scenario, rows);
+        print_table(scenario, criteria, rows);
     }
+}
+
+/// The first number of a design's run that is not finite, in words (`the loss is NaN`,
+/// `dL/du[4] (r_b) is -inf`), if any: its loss, its loss's terms, its masses, its gradients
+/// over the design and over the world.
+fn not_finite(e: &Evaluation, g: Option<&Gradient>, w: Option<&WorldGradient>) -> Option<String> {
+    let t = &e.terms;
+    let mut named: Vec<(String, f64)> = vec![("the loss".into(), e.loss)];
+    for (name, v) in [("d_x", t.d_x), ("z_bar", t.z_bar), ("e_b2", t.e_b2), ("vz2", t.vz2), ("E", t.energy)] {
+        named.push((format!("the loss's term {name}"), v));
+    }
+    named.extend(e.masses.iter().enumerate().map(|(j, &m)| (format!("mass {j}"), m)));
+    if let Some(g) = g {
+        named.extend(g.raw.iter().enumerate().map(|(j, &v)| (format!("dL/du[{j}] ({})", PARAM_NAMES[j]), v)));
+        named.extend(g.theta.iter().enumerate().map(|(j, &v)| (format!("dL/dtheta[{j}] ({})", PARAM_NAMES[j]), v)));
+    }
+    if let Some(w) = w {
+        named.extend([("dL/dg".to_string(), w.gravity), ("dL/dslope".into(), w.slope_deg), ("dL/dmu".into(), w.mu)]);
+    }
+    named.into_iter().find(|(_, v)| !v.is_finite()).map(|(name, v)| format!("{name} is {}", short(v)))
+}
+
+/// Refuse a run whose numbers are not all finite, naming the first design and number (issue
+/// 35: a world inside the bounds can make the explicit step unstable, and a NaN or an
+/// infinity had been printed, as `NaN` or JSON's `null`, with exit 0).
+fn refuse_non_finite(rows: &[(Design, Evaluation, Option<Gradient>)], world: Option<&[WorldGradient]>) -> CliResult {
+    for (k, (_, e, g)) in rows.iter().enumerate() {
+        if let Some(what) = not_finite(e, g.as_ref(), world.map(|w| &w[k])) {
+            return Err(Failure(format!(
+                "design {k}: {what}: the explicit step is unstable for this design in this world (docs/MODEL.md §16), so none of \
+                 the run's numbers can be trusted and none is printed"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// `spheropod simulate`.
 pub fn simulate(args: SimulateArgs) -> CliResult {
-    let (designs, scenario) = load(&args.scenario)?;
+    let (designs, scenario, criteria) = load(&args.scenario)?;
     let n = designs.len();
     if args.trajectory.is_some() {
         let frames = scenario.substeps() / args.stride + 1;
@@ -501,25 +562,28 @@ pub fn simulate(args: SimulateArgs) -> CliResult {
             results.into_iter().collect::<Result<_, _>>()?
         }
     };
-    emit(&args.scenario, &scenario, &rows);
+    refuse_non_finite(&rows, None)?;
+    emit(&args.scenario, &scenario, &criteria, &rows);
     Ok(())
 }
 
 /// `spheropod grad`.
 pub fn grad(args: GradArgs) -> CliResult {
-    let (designs, scenario) = load(&args.scenario)?;
+    let (designs, scenario, criteria) = load(&args.scenario)?;
     let rows: Vec<_> = in_lane_batches(&designs, |chunk| {
         let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
         let results = evaluate_with_gradient_batch(args.scenario.engine, &cases);
         chunk.iter().zip(results).map(|(d, (e, g))| (*d, e, Some(g))).collect()
     });
     if !args.scenario.json {
-        emit(&args.scenario, &scenario, &rows);
+        refuse_non_finite(&rows, None)?;
+        emit(&args.scenario, &scenario, &criteria, &rows);
         return Ok(());
     }
     // The JSON adds the gradient with respect to the world, one dual-number pass per design.
     let world: Vec<WorldGradient> =
         in_lane_batches(&designs, |chunk| chunk.iter().map(|d| crate::sim::world_gradient(d, &scenario).1).collect::<Vec<_>>());
+    refuse_non_finite(&rows, Some(&world))?;
     for (k, ((d, e, g), w)) in rows.iter().zip(&world).enumerate() {
         let mut v = evaluation_json(k, d, &scenario, e, g.as_ref());
         v["grad_world"] = json!(w);
@@ -531,6 +595,25 @@ pub fn grad(args: GradArgs) -> CliResult {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_table_header_writes_tiny_values_short() {
+        // Issue 35: `{}` wrote 5e-324 in 326 characters, and the header of a run with several
+        // tiny values in 1,600.
+        let scenario = Scenario::with_steps(5e-324, 5e-324, 10)
+            .with_world(WorldField::ContactDamping, 5e-324)
+            .with_world(WorldField::Kd, 1e-300)
+            .with_world(WorldField::WeightEnergy, 1e-310)
+            .with_bounds(crate::model::Bounds::SPEC.with(7, crate::model::Interval { lo: 1e-300, hi: 0.25 }));
+        let header = table_header(&scenario);
+        assert!(header.len() < 400, "{} characters: {header}", header.len());
+        for text in ["g = 5e-324 m/s²", "force cap = 5e-324 N/kg", "kd 1e-300 (not SPEC's)", "contact_damping 5e-324", "A 1e-300..0.25"] {
+            assert!(header.contains(text), "{text}: {header}");
+        }
+        // From 1e-6 to 1e21 the numbers are written as before.
+        let spec = table_header(&Scenario::with_steps(3.71, 60.0, 2000).with_world(WorldField::Mu, 0.6));
+        assert_eq!(spec, "g = 3.71 m/s², force cap = 60 N/kg, T = 2000 steps (8000 substeps), mu 0.6 (not SPEC's)");
+    }
 
     #[test]
     fn each_world_flag_is_the_one_its_field_names() {

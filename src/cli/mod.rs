@@ -206,7 +206,9 @@ fn takes_value(args: &[std::ffi::OsString], flag: &str) -> bool {
     let (Some(sub), Some(name)) = (args.get(1).and_then(|a| a.to_str()), flag.strip_prefix("--")) else { return false };
     let cli = Cli::command();
     let Some(command) = cli.find_subcommand(sub) else { return false };
-    command.get_arguments().any(|a| a.get_long() == Some(name) && a.get_action().takes_values())
+    // Bound to a name: the iterator borrows `cli`, which the block's end drops.
+    let takes = command.get_arguments().any(|a| a.get_long() == Some(name) && a.get_action().takes_values());
+    takes
 }
 
 /// A line naming the flag for two refusals where clap names none (issue 35): a value that

@@ -364,7 +364,7 @@ impl StudyConfig {
         Ok(())
     }
 
-    /// The study's work in step-iterations, what [`MAX_WORK`] bounds: its trials times each
+    /// The study's work in step-iterations, what [`MAX_WORK`](crate::limits::MAX_WORK) bounds: its trials times each
     /// trial's loss + gradient evaluations (its iterations, or its budget's worth) times the
     /// control steps.
     pub fn work(&self) -> f64 {

@@ -5,7 +5,7 @@
 //!
 //! Every step is smooth (rational sigmoids, a smooth positive part and a smooth cone limit; no
 //! branch), so the controller has no mask in lanes and its hand-written adjoint
-//! ([`targets_adjoint`]) is exact everywhere. A comment "R16.n" refers to step n of RIGID §16.2.
+//! (`targets_adjoint`) is exact everywhere. A comment "R16.n" refers to step n of RIGID §16.2.
 
 use super::{c, cross, rotate, RigidRobot, RigidState, RigidWorld};
 use crate::math::{Lanes, Vec3};

@@ -14,6 +14,8 @@ use spheropod::model::{Design, ENVIRONMENTS};
 use spheropod::sim::rigid::{self, cross, rollout_with, upright, RigidRobot, RigidState, RigidWorld};
 use spheropod::sim::Scenario;
 
+mod world_support;
+
 /// The centre design's physical values, with the stride amplitude `A` replaced.
 fn centre_theta(amplitude: f64) -> [f64; N_PARAMS] {
     let mut t = Design::centre().theta_spec();
@@ -342,17 +344,7 @@ fn the_gradient_matches_central_differences_on_a_smooth_case() {
     let design = Design::from_raw([0.2, -0.1, 0.3, 0.0, 0.1, -0.2, 0.3, 0.4, 2.0, 3.5, 0.7]).unwrap();
     for controller in [Controller::Cpg, Controller::Posture, Controller::Traction] {
         let scenario = Scenario::with_steps(3.71, 120.0, 60).with_model(Model::Rigid).with_controller(controller);
-        let (_, g) = scenario.loss_and_gradient(&design);
-        for j in 0..N_PARAMS {
-            let e = 1e-6;
-            let (mut a, mut b) = (design.raw, design.raw);
-            a[j] += e;
-            b[j] -= e;
-            let la = scenario.evaluate(&Design::from_raw(a).unwrap()).loss;
-            let lb = scenario.evaluate(&Design::from_raw(b).unwrap()).loss;
-            let fd = (la - lb) / (2.0 * e);
-            assert!((fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()), "{controller:?}, param {j}: fd {fd} vs reverse {}", g.raw[j]);
-        }
+        world_support::central_differences(&scenario, &design);
     }
 }
 

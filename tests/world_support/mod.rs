@@ -1,6 +1,7 @@
 //! Helpers shared by the tests of the world's fields (`tests/world.rs`, `tests/bounds.rs`): a
 //! random design, a batch's outputs as bits, batches that mix worlds, models and controllers,
-//! the lanes-against-scalar check, central differences of the loss, the binary.
+//! the lanes-against-scalar check, central differences of the loss (also `tests/rigid.rs`), the
+//! binary.
 #![allow(dead_code)]
 
 use rand::{Rng, SeedableRng};
@@ -77,7 +78,13 @@ pub fn central_differences(scenario: &Scenario, design: &Design) {
         let la = scenario.evaluate(&Design::from_raw(a).unwrap()).loss;
         let lb = scenario.evaluate(&Design::from_raw(b).unwrap()).loss;
         let fd = (la - lb) / (2.0 * e);
-        assert!((fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()), "{}: param {j}: fd {fd} vs reverse {}", scenario.model, g.raw[j]);
+        assert!(
+            (fd - g.raw[j]).abs() <= 1e-5 * (1.0 + fd.abs()),
+            "{} ({}): param {j}: fd {fd} vs reverse {}",
+            scenario.model,
+            scenario.controller,
+            g.raw[j]
+        );
     }
 }
 

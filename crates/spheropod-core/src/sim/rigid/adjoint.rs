@@ -70,7 +70,7 @@
 //! `1/m_j`, the mass model (`model::mass::mass_jacobian`) and `sin`, `cos` of the
 //! phases.
 
-use super::traction::{self, Sinks, TractionAdjoint};
+use super::traction::{self, Sinks, TractionAdjoint, TractionTrace};
 use super::{
     add_vec_where, add_where, cross, hip, rotate, solve3, substep_in_place, CapTrace, ExpTrace, FrictionTrace, Quat, RigidRecord,
     RigidRobot, RigidState, RigidWorld, SubstepTrace, PAIRS, PAIR_DAMPING_DEPTH, TILT_LENGTH,
@@ -191,7 +191,7 @@ pub(crate) fn reverse_lanes<L: Lanes>(
     let mut next_bar = StateAdjoint::zero();
     // L contains -d_x = -x_CoM(q_S) + x_CoM(q_0).
     centre_of_mass_x_adjoint(robot, &states[substeps], -1.0, &mut next_bar, &mut bar);
-    let mut trace = SubstepTrace::empty();
+    let (mut trace, mut traction_trace) = (SubstepTrace::empty(), TractionTrace::empty());
     let (mut next, mut record) = (states[substeps], RigidRecord::empty());
     // The adjoints of q_(s+1) and of q_s, in turn: written in place, never copied.
     let mut q_bar_buffer = StateAdjoint::zero();
@@ -201,13 +201,14 @@ pub(crate) fn reverse_lanes<L: Lanes>(
             crate::sim::prefetch(&states[s - 1]);
         }
         let q = &states[s];
-        substep_in_place(robot, world, s, q, &mut next, &mut record, &mut trace);
+        substep_in_place(robot, world, s, q, &mut next, &mut record, &mut trace, &mut traction_trace);
         debug_assert!(
             (0..L::WIDTH).all(|k| next.lane(k).to_array().map(f64::to_bits) == states[s + 1].lane(k).to_array().map(f64::to_bits))
         );
         // The terms of this substep's loss at q_(s+1).
         step_loss_adjoint(robot, &world.weights, &next, w, next_bar, &mut bar);
-        substep_adjoint(robot, world, s, q, &next, &record, &trace, next_bar, w * world.weights.energy, &mut bar, q_bar);
+        let traces = (&trace, &traction_trace);
+        substep_adjoint(robot, world, s, q, &next, &record, traces, next_bar, w * world.weights.energy, &mut bar, q_bar);
         std::mem::swap(&mut next_bar, &mut q_bar);
     }
     let q0 = &states[0];
@@ -265,7 +266,7 @@ fn step_loss_adjoint<L: Lanes>(
 }
 
 /// The vector–Jacobian product of substep `s` from `q` (its replay gave `next`, `record` and
-/// `trace`): from the adjoint of `q_(s+1)` (`next_bar`) to that of `q_s` (returned), with the
+/// the two traces, the traction controller's apart): from the adjoint of `q_(s+1)` (`next_bar`) to that of `q_s` (returned), with the
 /// parameters' adjoints accumulated into `bar`. `energy_weight = 0.005/S` is the weight of the
 /// substep's power `sum_i |F_i|·|v_i|`.
 // The arguments are the replay's outputs and the adjoints, as in the equations.
@@ -278,7 +279,7 @@ fn substep_adjoint<L: Lanes>(
     q: &RigidState<L>,
     next: &RigidState<L>,
     record: &RigidRecord<L>,
-    trace: &SubstepTrace<L>,
+    (trace, traction_trace): (&SubstepTrace<L>, &TractionTrace<L>),
     next_bar: &StateAdjoint<L>,
     energy_weight: f64,
     bar: &mut RobotAdjoint<L>,
@@ -512,7 +513,7 @@ fn substep_adjoint<L: Lanes>(
             amplitude: &mut bar.amplitude,
             traction: &mut bar.traction,
         };
-        traction::targets_adjoint(robot, tr, world, q, &trace.traction, &traction_bars, sinks);
+        traction::targets_adjoint(robot, tr, world, q, traction_trace, &traction_bars, sinks);
     }
 
     // Ground normals: N_j = m_j·pen·(K_c - vz·D_c), pen = r_j - z_j, where in contact (the
@@ -820,7 +821,7 @@ mod tests {
         rollout_with(&robot, world, q0, substeps, |_, _, _, next| states.push(*next));
         let mut b = Branches::default();
         for s in 0..substeps {
-            let (next, rec, t) = substep_traced(&robot, world, s, &states[s]);
+            let (next, rec, t, _) = substep_traced(&robot, world, s, &states[s]);
             assert_eq!(next.to_array().map(f64::to_bits), states[s + 1].to_array().map(f64::to_bits), "the replay is the forward pass");
             b.pairs += t.pairs.iter().filter(|p| p.active).count();
             b.body_ground += rec.in_contact[BODY] as usize;
@@ -1066,9 +1067,9 @@ mod tests {
                 let next_bar = StateAdjoint { pos: nbs.pos, vel: nbs.vel, quat: nbs.quat, omega: nbs.omega };
                 let mut bar = RobotAdjoint::<f64>::zero();
                 let q = &states[s];
-                let (next, record, trace) = substep_traced(&robot, &world, s, q);
+                let (next, record, trace, traced) = substep_traced(&robot, &world, s, q);
                 let mut qb = StateAdjoint::zero();
-                substep_adjoint(&robot, &world, s, q, &next, &record, &trace, &next_bar, 0.01, &mut bar, &mut qb);
+                substep_adjoint(&robot, &world, s, q, &next, &record, (&trace, &traced), &next_bar, 0.01, &mut bar, &mut qb);
                 let mine = RigidState { pos: qb.pos, vel: qb.vel, quat: qb.quat, omega: qb.omega }.to_array();
                 tape::reset();
                 let th: [Var; N_PARAMS] = std::array::from_fn(|k| Var::constant(theta[k]));

@@ -690,7 +690,6 @@ impl<T: Lanes> SubstepTrace<T> {
             body_force0: Vec3::zero(),
             body_friction: FrictionTrace::none(),
             exp: ExpTrace { y: z, series: never::<T>(), cos_t: z, sinc: z, p: [z; 4], n: z },
-            traction: TractionTrace::empty(),
         }
     }
 }
@@ -788,8 +787,6 @@ pub(crate) struct SubstepTrace<T: Lanes> {
     pub(crate) body_friction: FrictionTrace<T>,
     /// The quaternion step.
     pub(crate) exp: ExpTrace<T>,
-    /// The traction controller (RIGID 16), where it drives the robot.
-    pub(crate) traction: TractionTrace<T>,
 }
 
 /// One substep `q_s -> q_(s+1)` of the rigid model (RIGID 3–6): every force from the start
@@ -798,7 +795,7 @@ pub(crate) struct SubstepTrace<T: Lanes> {
 /// from it would call each of them as a function (docs/PERFORMANCE.md, "Both models").
 #[inline(always)]
 pub fn substep<T: Lanes>(robot: &RigidRobot<T>, world: &RigidWorld<T>, s: usize, q: &RigidState<T>) -> (RigidState<T>, RigidRecord<T>) {
-    let (next, record, _) = substep_traced(robot, world, s, q);
+    let (next, record, _, _) = substep_traced(robot, world, s, q);
     (next, record)
 }
 
@@ -810,23 +807,30 @@ pub(crate) fn substep_traced<T: Lanes>(
     world: &RigidWorld<T>,
     s: usize,
     q: &RigidState<T>,
-) -> (RigidState<T>, RigidRecord<T>, SubstepTrace<T>) {
-    let (mut next, mut record, mut trace) = (*q, RigidRecord::empty(), SubstepTrace::empty());
-    substep_in_place(robot, world, s, q, &mut next, &mut record, &mut trace);
-    (next, record, trace)
+) -> (RigidState<T>, RigidRecord<T>, SubstepTrace<T>, TractionTrace<T>) {
+    let (mut next, mut record, mut trace, mut traction) = (*q, RigidRecord::empty(), SubstepTrace::empty(), TractionTrace::empty());
+    substep_in_place(robot, world, s, q, &mut next, &mut record, &mut trace, &mut traction);
+    (next, record, trace, traction)
 }
 
 /// [`substep`], writing the new state into `next`, the record into `record` and the
-/// intermediates its adjoint needs into `trace`, each in place (every field of each, so buffers
+/// intermediates its adjoint needs into `trace` (the traction controller's into `traction`,
+/// where it drives the robot), each in place (every field of each, so buffers
 /// reused from substep to substep hold this substep's alone): the rollouts' and the reverse
 /// pass's form. Built apart and moved into place, the trace was copied twice a substep (about
 /// 10% of the gradient's instructions, callgrind); built by value and returned, the record
 /// (about 2 KB in lanes) was copied in up to three `memcpy` calls a substep (12% of the rigid
-/// lanes' forward instructions).
+/// lanes' forward instructions). The traction controller's trace is a buffer apart from
+/// `trace`: where the lanes do not inline the controller ([`Lanes::INLINE_LARGE`]) it is
+/// written by a call, and a reference into `trace` held by a call lets all of `trace` escape,
+/// so that a forward pass that drops it can no longer skip its stores, whatever the
+/// controller (a field of `trace`, it cost 10% of `grad --json`'s instructions under the CPG).
 ///
 /// Each branch of the model is a mask (RIGID 10): its work is done where any lane needs it
 /// (with one lane: where the branch is taken) and kept by a select where the mask holds, so a
 /// lane's numbers are those of the scalar engine whatever its neighbours hold.
+// The state in and out, and the three buffers it writes.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(crate) fn substep_in_place<T: Lanes>(
     robot: &RigidRobot<T>,
@@ -836,6 +840,7 @@ pub(crate) fn substep_in_place<T: Lanes>(
     next: &mut RigidState<T>,
     record: &mut RigidRecord<T>,
     trace: &mut SubstepTrace<T>,
+    traction_trace: &mut TractionTrace<T>,
 ) {
     debug_assert_eq!(world.kd, robot.gains.kd, "the robot's damping terms are the world's");
     let zero = c::<T>(0.0);
@@ -899,7 +904,7 @@ pub(crate) fn substep_in_place<T: Lanes>(
     }
     // RIGID 16: the traction controller's targets, from every leg at once.
     let traction = match &robot.traction {
-        Some(tr) => Some(traction::targets(robot, tr, world, s, q, &mut trace.traction)),
+        Some(tr) => Some(traction::targets(robot, tr, world, s, q, traction_trace)),
         None => None,
     };
     for i in 0..N_LEGS {
@@ -1218,9 +1223,9 @@ pub fn rollout<T: Lanes, O: RigidObserver<T>>(
     let (mut first, mut second) = (q0, q0);
     let (mut q, mut next) = (&mut first, &mut second);
     let mut record = RigidRecord::empty();
-    let mut trace = SubstepTrace::empty();
+    let (mut trace, mut traction_trace) = (SubstepTrace::empty(), TractionTrace::empty());
     for s in 0..substeps {
-        substep_in_place(robot, world, s, q, next, &mut record, &mut trace);
+        substep_in_place(robot, world, s, q, next, &mut record, &mut trace, &mut traction_trace);
         let t = step_terms(robot, &record, next);
         for k in 0..5 {
             sums[k] += t[k];
@@ -1510,7 +1515,7 @@ mod tests {
             let robot = RigidRobot::<f64>::in_world(&d.theta_spec(), &world);
             let mut q = RigidState::initial(&robot);
             for k in 0..s.substeps() {
-                let (next, record, t) = substep_traced(&robot, &world, k, &q);
+                let (next, record, t, _) = substep_traced(&robot, &world, k, &q);
                 let hits = [
                     t.pairs.iter().any(|p| p.active),
                     t.pairs[6..].iter().any(|p| p.active),

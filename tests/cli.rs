@@ -293,3 +293,73 @@ fn a_value_that_starts_with_a_dash_or_is_not_utf8_is_refused_naming_its_flag() {
         assert_fails(&out, &["--engine: its value is not UTF-8 text ('"]);
     }
 }
+
+/// The widths this CPU runs (`spheropod::simd::native_lane_widths`), for `--lanes`.
+fn native_widths() -> Vec<usize> {
+    spheropod::simd::native_lane_widths()
+}
+
+#[test]
+fn every_lane_width_prints_the_same_bytes_and_a_width_the_cpu_lacks_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let designs = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/designs64.json")).unwrap();
+    let designs: Vec<serde_json::Value> = serde_json::from_str(&designs).unwrap();
+    // 11 designs: a full batch of every width and a partial one.
+    let file = write(dir.path(), "d.json", &serde_json::to_string(&designs[..11]).unwrap());
+    let file = file.to_str().unwrap();
+    let out_file = dir.path().join("optimize.json");
+    let out_file = out_file.to_str().unwrap();
+    let runs: [&[&str]; 4] = [
+        &["grad", "--design", file, "--gravity", "mars", "--force-cap", "60", "--steps", "150", "--json"],
+        &["grad", "--design", file, "--gravity", "earth", "--force-cap", "120", "--steps", "150", "--model", "rigid", "--json"],
+        &[
+            "simulate",
+            "--design",
+            file,
+            "--gravity",
+            "g6.5",
+            "--force-cap",
+            "120",
+            "--steps",
+            "150",
+            "--model",
+            "rigid",
+            "--controller",
+            "traction",
+            "--json",
+        ],
+        &["optimize", "--gravity", "moon", "--force-cap", "60", "--steps", "80", "--budget", "30", "--seed", "2", "--out", out_file],
+    ];
+    // What a run printed or wrote, but for the times it took.
+    let result = |args: &[&str], out: &Output| -> Vec<u8> {
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        if args[0] != "optimize" {
+            return out.stdout.clone();
+        }
+        let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out_file).unwrap()).unwrap();
+        for time in ["seconds", "cpu_seconds"] {
+            doc.as_object_mut().unwrap().remove(time).expect("the record's times");
+        }
+        doc.to_string().into_bytes()
+    };
+    for args in runs {
+        let widest = result(args, &spheropod(args));
+        for w in native_widths() {
+            let w = w.to_string();
+            let mut with = args.to_vec();
+            with.extend(["--lanes", &w]);
+            assert_eq!(result(&with, &spheropod(&with)), widest, "--lanes {w}: {args:?}");
+        }
+    }
+    // A value that is no width, and a width the CPU lacks (8 where there is no AVX-512).
+    assert_fails(
+        &spheropod(&["simulate", "--design", file, "--gravity", "mars", "--force-cap", "60", "--lanes", "3"]),
+        &["--lanes", "expected 1, 2, 4 or 8, got '3'"],
+    );
+    if !native_widths().contains(&8) {
+        assert_fails(
+            &spheropod(&["simulate", "--design", file, "--gravity", "mars", "--force-cap", "60", "--lanes", "8"]),
+            &["--lanes: this CPU runs lanes of", "not 8"],
+        );
+    }
+}

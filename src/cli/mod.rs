@@ -121,6 +121,19 @@ pub type CliResult = Result<(), Failure>;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Designs per SIMD register of the lanes engine: 8 (AVX-512), 4 (AVX2), 2 or 1; default
+    /// the widest this CPU runs (docs/PERFORMANCE.md, "The lane width"). Every width gives the
+    /// same numbers bit for bit; only the speed differs.
+    #[arg(long, global = true, value_name = "W", value_parser = lane_width_arg)]
+    lanes: Option<usize>,
+}
+
+/// `--lanes`: 1, 2, 4 or 8 (whether this CPU runs it is checked when the command starts).
+fn lane_width_arg(text: &str) -> Result<usize, String> {
+    match text {
+        "1" | "2" | "4" | "8" => Ok(text.parse().expect("a digit")),
+        _ => Err(format!("expected 1, 2, 4 or 8, got '{}'", crate::number::shown(text))),
+    }
 }
 
 #[derive(Subcommand)]
@@ -178,6 +191,15 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
             return 2;
         }
     };
+    // The lane width for this command only: the Python package runs commands in its own
+    // process, whose choice (`spheropod.set_lanes`) is restored after.
+    let before = match parsed.lanes.map(|w| crate::simd::choose_lane_width(Some(w))).transpose() {
+        Ok(before) => before,
+        Err(e) => {
+            eprintln!("error: --lanes: {e}");
+            return 2;
+        }
+    };
     let result = match parsed.command {
         Command::Simulate(args) => simulate::simulate(args),
         Command::Grad(args) => simulate::grad(args),
@@ -191,6 +213,9 @@ pub fn run<I: IntoIterator<Item = std::ffi::OsString>>(args: I) -> i32 {
         Command::Animate(args) => report::animate(args),
         Command::World(args) => simulate::world(args),
     };
+    if let Some(before) = before {
+        crate::simd::choose_lane_width(before).expect("the width it replaces was available");
+    }
     match result {
         Ok(()) => 0,
         Err(failure) => {

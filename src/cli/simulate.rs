@@ -480,36 +480,16 @@ fn emit(args: &ScenarioArgs, scenario: &Scenario, criteria: &SurvivorCriteria, r
     }
 }
 
-/// The first number of a design's run that is not finite, in words (`the loss is NaN`,
-/// `dL/du[4] (r_b) is -inf`), if any: its loss, its loss's terms, its masses, its gradients
-/// over the design and over the world.
-fn not_finite(e: &Evaluation, g: Option<&Gradient>, w: Option<&WorldGradient>) -> Option<String> {
-    let t = &e.terms;
-    let mut named: Vec<(String, f64)> = vec![("the loss".into(), e.loss)];
-    for (name, v) in [("d_x", t.d_x), ("z_bar", t.z_bar), ("e_b2", t.e_b2), ("vz2", t.vz2), ("E", t.energy)] {
-        named.push((format!("the loss's term {name}"), v));
-    }
-    named.extend(e.masses.iter().enumerate().map(|(j, &m)| (format!("mass {j}"), m)));
-    if let Some(g) = g {
-        named.extend(g.raw.iter().enumerate().map(|(j, &v)| (format!("dL/du[{j}] ({})", PARAM_NAMES[j]), v)));
-        named.extend(g.theta.iter().enumerate().map(|(j, &v)| (format!("dL/dtheta[{j}] ({})", PARAM_NAMES[j]), v)));
-    }
-    if let Some(w) = w {
-        named.extend([("dL/dg".to_string(), w.gravity), ("dL/dslope".into(), w.slope_deg), ("dL/dmu".into(), w.mu)]);
-    }
-    named.into_iter().find(|(_, v)| !v.is_finite()).map(|(name, v)| format!("{name} is {}", short(v)))
-}
-
-/// Refuse a run whose numbers are not all finite, naming the first design and number (issue
-/// 35: a world inside the bounds can make the explicit step unstable, and a NaN or an
-/// infinity had been printed, as `NaN` or JSON's `null`, with exit 0).
+/// Refuse a run whose numbers are not all finite (its loss, terms, masses and gradients over
+/// the design and the world), naming the first design and number
+/// ([`crate::sim::output::first_non_finite`]).
 fn refuse_non_finite(rows: &[(Design, Evaluation, Option<Gradient>)], world: Option<&[WorldGradient]>) -> CliResult {
+    use crate::sim::output::{first_non_finite, unstable_run};
     for (k, (_, e, g)) in rows.iter().enumerate() {
-        if let Some(what) = not_finite(e, g.as_ref(), world.map(|w| &w[k])) {
-            return Err(Failure(format!(
-                "design {k}: {what}: the explicit step is unstable for this design in this world (docs/MODEL.md §16), so none of \
-                 the run's numbers can be trusted and none is printed"
-            )));
+        let gradient = g.iter().flat_map(Gradient::numbers);
+        let world = world.map(|w| &w[k]).into_iter().flat_map(WorldGradient::numbers);
+        if let Some(what) = first_non_finite(e.numbers().chain(gradient).chain(world)) {
+            return Err(Failure(format!("{} and none is printed", unstable_run(k, &what))));
         }
     }
     Ok(())

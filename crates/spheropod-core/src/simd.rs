@@ -10,10 +10,14 @@
 //!
 //! Each lane performs exactly the IEEE-754 operation the scalar code does (see
 //! [`crate::math`]), so a lane's numbers equal the scalar engine's bit for bit.
+//!
+//! The width is the CPU's widest unless a front end chose another ([`choose_lane_width`],
+//! `--lanes`): the choice changes how many designs share a register, never a number.
 
 use crate::math::Lanes;
 use pulp::Simd;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The widest lane count any CPU gets.
 pub const MAX_LANES: usize = 8;
@@ -44,14 +48,80 @@ impl<Op: WithLanes> pulp::WithSimd for Pulp<Op> {
     }
 }
 
-/// Run `op` on the widest lanes of this CPU: 8 with AVX-512, 4 with AVX2, else a two-entry
-/// array. pulp detects the instruction set at run time (once) and compiles `op` for each.
+/// The lane width [`dispatch`] runs, where a front end chose one ([`choose_lane_width`]);
+/// 0: the CPU's widest. Like the number of threads, a resource of the process, not a setting
+/// of a run: every width gives the same numbers.
+static CHOSEN_WIDTH: AtomicUsize = AtomicUsize::new(0);
+
+/// Run `op` on the lanes of the chosen width ([`choose_lane_width`]), by default the widest
+/// of this CPU: 8 with AVX-512, 4 with AVX2, else a two-entry array. pulp detects the
+/// instruction set at run time (once) and compiles `op` for each.
 #[inline(always)]
 pub(crate) fn dispatch<Op: WithLanes>(op: Op) -> Op::Output {
-    pulp::Arch::new().dispatch(Pulp(op))
+    match CHOSEN_WIDTH.load(Ordering::Relaxed) {
+        #[cfg(target_arch = "x86_64")]
+        8 => Simd::vectorize(pulp::x86::V4::try_new().expect("a width is chosen only where the CPU runs it"), Pulp(op)),
+        #[cfg(target_arch = "x86_64")]
+        4 => Simd::vectorize(pulp::x86::V3::try_new().expect("a width is chosen only where the CPU runs it"), Pulp(op)),
+        2 => op.with_lanes::<F64s<FALLBACK_LANES>>(),
+        1 => op.with_lanes::<f64>(),
+        _ => pulp::Arch::new().dispatch(Pulp(op)),
+    }
 }
 
-/// The lane count this CPU runs: 8 with AVX-512, 4 with AVX2, 2 otherwise.
+/// The lane widths this CPU runs, widest first: 8 where it has AVX-512 (pulp's `V4`), 4 where
+/// it has AVX2 and FMA (`V3`), and always 2 (an array) and 1 (`f64`, the scalar engine's).
+pub fn native_lane_widths() -> Vec<usize> {
+    let mut widths = Vec::with_capacity(4);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if pulp::x86::V4::try_new().is_some() {
+            widths.push(8);
+        }
+        if pulp::x86::V3::try_new().is_some() {
+            widths.push(4);
+        }
+    }
+    widths.extend([FALLBACK_LANES, 1]);
+    widths
+}
+
+/// A lane width this CPU does not run ([`choose_lane_width`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("this CPU runs lanes of {}, not {width}", widths_in_words(.available))]
+pub struct UnavailableLaneWidth {
+    /// The width asked for.
+    pub width: usize,
+    /// The widths this CPU runs ([`native_lane_widths`]).
+    pub available: Vec<usize>,
+}
+
+/// `8, 4, 2 or 1`.
+fn widths_in_words(widths: &[usize]) -> String {
+    let text: Vec<String> = widths.iter().map(usize::to_string).collect();
+    match text.split_last() {
+        Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
+        _ => text.join(""),
+    }
+}
+
+/// Run the lanes of this process at `width` from now on (one of [`native_lane_widths`]), or at
+/// the CPU's widest (`None`, the default); returns the choice it replaces, for a caller that
+/// restores it. The numbers do not depend on it (every width is the scalar engine's, bit for
+/// bit); the speed does (docs/PERFORMANCE.md, "The lane width").
+pub fn choose_lane_width(width: Option<usize>) -> Result<Option<usize>, UnavailableLaneWidth> {
+    if let Some(w) = width {
+        let available = native_lane_widths();
+        if !available.contains(&w) {
+            return Err(UnavailableLaneWidth { width: w, available });
+        }
+    }
+    let before = CHOSEN_WIDTH.swap(width.unwrap_or(0), Ordering::Relaxed);
+    Ok((before != 0).then_some(before))
+}
+
+/// The lane count the lanes run: the chosen width ([`choose_lane_width`]), by default this
+/// CPU's widest: 8 with AVX-512, 4 with AVX2, 2 otherwise.
 pub fn lane_width() -> usize {
     struct Width;
     impl WithLanes for Width {
@@ -440,6 +510,22 @@ impl<S: Simd> Lanes for Wide<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_widths_this_cpu_runs_are_named_and_others_refused() {
+        let widths = native_lane_widths();
+        assert!(widths.ends_with(&[2, 1]) && widths.windows(2).all(|w| w[0] > w[1]), "{widths:?}");
+        assert_eq!(widths[0], lane_width().max(widths[0]), "the default is the widest");
+        // Refused without a change to the choice (the other tests of this process run on).
+        for bad in [0, 3, 16] {
+            let e = choose_lane_width(Some(bad)).unwrap_err();
+            assert_eq!(e, UnavailableLaneWidth { width: bad, available: widths.clone() });
+        }
+        assert_eq!(CHOSEN_WIDTH.load(Ordering::Relaxed), 0);
+        assert_eq!(widths_in_words(&[8, 4, 2, 1]), "8, 4, 2 or 1");
+        assert_eq!(widths_in_words(&[2, 1]), "2 or 1");
+        assert_eq!(UnavailableLaneWidth { width: 8, available: vec![4, 2, 1] }.to_string(), "this CPU runs lanes of 4, 2 or 1, not 8");
+    }
 
     fn check<L: Lanes>() {
         let a = L::from_fn(|k| [1.0, f64::NAN, -0.0, 1e308, 5.0, 6.0, 7.0, 8.0][k % 8]);

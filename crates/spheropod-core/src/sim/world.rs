@@ -33,6 +33,13 @@ pub struct WorldGradient {
     pub mu: f64,
 }
 
+impl WorldGradient {
+    /// Its three entries, each with its name (`dL/dg`, `dL/dslope`, `dL/dmu`).
+    pub fn numbers(&self) -> impl Iterator<Item = (String, f64)> {
+        [("dL/dg", self.gravity), ("dL/dslope", self.slope_deg), ("dL/dmu", self.mu)].into_iter().map(|(n, v)| (n.to_string(), v))
+    }
+}
+
 /// The world's three quantities as dual numbers, each its own direction, and what follows from
 /// them: `g_vec`, `sin(alpha)`, `cos(alpha)` (the operations of `World::of` and
 /// `RigidWorld::of`, so the real parts are theirs).

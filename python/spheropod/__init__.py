@@ -37,10 +37,12 @@ __all__ = [
     "PARAM_NAMES",
     "WORLD_FIELDS",
     "grad_world",
+    "lanes",
     "loss_and_grad",
     "main",
     "optimize",
     "read_store",
+    "set_lanes",
     "simulate",
     "to_raw",
     "to_theta",
@@ -370,7 +372,9 @@ _ARRAYS = {
 
 def _flat(doc: Dict[str, Any], arrays: bool) -> Dict[str, Any]:
     """A trial record as one flat dict: terms and metrics lifted to the top, the status split
-    into ``status`` and ``failure``, ``design_raw`` also as ``best_raw``."""
+    into ``status`` and ``failure``, ``design_raw`` also as ``best_raw``, and what the trial
+    ran under: ``model``, ``controller``, ``world`` (a dict of every :data:`WORLD_FIELDS`
+    keyword's value) and ``bounds`` (each morphology parameter's ``(lo, hi)``)."""
     r = dict(doc["record"])
     status = r.pop("status")
     if isinstance(status, dict):
@@ -385,6 +389,10 @@ def _flat(doc: Dict[str, Any], arrays: bool) -> Dict[str, Any]:
         if r.get(k) is None:
             r[k] = np.nan
     r["survivor_reasons"] = list(doc["survivor_reasons"])
+    setup = doc["setup"]
+    r["model"], r["controller"] = setup["model"], setup["controller"]
+    r["world"] = dict(setup["world"])
+    r["bounds"] = {name: tuple(b) for name, b in setup["bounds"].items()}
     if arrays:
         for k in _ARRAYS:
             if k in r:
@@ -425,7 +433,9 @@ def optimize(
     Returns a dict: ``initial_raw`` and ``design_raw``/``best_raw`` (the final design; its
     physical values ``design_theta``), ``loss_curve`` and ``best_curve`` (numpy arrays),
     ``final_loss``, the loss terms and metrics, ``masses``, ``survivor`` and
-    ``survivor_reasons``, ``status``/``failure`` and the budget spent. Releases the GIL.
+    ``survivor_reasons``, ``status``/``failure``, the budget spent, and what it ran under:
+    ``model``, ``controller``, ``world`` (every :data:`WORLD_FIELDS` keyword's value, as a
+    dict) and ``bounds`` (each morphology parameter's ``(lo, hi)``). Releases the GIL.
     """
     text = _spheropod.optimize_json(
         _gravity(gravity),
@@ -495,6 +505,10 @@ _STORE_COLUMNS = (
     "leg_normal_force_mean",
     "leg_overlap_max",
     "survivor_reasons",
+    "model",
+    "controller",
+    "world",
+    "bounds",
 )
 
 
@@ -505,7 +519,10 @@ def read_store(path: Any) -> Any:
     optimizer, iters, steps, status, failure, final_loss, the loss terms (d_x, z_bar, e_b2,
     vz2, E), the metrics, survivor (bool) and survivor_reasons, the designs (initial_raw,
     design_raw, design_theta), masses and total_mass (the trial's mass budget), loss_curve,
-    first_grad_raw/theta, best_curve, the budget spent and the times. Returns a pandas DataFrame when pandas is installed (with
+    first_grad_raw/theta, best_curve, the budget spent and the times, and the study's setup:
+    model, controller, world (a dict of every :data:`WORLD_FIELDS` keyword's value) and bounds
+    (each morphology parameter's ``(lo, hi)``), so that stores of different worlds can be told
+    apart. Returns a pandas DataFrame when pandas is installed (with
     these columns also when the store holds no trial), else a list of dicts. ``path``: a str,
     bytes or os.PathLike.
     """
@@ -519,6 +536,27 @@ def read_store(path: Any) -> Any:
     except ImportError:
         return rows
     return pd.DataFrame(rows, columns=None if rows else list(_STORE_COLUMNS))
+
+
+def set_lanes(width: Optional[int] = None) -> Optional[int]:
+    """Run the lanes engine of this process at ``width`` designs per SIMD register from now on:
+    8 (AVX-512), 4 (AVX2), 2 or 1, one this CPU runs, or the CPU's widest (``None``, the
+    default), as the command line's ``--lanes``. No number depends on it (every width is the
+    scalar engine's, bit for bit), only the speed (docs/PERFORMANCE.md, "The lane width").
+    Returns the choice it replaced (``None``: the widest). ``LANE_WIDTH`` stays the CPU's
+    widest; :func:`lanes` gives the width in use. A width this CPU does not run is a
+    ValueError naming the ones it does."""
+    if width is not None and (isinstance(width, bool) or not isinstance(width, int)):
+        raise TypeError(f"width must be an int or None, not {type(width).__name__}")
+    if width is not None and width not in (1, 2, 4, 8):
+        raise ValueError(f"lanes: expected 1, 2, 4 or 8, got {width}")
+    return _spheropod.set_lanes(width)
+
+
+def lanes() -> int:
+    """The lane width the lanes engine runs now: :func:`set_lanes`'s choice, by default the
+    CPU's widest (``LANE_WIDTH``)."""
+    return _spheropod.lanes()
 
 
 def main(argv: Optional[List[Union[str, bytes]]] = None) -> int:

@@ -12,7 +12,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyInt, PyList, PyString};
 use spheropod::arguments::{self, ArgumentError, TrialArguments, Vectors, WorldArguments};
-use spheropod::parallel::in_lane_batches;
+use spheropod::parallel::{in_chunks_until, in_lane_batches};
 use spheropod::study::store::Store;
 use spheropod_core::model::design::{BOUNDS, N_MORPHOLOGY, N_PARAMS, PARAM_NAMES};
 use spheropod_core::model::environment::{DESTINATIONS, ENVIRONMENTS, FORCE_CAPS};
@@ -160,25 +160,66 @@ fn check_shape(shape: Vec<usize>, field: &str) -> PyResult<()> {
     arguments::batch(&shape, vectors).map(|_| ()).map_err(refused)
 }
 
-/// Designs a batch evaluates between two looks at Python's signals: a few hundred (a
-/// multiple of every lane width), under a second of SPEC's horizon on two cores, so Ctrl-C
-/// interrupts a long batch at once.
-const SIGNAL_CHUNK: usize = 256;
+/// How often the calling thread looks at Python's signals while a batch runs.
+const SIGNAL_POLL: std::time::Duration = std::time::Duration::from_millis(50);
 
-/// `batch` applied to `designs` as [`in_lane_batches`] does, `SIGNAL_CHUNK` designs at a time
-/// without the GIL; between chunks a pending signal's Python handler runs (Ctrl-C:
-/// `KeyboardInterrupt`). The outputs are those of one call over all the designs.
+/// `batch` applied to `designs` in chunks of `unit` (a lane width for the engines, one design
+/// for the dual-number world gradient), over all cores, on a thread of its own without the
+/// GIL, while the calling thread looks at Python's signals every [`SIGNAL_POLL`]. A pending
+/// signal's Python handler runs there; if it raises (Ctrl-C: `KeyboardInterrupt`), the chunks
+/// not yet started are skipped, and the call raises it once the running ones end: within one
+/// chunk's work, whatever the batch's size or horizon (a check every 256 designs had held
+/// Ctrl-C for 111 s on 512 designs of a long horizon). The outputs are those of one call
+/// over all the designs.
 fn in_interruptible_chunks<T: Send>(
     py: Python<'_>,
     designs: &[Design],
+    unit: usize,
     batch: impl Fn(&[Design]) -> Vec<T> + Sync + Send,
 ) -> PyResult<Vec<T>> {
-    let mut out = Vec::with_capacity(designs.len());
-    for chunk in designs.chunks(SIGNAL_CHUNK) {
-        out.extend(py.detach(|| in_lane_batches(chunk, &batch)));
-        py.check_signals()?;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let (stop, done) = (AtomicBool::new(false), AtomicBool::new(false));
+    std::thread::scope(|scope| {
+        let worker = scope.spawn(|| {
+            let out = in_chunks_until(designs, unit, &stop, &batch);
+            done.store(true, Ordering::Release);
+            out
+        });
+        loop {
+            // Up to SIGNAL_POLL without the GIL, waking each millisecond to see whether the
+            // batch is done (a sleep, not a spin: nothing of the batch's cores is taken).
+            let finished = py.detach(|| {
+                let started = std::time::Instant::now();
+                while !done.load(Ordering::Acquire) && started.elapsed() < SIGNAL_POLL {
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+                done.load(Ordering::Acquire)
+            });
+            if finished {
+                break;
+            }
+            if let Err(raised) = py.check_signals() {
+                stop.store(true, Ordering::Relaxed);
+                py.detach(move || worker.join()).ok();
+                return Err(raised);
+            }
+        }
+        match py.detach(move || worker.join()) {
+            Ok(Some(out)) => Ok(out),
+            Ok(None) => unreachable!("the batch stops only when this thread asks"),
+            Err(panic) => std::panic::resume_unwind(panic),
+        }
+    })
+}
+
+/// A `ValueError` for design `k` if one of its run's `numbers` is not finite, as the command
+/// line refuses such a run ([`spheropod_core::sim::output::first_non_finite`]): a world inside
+/// the bounds can make the explicit step unstable, and a NaN or an infinity is no answer.
+fn refuse_non_finite(k: usize, numbers: impl IntoIterator<Item = (String, f64)>) -> PyResult<()> {
+    match spheropod_core::sim::output::first_non_finite(numbers) {
+        None => Ok(()),
+        Some(what) => Err(value_error(format!("{} and none is returned", spheropod_core::sim::output::unstable_run(k, &what)))),
     }
-    Ok(out)
 }
 
 /// The losses (n,) and the gradients (n, 11) of a batch.
@@ -207,11 +248,14 @@ fn loss_and_grad<'py>(
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw, &scenario.bounds)?;
     let n = designs.len();
-    let results = in_interruptible_chunks(py, &designs, |chunk| {
+    let results = in_interruptible_chunks(py, &designs, lane_width(), |chunk| {
         let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
         loss_and_gradient_batch(engine, &cases)
     })?;
     let loss: Vec<f64> = results.iter().map(|(t, _)| t.loss(&scenario.loss_weights())).collect();
+    for (k, ((terms, g), &l)) in results.iter().zip(&loss).enumerate() {
+        refuse_non_finite(k, std::iter::once(("the loss".to_string(), l)).chain(terms.numbers()).chain(g.numbers()))?;
+    }
     let grad: Vec<f64> = results.iter().flat_map(|(_, g)| g.raw).collect();
     let grad = PyArray1::from_vec(py, grad).reshape([n, N_PARAMS])?;
     Ok((PyArray1::from_vec(py, loss), grad))
@@ -240,10 +284,13 @@ fn simulate<'py>(
     let engine = arguments::engine(engine).map_err(refused)?;
     let designs = designs_of(&designs, Vectors::Raw, &scenario.bounds)?;
     let n = designs.len();
-    let evaluations = in_interruptible_chunks(py, &designs, |chunk| {
+    let evaluations = in_interruptible_chunks(py, &designs, lane_width(), |chunk| {
         let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
         evaluate_batch(engine, &cases)
     })?;
+    for (k, e) in evaluations.iter().enumerate() {
+        refuse_non_finite(k, e.numbers())?;
+    }
     let criteria = SurvivorCriteria::default();
     let out = PyDict::new(py);
     let column = |f: &dyn Fn(&spheropod_core::sim::Evaluation) -> f64| PyArray1::from_vec(py, evaluations.iter().map(f).collect());
@@ -297,14 +344,26 @@ fn grad_world<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let scenario = scenario_of(gravity, force_cap, steps, friction_time, (model, controller), (world, bounds))?;
     let designs = designs_of(&designs, Vectors::Raw, &scenario.bounds)?;
-    let results =
-        in_interruptible_chunks(py, &designs, |chunk| chunk.iter().map(|d| spheropod_core::sim::world_gradient(d, &scenario)).collect())?;
+    // The loss from the engines' forward pass, as `loss_and_grad` and `simulate` give it:
+    // the dual numbers' real part differs from it in the last bits (num-dual divides by a
+    // reciprocal), up to 7.6e-15 under the rigid model with `posture`. One forward pass in
+    // lanes, a sixth of the dual-number pass's work.
+    let evaluations = in_interruptible_chunks(py, &designs, lane_width(), |chunk| {
+        let cases: Vec<Case> = chunk.iter().map(|d| (*d, scenario)).collect();
+        evaluate_batch(Engine::Lanes, &cases)
+    })?;
+    let world = in_interruptible_chunks(py, &designs, 1, |chunk| {
+        chunk.iter().map(|d| spheropod_core::sim::world_gradient(d, &scenario).1).collect()
+    })?;
+    for (k, (e, w)) in evaluations.iter().zip(&world).enumerate() {
+        refuse_non_finite(k, e.numbers().chain(w.numbers()))?;
+    }
     let out = PyDict::new(py);
-    let column = |f: &dyn Fn(&(f64, spheropod_core::sim::WorldGradient)) -> f64| PyArray1::from_vec(py, results.iter().map(f).collect());
-    out.set_item("loss", column(&|r| r.0))?;
-    out.set_item("gravity", column(&|r| r.1.gravity))?;
-    out.set_item("slope_deg", column(&|r| r.1.slope_deg))?;
-    out.set_item("mu", column(&|r| r.1.mu))?;
+    let column = |values: Vec<f64>| PyArray1::from_vec(py, values);
+    out.set_item("loss", column(evaluations.iter().map(|e| e.loss).collect()))?;
+    out.set_item("gravity", column(world.iter().map(|w| w.gravity).collect()))?;
+    out.set_item("slope_deg", column(world.iter().map(|w| w.slope_deg).collect()))?;
+    out.set_item("mu", column(world.iter().map(|w| w.mu).collect()))?;
     Ok(out)
 }
 
@@ -357,6 +416,25 @@ fn to_raw<'py>(py: Python<'py>, theta: PyReadonlyArrayDyn<'py, f64>, bounds: Bou
     let n = designs.len();
     let flat: Vec<f64> = designs.iter().flat_map(|d| d.raw).collect();
     PyArray1::from_vec(py, flat).reshape([n, N_PARAMS])
+}
+
+/// What a trial ran under besides its environment, force cap and seed, as JSON fields for the
+/// package to add to each record: `model`, `controller`, `world` (every field of
+/// [`spheropod_core::limits::WorldField`] by its Python keyword, gravity and force cap
+/// excepted: the record has them) and `bounds` (each morphology parameter's `[lo, hi]`). The
+/// command line's JSON gives the same settings where they are not SPEC's; here every one is
+/// given, so that the rows of stores of different worlds have the same columns.
+fn setup_json(settings: &spheropod::TrialSettings) -> serde_json::Value {
+    let world: serde_json::Map<String, serde_json::Value> = spheropod_core::limits::WorldField::ALL
+        .iter()
+        .map(|&field| (field.keyword().to_string(), serde_json::json!(settings.world(field))))
+        .collect();
+    serde_json::json!({
+        "model": settings.model.name(),
+        "controller": settings.controller.name(),
+        "world": world,
+        "bounds": settings.bounds,
+    })
 }
 
 /// One trial of co-optimisation with any method, as `spheropod optimize` runs it: every
@@ -418,28 +496,49 @@ fn optimize_json(
     });
     let record = record.map_err(value_error)?;
     let reasons = record.verdict(&settings.survivor).reasons;
-    let doc = serde_json::json!({ "record": record, "survivor_reasons": reasons, "budget": settings.budget_fpe() });
+    let doc = serde_json::json!({
+        "record": record,
+        "survivor_reasons": reasons,
+        "budget": settings.budget_fpe(),
+        "setup": setup_json(&settings),
+    });
     Ok(doc.to_string())
 }
 
 /// The trials of a study store, opened read only, as JSON: a list of records with their
-/// survivor reasons.
+/// survivor reasons and the store's setup ([`setup_json`]: one study, one setup).
 #[pyfunction]
 fn read_store_json(py: Python<'_>, path: std::path::PathBuf) -> PyResult<String> {
     let doc = py.detach(|| -> Result<String, String> {
         let store = Store::open_read_only(&path).map_err(|e| e.to_string())?;
         let records = store.records().map_err(|e| e.to_string())?;
         let reasons = store.survivor_reasons().map_err(|e| e.to_string())?;
+        let setup = setup_json(&store.config().trial);
         let rows: Vec<serde_json::Value> = records
             .iter()
             .map(|r| {
                 let key = spheropod::study::store::TrialKey::new(&r.environment, r.force_cap, r.seed);
-                serde_json::json!({ "record": r, "survivor_reasons": reasons.get(&key).cloned().unwrap_or_default() })
+                serde_json::json!({ "record": r, "survivor_reasons": reasons.get(&key).cloned().unwrap_or_default(), "setup": setup })
             })
             .collect();
         Ok(serde_json::Value::Array(rows).to_string())
     });
     doc.map_err(value_error)
+}
+
+/// Run the lanes of this process at `width` from now on (1, 2, 4 or 8, one this CPU runs), or
+/// at the CPU's widest (`None`); returns the choice it replaced. No number depends on it
+/// ([`spheropod::simd::choose_lane_width`]).
+#[pyfunction]
+#[pyo3(signature = (width=None))]
+fn set_lanes(width: Option<usize>) -> PyResult<Option<usize>> {
+    spheropod::simd::choose_lane_width(width).map_err(|e| value_error(format!("lanes: {e}")))
+}
+
+/// The lane width the lanes engine runs now ([`set_lanes`], by default the CPU's widest).
+#[pyfunction]
+fn lanes() -> usize {
+    lane_width()
 }
 
 /// Run the command line with these arguments (the first names the program), in this process
@@ -464,6 +563,8 @@ fn _spheropod(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rust_batch_seconds, m)?)?;
     m.add_function(wrap_pyfunction!(check_shape, m)?)?;
     m.add_function(wrap_pyfunction!(grad_world, m)?)?;
+    m.add_function(wrap_pyfunction!(set_lanes, m)?)?;
+    m.add_function(wrap_pyfunction!(lanes, m)?)?;
     let world = PyDict::new(py);
     for field in spheropod_core::limits::WorldField::ALL {
         world.set_item(field.keyword(), field.spec())?;

@@ -195,3 +195,63 @@ def test_many_hostile_arguments_raise_only_value_and_type_errors(fn):
             fn(**call)
         except (ValueError, TypeError) as e:
             check_message(e, [w for v in SCENARIO.values() for w in v[2]])
+
+
+def hostile_bounds(rng):
+    """A `bounds=` argument of odd keys, shapes, types and values."""
+    names = list(spheropod.BOUNDS) + ["phi_FR", "r_x", "", "R_B", "r_b\x00"]
+    ends = [0.001, 0.0009, 0.05, 0.2, 0.35, 1e-300, 5e-324, -0.1, math.nan, math.inf, 10.0, 1000.0, 2e3]
+
+    def interval():
+        return rng.choice([
+            lambda: (rng.choice(ends), rng.choice(ends)),
+            lambda: (0.05, 0.3),
+            lambda: [rng.choice(ends), rng.choice(ends)],
+            lambda: (rng.choice(ends),),
+            lambda: (0.05, 0.2, 0.3),
+            lambda: hostile_number(rng),
+            lambda: ("0.05", "0.3"),
+            lambda: (hostile_number(rng), 0.3),
+        ])()
+
+    choices = [
+        lambda: {rng.choice(names): interval() for _ in range(rng.randrange(1, 4))},
+        lambda: {rng.choice(list(spheropod.BOUNDS)): (0.05, 0.3)},
+        lambda: rng.choice([[], (0.05, 0.3), "r_b=0.1,0.2", 5, object(), {1: (0.1, 0.2)}, {None: (0.1, 0.2)}]),
+    ]
+    return rng.choice(choices)()
+
+
+def world_value(rng, keyword):
+    """A hostile number, or one the bounds may take: 0.1 to 10 times SPEC's value (a slope in
+    degrees, from -80 to 80), where the explicit step may be unstable and must be refused."""
+    if rng.random() < 0.5:
+        return hostile_number(rng)
+    spec = spheropod.WORLD_FIELDS[keyword]
+    if keyword == "slope":
+        return rng.uniform(-80.0, 80.0)
+    return spec * 10 ** rng.uniform(-1.0, 1.0)
+
+
+@pytest.mark.parametrize("fn", [spheropod.loss_and_grad, spheropod.simulate, spheropod.grad_world])
+def test_one_hostile_world_keyword_or_bound_is_refused_by_name_or_taken(fn, centre):
+    # Issue 35, point 4: each world keyword and `bounds=` given a hostile value, or a plausible
+    # one inside or outside its bounds. A refusal names the keyword, its flag or (an unstable
+    # run, refused as the command line refuses it) the design; a run that is taken has finite
+    # numbers only.
+    rng = random.Random(f"world {fn.__name__}")
+    for _ in range(CASES):
+        if rng.random() < 0.25:
+            world = {"bounds": hostile_bounds(rng)}
+            names = ["bounds", "--bound", *spheropod.BOUNDS, "design "]
+        else:
+            keyword = rng.choice(list(spheropod.WORLD_FIELDS))
+            world = {keyword: world_value(rng, keyword)}
+            names = [keyword, "--" + keyword.replace("_", "-"), "design "]
+        try:
+            out = fn(np.array([centre]), "mars", 60, steps=3, **world)
+        except (ValueError, TypeError) as e:
+            check_message(e, names)
+        else:
+            values = list(out) if isinstance(out, tuple) else [v for v in out.values() if isinstance(v, np.ndarray) and v.dtype == float]
+            assert all(np.isfinite(v).all() for v in values), (world, out)

@@ -21,8 +21,16 @@ from conftest import cli_command, cli_error, run_cli, write_designs
 
 
 def python(code, timeout=120):
-    """Run `code` in a fresh interpreter; the CompletedProcess (text)."""
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=timeout)
+    """Run `code` in a fresh interpreter; the CompletedProcess (text). SIGINT is given its
+    default action in the child first: a test run started in the background of a shell
+    without job control inherits SIGINT ignored, and Python then installs no
+    KeyboardInterrupt handler, so the Ctrl-C tests would test the shell instead."""
+
+    def default_sigint():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=timeout,
+                          preexec_fn=default_sigint)
 
 
 @pytest.fixture

@@ -294,11 +294,6 @@ fn a_value_that_starts_with_a_dash_or_is_not_utf8_is_refused_naming_its_flag() {
     }
 }
 
-/// The widths this CPU runs (`spheropod::simd::native_lane_widths`), for `--lanes`.
-fn native_widths() -> Vec<usize> {
-    spheropod::simd::native_lane_widths()
-}
-
 #[test]
 fn every_lane_width_prints_the_same_bytes_and_a_width_the_cpu_lacks_is_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -344,7 +339,7 @@ fn every_lane_width_prints_the_same_bytes_and_a_width_the_cpu_lacks_is_refused()
     };
     for args in runs {
         let widest = result(args, &spheropod(args));
-        for w in native_widths() {
+        for w in spheropod::simd::native_lane_widths() {
             let w = w.to_string();
             let mut with = args.to_vec();
             with.extend(["--lanes", &w]);
@@ -356,7 +351,7 @@ fn every_lane_width_prints_the_same_bytes_and_a_width_the_cpu_lacks_is_refused()
         &spheropod(&["simulate", "--design", file, "--gravity", "mars", "--force-cap", "60", "--lanes", "3"]),
         &["--lanes", "expected 1, 2, 4 or 8, got '3'"],
     );
-    if !native_widths().contains(&8) {
+    if !spheropod::simd::native_lane_widths().contains(&8) {
         assert_fails(
             &spheropod(&["simulate", "--design", file, "--gravity", "mars", "--force-cap", "60", "--lanes", "8"]),
             &["--lanes: this CPU runs lanes of", "not 8"],

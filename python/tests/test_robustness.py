@@ -109,9 +109,10 @@ def test_ten_million_designs_under_a_memory_limit_raise_instead_of_aborting():
 # Defect 4: Ctrl-C during a batch, and chunked results.
 
 
-@pytest.mark.parametrize("fn", ["loss_and_grad", "simulate"])
-def test_ctrl_c_interrupts_a_batch_promptly(fn):
-    # 10 000 designs of SPEC's horizon take many seconds; SIGINT after 0.5 s must end the call soon after.
+def seconds_to_interrupt(call):
+    """Run `call`, the text of one spheropod call, in a fresh interpreter with SIGINT sent to
+    it 0.5 s after it starts; the seconds until its KeyboardInterrupt (the test fails if the
+    call finishes instead)."""
     p = python(
         f"""
         import os, signal, threading, time
@@ -121,7 +122,7 @@ def test_ctrl_c_interrupts_a_batch_promptly(fn):
         threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
         started = time.perf_counter()
         try:
-            spheropod.{fn}(np.zeros((10_000, 11)), "moon", 30, steps=2000)
+            {call}
             print("finished")
         except KeyboardInterrupt:
             print("interrupted after", time.perf_counter() - started)
@@ -130,7 +131,13 @@ def test_ctrl_c_interrupts_a_batch_promptly(fn):
     assert p.returncode == 0, p.stderr
     word, _, seconds = p.stdout.strip().rpartition(" ")
     assert word == "interrupted after", p.stdout
-    assert float(seconds) < 4.0, p.stdout
+    return float(seconds)
+
+
+@pytest.mark.parametrize("fn", ["loss_and_grad", "simulate"])
+def test_ctrl_c_interrupts_a_batch_promptly(fn):
+    # 10 000 designs of SPEC's horizon take many seconds; SIGINT after 0.5 s must end the call soon after.
+    assert seconds_to_interrupt(f'spheropod.{fn}(np.zeros((10_000, 11)), "moon", 30, steps=2000)') < 4.0
 
 
 def test_a_batch_in_chunks_gives_the_numbers_of_each_design_alone():

@@ -7,7 +7,7 @@ import pytest
 
 import spheropod
 from conftest import run_cli
-from test_robustness import python
+from test_robustness import seconds_to_interrupt
 
 
 def test_read_store_tells_stores_of_different_worlds_apart(tmp_path):
@@ -63,25 +63,8 @@ def test_ctrl_c_interrupts_grad_world_at_a_long_horizon_promptly():
     # Before the fix signals were looked at every 256 designs: 512 designs of a long horizon
     # held Ctrl-C for 111 s. Now within one chunk's work (a lane batch, or one design of the
     # dual-number pass).
-    p = python(
-        """
-        import os, signal, threading, time
-        import numpy as np
-        import spheropod
-
-        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
-        started = time.perf_counter()
-        try:
-            spheropod.grad_world(np.zeros((512, 11)), "earth", 60, steps=20_000, model="rigid", controller="posture")
-            print("finished")
-        except KeyboardInterrupt:
-            print("interrupted after", time.perf_counter() - started)
-        """
-    )
-    assert p.returncode == 0, p.stderr
-    word, _, seconds = p.stdout.strip().rpartition(" ")
-    assert word == "interrupted after", p.stdout
-    assert float(seconds) < 6.0, p.stdout
+    call = 'spheropod.grad_world(np.zeros((512, 11)), "earth", 60, steps=20_000, model="rigid", controller="posture")'
+    assert seconds_to_interrupt(call) < 6.0
 
 
 @pytest.mark.parametrize("fn", ["loss_and_grad", "grad_world"])

@@ -136,8 +136,10 @@ def seconds_to_interrupt(call):
 
 @pytest.mark.parametrize("fn", ["loss_and_grad", "simulate"])
 def test_ctrl_c_interrupts_a_batch_promptly(fn):
-    # 10 000 designs of SPEC's horizon take many seconds; SIGINT after 0.5 s must end the call soon after.
-    assert seconds_to_interrupt(f'spheropod.{fn}(np.zeros((10_000, 11)), "moon", 30, steps=2000)') < 4.0
+    # 100 000 designs of SPEC's horizon take seconds (10 000 had become fast enough in lanes
+    # to finish, 0.51 s for simulate, about when the signal came); SIGINT after 0.5 s must end
+    # the call soon after.
+    assert seconds_to_interrupt(f'spheropod.{fn}(np.zeros((100_000, 11)), "moon", 30, steps=2000)') < 4.0
 
 
 def test_a_batch_in_chunks_gives_the_numbers_of_each_design_alone():
